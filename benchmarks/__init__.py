@@ -1,0 +1,14 @@
+"""Benchmarks: one module a benchmark, registered here by name.
+
+Each module defines ``add_arguments(parser)`` and ``main(args) -> int``.  A benchmark prints a
+table and, with ``--json``, exactly one JSON object on standard output.  Benchmarks measure
+speed, memory and accuracy; tests never assert timings.
+"""
+
+BENCHMARKS: dict[str, tuple[str, str]] = {
+    # name: (module, one-line summary)
+    "motion": (
+        "benchmarks.motion",
+        "real-time factor, executed vs ruckig-optimal motion time, quintic baseline",
+    ),
+}

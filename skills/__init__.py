@@ -1,0 +1,1 @@
+"""Robot-agnostic skills and motion generation, written against :mod:`skills.robot`."""

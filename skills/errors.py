@@ -1,0 +1,27 @@
+"""Errors of the robot side.
+
+Every failure a user can cause (bad input, an unreachable target, a program that breaks
+the therblig grammar) raises a subclass of :class:`TherbligError`; the command line turns
+it into a one-line message and a non-zero exit code.  ``planners``, ``behaviours`` and
+``scenes`` reuse these classes (they all depend on ``skills``).
+"""
+
+
+class TherbligError(Exception):
+    """Base class of the errors a user can cause and fix."""
+
+
+class ConfigurationError(TherbligError, ValueError):
+    """A parameter, option or file has a value the library cannot use."""
+
+
+class UnreachableError(TherbligError):
+    """A pose lies outside the robot's workspace or no inverse-kinematics solution exists."""
+
+
+class MotionError(TherbligError):
+    """A trajectory could not be generated or would violate the robot's limits."""
+
+
+class PerceptionError(TherbligError):
+    """An object could not be found in a camera image."""
