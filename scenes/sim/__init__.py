@@ -1,0 +1,1 @@
+"""PyBullet simulation: the world clock and physics client, simulated robots and sensors."""
