@@ -1,0 +1,51 @@
+"""Joint angles (degrees) of the seven hand shapes, and blends between them.
+
+Each finger has (abduction, knuckle, middle, end) angles; positive flexion curls the finger
+towards the palm, positive abduction swings it towards the little-finger side (the thumb's
+swing moves it away from the palm).  The key shapes are the centres of the classes; the
+dataset adds Gaussian joint noise (``difficulty.JOINT_NOISE_DEG``) round them and the
+demonstrator blends between consecutive shapes, so transitions pass through hands that
+belong to no class cleanly (the transitive frames of §3.2.2).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gestures.hand_images.classes import HAND_SHAPES
+from scenes.hand.hand_model import FINGERS
+
+KEY_SHAPES_DEG: dict[str, dict[str, tuple[float, float, float, float]]] = {
+    "open": dict(thumb=(18, 0, 5, 5), index=(-10, 3, 4, 3), middle=(-3, 3, 4, 3),
+                 ring=(5, 3, 4, 3), little=(13, 3, 4, 3)),
+    "reach": dict(thumb=(-22, 15, 10, 10), index=(-1, 18, 16, 10), middle=(0, 18, 16, 10),
+                  ring=(1, 18, 16, 10), little=(3, 20, 16, 10)),
+    "pregrasp": dict(thumb=(25, 10, 10, 10), index=(-12, 30, 40, 25), middle=(-4, 30, 40, 25),
+                     ring=(6, 32, 42, 25), little=(15, 35, 42, 25)),
+    "pinch": dict(thumb=(-22, 30, 20, 15), index=(-4, 25, 35, 20), middle=(0, 50, 60, 40),
+                  ring=(3, 80, 90, 55), little=(5, 82, 90, 55)),
+    "hold": dict(thumb=(-32, 40, 30, 25), index=(-2, 62, 72, 42), middle=(0, 62, 72, 42),
+                 ring=(2, 66, 76, 45), little=(4, 68, 76, 45)),
+    "release": dict(thumb=(6, 15, 12, 10), index=(-6, 24, 28, 18), middle=(-2, 24, 28, 18),
+                    ring=(3, 26, 30, 18), little=(8, 28, 30, 18)),
+    "point": dict(thumb=(-25, 50, 40, 30), index=(0, 2, 3, 3), middle=(0, 82, 95, 60),
+                  ring=(0, 86, 95, 60), little=(0, 86, 95, 60)),
+}
+assert tuple(KEY_SHAPES_DEG) == HAND_SHAPES
+
+
+def shape_angles(name: str) -> np.ndarray:
+    """The (5, 4) joint angles in radians of a key shape (rows in ``FINGERS`` order)."""
+    spec = KEY_SHAPES_DEG[name]
+    return np.radians(np.array([spec[f] for f in FINGERS], dtype=float))
+
+
+def blend(a: np.ndarray, b: np.ndarray, t: float) -> np.ndarray:
+    """Joint angles a fraction ``t`` of the way from ``a`` to ``b`` (smoothstep in time)."""
+    t = float(np.clip(t, 0.0, 1.0))
+    s = t * t * (3.0 - 2.0 * t)
+    return (1.0 - s) * a + s * b
+
+
+def as_joint_dict(angles: np.ndarray) -> dict[str, tuple[float, ...]]:
+    return {f: tuple(angles[i]) for i, f in enumerate(FINGERS)}
