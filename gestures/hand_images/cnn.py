@@ -1,0 +1,161 @@
+"""The CNN of §3.2.1 in torch (CPU), wrapped as a scikit-learn style classifier.
+
+I1 28x28 -> C2 six 5x5 convolutions (6 @ 24x24) -> S3 2x2 subsampling (6 @ 12x12)
+-> C4 twelve 5x5 convolutions (12 @ 8x8) -> S5 2x2 subsampling (12 @ 4x4) -> N6 192
+-> H7 192 -> O8 7.  Subsampling is 2x2 averaging (LeNet's); the non-linearity is ReLU and
+O8 is a softmax, whose values are the "O8 scores" the post-processing of §3.2.2 thresholds.
+
+Weights are saved as a torch state dict together with a format tag, the class names and
+the training settings, written atomically and loaded with ``weights_only=True``.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import torch
+from torch import nn
+
+from gestures.errors import ImageFormatError, ModelFileError, NotFittedError
+from gestures.hand_images.calibration import CROP_SIZE
+from gestures.hand_images.classes import HAND_SHAPES
+from gestures.hand_images.files import atomic_replace
+
+CNN_FORMAT = "therblig-hand-cnn"
+CNN_VERSION = 1
+
+
+class HandShapeNet(nn.Module):
+    """I1-C2-S3-C4-S5-N6-H7-O8 of Fig. 9."""
+
+    def __init__(self, n_classes: int = len(HAND_SHAPES)):
+        super().__init__()
+        self.features = nn.Sequential(
+            nn.Conv2d(1, 6, 5), nn.ReLU(), nn.AvgPool2d(2),      # C2, S3
+            nn.Conv2d(6, 12, 5), nn.ReLU(), nn.AvgPool2d(2),     # C4, S5
+        )
+        self.classifier = nn.Sequential(
+            nn.Flatten(),                                        # N6: 12 * 4 * 4 = 192
+            nn.Linear(192, 192), nn.ReLU(),                      # H7
+            nn.Linear(192, n_classes),                           # O8 (logits)
+        )
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.classifier(self.features(x))
+
+
+def check_crops(X) -> np.ndarray:
+    X = np.asarray(X, dtype=np.float32)
+    if X.ndim != 3 or X.shape[1:] != (CROP_SIZE, CROP_SIZE):
+        raise ImageFormatError(f"expected calibrated crops of shape (N, {CROP_SIZE}, {CROP_SIZE}), got {X.shape}")
+    return X
+
+
+class CNNClassifier:
+    """Train and apply :class:`HandShapeNet` (Adam, cross-entropy, fixed seed, CPU)."""
+
+    def __init__(self, epochs: int = 30, batch_size: int = 64, learning_rate: float = 2e-3,
+                 weight_decay: float = 1e-4, augment: bool = True, random_state: int = 0,
+                 n_threads: int = 1):
+        self.epochs = epochs
+        self.batch_size = batch_size
+        self.learning_rate = learning_rate
+        self.weight_decay = weight_decay
+        self.augment = augment
+        self.random_state = random_state
+        self.n_threads = n_threads
+
+    def fit(self, X, y) -> "CNNClassifier":
+        X = check_crops(X)
+        y = np.asarray(y, dtype=np.int64)
+        if len(X) != len(y) or len(X) == 0:
+            raise ImageFormatError(f"{len(X)} crops but {len(y)} labels")
+        if y.min() < 0 or y.max() >= len(HAND_SHAPES):
+            raise ImageFormatError(f"labels must lie in 0..{len(HAND_SHAPES) - 1}")
+        torch.set_num_threads(self.n_threads)
+        gen = torch.Generator().manual_seed(self.random_state)
+        torch.manual_seed(self.random_state)
+        net = HandShapeNet()
+        opt = torch.optim.Adam(net.parameters(), lr=self.learning_rate, weight_decay=self.weight_decay)
+        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(1, self.epochs))
+        xt = torch.from_numpy(X[:, None])
+        yt = torch.from_numpy(y)
+        loss_fn = nn.CrossEntropyLoss()
+        net.train()
+        for _ in range(self.epochs):
+            perm = torch.randperm(len(xt), generator=gen)
+            for start in range(0, len(xt), self.batch_size):
+                idx = perm[start:start + self.batch_size]
+                xb = xt[idx]
+                if self.augment:
+                    xb = _augment(xb, gen)
+                opt.zero_grad()
+                loss = loss_fn(net(xb), yt[idx])
+                loss.backward()
+                opt.step()
+            sched.step()
+        net.eval()
+        self.net_ = net
+        self.classes_ = np.arange(len(HAND_SHAPES))
+        return self
+
+    def predict_proba(self, X, batch_size: int = 512) -> np.ndarray:
+        """O8 softmax scores (N, 7)."""
+        if not hasattr(self, "net_"):
+            raise NotFittedError("the CNN is not trained; call fit() or load()")
+        X = check_crops(X)
+        out = []
+        with torch.inference_mode():
+            for start in range(0, len(X), batch_size):
+                xb = torch.from_numpy(X[start:start + batch_size, None])
+                out.append(torch.softmax(self.net_(xb), dim=1).numpy())
+        return np.concatenate(out) if out else np.zeros((0, len(HAND_SHAPES)), np.float32)
+
+    def predict(self, X) -> np.ndarray:
+        return self.predict_proba(X).argmax(axis=1)
+
+    # -- persistence ---------------------------------------------------------------------
+    def save(self, path: str | os.PathLike) -> None:
+        if not hasattr(self, "net_"):
+            raise NotFittedError("the CNN is not trained; nothing to save")
+        blob = {"format": CNN_FORMAT, "version": CNN_VERSION, "classes": list(HAND_SHAPES),
+                "state_dict": self.net_.state_dict(),
+                "settings": dict(epochs=self.epochs, batch_size=self.batch_size,
+                                 learning_rate=self.learning_rate, weight_decay=self.weight_decay,
+                                 augment=self.augment, random_state=self.random_state)}
+        atomic_replace(path, lambda fh: torch.save(blob, fh))
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "CNNClassifier":
+        try:
+            blob = torch.load(os.fspath(path), map_location="cpu", weights_only=True)
+        except FileNotFoundError:
+            raise ModelFileError(f"{path}: no such file") from None
+        except Exception as exc:  # truncated zip, unpickling refused, ...
+            raise ModelFileError(f"{path}: not a readable CNN weights file: {exc}") from None
+        if not isinstance(blob, dict) or blob.get("format") != CNN_FORMAT or blob.get("version") != CNN_VERSION:
+            raise ModelFileError(f"{path}: not a {CNN_FORMAT} v{CNN_VERSION} file")
+        if list(blob.get("classes", [])) != list(HAND_SHAPES):
+            raise ModelFileError(f"{path}: trained for classes {blob.get('classes')}, not {list(HAND_SHAPES)}")
+        settings = blob.get("settings", {})
+        model = cls(**{k: settings[k] for k in ("epochs", "batch_size", "learning_rate", "weight_decay",
+                                                "augment", "random_state") if k in settings})
+        net = HandShapeNet()
+        try:
+            net.load_state_dict(blob["state_dict"])
+        except (RuntimeError, KeyError) as exc:
+            raise ModelFileError(f"{path}: weights do not fit the network: {exc}") from None
+        net.eval()
+        model.net_ = net
+        model.classes_ = np.arange(len(HAND_SHAPES))
+        return model
+
+
+def _augment(xb: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
+    """Small shifts (±2 px) and brightness gains (±15 %): what calibration leaves uncorrected."""
+    n = len(xb)
+    shifts = torch.randint(-2, 3, (2,), generator=gen).tolist()
+    xb = torch.roll(xb, shifts=shifts, dims=(2, 3))
+    gain = 1.0 + 0.15 * (2 * torch.rand(n, 1, 1, 1, generator=gen) - 1)
+    return (xb * gain).clamp(0.0, 1.0)

@@ -1,0 +1,76 @@
+"""Coloured cubes found in the same top-camera images as the hand (§5.3 needs their positions).
+
+A pixel belongs to a cube of reference colour c when it is saturated, bright enough to have
+a reliable hue, not skin, and its hue lies within ``hue_tolerance_deg`` of c's hue; a cube is
+seen when at least ``min_pixels`` such pixels form its largest blob.  Hue is nearly
+unchanged by the two lighting conditions (a warm lamp shifts it by a few degrees), unlike
+RGB values.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from gestures.hand_images.skin import check_rgb
+
+
+@dataclass(frozen=True)
+class CubeSighting:
+    centre: tuple[float, float]   # (u, v) pixels
+    n_pixels: int
+
+
+def hue_saturation_value(rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    x = np.asarray(rgb, dtype=np.float32) / 255.0
+    mx, mn = x.max(axis=-1), x.min(axis=-1)
+    delta = mx - mn
+    r, g, b = x[..., 0], x[..., 1], x[..., 2]
+    safe = np.where(delta > 1e-6, delta, 1.0)
+    hue = np.where(mx == r, ((g - b) / safe) % 6.0, np.where(mx == g, (b - r) / safe + 2.0, (r - g) / safe + 4.0))
+    hue = np.where(delta > 1e-6, hue * 60.0, 0.0)
+    sat = np.where(mx > 1e-6, delta / np.maximum(mx, 1e-6), 0.0)
+    return hue, sat, mx
+
+
+def reference_hue(rgb01) -> float:
+    arr = np.asarray(rgb01, dtype=np.float32).reshape(1, 1, 3) * 255.0
+    return float(hue_saturation_value(arr)[0][0, 0])
+
+
+class CubeFinder:
+    def __init__(self, colours: dict[str, tuple[float, float, float]], hue_tolerance_deg: float = 22.0,
+                 min_saturation: float = 0.45, min_value: float = 0.12, min_pixels: int = 12):
+        if not colours:
+            raise ValueError("CubeFinder needs at least one reference colour")
+        self.colours = dict(colours)
+        self.hue_tolerance_deg = hue_tolerance_deg
+        self.min_saturation = min_saturation
+        self.min_value = min_value
+        self.min_pixels = min_pixels
+        self.hues_ = {name: reference_hue(c) for name, c in self.colours.items()}
+
+    def find(self, rgb: np.ndarray, skin_mask: np.ndarray | None = None) -> dict[str, CubeSighting | None]:
+        rgb = check_rgb(rgb)
+        hue, sat, val = hue_saturation_value(rgb)
+        ok = (sat >= self.min_saturation) & (val >= self.min_value)
+        if skin_mask is not None:
+            ok &= ~ndimage.binary_dilation(np.asarray(skin_mask, bool), iterations=1)
+        out: dict[str, CubeSighting | None] = {}
+        for name, h in self.hues_.items():
+            d = np.abs((hue - h + 180.0) % 360.0 - 180.0)
+            pix = ok & (d <= self.hue_tolerance_deg)
+            labels, n = ndimage.label(pix)
+            if n == 0:
+                out[name] = None
+                continue
+            areas = np.bincount(labels.ravel())[1:]
+            k = int(areas.argmax())
+            if areas[k] < self.min_pixels:
+                out[name] = None
+                continue
+            v, u = np.nonzero(labels == k + 1)
+            out[name] = CubeSighting(centre=(float(u.mean()), float(v.mean())), n_pixels=int(areas[k]))
+        return out

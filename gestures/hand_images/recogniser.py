@@ -1,0 +1,135 @@
+"""The whole §3 pipeline over a demonstration: skin -> calibration -> CNN -> post-processing.
+
+:class:`HandImageRecogniser` turns each frame into a hand shape (or undetermined, with the
+reason), the hand's centre and, for every cube colour, where the cube is and how far it is
+from the hand: everything the spatial rules of §5.3 need, computed from the images alone.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy import ndimage
+
+from gestures.errors import GestureError, ModelFileError
+from gestures.hand_images.calibration import CalibratedHand, HandCalibrator
+from gestures.hand_images.classes import HAND_SHAPES, N_CLASSES, UNDETERMINED
+from gestures.hand_images.cnn import CNNClassifier
+from gestures.hand_images.demo_file import Demonstration
+from gestures.hand_images.objects import CubeFinder
+from gestures.hand_images.postprocess import UNDETERMINED_INDEX, resolve_transitive
+from gestures.hand_images.skin import GMMSkinModel
+
+MODELS_DIR = Path(__file__).resolve().parent / "models"
+MANIFEST = MODELS_DIR / "manifest_v1.json"
+DEFAULT_CROP_M = 0.30   # side of the calibrated square on the desk, metres
+
+
+@dataclass
+class Observations:
+    """Per-frame results of the pipeline over one demonstration (N frames)."""
+
+    timestamps: np.ndarray
+    shapes: np.ndarray                 # (N,) class index after post-processing, -1 undetermined
+    scores: np.ndarray                 # (N, 7) O8 scores, NaN where no usable hand
+    hand_centre: np.ndarray            # (N, 2) pixels, NaN where no usable hand
+    no_hand_reason: list               # (N,) None or why the frame had no usable hand
+    cube_centre: dict = field(default_factory=dict)   # name -> (N, 2) pixels, NaN if unseen
+    cube_gap_px: dict = field(default_factory=dict)   # name -> (N,) cube centre to nearest hand pixel
+    metres_per_pixel: float = 1.0
+
+    def shape_names(self) -> list[str]:
+        return [HAND_SHAPES[s] if s >= 0 else UNDETERMINED for s in self.shapes]
+
+
+class HandImageRecogniser:
+    def __init__(self, skin: GMMSkinModel, cnn: CNNClassifier, crop_m: float = DEFAULT_CROP_M,
+                 confident: float = 0.9, floor: float = 0.5, max_distance: int = 6):
+        self.skin = skin
+        self.cnn = cnn
+        self.crop_m = crop_m
+        self.confident = confident
+        self.floor = floor
+        self.max_distance = max_distance
+
+    def calibrator(self, metres_per_pixel: float) -> HandCalibrator:
+        return HandCalibrator(crop_px=self.crop_m / metres_per_pixel)
+
+    def calibrate(self, rgb: np.ndarray, metres_per_pixel: float) -> CalibratedHand:
+        """One frame to its calibrated hand; raises NoHandError / AmbiguousHandError."""
+        return self.calibrator(metres_per_pixel).transform(rgb, self.skin.predict_mask(rgb))
+
+    def observe(self, demo: Demonstration) -> Observations:
+        mpp = demo.metres_per_pixel
+        calib = self.calibrator(mpp)
+        finder = CubeFinder(demo.colours)
+        n = len(demo)
+        crops = np.zeros((n, 28, 28), np.float32)
+        have = np.zeros(n, bool)
+        centre = np.full((n, 2), np.nan)
+        reasons: list = [None] * n
+        cube_c = {k: np.full((n, 2), np.nan) for k in demo.colours}
+        gaps = {k: np.full(n, np.nan) for k in demo.colours}
+        for i, rgb in enumerate(demo.frames):
+            mask = self.skin.predict_mask(rgb)
+            sightings = finder.find(rgb, mask)
+            try:
+                blob = calib.blob(mask)
+                hand = calib.transform(rgb, mask)
+            except GestureError as exc:
+                reasons[i] = str(exc)
+                blob = None
+            else:
+                crops[i], have[i], centre[i] = hand.grey, True, hand.centre
+            dist = ndimage.distance_transform_edt(~blob) if blob is not None else None
+            for name, s in sightings.items():
+                if s is None:
+                    continue
+                cube_c[name][i] = s.centre
+                if dist is not None:
+                    u, v = int(round(s.centre[0])), int(round(s.centre[1]))
+                    gaps[name][i] = dist[min(max(v, 0), dist.shape[0] - 1), min(max(u, 0), dist.shape[1] - 1)]
+        scores = np.full((n, N_CLASSES), np.nan)
+        if have.any():
+            scores[have] = self.cnn.predict_proba(crops[have])
+        shapes = resolve_transitive(scores, self.confident, self.floor, self.max_distance)
+        return Observations(demo.timestamps.copy(), shapes, scores, centre, reasons, cube_c, gaps, mpp)
+
+    # -- the shipped models --------------------------------------------------------------
+    def save(self, folder: str | os.PathLike, note: str = "") -> Path:
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        self.skin.save(folder / "skin_gmm_v1.npz")
+        self.cnn.save(folder / "cnn_v1.pt")
+        manifest = dict(format="therblig-hand-models", version=1, skin="skin_gmm_v1.npz", cnn="cnn_v1.pt",
+                        crop_m=self.crop_m, confident=self.confident, floor=self.floor,
+                        max_distance=self.max_distance, note=note)
+        from gestures.hand_images.files import atomic_replace
+
+        atomic_replace(folder / "manifest_v1.json", lambda fh: fh.write(json.dumps(manifest, indent=2).encode()))
+        return folder / "manifest_v1.json"
+
+    @classmethod
+    def load(cls, manifest: str | os.PathLike = MANIFEST) -> "HandImageRecogniser":
+        manifest = Path(manifest)
+        try:
+            spec = json.loads(manifest.read_text())
+        except FileNotFoundError:
+            raise ModelFileError(f"{manifest}: no trained hand models; train them with "
+                                 "`therblig bench hand-images --save-models DIR`") from None
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise ModelFileError(f"{manifest}: not valid JSON: {exc}") from None
+        if spec.get("format") != "therblig-hand-models" or spec.get("version") != 1:
+            raise ModelFileError(f"{manifest}: not a therblig-hand-models v1 manifest")
+        skin = GMMSkinModel.load(manifest.parent / spec["skin"])
+        cnn = CNNClassifier.load(manifest.parent / spec["cnn"])
+        return cls(skin, cnn, crop_m=float(spec["crop_m"]), confident=float(spec["confident"]),
+                   floor=float(spec["floor"]), max_distance=int(spec["max_distance"]))
+
+
+def shape_index(name: str) -> int:
+    return HAND_SHAPES.index(name) if name != UNDETERMINED else UNDETERMINED_INDEX

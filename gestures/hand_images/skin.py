@@ -1,0 +1,159 @@
+"""Skin segmentation in YCbCr: the fixed threshold of eq. (1) and the GMM skin model (§3.1.2).
+
+Eq. (1) did not survive the seed's conversion; we read it as the classic fixed YCbCr skin
+box of Chai and Ngan (the one the paper's Fig. 5 shows): a pixel is skin when
+77 <= Cb <= 127 and 133 <= Cr <= 173, whatever its luma Y.
+
+The GMM of eq. (2) models P(x | skin) = sum_k pi_k N(x; mu_k, Sigma_k) over x = (Y, Cb, Cr),
+trained by EM on pixels sampled round the hand's centre in each of 15 workspace cells.  To
+decide skin versus not, we compare it with a second mixture fitted to the rest of the same
+images (desk, cubes, sleeve): skin when log P(x|skin) - log P(x|background) > ``log_ratio``.
+The paper thresholds the skin density alone; the likelihood ratio is the same model with a
+data-driven threshold.  Both densities are tabulated on a 64^3 YCbCr grid, so a 200 x 200
+image is segmented by one table look-up.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+from sklearn.mixture import GaussianMixture
+
+from gestures.errors import ImageFormatError, ModelFileError, NotFittedError
+from gestures.hand_images.files import atomic_save_npz, decode_json, encode_json, load_npz
+
+SKIN_FORMAT = "therblig-skin-gmm"
+SKIN_VERSION = 1
+_LEVELS = 64  # look-up table resolution per channel (4 grey levels a bin)
+
+
+def check_rgb(rgb: np.ndarray) -> np.ndarray:
+    """The image as uint8 (H, W, 3), or an :class:`ImageFormatError` saying what is wrong."""
+    arr = np.asarray(rgb)
+    if arr.ndim != 3 or arr.shape[2] != 3:
+        raise ImageFormatError(f"expected an RGB image of shape (H, W, 3), got shape {arr.shape}")
+    if arr.dtype != np.uint8:
+        raise ImageFormatError(f"expected 8-bit RGB (uint8), got dtype {arr.dtype}")
+    if min(arr.shape[:2]) < 16:
+        raise ImageFormatError(f"image of {arr.shape[1]} x {arr.shape[0]} pixels is too small")
+    return arr
+
+
+def rgb_to_ycbcr(rgb: np.ndarray) -> np.ndarray:
+    """ITU-R BT.601 full-range YCbCr (0..255, float32) of uint8 RGB pixels (..., 3)."""
+    x = np.asarray(rgb, dtype=np.float32)
+    r, g, b = x[..., 0], x[..., 1], x[..., 2]
+    y = 0.299 * r + 0.587 * g + 0.114 * b
+    cb = 128.0 - 0.168736 * r - 0.331264 * g + 0.5 * b
+    cr = 128.0 + 0.5 * r - 0.418688 * g - 0.081312 * b
+    return np.stack([y, cb, cr], axis=-1)
+
+
+class ThresholdSkin:
+    """The fixed YCbCr box of eq. (1) (our reading: Cb in [77, 127], Cr in [133, 173])."""
+
+    def __init__(self, cb_range=(77.0, 127.0), cr_range=(133.0, 173.0)):
+        self.cb_range = cb_range
+        self.cr_range = cr_range
+
+    def predict_mask(self, rgb: np.ndarray) -> np.ndarray:
+        ycc = rgb_to_ycbcr(check_rgb(rgb))
+        cb, cr = ycc[..., 1], ycc[..., 2]
+        return ((cb >= self.cb_range[0]) & (cb <= self.cb_range[1])
+                & (cr >= self.cr_range[0]) & (cr <= self.cr_range[1]))
+
+
+def cell_samples(rgb: np.ndarray, centre_uv, radius_px: float) -> np.ndarray:
+    """The RGB pixels (N, 3) within ``radius_px`` of the hand centre: one cell's skin sample."""
+    rgb = check_rgb(rgb)
+    v, u = np.mgrid[0:rgb.shape[0], 0:rgb.shape[1]]
+    inside = (u - centre_uv[0]) ** 2 + (v - centre_uv[1]) ** 2 <= radius_px ** 2
+    return rgb[inside]
+
+
+class GMMSkinModel:
+    """Skin versus background by two Gaussian mixtures in YCbCr (scikit-learn estimator style)."""
+
+    def __init__(self, n_components: int = 4, n_background_components: int = 8,
+                 log_ratio: float = 0.0, max_samples: int = 20000, random_state: int = 0):
+        self.n_components = n_components
+        self.n_background_components = n_background_components
+        self.log_ratio = log_ratio
+        self.max_samples = max_samples
+        self.random_state = random_state
+
+    def fit(self, skin_rgb: np.ndarray, background_rgb: np.ndarray) -> "GMMSkinModel":
+        """Learn from skin pixels (N, 3) and background pixels (M, 3), both uint8 RGB."""
+        rng = np.random.default_rng(self.random_state)
+        parts = []
+        for name, pix, k in (("skin", skin_rgb, self.n_components),
+                             ("background", background_rgb, self.n_background_components)):
+            pix = np.asarray(pix).reshape(-1, 3)
+            if len(pix) < 10 * k:
+                raise ImageFormatError(f"need at least {10 * k} {name} pixels to fit the GMM, got {len(pix)}")
+            if len(pix) > self.max_samples:
+                pix = pix[rng.choice(len(pix), self.max_samples, replace=False)]
+            gmm = GaussianMixture(n_components=k, covariance_type="full", reg_covar=1.0,
+                                  random_state=self.random_state).fit(rgb_to_ycbcr(pix.astype(np.uint8)))
+            parts.append(gmm)
+        self.skin_gmm_, self.background_gmm_ = parts
+        self._tabulate()
+        return self
+
+    def _tabulate(self) -> None:
+        step = 256 / _LEVELS
+        axis = (np.arange(_LEVELS) + 0.5) * step
+        grid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
+        ratio = self.skin_gmm_.score_samples(grid) - self.background_gmm_.score_samples(grid)
+        self.log_ratio_table_ = ratio.reshape(_LEVELS, _LEVELS, _LEVELS).astype(np.float32)
+
+    def log_likelihood_ratio(self, rgb: np.ndarray) -> np.ndarray:
+        if not hasattr(self, "log_ratio_table_"):
+            raise NotFittedError("the skin model is not trained; call fit() or load()")
+        idx = np.clip((rgb_to_ycbcr(check_rgb(rgb)) * (_LEVELS / 256.0)).astype(np.intp), 0, _LEVELS - 1)
+        return self.log_ratio_table_[idx[..., 0], idx[..., 1], idx[..., 2]]
+
+    def predict_mask(self, rgb: np.ndarray) -> np.ndarray:
+        return self.log_likelihood_ratio(rgb) > self.log_ratio
+
+    # -- persistence (NPZ, no pickle) ------------------------------------------------------
+    def save(self, path: str | os.PathLike) -> None:
+        if not hasattr(self, "skin_gmm_"):
+            raise NotFittedError("the skin model is not trained; nothing to save")
+        arrays = {}
+        for tag, gmm in (("skin", self.skin_gmm_), ("background", self.background_gmm_)):
+            arrays[f"{tag}_weights"] = gmm.weights_
+            arrays[f"{tag}_means"] = gmm.means_
+            arrays[f"{tag}_covariances"] = gmm.covariances_
+        meta = dict(format=SKIN_FORMAT, version=SKIN_VERSION, log_ratio=self.log_ratio,
+                    n_components=self.n_components, n_background_components=self.n_background_components)
+        arrays["metadata_json"] = encode_json(meta)
+        atomic_save_npz(path, arrays)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "GMMSkinModel":
+        arrays = load_npz(path, required=("metadata_json", "skin_weights", "skin_means", "skin_covariances",
+                                          "background_weights", "background_means", "background_covariances"))
+        meta = decode_json(arrays["metadata_json"], path)
+        if meta.get("format") != SKIN_FORMAT or meta.get("version") != SKIN_VERSION:
+            raise ModelFileError(f"{path}: not a {SKIN_FORMAT} v{SKIN_VERSION} file (got {meta.get('format')!r} "
+                                 f"v{meta.get('version')!r})")
+        model = cls(n_components=int(meta["n_components"]),
+                    n_background_components=int(meta["n_background_components"]),
+                    log_ratio=float(meta["log_ratio"]))
+        gmms = []
+        for tag in ("skin", "background"):
+            w, m, c = (arrays[f"{tag}_{k}"] for k in ("weights", "means", "covariances"))
+            if m.ndim != 2 or m.shape[1] != 3 or c.shape != (len(m), 3, 3) or w.shape != (len(m),):
+                raise ModelFileError(f"{path}: {tag} mixture arrays have inconsistent shapes")
+            gmm = GaussianMixture(n_components=len(m), covariance_type="full")
+            gmm.weights_, gmm.means_, gmm.covariances_ = w, m, c
+            try:
+                gmm.precisions_cholesky_ = np.linalg.cholesky(np.linalg.inv(c))
+            except np.linalg.LinAlgError as exc:
+                raise ModelFileError(f"{path}: {tag} covariances are not positive definite") from exc
+            gmms.append(gmm)
+        model.skin_gmm_, model.background_gmm_ = gmms
+        model._tabulate()
+        return model
