@@ -40,6 +40,7 @@ def hand_blob(mask: np.ndarray, min_area_px: int = 150, second_blob_ratio: float
     """The one hand-sized skin blob of a mask (after a small opening), else a clear error."""
     mask = np.asarray(mask, dtype=bool)
     clean = ndimage.binary_opening(mask, structure=np.ones((3, 3), bool))
+    clean = ndimage.binary_closing(clean, structure=np.ones((3, 3), bool), iterations=2)
     labels, n = ndimage.label(clean)
     if n == 0:
         raise NoHandError("no skin pixels in the image")

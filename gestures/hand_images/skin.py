@@ -7,7 +7,8 @@ box of Chai and Ngan (the one the paper's Fig. 5 shows): a pixel is skin when
 The GMM of eq. (2) models P(x | skin) = sum_k pi_k N(x; mu_k, Sigma_k) over x = (Y, Cb, Cr),
 trained by EM on pixels sampled round the hand's centre in each of 15 workspace cells.  To
 decide skin versus not, we compare it with a second mixture fitted to the rest of the same
-images (desk, cubes, sleeve): skin when log P(x|skin) - log P(x|background) > ``log_ratio``.
+images (desk, cubes, sleeve): skin when log P(x|skin) - log P(x|background) > ``log_ratio``,
+by default 2.0 ~ log(0.9 / 0.1), the Bayes decision for a hand covering a tenth of the view.
 The paper thresholds the skin density alone; the likelihood ratio is the same model with a
 data-driven threshold.  Both densities are tabulated on a 64^3 YCbCr grid, so a 200 x 200
 image is segmented by one table look-up.
@@ -18,6 +19,7 @@ from __future__ import annotations
 import os
 
 import numpy as np
+from scipy import ndimage
 from sklearn.mixture import GaussianMixture
 
 from gestures.errors import ImageFormatError, ModelFileError, NotFittedError
@@ -40,6 +42,14 @@ def check_rgb(rgb: np.ndarray) -> np.ndarray:
     return arr
 
 
+def denoise(rgb: np.ndarray, sigma: float = 1.0) -> np.ndarray:
+    """Gaussian smoothing per channel before classifying pixels (sensor noise, esp. in the dark)."""
+    if sigma <= 0:
+        return rgb
+    out = ndimage.gaussian_filter(rgb.astype(np.float32), sigma=(sigma, sigma, 0))
+    return np.clip(np.round(out), 0, 255).astype(np.uint8)
+
+
 def rgb_to_ycbcr(rgb: np.ndarray) -> np.ndarray:
     """ITU-R BT.601 full-range YCbCr (0..255, float32) of uint8 RGB pixels (..., 3)."""
     x = np.asarray(rgb, dtype=np.float32)
@@ -53,12 +63,13 @@ def rgb_to_ycbcr(rgb: np.ndarray) -> np.ndarray:
 class ThresholdSkin:
     """The fixed YCbCr box of eq. (1) (our reading: Cb in [77, 127], Cr in [133, 173])."""
 
-    def __init__(self, cb_range=(77.0, 127.0), cr_range=(133.0, 173.0)):
+    def __init__(self, cb_range=(77.0, 127.0), cr_range=(133.0, 173.0), smoothing: float = 1.0):
         self.cb_range = cb_range
         self.cr_range = cr_range
+        self.smoothing = smoothing
 
     def predict_mask(self, rgb: np.ndarray) -> np.ndarray:
-        ycc = rgb_to_ycbcr(check_rgb(rgb))
+        ycc = rgb_to_ycbcr(denoise(check_rgb(rgb), self.smoothing))
         cb, cr = ycc[..., 1], ycc[..., 2]
         return ((cb >= self.cb_range[0]) & (cb <= self.cb_range[1])
                 & (cr >= self.cr_range[0]) & (cr <= self.cr_range[1]))
@@ -76,7 +87,9 @@ class GMMSkinModel:
     """Skin versus background by two Gaussian mixtures in YCbCr (scikit-learn estimator style)."""
 
     def __init__(self, n_components: int = 4, n_background_components: int = 8,
-                 log_ratio: float = 0.0, max_samples: int = 20000, random_state: int = 0):
+                 log_ratio: float = 2.0, smoothing: float = 1.0, max_samples: int = 20000,
+                 random_state: int = 0):
+        self.smoothing = smoothing
         self.n_components = n_components
         self.n_background_components = n_background_components
         self.log_ratio = log_ratio
@@ -111,7 +124,7 @@ class GMMSkinModel:
     def log_likelihood_ratio(self, rgb: np.ndarray) -> np.ndarray:
         if not hasattr(self, "log_ratio_table_"):
             raise NotFittedError("the skin model is not trained; call fit() or load()")
-        idx = np.clip((rgb_to_ycbcr(check_rgb(rgb)) * (_LEVELS / 256.0)).astype(np.intp), 0, _LEVELS - 1)
+        idx = np.clip((rgb_to_ycbcr(denoise(check_rgb(rgb), self.smoothing)) * (_LEVELS / 256.0)).astype(np.intp), 0, _LEVELS - 1)
         return self.log_ratio_table_[idx[..., 0], idx[..., 1], idx[..., 2]]
 
     def predict_mask(self, rgb: np.ndarray) -> np.ndarray:
@@ -126,7 +139,7 @@ class GMMSkinModel:
             arrays[f"{tag}_weights"] = gmm.weights_
             arrays[f"{tag}_means"] = gmm.means_
             arrays[f"{tag}_covariances"] = gmm.covariances_
-        meta = dict(format=SKIN_FORMAT, version=SKIN_VERSION, log_ratio=self.log_ratio,
+        meta = dict(format=SKIN_FORMAT, version=SKIN_VERSION, log_ratio=self.log_ratio, smoothing=self.smoothing,
                     n_components=self.n_components, n_background_components=self.n_background_components)
         arrays["metadata_json"] = encode_json(meta)
         atomic_save_npz(path, arrays)
@@ -141,7 +154,7 @@ class GMMSkinModel:
                                  f"v{meta.get('version')!r})")
         model = cls(n_components=int(meta["n_components"]),
                     n_background_components=int(meta["n_background_components"]),
-                    log_ratio=float(meta["log_ratio"]))
+                    log_ratio=float(meta["log_ratio"]), smoothing=float(meta.get("smoothing", 1.0)))
         gmms = []
         for tag in ("skin", "background"):
             w, m, c = (arrays[f"{tag}_{k}"] for k in ("weights", "means", "covariances"))

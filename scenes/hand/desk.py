@@ -110,7 +110,11 @@ class Desk:
                                           physicsClientId=self.client)
 
     def render(self, light: str, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-        """One frame: RGB uint8 (H, W, 3) and the segmentation (body id per pixel)."""
+        """One frame: RGB uint8 (H, W, 3) and the segmentation.
+
+        The segmentation holds ``body + ((link + 1) << 24)`` per pixel, -1 for nothing (PyBullet's
+        object-and-link encoding); :func:`body_of` and :func:`link_of` decode it.
+        """
         if light not in D.LIGHTING:
             raise ValueError(f"light must be one of {LIGHTS}, got {light!r}")
         L = D.LIGHTING[light]
@@ -120,10 +124,10 @@ class Desk:
             n, n, view, proj, lightDirection=list(L["direction"]), lightColor=list(L["colour"]),
             lightAmbientCoeff=L["ambient"], lightDiffuseCoeff=L["diffuse"],
             lightSpecularCoeff=L["specular"], shadow=1, renderer=p.ER_TINY_RENDERER,
-            physicsClientId=self.client)
+            flags=p.ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX, physicsClientId=self.client)
         rgb = np.asarray(rgba, dtype=np.float32).reshape(n, n, 4)[:, :, :3]
-        rgb = rgb * (L["exposure"] * _lamp_gain(n, L["lamp_gain"]))[:, :, None]
-        rgb = rgb + rng.normal(0.0, D.PIXEL_NOISE_STD[light], size=rgb.shape)
+        rgb = rgb * _lamp_gain(n, L["lamp_gain"])[:, :, None]
+        rgb = (rgb + rng.normal(0.0, D.PIXEL_NOISE_STD[light], size=rgb.shape)) * L["exposure"]
         return np.clip(np.round(rgb), 0, 255).astype(np.uint8), np.asarray(seg).reshape(n, n)
 
     def close(self) -> None:
@@ -135,6 +139,17 @@ class Desk:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def body_of(seg: np.ndarray) -> np.ndarray:
+    seg = np.asarray(seg)
+    return np.where(seg < 0, -1, seg & ((1 << 24) - 1))
+
+
+def link_of(seg: np.ndarray) -> np.ndarray:
+    """Link index per pixel (-1 for a body's base)."""
+    seg = np.asarray(seg)
+    return np.where(seg < 0, -2, (seg >> 24) - 1)
 
 
 def _lamp_gain(n: int, strength: float) -> np.ndarray:

@@ -29,23 +29,26 @@ HAND_HEIGHT_RANGE = (0.06, 0.14)      # m, palm above the desk in single images
 IMAGE_SIZE = 200                      # pixels, square (§5.2)
 CAMERA_HEIGHT = 0.90                  # m above the desk top
 CAMERA_FOV_DEG = 34.0                 # vertical field of view -> about 0.55 m of desk
-PIXEL_NOISE_STD = {"on": 2.0, "off": 5.0}   # std of additive sensor noise, 8-bit levels
+PIXEL_NOISE_STD = {"on": 2.0, "off": 4.0}   # std of sensor noise before the exposure gain, 8-bit levels
 
 # -- lighting (§5.1: light on / light off with one lamp in the upper-right corner) ----------
 LIGHTING = {
     "on": dict(direction=(0.2, -0.3, 1.0), colour=(1.0, 1.0, 1.0), ambient=0.62, diffuse=0.45,
                specular=0.05, lamp_gain=0.0, exposure=1.0),
     "off": dict(direction=(1.0, 1.0, 0.7), colour=(1.0, 0.86, 0.66), ambient=0.30, diffuse=0.55,
-                specular=0.05, lamp_gain=0.55, exposure=0.85),
+                specular=0.05, lamp_gain=0.50, exposure=1.3),
 }
 # "off": the room light is off; a warm lamp at the image's upper-right corner lights the
 # desk.  Its fall-off across the image is the gain 1 - lamp_gain * (d / d_max), d the pixel's
 # distance from that corner; the renderer's own light is directional, so the fall-off is
-# applied to the rendered image.
+# applied to the rendered image.  ``exposure`` is the camera's gain (its auto-exposure opens
+# up in the dark room), applied after the sensor noise, so the dark image is also noisier.
 
 # -- demonstrations -------------------------------------------------------------------------
 FRAME_RATE = 15.0                     # frames per second of a rendered demonstration
 HAND_SPEED = 0.35                     # m/s, mean speed of transports (minimum-jerk profile)
 SHAPE_CHANGE_S = 0.45                 # s, duration of one shape-to-shape transition
 DWELL_S = 0.35                        # s, the hand rests this long in each key shape
+REACH_YAW_NOISE_DEG = 20.0             # std of the hand's yaw about the shoulder-to-cube line
+POINT_FIRST_PROB = 0.3                # chance that the teacher points at a cube before reaching
 DEMO_LIGHT_SWITCH_PROB = 0.5          # chance that the light is switched during a demo

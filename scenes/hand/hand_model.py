@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
+SLEEVE_LINK = 1   # link index of the shirt cuff (not skin)
 FINGERS = ("thumb", "index", "middle", "ring", "little")
 JOINTS_PER_FINGER = 4
 

@@ -1,0 +1,68 @@
+"""Training the hand-image recogniser on rendered data (used by the benchmark and the CLI).
+
+``train_skin_model`` runs the §3.1.2 sampling session (an open hand over each of the 15
+workspace cells, under both lights) and fits the GMM; ``calibrate_images`` turns rendered
+images into 28 x 28 crops with the trained skin model; ``train_recogniser`` does both and
+fits the CNN.  Nothing here is tuned per test set: the same settings serve every split.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+from gestures.errors import GestureError
+from gestures.hand_images.cnn import CNNClassifier
+from gestures.hand_images.recogniser import DEFAULT_CROP_M, HandImageRecogniser
+from gestures.hand_images.skin import GMMSkinModel, cell_samples, denoise
+from scenes.hand.dataset import Subject, render_dataset, skin_calibration_images
+from scenes.hand.desk import TopCamera
+
+
+def train_skin_model(subjects: list[Subject], seed: int, lights=("on", "off"), smoothing: float = 1.0) -> GMMSkinModel:
+    skin, background = [], []
+    rng = np.random.default_rng(seed)
+    for li, light in enumerate(lights):
+        for rgb, palm, radius, true_mask in skin_calibration_images(subjects, light, seed + li):
+            rgb = denoise(rgb, smoothing)   # the model classifies smoothed pixels; learn from them
+            skin.append(cell_samples(rgb, palm, radius))
+            # background: pixels far from the hand (a wide margin round the sampled disk)
+            v, u = np.mgrid[0:rgb.shape[0], 0:rgb.shape[1]]
+            far = (u - palm[0]) ** 2 + (v - palm[1]) ** 2 > (6 * radius) ** 2
+            pix = rgb[far]
+            background.append(pix[rng.choice(len(pix), min(len(pix), 800), replace=False)])
+    return GMMSkinModel(smoothing=smoothing, random_state=seed).fit(np.concatenate(skin), np.concatenate(background))
+
+
+def calibrate_images(skin, rgbs: np.ndarray, crop_m: float = DEFAULT_CROP_M,
+                     metres_per_pixel: float | None = None):
+    """Crops (N, 28, 28), masks (N, 56, 56) and a flag per image (False: no usable hand)."""
+    from gestures.hand_images.calibration import HandCalibrator
+
+    mpp = metres_per_pixel or TopCamera().metres_per_pixel()
+    calib = HandCalibrator(crop_px=crop_m / mpp)
+    n = len(rgbs)
+    grey = np.zeros((n, 28, 28), np.float32)
+    masks = np.zeros((n, 56, 56), bool)
+    ok = np.zeros(n, bool)
+    for i, rgb in enumerate(rgbs):
+        try:
+            hand = calib.transform(rgb, skin.predict_mask(rgb))
+        except GestureError:
+            continue
+        grey[i], masks[i], ok[i] = hand.grey, hand.mask, True
+    return grey, masks, ok
+
+
+def train_recogniser(subjects: list[Subject], n_per_class: int, seed: int, epochs: int = 30,
+                     verbose: bool = False) -> HandImageRecogniser:
+    log = (lambda m: print(m, file=sys.stderr, flush=True)) if verbose else (lambda m: None)
+    log(f"skin model: sampling 15 cells x {len(subjects)} subjects x 2 lights")
+    skin = train_skin_model(subjects, seed)
+    log(f"rendering {n_per_class} images x 7 shapes x {len(subjects)} subjects")
+    data = render_dataset(subjects, n_per_class, seed + 1)
+    grey, _, ok = calibrate_images(skin, data["rgb"])
+    log(f"training the CNN on {ok.sum()} crops ({(~ok).sum()} images without a usable hand left out)")
+    cnn = CNNClassifier(epochs=epochs, random_state=seed).fit(grey[ok], data["label"][ok])
+    return HandImageRecogniser(skin, cnn)
