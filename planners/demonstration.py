@@ -1,0 +1,426 @@
+"""From a recognised demonstration to a therblig program (seed 004, §5.3, §5.4).
+
+Per frame, the *spatial rules* (our reading of Table 13, whose body is lost) turn the hand
+shape and two spatial properties — is the hand near a cube, does a cube move with the
+hand — into the set of therbligs the frame could show.  The *temporal state machine*
+(Fig. 19) then picks, frame by frame, the candidate consistent with the state so far:
+
+    TE -> TE | G        G -> G | TL | R        TL -> TL | R        R -> R | TE
+
+so a grasp is never followed by a reach ("G cannot jump to TE"), a carry never by a grasp.
+The machine keeps its state while the state is a candidate, switches to the allowed
+successor when it is not (after ``min_run`` agreeing frames, against one-frame noise), and
+holds through undetermined frames.  Runs of equal states become therbligs; each gets its
+cube from the images: the cube that moves with the hand during the carry is the one
+grasped, the cube it comes to rest on is the target of TL and R.
+
+A demonstration that does not add up is refused with a :class:`DemonstrationError` whose
+``problems`` say where (frames, seconds) and why: a run of frames no rule explains, a grasp
+never released, a cube that moved while no carry was seen (an undetermined stretch hid a
+pick), a cube released on the desk instead of on a cube, a final layout that differs from
+the program's.  A wrong program is never returned silently.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gestures.hand_images.classes import HAND_SHAPES
+from gestures.hand_images.recogniser import Observations
+from skills.errors import TherbligError
+
+TE, G, TL, R = "TE", "G", "TL", "R"
+ALLOWED_NEXT = {None: {TE}, TE: {TE, G}, G: {G, TL, R}, TL: {TL, R}, R: {R, TE}}
+PREFERRED_NEXT = {None: TE, TE: G, G: TL, TL: R, R: TE}
+
+# Table 13 (our reading): candidates by hand shape and the spatial situation.
+#   "moving": a cube moves with the hand; "near": a still cube is near the hand;
+#   "unknown": a cube is near but hidden, so whether it moves is not seen; "free": no cube near.
+SPATIAL_RULES: dict[str, dict[str, frozenset]] = {
+    "open":     dict(moving={TE, R}, near={TE, R}, unknown={TE, R}, free={TE}),
+    "reach":    dict(moving={TE}, near={TE}, unknown={TE}, free={TE}),
+    "point":    dict(moving={TE}, near={TE}, unknown={TE}, free={TE}),
+    "pregrasp": dict(moving={TE, G}, near={TE, G}, unknown={TE, G}, free={TE}),
+    "pinch":    dict(moving={TL}, near={G}, unknown={G, TL}, free={G, TL}),
+    "hold":     dict(moving={TL}, near={G, R}, unknown={G, TL, R}, free={TL}),
+    "release":  dict(moving={TL, R}, near={R}, unknown={R}, free={R, TE}),
+}
+SPATIAL_RULES = {k: {s: frozenset(v) for s, v in d.items()} for k, d in SPATIAL_RULES.items()}
+assert set(SPATIAL_RULES) == set(HAND_SHAPES)
+
+
+class DemonstrationError(TherbligError, ValueError):
+    """The demonstration cannot be turned into a program; ``problems`` says where and why."""
+
+    def __init__(self, problems: list[str]):
+        self.problems = list(problems)
+        head = self.problems[0] if self.problems else "inconsistent demonstration"
+        more = f" (+{len(self.problems) - 1} more problem(s))" if len(self.problems) > 1 else ""
+        super().__init__(f"demonstration refused: {head}{more}")
+
+
+@dataclass(frozen=True)
+class RecognisedTherblig:
+    kind: str
+    obj: str | None
+    target: str | None
+    first_frame: int
+    last_frame: int
+
+
+@dataclass
+class DemonstrationReading:
+    """What the planner read from a demonstration, frame by frame and therblig by therblig."""
+
+    states: list                       # (N,) therblig per frame (None before the first)
+    candidates: list                   # (N,) frozenset or None (undetermined frame)
+    situations: list                   # (N,) spatial situation per frame
+    therbligs: list[RecognisedTherblig]
+    observed_order: list[str]          # the stack seen in the last frames, bottom first
+    warnings: list[str] = field(default_factory=list)
+
+
+@dataclass
+class SpatialRules:
+    """Distances (metres) of §5.3's spatial properties, measured in the desk plane."""
+
+    near_m: float = 0.03      # hand pixel within this of a cube's centre: "near"
+    move_m: float = 0.015     # a cube displaced this much over ``window`` frames "moves"
+    window: int = 3
+    place_m: float = 0.03     # a released cube this close to another rests on it
+
+    def situations(self, obs: Observations) -> tuple[list[str], list[str | None]]:
+        """Per frame: the situation key and the cube it concerns (nearest or moving)."""
+        n = len(obs.shapes)
+        mpp = obs.metres_per_pixel
+        names = list(obs.cube_centre)
+        out, which = [], []
+        for t in range(n):
+            moving, nearest, hidden, best_gap = None, None, None, np.inf
+            hand = obs.hand_centre[t]
+            for name in names:
+                c = obs.cube_centre[name]
+                gap = obs.cube_gap_px[name][t] * mpp
+                if np.isnan(c[t]).any():
+                    if not np.isnan(hand).any():
+                        hidden = name      # a cube vanishes only under the hand
+                    continue
+                if gap <= self.near_m and gap < best_gap:
+                    best_gap, nearest = gap, name
+                s = t - self.window
+                if s >= 0 and not np.isnan(c[s]).any() and not np.isnan(obs.hand_centre[s]).any() \
+                        and gap <= self.near_m:
+                    dc = (c[t] - c[s]) * mpp
+                    dh = (hand - obs.hand_centre[s]) * mpp
+                    if np.linalg.norm(dc) >= self.move_m and \
+                            np.linalg.norm(dc - dh) <= 0.5 * np.linalg.norm(dh) + 0.01:
+                        moving = name
+            if moving is not None:
+                out.append("moving"), which.append(moving)
+            elif hidden is not None:
+                out.append("unknown"), which.append(hidden)
+            elif nearest is not None:
+                out.append("near"), which.append(nearest)
+            else:
+                out.append("free"), which.append(None)
+        return out, which
+
+
+class DemonstrationPlanner:
+    """Observations of a demonstration -> therbligs with their cubes, or a refusal."""
+
+    def __init__(self, rules: SpatialRules | None = None, min_run: int = 2, max_unexplained: int = 3,
+                 keep_final_transport: bool = False):
+        self.rules = rules or SpatialRules()
+        self.min_run = min_run
+        self.max_unexplained = max_unexplained
+        self.keep_final_transport = keep_final_transport
+
+    # -- the temporal state machine -------------------------------------------------------
+    def track(self, obs: Observations, situations: list[str]) -> tuple[list, list, list[str]]:
+        n = len(obs.shapes)
+        states: list = [None] * n
+        cands: list = [None] * n
+        problems: list[str] = []
+        state = None
+        pending, pending_count = None, 0
+        bad_start = None
+        for t in range(n):
+            shape = obs.shapes[t]
+            if shape < 0:
+                states[t] = state
+                continue
+            c = SPATIAL_RULES[HAND_SHAPES[shape]][situations[t]]
+            cands[t] = c
+            if state in c:
+                pending, pending_count = None, 0
+                bad_start = None
+            else:
+                options = c & ALLOWED_NEXT[state]
+                if options:
+                    bad_start = None
+                    nxt = PREFERRED_NEXT[state] if PREFERRED_NEXT[state] in options else sorted(options)[0]
+                    pending_count = pending_count + 1 if pending == nxt else 1
+                    pending = nxt
+                    if pending_count >= self.min_run or state is None:
+                        state, pending, pending_count = nxt, None, 0
+                else:
+                    if state is None:
+                        states[t] = None
+                        continue
+                    bad_start = t if bad_start is None else bad_start
+                    if t - bad_start + 1 == self.max_unexplained:
+                        problems.append(
+                            f"frames {bad_start}-{t} ({obs.timestamps[bad_start]:.2f}-{obs.timestamps[t]:.2f} s): "
+                            f"hand shape {HAND_SHAPES[shape]!r} with the hand {situations[t]} allows only "
+                            f"{'/'.join(sorted(c))}, which cannot follow {state} (Fig. 19)")
+            states[t] = state
+        return states, cands, problems
+
+    # -- the whole reading ----------------------------------------------------------------
+    def read(self, obs: Observations) -> DemonstrationReading:
+        situations, which = self.rules.situations(obs)
+        states, cands, problems = self.track(obs, situations)
+        warnings: list[str] = []
+        runs = _runs(states)
+        therbligs: list[RecognisedTherblig] = []
+        held = None
+        for i, (kind, a, b) in enumerate(runs):
+            if kind is None:
+                continue
+            if kind == G:
+                held = self._grasped(obs, runs, i, which)
+                if held is None:
+                    problems.append(f"frames {a}-{b} ({obs.timestamps[a]:.2f} s): a grasp, but of no cube seen")
+            if kind == TE:
+                nxt = runs[i + 1] if i + 1 < len(runs) else None
+                obj = None
+                if nxt and nxt[0] == G:
+                    obj = self._grasped(obs, runs, i + 1, which)
+                elif not self.keep_final_transport:
+                    warnings.append(f"frames {a}-{b}: hand moves empty to no grasp (retreat), left out")
+                    continue
+                therbligs.append(RecognisedTherblig(TE, obj, None, a, b))
+            elif kind == G:
+                therbligs.append(RecognisedTherblig(G, held, None, a, b))
+            elif kind in (TL, R):
+                target = self._target(obs, runs, i, held, problems) if held else None
+                therbligs.append(RecognisedTherblig(kind, held, target, a, b))
+                if kind == R:
+                    held = None
+        # the grammar of a pick and place: TE G TL R, each cube once
+        problems += _grammar_problems(therbligs, obs)
+        problems += self._hidden_moves(obs, states, therbligs)
+        order = self.observed_order(obs)
+        if not problems:
+            problems += _layout_problems(therbligs, order)
+        if problems:
+            raise DemonstrationError(problems)
+        return DemonstrationReading(states, cands, situations, therbligs, order, warnings)
+
+    def _grasped(self, obs: Observations, runs, i: int, which: list) -> str | None:
+        """The cube that moves with the hand after this grasp, else the one nearest it."""
+        a, b = runs[i][1], runs[i][2]
+        after = runs[i + 1] if i + 1 < len(runs) else None
+        if after and after[0] == TL:
+            moved = _displacements(obs, after[1], after[2])
+            if moved:
+                name, d = max(moved.items(), key=lambda kv: kv[1])
+                if d >= self.rules.move_m:
+                    return name
+        votes = [which[t] for t in range(a, b + 1) if which[t] is not None]
+        return max(set(votes), key=votes.count) if votes else None
+
+    def _target(self, obs: Observations, runs, i: int, held: str, problems: list) -> str | None:
+        """The cube under ``held`` once it is released after run ``i``."""
+        j = i
+        while j < len(runs) and runs[j][0] != R:
+            j += 1
+        if j >= len(runs):
+            return None
+        end = runs[j][2]
+        pos = _first_seen(obs, held, end, len(obs.shapes))
+        if pos is None:
+            pos = _last_seen(obs, held, runs[j][1], end + 1)
+        if pos is None:
+            problems.append(f"frame {end}: where {held} was released is not seen")
+            return None
+        best, best_d = None, np.inf
+        for name in obs.cube_centre:
+            if name == held:
+                continue
+            q = _last_seen(obs, name, 0, runs[j][1] + 1)
+            if q is None:
+                continue
+            d = np.linalg.norm(pos - q) * obs.metres_per_pixel
+            if d < best_d:
+                best, best_d = name, d
+        if best is None or best_d > self.rules.place_m:
+            if runs[i][0] == R:
+                problems.append(f"frames {runs[j][1]}-{end} ({obs.timestamps[end]:.2f} s): {held} released "
+                                f"on the desk, not on a cube (nearest cube {best_d:.3f} m away)")
+            return None
+        return best
+
+    def _hidden_moves(self, obs: Observations, states: list, therbligs) -> list[str]:
+        """Cubes that moved while no carry of them was recognised."""
+        problems = []
+        carried = {}
+        for tb in therbligs:
+            if tb.kind in (TL, R):
+                carried.setdefault(tb.obj, []).append((tb.first_frame, tb.last_frame))
+        n = len(obs.shapes)
+        for name, c in obs.cube_centre.items():
+            seen = np.flatnonzero(~np.isnan(c).any(axis=1))
+            for s, e in zip(seen[:-1], seen[1:]):
+                d = np.linalg.norm(c[e] - c[s]) * obs.metres_per_pixel
+                if d < 2 * self.rules.move_m:
+                    continue
+                if any(a - self.rules.window <= e and s <= b + self.rules.window for a, b in carried.get(name, [])):
+                    continue
+                undet = [t for t in range(s, e + 1) if obs.shapes[t] < 0]
+                where = (f"; frames {undet[0]}-{undet[-1]} were undetermined" if undet else "")
+                problems.append(f"{name} moved {d:.2f} m between frames {s} and {e} "
+                                f"({obs.timestamps[s]:.2f}-{obs.timestamps[e]:.2f} s) but no carry of {name} "
+                                f"was recognised there{where}")
+                break
+        return problems
+
+    def observed_order(self, obs: Observations, frames: int = 3) -> list[str]:
+        """The stack at the end of the demonstration, bottom first, from cube positions.
+
+        Cubes that lie within ``place_m`` of each other form a stack; its order is the order in
+        which they came to rest there (a cube placed later lies on top).
+        """
+        names = list(obs.cube_centre)
+        n = len(obs.shapes)
+        final = {k: _last_seen(obs, k, max(0, n - frames * 5), n) for k in names}
+        arrival = {}
+        for k in names:
+            c = obs.cube_centre[k]
+            seen = np.flatnonzero(~np.isnan(c).any(axis=1))
+            if final[k] is None or len(seen) == 0:
+                continue
+            settled = seen[-1]
+            for t in seen[::-1]:
+                if np.linalg.norm(c[t] - final[k]) * obs.metres_per_pixel > self.rules.move_m:
+                    break
+                settled = t
+            arrival[k] = settled
+        groups: list[list[str]] = []
+        for k in sorted(arrival, key=lambda k: arrival[k]):
+            for g in groups:
+                if np.linalg.norm(final[k] - final[g[0]]) * obs.metres_per_pixel <= self.rules.place_m:
+                    g.append(k)
+                    break
+            else:
+                groups.append([k])
+        groups.sort(key=len, reverse=True)
+        return groups[0] if groups else []
+
+
+def _runs(states: list) -> list[tuple]:
+    runs = []
+    for t, s in enumerate(states):
+        if runs and runs[-1][0] == s:
+            runs[-1] = (s, runs[-1][1], t)
+        else:
+            runs.append((s, t, t))
+    return runs
+
+
+def _first_seen(obs, name, a, b):
+    c = obs.cube_centre[name]
+    for t in range(a, b):
+        if not np.isnan(c[t]).any():
+            return c[t]
+    return None
+
+
+def _last_seen(obs, name, a, b):
+    c = obs.cube_centre[name]
+    for t in range(b - 1, a - 1, -1):
+        if not np.isnan(c[t]).any():
+            return c[t]
+    return None
+
+
+def _displacements(obs, a, b) -> dict[str, float]:
+    out = {}
+    for name in obs.cube_centre:
+        p0 = _last_seen(obs, name, 0, a + 1)
+        p1 = _last_seen(obs, name, a, b + 1)
+        if p0 is not None and p1 is not None:
+            out[name] = float(np.linalg.norm(p1 - p0) * obs.metres_per_pixel)
+    return out
+
+
+def _grammar_problems(therbligs: list[RecognisedTherblig], obs) -> list[str]:
+    problems = []
+    kinds = [t.kind for t in therbligs]
+    i = 0
+    while i < len(therbligs):
+        tb = therbligs[i]
+        when = f"frames {tb.first_frame}-{tb.last_frame} ({obs.timestamps[tb.first_frame]:.2f} s)"
+        if tb.kind == TE:
+            i += 1
+            continue
+        if tb.kind == G:
+            rest = kinds[i + 1:i + 3]
+            if rest != [TL, R]:
+                if R not in kinds[i + 1:]:
+                    problems.append(f"{when}: {tb.obj} grasped but never released")
+                else:
+                    problems.append(f"{when}: {tb.obj} grasped and released without being carried")
+            i += 1
+            continue
+        if tb.kind in (TL, R) and (i == 0 or kinds[i - 1] not in (G, TL)):
+            problems.append(f"{when}: {tb.kind} of {tb.obj} without a grasp before it")
+        i += 1
+    if therbligs and not any(t.kind == G for t in therbligs):
+        problems.append("no grasp was recognised in the whole demonstration")
+    if not therbligs:
+        problems.append("no therbligs were recognised (no hand seen?)")
+    return problems
+
+
+def _layout_problems(therbligs: list[RecognisedTherblig], observed: list[str]) -> list[str]:
+    placed = [(t.obj, t.target) for t in therbligs if t.kind == R]
+    if not placed:
+        return []
+    stack = [placed[0][1]]
+    for obj, target in placed:
+        if target != stack[-1]:
+            return [f"{obj} placed on {target}, but the top of the stack then is {stack[-1]}: "
+                    "not one stack"]
+        stack.append(obj)
+    if observed and stack != observed:
+        return [f"the recognised places build {stack} but the last frames show the stack {observed}"]
+    return []
+
+
+def demonstrated_order(reading: DemonstrationReading) -> list[str]:
+    """The stack (bottom first) the recognised therbligs build."""
+    placed = [(t.obj, t.target) for t in reading.therbligs if t.kind == R]
+    return [placed[0][1]] + [o for o, _ in placed] if placed else []
+
+
+def to_program(reading: DemonstrationReading) -> list:
+    """The recognised therbligs as the foundation's :class:`planners.therbligs.Therblig` list,
+    validated against the program grammar (which the compiler then extends with SH and SHP)."""
+    from planners.therbligs import Therblig, TherbligKind, validate
+
+    seq = [Therblig(TherbligKind(t.kind), t.obj, t.target) for t in reading.therbligs]
+    return validate(seq)
+
+
+def program_from_demonstration(demo, recogniser, planner: DemonstrationPlanner | None = None):
+    """Recognise a :class:`gestures.hand_images.demo_file.Demonstration` and read its program.
+
+    Returns ``(program, reading, observations)``; raises :class:`DemonstrationError`.
+    """
+    obs = recogniser.observe(demo)
+    reading = (planner or DemonstrationPlanner()).read(obs)
+    return to_program(reading), reading, obs

@@ -1,0 +1,82 @@
+"""The CNN of §3.2.1: its layer sizes, that it learns, and its safe weights file."""
+
+import numpy as np
+import pytest
+import torch
+
+from gestures.errors import ImageFormatError, ModelFileError, NotFittedError
+from gestures.hand_images.cnn import CNNClassifier, HandShapeNet
+
+
+def test_layers_have_the_sizes_of_fig_9():
+    net = HandShapeNet()
+    x = torch.zeros(2, 1, 28, 28)
+    c2 = net.features[0](x)
+    s3 = net.features[2](net.features[1](c2))
+    c4 = net.features[3](s3)
+    s5 = net.features[5](net.features[4](c4))
+    assert tuple(c2.shape[1:]) == (6, 24, 24)
+    assert tuple(s3.shape[1:]) == (6, 12, 12)
+    assert tuple(c4.shape[1:]) == (12, 8, 8)
+    assert tuple(s5.shape[1:]) == (12, 4, 4)
+    assert net.classifier[1].in_features == 192 and net.classifier[1].out_features == 192
+    assert net(x).shape == (2, 7)
+
+
+def bars(n, rng):
+    """Seven classes of synthetic crops: a bar at one of seven angles, with noise."""
+    X = np.zeros((n, 28, 28), np.float32)
+    y = rng.integers(0, 7, n)
+    v, u = np.mgrid[0:28, 0:28] - 13.5
+    for i, k in enumerate(y):
+        a = np.pi * k / 7 + rng.normal(0, 0.05)
+        d = np.abs(-np.sin(a) * u + np.cos(a) * v)
+        X[i] = (d < 2.5) * 0.8 + rng.normal(0, 0.05, (28, 28))
+    return X.clip(0, 1), y
+
+
+def test_the_cnn_learns_a_seven_class_problem_and_generalises_to_new_samples():
+    rng = np.random.default_rng(0)
+    X, y = bars(700, rng)
+    Xt, yt = bars(200, rng)
+    cnn = CNNClassifier(epochs=8, random_state=0).fit(X, y)
+    assert (cnn.predict(Xt) == yt).mean() > 0.9
+    p = cnn.predict_proba(Xt[:5])
+    assert p.shape == (5, 7) and np.allclose(p.sum(axis=1), 1, atol=1e-5)
+
+
+def test_weights_round_trip_as_a_state_dict_loaded_weights_only(tmp_path):
+    rng = np.random.default_rng(1)
+    X, y = bars(70, rng)
+    cnn = CNNClassifier(epochs=1).fit(X, y)
+    path = tmp_path / "cnn.pt"
+    cnn.save(path)
+    blob = torch.load(path, weights_only=True)     # must not need pickle of arbitrary objects
+    assert set(blob["state_dict"]) >= {"features.0.weight", "classifier.3.bias"}
+    again = CNNClassifier.load(path)
+    assert np.allclose(again.predict_proba(X), cnn.predict_proba(X))
+
+
+def test_broken_weight_files_are_refused(tmp_path):
+    rng = np.random.default_rng(2)
+    X, y = bars(30, rng)
+    path = tmp_path / "cnn.pt"
+    CNNClassifier(epochs=1).fit(X, y).save(path)
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 3])
+    with pytest.raises(ModelFileError):
+        CNNClassifier.load(path)
+    torch.save({"format": "something-else"}, tmp_path / "other.pt")
+    with pytest.raises(ModelFileError, match="not a therblig-hand-cnn"):
+        CNNClassifier.load(tmp_path / "other.pt")
+    with pytest.raises(ModelFileError, match="no such file"):
+        CNNClassifier.load(tmp_path / "missing.pt")
+
+
+def test_wrong_inputs_get_clear_errors():
+    with pytest.raises(NotFittedError):
+        CNNClassifier().predict(np.zeros((1, 28, 28)))
+    with pytest.raises(ImageFormatError, match="28, 28"):
+        CNNClassifier(epochs=1).fit(np.zeros((3, 32, 32)), [0, 1, 2])
+    with pytest.raises(ImageFormatError, match="labels"):
+        CNNClassifier(epochs=1).fit(np.zeros((2, 28, 28)), [0, 9])

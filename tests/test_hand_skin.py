@@ -1,0 +1,88 @@
+"""Skin segmentation: eq. (1)'s fixed YCbCr box and the GMM skin model, saved safely."""
+
+import numpy as np
+import pytest
+
+from gestures.errors import ImageFormatError, ModelFileError, NotFittedError
+from gestures.hand_images.skin import GMMSkinModel, ThresholdSkin, cell_samples, rgb_to_ycbcr
+
+SKIN = np.array([224, 172, 140])
+DARK_SKIN = np.array([110, 70, 50])
+DESK = np.array([200, 200, 196])
+RED_CUBE = np.array([200, 25, 25])
+
+
+def image_of(colour, n=32):
+    return np.tile(np.asarray(colour, np.uint8), (n, n, 1))
+
+
+def noisy(colour, n, rng, std=6.0):
+    return np.clip(np.asarray(colour) + rng.normal(0, std, (n, 3)), 0, 255).astype(np.uint8)
+
+
+def test_ycbcr_of_grey_is_neutral_and_of_red_has_high_cr():
+    ycc = rgb_to_ycbcr(np.array([[[128, 128, 128], [255, 0, 0]]], np.uint8))[0]
+    assert ycc[0] == pytest.approx([128, 128, 128], abs=0.5)
+    assert ycc[1, 2] > 200
+
+
+def test_threshold_accepts_light_skin_and_rejects_desk_and_red_cube():
+    thr = ThresholdSkin()
+    assert thr.predict_mask(image_of(SKIN)).all()
+    assert not thr.predict_mask(image_of(DESK)).any()
+    assert not thr.predict_mask(image_of(RED_CUBE)).any()
+
+
+def test_gmm_learns_skin_against_the_background_it_was_shown():
+    rng = np.random.default_rng(0)
+    skin = np.concatenate([noisy(SKIN, 400, rng), noisy(DARK_SKIN, 400, rng)])
+    background = np.concatenate([noisy(DESK, 400, rng), noisy(RED_CUBE, 400, rng), noisy([60, 60, 60], 400, rng)])
+    model = GMMSkinModel(n_components=2, n_background_components=3, smoothing=0).fit(skin, background)
+    assert model.predict_mask(image_of(SKIN)).mean() > 0.99
+    assert model.predict_mask(image_of(DARK_SKIN)).mean() > 0.99
+    assert model.predict_mask(image_of(DESK)).mean() < 0.01
+    assert model.predict_mask(image_of(RED_CUBE)).mean() < 0.01
+
+
+def test_gmm_round_trips_through_its_npz_file(tmp_path):
+    rng = np.random.default_rng(1)
+    model = GMMSkinModel(n_components=2, n_background_components=2).fit(
+        noisy(SKIN, 300, rng), noisy(DESK, 300, rng))
+    path = tmp_path / "skin.npz"
+    model.save(path)
+    again = GMMSkinModel.load(path)
+    img = np.clip(rng.normal(150, 50, (40, 40, 3)), 0, 255).astype(np.uint8)
+    assert np.array_equal(model.predict_mask(img), again.predict_mask(img))
+    assert not list(tmp_path.glob(".tmp-*"))  # no temp file left behind
+
+
+def test_truncated_or_foreign_skin_file_is_refused(tmp_path):
+    rng = np.random.default_rng(2)
+    path = tmp_path / "skin.npz"
+    GMMSkinModel(n_components=1, n_background_components=1).fit(noisy(SKIN, 50, rng), noisy(DESK, 50, rng)).save(path)
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    with pytest.raises(ModelFileError, match="truncated or corrupt"):
+        GMMSkinModel.load(path)
+    np.savez(tmp_path / "other.npz", x=np.zeros(3))
+    with pytest.raises(ModelFileError, match="missing arrays"):
+        GMMSkinModel.load(tmp_path / "other.npz")
+
+
+def test_bad_images_get_clear_errors():
+    model = ThresholdSkin()
+    with pytest.raises(ImageFormatError, match=r"\(H, W, 3\)"):
+        model.predict_mask(np.zeros((32, 32), np.uint8))
+    with pytest.raises(ImageFormatError, match="uint8"):
+        model.predict_mask(np.zeros((32, 32, 3), np.float32))
+    with pytest.raises(ImageFormatError, match=r"\(H, W, 3\)"):
+        model.predict_mask(np.zeros((32, 32, 4), np.uint8))
+    with pytest.raises(NotFittedError):
+        GMMSkinModel().predict_mask(image_of(SKIN))
+
+
+def test_cell_samples_take_the_disk_round_the_hand_centre():
+    img = image_of(DESK, 40)
+    img[15:25, 15:25] = SKIN
+    pix = cell_samples(img, (20, 20), 4)
+    assert len(pix) > 40 and (pix == SKIN).all()
