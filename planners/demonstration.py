@@ -106,6 +106,10 @@ class SpatialRules:
                 if np.isnan(c[t]).any():
                     if not np.isnan(hand).any():
                         hidden = name      # a cube vanishes only under the hand
+                        s = t - self.window
+                        if s >= 0 and not np.isnan(obs.hand_centre[s]).any() and \
+                                np.linalg.norm(hand - obs.hand_centre[s]) * mpp >= self.move_m:
+                            moving = name  # hidden under a moving hand: it moves with the hand
                     continue
                 if gap <= self.near_m and gap < best_gap:
                     best_gap, nearest = gap, name
@@ -187,6 +191,7 @@ class DemonstrationPlanner:
         runs = _runs(states)
         therbligs: list[RecognisedTherblig] = []
         held = None
+        covered_by: dict[str, str] = {}   # cube -> the cube placed on it
         for i, (kind, a, b) in enumerate(runs):
             if kind is None:
                 continue
@@ -207,8 +212,12 @@ class DemonstrationPlanner:
                 therbligs.append(RecognisedTherblig(G, held, None, a, b))
             elif kind in (TL, R):
                 target = self._target(obs, runs, i, held, problems) if held else None
+                while target in covered_by and covered_by[target] != held:
+                    target = covered_by[target]   # cubes seen at one place form a stack: its top
                 therbligs.append(RecognisedTherblig(kind, held, target, a, b))
                 if kind == R:
+                    if target is not None:
+                        covered_by[target] = held
                     held = None
         # the grammar of a pick and place: TE G TL R, each cube once
         problems += _grammar_problems(therbligs, obs)
@@ -271,20 +280,24 @@ class DemonstrationPlanner:
         for tb in therbligs:
             if tb.kind in (TL, R):
                 carried.setdefault(tb.obj, []).append((tb.first_frame, tb.last_frame))
-        n = len(obs.shapes)
         for name, c in obs.cube_centre.items():
-            seen = np.flatnonzero(~np.isnan(c).any(axis=1))
-            for s, e in zip(seen[:-1], seen[1:]):
-                d = np.linalg.norm(c[e] - c[s]) * obs.metres_per_pixel
+            windows = carried.get(name, [])
+            anchor = None
+            for t in np.flatnonzero(~np.isnan(c).any(axis=1)):
+                if any(a - self.rules.window <= t <= b + self.rules.window for a, b in windows):
+                    anchor = None
+                    continue
+                if anchor is None:
+                    anchor = t
+                    continue
+                d = np.linalg.norm(c[t] - c[anchor]) * obs.metres_per_pixel
                 if d < 2 * self.rules.move_m:
                     continue
-                if any(a - self.rules.window <= e and s <= b + self.rules.window for a, b in carried.get(name, [])):
-                    continue
-                undet = [t for t in range(s, e + 1) if obs.shapes[t] < 0]
+                undet = [k for k in range(anchor, t + 1) if obs.shapes[k] < 0]
                 where = (f"; frames {undet[0]}-{undet[-1]} were undetermined" if undet else "")
-                problems.append(f"{name} moved {d:.2f} m between frames {s} and {e} "
-                                f"({obs.timestamps[s]:.2f}-{obs.timestamps[e]:.2f} s) but no carry of {name} "
-                                f"was recognised there{where}")
+                problems.append(f"{name} moved {d:.2f} m between frames {anchor} and {t} "
+                                f"({obs.timestamps[anchor]:.2f}-{obs.timestamps[t]:.2f} s) but no carry of "
+                                f"{name} was recognised there{where}")
                 break
         return problems
 

@@ -1,0 +1,165 @@
+"""Spatial and temporal rules (§5.3): recognised frames -> therbligs with cubes, or a refusal."""
+
+import numpy as np
+import pytest
+
+from gestures.hand_images.classes import HAND_SHAPES
+from gestures.hand_images.recogniser import Observations
+from planners.demonstration import (SPATIAL_RULES, DemonstrationError, DemonstrationPlanner,
+                                    demonstrated_order, to_program)
+
+MPP = 0.0025     # metres per pixel
+HAND_RADIUS = 12  # pixels from the hand centre to its fingertips, in this toy world
+
+
+class ToyDemo:
+    """Frames of a 2-D toy world: a hand (centre, shape) and cubes seen from above."""
+
+    def __init__(self, cubes):
+        self.cubes = {k: np.array(v, float) for k, v in cubes.items()}
+        self.rows = []
+
+    def frames(self, shape, hand_from, hand_to, n, carry=None, hide=(), undetermined=False):
+        for i in range(n):
+            s = (i + 1) / n
+            hand = (1 - s) * np.asarray(hand_from, float) + s * np.asarray(hand_to, float)
+            if carry:
+                self.cubes[carry] = hand + [0, -HAND_RADIUS]
+            self.rows.append((shape, hand.copy(), {k: v.copy() for k, v in self.cubes.items()},
+                              set(hide), undetermined))
+        return self
+
+    def observations(self):
+        n = len(self.rows)
+        names = list(self.cubes)
+        shapes = np.array([-1 if u else HAND_SHAPES.index(s) for s, _, _, _, u in self.rows])
+        hand = np.array([h for _, h, _, _, _ in self.rows])
+        centre = {k: np.full((n, 2), np.nan) for k in names}
+        gap = {k: np.full(n, np.nan) for k in names}
+        for t, (_, h, cubes, hidden, _) in enumerate(self.rows):
+            for k in names:
+                if k in hidden:
+                    continue
+                centre[k][t] = cubes[k]
+                gap[k][t] = max(0.0, np.linalg.norm(cubes[k] - h) - HAND_RADIUS)
+        scores = np.full((n, 7), np.nan)
+        return Observations(np.arange(n) / 15.0, shapes, scores, hand, [None] * n, centre, gap, MPP)
+
+
+def pick_and_place(demo, cube, onto, start, stack_offset=(0, 0), hide_during_carry=False,
+                   skip_release=False, undetermined_pick=False):
+    """TE to ``cube``, G, TL to ``onto``, R, retreat: the toy version of the demonstrator."""
+    c = demo.cubes[cube]
+    above = c + [0, HAND_RADIUS]
+    target = demo.cubes[onto] + np.asarray(stack_offset) + [0, HAND_RADIUS]
+    demo.frames("open", start, start, 3)
+    demo.frames("reach", start, above, 8)
+    demo.frames("pregrasp", above, above, 4)
+    if undetermined_pick:
+        demo.frames("hold", above, target, 14, carry=cube, undetermined=True)
+        demo.cubes[cube] = demo.cubes[onto].copy()
+    else:
+        demo.frames("pinch", above, above, 5)
+        demo.frames("hold", above, target, 14, carry=cube, hide=(cube,) if hide_during_carry else ())
+        if skip_release:
+            return demo
+        demo.cubes[cube] = demo.cubes[onto].copy()   # it now sits on top, seen at the same place
+    demo.frames("release", target, target, 4)
+    demo.frames("open", target, target + [0, -40], 6)
+    return demo
+
+
+def toy_cubes():
+    return {"blue": (60, 60), "green": (140, 70), "red": (100, 140)}
+
+
+def test_table_13_covers_every_shape_and_situation():
+    for shape, rules in SPATIAL_RULES.items():
+        assert set(rules) == {"moving", "near", "unknown", "free"}, shape
+        assert all(rules.values()), shape
+
+
+def test_one_pick_and_place_becomes_te_g_tl_r_with_its_cubes():
+    demo = pick_and_place(ToyDemo(toy_cubes()), "green", "blue", start=(100, 190))
+    reading = DemonstrationPlanner().read(demo.observations())
+    got = [(t.kind, t.obj, t.target) for t in reading.therbligs]
+    assert got == [("TE", "green", None), ("G", "green", None), ("TL", "green", "blue"), ("R", "green", "blue")]
+    assert demonstrated_order(reading) == ["blue", "green"]
+    assert reading.observed_order == ["blue", "green"]
+
+
+def test_two_picks_build_the_demonstrated_stack_and_a_valid_program():
+    demo = ToyDemo(toy_cubes())
+    pick_and_place(demo, "red", "green", start=(100, 190))
+    pick_and_place(demo, "blue", "red", start=(120, 150))
+    reading = DemonstrationPlanner().read(demo.observations())
+    assert demonstrated_order(reading) == ["green", "red", "blue"]
+    program = [str(t) for t in to_program(reading)]
+    assert program == ["TE red", "G red", "TL red->green", "R red on green",
+                       "TE blue", "G blue", "TL blue->red", "R blue on red"]
+
+
+def test_an_open_hand_after_a_grasp_is_read_as_release_not_transport_empty():
+    # Fig. 19: from G the candidates TE/R of an open hand near the cube resolve to R
+    demo = ToyDemo(toy_cubes())
+    demo.frames("reach", (60, 190), (60, 72), 6)
+    demo.frames("pinch", (60, 72), (60, 72), 4)
+    demo.frames("open", (60, 72), (60, 72), 4)
+    planner = DemonstrationPlanner()
+    obs = demo.observations()
+    states, _, _ = planner.track(obs, planner.rules.situations(obs)[0])
+    assert states[-1] == "R" and "TE" not in states[10:]
+
+
+def test_a_carry_hidden_by_the_hand_is_still_one_carry():
+    demo = pick_and_place(ToyDemo(toy_cubes()), "green", "blue", start=(100, 190), hide_during_carry=True)
+    reading = DemonstrationPlanner().read(demo.observations())
+    assert [t.kind for t in reading.therbligs] == ["TE", "G", "TL", "R"]
+    assert reading.therbligs[2].target == "blue"
+
+
+def test_a_grasp_never_released_is_refused_with_where():
+    demo = pick_and_place(ToyDemo(toy_cubes()), "green", "blue", start=(100, 190), skip_release=True)
+    with pytest.raises(DemonstrationError) as err:
+        DemonstrationPlanner().read(demo.observations())
+    text = " ".join(err.value.problems)
+    assert "green grasped but never released" in text
+    assert "frames" in text
+
+
+def test_an_undetermined_stretch_that_hides_a_pick_is_refused():
+    demo = pick_and_place(ToyDemo(toy_cubes()), "green", "blue", start=(100, 190), undetermined_pick=True)
+    with pytest.raises(DemonstrationError) as err:
+        DemonstrationPlanner().read(demo.observations())
+    text = " ".join(err.value.problems)
+    assert "green moved" in text and "undetermined" in text
+
+
+def test_a_cube_released_on_the_desk_is_refused():
+    demo = ToyDemo(toy_cubes())
+    c = demo.cubes["green"] + [0, HAND_RADIUS]
+    demo.frames("reach", (100, 190), c, 8)
+    demo.frames("pinch", c, c, 5)
+    demo.frames("hold", c, (100, 30), 12, carry="green")
+    demo.frames("release", (100, 30), (100, 30), 4)
+    demo.frames("open", (100, 30), (100, 10), 5)
+    with pytest.raises(DemonstrationError, match="released on the desk"):
+        DemonstrationPlanner().read(demo.observations())
+
+
+def test_frames_no_rule_explains_are_refused_with_the_rule_they_break():
+    demo = ToyDemo(toy_cubes())
+    c = demo.cubes["green"] + [0, HAND_RADIUS]
+    demo.frames("reach", (100, 190), c, 8)
+    demo.frames("pinch", c, c, 5)
+    demo.frames("hold", c, (100, 60), 6, carry="green")
+    demo.frames("point", (100, 60), (100, 60), 5)   # pointing while carrying: no therblig fits
+    with pytest.raises(DemonstrationError, match="cannot follow TL"):
+        DemonstrationPlanner().read(demo.observations())
+
+
+def test_a_demonstration_without_a_hand_is_refused():
+    demo = ToyDemo(toy_cubes())
+    demo.frames("open", (0, 0), (0, 0), 5, undetermined=True)
+    with pytest.raises(DemonstrationError, match="no therbligs"):
+        DemonstrationPlanner().read(demo.observations())
