@@ -1,0 +1,124 @@
+"""Finding coloured cubes in RGB-D images.
+
+The search skills (SH with the camera above the workspace, SHP with the eye-in-hand camera)
+share one detector: segment the pixels of a colour by chroma, keep the largest blob,
+back-project it with the depth image, and fit the cube's top face.  Only camera data is used;
+ground truth from the simulator never enters here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+
+from .errors import PerceptionError
+from .robot import RGBDImage
+
+CUBE_SIZE = 0.05  # m, edge of the cubes of the stacking task (seed 004 §5.4)
+
+# Which RGB channel dominates each colour.  Detection is by chroma, not by absolute values, so
+# shading and the renderer's lighting change brightness without changing the class.
+COLOUR_CHANNELS: dict[str, int] = {"red": 0, "green": 1, "blue": 2}
+
+MIN_SATURATION = 0.55  # (max - min) / max of a pixel's RGB
+MIN_VALUE = 0.12  # max channel in [0, 1]; darker pixels are shadows
+MIN_DOMINANCE = 0.25  # dominant channel minus the next one, in [0, 1]
+MIN_PIXELS = 12  # a smaller blob is noise, not a cube
+TOP_FACE_BAND = 0.012  # m; points within this of the highest point belong to the top face
+
+
+@dataclass(frozen=True)
+class CubeEstimate:
+    """Where a cube is believed to be: centre in the world frame, yaw about z, and from where."""
+
+    colour: str
+    position: np.ndarray
+    yaw: float = 0.0
+    source: str = "top"
+    time: float = 0.0
+    pixels: int = field(default=0, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "position", np.asarray(self.position, dtype=float).reshape(3))
+
+
+def colour_mask(rgb: np.ndarray, colour: str) -> np.ndarray:
+    """Boolean mask of the pixels whose chroma says ``colour``."""
+    if colour not in COLOUR_CHANNELS:
+        raise PerceptionError(f"unknown colour {colour!r}; known colours: {', '.join(COLOUR_CHANNELS)}")
+    img = np.asarray(rgb)
+    if img.ndim != 3 or img.shape[2] < 3:
+        raise PerceptionError(f"expected an (H, W, 3) RGB image, got shape {img.shape}")
+    img = img[..., :3].astype(np.float32) / 255.0
+    vmax = img.max(axis=2)
+    vmin = img.min(axis=2)
+    saturation = (vmax - vmin) / np.maximum(vmax, 1e-6)
+    channel = COLOUR_CHANNELS[colour]
+    others = np.delete(img, channel, axis=2).max(axis=2)
+    return (
+        (img[..., channel] >= vmax)
+        & (saturation >= MIN_SATURATION)
+        & (vmax >= MIN_VALUE)
+        & (img[..., channel] - others >= MIN_DOMINANCE)
+    )
+
+
+def _largest_blob(mask: np.ndarray) -> np.ndarray:
+    labels, n = ndimage.label(mask)
+    if n == 0:
+        return mask
+    sizes = ndimage.sum(mask, labels, index=np.arange(1, n + 1))
+    return labels == (1 + int(np.argmax(sizes)))
+
+
+def square_yaw(points_xy: np.ndarray) -> float:
+    """Yaw in [-π/4, π/4) of a square from points on its face: the rotation of least bounding box."""
+    pts = np.asarray(points_xy, dtype=float)
+    pts = pts - pts.mean(axis=0)
+    angles = np.deg2rad(np.arange(-45.0, 45.0, 0.5))
+    c, s = np.cos(angles), np.sin(angles)
+    # Rotate the points by -angle and measure the axis-aligned box of each rotation.
+    xr = pts[:, 0:1] * c + pts[:, 1:2] * s
+    yr = -pts[:, 0:1] * s + pts[:, 1:2] * c
+    area = (xr.max(0) - xr.min(0)) * (yr.max(0) - yr.min(0))
+    best = int(np.argmin(area))
+    # Refine with a parabola through the neighbours of the best sample.
+    if 0 < best < len(angles) - 1:
+        a0, a1, a2 = area[best - 1], area[best], area[best + 1]
+        denom = a0 - 2 * a1 + a2
+        if denom > 1e-12:
+            return float(angles[best] + 0.5 * (a0 - a2) / denom * (angles[1] - angles[0]))
+    return float(angles[best])
+
+
+def locate_cube(image: RGBDImage, colour: str, cube_size: float = CUBE_SIZE,
+                source: str = "top") -> CubeEstimate:
+    """Estimate the centre and yaw of the ``colour`` cube seen in ``image``.
+
+    Raises :class:`PerceptionError` when the cube is not visible.
+    """
+    mask = colour_mask(image.rgb, colour)
+    valid = np.isfinite(image.depth) & (image.depth > 0)
+    blob = _largest_blob(mask & valid)
+    n = int(blob.sum())
+    if n < MIN_PIXELS:
+        raise PerceptionError(f"{colour} cube not visible to the {source} camera ({n} pixels)")
+    v, u = np.nonzero(blob)
+    points = image.backproject(u, v, image.depth[v, u])
+    top = points[points[:, 2] >= points[:, 2].max() - TOP_FACE_BAND]
+    if len(top) < 4:
+        top = points
+    centre_xy = 0.5 * (top[:, :2].min(0) + top[:, :2].max(0)) if len(top) < 8 else None
+    yaw = square_yaw(top[:, :2])
+    if centre_xy is None:
+        # Centre of the face's bounding box in the cube's own frame (robust to partial edges).
+        c, s = np.cos(yaw), np.sin(yaw)
+        rot = np.array([[c, s], [-s, c]])
+        local = top[:, :2] @ rot.T
+        centre_local = 0.5 * (local.min(0) + local.max(0))
+        centre_xy = centre_local @ rot
+    top_z = float(np.median(top[:, 2]))
+    position = np.array([centre_xy[0], centre_xy[1], top_z - cube_size / 2.0])
+    return CubeEstimate(colour, position, yaw, source, image.timestamp, n)
