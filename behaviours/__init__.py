@@ -1,0 +1,11 @@
+"""py_trees behaviours and conditions that wrap the skills of :mod:`skills`.
+
+* :mod:`behaviours.skill_behaviour` — the life of a skill inside a tree (start, step, cancel),
+  and ``Sleep`` on the robot's clock;
+* :mod:`behaviours.pick_place` — SH, SHP, TE, G, TL and R with typed ports;
+* :mod:`behaviours.conditions` — ``Holding(cube)`` and ``On(a, b)``.
+
+Blackboard: ``/cubes/<colour>`` holds the latest :class:`skills.perception.CubeEstimate` of a
+cube, ``/held`` the colour of the cube in the hand (``None`` when empty).  The arm is given at
+set-up time: ``py_trees.trees.BehaviourTree(root).setup(arm=arm)``.
+"""

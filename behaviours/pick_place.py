@@ -1,0 +1,139 @@
+"""The behaviours of the six basic skills (seed 004 §4.1): SH, SHP, TE, G, TL and R.
+
+Each wraps the skill of the same name in ``skills.pick_place`` (see
+:class:`behaviours.skill_behaviour.SkillBehaviour` for the life of a skill behaviour).
+Ports say where each one reads and writes, so a program exported to BehaviorTree.CPP XML
+shows its data flow::
+
+    <Search colour="red" estimate="{cubes/red}"/>                               SH  writes the estimate
+    <TransportEmpty estimate="{cubes/red}"/>                                     TE  reads it
+    <SearchPrecisely colour="red" estimate="{cubes/red}" refined="{cubes/red}"/> SHP refines it in place
+    <Grasp colour="red" estimate="{cubes/red}"/>                                 G   sets /held = red
+    <TransportLoaded colour="red" onto="{cubes/blue}"/>                          TL  'dropped' clears /held
+    <Release colour="red" onto="{cubes/blue}"/>                                  R   clears /held
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+from py_trees.common import Access
+from py_trees.ports import NoDataAvailable, PortInformation
+
+from skills.base import Skill
+from skills.perception import CubeEstimate
+
+from .skill_behaviour import SkillBehaviour
+
+__all__ = ["Search", "SearchPrecisely", "TransportEmpty", "Grasp", "TransportLoaded", "Release", "SKILL_BEHAVIOURS"]
+
+_COLOUR = PortInformation(data_type=str, description="colour of the cube this therblig acts on")
+
+
+def _estimate(what: str) -> PortInformation:
+    return PortInformation(data_type=CubeEstimate, description=what)
+
+
+class Search(SkillBehaviour):
+    """SH: find ``colour`` with the camera above the workspace and write its estimate.
+
+    The previous estimate on the same key (if any) is passed to the skill as its prior, used when
+    the arm hides the cube from the camera.
+    """
+
+    skill_name, therblig = "Search", "SH"
+    INPUT_PORTS = {"colour": _COLOUR}
+    OUTPUT_PORTS = {"estimate": _estimate("where the top camera sees the cube (written on success)")}
+
+    def make_skill(self, build: Callable[..., Skill]) -> Skill:
+        prior = None
+        try:
+            prior = self.get_last_output("estimate")
+        except (NoDataAvailable, KeyError, AttributeError):
+            prior = None
+        return build(self.arm, self.read_input("colour"), prior)
+
+    def on_success(self, value: Any) -> None:
+        self._set_output("estimate", value)
+
+
+class SearchPrecisely(SkillBehaviour):
+    """SHP: look at ``colour`` with the wrist camera near ``estimate``; write the refined estimate."""
+
+    skill_name, therblig = "SearchPrecisely", "SHP"
+    INPUT_PORTS = {"colour": _COLOUR, "estimate": _estimate("where the cube is believed to be")}
+    OUTPUT_PORTS = {"refined": _estimate("where the wrist camera sees the cube (written on success)")}
+
+    def make_skill(self, build: Callable[..., Skill]) -> Skill:
+        return build(self.arm, self.read_input("colour"), self.read_input("estimate"))
+
+    def on_success(self, value: Any) -> None:
+        self._set_output("refined", value)
+
+
+class TransportEmpty(SkillBehaviour):
+    """TE: open the hand and move it to the pre-grasp pose above ``estimate``."""
+
+    skill_name, therblig = "TransportEmpty", "TE"
+    INPUT_PORTS = {"estimate": _estimate("the cube to reach")}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def make_skill(self, build: Callable[..., Skill]) -> Skill:
+        return build(self.arm, self.read_input("estimate"))
+
+
+class Grasp(SkillBehaviour):
+    """G: grasp the cube at ``estimate``; on success the hand holds ``colour`` (``/held``)."""
+
+    skill_name, therblig = "Grasp", "G"
+    hand_access = Access.WRITE
+    INPUT_PORTS = {"colour": _COLOUR, "estimate": _estimate("the cube to grasp (refined by SHP)")}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def make_skill(self, build: Callable[..., Skill]) -> Skill:
+        return build(self.arm, self.read_input("estimate"))
+
+    def on_success(self, value: Any) -> None:
+        self.set_held(self.read_input("colour"))
+
+    def on_failure(self, reason: str) -> None:
+        self.set_held(None)  # 'missed' or 'not held': nothing is in the hand
+
+
+class TransportLoaded(SkillBehaviour):
+    """TL: carry ``colour`` to above ``onto``; a ``dropped`` failure empties the hand (``/held``)."""
+
+    skill_name, therblig = "TransportLoaded", "TL"
+    hand_access = Access.WRITE
+    INPUT_PORTS = {"colour": _COLOUR, "onto": _estimate("the cube to carry it to")}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def make_skill(self, build: Callable[..., Skill]) -> Skill:
+        return build(self.arm, self.read_input("colour"), self.read_input("onto"))
+
+    def on_failure(self, reason: str) -> None:
+        if reason.startswith("dropped"):
+            self.set_held(None)
+
+
+class Release(SkillBehaviour):
+    """R: put ``colour`` down on ``onto`` and retreat; on success the hand is empty (``/held``)."""
+
+    skill_name, therblig = "Release", "R"
+    hand_access = Access.WRITE
+    INPUT_PORTS = {"colour": _COLOUR, "onto": _estimate("the cube to put it on")}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def make_skill(self, build: Callable[..., Skill]) -> Skill:
+        return build(self.arm, self.read_input("colour"), self.read_input("onto"))
+
+    def on_success(self, value: Any) -> None:
+        self.set_held(None)
+
+    def on_failure(self, reason: str) -> None:
+        if reason.startswith("dropped"):
+            self.set_held(None)
+
+
+SKILL_BEHAVIOURS = (Search, SearchPrecisely, TransportEmpty, Grasp, TransportLoaded, Release)
+"""The skill behaviours by class; their class names are their XML tags."""

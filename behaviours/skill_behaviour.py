@@ -1,0 +1,223 @@
+"""A py_trees behaviour that runs one :class:`skills.base.Skill` without blocking the tree.
+
+The skill's life maps onto the behaviour's life::
+
+    setup(arm=..., skill_factory=...)   remember the robot (and, in tests, where skills come from)
+    initialise()                        read the input ports, build the skill, skill.start()
+    update()                            skill.step() -> RUNNING / SUCCESS / FAILURE (reason -> feedback)
+    terminate(INVALID) while RUNNING    skill.cancel(): a preempted behaviour stops its motion
+
+The robot is not part of the program: trees are built (or loaded from XML) unbound and get their
+arm at set-up time, the py_trees way: ``py_trees.trees.BehaviourTree(root).setup(arm=arm)``
+(or :func:`planners.compile.bind`).  Skill classes are looked up by name in
+``skills.pick_place`` when a behaviour first starts, unless a ``skill_factory`` mapping
+``{skill class name: callable}`` is given to ``setup`` (tests pass fakes this way).
+
+The hand state lives on the blackboard under :data:`HELD_KEY` (the colour of the held cube, or
+``None``); the skill behaviours that change what the hand holds (G, TL, R) keep it up to date.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any, Callable, ClassVar, Mapping
+
+import py_trees
+from py_trees.common import Access, Status
+from py_trees.ports import CONST_PREFIX, NoDataAvailable, PortsMixin, decode_const_value
+
+from skills.base import Skill, SkillResult, SkillStatus
+from skills.errors import ConfigurationError, TherbligError
+
+__all__ = ["HELD_KEY", "CUBES_NAMESPACE", "SKILLS_MODULE", "cube_key", "PortSpecMixin", "SkillBehaviour", "Sleep"]
+
+HELD_KEY = "/held"
+"""Blackboard key of the colour of the cube in the hand (``None`` or absent: the hand is empty)."""
+
+CUBES_NAMESPACE = "/cubes"
+"""Blackboard namespace of the latest cube estimates: ``/cubes/<colour>`` holds a CubeEstimate."""
+
+SKILLS_MODULE = "skills.pick_place"
+"""Where the skill classes named by :attr:`SkillBehaviour.skill_name` are found by default."""
+
+
+def cube_key(colour: str) -> str:
+    """The blackboard key of the latest estimate of ``colour``, e.g. ``/cubes/red``."""
+    return f"{CUBES_NAMESPACE}/{colour}"
+
+
+class PortSpecMixin(PortsMixin):
+    """Remember how each port was wired, as the XML attribute that wired it.
+
+    ``port_spec`` maps a port to ``"{cubes/red}"`` (a blackboard key) or ``"red"`` (a direct
+    value).  Both ways of building a node (:func:`planners.compile.make_node` and the py_trees
+    XML parser) go through :meth:`setup_ports`, so the exporter reads the wiring back from here.
+    """
+
+    def setup_ports(self, port_remappings: dict | None = None, subtree_namespace: str = "/",
+                    logger: Any = None) -> None:
+        spec: dict[str, str] = {}
+        for port, key in (port_remappings or {}).items():
+            if CONST_PREFIX in key:
+                spec[port] = decode_const_value(key)
+            else:
+                spec[port] = "{" + str(key).lstrip("/") + "}"
+        self.port_spec = spec
+        super().setup_ports(port_remappings=port_remappings, subtree_namespace=subtree_namespace, logger=logger)
+
+    def read_input(self, port: str) -> Any:
+        """The value on an input port; :class:`NoDataAvailable` says which key is still empty."""
+        return self.get_input(port)
+
+
+class SkillBehaviour(PortSpecMixin, py_trees.behaviour.Behaviour):
+    """Run one skill: RUNNING while it moves, SUCCESS or FAILURE (with its reason) when it ends.
+
+    Subclasses declare ``INPUT_PORTS``/``OUTPUT_PORTS``, name their skill class in
+    :attr:`skill_name` and build it in :meth:`make_skill`; :meth:`on_success` and
+    :meth:`on_failure` write what the skill found or changed to the blackboard.
+
+    Life:
+
+    * ``setup(arm=..., skill_factory=...)``: keep the arm; nothing moves.
+    * ``initialise()``: read the ports, build the skill and ``start()`` it.  Missing input (e.g.
+      no estimate yet) or a user-fixable error while starting becomes a FAILURE with that reason.
+    * ``update()``: ``step()`` the skill once; never blocks.
+    * ``terminate(new_status)``: if the behaviour is interrupted (``INVALID``) while RUNNING, the
+      skill is cancelled so the arm stops.
+    """
+
+    skill_name: ClassVar[str] = ""
+    therblig: ClassVar[str] = ""
+    # The hand-state key is written by G, TL and R, read by Holding.
+    hand_access: ClassVar[Access | None] = None
+
+    def __init__(self, name: str | None = None, behaviour_class_name: str | None = None) -> None:
+        super().__init__(name=name or type(self).__name__, behaviour_class_name=behaviour_class_name)
+        self.arm: Any = None
+        self.skill_factory: Mapping[str, Callable[..., Skill]] | None = None
+        self.skill: Skill | None = None
+        self.last_result: SkillResult | None = None
+        self._early_failure: str | None = None
+        self.hand = None
+        if self.hand_access is not None:
+            self.hand = self.attach_blackboard_client(name=f"{self.name} (hand)")
+            self.hand.register_key(key=HELD_KEY, access=self.hand_access)
+
+    # -- set-up --------------------------------------------------------------------------
+    def setup(self, **kwargs: Any) -> None:
+        """Take the robot (``arm=``) and optionally a ``skill_factory`` mapping; nothing moves."""
+        if kwargs.get("arm") is not None:
+            self.arm = kwargs["arm"]
+        if kwargs.get("skill_factory") is not None:
+            self.skill_factory = kwargs["skill_factory"]
+
+    def skill_class(self) -> Callable[..., Skill]:
+        """The callable that builds this behaviour's skill (a fake from the factory, or the real class)."""
+        if self.skill_factory is not None:
+            try:
+                return self.skill_factory[self.skill_name]
+            except KeyError:
+                raise ConfigurationError(f"{self.name}: the skill factory has no {self.skill_name!r}") from None
+        module = importlib.import_module(SKILLS_MODULE)
+        try:
+            return getattr(module, self.skill_name)
+        except AttributeError:
+            raise ConfigurationError(f"{self.name}: {SKILLS_MODULE} has no skill {self.skill_name!r}") from None
+
+    def make_skill(self, build: Callable[..., Skill]) -> Skill:  # pragma: no cover - abstract
+        """Read the input ports and build the skill with ``build(self.arm, ...)``."""
+        raise NotImplementedError
+
+    def on_success(self, value: Any) -> None:
+        """Write what the skill found (``SkillResult.value``) to the output ports or blackboard."""
+
+    def on_failure(self, reason: str) -> None:
+        """Record what a failure changed in the world (e.g. a dropped cube leaves the hand)."""
+
+    # -- the hand state ------------------------------------------------------------------
+    def set_held(self, colour: str | None) -> None:
+        self.hand.set(HELD_KEY, colour)
+
+    # -- life ----------------------------------------------------------------------------
+    def initialise(self) -> None:
+        """Build and start the skill from the ports; a missing input becomes a FAILURE reason."""
+        self.skill, self.last_result, self._early_failure = None, None, None
+        if self.arm is None:
+            raise ConfigurationError(f"behaviour {self.name!r} has no arm: set the tree up with "
+                                     "BehaviourTree(root).setup(arm=arm) or planners.compile.bind(root, arm)")
+        try:
+            self.skill = self.make_skill(self.skill_class())
+            self.skill.start()
+        except NoDataAvailable as exc:
+            self._early_failure = f"missing input: {exc}"
+        except TherbligError as exc:
+            self._early_failure = str(exc)
+        self.feedback_message = self._early_failure or "started"
+
+    def update(self) -> Status:
+        """Step the skill once and translate its status; the failure reason becomes the feedback."""
+        if self._early_failure is not None:
+            self.feedback_message = self._early_failure
+            self.on_failure(self._early_failure)
+            return Status.FAILURE
+        try:
+            result = self.skill.step()
+        except TherbligError as exc:
+            result = SkillResult.failure(str(exc))
+        self.last_result = result
+        if result.status is SkillStatus.RUNNING:
+            self.feedback_message = result.reason or "running"
+            return Status.RUNNING
+        if result.status is SkillStatus.SUCCESS:
+            self.on_success(result.value)
+            self.feedback_message = result.reason or "done"
+            return Status.SUCCESS
+        reason = result.reason or "failed (no reason given)"
+        self.feedback_message = reason
+        self.on_failure(reason)
+        return Status.FAILURE
+
+    def terminate(self, new_status: Status) -> None:
+        """Cancel the skill if the behaviour is preempted while it runs (the arm must stop)."""
+        if new_status == Status.INVALID and self.status == Status.RUNNING and self.skill is not None:
+            self.skill.cancel()
+            self.feedback_message = "cancelled"
+        if new_status == Status.INVALID:
+            self.skill = None
+
+
+class Sleep(PortSpecMixin, py_trees.behaviour.Behaviour):
+    """BT.CPP's ``Sleep``: RUNNING for ``msec`` milliseconds of the robot's clock, then SUCCESS.
+
+    The robot's clock (``arm.time()``) is simulation time in simulation, so a sleep lets the
+    world move on (a dropped cube comes to rest) without waiting on the wall clock.
+
+    Life: ``setup(arm=...)``; ``initialise`` notes the start time; ``update`` compares.
+    """
+
+    INPUT_PORTS = {"msec": py_trees.ports.PortInformation(data_type=int, description="how long to wait, ms")}
+    OUTPUT_PORTS: dict = {}
+
+    def __init__(self, name: str | None = None, behaviour_class_name: str | None = None) -> None:
+        super().__init__(name=name or "Sleep", behaviour_class_name=behaviour_class_name)
+        self.arm: Any = None
+        self._until = 0.0
+
+    def setup(self, **kwargs: Any) -> None:
+        if kwargs.get("arm") is not None:
+            self.arm = kwargs["arm"]
+
+    def initialise(self) -> None:
+        if self.arm is None:
+            raise ConfigurationError(f"behaviour {self.name!r} has no arm (its clock): set the tree up with "
+                                     "BehaviourTree(root).setup(arm=arm)")
+        self._until = float(self.arm.time()) + int(self.get_input("msec")) / 1000.0
+
+    def update(self) -> Status:
+        left = self._until - float(self.arm.time())
+        if left > 0.0:
+            self.feedback_message = f"{left:.2f} s left"
+            return Status.RUNNING
+        self.feedback_message = "slept"
+        return Status.SUCCESS

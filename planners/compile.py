@@ -1,0 +1,366 @@
+"""Compile a therblig program into a py_trees behaviour tree with search and recovery inserted.
+
+A teacher shows only TE, G, TL and R.  Following seed 004 §5.4 the compiler inserts the
+unobservable searches: every pick becomes ``SH x, TE x, SHP x, G x`` (the camera above finds
+the cube, the hand moves over it, the wrist camera refines the estimate, the hand grasps) and
+every place becomes ``SH y, TL x->y, SHP y, R x on y`` followed by a check ``SHP x, On(x, y)``.
+Before anything moves, the tree looks at the table once (SH of every cube in the program,
+as the robot of §5.4 "searched the red, green, and blue cubes" first).
+
+For ``blue, red`` (``TE red, G red, TL red->blue, R red on blue``), as ``ascii_tree`` prints it::
+
+    {-} stack red on blue                                   Sequence (with memory)
+        {-} look at the table                               SH of every cube before anything moves
+            --> SH red (survey)
+            --> SH blue (survey)
+        -^- 1 red on blue (2 attempts)                      RetryUntilSuccessful
+            {-} 1 put red on blue
+                {o} 1 red in hand                           Fallback (with memory)
+                    --> holding red                         Holding
+                    -^- 1 pick red (3 attempts)
+                        {-} 1 pick red
+                            --> SH red
+                            --> TE red
+                            --> SHP red
+                            {o} G red or let red settle
+                                --> G red
+                                -^- then fail (red)         ForceFailure
+                                    --> let red settle      Sleep
+                --> SH blue
+                {o} TL red->blue or let red settle ...
+                --> SHP blue
+                --> R red on blue
+                --> SHP red (check)
+                {o} red on blue? or let red settle ...      On
+
+Recovery:
+
+* G fails (``missed``/``not held``): the pick sequence fails and its retry searches again
+  (SH, TE, SHP) and grasps again, at most ``max_grasp_attempts`` times.
+* TL fails with ``dropped``, or after R the wrist camera does not see x on y (knocked off,
+  slid off): the place retry runs again; ``holding x`` now fails, so x is found again, picked
+  and re-placed, at most ``max_replace_attempts`` times.
+
+After a failed G, TL or placement check the tree waits ``settle_time`` on the robot's clock
+(``Fallback[G x, ForceFailure[Sleep]]``) so that the cube has come to rest before it is searched
+for again.
+
+Why SHP of the target before R: the top camera is far from the cubes, and the arm standing
+over the table can hide the target from it (SH then falls back on an older estimate), while R
+lowers the cube blind.  Looking at the target with the wrist camera from the pre-place pose
+fixes that.  Measured on the UR3 scene (3 orders x 4 seeds, 24 releases): the horizontal error
+of the target estimate used by R was 2.8 mm mean / 24 mm max from SH alone and 0.24 mm mean /
+1.3 mm max after SHP; 24 mm would miss the 1 cm stacking tolerance.  ``refine_target=False``
+leaves it out.
+
+The arm is not in the tree: bind it with :func:`bind` (or ``BehaviourTree(root).setup(arm=arm)``).
+Failure messages say why: each retry's feedback names the attempt and the leaf that failed, and
+:func:`failure_reason` follows a failed tree down to its failing leaf.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, Mapping, Sequence
+
+import py_trees
+from py_trees.common import Status
+from py_trees.ports import CONST_PREFIX, DOT_REPLACEMENT, PortInformation, PortsMixin
+
+from behaviours.conditions import CONDITIONS
+from behaviours.pick_place import SKILL_BEHAVIOURS
+from behaviours.skill_behaviour import CUBES_NAMESPACE, HELD_KEY, PortSpecMixin, Sleep
+from skills.base import Skill
+
+from .therbligs import ProgramError, Therblig, TherbligKind, validate
+
+__all__ = [
+    "compile",
+    "bind",
+    "forget_world_state",
+    "make_node",
+    "failure_reason",
+    "RetryUntilSuccessful",
+    "ReactiveSequence",
+    "ReactiveFallback",
+    "ForceFailure",
+    "NODE_CLASSES",
+]
+
+
+# -- control nodes in BehaviorTree.CPP's vocabulary -----------------------------------------
+class RetryUntilSuccessful(PortSpecMixin, py_trees.decorators.Retry):
+    """BT.CPP's ``RetryUntilSuccessful``: rerun the child after a failure, ``num_attempts`` times in all.
+
+    The feedback says which attempt failed and why (the failing leaf and its reason).
+    """
+
+    INPUT_PORTS: dict[str, PortInformation] = {}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def __init__(self, name: str, child: py_trees.behaviour.Behaviour, num_attempts: int = 1,
+                 behaviour_class_name: str | None = None) -> None:
+        num_attempts = int(num_attempts)
+        if num_attempts < 1:
+            raise ProgramError(f"{name}: num_attempts must be at least 1, got {num_attempts}")
+        super().__init__(name=name, child=child, num_failures=num_attempts, behaviour_class_name=behaviour_class_name)
+        self.last_failure = ""
+
+    @property
+    def num_attempts(self) -> int:
+        return self.num_failures
+
+    def update(self) -> Status:
+        status = super().update()
+        if self.decorated.status == Status.FAILURE:
+            self.last_failure = failure_reason(self.decorated)
+            if status == Status.RUNNING:
+                self.feedback_message = (f"attempt {self.failures} of {self.num_failures} failed "
+                                         f"({self.last_failure}); trying again")
+            else:
+                self.feedback_message = f"gave up after {self.num_failures} attempts; last: {self.last_failure}"
+        return status
+
+
+class ReactiveSequence(PortSpecMixin, py_trees.composites.Sequence):
+    """BT.CPP's ``ReactiveSequence``: every tick starts again from the first child (``memory=False``)."""
+
+    INPUT_PORTS: dict[str, PortInformation] = {}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def __init__(self, name: str, children: Sequence[py_trees.behaviour.Behaviour] | None = None,
+                 behaviour_class_name: str | None = None) -> None:
+        super().__init__(name=name, memory=False, children=list(children or []),
+                         behaviour_class_name=behaviour_class_name)
+
+
+class ReactiveFallback(PortSpecMixin, py_trees.composites.Selector):
+    """BT.CPP's ``ReactiveFallback``: a selector that re-checks higher priorities every tick."""
+
+    INPUT_PORTS: dict[str, PortInformation] = {}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def __init__(self, name: str, children: Sequence[py_trees.behaviour.Behaviour] | None = None,
+                 behaviour_class_name: str | None = None) -> None:
+        super().__init__(name=name, memory=False, children=list(children or []),
+                         behaviour_class_name=behaviour_class_name)
+
+
+class ForceFailure(PortSpecMixin, py_trees.decorators.Decorator):
+    """BT.CPP's ``ForceFailure``: whatever the child ends with, report FAILURE (RUNNING stays RUNNING)."""
+
+    INPUT_PORTS: dict[str, PortInformation] = {}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def __init__(self, name: str, child: py_trees.behaviour.Behaviour, behaviour_class_name: str | None = None) -> None:
+        super().__init__(name=name, child=child, behaviour_class_name=behaviour_class_name)
+
+    def update(self) -> Status:
+        if self.decorated.status == Status.RUNNING:
+            self.feedback_message = self.decorated.feedback_message
+            return Status.RUNNING
+        self.feedback_message = f"forced failure ({self.decorated.name}: {self.decorated.feedback_message})"
+        return Status.FAILURE
+
+
+BUILTIN_TAGS = {"RetryUntilSuccessful", "ReactiveSequence", "ReactiveFallback", "ForceFailure", "Sleep"}
+"""Tags that BehaviorTree.CPP (and so Groot2) already knows; the XML's TreeNodesModel omits them."""
+
+NODE_CLASSES: dict[str, type[PortsMixin]] = {
+    cls.__name__: cls
+    for cls in (*SKILL_BEHAVIOURS, *CONDITIONS, RetryUntilSuccessful, ReactiveSequence, ReactiveFallback,
+                ForceFailure, Sleep)
+}
+"""Our XML vocabulary: tag -> class (the built-in Sequence/Fallback/Inverter come from py_trees)."""
+
+
+def _remapping(value: str) -> str:
+    """The key the py_trees XML parser would wire an attribute value to (``{k}`` -> ``/k``)."""
+    value = str(value)
+    if value.startswith("{") and value.endswith("}"):
+        key = value[1:-1]
+        return key if key.startswith("/") else "/" + key
+    if "{" in value or "}" in value:
+        raise ProgramError(f"malformed blackboard reference {value!r}: expected '{{key}}'")
+    return "/" + CONST_PREFIX + value.replace(".", DOT_REPLACEMENT)
+
+
+def make_node(tag: str, name: str | None = None, *, children: Sequence[py_trees.behaviour.Behaviour] = (),
+              **attributes: Any) -> py_trees.behaviour.Behaviour:
+    """Build a node from its XML tag and attributes, exactly as the XML loader would.
+
+    Port attributes are direct values (``colour="red"``) or blackboard references
+    (``estimate="{cubes/red}"``); other attributes are constructor arguments
+    (``num_attempts=3``).  ``Sequence``/``Fallback`` are py_trees composites with memory.
+    """
+    name = name or tag
+    if "." in name:
+        raise ProgramError(f"node name {name!r}: dots are reserved by the XML loader's name scoping")
+    if tag == "Sequence":
+        return py_trees.composites.Sequence(name=name, memory=True, children=list(children))
+    if tag == "Fallback":
+        return py_trees.composites.Selector(name=name, memory=True, children=list(children))
+    if tag == "Inverter":
+        (child,) = children
+        return py_trees.decorators.Inverter(name=name, child=child)
+    cls = NODE_CLASSES.get(tag)
+    if cls is None:
+        raise ProgramError(f"unknown node tag {tag!r}; known: Sequence, Fallback, Inverter, {', '.join(NODE_CLASSES)}")
+    ports = {k: v for k, v in attributes.items() if k in cls.input_ports() or k in cls.output_ports()}
+    params = {k: v for k, v in attributes.items() if k not in ports}
+    if issubclass(cls, py_trees.decorators.Decorator):
+        (child,) = children
+        params["child"] = child
+    elif issubclass(cls, py_trees.composites.Composite):
+        params["children"] = list(children)
+    node = cls(name=name, behaviour_class_name=tag, **params)
+    node.setup_ports(port_remappings={port: _remapping(v) for port, v in ports.items()})
+    return node
+
+
+# -- the compiler ----------------------------------------------------------------------------
+def _key(colour: str) -> str:
+    return "{cubes/" + colour + "}"
+
+
+def _or_settle(node: py_trees.behaviour.Behaviour, x: str, settle_ms: int) -> py_trees.behaviour.Behaviour:
+    """``node``; if it fails, let ``x`` come to rest, then fail: ``Fallback[node, ForceFailure[Sleep]]``.
+
+    A cube that slipped, was dropped or slid off is still moving when the failure is noticed;
+    searching for it at once would find it in mid-air.
+    """
+    if settle_ms <= 0:
+        return node
+    return make_node("Fallback", f"{node.name} or let {x} settle", children=[
+        node,
+        make_node("ForceFailure", f"then fail ({x})", children=[
+            make_node("Sleep", f"let {x} settle", msec=str(settle_ms))]),
+    ])
+
+
+def _pick(n: int, x: str, max_grasp_attempts: int, settle_ms: int) -> py_trees.behaviour.Behaviour:
+    attempt = make_node("Sequence", f"{n} pick {x}", children=[
+        make_node("Search", f"SH {x}", colour=x, estimate=_key(x)),
+        make_node("TransportEmpty", f"TE {x}", estimate=_key(x)),
+        make_node("SearchPrecisely", f"SHP {x}", colour=x, estimate=_key(x), refined=_key(x)),
+        _or_settle(make_node("Grasp", f"G {x}", colour=x, estimate=_key(x)), x, settle_ms),
+    ])
+    return make_node("RetryUntilSuccessful", f"{n} pick {x} ({max_grasp_attempts} attempts)",
+                     children=[attempt], num_attempts=max_grasp_attempts)
+
+
+def _place(n: int, x: str, y: str, *, max_grasp_attempts: int, max_replace_attempts: int,
+           refine_target: bool, check_placement: bool, settle_ms: int) -> py_trees.behaviour.Behaviour:
+    in_hand = make_node("Fallback", f"{n} {x} in hand", children=[
+        make_node("Holding", f"holding {x}", cube=x),
+        _pick(n, x, max_grasp_attempts, settle_ms),
+    ])
+    steps = [
+        in_hand,
+        make_node("Search", f"SH {y}", colour=y, estimate=_key(y)),
+        _or_settle(make_node("TransportLoaded", f"TL {x}->{y}", colour=x, onto=_key(y)), x, settle_ms),
+    ]
+    if refine_target:
+        steps.append(make_node("SearchPrecisely", f"SHP {y}", colour=y, estimate=_key(y), refined=_key(y)))
+    steps.append(make_node("Release", f"R {x} on {y}", colour=x, onto=_key(y)))
+    if check_placement:
+        # Look down at the placed cube from the retreat pose; it should sit on y's estimate.
+        steps += [
+            make_node("SearchPrecisely", f"SHP {x} (check)", colour=x, estimate=_key(y), refined=_key(x)),
+            _or_settle(make_node("On", f"{x} on {y}?", a=_key(x), b=_key(y)), x, settle_ms),
+        ]
+    put = make_node("Sequence", f"{n} put {x} on {y}", children=steps)
+    return make_node("RetryUntilSuccessful", f"{n} {x} on {y} ({max_replace_attempts} attempts)",
+                     children=[put], num_attempts=max_replace_attempts)
+
+
+def compile(therbligs: Sequence[Therblig], *, max_grasp_attempts: int = 3, max_replace_attempts: int = 2,
+            refine_target: bool = True, check_placement: bool = True, survey: bool = True,
+            settle_time: float = 1.0, known_objects: Sequence[str] | None = None) -> py_trees.behaviour.Behaviour:
+    """The behaviour tree (its root, unbound to any arm) that carries out ``therbligs``.
+
+    The program is validated first (:func:`planners.therbligs.validate`); SH and SHP in the
+    input are accepted and ignored, since the compiler inserts the searches itself.
+
+    Args:
+        max_grasp_attempts: how often one pick (SH, TE, SHP, G) may be tried before it fails.
+        max_replace_attempts: how often one placement (pick if needed, TL, R, check) may be tried.
+        refine_target: insert ``SHP y`` between TL and R (the module docstring says why, with figures).
+        check_placement: after R, look at the placed cube and check ``On(x, y)``; a failed check re-places.
+        survey: first search every cube of the program with the top camera, before the arm moves
+            and can hide any of them: a missing cube stops the program before anything moves, and
+            every later SH has a prior to fall back on when the arm is in the camera's way.
+        settle_time: seconds (robot clock) to let a cube come to rest after G, TL or the placement
+            check failed, before the retry searches for it; 0 leaves the waits out.
+        known_objects: if given, refuse programs that name other objects.
+    """
+    for label, value in (("max_grasp_attempts", max_grasp_attempts), ("max_replace_attempts", max_replace_attempts)):
+        if int(value) != value or value < 1:
+            raise ProgramError(f"{label} must be a whole number of at least 1, got {value!r}")
+    if not settle_time >= 0:
+        raise ProgramError(f"settle_time must be a non-negative number of seconds, got {settle_time!r}")
+    settle_ms = int(round(settle_time * 1000))
+    seq = validate(therbligs, known_objects=known_objects)
+    moves = [(t.obj, t.target) for t in seq if t.kind is TherbligKind.R]
+    units: list[py_trees.behaviour.Behaviour] = []
+    if survey:
+        cubes = list(dict.fromkeys(c for move in moves for c in move))
+        units.append(make_node("Sequence", "look at the table", children=[
+            make_node("Search", f"SH {c} (survey)", colour=c, estimate=_key(c)) for c in cubes]))
+    units += [_place(n, x, y, max_grasp_attempts=max_grasp_attempts, max_replace_attempts=max_replace_attempts,
+                    refine_target=refine_target, check_placement=check_placement, settle_ms=settle_ms)
+             for n, (x, y) in enumerate(moves, start=1)]
+    title = "stack " + ", ".join(f"{x} on {y}" for x, y in moves)
+    return make_node("Sequence", title, children=units)
+
+
+def forget_world_state() -> None:
+    """Remove the cube estimates (``/cubes/*``) and the hand state (``/held``) from the blackboard.
+
+    py_trees' blackboard is global to the process: a second run in the same process must not
+    start from the first run's beliefs.  (Do not ``Blackboard.clear()`` under a built tree: it
+    also holds the trees' direct port values.)
+    """
+    storage = py_trees.blackboard.Blackboard.storage
+    for key in [k for k in storage if k == HELD_KEY or k.startswith(CUBES_NAMESPACE + "/")]:
+        del storage[key]
+
+
+def bind(tree: py_trees.behaviour.Behaviour | py_trees.trees.BehaviourTree, arm: Any, *,
+         skill_factory: Mapping[str, Callable[..., Skill]] | None = None,
+         forget: bool = True) -> py_trees.trees.BehaviourTree:
+    """Give every behaviour the arm (and optionally a skill factory); return a ready BehaviourTree.
+
+    Equivalent to ``BehaviourTree(root).setup(arm=arm, skill_factory=...)``, after
+    :func:`forget_world_state` unless ``forget=False``.
+    """
+    if arm is None:
+        raise ProgramError("bind: an arm is required")
+    if forget:
+        forget_world_state()
+    bt = tree if isinstance(tree, py_trees.trees.BehaviourTree) else py_trees.trees.BehaviourTree(tree)
+    bt.setup(arm=arm, skill_factory=skill_factory)
+    return bt
+
+
+def failure_reason(node: py_trees.behaviour.Behaviour) -> str:
+    """Why ``node`` failed: the failing leaf's name and feedback (``""`` if it did not fail).
+
+    Follows decorators to their child, sequences to the child they stopped at, and fallbacks
+    (all of whose children failed) to their last child that is not a "let it settle" wait.
+    The fallback with memory invalidates a failed child when it moves on, so that child may
+    show INVALID here; its feedback still says why it failed.
+    """
+    if node.status != Status.FAILURE:
+        return ""
+    while node.children:
+        if isinstance(node, py_trees.decorators.Decorator):
+            inner = node.decorated
+        elif isinstance(node, py_trees.composites.Selector):
+            real = [c for c in node.children if not isinstance(c, ForceFailure)]
+            inner = real[-1] if real else node.current_child
+        else:
+            inner = node.current_child
+        if inner is None:
+            break
+        node = inner
+    return f"{node.name}: {node.feedback_message}" if node.feedback_message else node.name

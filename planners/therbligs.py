@@ -1,0 +1,258 @@
+"""Therbligs: Gilbreth's elements of motion, and the grammar a pick-and-place program obeys.
+
+A program is a sequence of therbligs such as ``TE green, G green, TL green->blue,
+R green on blue``.  Only the four observable therbligs (TE, G, TL, R) are shown by a teacher;
+SH and SHP cannot be seen in a demonstration and are inserted by the compiler (seed 004 §5.4).
+
+The grammar is a state machine over the hand (seed 004 §5.3, temporal rules: G cannot jump
+to TE)::
+
+    empty ──TE x──▶ reaching x ──G x──▶ holding x ──TL x->y──▶ over y with x ──R x on y──▶ empty
+
+:func:`validate` walks that machine and refuses the first therblig that does not fit, naming
+its 1-based position and the rule it breaks.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from enum import Enum
+from typing import Iterable, Sequence
+
+from skills.errors import TherbligError
+
+__all__ = [
+    "ProgramError",
+    "TherbligKind",
+    "Therblig",
+    "parse_therbligs",
+    "validate",
+    "order_to_therbligs",
+    "stack_order_from_therbligs",
+]
+
+
+class ProgramError(TherbligError, ValueError):
+    """A therblig program (text, sequence or XML file) that cannot be run as written."""
+
+
+class TherbligKind(str, Enum):
+    """The therbligs a pick-and-place program is made of; ``kind.description`` gives Gilbreth's meaning."""
+
+    SH = "SH"
+    SHP = "SHP"
+    TE = "TE"
+    G = "G"
+    TL = "TL"
+    R = "R"
+
+    @property
+    def description(self) -> str:
+        return _DESCRIPTIONS[self.value]
+
+    def __str__(self) -> str:  # "TE", not "TherbligKind.TE"
+        return self.value
+
+
+_DESCRIPTIONS = {
+    "SH": "search: the eyes or hands hunt for an object (here: the camera above the table)",
+    "SHP": "search precisely: look again, close up, to locate the object exactly (the wrist camera)",
+    "TE": "transport empty: move the empty hand to reach for an object",
+    "G": "grasp: take hold of an object, closing the fingers around it",
+    "TL": "transport loaded: carry an object from one place to another",
+    "R": "release: let go of the object at its destination",
+}
+for _kind in TherbligKind:
+    _kind.__doc__ = _DESCRIPTIONS[_kind.value]
+
+
+@dataclass(frozen=True)
+class Therblig:
+    """One element of motion applied to an object ``obj`` (and, for TL and R, a ``target``)."""
+
+    kind: TherbligKind
+    obj: str
+    target: str | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "kind", TherbligKind(self.kind))
+
+    def __str__(self) -> str:
+        if self.kind is TherbligKind.TL:
+            return f"TL {self.obj}->{self.target}"
+        if self.kind is TherbligKind.R:
+            return f"R {self.obj} on {self.target}"
+        return f"{self.kind.value} {self.obj}"
+
+
+# "TE green" | "TL green->blue" | "TL green→blue" | "R green on blue" (also "R green->blue").
+_NAME = r"[A-Za-z][A-Za-z0-9_]*"
+_ITEM = re.compile(
+    rf"^(?P<kind>[A-Za-z]+)\s+(?P<obj>{_NAME})"
+    rf"(?:\s*(?:->|→|\s+on\s+|\s+onto\s+)\s*(?P<target>{_NAME}))?$",
+    re.IGNORECASE,
+)
+_NEEDS_TARGET = {TherbligKind.TL, TherbligKind.R}
+
+
+def parse_therbligs(text: str) -> list[Therblig]:
+    """Read a comma- (or semicolon-, or newline-) separated therblig program.
+
+    >>> [str(t) for t in parse_therbligs("TE green, G green, TL green→blue, R green on blue")]
+    ['TE green', 'G green', 'TL green->blue', 'R green on blue']
+
+    Only the syntax is checked here; :func:`validate` checks the grammar.
+    """
+    if not isinstance(text, str):
+        raise ProgramError(f"a therblig program is text, got {type(text).__name__}")
+    items = [part.strip() for part in re.split(r"[,;\n]", text)]
+    if not any(items):
+        raise ProgramError("empty therblig program: expected e.g. 'TE green, G green, TL green->blue, R green on blue'")
+    out: list[Therblig] = []
+    for position, item in enumerate(items, start=1):
+        if not item:
+            raise ProgramError(f"therblig {position}: empty item (two separators in a row?)")
+        match = _ITEM.match(item)
+        if match is None:
+            raise ProgramError(f"therblig {position} ({item!r}): cannot read it; expected 'KIND object', "
+                               "'TL object->target' or 'R object on target'")
+        word = match["kind"].upper()
+        try:
+            kind = TherbligKind(word)
+        except ValueError:
+            known = ", ".join(k.value for k in TherbligKind)
+            raise ProgramError(f"therblig {position} ({item!r}): unknown therblig {word!r}; known: {known}") from None
+        obj, target = match["obj"].lower(), (match["target"].lower() if match["target"] else None)
+        if kind in _NEEDS_TARGET and target is None:
+            example = f"TL {obj}->blue" if kind is TherbligKind.TL else f"R {obj} on blue"
+            raise ProgramError(f"therblig {position} ({item!r}): {kind.value} needs a target, e.g. {example!r}")
+        if kind not in _NEEDS_TARGET and target is not None:
+            raise ProgramError(f"therblig {position} ({item!r}): {kind.value} takes one object, not a target")
+        out.append(Therblig(kind, obj, target))
+    return out
+
+
+def _refuse(position: int, t: Therblig, problem: str, rule: str) -> ProgramError:
+    return ProgramError(f"therblig {position} ({t}): {problem} (rule: {rule})")
+
+
+def validate(seq: Sequence[Therblig], known_objects: Iterable[str] | None = None) -> list[Therblig]:
+    """Check ``seq`` against the hand-state grammar; return it as a list, or raise :class:`ProgramError`.
+
+    Rules (SH and SHP may appear anywhere and do not change the hand):
+
+    * ``TE x`` needs an empty hand;
+    * ``G x`` follows ``TE x`` (the hand must have reached x);
+    * ``TL x->y`` follows ``G x``, with ``y`` not ``x`` and ``y`` free (not under another cube);
+    * ``R x on y`` follows ``TL x->y``;
+    * a program ends with an empty hand (every grasped cube is released);
+    * with ``known_objects``, every object and target is one of them.
+    """
+    seq = list(seq)
+    if not seq:
+        raise ProgramError("empty therblig program: nothing to do")
+    known = None if known_objects is None else {str(k).lower() for k in known_objects}
+    state, item = "empty", None  # states: empty | reaching | holding | over
+    target = None
+    covered: set[str] = set()  # cubes with another cube on top
+    under: dict[str, str] = {}  # placed cube -> the cube it rests on
+    for position, t in enumerate(seq, start=1):
+        if not isinstance(t, Therblig):
+            raise ProgramError(f"therblig {position}: expected a Therblig, got {type(t).__name__} {t!r}")
+        if known is not None:
+            for name in (t.obj, t.target):
+                if name is not None and name not in known:
+                    raise _refuse(position, t, f"unknown object {name!r}",
+                                  f"objects are one of {', '.join(sorted(known))}")
+        k = t.kind
+        if k in (TherbligKind.SH, TherbligKind.SHP):
+            continue
+        if k is TherbligKind.TE:
+            if state in ("holding", "over"):
+                raise _refuse(position, t, f"the hand still holds {item}",
+                              f"TE needs an empty hand; release {item} first")
+            if t.obj in covered:
+                raise _refuse(position, t, f"{t.obj} has a cube on top of it", "only a free cube can be picked")
+            state, item = "reaching", t.obj
+        elif k is TherbligKind.G:
+            if state == "empty":
+                raise _refuse(position, t, f"the hand has not reached {t.obj}", "G follows TE of the same object")
+            if state in ("holding", "over"):
+                raise _refuse(position, t, f"the hand already holds {item}", "G needs an empty hand")
+            if item != t.obj:
+                raise _refuse(position, t, f"the hand reached {item}, not {t.obj}", "G follows TE of the same object")
+            state = "holding"
+            if t.obj in under:  # lifting a placed cube frees the cube it stood on
+                covered.discard(under.pop(t.obj))
+        elif k is TherbligKind.TL:
+            if state != "holding" or item != t.obj:
+                problem = (f"TL needs the hand to hold {t.obj}" if state != "holding"
+                           else f"the hand holds {item}, not {t.obj}")
+                if state == "over":
+                    problem = f"{item} was already carried to {target}"
+                raise _refuse(position, t, problem, "TL follows G of the same object")
+            if t.target == t.obj:
+                raise _refuse(position, t, f"{t.obj} cannot be carried onto itself", "TL x->y needs y different from x")
+            if t.target in covered:
+                raise _refuse(position, t, f"{t.target} already has a cube on top of it",
+                              "a cube is placed only on a free cube")
+            state, target = "over", t.target
+        elif k is TherbligKind.R:
+            if state != "over" or item != t.obj:
+                problem = (f"the hand holds {item}, not {t.obj}" if state in ("holding", "over") and item != t.obj
+                           else f"{t.obj} has not been carried to {t.target}")
+                raise _refuse(position, t, problem, "R follows TL of the same object")
+            if t.target != target:
+                raise _refuse(position, t, f"{t.obj} was carried to {target}, not {t.target}",
+                              "R x on y follows TL x->y with the same y")
+            under[t.obj] = t.target
+            covered.add(t.target)
+            state, item, target = "empty", None, None
+    if state != "empty":
+        last = len(seq)
+        what = "grasped" if state in ("holding", "over") else "reached for"
+        raise ProgramError(f"therblig {last} ({seq[-1]}): the program ends while {item} is {what} and not released "
+                           "(rule: a program ends with an empty hand)")
+    return seq
+
+
+def order_to_therbligs(order: Sequence[str]) -> list[Therblig]:
+    """The program that stacks ``order`` bottom-to-top: ``[blue, red, green]`` puts red on blue, then green on red."""
+    order = [str(c).lower() for c in order]
+    if len(order) < 2:
+        raise ProgramError(f"a stacking order needs at least two cubes, got {order}")
+    if len(set(order)) != len(order):
+        raise ProgramError(f"a stacking order names each cube once, got {', '.join(order)}")
+    seq: list[Therblig] = []
+    for below, cube in zip(order, order[1:]):
+        seq += [Therblig(TherbligKind.TE, cube), Therblig(TherbligKind.G, cube),
+                Therblig(TherbligKind.TL, cube, below), Therblig(TherbligKind.R, cube, below)]
+    return seq
+
+
+def stack_order_from_therbligs(seq: Sequence[Therblig]) -> list[str]:
+    """The bottom-to-top order of the single stack a valid program builds.
+
+    Raises :class:`ProgramError` when the releases do not build one tower (e.g. two separate stacks).
+    """
+    seq = validate(seq)
+    on: dict[str, str] = {}
+    for t in seq:
+        if t.kind is TherbligKind.R:
+            on[t.obj] = t.target  # a later release of the same cube wins
+    if not on:
+        raise ProgramError("the program releases no cube onto another: it builds no stack")
+    supports = set(on.values())
+    tops = [c for c in on if c not in supports]
+    bottoms = {b for b in supports if b not in on}
+    if len(tops) != 1 or len(bottoms) != 1:
+        raise ProgramError(f"the program builds {max(len(tops), len(bottoms))} stacks, not one")
+    order = [tops[0]]
+    while order[-1] in on:
+        order.append(on[order[-1]])
+        if len(order) > len(on) + 1:  # pragma: no cover - validate() forbids cycles via `covered`
+            raise ProgramError("the releases form a cycle")
+    if len(order) != len(on) + 1:
+        raise ProgramError("the program builds more than one stack")
+    return order[::-1]

@@ -1,0 +1,245 @@
+"""A table-top world without physics, for testing behaviours and compiled trees.
+
+``FakeWorld`` knows where each cube truly is and what the hand holds; its fake skills take a
+fixed number of steps (RUNNING meanwhile) and then change the world as the real skill would.
+A test scripts failures per skill and colour: ``world.fail("Grasp", "red", "not held: slipped")``
+makes the next G of red fail with that reason (and leave the cube where it was).
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict, deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from skills.base import Skill, SkillResult
+from skills.perception import CUBE_SIZE, CubeEstimate
+
+TABLE_Z = CUBE_SIZE / 2.0  # centre height of a cube standing on the table
+TICK = 0.1  # s of robot time per tree tick in run()
+
+
+@dataclass
+class FakeGripper:
+    max_width: float = 0.085
+    contact: bool = False
+
+    def open(self) -> None:
+        self.contact = False
+
+    def close(self) -> None:
+        pass
+
+    def width(self) -> float:
+        return CUBE_SIZE if self.contact else 0.0
+
+    def is_moving(self) -> bool:
+        return False
+
+    def finger_contact(self) -> bool:
+        return self.contact
+
+
+@dataclass
+class FakeArm:
+    world: "FakeWorld"
+    name: str = "fake"
+    gripper: FakeGripper = field(default_factory=FakeGripper)
+    cameras: dict = field(default_factory=dict)
+    stopped: int = 0
+
+    def time(self) -> float:
+        return self.world.clock
+
+    def stop(self) -> None:
+        self.stopped += 1
+
+
+class FakeWorld:
+    """Cubes at true positions; skills that succeed after ``steps`` polls unless a failure is scripted."""
+
+    def __init__(self, positions: dict[str, tuple[float, float, float]] | None = None, steps: int = 3):
+        positions = positions or {"green": (0.30, -0.10, TABLE_Z), "red": (0.30, 0.10, TABLE_Z),
+                                  "blue": (0.20, 0.20, TABLE_Z)}
+        self.cubes = {c: np.array(p, dtype=float) for c, p in positions.items()}
+        self.steps = steps
+        self.held: str | None = None
+        self.arm = FakeArm(self)
+        self.ticks = 0  # skill polls
+        self.clock = 0.0  # robot clock, s: run() advances it by TICK each tree tick
+        self.log: list[tuple[str, str]] = []  # (skill, colour) in the order skills were started
+        self.cancelled: list[tuple[str, str]] = []
+        self._failures: dict[tuple[str, str], deque] = defaultdict(deque)
+        self.slides_off: dict[str, int] = defaultdict(int)  # releases after which the cube slides off
+
+
+    def fail(self, skill: str, colour: str, reason: str, times: int = 1) -> None:
+        for _ in range(times):
+            self._failures[(skill, colour)].append(reason)
+
+    def scripted_failure(self, skill: str, colour: str) -> str | None:
+        queue = self._failures.get((skill, colour))
+        return queue.popleft() if queue else None
+
+    def estimate(self, colour: str, source: str) -> CubeEstimate:
+        return CubeEstimate(colour, self.cubes[colour].copy(), 0.0, source, float(self.ticks))
+
+    def starts(self, skill: str, colour: str | None = None) -> int:
+        return sum(1 for s, c in self.log if s == skill and (colour is None or c == colour))
+
+    def stack_order(self) -> list[str]:
+        """Bottom-to-top order of the tallest tower, from the true positions."""
+        def on(a: str, b: str) -> bool:
+            d = self.cubes[a] - self.cubes[b]
+            return abs(d[2] - CUBE_SIZE) < 1e-6 and float(np.hypot(d[0], d[1])) < 0.01
+
+        towers = []
+        for base in (c for c in self.cubes if abs(self.cubes[c][2] - TABLE_Z) < 1e-6):
+            tower = [base]
+            while (up := [c for c in self.cubes if on(c, tower[-1])]):
+                tower.append(up[0])
+            towers.append(tower)
+        return max(towers, key=len)
+
+    def factory(self) -> dict:
+        return {name: cls for name, cls in FAKE_SKILLS.items()}
+
+
+class FakeSkill(Skill):
+    """Runs ``world.steps`` polls, then ``finish()`` (or a scripted failure)."""
+
+    skill = ""
+
+    def __init__(self, arm: FakeArm, colour: str):
+        self.arm, self.world, self.colour = arm, arm.world, colour
+        self.polls = 0
+        self.started = False
+        self.cancelled = False
+        self.result: SkillResult | None = None
+
+    def start(self) -> None:
+        self.started = True
+        self.world.log.append((self.skill, self.colour))
+        self.failure = self.world.scripted_failure(self.skill, self.colour)
+
+    def step(self) -> SkillResult:
+        if self.result is not None:
+            return self.result
+        self.polls += 1
+        self.world.ticks += 1
+        if self.polls < self.world.steps:
+            return SkillResult.running("moving")
+        self.result = self.on_failure(self.failure) if self.failure else self.finish()
+        return self.result
+
+    def cancel(self) -> None:
+        self.cancelled = True
+        self.world.cancelled.append((self.skill, self.colour))
+        self.arm.stop()
+
+    def finish(self) -> SkillResult:
+        return SkillResult.success()
+
+    def on_failure(self, reason: str) -> SkillResult:
+        return SkillResult.failure(reason)
+
+
+class FakeSearch(FakeSkill):
+    skill = "Search"
+
+    def __init__(self, arm, colour, prior=None):
+        super().__init__(arm, colour)
+        self.prior = prior
+
+    def finish(self):
+        return SkillResult.success(self.world.estimate(self.colour, "top"))
+
+
+class FakeSearchPrecisely(FakeSkill):
+    skill = "SearchPrecisely"
+
+    def __init__(self, arm, colour, estimate):
+        super().__init__(arm, colour)
+        self.given = estimate
+
+    def finish(self):
+        return SkillResult.success(self.world.estimate(self.colour, "wrist"))
+
+
+class FakeTransportEmpty(FakeSkill):
+    skill = "TransportEmpty"
+
+    def __init__(self, arm, estimate):
+        super().__init__(arm, estimate.colour)
+
+    def finish(self):
+        self.arm.gripper.open()
+        return SkillResult.success()
+
+
+class FakeGrasp(FakeSkill):
+    skill = "Grasp"
+
+    def __init__(self, arm, estimate):
+        super().__init__(arm, estimate.colour)
+
+    def finish(self):
+        self.world.held = self.colour
+        self.arm.gripper.contact = True
+        return SkillResult.success()
+
+    def on_failure(self, reason):
+        self.arm.gripper.contact = False
+        return SkillResult.failure(reason)
+
+
+class FakeTransportLoaded(FakeSkill):
+    skill = "TransportLoaded"
+
+    def __init__(self, arm, colour, onto):
+        super().__init__(arm, colour)
+        self.onto = onto
+
+    def on_failure(self, reason):
+        # The cube falls to the table a little way off; the hand is empty.
+        self.world.cubes[self.colour] = np.array([0.25, 0.0, TABLE_Z])
+        self.world.held = None
+        self.arm.gripper.contact = False
+        return SkillResult.failure(reason)
+
+
+class FakeRelease(FakeSkill):
+    skill = "Release"
+
+    def __init__(self, arm, colour, onto):
+        super().__init__(arm, colour)
+        self.onto = onto
+
+    def finish(self):
+        self.world.cubes[self.colour] = self.onto.position + np.array([0.0, 0.0, CUBE_SIZE])
+        if self.world.slides_off[self.colour] > 0:  # R itself succeeds; the cube then slides off
+            self.world.slides_off[self.colour] -= 1
+            self.world.cubes[self.colour] = np.array([0.35, 0.0, TABLE_Z])
+        self.world.held = None
+        self.arm.gripper.contact = False
+        return SkillResult.success()
+
+
+FAKE_SKILLS = {cls.skill: cls for cls in (FakeSearch, FakeSearchPrecisely, FakeTransportEmpty, FakeGrasp,
+                                         FakeTransportLoaded, FakeRelease)}
+
+
+def run(root, world: FakeWorld, max_ticks: int = 2000):
+    """Tick a tree bound to the fake arm until it stops running; return (BehaviourTree, status, ticks)."""
+    import py_trees
+
+    from planners.compile import bind
+
+    bt = bind(root, world.arm, skill_factory=world.factory())
+    for tick in range(1, max_ticks + 1):
+        bt.tick()
+        world.clock += TICK
+        if bt.root.status != py_trees.common.Status.RUNNING:
+            return bt, bt.root.status, tick
+    raise AssertionError(f"tree still running after {max_ticks} ticks")

@@ -1,0 +1,285 @@
+"""Skill behaviours and conditions, ticked against fake skills (no physics)."""
+
+import numpy as np
+import py_trees
+import pytest
+from py_trees.common import Status
+
+from behaviours.skill_behaviour import HELD_KEY
+from planners.compile import ReactiveFallback, bind, compile, failure_reason, make_node
+from planners.therbligs import order_to_therbligs
+from skills.errors import ConfigurationError
+from skills.perception import CUBE_SIZE, CubeEstimate
+from tests.fake_arm import TABLE_Z, FakeWorld, run
+
+
+@pytest.fixture(autouse=True)
+def clean_blackboard():
+    py_trees.blackboard.Blackboard.clear()
+    yield
+    py_trees.blackboard.Blackboard.clear()
+
+
+def blackboard_value(key):
+    return py_trees.blackboard.Blackboard.get(key)
+
+
+def put(key, value):
+    py_trees.blackboard.Blackboard.set(key, value)
+
+
+def tick_until_done(node, limit=50):
+    statuses = []
+    for _ in range(limit):
+        node.tick_once()
+        statuses.append(node.status)
+        if node.status != Status.RUNNING:
+            return statuses
+    raise AssertionError("still running")
+
+
+def bound(node, world):
+    node.setup(arm=world.arm, skill_factory=world.factory())
+    return node
+
+
+def test_search_is_running_while_the_skill_runs_then_writes_the_estimate():
+    world = FakeWorld(steps=4)
+    sh = bound(make_node("Search", "SH red", colour="red", estimate="{cubes/red}"), world)
+    statuses = tick_until_done(sh)
+    assert statuses == [Status.RUNNING] * 3 + [Status.SUCCESS]
+    est = blackboard_value("/cubes/red")
+    assert isinstance(est, CubeEstimate) and est.colour == "red"
+    np.testing.assert_allclose(est.position, world.cubes["red"])
+
+
+def test_search_passes_the_previous_estimate_as_prior():
+    world = FakeWorld(steps=1)
+    sh = bound(make_node("Search", "SH red", colour="red", estimate="{cubes/red}"), world)
+    tick_until_done(sh)
+    first = blackboard_value("/cubes/red")
+    tick_until_done(sh)
+    assert sh.skill is not None and sh.skill.prior is first
+
+
+def test_search_precisely_refines_the_estimate_in_place():
+    world = FakeWorld(steps=2)
+    put("/cubes/red", CubeEstimate("red", np.array([0.31, 0.11, TABLE_Z]), source="top"))
+    shp = bound(make_node("SearchPrecisely", "SHP red", colour="red", estimate="{cubes/red}",
+                          refined="{cubes/red}"), world)
+    assert tick_until_done(shp)[-1] == Status.SUCCESS
+    assert blackboard_value("/cubes/red").source == "wrist"
+    np.testing.assert_allclose(blackboard_value("/cubes/red").position, world.cubes["red"])
+
+
+def test_grasp_sets_the_held_cube_and_a_failure_reason_reaches_the_feedback():
+    world = FakeWorld(steps=2)
+    put("/cubes/red", world.estimate("red", "wrist"))
+    g = bound(make_node("Grasp", "G red", colour="red", estimate="{cubes/red}"), world)
+    assert tick_until_done(g)[-1] == Status.SUCCESS
+    assert blackboard_value(HELD_KEY) == "red"
+
+    world.fail("Grasp", "red", "not held: the cube slipped out while lifting")
+    assert tick_until_done(g)[-1] == Status.FAILURE
+    assert g.feedback_message == "not held: the cube slipped out while lifting"
+    assert blackboard_value(HELD_KEY) is None
+
+
+def test_dropped_during_transport_empties_the_hand():
+    world = FakeWorld(steps=2)
+    put("/cubes/blue", world.estimate("blue", "top"))
+    put(HELD_KEY, "red")
+    world.fail("TransportLoaded", "red", "dropped: red fell out of the hand during transport")
+    tl = bound(make_node("TransportLoaded", "TL red->blue", colour="red", onto="{cubes/blue}"), world)
+    assert tick_until_done(tl)[-1] == Status.FAILURE
+    assert tl.feedback_message.startswith("dropped")
+    assert blackboard_value(HELD_KEY) is None
+
+
+def test_missing_input_is_a_failure_that_names_the_port():
+    world = FakeWorld()
+    te = bound(make_node("TransportEmpty", "TE red", estimate="{cubes/red}"), world)
+    assert tick_until_done(te) == [Status.FAILURE]
+    assert "missing input" in te.feedback_message and "estimate" in te.feedback_message
+    assert world.log == []  # nothing was started
+
+
+def test_a_behaviour_without_an_arm_says_how_to_bind_one():
+    te = make_node("TransportEmpty", "TE red", estimate="{cubes/red}")
+    with pytest.raises(ConfigurationError, match="setup\\(arm=arm\\)"):
+        te.tick_once()
+
+
+def test_preemption_cancels_the_running_skill():
+    world = FakeWorld(steps=10)
+    put("/cubes/red", world.estimate("red", "wrist"))
+    g = make_node("Grasp", "G red", colour="red", estimate="{cubes/red}")
+    # A higher-priority branch that fails once, then succeeds and takes over.
+    interrupt = py_trees.behaviours.StatusQueue("stop!", queue=[Status.FAILURE, Status.FAILURE],
+                                                eventually=Status.SUCCESS)
+    root = ReactiveFallback("guarded grasp", children=[interrupt, g])
+    bt = bind(root, world.arm, skill_factory=world.factory(), forget=False)
+    bt.tick()
+    bt.tick()
+    assert g.status == Status.RUNNING and world.cancelled == []
+    skill = g.skill
+    bt.tick()
+    assert root.status == Status.SUCCESS
+    assert g.status == Status.INVALID
+    assert skill.cancelled and world.cancelled == [("Grasp", "red")]
+    assert world.arm.stopped == 1
+
+
+def test_a_finished_skill_is_not_cancelled():
+    world = FakeWorld(steps=1)
+    put("/cubes/red", world.estimate("red", "wrist"))
+    g = bound(make_node("Grasp", "G red", colour="red", estimate="{cubes/red}"), world)
+    tick_until_done(g)
+    g.stop(Status.INVALID)
+    assert world.cancelled == []
+
+
+# -- conditions -------------------------------------------------------------------------------
+def test_holding_needs_both_the_blackboard_and_the_fingers():
+    world = FakeWorld()
+    holding = bound(make_node("Holding", "holding red", cube="red"), world)
+    holding.tick_once()
+    assert holding.status == Status.FAILURE and "empty" in holding.feedback_message
+    put(HELD_KEY, "red")
+    holding.tick_once()
+    assert holding.status == Status.FAILURE and "fingers feel nothing" in holding.feedback_message
+    world.arm.gripper.contact = True
+    holding.tick_once()
+    assert holding.status == Status.SUCCESS
+    put(HELD_KEY, "blue")
+    holding.tick_once()
+    assert holding.status == Status.FAILURE and "holds blue" in holding.feedback_message
+
+
+@pytest.mark.parametrize("offset, expected", [
+    ((0.0, 0.0, CUBE_SIZE), Status.SUCCESS),
+    ((0.006, 0.006, CUBE_SIZE + 0.009), Status.SUCCESS),   # 8.5 mm off, 9 mm high: inside 1 cm
+    ((0.008, 0.008, CUBE_SIZE), Status.FAILURE),           # 11.3 mm apart horizontally
+    ((0.0, 0.0, CUBE_SIZE + 0.012), Status.FAILURE),       # too high
+    ((0.0, 0.0, 0.0), Status.FAILURE),                     # side by side at the same height
+])
+def test_on_checks_height_and_alignment(offset, expected):
+    b = CubeEstimate("blue", np.array([0.2, 0.2, TABLE_Z]))
+    put("/cubes/blue", b)
+    put("/cubes/red", CubeEstimate("red", b.position + np.array(offset)))
+    on = make_node("On", "red on blue?", a="{cubes/red}", b="{cubes/blue}")
+    on.tick_once()
+    assert on.status == expected, on.feedback_message
+
+
+def test_on_without_an_estimate_fails_and_says_so():
+    on = make_node("On", "red on blue?", a="{cubes/red}", b="{cubes/blue}")
+    on.tick_once()
+    assert on.status == Status.FAILURE and "no estimate" in on.feedback_message
+
+
+def test_on_tolerance_is_a_port():
+    b = CubeEstimate("blue", np.array([0.2, 0.2, TABLE_Z]))
+    put("/cubes/blue", b)
+    put("/cubes/red", CubeEstimate("red", b.position + np.array([0.015, 0.0, CUBE_SIZE])))
+    on = make_node("On", "loose", a="{cubes/red}", b="{cubes/blue}", tolerance="0.02")
+    on.tick_once()
+    assert on.status == Status.SUCCESS
+
+
+# -- compiled trees in the fake world ---------------------------------------------------------
+def test_compiled_program_stacks_the_cubes():
+    world = FakeWorld()
+    _, status, _ = run(compile(order_to_therbligs(["blue", "red", "green"])), world)
+    assert status == Status.SUCCESS
+    assert world.stack_order() == ["blue", "red", "green"]
+    assert world.log[:3] == [("Search", "red"), ("Search", "blue"), ("Search", "green")]  # the survey
+    assert [s for s, c in world.log][3:9] == ["Search", "TransportEmpty", "SearchPrecisely", "Grasp", "Search",
+                                              "TransportLoaded"]
+
+
+def test_a_grasp_that_does_not_hold_is_searched_again_and_retried():
+    world = FakeWorld()
+    world.fail("Grasp", "red", "not held: the cube slipped out while lifting", times=2)
+    _, status, _ = run(compile(order_to_therbligs(["blue", "red"]), max_grasp_attempts=3), world)
+    assert status == Status.SUCCESS and world.stack_order() == ["blue", "red"]
+    assert world.starts("Grasp", "red") == 3
+    # every retry searched again from the top camera and refined again before grasping
+    picks = [s for s, c in world.log if c == "red"][1:13]  # after the survey
+    assert picks == ["Search", "TransportEmpty", "SearchPrecisely", "Grasp"] * 3
+
+
+def test_grasp_retries_are_bounded_and_the_failure_says_why():
+    world = FakeWorld()
+    world.fail("Grasp", "red", "missed: the fingers closed to 0.0 cm on nothing", times=100)
+    bt, status, _ = run(compile(order_to_therbligs(["blue", "red"]), max_grasp_attempts=3,
+                                max_replace_attempts=2), world)
+    assert status == Status.FAILURE
+    assert world.starts("Grasp", "red") == 3 * 2
+    assert world.starts("TransportLoaded") == 0
+    reason = failure_reason(bt.root)
+    assert reason.startswith("G red: missed")
+    unit = bt.root.children[1]
+    assert "gave up after 2 attempts" in unit.feedback_message and "missed" in unit.feedback_message
+
+
+def test_a_cube_dropped_during_transport_is_found_again_and_replaced():
+    world = FakeWorld()
+    world.fail("TransportLoaded", "green", "dropped: green fell out of the hand during transport")
+    _, status, _ = run(compile(order_to_therbligs(["blue", "red", "green"])), world)
+    assert status == Status.SUCCESS and world.stack_order() == ["blue", "red", "green"]
+    assert world.starts("TransportLoaded", "green") == 2
+    assert world.starts("Grasp", "green") == 2
+    # after the drop, green was searched for again before the second grasp
+    after_drop = world.log[[i for i, e in enumerate(world.log) if e == ("TransportLoaded", "green")][0] + 1:]
+    assert after_drop[:2] == [("Search", "green"), ("TransportEmpty", "green")]
+
+
+def test_after_a_drop_the_tree_lets_the_cube_settle_before_searching_again():
+    world = FakeWorld(steps=1)
+    world.fail("TransportLoaded", "red", "dropped: red fell out of the hand during transport")
+    searched_at = []
+    original = world.factory()["Search"]
+
+    def timed_search(arm, colour, prior=None):
+        searched_at.append((colour, world.clock))
+        return original(arm, colour, prior)
+
+    factory = {**world.factory(), "Search": timed_search}
+    root = compile(order_to_therbligs(["blue", "red"]), settle_time=1.0)
+    bt = bind(root, world.arm, skill_factory=factory)
+    dropped_at = None
+    while bt.root.status in (Status.INVALID, Status.RUNNING):
+        bt.tick()
+        if dropped_at is None and world.starts("TransportLoaded") == 1 and world.held is None:
+            dropped_at = world.clock
+        world.clock += 0.1
+    assert bt.root.status == Status.SUCCESS
+    red_searches = [t for c, t in searched_at if c == "red"]
+    assert len(red_searches) == 3  # survey, first pick, the pick after the drop
+    assert red_searches[-1] - dropped_at >= 1.0 - 1e-9
+
+
+def test_a_cube_that_slides_off_after_release_is_replaced():
+    world = FakeWorld()
+    world.slides_off["red"] = 1
+    _, status, _ = run(compile(order_to_therbligs(["blue", "red"])), world)
+    assert status == Status.SUCCESS and world.stack_order() == ["blue", "red"]
+    assert world.starts("Release", "red") == 2
+
+
+def test_replacing_is_bounded():
+    world = FakeWorld()
+    world.fail("TransportLoaded", "red", "dropped: red is not in the hand", times=100)
+    bt, status, _ = run(compile(order_to_therbligs(["blue", "red"]), max_replace_attempts=2), world)
+    assert status == Status.FAILURE
+    assert world.starts("TransportLoaded", "red") == 2
+    assert failure_reason(bt.root).startswith("TL red->blue: dropped")
+
+
+def test_without_the_placement_check_a_slid_off_cube_goes_unnoticed():
+    world = FakeWorld()
+    world.slides_off["red"] = 1
+    _, status, _ = run(compile(order_to_therbligs(["blue", "red"]), check_placement=False), world)
+    assert status == Status.SUCCESS  # the tree believes it is done ...
+    assert world.stack_order() != ["blue", "red"]  # ... but the world says otherwise
