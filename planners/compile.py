@@ -78,6 +78,7 @@ __all__ = [
     "bind",
     "forget_world_state",
     "make_node",
+    "placements",
     "failure_reason",
     "RetryUntilSuccessful",
     "ReactiveSequence",
@@ -364,3 +365,23 @@ def failure_reason(node: py_trees.behaviour.Behaviour) -> str:
             break
         node = inner
     return f"{node.name}: {node.feedback_message}" if node.feedback_message else node.name
+
+
+def placements(tree: py_trees.behaviour.Behaviour | py_trees.trees.BehaviourTree) -> list[tuple[str, str]]:
+    """The ``(cube, onto)`` pairs of a program's Release nodes, in the order they run.
+
+    Works on compiled and on loaded (XML) trees alike, so a saved program says which stack it
+    builds without being run.
+    """
+    from behaviours.pick_place import Release
+
+    root = tree.root if isinstance(tree, py_trees.trees.BehaviourTree) else tree
+    moves: list[tuple[str, str]] = []
+    for node in root.iterate():
+        if isinstance(node, Release):
+            spec = getattr(node, "port_spec", {})
+            onto = str(spec.get("onto", "")).strip("{}")
+            if not onto.startswith(CUBES_NAMESPACE.lstrip("/") + "/"):
+                raise ProgramError(f"{node.name}: 'onto' must name a cube estimate like {{cubes/blue}}, got {onto!r}")
+            moves.append((str(spec.get("colour")), onto.split("/", 1)[1]))
+    return moves

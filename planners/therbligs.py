@@ -29,6 +29,7 @@ __all__ = [
     "parse_therbligs",
     "validate",
     "order_to_therbligs",
+    "placements_to_therbligs",
     "stack_order_from_therbligs",
 ]
 
@@ -224,10 +225,15 @@ def order_to_therbligs(order: Sequence[str]) -> list[Therblig]:
         raise ProgramError(f"a stacking order needs at least two cubes, got {order}")
     if len(set(order)) != len(order):
         raise ProgramError(f"a stacking order names each cube once, got {', '.join(order)}")
+    return placements_to_therbligs([(cube, below) for below, cube in zip(order, order[1:])])
+
+
+def placements_to_therbligs(moves: Sequence[tuple[str, str]]) -> list[Therblig]:
+    """The program that puts each ``cube`` on ``onto`` in turn: TE, G, TL and R for each pair."""
     seq: list[Therblig] = []
-    for below, cube in zip(order, order[1:]):
+    for cube, onto in moves:
         seq += [Therblig(TherbligKind.TE, cube), Therblig(TherbligKind.G, cube),
-                Therblig(TherbligKind.TL, cube, below), Therblig(TherbligKind.R, cube, below)]
+                Therblig(TherbligKind.TL, cube, onto), Therblig(TherbligKind.R, cube, onto)]
     return seq
 
 
