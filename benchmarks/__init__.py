@@ -7,6 +7,10 @@ speed, memory and accuracy; tests never assert timings.
 
 BENCHMARKS: dict[str, tuple[str, str]] = {
     # name: (module, one-line summary)
+    "hand-images": (
+        "benchmarks.hand_images",
+        "skin GMM vs threshold, CNN vs Eigenface/Fourier, hand sizes, end-to-end demonstrations",
+    ),
     "motion": (
         "benchmarks.motion",
         "real-time factor, executed vs ruckig-optimal motion time, quintic baseline",

@@ -2,6 +2,8 @@
 
     therblig run SCENARIO [options]     run a scenario in simulation (``therblig run --help``)
     therblig bench NAME [options]       run a benchmark (``therblig bench --help``)
+    therblig demo SCENARIO [options]    show a task, then let the robot do it
+    therblig program --from-demo FILE   a saved demonstration to a program, without running it
 
 Errors a user can fix are printed as one line ``therblig: error: …`` with exit code 2;
 an unexpected failure prints one line too (exit code 70) and ``--debug`` shows its traceback.
@@ -19,7 +21,7 @@ EXIT_USAGE = 2
 EXIT_INTERNAL = 70
 
 
-_LAZY: dict[tuple[str, str], tuple[argparse.ArgumentParser, str]] = {}
+_LAZY: dict[tuple[str, ...], tuple[argparse.ArgumentParser, str]] = {}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -69,11 +71,15 @@ def build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
     _registry_group(sub, "bench", "run a benchmark", BENCHMARKS, "NAME")
     if DEMOS:
         _registry_group(sub, "demo", "show a task, then let the robot do it", DEMOS, "SCENARIO")
+    program = sub.add_parser("program", help="turn a saved demonstration into a program",
+                             formatter_class=argparse.RawDescriptionHelpFormatter)
+    _LAZY[("program",)] = (program, "scenes.program_command")
 
     # Import the module of the chosen command and let it add its own options.
     words = [a for a in argv if not a.startswith("-")]
-    if len(words) >= 2 and (words[0], words[1]) in _LAZY:
-        child, module = _LAZY[(words[0], words[1])]
+    key = (words[0], words[1]) if len(words) >= 2 and (words[0], words[1]) in _LAZY else tuple(words[:1])
+    if key in _LAZY:
+        child, module = _LAZY[key]
         mod = importlib.import_module(module)
         if mod.__doc__:
             child.description = mod.__doc__.strip()

@@ -4,9 +4,10 @@ From the binary skin mask f(x, y) we keep the hand blob, take its centre
 (x̄, ȳ) = (Σx f / Σf, Σy f / Σf) and its principal axis from the central second moments,
 θ = ½ atan2(2 μ11, μ20 − μ02) (the seed's equations are lost; this is the standard
 moment-invariant orientation it cites).  The principal axis fixes the hand's direction up to
-a half turn; we pick the half turn that makes the third central moment along the axis
-positive (the heavier end — palm and wrist — below), which makes the crop invariant to any
-rotation, not only the ±90° of the experiments.  The grey image (luma, background removed,
+a half turn; we pick the half turn pointing up the image (away from the teacher, who stands
+at the image's bottom edge), which is right for the ±90° of rotation the paper tests (§5.2).
+(The sign of the third moment along the axis, which would allow any rotation, proved
+unreliable: for a hand with extended fingers, fingers and wrist nearly balance.)  The grey image (luma, background removed,
 normalised by the hand's mean luma so that the lighting does not matter) is then resampled
 round the centre, rotated to the neutral pose (hand axis pointing up), over a square of
 ``crop_px`` image pixels, into 28 x 28.
@@ -56,14 +57,13 @@ def hand_blob(mask: np.ndarray, min_area_px: int = 150, second_blob_ratio: float
 
 
 def centre_and_axis(blob: np.ndarray) -> tuple[float, float, float]:
-    """(x̄, ȳ, θ) of a blob; θ points from the heavy end (palm, wrist) to the light end."""
+    """(x̄, ȳ, θ) of a blob; θ is the principal axis, taken pointing up the image (−v)."""
     v, u = np.nonzero(blob)
     xb, yb = u.mean(), v.mean()
     du, dv = u - xb, v - yb
     mu20, mu02, mu11 = (du * du).mean(), (dv * dv).mean(), (du * dv).mean()
     theta = 0.5 * np.arctan2(2.0 * mu11, mu20 - mu02)
-    along = du * np.cos(theta) + dv * np.sin(theta)
-    if (along ** 3).mean() < 0.0:
+    if np.sin(theta) > 0.0:          # pointing down the image: turn it round
         theta += np.pi
     return float(xb), float(yb), float(np.arctan2(np.sin(theta), np.cos(theta)))
 

@@ -26,7 +26,7 @@ from gestures.hand_images.skin import GMMSkinModel
 
 MODELS_DIR = Path(__file__).resolve().parent / "models"
 MANIFEST = MODELS_DIR / "manifest_v1.json"
-DEFAULT_CROP_M = 0.30   # side of the calibrated square on the desk, metres
+DEFAULT_CROP_M = 0.22   # side of the calibrated square on the desk, metres
 
 
 @dataclass

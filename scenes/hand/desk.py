@@ -17,8 +17,10 @@ from scenes.hand import difficulty as D
 
 CUBE_SIZE = 0.05
 DESK_TOP_Z = 0.0
-DESK_RGB = (0.80, 0.80, 0.78)
-DEFAULT_COLOURS = {"green": (0.12, 0.62, 0.22), "red": (0.78, 0.10, 0.10), "blue": (0.12, 0.22, 0.80)}
+# The cube-stacking world's table and cube colours (scenes/worlds/cube_stacking.py), so the
+# teacher demonstrates with the cubes the robot will stack.
+DESK_RGB = (0.82, 0.80, 0.76)
+DEFAULT_COLOURS = {"green": (0.05, 0.80, 0.05), "red": (0.85, 0.05, 0.05), "blue": (0.05, 0.15, 0.90)}
 LIGHTS = tuple(D.LIGHTING)
 
 

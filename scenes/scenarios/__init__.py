@@ -14,4 +14,9 @@ SCENARIOS: dict[str, tuple[str, str]] = {
 }
 
 # Programming-by-demonstration scenarios (``therblig demo NAME``), same module contract.
-DEMOS: dict[str, tuple[str, str]] = {}
+DEMOS: dict[str, tuple[str, str]] = {
+    "cube-stacking": (
+        "scenes.scenarios.demo_cube_stacking",
+        "a teacher's hand stacks the cubes on camera; the UR3 learns the program and repeats it",
+    ),
+}

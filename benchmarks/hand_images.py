@@ -1,0 +1,368 @@
+"""Hand-image recognition (seed 004 §5.1–§5.4): skin models, CNN against baselines, demonstrations.
+
+What it measures, on rendered data whose difficulty is fixed in scenes/hand/difficulty.py:
+
+1. skin segmentation (Tables 2–3): the fixed YCbCr threshold of eq. (1) against the GMM,
+   pixel precision / recall / F1 and the rate of images whose hand is segmented usably
+   (IoU >= 0.7 with the true hand), under light on and light off;
+2. hand shapes (Tables 4–9): four-fold cross-validation over 8 simulated subjects (each fold
+   holds out 2 whole subjects: sizes and skin tones never seen in training), the CNN of
+   §3.2.1 against Eigenface (9 eigen-images + nearest neighbour) and Fourier descriptors;
+   per-class accuracy; an image whose hand cannot be segmented counts as an error;
+3. time per image (Table 9): CNN inference in batches of 256 on one thread, the baselines'
+   classification, and the skin + calibration front end;
+4. hand size (Tables 10–11): trained on the 4 middle-sized subjects, tested on the 2
+   smallest and 2 largest; then with a first session of those subjects added to training
+   and tested on a second session;
+5. end to end: ``--demos`` random demonstrations (random order, a new random subject, light
+   switched at random), recognised and planned by the recogniser trained on all 8 subjects;
+   success when the program's stack is the demonstrated one (``--robot`` also runs each
+   program on the UR3 and requires the robot's stack to match).
+
+examples:
+  therblig bench hand-images                      (about 6-8 minutes on 2 cores)
+  therblig bench hand-images --json --out artefacts/hand-images
+  therblig bench hand-images --per-class 100 --save-models gestures/hand_images/models
+      (this is how the shipped models were made)
+  therblig bench hand-images --per-class 20 --demos 3 --epochs 5   (a quick smoke run)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from gestures.hand_images.baselines import EigenfaceClassifier, FourierDescriptorClassifier
+from gestures.hand_images.classes import HAND_SHAPES
+from gestures.hand_images.cnn import CNNClassifier
+from gestures.hand_images.recogniser import HandImageRecogniser
+from gestures.hand_images.skin import ThresholdSkin
+
+N_SUBJECTS = 8
+FOLDS = [(0, 4), (1, 5), (2, 6), (3, 7)]      # test subjects of each fold (sizes spread)
+MIDDLE, EXTREME = (2, 3, 4, 5), (0, 1, 6, 7)
+
+
+def log(msg: str) -> None:
+    print(f"[hand-images] {msg}", file=sys.stderr, flush=True)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--seed", type=int, default=0, help="seed of subjects, images and demonstrations (default 0)")
+    parser.add_argument("--per-class", type=int, default=100,
+                        help="images per subject and hand shape (default 100: 600 train / 200 test a class a fold)")
+    parser.add_argument("--epochs", type=int, default=30, help="CNN training epochs (default 30)")
+    parser.add_argument("--demos", type=int, default=20, help="random demonstrations end to end (default 20)")
+    parser.add_argument("--robot", action="store_true",
+                        help="also run every recognised program on the UR3 and check the robot's stack")
+    parser.add_argument("--save-models", metavar="DIR",
+                        help="save the skin GMM and CNN trained on all subjects (manifest_v1.json + files)")
+    parser.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    parser.add_argument("--out", metavar="DIR", help="write report.json, report.md and plots")
+
+
+# -- measurements ----------------------------------------------------------------------------
+def skin_scores(model, rgbs, masks, lights) -> dict:
+    out = {}
+    for li, light in enumerate(("on", "off")):
+        sel = np.flatnonzero(lights == li)
+        tp = fp = fn = 0
+        usable = 0
+        for i in sel:
+            pred = model.predict_mask(rgbs[i])
+            gt = masks[i]
+            tp += int((pred & gt).sum())
+            fp += int((pred & ~gt).sum())
+            fn += int((~pred & gt).sum())
+            usable += _hand_iou(pred, gt) >= 0.7
+        prec, rec = tp / max(tp + fp, 1), tp / max(tp + fn, 1)
+        out[light] = dict(precision=prec, recall=rec, f1=2 * prec * rec / max(prec + rec, 1e-9),
+                          usable_hand_rate=usable / max(len(sel), 1), images=int(len(sel)))
+    return out
+
+
+def _hand_iou(pred, gt) -> float:
+    from gestures.errors import GestureError
+    from gestures.hand_images.calibration import hand_blob
+
+    try:
+        blob = hand_blob(pred)
+    except GestureError:
+        return 0.0
+    return float((blob & gt).sum() / max((blob | gt).sum(), 1))
+
+
+def per_class(y_true, y_pred) -> list[float]:
+    return [float((y_pred[y_true == k] == k).mean()) if (y_true == k).any() else float("nan")
+            for k in range(len(HAND_SHAPES))]
+
+
+def evaluate_split(train, test, epochs, seed):
+    """Fit CNN, Eigenface, Fourier on ``train`` crops, score on ``test`` (failures count as errors)."""
+    gtr, mtr, oktr, ytr = train
+    gte, mte, okte, yte = test
+    cnn = CNNClassifier(epochs=epochs, random_state=seed).fit(gtr[oktr], ytr[oktr])
+    eig = EigenfaceClassifier().fit(gtr[oktr], ytr[oktr])
+    fd = FourierDescriptorClassifier().fit(mtr[oktr], ytr[oktr])
+    preds = {}
+    for name, model, X in (("cnn", cnn, gte), ("eigenface", eig, gte), ("fourier", fd, mte)):
+        p = np.full(len(yte), -1)
+        p[okte] = model.predict(X[okte])
+        preds[name] = p
+    return preds, (cnn, eig, fd)
+
+
+def time_per_image(models, gte, mte, okte) -> dict:
+    import torch
+
+    cnn, eig, fd = models
+    torch.set_num_threads(1)
+    X = np.concatenate([gte[okte]] * max(1, 2048 // max(okte.sum(), 1)))[:2048]
+    cnn.predict_proba(X[:256], batch_size=256)
+    best = np.inf
+    for _ in range(5):
+        t = time.perf_counter()
+        cnn.predict_proba(X, batch_size=256)
+        best = min(best, time.perf_counter() - t)
+    out = {"cnn": 1000 * best / len(X)}
+    Xe, Me = gte[okte][:400], mte[okte][:400]
+    t = time.perf_counter()
+    eig.predict(Xe)
+    out["eigenface"] = 1000 * (time.perf_counter() - t) / len(Xe)
+    t = time.perf_counter()
+    fd.predict(Me)
+    out["fourier"] = 1000 * (time.perf_counter() - t) / len(Me)
+    return out
+
+
+def run_demos(recogniser, n: int, seed: int, robot: bool) -> dict:
+    from planners.demonstration import DemonstrationError, DemonstrationPlanner, demonstrated_order, to_program
+    from scenes.hand.demonstrator import render_demonstration
+
+    rng = np.random.default_rng(seed + 7919)
+    rows = []
+    for k in range(n):
+        order = [str(c) for c in rng.permutation(["green", "red", "blue"])]
+        demo_seed = int(rng.integers(1 << 30))
+        t0 = time.perf_counter()
+        demo = render_demonstration(order, seed=demo_seed)
+        t1 = time.perf_counter()
+        obs = recogniser.observe(demo)
+        truth = demo.metadata["truth"]["shapes"]
+        names = obs.shape_names()
+        row = dict(order=order, seed=demo_seed, frames=len(demo),
+                   subject_scale=round(demo.metadata["generator"]["subject"]["scale"], 3),
+                   lights=[x[1] for x in demo.metadata["generator"]["light_schedule"]],
+                   frame_shape_accuracy=float(np.mean([a == b for a, b in zip(names, truth)])),
+                   undetermined_fraction=float(np.mean([a == "undetermined" for a in names])),
+                   render_s=round(t1 - t0, 2), recognise_s=round(time.perf_counter() - t1, 2))
+        try:
+            reading = DemonstrationPlanner().read(obs)
+            program = to_program(reading)
+            row["recognised_order"] = demonstrated_order(reading)
+            row["success"] = row["recognised_order"] == order
+        except DemonstrationError as exc:
+            row.update(recognised_order=None, success=False, refused=exc.problems[:3])
+            program = None
+        if robot and row["success"]:
+            row["robot"] = _run_on_robot(program, order, demo_seed)
+            row["success"] = bool(row["robot"]["success"])
+        rows.append(row)
+        log(f"demo {k + 1}/{n}: {','.join(order)} -> {row['recognised_order']} "
+            f"({'ok' if row['success'] else 'FAILED'}; frame shapes {row['frame_shape_accuracy']:.2f})")
+    return dict(rows=rows, success_rate=float(np.mean([r["success"] for r in rows])) if rows else float("nan"),
+                successes=int(sum(r["success"] for r in rows)))
+
+
+def _run_on_robot(program, order, seed) -> dict:
+    from planners.compile import compile as compile_program
+    from scenes.scenarios.cube_stacking import run_program
+    from scenes.worlds.cube_stacking import COLOURS, CubeStackingWorld
+
+    root = compile_program(program, known_objects=list(COLOURS))
+    with CubeStackingWorld(seed % 1000) as scene:
+        result = run_program(scene, root, order)
+    return dict(success=bool(result.success), observed_order=list(result.observed_order),
+                sim_time_s=result.sim_time_s, wall_time_s=result.wall_time_s)
+
+
+# -- the benchmark ---------------------------------------------------------------------------
+def run(args) -> dict:
+    from scenes.hand.dataset import make_subjects, render_dataset
+    from scenes.hand.training import calibrate_images, train_skin_model
+
+    t_start = time.perf_counter()
+    subjects = make_subjects(N_SUBJECTS, seed=args.seed)
+    log(f"rendering {args.per_class} images x 7 shapes x {N_SUBJECTS} subjects")
+    data = render_dataset(subjects, args.per_class, seed=args.seed + 1)
+    y, subj = data["label"], data["subject"]
+
+    folds, skin_rows = [], []
+    preds_all = {k: np.full(len(y), -1) for k in ("cnn", "eigenface", "fourier")}
+    timing = None
+    for f, test_subjects in enumerate(FOLDS):
+        tr_sub = [s for i, s in enumerate(subjects) if i not in test_subjects]
+        log(f"fold {f + 1}/4: skin GMM from the 15-cell session of {len(tr_sub)} training subjects")
+        gmm = train_skin_model(tr_sub, seed=args.seed + 10 * f)
+        te = np.isin(subj, test_subjects)
+        skin_rows.append(dict(gmm=skin_scores(gmm, data["rgb"][te], data["mask"][te], data["light"][te]),
+                              threshold=skin_scores(ThresholdSkin(), data["rgb"][te], data["mask"][te],
+                                                    data["light"][te])))
+        grey, masks, ok = calibrate_images(gmm, data["rgb"])
+        log(f"fold {f + 1}/4: training CNN, Eigenface, Fourier on {int(ok[~te].sum())} crops")
+        preds, models = evaluate_split((grey[~te], masks[~te], ok[~te], y[~te]),
+                                       (grey[te], masks[te], ok[te], y[te]), args.epochs, args.seed + f)
+        for k, p in preds.items():
+            preds_all[k][te] = p
+        folds.append({k: float((p == y[te]).mean()) for k, p in preds.items()})
+        if timing is None:
+            timing = time_per_image(models, grey[te], masks[te], ok[te])
+            t = time.perf_counter()
+            for rgb in data["rgb"][:200]:
+                try:
+                    HandImageRecogniser(gmm, models[0]).calibrate(rgb, _mpp())
+                except Exception:  # noqa: BLE001 - timing the front end only
+                    pass
+            timing["skin_and_calibration"] = 1000 * (time.perf_counter() - t) / 200
+        log(f"fold {f + 1}/4: " + ", ".join(f"{k} {v:.3f}" for k, v in folds[-1].items()))
+
+    # hand size (Tables 10-11)
+    log("hand size: training on the middle sizes, testing on the smallest and largest")
+    gmm_all = train_skin_model(subjects, seed=args.seed + 99)
+    grey, masks, ok = calibrate_images(gmm_all, data["rgb"])
+    mid, ext = np.isin(subj, MIDDLE), np.isin(subj, EXTREME)
+    size_untrained, _ = evaluate_split((grey[mid], masks[mid], ok[mid], y[mid]),
+                                       (grey[ext], masks[ext], ok[ext], y[ext]), args.epochs, args.seed + 50)
+    second = render_dataset([subjects[i] for i in EXTREME], max(10, args.per_class // 2), seed=args.seed + 2)
+    g2, m2, ok2 = calibrate_images(gmm_all, second["rgb"])
+    train_idx = mid | ext
+    size_trained, _ = evaluate_split((grey[train_idx], masks[train_idx], ok[train_idx], y[train_idx]),
+                                     (g2, m2, ok2, second["label"]), args.epochs, args.seed + 51)
+    size = dict(
+        untrained=dict(cnn=float((size_untrained["cnn"] == y[ext]).mean()),
+                       per_class=per_class(y[ext], size_untrained["cnn"]),
+                       by_subject={subjects[i].name + f" (x{subjects[i].scale:.2f})":
+                                   float((size_untrained["cnn"][subj[ext] == i] == y[ext][subj[ext] == i]).mean())
+                                   for i in EXTREME}),
+        trained=dict(cnn=float((size_trained["cnn"] == second["label"]).mean()),
+                     per_class=per_class(second["label"], size_trained["cnn"])))
+
+    # the recogniser of the demonstrations: trained on all subjects
+    log("training the demonstration recogniser on all 8 subjects")
+    cnn_all = CNNClassifier(epochs=args.epochs, random_state=args.seed).fit(grey[ok], y[ok])
+    recogniser = HandImageRecogniser(gmm_all, cnn_all)
+    if args.save_models:
+        path = recogniser.save(args.save_models, note=f"therblig bench hand-images --seed {args.seed} "
+                               f"--per-class {args.per_class} --epochs {args.epochs}")
+        log(f"saved the models: {path}")
+    log(f"{args.demos} random demonstrations end to end" + (" (with the UR3)" if args.robot else ""))
+    demos = run_demos(recogniser, args.demos, args.seed, args.robot)
+
+    skin = {m: {light: {k: float(np.mean([r[m][light][k] for r in skin_rows]))
+                        for k in ("precision", "recall", "f1", "usable_hand_rate")}
+                for light in ("on", "off")} for m in ("threshold", "gmm")}
+    acc = {k: float(np.mean([f[k] for f in folds])) for k in ("cnn", "eigenface", "fourier")}
+    from sklearn.metrics import confusion_matrix
+
+    return dict(
+        benchmark="hand-images", seed=args.seed, per_class_images=args.per_class, subjects=N_SUBJECTS,
+        subject_sizes=[round(s.scale, 3) for s in subjects], epochs=args.epochs,
+        cnn_accuracy=acc["cnn"], eigenface_accuracy=acc["eigenface"], fourier_accuracy=acc["fourier"],
+        fold_accuracy=folds,
+        per_class={k: dict(zip(HAND_SHAPES, per_class(y, p))) for k, p in preds_all.items()},
+        cnn_confusion=confusion_matrix(y, preds_all["cnn"], labels=list(range(-1, 7))).tolist(),
+        cnn_ms_per_image=timing["cnn"], eigenface_ms_per_image=timing["eigenface"],
+        fourier_ms_per_image=timing["fourier"], front_end_ms_per_image=timing["skin_and_calibration"],
+        skin=skin, hand_size=size,
+        demo_success_rate=demos["success_rate"], demo_successes=demos["successes"], demos=len(demos["rows"]),
+        demo_robot=bool(args.robot), demo_rows=demos["rows"],
+        wall_time_s=round(time.perf_counter() - t_start, 1),
+    )
+
+
+def _mpp() -> float:
+    from scenes.hand.desk import TopCamera
+
+    return TopCamera().metres_per_pixel()
+
+
+def report_table(r: dict) -> str:
+    lines = ["hand-images benchmark (seed %d, %d images/class/subject, %d subjects, 4-fold CV by subject)"
+             % (r["seed"], r["per_class_images"], r["subjects"]), ""]
+    lines.append("skin segmentation      light  precision  recall    F1   usable hand")
+    for m in ("threshold", "gmm"):
+        for light in ("on", "off"):
+            s = r["skin"][m][light]
+            lines.append(f"  {m:<20} {light:<5}  {s['precision']:9.3f}  {s['recall']:6.3f}  {s['f1']:5.3f}"
+                         f"  {s['usable_hand_rate']:8.3f}")
+    lines += ["", "held-out accuracy per class (four-fold, unseen subjects)",
+              "  class        " + "".join(f"{k:>11}" for k in ("cnn", "eigenface", "fourier"))]
+    for c in HAND_SHAPES:
+        lines.append(f"  {c:<12} " + "".join(f"{r['per_class'][k][c]:11.3f}" for k in ("cnn", "eigenface", "fourier")))
+    lines.append(f"  {'total':<12} " + "".join(f"{r[k + '_accuracy']:11.3f}" for k in ("cnn", "eigenface", "fourier")))
+    lines.append(f"  {'ms/image':<12} " + "".join(f"{r[k + '_ms_per_image']:11.4f}"
+                                                  for k in ("cnn", "eigenface", "fourier")))
+    lines.append(f"  (skin + calibration front end: {r['front_end_ms_per_image']:.2f} ms/image)")
+    hs = r["hand_size"]
+    lines += ["", "hand size (CNN): trained on sizes %s" % ", ".join(f"{r['subject_sizes'][i]:.2f}" for i in MIDDLE),
+              "  untrained sizes:  " + ", ".join(f"{k} {v:.3f}" for k, v in hs["untrained"]["by_subject"].items()),
+              f"  total untrained {hs['untrained']['cnn']:.3f}; after training on a first session of them: "
+              f"{hs['trained']['cnn']:.3f}",
+              "  per class untrained: " + ", ".join(f"{c} {v:.2f}" for c, v in zip(HAND_SHAPES, hs["untrained"]["per_class"])),
+              "  per class trained:   " + ", ".join(f"{c} {v:.2f}" for c, v in zip(HAND_SHAPES, hs["trained"]["per_class"])),
+              "", f"end to end: {r['demo_successes']}/{r['demos']} demonstrations reproduced"
+              + (" by the UR3" if r["demo_robot"] else " in the recognised program")
+              + f" (success rate {r['demo_success_rate']:.2f})"]
+    for row in r["demo_rows"]:
+        if not row["success"]:
+            lines.append(f"  failed: {','.join(row['order'])} seed {row['seed']} -> {row['recognised_order']} "
+                         f"{'; '.join(row.get('refused', []))[:200]}")
+    lines.append(f"\nwall time {r['wall_time_s']:.0f} s")
+    return "\n".join(lines)
+
+
+def write_out(r: dict, out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "report.json").write_text(json.dumps(r, indent=2) + "\n")
+    (out / "report.md").write_text("```\n" + report_table(r) + "\n```\n")
+    fig, ax = plt.subplots(1, 2, figsize=(12, 4.5))
+    x = np.arange(len(HAND_SHAPES))
+    for i, k in enumerate(("cnn", "eigenface", "fourier")):
+        ax[0].bar(x + (i - 1) * 0.27, [r["per_class"][k][c] for c in HAND_SHAPES], 0.27, label=k)
+    ax[0].set_xticks(x, HAND_SHAPES, rotation=30)
+    ax[0].set_ylim(0, 1.02)
+    ax[0].set_title("held-out accuracy per class")
+    ax[0].legend()
+    cm = np.array(r["cnn_confusion"])
+    ax[1].imshow(cm, cmap="Blues")
+    labels = ["none"] + list(HAND_SHAPES)
+    ax[1].set_xticks(range(8), labels, rotation=45)
+    ax[1].set_yticks(range(8), labels)
+    for (i, j), v in np.ndenumerate(cm):
+        if v:
+            ax[1].text(j, i, str(v), ha="center", va="center", fontsize=7)
+    ax[1].set_title("CNN confusion (rows: true, cols: predicted)")
+    fig.tight_layout()
+    fig.savefig(out / "accuracy.png", dpi=110)
+    plt.close(fig)
+
+
+def main(args) -> int:
+    r = run(args)
+    if args.out:
+        write_out(r, Path(args.out))
+    if args.json:
+        print(json.dumps(r))
+    else:
+        print(report_table(r))
+    return 0

@@ -1,0 +1,57 @@
+"""Turn a saved demonstration into a program, without running it.
+
+Reads a demonstration file (format: gestures/hand_images/demo_file.py), recognises the hand
+and the cubes in its frames, reads the therbligs with the spatial and temporal rules and
+prints the program; with --xml it also writes the compiled behaviour tree (BehaviorTree.CPP
+v4 XML, runnable with `therblig run cube-stacking --program FILE`).  A demonstration that does
+not add up is refused with the frames and the reason.
+
+examples:
+  therblig program --from-demo artefacts/demo/demonstration.npz
+  therblig program --from-demo demo.npz --xml program.xml --json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--from-demo", required=True, metavar="FILE", help="the demonstration file (.npz)")
+    parser.add_argument("--xml", metavar="OUT", help="write the compiled program as BehaviorTree.CPP v4 XML")
+    parser.add_argument("--models", metavar="MANIFEST", help="recogniser manifest (default: the shipped models)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def main(args: argparse.Namespace) -> int:
+    from gestures.hand_images.demo_file import load_demonstration
+    from planners.compile import compile as compile_program
+    from planners.demonstration import DemonstrationError, demonstrated_order
+    from scenes.scenarios.demo_cube_stacking import recognise
+
+    demo = load_demonstration(args.from_demo)
+    try:
+        program, reading, _ = recognise(demo, args.models)
+    except DemonstrationError as exc:
+        if args.json:
+            print(json.dumps(dict(success=False, refused=exc.problems)))
+        else:
+            print("REFUSED: the demonstration does not make a program:")
+            for problem in exc.problems:
+                print(f"  - {problem}")
+        return 1
+    result = dict(success=True, recognised_therbligs=[str(t) for t in program],
+                  demonstrated_order=demonstrated_order(reading))
+    if args.xml:
+        from planners.xml_io import save_xml
+
+        result["xml"] = str(save_xml(compile_program(program), args.xml))
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print("program: " + ", ".join(result["recognised_therbligs"]))
+        print("stack (bottom first): " + ",".join(result["demonstrated_order"]))
+        if args.xml:
+            print(f"wrote {result['xml']}")
+    return 0
