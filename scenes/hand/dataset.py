@@ -87,15 +87,26 @@ class HandImageRenderer:
         return rgb, (body_of(seg) == self.hand.body) & (link_of(seg) != SLEEVE_LINK)
 
     def sample(self, shape: str, light: str, rng, cell: int | None = None):
-        """One labelled image of ``shape``: (rgb, true skin mask, palm pixel)."""
+        """One labelled image of ``shape``: (rgb, true skin mask, palm pixel).
+
+        The hand is placed by its grasp point (between thumb and fingertips), at a height
+        drawn from ``GRASP_HEIGHT_RANGE``: from touching a cube on the desk to well above it,
+        the heights a demonstration passes through.
+        """
         cells = cell_centres(self.desk)
         c = cells[rng.integers(len(cells))] if cell is None else cells[cell]
         xy = c + rng.uniform(-0.03, 0.03, 2)
         yaw = np.radians(rng.uniform(-D.ROTATION_RANGE_DEG, D.ROTATION_RANGE_DEG))
         roll, pitch = np.radians(rng.normal(0.0, D.TILT_NOISE_DEG, 2))
-        height = rng.uniform(*D.HAND_HEIGHT_RANGE) * self.subject.scale ** 0.5
         angles = shape_angles(shape) + np.radians(rng.normal(0.0, D.JOINT_NOISE_DEG, (5, 4)))
-        self.pose_hand(angles, xy, height + CUBE_SIZE * (shape in CARRIES_CUBE), yaw, roll, pitch)
+        orientation = hand_orientation(yaw, roll, pitch)
+        self.hand.set_joints(as_joint_dict(angles))
+        self.hand.set_pose((0.0, 0.0, 1.0), orientation)
+        offset = self.hand.grasp_point() - np.array([0.0, 0.0, 1.0])
+        grasp_z = rng.uniform(*D.GRASP_HEIGHT_RANGE)
+        palm = np.array([xy[0], xy[1], grasp_z]) - [offset[0], offset[1], offset[2]]
+        palm[2] = max(palm[2], 0.03)
+        self.hand.set_pose(palm, orientation)
         held = None
         if shape in CARRIES_CUBE:
             held = list(self.desk.cubes)[rng.integers(len(self.desk.cubes))]
@@ -103,7 +114,7 @@ class HandImageRenderer:
         rgb, mask = self.render(light, rng)
         if held is not None:
             self.desk.set_cube(held, self._rest[held])
-        palm_uv = self.desk.camera.pixel_of((xy[0], xy[1], height))
+        palm_uv = self.desk.camera.pixel_of(palm)
         return rgb, mask, palm_uv
 
 

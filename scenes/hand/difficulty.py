@@ -23,7 +23,7 @@ SLEEVE_RGB = (0.35, 0.36, 0.38)       # the shirt cuff round the forearm
 JOINT_NOISE_DEG = 6.0                 # std of per-image joint-angle noise round a shape
 ROTATION_RANGE_DEG = 90.0             # hand yaw drawn from +-this about "fingers away"
 TILT_NOISE_DEG = 5.0                  # std of roll/pitch of the hand about the neutral
-HAND_HEIGHT_RANGE = (0.06, 0.14)      # m, palm above the desk in single images
+GRASP_HEIGHT_RANGE = (0.025, 0.16)    # m, grasp point above the desk in single images
 
 # -- the camera -----------------------------------------------------------------------------
 IMAGE_SIZE = 200                      # pixels, square (§5.2)
