@@ -1,0 +1,42 @@
+"""Errors of the gestures side.
+
+Every failure a user can cause raises a subclass of :class:`GestureError` (itself a
+``ValueError``), so the command line prints one line and exits with code 2.  Whatever raised,
+a library or recogniser is left exactly as it was before the call.
+"""
+
+
+class GestureError(ValueError):
+    """Base class of the errors a user can cause and fix on the gestures side."""
+
+
+class InvalidSampleError(GestureError):
+    """A sample holds NaN or an infinite value, or a sequence is not a 2-D numeric array."""
+
+
+class FeatureCountError(GestureError):
+    """A sample has a different number of features than the library was trained on."""
+
+
+class SegmentTooShortError(GestureError):
+    """A segment has too few samples to be encoded and scored."""
+
+
+class EmptyLibraryError(GestureError):
+    """The library holds no trained gesture (not fitted, or fitted on nothing usable)."""
+
+
+class FeatureSetMismatchError(GestureError):
+    """A library was trained on another feature set than the one it is used with."""
+
+
+class LibraryFormatError(GestureError):
+    """A saved library is corrupt, truncated, of another version or not a library at all."""
+
+
+class UnknownGestureError(GestureError):
+    """A gesture name the library does not know (e.g. when relabelling a record)."""
+
+
+class TrainingDataError(GestureError):
+    """Training data unusable: no sequences, mismatched labels, too few repetitions."""
