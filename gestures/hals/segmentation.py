@@ -4,10 +4,10 @@ Eq. (6) averages the squared features over one second.  Applied to the raw featu
 measure the hand's *posture* (a still, half-closed hand has large q_ij), not movement, so we
 read f_x as the feature minus its mean over the same window: b_x is then the windowed variance,
 zero for a still hand whatever its posture.  A recording starts when the energy b_x of any
-feature exceeds its threshold eps_x and ends when all energies have stayed below them for ``hold_s`` (0.35 s bridges the
-still instant between two pinches of one gesture); a
-segment longer than ``max_length_s`` is cut (the paper's maximum time frame) and one shorter
-than ``min_length_s`` is dropped as a blip.
+feature exceeds its threshold eps_x and ends when all energies have stayed below them for
+``hold_s`` (0.35 s bridges the still instant between two pinches of one gesture); a segment
+longer than ``max_length_s`` is cut (the paper's maximum time frame) and one shorter than
+``min_length_s`` is dropped as a blip.
 
 The thresholds eps_x are found automatically from a rest recording (the hand still in the
 glove): ``threshold_factor`` times the largest energy seen at rest.  The window defaults to

@@ -1,0 +1,100 @@
+"""One discrete HMM per gesture (seed 000 §2.3.2): banded initialisation, Baum-Welch, forward.
+
+lambda_g = {SQ, SE, U, V, pi}: 5 states, the full tag alphabet SE, transition matrix U,
+emission matrix V, initial distribution pi.  U starts as the symmetric tridiagonal matrix of
+§2.3.2 (main, upper and lower diagonals non-null, rows summing to 1; zeros stay zero under
+Baum-Welch).  V starts from the tags seen in successive fifths of the training records (state s
+<-> s-th fifth), which breaks the symmetry between states.  After training, V is floored at
+``emission_floor`` and renormalised, so a tag never seen in training costs a bounded penalty
+instead of -inf.  Training uses hmmlearn's CategoricalHMM with ``n_features`` = alphabet size;
+scoring calls hmmlearn's compiled scaled forward pass directly (no per-call validation), which
+keeps a recognition well under a millisecond.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from hmmlearn import _hmmc
+from hmmlearn.hmm import CategoricalHMM
+
+
+@dataclass
+class GestureHMM:
+    """The trained parameters of one gesture set lambda_g (symbols 0-based)."""
+
+    startprob: np.ndarray   # pi, (S,)
+    transmat: np.ndarray    # U, (S, S)
+    emissionprob: np.ndarray  # V, (S, n_symbols)
+
+    @property
+    def n_states(self) -> int:
+        return len(self.startprob)
+
+    def log_likelihood(self, symbols: np.ndarray) -> float:
+        """log P(E | lambda_g) by the scaled forward algorithm."""
+        frameprob = self.emissionprob[:, symbols].T
+        logprob, _, _ = _hmmc.forward_scaling(self.startprob, self.transmat,
+                                              np.ascontiguousarray(frameprob))
+        return float(logprob)
+
+    def copy(self) -> "GestureHMM":
+        return GestureHMM(self.startprob.copy(), self.transmat.copy(), self.emissionprob.copy())
+
+
+def banded_transmat(n_states: int, off_diagonal: float = 0.25) -> np.ndarray:
+    """Symmetric tridiagonal, doubly stochastic: diag 1 - 2a inside, 1 - a at the ends."""
+    u = np.zeros((n_states, n_states))
+    for s in range(n_states):
+        if s > 0:
+            u[s, s - 1] = off_diagonal
+        if s < n_states - 1:
+            u[s, s + 1] = off_diagonal
+        u[s, s] = 1.0 - u[s].sum()
+    return u
+
+
+def floor_emissions(v: np.ndarray, floor: float) -> np.ndarray:
+    """Rows of V floored at ``floor`` and renormalised to sum to 1."""
+    v = np.maximum(v, floor)
+    return v / v.sum(axis=1, keepdims=True)
+
+
+def _initial_emissions(seqs: list[np.ndarray], n_states: int, n_symbols: int,
+                       floor: float) -> np.ndarray:
+    counts = np.full((n_states, n_symbols), floor)
+    for s in seqs:
+        part = np.minimum((np.arange(len(s)) * n_states) // len(s), n_states - 1)
+        np.add.at(counts, (part, s), 1.0)
+    return counts / counts.sum(axis=1, keepdims=True)
+
+
+def train_hmm(seqs: list[np.ndarray], n_symbols: int, n_states: int = 5, n_iter: int = 25,
+              emission_floor: float = 1e-4, random_state: int | None = 0) -> GestureHMM:
+    """Baum-Welch on the 0-based tag sequences of one gesture."""
+    model = CategoricalHMM(n_components=n_states, n_features=n_symbols, n_iter=n_iter,
+                           tol=1e-3, params="ste", init_params="", random_state=random_state,
+                           implementation="scaling")
+    start = np.full(n_states, 0.1 / max(n_states - 1, 1))
+    start[0] = 0.9
+    model.startprob_ = start / start.sum()
+    model.transmat_ = banded_transmat(n_states)
+    model.emissionprob_ = _initial_emissions(seqs, n_states, n_symbols, emission_floor)
+    x = np.concatenate(seqs)[:, None]
+    model.fit(x, lengths=[len(s) for s in seqs])
+    return GestureHMM(*repair(model.startprob_, model.transmat_, model.emissionprob_,
+                              emission_floor, n_states))
+
+
+def repair(startprob, transmat, emissionprob, emission_floor: float, n_states: int):
+    """Normalise the parameters; a state Baum-Welch never visited keeps its banded row."""
+    start = np.nan_to_num(np.asarray(startprob, dtype=float))
+    start = start / start.sum() if start.sum() > 0 else np.full(n_states, 1.0 / n_states)
+    u = np.nan_to_num(np.asarray(transmat, dtype=float))
+    band = banded_transmat(n_states)
+    rows = u.sum(axis=1)
+    u[rows <= 0] = band[rows <= 0]
+    u = u / u.sum(axis=1, keepdims=True)
+    v = np.nan_to_num(np.asarray(emissionprob, dtype=float))
+    return start, u, floor_emissions(v, emission_floor)

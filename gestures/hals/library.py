@@ -1,0 +1,245 @@
+"""The dynamic gesture library: an estimator over lists of variable-length N-D sequences.
+
+``GestureLibrary().fit(X, y)`` runs the offline training of seed 000 §2.3 on any sensor
+stream (glove features, IMU channels, skeleton joints ...): DTW fitting and removal of
+dissimilar repetitions, feature selection per gesture, X-means discretisation of the union of
+selected features, eq. (7) tags, and one banded 5-state discrete HMM per gesture.  Recognition
+(§2.4) scores a record under every gesture by the forward algorithm and reports the winner and
+the confidence index of eq. (9).
+
+scikit-learn contract: parameters are constructor arguments, ``fit`` returns ``self``,
+learned state ends in ``_``.  Every method validates its input before touching any state, so a
+call that raises leaves the library exactly as it was.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gestures.errors import (EmptyLibraryError, FeatureCountError, TrainingDataError,
+                             UnknownGestureError)
+from gestures.hals.confidence import confidence_index
+from gestures.hals.discretisation import XMeansDiscretiser
+from gestures.hals.dtw_fit import fit_repetitions
+from gestures.hals.encoding import encode_tags, tag_alphabet_size
+from gestures.hals.feature_selection import select_features, union_of_selections
+from gestures.hals.hmm import GestureHMM, train_hmm
+from gestures.hals.validation import as_sequence
+
+
+@dataclass
+class Recognition:
+    """The answer for one record: winning gesture, CI and the evidence."""
+
+    label: str
+    confidence: float
+    log_likelihoods: dict      # gesture -> log P(E | lambda_g)
+    symbols: np.ndarray        # the record's 0-based tags (kept for the online update)
+
+
+class GestureLibrary:
+    """Per-surgeon library of discrete-HMM gesture models trained automatically.
+
+    Parameters
+    ----------
+    n_states : HMM states per gesture (5 in the paper).
+    relevance : per-feature relevance thresholds (same units as the features).  ``None``:
+        10 x the feature's standard deviation in the ``rest`` recording given to ``fit``, or,
+        without one, 10 % of its 1st-99th percentile range over the training data.
+    feature_names : names of the input columns (stored, checked on load; default f0, f1 ...).
+    outlier_factor : DTW dissimilarity cut (median + factor x MAD), see ``dtw_fit``.
+    similarity_threshold, max_per_gesture : feature selection, see ``feature_selection``.
+    k_min, k_max, hysteresis : discretisation, see ``discretisation``.
+    n_iter, emission_floor : Baum-Welch iterations and the emission floor.
+    min_length : shortest record (samples) that is scored.
+    random_state : seed of K-means and hmmlearn.
+    """
+
+    def __init__(self, n_states: int = 5, relevance=None, feature_names=None,
+                 outlier_factor: float = 3.0, similarity_threshold: float = 0.12,
+                 max_per_gesture: int = 2, k_min: int = 2, k_max: int = 4,
+                 hysteresis: float = 0.2, n_iter: int = 25, emission_floor: float = 1e-4,
+                 min_length: int = 8, random_state: int | None = 0):
+        self.n_states = n_states
+        self.relevance = relevance
+        self.feature_names = feature_names
+        self.outlier_factor = outlier_factor
+        self.similarity_threshold = similarity_threshold
+        self.max_per_gesture = max_per_gesture
+        self.k_min = k_min
+        self.k_max = k_max
+        self.hysteresis = hysteresis
+        self.n_iter = n_iter
+        self.emission_floor = emission_floor
+        self.min_length = min_length
+        self.random_state = random_state
+
+    # -- training --------------------------------------------------------------------------------
+    def fit(self, X, y, rest=None) -> "GestureLibrary":
+        """Train one HMM per distinct label of ``y`` from the sequences ``X``."""
+        if X is None or len(X) == 0:
+            raise TrainingDataError("no training sequences given")
+        if len(X) != len(y):
+            raise TrainingDataError(f"{len(X)} sequences but {len(y)} labels")
+        first = as_sequence(X[0], what="training sequence 0")
+        n_features = first.shape[1]
+        seqs = [as_sequence(x, n_features, self.min_length, what=f"training sequence {i}")
+                for i, x in enumerate(X)]
+        labels = [str(v) for v in y]
+        classes = sorted(set(labels))
+        names = self._names(n_features)
+        relevance = self._relevance(seqs, n_features, rest)
+
+        fits, selections, per_class = {}, {}, {}
+        for g in classes:
+            group = [s for s, lab in zip(seqs, labels) if lab == g]
+            if len(group) < 2:
+                raise TrainingDataError(f"gesture {g!r} has {len(group)} repetition; need >= 2")
+            fit = fit_repetitions(group, relevance, self.outlier_factor)
+            kept = [group[i] for i in fit.kept]
+            fits[g] = fit
+            per_class[g] = kept
+            selections[g] = select_features(kept, fit.template, relevance,
+                                            self.similarity_threshold, self.max_per_gesture)
+        selected = union_of_selections(selections)
+        if not selected:
+            raise TrainingDataError(
+                "no feature moves more than its relevance threshold in any gesture; "
+                "check the relevance thresholds or the recordings")
+
+        pooled = np.concatenate([s for g in classes for s in per_class[g]])
+        discretisers = [XMeansDiscretiser(self.k_min, self.k_max, self.hysteresis,
+                                          random_state=self.random_state).fit(pooled[:, x])
+                        for x in selected]
+        counts = np.array([d.n_clusters_ for d in discretisers])
+        n_symbols = tag_alphabet_size(counts)
+        models = {}
+        for g in classes:
+            tags = [self._encode(s, selected, discretisers, counts) for s in per_class[g]]
+            models[g] = train_hmm(tags, n_symbols, self.n_states, self.n_iter,
+                                  self.emission_floor, self.random_state)
+
+        # Commit the learned state only now that everything succeeded.
+        self.n_features_in_ = n_features
+        self.feature_names_in_ = names
+        self.relevance_ = relevance
+        self.classes_ = np.array(classes)
+        self.selected_features_ = np.array(selected)
+        self.selections_ = {g: [int(v) for v in selections[g].selected] for g in classes}
+        self.discretisers_ = discretisers
+        self.cluster_counts_ = counts
+        self.n_symbols_ = n_symbols
+        self.models_ = models
+        self.training_report_ = {
+            g: {"repetitions": int(len(fits[g].distances)), "kept": int(len(fits[g].kept)),
+                "removed": [int(i) for i in fits[g].removed],
+                "selected": [names[i] for i in selections[g].selected],
+                "relevant": [names[i] for i in selections[g].relevant]}
+            for g in classes}
+        return self
+
+    def _names(self, n_features: int) -> list[str]:
+        if self.feature_names is None:
+            return [f"f{i}" for i in range(n_features)]
+        names = [str(n) for n in self.feature_names]
+        if len(names) != n_features:
+            raise FeatureCountError(
+                f"{len(names)} feature names for sequences with {n_features} features")
+        return names
+
+    def _relevance(self, seqs, n_features: int, rest) -> np.ndarray:
+        if self.relevance is not None:
+            rel = np.asarray(self.relevance, dtype=float).reshape(-1)
+            if len(rel) != n_features:
+                raise FeatureCountError(
+                    f"{len(rel)} relevance thresholds for {n_features} features")
+        elif rest is not None:
+            rest = as_sequence(rest, n_features, 2, what="rest recording")
+            rel = 10.0 * rest.std(axis=0)
+        else:
+            pooled = np.concatenate(seqs)
+            rel = 0.1 * (np.percentile(pooled, 99, axis=0) - np.percentile(pooled, 1, axis=0))
+        if not np.all(np.isfinite(rel)) or np.any(rel <= 0):
+            raise TrainingDataError("relevance thresholds must be finite and > 0 "
+                                    "(a feature constant at rest and in training?)")
+        return rel
+
+    # -- encoding --------------------------------------------------------------------------------
+    @staticmethod
+    def _encode(seq, selected, discretisers, counts) -> np.ndarray:
+        d = np.stack([disc.transform(seq[:, x]) for x, disc in zip(selected, discretisers)],
+                     axis=1)
+        return encode_tags(d, counts) - 1
+
+    def _check_fitted(self) -> None:
+        if not getattr(self, "models_", None):
+            raise EmptyLibraryError("the gesture library is empty: fit it or load a saved one")
+
+    def encode(self, x) -> np.ndarray:
+        """0-based tags (eq. (7) minus one) of one record."""
+        self._check_fitted()
+        seq = as_sequence(x, self.n_features_in_, self.min_length, what="record")
+        return self._encode(seq, self.selected_features_, self.discretisers_,
+                            self.cluster_counts_)
+
+    # -- recognition -----------------------------------------------------------------------------
+    def log_likelihoods(self, x) -> np.ndarray:
+        """log P(E | lambda_g) of one record for every gesture, in ``classes_`` order."""
+        symbols = self.encode(x)
+        return np.array([self.models_[g].log_likelihood(symbols) for g in self.classes_])
+
+    def recognise(self, x) -> Recognition:
+        """The winning gesture of one record and its confidence index (eq. (9))."""
+        symbols = self.encode(x)
+        ll = np.array([self.models_[g].log_likelihood(symbols) for g in self.classes_])
+        best = int(np.argmax(ll))
+        return Recognition(str(self.classes_[best]), confidence_index(ll),
+                           dict(zip(map(str, self.classes_), map(float, ll))), symbols)
+
+    def score_samples(self, X) -> np.ndarray:
+        """(n_records, n_gestures) log-likelihoods."""
+        self._check_fitted()
+        checked = [as_sequence(x, self.n_features_in_, self.min_length, what=f"record {i}")
+                   for i, x in enumerate(X)]
+        return np.array([self.log_likelihoods(x) for x in checked])
+
+    decision_function = score_samples
+
+    def predict(self, X) -> np.ndarray:
+        """Winning gesture of each record."""
+        return self.classes_[np.argmax(self.score_samples(X), axis=1)]
+
+    def predict_proba(self, X) -> np.ndarray:
+        """Softmax of the per-sample log-likelihoods (log P / T): a relative score per gesture.
+
+        Dividing by the record length T keeps the scale comparable between records; the values
+        rank gestures (ROC curves) but are not calibrated probabilities.
+        """
+        self._check_fitted()
+        lengths = np.array([len(x) for x in X], dtype=float)[:, None]
+        z = self.score_samples(X) / lengths
+        z = np.exp(z - z.max(axis=1, keepdims=True))
+        return z / z.sum(axis=1, keepdims=True)
+
+    def score(self, X, y) -> float:
+        """Accuracy of ``predict`` on labelled records."""
+        pred = self.predict(X)
+        return float(np.mean(pred == np.asarray([str(v) for v in y])))
+
+    # -- online update support ---------------------------------------------------------------
+    def model(self, label: str) -> GestureHMM:
+        self._check_fitted()
+        if label not in self.models_:
+            raise UnknownGestureError(
+                f"unknown gesture {label!r}; the library knows {', '.join(self.classes_)}")
+        return self.models_[label]
+
+    def replace_model(self, label: str, hmm: GestureHMM) -> None:
+        """Swap in updated parameters of one gesture (shapes are checked first)."""
+        old = self.model(label)
+        if (hmm.transmat.shape != old.transmat.shape
+                or hmm.emissionprob.shape != old.emissionprob.shape):
+            raise FeatureCountError("updated HMM parameters have the wrong shape")
+        self.models_[label] = hmm
