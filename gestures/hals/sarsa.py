@@ -1,0 +1,92 @@
+"""Choice of the update weight p by SARSA (seed 000 eq. (12)) and the simpler policies.
+
+States are the three CI groups of eq. (18), actions the weights p in {0.2, ..., 0.6} (eq. (17)).
+The reward of choosing p after a recognition is the CI of the next well-detected recognition
+(the first one the updated library produces), and
+
+    delta_h = alpha (r_{h+1} + gamma Q(s_{h+1}, a_{h+1}) - Q(s_h, a_h)),   Q(s_h, a_h) += delta_h
+
+with a_{h+1} the action actually chosen (epsilon-greedy) in s_{h+1}: on-policy SARSA.
+epsilon is 0.4 for the first 20 decisions and 0.2 afterwards (§3); ties between equal
+Q-values are broken at random so the untrained table does not always pick p = 0.2.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gestures.hals.confidence import CI_GROUPS, ci_group
+
+WEIGHTS = (0.2, 0.3, 0.4, 0.5, 0.6)
+
+
+class NoUpdate:
+    """Recognition only: the library is never changed."""
+
+    name = "none"
+
+    def choose(self, ci: float) -> float:
+        return 0.0
+
+
+class FixedWeight:
+    """Update every well-detected record with the same weight (the paper's p = 0.5)."""
+
+    name = "fixed"
+
+    def __init__(self, p: float = 0.5):
+        self.p = p
+
+    def choose(self, ci: float) -> float:
+        return self.p
+
+
+class SarsaWeight:
+    """Learn p per CI group by SARSA with an epsilon-greedy schedule."""
+
+    name = "rl"
+
+    def __init__(self, alpha: float = 0.3, gamma: float = 0.9, epsilon_start: float = 0.4,
+                 epsilon_after: float = 0.2, switch_after: int = 20,
+                 weights=WEIGHTS, random_state: int | None = None):
+        self.alpha = alpha
+        self.gamma = gamma
+        self.epsilon_start = epsilon_start
+        self.epsilon_after = epsilon_after
+        self.switch_after = switch_after
+        self.weights = tuple(weights)
+        self.random_state = random_state
+        self.q_ = np.zeros((len(CI_GROUPS), len(self.weights)))
+        self.decisions_ = 0
+        self.pending_ = None          # (state, action) waiting for its reward
+        self.history_ = []            # (decision number, group, p) of every choice
+        self._rng = np.random.default_rng(random_state)
+
+    @property
+    def epsilon(self) -> float:
+        return self.epsilon_start if self.decisions_ < self.switch_after else self.epsilon_after
+
+    def _act(self, state: int) -> int:
+        if self._rng.random() < self.epsilon:
+            return int(self._rng.integers(len(self.weights)))
+        row = self.q_[state]
+        best = np.flatnonzero(row == row.max())
+        return int(best[0] if len(best) == 1 else self._rng.choice(best))
+
+    def choose(self, ci: float) -> float:
+        """Reward the pending choice with ``ci``, then choose p for this record."""
+        state = ci_group(ci)
+        action = self._act(state)
+        if self.pending_ is not None:
+            s, a = self.pending_
+            delta = self.alpha * (ci + self.gamma * self.q_[state, action] - self.q_[s, a])
+            self.q_[s, a] += delta
+        self.pending_ = (state, action)
+        self.decisions_ += 1
+        p = self.weights[action]
+        self.history_.append((self.decisions_, state, p))
+        return p
+
+    def greedy_weights(self) -> list[float]:
+        """The p each CI group would take without exploration."""
+        return [self.weights[int(np.argmax(row))] for row in self.q_]
