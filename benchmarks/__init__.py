@@ -11,4 +11,5 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
         "benchmarks.motion",
         "real-time factor, executed vs ruckig-optimal motion time, quintic baseline",
     ),
+    "hals": ("benchmarks.hals", "HALS glove gestures: HMM library, CI, online update none/fixed p/RL"),
 }

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -34,6 +34,7 @@ class GestureEvent:
     stop: int
     status: str            # "pending"/"ok" or "bad"
     reason: str = ""
+    log_likelihoods: dict = field(default_factory=dict)
     recognise_s: float = 0.0   # wall time of the recogniser call (with an OnlineRecogniser it
                                # includes confirming the previous record's update)
 
@@ -95,4 +96,4 @@ class StreamingRecogniser:
         elapsed = time.perf_counter() - tic
         times = list(self._times)
         return [GestureEvent(rec.label, rec.confidence, times[lo - first], times[hi - 1 - first],
-                             lo, hi, status, reason, elapsed)]
+                             lo, hi, status, reason, dict(rec.log_likelihoods), elapsed)]

@@ -1,0 +1,427 @@
+"""HALS glove gesture recognition (seed 000 §3): none vs fixed p = 0.5 vs reinforcement learning.
+
+For each simulated surgeon (user): a training session -- a 10 s rest recording that sets the
+segmentation thresholds, then 30 repetitions of each gesture (grabbing, scissors, forceps),
+segmented by energy and used to train the user's gesture library.  Then a HELD-OUT session on
+another day (style shifted, glove recalibrated, style drifting as the user goes): 60 gestures in
+random order with rest and occasional unintended movements in between, streamed frame by frame
+through the segmenter and recognised in three configurations that see exactly the same data:
+
+  none   recognition only, the library never changes;
+  fixed  recognition + online update of eq. (10)-(11) with p = 0.5;
+  rl     recognition + online update with p chosen by SARSA (eq. (12)).
+
+The simulated surgeon says "wrong" (the correction call: p = 0, no update) whenever the event
+is not the gesture just performed (misrecognised, or an unintended movement); results with CI
+below the recogniser's threshold are bad results and never update the library.
+
+Reported per configuration: confusion matrix (rows performed, columns recognised, plus
+"missed" when no event covered the gesture), accuracy over the performed gestures, share of
+well-detected gestures per CI group, CI = 1.0 rate per user (Table 3), mean CI, ROC AUC
+(one-vs-rest over the recognised events, class score = log-likelihood margin), p per CI group
+over time (Fig. 12) and the recognition time per gesture (encoding + every forward pass + CI,
+measured pinned to one core).  The simulator's difficulty (gestures.glove.simulator.DIFFICULTY)
+is fixed; nothing here tunes it.
+
+Examples:
+  therblig bench hals
+  therblig bench hals --users 3 --gestures 30 --seed 1
+  therblig bench hals --json --out artefacts/hals
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import logging
+import os
+import sys
+import time
+
+import numpy as np
+
+CONFIGS = ("none", "fixed", "rl")
+CONFIG_TITLES = {"none": "Only recognition", "fixed": "Recognition + p=0.5",
+                 "rl": "Recognition + RL"}
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--users", type=int, default=10,
+                        help="number of simulated surgeons (default: 10, as the paper)")
+    parser.add_argument("--gestures", type=int, default=60,
+                        help="gestures per held-out session (default: 60, as the paper)")
+    parser.add_argument("--repetitions", type=int, default=30,
+                        help="training repetitions per gesture (default: 30, as the paper)")
+    parser.add_argument("--seed", type=int, default=0, help="base random seed (default: 0)")
+    parser.add_argument("--json", action="store_true",
+                        help="print exactly one JSON object on stdout (progress to stderr)")
+    parser.add_argument("--out", default=None,
+                        help="directory for PNG plots and a markdown report (created)")
+
+
+def _progress(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def _one_core() -> str:
+    """Pin this process and its BLAS to one core so latencies are single-core figures."""
+    note = "unpinned"
+    try:
+        cpu = sorted(os.sched_getaffinity(0))[0]
+        os.sched_setaffinity(0, {cpu})
+        note = f"pinned to cpu {cpu}"
+    except (AttributeError, OSError):  # pragma: no cover - non-Linux
+        pass
+    try:
+        from threadpoolctl import threadpool_limits
+        threadpool_limits(1)
+    except ImportError:  # pragma: no cover
+        pass
+    return note
+
+
+def _train_user(surgeon, repetitions: int, seed: int):
+    from gestures.glove import FEATURE_NAMES, RELEVANCE
+    from gestures.glove.simulator import GESTURES
+    from gestures.hals import EnergySegmenter, GestureLibrary
+
+    segmenter = EnergySegmenter(rate_hz=surgeon.difficulty.rate_hz).fit(
+        surgeon.rest_recording(10.0).features)
+    X, y = [], []
+    for g in GESTURES:
+        rec = surgeon.perform([g] * repetitions, glitches=True)
+        for seg in segmenter.segment(rec.features):
+            X.append(rec.features[seg.start:seg.stop])
+            y.append(g)
+    library = GestureLibrary(relevance=RELEVANCE, feature_names=FEATURE_NAMES,
+                             random_state=seed).fit(X, y)
+    return library, segmenter
+
+
+def _truth_of(event, truth):
+    """Ground-truth event (label, start, stop) overlapping ``event`` most, or None."""
+    best, best_ov = None, 0
+    for item in truth:
+        ov = min(event.stop, item[2]) - max(event.start, item[1])
+        if ov > best_ov:
+            best, best_ov = item, ov
+    return best
+
+
+def _margin_scores(event_ll: dict, classes) -> np.ndarray:
+    ll = np.array([event_ll[c] for c in classes])
+    out = np.empty(len(ll))
+    top = np.max(ll)
+    for i in range(len(ll)):
+        other = np.max(np.delete(ll, i))
+        out[i] = (ll[i] - other) / (2.0 * max(abs(top), 1e-12))
+    return out
+
+
+def _run_config(name, library, segmenter, recording, seed):
+    from gestures.hals import FixedWeight, NoUpdate, OnlineRecogniser, SarsaWeight
+    from gestures.hals import StreamingRecogniser
+
+    policy = {"none": NoUpdate(), "fixed": FixedWeight(0.5),
+              "rl": SarsaWeight(random_state=seed)}[name]
+    online = OnlineRecogniser(copy.deepcopy(library), policy)
+    stream = StreamingRecogniser(online, segmenter)
+    events = []
+    for frame in recording.features:
+        for ev in stream.push(frame):
+            events.append(ev)
+            _react(online, ev, recording.events)
+    for ev in stream.flush():
+        events.append(ev)
+        _react(online, ev, recording.events)
+    online.confirm()
+    return events, online, policy
+
+
+def _react(online, event, truth) -> None:
+    """The simulated surgeon objects when the event is not the gesture just performed."""
+    if event.status == "bad":
+        return
+    item = _truth_of(event, truth)
+    actual = None if item is None or item[0] == "unintended" else item[0]
+    if event.label != actual:
+        online.correct(actual)
+
+
+def _score_user(events, recording, classes):
+    """Per performed gesture: the event that covers it most (or missed)."""
+    from gestures.glove.simulator import GESTURES
+    gestures = [e for e in recording.events if e[0] != "unintended"]
+    unintended = [e for e in recording.events if e[0] == "unintended"]
+    assigned: dict[int, tuple] = {}
+    for k, ev in enumerate(events):
+        item = _truth_of(ev, recording.events)
+        if item is None or item[0] == "unintended":
+            continue
+        gi = gestures.index(item)
+        ov = min(ev.stop, item[2]) - max(ev.start, item[1])
+        if gi not in assigned or ov > assigned[gi][1]:
+            assigned[gi] = (k, ov)
+    rows = []
+    for gi, (label, a, b) in enumerate(gestures):
+        if gi in assigned:
+            ev = events[assigned[gi][0]]
+            rows.append((label, ev.label, ev.confidence, ev.status,
+                         _margin_scores(ev.log_likelihoods, list(GESTURES))))
+        else:
+            rows.append((label, "missed", 0.0, "missed", None))
+    unintended_hits = sum(1 for ev in events
+                          if (_truth_of(ev, recording.events) or ("",))[0] == "unintended")
+    unintended_bad = sum(1 for ev in events if ev.status == "bad"
+                         and (_truth_of(ev, recording.events) or ("",))[0] == "unintended")
+    return rows, len(unintended), unintended_hits, unintended_bad
+
+
+
+def run(users: int, n_gestures: int, repetitions: int, seed: int):
+    from gestures.glove.simulator import GESTURES, DIFFICULTY, Surgeon, random_session
+    from gestures.hals import GestureEvent  # noqa: F401 - documents the event type
+
+    logging.getLogger("hmmlearn").setLevel(logging.ERROR)
+    pin = _one_core()
+    results = {c: {"rows": [], "per_user": [], "p_history": [], "greedy": [],
+                   "unintended": [0, 0, 0], "bad": 0, "corrected": 0, "updated": 0}
+               for c in CONFIGS}
+    latencies, train_info = [], []
+    t0 = time.perf_counter()
+    for u in range(users):
+        user_seed = seed * 1000 + u
+        surgeon = Surgeon(user_seed, DIFFICULTY)
+        tic = time.perf_counter()
+        library, segmenter = _train_user(surgeon, repetitions, user_seed)
+        train_s = time.perf_counter() - tic
+        train_info.append({"user": u + 1, "train_s": train_s,
+                           "features": [library.feature_names_in_[i]
+                                        for i in library.selected_features_],
+                           "n_symbols": int(library.n_symbols_),
+                           "removed": {g: len(r["removed"])
+                                       for g, r in library.training_report_.items()}})
+        surgeon.new_session()
+        order = random_session(np.random.default_rng(user_seed + 7), n_gestures)
+        recording = surgeon.perform(order, unintended=True)
+        classes = [str(c) for c in library.classes_]
+        for name in CONFIGS:
+            events, online, policy = _run_config(name, library, segmenter, recording,
+                                                 user_seed)
+            rows, n_unint, hits, unint_bad = _score_user(events, recording, classes)
+            res = results[name]
+            res["rows"].extend(rows)
+            res["per_user"].append(rows)
+            res["unintended"][0] += n_unint
+            res["unintended"][1] += hits
+            res["unintended"][2] += unint_bad
+            res["bad"] += sum(o.status == "bad" for o in online.log_)
+            res["corrected"] += sum(o.status == "corrected" for o in online.log_)
+            res["updated"] += sum(o.status == "updated" for o in online.log_)
+            if name == "rl":
+                res["p_history"].append(list(policy.history_))
+                res["greedy"].append(policy.greedy_weights())
+            if name == "none":
+                # Recognition time: the library's full recognition of every recorded event.
+                for ev in events:
+                    record = recording.features[ev.start:ev.stop]
+                    tic = time.perf_counter()
+                    library.recognise(record)
+                    latencies.append(time.perf_counter() - tic)
+        acc = {c: np.mean([r[0] == r[1] for r in results[c]["per_user"][-1]]) for c in CONFIGS}
+        _progress(f"user {u + 1}/{users}: train {train_s:.1f}s, features "
+                  f"{','.join(train_info[-1]['features'])} ({library.n_symbols_} tags); "
+                  + ", ".join(f"{c} {100 * acc[c]:.1f}%" for c in CONFIGS))
+    wall = time.perf_counter() - t0
+    return _summarise(results, latencies, train_info, GESTURES, wall, pin)
+
+
+def _summarise(results, latencies, train_info, gestures, wall, pin):
+    from sklearn.metrics import roc_auc_score, roc_curve
+
+    labels = list(gestures)
+    cols = labels + ["missed"]
+    summary = {"configs": {}, "latency_ms_median": float(np.median(latencies) * 1e3),
+               "latency_ms_p95": float(np.percentile(latencies, 95) * 1e3),
+               "n_latency": len(latencies), "wall_s": wall, "pinning": pin,
+               "training": train_info}
+    for c in CONFIGS:
+        rows = results[c]["rows"]
+        conf = np.zeros((len(labels), len(cols)), dtype=int)
+        for true, pred, *_ in rows:
+            conf[labels.index(true), cols.index(pred)] += 1
+        well = [r for r in rows if r[0] == r[1]]
+        wrong = [r for r in rows if r[0] != r[1] and r[1] != "missed"]
+        ci_well = np.array([r[2] for r in well])
+        groups = [float(np.mean((ci_well >= lo) & ((ci_well < hi) if hi < 1.0 else True)))
+                  if len(ci_well) else 0.0 for lo, hi in ((0, .5), (.5, .8), (.8, 1.0))]
+        per_user_full = []
+        for urows in results[c]["per_user"]:
+            uw = [r for r in urows if r[0] == r[1]]
+            per_user_full.append(float(np.mean([r[2] >= 1.0 - 1e-12 for r in uw])) if uw else 0.0)
+        scored = [r for r in rows if r[4] is not None]
+        y_true = np.array([[1 if r[0] == g else 0 for g in labels] for r in scored]).ravel()
+        y_score = np.array([r[4] for r in scored]).ravel()
+        auc = float(roc_auc_score(y_true, y_score)) if len(set(y_true)) == 2 else float("nan")
+        fpr, tpr, _ = roc_curve(y_true, y_score) if len(set(y_true)) == 2 else ([0, 1], [0, 1], 0)
+        summary["configs"][c] = {
+            "confusion": conf.tolist(), "accuracy": float(np.mean([r[0] == r[1] for r in rows])),
+            "ci_mean_well": float(ci_well.mean()) if len(ci_well) else 0.0,
+            "ci_mean_wrong": float(np.mean([r[2] for r in wrong])) if wrong else float("nan"),
+            "ci_groups": groups, "ci_high_share": groups[2],
+            "ci_full_rate_per_user": per_user_full, "auc": auc,
+            "roc": {"fpr": list(map(float, fpr)), "tpr": list(map(float, tpr))},
+            "bad": results[c]["bad"], "corrected": results[c]["corrected"],
+            "updated": results[c]["updated"],
+            "unintended": dict(zip(("performed", "segmented", "flagged_bad"),
+                                   results[c]["unintended"])),
+        }
+    summary["rl_p_history_user1"] = results["rl"]["p_history"][0] if results["rl"]["p_history"] else []
+    summary["rl_greedy_p"] = results["rl"]["greedy"]
+    summary["labels"] = labels
+    return summary
+
+
+def _table(s) -> str:
+    lines = []
+    cfg = s["configs"]
+    lines.append("HALS glove gesture recognition (seed 000 §3), held-out sessions")
+    lines.append(f"{'configuration':<22}{'accuracy':>9}{'CI mean':>9}{'CI<.5':>8}{'.5-.8':>8}"
+                 f"{'>=.8':>8}{'CI=1':>8}{'AUC':>8}{'bad':>6}{'corr.':>7}{'upd.':>6}")
+    for c in CONFIGS:
+        r = cfg[c]
+        g = r["ci_groups"]
+        lines.append(f"{CONFIG_TITLES[c]:<22}{100 * r['accuracy']:>8.2f}%{r['ci_mean_well']:>9.3f}"
+                     f"{100 * g[0]:>7.1f}%{100 * g[1]:>7.1f}%{100 * g[2]:>7.1f}%"
+                     f"{100 * np.mean(r['ci_full_rate_per_user']):>7.1f}%{r['auc']:>8.3f}"
+                     f"{r['bad']:>6}{r['corrected']:>7}{r['updated']:>6}")
+    lines.append("(CI columns: shares of WELL-DETECTED gestures; bad = CI below threshold, "
+                 "no update; corr. = correction calls; upd. = library updates)")
+    lines.append("")
+    labels = s["labels"]
+    for c in CONFIGS:
+        lines.append(f"confusion, {CONFIG_TITLES[c]} ({100 * cfg[c]['accuracy']:.2f}%): "
+                     "rows performed, columns recognised")
+        lines.append(f"  {'':<10}" + "".join(f"{h:>10}" for h in labels + ["missed"]))
+        for lab, row in zip(labels, cfg[c]["confusion"]):
+            lines.append(f"  {lab:<10}" + "".join(f"{v:>10}" for v in row))
+    lines.append("")
+    lines.append("Table 3: well-detected gestures with CI = 1.0, per user")
+    lines.append(f"  {'user':<8}" + "".join(f"{CONFIG_TITLES[c]:>22}" for c in CONFIGS))
+    for u in range(len(cfg["none"]["ci_full_rate_per_user"])):
+        lines.append(f"  {u + 1:<8}" + "".join(
+            f"{100 * cfg[c]['ci_full_rate_per_user'][u]:>21.2f}%" for c in CONFIGS))
+    if s["rl_greedy_p"]:
+        greedy = np.array(s["rl_greedy_p"])
+        lines.append("")
+        lines.append("RL: greedy p at the end of the session per CI group [0,.5) [.5,.8) [.8,1] "
+                     f"(mean over users): {', '.join(f'{v:.2f}' for v in greedy.mean(axis=0))}")
+    un = cfg["none"]["unintended"]
+    lines.append(f"unintended movements: {un['performed']} performed, {un['segmented']} became "
+                 f"events, {un['flagged_bad']} of those flagged bad (the rest corrected)")
+    lines.append(f"recognition time per gesture: median {s['latency_ms_median']:.3f} ms, "
+                 f"p95 {s['latency_ms_p95']:.3f} ms over {s['n_latency']} records "
+                 f"({s['pinning']})")
+    lines.append(f"wall time {s['wall_s']:.1f} s")
+    return "\n".join(lines)
+
+
+def _plots(s, out: str) -> list[str]:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    os.makedirs(out, exist_ok=True)
+    files = []
+    labels = s["labels"]
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+    for ax, c in zip(axes, CONFIGS):
+        conf = np.array(s["configs"][c]["confusion"])
+        ax.imshow(conf, cmap="Greens")
+        for (i, j), v in np.ndenumerate(conf):
+            ax.text(j, i, str(v), ha="center", va="center")
+        ax.set_xticks(range(len(labels) + 1), labels + ["missed"], rotation=30)
+        ax.set_yticks(range(len(labels)), labels)
+        ax.set_title(f"{CONFIG_TITLES[c]} ({100 * s['configs'][c]['accuracy']:.2f}%)")
+    fig.tight_layout()
+    files.append(os.path.join(out, "confusion.png"))
+    fig.savefig(files[-1], dpi=100)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    width = 0.25
+    for k, c in enumerate(CONFIGS):
+        ax.bar(np.arange(3) + (k - 1) * width, 100 * np.array(s["configs"][c]["ci_groups"]),
+               width, label=CONFIG_TITLES[c])
+    ax.set_xticks(range(3), ["[0, 0.5)", "[0.5, 0.8)", "[0.8, 1.0]"])
+    ax.set_ylabel("% of well-detected gestures")
+    ax.set_title("CI of well-detected gestures (Fig. 11)")
+    ax.legend()
+    fig.tight_layout()
+    files.append(os.path.join(out, "ci_groups.png"))
+    fig.savefig(files[-1], dpi=100)
+    plt.close(fig)
+
+    hist = s["rl_p_history_user1"]
+    fig, axes = plt.subplots(3, 1, figsize=(6, 6), sharex=True)
+    names = ["CI in [0.8, 1.0]", "CI in [0.5, 0.8)", "CI in [0.0, 0.5)"]
+    for ax, group, title in zip(axes, (2, 1, 0), names):
+        pts = [(n, p) for n, g, p in hist if g == group]
+        if pts:
+            ax.step(*zip(*pts), where="post", marker="o", ms=3)
+        ax.set_ylim(0.15, 0.65)
+        ax.set_ylabel("p")
+        ax.set_title(title, fontsize=9)
+    axes[-1].set_xlabel("decision (well-detected gesture)")
+    fig.suptitle("Weight p chosen by SARSA, user 1 (Fig. 12)")
+    fig.tight_layout()
+    files.append(os.path.join(out, "p_evolution.png"))
+    fig.savefig(files[-1], dpi=100)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(5, 5))
+    for c in CONFIGS:
+        roc = s["configs"][c]["roc"]
+        ax.plot(roc["fpr"], roc["tpr"], label=f"{CONFIG_TITLES[c]} (AUC {s['configs'][c]['auc']:.3f})")
+    ax.plot([0, 1], [0, 1], "k:", lw=0.8)
+    ax.set_xlabel("false positive rate")
+    ax.set_ylabel("true positive rate")
+    ax.set_title("ROC, one-vs-rest (Fig. 13)")
+    ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    files.append(os.path.join(out, "roc.png"))
+    fig.savefig(files[-1], dpi=100)
+    plt.close(fig)
+    return files
+
+
+def main(args) -> int:
+    from gestures.errors import GestureError
+
+    if args.users < 1 or args.gestures < 1 or args.repetitions < 3:
+        raise GestureError("--users and --gestures must be >= 1 and --repetitions >= 3")
+    s = run(args.users, args.gestures, args.repetitions, args.seed)
+    if args.out:
+        files = _plots(s, args.out)
+        report = os.path.join(args.out, "report.md")
+        with open(report, "w") as fh:
+            fh.write("# HALS gesture recognition benchmark\n\n")
+            fh.write(f"`therblig bench hals --users {args.users} --gestures {args.gestures} "
+                     f"--seed {args.seed}`\n\n```\n{_table(s)}\n```\n\n")
+            for f in files:
+                fh.write(f"![{os.path.basename(f)}]({os.path.basename(f)})\n\n")
+        _progress(f"wrote {', '.join(files + [report])}")
+    if args.json:
+        cfg = s["configs"]
+        out = {"accuracy": {c: cfg[c]["accuracy"] for c in CONFIGS},
+               "ci_high_share": {c: cfg[c]["ci_high_share"] for c in CONFIGS},
+               "ci_mean": {c: cfg[c]["ci_mean_well"] for c in CONFIGS},
+               "auc": {c: cfg[c]["auc"] for c in CONFIGS},
+               "latency_ms_median": s["latency_ms_median"],
+               "latency_ms_p95": s["latency_ms_p95"],
+               "users": args.users, "gestures": args.gestures, "seed": args.seed,
+               "wall_s": s["wall_s"]}
+        print(json.dumps(out))
+    else:
+        print(_table(s))
+    return 0
