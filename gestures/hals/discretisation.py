@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 from sklearn.cluster import KMeans
 from sklearn.metrics import calinski_harabasz_score
+from threadpoolctl import threadpool_limits
 
 from gestures.errors import TrainingDataError
 
@@ -43,7 +44,9 @@ class XMeansDiscretiser:
             raise TrainingDataError("a selected feature never changes: nothing to discretise")
         best = None
         for k in range(self.k_min, min(self.k_max, distinct - 1 if distinct > 2 else 2) + 1):
-            km = KMeans(n_clusters=k, n_init=3, random_state=self.random_state).fit(v[:, None])
+            # One thread: for a few thousand 1-D points OpenMP start-up costs more than it saves.
+            with threadpool_limits(1):
+                km = KMeans(n_clusters=k, n_init=3, random_state=self.random_state).fit(v[:, None])
             if len(np.unique(km.labels_)) < 2:
                 continue
             score = calinski_harabasz_score(v[:, None], km.labels_)

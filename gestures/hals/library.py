@@ -209,7 +209,8 @@ class GestureLibrary:
 
     def predict(self, X) -> np.ndarray:
         """Winning gesture of each record."""
-        return self.classes_[np.argmax(self.score_samples(X), axis=1)]
+        scores = self.score_samples(X)
+        return self.classes_[np.argmax(scores, axis=1)]
 
     def predict_proba(self, X) -> np.ndarray:
         """Softmax of the per-sample log-likelihoods (log P / T): a relative score per gesture.

@@ -126,6 +126,7 @@ class EnergySegmenter:
         self._k = 0
         self._start = None
         self._quiet = 0
+        self._cut_at = -1
 
     def push(self, frame) -> Segment | None:
         """Feed one sample; returns a segment (sample indices of the stream) when one ends."""
@@ -149,7 +150,8 @@ class EnergySegmenter:
         half = self.window // 2
         if self._start is None:
             if is_active:
-                self._start = max(k - half, 0)
+                # Right after a cut at the maximum length the movement simply goes on.
+                self._start = k if self._cut_at == k else max(k - half, 0)
                 self._quiet = 0
             return None
         if is_active:
@@ -161,6 +163,7 @@ class EnergySegmenter:
         if k + 1 - self._start >= self.max_length:
             seg = Segment(self._start, k + 1, truncated=True)
             self._start = None
+            self._cut_at = k + 1
             return seg if len(seg) >= self.min_length else None
         return None
 
