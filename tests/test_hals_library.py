@@ -105,6 +105,16 @@ def test_failed_refit_leaves_the_trained_library_intact(library):
     assert same(before, snapshot(library))
 
 
+def test_scikit_learn_contract(library):
+    from sklearn.base import clone
+    fresh = clone(library)
+    a, b = fresh.get_params(), library.get_params()
+    assert a.keys() == b.keys() and np.array_equal(a.pop("relevance"), b.pop("relevance"))
+    assert a == b
+    assert not hasattr(fresh, "models_")          # learned state ends in _ and is not cloned
+    assert fresh.set_params(n_iter=5).n_iter == 5
+
+
 def test_relevance_defaults_from_a_rest_recording():
     X, y = dataset(1, 6)
     rest = np.random.default_rng(0).normal(0, 0.02, size=(300, 3))

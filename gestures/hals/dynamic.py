@@ -49,10 +49,10 @@ class OnlineRecogniser:
     library: GestureLibrary
     policy: object = field(default_factory=NoUpdate)
     min_confidence: float = 0.05
-    log_: list = field(default_factory=list)
-    relabelled_: list = field(default_factory=list)
-    _pending: Outcome | None = None
-    _pending_record: object = None
+    log_: list = field(default_factory=list, init=False)
+    relabelled_: list = field(default_factory=list, init=False)
+    _pending: Outcome | None = field(default=None, init=False, repr=False)
+    _pending_record: object = field(default=None, init=False, repr=False)
 
     def __post_init__(self):
         self.library._check_fitted()

@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from sklearn.base import BaseEstimator
 
 from gestures.errors import (EmptyLibraryError, FeatureCountError, TrainingDataError,
                              UnknownGestureError)
@@ -39,7 +40,7 @@ class Recognition:
     symbols: np.ndarray        # the record's 0-based tags (kept for the online update)
 
 
-class GestureLibrary:
+class GestureLibrary(BaseEstimator):
     """Per-surgeon library of discrete-HMM gesture models trained automatically.
 
     Parameters
