@@ -42,6 +42,30 @@ def test_dtw_fitting_removes_the_dissimilar_repetition_and_aligns_the_rest():
         fit_repetitions(seqs[:1], np.ones(2))
 
 
+def test_dtw_fitting_removes_glove_repetitions_spoiled_by_sensor_errors():
+    from gestures.glove import RELEVANCE
+    from gestures.glove.simulator import Surgeon
+    from gestures.hals.segmentation import EnergySegmenter
+
+    removed_glitches = kept_clean = glitches = clean = 0
+    for seed in (31, 32):
+        surgeon = Surgeon(seed)
+        seg = EnergySegmenter().fit(surgeon.rest_recording(6.0).features)
+        rec = surgeon.perform(["grabbing"] * 25, glitches=True)
+        segs = seg.segment(rec.features)
+        spoiled = [any(min(s.stop, b) - max(s.start, a) > 0 for a, b in rec.glitched)
+                   for s in segs]
+        fit = fit_repetitions([rec.features[s.start:s.stop] for s in segs], RELEVANCE)
+        out = set(fit.removed.tolist())
+        glitches += sum(spoiled)
+        clean += len(segs) - sum(spoiled)
+        removed_glitches += sum(1 for i, g in enumerate(spoiled) if g and i in out)
+        kept_clean += sum(1 for i, g in enumerate(spoiled) if not g and i not in out)
+    assert glitches >= 2
+    assert removed_glitches >= 0.5 * glitches      # most sensor errors are caught
+    assert kept_clean >= 0.85 * clean              # and few good repetitions are lost
+
+
 def test_feature_selection_keeps_relevant_and_dissimilar_features():
     t = np.linspace(0, 1, 90)
     bump = np.sin(np.pi * t) ** 2

@@ -141,6 +141,7 @@ class Recording:
     features: np.ndarray                     # (T, 22)
     angles: np.ndarray                       # (T, 5, 4) measured joint angles (rad)
     events: list = field(default_factory=list)  # (label, start, stop) sample indices
+    glitched: list = field(default_factory=list)  # (start, stop) of repetitions with a sensor error
 
     @property
     def times(self) -> np.ndarray:
@@ -241,7 +242,7 @@ class Surgeon:
         """
         d, rng = self.difficulty, self.rng
         parts = [np.zeros((int(lead_s * d.rate_hz), 5, 4))]
-        events, cursor = [], len(parts[0])
+        events, glitched, cursor = [], [], len(parts[0])
         for name in sequence:
             traj = self._gesture(name)
             if glitches and rng.random() < d.glitch_probability:
@@ -250,6 +251,7 @@ class Surgeon:
                 b = min(len(traj), a + rng.integers(len(traj) // 3, len(traj) // 2 + 1))
                 traj = traj.copy()
                 traj[a:b, f, j] += rng.choice([-1.0, 1.0]) * d.glitch_deg
+                glitched.append((cursor, cursor + len(traj)))
             parts.append(traj)
             events.append((name, cursor, cursor + len(traj)))
             cursor += len(traj)
@@ -258,7 +260,9 @@ class Surgeon:
                 events.append(("unintended", cursor + twitch[0], cursor + twitch[1]))
             parts.append(pause)
             cursor += len(pause)
-        return self._record(np.concatenate(parts), events)
+        rec = self._record(np.concatenate(parts), events)
+        rec.glitched = glitched
+        return rec
 
     def rest_recording(self, seconds: float = 10.0) -> Recording:
         """The hand still in the glove: the experiment that sets the energy thresholds."""
