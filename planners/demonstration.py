@@ -133,9 +133,16 @@ class SpatialRules:
 
 
 class DemonstrationPlanner:
-    """Observations of a demonstration -> therbligs with their cubes, or a refusal."""
+    """Observations of a demonstration -> therbligs with their cubes, or a refusal.
 
-    def __init__(self, rules: SpatialRules | None = None, min_run: int = 2, max_unexplained: int = 3,
+    ``min_run``: frames that must agree before the state machine moves on (one-frame noise
+    does not switch it); ``max_unexplained``: consecutive frames whose candidates cannot
+    follow the current state (Fig. 19) that refuse the demonstration (shorter bursts are
+    misrecognitions the later checks still guard); ``keep_final_transport``: keep a last TE
+    that grasps nothing (the teacher's retreat), which the program grammar does not need.
+    """
+
+    def __init__(self, rules: SpatialRules | None = None, min_run: int = 2, max_unexplained: int = 5,
                  keep_final_transport: bool = False):
         self.rules = rules or SpatialRules()
         self.min_run = min_run

@@ -33,14 +33,14 @@ def test_a_frame_with_every_score_below_a_half_is_undetermined():
     assert resolve_transitive(s)[1] == UNDETERMINED_INDEX
 
 
-def test_frames_without_a_hand_and_frames_far_from_any_confident_one_are_undetermined():
+def test_frames_without_a_hand_are_undetermined_and_far_uncertain_frames_keep_their_class():
     s = np.full((12, 3), np.nan)
     s[0] = [0.95, 0.05, 0]
-    s[11] = [0.7, 0.3, 0]
+    s[11] = [0.3, 0.7, 0]
     out = resolve_transitive(s, max_distance=6)
     assert out[0] == 0
     assert all(out[1:11] == UNDETERMINED_INDEX)
-    assert out[11] == UNDETERMINED_INDEX  # 11 frames from the only confident frame
+    assert out[11] == 1   # 11 frames from the only confident frame: not transitive, its own class
 
 
 def test_scores_must_be_a_matrix():

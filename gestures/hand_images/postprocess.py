@@ -7,8 +7,10 @@ The rules are lost from the seed; we read them from the worked example of §5.2 
    preceding or following frame (the nearer one; the following one on a tie, as frame 2
    took frame 3's class) whose top score exceeds ``confident``, looked for at most
    ``max_distance`` frames away;
-3. a frame whose scores all stay below ``floor`` (0.5), a frame without a usable hand
-   (scores NaN) and a frame of rule 2 with no confident frame in reach are undetermined.
+3. a frame of rule 2 with no confident frame in reach (a long stretch of moderate scores)
+   keeps its own top class: it is uncertain, not transitive;
+4. a frame whose scores all stay below ``floor`` (0.5) and a frame without a usable hand
+   (scores NaN) are undetermined.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ def resolve_transitive(scores: np.ndarray, confident: float = 0.9, floor: float 
     sure_idx = np.flatnonzero(sure)
     for i in np.flatnonzero(~sure & (top >= floor)):
         if len(sure_idx) == 0:
+            out[i] = best[i]
             continue
         k = np.searchsorted(sure_idx, i)
         candidates = []
@@ -42,6 +45,5 @@ def resolve_transitive(scores: np.ndarray, confident: float = 0.9, floor: float 
         if k > 0:
             candidates.append((i - sure_idx[k - 1], 1, sure_idx[k - 1]))
         dist, _, j = min(candidates)
-        if dist <= max_distance:
-            out[i] = best[j]
+        out[i] = best[j] if dist <= max_distance else best[i]
     return out

@@ -22,7 +22,7 @@ KEY_SHAPES_DEG: dict[str, dict[str, tuple[float, float, float, float]]] = {
                   ring=(1, 10, 10, 6), little=(3, 12, 10, 6)),
     "pregrasp": dict(thumb=(35, 5, 10, 10), index=(-20, 20, 62, 50), middle=(-7, 20, 62, 50),
                      ring=(7, 22, 64, 50), little=(22, 25, 64, 50)),
-    "pinch": dict(thumb=(-22, 30, 20, 15), index=(-4, 25, 35, 20), middle=(0, 50, 60, 40),
+    "pinch": dict(thumb=(-22, 30, 20, 15), index=(-4, 25, 35, 20), middle=(1, 28, 36, 20),
                   ring=(3, 80, 90, 55), little=(5, 82, 90, 55)),
     "hold": dict(thumb=(-32, 40, 30, 25), index=(-2, 62, 72, 42), middle=(0, 62, 72, 42),
                  ring=(2, 66, 76, 45), little=(4, 68, 76, 45)),

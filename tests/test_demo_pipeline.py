@@ -1,0 +1,70 @@
+"""End to end with the shipped recogniser: rendered demonstration -> therblig program (-> UR3)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from gestures.errors import ModelFileError
+from gestures.hand_images.demo_file import load_demonstration, save_demonstration
+from gestures.hand_images.recogniser import MANIFEST, HandImageRecogniser
+from planners.demonstration import DemonstrationError, DemonstrationPlanner, program_from_demonstration
+from planners.therbligs import order_to_therbligs
+from scenes.cli import main as cli
+from scenes.hand.demonstrator import render_demonstration
+
+
+@pytest.fixture(scope="module")
+def recogniser():
+    return HandImageRecogniser.load(MANIFEST)
+
+
+@pytest.fixture(scope="module")
+def demo():
+    return render_demonstration(["red", "blue", "green"], seed=4)
+
+
+def test_the_shipped_recogniser_reads_a_demonstration_as_the_stacking_program(recogniser, demo):
+    program, reading, obs = program_from_demonstration(demo, recogniser)
+    assert program == order_to_therbligs(["red", "blue", "green"])
+    assert reading.observed_order == ["red", "blue", "green"]
+    truth = demo.metadata["truth"]["shapes"]
+    agree = np.mean([a == b for a, b in zip(obs.shape_names(), truth)])
+    assert agree > 0.7   # most frames carry the shape the teacher made
+
+
+def test_frames_hidden_from_the_recogniser_make_the_demonstration_refused(recogniser, demo):
+    # blank out the middle of the first pick: the hand and the cube vanish for a stretch
+    obs = recogniser.observe(demo)
+    truth = [k for k, *_ in demo.metadata["truth"]["therbligs"]]
+    first_g = truth.index("G")
+    first_r = truth.index("R")
+    obs.shapes[first_g - 3:first_r + 2] = -1
+    with pytest.raises(DemonstrationError) as err:
+        DemonstrationPlanner().read(obs)
+    assert any("frames" in p for p in err.value.problems)
+
+
+def test_program_command_reads_a_saved_demonstration(tmp_path, demo, capsys):
+    path = tmp_path / "demo.npz"
+    save_demonstration(path, demo)
+    xml = tmp_path / "program.xml"
+    assert cli(["program", "--from-demo", str(path), "--xml", str(xml), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["recognised_therbligs"] == [str(t) for t in order_to_therbligs(["red", "blue", "green"])]
+    assert xml.read_text().lstrip().startswith("<")
+
+
+def test_program_command_refuses_a_truncated_file_in_one_line(tmp_path, demo, capsys):
+    path = tmp_path / "demo.npz"
+    save_demonstration(path, demo)
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    assert cli(["program", "--from-demo", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "truncated or corrupt" in err and err.count("\n") == 1
+
+
+def test_a_missing_model_manifest_says_how_to_make_one(tmp_path):
+    with pytest.raises(ModelFileError, match="bench hand-images --save-models"):
+        HandImageRecogniser.load(tmp_path / "none.json")
