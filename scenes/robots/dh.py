@@ -1,0 +1,304 @@
+"""Serial arms from a standard Denavit–Hartenberg table: numpy kinematics and a URDF for PyBullet.
+
+One table drives both the analytic model (forward kinematics, Jacobian) and the physics model,
+so the two cannot drift apart.  Convention (standard / Spong DH): the transform from frame
+``i-1`` to frame ``i`` is ``Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)`` with
+``theta_i = q_i + theta_offset_i``.
+
+URDF layout: link ``link_i`` is rigidly attached to DH frame ``i-1`` turned by ``theta_i``; its
+joint ``joint_i`` rotates about ``z`` of DH frame ``i-1``, and the fixed part
+``Tz(d_i) Tx(a_i) Rx(alpha_i)`` becomes the origin of the next joint.  After the last joint a
+fixed joint puts link ``flange`` on DH frame ``n``, and a fixed joint puts link ``tcp`` at the
+tool offset.  Links are capsules along the segment ``(a_i, 0, d_i)`` of their own frame (a
+sphere when that segment is empty) carrying the link mass with the inertia of a solid cylinder.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+
+from skills.errors import ConfigurationError
+
+__all__ = ["ArmModel", "DHJoint", "DHChain", "dh_transform", "urdf_from_dh", "urdf_file"]
+
+
+@dataclass(frozen=True)
+class DHJoint:
+    """One revolute joint of a standard DH table, with its limits and simplified link body."""
+
+    a: float
+    d: float
+    alpha: float
+    theta_offset: float = 0.0
+    lower: float = -math.pi
+    upper: float = math.pi
+    max_velocity: float = 1.0
+    max_effort: float = 100.0
+    mass: float = 1.0
+    radius: float = 0.04  # capsule radius of the link body [m]
+
+
+def dh_transform(a: float, d: float, alpha: float, theta: float) -> np.ndarray:
+    """``Rz(theta) Tz(d) Tx(a) Rx(alpha)`` as a 4 × 4 matrix."""
+    ct, st = math.cos(theta), math.sin(theta)
+    ca, sa = math.cos(alpha), math.sin(alpha)
+    return np.array(
+        [
+            [ct, -st * ca, st * sa, a * ct],
+            [st, ct * ca, -ct * sa, a * st],
+            [0.0, sa, ca, d],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
+
+
+class DHChain:
+    """Forward kinematics and the geometric Jacobian of a DH table, in the world frame.
+
+    Parameters
+    ----------
+    joints:
+        The DH rows, base to flange.
+    world_from_base:
+        Pose of DH frame 0 in the world (4 × 4).
+    flange_from_tcp:
+        Pose of the tool centre point in the flange frame (DH frame ``n``) (4 × 4).
+    """
+
+    def __init__(self, joints: Sequence[DHJoint], world_from_base: np.ndarray | None = None,
+                 flange_from_tcp: np.ndarray | None = None):
+        if len(joints) == 0:
+            raise ConfigurationError("a DH chain needs at least one joint")
+        self.joints = tuple(joints)
+        self.world_from_base = np.eye(4) if world_from_base is None else np.array(world_from_base, dtype=float)
+        self.flange_from_tcp = np.eye(4) if flange_from_tcp is None else np.array(flange_from_tcp, dtype=float)
+        self._a = np.array([j.a for j in self.joints])
+        self._d = np.array([j.d for j in self.joints])
+        self._ca = np.cos([j.alpha for j in self.joints])
+        self._sa = np.sin([j.alpha for j in self.joints])
+        self._offset = np.array([j.theta_offset for j in self.joints])
+        self.lower = np.array([j.lower for j in self.joints])
+        self.upper = np.array([j.upper for j in self.joints])
+
+    @property
+    def dof(self) -> int:
+        return len(self.joints)
+
+    def _check(self, q) -> np.ndarray:
+        q = np.asarray(q, dtype=float).reshape(-1)
+        if q.shape[0] != self.dof:
+            raise ConfigurationError(f"expected {self.dof} joint values, got {q.shape[0]}")
+        return q
+
+    def frames(self, q) -> list[np.ndarray]:
+        """World poses of DH frames ``0 … n`` (``n + 1`` matrices)."""
+        q = self._check(q)
+        theta = q + self._offset
+        ct, st = np.cos(theta), np.sin(theta)
+        out = [self.world_from_base]
+        t = self.world_from_base
+        for i in range(self.dof):
+            ca, sa, a = self._ca[i], self._sa[i], self._a[i]
+            step = np.array(
+                [
+                    [ct[i], -st[i] * ca, st[i] * sa, a * ct[i]],
+                    [st[i], ct[i] * ca, -ct[i] * sa, a * st[i]],
+                    [0.0, sa, ca, self._d[i]],
+                    [0.0, 0.0, 0.0, 1.0],
+                ]
+            )
+            t = t @ step
+            out.append(t)
+        return out
+
+    def flange(self, q) -> np.ndarray:
+        """World pose of the flange (DH frame ``n``)."""
+        return self.frames(q)[-1]
+
+    def tcp(self, q) -> np.ndarray:
+        """World pose of the tool centre point."""
+        return self.frames(q)[-1] @ self.flange_from_tcp
+
+    def tcp_and_jacobian(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """TCP pose and the 6 × n geometric Jacobian (linear rows first) in the world frame."""
+        frames = self.frames(q)
+        tcp = frames[-1] @ self.flange_from_tcp
+        stacked = np.array(frames[:-1])  # (n, 4, 4): joint i turns about z of frame i-1
+        z = stacked[:, :3, 2]
+        r = tcp[:3, 3] - stacked[:, :3, 3]
+        jac = np.empty((6, self.dof))
+        jac[0] = z[:, 1] * r[:, 2] - z[:, 2] * r[:, 1]  # z × r, written out (np.cross is slow)
+        jac[1] = z[:, 2] * r[:, 0] - z[:, 0] * r[:, 2]
+        jac[2] = z[:, 0] * r[:, 1] - z[:, 1] * r[:, 0]
+        jac[3:] = z.T
+        return tcp, jac
+
+
+# --------------------------------------------------------------------------------------- URDF
+_ZERO_ORIGIN = '<origin xyz="0 0 0" rpy="0 0 0"/>'
+
+
+def _f(x: float) -> str:
+    return repr(float(x))
+
+
+def _xyz(v) -> str:
+    return " ".join(_f(x) for x in v)
+
+
+def rpy_from_matrix(rot: np.ndarray) -> tuple[float, float, float]:
+    """URDF roll-pitch-yaw (``R = Rz(yaw) Ry(pitch) Rx(roll)``) of a rotation matrix."""
+    r = np.asarray(rot, dtype=float)
+    pitch = math.atan2(-r[2, 0], math.hypot(r[0, 0], r[1, 0]))
+    if math.hypot(r[0, 0], r[1, 0]) < 1e-12:  # gimbal lock: put everything in yaw
+        roll = 0.0
+        yaw = math.atan2(-r[0, 1], r[1, 1])
+    else:
+        roll = math.atan2(r[2, 1], r[2, 2])
+        yaw = math.atan2(r[1, 0], r[0, 0])
+    return roll, pitch, yaw
+
+
+def origin_xml(transform: np.ndarray) -> str:
+    """A URDF ``<origin>`` element for a 4 × 4 transform."""
+    return f'<origin xyz="{_xyz(transform[:3, 3])}" rpy="{_xyz(rpy_from_matrix(transform[:3, :3]))}"/>'
+
+
+def inertial_xml(mass: float, inertia_diag: Sequence[float], origin: str) -> str:
+    ixx, iyy, izz = (max(float(v), 1e-9) for v in inertia_diag)
+    return (
+        f"<inertial>{origin}<mass value=\"{_f(mass)}\"/>"
+        f"<inertia ixx=\"{_f(ixx)}\" ixy=\"0\" ixz=\"0\" iyy=\"{_f(iyy)}\" iyz=\"0\" izz=\"{_f(izz)}\"/></inertial>"
+    )
+
+
+def _capsule_link(name: str, segment: np.ndarray, radius: float, mass: float, rgba: str) -> str:
+    """A link whose body is a capsule from its origin to ``segment`` (a sphere if that is empty)."""
+    length = float(np.linalg.norm(segment))
+    if length < 1e-6:
+        geometry = f'<sphere radius="{_f(radius)}"/>'
+        origin = '<origin xyz="0 0 0" rpy="0 0 0"/>'
+        i = 0.4 * mass * radius * radius
+        inertia = (i, i, i)
+    else:
+        dx, dy, dz = segment / length
+        yaw = math.atan2(dy, dx)
+        pitch = math.atan2(math.hypot(dx, dy), dz)
+        mid = segment / 2.0
+        origin = f'<origin xyz="{_xyz(mid)}" rpy="0 {_f(pitch)} {_f(yaw)}"/>'
+        geometry = f'<capsule radius="{_f(radius)}" length="{_f(length)}"/>'
+        # solid cylinder of the capsule's full length: plausible, not a measured figure
+        full = length + 2 * radius
+        ixy = mass * (3 * radius**2 + full**2) / 12.0
+        inertia = (ixy, ixy, 0.5 * mass * radius**2)
+    return (
+        f'<link name="{name}">{inertial_xml(mass, inertia, origin)}'
+        f'<visual>{origin}<geometry>{geometry}</geometry>'
+        f'<material name="{name}_mat"><color rgba="{rgba}"/></material></visual>'
+        f"<collision>{origin}<geometry>{geometry}</geometry></collision></link>"
+    )
+
+
+def _point_link(name: str) -> str:
+    """A massless-in-effect frame marker (PyBullet needs an inertial, so it gets a gram)."""
+    return f'<link name="{name}">{inertial_xml(1e-3, (1e-7, 1e-7, 1e-7), _ZERO_ORIGIN)}</link>'
+
+
+def urdf_from_dh(name: str, chain: DHChain, *, base_radius: float = 0.06, base_height: float = 0.04,
+                 base_mass: float = 2.0, tool_xml: str = "", rgba: str = "0.65 0.67 0.70 1") -> str:
+    """URDF text of ``chain`` (its ``world_from_base`` is NOT included; place the body at load).
+
+    ``tool_xml`` holds extra links and joints (a gripper) whose root joint's parent is ``flange``.
+    Link names: ``base_link``, ``link_1 … link_n``, ``flange``, ``tcp``; joints ``joint_1 … joint_n``.
+    """
+    parts = [f'<?xml version="1.0"?>\n<robot name="{name}">']
+    base_geo = f'<cylinder radius="{_f(base_radius)}" length="{_f(base_height)}"/>'
+    base_origin = f'<origin xyz="0 0 {_f(base_height / 2)}" rpy="0 0 0"/>'
+    i_xy = base_mass * (3 * base_radius**2 + base_height**2) / 12.0
+    parts.append(
+        f'<link name="base_link">'
+        # inertial frame on the link frame, so that PyBullet's base position is the DH frame 0
+        f'{inertial_xml(base_mass, (i_xy, i_xy, 0.5 * base_mass * base_radius**2), _ZERO_ORIGIN)}'
+        f'<visual>{base_origin}<geometry>{base_geo}</geometry>'
+        f'<material name="base_mat"><color rgba="0.25 0.25 0.28 1"/></material></visual>'
+        f"<collision>{base_origin}<geometry>{base_geo}</geometry></collision></link>"
+    )
+    parent = "base_link"
+    previous = np.eye(4)  # fixed transform from the parent link's frame to this joint
+    for i, j in enumerate(chain.joints, start=1):
+        link = f"link_{i}"
+        segment = np.array([j.a, 0.0, j.d])
+        parts.append(_capsule_link(link, segment, j.radius, j.mass, rgba))
+        # the DH offset theta_offset is a rotation about the joint axis before the fixed part
+        joint_origin = previous @ dh_transform(0.0, 0.0, 0.0, j.theta_offset)
+        parts.append(
+            f'<joint name="joint_{i}" type="revolute"><parent link="{parent}"/><child link="{link}"/>'
+            f'{origin_xml(joint_origin)}<axis xyz="0 0 1"/>'
+            f'<limit lower="{_f(j.lower)}" upper="{_f(j.upper)}" effort="{_f(j.max_effort)}" '
+            f'velocity="{_f(j.max_velocity)}"/>'
+            f'<dynamics damping="0" friction="0"/></joint>'
+        )
+        previous = dh_transform(j.a, j.d, j.alpha, 0.0)
+        parent = link
+    parts.append(_point_link("flange"))
+    parts.append(f'<joint name="flange_joint" type="fixed"><parent link="{parent}"/><child link="flange"/>'
+                 f"{origin_xml(previous)}</joint>")
+    parts.append(_point_link("tcp"))
+    parts.append(f'<joint name="tcp_joint" type="fixed"><parent link="flange"/><child link="tcp"/>'
+                 f"{origin_xml(chain.flange_from_tcp)}</joint>")
+    parts.append(tool_xml)
+    parts.append("</robot>\n")
+    return "\n".join(parts)
+
+
+def urdf_file(text: str, stem: str = "robot") -> str:
+    """Write URDF ``text`` to a content-addressed file in the temp directory and return its path.
+
+    PyBullet loads URDF from files only.  The name carries a hash of the text, so a cached file
+    is always the model asked for; the write is atomic so parallel runs never see half a file.
+    """
+    digest = hashlib.sha256(text.encode()).hexdigest()[:16]
+    folder = os.path.join(tempfile.gettempdir(), "therblig-urdf")
+    os.makedirs(folder, exist_ok=True)
+    path = os.path.join(folder, f"{stem}-{digest}.urdf")
+    if not os.path.exists(path):
+        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
+        try:
+            with os.fdopen(fd, "w") as fh:
+                fh.write(text)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.remove(tmp)
+    return path
+
+
+@dataclass(frozen=True)
+class ArmModel:
+    """Everything a simulator needs to build one arm: its DH rows, names, limits and URDF.
+
+    ``flange_from_tcp`` places the tool centre point; ``urdf_path()`` returns a file whose
+    joints ``joint_1 … joint_n`` follow ``joints`` (see :func:`urdf_from_dh`); ``gripper`` is
+    the gripper's specification (or ``None``) and ``max_torque`` the drives' force limits.
+    """
+
+    name: str
+    joints: tuple[DHJoint, ...]
+    joint_names: tuple[str, ...]
+    limits: object  # skills.robot.JointLimits
+    flange_from_tcp: np.ndarray
+    urdf_path: Callable[[], str]
+    max_torque: tuple[float, ...]
+    gripper: object = None
+
+    def chain(self, world_from_base: np.ndarray | None = None) -> DHChain:
+        return DHChain(self.joints, world_from_base=world_from_base, flange_from_tcp=self.flange_from_tcp)

@@ -1,0 +1,191 @@
+"""The cube-stacking desk of seed 004 §5.4: a UR3 on a table, three coloured cubes, two cameras.
+
+The table top is the plane ``z = 0`` and the UR3's base (DH frame 0) sits at the world origin.
+Cubes are scattered from a seed over an annulus in front of the arm (``+x`` half-plane), far
+enough apart to grasp each one and well inside the reach, so that any of them can carry a
+three-cube stack.  A fixed camera looks straight down on the workspace (search, SH); an
+eye-in-hand camera rides on the flange (search precisely, SHP).  Grasping is physical: friction
+between pads and cube, never a constraint.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+
+import numpy as np
+import pybullet as p
+
+from scenes.robots.ur3 import WRIST_CAMERA_LOOK_AT, WRIST_CAMERA_POSITION, ur3_branch
+from scenes.sim.arm import PyBulletArm
+from scenes.sim.camera import PyBulletCamera, look_at
+from scenes.sim.world import World
+from skills.errors import ConfigurationError
+from skills.robot import Pose
+
+__all__ = ["CubeStackingWorld", "CUBE_SIZE", "COLOURS", "HOME_Q"]
+
+# --- scene figures (one place) ---------------------------------------------------------------
+CUBE_SIZE = 0.05  # m, edge of each cube
+CUBE_MASS = 0.1  # kg
+CUBE_FRICTION = 1.0  # lateral friction; PyBullet multiplies the two bodies' coefficients
+TABLE_FRICTION = 0.6
+#: Saturated rendering colours (RGB in [0, 1]) so that colour segmentation is easy.
+COLOURS: dict[str, tuple[float, float, float]] = {
+    "green": (0.05, 0.80, 0.05),
+    "red": (0.85, 0.05, 0.05),
+    "blue": (0.05, 0.15, 0.90),
+}
+TABLE_RGB = (0.82, 0.80, 0.76)
+#: Where cubes are placed: radius [m] from the base axis, bearing [rad] from +x, spacing [m].
+PLACEMENT_RADIUS = (0.20, 0.36)
+PLACEMENT_BEARING = (-math.radians(60.0), math.radians(60.0))
+MIN_CUBE_DISTANCE = 0.12
+#: Start configuration: on the IK branch (elbow up, see ur3_branch), tool pointing down at about
+#: (-0.12, -0.12, 0.30) m, behind the workspace so that the top camera sees all of it.
+HOME_Q = (0.0619, -2.2153, 1.7260, -1.0815, -1.5708, 1.6327)
+#: IK keeps the UR3 elbow-up with its wrist unflipped, and its elbow and wrist joints this high
+#: above the table top [m] (see scenes.robots.ur3.ur3_branch).
+ELBOW_CLEARANCE = 0.10
+WRIST_CLEARANCE = 0.10
+#: The fixed top camera: position, the point it looks at, image size and vertical field of view.
+TOP_CAMERA_EYE = (0.22, 0.0, 0.95)
+TOP_CAMERA_TARGET = (0.22, 0.0, 0.0)
+TOP_CAMERA_SIZE = (200, 200)
+TOP_CAMERA_FOV_DEG = 50.0
+WRIST_CAMERA_SIZE = (160, 160)
+WRIST_CAMERA_FOV_DEG = 60.0
+#: Viewpoint of :meth:`CubeStackingWorld.snapshot_png`.
+SNAPSHOT_EYE = (0.95, -0.75, 0.70)
+SNAPSHOT_TARGET = (0.15, 0.0, 0.08)
+SNAPSHOT_SIZE = (480, 360)
+#: Contact solver: more iterations keep the friction grasp from creeping.
+SOLVER_ITERATIONS = 80
+
+
+class CubeStackingWorld:
+    """A seeded cube-stacking scene (``with CubeStackingWorld(3) as scene: …``).
+
+    Attributes: ``world``, ``arm`` (a :class:`~scenes.sim.arm.PyBulletArm` whose ``cameras``
+    are ``top`` and ``wrist``), ``cubes`` (colour → body id), ``cube_size``, ``colours``
+    (colour → RGB), ``table`` (body id; its top is the plane ``table_top_z = 0``),
+    ``top_camera``, ``wrist_camera``, ``home_q`` (start configuration, a good IK seed).
+    """
+
+    def __init__(self, seed: int, gui: bool = False):
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+            raise ConfigurationError(f"seed must be an integer, got {seed!r}")
+        seed = int(seed)
+        if seed < 0:
+            raise ConfigurationError(f"seed must be non-negative, got {seed}")
+        self.seed = seed
+        self.cube_size = CUBE_SIZE
+        self.table_top_z = 0.0
+        self.colours = dict(COLOURS)
+        self.home_q = np.array(HOME_Q)
+        self.world = World(gui=gui)
+        try:
+            self._build()
+        except BaseException:
+            self.world.close()
+            raise
+
+    def _build(self) -> None:
+        client = self.world.client
+        p.setPhysicsEngineParameter(numSolverIterations=SOLVER_ITERATIONS, physicsClientId=client)
+        half = (0.55, 0.70, 0.025)
+        self.table = p.createMultiBody(
+            baseMass=0.0,
+            baseCollisionShapeIndex=p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=client),
+            baseVisualShapeIndex=p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=(*TABLE_RGB, 1.0),
+                                                     physicsClientId=client),
+            basePosition=(0.20, 0.0, -half[2]), physicsClientId=client)
+        p.changeDynamics(self.table, -1, lateralFriction=TABLE_FRICTION, physicsClientId=client)
+        self.arm = PyBulletArm(self.world, initial_positions=self.home_q, 
+                               ik_branch=ur3_branch(0.0, ELBOW_CLEARANCE, WRIST_CLEARANCE))
+        # the base column stands on the table: its capsule may touch the top, never push on it
+        for link in (-1, self.arm.links["link_1"]):
+            p.setCollisionFilterPair(self.table, self.arm.body, -1, link, 0, physicsClientId=client)
+        self.cubes: dict[str, int] = {}
+        rng = np.random.default_rng(self.seed)
+        positions: list[np.ndarray] = []
+        half_cube = CUBE_SIZE / 2.0
+        shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=[half_cube] * 3, physicsClientId=client)
+        for colour, rgb in self.colours.items():
+            xy = self._sample_position(rng, positions)
+            positions.append(xy)
+            yaw = rng.uniform(-math.pi / 4, math.pi / 4)
+            visual = p.createVisualShape(p.GEOM_BOX, halfExtents=[half_cube] * 3, rgbaColor=(*rgb, 1.0),
+                                         physicsClientId=client)
+            body = p.createMultiBody(baseMass=CUBE_MASS, baseCollisionShapeIndex=shape,
+                                     baseVisualShapeIndex=visual, basePosition=(xy[0], xy[1], half_cube),
+                                     baseOrientation=p.getQuaternionFromEuler((0.0, 0.0, yaw)),
+                                     physicsClientId=client)
+            p.changeDynamics(body, -1, lateralFriction=CUBE_FRICTION, spinningFriction=0.001,
+                             rollingFriction=0.0, restitution=0.0, frictionAnchor=False, physicsClientId=client)
+            self.cubes[colour] = body
+        self.top_camera = PyBulletCamera(
+            self.world, "top", *TOP_CAMERA_SIZE, fov_deg=TOP_CAMERA_FOV_DEG, near=0.3, far=2.0,
+            world_from_camera=look_at(TOP_CAMERA_EYE, TOP_CAMERA_TARGET, up=(1.0, 0.0, 0.0)))
+        # eye-in-hand: image "up" is the flange's +x side (the side the camera sits on)
+        mount = look_at(WRIST_CAMERA_POSITION, WRIST_CAMERA_LOOK_AT, up=(1.0, 0.0, 0.0))
+        self.wrist_camera = PyBulletCamera(
+            self.world, "wrist", *WRIST_CAMERA_SIZE, fov_deg=WRIST_CAMERA_FOV_DEG, near=0.02, far=1.5,
+            body=self.arm.body, link=self.arm.flange_link, link_from_camera=mount)
+        self.arm.cameras = {"top": self.top_camera, "wrist": self.wrist_camera}
+
+    @staticmethod
+    def _sample_position(rng: np.random.Generator, taken: list[np.ndarray]) -> np.ndarray:
+        r0, r1 = PLACEMENT_RADIUS
+        for _ in range(10_000):
+            r = math.sqrt(rng.uniform(r0 * r0, r1 * r1))  # uniform over the annulus' area
+            bearing = rng.uniform(*PLACEMENT_BEARING)
+            xy = np.array([r * math.cos(bearing), r * math.sin(bearing)])
+            if all(np.linalg.norm(xy - other) >= MIN_CUBE_DISTANCE for other in taken):
+                return xy
+        raise ConfigurationError("could not place the cubes apart; widen PLACEMENT_RADIUS")  # pragma: no cover
+
+    # -- ground truth and pictures ----------------------------------------------------------
+    def _cube(self, colour: str) -> int:
+        try:
+            return self.cubes[colour]
+        except KeyError:
+            raise ConfigurationError(
+                f"unknown colour {colour!r}; valid colours are {', '.join(self.cubes)}") from None
+
+    def cube_pose(self, colour: str) -> Pose:
+        """The cube's pose from the physics engine (ground truth, for checks only)."""
+        pos, orn = p.getBasePositionAndOrientation(self._cube(colour), physicsClientId=self.world.client)
+        return Pose(np.array(pos), np.array(orn))
+
+    def snapshot_png(self, path: str) -> str:
+        """Write a PNG of the scene from an oblique viewpoint (atomically); returns the path."""
+        from PIL import Image
+
+        camera = PyBulletCamera(self.world, "snapshot", *SNAPSHOT_SIZE, fov_deg=45.0, near=0.05, far=4.0,
+                                world_from_camera=look_at(SNAPSHOT_EYE, SNAPSHOT_TARGET))
+        image = camera.capture()
+        folder = os.path.dirname(os.path.abspath(path))
+        os.makedirs(folder, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".png.tmp")
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                Image.fromarray(image.rgb).save(fh, format="PNG")
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.remove(tmp)
+        return path
+
+    # -- lifetime ----------------------------------------------------------------------------
+    def close(self) -> None:
+        self.world.close()
+
+    def __enter__(self) -> "CubeStackingWorld":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
