@@ -11,5 +11,6 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
         "benchmarks.motion",
         "real-time factor, executed vs ruckig-optimal motion time, quintic baseline",
     ),
+    "stacking": ("benchmarks.stacking", "cube stacking success over all six orders x seeds, sim vs wall time"),
     "hals": ("benchmarks.hals", "HALS glove gestures: HMM library, CI, online update none/fixed p/RL"),
 }

@@ -21,7 +21,7 @@ from scenes.robots.ur3 import WRIST_CAMERA_LOOK_AT, WRIST_CAMERA_POSITION, ur3_b
 from scenes.sim.arm import PyBulletArm
 from scenes.sim.camera import PyBulletCamera, look_at
 from scenes.sim.world import World
-from skills.errors import ConfigurationError
+from skills.errors import ConfigurationError, UnreachableError
 from skills.robot import Pose
 
 __all__ = ["CubeStackingWorld", "CUBE_SIZE", "COLOURS", "HOME_Q"]
@@ -38,6 +38,12 @@ COLOURS: dict[str, tuple[float, float, float]] = {
     "blue": (0.05, 0.15, 0.90),
 }
 TABLE_RGB = (0.82, 0.80, 0.76)
+#: The table: centre of its top face (x, y) and half extents (x, y, thickness/2) [m].
+TABLE_CENTRE_XY = (0.20, 0.0)
+TABLE_HALF_EXTENTS = (0.55, 0.70, 0.025)
+#: Where a cube may be put by hand (``place_cube``): the table top less a 3 cm margin, (min, max).
+TABLE_XY_RANGE = ((TABLE_CENTRE_XY[0] - TABLE_HALF_EXTENTS[0] + 0.03, TABLE_CENTRE_XY[1] - TABLE_HALF_EXTENTS[1] + 0.03),
+                  (TABLE_CENTRE_XY[0] + TABLE_HALF_EXTENTS[0] - 0.03, TABLE_CENTRE_XY[1] + TABLE_HALF_EXTENTS[1] - 0.03))
 #: Where cubes are placed: radius [m] from the base axis, bearing [rad] from +x, spacing [m].
 PLACEMENT_RADIUS = (0.20, 0.36)
 PLACEMENT_BEARING = (-math.radians(60.0), math.radians(60.0))
@@ -94,13 +100,13 @@ class CubeStackingWorld:
     def _build(self) -> None:
         client = self.world.client
         p.setPhysicsEngineParameter(numSolverIterations=SOLVER_ITERATIONS, physicsClientId=client)
-        half = (0.55, 0.70, 0.025)
+        half = TABLE_HALF_EXTENTS
         self.table = p.createMultiBody(
             baseMass=0.0,
             baseCollisionShapeIndex=p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=client),
             baseVisualShapeIndex=p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=(*TABLE_RGB, 1.0),
                                                      physicsClientId=client),
-            basePosition=(0.20, 0.0, -half[2]), physicsClientId=client)
+            basePosition=(*TABLE_CENTRE_XY, -half[2]), physicsClientId=client)
         p.changeDynamics(self.table, -1, lateralFriction=TABLE_FRICTION, physicsClientId=client)
         self.arm = PyBulletArm(self.world, initial_positions=self.home_q, 
                                ik_branch=ur3_branch(0.0, ELBOW_CLEARANCE, WRIST_CLEARANCE))
@@ -145,6 +151,42 @@ class CubeStackingWorld:
             if all(np.linalg.norm(xy - other) >= MIN_CUBE_DISTANCE for other in taken):
                 return xy
         raise ConfigurationError("could not place the cubes apart; widen PLACEMENT_RADIUS")  # pragma: no cover
+
+    # -- arranging the scene -----------------------------------------------------------------
+    def place_cube(self, colour: str, xy, yaw: float = 0.0) -> None:
+        """Put ``colour`` on the table at ``xy`` (m, robot base frame) before the program runs.
+
+        Refused with :class:`~skills.errors.UnreachableError` when the UR3 cannot grasp a cube
+        there from above (or stack two more on it), and with :class:`ConfigurationError` when
+        the spot is off the table or too close to another cube.  Nothing moves either way.
+        """
+        body = self._cube(colour)
+        xy = np.asarray(xy, dtype=float).reshape(2)
+        if not np.all(np.isfinite(xy)):
+            raise ConfigurationError(f"{colour} cube position must be finite, got {xy.tolist()}")
+        where = f"({xy[0]:.2f}, {xy[1]:.2f}) m"
+        lo, hi = TABLE_XY_RANGE
+        if not (lo[0] <= xy[0] <= hi[0] and lo[1] <= xy[1] <= hi[1]):
+            raise ConfigurationError(f"{colour} cube at {where} is off the table")
+        for other, other_body in self.cubes.items():
+            if other != colour:
+                pos = np.array(p.getBasePositionAndOrientation(other_body, physicsClientId=self.world.client)[0])
+                if np.linalg.norm(pos[:2] - xy) < MIN_CUBE_DISTANCE:
+                    raise ConfigurationError(
+                        f"{colour} cube at {where} is closer than {MIN_CUBE_DISTANCE * 100:.0f} cm to {other}")
+        half = CUBE_SIZE / 2.0
+        down = np.array([math.cos(yaw / 2.0), math.sin(yaw / 2.0), 0.0, 0.0])  # tool pointing down
+        seed = self.home_q
+        for height in (half, 2 * CUBE_SIZE + half + 0.10):  # grasp on the table; above a 3-cube stack
+            try:
+                seed = self.arm.inverse_kinematics(Pose(np.array([xy[0], xy[1], height]), down), seed=seed)
+            except UnreachableError:
+                raise UnreachableError(
+                    f"{colour} cube at {where} is outside the UR3's reach for a grasp from above "
+                    f"({np.hypot(*xy):.2f} m from the base axis; cubes go {PLACEMENT_RADIUS[0]:.2f}–"
+                    f"{PLACEMENT_RADIUS[1]:.2f} m)") from None
+        p.resetBasePositionAndOrientation(body, (xy[0], xy[1], half), p.getQuaternionFromEuler((0.0, 0.0, yaw)),
+                                          physicsClientId=self.world.client)
 
     # -- ground truth and pictures ----------------------------------------------------------
     def _cube(self, colour: str) -> int:
