@@ -137,7 +137,7 @@ def run_tree(scene, root: py_trees.behaviour.Behaviour, *, timeout: float = DEFA
                 break
             scene.world.step(steps_per_tick)
         else:
-            tree.interrupt()
+            tree.root.stop(Status.INVALID)  # time is up: preempt whatever runs (it stops its motion)
     finally:
         scene.arm.stop()
     return tree.root.status, ticks
