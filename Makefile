@@ -20,8 +20,10 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
+BENCHMARKS ?= motion stacking hals
+
 bench: $(STAMP)
-	$(VENV)/bin/therblig bench motion
+	@for b in $(BENCHMARKS); do echo "== therblig bench $$b"; $(VENV)/bin/therblig bench $$b || exit 1; done
 
 clean:
 	rm -rf $(VENV) artefacts .pytest_cache

@@ -1,8 +1,9 @@
 """PyBullet worlds, robot models, simulated sensors, scenarios and the command line.
 
-PyBullet prints its build time on standard output when it is first imported, which would spoil
-``--json`` output; it is imported here once with standard output silenced at the file
-descriptor, so every later ``import pybullet`` is quiet.
+PyBullet prints its build time on standard error when it is first imported, which would put a
+stray line before every one-line error message of the command line; it is imported here once
+with both output streams silenced at the file descriptor, so every later ``import pybullet`` is
+quiet.  An import error still propagates.
 """
 
 import os as _os
@@ -12,18 +13,21 @@ import sys as _sys
 def _quiet_import_pybullet() -> None:
     try:
         _sys.stdout.flush()
-        saved = _os.dup(1)
-    except (OSError, ValueError, AttributeError):  # no real stdout (e.g. captured): import as is
+        _sys.stderr.flush()
+        saved = (_os.dup(1), _os.dup(2))
+    except (OSError, ValueError, AttributeError):  # streams without descriptors: import as is
         import pybullet  # noqa: F401
         return
     devnull = _os.open(_os.devnull, _os.O_WRONLY)
     try:
         _os.dup2(devnull, 1)
+        _os.dup2(devnull, 2)
         import pybullet  # noqa: F401
     finally:
-        _os.dup2(saved, 1)
-        _os.close(saved)
-        _os.close(devnull)
+        _os.dup2(saved[0], 1)
+        _os.dup2(saved[1], 2)
+        for fd in (*saved, devnull):
+            _os.close(fd)
 
 
 _quiet_import_pybullet()

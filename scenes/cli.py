@@ -31,13 +31,8 @@ class _Parser(argparse.ArgumentParser):
 
 def _registry_group(sub, name: str, help_text: str, registry: dict[str, tuple[str, str]],
                     metavar: str) -> None:
-    listing = "\n".join(f"  {key:<16} {summary}" for key, (_, summary) in registry.items())
-    parser = sub.add_parser(
-        name,
-        help=help_text,
-        description=f"{help_text}.\n\navailable:\n{listing}",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    parser = sub.add_parser(name, help=help_text, description=f"{help_text}; `therblig {name} {metavar} --help` "
+                            f"explains each.")
     inner = parser.add_subparsers(dest="target", metavar=metavar, parser_class=_Parser)
     inner.required = True
     for key, (module, summary) in registry.items():
