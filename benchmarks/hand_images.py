@@ -16,8 +16,8 @@ What it measures, on rendered data whose difficulty is fixed in scenes/hand/diff
    and tested on a second session;
 5. end to end: ``--demos`` random demonstrations (random order, a new random subject, light
    switched at random), recognised and planned by the recogniser trained on all 8 subjects;
-   success when the program's stack is the demonstrated one (``--robot`` also runs each
-   program on the UR3 and requires the robot's stack to match).
+   success when the program's stack is the demonstrated one and the UR3, running the compiled
+   program in the cube-stacking world, builds that stack (``--no-robot`` skips the robot).
 
 examples:
   therblig bench hand-images                      (about 6-8 minutes on 2 cores)
@@ -58,8 +58,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="images per subject and hand shape (default 100: 600 train / 200 test a class a fold)")
     parser.add_argument("--epochs", type=int, default=30, help="CNN training epochs (default 30)")
     parser.add_argument("--demos", type=int, default=20, help="random demonstrations end to end (default 20)")
-    parser.add_argument("--robot", action="store_true",
-                        help="also run every recognised program on the UR3 and check the robot's stack")
+    parser.add_argument("--no-robot", dest="robot", action="store_false",
+                        help="judge the demonstrations by the recognised program only, without running "
+                        "each program on the UR3 (default: run it and check the robot's stack)")
     parser.add_argument("--save-models", metavar="DIR",
                         help="save the skin GMM and CNN trained on all subjects (manifest_v1.json + files)")
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")

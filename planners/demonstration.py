@@ -87,39 +87,58 @@ class SpatialRules:
     """Distances (metres) of §5.3's spatial properties, measured in the desk plane."""
 
     near_m: float = 0.03      # hand pixel within this of a cube's centre: "near"
-    move_m: float = 0.015     # a cube displaced this much over ``window`` frames "moves"
-    window: int = 3
+    move_m: float = 0.015     # a cube that shifts less than this has settled
+    window: int = 3           # frames of slack round a carry when checking for hidden moves
     place_m: float = 0.03     # a released cube this close to another rests on it
+    displaced_m: float = 0.04  # a well-seen cube this far from where it was has been moved
 
     def situations(self, obs: Observations) -> tuple[list[str], list[str | None]]:
-        """Per frame: the situation key and the cube it concerns (nearest or moving)."""
+        """Per frame: the situation key and the cube it concerns (moving, hidden or nearest).
+
+        A cube "moves with the hand" while the hand moves (``move_m`` over ``window`` frames)
+        and the cube, near the hand, moves along and is at least ``displaced_m`` from where it
+        last rested (a well-seen sighting with the hand away from it); or, hidden under the
+        hand, the hand has gone that far since the cube was last seen.  Requiring the
+        displacement from the resting place keeps the partial occlusion of a cube by the
+        approaching hand — which shifts the centre of its visible part — from looking like
+        motion; requiring present motion ends "moving" when the cube is set down.
+        """
         n = len(obs.shapes)
         mpp = obs.metres_per_pixel
         names = list(obs.cube_centre)
+        rest = {k: None for k in names}
+        last = {k: None for k in names}        # (frame, hand centre then) of the last sighting
+        good = {k: _well_seen(obs, k) for k in names}
         out, which = [], []
         for t in range(n):
             moving, nearest, hidden, best_gap = None, None, None, np.inf
             hand = obs.hand_centre[t]
+            has_hand = not np.isnan(hand).any()
+            s0 = t - self.window
+            before = obs.hand_centre[s0] if s0 >= 0 else np.full(2, np.nan)
+            hand_moving = has_hand and not np.isnan(before).any() and \
+                np.linalg.norm(hand - before) * mpp >= self.move_m
             for name in names:
-                c = obs.cube_centre[name]
-                gap = obs.cube_gap_px[name][t] * mpp
-                if np.isnan(c[t]).any():
-                    if not np.isnan(hand).any():
-                        hidden = name      # a cube vanishes only under the hand
-                        s = t - self.window
-                        if s >= 0 and not np.isnan(obs.hand_centre[s]).any() and \
-                                np.linalg.norm(hand - obs.hand_centre[s]) * mpp >= self.move_m:
-                            moving = name  # hidden under a moving hand: it moves with the hand
+                c = obs.cube_centre[name][t]
+                if np.isnan(c).any():
+                    if has_hand and not self._under_a_cube(obs, t, name, last[name]):
+                        hidden = name      # not under another cube: under the hand
+                        seen_at = last[name]
+                        if hand_moving and seen_at is not None and not np.isnan(seen_at[1]).any() and \
+                                np.linalg.norm(hand - seen_at[1]) * mpp >= self.displaced_m:
+                            moving = name
                     continue
-                if gap <= self.near_m and gap < best_gap:
-                    best_gap, nearest = gap, name
-                s = t - self.window
-                if s >= 0 and not np.isnan(c[s]).any() and not np.isnan(obs.hand_centre[s]).any() \
-                        and gap <= self.near_m:
-                    dc = (c[t] - c[s]) * mpp
-                    dh = (hand - obs.hand_centre[s]) * mpp
-                    if np.linalg.norm(dc) >= self.move_m and \
-                            np.linalg.norm(dc - dh) <= 0.5 * np.linalg.norm(dh) + 0.01:
+                gap = obs.cube_gap_px[name][t] * mpp
+                last[name] = (t, hand.copy(), c.copy())
+                if good[name][t] and not (gap <= self.near_m):
+                    rest[name] = c.copy()
+                if gap <= self.near_m:
+                    if gap < best_gap:
+                        best_gap, nearest = gap, name
+                    prev = obs.cube_centre[name][s0] if s0 >= 0 else np.full(2, np.nan)
+                    along = not np.isnan(prev).any() and np.linalg.norm(c - prev) * mpp >= self.move_m
+                    if hand_moving and along and rest[name] is not None and \
+                            np.linalg.norm(c - rest[name]) * mpp >= self.displaced_m:
                         moving = name
             if moving is not None:
                 out.append("moving"), which.append(moving)
@@ -130,6 +149,16 @@ class SpatialRules:
             else:
                 out.append("free"), which.append(None)
         return out, which
+
+    def _under_a_cube(self, obs: Observations, t: int, name: str, last) -> bool:
+        """Is the unseen cube ``name`` covered by another cube seen where it was last seen?"""
+        if last is None:
+            return False
+        for other, c in obs.cube_centre.items():
+            if other != name and not np.isnan(c[t]).any() and \
+                    np.linalg.norm(c[t] - last[2]) * obs.metres_per_pixel <= self.place_m:
+                return True
+        return False
 
 
 class DemonstrationPlanner:
@@ -290,7 +319,8 @@ class DemonstrationPlanner:
         for name, c in obs.cube_centre.items():
             windows = carried.get(name, [])
             anchor = None
-            for t in np.flatnonzero(~np.isnan(c).any(axis=1)):
+            good = _well_seen(obs, name) & ~np.isnan(c).any(axis=1)
+            for t in np.flatnonzero(good):
                 if any(a - self.rules.window <= t <= b + self.rules.window for a, b in windows):
                     anchor = None
                     continue
@@ -298,7 +328,7 @@ class DemonstrationPlanner:
                     anchor = t
                     continue
                 d = np.linalg.norm(c[t] - c[anchor]) * obs.metres_per_pixel
-                if d < 2 * self.rules.move_m:
+                if d < self.rules.displaced_m:
                     continue
                 undet = [k for k in range(anchor, t + 1) if obs.shapes[k] < 0]
                 where = (f"; frames {undet[0]}-{undet[-1]} were undetermined" if undet else "")
@@ -308,7 +338,7 @@ class DemonstrationPlanner:
                 break
         return problems
 
-    def observed_order(self, obs: Observations, frames: int = 3) -> list[str]:
+    def observed_order(self, obs: Observations) -> list[str]:
         """The stack at the end of the demonstration, bottom first, from cube positions.
 
         Cubes that lie within ``place_m`` of each other form a stack; its order is the order in
@@ -316,11 +346,13 @@ class DemonstrationPlanner:
         """
         names = list(obs.cube_centre)
         n = len(obs.shapes)
-        final = {k: _last_seen(obs, k, max(0, n - frames * 5), n) for k in names}
+        # where each cube was last well seen: a cube covered by the one above shows only slivers
+        # of its sides, whose centre perspective pulls away from the stack's axis
+        final = {k: _last_seen(obs, k, 0, n) for k in names}
         arrival = {}
         for k in names:
             c = obs.cube_centre[k]
-            seen = np.flatnonzero(~np.isnan(c).any(axis=1))
+            seen = np.flatnonzero(_well_seen(obs, k) & ~np.isnan(c).any(axis=1))
             if final[k] is None or len(seen) == 0:
                 continue
             settled = seen[-1]
@@ -331,8 +363,8 @@ class DemonstrationPlanner:
             arrival[k] = settled
         groups: list[list[str]] = []
         for k in sorted(arrival, key=lambda k: arrival[k]):
-            for g in groups:
-                if np.linalg.norm(final[k] - final[g[0]]) * obs.metres_per_pixel <= self.rules.place_m:
+            for g in groups:   # compared with the group's top: perspective shifts each level a little
+                if np.linalg.norm(final[k] - final[g[-1]]) * obs.metres_per_pixel <= self.rules.place_m:
                     g.append(k)
                     break
             else:
@@ -351,19 +383,30 @@ def _runs(states: list) -> list[tuple]:
     return runs
 
 
+def _well_seen(obs, name) -> np.ndarray:
+    if getattr(obs, "cube_pixels", None):
+        return obs.well_seen(name)
+    return ~np.isnan(obs.cube_centre[name]).any(axis=1)
+
+
 def _first_seen(obs, name, a, b):
+    """Centre of the cube at the first frame in [a, b) where it is well seen (else seen at all)."""
     c = obs.cube_centre[name]
-    for t in range(a, b):
-        if not np.isnan(c[t]).any():
-            return c[t]
+    good = _well_seen(obs, name)
+    for mask in (good, ~np.isnan(c).any(axis=1)):
+        for t in range(a, b):
+            if mask[t] and not np.isnan(c[t]).any():
+                return c[t]
     return None
 
 
 def _last_seen(obs, name, a, b):
     c = obs.cube_centre[name]
-    for t in range(b - 1, a - 1, -1):
-        if not np.isnan(c[t]).any():
-            return c[t]
+    good = _well_seen(obs, name)
+    for mask in (good, ~np.isnan(c).any(axis=1)):
+        for t in range(b - 1, a - 1, -1):
+            if mask[t] and not np.isnan(c[t]).any():
+                return c[t]
     return None
 
 

@@ -153,9 +153,16 @@ class CNNClassifier:
 
 
 def _augment(xb: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
-    """Small shifts (±2 px) and brightness gains (±15 %): what calibration leaves uncorrected."""
+    """What calibration leaves uncorrected: small turns (±10°), sizes (±12 %), shifts (±2 px)
+    and brightness gains (±15 %), drawn per image."""
     n = len(xb)
-    shifts = torch.randint(-2, 3, (2,), generator=gen).tolist()
-    xb = torch.roll(xb, shifts=shifts, dims=(2, 3))
-    gain = 1.0 + 0.15 * (2 * torch.rand(n, 1, 1, 1, generator=gen) - 1)
+    u = lambda: 2 * torch.rand(n, generator=gen) - 1  # noqa: E731 - uniform in [-1, 1]
+    angle = u() * np.radians(10.0)
+    scale = 1.0 + 0.12 * u()
+    shift = u() * (2.0 / 14.0), u() * (2.0 / 14.0)
+    cos, sin = torch.cos(angle) / scale, torch.sin(angle) / scale
+    theta = torch.stack([torch.stack([cos, -sin, shift[0]], 1), torch.stack([sin, cos, shift[1]], 1)], 1)
+    grid = torch.nn.functional.affine_grid(theta, list(xb.shape), align_corners=False)
+    xb = torch.nn.functional.grid_sample(xb, grid, align_corners=False, padding_mode="zeros")
+    gain = 1.0 + 0.15 * u().view(n, 1, 1, 1)
     return (xb * gain).clamp(0.0, 1.0)

@@ -26,7 +26,7 @@ from gestures.hand_images.skin import GMMSkinModel
 
 MODELS_DIR = Path(__file__).resolve().parent / "models"
 MANIFEST = MODELS_DIR / "manifest_v1.json"
-DEFAULT_CROP_M = 0.22   # side of the calibrated square on the desk, metres
+DEFAULT_CROP_M = 0.30   # side of the calibrated square on the desk, metres (fits a 1.25 hand)
 
 
 @dataclass
@@ -41,6 +41,15 @@ class Observations:
     cube_centre: dict = field(default_factory=dict)   # name -> (N, 2) pixels, NaN if unseen
     cube_gap_px: dict = field(default_factory=dict)   # name -> (N,) cube centre to nearest hand pixel
     metres_per_pixel: float = 1.0
+    cube_pixels: dict = field(default_factory=dict)   # name -> (N,) pixels of the cube seen (0 unseen)
+
+    def well_seen(self, name: str, fraction: float = 0.6) -> np.ndarray:
+        """Frames where most of the cube is visible, so its centre is not pulled by occlusion."""
+        n = np.asarray(self.cube_pixels.get(name, np.zeros(len(self.shapes))), dtype=float)
+        if not (n > 0).any():
+            return np.zeros(len(n), bool)
+        full = np.percentile(n[n > 0], 90)
+        return n >= fraction * full
 
     def shape_names(self) -> list[str]:
         return [HAND_SHAPES[s] if s >= 0 else UNDETERMINED for s in self.shapes]
@@ -74,6 +83,7 @@ class HandImageRecogniser:
         reasons: list = [None] * n
         cube_c = {k: np.full((n, 2), np.nan) for k in demo.colours}
         gaps = {k: np.full(n, np.nan) for k in demo.colours}
+        pixels = {k: np.zeros(n, int) for k in demo.colours}
         for i, rgb in enumerate(demo.frames):
             mask = self.skin.predict_mask(rgb)
             sightings = finder.find(rgb, mask)
@@ -90,6 +100,7 @@ class HandImageRecogniser:
                 if s is None:
                     continue
                 cube_c[name][i] = s.centre
+                pixels[name][i] = s.n_pixels
                 if dist is not None:
                     u, v = int(round(s.centre[0])), int(round(s.centre[1]))
                     gaps[name][i] = dist[min(max(v, 0), dist.shape[0] - 1), min(max(u, 0), dist.shape[1] - 1)]
@@ -97,7 +108,7 @@ class HandImageRecogniser:
         if have.any():
             scores[have] = self.cnn.predict_proba(crops[have])
         shapes = resolve_transitive(scores, self.confident, self.floor, self.max_distance)
-        return Observations(demo.timestamps.copy(), shapes, scores, centre, reasons, cube_c, gaps, mpp)
+        return Observations(demo.timestamps.copy(), shapes, scores, centre, reasons, cube_c, gaps, mpp, pixels)
 
     # -- the shipped models --------------------------------------------------------------
     def save(self, folder: str | os.PathLike, note: str = "") -> Path:

@@ -87,7 +87,7 @@ def write_frames(demo, labels: list[str], out: Path) -> list[str]:
     sheet = Image.new("RGB", (cols * w, rows * h), (40, 40, 40))
     for i, tile in enumerate(chosen):
         sheet.paste(tile, ((i % cols) * w, (i // cols) * h))
-    sheet.save(out / "contact_sheet.png")
+    sheet.quantize(128).save(out / "contact_sheet.png", optimize=True)
     return [str(gif), str(out / "contact_sheet.png")]
 
 
