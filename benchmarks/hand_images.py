@@ -4,11 +4,15 @@ What it measures, on rendered data whose difficulty is fixed in scenes/hand/diff
 
 1. skin segmentation (Tables 2–3): the fixed YCbCr threshold of eq. (1) against the GMM,
    pixel precision / recall / F1 and the rate of images whose hand is segmented usably
-   (IoU >= 0.7 with the true hand), under light on and light off;
+   (IoU >= 0.7 with the true hand), under light on and light off.  The GMM is the system's
+   calibration: trained on a separate 15-cell session (§3.1.2) of every user, including the
+   held-out ones; "gmm_unseen_users" is a GMM whose session lacked the test users (a new
+   user who skipped calibration: an unseen skin tone is the failure it shows);
 2. hand shapes (Tables 4–9): four-fold cross-validation over 8 simulated subjects (each fold
    holds out 2 whole subjects: sizes and skin tones never seen in training), the CNN of
    §3.2.1 against Eigenface (9 eigen-images + nearest neighbour) and Fourier descriptors;
-   per-class accuracy; an image whose hand cannot be segmented counts as an error;
+   per-class accuracy; an image whose hand cannot be segmented counts as an error; the
+   crops come from the calibrated GMM;
 3. time per image (Table 9): CNN inference in batches of 256 on one thread, the baselines'
    classification, and the skin + calibration front end;
 4. hand size (Tables 10–11): trained on the 4 middle-sized subjects, tested on the 2
@@ -203,18 +207,25 @@ def run(args) -> dict:
     data = render_dataset(subjects, args.per_class, seed=args.seed + 1)
     y, subj = data["label"], data["subject"]
 
+    # The skin model is the system's calibration (§3.1.2): every user first holds an open hand
+    # over the 15 cells.  That session (its own rendered images) of all 8 subjects trains the
+    # GMM the recognisers use; the shape images of the held-out subjects are never used for
+    # training.  The skin table also shows a GMM that did not see the test users' session.
+    log("skin GMM from the 15-cell calibration session of all subjects")
+    gmm_all = train_skin_model(subjects, seed=args.seed + 99)
+    grey, masks, ok = calibrate_images(gmm_all, data["rgb"])
     folds, skin_rows = [], []
     preds_all = {k: np.full(len(y), -1) for k in ("cnn", "eigenface", "fourier")}
     timing = None
     for f, test_subjects in enumerate(FOLDS):
         tr_sub = [s for i, s in enumerate(subjects) if i not in test_subjects]
-        log(f"fold {f + 1}/4: skin GMM from the 15-cell session of {len(tr_sub)} training subjects")
-        gmm = train_skin_model(tr_sub, seed=args.seed + 10 * f)
         te = np.isin(subj, test_subjects)
-        skin_rows.append(dict(gmm=skin_scores(gmm, data["rgb"][te], data["mask"][te], data["light"][te]),
-                              threshold=skin_scores(ThresholdSkin(), data["rgb"][te], data["mask"][te],
-                                                    data["light"][te])))
-        grey, masks, ok = calibrate_images(gmm, data["rgb"])
+        log(f"fold {f + 1}/4: skin scores (threshold, GMM, GMM without the test users' session)")
+        gmm_ho = train_skin_model(tr_sub, seed=args.seed + 10 * f)
+        rgb_te, mask_te, light_te = data["rgb"][te], data["mask"][te], data["light"][te]
+        skin_rows.append(dict(gmm=skin_scores(gmm_all, rgb_te, mask_te, light_te),
+                              gmm_unseen_users=skin_scores(gmm_ho, rgb_te, mask_te, light_te),
+                              threshold=skin_scores(ThresholdSkin(), rgb_te, mask_te, light_te)))
         log(f"fold {f + 1}/4: training CNN, Eigenface, Fourier on {int(ok[~te].sum())} crops")
         preds, models = evaluate_split((grey[~te], masks[~te], ok[~te], y[~te]),
                                        (grey[te], masks[te], ok[te], y[te]), args.epochs, args.seed + f)
@@ -226,7 +237,7 @@ def run(args) -> dict:
             t = time.perf_counter()
             for rgb in data["rgb"][:200]:
                 try:
-                    HandImageRecogniser(gmm, models[0]).calibrate(rgb, _mpp())
+                    HandImageRecogniser(gmm_all, models[0]).calibrate(rgb, _mpp())
                 except Exception:  # noqa: BLE001 - timing the front end only
                     pass
             timing["skin_and_calibration"] = 1000 * (time.perf_counter() - t) / 200
@@ -234,11 +245,13 @@ def run(args) -> dict:
 
     # hand size (Tables 10-11)
     log("hand size: training on the middle sizes, testing on the smallest and largest")
-    gmm_all = train_skin_model(subjects, seed=args.seed + 99)
-    grey, masks, ok = calibrate_images(gmm_all, data["rgb"])
     mid, ext = np.isin(subj, MIDDLE), np.isin(subj, EXTREME)
     size_untrained, _ = evaluate_split((grey[mid], masks[mid], ok[mid], y[mid]),
                                        (grey[ext], masks[ext], ok[ext], y[ext]), args.epochs, args.seed + 50)
+    # the paper's fixed crop (no size normalisation), same split
+    gfix, mfix, okfix = calibrate_images(gmm_all, data["rgb"], size_normalise=None)
+    fixed_untrained, _ = evaluate_split((gfix[mid], mfix[mid], okfix[mid], y[mid]),
+                                        (gfix[ext], mfix[ext], okfix[ext], y[ext]), args.epochs, args.seed + 50)
     second = render_dataset([subjects[i] for i in EXTREME], max(10, args.per_class // 2), seed=args.seed + 2)
     g2, m2, ok2 = calibrate_images(gmm_all, second["rgb"])
     train_idx = mid | ext
@@ -251,7 +264,9 @@ def run(args) -> dict:
                                    float((size_untrained["cnn"][subj[ext] == i] == y[ext][subj[ext] == i]).mean())
                                    for i in EXTREME}),
         trained=dict(cnn=float((size_trained["cnn"] == second["label"]).mean()),
-                     per_class=per_class(second["label"], size_trained["cnn"])))
+                     per_class=per_class(second["label"], size_trained["cnn"])),
+        untrained_fixed_crop=dict(cnn=float((fixed_untrained["cnn"] == y[ext]).mean()),
+                                  per_class=per_class(y[ext], fixed_untrained["cnn"])))
 
     # the recogniser of the demonstrations: trained on all subjects
     log("training the demonstration recogniser on all 8 subjects")
@@ -266,7 +281,7 @@ def run(args) -> dict:
 
     skin = {m: {light: {k: float(np.mean([r[m][light][k] for r in skin_rows]))
                         for k in ("precision", "recall", "f1", "usable_hand_rate")}
-                for light in ("on", "off")} for m in ("threshold", "gmm")}
+                for light in ("on", "off")} for m in ("threshold", "gmm", "gmm_unseen_users")}
     acc = {k: float(np.mean([f[k] for f in folds])) for k in ("cnn", "eigenface", "fourier")}
     from sklearn.metrics import confusion_matrix
 
@@ -296,7 +311,7 @@ def report_table(r: dict) -> str:
     lines = ["hand-images benchmark (seed %d, %d images/class/subject, %d subjects, 4-fold CV by subject)"
              % (r["seed"], r["per_class_images"], r["subjects"]), ""]
     lines.append("skin segmentation      light  precision  recall    F1   usable hand")
-    for m in ("threshold", "gmm"):
+    for m in ("threshold", "gmm", "gmm_unseen_users"):
         for light in ("on", "off"):
             s = r["skin"][m][light]
             lines.append(f"  {m:<20} {light:<5}  {s['precision']:9.3f}  {s['recall']:6.3f}  {s['f1']:5.3f}"
@@ -314,6 +329,8 @@ def report_table(r: dict) -> str:
               "  untrained sizes:  " + ", ".join(f"{k} {v:.3f}" for k, v in hs["untrained"]["by_subject"].items()),
               f"  total untrained {hs['untrained']['cnn']:.3f}; after training on a first session of them: "
               f"{hs['trained']['cnn']:.3f}",
+              f"  untrained sizes with the paper's fixed crop (no size normalisation): "
+              f"{hs['untrained_fixed_crop']['cnn']:.3f}",
               "  per class untrained: " + ", ".join(f"{c} {v:.2f}" for c, v in zip(HAND_SHAPES, hs["untrained"]["per_class"])),
               "  per class trained:   " + ", ".join(f"{c} {v:.2f}" for c, v in zip(HAND_SHAPES, hs["trained"]["per_class"])),
               "", f"end to end: {r['demo_successes']}/{r['demos']} demonstrations reproduced"

@@ -68,3 +68,23 @@ def test_program_command_refuses_a_truncated_file_in_one_line(tmp_path, demo, ca
 def test_a_missing_model_manifest_says_how_to_make_one(tmp_path):
     with pytest.raises(ModelFileError, match="bench hand-images --save-models"):
         HandImageRecogniser.load(tmp_path / "none.json")
+
+
+def test_frames_without_a_hand_or_with_two_hands_are_undetermined_with_the_reason(recogniser, demo):
+    from gestures.hand_images.demo_file import Demonstration
+
+    frame = demo.frames[0]
+    empty = np.full_like(frame, 200)
+    mask = recogniser.skin.predict_mask(frame)
+    v, u = np.nonzero(mask)
+    two = frame.copy()
+    box = frame[v.min():v.max() + 1, u.min():u.max() + 1]
+    h, w = box.shape[:2]
+    target_u = 0 if u.min() > 100 else 200 - w          # the other half of the image
+    two[:h, target_u:target_u + w] = box
+    frames = np.stack([frame, empty, two])
+    obs = recogniser.observe(Demonstration(frames, np.arange(3) / 15.0, demo.metadata))
+    assert obs.shapes[0] >= 0
+    assert list(obs.shapes[1:]) == [-1, -1]
+    assert "no skin" in obs.no_hand_reason[1]
+    assert "two hand-sized skin blobs" in obs.no_hand_reason[2]

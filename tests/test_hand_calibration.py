@@ -68,3 +68,13 @@ def test_mask_and_image_sizes_must_agree():
         HandCalibrator().transform(rgb_of(hand_like_mask()), np.zeros((100, 100), bool))
     with pytest.raises(ImageFormatError):
         HandCalibrator().transform(np.zeros((200, 200, 4), np.uint8), hand_like_mask())
+
+
+def test_size_normalisation_makes_a_larger_hand_give_the_same_crop():
+    small = hand_like_mask(0)
+    large = ndimage.zoom(small.astype(float), 1.3, order=1)[30:230, 30:230] > 0.5   # 1.3 x, same centre
+    fixed = HandCalibrator(crop_px=110)
+    scaled = HandCalibrator(size_normalise=2.0)
+    diff_fixed = np.abs(fixed.transform(rgb_of(large), large).grey - fixed.transform(rgb_of(small), small).grey).mean()
+    diff_scaled = np.abs(scaled.transform(rgb_of(large), large).grey - scaled.transform(rgb_of(small), small).grey).mean()
+    assert diff_scaled < 0.4 * diff_fixed

@@ -11,6 +11,12 @@ unreliable: for a hand with extended fingers, fingers and wrist nearly balance.)
 normalised by the hand's mean luma so that the lighting does not matter) is then resampled
 round the centre, rotated to the neutral pose (hand axis pointing up), over a square of
 ``crop_px`` image pixels, into 28 x 28.
+
+Size: the paper crops a fixed square and reports that hands much smaller or larger than the
+training hands fail (Tables 10–11).  With ``size_normalise`` set, the square's side is that
+many times the square root of the hand blob's area instead, so the crop scales with the hand
+(and with its distance to the camera); the square root of the area varies by about ±8 %
+between the seven shapes of one hand, against ±25 % between the hands of the data.
 """
 
 from __future__ import annotations
@@ -71,8 +77,10 @@ def centre_and_axis(blob: np.ndarray) -> tuple[float, float, float]:
 class HandCalibrator:
     """Skin mask + image -> :class:`CalibratedHand` (translation, rotation, 28 x 28 crop)."""
 
-    def __init__(self, crop_px: float = 110.0, min_area_px: int = 150, second_blob_ratio: float = 0.35):
+    def __init__(self, crop_px: float = 110.0, min_area_px: int = 150, second_blob_ratio: float = 0.35,
+                 size_normalise: float | None = None):
         self.crop_px = crop_px
+        self.size_normalise = size_normalise
         self.min_area_px = min_area_px
         self.second_blob_ratio = second_blob_ratio
 
@@ -89,8 +97,9 @@ class HandCalibrator:
         grey = np.where(blob, luma, 0.0)
         grey = grey / (2.0 * max(float(luma[blob].mean()), 1.0))
         fine = 2 * CROP_SIZE
+        side = self.crop_px if self.size_normalise is None else self.size_normalise * np.sqrt(blob.sum())
         # Output pixel (row i, col j) of the neutral pose: "up" (−row) is the hand axis.
-        s = (np.arange(fine) - (fine - 1) / 2.0) * (self.crop_px / fine)
+        s = (np.arange(fine) - (fine - 1) / 2.0) * (side / fine)
         rows, cols = np.meshgrid(s, s, indexing="ij")
         axis = np.array([np.cos(theta), np.sin(theta)])      # hand direction in (u, v)
         side = np.array([-np.sin(theta), np.cos(theta)])     # the axis turned 90° clockwise

@@ -27,6 +27,9 @@ from gestures.hand_images.skin import GMMSkinModel
 MODELS_DIR = Path(__file__).resolve().parent / "models"
 MANIFEST = MODELS_DIR / "manifest_v1.json"
 DEFAULT_CROP_M = 0.30   # side of the calibrated square on the desk, metres (fits a 1.25 hand)
+# With size normalisation, the side is this many times sqrt(hand area): 0.30 m for the
+# nominal hand (whose blob is about 0.146 m on a side, 53 pixels at 2.75 mm a pixel).
+DEFAULT_SIZE_NORMALISE = 2.05
 
 
 @dataclass
@@ -57,7 +60,9 @@ class Observations:
 
 class HandImageRecogniser:
     def __init__(self, skin: GMMSkinModel, cnn: CNNClassifier, crop_m: float = DEFAULT_CROP_M,
-                 confident: float = 0.9, floor: float = 0.5, max_distance: int = 6):
+                 confident: float = 0.9, floor: float = 0.5, max_distance: int = 6,
+                 size_normalise: float | None = DEFAULT_SIZE_NORMALISE):
+        self.size_normalise = size_normalise
         self.skin = skin
         self.cnn = cnn
         self.crop_m = crop_m
@@ -66,7 +71,7 @@ class HandImageRecogniser:
         self.max_distance = max_distance
 
     def calibrator(self, metres_per_pixel: float) -> HandCalibrator:
-        return HandCalibrator(crop_px=self.crop_m / metres_per_pixel)
+        return HandCalibrator(crop_px=self.crop_m / metres_per_pixel, size_normalise=self.size_normalise)
 
     def calibrate(self, rgb: np.ndarray, metres_per_pixel: float) -> CalibratedHand:
         """One frame to its calibrated hand; raises NoHandError / AmbiguousHandError."""
@@ -117,7 +122,8 @@ class HandImageRecogniser:
         self.skin.save(folder / "skin_gmm_v1.npz")
         self.cnn.save(folder / "cnn_v1.pt")
         manifest = dict(format="therblig-hand-models", version=1, skin="skin_gmm_v1.npz", cnn="cnn_v1.pt",
-                        crop_m=self.crop_m, confident=self.confident, floor=self.floor,
+                        crop_m=self.crop_m, size_normalise=self.size_normalise,
+                        confident=self.confident, floor=self.floor,
                         max_distance=self.max_distance, note=note)
         from gestures.hand_images.files import atomic_replace
 
@@ -139,7 +145,8 @@ class HandImageRecogniser:
         skin = GMMSkinModel.load(manifest.parent / spec["skin"])
         cnn = CNNClassifier.load(manifest.parent / spec["cnn"])
         return cls(skin, cnn, crop_m=float(spec["crop_m"]), confident=float(spec["confident"]),
-                   floor=float(spec["floor"]), max_distance=int(spec["max_distance"]))
+                   floor=float(spec["floor"]), max_distance=int(spec["max_distance"]),
+                   size_normalise=spec.get("size_normalise"))
 
 
 def shape_index(name: str) -> int:
