@@ -171,7 +171,7 @@ class DemonstrationPlanner:
     that grasps nothing (the teacher's retreat), which the program grammar does not need.
     """
 
-    def __init__(self, rules: SpatialRules | None = None, min_run: int = 2, max_unexplained: int = 5,
+    def __init__(self, rules: SpatialRules | None = None, min_run: int = 2, max_unexplained: int = 8,
                  keep_final_transport: bool = False):
         self.rules = rules or SpatialRules()
         self.min_run = min_run
