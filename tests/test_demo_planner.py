@@ -153,7 +153,7 @@ def test_frames_no_rule_explains_are_refused_with_the_rule_they_break():
     demo.frames("reach", (100, 190), c, 8)
     demo.frames("pinch", c, c, 5)
     demo.frames("hold", c, (100, 60), 6, carry="green")
-    demo.frames("point", (100, 60), (100, 60), 5)   # pointing while carrying: no therblig fits
+    demo.frames("point", (100, 60), (100, 60), 10)   # pointing while carrying: no therblig fits
     with pytest.raises(DemonstrationError, match="cannot follow TL"):
         DemonstrationPlanner().read(demo.observations())
 
