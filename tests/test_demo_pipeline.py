@@ -77,14 +77,17 @@ def test_frames_without_a_hand_or_with_two_hands_are_undetermined_with_the_reaso
     empty = np.full_like(frame, 200)
     mask = recogniser.skin.predict_mask(frame)
     v, u = np.nonzero(mask)
-    two = frame.copy()
     box = frame[v.min():v.max() + 1, u.min():u.max() + 1]
+    if 2 * box.shape[1] + 30 > frame.shape[1]:
+        box = box[::2, ::2]                                  # two half-size hands still fit
     h, w = box.shape[:2]
-    target_u = 0 if u.min() > 100 else 200 - w          # the other half of the image
-    two[:h, target_u:target_u + w] = box
+    two = np.empty_like(frame)
+    two[:] = np.median(frame[~mask], axis=0).astype(np.uint8)  # the desk, no hand
+    two[10:10 + h, 10:10 + w] = box
+    two[10:10 + h, -10 - w:-10] = box
     frames = np.stack([frame, empty, two])
     obs = recogniser.observe(Demonstration(frames, np.arange(3) / 15.0, demo.metadata))
     assert obs.shapes[0] >= 0
     assert list(obs.shapes[1:]) == [-1, -1]
-    assert "no skin" in obs.no_hand_reason[1]
+    assert "no skin" in obs.no_hand_reason[1] or "not a hand" in obs.no_hand_reason[1]
     assert "two hand-sized skin blobs" in obs.no_hand_reason[2]

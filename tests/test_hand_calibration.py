@@ -52,6 +52,8 @@ def test_no_skin_and_two_hands_are_refused_with_reasons():
     speck[10:14, 10:14] = True
     with pytest.raises(NoHandError, match="fewer than"):
         hand_blob(speck)
+    with pytest.raises(NoHandError, match="not a hand"):
+        hand_blob(np.ones((100, 100), bool))
     two = hand_like_mask(0, centre=(55, 100)) | hand_like_mask(0, centre=(150, 100))
     with pytest.raises(AmbiguousHandError, match="two hand-sized skin blobs"):
         hand_blob(two)

@@ -43,7 +43,8 @@ class CalibratedHand:
     area_px: int
 
 
-def hand_blob(mask: np.ndarray, min_area_px: int = 150, second_blob_ratio: float = 0.35) -> np.ndarray:
+def hand_blob(mask: np.ndarray, min_area_px: int = 150, second_blob_ratio: float = 0.35,
+              max_area_fraction: float = 0.4) -> np.ndarray:
     """The one hand-sized skin blob of a mask (after a small opening), else a clear error."""
     mask = np.asarray(mask, dtype=bool)
     clean = ndimage.binary_opening(mask, structure=np.ones((3, 3), bool))
@@ -53,6 +54,9 @@ def hand_blob(mask: np.ndarray, min_area_px: int = 150, second_blob_ratio: float
         raise NoHandError("no skin pixels in the image")
     areas = np.bincount(labels.ravel())[1:]
     order = np.argsort(areas)[::-1]
+    if areas[order[0]] > max_area_fraction * mask.size:
+        raise NoHandError(f"skin covers {areas[order[0]] / mask.size:.0%} of the image: not a hand "
+                          "(is the camera blinded or the skin model wrong for this light?)")
     if areas[order[0]] < min_area_px:
         raise NoHandError(f"largest skin blob has {areas[order[0]]} pixels, fewer than the {min_area_px} of a hand")
     if n > 1 and areas[order[1]] >= max(min_area_px, second_blob_ratio * areas[order[0]]):
