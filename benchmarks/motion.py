@@ -12,14 +12,15 @@ and measures, in simulation time and from the physics state:
                         summed, over the sum of the trajectories' ruckig-optimal durations.
                         Trajectories preempted by a new command or a stop, and the stops
                         themselves, are counted separately and left out of the ratio.
-  quintic / ruckig      the same motions (start and goal joint configuration of every completed
-                        trajectory) as per-segment rest-to-rest quintic polynomials, each
-                        stretched until the same joint velocity and acceleration limits hold.
-                        Simplification: a straight-line Cartesian approach or retreat becomes a
-                        joint-space rest-to-rest quintic between its end configurations (the
-                        quintic does not keep the tool on the line nor obey its Cartesian speed
-                        limit), so the ratio is reported for all motions, for joint moves only
-                        and for straight lines only.  Peak jerk of both is reported as sampled.
+  quintic / ruckig      the same motions as per-segment rest-to-rest quintic polynomials, each
+                        stretched until the same limits hold: a joint move becomes a quintic in
+                        joint space between the same start and goal (joint velocity and
+                        acceleration limits); a straight-line approach or retreat keeps the same
+                        joint path along the line, timed by a quintic blend of the path
+                        parameter stretched until the same tool speed and acceleration limits
+                        and the joint limits hold.  The quintic bounds no jerk.  The ratio is
+                        reported for all motions, joint moves only and straight lines only;
+                        peak jerk of both as sampled.
   limits every step     measured joint positions and velocities at every physics step
                         (arm.record()): max |velocity| / limit and max position excess over the
                         joint range (negative = the closest approach stayed inside by that much);
@@ -53,7 +54,7 @@ from typing import Sequence
 import numpy as np
 
 from skills.errors import ConfigurationError
-from skills.motion import PathSegment, plan_quintic_through
+from skills.motion import PathSegment, plan_quintic_path, plan_quintic_through
 
 #: Targets of issue 2 (shown next to the figures; the benchmark never tunes anything to them).
 TARGET_REAL_TIME_FACTOR = 10.0
@@ -200,9 +201,9 @@ def _jerk_stats(trajectory, limits) -> tuple[float, float]:
 def quintic_baseline(entries: Sequence[Execution], limits, with_jerk: bool = True) -> dict:
     """Per-segment quintic baseline for the completed trajectories, against their ruckig times.
 
-    Each completed trajectory's start and goal configurations become one rest-to-rest quintic
-    stretched to the joint velocity and acceleration limits (:func:`plan_quintic_through`);
-    straight lines are thereby simplified to joint-space moves between their ends.
+    A joint move becomes one rest-to-rest joint-space quintic between its start and goal
+    (:func:`plan_quintic_through`); a straight line keeps its joint path and gets a quintic
+    timing within the same path and joint limits (:func:`plan_quintic_path`).
     """
     done = [e for e in entries if e.kind == "execute" and e.completed]
     out: dict = {"segments": []}
@@ -210,8 +211,10 @@ def quintic_baseline(entries: Sequence[Execution], limits, with_jerk: bool = Tru
     peaks = {"ruckig": 0.0, "ruckig_ratio": 0.0, "quintic": 0.0, "quintic_ratio": 0.0}
     for e in done:
         traj = e.trajectory
-        q0, q1 = traj.start_state[0], traj.final_state[0]
-        quintic = plan_quintic_through(np.vstack([q0, q1]), limits)
+        if e.motion_kind == "line" and len(traj.segments) == 1 and isinstance(traj.segments[0], PathSegment):
+            quintic = plan_quintic_path(traj.segments[0], limits)
+        else:
+            quintic = plan_quintic_through(np.vstack([traj.start_state[0], traj.final_state[0]]), limits)
         ruckig_t, quintic_t = float(traj.optimal_duration), float(quintic.duration)
         for key in ("all", e.motion_kind):
             totals[key][0] += ruckig_t
@@ -425,7 +428,7 @@ def _table(summary: dict) -> str:
         f"  left out: {s['trajectories_preempted']} preempted trajectories, {s['stops']} stops",
         f"quintic baseline / ruckig motion time     all {s['baseline_over_ruckig']:.3f}, joint moves "
         f"{s['baseline_over_ruckig_joint_moves']:.3f}, straight lines {s['baseline_over_ruckig_straight_lines']:.3f}"
-        " (lines as joint-space quintics)",
+        " (lines keep their path)",
         f"peak jerk                                 ruckig {s['ruckig_peak_jerk']:.2f} rad/s^3 "
         f"({s['ruckig_peak_jerk_over_limit']:.4f} of limit), quintic {s['quintic_peak_jerk']:.2f} rad/s^3 "
         f"({s['quintic_peak_jerk_over_limit']:.2f} of limit)",

@@ -46,6 +46,7 @@ __all__ = [
     "plan_cartesian_line",
     "plan_stop",
     "plan_quintic_through",
+    "plan_quintic_path",
     "check_limits",
     "peak_jerk",
     "line_deviation",
@@ -182,7 +183,10 @@ class PathSegment(_Segment):
     """
 
     def __init__(self, knots: np.ndarray, q_knots: np.ndarray, timing: ruckig.Trajectory,
-                 max_path_deviation: float = float("nan"), slowdown: float = 1.0):
+                 max_path_deviation: float = float("nan"), slowdown: float = 1.0,
+                 u_limits: np.ndarray | None = None):
+        #: nominal velocity, acceleration and jerk limits of the path parameter u (before slowdown).
+        self.u_limits = None if u_limits is None else np.asarray(u_limits, dtype=float)
         self.knots = np.asarray(knots, dtype=float)
         self.q_knots = np.asarray(q_knots, dtype=float)
         self.spline = CubicSpline(self.knots, self.q_knots, axis=0, bc_type="not-a-knot")
@@ -512,6 +516,20 @@ def _via_velocities(waypoints: np.ndarray, limits: JointLimits, scale: float) ->
 VIA_VELOCITY_SCALES = (0.0, 0.5, 1.0, 1.5, 2.0)
 
 
+def _waypoints(waypoints, dof: int, limits: JointLimits) -> np.ndarray:
+    """``waypoints`` as an (n >= 2, dof) array of finite configurations inside the joint range."""
+    try:
+        wps = np.asarray(waypoints, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise MotionInputError(f"waypoints must be an (n, {dof}) array of numbers") from exc
+    if wps.ndim != 2 or wps.shape[1] != dof or wps.shape[0] < 2:
+        raise MotionInputError(f"waypoints must have shape (n >= 2, {dof}), got {wps.shape}")
+    for k, wp in enumerate(wps):
+        _vector(f"waypoint {k}", wp, dof)
+        _check_in_range(f"waypoint {k}", wp, limits)
+    return wps
+
+
 def plan_through(waypoints, limits: JointLimits, v_start=None, a_start=None,
                  via_velocities=None, scales: Sequence[float] = VIA_VELOCITY_SCALES,
                  refine_passes: int = 2) -> JointTrajectory:
@@ -527,15 +545,7 @@ def plan_through(waypoints, limits: JointLimits, v_start=None, a_start=None,
     the chain is never slower than that.
     """
     dof = _check_limits_object(limits)
-    try:
-        wps = np.asarray(waypoints, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise MotionInputError(f"waypoints must be an (n, {dof}) array of numbers") from exc
-    if wps.ndim != 2 or wps.shape[1] != dof or wps.shape[0] < 2:
-        raise MotionInputError(f"waypoints must have shape (n >= 2, {dof}), got {wps.shape}")
-    for k, wp in enumerate(wps):
-        _vector(f"waypoint {k}", wp, dof)
-        _check_in_range(f"waypoint {k}", wp, limits)
+    wps = _waypoints(waypoints, dof, limits)
     v0 = np.zeros(dof) if v_start is None else _vector("v_start", v_start, dof)
     a0 = np.zeros(dof) if a_start is None else _vector("a_start", a_start, dof)
     _check_speed("v_start", v0, limits.max_velocity, "rad/s")
@@ -801,7 +811,7 @@ def plan_cartesian_line(fk: Callable[[np.ndarray], Pose], ik: Callable[[Pose, np
         slowdown *= need * 1.02  # sampled peaks may hide a slightly higher one between samples
     else:
         raise MotionError("straight line: could not slow the motion enough to respect the joint limits")
-    seg = PathSegment(knots, q_knots, timing, max_path_deviation=deviation, slowdown=slowdown)
+    seg = PathSegment(knots, q_knots, timing, max_path_deviation=deviation, slowdown=slowdown, u_limits=u_limits)
     traj = JointTrajectory([seg])
     problems = traj.violations(limits, dt=2 * check_dt, tol=1e-6)  # independent, through at()
     if problems:
@@ -854,15 +864,7 @@ def plan_quintic_through(waypoints, limits: JointLimits) -> JointTrajectory:
     limits follows in closed form.  Jerk is not limited (it is 60·|Δ|/T³ at the ends).
     """
     dof = _check_limits_object(limits)
-    try:
-        wps = np.asarray(waypoints, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise MotionInputError(f"waypoints must be an (n, {dof}) array of numbers") from exc
-    if wps.ndim != 2 or wps.shape[1] != dof or wps.shape[0] < 2:
-        raise MotionInputError(f"waypoints must have shape (n >= 2, {dof}), got {wps.shape}")
-    for k, wp in enumerate(wps):
-        _vector(f"waypoint {k}", wp, dof)
-        _check_in_range(f"waypoint {k}", wp, limits)
+    wps = _waypoints(waypoints, dof, limits)
     vmax, amax = np.asarray(limits.max_velocity, float), np.asarray(limits.max_acceleration, float)
     pieces = []
     for k in range(len(wps) - 1):
@@ -871,3 +873,57 @@ def plan_quintic_through(waypoints, limits: JointLimits) -> JointTrajectory:
                       np.max(np.sqrt(QuinticSegment.PEAK_ACCELERATION * delta / amax))))
         pieces.append(QuinticSegment(wps[k], wps[k + 1], T))
     return JointTrajectory(pieces)
+
+
+class QuinticPathSegment(_Segment):
+    """The baseline on a straight line: the same joint path ``q(u)`` timed by a quintic blend.
+
+    ``u(t) = 10τ³ − 15τ⁴ + 6τ⁵`` with ``τ = t / T``: rest to rest like the ruckig profile, but
+    with unbounded jerk; ``T`` is stretched until the path's velocity and acceleration limits and
+    the joints' velocity and acceleration limits hold.
+    """
+
+    def __init__(self, path: "PathSegment", duration: float):
+        self.spline = path.spline
+        self.duration = float(duration)
+        self.optimal_duration = self.duration
+        self.dof = path.dof
+
+    def _profile(self, ts: np.ndarray):
+        T = self.duration
+        x = np.clip(np.asarray(ts, dtype=float) / T, 0.0, 1.0)
+        u = x**3 * (10.0 + x * (-15.0 + 6.0 * x))
+        ud = 30.0 * x**2 * (1.0 - x) ** 2 / T
+        udd = 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x) / T**2
+        uddd = (60.0 - 360.0 * x + 360.0 * x**2) / T**3
+        return u, ud, udd, uddd
+
+    def at(self, t: float):
+        q, qd, qdd, _ = self.sample_many(np.array([t]))
+        return q[0], qd[0], qdd[0]
+
+    def jerk(self, t: float) -> np.ndarray:
+        return self.sample_many(np.array([t]))[3][0]
+
+    def sample_many(self, ts: np.ndarray):
+        return _compose(self.spline, *self._profile(ts))
+
+
+def plan_quintic_path(path: "PathSegment", limits: JointLimits, check_dt: float = 0.001) -> JointTrajectory:
+    """Baseline for a straight line: the shortest quintic timing of ``path`` within the same limits.
+
+    The path parameter's limits are the ones the ruckig line was planned with
+    (``path.u_limits``); joint velocity and acceleration scale as 1/T and 1/T², so the
+    stretch that makes them hold follows from the peaks at T = 1.
+    """
+    if path.u_limits is None:
+        raise MotionInputError("plan_quintic_path needs a PathSegment from plan_cartesian_line")
+    v_u, a_u = float(path.u_limits[0]), float(path.u_limits[1])
+    T = max(QuinticSegment.PEAK_VELOCITY / v_u, math.sqrt(QuinticSegment.PEAK_ACCELERATION / a_u))
+    unit = QuinticPathSegment(path, 1.0)
+    ts = np.linspace(0.0, 1.0, max(200, int(1.0 / check_dt)))
+    _, qd, qdd, _ = unit.sample_many(ts)
+    vmax, amax = np.asarray(limits.max_velocity, float), np.asarray(limits.max_acceleration, float)
+    T = max(T, float(np.max(np.abs(qd) / vmax)), math.sqrt(float(np.max(np.abs(qdd) / amax))))
+    return JointTrajectory([QuinticPathSegment(path, T * 1.001)])
+

@@ -567,3 +567,21 @@ def test_random_chains_and_stops_never_break_the_limits():
         stop = plan_stop(*traj.at(rng.uniform(0, traj.duration)), UR3_LIMITS)
         assert stop.violations(UR3_LIMITS, dt=0.002) == []
         assert np.linalg.norm(stop.final_state[1]) < 1e-9
+
+
+def test_quintic_timing_of_a_line_keeps_the_path_and_the_limits_and_is_slower_than_ruckig():
+    from skills.motion import plan_quintic_path
+
+    arm = PlanarArm()
+    q0 = np.array([0.3, 1.2, -0.8])
+    start = arm.fk(q0)
+    goal = Pose(start.position + [0.12, -0.10, 0.0], start.orientation)
+    line = plan_cartesian_line(arm.fk, arm.ik, q0, goal, PLANAR_LIMITS, max_speed=0.10)
+    base = plan_quintic_path(line.segments[0], PLANAR_LIMITS)
+    t, q, qd, qdd, _ = base.sample(0.002)
+    assert max(line_deviation(start, goal, arm.fk(x).position) for x in q) < 1e-4  # the same line
+    assert check_limits(t, q, qd, qdd, PLANAR_LIMITS) == []
+    speeds = np.linalg.norm(np.diff([arm.fk(x).position for x in q], axis=0), axis=1) / 0.002
+    assert speeds.max() <= 0.1 + 1e-3  # the same tool speed limit
+    np.testing.assert_allclose(base.final_state[0], line.final_state[0], atol=1e-9)
+    assert base.duration > line.duration
