@@ -45,7 +45,6 @@ import math
 import os
 import statistics
 import sys
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -54,6 +53,7 @@ from typing import Sequence
 import numpy as np
 
 from skills.errors import ConfigurationError
+from skills.files import atomic_write
 from skills.motion import PathSegment, plan_quintic_path, plan_quintic_through
 
 #: Targets of issue 2 (shown next to the figures; the benchmark never tunes anything to them).
@@ -442,17 +442,6 @@ def _table(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
 
 
 def plot_profiles(run: dict, path: Path, max_segments: int = 3) -> None:
@@ -496,7 +485,7 @@ def plot_profiles(run: dict, path: Path, max_segments: int = 3) -> None:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
-    _atomic_write(path, buf.getvalue())
+    atomic_write(path, buf.getvalue())
 
 
 def write_report(summary: dict, table: str, out: Path, png_name: str | None) -> Path:
@@ -539,7 +528,7 @@ def write_report(summary: dict, table: str, out: Path, png_name: str | None) -> 
                  "Solid: ruckig trajectory as planned; dots: measured joint velocity at every physics step;",
                  "dashed: the quintic baseline for the same start and goal."]
     path = out / "motion.md"
-    _atomic_write(path, ("\n".join(text) + "\n").encode())
+    atomic_write(path, ("\n".join(text) + "\n").encode())
     return path
 
 

@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import os
 import shutil
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import py_trees
+
+from skills.files import atomic_output
 
 __all__ = ["ascii_tree", "draw_tree", "GRAPHVIZ_HINT"]
 
@@ -28,13 +29,6 @@ def ascii_tree(tree: Any, *, show_status: bool = False, unicode: bool = True) ->
     """The tree as indented text (py_trees' own rendering); ``show_status`` marks each node's last status."""
     render = py_trees.display.unicode_tree if unicode else py_trees.display.ascii_tree
     return render(_root_of(tree), show_status=show_status)
-
-
-def _atomic_target(path: Path) -> str:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix or ".png", dir=path.parent)
-    os.close(fd)
-    return tmp
 
 
 def draw_tree(tree: Any, path_png: str | os.PathLike, *, backend: str = "auto") -> str:
@@ -52,18 +46,13 @@ def draw_tree(tree: Any, path_png: str | os.PathLike, *, backend: str = "auto") 
 
         raise ConfigurationError("Graphviz 'dot' is not installed: apt-get install graphviz "
                                  "(or draw with backend='matplotlib')")
-    tmp = _atomic_target(path)
-    try:
+    with atomic_output(path, suffix=path.suffix or ".png") as tmp:
         if use_dot:
             py_trees.display.dot_tree(root).write_png(tmp)
             used = "graphviz"
         else:
             _draw_matplotlib(root, tmp)
             used = "matplotlib"
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
     return used
 
 

@@ -39,6 +39,8 @@ from behaviours.conditions import CONDITIONS
 from behaviours.skill_behaviour import PortSpecMixin
 
 from .compile import BUILTIN_TAGS, NODE_CLASSES, RetryUntilSuccessful
+from skills.files import atomic_write
+
 from .therbligs import ProgramError
 
 __all__ = ["to_xml", "from_xml", "save_xml", "load_xml", "tree_signature", "MAIN_TREE_ID", "FORMAT"]
@@ -116,22 +118,7 @@ def to_xml(tree: Any, *, tree_id: str = MAIN_TREE_ID) -> str:
 
 def save_xml(tree: Any, path: str | os.PathLike) -> Path:
     """Write ``to_xml(tree)`` atomically (temporary file in the same folder, fsync, rename)."""
-    text = to_xml(tree)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write('<?xml version="1.0" encoding="UTF-8"?>\n')
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return atomic_write(path, '<?xml version="1.0" encoding="UTF-8"?>\n' + to_xml(tree))
 
 
 # -- import -----------------------------------------------------------------------------------

@@ -25,6 +25,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from skills.errors import ConfigurationError
+from skills.files import atomic_write
 
 __all__ = ["ArmModel", "DHJoint", "DHChain", "dh_transform", "urdf_from_dh", "urdf_file"]
 
@@ -269,16 +270,7 @@ def urdf_file(text: str, stem: str = "robot") -> str:
     os.makedirs(folder, exist_ok=True)
     path = os.path.join(folder, f"{stem}-{digest}.urdf")
     if not os.path.exists(path):
-        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
-        try:
-            with os.fdopen(fd, "w") as fh:
-                fh.write(text)
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.remove(tmp)
+        atomic_write(path, text)
     return path
 
 

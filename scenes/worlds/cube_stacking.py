@@ -11,8 +11,6 @@ between pads and cube, never a constraint.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 
 import numpy as np
 import pybullet as p
@@ -22,6 +20,7 @@ from scenes.sim.arm import PyBulletArm
 from scenes.sim.camera import PyBulletCamera, look_at
 from scenes.sim.world import World
 from skills.errors import ConfigurationError, UnreachableError
+from skills.files import atomic_output
 from skills.robot import Pose
 
 __all__ = ["CubeStackingWorld", "CUBE_SIZE", "COLOURS", "HOME_Q"]
@@ -208,18 +207,8 @@ class CubeStackingWorld:
         camera = PyBulletCamera(self.world, "snapshot", *SNAPSHOT_SIZE, fov_deg=45.0, near=0.05, far=4.0,
                                 world_from_camera=look_at(SNAPSHOT_EYE, SNAPSHOT_TARGET))
         image = camera.capture()
-        folder = os.path.dirname(os.path.abspath(path))
-        os.makedirs(folder, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".png.tmp")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                Image.fromarray(image.rgb).save(fh, format="PNG")
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.remove(tmp)
+        with atomic_output(path, suffix=".png") as tmp:
+            Image.fromarray(image.rgb).save(tmp, format="PNG")
         return path
 
     # -- lifetime ----------------------------------------------------------------------------
