@@ -80,7 +80,8 @@ def build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
 def _user_errors() -> tuple[type[BaseException], ...]:
     from skills.errors import TherbligError
 
-    errors: list[type[BaseException]] = [TherbligError, ValueError, OSError, KeyError]
+    # Only errors that say what the user should change; anything else is a bug (exit 70).
+    errors: list[type[BaseException]] = [TherbligError, OSError]
     try:
         from gestures.errors import GestureError
 
@@ -109,8 +110,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except _user_errors() as exc:
         if debug:
             traceback.print_exc()
-        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        print(f"therblig: error: {message}", file=sys.stderr)
+        print(f"therblig: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except Exception as exc:  # noqa: BLE001 - the last line of defence: no traceback for users
         if debug:

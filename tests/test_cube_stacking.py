@@ -35,10 +35,8 @@ def test_joint_and_speed_limits_hold_at_every_simulation_step(full_run):
     limits, _, q, qd = full_run
     assert len(q) > 1000  # every physics step of the run, not a sample of them
     assert np.all(q >= limits.lower) and np.all(q <= limits.upper)
-    # Measured velocities come from the position drives tracking a limit-respecting reference:
-    # allow 2 % tracking overshoot, no more.
-    ratio = np.abs(qd) / limits.max_velocity
-    assert ratio.max() <= 1.02, f"joint speed reached {ratio.max():.3f} of its limit"
+    excess = np.abs(qd) - limits.max_velocity
+    assert excess.max() <= 1e-6, f"a joint exceeded its speed limit by {excess.max():.2e} rad/s"
 
 
 def test_observed_stack_reads_towers_bottom_to_top():
@@ -84,6 +82,9 @@ def _cli(capsys, *argv):
     (["--cube-at", "red=0.6,0.0"], "outside the UR3's reach"),
     (["--cube-at", "red=0.9,0.0"], "off the table"),
     (["--cube-at", "red=abc"], "two numbers"),
+    (["--cube-at", "red=-0.27,0.0"], "outside the top camera's view"),
+    (["--order", "green,,red"], "empty entry"),
+    (["--timeout", "nan"], "positive number of seconds"),
     (["--seed", "x"], "invalid int value"),
 ])
 def test_bad_input_gets_one_line_and_exit_code_2(capsys, argv, message):
@@ -93,6 +94,12 @@ def test_bad_input_gets_one_line_and_exit_code_2(capsys, argv, message):
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
+def test_gui_without_a_display_is_refused_with_a_hint(capsys, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    code, _, err = _cli(capsys, "run", "cube-stacking", "--gui")
+    assert code == 2 and "--gui needs a display (DISPLAY is not set)" in err
+
+
 def test_a_malformed_program_file_is_refused_before_anything_moves(capsys, tmp_path):
     bad = tmp_path / "bad.xml"
     bad.write_text("<root BTCPP_format='4'><BehaviorTree ID='MainTree'><Sequence>")
@@ -100,6 +107,17 @@ def test_a_malformed_program_file_is_refused_before_anything_moves(capsys, tmp_p
     assert code == 2 and "Traceback" not in err and len(err.strip().splitlines()) == 1
     code, _, err = _cli(capsys, "run", "cube-stacking", "--program", str(tmp_path / "missing.xml"))
     assert code == 2 and "missing.xml" in err
+
+
+def test_a_saved_program_naming_an_unknown_cube_is_refused(capsys, tmp_path):
+    from planners.xml_io import save_xml
+
+    good = tmp_path / "good.xml"
+    save_xml(compile_program(order_to_therbligs(["red", "blue"])), good)
+    bad = tmp_path / "purple.xml"
+    bad.write_text(good.read_text().replace("red", "purple"))
+    code, _, err = _cli(capsys, "run", "cube-stacking", "--program", str(bad))
+    assert code == 2 and "unknown cube 'purple'" in err and len(err.strip().splitlines()) == 1
 
 
 def test_json_run_writes_artefacts_and_the_saved_program_runs_again(capsys, tmp_path):

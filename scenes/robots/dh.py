@@ -266,11 +266,17 @@ def urdf_file(text: str, stem: str = "robot") -> str:
     is always the model asked for; the write is atomic so parallel runs never see half a file.
     """
     digest = hashlib.sha256(text.encode()).hexdigest()[:16]
-    folder = os.path.join(tempfile.gettempdir(), "therblig-urdf")
-    os.makedirs(folder, exist_ok=True)
+    # One folder per user, and a cached file is reused only if it holds exactly this text.
+    folder = os.path.join(tempfile.gettempdir(), f"therblig-urdf-{os.getuid()}")
+    os.makedirs(folder, mode=0o700, exist_ok=True)
     path = os.path.join(folder, f"{stem}-{digest}.urdf")
-    if not os.path.exists(path):
-        atomic_write(path, text)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            if fh.read() == text:
+                return path
+    except OSError:
+        pass
+    atomic_write(path, text)
     return path
 
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from dataclasses import asdict, dataclass, field
@@ -32,8 +33,9 @@ from py_trees.common import Status
 
 from planners.compile import bind, compile as compile_program, failure_reason, placements
 from planners.therbligs import (ProgramError, Therblig, order_to_therbligs, placements_to_therbligs,
-                                stack_order_from_therbligs)
+                                stack_order_from_therbligs, validate)
 from skills.errors import ConfigurationError
+from skills.files import atomic_write
 
 TICK_PERIOD = 1.0 / 60.0  # s of simulation between two ticks of the tree
 DEFAULT_TIMEOUT = 240.0  # s of simulation before a run is abandoned
@@ -52,7 +54,7 @@ class StackingResult:
     seed: int
     sim_time_s: float
     wall_time_s: float
-    real_time_factor: float
+    real_time_factor: float | None
     ticks: int
     tree_status: str
     failure_reason: str = ""
@@ -68,7 +70,9 @@ class StackingResult:
 
 def parse_order(text: str, known: Sequence[str]) -> list[str]:
     """``"green,red,blue"`` → ``['green', 'red', 'blue']``, refusing unknown or repeated colours."""
-    order = [c.strip().lower() for c in str(text).split(",") if c.strip()]
+    order = [c.strip().lower() for c in str(text).split(",")]
+    if "" in order:
+        raise ConfigurationError(f"--order has an empty entry: {text!r} (write colours like green,red,blue)")
     unknown = [c for c in order if c not in known]
     if unknown:
         raise ConfigurationError(f"unknown colour {unknown[0]!r} in --order; the cubes are {', '.join(known)}")
@@ -162,17 +166,32 @@ def run_program(scene, root: py_trees.behaviour.Behaviour, order: Sequence[str],
     return StackingResult(
         success=success, order=list(order), observed_order=observed, seed=int(scene.seed),
         sim_time_s=round(sim, 4), wall_time_s=round(wall, 4),
-        real_time_factor=round(sim / wall, 2) if wall > 0 else float("inf"), ticks=ticks,
+        real_time_factor=round(sim / wall, 2) if wall > 0 else None, ticks=ticks,
         tree_status=status.value if hasattr(status, "value") else str(status), failure_reason=reason,
         max_alignment_error_m=err, cube_positions={c: [round(float(v), 5) for v in p] for c, p in positions.items()})
 
 
-def load_program(path: str) -> tuple[py_trees.behaviour.Behaviour, list[Therblig]]:
-    """A saved program (BehaviorTree.CPP v4 XML) and the therbligs its releases stand for."""
+def load_program(path: str, known: Sequence[str]) -> tuple[py_trees.behaviour.Behaviour, list[Therblig]]:
+    """A saved program (BehaviorTree.CPP v4 XML) and the therbligs its releases stand for.
+
+    Every cube the file names (direct ``colour``/``cube`` ports and ``{cubes/<colour>}`` keys)
+    must be one of ``known``, and the program its releases stand for must obey the therblig
+    grammar; otherwise :class:`ProgramError` — before anything moves.
+    """
     from planners.xml_io import load_xml
 
     root = load_xml(path)
-    return root, placements_to_therbligs(placements(root))
+    for node in root.iterate():
+        for port, value in getattr(node, "port_spec", {}).items():
+            value = str(value)
+            name = value.strip("{}").split("/", 1)[1] if value.startswith("{cubes/") else (
+                value if port in ("colour", "cube") else None)
+            if name is not None and name not in known:
+                raise ProgramError(f"{path}: node {node.name!r} names an unknown cube {name!r} "
+                                   f"(port {port}); the cubes are {', '.join(known)}")
+    program = placements_to_therbligs(placements(root))
+    validate(program, known_objects=known)
+    return root, program
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -197,11 +216,11 @@ def main(args: argparse.Namespace) -> int:
 
     known = list(COLOURS)
     # Everything that can be wrong with the input is checked before the world is built.
-    if args.timeout <= 0:
-        raise ConfigurationError(f"--timeout must be positive, got {args.timeout}")
+    if not (math.isfinite(args.timeout) and args.timeout > 0):
+        raise ConfigurationError(f"--timeout must be a positive number of seconds, got {args.timeout}")
     cube_at = parse_cube_at(args.cube_at, known)
     if args.program:
-        root, program = load_program(args.program)
+        root, program = load_program(args.program, known)
         order = stack_order_from_therbligs(program)
         if args.order and parse_order(args.order, known) != order:
             raise ProgramError(f"{args.program} stacks {','.join(order)}, not the --order {args.order}")
@@ -213,9 +232,7 @@ def main(args: argparse.Namespace) -> int:
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
 
-    with CubeStackingWorld(args.seed, gui=args.gui) as scene:
-        for colour, xy in cube_at.items():
-            scene.place_cube(colour, xy)
+    with CubeStackingWorld(args.seed, gui=args.gui, cube_at=cube_at) as scene:
         if not args.json and not args.quiet:
             from planners.draw import ascii_tree
 
@@ -223,19 +240,21 @@ def main(args: argparse.Namespace) -> int:
             print(ascii_tree(root))
         result = run_program(scene, root, order, timeout=args.timeout)
         if out is not None:
-            from planners.draw import draw_tree
+            from planners.draw import GRAPHVIZ_HINT, draw_tree
             from planners.xml_io import save_xml
 
             save_xml(root, out / "program.xml")
             backend = draw_tree(root, out / "tree.png")
+            if backend != "graphviz":
+                print(f"note: {GRAPHVIZ_HINT}", file=sys.stderr)
             scene.snapshot_png(str(out / "final_scene.png"))
-            (out / "result.json").write_text(json.dumps(result.to_json(), indent=2) + "\n")
+            atomic_write(out / "result.json", json.dumps(result.to_json(), indent=2, allow_nan=False) + "\n")
             if not args.json:
                 print(f"wrote {out / 'program.xml'}, {out / 'tree.png'} ({backend}), "
                       f"{out / 'final_scene.png'}, {out / 'result.json'}", file=sys.stderr)
 
     if args.json:
-        print(json.dumps(result.to_json()))
+        print(json.dumps(result.to_json(), allow_nan=False))
     else:
         verdict = "SUCCESS" if result.success else "FAILURE"
         print(f"{verdict}: asked {','.join(result.order)}, built {','.join(result.observed_order) or 'nothing'}"

@@ -18,6 +18,7 @@ import pybullet as p
 from scenes.robots.dh import ArmModel
 from scenes.robots.ur3 import ur3_model
 from scenes.sim.world import World
+from skills.motion import plan_stop
 from skills.errors import ConfigurationError, MotionError, UnreachableError
 from skills.robot import Camera, JointLimits, Pose
 
@@ -451,14 +452,6 @@ class PyBulletArm:
         else:
             q, qd = self._joint_state()
             qdd = np.zeros_like(q)
-        try:
-            from skills.motion import plan_stop  # provided by the motion layer
-        except ImportError:
-            plan_stop = None
-        if plan_stop is None:
-            self._trajectory = None
-            self._hold(self.joint_positions())
-            return
         self._start(plan_stop(q, qd, qdd, self.limits))
 
     def _on_step(self, world: World) -> None:

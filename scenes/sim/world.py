@@ -20,6 +20,35 @@ DEFAULT_TIMESTEP = 1.0 / 240.0  # s; PyBullet's default, stable for the contact-
 StepCallback = Callable[["World"], None]
 
 
+def display_problem() -> str:
+    """Why PyBullet's GUI cannot open here ("" when an X display answers).
+
+    PyBullet exits the whole process from C when its window cannot connect, so the display is
+    asked first, through Xlib, without PyBullet.
+    """
+    name = os.environ.get("DISPLAY")
+    if not name:
+        return "DISPLAY is not set"
+    try:
+        import ctypes
+        import ctypes.util
+
+        lib = ctypes.util.find_library("X11")
+        if lib is None:
+            return "the X11 client library is not installed"
+        xlib = ctypes.CDLL(lib)
+        xlib.XOpenDisplay.restype = ctypes.c_void_p
+        xlib.XOpenDisplay.argtypes = [ctypes.c_char_p]
+        xlib.XCloseDisplay.argtypes = [ctypes.c_void_p]
+        handle = xlib.XOpenDisplay(name.encode())
+        if not handle:
+            return f"no X server answers on DISPLAY={name}"
+        xlib.XCloseDisplay(handle)
+    except (OSError, AttributeError) as exc:
+        return f"cannot ask the X server ({exc})"
+    return ""
+
+
 class World:
     """A physics client, its clock and the callbacks run after every physics step.
 
@@ -36,11 +65,15 @@ class World:
     def __init__(self, gui: bool = False, timestep: float = DEFAULT_TIMESTEP, gravity: float = 9.81):
         if not 0.0 < timestep <= 0.02:
             raise ConfigurationError(f"timestep must lie in (0, 0.02] s, got {timestep}")
-        if gui and not os.environ.get("DISPLAY"):
-            raise ConfigurationError("--gui needs a display (DISPLAY is not set); run headless without --gui")
+        if gui:
+            problem = display_problem()
+            if problem:
+                raise ConfigurationError(f"--gui needs a display ({problem}); run headless without --gui")
         self.gui = gui
         self.timestep = float(timestep)
         self.client = p.connect(p.GUI if gui else p.DIRECT)
+        if self.client < 0:
+            raise ConfigurationError("PyBullet could not open its " + ("window" if gui else "physics server"))
         p.setGravity(0.0, 0.0, -gravity, physicsClientId=self.client)
         p.setTimeStep(self.timestep, physicsClientId=self.client)
         self._steps = 0

@@ -11,6 +11,7 @@ between pads and cube, never a constraint.
 from __future__ import annotations
 
 import math
+from typing import Mapping, Sequence
 
 import numpy as np
 import pybullet as p
@@ -21,12 +22,13 @@ from scenes.sim.camera import PyBulletCamera, look_at
 from scenes.sim.world import World
 from skills.errors import ConfigurationError, UnreachableError
 from skills.files import atomic_output
+from skills.perception import CUBE_SIZE as PERCEPTION_CUBE_SIZE
 from skills.robot import Pose
 
 __all__ = ["CubeStackingWorld", "CUBE_SIZE", "COLOURS", "HOME_Q"]
 
 # --- scene figures (one place) ---------------------------------------------------------------
-CUBE_SIZE = 0.05  # m, edge of each cube
+CUBE_SIZE = PERCEPTION_CUBE_SIZE  # m, edge of each cube: the size the skills expect
 CUBE_MASS = 0.1  # kg
 CUBE_FRICTION = 1.0  # lateral friction; PyBullet multiplies the two bodies' coefficients
 TABLE_FRICTION = 0.6
@@ -78,7 +80,8 @@ class CubeStackingWorld:
     ``top_camera``, ``wrist_camera``, ``home_q`` (start configuration, a good IK seed).
     """
 
-    def __init__(self, seed: int, gui: bool = False):
+    def __init__(self, seed: int, gui: bool = False,
+                 cube_at: Mapping[str, Sequence[float]] | None = None):
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
             raise ConfigurationError(f"seed must be an integer, got {seed!r}")
         seed = int(seed)
@@ -89,6 +92,14 @@ class CubeStackingWorld:
         self.table_top_z = 0.0
         self.colours = dict(COLOURS)
         self.home_q = np.array(HOME_Q)
+        self._cube_at = {}
+        for colour, xy in (cube_at or {}).items():
+            if colour not in self.colours:
+                raise ConfigurationError(f"unknown colour {colour!r}; valid colours are {', '.join(self.colours)}")
+            xy = np.asarray(xy, dtype=float).reshape(-1)
+            if xy.shape != (2,) or not np.all(np.isfinite(xy)):
+                raise ConfigurationError(f"{colour} cube position must be two finite numbers (x, y) in metres")
+            self._cube_at[colour] = xy
         self.world = World(gui=gui)
         try:
             self._build()
@@ -112,24 +123,6 @@ class CubeStackingWorld:
         # the base column stands on the table: its capsule may touch the top, never push on it
         for link in (-1, self.arm.links["link_1"]):
             p.setCollisionFilterPair(self.table, self.arm.body, -1, link, 0, physicsClientId=client)
-        self.cubes: dict[str, int] = {}
-        rng = np.random.default_rng(self.seed)
-        positions: list[np.ndarray] = []
-        half_cube = CUBE_SIZE / 2.0
-        shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=[half_cube] * 3, physicsClientId=client)
-        for colour, rgb in self.colours.items():
-            xy = self._sample_position(rng, positions)
-            positions.append(xy)
-            yaw = rng.uniform(-math.pi / 4, math.pi / 4)
-            visual = p.createVisualShape(p.GEOM_BOX, halfExtents=[half_cube] * 3, rgbaColor=(*rgb, 1.0),
-                                         physicsClientId=client)
-            body = p.createMultiBody(baseMass=CUBE_MASS, baseCollisionShapeIndex=shape,
-                                     baseVisualShapeIndex=visual, basePosition=(xy[0], xy[1], half_cube),
-                                     baseOrientation=p.getQuaternionFromEuler((0.0, 0.0, yaw)),
-                                     physicsClientId=client)
-            p.changeDynamics(body, -1, lateralFriction=CUBE_FRICTION, spinningFriction=0.001,
-                             rollingFriction=0.0, restitution=0.0, frictionAnchor=False, physicsClientId=client)
-            self.cubes[colour] = body
         self.top_camera = PyBulletCamera(
             self.world, "top", *TOP_CAMERA_SIZE, fov_deg=TOP_CAMERA_FOV_DEG, near=0.3, far=2.0,
             world_from_camera=look_at(TOP_CAMERA_EYE, TOP_CAMERA_TARGET, up=(1.0, 0.0, 0.0)))
@@ -139,6 +132,33 @@ class CubeStackingWorld:
             self.world, "wrist", *WRIST_CAMERA_SIZE, fov_deg=WRIST_CAMERA_FOV_DEG, near=0.02, far=1.5,
             body=self.arm.body, link=self.arm.flange_link, link_from_camera=mount)
         self.arm.cameras = {"top": self.top_camera, "wrist": self.wrist_camera}
+        self.cubes: dict[str, int] = {}
+        rng = np.random.default_rng(self.seed)
+        # Cubes put by hand first (checked: on the table, in view, reachable, apart), then the
+        # others at random spots that keep clear of them.
+        positions: list[np.ndarray] = []
+        for colour, xy in self._cube_at.items():
+            self._check_spot(colour, xy, positions)
+            positions.append(xy)
+        chosen = dict(self._cube_at)
+        for colour in self.colours:
+            if colour not in chosen:
+                chosen[colour] = self._sample_position(rng, positions)
+                positions.append(chosen[colour])
+        half_cube = CUBE_SIZE / 2.0
+        shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=[half_cube] * 3, physicsClientId=client)
+        for colour, rgb in self.colours.items():
+            xy = chosen[colour]
+            yaw = 0.0 if colour in self._cube_at else rng.uniform(-math.pi / 4, math.pi / 4)
+            visual = p.createVisualShape(p.GEOM_BOX, halfExtents=[half_cube] * 3, rgbaColor=(*rgb, 1.0),
+                                         physicsClientId=client)
+            body = p.createMultiBody(baseMass=CUBE_MASS, baseCollisionShapeIndex=shape,
+                                     baseVisualShapeIndex=visual, basePosition=(xy[0], xy[1], half_cube),
+                                     baseOrientation=p.getQuaternionFromEuler((0.0, 0.0, yaw)),
+                                     physicsClientId=client)
+            p.changeDynamics(body, -1, lateralFriction=CUBE_FRICTION, spinningFriction=0.001,
+                             rollingFriction=0.0, restitution=0.0, frictionAnchor=False, physicsClientId=client)
+            self.cubes[colour] = body
 
     @staticmethod
     def _sample_position(rng: np.random.Generator, taken: list[np.ndarray]) -> np.ndarray:
@@ -152,29 +172,28 @@ class CubeStackingWorld:
         raise ConfigurationError("could not place the cubes apart; widen PLACEMENT_RADIUS")  # pragma: no cover
 
     # -- arranging the scene -----------------------------------------------------------------
-    def place_cube(self, colour: str, xy, yaw: float = 0.0) -> None:
-        """Put ``colour`` on the table at ``xy`` (m, robot base frame) before the program runs.
+    def _check_spot(self, colour: str, xy: np.ndarray, taken: Sequence[np.ndarray]) -> None:
+        """Refuse a hand-placed cube spot the task could not use; nothing has moved yet.
 
-        Refused with :class:`~skills.errors.UnreachableError` when the UR3 cannot grasp a cube
-        there from above (or stack two more on it), and with :class:`ConfigurationError` when
-        the spot is off the table or too close to another cube.  Nothing moves either way.
+        :class:`ConfigurationError` when the spot is off the table, outside the top camera's view
+        or too close to another hand-placed cube; :class:`~skills.errors.UnreachableError` when
+        the UR3 cannot grasp a cube there from above, or stack two more on it.
         """
-        body = self._cube(colour)
-        xy = np.asarray(xy, dtype=float).reshape(2)
-        if not np.all(np.isfinite(xy)):
-            raise ConfigurationError(f"{colour} cube position must be finite, got {xy.tolist()}")
         where = f"({xy[0]:.2f}, {xy[1]:.2f}) m"
         lo, hi = TABLE_XY_RANGE
         if not (lo[0] <= xy[0] <= hi[0] and lo[1] <= xy[1] <= hi[1]):
             raise ConfigurationError(f"{colour} cube at {where} is off the table")
-        for other, other_body in self.cubes.items():
-            if other != colour:
-                pos = np.array(p.getBasePositionAndOrientation(other_body, physicsClientId=self.world.client)[0])
-                if np.linalg.norm(pos[:2] - xy) < MIN_CUBE_DISTANCE:
-                    raise ConfigurationError(
-                        f"{colour} cube at {where} is closer than {MIN_CUBE_DISTANCE * 100:.0f} cm to {other}")
         half = CUBE_SIZE / 2.0
-        down = np.array([math.cos(yaw / 2.0), math.sin(yaw / 2.0), 0.0, 0.0])  # tool pointing down
+        corners = np.array([[xy[0] + dx, xy[1] + dy, CUBE_SIZE] for dx in (-half, half) for dy in (-half, half)])
+        uv = self.top_camera.project(corners)
+        k = self.top_camera.intrinsics
+        if not (np.all(uv >= 0) and np.all(uv[:, 0] <= k.width - 1) and np.all(uv[:, 1] <= k.height - 1)):
+            raise ConfigurationError(f"{colour} cube at {where} is outside the top camera's view")
+        for other in taken:
+            if np.linalg.norm(other - xy) < MIN_CUBE_DISTANCE:
+                raise ConfigurationError(
+                    f"{colour} cube at {where} is closer than {MIN_CUBE_DISTANCE * 100:.0f} cm to another cube")
+        down = np.array([1.0, 0.0, 0.0, 0.0])  # tool pointing down, yaw 0
         seed = self.home_q
         for height in (half, 2 * CUBE_SIZE + half + 0.10):  # grasp on the table; above a 3-cube stack
             try:
@@ -184,8 +203,6 @@ class CubeStackingWorld:
                     f"{colour} cube at {where} is outside the UR3's reach for a grasp from above "
                     f"({np.hypot(*xy):.2f} m from the base axis; cubes go {PLACEMENT_RADIUS[0]:.2f}–"
                     f"{PLACEMENT_RADIUS[1]:.2f} m)") from None
-        p.resetBasePositionAndOrientation(body, (xy[0], xy[1], half), p.getQuaternionFromEuler((0.0, 0.0, yaw)),
-                                          physicsClientId=self.world.client)
 
     # -- ground truth and pictures ----------------------------------------------------------
     def _cube(self, colour: str) -> int:
