@@ -126,3 +126,34 @@ def test_a_missed_grasp_is_noticed_and_retried_after_a_new_search():
     assert moved["done"]
     assert moved["grasp_failed"].startswith("missed")
     assert result.success, result.failure_reason
+
+
+def test_transport_loaded_and_release_put_the_held_cube_on_the_target_and_on_sees_it(scene):
+    place = make_node("Sequence", "place green on blue", children=[
+        make_node("Search", "SH blue", colour="blue", estimate="{cubes/blue}"),
+        make_node("TransportLoaded", "TL green->blue", colour="green", onto="{cubes/blue}"),
+        make_node("SearchPrecisely", "SHP blue", colour="blue", estimate="{cubes/blue}", refined="{cubes/blue}"),
+        make_node("Release", "R green on blue", colour="green", onto="{cubes/blue}"),
+        make_node("SearchPrecisely", "SHP green", colour="green", estimate="{cubes/blue}", refined="{cubes/green}"),
+        make_node("On", "green on blue?", a="{cubes/green}", b="{cubes/blue}"),
+    ])
+    tree = bind(make_node("Sequence", "pick and place", children=[pick("green"), place]), scene.arm)
+    transport_ticks = []
+    tick_until_done(tree, scene, seconds=40, on_tick=lambda t: transport_ticks.append(
+        place.children[1].status == Status.RUNNING))
+    assert tree.root.status == Status.SUCCESS, tree.root.tip().feedback_message
+    assert sum(transport_ticks) > 10
+    assert py_trees.blackboard.Blackboard.get("/held") is None
+    green, blue = scene.cube_pose("green").position, scene.cube_pose("blue").position
+    assert np.linalg.norm(green[:2] - blue[:2]) < 0.01
+    assert green[2] - blue[2] == pytest.approx(scene.cube_size, abs=0.005)
+    assert not scene.arm.gripper.finger_contact()
+
+
+def test_on_fails_when_the_cube_is_beside_not_on_the_other(scene):
+    tree = bind(make_node("Sequence", "look", children=[
+        make_node("Search", "SH green", colour="green", estimate="{cubes/green}"),
+        make_node("Search", "SH blue", colour="blue", estimate="{cubes/blue}"),
+        make_node("On", "green on blue?", a="{cubes/green}", b="{cubes/blue}")]), scene.arm)
+    assert tick_until_done(tree, scene) == Status.FAILURE
+    assert tree.root.children[2].status == Status.FAILURE
