@@ -1,0 +1,14 @@
+"""Continuous wrist-IMU gesture recognition (seed 001): spotting network, lower and upper HMMs.
+
+Pipeline: :mod:`simulator` (data) -> :mod:`preprocessing` (eq. 2-3) -> :mod:`spotting`
+(eq. 1 and the two counters) -> :mod:`lower_hmm` (§2.2.2) -> :mod:`upper_hmm` (eq. 9-14);
+:mod:`recognizer` trains and runs the layers together, :mod:`streaming` runs them sample by
+sample, :mod:`persistence` saves and loads a trained recogniser.
+"""
+
+from gestures.imu.recognizer import ImuRecognizer, recognise_session, train_recognizer
+from gestures.imu.simulator import COMMANDS, DIFFICULTY, simulate_session
+from gestures.imu.streaming import CommandEvent, GapEvent, StreamingRecognizer
+
+__all__ = ["COMMANDS", "DIFFICULTY", "simulate_session", "ImuRecognizer", "train_recognizer",
+           "recognise_session", "StreamingRecognizer", "CommandEvent", "GapEvent"]

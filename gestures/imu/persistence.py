@@ -1,0 +1,146 @@
+"""Saving and loading a trained IMU recogniser in safe, versioned formats.
+
+A model saved at ``model.npz`` is two files, each written atomically (temporary file in the
+same directory, fsync, ``os.replace``), so an interrupted save leaves the old model intact:
+
+* ``model.npz`` -- NumPy arrays (scalers, K-means centroids, the lower HMMs, the upper HMM)
+  and a JSON header ``meta`` (format name and version, settings, the SHA-256 of the network
+  file).  Loaded with ``allow_pickle=False``.
+* ``model.spotter.pt`` -- the spotting network's torch ``state_dict``, loaded with
+  ``weights_only=True``.
+
+The spotting network is written first and the NPZ last; the NPZ names the network's digest,
+so a half-replaced pair is detected on load instead of giving wrong commands.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from gestures.errors import ModelFileError
+from gestures.imu.lower_hmm import LowerHMMClassifier
+from gestures.imu.recognizer import ImuRecognizer
+from gestures.imu.spotting import GestureSpotter, SpottingNetwork
+from gestures.imu.upper_hmm import UpperHMM
+
+__all__ = ["FORMAT", "VERSION", "save_recognizer", "load_recognizer", "atomic_write_bytes"]
+
+FORMAT = "therblig-imu-recognizer"
+VERSION = 1
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` so that readers see the old or the new file, never a part."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _spotter_path(path: Path) -> Path:
+    return path.with_name(path.stem + ".spotter.pt")
+
+
+def save_recognizer(model: ImuRecognizer, path) -> Path:
+    """Save ``model`` at ``path`` (``.npz`` added if missing); returns the NPZ path."""
+    path = Path(path)
+    if path.suffix != ".npz":
+        path = path.with_name(path.name + ".npz")
+    if model.upper is None:
+        raise ModelFileError("only a complete recogniser (with its upper HMM) can be saved")
+    buf = io.BytesIO()
+    torch.save(model.spotter.network_.state_dict(), buf)
+    net_bytes = buf.getvalue()
+    sp, lo, up = model.spotter, model.lower, model.upper
+    meta = {
+        "format": FORMAT,
+        "version": VERSION,
+        "commands": list(model.commands),
+        "rate_hz": model.rate_hz,
+        "counters": {"start_threshold": model.start_threshold, "end_threshold": model.end_threshold,
+                     "min_length": model.min_length},
+        "spotter": {"n_hidden": sp.n_hidden, "n_inputs": int(sp.mean_.size),
+                    "sha256": hashlib.sha256(net_bytes).hexdigest(), "file": _spotter_path(path).name},
+        "lower": {"n_symbols": lo.n_symbols, "n_states": lo.n_states, "window": lo.window, "step": lo.step,
+                  "emission_floor": lo.emission_floor},
+        "upper": {"smoothing": up.smoothing},
+        "info": model.info,
+    }
+    arrays = {
+        "spot_mean": sp.mean_, "spot_scale": sp.scale_,
+        "lower_classes": lo.classes_, "lower_mean": lo.mean_, "lower_scale": lo.scale_,
+        "lower_centroids": lo.centroids_, "lower_startprob": lo.startprob_,
+        "lower_transmat": lo.transmat_, "lower_emission": lo.emissionprob_,
+        "upper_transmat": up.transmat_, "upper_emission": up.emissionprob_, "upper_startprob": up.startprob_,
+        "meta": np.array(json.dumps(meta)),
+    }
+    out = io.BytesIO()
+    np.savez(out, **arrays)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(_spotter_path(path), net_bytes)
+    atomic_write_bytes(path, out.getvalue())
+    return path
+
+
+def load_recognizer(path) -> ImuRecognizer:
+    """Load a recogniser saved by :func:`save_recognizer`; damaged or foreign files raise."""
+    path = Path(path)
+    if not path.is_file():
+        raise ModelFileError(f"no recogniser model at {path}")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+        meta = json.loads(str(arrays.pop("meta")))
+    except (OSError, ValueError, KeyError, json.JSONDecodeError) as exc:
+        raise ModelFileError(f"{path} is not a readable recogniser model ({exc})") from exc
+    if meta.get("format") != FORMAT:
+        raise ModelFileError(f"{path} is not a {FORMAT} file")
+    if meta.get("version") != VERSION:
+        raise ModelFileError(f"{path} has format version {meta.get('version')}; this library reads version {VERSION}")
+    net_path = path.with_name(meta["spotter"]["file"])
+    try:
+        net_bytes = net_path.read_bytes()
+    except OSError as exc:
+        raise ModelFileError(f"the spotting network {net_path} is missing ({exc})") from exc
+    if hashlib.sha256(net_bytes).hexdigest() != meta["spotter"]["sha256"]:
+        raise ModelFileError(f"{net_path} does not belong to {path} (digest mismatch)")
+    state = torch.load(io.BytesIO(net_bytes), weights_only=True)
+    try:
+        spotter = GestureSpotter(n_hidden=meta["spotter"]["n_hidden"])
+        net = SpottingNetwork(meta["spotter"]["n_inputs"], meta["spotter"]["n_hidden"])
+        net.load_state_dict(state)
+        spotter.network_ = net.eval()
+        spotter.mean_, spotter.scale_ = arrays["spot_mean"], arrays["spot_scale"]
+        spotter.train_accuracy_ = float(meta["info"].get("spotting_train_accuracy", float("nan")))
+        spotter._export_weights()
+        lm = meta["lower"]
+        lower = LowerHMMClassifier(n_symbols=lm["n_symbols"], n_states=lm["n_states"], window=lm["window"],
+                                   step=lm["step"], emission_floor=lm["emission_floor"])
+        lower.classes_ = arrays["lower_classes"].astype(int)
+        lower.mean_, lower.scale_ = arrays["lower_mean"], arrays["lower_scale"]
+        lower.centroids_ = arrays["lower_centroids"]
+        lower.startprob_, lower.transmat_ = arrays["lower_startprob"], arrays["lower_transmat"]
+        lower.emissionprob_ = arrays["lower_emission"]
+        upper = UpperHMM(n_commands=len(meta["commands"]), smoothing=meta["upper"]["smoothing"])
+        upper.set_matrices(arrays["upper_transmat"], arrays["upper_emission"], arrays["upper_startprob"])
+        c = meta["counters"]
+        return ImuRecognizer(spotter, lower, upper, float(meta["rate_hz"]), int(c["start_threshold"]),
+                             int(c["end_threshold"]), int(c["min_length"]), tuple(meta["commands"]), meta["info"])
+    except (KeyError, RuntimeError, ValueError) as exc:
+        raise ModelFileError(f"{path} is damaged or inconsistent ({exc})") from exc

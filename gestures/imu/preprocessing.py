@@ -1,0 +1,176 @@
+"""Preprocessing of seed 001 §2.2.1: 5 Hz low-pass, 100 ms moving mean, deviation vector, the
+fundamental frequency of a gesture (FFT) and the 9-D observation vector of eq. (3).
+
+Every stage is causal and keeps its own state so that the same arithmetic runs on a whole
+recording (``transform``) and one sample at a time (``step``); the two agree to rounding.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.signal import butter, sosfilt, sosfilt_zi
+
+from gestures.errors import GestureError
+
+__all__ = ["LowPass", "MovingMean", "FeatureExtractor", "fundamental_frequency", "stroke_duration"]
+
+CUTOFF_HZ = 5.0        # seed 001 §2.2.1
+MEAN_WINDOW_S = 0.100  # seed 001 §2.2.1
+FILTER_ORDER = 4
+
+
+def _check_block(x: np.ndarray, width: int) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 2 or x.shape[1] != width:
+        raise GestureError(f"expected samples of shape (n, {width}), got {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise GestureError("samples hold NaN or infinite values")
+    return x
+
+
+class LowPass:
+    """A causal Butterworth low-pass on ``channels`` signals, usable sample by sample.
+
+    The state starts as the steady state of the first sample (``sosfilt_zi``), so a signal
+    that starts at rest produces no start-up transient.
+    """
+
+    def __init__(self, rate_hz: float, cutoff_hz: float = CUTOFF_HZ, order: int = FILTER_ORDER, channels: int = 6):
+        if not 0.0 < cutoff_hz < rate_hz / 2.0:
+            raise GestureError(f"cutoff {cutoff_hz} Hz must lie below the Nyquist rate {rate_hz / 2} Hz")
+        self.rate_hz = float(rate_hz)
+        self.channels = int(channels)
+        self.sos = butter(order, cutoff_hz, fs=rate_hz, output="sos")
+        self._zi_unit = sosfilt_zi(self.sos)  # (sections, 2)
+        self._zi: np.ndarray | None = None
+
+    def reset(self) -> None:
+        self._zi = None
+
+    def _init(self, first: np.ndarray) -> None:
+        self._zi = self._zi_unit[:, :, None] * first[None, None, :]
+
+    def transform(self, x: np.ndarray) -> np.ndarray:
+        """Filter a block (n, channels), continuing from the current state."""
+        x = _check_block(x, self.channels)
+        if len(x) == 0:
+            return x.copy()
+        if self._zi is None:
+            self._init(x[0])
+        y, self._zi = sosfilt(self.sos, x, axis=0, zi=self._zi)
+        return y
+
+    def step(self, sample: np.ndarray) -> np.ndarray:
+        """Filter one sample (channels,) -- a direct-form-II transposed update per section."""
+        x = np.asarray(sample, dtype=float)
+        if self._zi is None:
+            self._init(x)
+        zi = self._zi
+        for s, (b0, b1, b2, _a0, a1, a2) in enumerate(self.sos):
+            y = b0 * x + zi[s, 0]
+            zi[s, 0] = b1 * x - a1 * y + zi[s, 1]
+            zi[s, 1] = b2 * x - a2 * y
+            x = y
+        return x
+
+
+class MovingMean:
+    """The causal mean of the last ``window`` samples; the window starts filled with the first."""
+
+    def __init__(self, window: int, channels: int = 3):
+        if window < 1:
+            raise GestureError(f"moving-mean window must hold at least one sample, got {window}")
+        self.window = int(window)
+        self.channels = int(channels)
+        self.reset()
+
+    def reset(self) -> None:
+        self._buf: np.ndarray | None = None
+        self._pos = 0
+        self._sum = np.zeros(self.channels)
+
+    def step(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        if self._buf is None:
+            self._buf = np.tile(x, (self.window, 1))
+            self._sum = x * self.window
+        self._sum = self._sum + x - self._buf[self._pos]
+        self._buf[self._pos] = x
+        self._pos = (self._pos + 1) % self.window
+        return self._sum / self.window
+
+    def transform(self, x: np.ndarray) -> np.ndarray:
+        x = _check_block(x, self.channels)
+        if len(x) == 0:
+            return x.copy()
+        if self._buf is None:
+            self._buf = np.tile(x[0], (self.window, 1))
+            self._pos = 0
+        # Prepend the buffer's contents in time order, then a cumulative-sum window mean.
+        history = np.roll(self._buf, -self._pos, axis=0)
+        full = np.vstack([history, x])
+        csum = np.cumsum(full, axis=0)
+        csum = np.vstack([np.zeros((1, self.channels)), csum])
+        w = self.window
+        out = (csum[w + 1:] - csum[1:len(full) - w + 1]) / w
+        tail = full[-w:]
+        self._buf = tail.copy()
+        self._pos = 0
+        self._sum = tail.sum(axis=0)
+        return out
+
+
+class FeatureExtractor:
+    """Raw samples ``U`` (eq. 2) -> observation vectors ``V`` (eq. 3), causally.
+
+    ``V = [a_x, a_y, a_z, w_x, w_y, w_z, d_x, d_y, d_z]`` where ``a`` and ``w`` are the 5 Hz
+    low-passed acceleration and angular velocity and ``d = a - mean_100ms(a)`` the deviation of
+    the acceleration from its 100 ms moving mean.  (The seed's sentence reads as if the moving
+    mean itself were ``w``; we read it as "subtract the moving mean to remove the DC part",
+    which is what makes ``d`` a deviation vector.)
+    """
+
+    def __init__(self, rate_hz: float = 150.0):
+        self.rate_hz = float(rate_hz)
+        self.lowpass = LowPass(rate_hz)
+        self.mean = MovingMean(max(1, int(round(MEAN_WINDOW_S * rate_hz))), channels=3)
+
+    def reset(self) -> None:
+        self.lowpass.reset()
+        self.mean.reset()
+
+    def step(self, sample: np.ndarray) -> np.ndarray:
+        f = self.lowpass.step(sample)
+        dev = f[:3] - self.mean.step(f[:3])
+        return np.concatenate([f, dev])
+
+    def transform(self, samples: np.ndarray) -> np.ndarray:
+        f = self.lowpass.transform(samples)
+        dev = f[:, :3] - self.mean.transform(f[:, :3])
+        return np.hstack([f, dev])
+
+
+def fundamental_frequency(deviation: np.ndarray, rate_hz: float, min_hz: float = 0.3) -> float:
+    """The fundamental frequency of a gesture from the FFT of its deviation vectors (n, 3).
+
+    The seed takes "the maximum frequency among d_x, d_y and d_z"; we read that as the
+    frequency of the strongest spectral peak over the three axes (the dominant axis decides),
+    searched above ``min_hz`` so that what is left of the DC part cannot win.
+    """
+    d = np.asarray(deviation, dtype=float)
+    if d.ndim != 2 or len(d) < 8:
+        raise GestureError(f"need at least 8 deviation vectors of shape (n, 3), got {d.shape}")
+    d = d - d.mean(axis=0)
+    spectrum = np.abs(np.fft.rfft(d * np.hanning(len(d))[:, None], axis=0))
+    freqs = np.fft.rfftfreq(len(d), 1.0 / rate_hz)
+    spectrum[freqs < min_hz] = 0.0
+    k, _axis = np.unravel_index(int(np.argmax(spectrum)), spectrum.shape)
+    return float(freqs[k])
+
+
+def stroke_duration(deviation: np.ndarray, rate_hz: float) -> float:
+    """The duration of one stroke (one period of the fundamental) in seconds."""
+    f0 = fundamental_frequency(deviation, rate_hz)
+    if f0 <= 0.0:
+        raise GestureError("the gesture has no fundamental frequency above the DC part")
+    return 1.0 / f0

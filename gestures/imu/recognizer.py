@@ -1,0 +1,158 @@
+"""The whole multilayer recogniser: spotting network + counters, lower HMMs, upper HMM.
+
+``train_recognizer`` fits the layers in the order of seed 001 §3.3: the spotting network and
+the lower HMMs on training sessions (ground-truth segments), then the lower layer's confusion
+matrix on *validation* sessions run through spotting and the lower HMMs, and the upper HMM's
+transitions on the command sequences of the training sessions.  ``recognise_session`` runs a
+whole recording offline with the same arithmetic as :class:`gestures.imu.streaming.StreamingRecognizer`.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gestures.errors import GestureError
+from gestures.imu.lower_hmm import LowerHMMClassifier, window_bounds
+from gestures.imu.preprocessing import FeatureExtractor, stroke_duration
+from gestures.imu.simulator import COMMANDS, GestureSegment, ImuSession
+from gestures.imu.spotting import GestureSegmenter, GestureSpotter, Segment, SpotFeatures
+from gestures.imu.upper_hmm import UpperHMM
+
+__all__ = ["ImuRecognizer", "SegmentDecision", "train_recognizer", "recognise_session", "match_segments"]
+
+
+@dataclass
+class ImuRecognizer:
+    """A trained multilayer recogniser and the settings it was trained with."""
+
+    spotter: GestureSpotter
+    lower: LowerHMMClassifier
+    upper: UpperHMM | None
+    rate_hz: float = 150.0
+    start_threshold: int = 8
+    end_threshold: int = 6
+    min_length: int = 120  # frames; a gesture holds two strokes or more (0.8 s at ~2.5 Hz)
+    commands: tuple[str, ...] = COMMANDS
+    info: dict = field(default_factory=dict)
+
+    def segmenter(self) -> GestureSegmenter:
+        return GestureSegmenter(self.start_threshold, self.end_threshold, self.min_length)
+
+
+@dataclass(frozen=True)
+class SegmentDecision:
+    """What the layers said about one spotted segment."""
+
+    segment: Segment
+    lower: int                 # the lower layer's majority decision (command index)
+    votes: np.ndarray          # (5,) share of windows voting each command
+    upper: int | None          # the upper layer's decision (None without an upper layer)
+    posterior: np.ndarray | None
+    stroke_s: float
+
+
+def session_frames(samples: np.ndarray, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    """The 9-D observation vectors and the spotting inputs of a whole recording."""
+    return FeatureExtractor(rate_hz).transform(samples), SpotFeatures(rate_hz).transform(samples)
+
+
+def _log(msg: str, verbose: bool) -> None:
+    if verbose:
+        print(msg, file=sys.stderr, flush=True)
+
+
+def _check_sessions(sessions: list[ImuSession], rate_hz: float, what: str) -> None:
+    if not sessions:
+        raise GestureError(f"need at least one {what} session")
+    for s in sessions:
+        if abs(s.sample_rate_hz - rate_hz) > 1e-9:
+            raise GestureError(f"{what} session at {s.sample_rate_hz} Hz, expected {rate_hz} Hz")
+
+
+def train_recognizer(train: list[ImuSession], validation: list[ImuSession], *, rate_hz: float = 150.0,
+                     spotter: GestureSpotter | None = None, lower: LowerHMMClassifier | None = None,
+                     upper: UpperHMM | None = None, start_threshold: int = 8, end_threshold: int = 6,
+                     min_length: int = 120, verbose: bool = False) -> ImuRecognizer:
+    """Fit spotting and lower HMMs on ``train``, the upper HMM's emissions on ``validation``."""
+    _check_sessions(train, rate_hz, "training")
+    _check_sessions(validation, rate_hz, "validation")
+    spotter = spotter or GestureSpotter()
+    lower = lower or LowerHMMClassifier()
+    upper = upper or UpperHMM(n_commands=len(COMMANDS))
+    feats = [session_frames(s.samples, rate_hz) for s in train]
+    X_spot = np.vstack([f[1] for f in feats])
+    y_spot = np.concatenate([(s.labels >= 0).astype(int) for s in train])
+    _log(f"  spotting network: {len(X_spot)} frames", verbose)
+    spotter.fit(X_spot, y_spot)
+    segs = [V[g.start:g.end] for (V, _), s in zip(feats, train) for g in s.segments]
+    labels = [g.command for s in train for g in s.segments]
+    _log(f"  lower HMMs: {len(segs)} training gestures", verbose)
+    lower.fit(segs, labels)
+    model = ImuRecognizer(spotter, lower, None, rate_hz, start_threshold, end_threshold, min_length)
+    # the lower layer's confusion on validation data
+    truths, decisions = [], []
+    for s in validation:
+        dec = recognise_session(model, s.samples)
+        match = match_segments(s.segments, [d.segment for d in dec])
+        pairs = [(g.command, dec[m].lower) for g, m in zip(s.segments, match) if m is not None]
+        truths.append([p[0] for p in pairs])
+        decisions.append([p[1] for p in pairs])
+    upper.fit(decisions, truths, context=[s.commands for s in train])
+    model.upper = upper
+    model.info = {
+        "train_sessions": [[s.user, s.session] for s in train],
+        "validation_sessions": [[s.user, s.session] for s in validation],
+        "spotting_train_accuracy": spotter.train_accuracy_,
+    }
+    return model
+
+
+def recognise_session(model: ImuRecognizer, samples: np.ndarray) -> list[SegmentDecision]:
+    """Offline recognition of one whole recording (what the streaming recogniser emits)."""
+    V, Y = session_frames(samples, model.rate_hz)
+    frame_labels = model.spotter.predict(Y)
+    symbols = model.lower.symbols(V)
+    if model.upper is not None:
+        model.upper.reset()
+    out = []
+    for seg in model.segmenter().segments(frame_labels):
+        out.append(decide_segment(model, symbols[seg.start:seg.end], V[seg.start:seg.end], seg))
+    return out
+
+
+def decide_segment(model: ImuRecognizer, symbols: np.ndarray, V: np.ndarray, seg: Segment,
+                   window_ll: np.ndarray | None = None) -> SegmentDecision:
+    """Lower-layer majority decision and (if present) the upper layer's filtered decision."""
+    if window_ll is None:
+        window_ll = np.array([model.lower.window_log_likelihoods(symbols[a:b])
+                              for a, b in window_bounds(len(symbols), model.lower.window, model.lower.step)])
+    winner, votes = model.lower.decide(window_ll)
+    lower_cmd = int(model.lower.classes_[winner])
+    full_votes = np.zeros(len(model.commands))
+    full_votes[model.lower.classes_] = votes
+    posterior, upper_cmd = None, None
+    if model.upper is not None:
+        posterior = model.upper.update(lower_cmd)
+        upper_cmd = int(np.argmax(posterior))
+    try:
+        stroke = stroke_duration(V[:, 6:9], model.rate_hz)
+    except GestureError:
+        stroke = float("nan")
+    return SegmentDecision(seg, lower_cmd, full_votes, upper_cmd, posterior, stroke)
+
+
+def match_segments(truth: list[GestureSegment], spotted: list[Segment]) -> list[int | None]:
+    """For every true gesture the index of its spotted segment (largest overlap), or None.
+
+    Each spotted segment belongs to the true gesture it overlaps most; a true gesture keeps the
+    spotted segment of its own that overlaps it most.  Spotted segments left over are false alarms.
+    """
+    owner: dict[int, list[tuple[int, int]]] = {}
+    for j, s in enumerate(spotted):
+        overlaps = [max(0, min(s.end, g.end) - max(s.start, g.start)) for g in truth]
+        if overlaps and max(overlaps) > 0:
+            owner.setdefault(int(np.argmax(overlaps)), []).append((max(overlaps), j))
+    return [max(owner[i])[1] if i in owner else None for i in range(len(truth))]

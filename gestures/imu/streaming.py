@@ -1,0 +1,197 @@
+"""The streaming recogniser: push IMU samples one at a time, receive command events.
+
+Per sample: the 9-D vector (preprocessing), its K-means symbol, the spotting features and the
+network's frame label, and the two counters.  While a segment is open, every ``step`` new
+frames the newest full window is scored by the lower HMMs, so that when the end counter fires
+only the last window, the majority vote and one upper-HMM step remain to be done.
+
+Bad input (documented behaviour, tested):
+
+* a sample with NaN/inf, of the wrong shape, or a timestamp that does not increase raises
+  (:class:`NonFiniteSampleError`, :class:`StreamError`, :class:`TimestampError`) and changes nothing;
+* samples closer than ``0.75 / rate`` raise :class:`SampleRateError` (the stream is faster
+  than the recogniser was trained for);
+* a gap longer than ``1.25 / rate`` (dropped samples) resets the filters, the spotting
+  features and the counters and discards an open segment, so no command is made of data with
+  a hole; the upper layer's context is kept.  A :class:`GapEvent` reports it.  Three gaps in a
+  row of the same length mean a slower stream and raise :class:`SampleRateError`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from gestures.errors import NonFiniteSampleError, SampleRateError, StreamError, TimestampError
+from gestures.imu.lower_hmm import window_bounds
+from gestures.imu.preprocessing import FeatureExtractor
+from gestures.imu.recognizer import ImuRecognizer, decide_segment
+from gestures.imu.spotting import Segment, SpotFeatures
+
+__all__ = ["CommandEvent", "GapEvent", "StreamingRecognizer"]
+
+MIN_INTERVAL = 0.75   # x the nominal sample interval: faster means a wrong rate
+MAX_INTERVAL = 1.25   # x the nominal sample interval: slower means dropped samples
+
+
+@dataclass(frozen=True)
+class CommandEvent:
+    """A recognised command."""
+
+    command: str
+    index: int
+    posterior: np.ndarray | None   # upper-layer posterior over the commands (None without one)
+    lower_command: str             # what the lower HMMs alone decided
+    start_time: float              # stream time of the segment's first sample
+    end_time: float                # stream time just after the segment's last sample
+    detected_time: float           # stream time of the sample that closed the segment
+    compute_s: float               # wall time spent on the sample that produced the event
+    stroke_s: float                # FFT stroke duration of the gesture
+
+    @property
+    def latency_s(self) -> float:
+        """Delay from the end of the spotted gesture to this event on a real-time stream."""
+        return self.detected_time - self.end_time + self.compute_s
+
+
+@dataclass(frozen=True)
+class GapEvent:
+    """Samples were missing; the spotting state was reset."""
+
+    time: float
+    missing_samples: int
+    discarded_segment: bool
+
+
+class StreamingRecognizer:
+    """Feed with :meth:`push`; ``use_upper=False`` reports the lower layer's decisions only."""
+
+    def __init__(self, model: ImuRecognizer, use_upper: bool = True):
+        self.model = model
+        self.use_upper = use_upper and model.upper is not None
+        self.rate_hz = model.rate_hz
+        self.features = FeatureExtractor(self.rate_hz)
+        self.spot = SpotFeatures(self.rate_hz)
+        self.segmenter = model.segmenter()
+        self._history = deque(maxlen=model.start_threshold)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything, including the upper layer's context (a new session)."""
+        self._reset_spotting()
+        self._last_t: float | None = None
+        self._gap_dts: list[float] = []
+        self.frame = 0
+        if self.model.upper is not None:
+            self.model.upper.reset()
+
+    def _reset_spotting(self) -> None:
+        self.features.reset()
+        self.spot.reset()
+        self.segmenter.reset()
+        self._history.clear()
+        self._seg_sym: list[int] | None = None
+        self._seg_V: list[np.ndarray] | None = None
+        self._seg_t0 = 0.0
+        self._seg_ll: list[np.ndarray] = []
+
+    # -- input checks --------------------------------------------------------------------
+    def _check(self, t: float, sample: np.ndarray) -> float | None:
+        if sample.shape != (6,):
+            raise StreamError(f"a sample must hold 6 values (ax, ay, az, wx, wy, wz), got shape {sample.shape}")
+        if not np.all(np.isfinite(sample)) or not np.isfinite(t):
+            raise NonFiniteSampleError(f"sample at t={t} holds NaN or infinite values; it was rejected")
+        if self._last_t is None:
+            return None
+        dt = t - self._last_t
+        if dt <= 0.0:
+            raise TimestampError(f"timestamp {t} does not increase (previous {self._last_t})")
+        nominal = 1.0 / self.rate_hz
+        if dt < MIN_INTERVAL * nominal:
+            raise SampleRateError(f"samples {dt * 1e3:.2f} ms apart (~{1.0 / dt:.0f} Hz); "
+                                  f"the recogniser was trained at {self.rate_hz:g} Hz")
+        return dt
+
+    # -- the stream ----------------------------------------------------------------------
+    def push(self, t: float, sample) -> list:
+        """Process one sample taken at stream time ``t`` (seconds); returns the new events."""
+        t0 = time.perf_counter()
+        sample = np.asarray(sample, dtype=float).reshape(-1)
+        dt = self._check(float(t), sample)
+        events: list = []
+        nominal = 1.0 / self.rate_hz
+        if dt is not None and dt > MAX_INTERVAL * nominal:
+            if len(self._gap_dts) >= 2 and all(abs(g - dt) < 0.1 * dt for g in self._gap_dts[-2:]):
+                raise SampleRateError(f"samples keep arriving {dt * 1e3:.1f} ms apart (~{1.0 / dt:.0f} Hz); "
+                                      f"the recogniser was trained at {self.rate_hz:g} Hz")
+            self._gap_dts.append(dt)
+            discarded = self._seg_sym is not None or self.segmenter.in_gesture
+            self._reset_spotting()
+            events.append(GapEvent(float(t), int(round(dt / nominal)) - 1, discarded))
+        else:
+            self._gap_dts.clear()
+        self._last_t = float(t)
+        model = self.model
+        v = self.features.step(sample)
+        sym = int(model.lower.symbols(v)[0])
+        label = model.spotter.predict_frame(self.spot.step(sample))
+        self._history.append((sym, v, float(t)))
+        was_open = self.segmenter.in_gesture
+        closed = self.segmenter.step(label, self.frame)
+        if not was_open and self.segmenter.in_gesture:
+            # the segment began start_threshold frames ago: they are in the history
+            self._seg_sym = [h[0] for h in self._history]
+            self._seg_V = [h[1] for h in self._history]
+            self._seg_t0 = self._history[0][2]
+            self._seg_ll = []
+        elif was_open and self._seg_sym is not None:
+            self._seg_sym.append(sym)
+            self._seg_V.append(v)
+            n = len(self._seg_sym)
+            w, s = model.lower.window, model.lower.step
+            if n >= w and (n - w) % s == 0:
+                self._seg_ll.append(model.lower.window_log_likelihoods(np.array(self._seg_sym[n - w:])))
+        if closed is not None and self._seg_sym is not None:
+            events.append(self._decide(closed, t, t0))
+        if not self.segmenter.in_gesture and closed is None and was_open:
+            self._seg_sym = None  # a segment shorter than min_length was dropped
+        self.frame += 1
+        return events
+
+    def _decide(self, seg: Segment, t: float, t0: float) -> CommandEvent:
+        model = self.model
+        length = seg.end - seg.start
+        symbols = np.array(self._seg_sym[:length])
+        V = np.array(self._seg_V[:length])
+        bounds = window_bounds(length, model.lower.window, model.lower.step)
+        # windows scored while the segment was open, in order, then whatever is still missing
+        scored = self._seg_ll[: sum(1 for a, b in bounds if b - a == model.lower.window and a % model.lower.step == 0)]
+        rest = bounds[len(scored):]
+        ll = scored + [model.lower.window_log_likelihoods(symbols[a:b]) for a, b in rest]
+        upper = model.upper if self.use_upper else None
+        saved, model.upper = model.upper, upper
+        try:
+            dec = decide_segment(model, symbols, V, seg, np.array(ll))
+        finally:
+            model.upper = saved
+        start_time = self._seg_t0
+        end_time = start_time + length / self.rate_hz
+        self._seg_sym = None
+        self._seg_V = None
+        self._seg_ll = []
+        cmd = dec.upper if dec.upper is not None else dec.lower
+        return CommandEvent(
+            command=model.commands[cmd], index=cmd, posterior=dec.posterior,
+            lower_command=model.commands[dec.lower], start_time=start_time, end_time=end_time,
+            detected_time=float(t), compute_s=time.perf_counter() - t0, stroke_s=dec.stroke_s,
+        )
+
+    def run(self, timestamps, samples) -> list:
+        """Push a whole recording; returns all events."""
+        events = []
+        for t, x in zip(timestamps, samples):
+            events.extend(self.push(t, x))
+        return events
