@@ -11,4 +11,5 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
         "benchmarks.motion",
         "real-time factor, executed vs ruckig-optimal motion time, quintic baseline",
     ),
+    "imu": ("benchmarks.imu", "wrist-IMU gestures: lower HMMs vs multilayer HMM accuracy, spotting, latency"),
 }

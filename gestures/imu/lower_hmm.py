@@ -157,9 +157,11 @@ class LowerHMMClassifier:
 
     def predict_proba(self, X: list[np.ndarray]) -> np.ndarray:
         """(n_segments, C) share of windows voting for each gesture."""
+        self._check_fitted()
         return np.array([self.decide(self.segment_log_likelihoods(x))[1] for x in X])
 
     def predict(self, X: list[np.ndarray]) -> np.ndarray:
+        self._check_fitted()
         return np.array([self.classes_[self.decide(self.segment_log_likelihoods(x))[0]] for x in X])
 
     def score(self, X: list[np.ndarray], y) -> float:

@@ -59,10 +59,11 @@ class UpperHMM:
 
     ``X`` is a list of sequences of lower-layer decisions (command indices), ``y`` the list of
     the true command sequences.  ``smoothing`` is the Laplace pseudo-count added to every
-    transition and confusion count so that no command becomes impossible.
+    transition and confusion count so that no command becomes impossible (0.2 was chosen on
+    a development population of simulated users, seed 99, never on the benchmark's).
     """
 
-    def __init__(self, n_commands: int = 5, smoothing: float = 1.0):
+    def __init__(self, n_commands: int = 5, smoothing: float = 0.2):
         self.n_commands = n_commands
         self.smoothing = smoothing
 

@@ -1,0 +1,220 @@
+"""Continuous wrist-IMU gesture recognition (seed 001 Table 1): lower HMMs alone vs multilayer.
+
+Simulates USERS users with SESSIONS sessions of 20 gestures each (population SEED).  Per user
+the sessions are split in order: 50 % training (spotting network, lower HMMs, upper-HMM
+transitions), 20 % validation (the lower layer's confusion matrix = upper-HMM emissions) and
+30 % held-out test.  The test sessions are streamed sample by sample through the recogniser on
+one thread.
+
+Reported per gesture: accuracy of the lower HMMs alone and of the multilayer model (a gesture
+the spotter missed counts as wrong), and overall: spotting frame accuracy, false alarms
+(spotted segments that match no gesture), and latency = stream time from the true end of a
+gesture to its command event plus the wall time of the sample that produced it (median).
+
+Examples:
+  therblig bench imu
+  therblig bench imu --users 3 --sessions 10 --seed 0 --json
+  therblig bench imu --out artefacts/imu     # Fig. 11-style plots + report.md
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from gestures.errors import GestureError
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--users", type=int, default=3, help="simulated users (default 3)")
+    parser.add_argument("--sessions", type=int, default=10,
+                        help="sessions per user, split 50/20/30 %% train/validation/test (default 10, minimum 3)")
+    parser.add_argument("--seed", type=int, default=0, help="population seed of the simulated users (default 0)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout (progress on stderr)")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="directory for plots (PNG) and a markdown report (default: none)")
+
+
+def _split(n: int) -> tuple[range, range, range]:
+    n_test = max(1, int(round(0.3 * n)))
+    n_val = max(1, int(round(0.2 * n)))
+    n_train = n - n_test - n_val
+    return range(n_train), range(n_train, n_train + n_val), range(n_train + n_val, n)
+
+
+def run(users: int, sessions: int, seed: int, log=lambda m: None) -> dict:
+    import torch
+
+    from gestures.imu.recognizer import match_segments, session_frames, train_recognizer
+    from gestures.imu.simulator import COMMANDS, simulate_session
+    from gestures.imu.spotting import Segment
+    from gestures.imu.streaming import CommandEvent, StreamingRecognizer
+
+    if users < 1:
+        raise GestureError(f"--users must be at least 1, got {users}")
+    if sessions < 3:
+        raise GestureError(f"--sessions must be at least 3 (train, validation, test), got {sessions}")
+    torch.set_num_threads(1)
+    tr_idx, va_idx, te_idx = _split(sessions)
+    t0 = time.perf_counter()
+    train = [simulate_session(u, s, seed) for u in range(users) for s in tr_idx]
+    val = [simulate_session(u, s, seed) for u in range(users) for s in va_idx]
+    test = [simulate_session(u, s, seed) for u in range(users) for s in te_idx]
+    log(f"simulated {len(train)}/{len(val)}/{len(test)} train/validation/test sessions")
+    model = train_recognizer(train, val, verbose=True)
+    train_s = time.perf_counter() - t0
+    log(f"trained in {train_s:.1f} s")
+
+    n_cmd = len(COMMANDS)
+    total = np.zeros(n_cmd)
+    ok_lower = np.zeros(n_cmd)
+    ok_upper = np.zeros(n_cmd)
+    latencies, computes, false_alarms, missed = [], [], 0, 0
+    spot_right = spot_total = 0
+    per_session = []
+    stream_s = 0.0
+    for s in test:
+        rec = StreamingRecognizer(model)
+        ts = time.perf_counter()
+        events = [e for e in rec.run(s.timestamps, s.samples) if isinstance(e, CommandEvent)]
+        stream_s += time.perf_counter() - ts
+        rate = s.sample_rate_hz
+        spotted = []
+        for e in events:
+            start = int(round(e.start_time * rate))
+            spotted.append(Segment(start, start + int(round((e.end_time - e.start_time) * rate)),
+                                   int(round(e.detected_time * rate))))
+        match = match_segments(s.segments, spotted)
+        false_alarms += len(events) - sum(m is not None for m in match)
+        for g, m in zip(s.segments, match):
+            total[g.command] += 1
+            if m is None:
+                missed += 1
+                continue
+            e = events[m]
+            ok_lower[g.command] += COMMANDS.index(e.lower_command) == g.command
+            ok_upper[g.command] += e.index == g.command
+            true_end = s.timestamps[g.end - 1] + 1.0 / rate
+            latencies.append(e.detected_time + e.compute_s - true_end)
+            computes.append(e.compute_s)
+        _, Y = session_frames(s.samples, rate)
+        frame_pred = model.spotter.predict(Y)
+        spot_right += int(np.sum(frame_pred == (s.labels >= 0)))
+        spot_total += len(frame_pred)
+        per_session.append({"user": s.user, "session": s.session, "events": events, "match": match,
+                            "frame_pred": frame_pred, "data": s})
+        log(f"  user {s.user} session {s.session}: {len(events)} events for {len(s.segments)} gestures")
+    lower_acc = ok_lower / np.maximum(total, 1)
+    upper_acc = ok_upper / np.maximum(total, 1)
+    n_samples = sum(len(s.samples) for s in test)
+    return {
+        "users": users, "sessions": sessions, "seed": seed,
+        "split": {"train": len(tr_idx), "validation": len(va_idx), "test": len(te_idx)},
+        "gestures": list(COMMANDS),
+        "test_gestures": total.astype(int).tolist(),
+        "lhmm_accuracy_per_gesture": lower_acc.round(4).tolist(),
+        "mhmm_accuracy_per_gesture": upper_acc.round(4).tolist(),
+        "lhmm_accuracy": float(lower_acc.mean()),
+        "mhmm_accuracy": float(upper_acc.mean()),
+        "spotting_frame_accuracy": spot_right / max(1, spot_total),
+        "missed_gestures": missed,
+        "false_alarms": false_alarms,
+        "latency_ms_median": float(np.median(latencies) * 1e3) if latencies else float("nan"),
+        "latency_ms_p90": float(np.percentile(latencies, 90) * 1e3) if latencies else float("nan"),
+        "compute_ms_median": float(np.median(computes) * 1e3) if computes else float("nan"),
+        "stream_us_per_sample": stream_s / max(1, n_samples) * 1e6,
+        "train_s": train_s,
+        "upper_transition": model.upper.transmat_.round(3).tolist(),
+        "upper_emission": model.upper.emissionprob_.round(3).tolist(),
+        "_sessions": per_session,
+    }
+
+
+def _table(r: dict) -> str:
+    lines = [f"IMU gesture recognition: {r['users']} users x {r['sessions']} sessions "
+             f"(train/val/test {r['split']['train']}/{r['split']['validation']}/{r['split']['test']} per user), seed {r['seed']}",
+             f"{'gesture':<12}{'n':>5}{'LHMM %':>9}{'MHMM %':>9}"]
+    for g, n, a, b in zip(r["gestures"], r["test_gestures"], r["lhmm_accuracy_per_gesture"], r["mhmm_accuracy_per_gesture"]):
+        lines.append(f"{g:<12}{n:>5}{100 * a:>9.1f}{100 * b:>9.1f}")
+    lines.append(f"{'mean':<12}{sum(r['test_gestures']):>5}{100 * r['lhmm_accuracy']:>9.1f}{100 * r['mhmm_accuracy']:>9.1f}")
+    lines += [
+        f"spotting frame accuracy   {100 * r['spotting_frame_accuracy']:.1f} %",
+        f"missed / false alarms     {r['missed_gestures']} / {r['false_alarms']}",
+        f"latency end->event        median {r['latency_ms_median']:.1f} ms, p90 {r['latency_ms_p90']:.1f} ms "
+        f"(compute at the closing sample: median {r['compute_ms_median']:.2f} ms, one thread)",
+        f"streaming cost            {r['stream_us_per_sample']:.0f} us/sample; training {r['train_s']:.1f} s",
+    ]
+    return "\n".join(lines)
+
+
+def _plots(r: dict, out: Path) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from gestures.imu.simulator import COMMANDS
+
+    names = []
+    for ps in r["_sessions"][:2]:
+        s = ps["data"]
+        t = s.timestamps
+        truth = s.labels.astype(float)
+        lower = np.full(len(t), -1.0)
+        upper = np.full(len(t), -1.0)
+        for e in ps["events"]:
+            a, b = int(round(e.start_time * s.sample_rate_hz)), int(round(e.end_time * s.sample_rate_hz))
+            lower[a:b] = COMMANDS.index(e.lower_command)
+            upper[a:b] = e.index
+        fig, ax = plt.subplots(4, 1, figsize=(12, 8), sharex=True)
+        ax[0].plot(t, s.samples[:, 3:], lw=0.6)
+        ax[0].set_ylabel("gyro [rad/s]")
+        ax[0].set_title(f"user {s.user}, session {s.session} (held out)")
+        ax[1].plot(t, ps["frame_pred"], lw=0.6, label="network (hardlim)")
+        ax[1].plot(t, (s.labels >= 0).astype(float) * 1.1, lw=0.6, label="truth (x1.1)")
+        ax[1].set_ylabel("spotting")
+        ax[1].legend(loc="upper right", fontsize=7)
+        for k, (dec, name) in enumerate(((lower, "LHMM"), (upper, "MHMM"))):
+            a = ax[2 + k]
+            a.plot(t, truth, "k-", lw=1.0, label="truth")
+            a.plot(t, dec, "r--", lw=1.0, label=name)
+            a.set_yticks(range(-1, len(COMMANDS)), ["none", *COMMANDS], fontsize=7)
+            a.set_ylabel(name)
+            a.legend(loc="upper right", fontsize=7)
+        ax[-1].set_xlabel("time [s]")
+        fig.tight_layout()
+        name = f"session_u{s.user}_s{s.session}.png"
+        fig.savefig(out / name, dpi=90)
+        plt.close(fig)
+        names.append(name)
+    return names
+
+
+def main(args) -> int:
+    def log(msg: str) -> None:
+        print(msg, file=sys.stderr, flush=True)
+
+    wall = time.perf_counter()
+    r = run(args.users, args.sessions, args.seed, log)
+    r["wall_s"] = time.perf_counter() - wall
+    public = {k: v for k, v in r.items() if not k.startswith("_")}
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
+        pngs = _plots(r, args.out)
+        report = ["# IMU gesture recognition benchmark", "", "```", _table(r), "```", "",
+                  "Upper-HMM transitions (rows: previous command) and emissions (validation confusion):", "",
+                  "```", json.dumps({"transition": r["upper_transition"], "emission": r["upper_emission"]}), "```", ""]
+        report += [f"![{p}]({p})" for p in pngs]
+        (args.out / "report.md").write_text("\n".join(report) + "\n")
+        (args.out / "result.json").write_text(json.dumps(public, indent=2) + "\n")
+        log(f"wrote {args.out}/report.md and {len(pngs)} plots")
+    if args.json:
+        print(json.dumps(public))
+    else:
+        print(_table(r))
+        print(f"wall time {r['wall_s']:.1f} s")
+    return 0

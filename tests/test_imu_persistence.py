@@ -1,0 +1,49 @@
+import json
+import os
+
+import numpy as np
+import pytest
+
+from gestures.errors import ModelFileError
+from gestures.imu.persistence import VERSION, load_recognizer, save_recognizer
+from gestures.imu.streaming import StreamingRecognizer
+from tests.imu_helpers import session, small_model
+
+
+def test_a_saved_recogniser_loads_and_recognises_the_same(tmp_path):
+    model = small_model()
+    path = save_recognizer(model, tmp_path / "imu")
+    assert path.name == "imu.npz" and (tmp_path / "imu.spotter.pt").is_file()
+    assert sorted(os.listdir(tmp_path)) == ["imu.npz", "imu.spotter.pt"]  # no temporary files left
+    loaded = load_recognizer(path)
+    s = session(1, 4)
+    a = StreamingRecognizer(model).run(s.timestamps[:4000], s.samples[:4000])
+    b = StreamingRecognizer(loaded).run(s.timestamps[:4000], s.samples[:4000])
+    assert [e.command for e in a] == [e.command for e in b] and len(a) > 2
+    for x, y in zip(a, b):
+        np.testing.assert_allclose(x.posterior, y.posterior, atol=1e-9)
+
+
+def test_a_network_file_of_another_model_is_detected(tmp_path):
+    path = save_recognizer(small_model(), tmp_path / "imu.npz")
+    (tmp_path / "imu.spotter.pt").write_bytes(b"not the network")
+    with pytest.raises(ModelFileError, match="digest"):
+        load_recognizer(path)
+
+
+def test_other_versions_and_foreign_files_are_refused(tmp_path):
+    path = save_recognizer(small_model(), tmp_path / "imu.npz")
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(str(arrays["meta"]))
+    meta["version"] = VERSION + 1
+    arrays["meta"] = np.array(json.dumps(meta))
+    np.savez(tmp_path / "future.npz", **arrays)
+    (tmp_path / "future.spotter.pt").write_bytes((tmp_path / "imu.spotter.pt").read_bytes())
+    with pytest.raises(ModelFileError, match="version"):
+        load_recognizer(tmp_path / "future.npz")
+    (tmp_path / "junk.npz").write_bytes(b"junk")
+    with pytest.raises(ModelFileError, match="not a readable"):
+        load_recognizer(tmp_path / "junk.npz")
+    with pytest.raises(ModelFileError, match="no recogniser"):
+        load_recognizer(tmp_path / "missing.npz")

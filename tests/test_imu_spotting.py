@@ -1,0 +1,58 @@
+import numpy as np
+import pytest
+import torch
+
+from gestures.errors import GestureError, NotFittedError
+from gestures.imu.spotting import GestureSegmenter, GestureSpotter, SpotFeatures, SpottingNetwork
+from tests.imu_helpers import session, small_model
+
+
+def test_features_sample_by_sample_equal_the_block_features():
+    s = session(0, 0)
+    block = SpotFeatures().transform(s.samples[:900])
+    sf = SpotFeatures()
+    np.testing.assert_allclose(np.array([sf.step(x) for x in s.samples[:900]]), block, atol=1e-10)
+
+
+def test_the_network_is_two_log_sigmoid_layers_and_a_hard_limit():
+    spotter = small_model().spotter
+    net = spotter.network_
+    assert isinstance(net, SpottingNetwork)
+    X = SpotFeatures().transform(session(1, 4).samples)[::50]
+    with torch.no_grad():
+        z = torch.as_tensor((X - spotter.mean_) / spotter.scale_, dtype=torch.float32)
+        by_hand = torch.sigmoid(net.output(torch.sigmoid(net.hidden(z)))).squeeze(-1).numpy()
+    np.testing.assert_allclose(spotter.predict_proba(X), by_hand, atol=1e-5)
+    hard = spotter.predict(X)
+    assert set(np.unique(hard)) <= {0, 1}
+    np.testing.assert_array_equal(hard, (by_hand >= 0.5).astype(int))
+    assert [spotter.predict_frame(x) for x in X] == hard.tolist()
+
+
+def test_the_spotter_labels_held_out_frames_well():
+    s = session(1, 4)  # not in the training sessions
+    acc = small_model().spotter.score(SpotFeatures().transform(s.samples), (s.labels >= 0).astype(int))
+    assert acc > 0.9
+
+
+def test_counters_ignore_isolated_frame_errors():
+    seg = GestureSegmenter(start_threshold=3, end_threshold=3, min_length=5)
+    labels = [0, 1, 0, 0] + [1] * 10 + [0, 0] + [1] * 8 + [0] * 5 + [1, 1, 0, 0, 0]
+    segments = seg.segments(labels)
+    # a lone gesture frame does not open a segment; two non-gesture frames do not split one
+    assert [(s.start, s.end) for s in segments] == [(4, 24)]
+    assert segments[0].detected == 26  # the third non-gesture frame in a row closes it
+
+
+def test_counters_drop_segments_shorter_than_min_length():
+    seg = GestureSegmenter(start_threshold=2, end_threshold=2, min_length=6)
+    assert seg.segments([1] * 4 + [0] * 4 + [1] * 7 + [0] * 3) == [seg.segments([0] * 8 + [1] * 7 + [0] * 3)[0]]
+
+
+def test_bad_use_is_refused():
+    with pytest.raises(NotFittedError):
+        GestureSpotter().predict(np.zeros((2, 22)))
+    with pytest.raises(GestureError, match="labels"):
+        GestureSpotter(epochs=1).fit(np.zeros((4, 3)), np.array([0, 1, 2, 1]))
+    with pytest.raises(GestureError):
+        GestureSegmenter(start_threshold=0)

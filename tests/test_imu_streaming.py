@@ -1,0 +1,88 @@
+import numpy as np
+import pytest
+
+from gestures.errors import NonFiniteSampleError, SampleRateError, StreamError, TimestampError
+from gestures.imu.recognizer import recognise_session
+from gestures.imu.streaming import CommandEvent, GapEvent, StreamingRecognizer
+from tests.imu_helpers import session, small_model
+
+
+def _commands(events):
+    return [e.command for e in events if isinstance(e, CommandEvent)]
+
+
+def test_streaming_gives_the_offline_decisions_with_posteriors_and_latency():
+    model = small_model()
+    s = session(0, 4)  # held out
+    offline = recognise_session(model, s.samples)
+    events = StreamingRecognizer(model).run(s.timestamps, s.samples)
+    assert [model.commands.index(e.command) for e in events] == [d.upper for d in offline]
+    assert [model.commands.index(e.lower_command) for e in events] == [d.lower for d in offline]
+    for e in events:
+        assert e.posterior.shape == (5,) and e.posterior.sum() == pytest.approx(1.0)
+        assert e.index == int(np.argmax(e.posterior))
+        assert e.detected_time > e.end_time > e.start_time
+        assert e.latency_s > 0.0 and e.compute_s > 0.0
+    correct = sum(e.command == model.commands[g.command] for e, g in zip(events, s.segments))
+    assert len(events) >= 18 and correct >= 16
+
+
+def test_the_lower_layer_alone_can_be_streamed():
+    model = small_model()
+    s = session(1, 4)
+    events = StreamingRecognizer(model, use_upper=False).run(s.timestamps, s.samples)
+    assert all(e.posterior is None and e.command == e.lower_command for e in events)
+
+
+def test_nan_samples_are_rejected_and_change_nothing():
+    model = small_model()
+    s = session(0, 4)
+    n = s.segments[1].end + 300
+    clean = StreamingRecognizer(model).run(s.timestamps[:n], s.samples[:n])
+    rec = StreamingRecognizer(model)
+    events = []
+    for i, (t, x) in enumerate(zip(s.timestamps[:n], s.samples[:n])):
+        if i == s.segments[1].start + 50:
+            bad = x.copy()
+            bad[3] = np.nan
+            with pytest.raises(NonFiniteSampleError, match="NaN"):
+                rec.push(t, bad)
+        events.extend(rec.push(t, x))
+    assert _commands(events) == _commands(clean)
+
+
+def test_a_gap_resets_spotting_and_discards_the_open_gesture():
+    model = small_model()
+    s = session(0, 4)
+    g = s.segments[2]
+    drop = np.arange(g.start + 100, g.start + 130)  # 30 samples lost in the middle of gesture 3
+    keep = np.setdiff1d(np.arange(s.segments[4].end + 300), drop)
+    events = StreamingRecognizer(model).run(s.timestamps[keep], s.samples[keep])
+    gaps = [e for e in events if isinstance(e, GapEvent)]
+    assert len(gaps) == 1 and gaps[0].missing_samples == 30 and gaps[0].discarded_segment
+    # no command is made of the interrupted gesture's first part; the gestures before and
+    # after the gap are still recognised
+    commands = [e for e in events if isinstance(e, CommandEvent)]
+    assert not any(e.start_time < s.timestamps[drop[0]] < e.end_time for e in commands)
+    assert any(abs(e.start_time - s.timestamps[s.segments[3].start]) < 0.2 for e in commands)
+    assert sum(e.end_time <= s.timestamps[drop[0]] for e in commands) >= 2
+
+
+def test_timestamps_must_increase():
+    rec = StreamingRecognizer(small_model())
+    rec.push(0.0, np.zeros(6))
+    with pytest.raises(TimestampError):
+        rec.push(0.0, np.zeros(6))
+    with pytest.raises(StreamError, match="6 values"):
+        rec.push(0.01, np.zeros(5))
+
+
+def test_a_stream_at_another_rate_is_refused():
+    fast = StreamingRecognizer(small_model())
+    fast.push(0.0, np.zeros(6))
+    with pytest.raises(SampleRateError, match="300 Hz"):
+        fast.push(1 / 300, np.zeros(6))
+    slow = StreamingRecognizer(small_model())
+    with pytest.raises(SampleRateError, match="100 Hz"):
+        for i in range(10):
+            slow.push(i / 100, np.zeros(6))
