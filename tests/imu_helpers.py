@@ -27,4 +27,4 @@ def small_model():
     train = [session(u, s) for u in range(2) for s in range(2)]
     val = [session(u, 2) for u in range(2)]
     return train_recognizer(train, val, spotter=GestureSpotter(epochs=250, max_restarts=1),
-                            lower=LowerHMMClassifier(n_iter=10))
+                            lower=LowerHMMClassifier(n_iter=10, n_restarts=2))

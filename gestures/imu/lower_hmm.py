@@ -63,7 +63,8 @@ class LowerHMMClassifier:
 
     def __init__(self, n_symbols: int = 20, n_states: int = 20, window: int = 150, step: int = 30,
                  n_iter: int = 20, emission_floor: float = 1e-3, max_kmeans_frames: int = 40000,
-                 random_state: int = 0):
+                 n_restarts: int = 3, random_state: int = 0):
+        self.n_restarts = n_restarts
         self.n_symbols = n_symbols
         self.n_states = n_states
         self.window = window
@@ -100,11 +101,17 @@ class LowerHMMClassifier:
             # A recognition window starts at any phase of a gesture, so the start
             # distribution stays uniform and only A and B are learned.
             seqs = [self.symbols(x) for x, label in zip(X, y) if label == cls]
-            hmm = CategoricalHMM(n_components=N, n_features=M, n_iter=self.n_iter, tol=1e-3,
-                                 random_state=self.random_state + c, init_params="te", params="te",
-                                 implementation="scaling")
-            hmm.startprob_ = np.full(N, 1.0 / N)
-            hmm.fit(np.concatenate(seqs)[:, None], lengths=[len(w) for w in seqs])
+            data, lengths = np.concatenate(seqs)[:, None], [len(w) for w in seqs]
+            best_ll, hmm = -np.inf, None
+            for restart in range(self.n_restarts):  # Baum-Welch finds local optima: keep the best
+                cand = CategoricalHMM(n_components=N, n_features=M, n_iter=self.n_iter, tol=1e-3,
+                                      random_state=self.random_state + 101 * c + restart, init_params="te",
+                                      params="te", implementation="scaling")
+                cand.startprob_ = np.full(N, 1.0 / N)
+                cand.fit(data, lengths=lengths)
+                ll = cand.score(data, lengths=lengths)
+                if ll > best_ll:
+                    best_ll, hmm = ll, cand
             emission = np.maximum(hmm.emissionprob_, self.emission_floor)
             self.emissionprob_[c] = emission / emission.sum(axis=1, keepdims=True)
             self.startprob_[c] = np.full(N, 1.0 / N)

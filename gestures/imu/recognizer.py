@@ -21,7 +21,8 @@ from gestures.imu.simulator import COMMANDS, GestureSegment, ImuSession
 from gestures.imu.spotting import GestureSegmenter, GestureSpotter, Segment, SpotFeatures
 from gestures.imu.upper_hmm import UpperHMM
 
-__all__ = ["ImuRecognizer", "SegmentDecision", "train_recognizer", "recognise_session", "match_segments"]
+__all__ = ["ImuRecognizer", "SegmentDecision", "train_recognizer", "recognise_session", "match_segments",
+           "session_frames", "decide_segment"]
 
 
 @dataclass
