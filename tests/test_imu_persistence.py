@@ -13,8 +13,8 @@ from tests.imu_helpers import session, small_model
 def test_a_saved_recogniser_loads_and_recognises_the_same(tmp_path):
     model = small_model()
     path = save_recognizer(model, tmp_path / "imu")
-    assert path.name == "imu.npz" and (tmp_path / "imu.spotter.pt").is_file()
-    assert sorted(os.listdir(tmp_path)) == ["imu.npz", "imu.spotter.pt"]  # no temporary files left
+    assert path.name == "imu.npz"
+    assert sorted(os.listdir(tmp_path)) == ["imu.npz"]  # one file, no temporary files left
     loaded = load_recognizer(path)
     s = session(1, 4)
     a = StreamingRecognizer(model).run(s.timestamps[:4000], s.samples[:4000])
@@ -24,22 +24,29 @@ def test_a_saved_recogniser_loads_and_recognises_the_same(tmp_path):
         np.testing.assert_allclose(x.posterior, y.posterior, atol=1e-9)
 
 
-def test_a_network_file_of_another_model_is_detected(tmp_path):
+def _rewrite(src, dst, **changes):
+    with np.load(src) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays.update(changes)
+    np.savez(dst, **arrays)
+
+
+def test_a_damaged_network_is_detected(tmp_path):
     path = save_recognizer(small_model(), tmp_path / "imu.npz")
-    (tmp_path / "imu.spotter.pt").write_bytes(b"not the network")
+    with np.load(path) as z:
+        state = z["spotter_state"].copy()
+    state[len(state) // 2] ^= 0xFF
+    _rewrite(path, tmp_path / "bad.npz", spotter_state=state)
     with pytest.raises(ModelFileError, match="digest"):
-        load_recognizer(path)
+        load_recognizer(tmp_path / "bad.npz")
 
 
 def test_other_versions_and_foreign_files_are_refused(tmp_path):
     path = save_recognizer(small_model(), tmp_path / "imu.npz")
     with np.load(path) as z:
-        arrays = {k: z[k] for k in z.files}
-    meta = json.loads(str(arrays["meta"]))
+        meta = json.loads(str(z["meta"]))
     meta["version"] = VERSION + 1
-    arrays["meta"] = np.array(json.dumps(meta))
-    np.savez(tmp_path / "future.npz", **arrays)
-    (tmp_path / "future.spotter.pt").write_bytes((tmp_path / "imu.spotter.pt").read_bytes())
+    _rewrite(path, tmp_path / "future.npz", meta=np.array(json.dumps(meta)))
     with pytest.raises(ModelFileError, match="version"):
         load_recognizer(tmp_path / "future.npz")
     (tmp_path / "junk.npz").write_bytes(b"junk")

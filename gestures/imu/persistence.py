@@ -1,16 +1,14 @@
-"""Saving and loading a trained IMU recogniser in safe, versioned formats.
+"""Saving and loading a trained IMU recogniser in a safe, versioned format.
 
-A model saved at ``model.npz`` is two files, each written atomically (temporary file in the
-same directory, fsync, ``os.replace``), so an interrupted save leaves the old model intact:
+A model is one NumPy ``.npz`` file, written atomically (temporary file in the same directory,
+fsync, ``os.replace``) so that an interrupted save leaves the old model intact.  It holds
 
-* ``model.npz`` -- NumPy arrays (scalers, K-means centroids, the lower HMMs, the upper HMM)
-  and a JSON header ``meta`` (format name and version, settings, the SHA-256 of the network
-  file).  Loaded with ``allow_pickle=False``.
-* ``model.spotter.pt`` -- the spotting network's torch ``state_dict``, loaded with
-  ``weights_only=True``.
+* the arrays of the layers (scalers, K-means centroids, the lower HMMs, the upper HMM),
+* ``spotter_state``: the spotting network's torch ``state_dict`` as the bytes of
+  ``torch.save``, read back with ``torch.load(..., weights_only=True)``,
+* ``meta``: a JSON header (format name and version, settings, the SHA-256 of the network bytes).
 
-The spotting network is written first and the NPZ last; the NPZ names the network's digest,
-so a half-replaced pair is detected on load instead of giving wrong commands.
+The file is read with ``allow_pickle=False``; a damaged network or another version is refused.
 """
 
 from __future__ import annotations
@@ -53,10 +51,6 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
         raise
 
 
-def _spotter_path(path: Path) -> Path:
-    return path.with_name(path.stem + ".spotter.pt")
-
-
 def save_recognizer(model: ImuRecognizer, path) -> Path:
     """Save ``model`` at ``path`` (``.npz`` added if missing); returns the NPZ path."""
     path = Path(path)
@@ -76,7 +70,7 @@ def save_recognizer(model: ImuRecognizer, path) -> Path:
         "counters": {"start_threshold": model.start_threshold, "end_threshold": model.end_threshold,
                      "min_length": model.min_length},
         "spotter": {"n_hidden": sp.n_hidden, "n_inputs": int(sp.mean_.size),
-                    "sha256": hashlib.sha256(net_bytes).hexdigest(), "file": _spotter_path(path).name},
+                    "sha256": hashlib.sha256(net_bytes).hexdigest()},
         "lower": {"n_symbols": lo.n_symbols, "n_states": lo.n_states, "window": lo.window, "step": lo.step,
                   "emission_floor": lo.emission_floor},
         "upper": {"smoothing": up.smoothing},
@@ -88,12 +82,12 @@ def save_recognizer(model: ImuRecognizer, path) -> Path:
         "lower_centroids": lo.centroids_, "lower_startprob": lo.startprob_,
         "lower_transmat": lo.transmat_, "lower_emission": lo.emissionprob_,
         "upper_transmat": up.transmat_, "upper_emission": up.emissionprob_, "upper_startprob": up.startprob_,
+        "spotter_state": np.frombuffer(net_bytes, dtype=np.uint8),
         "meta": np.array(json.dumps(meta)),
     }
     out = io.BytesIO()
     np.savez(out, **arrays)
     path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_bytes(_spotter_path(path), net_bytes)
     atomic_write_bytes(path, out.getvalue())
     return path
 
@@ -113,15 +107,11 @@ def load_recognizer(path) -> ImuRecognizer:
         raise ModelFileError(f"{path} is not a {FORMAT} file")
     if meta.get("version") != VERSION:
         raise ModelFileError(f"{path} has format version {meta.get('version')}; this library reads version {VERSION}")
-    net_path = path.with_name(meta["spotter"]["file"])
+    net_bytes = arrays.get("spotter_state", np.zeros(0, dtype=np.uint8)).tobytes()
+    if hashlib.sha256(net_bytes).hexdigest() != meta.get("spotter", {}).get("sha256"):
+        raise ModelFileError(f"the spotting network in {path} is damaged (digest mismatch)")
     try:
-        net_bytes = net_path.read_bytes()
-    except OSError as exc:
-        raise ModelFileError(f"the spotting network {net_path} is missing ({exc})") from exc
-    if hashlib.sha256(net_bytes).hexdigest() != meta["spotter"]["sha256"]:
-        raise ModelFileError(f"{net_path} does not belong to {path} (digest mismatch)")
-    state = torch.load(io.BytesIO(net_bytes), weights_only=True)
-    try:
+        state = torch.load(io.BytesIO(net_bytes), weights_only=True)
         spotter = GestureSpotter(n_hidden=meta["spotter"]["n_hidden"])
         net = SpottingNetwork(meta["spotter"]["n_inputs"], meta["spotter"]["n_hidden"])
         net.load_state_dict(state)
@@ -142,5 +132,5 @@ def load_recognizer(path) -> ImuRecognizer:
         c = meta["counters"]
         return ImuRecognizer(spotter, lower, upper, float(meta["rate_hz"]), int(c["start_threshold"]),
                              int(c["end_threshold"]), int(c["min_length"]), tuple(meta["commands"]), meta["info"])
-    except (KeyError, RuntimeError, ValueError) as exc:
+    except (KeyError, RuntimeError, ValueError, TypeError, EOFError) as exc:
         raise ModelFileError(f"{path} is damaged or inconsistent ({exc})") from exc
