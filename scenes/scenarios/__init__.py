@@ -11,6 +11,7 @@ SCENARIOS: dict[str, tuple[str, str]] = {
         "scenes.scenarios.cube_stacking",
         "a UR3 stacks green, red and blue cubes in the requested order",
     ),
+    "teleop": ("scenes.scenarios.teleop", "drive a Pioneer 3-DX with wrist-IMU gestures (multilayer HMM recogniser)"),
 }
 
 # Programming-by-demonstration scenarios (``therblig demo NAME``), same module contract.

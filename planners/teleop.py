@@ -1,0 +1,123 @@
+"""Gesture teleoperation: recognised commands -> blackboard -> a reactive behaviour tree.
+
+:func:`teleop_tree` builds the tree (a selector re-evaluated from the top on every tick)::
+
+    Teleop (selector, no memory)
+    ├── Guard:   Path blocked?  -> Guard stop            (highest priority)
+    ├── Stop:    Command is stop? -> Stop
+    ├── Forward: Command is forward? -> Drive forward
+    ├── Backward, Turn left, Turn right: likewise
+    └── Hold still                                        (no command yet)
+
+Because nothing in it has memory, a new command takes effect in the first tick that sees it:
+a stop preempts any motion within one tick, and the guard preempts everything.
+
+:class:`CommandFeed` pushes IMU samples through a streaming recogniser and writes each
+recognised command to the blackboard (``/teleop/command`` and a growing ``/teleop/command_id``).
+"""
+
+from __future__ import annotations
+
+import py_trees
+from py_trees.common import Access
+
+from behaviours.teleop import (COMMAND_ID_KEY, COMMAND_KEY, EXECUTED_KEY, GUARD_KEY, GUARD_LOG_KEY,
+                               SAFETY_DISTANCE, TELEOP_VELOCITIES, CommandIs, DriveCommand, GuardStop,
+                               HoldStill, PathBlocked, StopCommand)
+from skills.errors import ConfigurationError
+
+__all__ = ["teleop_tree", "CommandFeed", "TeleopBlackboard"]
+
+_MOTIONS = ("forward", "backward", "turn_left", "turn_right")
+
+
+def teleop_tree(safety_distance: float = SAFETY_DISTANCE) -> py_trees.behaviour.Behaviour:
+    """The reactive teleoperation tree (unbound: set it up with ``setup(base=base)``)."""
+    root = py_trees.composites.Selector(name="Teleop", memory=False)
+    guard = py_trees.composites.Sequence(name="Guard", memory=False)
+    guard.add_children([PathBlocked(safety_distance), GuardStop()])
+    stop = py_trees.composites.Sequence(name="Stop", memory=False)
+    stop.add_children([CommandIs("stop"), StopCommand()])
+    root.add_children([guard, stop])
+    for motion in _MOTIONS:
+        branch = py_trees.composites.Sequence(name=motion.replace("_", " ").capitalize(), memory=False)
+        branch.add_children([CommandIs(motion), DriveCommand(motion)])
+        root.add_child(branch)
+    root.add_child(HoldStill())
+    return root
+
+
+class TeleopBlackboard:
+    """The teleop keys on the blackboard: written by the feed, read back for reports."""
+
+    def __init__(self, name: str = "teleop feed"):
+        self.client = py_trees.blackboard.Client(name=name)
+        for key in (COMMAND_KEY, COMMAND_ID_KEY, EXECUTED_KEY, GUARD_KEY, GUARD_LOG_KEY):
+            self.client.register_key(key=key, access=Access.WRITE)
+        self.reset()
+
+    def reset(self) -> None:
+        self.client.set(COMMAND_KEY, None)
+        self.client.set(COMMAND_ID_KEY, 0)
+        self.client.set(EXECUTED_KEY, [])
+        self.client.set(GUARD_KEY, None)
+        self.client.set(GUARD_LOG_KEY, [])
+
+    def post(self, command: str) -> int:
+        """Make ``command`` the latest command; returns its id."""
+        if command not in TELEOP_VELOCITIES:
+            raise ConfigurationError(f"unknown teleoperation command {command!r}; known: {', '.join(TELEOP_VELOCITIES)}")
+        cid = int(self.client.get(COMMAND_ID_KEY)) + 1
+        self.client.set(COMMAND_KEY, command)
+        self.client.set(COMMAND_ID_KEY, cid)
+        return cid
+
+    @property
+    def command(self):
+        return self.client.get(COMMAND_KEY)
+
+    @property
+    def executed(self) -> list[dict]:
+        return list(self.client.get(EXECUTED_KEY))
+
+    @property
+    def guard(self):
+        return self.client.get(GUARD_KEY)
+
+    @property
+    def guard_log(self) -> list[dict]:
+        return list(self.client.get(GUARD_LOG_KEY))
+
+
+class CommandFeed:
+    """Stream IMU samples through a recogniser; each command event is posted to the blackboard.
+
+    ``feed_until(t)`` pushes every sample stamped up to ``t`` (the world clock), so the robot
+    acts on a command when it would have been recognised in real time.
+    """
+
+    def __init__(self, recognizer, timestamps, samples, board: TeleopBlackboard):
+        from gestures.imu.streaming import CommandEvent
+
+        self._event_type = CommandEvent
+        self.recognizer = recognizer
+        self.timestamps = timestamps
+        self.samples = samples
+        self.board = board
+        self.events: list = []
+        self._next = 0
+
+    @property
+    def finished(self) -> bool:
+        return self._next >= len(self.timestamps)
+
+    def feed_until(self, t: float) -> list:
+        new = []
+        while self._next < len(self.timestamps) and self.timestamps[self._next] <= t:
+            for event in self.recognizer.push(self.timestamps[self._next], self.samples[self._next]):
+                if isinstance(event, self._event_type):
+                    self.board.post(event.command)
+                    new.append(event)
+            self._next += 1
+        self.events.extend(new)
+        return new
