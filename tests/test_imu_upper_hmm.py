@@ -75,3 +75,17 @@ def test_unknown_commands_and_bad_use_are_refused():
         UpperHMM(n_commands=2).set_matrices(-np.ones((2, 2)), np.ones((2, 2)))
     with pytest.raises(GestureError, match="length"):
         confusion_counts([[0, 1]], [[0]], 2)
+
+
+def test_layers_follow_the_scikit_learn_estimator_contract():
+    from sklearn.base import clone
+
+    from gestures.imu.lower_hmm import LowerHMMClassifier
+    from gestures.imu.spotting import GestureSpotter
+
+    for est in (UpperHMM(n_commands=3, smoothing=0.5), LowerHMMClassifier(n_states=7), GestureSpotter(n_hidden=4)):
+        copy = clone(est)
+        assert copy.get_params() == est.get_params()
+        assert not any(k.endswith("_") for k in vars(copy))  # nothing learned before fit
+    up = UpperHMM(n_commands=2)
+    assert up.fit([[0, 1]], [[0, 1]]) is up

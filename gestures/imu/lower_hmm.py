@@ -11,6 +11,7 @@ majority vote (ties go to the larger summed log-likelihood).
 from __future__ import annotations
 
 import numpy as np
+from sklearn.base import BaseEstimator
 from hmmlearn.hmm import CategoricalHMM
 from sklearn.cluster import KMeans
 
@@ -53,7 +54,7 @@ def forward_log_likelihood(symbols: np.ndarray, startprob: np.ndarray, transmat:
     return log_l
 
 
-class LowerHMMClassifier:
+class LowerHMMClassifier(BaseEstimator):
     """Gesture segments (each an array (n, 9) of ``V`` vectors) -> gesture class.
 
     Parameters are those of §2.2.2 and §3.3: 20 symbols, 20 states, windows of 150 frames

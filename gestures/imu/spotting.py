@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from sklearn.base import BaseEstimator
 import torch
 from scipy.signal import lfilter
 
@@ -111,7 +112,7 @@ def _sigmoid(z: np.ndarray) -> np.ndarray:
     return 0.5 * (1.0 + np.tanh(0.5 * z))
 
 
-class GestureSpotter:
+class GestureSpotter(BaseEstimator):
     """Frame classifier gesture / non-gesture (scikit-learn contract on spotting features).
 
     Training restarts from new random weights while the training accuracy misses

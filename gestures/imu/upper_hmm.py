@@ -17,6 +17,7 @@ The hidden state ``q_t`` is the command a user means with the t-th gesture; the 
 from __future__ import annotations
 
 import numpy as np
+from sklearn.base import BaseEstimator
 
 from gestures.errors import GestureError, NotFittedError, UnknownCommandError
 
@@ -54,7 +55,7 @@ def confusion_counts(true_sequences, observed_sequences, n: int) -> np.ndarray:
     return counts
 
 
-class UpperHMM:
+class UpperHMM(BaseEstimator):
     """Command-sequence filter over lower-layer decisions (scikit-learn-like contract).
 
     ``X`` is a list of sequences of lower-layer decisions (command indices), ``y`` the list of
