@@ -118,10 +118,11 @@ class GestureSpotter(BaseEstimator):
     Training restarts from new random weights while the training accuracy misses
     ``accuracy_goal`` (seed 001 §3.3.1 restarts a network that misses its performance goal),
     at most ``max_restarts`` times; the best network is kept.  Training is full-batch Adam on
-    at most ``max_frames`` randomly chosen frames.
+    at most ``max_frames`` randomly chosen frames.  32 hidden units and 1000 epochs were chosen
+    on development populations of simulated users (seeds 2 and 99), not on the benchmark's.
     """
 
-    def __init__(self, n_hidden: int = 16, epochs: int = 400, learning_rate: float = 0.02,
+    def __init__(self, n_hidden: int = 32, epochs: int = 1000, learning_rate: float = 0.02,
                  accuracy_goal: float = 0.95, max_restarts: int = 3, max_frames: int = 30000,
                  random_state: int = 0):
         self.n_hidden = n_hidden
