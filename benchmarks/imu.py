@@ -3,7 +3,8 @@
 Simulates USERS users with SESSIONS sessions of 20 gestures each (population SEED).  Per user
 the sessions are split in order: 50 % training (spotting network, lower HMMs, upper-HMM
 transitions), 20 % validation (the lower layer's confusion matrix = upper-HMM emissions) and
-30 % held-out test.  The test sessions are streamed sample by sample through the recogniser on
+30 % held-out test.  With --holdout users, each user's test sessions are recognised by a model
+trained and validated on the other users only.  The test sessions are streamed sample by sample through the recogniser on
 one thread.
 
 Reported per gesture: accuracy of the lower HMMs alone and of the multilayer model (a gesture
@@ -15,6 +16,7 @@ Examples:
   therblig bench imu
   therblig bench imu --users 3 --sessions 10 --seed 0 --json
   therblig bench imu --out artefacts/imu     # Fig. 11-style plots + report.md
+  therblig bench imu --holdout users         # each user tested on a model of the others
 """
 
 from __future__ import annotations
@@ -34,6 +36,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--sessions", type=int, default=10,
                         help="sessions per user, split 50/20/30 %% train/validation/test (default 10, minimum 3)")
     parser.add_argument("--seed", type=int, default=0, help="population seed of the simulated users (default 0)")
+    parser.add_argument("--holdout", choices=("sessions", "users"), default="sessions",
+                        help="what the test data are: held-out sessions of the training users (default), or "
+                             "each user in turn, with a model trained on the other users only")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout (progress on stderr)")
     parser.add_argument("--out", type=Path, default=None,
                         help="directory for plots (PNG) and a markdown report (default: none)")
@@ -46,7 +51,7 @@ def _split(n: int) -> tuple[range, range, range]:
     return range(n_train), range(n_train, n_train + n_val), range(n_train + n_val, n)
 
 
-def run(users: int, sessions: int, seed: int, log=lambda m: None) -> dict:
+def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str = "sessions") -> dict:
     import torch
 
     from gestures.imu.recognizer import match_segments, session_frames, train_recognizer
@@ -59,13 +64,23 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None) -> dict:
     if sessions < 3:
         raise GestureError(f"--sessions must be at least 3 (train, validation, test), got {sessions}")
     torch.set_num_threads(1)
+    if holdout not in ("sessions", "users"):
+        raise GestureError(f"--holdout must be 'sessions' or 'users', got {holdout!r}")
+    if holdout == "users" and users < 2:
+        raise GestureError("--holdout users needs at least 2 users")
     tr_idx, va_idx, te_idx = _split(sessions)
     t0 = time.perf_counter()
-    train = [simulate_session(u, s, seed) for u in range(users) for s in tr_idx]
-    val = [simulate_session(u, s, seed) for u in range(users) for s in va_idx]
-    test = [simulate_session(u, s, seed) for u in range(users) for s in te_idx]
-    log(f"simulated {len(train)}/{len(val)}/{len(test)} train/validation/test sessions")
-    model = train_recognizer(train, val, verbose=True)
+    # (model, test sessions) pairs: one model for all users, or one per held-out user
+    folds = [list(range(users))] if holdout == "sessions" else [[k] for k in range(users)]
+    runs = []
+    for test_users in folds:
+        train_users = list(range(users)) if holdout == "sessions" else [u for u in range(users) if u not in test_users]
+        train = [simulate_session(u, s, seed) for u in train_users for s in tr_idx]
+        val = [simulate_session(u, s, seed) for u in train_users for s in va_idx]
+        test = [simulate_session(u, s, seed) for u in test_users for s in te_idx]
+        log(f"users {train_users} -> test users {test_users}: {len(train)}/{len(val)}/{len(test)} "
+            "train/validation/test sessions")
+        runs.append((train_recognizer(train, val, verbose=True), test))
     train_s = time.perf_counter() - t0
     log(f"trained in {train_s:.1f} s")
 
@@ -77,7 +92,7 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None) -> dict:
     spot_right = spot_total = 0
     per_session = []
     stream_s = 0.0
-    for s in test:
+    for model, s in [(m, s) for m, tests in runs for s in tests]:
         rec = StreamingRecognizer(model)
         ts = time.perf_counter()
         events = [e for e in rec.run(s.timestamps, s.samples) if isinstance(e, CommandEvent)]
@@ -110,9 +125,9 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None) -> dict:
         log(f"  user {s.user} session {s.session}: {len(events)} events for {len(s.segments)} gestures")
     lower_acc = ok_lower / np.maximum(total, 1)
     upper_acc = ok_upper / np.maximum(total, 1)
-    n_samples = sum(len(s.samples) for s in test)
+    n_samples = sum(len(s.samples) for _, tests in runs for s in tests)
     return {
-        "users": users, "sessions": sessions, "seed": seed,
+        "users": users, "sessions": sessions, "seed": seed, "holdout": holdout,
         "split": {"train": len(tr_idx), "validation": len(va_idx), "test": len(te_idx)},
         "gestures": list(COMMANDS),
         "test_gestures": total.astype(int).tolist(),
@@ -128,15 +143,16 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None) -> dict:
         "compute_ms_median": float(np.median(computes) * 1e3) if computes else float("nan"),
         "stream_us_per_sample": stream_s / max(1, n_samples) * 1e6,
         "train_s": train_s,
-        "upper_transition": model.upper.transmat_.round(3).tolist(),
-        "upper_emission": model.upper.emissionprob_.round(3).tolist(),
+        "upper_transition": runs[0][0].upper.transmat_.round(3).tolist(),
+        "upper_emission": runs[0][0].upper.emissionprob_.round(3).tolist(),
         "_sessions": per_session,
     }
 
 
 def _table(r: dict) -> str:
     lines = [f"IMU gesture recognition: {r['users']} users x {r['sessions']} sessions "
-             f"(train/val/test {r['split']['train']}/{r['split']['validation']}/{r['split']['test']} per user), seed {r['seed']}",
+             f"(train/val/test {r['split']['train']}/{r['split']['validation']}/{r['split']['test']} per user), seed {r['seed']}, "
+             f"held out: {r['holdout']}",
              f"{'gesture':<12}{'n':>5}{'LHMM %':>9}{'MHMM %':>9}"]
     for g, n, a, b in zip(r["gestures"], r["test_gestures"], r["lhmm_accuracy_per_gesture"], r["mhmm_accuracy_per_gesture"]):
         lines.append(f"{g:<12}{n:>5}{100 * a:>9.1f}{100 * b:>9.1f}")
@@ -199,7 +215,7 @@ def main(args) -> int:
         print(msg, file=sys.stderr, flush=True)
 
     wall = time.perf_counter()
-    r = run(args.users, args.sessions, args.seed, log)
+    r = run(args.users, args.sessions, args.seed, log, args.holdout)
     r["wall_s"] = time.perf_counter() - wall
     public = {k: v for k, v in r.items() if not k.startswith("_")}
     if args.out is not None:
