@@ -11,6 +11,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
         "benchmarks.motion",
         "real-time factor, executed vs ruckig-optimal motion time, quintic baseline",
     ),
+    "stacking": ("benchmarks.stacking", "cube stacking success over all six orders x seeds, sim vs wall time"),
     "hals": ("benchmarks.hals", "HALS glove gestures: HMM library, CI, online update none/fixed p/RL"),
     "imu": ("benchmarks.imu", "wrist-IMU gestures: lower HMMs vs multilayer HMM accuracy, spotting, latency"),
 }
