@@ -86,3 +86,16 @@ def test_a_stream_at_another_rate_is_refused():
     with pytest.raises(SampleRateError, match="100 Hz"):
         for i in range(10):
             slow.push(i / 100, np.zeros(6))
+
+
+def test_two_streams_on_one_model_keep_their_own_context():
+    model = small_model()
+    a, b = session(0, 4), session(1, 4)
+    n = 4000
+    alone = [_commands(StreamingRecognizer(model).run(s.timestamps[:n], s.samples[:n])) for s in (a, b)]
+    ra, rb = StreamingRecognizer(model), StreamingRecognizer(model)
+    ea, eb = [], []
+    for i in range(n):  # interleaved, sample by sample
+        ea += ra.push(a.timestamps[i], a.samples[i])
+        eb += rb.push(b.timestamps[i], b.samples[i])
+    assert [_commands(ea), _commands(eb)] == alone and len(alone[0]) >= 3

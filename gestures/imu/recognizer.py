@@ -9,6 +9,7 @@ whole recording offline with the same arithmetic as :class:`gestures.imu.streami
 
 from __future__ import annotations
 
+import copy
 import sys
 from dataclasses import dataclass, field
 
@@ -116,17 +117,18 @@ def recognise_session(model: ImuRecognizer, samples: np.ndarray) -> list[Segment
     V, Y = session_frames(samples, model.rate_hz)
     frame_labels = model.spotter.predict(Y)
     symbols = model.lower.symbols(V)
-    if model.upper is not None:
-        model.upper.reset()
+    upper = copy.deepcopy(model.upper)  # the filter's state belongs to this run, not to the model
+    if upper is not None:
+        upper.reset()
     out = []
     for seg in model.segmenter().segments(frame_labels):
-        out.append(decide_segment(model, symbols[seg.start:seg.end], V[seg.start:seg.end], seg))
+        out.append(decide_segment(model, symbols[seg.start:seg.end], V[seg.start:seg.end], seg, upper=upper))
     return out
 
 
 def decide_segment(model: ImuRecognizer, symbols: np.ndarray, V: np.ndarray, seg: Segment,
-                   window_ll: np.ndarray | None = None) -> SegmentDecision:
-    """Lower-layer majority decision and (if present) the upper layer's filtered decision."""
+                   window_ll: np.ndarray | None = None, upper: UpperHMM | None = None) -> SegmentDecision:
+    """Lower-layer majority decision and, given an ``upper`` filter, its updated decision."""
     if window_ll is None:
         window_ll = np.array([model.lower.window_log_likelihoods(symbols[a:b])
                               for a, b in window_bounds(len(symbols), model.lower.window, model.lower.step)])
@@ -135,8 +137,8 @@ def decide_segment(model: ImuRecognizer, symbols: np.ndarray, V: np.ndarray, seg
     full_votes = np.zeros(len(model.commands))
     full_votes[model.lower.classes_] = votes
     posterior, upper_cmd = None, None
-    if model.upper is not None:
-        posterior = model.upper.update(lower_cmd)
+    if upper is not None:
+        posterior = upper.update(lower_cmd)
         upper_cmd = int(np.argmax(posterior))
     try:
         stroke = stroke_duration(V[:, 6:9], model.rate_hz)

@@ -19,6 +19,7 @@ Bad input (documented behaviour, tested):
 
 from __future__ import annotations
 
+import copy
 import time
 from collections import deque
 from dataclasses import dataclass
@@ -72,6 +73,8 @@ class StreamingRecognizer:
     def __init__(self, model: ImuRecognizer, use_upper: bool = True):
         self.model = model
         self.use_upper = use_upper and model.upper is not None
+        # the filter's state (the posterior) belongs to this stream, not to the shared model
+        self.upper = copy.deepcopy(model.upper) if self.use_upper else None
         self.rate_hz = model.rate_hz
         self.features = FeatureExtractor(self.rate_hz)
         self.spot = SpotFeatures(self.rate_hz)
@@ -85,8 +88,8 @@ class StreamingRecognizer:
         self._last_t: float | None = None
         self._gap_dts: list[float] = []
         self.frame = 0
-        if self.model.upper is not None:
-            self.model.upper.reset()
+        if self.upper is not None:
+            self.upper.reset()
 
     def _reset_spotting(self) -> None:
         self.features.reset()
@@ -171,12 +174,7 @@ class StreamingRecognizer:
         scored = self._seg_ll[: sum(1 for a, b in bounds if b - a == model.lower.window and a % model.lower.step == 0)]
         rest = bounds[len(scored):]
         ll = scored + [model.lower.window_log_likelihoods(symbols[a:b]) for a, b in rest]
-        upper = model.upper if self.use_upper else None
-        saved, model.upper = model.upper, upper
-        try:
-            dec = decide_segment(model, symbols, V, seg, np.array(ll))
-        finally:
-            model.upper = saved
+        dec = decide_segment(model, symbols, V, seg, np.array(ll), upper=self.upper)
         start_time = self._seg_t0
         end_time = start_time + length / self.rate_hz
         self._seg_sym = None
