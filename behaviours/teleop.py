@@ -48,6 +48,7 @@ TELEOP_VELOCITIES: dict[str, tuple[float, float]] = {
 
 SAFETY_DISTANCE = 0.30  # m of free space the guard keeps between the body and a wall
 TURN_MARGIN = 0.03      # m between the body's turning circle and an obstacle
+CORRIDOR_MARGIN = 0.12  # m added to each side of the body: a wall met at a slant is seen before the corner is
 
 
 def _check_command(command: str) -> str:
@@ -157,7 +158,7 @@ def blocked_reason(base: MobileBase, command: str | None, safety_distance: float
     """Why moving as ``command`` asks (or rolling on as the base does) would come too close to
     an obstacle, or ``None`` if the way is clear.
 
-    Straight motion: the sonar hits in the swept corridor (body width + 5 cm) ahead of (or
+    Straight motion: the sonar hits in the swept corridor (body width + 2 x 12 cm) ahead of (or
     behind) the body; blocked when the free distance minus the braking distance from the
     current speed is below ``safety_distance``.  Turning on the spot: blocked when a hit lies
     within the body's turning circle plus :data:`TURN_MARGIN`.
@@ -173,7 +174,7 @@ def blocked_reason(base: MobileBase, command: str | None, safety_distance: float
     seen = scan.ranges < scan.max_range - 1e-6
     direction = np.sign(v_now) if abs(v_now) > AT_REST else np.sign(v_cmd)
     if direction != 0.0:
-        corridor = seen & (np.abs(hits[:, 1]) <= width / 2 + 0.05) & (direction * hits[:, 0] > 0)
+        corridor = seen & (np.abs(hits[:, 1]) <= width / 2 + CORRIDOR_MARGIN) & (direction * hits[:, 0] > 0)
         if np.any(corridor):
             free = float(np.min(direction * hits[corridor, 0]) - length / 2)
             braking = abs(braking_distance(base)) if abs(v_now) > AT_REST else 0.0
@@ -192,26 +193,35 @@ def blocked_reason(base: MobileBase, command: str | None, safety_distance: float
 class PathBlocked(_BaseBehaviour):
     """SUCCESS when the current command would take the base too close to an obstacle.
 
-    Writes the reason to ``/teleop/guard`` (``None`` when clear) and opens a new entry in
-    ``/teleop/guard_log`` when a guard episode begins.
+    Once a command is blocked it stays blocked until a new command arrives (otherwise the
+    braking distance shrinking during the stop would release the guard, and the base would
+    creep on in stops and starts).  Writes the reason to ``/teleop/guard`` (``None`` when
+    clear) and opens a new entry in ``/teleop/guard_log`` when a guard episode begins.
     """
 
-    KEYS = {COMMAND_KEY: Access.READ, GUARD_KEY: Access.WRITE, GUARD_LOG_KEY: Access.WRITE}
+    KEYS = {COMMAND_KEY: Access.READ, COMMAND_ID_KEY: Access.READ, GUARD_KEY: Access.WRITE,
+            GUARD_LOG_KEY: Access.WRITE}
 
     def __init__(self, safety_distance: float = SAFETY_DISTANCE):
         if not 0.0 < safety_distance < 5.0:
             raise ConfigurationError(f"safety distance must lie in (0, 5) m, got {safety_distance}")
         super().__init__(name="Path blocked?")
         self.safety_distance = float(safety_distance)
+        self._latched: tuple[object, str] | None = None  # (command id, reason) being held
 
     def update(self) -> Status:
         base = self._need_base()
         command = self._read(COMMAND_KEY)
-        try:
-            reason = blocked_reason(base, command, self.safety_distance)
-        except TherbligError as exc:  # a command the base cannot execute is a reason to hold
-            reason = str(exc)
+        cid = self._read(COMMAND_ID_KEY)
         previous = self._read(GUARD_KEY)
+        if self._latched is not None and self._latched[0] == cid:
+            reason = self._latched[1]
+        else:
+            try:
+                reason = blocked_reason(base, command, self.safety_distance)
+            except TherbligError as exc:  # a command the base cannot execute is a reason to hold
+                reason = str(exc)
+            self._latched = (cid, reason) if reason is not None else None
         self.bb.set(GUARD_KEY, reason)
         if reason is not None and previous is None:
             log = list(self._read(GUARD_LOG_KEY, []) or [])

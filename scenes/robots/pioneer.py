@@ -42,6 +42,7 @@ class PioneerSpec:
     ground_clearance: float = 0.04        # chosen: underside of the body box above the floor
     sonar_height: float = 0.20            # chosen: height of the sonar rings
     sonar_max_range: float = 5.0          # chosen (m)
+    sonar_cone_deg: float = 10.0          # chosen: half-angle of a sonar's beam (3 rays: -10, 0, +10 deg)
     # front ring at ±10, ±30, ±50, ±90 degrees; the rear ring mirrors it
     front_sonars_deg: tuple[float, ...] = (90.0, 50.0, 30.0, 10.0, -10.0, -30.0, -50.0, -90.0)
 
@@ -180,9 +181,14 @@ class PioneerBase:
         c, sn = math.cos(self._yaw), math.sin(self._yaw)
         rot = np.array([[c, -sn], [sn, c]])
         start = origins @ rot.T + [self._x, self._y]
-        dirs = np.stack([np.cos(angles + self._yaw), np.sin(angles + self._yaw)], axis=1)
-        end = start + s.sonar_max_range * dirs
-        z = np.full((len(angles), 1), s.sonar_height)
-        hits = p.rayTestBatch(np.hstack([start, z]).tolist(), np.hstack([end, z]).tolist(), physicsClientId=self._c)
-        ranges = np.array([h[2] * s.sonar_max_range if h[0] >= 0 else s.sonar_max_range for h in hits])
+        # a sonar reports the nearest echo within its beam: three rays across the cone
+        cone = np.deg2rad(s.sonar_cone_deg) * np.array([-1.0, 0.0, 1.0])
+        ray_angles = (angles[:, None] + cone[None, :] + self._yaw).ravel()
+        ray_start = np.repeat(start, len(cone), axis=0)
+        end = ray_start + s.sonar_max_range * np.stack([np.cos(ray_angles), np.sin(ray_angles)], axis=1)
+        z = np.full((len(ray_angles), 1), s.sonar_height)
+        hits = p.rayTestBatch(np.hstack([ray_start, z]).tolist(), np.hstack([end, z]).tolist(),
+                              physicsClientId=self._c)
+        ray_ranges = np.array([h[2] * s.sonar_max_range if h[0] >= 0 else s.sonar_max_range for h in hits])
+        ranges = ray_ranges.reshape(len(angles), len(cone)).min(axis=1)
         return RangeScan(angles, ranges, origins, s.sonar_max_range)
