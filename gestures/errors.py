@@ -40,3 +40,34 @@ class UnknownGestureError(GestureError):
 
 class TrainingDataError(GestureError):
     """Training data unusable: no sequences, mismatched labels, too few repetitions."""
+
+
+# -- continuous IMU recognition (gestures.imu) ---------------------------------------------
+
+
+class UnknownCommandError(GestureError):
+    """A command name or index that the recogniser does not know."""
+
+
+class StreamError(GestureError):
+    """A sensor stream that cannot be recognised as it is (bad values, clock or rate)."""
+
+
+class NonFiniteSampleError(StreamError):
+    """A sample holds NaN or infinity; it is rejected and the recogniser state is unchanged."""
+
+
+class TimestampError(StreamError):
+    """A timestamp does not increase; the sample is rejected."""
+
+
+class SampleRateError(StreamError):
+    """The stream runs at a different rate than the recogniser was trained for."""
+
+
+class NotFittedError(GestureError):
+    """A recogniser was used before ``fit`` (or loading a model)."""
+
+
+class ModelFileError(GestureError):
+    """A saved model is missing, damaged, of another format version, or does not match."""
