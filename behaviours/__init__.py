@@ -2,8 +2,11 @@
 
 * :mod:`behaviours.skill_behaviour` — the life of a skill inside a tree (start, step, cancel),
   and ``Sleep`` on the robot's clock;
-* :mod:`behaviours.pick_place` — SH, SHP, TE, G, TL and R with typed ports;
-* :mod:`behaviours.conditions` — ``Holding(cube)`` and ``On(a, b)``.
+* :mod:`behaviours.pick_place` — SH, SHP, TE, G, TL and R with typed ports, plus the recovery
+  actions ``SearchClear`` (a fresh look that never uses memory, parking the arm if it hides the
+  cube) and ``PutDown`` (set the held cube back where it was picked);
+* :mod:`behaviours.conditions` — ``Holding(cube)``, ``On(a, b)`` and ``AtLevel(cube, base, level)``;
+* :mod:`behaviours.teleop` — the mobile-base teleoperation behaviours.
 
 Blackboard: ``/cubes/<colour>`` holds the latest :class:`skills.perception.CubeEstimate` of a
 cube, ``/held`` the colour of the cube in the hand (``None`` when empty).  The arm is given at

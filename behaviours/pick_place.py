@@ -1,4 +1,4 @@
-"""The behaviours of the six basic skills (seed 004 §4.1): SH, SHP, TE, G, TL and R.
+"""The behaviours of the six basic skills (seed 004 §4.1): SH, SHP, TE, G, TL and R, and two helpers.
 
 Each wraps the skill of the same name in ``skills.pick_place`` (see
 :class:`behaviours.skill_behaviour.SkillBehaviour` for the life of a skill behaviour).
@@ -11,12 +11,15 @@ shows its data flow::
     <Grasp colour="red" estimate="{cubes/red}"/>                                 G   sets /held = red
     <TransportLoaded colour="red" onto="{cubes/blue}"/>                          TL  'dropped' clears /held
     <Release colour="red" onto="{cubes/blue}"/>                                  R   clears /held
+    <SearchClear colour="red" estimate="{cubes/red}"/>    SH for checks: fresh or FAILURE, parks the arm if hidden
+    <PutDown colour="red" at="{cubes/red}"/>              puts red back on the table at its estimate, clears /held
 """
 
 from __future__ import annotations
 
 from typing import Any, Callable
 
+import numpy as np
 from py_trees.common import Access
 from py_trees.ports import NoDataAvailable, PortInformation
 
@@ -25,7 +28,8 @@ from skills.perception import CubeEstimate
 
 from .skill_behaviour import SkillBehaviour
 
-__all__ = ["Search", "SearchPrecisely", "TransportEmpty", "Grasp", "TransportLoaded", "Release", "SKILL_BEHAVIOURS"]
+__all__ = ["Search", "SearchPrecisely", "TransportEmpty", "Grasp", "TransportLoaded", "Release", "SearchClear",
+           "PutDown", "SKILL_BEHAVIOURS"]
 
 _COLOUR = PortInformation(data_type=str, description="colour of the cube this therblig acts on")
 
@@ -135,5 +139,57 @@ class Release(SkillBehaviour):
             self.set_held(None)
 
 
-SKILL_BEHAVIOURS = (Search, SearchPrecisely, TransportEmpty, Grasp, TransportLoaded, Release)
+class SearchClear(SkillBehaviour):
+    """SH for a check: write a fresh top-camera estimate of ``colour``, or fail; never from memory.
+
+    If the arm hides the cube, the skill moves the arm to its park configuration and looks again.
+    The park configuration is the arm's joint configuration when the tree is set up (the start of
+    the run, where the arm stands clear of the camera), or ``setup(park=q)``.
+    """
+
+    skill_name, therblig = "SearchClear", "SH"
+    INPUT_PORTS = {"colour": _COLOUR}
+    OUTPUT_PORTS = {"estimate": _estimate("where the top camera sees the cube now (written on success)")}
+
+    def __init__(self, name: str | None = None, behaviour_class_name: str | None = None) -> None:
+        super().__init__(name=name, behaviour_class_name=behaviour_class_name)
+        self.park: np.ndarray | None = None
+
+    def setup(self, **kwargs: Any) -> None:
+        super().setup(**kwargs)
+        if kwargs.get("park") is not None:
+            self.park = np.asarray(kwargs["park"], dtype=float)
+        elif kwargs.get("arm") is not None and hasattr(self.arm, "joint_positions"):
+            self.park = np.asarray(self.arm.joint_positions(), dtype=float).copy()  # set up at the start of a run
+
+    def make_skill(self, build: Callable[..., Skill]) -> Skill:
+        return build(self.arm, self.read_input("colour"), self.park)
+
+    def on_success(self, value: Any) -> None:
+        self._set_output("estimate", value)
+
+
+class PutDown(SkillBehaviour):
+    """Put the held ``colour`` back on the table at ``at`` (not a release onto a cube: not an R).
+
+    Used when the cube it was to go on has been knocked away; on success the hand is empty.
+    """
+
+    skill_name, therblig = "PutDown", ""
+    hand_access = Access.WRITE
+    INPUT_PORTS = {"colour": _COLOUR, "at": _estimate("where on the table to set it (where it was picked)")}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def make_skill(self, build: Callable[..., Skill]) -> Skill:
+        return build(self.arm, self.read_input("colour"), self.read_input("at"))
+
+    def on_success(self, value: Any) -> None:
+        self.set_held(None)
+
+    def on_failure(self, reason: str) -> None:
+        if reason.startswith("dropped"):
+            self.set_held(None)
+
+
+SKILL_BEHAVIOURS = (Search, SearchPrecisely, TransportEmpty, Grasp, TransportLoaded, Release, SearchClear, PutDown)
 """The skill behaviours by class; their class names are their XML tags."""

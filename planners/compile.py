@@ -1,4 +1,4 @@
-"""Compile a therblig program into a py_trees behaviour tree with search and recovery inserted.
+"""Compile a therblig program into a py_trees behaviour tree with search, checks and repair inserted.
 
 A teacher shows only TE, G, TL and R.  Following seed 004 §5.4 the compiler inserts the
 unobservable searches: every pick becomes ``SH x, TE x, SHP x, G x`` (the camera above finds
@@ -7,39 +7,71 @@ every place becomes ``SH y, TL x->y, SHP y, R x on y`` followed by a check ``SHP
 Before anything moves, the tree looks at the table once (SH of every cube in the program,
 as the robot of §5.4 "searched the red, green, and blue cubes" first).
 
+The placements are goal-directed (postcondition, precondition, action): placement k of a tower
+puts x at level k on the tower's base, and becomes ``Fallback[level k already there?, put x on y]``.
+"Already there" is a fresh look (``SearchClear``: a sighting now, never a remembered estimate)
+with ``AtLevel``: from above only a tower's top face shows, so the level is there when x, or a
+cube the program stacks higher on it, is seen at its own level over the base.  The levels run in
+a Sequence, then a last look at the tower's top, all inside ``RetryUntilSuccessful`` (``max_repairs``
++ 1 attempts): when a placement fails or a check finds a level broken, the next attempt starts
+again from level 1; intact levels pass by a look alone, broken ones are placed again.
+
 For ``blue, red`` (``TE red, G red, TL red->blue, R red on blue``), as ``ascii_tree`` prints it::
 
     {-} stack red on blue                                   Sequence (with memory)
         {-} look at the table                               SH of every cube before anything moves
             --> SH red (survey)
             --> SH blue (survey)
-        -^- 1 red on blue (2 attempts)                      RetryUntilSuccessful
-            {-} 1 put red on blue
-                {o} 1 red in hand                           Fallback (with memory)
-                    --> holding red                         Holding
-                    -^- 1 pick red (3 attempts)
-                        {-} 1 pick red
-                            --> SH red
-                            --> TE red
-                            --> SHP red
-                            {o} G red or let red settle
-                                --> G red
-                                -^- then fail (red)         ForceFailure
-                                    --> let red settle      Sleep
-                --> SH blue
-                {o} TL red->blue or let red settle ...
-                --> SHP blue
-                --> R red on blue
-                --> SHP red (check)
-                {o} red on blue? or let red settle ...      On
+        -^- build (up to 2 repairs)                         RetryUntilSuccessful: the repair loop
+            {-} build
+                {o} 1 red on blue                           Fallback (with memory)
+                    {-} 1 red on blue already?              postcondition, looked at now
+                        --> SH red (look)                   SearchClear
+                        --> red at level 1 on blue?         AtLevel
+                    {-} 1 put red on blue
+                        -^- 1 carry red to blue (2 attempts)
+                            {-} 1 carry red to blue
+                                {o} 1 red in hand
+                                    --> holding red         Holding
+                                    -^- 1 pick red (3 attempts)
+                                        {-} 1 pick red
+                                            --> SH red
+                                            --> TE red
+                                            --> SHP red
+                                            {o} G red or let red settle
+                                                --> G red
+                                                -^- then fail (red)       ForceFailure
+                                                    --> let red settle    Sleep
+                                --> SH blue
+                                {o} TL red->blue or let red settle ...
+                        {o} SHP blue or put red back        precondition of R, looked at last
+                            --> SHP blue
+                            -^- then fail (red put back)
+                                --> put red back            PutDown (not a Release)
+                        --> R red on blue
+                        --> SHP red (check)
+                        {o} red on blue? or let red settle ...            On
+                {-} tower intact?                           the top, looked at now
+                    --> SH red (look)
+                    --> red at level 1 on blue?
+
+On a higher level the precondition also checks the target's level:
+``Fallback[Sequence[SHP y, AtLevel(y, base, k-1)], ForceFailure[PutDown x]]`` ("y still at level
+k-1? or put x back"), and "already?" is a Fallback over the cubes that may stand on top, top first.
 
 Recovery:
 
 * G fails (``missed``/``not held``): the pick sequence fails and its retry searches again
   (SH, TE, SHP) and grasps again, at most ``max_grasp_attempts`` times.
-* TL fails with ``dropped``, or after R the wrist camera does not see x on y (knocked off,
-  slid off): the place retry runs again; ``holding x`` now fails, so x is found again, picked
-  and re-placed, at most ``max_replace_attempts`` times.
+* TL fails with ``dropped``: the carry retry runs again; ``holding x`` now fails, so x is found
+  again, picked and carried, at most ``max_replace_attempts`` times.
+* The target is not where the tower needs it when the hand arrives (knocked away: the wrist
+  camera does not see it, or sees it below its level): x is not released onto it but put back
+  on the table where it was picked (``{cubes/x}`` still holds the pick estimate), and the
+  placement fails.
+* A placement fails (any of the above gave up, or after R the wrist camera does not see x on y),
+  or the last look finds the top missing: the repair loop starts again from level 1, at most
+  ``max_repairs`` times.
 
 After a failed G, TL or placement check the tree waits ``settle_time`` on the robot's clock
 (``Fallback[G x, ForceFailure[Sleep]]``) so that the cube has come to rest before it is searched
@@ -51,7 +83,14 @@ lowers the cube blind.  Looking at the target with the wrist camera from the pre
 fixes that.  Measured on the UR3 scene (3 orders x 4 seeds, 24 releases): the horizontal error
 of the target estimate used by R was 2.8 mm mean / 24 mm max from SH alone and 0.24 mm mean /
 1.3 mm max after SHP; 24 mm would miss the 1 cm stacking tolerance.  ``refine_target=False``
-leaves it out.
+leaves it out, and with it the check that the target is still in place.
+
+The checks' looks cost little when nothing goes wrong: SearchClear tries the top camera, then
+the wrist camera (which sees the tower's top from the retreat pose after R, where the hand hides
+it from the top camera), and only if both miss does it move the arm to its park pose (where it
+was when the tree was set up) and look again.  On the UR3 scene an undisturbed run took
+0.07-0.12 s more simulation time than without the checks (all six orders x seeds 1-3; e.g. blue,
+green, red: 17.80 / 17.82 / 17.40 s against 17.73 / 17.72 / 17.32 s).
 
 The arm is not in the tree: bind it with :func:`bind` (or ``BehaviourTree(root).setup(arm=arm)``).
 Failure messages say why: each retry's feedback names the attempt and the leaf that failed, and
@@ -154,6 +193,16 @@ class ForceFailure(PortSpecMixin, py_trees.decorators.Decorator):
 
     def __init__(self, name: str, child: py_trees.behaviour.Behaviour, behaviour_class_name: str | None = None) -> None:
         super().__init__(name=name, child=child, behaviour_class_name=behaviour_class_name)
+        self.cause = ""
+
+    def initialise(self) -> None:
+        # As the last resort of a Fallback this runs because the sibling before it just failed;
+        # note why now (a Fallback with memory invalidates that sibling on its next tick).
+        self.cause = ""
+        siblings = self.parent.children if isinstance(self.parent, py_trees.composites.Selector) else []
+        k = siblings.index(self) if self in siblings else 0
+        if k > 0 and siblings[k - 1].status == Status.FAILURE:
+            self.cause = failure_reason(siblings[k - 1])
 
     def update(self) -> Status:
         if self.decorated.status == Status.RUNNING:
@@ -249,19 +298,56 @@ def _pick(n: int, x: str, max_grasp_attempts: int, settle_ms: int) -> py_trees.b
                      children=[attempt], num_attempts=max_grasp_attempts)
 
 
-def _place(n: int, x: str, y: str, *, max_grasp_attempts: int, max_replace_attempts: int,
+def _look(c: str, level: int, base: str) -> py_trees.behaviour.Behaviour:
+    """``c`` seen now (never from memory) at ``level`` of the tower on ``base``?"""
+    return make_node("Sequence", f"look: {c} at level {level}?", children=[
+        make_node("SearchClear", f"SH {c} (look)", colour=c, estimate=_key(c)),
+        make_node("AtLevel", f"{c} at level {level} on {base}?", cube=_key(c), base=_key(base), level=str(level)),
+    ])
+
+
+def _already(name: str, terms: Sequence[tuple[str, int]], base: str) -> py_trees.behaviour.Behaviour:
+    """Is the tower at least this high: is any of ``terms`` (cube, level), top first, seen in place?
+
+    From above only the top face of a tower shows, so a level is intact when the cube on it, or
+    any cube the program puts higher on the same tower, is seen at its own level.
+    """
+    looks = [_look(c, level, base) for c, level in terms]
+    if len(looks) == 1:
+        looks[0].name = name
+        return looks[0]
+    return make_node("Fallback", name, children=looks)
+
+
+def _place(n: int, x: str, y: str, level: int, base: str, *, max_grasp_attempts: int, max_replace_attempts: int,
            refine_target: bool, check_placement: bool, settle_ms: int) -> py_trees.behaviour.Behaviour:
+    """Put ``x`` on ``y`` (``x`` becomes ``level`` of the tower on ``base``); FAILURE sends the tree to repair."""
     in_hand = make_node("Fallback", f"{n} {x} in hand", children=[
         make_node("Holding", f"holding {x}", cube=x),
         _pick(n, x, max_grasp_attempts, settle_ms),
     ])
-    steps = [
+    carry = make_node("Sequence", f"{n} carry {x} to {y}", children=[
         in_hand,
         make_node("Search", f"SH {y}", colour=y, estimate=_key(y)),
         _or_settle(make_node("TransportLoaded", f"TL {x}->{y}", colour=x, onto=_key(y)), x, settle_ms),
-    ]
+    ])
+    steps: list[py_trees.behaviour.Behaviour] = [
+        make_node("RetryUntilSuccessful", f"{n} carry {x} to {y} ({max_replace_attempts} attempts)",
+                  children=[carry], num_attempts=max_replace_attempts)]
     if refine_target:
-        steps.append(make_node("SearchPrecisely", f"SHP {y}", colour=y, estimate=_key(y), refined=_key(y)))
+        # The last look before R: y must still be where the tower needs it.  If it is not (knocked
+        # away while x was carried), x goes back where it was picked ({cubes/x} still says where)
+        # rather than onto the displaced y, and the failure sends the tree to repair the tower.
+        shp = make_node("SearchPrecisely", f"SHP {y}", colour=y, estimate=_key(y), refined=_key(y))
+        if level > 1:
+            shp = make_node("Sequence", f"{y} still at level {level - 1}?", children=[
+                shp, make_node("AtLevel", f"{y} at level {level - 1} on {base}?", cube=_key(y), base=_key(base),
+                               level=str(level - 1))])
+        steps.append(make_node("Fallback", f"{shp.name} or put {x} back", children=[
+            shp,
+            make_node("ForceFailure", f"then fail ({x} put back)", children=[
+                make_node("PutDown", f"put {x} back", colour=x, at=_key(x))]),
+        ]))
     steps.append(make_node("Release", f"R {x} on {y}", colour=x, onto=_key(y)))
     if check_placement:
         # Look down at the placed cube from the retreat pose; it should sit on y's estimate.
@@ -269,13 +355,42 @@ def _place(n: int, x: str, y: str, *, max_grasp_attempts: int, max_replace_attem
             make_node("SearchPrecisely", f"SHP {x} (check)", colour=x, estimate=_key(y), refined=_key(x)),
             _or_settle(make_node("On", f"{x} on {y}?", a=_key(x), b=_key(y)), x, settle_ms),
         ]
-    put = make_node("Sequence", f"{n} put {x} on {y}", children=steps)
-    return make_node("RetryUntilSuccessful", f"{n} {x} on {y} ({max_replace_attempts} attempts)",
-                     children=[put], num_attempts=max_replace_attempts)
+    return make_node("Sequence", f"{n} put {x} on {y}", children=steps)
+
+
+def _towers(moves: Sequence[tuple[str, str]]) -> tuple[list[tuple[int, str, list[tuple[str, int]]]],
+                                                        list[tuple[str, int, str]]]:
+    """Where each move puts its cube, and which cubes end on top.
+
+    Returns, per move, ``(level, base, terms)``: the level ``x`` takes in the tower on ``base`` and
+    the (cube, level) pairs, top first, whose sighting in place shows the move is already done
+    (``x`` itself and whatever later moves stack on it); and the final tops ``(cube, level, base)``.
+    """
+    where: dict[str, tuple[str, int]] = {}  # cube -> (base, level) after the moves so far
+    below: dict[str, str] = {}
+    per_move = []
+    for i, (x, y) in enumerate(moves):
+        base, level_y = where.get(y, (y, 0))
+        where[x] = (base, level_y + 1)
+        below[x] = y
+        members = {x: level_y + 1}
+        for x2, y2 in moves[i + 1:]:
+            members.pop(x2, None)
+            if y2 in members:
+                members[x2] = members[y2] + 1
+        terms = sorted(members.items(), key=lambda cl: -cl[1])
+        per_move.append((level_y + 1, base, terms))
+    # Replay the final placement: a cube is a top if it was placed and nothing ends on it.
+    final_below: dict[str, str] = {}
+    for x, y in moves:
+        final_below[x] = y
+    supporting = set(final_below.values())
+    tops = [(c, where[c][1], where[c][0]) for c in dict.fromkeys(x for x, _ in moves) if c not in supporting]
+    return per_move, tops
 
 
 def compile(therbligs: Sequence[Therblig], *, max_grasp_attempts: int = 3, max_replace_attempts: int = 2,
-            refine_target: bool = True, check_placement: bool = True, survey: bool = True,
+            max_repairs: int = 2, refine_target: bool = True, check_placement: bool = True, survey: bool = True,
             settle_time: float = 1.0, known_objects: Sequence[str] | None = None) -> py_trees.behaviour.Behaviour:
     """The behaviour tree (its root, unbound to any arm) that carries out ``therbligs``.
 
@@ -284,9 +399,14 @@ def compile(therbligs: Sequence[Therblig], *, max_grasp_attempts: int = 3, max_r
 
     Args:
         max_grasp_attempts: how often one pick (SH, TE, SHP, G) may be tried before it fails.
-        max_replace_attempts: how often one placement (pick if needed, TL, R, check) may be tried.
-        refine_target: insert ``SHP y`` between TL and R (the module docstring says why, with figures).
-        check_placement: after R, look at the placed cube and check ``On(x, y)``; a failed check re-places.
+        max_replace_attempts: how often one cube may be carried to its target (picked again after
+            it was dropped during TL) within one pass over the tower.
+        max_repairs: how often the tower may be rebuilt after a placement failed or a check found
+            a level broken; each repair re-checks the levels from the bottom (intact ones cost a
+            look) and re-places the broken ones.  0 builds once.
+        refine_target: insert ``SHP y`` between TL and R, with the check that y is still where the
+            tower needs it (else x is put back and the tower repaired); the module docstring says why.
+        check_placement: after R, look at the placed cube and check ``On(x, y)``; a failed check repairs.
         survey: first search every cube of the program with the top camera, before the arm moves
             and can hide any of them: a missing cube stops the program before anything moves, and
             every later SH has a prior to fall back on when the arm is in the camera's way.
@@ -294,9 +414,10 @@ def compile(therbligs: Sequence[Therblig], *, max_grasp_attempts: int = 3, max_r
             check failed, before the retry searches for it; 0 leaves the waits out.
         known_objects: if given, refuse programs that name other objects.
     """
-    for label, value in (("max_grasp_attempts", max_grasp_attempts), ("max_replace_attempts", max_replace_attempts)):
-        if int(value) != value or value < 1:
-            raise ProgramError(f"{label} must be a whole number of at least 1, got {value!r}")
+    for label, value, least in (("max_grasp_attempts", max_grasp_attempts, 1),
+                                ("max_replace_attempts", max_replace_attempts, 1), ("max_repairs", max_repairs, 0)):
+        if isinstance(value, bool) or int(value) != value or value < least:
+            raise ProgramError(f"{label} must be a whole number of at least {least}, got {value!r}")
     if not settle_time >= 0:
         raise ProgramError(f"settle_time must be a non-negative number of seconds, got {settle_time!r}")
     settle_ms = int(round(settle_time * 1000))
@@ -307,9 +428,21 @@ def compile(therbligs: Sequence[Therblig], *, max_grasp_attempts: int = 3, max_r
         cubes = list(dict.fromkeys(c for move in moves for c in move))
         units.append(make_node("Sequence", "look at the table", children=[
             make_node("Search", f"SH {c} (survey)", colour=c, estimate=_key(c)) for c in cubes]))
-    units += [_place(n, x, y, max_grasp_attempts=max_grasp_attempts, max_replace_attempts=max_replace_attempts,
-                    refine_target=refine_target, check_placement=check_placement, settle_ms=settle_ms)
-             for n, (x, y) in enumerate(moves, start=1)]
+    per_move, tops = _towers(moves)
+    levels = []
+    for n, ((x, y), (level, base, terms)) in enumerate(zip(moves, per_move), start=1):
+        put = _place(n, x, y, level, base, max_grasp_attempts=max_grasp_attempts,
+                     max_replace_attempts=max_replace_attempts, refine_target=refine_target,
+                     check_placement=check_placement, settle_ms=settle_ms)
+        levels.append(make_node("Fallback", f"{n} {x} on {y}", children=[
+            _already(f"{n} {x} on {y} already?", terms, base), put]))
+    finals = [_already(f"{c} at level {level} on {base}, the top?", [(c, level)], base) for c, level, base in tops]
+    final = finals[0] if len(finals) == 1 else make_node("Sequence", "every tower intact?", children=finals)
+    if len(finals) == 1:
+        final.name = "tower intact?"
+    build = make_node("Sequence", "build", children=[*levels, final])
+    units.append(make_node("RetryUntilSuccessful", f"build (up to {max_repairs} repairs)", children=[build],
+                           num_attempts=max_repairs + 1))
     title = "stack " + ", ".join(f"{x} on {y}" for x, y in moves)
     return make_node("Sequence", title, children=units)
 
@@ -347,7 +480,8 @@ def failure_reason(node: py_trees.behaviour.Behaviour) -> str:
     """Why ``node`` failed: the failing leaf's name and feedback (``""`` if it did not fail).
 
     Follows decorators to their child, sequences to the child they stopped at, and fallbacks
-    (all of whose children failed) to their last child that is not a "let it settle" wait.
+    (all of whose children failed) to their last child that is not a last-resort ``ForceFailure``
+    (a "let it settle" wait, a "put it back"); such a last resort noted why it had to run.
     The fallback with memory invalidates a failed child when it moves on, so that child may
     show INVALID here; its feedback still says why it failed.
     """
@@ -357,6 +491,9 @@ def failure_reason(node: py_trees.behaviour.Behaviour) -> str:
         if isinstance(node, py_trees.decorators.Decorator):
             inner = node.decorated
         elif isinstance(node, py_trees.composites.Selector):
+            last = node.children[-1]
+            if isinstance(last, ForceFailure) and last.cause:
+                return last.cause  # what failed before the fallback's last resort ran
             real = [c for c in node.children if not isinstance(c, ForceFailure)]
             inner = real[-1] if real else node.current_child
         else:

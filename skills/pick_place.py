@@ -1,4 +1,9 @@
-"""The basic pick-and-place skills of seed 004 §4.1: SH, SHP, TE, G, TL and R.
+"""The basic pick-and-place skills of seed 004 §4.1: SH, SHP, TE, G, TL and R, and two helpers.
+
+The helpers serve the tower checks and repairs of the compiled trees: :class:`SearchClear` is an
+SH that never answers from memory (if the arm hides the cube it moves the arm out of the camera's
+view and looks again), and :class:`PutDown` sets the held cube back on the table, where it was
+picked, when the cube it was to go on has been knocked away.
 
 Each skill is a :class:`skills.base.Skill` whose body is a generator: it starts a motion or a
 gripper action, yields while the robot works, and returns a :class:`SkillResult`.  That keeps
@@ -23,7 +28,7 @@ from .base import Skill, SkillResult
 from .errors import MotionError, PerceptionError, UnreachableError
 from .motion import plan_cartesian_line, plan_joint_motion
 from .perception import CUBE_SIZE, CubeEstimate, locate_cube
-from .robot import Arm, Pose
+from .robot import Arm, Pose, RGBDImage
 
 APPROACH_HEIGHT = 0.10  # m above a top face, for pre-grasp and pre-place poses
 GRASP_DEPTH = 0.025  # m below the top face: the pads close around the middle of a 5 cm cube
@@ -31,6 +36,11 @@ PLACE_GAP = 0.003  # m left between the held cube and the target when the finger
 APPROACH_SPEED = 0.15  # m/s, peak TCP speed of the straight-line approach and retreat
 GRIPPER_TIMEOUT = 2.0  # s the fingers may take to open or close
 HELD_WIDTH_TOLERANCE = 0.012  # m; a held cube keeps the pads about one cube apart
+PARK_TOLERANCE = 1e-3  # rad: an arm this close to its park configuration is already parked
+# A cube whose blob has fewer pixels than this share of its top face is too hidden to check: with at
+# least half the face in view, the centre of what shows is within a quarter cube of the true one,
+# well inside the half cube by which a tower check (AtLevel) allows a cube to stand off its base.
+FULL_VIEW_FRACTION = 0.5
 
 
 def top_down_orientation(yaw: float) -> np.ndarray:
@@ -264,4 +274,102 @@ class Release(GeneratorSkill):
         if not (yield from self.wait_gripper()):
             return SkillResult.failure("gripper did not open")
         yield from self.move_line(self.oriented_above(self.onto, CUBE_SIZE + APPROACH_HEIGHT))
+        return SkillResult.success()
+
+
+def _top_face_pixels(image: RGBDImage, estimate: CubeEstimate) -> float:
+    """How many pixels the cube's top face would cover in ``image`` if nothing hid it."""
+    top = np.append(estimate.position + np.array([0.0, 0.0, CUBE_SIZE / 2.0]), 1.0)
+    z = float((np.linalg.inv(image.world_from_camera) @ top)[2])
+    if z <= 0.0:
+        return float("inf")
+    k = image.intrinsics
+    return (CUBE_SIZE * k.fx / z) * (CUBE_SIZE * k.fy / z)
+
+
+class SearchClear(GeneratorSkill):
+    """SH for a check: a fresh sighting of the cube, or a failure; never an earlier estimate.
+
+    It looks first with the fixed camera, then with the wrist camera (which sees the top of a
+    tower when the hand stands over it, exactly where it hides the tower from the fixed camera);
+    a cube that is not visible, or so little of it that something may hide part of it (fewer
+    pixels than ``FULL_VIEW_FRACTION`` of its top face), does not count.  If neither sees it, the
+    arm moves to ``park`` (a joint configuration clear of the fixed camera's view, e.g. the one it
+    started in) and the fixed camera looks once more.  Unlike :class:`Search` it never falls back
+    on an earlier estimate: a check must not pass on what the robot believed before.
+    """
+
+    name = "SH"
+
+    def __init__(self, arm: Arm, colour: str, park: np.ndarray | None = None,
+                 cameras: tuple[str, ...] = ("top", "wrist")):
+        super().__init__(arm)
+        self.colour, self.cameras = colour, tuple(cameras)
+        self.park = None if park is None else np.asarray(park, dtype=float)
+        self.parked = False  # whether this search had to move the arm out of the way
+
+    def _look(self, camera: str) -> tuple[CubeEstimate | None, str]:
+        image = self.arm.cameras[camera].capture()
+        try:
+            estimate = locate_cube(image, self.colour, source=camera)
+        except PerceptionError as exc:
+            return None, str(exc)
+        expected = _top_face_pixels(image, estimate)
+        if estimate.pixels < FULL_VIEW_FRACTION * expected:
+            return None, (f"{self.colour} cube partly hidden from the {camera} camera "
+                          f"({estimate.pixels} of about {expected:.0f} pixels)")
+        return estimate, ""
+
+    def run(self):
+        missing = [c for c in self.cameras if c not in self.arm.cameras]
+        if missing or not self.cameras:
+            return SkillResult.failure(f"no camera named {missing[0]!r}" if missing else "no camera to look with")
+        why = []
+        for camera in self.cameras:
+            estimate, reason = self._look(camera)
+            yield
+            if estimate is not None:
+                return SkillResult.success(estimate, reason="; ".join(why))
+            why.append(reason)
+        q = self.arm.joint_positions()
+        if self.park is None or np.max(np.abs(q - self.park)) <= PARK_TOLERANCE:
+            return SkillResult.failure("; ".join(why))
+        self.parked = True
+        self.arm.execute(plan_joint_motion(q, self.park, self.arm.limits))
+        yield from self.wait_motion()
+        estimate, reason = self._look(self.cameras[0])
+        yield
+        if estimate is None:
+            return SkillResult.failure(f"{reason} (after moving the arm out of the way)")
+        return SkillResult.success(estimate, reason="; ".join(why) + "; looked again with the arm out of the way")
+
+
+class PutDown(Release):
+    """Set the held cube down on the table at ``at`` (where a cube stood, e.g. where it was picked).
+
+    Used when the cube the held one should go on has been knocked away: rather than release it
+    onto a displaced target, the hand moves over ``at`` at carrying height, lowers the cube until
+    it rests ``PLACE_GAP`` above the table, opens and retreats straight up.
+    """
+
+    name = "PutDown"
+
+    def __init__(self, arm: Arm, colour: str, at: CubeEstimate, height: float = APPROACH_HEIGHT):
+        super().__init__(arm, colour, at)
+        self.height = height
+
+    def run(self):
+        if not self.arm.gripper.finger_contact():
+            return SkillResult.failure(f"dropped: {self.colour} is not in the hand")
+        # Over the spot, no lower than the hand is now (it may stand over a tower), then straight down
+        # until the held cube's bottom is PLACE_GAP above the table (``at`` is a cube standing on it).
+        over = self.oriented_above(self.onto, self.height)
+        z_now = self.arm.forward_kinematics(self.arm.joint_positions()).position[2]
+        yield from self.move_joint(Pose(np.array([*over.position[:2], max(over.position[2], z_now)]),
+                                        over.orientation))
+        yield from self.move_line(self.oriented_above(self.onto, PLACE_GAP - GRASP_DEPTH), speed=APPROACH_SPEED / 2.0)
+        self.arm.gripper.open()
+        if not (yield from self.wait_gripper()):
+            return SkillResult.failure("gripper did not open")
+        yield from self.move_line(self.oriented_above(self.onto, APPROACH_HEIGHT))
         return SkillResult.success()

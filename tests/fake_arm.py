@@ -3,7 +3,10 @@
 ``FakeWorld`` knows where each cube truly is and what the hand holds; its fake skills take a
 fixed number of steps (RUNNING meanwhile) and then change the world as the real skill would.
 A test scripts failures per skill and colour: ``world.fail("Grasp", "red", "not held: slipped")``
-makes the next G of red fail with that reason (and leave the cube where it was).
+makes the next G of red fail with that reason (and leave the cube where it was), and disturbances:
+``world.knock_when("TransportLoaded", "red", "green", (0.35, -0.2))`` moves green onto the table
+there when a TL of red finishes.  Like the real wrist camera, SHP fails when the cube is more than
+two cube sizes from where it is looked for.
 """
 
 from __future__ import annotations
@@ -72,7 +75,19 @@ class FakeWorld:
         self.cancelled: list[tuple[str, str]] = []
         self._failures: dict[tuple[str, str], deque] = defaultdict(deque)
         self.slides_off: dict[str, int] = defaultdict(int)  # releases after which the cube slides off
+        self._knocks: list[tuple[str, str, str, np.ndarray]] = []
+        self.knocked: list[tuple[str, str]] = []  # (cube, during which skill) as the knocks happened
 
+    def knock_when(self, skill: str, colour: str, victim: str, xy: tuple[float, float]) -> None:
+        """When ``skill`` of ``colour`` next finishes, ``victim`` is knocked onto the table at ``xy``."""
+        self._knocks.append((skill, colour, victim, np.array([xy[0], xy[1], TABLE_Z])))
+
+    def after(self, skill: str, colour: str) -> None:
+        for knock in list(self._knocks):
+            if knock[:2] == (skill, colour):
+                self._knocks.remove(knock)
+                self.cubes[knock[2]] = knock[3].copy()
+                self.knocked.append((knock[2], skill))
 
     def fail(self, skill: str, colour: str, reason: str, times: int = 1) -> None:
         for _ in range(times):
@@ -131,6 +146,7 @@ class FakeSkill(Skill):
         if self.polls < self.world.steps:
             return SkillResult.running("moving")
         self.result = self.on_failure(self.failure) if self.failure else self.finish()
+        self.world.after(self.skill, self.colour)
         return self.result
 
     def cancel(self) -> None:
@@ -164,7 +180,21 @@ class FakeSearchPrecisely(FakeSkill):
         self.given = estimate
 
     def finish(self):
-        return SkillResult.success(self.world.estimate(self.colour, "wrist"))
+        seen = self.world.estimate(self.colour, "wrist")
+        if np.linalg.norm(seen.position[:2] - self.given.position[:2]) > 2 * CUBE_SIZE:
+            return SkillResult.failure(f"{self.colour} cube not visible to the wrist camera (0 pixels)")
+        return SkillResult.success(seen)
+
+
+class FakeSearchClear(FakeSkill):
+    skill = "SearchClear"
+
+    def __init__(self, arm, colour, park=None):
+        super().__init__(arm, colour)
+        self.park = park
+
+    def finish(self):
+        return SkillResult.success(self.world.estimate(self.colour, "top"))
 
 
 class FakeTransportEmpty(FakeSkill):
@@ -226,8 +256,22 @@ class FakeRelease(FakeSkill):
         return SkillResult.success()
 
 
+class FakePutDown(FakeSkill):
+    skill = "PutDown"
+
+    def __init__(self, arm, colour, at):
+        super().__init__(arm, colour)
+        self.at = at
+
+    def finish(self):
+        self.world.cubes[self.colour] = np.array([self.at.position[0], self.at.position[1], TABLE_Z])
+        self.world.held = None
+        self.arm.gripper.contact = False
+        return SkillResult.success()
+
+
 FAKE_SKILLS = {cls.skill: cls for cls in (FakeSearch, FakeSearchPrecisely, FakeTransportEmpty, FakeGrasp,
-                                         FakeTransportLoaded, FakeRelease)}
+                                         FakeTransportLoaded, FakeRelease, FakeSearchClear, FakePutDown)}
 
 
 def run(root, world: FakeWorld, max_ticks: int = 2000):

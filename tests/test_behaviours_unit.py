@@ -194,8 +194,12 @@ def test_compiled_program_stacks_the_cubes():
     assert status == Status.SUCCESS
     assert world.stack_order() == ["blue", "red", "green"]
     assert world.log[:3] == [("Search", "red"), ("Search", "blue"), ("Search", "green")]  # the survey
-    assert [s for s, c in world.log][3:9] == ["Search", "TransportEmpty", "SearchPrecisely", "Grasp", "Search",
-                                              "TransportLoaded"]
+    # level 1 is not there yet (neither green at level 2 nor red at level 1 is seen): pick and carry red
+    assert world.log[3:5] == [("SearchClear", "green"), ("SearchClear", "red")]
+    assert [s for s, c in world.log][5:11] == ["Search", "TransportEmpty", "SearchPrecisely", "Grasp", "Search",
+                                               "TransportLoaded"]
+    assert world.starts("PutDown") == 0
+    assert world.log[-1] == ("SearchClear", "green")  # the final look at the tower's top
 
 
 def test_a_grasp_that_does_not_hold_is_searched_again_and_retried():
@@ -205,7 +209,7 @@ def test_a_grasp_that_does_not_hold_is_searched_again_and_retried():
     assert status == Status.SUCCESS and world.stack_order() == ["blue", "red"]
     assert world.starts("Grasp", "red") == 3
     # every retry searched again from the top camera and refined again before grasping
-    picks = [s for s, c in world.log if c == "red"][1:13]  # after the survey
+    picks = [s for s, c in world.log if c == "red" and s != "SearchClear"][1:13]  # after the survey
     assert picks == ["Search", "TransportEmpty", "SearchPrecisely", "Grasp"] * 3
 
 
@@ -215,12 +219,14 @@ def test_grasp_retries_are_bounded_and_the_failure_says_why():
     bt, status, _ = run(compile(order_to_therbligs(["blue", "red"]), max_grasp_attempts=3,
                                 max_replace_attempts=2), world)
     assert status == Status.FAILURE
-    assert world.starts("Grasp", "red") == 3 * 2
+    assert world.starts("Grasp", "red") == 3 * 2 * 3  # grasps x carries x (1 build + 2 repairs)
     assert world.starts("TransportLoaded") == 0
     reason = failure_reason(bt.root)
     assert reason.startswith("G red: missed")
-    unit = bt.root.children[1]
-    assert "gave up after 2 attempts" in unit.feedback_message and "missed" in unit.feedback_message
+    carry = {n.name: n for n in bt.root.iterate()}["1 carry red to blue (2 attempts)"]
+    assert "gave up after 2 attempts" in carry.feedback_message and "missed" in carry.feedback_message
+    build = bt.root.children[1]
+    assert "gave up after 3 attempts" in build.feedback_message and "G red: missed" in build.feedback_message
 
 
 def test_a_cube_dropped_during_transport_is_found_again_and_replaced():
@@ -271,15 +277,139 @@ def test_a_cube_that_slides_off_after_release_is_replaced():
 def test_replacing_is_bounded():
     world = FakeWorld()
     world.fail("TransportLoaded", "red", "dropped: red is not in the hand", times=100)
-    bt, status, _ = run(compile(order_to_therbligs(["blue", "red"]), max_replace_attempts=2), world)
+    bt, status, _ = run(compile(order_to_therbligs(["blue", "red"]), max_replace_attempts=2, max_repairs=1), world)
     assert status == Status.FAILURE
-    assert world.starts("TransportLoaded", "red") == 2
+    assert world.starts("TransportLoaded", "red") == 2 * 2
     assert failure_reason(bt.root).startswith("TL red->blue: dropped")
 
 
-def test_without_the_placement_check_a_slid_off_cube_goes_unnoticed():
+def test_without_the_placement_check_the_final_look_at_the_tower_still_notices_a_slid_off_cube():
     world = FakeWorld()
     world.slides_off["red"] = 1
-    _, status, _ = run(compile(order_to_therbligs(["blue", "red"]), check_placement=False), world)
+    bt, status, _ = run(compile(order_to_therbligs(["blue", "red"]), check_placement=False), world)
+    assert status == Status.SUCCESS and world.stack_order() == ["blue", "red"]
+    assert world.starts("Release", "red") == 2
+    build = bt.root.children[1]
+    assert build.failures == 1
+
+
+def test_without_any_check_a_slid_off_cube_goes_unnoticed():
+    world = FakeWorld()
+    world.slides_off["red"] = 1
+    _, status, _ = run(compile(order_to_therbligs(["blue", "red"]), check_placement=False, max_repairs=0), world)
+    assert status == Status.FAILURE  # the tower check says what the placement check did not look at
+    world = FakeWorld()
+    world.slides_off["red"] = 1
+    root = compile(order_to_therbligs(["blue", "red"]), check_placement=False)
+    tower_check = root.children[1].children[0].children[-1]
+    root.children[1].children[0].remove_child(tower_check)
+    _, status, _ = run(root, world)
     assert status == Status.SUCCESS  # the tree believes it is done ...
     assert world.stack_order() != ["blue", "red"]  # ... but the world says otherwise
+
+
+# -- the tower: checks, put back, repair ------------------------------------------------------
+def test_a_target_knocked_away_during_transport_sends_the_held_cube_back_and_the_tower_is_rebuilt():
+    world = FakeWorld()
+    world.knock_when("TransportLoaded", "red", "green", (0.35, -0.25))  # far: the wrist camera misses it
+    bt, status, _ = run(compile(order_to_therbligs(["blue", "green", "red"])), world)
+    assert world.knocked == [("green", "TransportLoaded")]
+    assert status == Status.SUCCESS and world.stack_order() == ["blue", "green", "red"]
+    assert world.starts("PutDown", "red") == 1
+    assert world.starts("Release", "green") == 2 and world.starts("Release", "red") == 1
+    put_down = world.log.index(("PutDown", "red"))
+    assert ("Release", "red") not in world.log[:put_down]  # red never went onto the displaced green
+    build = bt.root.children[1]
+    assert build.failures == 1 and "SHP green" in build.last_failure
+
+
+def test_a_target_knocked_off_but_still_in_view_is_seen_below_its_level():
+    world = FakeWorld()
+    world.knock_when("TransportLoaded", "red", "green", (0.20, 0.27))  # 7 cm from blue: the wrist camera sees it
+    bt, status, _ = run(compile(order_to_therbligs(["blue", "green", "red"])), world)
+    assert status == Status.SUCCESS and world.stack_order() == ["blue", "green", "red"]
+    assert world.starts("PutDown", "red") == 1
+    assert "green at level 1 on blue?: green is not at level 1" in bt.root.children[1].last_failure
+
+
+def test_intact_levels_pass_by_a_look_alone_during_a_repair():
+    world = FakeWorld()
+    world.slides_off["green"] = 1  # the top cube slides off once: level 1 stays
+    _, status, _ = run(compile(order_to_therbligs(["blue", "red", "green"])), world)
+    assert status == Status.SUCCESS and world.stack_order() == ["blue", "red", "green"]
+    assert world.starts("Grasp", "red") == 1 and world.starts("Release", "red") == 1  # not moved again
+    assert world.starts("Release", "green") == 2
+
+
+def test_a_placed_tower_is_not_touched_again():
+    world = FakeWorld()
+    world.cubes["red"] = world.cubes["blue"] + np.array([0.0, 0.0, CUBE_SIZE])  # someone already did level 1
+    _, status, _ = run(compile(order_to_therbligs(["blue", "red", "green"])), world)
+    assert status == Status.SUCCESS and world.stack_order() == ["blue", "red", "green"]
+    assert world.starts("Grasp", "red") == 0 and world.starts("Release", "green") == 1
+
+
+def test_repairs_are_bounded_and_say_why():
+    world = FakeWorld()
+    world.slides_off["red"] = 100
+    bt, status, _ = run(compile(order_to_therbligs(["blue", "red"]), max_repairs=2), world)
+    assert status == Status.FAILURE
+    assert world.starts("Release", "red") == 3
+    assert "gave up after 3 attempts" in bt.root.children[1].feedback_message
+    assert failure_reason(bt.root).startswith("SHP red (check): red cube not visible")  # it slid far off
+
+
+# -- AtLevel, SearchClear, PutDown ------------------------------------------------------------
+@pytest.mark.parametrize("offset, source, expected, says", [
+    ((0.0, 0.0, 2 * CUBE_SIZE), "top", Status.SUCCESS, "at level 2"),
+    ((0.02, 0.0, 2 * CUBE_SIZE + 0.008), "wrist", Status.SUCCESS, "offset 2.0 cm"),  # over the base's face
+    ((0.0, 0.0, CUBE_SIZE), "top", Status.FAILURE, "5.0 cm above blue, expected 10.0"),
+    ((0.03, 0.0, 2 * CUBE_SIZE), "top", Status.FAILURE, "3.0 cm beside it"),
+    ((0.0, 0.0, 2 * CUBE_SIZE), "memory", Status.FAILURE, "from memory"),
+])
+def test_at_level_needs_a_sighting_at_the_right_height_over_the_base(offset, source, expected, says):
+    b = CubeEstimate("blue", np.array([0.2, 0.2, TABLE_Z]))
+    put("/cubes/blue", b)
+    put("/cubes/red", CubeEstimate("red", b.position + np.array(offset), source=source))
+    at = make_node("AtLevel", "red at level 2 on blue?", cube="{cubes/red}", base="{cubes/blue}", level="2")
+    at.tick_once()
+    assert at.status == expected and says in at.feedback_message
+
+
+def test_at_level_without_an_estimate_fails_and_says_so():
+    at = make_node("AtLevel", "red at level 1?", cube="{cubes/red}", base="{cubes/blue}", level="1")
+    at.tick_once()
+    assert at.status == Status.FAILURE and "no estimate" in at.feedback_message
+
+
+class _ArmWithJoints:
+    def __init__(self, q):
+        self.q = np.array(q, dtype=float)
+
+    def joint_positions(self):
+        return self.q.copy()
+
+
+def test_search_clear_parks_where_the_arm_was_set_up_and_writes_a_fresh_estimate():
+    world = FakeWorld(steps=1)
+    sh = make_node("SearchClear", "SH red (look)", colour="red", estimate="{cubes/red}")
+    arm = _ArmWithJoints([0.1, -1.0, 1.0, 0.0, 0.5, 0.0])
+    sh.setup(arm=arm, skill_factory=world.factory())
+    arm.q[:] = 0.0  # the arm moves on; the park pose stays the one it was set up in
+    np.testing.assert_allclose(sh.park, [0.1, -1.0, 1.0, 0.0, 0.5, 0.0])
+    sh.setup(park=[0.0] * 6)
+    np.testing.assert_allclose(sh.park, 0.0)
+    sh.arm = world.arm
+    assert tick_until_done(sh)[-1] == Status.SUCCESS
+    assert sh.skill.park is sh.park and blackboard_value("/cubes/red").source == "top"
+
+
+def test_put_down_empties_the_hand_and_sets_the_cube_on_the_table():
+    world = FakeWorld(steps=1)
+    world.held, world.arm.gripper.contact = "red", True
+    put(HELD_KEY, "red")
+    put("/cubes/red", CubeEstimate("red", np.array([0.3, 0.1, TABLE_Z]), source="wrist"))
+    down = bound(make_node("PutDown", "put red back", colour="red", at="{cubes/red}"), world)
+    assert tick_until_done(down)[-1] == Status.SUCCESS
+    assert blackboard_value(HELD_KEY) is None and world.held is None
+    np.testing.assert_allclose(world.cubes["red"], [0.3, 0.1, TABLE_Z])

@@ -4,8 +4,8 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
-from behaviours.pick_place import Grasp, Search, SearchPrecisely
-from planners.compile import RetryUntilSuccessful, bind, compile, make_node
+from behaviours.pick_place import Grasp, PutDown, Search, SearchClear, SearchPrecisely
+from planners.compile import ForceFailure, RetryUntilSuccessful, bind, compile, make_node, placements
 from planners.draw import ascii_tree, draw_tree
 from planners.therbligs import ProgramError, order_to_therbligs, parse_therbligs
 from tests.fake_arm import FakeWorld, run
@@ -24,20 +24,66 @@ def leaves(root):
 
 def test_searches_are_inserted_around_every_pick_and_place():
     root = compile(parse_therbligs("TE green, G green, TL green->blue, R green on blue"))
-    assert leaves(root) == ["SH green (survey)", "SH blue (survey)", "holding green", "SH green", "TE green",
-                            "SHP green", "G green", "let green settle", "SH blue", "TL green->blue",
-                            "let green settle", "SHP blue", "R green on blue", "SHP green (check)", "green on blue?",
-                            "let green settle"]
+    assert leaves(root) == ["SH green (survey)", "SH blue (survey)",
+                            "SH green (look)", "green at level 1 on blue?",  # already done? (a fresh look)
+                            "holding green", "SH green", "TE green", "SHP green", "G green", "let green settle",
+                            "SH blue", "TL green->blue", "let green settle",
+                            "SHP blue", "put green back",  # the last look at the target, else put back
+                            "R green on blue", "SHP green (check)", "green on blue?", "let green settle",
+                            "SH green (look)", "green at level 1 on blue?"]  # the tower, at the end
     root = compile(parse_therbligs("TE green, G green, TL green->blue, R green on blue"), settle_time=0)
     assert [n for n in leaves(root) if "settle" in n] == []
 
 
-def test_one_placement_unit_per_release_in_program_order():
+def test_each_level_is_checked_first_and_placed_only_if_it_is_not_there():
     root = compile(order_to_therbligs(["blue", "red", "green"]))
     assert isinstance(root, py_trees.composites.Sequence) and root.memory
-    assert [c.name for c in root.children] == ["look at the table", "1 red on blue (2 attempts)",
-                                               "2 green on red (2 attempts)"]
-    assert leaves(root.children[0]) == ["SH red (survey)", "SH blue (survey)", "SH green (survey)"]
+    survey, build = root.children
+    assert survey.name == "look at the table"
+    assert leaves(survey) == ["SH red (survey)", "SH blue (survey)", "SH green (survey)"]
+    assert isinstance(build, RetryUntilSuccessful) and build.num_attempts == 3  # two repairs
+    levels = build.children[0].children
+    assert [c.name for c in levels] == ["1 red on blue", "2 green on red", "tower intact?"]
+    for level in levels[:2]:
+        assert isinstance(level, py_trees.composites.Selector) and level.memory
+        assert [c.name for c in level.children] == [f"{level.name} already?", level.name.replace(" ", " put ", 1)]
+    # level 1 is there if red is seen on blue, or green (placed later) is seen on top of it
+    assert leaves(levels[0].children[0]) == ["SH green (look)", "green at level 2 on blue?",
+                                             "SH red (look)", "red at level 1 on blue?"]
+    assert leaves(levels[1].children[0]) == ["SH green (look)", "green at level 2 on blue?"]
+    assert leaves(levels[2]) == ["SH green (look)", "green at level 2 on blue?"]
+    by_name = {n.name: n for n in root.iterate()}
+    assert isinstance(by_name["SH green (look)"], SearchClear)
+    assert by_name["green at level 2 on blue?"].port_spec == {"cube": "{cubes/green}", "base": "{cubes/blue}",
+                                                              "level": "2"}
+
+
+def test_before_release_the_target_must_still_be_at_its_level_or_the_cube_goes_back():
+    root = compile(order_to_therbligs(["blue", "red", "green"]))
+    by_name = {n.name: n for n in root.iterate()}
+    guard = by_name["red still at level 1? or put green back"]
+    look, back = guard.children
+    assert [c.name for c in look.children] == ["SHP red", "red at level 1 on blue?"]
+    assert isinstance(back, ForceFailure) and isinstance(back.decorated, PutDown)
+    assert back.decorated.port_spec == {"colour": "green", "at": "{cubes/green}"}  # where green was picked
+    # on the base, the last look is SHP alone (the base is level 0 wherever it stands)
+    assert [c.name for c in by_name["SHP blue or put red back"].children] == ["SHP blue", "then fail (red put back)"]
+
+
+def test_put_back_is_not_a_placement():
+    root = compile(order_to_therbligs(["blue", "red", "green"]))
+    assert any(isinstance(n, PutDown) for n in root.iterate())
+    assert placements(root) == [("red", "blue"), ("green", "red")]
+
+
+def test_levels_follow_the_towers_a_program_builds():
+    root = compile(parse_therbligs("TE red, G red, TL red->blue, R red on blue, "
+                                   "TE green, G green, TL green->yellow, R green on yellow"))
+    build = root.children[1].children[0]
+    assert [c.name for c in build.children] == ["1 red on blue", "2 green on yellow", "every tower intact?"]
+    assert leaves(build.children[0].children[0]) == ["SH red (look)", "red at level 1 on blue?"]
+    assert leaves(build.children[2]) == ["SH red (look)", "red at level 1 on blue?",
+                                         "SH green (look)", "green at level 1 on yellow?"]
 
 
 def test_sh_and_shp_in_the_input_are_not_doubled():
@@ -57,14 +103,16 @@ def test_ports_wire_estimates_through_the_blackboard():
 
 
 def test_retry_bounds_are_the_compiler_parameters():
-    root = compile(order_to_therbligs(["blue", "red"]), max_grasp_attempts=4, max_replace_attempts=5)
+    root = compile(order_to_therbligs(["blue", "red"]), max_grasp_attempts=4, max_replace_attempts=5, max_repairs=1)
     retries = {n.name: n.num_attempts for n in root.iterate() if isinstance(n, RetryUntilSuccessful)}
-    assert retries == {"1 red on blue (5 attempts)": 5, "1 pick red (4 attempts)": 4}
+    assert retries == {"build (up to 1 repairs)": 2, "1 carry red to blue (5 attempts)": 5,
+                       "1 pick red (4 attempts)": 4}
 
 
-@pytest.mark.parametrize("kwargs", [{"max_grasp_attempts": 0}, {"max_replace_attempts": 1.5}])
+@pytest.mark.parametrize("kwargs", [{"max_grasp_attempts": 0}, {"max_replace_attempts": 1.5}, {"max_repairs": -1},
+                                    {"max_repairs": True}])
 def test_bad_bounds_are_refused(kwargs):
-    with pytest.raises(ProgramError, match="at least 1"):
+    with pytest.raises(ProgramError, match="at least"):
         compile(order_to_therbligs(["blue", "red"]), **kwargs)
 
 
@@ -75,12 +123,13 @@ def test_the_target_is_looked_at_closely_before_release_unless_told_not_to():
     shp = {n.name: n for n in root.iterate()}["SHP blue"]
     assert isinstance(shp, SearchPrecisely) and shp.port_spec == {"colour": "blue", "estimate": "{cubes/blue}",
                                                                   "refined": "{cubes/blue}"}
-    assert "SHP blue" not in leaves(compile(order_to_therbligs(["blue", "red"]), refine_target=False))
+    names = leaves(compile(order_to_therbligs(["blue", "red"]), refine_target=False))
+    assert "SHP blue" not in names and "put red back" not in names
 
 
 def test_the_survey_can_be_left_out():
     root = compile(order_to_therbligs(["blue", "red"]), survey=False)
-    assert leaves(root)[0] == "holding red" and not any("survey" in n for n in leaves(root))
+    assert leaves(root)[0] == "SH red (look)" and not any("survey" in n for n in leaves(root))
 
 
 def test_a_cube_missing_from_the_table_stops_the_program_before_anything_moves():
@@ -94,7 +143,8 @@ def test_a_cube_missing_from_the_table_stops_the_program_before_anything_moves()
 
 def test_without_the_check_the_place_ends_with_release():
     root = compile(order_to_therbligs(["blue", "red"]), check_placement=False)
-    assert leaves(root)[-1] == "R red on blue"
+    put = {n.name: n for n in root.iterate()}["1 put red on blue"]
+    assert leaves(put)[-1] == "R red on blue"
 
 
 def test_a_program_that_breaks_the_grammar_is_refused_before_a_tree_is_built():

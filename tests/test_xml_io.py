@@ -33,7 +33,7 @@ def test_export_is_behaviortree_cpp_v4(program):
     root = bt[0]
     assert root.tag == "Sequence" and root.get("name") == program.name
     retries = bt.findall(".//RetryUntilSuccessful")
-    assert sorted(r.get("num_attempts") for r in retries) == ["2", "2", "4", "4"]
+    assert sorted(r.get("num_attempts") for r in retries) == ["2", "2", "3", "4", "4"]
     assert bt.find(".//Fallback/Holding").get("cube") == "red"
     sh = bt.find(".//Search[@name='SH red']")
     assert sh.attrib == {"name": "SH red", "colour": "red", "estimate": "{cubes/red}"}
@@ -44,7 +44,7 @@ def test_nodes_model_declares_our_actions_and_conditions_with_their_ports(progra
     actions = {a.get("ID"): a for a in model.findall("Action")}
     conditions = {c.get("ID"): c for c in model.findall("Condition")}
     assert set(actions) == {cls.__name__ for cls in SKILL_BEHAVIOURS}
-    assert set(conditions) == {"Holding", "On"}
+    assert set(conditions) == {"Holding", "On", "AtLevel"}
     shp = actions["SearchPrecisely"]
     assert {p.get("name") for p in shp.findall("input_port")} == {"colour", "estimate"}
     assert [p.get("name") for p in shp.findall("output_port")] == ["refined"]
