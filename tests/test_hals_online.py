@@ -1,5 +1,6 @@
 """Recognition confidence (eq. (9)), the online update (eq. (10)-(11)) and SARSA (eq. (12))."""
 
+import copy
 import itertools
 
 import numpy as np
@@ -94,6 +95,51 @@ def test_sarsa_update_by_hand():
     pol.choose(0.3)
     assert pol.q_[1, 4] == pytest.approx(0.23)
     assert pol.decisions_ == 3 and [h[1] for h in pol.history_] == [2, 1, 0]
+
+
+def test_sarsa_rewards_a_choice_with_the_next_record_of_the_same_gesture():
+    pol = SarsaWeight(alpha=0.3, gamma=0.9, epsilon_start=0.0, epsilon_after=0.0, random_state=0)
+    pol.q_[2] = [0.0, 0.0, 0.0, 0.5, 0.0]     # [0.8, 1]: greedy p = 0.5
+    pol.q_[1] = [0.0, 0.0, 0.0, 0.0, 0.2]     # [0.5, 0.8): greedy p = 0.6
+    assert pol.choose(0.9, "grabbing") == 0.5          # (2, 3) waits for the next grabbing
+    # A forceps in between does not reward the grabbing choice (its model was not touched).
+    assert pol.choose(0.6, "forceps") == 0.6           # (1, 4) waits for the next forceps
+    assert pol.q_[2, 3] == 0.5 and pol.q_[1, 4] == 0.2
+    # The next grabbing has CI 0.85 -> group 2, greedy action 3; reward 0.85 for (2, 3):
+    # Q = 0.5 + 0.3 * (0.85 + 0.9 * 0.5 - 0.5) = 0.5 + 0.3 * 0.8 = 0.74
+    assert pol.choose(0.85, "grabbing") == 0.5
+    assert pol.q_[2, 3] == pytest.approx(0.74)
+    assert pol.q_[1, 4] == 0.2                          # forceps still waiting
+    # The next forceps has CI 0.7 -> group 1, greedy action 4; reward 0.7 for (1, 4):
+    # Q = 0.2 + 0.3 * (0.7 + 0.9 * 0.2 - 0.2) = 0.2 + 0.3 * 0.68 = 0.404
+    assert pol.choose(0.7, "forceps") == 0.6
+    assert pol.q_[1, 4] == pytest.approx(0.404)
+
+
+def test_sarsa_literal_reading_rewards_with_the_next_record_of_any_gesture():
+    pol = SarsaWeight(alpha=0.3, gamma=0.9, epsilon_start=0.0, epsilon_after=0.0,
+                      per_gesture=False, random_state=0)
+    pol.q_[2] = [0.0, 0.0, 0.0, 0.5, 0.0]
+    pol.q_[1] = [0.0, 0.0, 0.0, 0.0, 0.2]
+    pol.choose(0.9, "grabbing")
+    # Q = 0.5 + 0.3 * (0.6 + 0.9 * 0.2 - 0.5) = 0.584, although the record is a forceps
+    pol.choose(0.6, "forceps")
+    assert pol.q_[2, 3] == pytest.approx(0.584)
+
+
+def test_the_online_recogniser_tells_the_policy_which_gesture_it_updates(trained):
+    X, y = dataset(5, 4)
+    seen = []
+
+    class Recording(FixedWeight):
+        def choose(self, ci, gesture=None):
+            seen.append(gesture)
+            return super().choose(ci, gesture)
+
+    online = OnlineRecogniser(copy.deepcopy(trained), Recording(0.5))
+    labels = [online.recognise(x).label for x in X[:4]]
+    online.confirm()
+    assert seen == labels
 
 
 def test_epsilon_is_04_for_twenty_gestures_then_02():

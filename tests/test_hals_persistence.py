@@ -36,6 +36,15 @@ def test_round_trip_gives_identical_recognitions(tmp_path, trained):
     assert list(lib2.feature_names_in_) == ["a", "b", "c"]
 
 
+def test_the_sarsa_reward_reading_is_saved(tmp_path, trained):
+    lib, seg, _ = trained
+    path = tmp_path / "surgeon.json"
+    save_library(path, lib, seg, SarsaWeight(per_gesture=False))
+    assert load_library(path)[2].per_gesture is False
+    save_library(path, lib, seg, SarsaWeight())
+    assert load_library(path)[2].per_gesture is True
+
+
 def test_interrupted_save_keeps_the_previous_file(tmp_path, trained, monkeypatch):
     lib, _, _ = trained
     path = tmp_path / "surgeon.json"

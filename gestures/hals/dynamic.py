@@ -85,7 +85,7 @@ class OnlineRecogniser:
         outcome = self._pending
         if outcome is None:
             return None
-        p = float(self.policy.choose(outcome.confidence))
+        p = float(self.policy.choose(outcome.confidence, outcome.label))
         if p > 0.0:
             label = outcome.recognition.label
             hmm = self.library.model(label)

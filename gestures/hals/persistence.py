@@ -19,7 +19,8 @@ File format ``therblig-gesture-library`` version 1 (UTF-8 JSON object)::
                                         "emissionprob": [[S x n_symbols]]}},
         "training_report":   {gesture: {...}},
         "segmenter":         null or {"params": {...}, "thresholds": [...]},
-        "policy":            null or the SARSA state {"q": [[3 x 5]], "decisions": n, ...}
+        "policy":            null or the SARSA state {"q": [[3 x 5]], "decisions": n,
+                             "per_gesture": bool (optional, default true), ...}
       }
     }
 
@@ -84,7 +85,8 @@ def library_to_dict(library: GestureLibrary, segmenter: EnergySegmenter | None =
         "policy": None if policy is None else {
             "alpha": policy.alpha, "gamma": policy.gamma, "epsilon_start": policy.epsilon_start,
             "epsilon_after": policy.epsilon_after, "switch_after": policy.switch_after,
-            "weights": list(policy.weights), "q": policy.q_.tolist(),
+            "weights": list(policy.weights), "per_gesture": bool(policy.per_gesture),
+            "q": policy.q_.tolist(),
             "decisions": policy.decisions_},
     }
     return {"format": FORMAT, "version": VERSION,
@@ -223,7 +225,8 @@ def _build(payload: dict, expected_features):
     if payload.get("policy") is not None:
         pol = payload["policy"]
         policy = SarsaWeight(pol["alpha"], pol["gamma"], pol["epsilon_start"],
-                             pol["epsilon_after"], pol["switch_after"], pol["weights"])
+                             pol["epsilon_after"], pol["switch_after"], pol["weights"],
+                             per_gesture=bool(pol.get("per_gesture", True)))
         q = np.asarray(pol["q"], dtype=float)
         if q.shape != policy.q_.shape or not np.all(np.isfinite(q)):
             raise LibraryFormatError("SARSA table has the wrong shape")

@@ -1,12 +1,20 @@
 """Choice of the update weight p by SARSA (seed 000 eq. (12)) and the simpler policies.
 
 States are the three CI groups of eq. (18), actions the weights p in {0.2, ..., 0.6} (eq. (17)).
-The reward of choosing p after a recognition is the CI of the next well-detected recognition
-(the first one the updated library produces), and
+
+When is the reward observed?  Choosing p for a record of gesture g changes only lambda_g
+(eq. (10)-(11)).  Its consequence is the CI the updated lambda_g earns the next time the
+surgeon makes g; the next record of ANOTHER gesture is scored by a model this choice did not
+touch, so rewarding with it (the literal "next recognition") credits p mostly with which
+gesture happens to come next.  We therefore read r_{h+1} of eq. (12) per gesture: the reward of
+the choice made for a record of g is the CI of the next confirmed record of g, and s_{h+1},
+a_{h+1} are that record's CI group and the p chosen for it.  With ``per_gesture=False`` the
+reward is the CI of the next confirmed record of any gesture (the literal reading).
 
     delta_h = alpha (r_{h+1} + gamma Q(s_{h+1}, a_{h+1}) - Q(s_h, a_h)),   Q(s_h, a_h) += delta_h
 
-with a_{h+1} the action actually chosen (epsilon-greedy) in s_{h+1}: on-policy SARSA.
+with a_{h+1} the action actually chosen (epsilon-greedy) in s_{h+1}: on-policy SARSA.  One
+Q-table is shared by all gestures (the paper learns three p, one per CI group).
 epsilon is 0.4 for the first 20 decisions and 0.2 afterwards (§3); ties between equal
 Q-values are broken at random so the untrained table does not always pick p = 0.2.
 """
@@ -25,7 +33,7 @@ class NoUpdate:
 
     name = "none"
 
-    def choose(self, ci: float) -> float:
+    def choose(self, ci: float, gesture=None) -> float:
         return 0.0
 
 
@@ -37,7 +45,7 @@ class FixedWeight:
     def __init__(self, p: float = 0.5):
         self.p = p
 
-    def choose(self, ci: float) -> float:
+    def choose(self, ci: float, gesture=None) -> float:
         return self.p
 
 
@@ -48,17 +56,19 @@ class SarsaWeight:
 
     def __init__(self, alpha: float = 0.3, gamma: float = 0.9, epsilon_start: float = 0.4,
                  epsilon_after: float = 0.2, switch_after: int = 20,
-                 weights=WEIGHTS, random_state: int | None = None):
+                 weights=WEIGHTS, per_gesture: bool = True,
+                 random_state: int | None = None):
         self.alpha = alpha
         self.gamma = gamma
         self.epsilon_start = epsilon_start
         self.epsilon_after = epsilon_after
         self.switch_after = switch_after
         self.weights = tuple(weights)
+        self.per_gesture = per_gesture
         self.random_state = random_state
         self.q_ = np.zeros((len(CI_GROUPS), len(self.weights)))
         self.decisions_ = 0
-        self.pending_ = None          # (state, action) waiting for its reward
+        self.pending_ = {}            # gesture (or None) -> (state, action) awaiting its reward
         self.history_ = []            # (decision number, group, p) of every choice
         self._rng = np.random.default_rng(random_state)
 
@@ -73,15 +83,16 @@ class SarsaWeight:
         best = np.flatnonzero(row == row.max())
         return int(best[0] if len(best) == 1 else self._rng.choice(best))
 
-    def choose(self, ci: float) -> float:
-        """Reward the pending choice with ``ci``, then choose p for this record."""
+    def choose(self, ci: float, gesture=None) -> float:
+        """Reward the pending choice of this record's gesture with ``ci``, then choose p."""
+        key = gesture if self.per_gesture else None
         state = ci_group(ci)
         action = self._act(state)
-        if self.pending_ is not None:
-            s, a = self.pending_
+        if key in self.pending_:
+            s, a = self.pending_[key]
             delta = self.alpha * (ci + self.gamma * self.q_[state, action] - self.q_[s, a])
             self.q_[s, a] += delta
-        self.pending_ = (state, action)
+        self.pending_[key] = (state, action)
         self.decisions_ += 1
         p = self.weights[action]
         self.history_.append((self.decisions_, state, p))
