@@ -9,7 +9,7 @@ import pytest
 from gestures.errors import EmptyLibraryError, GestureError, InvalidSampleError, UnknownGestureError
 from gestures.hals import FixedWeight, GestureLibrary, NoUpdate, OnlineRecogniser, SarsaWeight
 from gestures.hals.confidence import ci_group, confidence_index
-from gestures.hals.hmm import GestureHMM, banded_transmat
+from gestures.hals.hmm import GestureHMM, banded_transmat, neighbour_smoothing, train_hmm
 from gestures.hals.online_update import blend, record_matrices, updated_model
 from tests.hals_synthetic import RELEVANCE, dataset, record
 
@@ -76,6 +76,33 @@ def test_update_keeps_the_banded_topology_and_a_floor():
     assert np.allclose(new.emissionprob.sum(1), 1) and new.emissionprob.min() >= 1e-3 * 0.99
     assert not np.allclose(new.emissionprob, v)
     assert updated_model(hmm, np.array([0, 1]), 0.0, 1e-3).emissionprob is not hmm.emissionprob
+
+
+# -- neighbouring tags ---------------------------------------------------------------------------
+# Two features with 2 and 3 clusters: tag t = d1 + 2 d2 (0-based).  All of V on tag 2 = (0, 1).
+# With weight 0.2 each tag keeps 0.8 of itself and takes 0.2 x the mean of its neighbours:
+#   tag 2 (0,1): 0.8;  tag 0 (0,0): 0.2 x 1/2 = 0.1;  tag 4 (0,2): 0.1;
+#   tag 3 (1,1): neighbours 2, 1, 5 -> 0.2 x 1/3;  tags 1 (1,0) and 5 (1,2): 0.
+# Sum 1.0667; normalised: [0.09375, 0, 0.75, 0.0625, 0.09375, 0].
+SMOOTHED_ON_TAG_2 = [0.09375, 0.0, 0.75, 0.0625, 0.09375, 0.0]
+
+
+def test_neighbour_smoothing_by_hand():
+    v = np.zeros((1, 6))
+    v[0, 2] = 1.0
+    out = neighbour_smoothing(v, [2, 3], 0.2)
+    assert np.allclose(out, [SMOOTHED_ON_TAG_2])
+    assert neighbour_smoothing(v, [2, 3], 0.0) is v
+
+
+def test_trained_emissions_are_smoothed_towards_neighbouring_tags():
+    records = [np.full(20, 2)] * 3
+    plain = train_hmm(records, 6, counts=[2, 3], neighbour_weight=0.0)
+    smoothed = train_hmm(records, 6, counts=[2, 3], neighbour_weight=0.2)
+    visited = plain.emissionprob[:, 2] > 0.5
+    assert visited.any()
+    assert np.allclose(plain.emissionprob[visited], np.eye(6)[2], atol=1e-3)
+    assert np.allclose(smoothed.emissionprob[visited], SMOOTHED_ON_TAG_2, atol=1e-3)
 
 
 # -- eq. (12) -----------------------------------------------------------------------------------

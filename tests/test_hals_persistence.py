@@ -45,6 +45,22 @@ def test_the_sarsa_reward_reading_is_saved(tmp_path, trained):
     assert load_library(path)[2].per_gesture is True
 
 
+def test_a_file_written_before_the_newer_parameters_loads_as_trained(tmp_path, trained):
+    import hashlib
+    from gestures.hals.persistence import _canonical
+    lib, seg, pol = trained
+    path = tmp_path / "surgeon.json"
+    save_library(path, lib, seg, pol)
+    doc = json.loads(path.read_text())
+    for key in ("similarity", "neighbour_weight"):
+        del doc["payload"]["params"][key]
+    doc["sha256"] = hashlib.sha256(_canonical(doc["payload"])).hexdigest()
+    path.write_text(json.dumps(doc))
+    old, _, _ = load_library(path)
+    assert old.similarity == "gesture" and old.neighbour_weight == 0.0
+    assert lib.similarity == "library" and lib.neighbour_weight == 0.2
+
+
 def test_interrupted_save_keeps_the_previous_file(tmp_path, trained, monkeypatch):
     lib, _, _ = trained
     path = tmp_path / "surgeon.json"

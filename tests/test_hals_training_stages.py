@@ -5,10 +5,11 @@ import pytest
 from dtaidistance import dtw_ndim
 
 from gestures.errors import TrainingDataError
+from gestures.hals import GestureLibrary
 from gestures.hals.discretisation import XMeansDiscretiser
 from gestures.hals.dtw_fit import dtw_distance, fit_repetitions
 from gestures.hals.encoding import decode_tags, encode_tags, tag_alphabet_size
-from gestures.hals.feature_selection import select_features
+from gestures.hals.feature_selection import movement_peaks, select_features
 
 
 def repetition(rng, n, d=2):
@@ -85,6 +86,45 @@ def test_feature_selection_keeps_relevant_and_dissimilar_features():
     assert sel.selected == [0, 3]
     assert 4 not in sel.relevant
     assert sel.redundant == {1: 0, 2: 0}
+
+
+def test_twins_in_one_gesture_are_kept_apart_when_another_gesture_separates_them():
+    # Grabbing closes the thumb-index distance (0) and flexes the middle finger (1) together;
+    # forceps closes the thumb-index distance only.  In grabbing alone 1 duplicates 0, but the
+    # library's shared alphabet needs 1 to tell the two gestures apart.
+    t = np.linspace(0, 1, 90)
+    bump = np.sin(np.pi * t) ** 2
+    rng = np.random.default_rng(4)
+
+    def reps(columns):
+        return [np.stack(columns, axis=1) + rng.normal(0, 0.01, (90, 3)) for _ in range(6)]
+
+    grabbing = reps([2.0 * bump, 1.5 * bump, 1.0 - 1.2 * bump])
+    forceps = reps([2.0 * bump, 0.0 * bump, 1.0 - 1.2 * bump])   # 1 still, 2 moves with 0
+    relevance = np.full(3, 0.5)
+    forceps_evidence = (np.mean(forceps, axis=0), movement_peaks(forceps))
+    alone = select_features(grabbing, np.mean(grabbing, axis=0), relevance, max_per_gesture=3)
+    library = select_features(grabbing, np.mean(grabbing, axis=0), relevance,
+                              max_per_gesture=3, others=[forceps_evidence])
+    assert alone.selected == [0] and alone.redundant == {1: 0, 2: 0}
+    assert library.selected == [0, 1] and library.redundant == {2: 0}
+
+
+def test_the_library_selects_a_feature_that_separates_look_alike_gestures():
+    t = np.linspace(0, 1, 60)
+    bump = np.sin(np.pi * t) ** 2
+    rng = np.random.default_rng(5)
+    X, y = [], []
+    for _ in range(8):
+        for label, middle in (("grabbing", 1.5), ("forceps", 0.0)):
+            X.append(np.stack([2.0 * bump, middle * bump], axis=1)
+                     + rng.normal(0, 0.02, (60, 2)))
+            y.append(label)
+    per_gesture = GestureLibrary(relevance=[0.5, 0.5], similarity="gesture").fit(X, y)
+    library = GestureLibrary(relevance=[0.5, 0.5]).fit(X, y)
+    assert list(per_gesture.selected_features_) == [0]
+    assert sorted(library.selected_features_) == [0, 1]
+    assert library.score(X, y) == 1.0
 
 
 def test_xmeans_picks_the_number_of_clusters_by_calinski_harabasz():

@@ -10,6 +10,12 @@ by threshold); one is dropped when its template (the DTW-averaged repetition, sc
 is within ``similarity_threshold`` of a feature already kept, in DTW distance, either as is or
 mirrored (a distance that shrinks while an angle grows carries the same information).  At most
 ``max_per_gesture`` features are kept per gesture, which bounds the tag alphabet of eq. (7).
+
+All gestures share one alphabet (the union of their selections), so "only one is used" must
+not discard what tells two gestures apart: given the other gestures' templates and peaks
+(``others``), two features are twins only if they are also alike in every other gesture in
+which one of them moves.  The hand closing in grabbing moves the thumb-index distance and the
+middle-finger flexion together, but forceps moves only the first; the flexion is then kept.
 """
 
 from __future__ import annotations
@@ -42,24 +48,39 @@ def _shape(x: np.ndarray) -> np.ndarray:
     return (x - lo) / (hi - lo) if hi > lo else np.zeros_like(x)
 
 
+def _similar(template: np.ndarray, x: int, y: int, threshold: float) -> bool:
+    sx, sy = _shape(template[:, x]), _shape(template[:, y])
+    return min(dtw_distance_1d(sx, sy), dtw_distance_1d(sx, 1.0 - sy)) < threshold
+
+
 def select_features(seqs: list[np.ndarray], template: np.ndarray, relevance: np.ndarray,
-                    similarity_threshold: float = 0.12, max_per_gesture: int = 2) -> Selection:
-    """Choose the features of one gesture from its valid repetitions and DTW template."""
+                    similarity_threshold: float = 0.12, max_per_gesture: int = 2,
+                    others=()) -> Selection:
+    """Choose the features of one gesture from its valid repetitions and DTW template.
+
+    ``others``: (template, peaks) of the library's other gestures.  Two features are twins only
+    if they are also similar in every other gesture in which one of them moves; otherwise they
+    carry different information for the shared alphabet.
+    """
     relevance = np.asarray(relevance, dtype=float)
     peaks = movement_peaks(seqs)
     ratio = peaks / relevance
     relevant = [int(i) for i in np.argsort(-ratio) if ratio[i] >= 1.0]
     selected: list[int] = []
     redundant: dict[int, int] = {}
+
+    def twins(x: int, y: int) -> bool:
+        if not _similar(template, x, y, similarity_threshold):
+            return False
+        for other_template, other_peaks in others:
+            moving = other_peaks[[x, y]] >= relevance[[x, y]]
+            if moving.any() and not (moving.all() and _similar(other_template, x, y,
+                                                               similarity_threshold)):
+                return False
+        return True
+
     for x in relevant:
-        sx = _shape(template[:, x])
-        twin = None
-        for y in selected:
-            sy = _shape(template[:, y])
-            d = min(dtw_distance_1d(sx, sy), dtw_distance_1d(sx, 1.0 - sy))
-            if d < similarity_threshold:
-                twin = y
-                break
+        twin = next((y for y in selected if twins(x, y)), None)
         if twin is not None:
             redundant[x] = twin
             continue

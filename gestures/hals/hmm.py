@@ -9,6 +9,16 @@ Baum-Welch).  V starts from the tags seen in successive fifths of the training r
 instead of -inf.  Training uses hmmlearn's CategoricalHMM with ``n_features`` = alphabet size;
 scoring calls hmmlearn's compiled scaled forward pass directly (no per-call validation), which
 keeps a recognition well under a millisecond.
+
+Neighbouring tags: eq. (7) tags are mixed-radix numbers of ordered cluster indices, so two tags
+one digit apart are neighbouring values of one feature.  The trained V gives each tag a share
+``neighbour_weight`` of the mean of its neighbours' probability (``neighbour_smoothing``): a
+feature that crossed a cluster boundary since training (another day, a recalibrated glove)
+then costs little, while a tag far from everything the gesture emits still costs the floor.
+Without it the gesture that sweeps a feature's whole range absorbs every shifted record.
+Only the offline-trained V is smoothed: the online update (eq. (10)-(11)) blends in records of
+the current day as they are, so this tolerance fades as the library adapts to the day (on
+development users, smoothing the record estimates too kept the CI about 0.05 lower).
 """
 
 from __future__ import annotations
@@ -61,6 +71,40 @@ def floor_emissions(v: np.ndarray, floor: float) -> np.ndarray:
     return v / v.sum(axis=1, keepdims=True)
 
 
+def neighbour_smoothing(v: np.ndarray, counts, weight: float) -> np.ndarray:
+    """(1 - w) V + w x mean of V over the tags one cluster away in one feature.
+
+    Tags are mixed-radix numbers of ordered cluster indices (eq. (7)); the tags one digit
+    apart are the neighbouring values of one feature (Fig. 6).  A record whose feature drifted
+    across a cluster boundary (another day, a recalibrated glove) then still scores like its
+    gesture instead of paying the floor on every sample.
+    """
+    if weight <= 0.0:
+        return v
+    counts = np.asarray(counts, dtype=np.int64)
+    shape = tuple(int(c) for c in counts[::-1])          # digit of feature 1 varies fastest
+    cube = v.reshape((v.shape[0],) + shape)
+    total = np.zeros_like(cube)
+    n = np.zeros(shape)
+    for axis in range(1, cube.ndim):
+        for step in (-1, 1):
+            shifted = np.zeros_like(cube)
+            ones = np.zeros(shape)
+            src = [slice(None)] * cube.ndim
+            dst = [slice(None)] * cube.ndim
+            if step == 1:
+                src[axis], dst[axis] = slice(0, -1), slice(1, None)
+            else:
+                src[axis], dst[axis] = slice(1, None), slice(0, -1)
+            shifted[tuple(dst)] = cube[tuple(src)]
+            ones[tuple(dst[1:])] = 1.0
+            total += shifted
+            n += ones
+    neighbours = total / np.maximum(n, 1.0)
+    out = ((1.0 - weight) * cube + weight * neighbours).reshape(v.shape)
+    return out / np.maximum(out.sum(axis=1, keepdims=True), 1e-300)
+
+
 def _initial_emissions(seqs: list[np.ndarray], n_states: int, n_symbols: int,
                        floor: float) -> np.ndarray:
     counts = np.full((n_states, n_symbols), floor)
@@ -71,8 +115,13 @@ def _initial_emissions(seqs: list[np.ndarray], n_states: int, n_symbols: int,
 
 
 def train_hmm(seqs: list[np.ndarray], n_symbols: int, n_states: int = 5, n_iter: int = 25,
-              emission_floor: float = 1e-4, random_state: int | None = 0) -> GestureHMM:
-    """Baum-Welch on the 0-based tag sequences of one gesture."""
+              emission_floor: float = 1e-4, random_state: int | None = 0,
+              counts=None, neighbour_weight: float = 0.0) -> GestureHMM:
+    """Baum-Welch on the 0-based tag sequences of one gesture.
+
+    ``counts`` (clusters per feature) and ``neighbour_weight`` smooth the trained V towards
+    neighbouring tags (:func:`neighbour_smoothing`) before the floor.
+    """
     model = CategoricalHMM(n_components=n_states, n_features=n_symbols, n_iter=n_iter,
                            tol=1e-3, params="ste", init_params="", random_state=random_state,
                            implementation="scaling")
@@ -83,8 +132,11 @@ def train_hmm(seqs: list[np.ndarray], n_symbols: int, n_states: int = 5, n_iter:
     model.emissionprob_ = _initial_emissions(seqs, n_states, n_symbols, emission_floor)
     x = np.concatenate(seqs)[:, None]
     model.fit(x, lengths=[len(s) for s in seqs])
-    return GestureHMM(*repair(model.startprob_, model.transmat_, model.emissionprob_,
-                              emission_floor, n_states))
+    start, u, v = repair(model.startprob_, model.transmat_, model.emissionprob_,
+                         emission_floor, n_states)
+    if counts is not None and neighbour_weight > 0.0:
+        v = floor_emissions(neighbour_smoothing(v, counts, neighbour_weight), emission_floor)
+    return GestureHMM(start, u, v)
 
 
 def repair(startprob, transmat, emissionprob, emission_floor: float, n_states: int):

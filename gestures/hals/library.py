@@ -25,7 +25,8 @@ from gestures.hals.confidence import confidence_index
 from gestures.hals.discretisation import XMeansDiscretiser
 from gestures.hals.dtw_fit import fit_repetitions
 from gestures.hals.encoding import encode_tags, tag_alphabet_size
-from gestures.hals.feature_selection import select_features, union_of_selections
+from gestures.hals.feature_selection import (movement_peaks, select_features,
+                                             union_of_selections)
 from gestures.hals.hmm import GestureHMM, train_hmm
 from gestures.hals.validation import as_sequence
 
@@ -52,8 +53,14 @@ class GestureLibrary(BaseEstimator):
     feature_names : names of the input columns (stored, checked on load; default f0, f1 ...).
     outlier_factor : DTW dissimilarity cut (median + factor x MAD), see ``dtw_fit``.
     similarity_threshold, max_per_gesture : feature selection, see ``feature_selection``.
+    similarity : ``"library"`` (default): two features of a gesture are twins only if they are
+        also alike in every other gesture of the library in which one of them moves, so the
+        shared alphabet keeps the features that tell look-alike gestures apart;
+        ``"gesture"``: judge similarity within each gesture alone.
     k_min, k_max, hysteresis : discretisation, see ``discretisation``.
     n_iter, emission_floor : Baum-Welch iterations and the emission floor.
+    neighbour_weight : share of each tag's trained emission probability taken from the tags
+        one cluster away in one feature (0 disables it), see ``hmm``.
     min_length : shortest record (samples) that is scored.
     random_state : seed of K-means and hmmlearn.
     """
@@ -62,7 +69,9 @@ class GestureLibrary(BaseEstimator):
                  outlier_factor: float = 3.0, similarity_threshold: float = 0.12,
                  max_per_gesture: int = 2, k_min: int = 2, k_max: int = 4,
                  hysteresis: float = 0.2, n_iter: int = 25, emission_floor: float = 1e-4,
-                 min_length: int = 8, random_state: int | None = 0):
+                 min_length: int = 8, similarity: str = "library",
+                 neighbour_weight: float = 0.2,
+                 random_state: int | None = 0):
         self.n_states = n_states
         self.relevance = relevance
         self.feature_names = feature_names
@@ -75,11 +84,19 @@ class GestureLibrary(BaseEstimator):
         self.n_iter = n_iter
         self.emission_floor = emission_floor
         self.min_length = min_length
+        self.similarity = similarity
+        self.neighbour_weight = neighbour_weight
         self.random_state = random_state
 
     # -- training --------------------------------------------------------------------------------
     def fit(self, X, y, rest=None) -> "GestureLibrary":
         """Train one HMM per distinct label of ``y`` from the sequences ``X``."""
+        if self.similarity not in ("library", "gesture"):
+            raise TrainingDataError(
+                f"similarity must be 'library' or 'gesture'; got {self.similarity!r}")
+        if not 0.0 <= self.neighbour_weight < 1.0:
+            raise TrainingDataError(
+                f"neighbour_weight must lie in [0, 1); got {self.neighbour_weight!r}")
         if X is None or len(X) == 0:
             raise TrainingDataError("no training sequences given")
         if len(X) != len(y):
@@ -99,11 +116,15 @@ class GestureLibrary(BaseEstimator):
             if len(group) < 2:
                 raise TrainingDataError(f"gesture {g!r} has {len(group)} repetition; need >= 2")
             fit = fit_repetitions(group, relevance, self.outlier_factor)
-            kept = [group[i] for i in fit.kept]
             fits[g] = fit
-            per_class[g] = kept
-            selections[g] = select_features(kept, fit.template, relevance,
-                                            self.similarity_threshold, self.max_per_gesture)
+            per_class[g] = [group[i] for i in fit.kept]
+        evidence = {g: (fits[g].template, movement_peaks(per_class[g])) for g in classes}
+        for g in classes:
+            others = ([evidence[h] for h in classes if h != g]
+                      if self.similarity == "library" else [])
+            selections[g] = select_features(per_class[g], fits[g].template, relevance,
+                                            self.similarity_threshold, self.max_per_gesture,
+                                            others)
         selected = union_of_selections(selections)
         if not selected:
             raise TrainingDataError(
@@ -120,7 +141,8 @@ class GestureLibrary(BaseEstimator):
         for g in classes:
             tags = [self._encode(s, selected, discretisers, counts) for s in per_class[g]]
             models[g] = train_hmm(tags, n_symbols, self.n_states, self.n_iter,
-                                  self.emission_floor, self.random_state)
+                                  self.emission_floor, self.random_state, counts,
+                                  self.neighbour_weight)
 
         # Commit the learned state only now that everything succeeded.
         self.n_features_in_ = n_features

@@ -51,7 +51,11 @@ FORMAT = "therblig-gesture-library"
 VERSION = 1
 
 _PARAMS = ("n_states", "outlier_factor", "similarity_threshold", "max_per_gesture", "k_min",
-           "k_max", "hysteresis", "n_iter", "emission_floor", "min_length", "random_state")
+           "k_max", "hysteresis", "n_iter", "emission_floor", "min_length", "random_state",
+           "similarity", "neighbour_weight")
+# Parameters added after version 1 was first written; a file without them gets these values
+# (the behaviour such a file was trained and updated with).
+_PARAM_DEFAULTS = {"similarity": "gesture", "neighbour_weight": 0.0}
 _SEG_PARAMS = ("rate_hz", "window_s", "threshold_factor", "max_length_s", "min_length_s",
                "hold_s")
 
@@ -165,7 +169,8 @@ def _build(payload: dict, expected_features):
             f"the library was trained on features {names[:4]}... ({len(names)}), not on the "
             f"expected {list(expected_features)[:4]}... ({len(list(expected_features))})")
     params = payload["params"]
-    lib = GestureLibrary(**{k: params[k] for k in _PARAMS}, feature_names=names)
+    lib = GestureLibrary(**{k: params[k] if k in params else _PARAM_DEFAULTS[k]
+                            for k in _PARAMS}, feature_names=names)
     n_features = len(names)
     relevance = np.asarray(payload["relevance"], dtype=float)
     if relevance.shape != (n_features,):
