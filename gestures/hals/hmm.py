@@ -18,7 +18,7 @@ then costs little, while a tag far from everything the gesture emits still costs
 Without it the gesture that sweeps a feature's whole range absorbs every shifted record.
 Only the offline-trained V is smoothed: the online update (eq. (10)-(11)) blends in records of
 the current day as they are, so this tolerance fades as the library adapts to the day (on
-development users, smoothing the record estimates too kept the CI about 0.05 lower).
+development users, smoothing the record estimates too kept the CI 0.03-0.05 lower).
 """
 
 from __future__ import annotations
