@@ -20,7 +20,7 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
-BENCHMARKS ?= motion stacking hals
+BENCHMARKS ?= motion stacking hals imu
 
 bench: $(STAMP)
 	@for b in $(BENCHMARKS); do echo "== therblig bench $$b"; $(VENV)/bin/therblig bench $$b || exit 1; done
