@@ -17,4 +17,5 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     ),
     "stacking": ("benchmarks.stacking", "cube stacking success over all six orders x seeds, sim vs wall time"),
     "hals": ("benchmarks.hals", "HALS glove gestures: HMM library, CI, online update none/fixed p/RL"),
+    "imu": ("benchmarks.imu", "wrist-IMU gestures: lower HMMs vs multilayer HMM accuracy, spotting, latency"),
 }

@@ -55,9 +55,34 @@ class AmbiguousHandError(GestureError):
     """Two or more skin blobs of hand size were found; which one is the hand is unknown."""
 
 
+# -- continuous IMU recognition (gestures.imu) ---------------------------------------------
+
+
+class UnknownCommandError(GestureError):
+    """A command name or index that the recogniser does not know."""
+
+
+class StreamError(GestureError):
+    """A sensor stream that cannot be recognised as it is (bad values, clock or rate)."""
+
+
+class NonFiniteSampleError(StreamError):
+    """A sample holds NaN or infinity; it is rejected and the recogniser state is unchanged."""
+
+
+class TimestampError(StreamError):
+    """A timestamp does not increase; the sample is rejected."""
+
+
+class SampleRateError(StreamError):
+    """The stream runs at a different rate than the recogniser was trained for."""
+
+
+# -- shared by the recognisers -----------------------------------------------------------
 class NotFittedError(GestureError):
-    """A model was used before it was trained or loaded."""
+    """A recogniser or model was used before ``fit`` (or loading a model)."""
 
 
 class ModelFileError(GestureError):
-    """A saved model or demonstration file is missing, truncated, corrupt or of another version."""
+    """A saved model or demonstration file is missing, damaged (truncated, corrupt), of
+    another format version, or does not match."""

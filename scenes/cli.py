@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 import traceback
 from typing import Sequence
@@ -86,7 +87,8 @@ def build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
 def _user_errors() -> tuple[type[BaseException], ...]:
     from skills.errors import TherbligError
 
-    errors: list[type[BaseException]] = [TherbligError, ValueError, OSError, KeyError]
+    # Only errors that say what the user should change; anything else is a bug (exit 70).
+    errors: list[type[BaseException]] = [TherbligError, OSError]
     try:
         from gestures.errors import GestureError
 
@@ -109,14 +111,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(handler(args) or 0)
     except SystemExit as exc:
         return int(exc.code or 0) if isinstance(exc.code, int) else EXIT_USAGE
+    except BrokenPipeError:  # the reader went away (``| head``): stop quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
     except KeyboardInterrupt:
         print("therblig: interrupted", file=sys.stderr)
         return 130
     except _user_errors() as exc:
         if debug:
             traceback.print_exc()
-        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        print(f"therblig: error: {message}", file=sys.stderr)
+        print(f"therblig: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except Exception as exc:  # noqa: BLE001 - the last line of defence: no traceback for users
         if debug:

@@ -19,7 +19,8 @@ File format ``therblig-gesture-library`` version 1 (UTF-8 JSON object)::
                                         "emissionprob": [[S x n_symbols]]}},
         "training_report":   {gesture: {...}},
         "segmenter":         null or {"params": {...}, "thresholds": [...]},
-        "policy":            null or the SARSA state {"q": [[3 x 5]], "decisions": n, ...}
+        "policy":            null or the SARSA state {"q": [[3 x 5]], "decisions": n,
+                             "per_gesture": bool (optional, default true), ...}
       }
     }
 
@@ -50,7 +51,11 @@ FORMAT = "therblig-gesture-library"
 VERSION = 1
 
 _PARAMS = ("n_states", "outlier_factor", "similarity_threshold", "max_per_gesture", "k_min",
-           "k_max", "hysteresis", "n_iter", "emission_floor", "min_length", "random_state")
+           "k_max", "hysteresis", "n_iter", "emission_floor", "min_length", "random_state",
+           "similarity", "neighbour_weight")
+# Parameters added after version 1 was first written; a file without them gets these values
+# (the behaviour such a file was trained and updated with).
+_PARAM_DEFAULTS = {"similarity": "gesture", "neighbour_weight": 0.0}
 _SEG_PARAMS = ("rate_hz", "window_s", "threshold_factor", "max_length_s", "min_length_s",
                "hold_s")
 
@@ -84,7 +89,8 @@ def library_to_dict(library: GestureLibrary, segmenter: EnergySegmenter | None =
         "policy": None if policy is None else {
             "alpha": policy.alpha, "gamma": policy.gamma, "epsilon_start": policy.epsilon_start,
             "epsilon_after": policy.epsilon_after, "switch_after": policy.switch_after,
-            "weights": list(policy.weights), "q": policy.q_.tolist(),
+            "weights": list(policy.weights), "per_gesture": bool(policy.per_gesture),
+            "q": policy.q_.tolist(),
             "decisions": policy.decisions_},
     }
     return {"format": FORMAT, "version": VERSION,
@@ -163,7 +169,8 @@ def _build(payload: dict, expected_features):
             f"the library was trained on features {names[:4]}... ({len(names)}), not on the "
             f"expected {list(expected_features)[:4]}... ({len(list(expected_features))})")
     params = payload["params"]
-    lib = GestureLibrary(**{k: params[k] for k in _PARAMS}, feature_names=names)
+    lib = GestureLibrary(**{k: params[k] if k in params else _PARAM_DEFAULTS[k]
+                            for k in _PARAMS}, feature_names=names)
     n_features = len(names)
     relevance = np.asarray(payload["relevance"], dtype=float)
     if relevance.shape != (n_features,):
@@ -223,7 +230,8 @@ def _build(payload: dict, expected_features):
     if payload.get("policy") is not None:
         pol = payload["policy"]
         policy = SarsaWeight(pol["alpha"], pol["gamma"], pol["epsilon_start"],
-                             pol["epsilon_after"], pol["switch_after"], pol["weights"])
+                             pol["epsilon_after"], pol["switch_after"], pol["weights"],
+                             per_gesture=bool(pol.get("per_gesture", True)))
         q = np.asarray(pol["q"], dtype=float)
         if q.shape != policy.q_.shape or not np.all(np.isfinite(q)):
             raise LibraryFormatError("SARSA table has the wrong shape")

@@ -25,6 +25,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from skills.errors import ConfigurationError
+from skills.files import atomic_write
 
 __all__ = ["ArmModel", "DHJoint", "DHChain", "dh_transform", "urdf_from_dh", "urdf_file"]
 
@@ -265,20 +266,17 @@ def urdf_file(text: str, stem: str = "robot") -> str:
     is always the model asked for; the write is atomic so parallel runs never see half a file.
     """
     digest = hashlib.sha256(text.encode()).hexdigest()[:16]
-    folder = os.path.join(tempfile.gettempdir(), "therblig-urdf")
-    os.makedirs(folder, exist_ok=True)
+    # One folder per user, and a cached file is reused only if it holds exactly this text.
+    folder = os.path.join(tempfile.gettempdir(), f"therblig-urdf-{os.getuid()}")
+    os.makedirs(folder, mode=0o700, exist_ok=True)
     path = os.path.join(folder, f"{stem}-{digest}.urdf")
-    if not os.path.exists(path):
-        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
-        try:
-            with os.fdopen(fd, "w") as fh:
-                fh.write(text)
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.remove(tmp)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            if fh.read() == text:
+                return path
+    except OSError:
+        pass
+    atomic_write(path, text)
     return path
 
 
