@@ -14,8 +14,9 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
+# The main job: a demonstration seen by the camera becomes the UR3's program (issue 5).
 demo: $(STAMP)
-	$(VENV)/bin/therblig run cube-stacking --order blue,red,green --seed 3 --out $(DEMO_OUT)
+	$(VENV)/bin/therblig demo cube-stacking --order red,blue,green --seed 4 --out $(DEMO_OUT)
 
 test: $(STAMP)
 	$(PY) -m pytest -q
