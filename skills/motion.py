@@ -802,7 +802,11 @@ def plan_cartesian_line(fk: Callable[[np.ndarray], Pose], ik: Callable[[Pose, np
     slowdown = 1.0
     for _ in range(6):
         timing = _time_path(u_limits / np.array([slowdown, slowdown**2, slowdown**3]))
-        ts = np.append(np.arange(0.0, timing.duration, check_dt), timing.duration)
+        # Dense samples plus both sides of every switch of the profile's constant-jerk phases:
+        # joint jerk jumps there, so its peak can sit exactly on a switch.
+        switches = np.cumsum(timing.profiles[0][0].t)[:-1]
+        ts = np.unique(np.clip(np.concatenate([np.arange(0.0, timing.duration, check_dt), [timing.duration],
+                                               switches - 1e-9, switches + 1e-9]), 0.0, timing.duration))
         _, qd, qdd, qddd = _compose(spline, *_sample_profile(timing, ts))
         need = max(np.max(np.abs(qd) / vmax), math.sqrt(np.max(np.abs(qdd) / amax)),
                    np.cbrt(np.max(np.abs(qddd) / jmax)))

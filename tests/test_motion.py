@@ -585,3 +585,19 @@ def test_quintic_timing_of_a_line_keeps_the_path_and_the_limits_and_is_slower_th
     assert speeds.max() <= 0.1 + 1e-3  # the same tool speed limit
     np.testing.assert_allclose(base.final_state[0], line.final_state[0], atol=1e-9)
     assert base.duration > line.duration
+
+
+def test_line_jerk_stays_within_the_limit_at_the_profile_switches():
+    # Joint jerk jumps where the path profile switches phase; its peak must not hide between
+    # the planner's samples (seen once as 50.03 rad/s³ against a 50 rad/s³ limit).
+    arm = DHArm()
+    q0 = np.array([0.2, -1.4, 1.6, -1.8, -1.57, 0.3])
+    start = arm.fk(q0)
+    for offset in ([0.0, 0.0, -0.10], [0.05, -0.04, -0.06], [0.0, 0.08, 0.02]):
+        goal = Pose(start.position + offset, start.orientation)
+        traj = plan_cartesian_line(arm.fk, arm.ik, q0, goal, UR3_LIMITS, max_speed=0.15)
+        seg = traj.segments[0]
+        switches = np.cumsum(seg.timing.profiles[0][0].t)[:-1]
+        ts = np.concatenate([switches - 1e-9, switches + 1e-9, np.linspace(0, seg.duration, 20001)])
+        _, _, _, qddd = seg.sample_many(np.clip(ts, 0, seg.duration))
+        assert np.max(np.abs(qddd) / UR3_LIMITS.max_jerk) <= 1.0 + 1e-6
