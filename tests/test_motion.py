@@ -588,8 +588,10 @@ def test_quintic_timing_of_a_line_keeps_the_path_and_the_limits_and_is_slower_th
 
 
 def test_line_jerk_stays_within_the_limit_at_the_profile_switches():
-    # Joint jerk jumps where the path profile switches phase; its peak must not hide between
-    # the planner's samples (seen once as 50.03 rad/s³ against a 50 rad/s³ limit).
+    # Joint jerk jumps where the path profile switches phase, so its peak can sit exactly on a
+    # switch; sampled on both sides of every switch it must stay within the limit.  (The full
+    # stacking task once showed 50.03 rad/s³ against 50 before the planner checked switches;
+    # these lines do not bind on jerk that hard, so this pins the property, not that case.)
     arm = DHArm()
     q0 = np.array([0.2, -1.4, 1.6, -1.8, -1.57, 0.3])
     start = arm.fk(q0)
