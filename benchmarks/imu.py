@@ -2,8 +2,10 @@
 
 Simulates USERS users with SESSIONS sessions of 20 gestures each (population SEED).  Per user
 the sessions are split in order: 50 % training (spotting network, lower HMMs, upper-HMM
-transitions), 20 % validation (the lower layer's confusion matrix = upper-HMM emissions) and
-30 % held-out test.  With --holdout users, each user's test sessions are recognised by a model
+transitions), 20 % validation and 30 % held-out test.  The upper HMM's observation model (the
+lower layer's confusion matrix and its soft-evidence calibration) is fitted on held-out
+evidence only: the validation sessions and, by 5-fold cross-validation over the training
+sessions, each training session decoded by lower HMMs trained without it.  With --holdout users, each user's test sessions are recognised by a model
 trained and validated on the other users only.  The test sessions are streamed sample by sample through the recogniser on
 one thread.
 
@@ -17,6 +19,7 @@ Examples:
   therblig bench imu --users 3 --sessions 10 --seed 0 --json
   therblig bench imu --out artefacts/imu     # Fig. 11-style plots + report.md
   therblig bench imu --holdout users         # each user tested on a model of the others
+  therblig bench imu --evidence decision     # the paper's filter over hard decisions only
 """
 
 from __future__ import annotations
@@ -39,6 +42,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--holdout", choices=("sessions", "users"), default="sessions",
                         help="what the test data are: held-out sessions of the training users (default), or "
                              "each user in turn, with a model trained on the other users only")
+    parser.add_argument("--evidence", choices=("soft", "decision"), default="soft",
+                        help="what the upper HMM observes: the lower layer's calibrated per-gesture likelihoods "
+                             "(soft, default) or only its majority decision through the confusion matrix "
+                             "(decision: seed 001's reading)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout (progress on stderr)")
     parser.add_argument("--out", type=Path, default=None,
                         help="directory for plots (PNG) and a markdown report (default: none)")
@@ -51,13 +58,15 @@ def _split(n: int) -> tuple[range, range, range]:
     return range(n_train), range(n_train, n_train + n_val), range(n_train + n_val, n)
 
 
-def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str = "sessions") -> dict:
+def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str = "sessions",
+        evidence: str = "soft") -> dict:
     import torch
 
     from gestures.imu.recognizer import match_segments, session_frames, train_recognizer
     from gestures.imu.simulator import COMMANDS, simulate_session
     from gestures.imu.spotting import Segment
     from gestures.imu.streaming import CommandEvent, StreamingRecognizer
+    from gestures.imu.upper_hmm import EVIDENCE_KINDS, UpperHMM
 
     if users < 1:
         raise GestureError(f"--users must be at least 1, got {users}")
@@ -66,6 +75,8 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
     torch.set_num_threads(1)
     if holdout not in ("sessions", "users"):
         raise GestureError(f"--holdout must be 'sessions' or 'users', got {holdout!r}")
+    if evidence not in EVIDENCE_KINDS:
+        raise GestureError(f"--evidence must be one of {EVIDENCE_KINDS}, got {evidence!r}")
     if holdout == "users" and users < 2:
         raise GestureError("--holdout users needs at least 2 users")
     tr_idx, va_idx, te_idx = _split(sessions)
@@ -80,7 +91,7 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
         test = [simulate_session(u, s, seed) for u in test_users for s in te_idx]
         log(f"users {train_users} -> test users {test_users}: {len(train)}/{len(val)}/{len(test)} "
             "train/validation/test sessions")
-        runs.append((train_recognizer(train, val, verbose=True), test))
+        runs.append((train_recognizer(train, val, upper=UpperHMM(len(COMMANDS), evidence=evidence), verbose=True), test))
     train_s = time.perf_counter() - t0
     log(f"trained in {train_s:.1f} s")
 
@@ -143,6 +154,10 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
         "compute_ms_median": float(np.median(computes) * 1e3) if computes else float("nan"),
         "stream_us_per_sample": stream_s / max(1, n_samples) * 1e6,
         "train_s": train_s,
+        "upper_evidence": evidence,
+        "upper_temperature": [m.upper.temperature_ for m, _ in runs],
+        "upper_mix": [m.upper.mix_ for m, _ in runs],
+        "held_out_gestures": [m.info["held_out_gestures"] for m, _ in runs],
         "upper_transition": runs[0][0].upper.transmat_.round(3).tolist(),
         "upper_emission": runs[0][0].upper.emissionprob_.round(3).tolist(),
         "_sessions": per_session,
@@ -152,7 +167,7 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
 def _table(r: dict) -> str:
     lines = [f"IMU gesture recognition: {r['users']} users x {r['sessions']} sessions "
              f"(train/val/test {r['split']['train']}/{r['split']['validation']}/{r['split']['test']} per user), seed {r['seed']}, "
-             f"held out: {r['holdout']}",
+             f"held out: {r['holdout']}; upper HMM evidence: {r['upper_evidence']}",
              f"{'gesture':<12}{'n':>5}{'LHMM %':>9}{'MHMM %':>9}"]
     for g, n, a, b in zip(r["gestures"], r["test_gestures"], r["lhmm_accuracy_per_gesture"], r["mhmm_accuracy_per_gesture"]):
         lines.append(f"{g:<12}{n:>5}{100 * a:>9.1f}{100 * b:>9.1f}")
@@ -162,6 +177,9 @@ def _table(r: dict) -> str:
         f"missed / false alarms     {r['missed_gestures']} / {r['false_alarms']}",
         f"latency end->event        median {r['latency_ms_median']:.1f} ms, p90 {r['latency_ms_p90']:.1f} ms "
         f"(compute at the closing sample: median {r['compute_ms_median']:.2f} ms, one thread)",
+        f"upper HMM calibration     tau {', '.join(f'{t:.3g}' for t in r['upper_temperature'])}, "
+        f"eps {', '.join(f'{e:.3g}' for e in r['upper_mix'])} "
+        f"(from {', '.join(map(str, r['held_out_gestures']))} held-out gestures)",
         f"streaming cost            {r['stream_us_per_sample']:.0f} us/sample; training {r['train_s']:.1f} s",
     ]
     return "\n".join(lines)
@@ -215,7 +233,7 @@ def main(args) -> int:
         print(msg, file=sys.stderr, flush=True)
 
     wall = time.perf_counter()
-    r = run(args.users, args.sessions, args.seed, log, args.holdout)
+    r = run(args.users, args.sessions, args.seed, log, args.holdout, args.evidence)
     r["wall_s"] = time.perf_counter() - wall
     public = {k: v for k, v in r.items() if not k.startswith("_")}
     if args.out is not None:

@@ -32,7 +32,7 @@ from gestures.imu.upper_hmm import UpperHMM
 __all__ = ["FORMAT", "VERSION", "save_recognizer", "load_recognizer", "atomic_write_bytes"]
 
 FORMAT = "therblig-imu-recognizer"
-VERSION = 1
+VERSION = 2  # 2: the upper HMM's soft-evidence observation model (evidence, temperature, mix)
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
@@ -76,7 +76,8 @@ def save_recognizer(model: ImuRecognizer, path) -> Path:
                     "sha256": hashlib.sha256(net_bytes).hexdigest()},
         "lower": {"n_symbols": lo.n_symbols, "n_states": lo.n_states, "window": lo.window, "step": lo.step,
                   "emission_floor": lo.emission_floor},
-        "upper": {"smoothing": up.smoothing},
+        "upper": {"smoothing": up.smoothing, "evidence": up.evidence, "temperature": up.temperature_,
+                  "mix": up.mix_},
         "info": model.info,
     }
     arrays = {
@@ -130,8 +131,10 @@ def load_recognizer(path) -> ImuRecognizer:
         lower.centroids_ = arrays["lower_centroids"]
         lower.startprob_, lower.transmat_ = arrays["lower_startprob"], arrays["lower_transmat"]
         lower.emissionprob_ = arrays["lower_emission"]
-        upper = UpperHMM(n_commands=len(meta["commands"]), smoothing=meta["upper"]["smoothing"])
+        um = meta["upper"]
+        upper = UpperHMM(n_commands=len(meta["commands"]), smoothing=um["smoothing"], evidence=um["evidence"])
         upper.set_matrices(arrays["upper_transmat"], arrays["upper_emission"], arrays["upper_startprob"])
+        upper.set_calibration(float(um["temperature"]), float(um["mix"]))
         c = meta["counters"]
         return ImuRecognizer(spotter, lower, upper, float(meta["rate_hz"]), int(c["start_threshold"]),
                              int(c["end_threshold"]), int(c["min_length"]), tuple(meta["commands"]), meta["info"])

@@ -2,10 +2,12 @@
 
 ``data/recognizer.npz`` was trained by :func:`build` on the simulated users 0, 1 and 2 of
 population :data:`POPULATION_SEED`: sessions 0-4 for the spotting network and the lower HMMs,
-sessions 5-6 for the upper HMM's confusion matrix (the same split as ``therblig bench imu``).
+sessions 5-6 (and out-of-fold sessions 0-4) for the upper HMM's observation model (the same split
+as ``therblig bench imu``).
 Scenarios stream other sessions (their indices start at :data:`FIRST_UNSEEN_SESSION`), so they
 never show the recogniser data it was trained on.  Rebuild it with
-``python -m gestures.imu.pretrained`` (about half a minute).
+``python -m gestures.imu.pretrained`` (one to two minutes: the lower HMMs are also fitted once per
+cross-validation fold for the upper HMM's held-out evidence).
 """
 
 from __future__ import annotations

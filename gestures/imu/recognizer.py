@@ -1,9 +1,11 @@
 """The whole multilayer recogniser: spotting network + counters, lower HMMs, upper HMM.
 
 ``train_recognizer`` fits the layers in the order of seed 001 §3.3: the spotting network and
-the lower HMMs on training sessions (ground-truth segments), then the lower layer's confusion
-matrix on *validation* sessions run through spotting and the lower HMMs, and the upper HMM's
-transitions on the command sequences of the training sessions.  ``recognise_session`` runs a
+the lower HMMs on training sessions (ground-truth segments); then the upper HMM: its
+transitions from the command sequences of the training and validation sessions, and its observation model
+(the lower layer's confusion matrix and the soft-evidence calibration) from *held-out*
+evidence -- validation sessions run through spotting and the lower HMMs, plus, by
+cross-validation, every training session run through lower HMMs fitted without it.  ``recognise_session`` runs a
 whole recording offline with the same arithmetic as :class:`gestures.imu.streaming.StreamingRecognizer`.
 """
 
@@ -14,6 +16,7 @@ import sys
 from dataclasses import dataclass, field
 
 import numpy as np
+from sklearn.base import clone
 
 from gestures.errors import GestureError
 from gestures.imu.lower_hmm import LowerHMMClassifier, window_bounds
@@ -51,6 +54,7 @@ class SegmentDecision:
     segment: Segment
     lower: int                 # the lower layer's majority decision (command index)
     votes: np.ndarray          # (5,) share of windows voting each command
+    score: np.ndarray          # (5,) mean per-frame log-likelihood of the windows under each HMM
     upper: int | None          # the upper layer's decision (None without an upper layer)
     posterior: np.ndarray | None
     stroke_s: float
@@ -77,10 +81,20 @@ def _check_sessions(sessions: list[ImuSession], rate_hz: float, what: str) -> No
 def train_recognizer(train: list[ImuSession], validation: list[ImuSession], *, rate_hz: float = 150.0,
                      spotter: GestureSpotter | None = None, lower: LowerHMMClassifier | None = None,
                      upper: UpperHMM | None = None, start_threshold: int = 8, end_threshold: int = 6,
-                     min_length: int = 120, verbose: bool = False) -> ImuRecognizer:
-    """Fit spotting and lower HMMs on ``train``, the upper HMM's emissions on ``validation``."""
+                     min_length: int = 120, cv_folds: int = 5, verbose: bool = False) -> ImuRecognizer:
+    """Fit spotting and lower HMMs on ``train``, the upper HMM's observation model on held-out
+    evidence: ``validation`` and, with ``cv_folds >= 2``, out-of-fold training sessions.
+
+    The folds group training sessions by their session index (all users' session k together),
+    so no fold's lower HMMs saw the sessions they decode.  The spotting network is shared by
+    the folds (retraining it per fold would multiply the training time), so out-of-fold
+    segments are cut by a network that saw those sessions: slightly kinder cuts than on new data,
+    which the validation sessions in the same pool balance.  ``cv_folds=0``: validation only.
+    """
     _check_sessions(train, rate_hz, "training")
     _check_sessions(validation, rate_hz, "validation")
+    if cv_folds == 1 or cv_folds < 0:
+        raise GestureError(f"cv_folds must be 0 (validation only) or at least 2, got {cv_folds}")
     spotter = spotter or GestureSpotter()
     lower = lower or LowerHMMClassifier()
     upper = upper or UpperHMM(n_commands=len(COMMANDS))
@@ -91,22 +105,41 @@ def train_recognizer(train: list[ImuSession], validation: list[ImuSession], *, r
     spotter.fit(X_spot, y_spot)
     segs = [V[g.start:g.end] for (V, _), s in zip(feats, train) for g in s.segments]
     labels = [g.command for s in train for g in s.segments]
+    owner = np.array([i for i, s in enumerate(train) for _ in s.segments])
     _log(f"  lower HMMs: {len(segs)} training gestures", verbose)
     lower.fit(segs, labels)
     model = ImuRecognizer(spotter, lower, None, rate_hz, start_threshold, end_threshold, min_length)
-    # the lower layer's confusion on validation data
-    truths, decisions = [], []
-    for s in validation:
-        dec = recognise_session(model, s.samples)
+    # held-out evidence of the lower layer: validation sessions, then out-of-fold training sessions
+    held_out = [(model, s) for s in validation]
+    keys = sorted({s.session for s in train})
+    n_folds = min(cv_folds, len(keys))
+    if n_folds >= 2:
+        for k in range(n_folds):
+            fold_keys = set(keys[k::n_folds])
+            out = [i for i, s in enumerate(train) if s.session in fold_keys]
+            keep = [j for j in range(len(segs)) if owner[j] not in out]
+            if len({labels[j] for j in keep}) < 2:
+                continue
+            _log(f"  cross-validation fold {k + 1}/{n_folds}: lower HMMs without sessions {sorted(fold_keys)}", verbose)
+            fold_lower = clone(lower).fit([segs[j] for j in keep], [labels[j] for j in keep])
+            fold_model = ImuRecognizer(spotter, fold_lower, None, rate_hz, start_threshold, end_threshold, min_length)
+            held_out += [(fold_model, train[i]) for i in out]
+    truths, decisions, scores = [], [], []
+    for m, s in held_out:
+        dec = recognise_session(m, s.samples)
         match = match_segments(s.segments, [d.segment for d in dec])
-        pairs = [(g.command, dec[m].lower) for g, m in zip(s.segments, match) if m is not None]
-        truths.append([p[0] for p in pairs])
-        decisions.append([p[1] for p in pairs])
-    upper.fit(decisions, truths, context=[s.commands for s in train])
+        kept = [(g.command, dec[j]) for g, j in zip(s.segments, match) if j is not None]
+        truths.append([g for g, _ in kept])
+        decisions.append([d.lower for _, d in kept])
+        scores.append(np.array([d.score for _, d in kept]).reshape(len(kept), len(COMMANDS)))
+    # context statistics: the true command sequences of every interaction session we may learn from
+    upper.fit(decisions, truths, context=[s.commands for s in train + validation], scores=scores)
     model.upper = upper
     model.info = {
         "train_sessions": [[s.user, s.session] for s in train],
         "validation_sessions": [[s.user, s.session] for s in validation],
+        "cv_folds": n_folds if n_folds >= 2 else 0,
+        "held_out_gestures": int(sum(len(t) for t in truths)),
         "spotting_train_accuracy": spotter.train_accuracy_,
     }
     return model
@@ -136,15 +169,20 @@ def decide_segment(model: ImuRecognizer, symbols: np.ndarray, V: np.ndarray, seg
     lower_cmd = int(model.lower.classes_[winner])
     full_votes = np.zeros(len(model.commands))
     full_votes[model.lower.classes_] = votes
+    lengths = [b - a for a, b in window_bounds(len(symbols), model.lower.window, model.lower.step)]
+    frame_ll = (np.asarray(window_ll) / np.asarray(lengths, dtype=float)[:, None]).mean(axis=0)
+    # a gesture the lower layer has no HMM for scores far below the others (finite, for the filter)
+    score = np.full(len(model.commands), frame_ll.min() - 100.0)
+    score[model.lower.classes_] = frame_ll
     posterior, upper_cmd = None, None
     if upper is not None:
-        posterior = upper.update(lower_cmd)
+        posterior = upper.update(lower_cmd, score)
         upper_cmd = int(np.argmax(posterior))
     try:
         stroke = stroke_duration(V[:, 6:9], model.rate_hz)
     except GestureError:
         stroke = float("nan")
-    return SegmentDecision(seg, lower_cmd, full_votes, upper_cmd, posterior, stroke)
+    return SegmentDecision(seg, lower_cmd, full_votes, score, upper_cmd, posterior, stroke)
 
 
 def match_segments(truth: list[GestureSegment], spotted: list[Segment]) -> list[int | None]:

@@ -1,27 +1,49 @@
 """Upper HMM of seed 001 §2.2.3: a Bayesian filter over the sequence of commands.
 
 The hidden state ``q_t`` is the command a user means with the t-th gesture; the observation
-``O_t`` is the lower layer's (majority) decision for it.
+``O_t`` is what the lower layer said about it.
 
 * ``A`` (transition, eq. 9) is estimated from the context statistics of interaction sessions:
   how often one command follows another (a command is rarely repeated; a stop comes between
   forward and backward).
 * ``B`` (emission, eq. 11) is the lower layer's confusion matrix ``P(decision j | command i)``
-  measured on validation data (never on the data the lower layer was trained on, which would
-  make it look better than it is).
+  measured on data the lower layer was not trained on (out-of-fold and validation sessions).
 * The forward filter eq. (13)-(14): ``α_0 = π`` (uniform), ``α_{t+1}(j) = b_j(O_{t+1}) Σ_i a_ij α_t(i)``,
   normalised at every step so that ``α_t`` is the posterior ``P(q_t | O_1..O_t)``; the decision is
   its maximum.
+
+What ``b_j(O_t)`` is depends on ``evidence``:
+
+* ``"decision"`` -- the paper's reading: ``O_t`` is the lower layer's majority decision ``o`` and
+  ``b_j(O_t) = B[j, o]``.  The filter then cannot tell a confident decision from a near tie.
+* ``"soft"`` (default) -- ``O_t`` is everything the lower layer computed for the segment: its
+  per-frame log-likelihood under each gesture HMM, ``s`` (mean over the windows), and its
+  decision ``o``.  eq. (13) only needs ``b_j(O_t)`` up to a factor common to all ``j``, so we use
+  the calibrated posterior of the lower layer under a uniform prior,
+
+      b_j(O_t) ∝ (1 - ε) softmax(τ s)_j + ε B[j, o] / Σ_k B[k, o],
+
+  a standard HMM-filter observation model (soft evidence).  The temperature ``τ`` turns the
+  HMMs' over-confident scores (overlapping windows are not independent) into probabilities;
+  the share ``ε`` is for segments on which the lower layer is confidently wrong (a cut or a
+  sloppy gesture) and falls back on the paper's confusion matrix.  ``τ`` and ``ε`` are fitted by
+  maximum likelihood of the true commands on the same held-out evidence as ``B``.  With
+  ``ε = 1`` the soft filter is the paper's.  A repeat the lower layer is sure of survives the
+  low repeat probability of ``A``; a near tie is settled by context.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.optimize import minimize
+from scipy.special import expit, logsumexp
 from sklearn.base import BaseEstimator
 
 from gestures.errors import GestureError, NotFittedError, UnknownCommandError
 
-__all__ = ["UpperHMM", "transition_counts", "confusion_counts"]
+__all__ = ["UpperHMM", "transition_counts", "confusion_counts", "EVIDENCE_KINDS"]
+
+EVIDENCE_KINDS = ("soft", "decision")
 
 
 def _check_sequence(seq, n: int, what: str) -> np.ndarray:
@@ -32,6 +54,15 @@ def _check_sequence(seq, n: int, what: str) -> np.ndarray:
         bad = [v for v in s.tolist() if not (isinstance(v, int) and 0 <= v < n)]
         raise UnknownCommandError(f"{what} holds unknown command(s) {bad[:3]}; known indices are 0..{n - 1}")
     return s.astype(int)
+
+
+def _check_scores(scores, n: int, length: int, what: str) -> np.ndarray:
+    s = np.asarray(scores, dtype=float)
+    if s.shape != (length, n):
+        raise GestureError(f"{what} must be an array ({length}, {n}) of lower-layer log-likelihoods, got {s.shape}")
+    if not np.all(np.isfinite(s)):
+        raise GestureError(f"{what} holds NaN or infinite log-likelihoods")
+    return s
 
 
 def transition_counts(sequences, n: int) -> np.ndarray:
@@ -56,22 +87,26 @@ def confusion_counts(true_sequences, observed_sequences, n: int) -> np.ndarray:
 
 
 class UpperHMM(BaseEstimator):
-    """Command-sequence filter over lower-layer decisions (scikit-learn-like contract).
+    """Command-sequence filter over lower-layer evidence (scikit-learn-like contract).
 
     ``X`` is a list of sequences of lower-layer decisions (command indices), ``y`` the list of
-    the true command sequences.  ``smoothing`` is the Laplace pseudo-count added to every
-    transition and confusion count so that no command becomes impossible (0.2 was chosen on
-    a development population of simulated users, seed 99, never on the benchmark's).
+    the true command sequences, ``scores`` (soft evidence only) the matching list of (T, n)
+    arrays of the lower layer's per-frame log-likelihoods.  ``smoothing`` is the Laplace
+    pseudo-count added to every transition and confusion count so that no command becomes
+    impossible (0.2 was chosen on a development population of simulated users, seed 99).
     """
 
-    def __init__(self, n_commands: int = 5, smoothing: float = 0.2):
+    def __init__(self, n_commands: int = 5, smoothing: float = 0.2, evidence: str = "soft"):
         self.n_commands = n_commands
         self.smoothing = smoothing
+        self.evidence = evidence
 
-    def fit(self, X, y, context=None) -> "UpperHMM":
-        """``B`` from (X, y) -- validation decisions and truth; ``A`` from ``context`` (lists of
-        true command sequences of interaction sessions; ``y`` when not given)."""
+    def fit(self, X, y, context=None, scores=None) -> "UpperHMM":
+        """``B`` (and for soft evidence ``τ``, ``ε``) from held-out (X, y[, scores]); ``A`` from
+        ``context`` (lists of true command sequences of interaction sessions; ``y`` when not given)."""
         n = self.n_commands
+        if self.evidence not in EVIDENCE_KINDS:
+            raise GestureError(f"evidence must be one of {EVIDENCE_KINDS}, got {self.evidence!r}")
         if len(X) != len(y):
             raise GestureError(f"fit needs as many observed as true sequences, got {len(X)} and {len(y)}")
         context = y if context is None else context
@@ -79,7 +114,37 @@ class UpperHMM(BaseEstimator):
             transition=transition_counts(context, n) + self.smoothing,
             emission=confusion_counts(y, X, n) + self.smoothing,
         )
+        if self.evidence == "soft":
+            if scores is None or len(scores) != len(y):
+                raise GestureError("soft evidence needs the lower layer's scores of every held-out sequence")
+            S = [_check_scores(s, n, len(t), "a score sequence") for s, t in zip(scores, y)]
+            self.set_calibration(*self._fit_calibration(np.vstack(S) if S else np.zeros((0, n)),
+                                                        np.concatenate([np.asarray(o, int) for o in X]),
+                                                        np.concatenate([np.asarray(t, int) for t in y])))
         return self
+
+    def _fit_calibration(self, S: np.ndarray, decisions: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
+        """Maximum-likelihood ``(τ, ε)`` of the true commands (log τ and logit ε unconstrained)."""
+        if len(truth) == 0:
+            return 1.0, 1.0  # no held-out evidence: fall back on the confusion matrix alone
+        hard = self._decision_posterior(decisions)
+
+        def nll(p):
+            return -np.log(self._mix(S, hard, np.exp(p[0]), expit(p[1]))[np.arange(len(truth)), truth]).sum()
+
+        start = min(([np.log(t), e] for t in (0.01, 0.1, 1.0) for e in (-3.0, 0.0)), key=nll)
+        res = minimize(nll, start, method="Nelder-Mead", options={"xatol": 1e-4, "fatol": 1e-6, "maxiter": 2000})
+        return float(np.exp(res.x[0])), float(expit(res.x[1]))
+
+    def _decision_posterior(self, decisions: np.ndarray) -> np.ndarray:
+        """(T, n) ``P(command | decision)`` under a uniform prior: normalised columns of ``B``."""
+        cols = self.emissionprob_[:, np.asarray(decisions, int)].T
+        return cols / cols.sum(axis=1, keepdims=True)
+
+    @staticmethod
+    def _mix(S: np.ndarray, hard: np.ndarray, tau: float, eps: float) -> np.ndarray:
+        z = tau * S
+        return (1.0 - eps) * np.exp(z - logsumexp(z, axis=1, keepdims=True)) + eps * hard
 
     def set_matrices(self, transition: np.ndarray, emission: np.ndarray, startprob: np.ndarray | None = None) -> "UpperHMM":
         """Use given (unnormalised, non-negative) matrices; rows are normalised."""
@@ -96,45 +161,72 @@ class UpperHMM(BaseEstimator):
         if pi.shape != (n,) or (pi < 0).any() or pi.sum() <= 0:
             raise GestureError(f"startprob must be a non-negative vector of length {n}")
         self.startprob_ = pi / pi.sum()  # eq. (14): uniform by default
+        if not hasattr(self, "temperature_"):
+            self.temperature_, self.mix_ = 1.0, 1.0
         self.reset()
+        return self
+
+    def set_calibration(self, temperature: float, mix: float) -> "UpperHMM":
+        """Use a given soft-evidence temperature ``τ > 0`` and confusion-matrix share ``0 <= ε <= 1``."""
+        if not (np.isfinite(temperature) and temperature > 0.0 and 0.0 <= mix <= 1.0):
+            raise GestureError(f"need temperature > 0 and 0 <= mix <= 1, got {temperature} and {mix}")
+        self.temperature_, self.mix_ = float(temperature), float(mix)
         return self
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "transmat_"):
             raise NotFittedError("the upper HMM is not fitted; call fit() or load a model")
 
+    def observation_likelihood(self, decision: int, score=None) -> np.ndarray:
+        """``b_j(O_t)`` for every command ``j`` (up to a common factor), see the module docstring."""
+        self._check_fitted()
+        o = _check_sequence([decision], self.n_commands, "an observation")
+        if self.evidence == "decision":
+            return self.emissionprob_[:, o[0]].copy()
+        if score is None:
+            raise GestureError("soft evidence needs the lower layer's scores with the decision")
+        s = _check_scores(np.atleast_2d(score), self.n_commands, 1, "a score")
+        return self._mix(s, self._decision_posterior(o), self.temperature_, self.mix_)[0]
+
     # -- streaming -----------------------------------------------------------------------
     def reset(self) -> None:
         """Forget the session: the posterior returns to ``α_0 = π``."""
         self.alpha_ = self.startprob_.copy()
 
-    def update(self, observation: int) -> np.ndarray:
-        """One step of eq. (13): the posterior over commands after ``observation``."""
-        self._check_fitted()
-        o = _check_sequence([observation], self.n_commands, "an observation")[0]
-        alpha = self.emissionprob_[:, o] * (self.alpha_ @ self.transmat_)
+    def update(self, observation: int, score=None) -> np.ndarray:
+        """One step of eq. (13): the posterior over commands after the lower layer's
+        decision ``observation`` (and, for soft evidence, its (n,) per-frame log-likelihoods)."""
+        b = self.observation_likelihood(observation, score)
+        alpha = b * (self.alpha_ @ self.transmat_)
         self.alpha_ = alpha / alpha.sum()
         return self.alpha_.copy()
 
     # -- batch ---------------------------------------------------------------------------
-    def filter(self, observations) -> np.ndarray:
+    def filter(self, observations, scores=None) -> np.ndarray:
         """(T, n) posteriors of one sequence, from a fresh ``α_0``."""
         self._check_fitted()
         obs = _check_sequence(observations, self.n_commands, "an observed sequence")
+        if self.evidence == "soft":
+            if scores is None:
+                raise GestureError("soft evidence needs the lower layer's scores with the decisions")
+            sc = _check_scores(scores, self.n_commands, len(obs), "a score sequence")
+        else:
+            sc = [None] * len(obs)
         saved = self.alpha_
         self.reset()
-        out = np.array([self.update(int(o)) for o in obs]).reshape(len(obs), self.n_commands)
+        out = np.array([self.update(int(o), s) for o, s in zip(obs, sc)]).reshape(len(obs), self.n_commands)
         self.alpha_ = saved
         return out
 
-    def predict_proba(self, X) -> list[np.ndarray]:
-        return [self.filter(seq) for seq in X]
+    def predict_proba(self, X, scores=None) -> list[np.ndarray]:
+        scores = [None] * len(X) if scores is None else scores
+        return [self.filter(seq, s) for seq, s in zip(X, scores)]
 
-    def predict(self, X) -> list[np.ndarray]:
-        return [np.argmax(p, axis=1) if len(p) else np.zeros(0, dtype=int) for p in self.predict_proba(X)]
+    def predict(self, X, scores=None) -> list[np.ndarray]:
+        return [np.argmax(p, axis=1) if len(p) else np.zeros(0, dtype=int) for p in self.predict_proba(X, scores)]
 
-    def score(self, X, y) -> float:
+    def score(self, X, y, scores=None) -> float:
         """Accuracy over all gestures of all sequences."""
-        pred = np.concatenate([np.asarray(p) for p in self.predict(X)])
+        pred = np.concatenate([np.asarray(p) for p in self.predict(X, scores)])
         true = np.concatenate([np.asarray(t) for t in y])
         return float(np.mean(pred == true))

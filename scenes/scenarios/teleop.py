@@ -10,7 +10,7 @@ base at the safety distance from the arena's walls and reports why.
 
 The recogniser is the one shipped in gestures/imu/data/recognizer.npz (trained on sessions
 0-6 of users 0-2, see gestures/imu/pretrained.py); --retrain trains the same one at start-up
-instead (about 30 s).
+instead (one to two minutes).
 
 examples:
   therblig run teleop --user 2 --seed 5
