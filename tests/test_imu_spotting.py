@@ -49,6 +49,21 @@ def test_counters_drop_segments_shorter_than_min_length():
     assert seg.segments([1] * 4 + [0] * 4 + [1] * 7 + [0] * 3) == [seg.segments([0] * 8 + [1] * 7 + [0] * 3)[0]]
 
 
+def test_a_fragment_is_joined_to_a_segment_that_continues_it_closely():
+    """A weak wave: the network drops out at a stroke reversal and cuts the gesture in two."""
+    seg = GestureSegmenter(start_threshold=2, end_threshold=2, min_length=6, join_gap=4)
+    near = seg.segments([1] * 4 + [0] * 4 + [1] * 7 + [0] * 3)  # fragment 0-4, next opens at 8
+    assert [(s.start, s.end) for s in near] == [(0, 15)]
+    alone = seg.segments([0] * 8 + [1] * 7 + [0] * 3)
+    assert near[0].detected == alone[0].detected  # joining does not delay the event
+    far = seg.segments([1] * 4 + [0] * 6 + [1] * 7 + [0] * 3)  # next opens at 10: 6 frames away
+    assert [(s.start, s.end) for s in far] == [(10, 17)]
+    assert seg.segments([1] * 4 + [0] * 20) == []  # a fragment nothing continues is dropped
+    # a segment long enough on its own is never joined to the one after it
+    two = seg.segments([1] * 7 + [0] * 3 + [1] * 7 + [0] * 3)
+    assert [(s.start, s.end) for s in two] == [(0, 7), (10, 17)]
+
+
 def test_bad_use_is_refused():
     with pytest.raises(NotFittedError):
         GestureSpotter().predict(np.zeros((2, 22)))
@@ -56,3 +71,5 @@ def test_bad_use_is_refused():
         GestureSpotter(epochs=1).fit(np.zeros((4, 3)), np.array([0, 1, 2, 1]))
     with pytest.raises(GestureError):
         GestureSegmenter(start_threshold=0)
+    with pytest.raises(GestureError, match="join_gap"):
+        GestureSegmenter(join_gap=-1)

@@ -99,3 +99,40 @@ def test_two_streams_on_one_model_keep_their_own_context():
         ea += ra.push(a.timestamps[i], a.samples[i])
         eb += rb.push(b.timestamps[i], b.samples[i])
     assert [_commands(ea), _commands(eb)] == alone and len(alone[0]) >= 3
+
+
+class _ScriptedSpotter:
+    """Frame labels given in advance (the same to the offline and the streaming path)."""
+
+    def __init__(self, labels):
+        self.labels = np.asarray(labels, dtype=int)
+        self.i = 0
+
+    def predict(self, Y):
+        return self.labels[: len(Y)]
+
+    def predict_frame(self, y):
+        self.i += 1
+        return int(self.labels[self.i - 1])
+
+
+def test_a_gesture_cut_by_the_network_is_streamed_whole():
+    from dataclasses import replace
+
+    model = small_model()
+    s = session(0, 4)
+    labels = (s.labels >= 0).astype(int)
+    g = max(s.segments, key=lambda seg: seg.end - seg.start)
+    assert g.end - g.start > 250
+    labels[g.start + 60:g.start + 100] = 0        # the network drops out for 40 frames
+    scripted = replace(model, spotter=_ScriptedSpotter(labels), join_gap=60)
+    offline = recognise_session(scripted, s.samples)
+    assert any(d.segment.start == g.start and d.segment.end == g.end for d in offline)
+    events = [e for e in StreamingRecognizer(scripted).run(s.timestamps, s.samples) if isinstance(e, CommandEvent)]
+    assert [(round(e.start_time * 150), round(e.end_time * 150)) for e in events] == \
+        [(d.segment.start, d.segment.end) for d in offline]
+    assert [model.commands.index(e.command) for e in events] == [d.upper for d in offline]
+    np.testing.assert_allclose([e.posterior for e in events], [d.posterior for d in offline], atol=1e-9)
+    # without joining, the 60-frame fragment is dropped and the gesture starts 100 frames late
+    cut = recognise_session(replace(scripted, join_gap=0), s.samples)
+    assert any(d.segment.start == g.start + 100 for d in cut)

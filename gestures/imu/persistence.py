@@ -32,7 +32,7 @@ from gestures.imu.upper_hmm import UpperHMM
 __all__ = ["FORMAT", "VERSION", "save_recognizer", "load_recognizer", "atomic_write_bytes"]
 
 FORMAT = "therblig-imu-recognizer"
-VERSION = 2  # 2: the upper HMM's soft-evidence observation model (evidence, temperature, mix)
+VERSION = 2  # 2: the upper HMM's soft-evidence observation model; the counters' join_gap
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
@@ -71,7 +71,7 @@ def save_recognizer(model: ImuRecognizer, path) -> Path:
         "commands": list(model.commands),
         "rate_hz": model.rate_hz,
         "counters": {"start_threshold": model.start_threshold, "end_threshold": model.end_threshold,
-                     "min_length": model.min_length},
+                     "min_length": model.min_length, "join_gap": model.join_gap},
         "spotter": {"n_hidden": sp.n_hidden, "n_inputs": int(sp.mean_.size),
                     "sha256": hashlib.sha256(net_bytes).hexdigest()},
         "lower": {"n_symbols": lo.n_symbols, "n_states": lo.n_states, "window": lo.window, "step": lo.step,
@@ -137,6 +137,7 @@ def load_recognizer(path) -> ImuRecognizer:
         upper.set_calibration(float(um["temperature"]), float(um["mix"]))
         c = meta["counters"]
         return ImuRecognizer(spotter, lower, upper, float(meta["rate_hz"]), int(c["start_threshold"]),
-                             int(c["end_threshold"]), int(c["min_length"]), tuple(meta["commands"]), meta["info"])
+                             int(c["end_threshold"]), int(c["min_length"]), int(c["join_gap"]),
+                             tuple(meta["commands"]), meta["info"])
     except (KeyError, RuntimeError, ValueError, TypeError, EOFError) as exc:
         raise ModelFileError(f"{path} is damaged or inconsistent ({exc})") from exc

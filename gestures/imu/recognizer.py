@@ -40,11 +40,14 @@ class ImuRecognizer:
     start_threshold: int = 8
     end_threshold: int = 6
     min_length: int = 120  # frames; a gesture holds two strokes or more (0.8 s at ~2.5 Hz)
+    # frames between a too-short fragment and the segment that continues it: half a stroke of
+    # the slowest wave (0.4 s at 1.25 Hz), far below the shortest rest between gestures (1.5 s)
+    join_gap: int = 60
     commands: tuple[str, ...] = COMMANDS
     info: dict = field(default_factory=dict)
 
     def segmenter(self) -> GestureSegmenter:
-        return GestureSegmenter(self.start_threshold, self.end_threshold, self.min_length)
+        return GestureSegmenter(self.start_threshold, self.end_threshold, self.min_length, self.join_gap)
 
 
 @dataclass(frozen=True)
@@ -81,7 +84,8 @@ def _check_sessions(sessions: list[ImuSession], rate_hz: float, what: str) -> No
 def train_recognizer(train: list[ImuSession], validation: list[ImuSession], *, rate_hz: float = 150.0,
                      spotter: GestureSpotter | None = None, lower: LowerHMMClassifier | None = None,
                      upper: UpperHMM | None = None, start_threshold: int = 8, end_threshold: int = 6,
-                     min_length: int = 120, cv_folds: int = 5, verbose: bool = False) -> ImuRecognizer:
+                     min_length: int = 120, join_gap: int = 60, cv_folds: int = 5,
+                     verbose: bool = False) -> ImuRecognizer:
     """Fit spotting and lower HMMs on ``train``, the upper HMM's observation model on held-out
     evidence: ``validation`` and, with ``cv_folds >= 2``, out-of-fold training sessions.
 
@@ -108,7 +112,7 @@ def train_recognizer(train: list[ImuSession], validation: list[ImuSession], *, r
     owner = np.array([i for i, s in enumerate(train) for _ in s.segments])
     _log(f"  lower HMMs: {len(segs)} training gestures", verbose)
     lower.fit(segs, labels)
-    model = ImuRecognizer(spotter, lower, None, rate_hz, start_threshold, end_threshold, min_length)
+    model = ImuRecognizer(spotter, lower, None, rate_hz, start_threshold, end_threshold, min_length, join_gap)
     # held-out evidence of the lower layer: validation sessions, then out-of-fold training sessions
     held_out = [(model, s) for s in validation]
     keys = sorted({s.session for s in train})
@@ -122,7 +126,8 @@ def train_recognizer(train: list[ImuSession], validation: list[ImuSession], *, r
                 continue
             _log(f"  cross-validation fold {k + 1}/{n_folds}: lower HMMs without sessions {sorted(fold_keys)}", verbose)
             fold_lower = clone(lower).fit([segs[j] for j in keep], [labels[j] for j in keep])
-            fold_model = ImuRecognizer(spotter, fold_lower, None, rate_hz, start_threshold, end_threshold, min_length)
+            fold_model = ImuRecognizer(spotter, fold_lower, None, rate_hz, start_threshold, end_threshold,
+                                       min_length, join_gap)
             held_out += [(fold_model, train[i]) for i in out]
     truths, decisions, scores = [], [], []
     for m, s in held_out:

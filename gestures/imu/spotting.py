@@ -221,16 +221,23 @@ class GestureSegmenter:
 
     A segment opens when ``start_threshold`` gesture frames follow each other (it starts at
     the first of them) and closes when ``end_threshold`` non-gesture frames follow each other
-    (it ends before the first of them).  Segments shorter than ``min_length`` frames are
-    dropped as spotting noise.  ``reset()`` forgets an open segment (used after a stream gap).
+    (it ends before the first of them).  A segment shorter than ``min_length`` frames is not a
+    gesture by itself; if the next segment opens within ``join_gap`` frames of its end, the two
+    are one gesture (the network drops out at the stroke reversals of a slow, weak wave and cuts
+    it into fragments), otherwise it is dropped as spotting noise.  Joining never delays a
+    segment of ``min_length`` or more.  ``reset()`` forgets an open segment and a fragment
+    (used after a stream gap).
     """
 
-    def __init__(self, start_threshold: int = 8, end_threshold: int = 6, min_length: int = 60):
+    def __init__(self, start_threshold: int = 8, end_threshold: int = 6, min_length: int = 60, join_gap: int = 0):
         if start_threshold < 1 or end_threshold < 1:
             raise GestureError("counter thresholds must be at least 1")
+        if join_gap < 0:
+            raise GestureError(f"join_gap must be non-negative, got {join_gap}")
         self.start_threshold = int(start_threshold)
         self.end_threshold = int(end_threshold)
         self.min_length = int(min_length)
+        self.join_gap = int(join_gap)
         self.reset()
 
     def reset(self) -> None:
@@ -238,6 +245,7 @@ class GestureSegmenter:
         self.start: int | None = None
         self.on_count = 0
         self.off_count = 0
+        self.fragment: tuple[int, int] | None = None  # a short segment that a near one may continue
 
     def step(self, label: int, index: int) -> Segment | None:
         """Feed the label of frame ``index``; returns a segment when one closes."""
@@ -247,15 +255,29 @@ class GestureSegmenter:
                 self.in_gesture = True
                 self.start = index - self.start_threshold + 1
                 self.off_count = 0
+                if self.fragment is not None and self.start - self.fragment[1] <= self.join_gap:
+                    self.start = self.fragment[0]
+                self.fragment = None
+            elif self.fragment is not None and index - self.start_threshold + 1 - self.fragment[1] > self.join_gap:
+                self.fragment = None  # too far for any new segment to continue it
             return None
         self.off_count = self.off_count + 1 if not label else 0
         if self.off_count >= self.end_threshold:
             end = index - self.end_threshold + 1
             start = self.start
-            self.reset()
+            self.in_gesture = False
+            self.start = None
+            self.on_count = 0
+            self.off_count = 0
             if end - start >= self.min_length:
                 return Segment(start, end, index)
+            self.fragment = (start, end) if self.join_gap > 0 else None
         return None
+
+    @property
+    def earliest_start(self) -> int | None:
+        """The first frame the open segment (or a fragment it may continue) can start at."""
+        return self.fragment[0] if self.fragment is not None else self.start
 
     def segments(self, labels: np.ndarray) -> list[Segment]:
         """All segments of a whole label sequence (from a fresh state)."""

@@ -79,7 +79,8 @@ class StreamingRecognizer:
         self.features = FeatureExtractor(self.rate_hz)
         self.spot = SpotFeatures(self.rate_hz)
         self.segmenter = model.segmenter()
-        self._history = deque(maxlen=model.start_threshold)
+        # frames a segment may reach back to: its start counter, a fragment it continues, the gap
+        self._history = deque(maxlen=model.start_threshold + model.min_length + model.end_threshold + model.join_gap)
         self.reset()
 
     def reset(self) -> None:
@@ -145,18 +146,23 @@ class StreamingRecognizer:
         was_open = self.segmenter.in_gesture
         closed = self.segmenter.step(label, self.frame)
         if not was_open and self.segmenter.in_gesture:
-            # the segment began start_threshold frames ago: they are in the history
-            self._seg_sym = [h[0] for h in self._history]
-            self._seg_V = [h[1] for h in self._history]
-            self._seg_t0 = self._history[0][2]
+            # the segment began start_threshold frames ago (or where the fragment it continues
+            # began): those frames are in the history
+            first = self.frame - len(self._history) + 1
+            back = list(self._history)[max(0, self.segmenter.start - first):]
+            self._seg_sym = [h[0] for h in back]
+            self._seg_V = [h[1] for h in back]
+            self._seg_t0 = back[0][2]
             self._seg_ll = []
         elif was_open and self._seg_sym is not None:
             self._seg_sym.append(sym)
             self._seg_V.append(v)
-            n = len(self._seg_sym)
-            w, s = model.lower.window, model.lower.step
-            if n >= w and (n - w) % s == 0:
-                self._seg_ll.append(model.lower.window_log_likelihoods(np.array(self._seg_sym[n - w:])))
+        if self._seg_sym is not None and self.segmenter.in_gesture:
+            # score every full window (``step`` apart) as soon as its last frame is in
+            w, st = model.lower.window, model.lower.step
+            while len(self._seg_ll) * st + w <= len(self._seg_sym):
+                a = len(self._seg_ll) * st
+                self._seg_ll.append(model.lower.window_log_likelihoods(np.array(self._seg_sym[a:a + w])))
         if closed is not None and self._seg_sym is not None:
             events.append(self._decide(closed, t, t0))
         if not self.segmenter.in_gesture and closed is None and was_open:
