@@ -40,9 +40,10 @@ class ImuRecognizer:
     start_threshold: int = 8
     end_threshold: int = 6
     min_length: int = 120  # frames; a gesture holds two strokes or more (0.8 s at ~2.5 Hz)
-    # frames between a too-short fragment and the segment that continues it: half a stroke of
-    # the slowest wave (0.4 s at 1.25 Hz), far below the shortest rest between gestures (1.5 s)
-    join_gap: int = 60
+    # frames between a too-short fragment and the segment that continues it (0.2 s; far below the
+    # shortest rest, 1.5 s).  Chosen on development populations 5, 7, 99: the largest of 0, 30,
+    # 45, 60 that added no false alarm (45 and 60 join a little more but made spurious commands).
+    join_gap: int = 30
     commands: tuple[str, ...] = COMMANDS
     info: dict = field(default_factory=dict)
 
@@ -84,7 +85,7 @@ def _check_sessions(sessions: list[ImuSession], rate_hz: float, what: str) -> No
 def train_recognizer(train: list[ImuSession], validation: list[ImuSession], *, rate_hz: float = 150.0,
                      spotter: GestureSpotter | None = None, lower: LowerHMMClassifier | None = None,
                      upper: UpperHMM | None = None, start_threshold: int = 8, end_threshold: int = 6,
-                     min_length: int = 120, join_gap: int = 60, cv_folds: int = 5,
+                     min_length: int = 120, join_gap: int = 30, cv_folds: int = 5,
                      verbose: bool = False) -> ImuRecognizer:
     """Fit spotting and lower HMMs on ``train``, the upper HMM's observation model on held-out
     evidence: ``validation`` and, with ``cv_folds >= 2``, out-of-fold training sessions.
