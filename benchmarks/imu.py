@@ -240,7 +240,7 @@ def main(args) -> int:
         args.out.mkdir(parents=True, exist_ok=True)
         pngs = _plots(r, args.out)
         report = ["# IMU gesture recognition benchmark", "", "```", _table(r), "```", "",
-                  "Upper-HMM transitions (rows: previous command) and emissions (validation confusion):", "",
+                  "Upper-HMM transitions (rows: previous command) and emissions (held-out confusion of the lower layer):", "",
                   "```", json.dumps({"transition": r["upper_transition"], "emission": r["upper_emission"]}), "```", ""]
         report += [f"![{p}]({p})" for p in pngs]
         (args.out / "report.md").write_text("\n".join(report) + "\n")
