@@ -86,3 +86,24 @@ def test_cell_samples_take_the_disk_round_the_hand_centre():
     img[15:25, 15:25] = SKIN
     pix = cell_samples(img, (20, 20), 4)
     assert len(pix) > 40 and (pix == SKIN).all()
+
+
+def test_shading_floor_covers_the_same_skin_turned_away_from_the_light():
+    # sampled only where the hand faces the light (a pale, nearly white palm) the mixture
+    # misses the shaded fingers; adding the samples at lower intensity finds them
+    rng = np.random.default_rng(4)
+    lit, shaded = np.array([250, 215, 190]), np.array([200, 172, 152])   # the same skin x0.8
+    background = np.concatenate([noisy(DESK, 400, rng), noisy([90, 90, 92], 400, rng)])
+    sample = noisy(lit, 600, rng, std=3.0)
+    plain = GMMSkinModel(n_components=2, n_background_components=2, smoothing=0, shading_floor=None)
+    shading = GMMSkinModel(n_components=2, n_background_components=2, smoothing=0, shading_floor=0.75)
+    assert plain.fit(sample, background).predict_mask(image_of(shaded)).mean() < 0.05
+    assert shading.fit(sample, background).predict_mask(image_of(shaded)).mean() > 0.95
+    assert shading.predict_mask(image_of(DESK)).mean() < 0.01
+
+
+def test_shading_floor_outside_zero_to_one_is_refused():
+    rng = np.random.default_rng(5)
+    with pytest.raises(ValueError, match="shading_floor"):
+        GMMSkinModel(n_components=1, n_background_components=1, shading_floor=1.5).fit(
+            noisy(SKIN, 50, rng), noisy(DESK, 50, rng))

@@ -12,6 +12,17 @@ by default 2.0 ~ log(0.9 / 0.1), the Bayes decision for a hand covering a tenth 
 The paper thresholds the skin density alone; the likelihood ratio is the same model with a
 data-driven threshold.  Both densities are tabulated on a 64^3 YCbCr grid, so a 200 x 200
 image is segmented by one table look-up.
+
+Shading: the §3.1.2 disk round the palm centre sees the back of the hand where it faces the
+light; fingers, knuckles and the hand's sides are the same skin turned away from it, so
+darker by the Lambertian cosine with the same chromaticity.  A pale hand in the lit room is
+the worst case: its sampled palm is nearly white (Y ~ 220, channels clipping), its shaded
+fingers (Y 150-210) lie outside a mixture fitted to the palm alone, and the hand falls apart.
+``shading_floor`` adds each skin sample again at an intensity scaled by a factor drawn
+uniformly in [shading_floor, 1] (RGB times k: the same surface under less light), so the
+mixture covers the hand's own shading.  0.75 was chosen on development subjects (seed 5),
+not on the benchmark's: light-on usable hands 0.54 -> 1.00 at the cost of a few more false
+skin pixels in the dark room.
 """
 
 from __future__ import annotations
@@ -88,8 +99,9 @@ class GMMSkinModel:
 
     def __init__(self, n_components: int = 4, n_background_components: int = 8,
                  log_ratio: float = 2.0, smoothing: float = 1.0, max_samples: int = 20000,
-                 random_state: int = 0):
+                 shading_floor: float | None = 0.75, random_state: int = 0):
         self.smoothing = smoothing
+        self.shading_floor = shading_floor
         self.n_components = n_components
         self.n_background_components = n_background_components
         self.log_ratio = log_ratio
@@ -99,6 +111,13 @@ class GMMSkinModel:
     def fit(self, skin_rgb: np.ndarray, background_rgb: np.ndarray) -> "GMMSkinModel":
         """Learn from skin pixels (N, 3) and background pixels (M, 3), both uint8 RGB."""
         rng = np.random.default_rng(self.random_state)
+        if self.shading_floor is not None and not 0.0 < self.shading_floor <= 1.0:
+            raise ValueError(f"shading_floor must lie in (0, 1], got {self.shading_floor}")
+        skin_rgb = np.asarray(skin_rgb).reshape(-1, 3)
+        if self.shading_floor is not None and self.shading_floor < 1.0 and len(skin_rgb):
+            k = rng.uniform(self.shading_floor, 1.0, (len(skin_rgb), 1))
+            shaded = np.clip(np.round(skin_rgb.astype(np.float64) * k), 0, 255).astype(np.uint8)
+            skin_rgb = np.concatenate([skin_rgb.astype(np.uint8), shaded])
         parts = []
         for name, pix, k in (("skin", skin_rgb, self.n_components),
                              ("background", background_rgb, self.n_background_components)):
@@ -140,6 +159,7 @@ class GMMSkinModel:
             arrays[f"{tag}_means"] = gmm.means_
             arrays[f"{tag}_covariances"] = gmm.covariances_
         meta = dict(format=SKIN_FORMAT, version=SKIN_VERSION, log_ratio=self.log_ratio, smoothing=self.smoothing,
+                    shading_floor=self.shading_floor,
                     n_components=self.n_components, n_background_components=self.n_background_components)
         arrays["metadata_json"] = encode_json(meta)
         atomic_save_npz(path, arrays)
@@ -154,7 +174,8 @@ class GMMSkinModel:
                                  f"v{meta.get('version')!r})")
         model = cls(n_components=int(meta["n_components"]),
                     n_background_components=int(meta["n_background_components"]),
-                    log_ratio=float(meta["log_ratio"]), smoothing=float(meta.get("smoothing", 1.0)))
+                    log_ratio=float(meta["log_ratio"]), smoothing=float(meta.get("smoothing", 1.0)),
+                    shading_floor=meta.get("shading_floor"))
         gmms = []
         for tag in ("skin", "background"):
             w, m, c = (arrays[f"{tag}_{k}"] for k in ("weights", "means", "covariances"))
