@@ -60,7 +60,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of subjects, images and demonstrations (default 0)")
     parser.add_argument("--per-class", type=int, default=100,
                         help="images per subject and hand shape (default 100: 600 train / 200 test a class a fold)")
-    parser.add_argument("--epochs", type=int, default=30, help="CNN training epochs (default 30)")
+    parser.add_argument("--epochs", type=int, default=60, help="CNN training epochs (default 60; the held-out accuracy of development subjects still rose from 30 to 60, see gestures/hand_images/README.md)")
     parser.add_argument("--demos", type=int, default=20, help="random demonstrations end to end (default 20)")
     parser.add_argument("--no-robot", dest="robot", action="store_false",
                         help="judge the demonstrations by the recognised program only, without running "

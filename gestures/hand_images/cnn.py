@@ -55,7 +55,7 @@ def check_crops(X) -> np.ndarray:
 class CNNClassifier:
     """Train and apply :class:`HandShapeNet` (Adam, cross-entropy, fixed seed, CPU)."""
 
-    def __init__(self, epochs: int = 30, batch_size: int = 64, learning_rate: float = 2e-3,
+    def __init__(self, epochs: int = 60, batch_size: int = 64, learning_rate: float = 2e-3,
                  weight_decay: float = 1e-4, augment: bool = True, random_state: int = 0,
                  n_threads: int = 1):
         self.epochs = epochs
