@@ -9,7 +9,7 @@ hand — into the set of therbligs the frame could show.  The *temporal state ma
 
 so a grasp is never followed by a reach ("G cannot jump to TE"), a carry never by a grasp.
 The machine keeps its state while the state is a candidate, switches to the allowed
-successor when it is not (after ``min_run`` agreeing frames, against one-frame noise), and
+successor when it is not (after ``min_run`` agreeing frames, against short misreadings), and
 holds through undetermined frames.  Runs of equal states become therbligs; each gets its
 cube from the images: the cube that moves with the hand during the carry is the one
 grasped, the cube it comes to rest on is the target of TL and R.
@@ -169,9 +169,17 @@ class DemonstrationPlanner:
     follow the current state (Fig. 19) that refuse the demonstration (shorter bursts are
     misrecognitions the later checks still guard); ``keep_final_transport``: keep a last TE
     that grasps nothing (the teacher's retreat), which the program grammar does not need.
+
+    Defaults (chosen on 20 development demonstrations of seed 5, recogniser trained on the
+    development subjects, never on the benchmark's): ``min_run`` 3 (0.2 s at 15 fps) — two
+    confidently misread transitive frames (open -> point read as pinch near a cube) no
+    longer switch TE to G, which nothing could undo; ``max_unexplained`` 12 (0.8 s, one key
+    shape misread through its dwell and a transition: pinch read as release for 8 frames).
+    Development: 16/20 demonstrations with (2, 8), 19/20 with (3, 12), none wrong with either;
+    a longer burst is still refused, and a pick hidden by it is caught by the cube-motion check.
     """
 
-    def __init__(self, rules: SpatialRules | None = None, min_run: int = 2, max_unexplained: int = 8,
+    def __init__(self, rules: SpatialRules | None = None, min_run: int = 3, max_unexplained: int = 12,
                  keep_final_transport: bool = False):
         self.rules = rules or SpatialRules()
         self.min_run = min_run

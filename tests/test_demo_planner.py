@@ -153,7 +153,8 @@ def test_frames_no_rule_explains_are_refused_with_the_rule_they_break():
     demo.frames("reach", (100, 190), c, 8)
     demo.frames("pinch", c, c, 5)
     demo.frames("hold", c, (100, 60), 6, carry="green")
-    demo.frames("point", (100, 60), (100, 60), 10)   # pointing while carrying: no therblig fits
+    n = DemonstrationPlanner().max_unexplained + 2
+    demo.frames("point", (100, 60), (100, 60), n)   # pointing while carrying: no therblig fits
     with pytest.raises(DemonstrationError, match="cannot follow TL"):
         DemonstrationPlanner().read(demo.observations())
 
@@ -163,3 +164,18 @@ def test_a_demonstration_without_a_hand_is_refused():
     demo.frames("open", (0, 0), (0, 0), 5, undetermined=True)
     with pytest.raises(DemonstrationError, match="no therbligs"):
         DemonstrationPlanner().read(demo.observations())
+
+
+def test_two_misread_frames_near_a_cube_do_not_switch_a_reach_into_a_grasp():
+    # a transitive open -> point read confidently as pinch for two frames: G could never
+    # return to TE (Fig. 19), so the machine waits for min_run agreeing frames
+    demo = ToyDemo(toy_cubes())
+    c = demo.cubes["green"] + [0, HAND_RADIUS]
+    demo.frames("reach", (100, 190), c, 8)
+    demo.frames("pinch", c, c, 2)
+    demo.frames("point", c, (100, 150), 8)
+    planner = DemonstrationPlanner()
+    assert planner.min_run > 2
+    obs = demo.observations()
+    states, _, problems = planner.track(obs, planner.rules.situations(obs)[0])
+    assert set(states) == {"TE"} and not problems
