@@ -24,7 +24,7 @@ What it measures, on rendered data whose difficulty is fixed in scenes/hand/diff
    program in the cube-stacking world, builds that stack (``--no-robot`` skips the robot).
 
 examples:
-  therblig bench hand-images                      (about 12 minutes on one core)
+  therblig bench hand-images                      (about 17 minutes on this 2-core machine)
   therblig bench hand-images --json --out artefacts/hand-images
   therblig bench hand-images --per-class 100 --save-models gestures/hand_images/models
       (this is how the shipped models were made)
