@@ -24,7 +24,7 @@ What it measures, on rendered data whose difficulty is fixed in scenes/hand/diff
    program in the cube-stacking world, builds that stack (``--no-robot`` skips the robot).
 
 examples:
-  therblig bench hand-images                      (about 12 minutes on one core)
+  therblig bench hand-images                      (about 17 minutes on this 2-core machine)
   therblig bench hand-images --json --out artefacts/hand-images
   therblig bench hand-images --per-class 100 --save-models gestures/hand_images/models
       (this is how the shipped models were made)
@@ -60,7 +60,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of subjects, images and demonstrations (default 0)")
     parser.add_argument("--per-class", type=int, default=100,
                         help="images per subject and hand shape (default 100: 600 train / 200 test a class a fold)")
-    parser.add_argument("--epochs", type=int, default=30, help="CNN training epochs (default 30)")
+    parser.add_argument("--epochs", type=int, default=60, help="CNN training epochs (default 60; the held-out accuracy of development subjects still rose from 30 to 60, see gestures/hand_images/README.md)")
     parser.add_argument("--demos", type=int, default=20, help="random demonstrations end to end (default 20)")
     parser.add_argument("--no-robot", dest="robot", action="store_false",
                         help="judge the demonstrations by the recognised program only, without running "
