@@ -21,6 +21,7 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
+# hand-images takes about 16 minutes: make bench BENCHMARKS=hand-images
 BENCHMARKS ?= motion stacking hals imu
 
 bench: $(STAMP)
