@@ -35,12 +35,11 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 
 import numpy as np
 
 from gestures.errors import FeatureSetMismatchError, LibraryFormatError
+from gestures.files import atomic_write_bytes
 from gestures.hals.discretisation import XMeansDiscretiser
 from gestures.hals.hmm import GestureHMM
 from gestures.hals.library import GestureLibrary
@@ -101,27 +100,7 @@ def save_library(path, library: GestureLibrary, segmenter: EnergySegmenter | Non
                  policy: SarsaWeight | None = None) -> None:
     """Write the library atomically to ``path`` (JSON)."""
     data = json.dumps(library_to_dict(library, segmenter, policy), allow_nan=False).encode()
-    path = os.fspath(path)
-    directory = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".json", dir=directory)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    try:
-        dir_fd = os.open(directory, os.O_RDONLY)
-    except OSError:  # pragma: no cover - platforms without directory fds
-        return
-    try:
-        os.fsync(dir_fd)
-    finally:
-        os.close(dir_fd)
+    atomic_write_bytes(path, data)
 
 
 def _matrix(value, shape, what: str) -> np.ndarray:

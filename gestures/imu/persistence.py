@@ -16,14 +16,13 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from gestures.errors import ModelFileError
+from gestures.files import atomic_write_bytes
 from gestures.imu.lower_hmm import LowerHMMClassifier
 from gestures.imu.recognizer import ImuRecognizer
 from gestures.imu.spotting import GestureSpotter, SpottingNetwork
@@ -33,25 +32,6 @@ __all__ = ["FORMAT", "VERSION", "save_recognizer", "load_recognizer", "atomic_wr
 
 FORMAT = "therblig-imu-recognizer"
 VERSION = 2  # 2: the upper HMM's soft-evidence observation model; the counters' join_gap
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` so that readers see the old or the new file, never a part."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a saved model is an ordinary file
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def save_recognizer(model: ImuRecognizer, path) -> Path:
