@@ -161,8 +161,8 @@ class RetryUntilSuccessful(PortSpecMixin, py_trees.decorators.Retry):
         return status
 
 
-class ReactiveSequence(PortSpecMixin, py_trees.composites.Sequence):
-    """BT.CPP's ``ReactiveSequence``: every tick starts again from the first child (``memory=False``)."""
+class _Reactive(PortSpecMixin):
+    """A composite without memory (BT.CPP's reactive nodes): every tick starts from the first child."""
 
     INPUT_PORTS: dict[str, PortInformation] = {}
     OUTPUT_PORTS: dict[str, PortInformation] = {}
@@ -173,16 +173,12 @@ class ReactiveSequence(PortSpecMixin, py_trees.composites.Sequence):
                          behaviour_class_name=behaviour_class_name)
 
 
-class ReactiveFallback(PortSpecMixin, py_trees.composites.Selector):
+class ReactiveSequence(_Reactive, py_trees.composites.Sequence):
+    """BT.CPP's ``ReactiveSequence``: every tick starts again from the first child."""
+
+
+class ReactiveFallback(_Reactive, py_trees.composites.Selector):
     """BT.CPP's ``ReactiveFallback``: a selector that re-checks higher priorities every tick."""
-
-    INPUT_PORTS: dict[str, PortInformation] = {}
-    OUTPUT_PORTS: dict[str, PortInformation] = {}
-
-    def __init__(self, name: str, children: Sequence[py_trees.behaviour.Behaviour] | None = None,
-                 behaviour_class_name: str | None = None) -> None:
-        super().__init__(name=name, memory=False, children=list(children or []),
-                         behaviour_class_name=behaviour_class_name)
 
 
 class ForceFailure(PortSpecMixin, py_trees.decorators.Decorator):
