@@ -12,20 +12,13 @@ from scenes.sim.arm import pose_from_matrix
 from scenes.worlds import CubeStackingWorld
 from scenes.worlds.cube_stacking import MIN_CUBE_DISTANCE, PLACEMENT_RADIUS
 from skills.errors import ConfigurationError
+from skills.motion import JointTrajectory, QuinticSegment
 from skills.robot import Camera, Pose
 
 
-class QuinticStandIn:
-    """A minimal joint trajectory (rest to rest, quintic time law) standing in for skills.motion."""
-
-    def __init__(self, q0, q1, duration):
-        self.q0, self.q1, self.duration = np.asarray(q0, float), np.asarray(q1, float), float(duration)
-
-    def at(self, t):
-        s = min(max(t / self.duration, 0.0), 1.0)
-        d, T = self.q1 - self.q0, self.duration
-        return (self.q0 + d * (10 * s**3 - 15 * s**4 + 6 * s**5), d * (30 * s**2 - 60 * s**3 + 30 * s**4) / T,
-                d * (60 * s - 180 * s**2 + 120 * s**3) / T**2)
+def quintic_motion(q0, q1, duration):
+    """A rest-to-rest quintic joint trajectory (the motion module's baseline piece)."""
+    return JointTrajectory([QuinticSegment(np.asarray(q0, float), np.asarray(q1, float), duration)])
 
 
 def tool_down(position, yaw: float) -> Pose:
@@ -40,7 +33,7 @@ def tool_down(position, yaw: float) -> Pose:
 def move_to(scene, pose: Pose, duration: float) -> None:
     arm = scene.arm
     q0 = arm.joint_positions()
-    arm.execute(QuinticStandIn(q0, arm.inverse_kinematics(pose, q0), duration))
+    arm.execute(quintic_motion(q0, arm.inverse_kinematics(pose, q0), duration))
     while arm.is_executing():
         scene.world.step()
     scene.world.run_for(0.05)

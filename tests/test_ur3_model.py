@@ -13,20 +13,13 @@ from scenes.robots.ur3 import GRIPPER, UR3_DH, ur3_limits
 from scenes.sim.arm import IK_ORIENTATION_TOLERANCE, IK_POSITION_TOLERANCE, PyBulletArm
 from scenes.sim.world import World
 from skills.errors import ConfigurationError, MotionError, UnreachableError
+from skills.motion import JointTrajectory, QuinticSegment
 from skills.robot import Arm, Gripper, Pose
 
 
-class QuinticStandIn:
-    """A minimal joint trajectory (rest to rest, quintic time law) standing in for skills.motion."""
-
-    def __init__(self, q0, q1, duration):
-        self.q0, self.q1, self.duration = np.asarray(q0, float), np.asarray(q1, float), float(duration)
-
-    def at(self, t):
-        s = min(max(t / self.duration, 0.0), 1.0)
-        d, T = self.q1 - self.q0, self.duration
-        return (self.q0 + d * (10 * s**3 - 15 * s**4 + 6 * s**5), d * (30 * s**2 - 60 * s**3 + 30 * s**4) / T,
-                d * (60 * s - 180 * s**2 + 120 * s**3) / T**2)
+def quintic_motion(q0, q1, duration):
+    """A rest-to-rest quintic joint trajectory (the motion module's baseline piece)."""
+    return JointTrajectory([QuinticSegment(np.asarray(q0, float), np.asarray(q1, float), duration)])
 
 
 @pytest.fixture(scope="module")
@@ -154,7 +147,7 @@ def test_execute_is_non_blocking_and_tracks_the_trajectory_at_every_step(fresh_a
     q0 = arm.joint_positions()
     # peak speed of a quintic is 1.875 * distance / duration: 0.9 of the joint 1 limit (pi rad/s)
     q1 = q0 + np.array([0.9 * math.pi * 1.0 / 1.875, 0.5, -0.6, 0.8, 0.4, -1.0])
-    trajectory = QuinticStandIn(q0, q1, 1.0)
+    trajectory = quintic_motion(q0, q1, 1.0)
     recorder = arm.record()
     start = arm.time()
     arm.execute(trajectory)
@@ -176,16 +169,16 @@ def test_execute_refuses_a_trajectory_that_does_not_start_where_the_arm_is(fresh
     arm = fresh_arm
     q0 = arm.joint_positions()
     with pytest.raises(MotionError, match="away from"):
-        arm.execute(QuinticStandIn(q0 + 0.3, q0, 1.0))
+        arm.execute(quintic_motion(q0 + 0.3, q0, 1.0))
     with pytest.raises(MotionError, match="joints"):
-        arm.execute(QuinticStandIn(q0[:5], q0[:5], 1.0))
+        arm.execute(quintic_motion(q0[:5], q0[:5], 1.0))
     assert not arm.is_executing()
 
 
 def test_stop_abandons_the_motion_and_comes_to_rest(fresh_arm):
     arm = fresh_arm
     q0 = arm.joint_positions()
-    arm.execute(QuinticStandIn(q0, q0 + 1.0, 2.0))
+    arm.execute(quintic_motion(q0, q0 + 1.0, 2.0))
     arm.world.run_for(1.0)  # mid-way, at full speed
     assert np.max(np.abs(arm.joint_velocities())) > 0.5
     arm.stop()
