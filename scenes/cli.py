@@ -55,9 +55,13 @@ def build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
         description="Program robots by showing them: gestures and demonstrations become "
         "therbligs, behaviour trees and jerk-limited motion on simulated robots.",
         epilog="Examples:\n"
+        "  therblig demo cube-stacking --order red,blue,green --seed 4 --out artefacts/demo\n"
+        "      (show the task by hand in front of the camera; the UR3 repeats it)\n"
+        "  therblig program --from-demo artefacts/demo/demonstration.npz --xml program.xml\n"
         "  therblig run cube-stacking --order green,red,blue --seed 3\n"
-        "  therblig run cube-stacking --order blue,red,green --json --out artefacts/run\n"
-        "  therblig bench motion --json",
+        "  therblig run teleop --user 2 --seed 5 --json\n"
+        "  therblig bench motion --json\n"
+        "Each command explains itself: therblig COMMAND --help, therblig run SCENARIO --help.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--debug", action="store_true", help="show tracebacks of unexpected errors")
