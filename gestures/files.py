@@ -11,7 +11,10 @@ from __future__ import annotations
 
 import os
 import tempfile
+import zipfile
 from typing import Callable, IO
+
+import numpy as np
 
 
 def atomic_replace(path: str | os.PathLike, write: Callable[[IO[bytes]], object]) -> None:
@@ -48,3 +51,27 @@ def atomic_replace(path: str | os.PathLike, write: Callable[[IO[bytes]], object]
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     """Write ``data`` to ``path`` so that readers see the old or the new file, never a part."""
     atomic_replace(path, lambda fh: fh.write(data))
+
+
+def read_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """Every array of an NPZ file, never unpickling anything.
+
+    Raises ``FileNotFoundError`` for a missing file and ``ValueError`` with a message a user can
+    act on for anything else that is not a plain NPZ archive (another kind of file, a truncated
+    or damaged archive, object arrays that only pickle could read); callers wrap it in their
+    own error class.
+    """
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise FileNotFoundError(path)
+    if not zipfile.is_zipfile(path):
+        raise ValueError("not a readable NPZ archive (truncated or corrupt, or another kind of file)")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {k: data[k] for k in data.files}
+    except ValueError as exc:
+        if "pickle" in str(exc):
+            raise ValueError("holds object arrays, which would need pickle; therblig never unpickles") from None
+        raise ValueError(f"truncated or corrupt NPZ archive ({exc})") from None
+    except Exception as exc:  # BadZipFile, zlib.error, EOFError ... from a damaged member
+        raise ValueError(f"truncated or corrupt NPZ archive ({type(exc).__name__}: {exc})") from None

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import json
 import os
-import zipfile
 
 import numpy as np
 
 from gestures.errors import ModelFileError
-from gestures.files import atomic_replace
+from gestures.files import atomic_replace, read_npz
 
 
 def atomic_save_npz(path: str | os.PathLike, arrays: dict[str, np.ndarray]) -> None:
@@ -24,14 +23,11 @@ def encode_json(obj) -> np.ndarray:
 def load_npz(path: str | os.PathLike, required: tuple[str, ...]) -> dict[str, np.ndarray]:
     """Every array of an NPZ (never unpickling), or a :class:`ModelFileError` saying why not."""
     try:
-        with np.load(os.fspath(path), allow_pickle=False) as data:
-            arrays = {k: data[k] for k in data.files}
+        arrays = read_npz(path)
     except FileNotFoundError:
         raise ModelFileError(f"{path}: no such file") from None
-    except (zipfile.BadZipFile, ValueError, OSError, EOFError, KeyError, zipfile.LargeZipFile) as exc:
-        raise ModelFileError(f"{path}: not a readable NPZ file (truncated or corrupt?): {exc}") from None
-    except Exception as exc:  # zlib.error and friends from a damaged member
-        raise ModelFileError(f"{path}: not a readable NPZ file (truncated or corrupt?): {exc}") from None
+    except ValueError as exc:
+        raise ModelFileError(f"{path}: {exc}") from None
     missing = [k for k in required if k not in arrays]
     if missing:
         raise ModelFileError(f"{path}: missing arrays {missing}")
