@@ -50,6 +50,7 @@ from gestures.hand_images.skin import ThresholdSkin
 N_SUBJECTS = 8
 FOLDS = [(0, 4), (1, 5), (2, 6), (3, 7)]      # test subjects of each fold (sizes spread)
 MIDDLE, EXTREME = (2, 3, 4, 5), (0, 1, 6, 7)
+SKIN_MODELS = ("threshold", "gmm", "gmm_unseen_users", "gmm_unseen_users_adapted")
 
 
 def log(msg: str) -> None:
@@ -61,6 +62,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--per-class", type=int, default=100,
                         help="images per subject and hand shape (default 100: 600 train / 200 test a class a fold)")
     parser.add_argument("--epochs", type=int, default=60, help="CNN training epochs (default 60; the held-out accuracy of development subjects still rose from 30 to 60, see gestures/hand_images/README.md)")
+    parser.add_argument("--members", type=int, default=3,
+                        help="CNNs of the §3.2.1 architecture in the ensemble whose O8 scores are averaged "
+                        "(default 3; see gestures/hand_images/README.md)")
     parser.add_argument("--demos", type=int, default=20, help="random demonstrations end to end (default 20)")
     parser.add_argument("--no-robot", dest="robot", action="store_false",
                         help="judge the demonstrations by the recognised program only, without running "
@@ -102,16 +106,36 @@ def _hand_iou(pred, gt) -> float:
     return float((blob & gt).sum() / max((blob | gt).sum(), 1))
 
 
+def adapted_skin_scores(gmm, subjects, test_subjects, data, seed) -> dict:
+    """The GMM that never saw the test users, adapted to each one's own 15-cell session (the
+    demonstrations' procedure for a new teacher), scored on that user's images."""
+    from gestures.hand_images.recogniser import TEACHER_WEIGHT, adapted_to_session
+    from scenes.hand.dataset import skin_session
+
+    rows = []
+    for s in test_subjects:
+        sel = data["subject"] == s
+        model = adapted_to_session(gmm, skin_session(subjects[s], seed=seed + 1000 * (s + 1)), TEACHER_WEIGHT)
+        rows.append(skin_scores(model, data["rgb"][sel], data["mask"][sel], data["light"][sel]))
+    return {light: {k: float(np.mean([r[light][k] for r in rows])) for k in rows[0][light]}
+            for light in ("on", "off")}
+
+
 def per_class(y_true, y_pred) -> list[float]:
     return [float((y_pred[y_true == k] == k).mean()) if (y_true == k).any() else float("nan")
             for k in range(len(HAND_SHAPES))]
 
 
-def evaluate_split(train, test, epochs, seed):
+def make_cnn(args, seed: int) -> CNNClassifier:
+    """The CNN every split trains: ``--members`` networks of §3.2.1, ``--epochs`` each."""
+    return CNNClassifier(epochs=args.epochs, n_members=args.members, random_state=seed)
+
+
+def evaluate_split(train, test, args, seed):
     """Fit CNN, Eigenface, Fourier on ``train`` crops, score on ``test`` (failures count as errors)."""
     gtr, mtr, oktr, ytr = train
     gte, mte, okte, yte = test
-    cnn = CNNClassifier(epochs=epochs, random_state=seed).fit(gtr[oktr], ytr[oktr])
+    cnn = make_cnn(args, seed).fit(gtr[oktr], ytr[oktr])
     eig = EigenfaceClassifier().fit(gtr[oktr], ytr[oktr])
     fd = FourierDescriptorClassifier().fit(mtr[oktr], ytr[oktr])
     preds = {}
@@ -225,10 +249,12 @@ def run(args) -> dict:
         rgb_te, mask_te, light_te = data["rgb"][te], data["mask"][te], data["light"][te]
         skin_rows.append(dict(gmm=skin_scores(gmm_all, rgb_te, mask_te, light_te),
                               gmm_unseen_users=skin_scores(gmm_ho, rgb_te, mask_te, light_te),
+                              gmm_unseen_users_adapted=adapted_skin_scores(gmm_ho, subjects, test_subjects, data,
+                                                                           args.seed + 10 * f),
                               threshold=skin_scores(ThresholdSkin(), rgb_te, mask_te, light_te)))
         log(f"fold {f + 1}/4: training CNN, Eigenface, Fourier on {int(ok[~te].sum())} crops")
         preds, models = evaluate_split((grey[~te], masks[~te], ok[~te], y[~te]),
-                                       (grey[te], masks[te], ok[te], y[te]), args.epochs, args.seed + f)
+                                       (grey[te], masks[te], ok[te], y[te]), args, args.seed + f)
         for k, p in preds.items():
             preds_all[k][te] = p
         folds.append({k: float((p == y[te]).mean()) for k, p in preds.items()})
@@ -247,16 +273,16 @@ def run(args) -> dict:
     log("hand size: training on the middle sizes, testing on the smallest and largest")
     mid, ext = np.isin(subj, MIDDLE), np.isin(subj, EXTREME)
     size_untrained, _ = evaluate_split((grey[mid], masks[mid], ok[mid], y[mid]),
-                                       (grey[ext], masks[ext], ok[ext], y[ext]), args.epochs, args.seed + 50)
+                                       (grey[ext], masks[ext], ok[ext], y[ext]), args, args.seed + 50)
     # the paper's fixed crop (no size normalisation), same split
     gfix, mfix, okfix = calibrate_images(gmm_all, data["rgb"], size_normalise=None)
     fixed_untrained, _ = evaluate_split((gfix[mid], mfix[mid], okfix[mid], y[mid]),
-                                        (gfix[ext], mfix[ext], okfix[ext], y[ext]), args.epochs, args.seed + 50)
+                                        (gfix[ext], mfix[ext], okfix[ext], y[ext]), args, args.seed + 50)
     second = render_dataset([subjects[i] for i in EXTREME], max(10, args.per_class // 2), seed=args.seed + 2)
     g2, m2, ok2 = calibrate_images(gmm_all, second["rgb"])
     train_idx = mid | ext
     size_trained, _ = evaluate_split((grey[train_idx], masks[train_idx], ok[train_idx], y[train_idx]),
-                                     (g2, m2, ok2, second["label"]), args.epochs, args.seed + 51)
+                                     (g2, m2, ok2, second["label"]), args, args.seed + 51)
     size = dict(
         untrained=dict(cnn=float((size_untrained["cnn"] == y[ext]).mean()),
                        per_class=per_class(y[ext], size_untrained["cnn"]),
@@ -270,24 +296,24 @@ def run(args) -> dict:
 
     # the recogniser of the demonstrations: trained on all subjects
     log("training the demonstration recogniser on all 8 subjects")
-    cnn_all = CNNClassifier(epochs=args.epochs, random_state=args.seed).fit(grey[ok], y[ok])
+    cnn_all = make_cnn(args, args.seed).fit(grey[ok], y[ok])
     recogniser = HandImageRecogniser(gmm_all, cnn_all)
     if args.save_models:
         path = recogniser.save(args.save_models, note=f"therblig bench hand-images --seed {args.seed} "
-                               f"--per-class {args.per_class} --epochs {args.epochs}")
+                               f"--per-class {args.per_class} --epochs {args.epochs} --members {args.members}")
         log(f"saved the models: {path}")
     log(f"{args.demos} random demonstrations end to end" + (" (with the UR3)" if args.robot else ""))
     demos = run_demos(recogniser, args.demos, args.seed, args.robot)
 
     skin = {m: {light: {k: float(np.mean([r[m][light][k] for r in skin_rows]))
                         for k in ("precision", "recall", "f1", "usable_hand_rate")}
-                for light in ("on", "off")} for m in ("threshold", "gmm", "gmm_unseen_users")}
+                for light in ("on", "off")} for m in SKIN_MODELS}
     acc = {k: float(np.mean([f[k] for f in folds])) for k in ("cnn", "eigenface", "fourier")}
     from sklearn.metrics import confusion_matrix
 
     return dict(
         benchmark="hand-images", seed=args.seed, per_class_images=args.per_class, subjects=N_SUBJECTS,
-        subject_sizes=[round(s.scale, 3) for s in subjects], epochs=args.epochs,
+        subject_sizes=[round(s.scale, 3) for s in subjects], epochs=args.epochs, cnn_members=args.members,
         cnn_accuracy=acc["cnn"], eigenface_accuracy=acc["eigenface"], fourier_accuracy=acc["fourier"],
         fold_accuracy=folds,
         per_class={k: dict(zip(HAND_SHAPES, per_class(y, p))) for k, p in preds_all.items()},
@@ -310,11 +336,11 @@ def _mpp() -> float:
 def report_table(r: dict) -> str:
     lines = ["hand-images benchmark (seed %d, %d images/class/subject, %d subjects, 4-fold CV by subject)"
              % (r["seed"], r["per_class_images"], r["subjects"]), ""]
-    lines.append("skin segmentation      light  precision  recall    F1   usable hand")
-    for m in ("threshold", "gmm", "gmm_unseen_users"):
+    lines.append("skin segmentation          light  precision  recall    F1   usable hand")
+    for m in SKIN_MODELS:
         for light in ("on", "off"):
             s = r["skin"][m][light]
-            lines.append(f"  {m:<20} {light:<5}  {s['precision']:9.3f}  {s['recall']:6.3f}  {s['f1']:5.3f}"
+            lines.append(f"  {m:<24} {light:<5}  {s['precision']:9.3f}  {s['recall']:6.3f}  {s['f1']:5.3f}"
                          f"  {s['usable_hand_rate']:8.3f}")
     lines += ["", "held-out accuracy per class (four-fold, unseen subjects)",
               "  class        " + "".join(f"{k:>11}" for k in ("cnn", "eigenface", "fourier"))]

@@ -30,6 +30,7 @@ import numpy as np
 from gestures.hand_images.classes import HAND_SHAPES
 from gestures.hand_images.recogniser import Observations
 from skills.errors import TherbligError
+from skills.perception import CUBE_SIZE
 
 TE, G, TL, R = "TE", "G", "TL", "R"
 ALLOWED_NEXT = {None: {TE}, TE: {TE, G}, G: {G, TL, R}, TL: {TL, R}, R: {R, TE}}
@@ -82,6 +83,19 @@ class DemonstrationReading:
     warnings: list[str] = field(default_factory=list)
 
 
+def resting_on_limit(cube_m: float) -> float:
+    """Centre distance (desk plane) below which one cube of edge ``cube_m`` rests on another.
+
+    A cube stays on another only with its centre of mass over the other's top face: its
+    centre at most ``cube_m / sqrt(2)`` (a corner) from the other's.  Two cubes side by side
+    on the desk cannot overlap: their centres are at least ``cube_m`` apart.  No true layout
+    falls between the two, so the measured distance is split at their midpoint, which leaves
+    the widest margin for the error of centres measured in the image (perspective, the
+    visible sides of a cube, the last occlusion).  0.854 * cube_m: 4.3 cm for 5 cm cubes.
+    """
+    return 0.5 * (cube_m / np.sqrt(2.0) + cube_m)
+
+
 @dataclass
 class SpatialRules:
     """Distances (metres) of §5.3's spatial properties, measured in the desk plane."""
@@ -89,8 +103,14 @@ class SpatialRules:
     near_m: float = 0.03      # hand pixel within this of a cube's centre: "near"
     move_m: float = 0.015     # a cube that shifts less than this has settled
     window: int = 3           # frames of slack round a carry when checking for hidden moves
-    place_m: float = 0.03     # a released cube this close to another rests on it
+    place_m: float | None = None  # a released cube this close to another rests on it (None: from cube_m)
     displaced_m: float = 0.04  # a well-seen cube this far from where it was has been moved
+    cube_m: float = CUBE_SIZE  # edge of the cubes (the cube-stacking world's)
+    settle_frames: int = 5    # frames, with the hand away, whose median is where a cube rests
+
+    def __post_init__(self) -> None:
+        if self.place_m is None:
+            self.place_m = resting_on_limit(self.cube_m)
 
     def situations(self, obs: Observations) -> tuple[list[str], list[str | None]]:
         """Per frame: the situation key and the cube it concerns (moving, hidden or nearest).
@@ -294,7 +314,15 @@ class DemonstrationPlanner:
         if j >= len(runs):
             return None
         end = runs[j][2]
-        pos = _first_seen(obs, held, end, len(obs.shapes))
+        # Both cubes are measured where they rest with the hand away from them: the released
+        # one after the hand has let go and left (until the next grasp), the one below before
+        # this cube was grasped.  In between, the hand and the carried cube hide parts of
+        # them and pull the centres of their visible parts.
+        grasped = next((runs[k][1] for k in range(i, -1, -1) if runs[k][0] == G), runs[i][1])
+        regrasp = next((runs[k][1] for k in range(j + 1, len(runs)) if runs[k][0] == G), len(obs.shapes))
+        pos = self._resting(obs, held, end, regrasp, first=True)
+        if pos is None:
+            pos = _first_seen(obs, held, end, len(obs.shapes))
         if pos is None:
             pos = _last_seen(obs, held, runs[j][1], end + 1)
         if pos is None:
@@ -304,7 +332,9 @@ class DemonstrationPlanner:
         for name in obs.cube_centre:
             if name == held:
                 continue
-            q = _last_seen(obs, name, 0, runs[j][1] + 1)
+            q = self._resting(obs, name, 0, grasped, first=False)
+            if q is None:
+                q = _last_seen(obs, name, 0, runs[j][1] + 1)
             if q is None:
                 continue
             d = np.linalg.norm(pos - q) * obs.metres_per_pixel
@@ -316,6 +346,19 @@ class DemonstrationPlanner:
                                 f"on the desk, not on a cube (nearest cube {best_d:.3f} m away)")
             return None
         return best
+
+    def _resting(self, obs: Observations, name: str, a: int, b: int, first: bool) -> np.ndarray | None:
+        """Median centre of ``name`` over the first (or last) ``settle_frames`` frames in [a, b)
+        where it is well seen and no hand pixel is within ``near_m`` of it; None if none."""
+        c = obs.cube_centre[name]
+        gap = obs.cube_gap_px[name] * obs.metres_per_pixel
+        good = _well_seen(obs, name)[a:b] & ~np.isnan(c[a:b]).any(axis=1) & ~(gap[a:b] <= self.rules.near_m)
+        frames = np.flatnonzero(good) + a
+        if len(frames) == 0:
+            return None
+        k = self.rules.settle_frames
+        chosen = frames[:k] if first else frames[-k:]
+        return np.median(c[chosen], axis=0)
 
     def _hidden_moves(self, obs: Observations, states: list, therbligs) -> list[str]:
         """Cubes that moved while no carry of them was recognised."""

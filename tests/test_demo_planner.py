@@ -5,8 +5,8 @@ import pytest
 
 from gestures.hand_images.classes import HAND_SHAPES
 from gestures.hand_images.recogniser import Observations
-from planners.demonstration import (SPATIAL_RULES, DemonstrationError, DemonstrationPlanner,
-                                    demonstrated_order, to_program)
+from planners.demonstration import (SPATIAL_RULES, DemonstrationError, DemonstrationPlanner, SpatialRules,
+                                    demonstrated_order, resting_on_limit, to_program)
 
 MPP = 0.0025     # metres per pixel
 HAND_RADIUS = 12  # pixels from the hand centre to its fingertips, in this toy world
@@ -47,7 +47,7 @@ class ToyDemo:
 
 
 def pick_and_place(demo, cube, onto, start, stack_offset=(0, 0), hide_during_carry=False,
-                   skip_release=False, undetermined_pick=False):
+                   skip_release=False, undetermined_pick=False, placed_offset=(0, 0)):
     """TE to ``cube``, G, TL to ``onto``, R, retreat: the toy version of the demonstrator."""
     c = demo.cubes[cube]
     above = c + [0, HAND_RADIUS]
@@ -63,7 +63,7 @@ def pick_and_place(demo, cube, onto, start, stack_offset=(0, 0), hide_during_car
         demo.frames("hold", above, target, 14, carry=cube, hide=(cube,) if hide_during_carry else ())
         if skip_release:
             return demo
-        demo.cubes[cube] = demo.cubes[onto].copy()   # it now sits on top, seen at the same place
+        demo.cubes[cube] = demo.cubes[onto] + placed_offset   # it now sits on top (off centre by placed_offset)
     demo.frames("release", target, target, 4)
     demo.frames("open", target, target + [0, -40], 6)
     return demo
@@ -179,3 +179,46 @@ def test_two_misread_frames_near_a_cube_do_not_switch_a_reach_into_a_grasp():
     obs = demo.observations()
     states, _, problems = planner.track(obs, planner.rules.situations(obs)[0])
     assert set(states) == {"TE"} and not problems
+
+
+def test_the_resting_limit_splits_a_cube_on_another_from_two_cubes_side_by_side():
+    # on another: centre within the top face (at most a half diagonal off); side by side on
+    # the desk: centres at least one edge apart; the limit lies between, for any cube size
+    for edge in (0.03, 0.05, 0.08):
+        assert edge / np.sqrt(2) < resting_on_limit(edge) < edge
+    assert SpatialRules().place_m == pytest.approx(resting_on_limit(0.05))
+    assert SpatialRules(cube_m=0.04).place_m == pytest.approx(resting_on_limit(0.04))
+    assert SpatialRules(place_m=0.02).place_m == 0.02
+
+
+def off_centre(metres):
+    return np.array([1.0, 1.0]) / np.sqrt(2) * metres / MPP      # along the diagonal, in pixels
+
+
+def test_a_cube_released_off_centre_but_over_the_top_face_rests_on_the_cube_below():
+    demo = pick_and_place(ToyDemo(toy_cubes()), "green", "blue", start=(100, 190), placed_offset=off_centre(0.034))
+    reading = DemonstrationPlanner().read(demo.observations())
+    assert demonstrated_order(reading) == ["blue", "green"]
+
+
+def test_a_cube_released_beside_another_is_on_the_desk_and_refused():
+    demo = pick_and_place(ToyDemo(toy_cubes()), "green", "blue", start=(100, 190), placed_offset=off_centre(0.052))
+    with pytest.raises(DemonstrationError, match="released on the desk"):
+        DemonstrationPlanner().read(demo.observations())
+
+
+def test_where_cubes_rest_is_measured_with_the_hand_away_from_them():
+    # while the hand and the carried cube cover part of a cube, its visible part's centre is
+    # pulled away (here 3.5 cm each, opposite ways): the cube below is read where it rested
+    # before the grasp, the released cube once the hand is more than near_m away
+    demo = pick_and_place(ToyDemo(toy_cubes()), "green", "blue", start=(100, 190))
+    away = demo.rows[-1][1]
+    demo.frames("open", away, away + [0, -30], 8)
+    obs = demo.observations()
+    rules = SpatialRules()
+    for name, pull in (("blue", 0.035), ("green", -0.035)):
+        covered = np.flatnonzero(obs.cube_gap_px[name] * MPP <= rules.near_m)
+        assert len(covered) and covered[-1] < len(obs.shapes) - rules.settle_frames
+        obs.cube_centre[name][covered] += off_centre(pull)
+    reading = DemonstrationPlanner(rules).read(obs)
+    assert demonstrated_order(reading) == ["blue", "green"]

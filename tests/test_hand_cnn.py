@@ -5,6 +5,7 @@ import pytest
 import torch
 
 from gestures.errors import ImageFormatError, ModelFileError, NotFittedError
+from gestures.hand_images.classes import HAND_SHAPES
 from gestures.hand_images.cnn import CNNClassifier, HandShapeNet
 
 
@@ -52,9 +53,38 @@ def test_weights_round_trip_as_a_state_dict_loaded_weights_only(tmp_path):
     path = tmp_path / "cnn.pt"
     cnn.save(path)
     blob = torch.load(path, weights_only=True)     # must not need pickle of arbitrary objects
-    assert set(blob["state_dict"]) >= {"features.0.weight", "classifier.3.bias"}
+    assert set(blob["members"][0]) >= {"features.0.weight", "classifier.3.bias"}
     again = CNNClassifier.load(path)
     assert np.allclose(again.predict_proba(X), cnn.predict_proba(X))
+
+
+def test_an_ensemble_averages_the_scores_of_its_members_and_saves_them_all(tmp_path):
+    rng = np.random.default_rng(3)
+    X, y = bars(140, rng)
+    ens = CNNClassifier(epochs=2, n_members=2, random_state=5).fit(X, y)
+    single = CNNClassifier(epochs=2, random_state=5).fit(X, y)
+    assert len(ens.members_) == 2
+    # member 0 is the single CNN of the same seed; member 1 differs (its own seed)
+    p0 = CNNClassifier(epochs=2, random_state=5)
+    p0.members_, p0.classes_ = [ens.members_[0]], ens.classes_
+    p1 = CNNClassifier(epochs=2)
+    p1.members_, p1.classes_ = [ens.members_[1]], ens.classes_
+    assert np.allclose(p0.predict_proba(X), single.predict_proba(X), atol=1e-6)
+    assert not np.allclose(p0.predict_proba(X), p1.predict_proba(X))
+    assert np.allclose(ens.predict_proba(X), (p0.predict_proba(X) + p1.predict_proba(X)) / 2, atol=1e-6)
+    ens.save(tmp_path / "ens.pt")
+    again = CNNClassifier.load(tmp_path / "ens.pt")
+    assert again.n_members == 2 and np.allclose(again.predict_proba(X), ens.predict_proba(X))
+
+
+def test_a_version_1_file_with_one_state_dict_still_loads(tmp_path):
+    rng = np.random.default_rng(4)
+    X, y = bars(70, rng)
+    cnn = CNNClassifier(epochs=1).fit(X, y)
+    torch.save({"format": "therblig-hand-cnn", "version": 1, "classes": list(HAND_SHAPES),
+                "state_dict": cnn.members_[0].state_dict(), "settings": {"epochs": 1}}, tmp_path / "v1.pt")
+    again = CNNClassifier.load(tmp_path / "v1.pt")
+    assert again.n_members == 1 and np.allclose(again.predict_proba(X), cnn.predict_proba(X))
 
 
 def test_broken_weight_files_are_refused(tmp_path):

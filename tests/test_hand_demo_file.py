@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from gestures.errors import ModelFileError
-from gestures.hand_images.demo_file import DEMO_VERSION, Demonstration, load_demonstration, save_demonstration
+from gestures.hand_images.demo_file import DEMO_VERSION, Demonstration, SkinSession, load_demonstration, save_demonstration
 from gestures.hand_images.files import atomic_save_npz, encode_json
 
 
@@ -76,3 +76,45 @@ def test_metadata_that_is_not_json_is_refused(tmp_path):
                            "metadata_json": np.frombuffer(b"{not json", np.uint8)})
     with pytest.raises(ModelFileError, match="not valid JSON"):
         load_demonstration(path)
+
+
+def with_session(demo, k=3):
+    rng = np.random.default_rng(1)
+    frames = rng.integers(0, 256, (k,) + demo.frames.shape[1:], dtype=np.uint8)
+    return Demonstration(demo.frames, demo.timestamps, demo.metadata,
+                         SkinSession(frames, rng.uniform(5, 15, (k, 2)), np.full(k, 3.0)))
+
+
+def test_the_teachers_skin_session_is_saved_and_loaded_with_the_demonstration(tmp_path):
+    demo = with_session(small_demo())
+    save_demonstration(tmp_path / "demo.npz", demo)
+    again = load_demonstration(tmp_path / "demo.npz")
+    assert np.array_equal(again.calibration.frames, demo.calibration.frames)
+    assert np.array_equal(again.calibration.palm_px, demo.calibration.palm_px)
+    assert np.array_equal(again.calibration.radius_px, demo.calibration.radius_px)
+    assert load_demonstration_without_session(tmp_path).calibration is None
+
+
+def load_demonstration_without_session(tmp_path):
+    save_demonstration(tmp_path / "plain.npz", small_demo())
+    return load_demonstration(tmp_path / "plain.npz")
+
+
+def test_a_damaged_skin_session_is_refused(tmp_path):
+    d = with_session(small_demo())
+    good = dict(d.metadata, format="therblig-demonstration", version=DEMO_VERSION)
+    base = {"frames": d.frames, "timestamps": d.timestamps, "metadata_json": encode_json(good)}
+    s = d.calibration
+    cases = {
+        "partial": ({"calibration_frames": s.frames}, "needs all of"),
+        "count": ({"calibration_frames": s.frames, "calibration_palm_px": s.palm_px[:2],
+                   "calibration_radius_px": s.radius_px}, "3 frames but hand centres"),
+        "size": ({"calibration_frames": s.frames[:, :10], "calibration_palm_px": s.palm_px,
+                  "calibration_radius_px": s.radius_px}, "differ from the frames"),
+        "radius": ({"calibration_frames": s.frames, "calibration_palm_px": s.palm_px,
+                    "calibration_radius_px": -s.radius_px}, "radii positive"),
+    }
+    for name, (extra, message) in cases.items():
+        atomic_save_npz(tmp_path / f"{name}.npz", dict(base, **extra))
+        with pytest.raises(ModelFileError, match=message):
+            load_demonstration(tmp_path / f"{name}.npz")

@@ -4,10 +4,11 @@ import numpy as np
 import pytest
 
 from gestures.errors import ImageFormatError, ModelFileError, NotFittedError
-from gestures.hand_images.skin import GMMSkinModel, ThresholdSkin, cell_samples, rgb_to_ycbcr
+from gestures.hand_images.skin import GMMSkinModel, ThresholdSkin, cell_samples, rgb_to_ycbcr, session_samples
 
 SKIN = np.array([224, 172, 140])
 DARK_SKIN = np.array([110, 70, 50])
+PALE_SKIN = np.array([250, 225, 210])
 DESK = np.array([200, 200, 196])
 RED_CUBE = np.array([200, 25, 25])
 
@@ -107,3 +108,35 @@ def test_shading_floor_outside_zero_to_one_is_refused():
     with pytest.raises(ValueError, match="shading_floor"):
         GMMSkinModel(n_components=1, n_background_components=1, shading_floor=1.5).fit(
             noisy(SKIN, 50, rng), noisy(DESK, 50, rng))
+
+
+def test_a_model_adapted_to_a_new_users_session_finds_their_skin_and_still_the_trained_skin():
+    # trained on one tone only; a new user (a pale one) is missed until their own 15-cell
+    # samples extend the skin mixture; the trained tone and the desk are classified as before
+    rng = np.random.default_rng(6)
+    background = np.concatenate([noisy(DESK, 400, rng), noisy(RED_CUBE, 400, rng), noisy([60, 60, 60], 400, rng)])
+    trained = GMMSkinModel(n_components=2, n_background_components=3, smoothing=0).fit(
+        noisy(SKIN, 600, rng), background)
+    assert trained.predict_mask(image_of(PALE_SKIN)).mean() < 0.05
+    adapted = trained.adapted(noisy(PALE_SKIN, 600, rng), weight=0.5)
+    assert adapted.predict_mask(image_of(PALE_SKIN)).mean() > 0.95
+    assert adapted.predict_mask(image_of(SKIN)).mean() > 0.95
+    assert adapted.predict_mask(image_of(DESK)).mean() < 0.01
+    assert adapted.predict_mask(image_of(RED_CUBE)).mean() < 0.01
+    assert adapted.skin_gmm_.n_components == 4 and np.isclose(adapted.skin_gmm_.weights_.sum(), 1.0)
+    assert trained.predict_mask(image_of(PALE_SKIN)).mean() < 0.05       # the original is unchanged
+    with pytest.raises(ValueError, match="weight"):
+        trained.adapted(noisy(PALE_SKIN, 600, rng), weight=0.0)
+    with pytest.raises(NotFittedError):
+        GMMSkinModel().adapted(noisy(PALE_SKIN, 600, rng))
+
+
+def test_a_sampling_session_gives_skin_round_each_hand_centre_and_background_far_from_it():
+    frames = []
+    for centre in ((10, 10), (30, 30)):
+        img = image_of(DESK, 40)
+        img[centre[1] - 3:centre[1] + 4, centre[0] - 3:centre[0] + 4] = SKIN
+        frames.append(img)
+    skin, background = session_samples(frames, [(10, 10), (30, 30)], [3, 3], smoothing=0)
+    assert len(skin) == 2 * len(cell_samples(frames[0], (10, 10), 3)) and (skin == SKIN).all()
+    assert len(background) > 100 and (background == DESK).all()

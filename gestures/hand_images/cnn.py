@@ -5,8 +5,9 @@ I1 28x28 -> C2 six 5x5 convolutions (6 @ 24x24) -> S3 2x2 subsampling (6 @ 12x12
 -> H7 192 -> O8 7.  Subsampling is 2x2 averaging (LeNet's); the non-linearity is ReLU and
 O8 is a softmax, whose values are the "O8 scores" the post-processing of §3.2.2 thresholds.
 
-Weights are saved as a torch state dict together with a format tag, the class names and
-the training settings, written atomically and loaded with ``weights_only=True``.
+Weights are saved as torch state dicts (one per ensemble member) together with a format tag,
+the class names and the training settings, written atomically and loaded with
+``weights_only=True``.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from gestures.hand_images.classes import HAND_SHAPES
 from gestures.hand_images.files import atomic_replace
 
 CNN_FORMAT = "therblig-hand-cnn"
-CNN_VERSION = 1
+CNN_VERSION = 2   # v2: a list of member state dicts (v1, one state dict, still loads)
 
 
 class HandShapeNet(nn.Module):
@@ -53,11 +54,19 @@ def check_crops(X) -> np.ndarray:
 
 
 class CNNClassifier:
-    """Train and apply :class:`HandShapeNet` (Adam, cross-entropy, fixed seed, CPU)."""
+    """Train and apply :class:`HandShapeNet` (Adam, cross-entropy, fixed seed, CPU).
+
+    ``n_members`` networks of the same architecture, each from its own seed (initial weights,
+    batch order, augmentation), are trained on the same data and their O8 scores averaged:
+    a small ensemble whose members err on different images.  ``rotate_deg``, ``scale_jitter``,
+    ``shift_px`` and ``gain_jitter`` bound the training augmentation (see :func:`_augment`).
+    """
 
     def __init__(self, epochs: int = 60, batch_size: int = 64, learning_rate: float = 2e-3,
                  weight_decay: float = 1e-4, augment: bool = True, random_state: int = 0,
-                 n_threads: int = 1):
+                 n_threads: int = 1, n_members: int = 1, rotate_deg: float = 10.0,
+                 scale_jitter: float = 0.12, shift_px: float = 2.0, gain_jitter: float = 0.15,
+                 label_smoothing: float = 0.0):
         self.epochs = epochs
         self.batch_size = batch_size
         self.learning_rate = learning_rate
@@ -65,6 +74,12 @@ class CNNClassifier:
         self.augment = augment
         self.random_state = random_state
         self.n_threads = n_threads
+        self.n_members = n_members
+        self.rotate_deg = rotate_deg
+        self.scale_jitter = scale_jitter
+        self.shift_px = shift_px
+        self.gain_jitter = gain_jitter
+        self.label_smoothing = label_smoothing
 
     def fit(self, X, y) -> "CNNClassifier":
         X = check_crops(X)
@@ -73,15 +88,27 @@ class CNNClassifier:
             raise ImageFormatError(f"{len(X)} crops but {len(y)} labels")
         if y.min() < 0 or y.max() >= len(HAND_SHAPES):
             raise ImageFormatError(f"labels must lie in 0..{len(HAND_SHAPES) - 1}")
+        if int(self.n_members) < 1:
+            raise ValueError(f"n_members must be at least 1, got {self.n_members}")
         torch.set_num_threads(self.n_threads)
-        gen = torch.Generator().manual_seed(self.random_state)
-        torch.manual_seed(self.random_state)
+        # member 0 uses random_state itself, so a one-member model is the single CNN of before
+        torch.set_flush_denormal(True)    # see predict_proba: the late epochs run in the slow path
+        try:
+            self.members_ = [self._fit_one(X, y, self.random_state + 1000 * m) for m in range(int(self.n_members))]
+        finally:
+            torch.set_flush_denormal(False)
+        self.classes_ = np.arange(len(HAND_SHAPES))
+        return self
+
+    def _fit_one(self, X: np.ndarray, y: np.ndarray, seed: int) -> HandShapeNet:
+        gen = torch.Generator().manual_seed(seed)
+        torch.manual_seed(seed)
         net = HandShapeNet()
         opt = torch.optim.Adam(net.parameters(), lr=self.learning_rate, weight_decay=self.weight_decay)
         sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(1, self.epochs))
         xt = torch.from_numpy(X[:, None])
         yt = torch.from_numpy(y)
-        loss_fn = nn.CrossEntropyLoss()
+        loss_fn = nn.CrossEntropyLoss(label_smoothing=self.label_smoothing)
         net.train()
         for _ in range(self.epochs):
             perm = torch.randperm(len(xt), generator=gen)
@@ -89,20 +116,18 @@ class CNNClassifier:
                 idx = perm[start:start + self.batch_size]
                 xb = xt[idx]
                 if self.augment:
-                    xb = _augment(xb, gen)
+                    xb = _augment(xb, gen, self.rotate_deg, self.scale_jitter, self.shift_px, self.gain_jitter)
                 opt.zero_grad()
                 loss = loss_fn(net(xb), yt[idx])
                 loss.backward()
                 opt.step()
             sched.step()
         net.eval()
-        self.net_ = net
-        self.classes_ = np.arange(len(HAND_SHAPES))
-        return self
+        return net
 
     def predict_proba(self, X, batch_size: int = 512) -> np.ndarray:
         """O8 softmax scores (N, 7)."""
-        if not hasattr(self, "net_"):
+        if not hasattr(self, "members_"):
             raise NotFittedError("the CNN is not trained; call fit() or load()")
         X = check_crops(X)
         out = []
@@ -113,7 +138,8 @@ class CNNClassifier:
             with torch.inference_mode():
                 for start in range(0, len(X), batch_size):
                     xb = torch.from_numpy(X[start:start + batch_size, None])
-                    out.append(torch.softmax(self.net_(xb), dim=1).numpy())
+                    scores = sum(torch.softmax(net(xb), dim=1) for net in self.members_) / len(self.members_)
+                    out.append(scores.numpy())
         finally:
             torch.set_flush_denormal(False)   # the process default; other code keeps IEEE maths
         return np.concatenate(out) if out else np.zeros((0, len(HAND_SHAPES)), np.float32)
@@ -123,13 +149,11 @@ class CNNClassifier:
 
     # -- persistence ---------------------------------------------------------------------
     def save(self, path: str | os.PathLike) -> None:
-        if not hasattr(self, "net_"):
+        if not hasattr(self, "members_"):
             raise NotFittedError("the CNN is not trained; nothing to save")
         blob = {"format": CNN_FORMAT, "version": CNN_VERSION, "classes": list(HAND_SHAPES),
-                "state_dict": self.net_.state_dict(),
-                "settings": dict(epochs=self.epochs, batch_size=self.batch_size,
-                                 learning_rate=self.learning_rate, weight_decay=self.weight_decay,
-                                 augment=self.augment, random_state=self.random_state)}
+                "members": [net.state_dict() for net in self.members_],
+                "settings": {k: getattr(self, k) for k in _SETTINGS}}
         atomic_replace(path, lambda fh: torch.save(blob, fh))
 
     @classmethod
@@ -140,35 +164,47 @@ class CNNClassifier:
             raise ModelFileError(f"{path}: no such file") from None
         except Exception as exc:  # truncated zip, unpickling refused, ...
             raise ModelFileError(f"{path}: not a readable CNN weights file: {exc}") from None
-        if not isinstance(blob, dict) or blob.get("format") != CNN_FORMAT or blob.get("version") != CNN_VERSION:
-            raise ModelFileError(f"{path}: not a {CNN_FORMAT} v{CNN_VERSION} file")
+        if not isinstance(blob, dict) or blob.get("format") != CNN_FORMAT or blob.get("version") not in (1, CNN_VERSION):
+            raise ModelFileError(f"{path}: not a {CNN_FORMAT} v1 or v{CNN_VERSION} file")
         if list(blob.get("classes", [])) != list(HAND_SHAPES):
             raise ModelFileError(f"{path}: trained for classes {blob.get('classes')}, not {list(HAND_SHAPES)}")
         settings = blob.get("settings", {})
-        model = cls(**{k: settings[k] for k in ("epochs", "batch_size", "learning_rate", "weight_decay",
-                                                "augment", "random_state") if k in settings})
-        net = HandShapeNet()
-        try:
-            net.load_state_dict(blob["state_dict"])
-        except (RuntimeError, KeyError) as exc:
-            raise ModelFileError(f"{path}: weights do not fit the network: {exc}") from None
-        net.eval()
-        model.net_ = net
+        model = cls(**{k: settings[k] for k in _SETTINGS if k in settings})
+        states = [blob.get("state_dict")] if blob["version"] == 1 else blob.get("members")
+        if not isinstance(states, list) or not states:
+            raise ModelFileError(f"{path}: holds no network weights")
+        model.members_ = []
+        for state in states:
+            net = HandShapeNet()
+            try:
+                net.load_state_dict(state)
+            except (RuntimeError, KeyError, TypeError, AttributeError) as exc:
+                raise ModelFileError(f"{path}: weights do not fit the network: {exc}") from None
+            net.eval()
+            model.members_.append(net)
+        model.n_members = len(model.members_)
         model.classes_ = np.arange(len(HAND_SHAPES))
         return model
 
 
-def _augment(xb: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
-    """What calibration leaves uncorrected: small turns (±10°), sizes (±12 %), shifts (±2 px)
-    and brightness gains (±15 %), drawn per image."""
+_SETTINGS = ("epochs", "batch_size", "learning_rate", "weight_decay", "augment", "random_state", "n_members",
+             "rotate_deg", "scale_jitter", "shift_px", "gain_jitter", "label_smoothing")
+
+
+def _augment(xb: torch.Tensor, gen: torch.Generator, rotate_deg: float = 10.0, scale_jitter: float = 0.12,
+             shift_px: float = 2.0, gain_jitter: float = 0.15) -> torch.Tensor:
+    """What calibration leaves uncorrected: small turns (±``rotate_deg``), sizes
+    (±``scale_jitter``), shifts (±``shift_px`` pixels) and brightness gains (±``gain_jitter``),
+    drawn uniformly per image."""
     n = len(xb)
     u = lambda: 2 * torch.rand(n, generator=gen) - 1  # noqa: E731 - uniform in [-1, 1]
-    angle = u() * np.radians(10.0)
-    scale = 1.0 + 0.12 * u()
-    shift = u() * (2.0 / 14.0), u() * (2.0 / 14.0)
+    angle = u() * np.radians(rotate_deg)
+    scale = 1.0 + scale_jitter * u()
+    half = CROP_SIZE / 2.0
+    shift = u() * (shift_px / half), u() * (shift_px / half)
     cos, sin = torch.cos(angle) / scale, torch.sin(angle) / scale
     theta = torch.stack([torch.stack([cos, -sin, shift[0]], 1), torch.stack([sin, cos, shift[1]], 1)], 1)
     grid = torch.nn.functional.affine_grid(theta, list(xb.shape), align_corners=False)
     xb = torch.nn.functional.grid_sample(xb, grid, align_corners=False, padding_mode="zeros")
-    gain = 1.0 + 0.15 * u().view(n, 1, 1, 1)
+    gain = 1.0 + gain_jitter * u().view(n, 1, 1, 1)
     return (xb * gain).clamp(0.0, 1.0)

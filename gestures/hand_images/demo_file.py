@@ -9,7 +9,15 @@ array               dtype, shape        meaning
 ``frames``          uint8 (N, H, W, 3)  RGB images of the top camera, in time order
 ``timestamps``      float64 (N,)        seconds since the demonstration began, increasing
 ``metadata_json``   uint8 (B,)          UTF-8 JSON object (below)
+``calibration_*``   (optional)          the teacher's skin-sampling session (below)
 ==================  ==================  ====================================================
+
+The optional skin-sampling session (§3.1.2) is what the teacher did before demonstrating: an
+open hand held over each of the 15 workspace cells, under each light.  Three arrays, all or
+none: ``calibration_frames`` uint8 (K, H, W, 3), ``calibration_palm_px`` float64 (K, 2) the
+hand centre (u, v) in each, ``calibration_radius_px`` float64 (K,) the radius of the skin
+disk sampled round it.  A recogniser adapts its skin model to the teacher from these frames
+(never from the demonstration's own frames).  Files without them are still version 1.
 
 Metadata keys: ``format`` and ``version`` (required); ``camera`` with ``intrinsics``
 (width, height, fx, fy, cx, cy), ``world_from_camera`` (4 x 4 list) and
@@ -31,6 +39,33 @@ from gestures.hand_images.files import atomic_save_npz, decode_json, encode_json
 
 DEMO_FORMAT = "therblig-demonstration"
 DEMO_VERSION = 1
+_SESSION_ARRAYS = ("frames", "palm_px", "radius_px")
+
+
+@dataclass
+class SkinSession:
+    """The teacher's §3.1.2 sampling session: frames, hand centre and sampled radius in each."""
+
+    frames: np.ndarray            # (K, H, W, 3) uint8
+    palm_px: np.ndarray           # (K, 2) float64 (u, v)
+    radius_px: np.ndarray         # (K,) float64
+
+    def __post_init__(self) -> None:
+        self.frames = np.asarray(self.frames)
+        self.palm_px = np.asarray(self.palm_px, dtype=np.float64)
+        self.radius_px = np.asarray(self.radius_px, dtype=np.float64)
+        f = self.frames
+        if f.dtype != np.uint8 or f.ndim != 4 or f.shape[3] != 3 or len(f) == 0:
+            raise ModelFileError(f"not a valid skin session: frames must be uint8 (K, H, W, 3), "
+                                 f"got {f.dtype} {f.shape}")
+        if self.palm_px.shape != (len(f), 2) or self.radius_px.shape != (len(f),):
+            raise ModelFileError(f"not a valid skin session: {len(f)} frames but hand centres of shape "
+                                 f"{self.palm_px.shape} and radii of shape {self.radius_px.shape}")
+        if not (np.all(np.isfinite(self.palm_px)) and np.all(self.radius_px > 0)):
+            raise ModelFileError("not a valid skin session: hand centres must be finite and radii positive")
+
+    def __len__(self) -> int:
+        return len(self.frames)
 
 
 @dataclass
@@ -38,6 +73,7 @@ class Demonstration:
     frames: np.ndarray            # (N, H, W, 3) uint8
     timestamps: np.ndarray        # (N,) float64 seconds
     metadata: dict = field(default_factory=dict)
+    calibration: SkinSession | None = None   # the teacher's skin-sampling session, if recorded
 
     def __post_init__(self) -> None:
         self.frames = np.asarray(self.frames)
@@ -45,6 +81,9 @@ class Demonstration:
         problem = _problem(self.frames, self.timestamps, self.metadata)
         if problem:
             raise ModelFileError(f"not a valid demonstration: {problem}")
+        if self.calibration is not None and self.calibration.frames.shape[1:] != self.frames.shape[1:]:
+            raise ModelFileError(f"not a valid demonstration: skin-session frames of shape "
+                                 f"{self.calibration.frames.shape[1:]} differ from the frames' {self.frames.shape[1:]}")
 
     @property
     def metres_per_pixel(self) -> float:
@@ -87,8 +126,10 @@ def _problem(frames: np.ndarray, timestamps: np.ndarray, meta: dict) -> str | No
 def save_demonstration(path: str | os.PathLike, demo: Demonstration) -> None:
     """Write ``demo`` atomically (temp file, fsync, replace)."""
     meta = dict(demo.metadata, format=DEMO_FORMAT, version=DEMO_VERSION)
-    atomic_save_npz(path, {"frames": demo.frames, "timestamps": demo.timestamps,
-                           "metadata_json": encode_json(meta)})
+    arrays = {"frames": demo.frames, "timestamps": demo.timestamps, "metadata_json": encode_json(meta)}
+    if demo.calibration is not None:
+        arrays.update({f"calibration_{k}": getattr(demo.calibration, k) for k in _SESSION_ARRAYS})
+    atomic_save_npz(path, arrays)
 
 
 def load_demonstration(path: str | os.PathLike) -> Demonstration:
@@ -100,7 +141,12 @@ def load_demonstration(path: str | os.PathLike) -> Demonstration:
     if meta.get("version") != DEMO_VERSION:
         raise ModelFileError(f"{path}: demonstration format version {meta.get('version')!r} "
                              f"is not supported (this reader knows version {DEMO_VERSION})")
+    present = [k for k in _SESSION_ARRAYS if f"calibration_{k}" in arrays]
+    if present and len(present) != len(_SESSION_ARRAYS):
+        raise ModelFileError(f"{path}: the skin session needs all of calibration_{{{', '.join(_SESSION_ARRAYS)}}}, "
+                             f"found only {present}")
     try:
-        return Demonstration(arrays["frames"], arrays["timestamps"], meta)
+        session = SkinSession(*(arrays[f"calibration_{k}"] for k in _SESSION_ARRAYS)) if present else None
+        return Demonstration(arrays["frames"], arrays["timestamps"], meta, session)
     except ModelFileError as exc:
         raise ModelFileError(f"{path}: {exc}") from None

@@ -19,10 +19,10 @@ from gestures.errors import GestureError, ModelFileError
 from gestures.hand_images.calibration import CalibratedHand, HandCalibrator
 from gestures.hand_images.classes import HAND_SHAPES, N_CLASSES, UNDETERMINED
 from gestures.hand_images.cnn import CNNClassifier
-from gestures.hand_images.demo_file import Demonstration
+from gestures.hand_images.demo_file import Demonstration, SkinSession
 from gestures.hand_images.objects import CubeFinder
 from gestures.hand_images.postprocess import UNDETERMINED_INDEX, resolve_transitive
-from gestures.hand_images.skin import GMMSkinModel
+from gestures.hand_images.skin import GMMSkinModel, session_samples
 
 MODELS_DIR = Path(__file__).resolve().parent / "models"
 MANIFEST = MODELS_DIR / "manifest_v1.json"
@@ -30,6 +30,8 @@ DEFAULT_CROP_M = 0.30   # side of the calibrated square on the desk, metres (fit
 # With size normalisation, the side is this many times sqrt(hand area): 0.30 m for the
 # nominal hand (whose blob is about 0.146 m on a side, 53 pixels at 2.75 mm a pixel).
 DEFAULT_SIZE_NORMALISE = 2.05
+# Weight of a teacher's own skin (their 15-cell session) in the adapted skin mixture.
+TEACHER_WEIGHT = 0.5
 
 
 @dataclass
@@ -59,10 +61,19 @@ class Observations:
 
 
 class HandImageRecogniser:
+    """Skin model, calibration, CNN and post-processing over a demonstration's frames.
+
+    ``teacher_weight``: a demonstration that carries the teacher's skin-sampling session
+    (§3.1.2) is segmented by the trained skin model extended with that teacher's skin at this
+    weight (:meth:`GMMSkinModel.adapted`); ``None`` ignores the session.
+    """
+
     def __init__(self, skin: GMMSkinModel, cnn: CNNClassifier, crop_m: float = DEFAULT_CROP_M,
                  confident: float = 0.9, floor: float = 0.5, max_distance: int = 6,
-                 size_normalise: float | None = DEFAULT_SIZE_NORMALISE):
+                 size_normalise: float | None = DEFAULT_SIZE_NORMALISE,
+                 teacher_weight: float | None = TEACHER_WEIGHT):
         self.size_normalise = size_normalise
+        self.teacher_weight = teacher_weight
         self.skin = skin
         self.cnn = cnn
         self.crop_m = crop_m
@@ -77,7 +88,14 @@ class HandImageRecogniser:
         """One frame to its calibrated hand; raises NoHandError / AmbiguousHandError."""
         return self.calibrator(metres_per_pixel).transform(rgb, self.skin.predict_mask(rgb))
 
+    def skin_for(self, demo: Demonstration) -> GMMSkinModel:
+        """The skin model for this demonstration: adapted to its teacher's session if it has one."""
+        if demo.calibration is None or self.teacher_weight is None:
+            return self.skin
+        return adapted_to_session(self.skin, demo.calibration, self.teacher_weight)
+
     def observe(self, demo: Demonstration) -> Observations:
+        skin = self.skin_for(demo)
         mpp = demo.metres_per_pixel
         calib = self.calibrator(mpp)
         finder = CubeFinder(demo.colours)
@@ -90,7 +108,7 @@ class HandImageRecogniser:
         gaps = {k: np.full(n, np.nan) for k in demo.colours}
         pixels = {k: np.zeros(n, int) for k in demo.colours}
         for i, rgb in enumerate(demo.frames):
-            mask = self.skin.predict_mask(rgb)
+            mask = skin.predict_mask(rgb)
             sightings = finder.find(rgb, mask)
             try:
                 blob = calib.blob(mask)
@@ -124,7 +142,7 @@ class HandImageRecogniser:
         manifest = dict(format="therblig-hand-models", version=1, skin="skin_gmm_v1.npz", cnn="cnn_v1.pt",
                         crop_m=self.crop_m, size_normalise=self.size_normalise,
                         confident=self.confident, floor=self.floor,
-                        max_distance=self.max_distance, note=note)
+                        max_distance=self.max_distance, teacher_weight=self.teacher_weight, note=note)
         from gestures.hand_images.files import atomic_replace
 
         atomic_replace(folder / "manifest_v1.json", lambda fh: fh.write(json.dumps(manifest, indent=2).encode()))
@@ -146,7 +164,13 @@ class HandImageRecogniser:
         cnn = CNNClassifier.load(manifest.parent / spec["cnn"])
         return cls(skin, cnn, crop_m=float(spec["crop_m"]), confident=float(spec["confident"]),
                    floor=float(spec["floor"]), max_distance=int(spec["max_distance"]),
-                   size_normalise=spec.get("size_normalise"))
+                   size_normalise=spec.get("size_normalise"), teacher_weight=spec.get("teacher_weight"))
+
+
+def adapted_to_session(skin: GMMSkinModel, session: SkinSession, weight: float) -> GMMSkinModel:
+    """``skin`` extended by the skin sampled in one user's §3.1.2 session (15 cells, each light)."""
+    skin_px, _ = session_samples(session.frames, session.palm_px, session.radius_px, skin.smoothing)
+    return skin.adapted(skin_px, weight)
 
 
 def shape_index(name: str) -> int:

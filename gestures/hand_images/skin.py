@@ -94,6 +94,28 @@ def cell_samples(rgb: np.ndarray, centre_uv, radius_px: float) -> np.ndarray:
     return rgb[inside]
 
 
+def session_samples(frames, palms_uv, radii_px, smoothing: float = 1.0, background_per_frame: int = 800,
+                    rng: np.random.Generator | int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Skin and background pixels of a §3.1.2 sampling session (an open hand over each cell).
+
+    Skin: the disk of ``radii_px`` round each frame's hand centre; background: up to
+    ``background_per_frame`` pixels farther than six radii from it.  Pixels are smoothed as
+    :meth:`GMMSkinModel.predict_mask` smooths them, so the model learns what it will classify.
+    """
+    rng = np.random.default_rng(rng)
+    skin, background = [], []
+    for rgb, palm, radius in zip(frames, palms_uv, radii_px):
+        rgb = denoise(check_rgb(rgb), smoothing)
+        skin.append(cell_samples(rgb, palm, radius))
+        v, u = np.mgrid[0:rgb.shape[0], 0:rgb.shape[1]]
+        far = (u - palm[0]) ** 2 + (v - palm[1]) ** 2 > (6 * radius) ** 2
+        pix = rgb[far]
+        background.append(pix[rng.choice(len(pix), min(len(pix), background_per_frame), replace=False)])
+    if not skin:
+        raise ImageFormatError("a sampling session needs at least one frame")
+    return np.concatenate(skin), np.concatenate(background)
+
+
 class GMMSkinModel:
     """Skin versus background by two Gaussian mixtures in YCbCr (scikit-learn estimator style)."""
 
@@ -113,25 +135,60 @@ class GMMSkinModel:
         rng = np.random.default_rng(self.random_state)
         if self.shading_floor is not None and not 0.0 < self.shading_floor <= 1.0:
             raise ValueError(f"shading_floor must lie in (0, 1], got {self.shading_floor}")
+        skin_rgb = self._with_shading(skin_rgb, rng)
+        parts = [self._fit_mixture(name, pix, k, rng)
+                 for name, pix, k in (("skin", skin_rgb, self.n_components),
+                                      ("background", background_rgb, self.n_background_components))]
+        self.skin_gmm_, self.background_gmm_ = parts
+        self._tabulate()
+        return self
+
+    def adapted(self, skin_rgb: np.ndarray, weight: float = 0.5) -> "GMMSkinModel":
+        """This model extended by one user's own skin (their 15-cell session, §3.1.2).
+
+        The skin density becomes ``(1 - weight) * p_trained + weight * p_user``, p_user a
+        mixture of ``n_components`` fitted to the user's pixels (with the same shading
+        samples); the background mixture and the threshold are kept.  A new user whose skin
+        lies outside the trained users' tones is then segmented like a trained one, and the
+        trained tones still are.  Returns a new model; this one is unchanged.
+        """
+        if not hasattr(self, "skin_gmm_"):
+            raise NotFittedError("the skin model is not trained; call fit() or load()")
+        if not 0.0 < weight <= 1.0:
+            raise ValueError(f"weight must lie in (0, 1], got {weight}")
+        user = GMMSkinModel(n_components=self.n_components, n_background_components=self.n_background_components,
+                            log_ratio=self.log_ratio, smoothing=self.smoothing, max_samples=self.max_samples,
+                            shading_floor=self.shading_floor, random_state=self.random_state)
+        user_gmm = user._fit_mixture("skin", user._with_shading(skin_rgb, np.random.default_rng(self.random_state)),
+                                     self.n_components, np.random.default_rng(self.random_state))
+        gmm = GaussianMixture(n_components=self.skin_gmm_.n_components + user_gmm.n_components,
+                              covariance_type="full")
+        gmm.weights_ = np.concatenate([(1.0 - weight) * self.skin_gmm_.weights_, weight * user_gmm.weights_])
+        gmm.means_ = np.concatenate([self.skin_gmm_.means_, user_gmm.means_])
+        gmm.covariances_ = np.concatenate([self.skin_gmm_.covariances_, user_gmm.covariances_])
+        gmm.precisions_cholesky_ = np.concatenate([self.skin_gmm_.precisions_cholesky_,
+                                                   user_gmm.precisions_cholesky_])
+        user.skin_gmm_, user.background_gmm_ = gmm, self.background_gmm_
+        user._tabulate()
+        return user
+
+    def _with_shading(self, skin_rgb: np.ndarray, rng) -> np.ndarray:
+        """The skin pixels plus each again at 0.75-1 of its intensity (``shading_floor``)."""
         skin_rgb = np.asarray(skin_rgb).reshape(-1, 3)
         if self.shading_floor is not None and self.shading_floor < 1.0 and len(skin_rgb):
             k = rng.uniform(self.shading_floor, 1.0, (len(skin_rgb), 1))
             shaded = np.clip(np.round(skin_rgb.astype(np.float64) * k), 0, 255).astype(np.uint8)
             skin_rgb = np.concatenate([skin_rgb.astype(np.uint8), shaded])
-        parts = []
-        for name, pix, k in (("skin", skin_rgb, self.n_components),
-                             ("background", background_rgb, self.n_background_components)):
-            pix = np.asarray(pix).reshape(-1, 3)
-            if len(pix) < 10 * k:
-                raise ImageFormatError(f"need at least {10 * k} {name} pixels to fit the GMM, got {len(pix)}")
-            if len(pix) > self.max_samples:
-                pix = pix[rng.choice(len(pix), self.max_samples, replace=False)]
-            gmm = GaussianMixture(n_components=k, covariance_type="full", reg_covar=1.0,
-                                  random_state=self.random_state).fit(rgb_to_ycbcr(pix.astype(np.uint8)))
-            parts.append(gmm)
-        self.skin_gmm_, self.background_gmm_ = parts
-        self._tabulate()
-        return self
+        return skin_rgb
+
+    def _fit_mixture(self, name: str, pix: np.ndarray, k: int, rng) -> GaussianMixture:
+        pix = np.asarray(pix).reshape(-1, 3)
+        if len(pix) < 10 * k:
+            raise ImageFormatError(f"need at least {10 * k} {name} pixels to fit the GMM, got {len(pix)}")
+        if len(pix) > self.max_samples:
+            pix = pix[rng.choice(len(pix), self.max_samples, replace=False)]
+        return GaussianMixture(n_components=k, covariance_type="full", reg_covar=1.0,
+                               random_state=self.random_state).fit(rgb_to_ycbcr(pix.astype(np.uint8)))
 
     def _tabulate(self) -> None:
         step = 256 / _LEVELS

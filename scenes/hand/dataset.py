@@ -15,8 +15,9 @@ import numpy as np
 import pybullet as p
 
 from gestures.hand_images.classes import HAND_SHAPES
+from gestures.hand_images.demo_file import SkinSession
 from scenes.hand import difficulty as D
-from scenes.hand.desk import CUBE_SIZE, Desk, body_of, link_of
+from scenes.hand.desk import CUBE_SIZE, LIGHTS, Desk, body_of, link_of
 from scenes.hand.hand_model import SLEEVE_LINK, HandAppearance, HandModel
 from scenes.hand.shapes import as_joint_dict, shape_angles
 
@@ -165,3 +166,14 @@ def skin_calibration_images(subjects: list[Subject], light: str, seed: int):
             renderer.close()
     finally:
         desk.close()
+
+
+def skin_session(subject: Subject, seed: int, lights: tuple[str, ...] = LIGHTS) -> SkinSession:
+    """One user's §3.1.2 sampling session (15 cells under each light) as a :class:`SkinSession`."""
+    frames, palms, radii = [], [], []
+    for li, light in enumerate(lights):
+        for rgb, palm, radius, _ in skin_calibration_images([subject], light, seed + li):
+            frames.append(rgb)
+            palms.append(palm)
+            radii.append(radius)
+    return SkinSession(np.stack(frames), np.array(palms), np.array(radii))

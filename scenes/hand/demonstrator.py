@@ -25,7 +25,7 @@ import numpy as np
 from gestures.hand_images.classes import HAND_SHAPES
 from gestures.hand_images.demo_file import Demonstration
 from scenes.hand import difficulty as D
-from scenes.hand.dataset import Subject, hand_orientation, make_subjects
+from scenes.hand.dataset import Subject, hand_orientation, make_subjects, skin_session
 from scenes.hand.desk import CUBE_SIZE, DEFAULT_COLOURS, Desk
 from scenes.hand.hand_model import HandModel
 from scenes.hand.shapes import as_joint_dict, blend, shape_angles
@@ -221,8 +221,14 @@ def _light_at(schedule, t: float) -> str:
 
 
 def render_demonstration(order: list[str], seed: int, cube_positions=None, colours=None,
-                         subject: Subject | None = None) -> Demonstration:
-    """One complete demonstration of ``order`` drawn from ``seed`` (layout, subject, lights)."""
+                         subject: Subject | None = None, skin_session: bool = True) -> Demonstration:
+    """One complete demonstration of ``order`` drawn from ``seed`` (layout, subject, lights).
+
+    With ``skin_session`` (the default) the teacher first does the §3.1.2 sampling session:
+    an open hand over each of the 15 cells under each light, rendered on an empty desk and
+    stored as the demonstration's ``calibration`` (a recogniser adapts its skin model to the
+    teacher from it).  The demonstration's frames do not depend on it.
+    """
     rng = np.random.default_rng(seed)
     if subject is None:
         size = float(rng.uniform(*D.HAND_SIZE_RANGE))
@@ -230,7 +236,10 @@ def render_demonstration(order: list[str], seed: int, cube_positions=None, colou
     layout = cube_positions or random_layout(int(rng.integers(1 << 30)), names=tuple((colours or DEFAULT_COLOURS)))
     with Desk(layout, colours) as desk:
         demo = Demonstrator(desk, subject, seed=int(rng.integers(1 << 30)))
-        return demo.perform(list(order))
+        demonstration = demo.perform(list(order))
+    if skin_session:
+        demonstration.calibration = skin_session(subject, seed=int(rng.integers(1 << 30)))
+    return demonstration
 
 
 __all__ = ["Demonstrator", "render_demonstration", "random_layout", "HAND_SHAPES"]

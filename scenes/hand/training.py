@@ -15,7 +15,7 @@ import numpy as np
 from gestures.errors import GestureError
 from gestures.hand_images.cnn import CNNClassifier
 from gestures.hand_images.recogniser import DEFAULT_CROP_M, DEFAULT_SIZE_NORMALISE, HandImageRecogniser
-from gestures.hand_images.skin import GMMSkinModel, cell_samples, denoise
+from gestures.hand_images.skin import GMMSkinModel, session_samples
 from scenes.hand.dataset import Subject, render_dataset, skin_calibration_images
 from scenes.hand.desk import TopCamera
 
@@ -24,14 +24,11 @@ def train_skin_model(subjects: list[Subject], seed: int, lights=("on", "off"), s
     skin, background = [], []
     rng = np.random.default_rng(seed)
     for li, light in enumerate(lights):
-        for rgb, palm, radius, true_mask in skin_calibration_images(subjects, light, seed + li):
-            rgb = denoise(rgb, smoothing)   # the model classifies smoothed pixels; learn from them
-            skin.append(cell_samples(rgb, palm, radius))
-            # background: pixels far from the hand (a wide margin round the sampled disk)
-            v, u = np.mgrid[0:rgb.shape[0], 0:rgb.shape[1]]
-            far = (u - palm[0]) ** 2 + (v - palm[1]) ** 2 > (6 * radius) ** 2
-            pix = rgb[far]
-            background.append(pix[rng.choice(len(pix), min(len(pix), 800), replace=False)])
+        session = list(skin_calibration_images(subjects, light, seed + li))
+        s, b = session_samples([x[0] for x in session], [x[1] for x in session], [x[2] for x in session],
+                               smoothing, rng=rng)
+        skin.append(s)
+        background.append(b)
     return GMMSkinModel(smoothing=smoothing, random_state=seed).fit(np.concatenate(skin), np.concatenate(background))
 
 
