@@ -61,10 +61,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of subjects, images and demonstrations (default 0)")
     parser.add_argument("--per-class", type=int, default=100,
                         help="images per subject and hand shape (default 100: 600 train / 200 test a class a fold)")
-    parser.add_argument("--epochs", type=int, default=60, help="CNN training epochs (default 60; the held-out accuracy of development subjects still rose from 30 to 60, see gestures/hand_images/README.md)")
-    parser.add_argument("--members", type=int, default=3,
-                        help="CNNs of the §3.2.1 architecture in the ensemble whose O8 scores are averaged "
-                        "(default 3; see gestures/hand_images/README.md)")
+    parser.add_argument("--epochs", type=int, default=120,
+                        help="CNN training epochs (default 120; chosen on development subjects, see "
+                        "gestures/hand_images/README.md)")
+    parser.add_argument("--members", type=int, default=1,
+                        help="CNNs of the §3.2.1 architecture whose O8 scores are averaged (default 1: on "
+                        "development subjects two 60-epoch members gained less than one of 120 epochs)")
     parser.add_argument("--demos", type=int, default=20, help="random demonstrations end to end (default 20)")
     parser.add_argument("--no-robot", dest="robot", action="store_false",
                         help="judge the demonstrations by the recognised program only, without running "

@@ -140,3 +140,25 @@ def test_a_sampling_session_gives_skin_round_each_hand_centre_and_background_far
     skin, background = session_samples(frames, [(10, 10), (30, 30)], [3, 3], smoothing=0)
     assert len(skin) == 2 * len(cell_samples(frames[0], (10, 10), 3)) and (skin == SKIN).all()
     assert len(background) > 100 and (background == DESK).all()
+
+
+def test_the_recogniser_adapts_its_skin_model_to_the_teacher_of_a_demonstration_with_a_session():
+    from gestures.hand_images.cnn import CNNClassifier
+    from gestures.hand_images.demo_file import Demonstration, SkinSession
+    from gestures.hand_images.recogniser import HandImageRecogniser
+
+    rng = np.random.default_rng(7)
+    background = np.concatenate([noisy(DESK, 400, rng), noisy(RED_CUBE, 400, rng)])
+    skin = GMMSkinModel(n_components=2, n_background_components=2, smoothing=0).fit(noisy(SKIN, 600, rng), background)
+    session_frames = np.stack([image_of(DESK, 40) for _ in range(3)])
+    session_frames[:, 14:26, 14:26] = PALE_SKIN
+    meta = dict(camera=dict(intrinsics={}, metres_per_pixel=0.003), colours={"red": [0.8, 0.1, 0.1]})
+    frames = np.stack([image_of(PALE_SKIN, 40)] * 2)
+    plain = Demonstration(frames, np.arange(2) / 15.0, meta)
+    taught = Demonstration(frames, np.arange(2) / 15.0, meta,
+                           SkinSession(session_frames, np.full((3, 2), 20.0), np.full(3, 5.0)))
+    rec = HandImageRecogniser(skin, CNNClassifier())
+    assert rec.skin_for(plain) is skin and rec.skin_for(plain).predict_mask(frames[0]).mean() < 0.05
+    assert rec.skin_for(taught).predict_mask(frames[0]).mean() > 0.95
+    rec.teacher_weight = None                       # a recogniser told to ignore sessions
+    assert rec.skin_for(taught) is skin

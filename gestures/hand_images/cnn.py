@@ -12,6 +12,7 @@ the class names and the training settings, written atomically and loaded with
 
 from __future__ import annotations
 
+import functools
 import os
 
 import numpy as np
@@ -24,6 +25,9 @@ from gestures.hand_images.classes import HAND_SHAPES
 from gestures.hand_images.files import atomic_replace
 
 CNN_FORMAT = "therblig-hand-cnn"
+# (degrees, scale) views averaged with each crop at prediction; chosen on development subjects
+# (gestures/hand_images/README.md), inside the training augmentation's range
+TEST_VIEWS = ((8.0, 1.0), (-8.0, 1.0), (0.0, 1.08), (0.0, 0.93))
 CNN_VERSION = 2   # v2: a list of member state dicts (v1, one state dict, still loads)
 
 
@@ -60,13 +64,16 @@ class CNNClassifier:
     batch order, augmentation), are trained on the same data and their O8 scores averaged:
     a small ensemble whose members err on different images.  ``rotate_deg``, ``scale_jitter``,
     ``shift_px`` and ``gain_jitter`` bound the training augmentation (see :func:`_augment`).
+    ``test_views``: (degrees, scale) turns and zooms of each crop, within the augmentation's
+    range, whose scores are averaged with the crop's own at prediction (what calibration may
+    have left: a principal axis a few degrees off, a size off by the shape's area).
     """
 
-    def __init__(self, epochs: int = 60, batch_size: int = 64, learning_rate: float = 2e-3,
+    def __init__(self, epochs: int = 120, batch_size: int = 64, learning_rate: float = 2e-3,
                  weight_decay: float = 1e-4, augment: bool = True, random_state: int = 0,
                  n_threads: int = 1, n_members: int = 1, rotate_deg: float = 10.0,
                  scale_jitter: float = 0.12, shift_px: float = 2.0, gain_jitter: float = 0.15,
-                 label_smoothing: float = 0.0):
+                 label_smoothing: float = 0.0, test_views: tuple = TEST_VIEWS):
         self.epochs = epochs
         self.batch_size = batch_size
         self.learning_rate = learning_rate
@@ -80,6 +87,7 @@ class CNNClassifier:
         self.shift_px = shift_px
         self.gain_jitter = gain_jitter
         self.label_smoothing = label_smoothing
+        self.test_views = tuple(tuple(float(x) for x in v) for v in test_views)
 
     def fit(self, X, y) -> "CNNClassifier":
         X = check_crops(X)
@@ -138,8 +146,9 @@ class CNNClassifier:
             with torch.inference_mode():
                 for start in range(0, len(X), batch_size):
                     xb = torch.from_numpy(X[start:start + batch_size, None])
-                    scores = sum(torch.softmax(net(xb), dim=1) for net in self.members_) / len(self.members_)
-                    out.append(scores.numpy())
+                    views = [xb] + [_warp(xb, angle, scale) for angle, scale in self.test_views]
+                    scores = sum(torch.softmax(net(v), dim=1) for net in self.members_ for v in views)
+                    out.append((scores / (len(self.members_) * len(views))).numpy())
         finally:
             torch.set_flush_denormal(False)   # the process default; other code keeps IEEE maths
         return np.concatenate(out) if out else np.zeros((0, len(HAND_SHAPES)), np.float32)
@@ -188,7 +197,37 @@ class CNNClassifier:
 
 
 _SETTINGS = ("epochs", "batch_size", "learning_rate", "weight_decay", "augment", "random_state", "n_members",
-             "rotate_deg", "scale_jitter", "shift_px", "gain_jitter", "label_smoothing")
+             "rotate_deg", "scale_jitter", "shift_px", "gain_jitter", "label_smoothing", "test_views")
+
+
+def _warp(xb: torch.Tensor, angle_deg: float, scale: float) -> torch.Tensor:
+    """The crops turned by ``angle_deg`` and magnified by ``scale`` about their centre.
+
+    The bilinear resampling of ``grid_sample`` (zeros outside, ``align_corners=False``) as
+    four precomputed taps per output pixel: a gather instead of a grid search per image."""
+    idx, w = _warp_taps(float(angle_deg), float(scale), xb.shape[-1])
+    flat = torch.nn.functional.pad(xb.reshape(len(xb), -1), (0, 1))     # the last entry: zero
+    return (flat[:, idx] * w).sum(-1).reshape(xb.shape)
+
+
+@functools.lru_cache(maxsize=32)
+def _warp_taps(angle_deg: float, scale: float, size: int) -> tuple[torch.Tensor, torch.Tensor]:
+    a = np.radians(angle_deg)
+    c, s = np.cos(a) / scale, np.sin(a) / scale
+    theta = torch.tensor([[[c, -s, 0.0], [s, c, 0.0]]], dtype=torch.float64)
+    grid = torch.nn.functional.affine_grid(theta, [1, 1, size, size], align_corners=False)[0].numpy()
+    x = ((grid[..., 0] + 1.0) * size - 1.0) / 2.0         # input column of each output pixel
+    y = ((grid[..., 1] + 1.0) * size - 1.0) / 2.0
+    x0, y0 = np.floor(x).astype(int), np.floor(y).astype(int)
+    idx, w = [], []
+    for dy in (0, 1):
+        for dx in (0, 1):
+            xi, yi = x0 + dx, y0 + dy
+            wt = (1.0 - np.abs(x - xi)) * (1.0 - np.abs(y - yi))
+            inside = (xi >= 0) & (xi < size) & (yi >= 0) & (yi < size)
+            idx.append(np.where(inside, yi * size + xi, size * size).ravel())
+            w.append(np.where(inside, wt, 0.0).ravel())
+    return (torch.from_numpy(np.stack(idx, -1)), torch.from_numpy(np.stack(w, -1).astype(np.float32)))
 
 
 def _augment(xb: torch.Tensor, gen: torch.Generator, rotate_deg: float = 10.0, scale_jitter: float = 0.12,

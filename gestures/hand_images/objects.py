@@ -1,7 +1,7 @@
 """Coloured cubes found in the same top-camera images as the hand (§5.3 needs their positions).
 
 A pixel belongs to a cube of reference colour c when it is saturated, bright enough to have
-a reliable hue, not skin, and its hue lies within ``hue_tolerance_deg`` of c's hue; a cube is
+a reliable hue, not skin (nor a hole in the skin: inside the hand's outline), and its hue lies within ``hue_tolerance_deg`` of c's hue; a cube is
 seen when at least ``min_pixels`` such pixels form its largest blob.  Hue is nearly
 unchanged by the two lighting conditions (a warm lamp shifts it by a few degrees), unlike
 RGB values.
@@ -57,7 +57,11 @@ class CubeFinder:
         hue, sat, val = hue_saturation_value(rgb)
         ok = (sat >= self.min_saturation) & (val >= self.min_value)
         if skin_mask is not None:
-            ok &= ~ndimage.binary_dilation(np.asarray(skin_mask, bool), iterations=1)
+            # holes in the skin mask are the hand too (a lit, ruddier patch of the wrist the
+            # skin model missed): their saturated pixels would be "seen" as a red cube moving
+            # with the hand
+            hand = ndimage.binary_fill_holes(np.asarray(skin_mask, bool))
+            ok &= ~ndimage.binary_dilation(hand, iterations=1)
         out: dict[str, CubeSighting | None] = {}
         for name, h in self.hues_.items():
             d = np.abs((hue - h + 180.0) % 360.0 - 180.0)

@@ -221,10 +221,10 @@ def _light_at(schedule, t: float) -> str:
 
 
 def render_demonstration(order: list[str], seed: int, cube_positions=None, colours=None,
-                         subject: Subject | None = None, skin_session: bool = True) -> Demonstration:
+                         subject: Subject | None = None, with_skin_session: bool = True) -> Demonstration:
     """One complete demonstration of ``order`` drawn from ``seed`` (layout, subject, lights).
 
-    With ``skin_session`` (the default) the teacher first does the §3.1.2 sampling session:
+    With ``with_skin_session`` (the default) the teacher first does the §3.1.2 sampling session:
     an open hand over each of the 15 cells under each light, rendered on an empty desk and
     stored as the demonstration's ``calibration`` (a recogniser adapts its skin model to the
     teacher from it).  The demonstration's frames do not depend on it.
@@ -237,7 +237,7 @@ def render_demonstration(order: list[str], seed: int, cube_positions=None, colou
     with Desk(layout, colours) as desk:
         demo = Demonstrator(desk, subject, seed=int(rng.integers(1 << 30)))
         demonstration = demo.perform(list(order))
-    if skin_session:
+    if with_skin_session:
         demonstration.calibration = skin_session(subject, seed=int(rng.integers(1 << 30)))
     return demonstration
 

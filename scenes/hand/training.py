@@ -54,7 +54,7 @@ def calibrate_images(skin, rgbs: np.ndarray, crop_m: float = DEFAULT_CROP_M,
     return grey, masks, ok
 
 
-def train_recogniser(subjects: list[Subject], n_per_class: int, seed: int, epochs: int = 60,
+def train_recogniser(subjects: list[Subject], n_per_class: int, seed: int, epochs: int = 120,
                      verbose: bool = False) -> HandImageRecogniser:
     log = (lambda m: print(m, file=sys.stderr, flush=True)) if verbose else (lambda m: None)
     log(f"skin model: sampling 15 cells x {len(subjects)} subjects x 2 lights")
