@@ -8,23 +8,30 @@ What it measures, on rendered data whose difficulty is fixed in scenes/hand/diff
    calibration: trained on a separate 15-cell session (§3.1.2) of every user, including the
    held-out ones; "gmm_unseen_users" is a GMM whose session lacked the test users (a new
    user who skipped calibration: an unseen skin tone is the failure it shows);
+   "gmm_unseen_users_adapted" is that GMM extended with each test user's own 15-cell session
+   (a separate rendering, never the test images): what the demonstrations below do;
 2. hand shapes (Tables 4–9): four-fold cross-validation over 8 simulated subjects (each fold
    holds out 2 whole subjects: sizes and skin tones never seen in training), the CNN of
-   §3.2.1 against Eigenface (9 eigen-images + nearest neighbour) and Fourier descriptors;
+   §3.2.1 (``--epochs`` 120, its scores averaged over the crop and two zoomed views of it;
+   ``--members`` > 1 averages several such CNNs) against Eigenface (9 eigen-images + nearest
+   neighbour) and Fourier descriptors;
    per-class accuracy; an image whose hand cannot be segmented counts as an error; the
    crops come from the calibrated GMM;
-3. time per image (Table 9): CNN inference in batches of 256 on one thread, the baselines'
-   classification, and the skin + calibration front end;
+3. time per image (Table 9): CNN inference in batches of 256 on one thread (all its views and
+   members, as the recogniser runs it), the baselines' classification, and the skin +
+   calibration front end;
 4. hand size (Tables 10–11): trained on the 4 middle-sized subjects, tested on the 2
    smallest and 2 largest; then with a first session of those subjects added to training
    and tested on a second session;
 5. end to end: ``--demos`` random demonstrations (random order, a new random subject, light
    switched at random), recognised and planned by the recogniser trained on all 8 subjects;
+   each new subject first does their own 15-cell skin session, which extends the GMM for
+   their demonstration (as ``therblig demo cube-stacking`` does);
    success when the program's stack is the demonstrated one and the UR3, running the compiled
    program in the cube-stacking world, builds that stack (``--no-robot`` skips the robot).
 
 examples:
-  therblig bench hand-images                      (about 17 minutes on this 2-core machine)
+  therblig bench hand-images                      (about 20 minutes on this 2-core machine)
   therblig bench hand-images --json --out artefacts/hand-images
   therblig bench hand-images --per-class 100 --save-models gestures/hand_images/models
       (this is how the shipped models were made)
@@ -246,7 +253,8 @@ def run(args) -> dict:
     for f, test_subjects in enumerate(FOLDS):
         tr_sub = [s for i, s in enumerate(subjects) if i not in test_subjects]
         te = np.isin(subj, test_subjects)
-        log(f"fold {f + 1}/4: skin scores (threshold, GMM, GMM without the test users' session)")
+        log(f"fold {f + 1}/4: skin scores (threshold, GMM, GMM without the test users' session, "
+            "and that GMM adapted to each test user's own session)")
         gmm_ho = train_skin_model(tr_sub, seed=args.seed + 10 * f)
         rgb_te, mask_te, light_te = data["rgb"][te], data["mask"][te], data["light"][te]
         skin_rows.append(dict(gmm=skin_scores(gmm_all, rgb_te, mask_te, light_te),

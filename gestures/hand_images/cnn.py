@@ -25,9 +25,11 @@ from gestures.hand_images.classes import HAND_SHAPES
 from gestures.hand_images.files import atomic_replace
 
 CNN_FORMAT = "therblig-hand-cnn"
-# (degrees, scale) views averaged with each crop at prediction; chosen on development subjects
-# (gestures/hand_images/README.md), inside the training augmentation's range
-TEST_VIEWS = ((8.0, 1.0), (-8.0, 1.0), (0.0, 1.08), (0.0, 0.93))
+# (degrees, scale) views averaged with each crop at prediction: the crop zoomed in and out by
+# about the ±8 % by which the size normalisation (sqrt of the hand's area) varies between the
+# shapes of one hand; inside the training augmentation's range.  Chosen on development
+# subjects (gestures/hand_images/README.md).
+TEST_VIEWS = ((0.0, 1.08), (0.0, 0.93))
 CNN_VERSION = 2   # v2: a list of member state dicts (v1, one state dict, still loads)
 
 
@@ -66,7 +68,7 @@ class CNNClassifier:
     ``shift_px`` and ``gain_jitter`` bound the training augmentation (see :func:`_augment`).
     ``test_views``: (degrees, scale) turns and zooms of each crop, within the augmentation's
     range, whose scores are averaged with the crop's own at prediction (what calibration may
-    have left: a principal axis a few degrees off, a size off by the shape's area).
+    have left: a size off by the shape's area, a principal axis a few degrees off).
     """
 
     def __init__(self, epochs: int = 120, batch_size: int = 64, learning_rate: float = 2e-3,
