@@ -320,6 +320,8 @@ class DemonstrationPlanner:
         # them and pull the centres of their visible parts.
         grasped = next((runs[k][1] for k in range(i, -1, -1) if runs[k][0] == G), runs[i][1])
         regrasp = next((runs[k][1] for k in range(j + 1, len(runs)) if runs[k][0] == G), len(obs.shapes))
+        # the cube below may itself have been placed by the previous pick: look only after it
+        placed = next((runs[k][2] + 1 for k in range(i - 1, -1, -1) if runs[k][0] == R), 0)
         pos = self._resting(obs, held, end, regrasp, first=True)
         if pos is None:
             pos = _first_seen(obs, held, end, len(obs.shapes))
@@ -332,7 +334,7 @@ class DemonstrationPlanner:
         for name in obs.cube_centre:
             if name == held:
                 continue
-            q = self._resting(obs, name, 0, grasped, first=False)
+            q = self._resting(obs, name, placed, grasped, first=False)
             if q is None:
                 q = _last_seen(obs, name, 0, runs[j][1] + 1)
             if q is None:
