@@ -31,7 +31,7 @@ What it measures, on rendered data whose difficulty is fixed in scenes/hand/diff
    program in the cube-stacking world, builds that stack (``--no-robot`` skips the robot).
 
 examples:
-  therblig bench hand-images                      (about 20 minutes on this 2-core machine)
+  therblig bench hand-images                      (about 15 minutes on this 2-core machine)
   therblig bench hand-images --json --out artefacts/hand-images
   therblig bench hand-images --per-class 100 --save-models gestures/hand_images/models
       (this is how the shipped models were made)

@@ -110,3 +110,24 @@ def test_wrong_inputs_get_clear_errors():
         CNNClassifier(epochs=1).fit(np.zeros((3, 32, 32)), [0, 1, 2])
     with pytest.raises(ImageFormatError, match="labels"):
         CNNClassifier(epochs=1).fit(np.zeros((2, 28, 28)), [0, 9])
+
+
+def test_test_views_are_the_crop_zoomed_as_grid_sample_would_and_their_scores_are_averaged():
+    from gestures.hand_images.cnn import TEST_VIEWS, _warp
+
+    x = torch.rand(3, 1, 28, 28)
+    for angle, scale in TEST_VIEWS + ((25.0, 1.2),):
+        a = np.radians(angle)
+        c, s = np.cos(a) / scale, np.sin(a) / scale
+        theta = torch.tensor([[c, -s, 0.0], [s, c, 0.0]], dtype=torch.float32).expand(3, 2, 3)
+        grid = torch.nn.functional.affine_grid(theta, [3, 1, 28, 28], align_corners=False)
+        ref = torch.nn.functional.grid_sample(x, grid, align_corners=False)
+        assert torch.allclose(_warp(x, angle, scale), ref, atol=1e-5)
+    rng = np.random.default_rng(5)
+    X, y = bars(70, rng)
+    cnn = CNNClassifier(epochs=1, test_views=((0.0, 1.1),)).fit(X, y)
+    net = cnn.members_[0]
+    with torch.no_grad():
+        xt = torch.from_numpy(X[:, None])
+        expected = (torch.softmax(net(xt), 1) + torch.softmax(net(_warp(xt, 0.0, 1.1)), 1)) / 2
+    assert np.allclose(cnn.predict_proba(X), expected.numpy(), atol=1e-5)
