@@ -57,6 +57,7 @@ from gestures.hand_images.skin import ThresholdSkin
 N_SUBJECTS = 8
 FOLDS = [(0, 4), (1, 5), (2, 6), (3, 7)]      # test subjects of each fold (sizes spread)
 MIDDLE, EXTREME = (2, 3, 4, 5), (0, 1, 6, 7)
+MIN_PER_CLASS = 5                             # fewer leaves a fold without a usable class
 SKIN_MODELS = ("threshold", "gmm", "gmm_unseen_users", "gmm_unseen_users_adapted")
 
 
@@ -411,7 +412,23 @@ def write_out(r: dict, out: Path) -> None:
     plt.close(fig)
 
 
+def check_arguments(args) -> None:
+    """Refuse settings the experiment cannot run with before anything is rendered."""
+    from gestures.errors import GestureError
+
+    if args.per_class < MIN_PER_CLASS:
+        raise GestureError(f"--per-class must be at least {MIN_PER_CLASS} (images per subject and shape; "
+                           f"the default is 100), got {args.per_class}")
+    if args.epochs < 1:
+        raise GestureError(f"--epochs must be at least 1, got {args.epochs}")
+    if args.members < 1:
+        raise GestureError(f"--members must be at least 1, got {args.members}")
+    if args.demos < 0:
+        raise GestureError(f"--demos must be 0 or more, got {args.demos}")
+
+
 def main(args) -> int:
+    check_arguments(args)
     r = run(args)
     if args.out:
         write_out(r, Path(args.out))
