@@ -97,6 +97,22 @@ def test_soft_evidence_calibration_is_fitted_by_maximum_likelihood():
     assert best > log_lik(1.0, 1.0) + 10
 
 
+def test_held_out_evidence_without_an_error_keeps_the_calibration_finite():
+    """Every held-out decision right: the likelihood alone rises without end as tau -> inf and
+    eps -> 0 (a fit once ran off to tau ~ 3e18); the priors stop it at a finite, modest value."""
+    rng = np.random.default_rng(3)
+    truth = rng.integers(0, 3, size=200)
+    scores = rng.normal(0.0, 0.3, size=(200, 3))
+    scores[np.arange(200), truth] += 1.0            # the true command always scores best
+    decisions = np.argmax(scores, axis=1)
+    assert np.all(decisions == truth)
+    up = UpperHMM(n_commands=3).fit([decisions], [truth], context=[truth], scores=[scores])
+    assert 1.0 < up.temperature_ < 200.0
+    assert 0.005 < up.mix_ < 0.2
+    with pytest.raises(GestureError, match="prior"):
+        UpperHMM(n_commands=3, mix_prior=(0.5, 8.0)).fit([decisions], [truth], scores=[scores])
+
+
 def test_streaming_updates_equal_the_batch_filter():
     up = UpperHMM(n_commands=2, evidence="decision").set_matrices([[0.2, 0.8], [0.6, 0.4]], [[0.9, 0.1], [0.3, 0.7]])
     up.reset()

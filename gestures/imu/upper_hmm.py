@@ -94,12 +94,24 @@ class UpperHMM(BaseEstimator):
     arrays of the lower layer's per-frame log-likelihoods.  ``smoothing`` is the Laplace
     pseudo-count added to every transition and confusion count so that no command becomes
     impossible (0.2 was chosen on a development population of simulated users, seed 99).
+
+    ``τ`` and ``ε`` are maximum a posteriori, not maximum likelihood: with held-out evidence
+    that holds no error at all the likelihood keeps rising as ``τ → ∞``, ``ε → 0`` (a filter
+    that trusts the lower layer blindly; seen once, τ ≈ 3e18).  ``temperature_prior`` =
+    (median, standard deviation of ``ln τ``) is a log-normal prior, ``mix_prior`` = (a, b) a
+    Beta prior on ``ε`` (a - 1 = one pseudo-error, mean 0.2).  Both are wide (ln-sd 2: a factor
+    7 either way), centred on what held-out evidence gave on development populations (τ 4-16,
+    ε 0.05-0.33).  On development populations 5, 7, 11, 99 they changed no fit with errors by
+    more than one test gesture and kept every fit without errors finite (τ 22-195).
     """
 
-    def __init__(self, n_commands: int = 5, smoothing: float = 0.2, evidence: str = "soft"):
+    def __init__(self, n_commands: int = 5, smoothing: float = 0.2, evidence: str = "soft",
+                 temperature_prior: tuple[float, float] = (7.0, 2.0), mix_prior: tuple[float, float] = (2.0, 8.0)):
         self.n_commands = n_commands
         self.smoothing = smoothing
         self.evidence = evidence
+        self.temperature_prior = temperature_prior
+        self.mix_prior = mix_prior
 
     def fit(self, X, y, context=None, scores=None) -> "UpperHMM":
         """``B`` (and for soft evidence ``τ``, ``ε``) from held-out (X, y[, scores]); ``A`` from
@@ -124,15 +136,25 @@ class UpperHMM(BaseEstimator):
         return self
 
     def _fit_calibration(self, S: np.ndarray, decisions: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
-        """Maximum-likelihood ``(τ, ε)`` of the true commands (log τ and logit ε unconstrained)."""
+        """Maximum a posteriori ``(τ, ε)`` of the true commands (ln τ and logit ε unconstrained)."""
         if len(truth) == 0:
             return 1.0, 1.0  # no held-out evidence: fall back on the confusion matrix alone
+        median, sd = self.temperature_prior
+        a, b = self.mix_prior
+        if not (median > 0 and sd > 0 and a >= 1 and b >= 1):
+            raise GestureError(f"need temperature_prior (median > 0, sd > 0) and mix_prior (a, b >= 1), "
+                               f"got {self.temperature_prior} and {self.mix_prior}")
         hard = self._decision_posterior(decisions)
 
         def nll(p):
-            return -np.log(self._mix(S, hard, np.exp(p[0]), expit(p[1]))[np.arange(len(truth)), truth]).sum()
+            eps = expit(p[1])
+            prior = 0.5 * ((p[0] - np.log(median)) / sd) ** 2 - (a - 1) * np.log(eps) - (b - 1) * np.log1p(-eps)
+            return prior - np.log(self._mix(S, hard, np.exp(p[0]), eps)[np.arange(len(truth)), truth]).sum()
 
-        start = min(([np.log(t), e] for t in (0.01, 0.1, 1.0) for e in (-3.0, 0.0)), key=nll)
+        # the posterior can have two modes (trust the scores, or the confusion matrix): start
+        # from the best point of a coarse grid, not from a fixed guess
+        grid = [[np.log(t), np.log(e / (1.0 - e))] for t in (0.3, 1.0, 3.0, 10.0, 30.0, 100.0) for e in (0.03, 0.1, 0.3, 0.7)]
+        start = min(grid, key=nll)
         res = minimize(nll, start, method="Nelder-Mead", options={"xatol": 1e-4, "fatol": 1e-6, "maxiter": 2000})
         return float(np.exp(res.x[0])), float(expit(res.x[1]))
 
