@@ -20,6 +20,7 @@ Examples:
   therblig bench imu --out artefacts/imu     # Fig. 11-style plots + report.md
   therblig bench imu --holdout users         # each user tested on a model of the others
   therblig bench imu --evidence decision     # the paper's filter over hard decisions only
+  therblig bench imu --frame sensor          # 9-D vectors in the sensor's frame (not turned to the vertical)
 """
 
 from __future__ import annotations
@@ -46,6 +47,9 @@ def add_arguments(parser) -> None:
                         help="what the upper HMM observes: the lower layer's calibrated per-gesture likelihoods "
                              "(soft, default) or only its majority decision through the confusion matrix "
                              "(decision: seed 001's reading)")
+    parser.add_argument("--frame", choices=("gravity", "sensor"), default="gravity",
+                        help="frame of the lower layer's 9-D vectors: turned so that z is the forearm's slow "
+                             "vertical (gravity, default) or as the sensor reports them (sensor)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout (progress on stderr)")
     parser.add_argument("--out", type=Path, default=None,
                         help="directory for plots (PNG) and a markdown report (default: none)")
@@ -59,9 +63,10 @@ def _split(n: int) -> tuple[range, range, range]:
 
 
 def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str = "sessions",
-        evidence: str = "soft") -> dict:
+        evidence: str = "soft", frame: str = "gravity") -> dict:
     import torch
 
+    from gestures.imu.preprocessing import FRAMES
     from gestures.imu.recognizer import match_segments, session_frames, train_recognizer
     from gestures.imu.simulator import COMMANDS, simulate_session
     from gestures.imu.spotting import Segment
@@ -77,6 +82,8 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
         raise GestureError(f"--holdout must be 'sessions' or 'users', got {holdout!r}")
     if evidence not in EVIDENCE_KINDS:
         raise GestureError(f"--evidence must be one of {EVIDENCE_KINDS}, got {evidence!r}")
+    if frame not in FRAMES:
+        raise GestureError(f"--frame must be one of {FRAMES}, got {frame!r}")
     if holdout == "users" and users < 2:
         raise GestureError("--holdout users needs at least 2 users")
     tr_idx, va_idx, te_idx = _split(sessions)
@@ -91,7 +98,8 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
         test = [simulate_session(u, s, seed) for u in test_users for s in te_idx]
         log(f"users {train_users} -> test users {test_users}: {len(train)}/{len(val)}/{len(test)} "
             "train/validation/test sessions")
-        runs.append((train_recognizer(train, val, upper=UpperHMM(len(COMMANDS), evidence=evidence), verbose=True), test))
+        runs.append((train_recognizer(train, val, upper=UpperHMM(len(COMMANDS), evidence=evidence), frame=frame,
+                                      verbose=True), test))
     train_s = time.perf_counter() - t0
     log(f"trained in {train_s:.1f} s")
 
@@ -155,6 +163,7 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
         "stream_us_per_sample": stream_s / max(1, n_samples) * 1e6,
         "train_s": train_s,
         "upper_evidence": evidence,
+        "feature_frame": frame,
         "upper_temperature": [m.upper.temperature_ for m, _ in runs],
         "upper_mix": [m.upper.mix_ for m, _ in runs],
         "held_out_gestures": [m.info["held_out_gestures"] for m, _ in runs],
@@ -167,7 +176,7 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
 def _table(r: dict) -> str:
     lines = [f"IMU gesture recognition: {r['users']} users x {r['sessions']} sessions "
              f"(train/val/test {r['split']['train']}/{r['split']['validation']}/{r['split']['test']} per user), seed {r['seed']}, "
-             f"held out: {r['holdout']}; upper HMM evidence: {r['upper_evidence']}",
+             f"held out: {r['holdout']}; upper HMM evidence: {r['upper_evidence']}; feature frame: {r['feature_frame']}",
              f"{'gesture':<12}{'n':>5}{'LHMM %':>9}{'MHMM %':>9}"]
     for g, n, a, b in zip(r["gestures"], r["test_gestures"], r["lhmm_accuracy_per_gesture"], r["mhmm_accuracy_per_gesture"]):
         lines.append(f"{g:<12}{n:>5}{100 * a:>9.1f}{100 * b:>9.1f}")
@@ -233,7 +242,7 @@ def main(args) -> int:
         print(msg, file=sys.stderr, flush=True)
 
     wall = time.perf_counter()
-    r = run(args.users, args.sessions, args.seed, log, args.holdout, args.evidence)
+    r = run(args.users, args.sessions, args.seed, log, args.holdout, args.evidence, args.frame)
     r["wall_s"] = time.perf_counter() - wall
     public = {k: v for k, v in r.items() if not k.startswith("_")}
     if args.out is not None:

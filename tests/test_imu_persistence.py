@@ -16,6 +16,7 @@ def test_a_saved_recogniser_loads_and_recognises_the_same(tmp_path):
     assert path.name == "imu.npz"
     assert sorted(os.listdir(tmp_path)) == ["imu.npz"]  # one file, no temporary files left
     loaded = load_recognizer(path)
+    assert loaded.frame == model.frame == "gravity"
     s = session(1, 4)
     a = StreamingRecognizer(model).run(s.timestamps[:4000], s.samples[:4000])
     b = StreamingRecognizer(loaded).run(s.timestamps[:4000], s.samples[:4000])
@@ -49,6 +50,10 @@ def test_other_versions_and_foreign_files_are_refused(tmp_path):
     _rewrite(path, tmp_path / "future.npz", meta=np.array(json.dumps(meta)))
     with pytest.raises(ModelFileError, match="version"):
         load_recognizer(tmp_path / "future.npz")
+    meta["version"], meta["frame"] = VERSION, "world"
+    _rewrite(path, tmp_path / "frame.npz", meta=np.array(json.dumps(meta)))
+    with pytest.raises(ModelFileError, match="frame"):
+        load_recognizer(tmp_path / "frame.npz")
     (tmp_path / "junk.npz").write_bytes(b"junk")
     with pytest.raises(ModelFileError, match="not a readable"):
         load_recognizer(tmp_path / "junk.npz")

@@ -24,6 +24,7 @@ import torch
 from gestures.errors import ModelFileError
 from gestures.files import atomic_write_bytes
 from gestures.imu.lower_hmm import LowerHMMClassifier
+from gestures.imu.preprocessing import FRAMES
 from gestures.imu.recognizer import ImuRecognizer
 from gestures.imu.spotting import GestureSpotter, SpottingNetwork
 from gestures.imu.upper_hmm import UpperHMM
@@ -31,7 +32,7 @@ from gestures.imu.upper_hmm import UpperHMM
 __all__ = ["FORMAT", "VERSION", "save_recognizer", "load_recognizer", "atomic_write_bytes"]
 
 FORMAT = "therblig-imu-recognizer"
-VERSION = 2  # 2: the upper HMM's soft-evidence observation model; the counters' join_gap
+VERSION = 3  # 2: the upper HMM's soft-evidence observation model; the counters' join_gap; 3: the feature frame
 
 
 def save_recognizer(model: ImuRecognizer, path) -> Path:
@@ -50,6 +51,7 @@ def save_recognizer(model: ImuRecognizer, path) -> Path:
         "version": VERSION,
         "commands": list(model.commands),
         "rate_hz": model.rate_hz,
+        "frame": model.frame,
         "counters": {"start_threshold": model.start_threshold, "end_threshold": model.end_threshold,
                      "min_length": model.min_length, "join_gap": model.join_gap},
         "spotter": {"n_hidden": sp.n_hidden, "n_inputs": int(sp.mean_.size),
@@ -57,7 +59,7 @@ def save_recognizer(model: ImuRecognizer, path) -> Path:
         "lower": {"n_symbols": lo.n_symbols, "n_states": lo.n_states, "window": lo.window, "step": lo.step,
                   "emission_floor": lo.emission_floor},
         "upper": {"smoothing": up.smoothing, "evidence": up.evidence, "temperature": up.temperature_,
-                  "mix": up.mix_},
+                  "mix": up.mix_, "temperature_prior": list(up.temperature_prior), "mix_prior": list(up.mix_prior)},
         "info": model.info,
     }
     arrays = {
@@ -91,6 +93,8 @@ def load_recognizer(path) -> ImuRecognizer:
         raise ModelFileError(f"{path} is not a {FORMAT} file")
     if meta.get("version") != VERSION:
         raise ModelFileError(f"{path} has format version {meta.get('version')}; this library reads version {VERSION}")
+    if meta.get("frame") not in FRAMES:
+        raise ModelFileError(f"{path} names an unknown feature frame {meta.get('frame')!r} (known: {', '.join(FRAMES)})")
     net_bytes = arrays.get("spotter_state", np.zeros(0, dtype=np.uint8)).tobytes()
     if hashlib.sha256(net_bytes).hexdigest() != meta.get("spotter", {}).get("sha256"):
         raise ModelFileError(f"the spotting network in {path} is damaged (digest mismatch)")
@@ -112,12 +116,13 @@ def load_recognizer(path) -> ImuRecognizer:
         lower.startprob_, lower.transmat_ = arrays["lower_startprob"], arrays["lower_transmat"]
         lower.emissionprob_ = arrays["lower_emission"]
         um = meta["upper"]
-        upper = UpperHMM(n_commands=len(meta["commands"]), smoothing=um["smoothing"], evidence=um["evidence"])
+        upper = UpperHMM(n_commands=len(meta["commands"]), smoothing=um["smoothing"], evidence=um["evidence"],
+                         temperature_prior=tuple(um["temperature_prior"]), mix_prior=tuple(um["mix_prior"]))
         upper.set_matrices(arrays["upper_transmat"], arrays["upper_emission"], arrays["upper_startprob"])
         upper.set_calibration(float(um["temperature"]), float(um["mix"]))
         c = meta["counters"]
         return ImuRecognizer(spotter, lower, upper, float(meta["rate_hz"]), int(c["start_threshold"]),
                              int(c["end_threshold"]), int(c["min_length"]), int(c["join_gap"]),
-                             tuple(meta["commands"]), meta["info"])
+                             tuple(meta["commands"]), meta["info"], str(meta["frame"]))
     except (KeyError, RuntimeError, ValueError, TypeError, EOFError) as exc:
         raise ModelFileError(f"{path} is damaged or inconsistent ({exc})") from exc

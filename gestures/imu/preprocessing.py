@@ -12,11 +12,15 @@ from scipy.signal import butter, sosfilt, sosfilt_zi
 
 from gestures.errors import GestureError
 
-__all__ = ["LowPass", "MovingMean", "FeatureExtractor", "fundamental_frequency", "stroke_duration"]
+__all__ = ["LowPass", "MovingMean", "GravityFrame", "FeatureExtractor", "FRAMES", "fundamental_frequency",
+           "stroke_duration", "align_to_vertical"]
 
 CUTOFF_HZ = 5.0        # seed 001 §2.2.1
 MEAN_WINDOW_S = 0.100  # seed 001 §2.2.1
 FILTER_ORDER = 4
+GRAVITY_CUTOFF_HZ = 0.3  # the slow posture of the forearm, far below the waving (1-3 Hz)
+GRAVITY_ORDER = 2
+FRAMES = ("gravity", "sensor")
 
 
 def _check_block(x: np.ndarray, width: int) -> np.ndarray:
@@ -120,6 +124,51 @@ class MovingMean:
         return out
 
 
+def align_to_vertical(gravity: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) rotations ``R`` taking each gravity direction onto ``+z`` by the shortest turn.
+
+    Rodrigues with ``v = u × z``, ``c = u · z``: ``R = I + [v]× + [v]×² / (1 + c)``.  A sensor
+    upside down (``c = -1``) turns half a revolution about ``x``.
+    """
+    g = np.atleast_2d(np.asarray(gravity, dtype=float))
+    u = g / np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-12)
+    c = u[:, 2]
+    v = np.stack([u[:, 1], -u[:, 0], np.zeros(len(u))], axis=1)  # u × (0, 0, 1)
+    K = np.zeros((len(u), 3, 3))
+    K[:, 0, 1], K[:, 0, 2] = -v[:, 2], v[:, 1]
+    K[:, 1, 0], K[:, 1, 2] = v[:, 2], -v[:, 0]
+    K[:, 2, 0], K[:, 2, 1] = -v[:, 1], v[:, 0]
+    flipped = 1.0 + c < 1e-9
+    R = np.eye(3)[None] + K + (K @ K) / np.where(flipped, 1.0, 1.0 + c)[:, None, None]
+    R[flipped] = np.diag([1.0, -1.0, -1.0])
+    return R
+
+
+class GravityFrame:
+    """Turns sensor-frame vectors into a frame whose ``z`` is the forearm's slow vertical.
+
+    The vertical is the acceleration through a causal 0.3 Hz low-pass (the posture; the waves
+    at 1-3 Hz average out).  Each sample's vectors are turned by the shortest rotation that
+    takes that vertical onto ``+z``.  What this removes is how the strap sits on the wrist
+    (tilt only: the heading about the vertical is unobservable from gravity and stays), so an
+    up-down wave is along ``z`` for every user and a front-back wave is horizontal.
+    """
+
+    def __init__(self, rate_hz: float, cutoff_hz: float = GRAVITY_CUTOFF_HZ):
+        self.lowpass = LowPass(rate_hz, cutoff_hz, GRAVITY_ORDER, channels=3)
+
+    def reset(self) -> None:
+        self.lowpass.reset()
+
+    def rotations(self, accel: np.ndarray) -> np.ndarray:
+        """(n, 3, 3) rotations for a block of accelerations (n, 3), continuing the state."""
+        return align_to_vertical(self.lowpass.transform(accel))
+
+    def rotation(self, accel: np.ndarray) -> np.ndarray:
+        """(3, 3) rotation for one acceleration sample (3,)."""
+        return align_to_vertical(self.lowpass.step(accel)[None])[0]
+
+
 class FeatureExtractor:
     """Raw samples ``U`` (eq. 2) -> observation vectors ``V`` (eq. 3), causally.
 
@@ -128,26 +177,44 @@ class FeatureExtractor:
     the acceleration from its 100 ms moving mean.  (The seed's sentence reads as if the moving
     mean itself were ``w``; we read it as "subtract the moving mean to remove the DC part",
     which is what makes ``d`` a deviation vector.)
+
+    ``frame="gravity"`` (default) expresses the three vectors in the frame of
+    :class:`GravityFrame` instead of the sensor's: §2.2.1 does not say in which frame the
+    vectors are, and on a strap that sits differently on every wrist the sensor frame mixes
+    up-down with front-back (a 35° tilt of the strap plus a careless 40° tilt of a wave makes a
+    front-back wave look up-down).  ``frame="sensor"`` is the raw sensor frame.
     """
 
-    def __init__(self, rate_hz: float = 150.0):
+    def __init__(self, rate_hz: float = 150.0, frame: str = "gravity"):
+        if frame not in FRAMES:
+            raise GestureError(f"feature frame must be one of {FRAMES}, got {frame!r}")
         self.rate_hz = float(rate_hz)
+        self.frame = frame
         self.lowpass = LowPass(rate_hz)
         self.mean = MovingMean(max(1, int(round(MEAN_WINDOW_S * rate_hz))), channels=3)
+        self.gravity = GravityFrame(rate_hz)
 
     def reset(self) -> None:
         self.lowpass.reset()
         self.mean.reset()
+        self.gravity.reset()
 
     def step(self, sample: np.ndarray) -> np.ndarray:
         f = self.lowpass.step(sample)
         dev = f[:3] - self.mean.step(f[:3])
-        return np.concatenate([f, dev])
+        if self.frame == "sensor":
+            return np.concatenate([f, dev])
+        R = self.gravity.rotation(f[:3])
+        return np.concatenate([R @ f[:3], R @ f[3:], R @ dev])
 
     def transform(self, samples: np.ndarray) -> np.ndarray:
         f = self.lowpass.transform(samples)
         dev = f[:, :3] - self.mean.transform(f[:, :3])
-        return np.hstack([f, dev])
+        if self.frame == "sensor":
+            return np.hstack([f, dev])
+        R = self.gravity.rotations(f[:, :3])
+        turn = lambda x: np.einsum("nij,nj->ni", R, x)  # noqa: E731
+        return np.hstack([turn(f[:, :3]), turn(f[:, 3:]), turn(dev)])
 
 
 def fundamental_frequency(deviation: np.ndarray, rate_hz: float, min_hz: float = 0.3) -> float:

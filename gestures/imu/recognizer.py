@@ -46,6 +46,7 @@ class ImuRecognizer:
     join_gap: int = 30
     commands: tuple[str, ...] = COMMANDS
     info: dict = field(default_factory=dict)
+    frame: str = "gravity"  # the frame of the 9-D vectors (preprocessing.FeatureExtractor)
 
     def segmenter(self) -> GestureSegmenter:
         return GestureSegmenter(self.start_threshold, self.end_threshold, self.min_length, self.join_gap)
@@ -64,9 +65,9 @@ class SegmentDecision:
     stroke_s: float
 
 
-def session_frames(samples: np.ndarray, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
+def session_frames(samples: np.ndarray, rate_hz: float, frame: str = "gravity") -> tuple[np.ndarray, np.ndarray]:
     """The 9-D observation vectors and the spotting inputs of a whole recording."""
-    return FeatureExtractor(rate_hz).transform(samples), SpotFeatures(rate_hz).transform(samples)
+    return FeatureExtractor(rate_hz, frame).transform(samples), SpotFeatures(rate_hz).transform(samples)
 
 
 def _log(msg: str, verbose: bool) -> None:
@@ -85,7 +86,7 @@ def _check_sessions(sessions: list[ImuSession], rate_hz: float, what: str) -> No
 def train_recognizer(train: list[ImuSession], validation: list[ImuSession], *, rate_hz: float = 150.0,
                      spotter: GestureSpotter | None = None, lower: LowerHMMClassifier | None = None,
                      upper: UpperHMM | None = None, start_threshold: int = 8, end_threshold: int = 6,
-                     min_length: int = 120, join_gap: int = 30, cv_folds: int = 5,
+                     min_length: int = 120, join_gap: int = 30, cv_folds: int = 5, frame: str = "gravity",
                      verbose: bool = False) -> ImuRecognizer:
     """Fit spotting and lower HMMs on ``train``, the upper HMM's observation model on held-out
     evidence: ``validation`` and, with ``cv_folds >= 2``, out-of-fold training sessions.
@@ -103,7 +104,7 @@ def train_recognizer(train: list[ImuSession], validation: list[ImuSession], *, r
     spotter = spotter or GestureSpotter()
     lower = lower or LowerHMMClassifier()
     upper = upper or UpperHMM(n_commands=len(COMMANDS))
-    feats = [session_frames(s.samples, rate_hz) for s in train]
+    feats = [session_frames(s.samples, rate_hz, frame) for s in train]
     X_spot = np.vstack([f[1] for f in feats])
     y_spot = np.concatenate([(s.labels >= 0).astype(int) for s in train])
     _log(f"  spotting network: {len(X_spot)} frames", verbose)
@@ -113,7 +114,8 @@ def train_recognizer(train: list[ImuSession], validation: list[ImuSession], *, r
     owner = np.array([i for i, s in enumerate(train) for _ in s.segments])
     _log(f"  lower HMMs: {len(segs)} training gestures", verbose)
     lower.fit(segs, labels)
-    model = ImuRecognizer(spotter, lower, None, rate_hz, start_threshold, end_threshold, min_length, join_gap)
+    model = ImuRecognizer(spotter, lower, None, rate_hz, start_threshold, end_threshold, min_length, join_gap,
+                          frame=frame)
     # held-out evidence of the lower layer: validation sessions, then out-of-fold training sessions
     held_out = [(model, s) for s in validation]
     keys = sorted({s.session for s in train})
@@ -128,7 +130,7 @@ def train_recognizer(train: list[ImuSession], validation: list[ImuSession], *, r
             _log(f"  cross-validation fold {k + 1}/{n_folds}: lower HMMs without sessions {sorted(fold_keys)}", verbose)
             fold_lower = clone(lower).fit([segs[j] for j in keep], [labels[j] for j in keep])
             fold_model = ImuRecognizer(spotter, fold_lower, None, rate_hz, start_threshold, end_threshold,
-                                       min_length, join_gap)
+                                       min_length, join_gap, frame=frame)
             held_out += [(fold_model, train[i]) for i in out]
     truths, decisions, scores = [], [], []
     for m, s in held_out:
@@ -153,7 +155,7 @@ def train_recognizer(train: list[ImuSession], validation: list[ImuSession], *, r
 
 def recognise_session(model: ImuRecognizer, samples: np.ndarray) -> list[SegmentDecision]:
     """Offline recognition of one whole recording (what the streaming recogniser emits)."""
-    V, Y = session_frames(samples, model.rate_hz)
+    V, Y = session_frames(samples, model.rate_hz, model.frame)
     frame_labels = model.spotter.predict(Y)
     symbols = model.lower.symbols(V)
     upper = copy.deepcopy(model.upper)  # the filter's state belongs to this run, not to the model

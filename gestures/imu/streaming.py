@@ -76,7 +76,7 @@ class StreamingRecognizer:
         # the filter's state (the posterior) belongs to this stream, not to the shared model
         self.upper = copy.deepcopy(model.upper) if self.use_upper else None
         self.rate_hz = model.rate_hz
-        self.features = FeatureExtractor(self.rate_hz)
+        self.features = FeatureExtractor(self.rate_hz, model.frame)
         self.spot = SpotFeatures(self.rate_hz)
         self.segmenter = model.segmenter()
         # frames a segment may reach back to: its start counter, a fragment it continues, the gap
