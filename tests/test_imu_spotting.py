@@ -14,6 +14,27 @@ def test_features_sample_by_sample_equal_the_block_features():
     np.testing.assert_allclose(np.array([sf.step(x) for x in s.samples[:900]]), block, atol=1e-10)
 
 
+def test_the_low_passed_view_lifts_a_weak_slow_wave_above_the_sensor_noise():
+    """A weak 1.3 Hz wave (1 m/s², 0.3 rad/s) in the simulator's white noise (0.5 m/s², 0.15 rad/s):
+    the raw 0.8 s RMS rises by a third over rest, the 5 Hz low-passed one about threefold."""
+    rate, rng = 150.0, np.random.default_rng(0)
+    t = np.arange(int(8 * rate)) / rate
+    wave = (t > 3.0) & (t < 6.0)
+    x = np.zeros((len(t), 6))
+    x[:, 2] = 9.81
+    x[:, 0] += 1.0 * np.sin(2 * np.pi * 1.3 * t) * wave
+    x[:, 4] += 0.3 * np.cos(2 * np.pi * 1.3 * t) * wave
+    x[:, :3] += rng.normal(0.0, 0.5, (len(t), 3))
+    x[:, 3:] += rng.normal(0.0, 0.15, (len(t), 3))
+    F = np.expm1(SpotFeatures(rate).transform(x))
+    assert F.shape[1] == SpotFeatures(rate).n_features == 26
+    moving, resting = (t > 4.6) & (t < 6.0), (t > 1.0) & (t < 2.9)
+    lift = F[moving].mean(axis=0) / F[resting].mean(axis=0)
+    raw_rms_08, smooth_rms_08 = slice(20, 22), slice(22, 24)  # (acceleration, angular velocity)
+    assert np.all(lift[raw_rms_08] < 1.5)
+    assert np.all(lift[smooth_rms_08] > 2.5)
+
+
 def test_the_network_is_two_log_sigmoid_layers_and_a_hard_limit():
     spotter = small_model().spotter
     net = spotter.network_

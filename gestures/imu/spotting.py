@@ -3,8 +3,8 @@ non-gesture (0), and two counters turn the frame labels into gesture segments.
 
 The network is eq. (1): ``hardlim(logsig(W2 logsig(W1 y + b1) + b2) - 0.5)``.  Its input ``y`` is
 a causal description of the last moments of motion (:class:`SpotFeatures`): the magnitudes of
-the gravity- and bias-free acceleration and angular velocity over the last 60 ms and their RMS
-over 0.3 s and 0.8 s.  The counters need ``start_threshold`` gesture frames in a row to open a
+the gravity- and bias-free acceleration and angular velocity over the last 60 ms, their RMS
+over 0.3 s and 0.8 s, and the RMS of the 5 Hz low-passed motion over 0.8 s and 1.6 s.  The counters need ``start_threshold`` gesture frames in a row to open a
 segment and ``end_threshold`` non-gesture frames in a row to close it, so that isolated frame
 errors neither start nor split a gesture.
 """
@@ -19,50 +19,108 @@ import torch
 from scipy.signal import lfilter
 
 from gestures.errors import GestureError, NotFittedError
+from gestures.imu.preprocessing import LowPass
 
 __all__ = ["SpotFeatures", "SpottingNetwork", "GestureSpotter", "GestureSegmenter", "Segment"]
 
 GRAVITY_TAU_S = 0.5      # time constant of the running gravity/bias estimate
 RECENT_LAGS = 9          # magnitudes of the last 9 samples (60 ms at 150 Hz)
 RMS_WINDOWS_S = (0.3, 0.8)
+SMOOTH_RMS_WINDOWS_S = (0.8, 1.6)  # of the 5 Hz low-passed motion: one to three strokes
 
 
-class SpotFeatures:
-    """Per-frame spotting inputs, computed causally (``step``) or for a block (``transform``)."""
+class _RunningRms:
+    """RMS of the last ``window`` rows of a (n, 2) signal, one row at a time or for a block."""
 
-    def __init__(self, rate_hz: float = 150.0):
-        self.rate_hz = float(rate_hz)
+    def __init__(self, window: int):
+        self.window = int(window)
+        self.reset()
+
+    def reset(self) -> None:
+        self._sq = np.zeros((self.window, 2))
+        self._pos = 0
+        self._sum = np.zeros(2)
+
+    def step(self, x: np.ndarray) -> np.ndarray:
+        sq = x * x
+        self._sum = self._sum + sq - self._sq[self._pos]
+        self._sq[self._pos] = sq
+        self._pos = (self._pos + 1) % self.window
+        return np.sqrt(np.maximum(self._sum, 0.0) / self.window)
+
+    def transform(self, x: np.ndarray) -> np.ndarray:
+        """A block that starts from a fresh state; leaves the state a row-by-row run would."""
+        sq = x * x
+        n, w = len(sq), self.window
+        csum = np.vstack([np.zeros((1, 2)), np.cumsum(sq, axis=0)])
+        idx = np.arange(1, n + 1)
+        out = np.sqrt(np.maximum(csum[idx] - csum[np.maximum(idx - w, 0)], 0.0) / w)
+        last = np.vstack([np.zeros((w, 2)), sq])[-w:]  # oldest square next
+        self._sq, self._pos, self._sum = last.copy(), 0, last.sum(axis=0)
+        return out
+
+
+class _DynamicMagnitude:
+    """|a - g| and |w - b|: the magnitudes of a signal less its running mean (gravity, gyro bias)."""
+
+    def __init__(self, rate_hz: float):
         self.k = 1.0 - np.exp(-1.0 / (GRAVITY_TAU_S * rate_hz))
-        self.rms_windows = tuple(max(1, int(round(w * rate_hz))) for w in RMS_WINDOWS_S)
-        self.n_features = 2 * RECENT_LAGS + 2 * len(self.rms_windows)
         self.reset()
 
     def reset(self) -> None:
         self._g: np.ndarray | None = None
-        self._mags = np.zeros((RECENT_LAGS, 2))          # newest last
-        self._sq = [np.zeros((w, 2)) for w in self.rms_windows]
-        self._sq_pos = [0 for _ in self.rms_windows]
-        self._sq_sum = [np.zeros(2) for _ in self.rms_windows]
 
     @staticmethod
     def _magnitudes(dyn: np.ndarray) -> np.ndarray:
         return np.stack([np.linalg.norm(dyn[..., :3], axis=-1), np.linalg.norm(dyn[..., 3:], axis=-1)], axis=-1)
 
-    def step(self, sample: np.ndarray) -> np.ndarray:
-        x = np.asarray(sample, dtype=float)
+    def step(self, x: np.ndarray) -> np.ndarray:
         if self._g is None:
             self._g = x.copy()
         self._g = (1.0 - self.k) * self._g + self.k * x
-        mag = self._magnitudes(x - self._g)
+        return self._magnitudes(x - self._g)
+
+    def transform(self, x: np.ndarray) -> np.ndarray:
+        if self._g is None:
+            self._g = x[0].copy()
+        g, _ = lfilter([self.k], [1.0, -(1.0 - self.k)], x, axis=0, zi=((1.0 - self.k) * self._g)[None, :])
+        self._g = g[-1].copy()
+        return self._magnitudes(x - g)
+
+
+class SpotFeatures:
+    """Per-frame spotting inputs, computed causally (``step``) or for a block (``transform``).
+
+    Two views of the motion, each without gravity and gyro bias: the raw samples (magnitudes
+    of the last 60 ms, RMS over 0.3 s and 0.8 s: quick to see a gesture end) and the samples
+    through the 5 Hz low-pass of §2.2.1 (RMS over 0.8 s and 1.6 s).  The second view is for
+    weak, slow gestures whose raw magnitudes barely rise above the sensor noise (the low-pass
+    keeps the waves and a fifteenth of the white noise's power); without it the network let
+    such gestures flicker below its threshold and the counters never opened a segment.
+    """
+
+    def __init__(self, rate_hz: float = 150.0):
+        self.rate_hz = float(rate_hz)
+        self.raw = _DynamicMagnitude(rate_hz)
+        self.smooth = _DynamicMagnitude(rate_hz)
+        self.lowpass = LowPass(rate_hz)
+        self.raw_rms = [_RunningRms(max(1, int(round(w * rate_hz)))) for w in RMS_WINDOWS_S]
+        self.smooth_rms = [_RunningRms(max(1, int(round(w * rate_hz)))) for w in SMOOTH_RMS_WINDOWS_S]
+        self.n_features = 2 * RECENT_LAGS + 2 * len(self.raw_rms) + 2 * len(self.smooth_rms)
+        self.reset()
+
+    def reset(self) -> None:
+        self._mags = np.zeros((RECENT_LAGS, 2))          # newest last
+        for part in (self.raw, self.smooth, self.lowpass, *self.raw_rms, *self.smooth_rms):
+            part.reset()
+
+    def step(self, sample: np.ndarray) -> np.ndarray:
+        x = np.asarray(sample, dtype=float)
+        mag = self.raw.step(x)
         self._mags = np.vstack([self._mags[1:], mag])
-        rms = []
-        for i, w in enumerate(self.rms_windows):
-            sq = mag * mag
-            self._sq_sum[i] = self._sq_sum[i] + sq - self._sq[i][self._sq_pos[i]]
-            self._sq[i][self._sq_pos[i]] = sq
-            self._sq_pos[i] = (self._sq_pos[i] + 1) % w
-            rms.append(np.sqrt(np.maximum(self._sq_sum[i], 0.0) / w))
-        return np.log1p(np.concatenate([self._mags[::-1].ravel(), *rms]))
+        smooth = self.smooth.step(self.lowpass.step(x))
+        return np.log1p(np.concatenate([self._mags[::-1].ravel(), *(r.step(mag) for r in self.raw_rms),
+                                        *(r.step(smooth) for r in self.smooth_rms)]))
 
     def transform(self, samples: np.ndarray) -> np.ndarray:
         """Features of a block; the block must start a recording (state is reset first)."""
@@ -73,25 +131,13 @@ class SpotFeatures:
         n = len(x)
         if n == 0:
             return np.zeros((0, self.n_features))
-        g, _ = lfilter([self.k], [1.0, -(1.0 - self.k)], x, axis=0, zi=((1.0 - self.k) * x[0])[None, :])
-        mag = self._magnitudes(x - g)
+        mag = self.raw.transform(x)
         padded = np.vstack([np.zeros((RECENT_LAGS - 1, 2)), mag])
         lags = [padded[RECENT_LAGS - 1 - j: RECENT_LAGS - 1 - j + n] for j in range(RECENT_LAGS)]
-        feats = [np.hstack(lags)]
-        sq = mag * mag
-        csum = np.vstack([np.zeros((1, 2)), np.cumsum(sq, axis=0)])
-        for w in self.rms_windows:
-            idx = np.arange(1, n + 1)
-            lo = np.maximum(idx - w, 0)
-            feats.append(np.sqrt(np.maximum(csum[idx] - csum[lo], 0.0) / w))
-        # leave the state where a sample-by-sample run would have left it (oldest square next)
-        self._g = g[-1].copy()
+        smooth = self.smooth.transform(self.lowpass.transform(x))
+        feats = [np.hstack(lags), *(r.transform(mag) for r in self.raw_rms), *(r.transform(smooth) for r in self.smooth_rms)]
+        # leave the state where a sample-by-sample run would have left it
         self._mags = padded[-RECENT_LAGS:].copy()
-        for i, w in enumerate(self.rms_windows):
-            last = np.vstack([np.zeros((w, 2)), sq])[-w:]
-            self._sq[i] = last.copy()
-            self._sq_pos[i] = 0
-            self._sq_sum[i] = last.sum(axis=0)
         return np.log1p(np.hstack(feats))
 
 
