@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from gestures.errors import ModelFileError
-from gestures.files import atomic_write_bytes
+from gestures.files import atomic_write_bytes, read_npz
 from gestures.imu.lower_hmm import LowerHMMClassifier
 from gestures.imu.preprocessing import FRAMES
 from gestures.imu.recognizer import ImuRecognizer
@@ -84,8 +84,7 @@ def load_recognizer(path) -> ImuRecognizer:
     if not path.is_file():
         raise ModelFileError(f"no recogniser model at {path}")
     try:
-        with np.load(path, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
+        arrays = read_npz(path)
         meta = json.loads(str(arrays.pop("meta")))
     except (OSError, ValueError, KeyError, json.JSONDecodeError) as exc:
         raise ModelFileError(f"{path} is not a readable recogniser model ({exc})") from exc
