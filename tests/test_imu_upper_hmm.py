@@ -113,6 +113,24 @@ def test_held_out_evidence_without_an_error_keeps_the_calibration_finite():
         UpperHMM(n_commands=3, mix_prior=(0.5, 8.0)).fit([decisions], [truth], scores=[scores])
 
 
+def test_a_refused_refit_leaves_the_fitted_model_as_it_was():
+    rng = np.random.default_rng(4)
+    truth = rng.integers(0, 3, size=60)
+    scores = rng.normal(0.0, 1.0, size=(60, 3))
+    decisions = np.argmax(scores, axis=1)
+    up = UpperHMM(n_commands=3).fit([decisions], [truth], scores=[scores])
+    before = (up.transmat_.copy(), up.emissionprob_.copy(), up.temperature_, up.mix_)
+    up.mix_prior = (0.5, 8.0)
+    with pytest.raises(GestureError, match="prior"):
+        up.fit([truth], [truth], scores=[scores])
+    up.mix_prior = (2.0, 8.0)
+    with pytest.raises(GestureError, match="score sequence"):
+        up.fit([truth], [truth], scores=[scores[:10]])
+    np.testing.assert_array_equal(up.transmat_, before[0])
+    np.testing.assert_array_equal(up.emissionprob_, before[1])
+    assert (up.temperature_, up.mix_) == before[2:]
+
+
 def test_streaming_updates_equal_the_batch_filter():
     up = UpperHMM(n_commands=2, evidence="decision").set_matrices([[0.2, 0.8], [0.6, 0.4]], [[0.9, 0.1], [0.3, 0.7]])
     up.reset()

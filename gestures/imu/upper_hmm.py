@@ -122,14 +122,16 @@ class UpperHMM(BaseEstimator):
         if len(X) != len(y):
             raise GestureError(f"fit needs as many observed as true sequences, got {len(X)} and {len(y)}")
         context = y if context is None else context
+        if self.evidence == "soft":  # every check before anything is learnt: bad input changes nothing
+            self._check_priors()
+            if scores is None or len(scores) != len(y):
+                raise GestureError("soft evidence needs the lower layer's scores of every held-out sequence")
+            S = [_check_scores(s, n, len(t), "a score sequence") for s, t in zip(scores, y)]
         self.set_matrices(
             transition=transition_counts(context, n) + self.smoothing,
             emission=confusion_counts(y, X, n) + self.smoothing,
         )
         if self.evidence == "soft":
-            if scores is None or len(scores) != len(y):
-                raise GestureError("soft evidence needs the lower layer's scores of every held-out sequence")
-            S = [_check_scores(s, n, len(t), "a score sequence") for s, t in zip(scores, y)]
             self.set_calibration(*self._fit_calibration(np.vstack(S) if S else np.zeros((0, n)),
                                                         np.concatenate([np.asarray(o, int) for o in X]),
                                                         np.concatenate([np.asarray(t, int) for t in y])))
@@ -139,11 +141,7 @@ class UpperHMM(BaseEstimator):
         """Maximum a posteriori ``(τ, ε)`` of the true commands (ln τ and logit ε unconstrained)."""
         if len(truth) == 0:
             return 1.0, 1.0  # no held-out evidence: fall back on the confusion matrix alone
-        median, sd = self.temperature_prior
-        a, b = self.mix_prior
-        if not (median > 0 and sd > 0 and a >= 1 and b >= 1):
-            raise GestureError(f"need temperature_prior (median > 0, sd > 0) and mix_prior (a, b >= 1), "
-                               f"got {self.temperature_prior} and {self.mix_prior}")
+        (median, sd), (a, b) = self._check_priors()
         hard = self._decision_posterior(decisions)
 
         def nll(p):
@@ -157,6 +155,17 @@ class UpperHMM(BaseEstimator):
         start = min(grid, key=nll)
         res = minimize(nll, start, method="Nelder-Mead", options={"xatol": 1e-4, "fatol": 1e-6, "maxiter": 2000})
         return float(np.exp(res.x[0])), float(expit(res.x[1]))
+
+    def _check_priors(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        try:
+            (median, sd), (a, b) = (tuple(float(v) for v in self.temperature_prior),
+                                    tuple(float(v) for v in self.mix_prior))
+        except (TypeError, ValueError):
+            median = sd = a = b = float("nan")
+        if not (median > 0 and sd > 0 and a >= 1 and b >= 1):
+            raise GestureError(f"need temperature_prior (median > 0, sd > 0) and mix_prior (a, b >= 1), "
+                               f"got {self.temperature_prior} and {self.mix_prior}")
+        return (median, sd), (a, b)
 
     def _decision_posterior(self, decisions: np.ndarray) -> np.ndarray:
         """(T, n) ``P(command | decision)`` under a uniform prior: normalised columns of ``B``."""
