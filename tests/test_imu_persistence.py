@@ -54,6 +54,12 @@ def test_other_versions_and_foreign_files_are_refused(tmp_path):
     _rewrite(path, tmp_path / "frame.npz", meta=np.array(json.dumps(meta)))
     with pytest.raises(ModelFileError, match="frame"):
         load_recognizer(tmp_path / "frame.npz")
+    # a network made for other spotting inputs (the 22 of format 2) would fail mid-stream
+    with np.load(path) as z:
+        spot_mean = z["spot_mean"]
+    _rewrite(path, tmp_path / "inputs.npz", spot_mean=spot_mean[:22])
+    with pytest.raises(ModelFileError, match="spotting network takes"):
+        load_recognizer(tmp_path / "inputs.npz")
     (tmp_path / "junk.npz").write_bytes(b"junk")
     with pytest.raises(ModelFileError, match="not a readable"):
         load_recognizer(tmp_path / "junk.npz")

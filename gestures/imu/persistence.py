@@ -26,7 +26,7 @@ from gestures.files import atomic_write_bytes, read_npz
 from gestures.imu.lower_hmm import LowerHMMClassifier
 from gestures.imu.preprocessing import FRAMES
 from gestures.imu.recognizer import ImuRecognizer
-from gestures.imu.spotting import GestureSpotter, SpottingNetwork
+from gestures.imu.spotting import GestureSpotter, SpotFeatures, SpottingNetwork
 from gestures.imu.upper_hmm import UpperHMM
 
 __all__ = ["FORMAT", "VERSION", "save_recognizer", "load_recognizer", "atomic_write_bytes"]
@@ -106,6 +106,11 @@ def load_recognizer(path) -> ImuRecognizer:
         spotter.mean_, spotter.scale_ = arrays["spot_mean"], arrays["spot_scale"]
         spotter.train_accuracy_ = float(meta["info"].get("spotting_train_accuracy", float("nan")))
         spotter._export_weights()
+        n_inputs = SpotFeatures(float(meta["rate_hz"])).n_features
+        if int(meta["spotter"]["n_inputs"]) != n_inputs or spotter.mean_.shape != (n_inputs,) \
+                or spotter.scale_.shape != (n_inputs,):
+            raise ValueError(f"its spotting network takes {meta['spotter']['n_inputs']} inputs, "
+                             f"this library computes {n_inputs}")
         lm = meta["lower"]
         lower = LowerHMMClassifier(n_symbols=lm["n_symbols"], n_states=lm["n_states"], window=lm["window"],
                                    step=lm["step"], emission_floor=lm["emission_floor"])
@@ -114,6 +119,8 @@ def load_recognizer(path) -> ImuRecognizer:
         lower.centroids_ = arrays["lower_centroids"]
         lower.startprob_, lower.transmat_ = arrays["lower_startprob"], arrays["lower_transmat"]
         lower.emissionprob_ = arrays["lower_emission"]
+        if lower.mean_.shape != (9,) or lower.centroids_.shape != (lower.n_symbols, 9):
+            raise ValueError(f"its lower layer expects vectors of shape {lower.mean_.shape}, not the 9-D vectors of eq. (3)")
         um = meta["upper"]
         upper = UpperHMM(n_commands=len(meta["commands"]), smoothing=um["smoothing"], evidence=um["evidence"],
                          temperature_prior=tuple(um["temperature_prior"]), mix_prior=tuple(um["mix_prior"]))
