@@ -70,6 +70,19 @@ def test_a_missing_model_manifest_says_how_to_make_one(tmp_path):
         HandImageRecogniser.load(tmp_path / "none.json")
 
 
+def test_a_manifest_with_a_bad_or_missing_entry_is_refused_by_name(tmp_path):
+    spec = json.loads(MANIFEST.read_text())
+    for name, change, message in (("weight", dict(teacher_weight=2.0), "teacher_weight"),
+                                  ("weight_text", dict(teacher_weight="half"), "teacher_weight"),
+                                  ("crop", dict(crop_m="wide"), "wrong type"),
+                                  ("missing", dict(floor=None), "missing entry 'floor'")):
+        bad = {k: v for k, v in dict(spec, **change).items() if v is not None}
+        path = tmp_path / f"{name}.json"
+        path.write_text(json.dumps(bad))
+        with pytest.raises(ModelFileError, match=message):
+            HandImageRecogniser.load(path)
+
+
 def test_frames_without_a_hand_or_with_two_hands_are_undetermined_with_the_reason(recogniser, demo):
     from gestures.hand_images.demo_file import Demonstration
 

@@ -162,3 +162,8 @@ def test_the_recogniser_adapts_its_skin_model_to_the_teacher_of_a_demonstration_
     assert rec.skin_for(taught).predict_mask(frames[0]).mean() > 0.95
     rec.teacher_weight = None                       # a recogniser told to ignore sessions
     assert rec.skin_for(taught) is skin
+    few = Demonstration(frames, np.arange(2) / 15.0, meta,
+                        SkinSession(session_frames, np.full((3, 2), 20.0), np.full(3, 0.5)))
+    rec.teacher_weight = 0.5                        # a session whose disks hold too little skin
+    with pytest.raises(ImageFormatError, match="teacher's skin session"):
+        rec.skin_for(few)

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
-from gestures.errors import GestureError, ModelFileError
+from gestures.errors import GestureError, ImageFormatError, ModelFileError
 from gestures.hand_images.calibration import CalibratedHand, HandCalibrator
 from gestures.hand_images.classes import HAND_SHAPES, N_CLASSES, UNDETERMINED
 from gestures.hand_images.cnn import CNNClassifier
@@ -160,17 +160,30 @@ class HandImageRecogniser:
             raise ModelFileError(f"{manifest}: not valid JSON: {exc}") from None
         if spec.get("format") != "therblig-hand-models" or spec.get("version") != 1:
             raise ModelFileError(f"{manifest}: not a therblig-hand-models v1 manifest")
-        skin = GMMSkinModel.load(manifest.parent / spec["skin"])
-        cnn = CNNClassifier.load(manifest.parent / spec["cnn"])
-        return cls(skin, cnn, crop_m=float(spec["crop_m"]), confident=float(spec["confident"]),
-                   floor=float(spec["floor"]), max_distance=int(spec["max_distance"]),
-                   size_normalise=spec.get("size_normalise"), teacher_weight=spec.get("teacher_weight"))
+        teacher_weight = spec.get("teacher_weight")
+        numeric = isinstance(teacher_weight, (int, float)) and not isinstance(teacher_weight, bool)
+        if teacher_weight is not None and not (numeric and 0.0 < teacher_weight <= 1.0):
+            raise ModelFileError(f"{manifest}: teacher_weight must be a number in (0, 1] or absent, "
+                                 f"got {teacher_weight!r}")
+        try:
+            skin_file, cnn_file = manifest.parent / spec["skin"], manifest.parent / spec["cnn"]
+            settings = dict(crop_m=float(spec["crop_m"]), confident=float(spec["confident"]),
+                            floor=float(spec["floor"]), max_distance=int(spec["max_distance"]),
+                            size_normalise=spec.get("size_normalise"), teacher_weight=teacher_weight)
+        except KeyError as exc:
+            raise ModelFileError(f"{manifest}: missing entry {exc}") from None
+        except (TypeError, ValueError) as exc:
+            raise ModelFileError(f"{manifest}: an entry has the wrong type: {exc}") from None
+        return cls(GMMSkinModel.load(skin_file), CNNClassifier.load(cnn_file), **settings)
 
 
 def adapted_to_session(skin: GMMSkinModel, session: SkinSession, weight: float) -> GMMSkinModel:
     """``skin`` extended by the skin sampled in one user's §3.1.2 session (15 cells, each light)."""
     skin_px, _ = session_samples(session.frames, session.palm_px, session.radius_px, skin.smoothing)
-    return skin.adapted(skin_px, weight)
+    try:
+        return skin.adapted(skin_px, weight)
+    except ImageFormatError as exc:   # e.g. too few skin pixels round the recorded hand centres
+        raise ImageFormatError(f"the teacher's skin session cannot adapt the skin model: {exc}") from None
 
 
 def shape_index(name: str) -> int:
