@@ -103,6 +103,17 @@ def test_broken_weight_files_are_refused(tmp_path):
         CNNClassifier.load(tmp_path / "missing.pt")
 
 
+def test_a_weights_file_with_bad_settings_is_refused(tmp_path):
+    cnn = CNNClassifier(epochs=1).fit(*bars(30, np.random.default_rng(6)))
+    blob = {"format": "therblig-hand-cnn", "version": 2, "classes": list(HAND_SHAPES),
+            "members": [cnn.members_[0].state_dict()]}
+    for name, views, message in (("text", "zoom", "unreadable settings"), ("zero", ((0.0, 0.0),), "scale > 0"),
+                                 ("short", ((1.0,),), "scale > 0")):
+        torch.save(dict(blob, settings={"test_views": views}), tmp_path / f"{name}.pt")
+        with pytest.raises(ModelFileError, match=message):
+            CNNClassifier.load(tmp_path / f"{name}.pt")
+
+
 def test_wrong_inputs_get_clear_errors():
     with pytest.raises(NotFittedError):
         CNNClassifier().predict(np.zeros((1, 28, 28)))

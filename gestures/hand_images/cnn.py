@@ -180,7 +180,13 @@ class CNNClassifier:
         if list(blob.get("classes", [])) != list(HAND_SHAPES):
             raise ModelFileError(f"{path}: trained for classes {blob.get('classes')}, not {list(HAND_SHAPES)}")
         settings = blob.get("settings", {})
-        model = cls(**{k: settings[k] for k in _SETTINGS if k in settings})
+        try:
+            model = cls(**{k: settings[k] for k in _SETTINGS if k in settings})
+            views_ok = all(len(v) == 2 and np.isfinite(v).all() and v[1] > 0 for v in model.test_views)
+        except (TypeError, ValueError, AttributeError) as exc:
+            raise ModelFileError(f"{path}: unreadable settings: {exc}") from None
+        if not views_ok:
+            raise ModelFileError(f"{path}: test_views must be (degrees, scale > 0) pairs, got {model.test_views}")
         states = [blob.get("state_dict")] if blob["version"] == 1 else blob.get("members")
         if not isinstance(states, list) or not states:
             raise ModelFileError(f"{path}: holds no network weights")
