@@ -388,7 +388,7 @@ def write_out(r: dict, out: Path) -> None:
     import matplotlib.pyplot as plt
 
     out.mkdir(parents=True, exist_ok=True)
-    (out / "report.json").write_text(json.dumps(r, indent=2) + "\n")
+    (out / "report.json").write_text(json.dumps(json_safe(r), indent=2, allow_nan=False) + "\n")
     (out / "report.md").write_text("```\n" + report_table(r) + "\n```\n")
     fig, ax = plt.subplots(1, 2, figsize=(12, 4.5))
     x = np.arange(len(HAND_SHAPES))
@@ -427,13 +427,24 @@ def check_arguments(args) -> None:
         raise GestureError(f"--demos must be 0 or more, got {args.demos}")
 
 
+def json_safe(obj):
+    """``obj`` with every NaN (a class no test image had, no demonstrations) as null: strict JSON."""
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None
+    return obj
+
+
 def main(args) -> int:
     check_arguments(args)
     r = run(args)
     if args.out:
         write_out(r, Path(args.out))
     if args.json:
-        print(json.dumps(r))
+        print(json.dumps(json_safe(r), allow_nan=False))
     else:
         print(report_table(r))
     return 0

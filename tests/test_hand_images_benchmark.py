@@ -1,0 +1,27 @@
+"""The hand-images benchmark's cheap parts: it refuses unusable settings before rendering, and
+its --json output is strict JSON even where a figure is undefined."""
+
+import json
+
+import pytest
+
+from benchmarks.hand_images import json_safe
+from scenes.cli import main as cli
+
+
+@pytest.mark.parametrize("args, message", [(["--per-class", "2"], "--per-class must be at least 5"),
+                                           (["--epochs", "0"], "--epochs must be at least 1"),
+                                           (["--members", "0"], "--members must be at least 1"),
+                                           (["--demos", "-1"], "--demos must be 0 or more")])
+def test_unusable_settings_are_refused_in_one_line(args, message, capsys):
+    assert cli(["bench", "hand-images", *args]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+def test_undefined_figures_become_null_in_strict_json():
+    r = {"demo_success_rate": float("nan"), "per_class": {"cnn": {"open": 0.9, "pinch": float("nan")}},
+         "fold_accuracy": [0.95, float("inf")], "demos": 0}
+    text = json.dumps(json_safe(r), allow_nan=False)
+    assert json.loads(text) == {"demo_success_rate": None, "per_class": {"cnn": {"open": 0.9, "pinch": None}},
+                                "fold_accuracy": [0.95, None], "demos": 0}
