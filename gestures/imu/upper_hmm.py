@@ -26,8 +26,9 @@ What ``b_j(O_t)`` is depends on ``evidence``:
   a standard HMM-filter observation model (soft evidence).  The temperature ``τ`` turns the
   HMMs' over-confident scores (overlapping windows are not independent) into probabilities;
   the share ``ε`` is for segments on which the lower layer is confidently wrong (a cut or a
-  sloppy gesture) and falls back on the paper's confusion matrix.  ``τ`` and ``ε`` are fitted by
-  maximum likelihood of the true commands on the same held-out evidence as ``B``.  With
+  sloppy gesture) and falls back on the paper's confusion matrix.  ``τ`` and ``ε`` are fitted
+  (maximum a posteriori, see :class:`UpperHMM`) to the true commands of the same held-out
+  evidence as ``B``.  With
   ``ε = 1`` the soft filter is the paper's.  A repeat the lower layer is sure of survives the
   low repeat probability of ``A``; a near tie is settled by context.
 """
