@@ -416,6 +416,8 @@ def check_arguments(args) -> None:
     """Refuse settings the experiment cannot run with before anything is rendered."""
     from gestures.errors import GestureError
 
+    if args.seed < 0:
+        raise GestureError(f"--seed must be 0 or more, got {args.seed}")
     if args.per_class < MIN_PER_CLASS:
         raise GestureError(f"--per-class must be at least {MIN_PER_CLASS} (images per subject and shape; "
                            f"the default is 100), got {args.per_class}")

@@ -9,7 +9,8 @@ from benchmarks.hand_images import json_safe
 from scenes.cli import main as cli
 
 
-@pytest.mark.parametrize("args, message", [(["--per-class", "2"], "--per-class must be at least 5"),
+@pytest.mark.parametrize("args, message", [(["--seed", "-1"], "--seed must be 0 or more"),
+                                           (["--per-class", "2"], "--per-class must be at least 5"),
                                            (["--epochs", "0"], "--epochs must be at least 1"),
                                            (["--members", "0"], "--members must be at least 1"),
                                            (["--demos", "-1"], "--demos must be 0 or more")])
