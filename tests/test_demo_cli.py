@@ -26,3 +26,9 @@ def test_bad_orders_are_refused_in_one_line_before_anything_is_rendered(capsys):
         assert cli(["demo", "cube-stacking", "--order", order]) == 2
         err = capsys.readouterr().err
         assert err.startswith("therblig: error:") and err.count("\n") == 1, err
+
+
+def test_a_negative_seed_is_refused_in_one_line_before_anything_is_rendered(capsys):
+    assert cli(["demo", "cube-stacking", "--seed", "-1"]) == 2
+    err = capsys.readouterr().err
+    assert "--seed must be 0 or more" in err and err.count("\n") == 1, err

@@ -106,6 +106,8 @@ def main(args: argparse.Namespace) -> int:
     order = parse_order(args.order, known)
     if args.timeout <= 0:
         raise ConfigurationError(f"--timeout must be positive, got {args.timeout}")
+    if args.seed < 0:
+        raise ConfigurationError(f"--seed must be 0 or more, got {args.seed}")
     out = Path(args.out) if args.out else None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
