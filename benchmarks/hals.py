@@ -32,13 +32,14 @@ Examples:
 from __future__ import annotations
 
 import copy
-import json
 import logging
 import os
 import sys
 import time
 
 import numpy as np
+
+from benchmarks.jsonout import to_json
 
 CONFIGS = ("none", "fixed", "rl")
 CONFIG_TITLES = {"none": "Only recognition", "fixed": "Recognition + p=0.5",
@@ -421,7 +422,7 @@ def main(args) -> int:
                "latency_ms_p95": s["latency_ms_p95"],
                "users": args.users, "gestures": args.gestures, "seed": args.seed,
                "wall_s": s["wall_s"]}
-        print(json.dumps(out))
+        print(to_json(out))
     else:
         print(_table(s))
     return 0

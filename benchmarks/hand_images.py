@@ -41,13 +41,13 @@ examples:
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from benchmarks.jsonout import to_json
 from gestures.hand_images.baselines import EigenfaceClassifier, FourierDescriptorClassifier
 from gestures.hand_images.classes import HAND_SHAPES
 from gestures.hand_images.cnn import CNNClassifier
@@ -388,7 +388,7 @@ def write_out(r: dict, out: Path) -> None:
     import matplotlib.pyplot as plt
 
     out.mkdir(parents=True, exist_ok=True)
-    (out / "report.json").write_text(json.dumps(json_safe(r), indent=2, allow_nan=False) + "\n")
+    (out / "report.json").write_text(to_json(r, indent=2) + "\n")
     (out / "report.md").write_text("```\n" + report_table(r) + "\n```\n")
     fig, ax = plt.subplots(1, 2, figsize=(12, 4.5))
     x = np.arange(len(HAND_SHAPES))
@@ -429,24 +429,13 @@ def check_arguments(args) -> None:
         raise GestureError(f"--demos must be 0 or more, got {args.demos}")
 
 
-def json_safe(obj):
-    """``obj`` with every NaN (a class no test image had, no demonstrations) as null: strict JSON."""
-    if isinstance(obj, dict):
-        return {k: json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [json_safe(v) for v in obj]
-    if isinstance(obj, float) and not np.isfinite(obj):
-        return None
-    return obj
-
-
 def main(args) -> int:
     check_arguments(args)
     r = run(args)
     if args.out:
         write_out(r, Path(args.out))
     if args.json:
-        print(json.dumps(json_safe(r), allow_nan=False))
+        print(to_json(r))
     else:
         print(report_table(r))
     return 0

@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.jsonout import to_json
 from gestures.errors import GestureError
 
 
@@ -253,10 +254,10 @@ def main(args) -> int:
                   "```", json.dumps({"transition": r["upper_transition"], "emission": r["upper_emission"]}), "```", ""]
         report += [f"![{p}]({p})" for p in pngs]
         (args.out / "report.md").write_text("\n".join(report) + "\n")
-        (args.out / "result.json").write_text(json.dumps(public, indent=2) + "\n")
+        (args.out / "result.json").write_text(to_json(public, indent=2) + "\n")
         log(f"wrote {args.out}/report.md and {len(pngs)} plots")
     if args.json:
-        print(json.dumps(public))
+        print(to_json(public))
     else:
         print(_table(r))
         print(f"wall time {r['wall_s']:.1f} s")

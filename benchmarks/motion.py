@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import json
 import math
 import os
 import statistics
@@ -52,6 +51,7 @@ from typing import Sequence
 
 import numpy as np
 
+from benchmarks.jsonout import to_json
 from skills.errors import ConfigurationError
 from skills.files import atomic_write
 from skills.motion import PathSegment, plan_quintic_path, plan_quintic_through
@@ -573,20 +573,7 @@ def main(args: argparse.Namespace) -> int:
         report = write_report(summary, table, out, png.name)
         print(f"wrote {report} and {png}", file=sys.stderr)
     if args.json:
-        print(json.dumps(json_safe(summary), allow_nan=False))
+        print(to_json(summary))
     else:
         print(table)
     return 0
-
-
-def json_safe(value):
-    """``value`` with numpy scalars made plain and NaN/infinite floats made ``None`` (strict JSON)."""
-    if isinstance(value, dict):
-        return {str(k): json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_safe(v) for v in value]
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value

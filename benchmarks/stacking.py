@@ -23,13 +23,13 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import json
 import os
 import statistics
 import sys
 import time
 
-from benchmarks.motion import COLOURS, json_safe, parse_orders, parse_seeds
+from benchmarks.jsonout import to_json
+from benchmarks.motion import COLOURS, parse_orders, parse_seeds
 from skills.errors import ConfigurationError
 
 DEFAULT_SEEDS = "1,2,3"
@@ -134,7 +134,7 @@ def main(args: argparse.Namespace) -> int:
     summary = summarise(runs)
     summary["machine"].update(load_average_before=list(load_before), load_average_after=list(os.getloadavg()))
     if args.json:
-        print(json.dumps(json_safe(summary), allow_nan=False))
+        print(to_json(summary))
     else:
         print(table(summary))
     return 1 if args.strict and summary["successes"] < len(runs) else 0

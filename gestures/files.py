@@ -62,6 +62,8 @@ def read_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:
     own error class.
     """
     path = os.fspath(path)
+    if os.path.isdir(path):
+        raise ValueError("is a folder, not an NPZ file")
     if not os.path.isfile(path):
         raise FileNotFoundError(path)
     if not zipfile.is_zipfile(path):

@@ -40,3 +40,8 @@ def test_object_arrays_are_never_unpickled(tmp_path):
     np.savez(path, x=np.array([{"payload": 1}], dtype=object))
     with pytest.raises(ValueError, match="never unpickles"):
         read_npz(path)
+
+
+def test_a_folder_is_named_as_a_folder(tmp_path):
+    with pytest.raises(ValueError, match="is a folder"):
+        read_npz(tmp_path)

@@ -84,7 +84,10 @@ def test_a_version_1_file_with_one_state_dict_still_loads(tmp_path):
     torch.save({"format": "therblig-hand-cnn", "version": 1, "classes": list(HAND_SHAPES),
                 "state_dict": cnn.members_[0].state_dict(), "settings": {"epochs": 1}}, tmp_path / "v1.pt")
     again = CNNClassifier.load(tmp_path / "v1.pt")
-    assert again.n_members == 1 and np.allclose(again.predict_proba(X), cnn.predict_proba(X))
+    # version 1 predicted from the crop alone, so it is read back without the zoomed test views
+    assert again.n_members == 1 and again.test_views == ()
+    cnn.test_views = ()
+    assert np.allclose(again.predict_proba(X), cnn.predict_proba(X))
 
 
 def test_broken_weight_files_are_refused(tmp_path):
@@ -107,7 +110,7 @@ def test_a_weights_file_with_bad_settings_is_refused(tmp_path):
     cnn = CNNClassifier(epochs=1).fit(*bars(30, np.random.default_rng(6)))
     blob = {"format": "therblig-hand-cnn", "version": 2, "classes": list(HAND_SHAPES),
             "members": [cnn.members_[0].state_dict()]}
-    for name, views, message in (("text", "zoom", "unreadable settings"), ("zero", ((0.0, 0.0),), "scale > 0"),
+    for name, views, message in (("text", "zoom", "test_views must be"), ("zero", ((0.0, 0.0),), "scale > 0"),
                                  ("short", ((1.0,),), "scale > 0")):
         torch.save(dict(blob, settings={"test_views": views}), tmp_path / f"{name}.pt")
         with pytest.raises(ModelFileError, match=message):

@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from benchmarks.hand_images import json_safe
+from benchmarks.jsonout import to_json
 from scenes.cli import main as cli
 
 
@@ -23,6 +23,13 @@ def test_unusable_settings_are_refused_in_one_line(args, message, capsys):
 def test_undefined_figures_become_null_in_strict_json():
     r = {"demo_success_rate": float("nan"), "per_class": {"cnn": {"open": 0.9, "pinch": float("nan")}},
          "fold_accuracy": [0.95, float("inf")], "demos": 0}
-    text = json.dumps(json_safe(r), allow_nan=False)
+    text = to_json(r)
     assert json.loads(text) == {"demo_success_rate": None, "per_class": {"cnn": {"open": 0.9, "pinch": None}},
                                 "fold_accuracy": [0.95, None], "demos": 0}
+
+
+def test_numpy_figures_become_plain_numbers():
+    import numpy as np
+
+    assert json.loads(to_json({"n": np.int64(3), "x": np.float32(0.5), "a": np.array([1.0, np.nan])})) == \
+        {"n": 3, "x": 0.5, "a": [1.0, None]}

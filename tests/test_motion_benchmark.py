@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from benchmarks import motion as bench
+from benchmarks.jsonout import to_json
 from scenes.sim.arm import PyBulletArm
 from scenes.sim.world import World
 from skills.errors import MotionError
@@ -151,7 +152,7 @@ def test_the_json_object_has_the_headline_keys_and_is_strict_json(arm):
                "real_time_factor": arm.world.time}
     run = bench.run_figures(outcome, log.entries, (recorder.times, recorder.positions, recorder.velocities),
                             arm.limits, arm.world.timestep)
-    summary = json.loads(json.dumps(bench.json_safe(bench.summarise([run])), allow_nan=False))
+    summary = json.loads(to_json(bench.summarise([run])))
     for key in ("real_time_factor", "executed_over_optimal", "baseline_over_ruckig", "ruckig_peak_jerk",
                 "quintic_peak_jerk", "max_velocity_over_limit", "max_position_excess_rad", "per_run"):
         assert key in summary

@@ -89,7 +89,7 @@ class CNNClassifier:
         self.shift_px = shift_px
         self.gain_jitter = gain_jitter
         self.label_smoothing = label_smoothing
-        self.test_views = tuple(tuple(float(x) for x in v) for v in test_views)
+        self.test_views = test_views
 
     def fit(self, X, y) -> "CNNClassifier":
         X = check_crops(X)
@@ -148,7 +148,7 @@ class CNNClassifier:
             with torch.inference_mode():
                 for start in range(0, len(X), batch_size):
                     xb = torch.from_numpy(X[start:start + batch_size, None])
-                    views = [xb] + [_warp(xb, angle, scale) for angle, scale in self.test_views]
+                    views = [xb] + [_warp(xb, float(angle), float(scale)) for angle, scale in self.test_views]
                     scores = sum(torch.softmax(net(v), dim=1) for net in self.members_ for v in views)
                     out.append((scores / (len(self.members_) * len(views))).numpy())
         finally:
@@ -181,7 +181,10 @@ class CNNClassifier:
             raise ModelFileError(f"{path}: trained for classes {blob.get('classes')}, not {list(HAND_SHAPES)}")
         settings = blob.get("settings", {})
         try:
-            model = cls(**{k: settings[k] for k in _SETTINGS if k in settings})
+            kwargs = {k: settings[k] for k in _SETTINGS if k in settings}
+            if blob["version"] == 1:
+                kwargs["test_views"] = ()   # v1 predicted from the crop alone; its thresholds were set so
+            model = cls(**kwargs)
             views_ok = all(len(v) == 2 and np.isfinite(v).all() and v[1] > 0 for v in model.test_views)
         except (TypeError, ValueError, AttributeError) as exc:
             raise ModelFileError(f"{path}: unreadable settings: {exc}") from None

@@ -18,7 +18,7 @@ comes from :mod:`scenes.hand.difficulty`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -238,7 +238,9 @@ def render_demonstration(order: list[str], seed: int, cube_positions=None, colou
         demo = Demonstrator(desk, subject, seed=int(rng.integers(1 << 30)))
         demonstration = demo.perform(list(order))
     if with_skin_session:
-        demonstration.calibration = skin_session(subject, seed=int(rng.integers(1 << 30)))
+        # through the constructor again, so the session's frames are checked against the demonstration's
+        demonstration = replace(demonstration,
+                              calibration=skin_session(subject, seed=int(rng.integers(1 << 30))))
     return demonstration
 
 
