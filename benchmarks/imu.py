@@ -21,6 +21,7 @@ Examples:
   therblig bench imu --holdout users         # each user tested on a model of the others
   therblig bench imu --evidence decision     # the paper's filter over hard decisions only
   therblig bench imu --frame sensor          # 9-D vectors in the sensor's frame (not turned to the vertical)
+  therblig bench imu --holdout users --evidence-from users   # upper HMM calibrated leave-one-user-out
 """
 
 from __future__ import annotations
@@ -51,6 +52,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("--frame", choices=("gravity", "sensor"), default="gravity",
                         help="frame of the lower layer's 9-D vectors: turned so that z is the forearm's slow "
                              "vertical (gravity, default) or as the sensor reports them (sensor)")
+    parser.add_argument("--evidence-from", choices=("sessions", "users"), default="sessions",
+                        help="where the upper HMM's held-out evidence comes from: out-of-fold sessions of the "
+                             "training users (sessions, default), or leave-one-user-out (users: each training "
+                             "user decoded by lower HMMs of the others; no better on the development "
+                             "populations' new users, see docs/imu.md)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout (progress on stderr)")
     parser.add_argument("--out", type=Path, default=None,
                         help="directory for plots (PNG) and a markdown report (default: none)")
@@ -64,7 +70,7 @@ def _split(n: int) -> tuple[range, range, range]:
 
 
 def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str = "sessions",
-        evidence: str = "soft", frame: str = "gravity") -> dict:
+        evidence: str = "soft", frame: str = "gravity", evidence_from: str = "sessions") -> dict:
     import torch
 
     from gestures.imu.preprocessing import FRAMES
@@ -87,6 +93,10 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
         raise GestureError(f"--frame must be one of {FRAMES}, got {frame!r}")
     if holdout == "users" and users < 2:
         raise GestureError("--holdout users needs at least 2 users")
+    if evidence_from not in ("sessions", "users"):
+        raise GestureError(f"--evidence-from must be sessions or users, got {evidence_from!r}")
+    if evidence_from == "users" and users - (holdout == "users") < 2:
+        raise GestureError("--evidence-from users needs at least 2 training users")
     tr_idx, va_idx, te_idx = _split(sessions)
     t0 = time.perf_counter()
     # (model, test sessions) pairs: one model for all users, or one per held-out user
@@ -100,7 +110,7 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
         log(f"users {train_users} -> test users {test_users}: {len(train)}/{len(val)}/{len(test)} "
             "train/validation/test sessions")
         runs.append((train_recognizer(train, val, upper=UpperHMM(len(COMMANDS), evidence=evidence), frame=frame,
-                                      verbose=True), test))
+                                      cv_by=evidence_from[:-1], verbose=True), test))
     train_s = time.perf_counter() - t0
     log(f"trained in {train_s:.1f} s")
 
@@ -165,6 +175,7 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
         "train_s": train_s,
         "upper_evidence": evidence,
         "feature_frame": frame,
+        "evidence_from": evidence_from,
         "upper_temperature": [m.upper.temperature_ for m, _ in runs],
         "upper_mix": [m.upper.mix_ for m, _ in runs],
         "held_out_gestures": [m.info["held_out_gestures"] for m, _ in runs],
@@ -177,7 +188,7 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
 def _table(r: dict) -> str:
     lines = [f"IMU gesture recognition: {r['users']} users x {r['sessions']} sessions "
              f"(train/val/test {r['split']['train']}/{r['split']['validation']}/{r['split']['test']} per user), seed {r['seed']}, "
-             f"held out: {r['holdout']}; upper HMM evidence: {r['upper_evidence']}; feature frame: {r['feature_frame']}",
+             f"held out: {r['holdout']}; upper HMM evidence: {r['upper_evidence']} (held out by {r['evidence_from']}); feature frame: {r['feature_frame']}",
              f"{'gesture':<12}{'n':>5}{'LHMM %':>9}{'MHMM %':>9}"]
     for g, n, a, b in zip(r["gestures"], r["test_gestures"], r["lhmm_accuracy_per_gesture"], r["mhmm_accuracy_per_gesture"]):
         lines.append(f"{g:<12}{n:>5}{100 * a:>9.1f}{100 * b:>9.1f}")
@@ -243,7 +254,7 @@ def main(args) -> int:
         print(msg, file=sys.stderr, flush=True)
 
     wall = time.perf_counter()
-    r = run(args.users, args.sessions, args.seed, log, args.holdout, args.evidence, args.frame)
+    r = run(args.users, args.sessions, args.seed, log, args.holdout, args.evidence, args.frame, args.evidence_from)
     r["wall_s"] = time.perf_counter() - wall
     public = {k: v for k, v in r.items() if not k.startswith("_")}
     if args.out is not None:

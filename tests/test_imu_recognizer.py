@@ -32,3 +32,24 @@ def test_segment_decisions_carry_the_lower_layers_scores():
 def test_one_fold_is_refused():
     with pytest.raises(GestureError, match="cv_folds"):
         train_recognizer([session(0, 0)], [session(0, 2)], cv_folds=1)
+
+
+def test_leave_one_user_out_evidence_decodes_every_session_of_each_user_with_the_others_hmms():
+    from gestures.imu.lower_hmm import LowerHMMClassifier
+    from gestures.imu.spotting import GestureSpotter
+
+    train = [session(u, 0) for u in range(2)]
+    val = [session(u, 2) for u in range(2)]
+    model = train_recognizer(train, val, spotter=GestureSpotter(epochs=150, max_restarts=1),
+                             lower=LowerHMMClassifier(n_iter=5, n_restarts=1), cv_by="user")
+    assert model.info["cv_by"] == "user" and model.info["cv_folds"] == 2  # one fold per user
+    # both users' training and validation sessions (4 x 20 gestures), less the few the spotter missed
+    assert 70 <= model.info["held_out_gestures"] <= 80
+    assert model.upper.temperature_ > 0.0 and np.isfinite(model.upper.temperature_)
+
+
+def test_leave_one_user_out_needs_two_users_and_a_known_grouping():
+    with pytest.raises(GestureError, match="at least 2 users"):
+        train_recognizer([session(0, 0), session(0, 1)], [session(0, 2)], cv_by="user")
+    with pytest.raises(GestureError, match="cv_by"):
+        train_recognizer([session(0, 0)], [session(0, 2)], cv_by="subject")

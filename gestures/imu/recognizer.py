@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import copy
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from sklearn.base import clone
@@ -87,7 +87,7 @@ def train_recognizer(train: list[ImuSession], validation: list[ImuSession], *, r
                      spotter: GestureSpotter | None = None, lower: LowerHMMClassifier | None = None,
                      upper: UpperHMM | None = None, start_threshold: int = 8, end_threshold: int = 6,
                      min_length: int = 120, join_gap: int = 30, cv_folds: int = 5, frame: str = "gravity",
-                     verbose: bool = False) -> ImuRecognizer:
+                     cv_by: str = "session", verbose: bool = False) -> ImuRecognizer:
     """Fit spotting and lower HMMs on ``train``, the upper HMM's observation model on held-out
     evidence: ``validation`` and, with ``cv_folds >= 2``, out-of-fold training sessions.
 
@@ -96,7 +96,17 @@ def train_recognizer(train: list[ImuSession], validation: list[ImuSession], *, r
     the folds (retraining it per fold would multiply the training time), so out-of-fold
     segments are cut by a network that saw those sessions: slightly kinder cuts than on new data,
     which the validation sessions in the same pool balance.  ``cv_folds=0``: validation only.
+
+    ``cv_by="user"`` is for a model that will serve people it was not trained on: the held-out
+    evidence is then leave-one-user-out -- each training user's training and validation sessions
+    decoded by lower HMMs fitted on the other users only -- so the confusion matrix and the
+    soft-evidence calibration describe how sure the lower layer is, and how often wrong, on a
+    new person rather than on a new session of a known one (``cv_folds`` is not used).
     """
+    if cv_by not in ("session", "user"):
+        raise GestureError(f"cv_by must be 'session' or 'user', got {cv_by!r}")
+    if cv_by == "user" and len({s.user for s in train}) < 2:
+        raise GestureError("cv_by='user' needs training sessions of at least 2 users")
     _check_sessions(train, rate_hz, "training")
     _check_sessions(validation, rate_hz, "validation")
     if cv_folds == 1 or cv_folds < 0:
@@ -116,22 +126,22 @@ def train_recognizer(train: list[ImuSession], validation: list[ImuSession], *, r
     lower.fit(segs, labels)
     model = ImuRecognizer(spotter, lower, None, rate_hz, start_threshold, end_threshold, min_length, join_gap,
                           frame=frame)
-    # held-out evidence of the lower layer: validation sessions, then out-of-fold training sessions
-    held_out = [(model, s) for s in validation]
-    keys = sorted({s.session for s in train})
-    n_folds = min(cv_folds, len(keys))
-    if n_folds >= 2:
-        for k in range(n_folds):
-            fold_keys = set(keys[k::n_folds])
-            out = [i for i, s in enumerate(train) if s.session in fold_keys]
-            keep = [j for j in range(len(segs)) if owner[j] not in out]
+    if cv_by == "user":
+        held_out, n_folds = [], 0
+        for u in sorted({s.user for s in train}):
+            keep = [j for j in range(len(segs)) if train[owner[j]].user != u]
             if len({labels[j] for j in keep}) < 2:
                 continue
-            _log(f"  cross-validation fold {k + 1}/{n_folds}: lower HMMs without sessions {sorted(fold_keys)}", verbose)
-            fold_lower = clone(lower).fit([segs[j] for j in keep], [labels[j] for j in keep])
-            fold_model = ImuRecognizer(spotter, fold_lower, None, rate_hz, start_threshold, end_threshold,
-                                       min_length, join_gap, frame=frame)
-            held_out += [(fold_model, train[i]) for i in out]
+            _log(f"  leave-one-user-out: lower HMMs without user {u}", verbose)
+            fold_model = _without(model, segs, labels, keep)
+            held_out += [(fold_model, s) for s in train + validation if s.user == u]
+            n_folds += 1
+        if not held_out:
+            raise GestureError("leave-one-user-out left no fold with two gestures to learn from")
+    else:
+        # held-out evidence of the lower layer: validation sessions, then out-of-fold training sessions
+        held_out = [(model, s) for s in validation]
+        n_folds = _session_folds(held_out, model, train, segs, labels, owner, cv_folds, verbose)
     truths, decisions, scores = [], [], []
     for m, s in held_out:
         dec = recognise_session(m, s.samples)
@@ -147,10 +157,34 @@ def train_recognizer(train: list[ImuSession], validation: list[ImuSession], *, r
         "train_sessions": [[s.user, s.session] for s in train],
         "validation_sessions": [[s.user, s.session] for s in validation],
         "cv_folds": n_folds if n_folds >= 2 else 0,
+        "cv_by": cv_by,
         "held_out_gestures": int(sum(len(t) for t in truths)),
         "spotting_train_accuracy": spotter.train_accuracy_,
     }
     return model
+
+
+def _without(model: ImuRecognizer, segs, labels, keep) -> ImuRecognizer:
+    """``model`` with its lower HMMs refitted on the training gestures ``keep`` only (same spotter)."""
+    fold_lower = clone(model.lower).fit([segs[j] for j in keep], [labels[j] for j in keep])
+    return replace(model, lower=fold_lower, upper=None, info={})
+
+
+def _session_folds(held_out, model, train, segs, labels, owner, cv_folds, verbose) -> int:
+    """Append out-of-fold training sessions to ``held_out`` (folds by session index); the fold count."""
+    keys = sorted({s.session for s in train})
+    n_folds = min(cv_folds, len(keys))
+    if n_folds < 2:
+        return 0
+    for k in range(n_folds):
+        fold_keys = set(keys[k::n_folds])
+        out = [i for i, s in enumerate(train) if s.session in fold_keys]
+        keep = [j for j in range(len(segs)) if owner[j] not in out]
+        if len({labels[j] for j in keep}) < 2:
+            continue
+        _log(f"  cross-validation fold {k + 1}/{n_folds}: lower HMMs without sessions {sorted(fold_keys)}", verbose)
+        held_out += [(_without(model, segs, labels, keep), train[i]) for i in out]
+    return n_folds
 
 
 def recognise_session(model: ImuRecognizer, samples: np.ndarray) -> list[SegmentDecision]:
