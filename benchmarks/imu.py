@@ -110,7 +110,8 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
         log(f"users {train_users} -> test users {test_users}: {len(train)}/{len(val)}/{len(test)} "
             "train/validation/test sessions")
         runs.append((train_recognizer(train, val, upper=UpperHMM(len(COMMANDS), evidence=evidence), frame=frame,
-                                      cv_by=evidence_from[:-1], verbose=True), test))
+                                      cv_by={"sessions": "session", "users": "user"}[evidence_from],
+                                      verbose=True), test))
     train_s = time.perf_counter() - t0
     log(f"trained in {train_s:.1f} s")
 

@@ -108,9 +108,11 @@ class SpatialRules:
     cube_m: float = CUBE_SIZE  # edge of the cubes (the cube-stacking world's)
     settle_frames: int = 5    # frames, with the hand away, whose median is where a cube rests
 
-    def __post_init__(self) -> None:
-        if self.place_m is None:
-            self.place_m = resting_on_limit(self.cube_m)
+    @property
+    def resting_m(self) -> float:
+        """The distance within which a released cube rests on another: ``place_m`` if given,
+        else :func:`resting_on_limit` of ``cube_m``."""
+        return resting_on_limit(self.cube_m) if self.place_m is None else self.place_m
 
     def situations(self, obs: Observations) -> tuple[list[str], list[str | None]]:
         """Per frame: the situation key and the cube it concerns (moving, hidden or nearest).
@@ -176,7 +178,7 @@ class SpatialRules:
             return False
         for other, c in obs.cube_centre.items():
             if other != name and not np.isnan(c[t]).any() and \
-                    np.linalg.norm(c[t] - last[2]) * obs.metres_per_pixel <= self.place_m:
+                    np.linalg.norm(c[t] - last[2]) * obs.metres_per_pixel <= self.resting_m:
                 return True
         return False
 
@@ -342,7 +344,7 @@ class DemonstrationPlanner:
             d = np.linalg.norm(pos - q) * obs.metres_per_pixel
             if d < best_d:
                 best, best_d = name, d
-        if best is None or best_d > self.rules.place_m:
+        if best is None or best_d > self.rules.resting_m:
             if runs[i][0] == R:
                 problems.append(f"frames {runs[j][1]}-{end} ({obs.timestamps[end]:.2f} s): {held} released "
                                 f"on the desk, not on a cube (nearest cube {best_d:.3f} m away)")
@@ -394,7 +396,7 @@ class DemonstrationPlanner:
     def observed_order(self, obs: Observations) -> list[str]:
         """The stack at the end of the demonstration, bottom first, from cube positions.
 
-        Cubes that lie within ``place_m`` of each other form a stack; its order is the order in
+        Cubes that lie within ``resting_m`` of each other form a stack; its order is the order in
         which they came to rest there (a cube placed later lies on top).
         """
         names = list(obs.cube_centre)
@@ -417,7 +419,7 @@ class DemonstrationPlanner:
         groups: list[list[str]] = []
         for k in sorted(arrival, key=lambda k: arrival[k]):
             for g in groups:   # compared with the group's top: perspective shifts each level a little
-                if np.linalg.norm(final[k] - final[g[-1]]) * obs.metres_per_pixel <= self.rules.place_m:
+                if np.linalg.norm(final[k] - final[g[-1]]) * obs.metres_per_pixel <= self.rules.resting_m:
                     g.append(k)
                     break
             else:

@@ -186,9 +186,9 @@ def test_the_resting_limit_splits_a_cube_on_another_from_two_cubes_side_by_side(
     # the desk: centres at least one edge apart; the limit lies between, for any cube size
     for edge in (0.03, 0.05, 0.08):
         assert edge / np.sqrt(2) < resting_on_limit(edge) < edge
-    assert SpatialRules().place_m == pytest.approx(resting_on_limit(0.05))
-    assert SpatialRules(cube_m=0.04).place_m == pytest.approx(resting_on_limit(0.04))
-    assert SpatialRules(place_m=0.02).place_m == 0.02
+    assert SpatialRules().resting_m == pytest.approx(resting_on_limit(0.05))
+    assert SpatialRules(cube_m=0.04).resting_m == pytest.approx(resting_on_limit(0.04))
+    assert SpatialRules(place_m=0.02).resting_m == 0.02
 
 
 def off_centre(metres):

@@ -1,8 +1,9 @@
 """Coloured cubes found in the same top-camera images as the hand (§5.3 needs their positions).
 
 A pixel belongs to a cube of reference colour c when it is saturated, bright enough to have
-a reliable hue, not skin (nor a hole in the skin: inside the hand's outline), and its hue lies within ``hue_tolerance_deg`` of c's hue; a cube is
-seen when at least ``min_pixels`` such pixels form its largest blob.  Hue is nearly
+a reliable hue, not skin (nor a hole in the skin: inside the hand's outline), and its hue
+lies within ``hue_tolerance_deg`` of c's hue; a cube is seen when at least ``min_pixels``
+such pixels form its largest blob.  Hue is nearly
 unchanged by the two lighting conditions (a warm lamp shifts it by a few degrees), unlike
 RGB values.
 """

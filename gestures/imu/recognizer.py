@@ -127,21 +127,11 @@ def train_recognizer(train: list[ImuSession], validation: list[ImuSession], *, r
     model = ImuRecognizer(spotter, lower, None, rate_hz, start_threshold, end_threshold, min_length, join_gap,
                           frame=frame)
     if cv_by == "user":
-        held_out, n_folds = [], 0
-        for u in sorted({s.user for s in train}):
-            keep = [j for j in range(len(segs)) if train[owner[j]].user != u]
-            if len({labels[j] for j in keep}) < 2:
-                continue
-            _log(f"  leave-one-user-out: lower HMMs without user {u}", verbose)
-            fold_model = _without(model, segs, labels, keep)
-            held_out += [(fold_model, s) for s in train + validation if s.user == u]
-            n_folds += 1
-        if not held_out:
-            raise GestureError("leave-one-user-out left no fold with two gestures to learn from")
+        held_out, n_folds = _user_folds(model, train, validation, segs, labels, owner, verbose)
     else:
         # held-out evidence of the lower layer: validation sessions, then out-of-fold training sessions
-        held_out = [(model, s) for s in validation]
-        n_folds = _session_folds(held_out, model, train, segs, labels, owner, cv_folds, verbose)
+        folds, n_folds = _session_folds(model, train, segs, labels, owner, cv_folds, verbose)
+        held_out = [(model, s) for s in validation] + folds
     truths, decisions, scores = [], [], []
     for m, s in held_out:
         dec = recognise_session(m, s.samples)
@@ -170,12 +160,13 @@ def _without(model: ImuRecognizer, segs, labels, keep) -> ImuRecognizer:
     return replace(model, lower=fold_lower, upper=None, info={})
 
 
-def _session_folds(held_out, model, train, segs, labels, owner, cv_folds, verbose) -> int:
-    """Append out-of-fold training sessions to ``held_out`` (folds by session index); the fold count."""
+def _session_folds(model, train, segs, labels, owner, cv_folds, verbose) -> tuple[list, int]:
+    """(fold model, training session) pairs, folds by session index, and the fold count."""
     keys = sorted({s.session for s in train})
     n_folds = min(cv_folds, len(keys))
     if n_folds < 2:
-        return 0
+        return [], 0
+    pairs = []
     for k in range(n_folds):
         fold_keys = set(keys[k::n_folds])
         out = [i for i, s in enumerate(train) if s.session in fold_keys]
@@ -183,8 +174,25 @@ def _session_folds(held_out, model, train, segs, labels, owner, cv_folds, verbos
         if len({labels[j] for j in keep}) < 2:
             continue
         _log(f"  cross-validation fold {k + 1}/{n_folds}: lower HMMs without sessions {sorted(fold_keys)}", verbose)
-        held_out += [(_without(model, segs, labels, keep), train[i]) for i in out]
-    return n_folds
+        pairs += [(_without(model, segs, labels, keep), train[i]) for i in out]
+    return pairs, n_folds
+
+
+def _user_folds(model, train, validation, segs, labels, owner, verbose) -> tuple[list, int]:
+    """(fold model, session) pairs leaving one user out: each user's training and validation
+    sessions decoded by lower HMMs of the other users; and the fold count."""
+    pairs, n_folds = [], 0
+    for u in sorted({s.user for s in train}):
+        keep = [j for j in range(len(segs)) if train[owner[j]].user != u]
+        if len({labels[j] for j in keep}) < 2:
+            continue
+        _log(f"  leave-one-user-out: lower HMMs without user {u}", verbose)
+        fold_model = _without(model, segs, labels, keep)
+        pairs += [(fold_model, s) for s in train + validation if s.user == u]
+        n_folds += 1
+    if not pairs:
+        raise GestureError("leave-one-user-out left no fold with two gestures to learn from")
+    return pairs, n_folds
 
 
 def recognise_session(model: ImuRecognizer, samples: np.ndarray) -> list[SegmentDecision]:

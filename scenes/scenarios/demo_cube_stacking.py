@@ -5,9 +5,10 @@ the green, red and blue cubes in --order (bottom first) under the demonstration 
 (200 x 200, straight down, seed 004 §5.2).  The teacher is a new user: before demonstrating
 they hold an open hand over the 15 workspace cells under each light (§3.1.2), and the shipped
 skin GMM is extended with their skin from those frames (never from the demonstration's own).
-From the demonstration's images the recogniser then segments the skin, calibrates the hand's pose, classifies its shape with the CNN, post-processes
-the transitive frames, finds the cubes by colour, and the spatial and temporal rules of §5.3
-read the therbligs TE, G, TL, R with their cubes.  The compiler inserts SH and SHP and builds
+From the demonstration's images the recogniser then segments the skin, calibrates the hand's
+pose, classifies its shape with the CNN, post-processes the transitive frames, finds the
+cubes by colour, and the spatial and temporal rules of §5.3 read the therbligs TE, G, TL, R
+with their cubes.  The compiler inserts SH and SHP and builds
 the behaviour tree, which the UR3 runs in the cube-stacking world of the same seed (its own
 cube layout: the robot finds the cubes itself).  Success: the robot's stack, judged from the
 physics, has the demonstrated order.
