@@ -39,7 +39,7 @@ import time
 
 import numpy as np
 
-from benchmarks.jsonout import to_json
+from common.files import to_json
 
 CONFIGS = ("none", "fixed", "rl")
 CONFIG_TITLES = {"none": "Only recognition", "fixed": "Recognition + p=0.5",

@@ -47,7 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.jsonout import to_json
+from common.files import to_json
 from gestures.hand_images.baselines import EigenfaceClassifier, FourierDescriptorClassifier
 from gestures.hand_images.classes import HAND_SHAPES
 from gestures.hand_images.cnn import CNNClassifier

@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.jsonout import to_json
+from common.files import to_json
 from gestures.errors import GestureError
 
 

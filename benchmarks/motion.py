@@ -51,9 +51,9 @@ from typing import Sequence
 
 import numpy as np
 
-from benchmarks.jsonout import to_json
+from common.files import to_json
 from skills.errors import ConfigurationError
-from skills.files import atomic_write
+from common.files import atomic_write
 from skills.motion import PathSegment, plan_quintic_path, plan_quintic_through
 
 #: Targets of issue 2 (shown next to the figures; the benchmark never tunes anything to them).

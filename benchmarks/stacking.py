@@ -28,7 +28,7 @@ import statistics
 import sys
 import time
 
-from benchmarks.jsonout import to_json
+from common.files import to_json
 from benchmarks.motion import COLOURS, parse_orders, parse_seeds
 from skills.errors import ConfigurationError
 

@@ -1,12 +1,15 @@
 """Errors of the gestures side.
 
 Every failure a user can cause raises a subclass of :class:`GestureError` (itself a
-``ValueError``), so the command line prints one line and exits with code 2.  Whatever raised,
-a library or recogniser is left exactly as it was before the call.
+``ValueError`` and a :class:`common.errors.TherbligError`, the one root), so the command line
+prints one line and exits with code 2.  Whatever raised, a library or recogniser is left
+exactly as it was before the call.
 """
 
+from common.errors import TherbligError
 
-class GestureError(ValueError):
+
+class GestureError(TherbligError, ValueError):
     """Base class of the errors a user can cause and fix on the gestures side."""
 
 

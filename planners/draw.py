@@ -14,7 +14,7 @@ from typing import Any
 
 import py_trees
 
-from skills.files import atomic_output
+from common.files import atomic_output
 
 __all__ = ["ascii_tree", "draw_tree", "GRAPHVIZ_HINT"]
 

@@ -39,7 +39,7 @@ from behaviours.conditions import CONDITIONS
 from behaviours.skill_behaviour import PortSpecMixin
 
 from .compile import BUILTIN_TAGS, NODE_CLASSES, RetryUntilSuccessful
-from skills.files import atomic_write
+from common.files import atomic_write
 
 from .therbligs import ProgramError
 

@@ -1,14 +1,14 @@
 """Errors of the robot side.
 
-Every failure a user can cause (bad input, an unreachable target, a program that breaks
-the therblig grammar) raises a subclass of :class:`TherbligError`; the command line turns
-it into a one-line message and a non-zero exit code.  ``planners``, ``behaviours`` and
-``scenes`` reuse these classes (they all depend on ``skills``).
+Every failure a user can cause (bad input, an unreachable target, a program that breaks the
+therblig grammar) raises a subclass of :class:`common.errors.TherbligError` (the one root,
+re-exported here); the command line turns it into a one-line message and a non-zero exit
+code.  ``planners``, ``behaviours`` and ``scenes`` reuse these classes.
 """
 
+from common.errors import TherbligError
 
-class TherbligError(Exception):
-    """Base class of the errors a user can cause and fix."""
+__all__ = ["TherbligError", "ConfigurationError", "UnreachableError", "MotionError", "PerceptionError"]
 
 
 class ConfigurationError(TherbligError, ValueError):

@@ -68,7 +68,7 @@ def test_a_cube_knocked_out_of_the_hand_during_transport_is_found_and_placed_aga
 
 
 def _cli(capsys, *argv):
-    from scenes.cli import main
+    from therblig.cli import main
 
     code = main(list(argv))
     out, err = capsys.readouterr()

@@ -2,7 +2,7 @@
 
 import json
 
-from scenes.cli import main as cli
+from therblig.cli import main as cli
 
 
 def test_the_robot_repeats_the_demonstrated_stack_and_writes_its_artefacts(tmp_path, capsys):

@@ -10,7 +10,7 @@ from gestures.hand_images.demo_file import load_demonstration, save_demonstratio
 from gestures.hand_images.recogniser import MANIFEST, HandImageRecogniser
 from planners.demonstration import DemonstrationError, DemonstrationPlanner, program_from_demonstration
 from planners.therbligs import order_to_therbligs
-from scenes.cli import main as cli
+from therblig.cli import main as cli
 from scenes.hand.demonstrator import render_demonstration
 
 

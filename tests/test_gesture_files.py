@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from gestures.files import atomic_write_bytes, read_npz
+from common.files import atomic_write_bytes, read_npz
 
 
 def test_a_plain_archive_reads_back(tmp_path):

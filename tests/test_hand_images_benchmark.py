@@ -5,8 +5,8 @@ import json
 
 import pytest
 
-from benchmarks.jsonout import to_json
-from scenes.cli import main as cli
+from common.files import to_json
+from therblig.cli import main as cli
 
 
 @pytest.mark.parametrize("args, message", [(["--seed", "-1"], "--seed must be 0 or more"),

@@ -2,7 +2,7 @@
 
 import pytest
 
-from scenes.cli import main as cli
+from therblig.cli import main as cli
 
 
 @pytest.mark.parametrize("args, message", [

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from benchmarks import motion as bench
-from benchmarks.jsonout import to_json
+from common.files import to_json
 from scenes.sim.arm import PyBulletArm
 from scenes.sim.world import World
 from skills.errors import MotionError

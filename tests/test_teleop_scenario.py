@@ -1,6 +1,6 @@
 import json
 
-from scenes.cli import main
+from therblig.cli import main
 
 
 def test_teleop_streams_a_session_through_the_recogniser_into_the_robot(capsys):

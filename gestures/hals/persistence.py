@@ -39,7 +39,7 @@ import json
 import numpy as np
 
 from gestures.errors import FeatureSetMismatchError, LibraryFormatError
-from gestures.files import atomic_write_bytes
+from common.files import atomic_write_bytes
 from gestures.hals.discretisation import XMeansDiscretiser
 from gestures.hals.hmm import GestureHMM
 from gestures.hals.library import GestureLibrary

@@ -8,7 +8,7 @@ import os
 import numpy as np
 
 from gestures.errors import ModelFileError
-from gestures.files import atomic_replace, read_npz
+from common.files import atomic_replace, read_npz
 
 
 def atomic_save_npz(path: str | os.PathLike, arrays: dict[str, np.ndarray]) -> None:

@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from gestures.errors import ModelFileError
-from gestures.files import atomic_write_bytes, read_npz
+from common.files import atomic_write_bytes, read_npz
 from gestures.imu.lower_hmm import LowerHMMClassifier
 from gestures.imu.preprocessing import FRAMES
 from gestures.imu.recognizer import ImuRecognizer

@@ -25,7 +25,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from skills.errors import ConfigurationError
-from skills.files import atomic_write
+from common.files import atomic_write
 
 __all__ = ["ArmModel", "DHJoint", "DHChain", "dh_transform", "urdf_from_dh", "urdf_file"]
 

@@ -35,7 +35,7 @@ from planners.compile import bind, compile as compile_program, failure_reason, p
 from planners.therbligs import (ProgramError, Therblig, order_to_therbligs, placements_to_therbligs,
                                 stack_order_from_therbligs, validate)
 from skills.errors import ConfigurationError
-from skills.files import atomic_write
+from common.files import atomic_write
 
 TICK_PERIOD = 1.0 / 60.0  # s of simulation between two ticks of the tree
 DEFAULT_TIMEOUT = 240.0  # s of simulation before a run is abandoned

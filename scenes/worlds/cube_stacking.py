@@ -21,7 +21,7 @@ from scenes.sim.arm import PyBulletArm
 from scenes.sim.camera import PyBulletCamera, look_at
 from scenes.sim.world import World
 from skills.errors import ConfigurationError, UnreachableError
-from skills.files import atomic_output
+from common.files import atomic_output
 from skills.perception import CUBE_SIZE as PERCEPTION_CUBE_SIZE
 from skills.robot import Pose
 

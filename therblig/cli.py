@@ -47,8 +47,7 @@ def _registry_group(sub, name: str, help_text: str, registry: dict[str, tuple[st
 
 def build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
     """Build the parser; only the module of the chosen command is imported."""
-    from benchmarks import BENCHMARKS
-    from scenes.scenarios import DEMOS, SCENARIOS
+    from therblig.registry import BENCHMARKS, COMMANDS, DEMOS, SCENARIOS
 
     parser = _Parser(
         prog="therblig",
@@ -71,9 +70,9 @@ def build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
     _registry_group(sub, "bench", "run a benchmark", BENCHMARKS, "NAME")
     if DEMOS:
         _registry_group(sub, "demo", "show a task, then let the robot do it", DEMOS, "SCENARIO")
-    program = sub.add_parser("program", help="turn a saved demonstration into a program",
-                             formatter_class=argparse.RawDescriptionHelpFormatter)
-    _LAZY[("program",)] = (program, "scenes.program_command")
+    for key, (module, summary) in COMMANDS.items():
+        command = sub.add_parser(key, help=summary, formatter_class=argparse.RawDescriptionHelpFormatter)
+        _LAZY[(key,)] = (command, module)
 
     # Import the module of the chosen command and let it add its own options.
     words = [a for a in argv if not a.startswith("-")]
@@ -89,17 +88,10 @@ def build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
 
 
 def _user_errors() -> tuple[type[BaseException], ...]:
-    from skills.errors import TherbligError
+    from common.errors import TherbligError
 
     # Only errors that say what the user should change; anything else is a bug (exit 70).
-    errors: list[type[BaseException]] = [TherbligError, OSError]
-    try:
-        from gestures.errors import GestureError
-
-        errors.append(GestureError)
-    except ImportError:  # pragma: no cover - gestures without an errors module
-        pass
-    return tuple(errors)
+    return (TherbligError, OSError)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,0 +1,137 @@
+"""Atomic writes, strict JSON and the safe NPZ reader: the one place every save goes through.
+
+An interrupted save leaves the previous file intact: the data goes to a temporary file
+``.NAME.XXXX.tmp`` in the target's folder, is flushed to disk, given the usual file mode and
+renamed over the target (atomic on POSIX file systems); the folder is synced so the rename
+itself survives a crash.  Strict JSON writes undefined figures (NaN, infinity) as ``null`` and
+numpy values as plain numbers.  NPZ files are read without ever unpickling.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+import zipfile
+from contextlib import contextmanager
+from pathlib import Path
+from typing import IO, Any, Callable, Iterator
+
+import numpy as np
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _sync_folder(folder: str) -> None:
+    try:
+        dir_fd = os.open(folder, os.O_RDONLY)
+    except OSError:  # pragma: no cover - platforms without directory descriptors
+        return
+    try:
+        os.fsync(dir_fd)
+    except OSError:  # pragma: no cover
+        pass
+    finally:
+        os.close(dir_fd)
+
+
+@contextmanager
+def atomic_output(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[str]:
+    """Yield a temporary path beside ``path``; on success it replaces ``path``, else it is removed.
+
+    For writers that want a file name rather than a file object (PIL, pydot, matplotlib).
+    """
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix, dir=target.parent)
+    os.close(fd)
+    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; saved files get the usual mode
+    try:
+        yield tmp
+        with open(tmp, "rb") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, target)
+        _sync_folder(str(target.parent))
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
+def atomic_replace(path: str | os.PathLike, write: Callable[[IO[bytes]], object]) -> Path:
+    """Call ``write(fh)`` on a temporary file beside ``path``, then make it ``path`` atomically."""
+    with atomic_output(path) as tmp:
+        with open(tmp, "wb") as fh:
+            write(fh)
+            fh.flush()
+    return Path(path)
+
+
+def atomic_write(path: str | os.PathLike, data: bytes | str, encoding: str = "utf-8") -> Path:
+    """Write ``data`` (bytes, or text in ``encoding``) to ``path`` atomically; return the path."""
+    payload = data.encode(encoding) if isinstance(data, str) else bytes(data)
+    return atomic_replace(path, lambda fh: fh.write(payload))
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path`` so that readers see the old or the new file, never a part."""
+    return atomic_write(path, data)
+
+
+# -- strict JSON ---------------------------------------------------------------------------
+def json_safe(value: Any) -> Any:
+    """``value`` with numpy scalars and arrays made plain and NaN/infinite floats made ``None``."""
+    if isinstance(value, dict):
+        return {str(k): json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return json_safe(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, Path):
+        return str(value)
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def to_json(value: Any, **kwargs: Any) -> str:
+    """``value`` as strict JSON text (undefined figures as null)."""
+    return json.dumps(json_safe(value), allow_nan=False, **kwargs)
+
+
+def write_json(path: str | os.PathLike, value: Any, indent: int | None = 2) -> Path:
+    """Write ``value`` to ``path`` as strict JSON, atomically; return the path."""
+    return atomic_write(path, to_json(value, indent=indent) + "\n")
+
+
+# -- NPZ -----------------------------------------------------------------------------------
+def read_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """Every array of an NPZ file, never unpickling anything.
+
+    Raises ``FileNotFoundError`` for a missing file and ``ValueError`` with a message a user can
+    act on for anything else that is not a plain NPZ archive (another kind of file, a truncated
+    or damaged archive, object arrays that only pickle could read); callers wrap it in their
+    own error class.
+    """
+    path = os.fspath(path)
+    if os.path.isdir(path):
+        raise ValueError("is a folder, not an NPZ file")
+    if not os.path.isfile(path):
+        raise FileNotFoundError(path)
+    if not zipfile.is_zipfile(path):
+        raise ValueError("not a readable NPZ archive (truncated or corrupt, or another kind of file)")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {k: data[k] for k in data.files}
+    except ValueError as exc:
+        if "pickle" in str(exc):
+            raise ValueError("holds object arrays, which would need pickle; therblig never unpickles") from None
+        raise ValueError(f"truncated or corrupt NPZ archive ({exc})") from None
+    except Exception as exc:  # BadZipFile, zlib.error, EOFError ... from a damaged member
+        raise ValueError(f"truncated or corrupt NPZ archive ({type(exc).__name__}: {exc})") from None

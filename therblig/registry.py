@@ -1,0 +1,47 @@
+"""Everything the ``therblig`` command can run, by name: one table per command group.
+
+Each entry is ``name: (module, one-line summary)``.  The module defines
+``add_arguments(parser)`` and ``main(args) -> int``; its docstring becomes the ``--help`` text.
+Modules are imported only when their command runs, so ``therblig --help`` stays fast and
+``therblig bench hals`` never imports PyBullet.  Adding a scenario, demonstration or benchmark is
+one module plus one line here.
+"""
+
+from __future__ import annotations
+
+# ``therblig run NAME``: scenarios in simulation.
+SCENARIOS: dict[str, tuple[str, str]] = {
+    "cube-stacking": (
+        "scenes.scenarios.cube_stacking",
+        "a UR3 stacks green, red and blue cubes in the requested order",
+    ),
+    "teleop": ("scenes.scenarios.teleop", "drive a Pioneer 3-DX with wrist-IMU gestures (multilayer HMM recogniser)"),
+}
+
+# ``therblig demo NAME``: programming by demonstration (show the task, the robot repeats it).
+DEMOS: dict[str, tuple[str, str]] = {
+    "cube-stacking": (
+        "scenes.scenarios.demo_cube_stacking",
+        "a teacher's hand stacks the cubes on camera; the UR3 learns the program and repeats it",
+    ),
+}
+
+# ``therblig bench NAME``: a table, or one JSON object with --json.
+BENCHMARKS: dict[str, tuple[str, str]] = {
+    "hand-images": (
+        "benchmarks.hand_images",
+        "skin GMM vs threshold, CNN vs Eigenface/Fourier, hand sizes, end-to-end demonstrations",
+    ),
+    "motion": (
+        "benchmarks.motion",
+        "real-time factor, executed vs ruckig-optimal motion time, quintic baseline",
+    ),
+    "stacking": ("benchmarks.stacking", "cube stacking success over all six orders x seeds, sim vs wall time"),
+    "hals": ("benchmarks.hals", "HALS glove gestures: HMM library, CI, online update none/fixed p/RL"),
+    "imu": ("benchmarks.imu", "wrist-IMU gestures: lower HMMs vs multilayer HMM accuracy, spotting, latency"),
+}
+
+# ``therblig NAME``: single commands.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "program": ("therblig.program_command", "turn a saved demonstration into a program"),
+}
