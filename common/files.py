@@ -1,18 +1,22 @@
 """Atomic writes, strict JSON and the safe NPZ reader: the one place every save goes through.
 
 An interrupted save leaves the previous file intact: the data goes to a temporary file
-``.NAME.XXXX.tmp`` in the target's folder, is flushed to disk, given the usual file mode and
+``.NAME.PID.XXXX.tmp`` in the target's folder, is flushed to disk, given the usual file mode and
 renamed over the target (atomic on POSIX file systems); the folder is synced so the rename
-itself survives a crash.  Strict JSON writes undefined figures (NaN, infinity) as ``null`` and
+itself survives a crash.  A save killed before its rename leaves its temporary file behind; the
+next save to the same place removes it (the writer's process id is in the name, so the file of
+a save still running in another process is left alone).  Strict JSON writes undefined figures (NaN, infinity) as ``null`` and
 numpy values as plain numbers.  NPZ files are read without ever unpickling.
 """
 
 from __future__ import annotations
 
+import glob
 import json
 import math
 import os
 import tempfile
+import time
 import zipfile
 from contextlib import contextmanager
 from pathlib import Path
@@ -40,6 +44,50 @@ def _sync_folder(folder: str) -> None:
         os.close(dir_fd)
 
 
+STALE_AFTER_S = 600.0  # a temporary file without a process id is stale after this long
+
+
+def _pid_alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OSError):  # another user's process, or a platform without signals
+        return True
+    return True
+
+
+def remove_stale_temporaries(path: str | os.PathLike, suffix: str = ".tmp") -> list[Path]:
+    """Remove the temporary files that interrupted saves to ``path`` left behind; return them.
+
+    A temporary file ``.NAME.PID.XXXX.tmp`` is stale when process PID no longer runs; one of an
+    older naming without a process id when it is older than :data:`STALE_AFTER_S`.
+    """
+    target = Path(path)
+    removed: list[Path] = []
+    try:
+        candidates = list(target.parent.glob(f".{glob.escape(target.name)}.*{suffix}"))
+    except OSError:
+        return removed
+    now = time.time()
+    for tmp in candidates:
+        middle = tmp.name[len(target.name) + 2:-len(suffix)]
+        pid_text = middle.split(".", 1)[0]
+        try:
+            if pid_text.isdigit() and "." in middle:
+                stale = not _pid_alive(int(pid_text))
+            else:
+                stale = now - tmp.stat().st_mtime > STALE_AFTER_S
+            if stale and tmp.is_file():
+                tmp.unlink()
+                removed.append(tmp)
+        except OSError:  # vanished meanwhile, or not ours to remove: leave it
+            continue
+    return removed
+
+
 @contextmanager
 def atomic_output(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[str]:
     """Yield a temporary path beside ``path``; on success it replaces ``path``, else it is removed.
@@ -48,7 +96,8 @@ def atomic_output(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[str
     """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix, dir=target.parent)
+    remove_stale_temporaries(target, suffix)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.{os.getpid()}.", suffix=suffix, dir=target.parent)
     os.close(fd)
     os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; saved files get the usual mode
     try:
