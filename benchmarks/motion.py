@@ -24,7 +24,7 @@ and measures, in simulation time and from the physics state:
   limits every step     measured joint positions and velocities at every physics step
                         (arm.record()): max |velocity| / limit and max position excess over the
                         joint range (negative = the closest approach stayed inside by that much);
-                        "held" allows 1e-6 rad or rad/s, the tolerance of skills.motion.check_limits.
+                        "held" allows 1e-6 rad or rad/s, the tolerance of skills.motion.limits.check_limits.
 
 examples:
   therblig bench motion                           (green,red,blue on seeds 3,4,5)
@@ -54,15 +54,16 @@ import numpy as np
 from common.files import to_json
 from skills.errors import ConfigurationError
 from common.files import atomic_write
-from skills.motion import PathSegment, plan_quintic_path, plan_quintic_through
+from benchmarks.quintic import plan_quintic_path, plan_quintic_through
+from skills.motion.trajectory import PathSegment
 
 #: Targets of issue 2 (shown next to the figures; the benchmark never tunes anything to them).
 TARGET_REAL_TIME_FACTOR = 10.0
 TARGET_EXECUTED_OVER_OPTIMAL = 1.05
-#: Sampling step [s] for peak jerk (the same as :func:`skills.motion.peak_jerk`'s default).
+#: Sampling step [s] for peak jerk (the same as :func:`skills.motion.limits.peak_jerk`'s default).
 JERK_SAMPLE_DT = 0.0005
 #: Measured excess [rad, rad/s] still counted as within a limit: the tolerance of
-#: :func:`skills.motion.check_limits` (the physics reproduces a speed at its limit to ~1e-8).
+#: :func:`skills.motion.limits.check_limits` (the physics reproduces a speed at its limit to ~1e-8).
 LIMIT_TOLERANCE = 1e-6
 DEFAULT_SEEDS = "3,4,5"
 DEFAULT_ORDERS = ("green,red,blue",)
@@ -78,8 +79,8 @@ class Execution:
 
     ``end`` is the first simulation time at which the arm no longer executed it (``None``
     while it runs); ``preempted`` when a new command or a stop replaced it before that.
-    A stop's trajectory is planned inside the arm and not visible through its interface, so
-    ``trajectory`` is ``None`` for stops and only their executed time is known.
+    For a stop, ``trajectory`` is the one the arm planned itself (it may be ``None`` in
+    hand-made logs); only its executed time is accounted.
     """
 
     kind: str
@@ -99,62 +100,48 @@ class Execution:
     @property
     def motion_kind(self) -> str:
         """``"line"`` for a straight Cartesian line, ``"joint"`` for a joint-space move."""
-        if self.trajectory is None:
+        if self.kind == "stop" or self.trajectory is None:
             return "stop"
         segments = getattr(self.trajectory, "segments", ())
         return "line" if any(isinstance(s, PathSegment) for s in segments) else "joint"
 
 
 class MotionLog:
-    """Logs every trajectory an arm starts and observes when each one ends, without changing it.
+    """Logs every trajectory an arm starts and when each one ends, through the arm's observer hook.
 
-    ``arm.execute`` and ``arm.stop`` are wrapped on the instance (the wrappers call the
-    originals unchanged) and a world step callback watches ``arm.is_executing()``; the arm's
-    own callback runs first, so the log sees the arm's verdict for the current step.  Use as
-    a context manager, or :meth:`close` to unwrap and close the last entry.
+    An observer (:meth:`skills.robot.Arm.add_observer`): a ``"start"`` event opens an entry (a
+    stop of zero duration, which never moves, is left out), its ``"end"`` event closes it, as
+    completed or preempted.  Nothing of the arm is changed.  Use as a context manager, or
+    :meth:`close` to detach and close the last entry.
     """
 
-    def __init__(self, arm, world):
-        self.arm, self.world = arm, world
+    def __init__(self, arm):
+        self.arm = arm
         self.entries: list[Execution] = []
-        self._execute, self._stop = arm.execute, arm.stop
-        arm.execute = self._on_execute
-        arm.stop = self._on_stop
-        world.add_step_callback(self._on_step)
+        self._open_entry: Execution | None = None
+        arm.add_observer(self._on_event)
         self._open = True
 
-    def _active(self) -> Execution | None:
-        return self.entries[-1] if self.entries and self.entries[-1].end is None else None
-
-    def _close_active(self, was_executing: bool) -> None:
-        active = self._active()
-        if active is not None:
-            active.end = self.world.time
-            active.preempted = was_executing
-
-    def _on_execute(self, trajectory) -> None:
-        was_executing = self.arm.is_executing()
-        self._execute(trajectory)  # may refuse (raises): then nothing changed, nothing is logged
-        self._close_active(was_executing)
-        self.entries.append(Execution("execute", self.world.time, trajectory))
-
-    def _on_stop(self) -> None:
-        was_executing = self.arm.is_executing()
-        self._stop()
-        self._close_active(was_executing)
-        if self.arm.is_executing():
-            self.entries.append(Execution("stop", self.world.time))
-
-    def _on_step(self, world) -> None:
-        active = self._active()
-        if active is not None and not self.arm.is_executing():
-            active.end = world.time
+    def _on_event(self, event) -> None:
+        if event.kind == "start":
+            if event.cause == "stop" and not float(event.trajectory.duration) > 0.0:
+                return  # the arm was at rest already: nothing moves, nothing to log
+            entry = Execution(event.cause, event.time, event.trajectory)
+            self.entries.append(entry)
+            self._open_entry = entry
+        elif event.kind == "end":
+            entry = self._open_entry
+            if entry is not None and entry.trajectory is event.trajectory:
+                entry.end, entry.preempted = event.time, event.preempted
+                self._open_entry = None
 
     def close(self) -> "MotionLog":
         if self._open:
-            self._on_step(self.world)
-            self.world.remove_step_callback(self._on_step)
-            del self.arm.execute, self.arm.stop  # the instance attributes; the class methods return
+            self.arm.remove_observer(self._on_event)
+            entry = self._open_entry
+            if entry is not None and not self.arm.is_executing():
+                entry.end = self.arm.time()
+                self._open_entry = None
             self._open = False
         return self
 
@@ -310,7 +297,7 @@ def run_once(order: Sequence[str], seed: int, *, timeout: float, keep_samples: b
     with CubeStackingWorld(seed) as scene:
         arm, world = scene.arm, scene.world
         recorder = arm.record()
-        with MotionLog(arm, world) as log:
+        with MotionLog(arm) as log:
             cpu0 = time.process_time()
             result = run_program(scene, root, order, timeout=timeout)
             cpu = time.process_time() - cpu0

@@ -26,7 +26,8 @@ import numpy as np
 
 from .base import Skill, SkillResult
 from .errors import MotionError, PerceptionError, UnreachableError
-from .motion import plan_cartesian_line, plan_joint_motion
+from .motion.cartesian import plan_cartesian_line
+from .motion.joint import plan_joint_motion
 from .perception import CUBE_SIZE, CubeEstimate, locate_cube
 from .robot import Arm, Pose, RGBDImage
 

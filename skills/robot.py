@@ -18,7 +18,7 @@ Conventions
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Mapping, Protocol, runtime_checkable
+from typing import Callable, Mapping, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -30,6 +30,8 @@ __all__ = [
     "Camera",
     "Gripper",
     "Arm",
+    "MotionEvent",
+    "MotionObserver",
 ]
 
 
@@ -156,6 +158,37 @@ class Gripper(Protocol):
         ...
 
 
+@dataclass(frozen=True)
+class MotionEvent:
+    """What an arm tells its observers (:meth:`Arm.add_observer`), in the robot's clock.
+
+    ``kind`` is one of
+
+    * ``"start"``: the arm starts following ``trajectory`` (``cause`` ``"execute"`` for a
+      commanded trajectory, ``"stop"`` for the stop it plans itself); ``time`` is its time 0;
+    * ``"step"``: one control step is about to be executed (a physics step in simulation, a
+      control cycle on a driver); ``positions`` and ``velocities`` are the joint state measured
+      at ``time``, ``trajectory`` the one being followed (``None`` while the arm holds still);
+    * ``"end"``: the arm no longer follows ``trajectory``: at the first control step at or after
+      its duration, or ``preempted`` when a new command or a stop replaced it before that.
+
+    Each trajectory gets exactly one ``"start"`` and, once it is over, one ``"end"``.
+    """
+
+    kind: str
+    time: float
+    trajectory: object | None = None
+    cause: str = ""
+    preempted: bool = False
+    positions: np.ndarray | None = None
+    velocities: np.ndarray | None = None
+
+
+#: ``observer(event)``; it must not command the arm (it watches, as a benchmark or a safety
+#: monitor does).  An exception it raises propagates to whoever advanced the clock.
+MotionObserver = Callable[[MotionEvent], None]
+
+
 @runtime_checkable
 class Arm(Protocol):
     """A serial arm with a gripper and cameras.
@@ -193,7 +226,7 @@ class Arm(Protocol):
         ...
 
     def execute(self, trajectory) -> None:
-        """Start following a :class:`skills.motion.JointTrajectory` (non-blocking).
+        """Start following a :class:`skills.motion.trajectory.JointTrajectory` (non-blocking).
 
         The trajectory must start at the current joint state; it replaces any motion under way.
         """
@@ -204,4 +237,13 @@ class Arm(Protocol):
 
     def stop(self) -> None:
         """Abandon the current motion and come to rest within the jerk limits."""
+        ...
+
+    def add_observer(self, observer: MotionObserver) -> None:
+        """Call ``observer(event)`` with a :class:`MotionEvent` per trajectory start and end and
+        per executed control step, until :meth:`remove_observer`."""
+        ...
+
+    def remove_observer(self, observer: MotionObserver) -> None:
+        """Stop calling ``observer`` (it must have been added)."""
         ...

@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from scenes.sim.arm import pose_from_matrix
+from scenes.robots.kinematics import pose_from_matrix
 from scenes.worlds import CubeStackingWorld
 from scenes.worlds.cube_stacking import MIN_CUBE_DISTANCE, PLACEMENT_RADIUS
 from skills.errors import ConfigurationError
-from skills.motion import JointTrajectory, QuinticSegment
+from benchmarks.quintic import QuinticSegment
+from skills.motion.trajectory import JointTrajectory
 from skills.robot import Camera, Pose
 
 

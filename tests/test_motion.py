@@ -9,23 +9,11 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from skills.errors import ConfigurationError, MotionError, UnreachableError
-from skills.motion import (
-    JointTrajectory,
-    MotionInputError,
-    PathSegment,
-    RuckigSegment,
-    check_limits,
-    line_deviation,
-    peak_jerk,
-    plan_cartesian_line,
-    plan_joint_motion,
-    plan_quintic_through,
-    plan_stop,
-    plan_through,
-    quaternion_angle,
-    quaternion_multiply,
-    slerp,
-)
+from benchmarks.quintic import plan_quintic_path, plan_quintic_through
+from skills.motion.cartesian import line_deviation, plan_cartesian_line, quaternion_angle, quaternion_multiply, slerp
+from skills.motion.joint import plan_joint_motion, plan_stop, plan_through
+from skills.motion.limits import MotionInputError, check_limits, peak_jerk
+from skills.motion.trajectory import JointTrajectory, PathSegment, RuckigSegment
 from skills.robot import JointLimits, Pose
 
 PI = math.pi
@@ -570,8 +558,6 @@ def test_random_chains_and_stops_never_break_the_limits():
 
 
 def test_quintic_timing_of_a_line_keeps_the_path_and_the_limits_and_is_slower_than_ruckig():
-    from skills.motion import plan_quintic_path
-
     arm = PlanarArm()
     q0 = np.array([0.3, 1.2, -0.8])
     start = arm.fk(q0)

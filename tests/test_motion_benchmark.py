@@ -14,7 +14,8 @@ from common.files import to_json
 from scenes.sim.arm import PyBulletArm
 from scenes.sim.world import World
 from skills.errors import MotionError
-from skills.motion import plan_cartesian_line, plan_joint_motion
+from skills.motion.cartesian import plan_cartesian_line
+from skills.motion.joint import plan_joint_motion
 
 Q_START = np.array([-0.97, -1.76, -1.12, 1.31, -1.57, 0.60])
 Q_GOAL = np.array([-0.20, -1.30, -1.60, 1.00, -1.20, 1.40])
@@ -38,7 +39,7 @@ def run_until_idle(arm, extra_steps: int = 5) -> None:
 def test_a_trajectory_run_to_completion_ends_within_one_physics_step_of_its_duration(arm):
     traj = plan_joint_motion(Q_START, Q_GOAL, arm.limits)
     arm.world.step(3)
-    with bench.MotionLog(arm, arm.world) as log:
+    with bench.MotionLog(arm) as log:
         started = arm.world.time
         arm.execute(traj)
         run_until_idle(arm)
@@ -54,7 +55,7 @@ def test_a_trajectory_run_to_completion_ends_within_one_physics_step_of_its_dura
 
 def test_a_stopped_trajectory_is_counted_as_preempted_and_the_stop_separately(arm):
     traj = plan_joint_motion(Q_START, Q_GOAL, arm.limits)
-    with bench.MotionLog(arm, arm.world) as log:
+    with bench.MotionLog(arm) as log:
         arm.execute(traj)
         arm.world.step(int(0.5 * traj.duration / arm.world.timestep))
         arm.stop()
@@ -69,7 +70,7 @@ def test_a_stopped_trajectory_is_counted_as_preempted_and_the_stop_separately(ar
 
 
 def test_a_new_command_preempts_the_running_one(arm):
-    with bench.MotionLog(arm, arm.world) as log:
+    with bench.MotionLog(arm) as log:
         arm.execute(plan_joint_motion(Q_START, Q_GOAL, arm.limits))
         arm.world.step(60)
         second = plan_joint_motion(arm.joint_positions(), Q_START, arm.limits)
@@ -81,13 +82,13 @@ def test_a_new_command_preempts_the_running_one(arm):
 
 
 def test_a_refused_command_is_not_logged_and_closing_restores_the_arm(arm):
-    log = bench.MotionLog(arm, arm.world)
+    log = bench.MotionLog(arm)
     far = plan_joint_motion(Q_GOAL, Q_START, arm.limits)  # starts far from where the arm is
     with pytest.raises(MotionError):
         arm.execute(far)
     log.close()
     assert log.entries == []
-    assert "execute" not in vars(arm) and "stop" not in vars(arm)  # the class's methods again
+    assert "execute" not in vars(arm) and "stop" not in vars(arm)  # the log never patches the arm
     arm.execute(plan_joint_motion(Q_START, Q_GOAL, arm.limits))
     run_until_idle(arm)
     assert log.entries == []  # a closed log sees nothing more
@@ -143,7 +144,7 @@ def test_the_limit_check_reports_the_worst_speed_ratio_and_position_excess(arm):
 
 def test_the_json_object_has_the_headline_keys_and_is_strict_json(arm):
     recorder = arm.record()
-    with bench.MotionLog(arm, arm.world) as log:
+    with bench.MotionLog(arm) as log:
         arm.execute(plan_joint_motion(Q_START, Q_GOAL, arm.limits))
         run_until_idle(arm)
     recorder.stop()

@@ -5,7 +5,7 @@ import py_trees
 import pytest
 
 from planners.teleop import TeleopBlackboard, teleop_tree
-from scenes.robots.pioneer import PioneerBase
+from scenes.sim.diff_drive import DiffDriveBase
 from scenes.sim.world import World
 from scenes.worlds.arena import build_arena
 from skills.errors import ConfigurationError
@@ -25,7 +25,7 @@ def scene():
 
 
 def _teleop(world, arena, pose=BasePose(0.0, 0.0, 0.0), safety=0.3):
-    base = PioneerBase(world, pose, obstacles=arena.walls)
+    base = DiffDriveBase(world, pose, obstacles=arena.walls)
     board = TeleopBlackboard()
     tree = py_trees.trees.BehaviourTree(teleop_tree(safety))
     tree.setup(base=base)
@@ -75,7 +75,7 @@ def test_the_guard_stops_the_base_before_a_wall_and_says_why(scene):
 
 def test_without_the_guard_the_same_drive_hits_the_wall(scene):
     world, arena = scene
-    base = PioneerBase(world, BasePose(1.0, 0.0, 0.0), obstacles=arena.walls)
+    base = DiffDriveBase(world, BasePose(1.0, 0.0, 0.0), obstacles=arena.walls)
     skill = DriveAtVelocity(base, (0.4, 0.0))
     skill.start()
     world.run_for(10.0)

@@ -10,10 +10,12 @@ import pytest
 
 from scenes.robots.dh import DHChain, DHJoint, urdf_file, urdf_from_dh
 from scenes.robots.ur3 import GRIPPER, UR3_DH, ur3_limits
-from scenes.sim.arm import IK_ORIENTATION_TOLERANCE, IK_POSITION_TOLERANCE, PyBulletArm
+from scenes.robots.ur3 import UR3_IK
+from scenes.sim.arm import PyBulletArm
 from scenes.sim.world import World
 from skills.errors import ConfigurationError, MotionError, UnreachableError
-from skills.motion import JointTrajectory, QuinticSegment
+from benchmarks.quintic import QuinticSegment
+from skills.motion.trajectory import JointTrajectory
 from skills.robot import Arm, Gripper, Pose
 
 
@@ -80,8 +82,8 @@ def test_inverse_kinematics_round_trips_within_tolerance_and_limits(arm):
         solution = arm.inverse_kinematics(target, seed=q + rng.normal(0.0, 0.2, 6))
         reached = arm.forward_kinematics(solution).matrix()
         assert arm.limits.contains(solution)
-        assert np.linalg.norm(reached[:3, 3] - target.position) <= IK_POSITION_TOLERANCE
-        assert _rotation_angle(reached[:3, :3], target.matrix()[:3, :3]) <= IK_ORIENTATION_TOLERANCE
+        assert np.linalg.norm(reached[:3, 3] - target.position) <= UR3_IK.position_tolerance
+        assert _rotation_angle(reached[:3, :3], target.matrix()[:3, :3]) <= UR3_IK.orientation_tolerance
 
 
 def test_inverse_kinematics_prefers_the_solution_next_to_the_seed(arm):

@@ -20,14 +20,14 @@ import math
 import os
 import tempfile
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Sequence
 
 import numpy as np
 
 from skills.errors import ConfigurationError
 from common.files import atomic_write
 
-__all__ = ["ArmModel", "DHJoint", "DHChain", "dh_transform", "urdf_from_dh", "urdf_file"]
+__all__ = ["DHJoint", "DHChain", "dh_transform", "urdf_from_dh", "urdf_file"]
 
 
 @dataclass(frozen=True)
@@ -278,25 +278,3 @@ def urdf_file(text: str, stem: str = "robot") -> str:
         pass
     atomic_write(path, text)
     return path
-
-
-@dataclass(frozen=True)
-class ArmModel:
-    """Everything a simulator needs to build one arm: its DH rows, names, limits and URDF.
-
-    ``flange_from_tcp`` places the tool centre point; ``urdf_path()`` returns a file whose
-    joints ``joint_1 … joint_n`` follow ``joints`` (see :func:`urdf_from_dh`); ``gripper`` is
-    the gripper's specification (or ``None``) and ``max_torque`` the drives' force limits.
-    """
-
-    name: str
-    joints: tuple[DHJoint, ...]
-    joint_names: tuple[str, ...]
-    limits: object  # skills.robot.JointLimits
-    flange_from_tcp: np.ndarray
-    urdf_path: Callable[[], str]
-    max_torque: tuple[float, ...]
-    gripper: object = None
-
-    def chain(self, world_from_base: np.ndarray | None = None) -> DHChain:
-        return DHChain(self.joints, world_from_base=world_from_base, flange_from_tcp=self.flange_from_tcp)

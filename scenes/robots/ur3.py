@@ -2,6 +2,7 @@
 
 Every figure of the model lives in the constants below (see scenes/robots/README.md for their
 sources); change one there and both the numpy kinematics and the PyBullet body follow.
+:data:`ROBOT` is the arm as the registry (:data:`scenes.robots.ROBOTS`) lists it.
 """
 
 from __future__ import annotations
@@ -11,7 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from scenes.robots.dh import ArmModel, DHChain, DHJoint, inertial_xml, urdf_file, urdf_from_dh
+from scenes.robots.dh import DHChain, DHJoint, inertial_xml, urdf_file, urdf_from_dh
+from scenes.robots.kinematics import IKSettings
+from scenes.robots.model import ArmModel, CameraMount
 from skills.robot import JointLimits
 
 __all__ = [
@@ -24,6 +27,10 @@ __all__ = [
     "UR3_JOINT_NAMES",
     "GRIPPER",
     "GripperSpec",
+    "UR3_HOME",
+    "UR3_IK",
+    "WRIST_CAMERA",
+    "ROBOT",
     "ur3_joints",
     "ur3_chain",
     "ur3_limits",
@@ -63,6 +70,20 @@ UR3_LINK_RADII: tuple[float, ...] = (0.045, 0.04, 0.035, 0.032, 0.032, 0.032)
 #: real UR3 (56/56/28/12/12/12 N m) so that trajectory tracking is stiff; PyBullet's position
 #: control is a velocity-level constraint, so this bounds forces, not accuracy.
 UR3_SIM_MAX_TORQUE: tuple[float, ...] = (150.0, 150.0, 150.0, 50.0, 50.0, 50.0)
+
+#: Home configuration [rad]: on the IK branch of :func:`ur3_branch` (elbow up), tool pointing
+#: down at about (-0.12, -0.12, 0.30) m from the base, behind a workspace in front of the arm
+#: (+x), so that a camera above that workspace sees all of it.
+UR3_HOME: tuple[float, ...] = (0.0619, -2.2153, 1.7260, -1.0815, -1.5708, 1.6327)
+
+#: Inverse-kinematics settings (damped least squares with seeded restarts, see
+#: :class:`scenes.robots.kinematics.IKSettings`): 10 µm and 0.1 mrad; 60 iterations per attempt,
+#: 12 restarts drawn in ±π, 30 draws per restart to start on the branch, damping 1e-3, joint
+#: steps of at most 0.4 rad; a solution within 1 rad of the seed is taken at once; an attempt
+#: still 1 cm off after 25 iterations is abandoned.
+UR3_IK = IKSettings(position_tolerance=1e-5, orientation_tolerance=1e-4, max_iterations=60, restarts=12,
+                    branch_draws=30, damping=1e-3, max_step=0.4, near_seed=1.0, give_up_after=25,
+                    give_up_error=0.01, restart_range=math.pi, seed=0)
 
 UR3_JOINT_NAMES: tuple[str, ...] = (
     "shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3",
@@ -105,6 +126,10 @@ GRIPPER = GripperSpec()
 #: looks at (it sits beside the palm, off the finger axis, tilted towards the jaw).
 WRIST_CAMERA_POSITION: tuple[float, float, float] = (0.05, 0.0, 0.035)
 WRIST_CAMERA_LOOK_AT: tuple[float, float, float] = (0.0, 0.0, 0.20)
+#: The eye-in-hand RGB-D camera: 160 × 160 pixels, 60° vertical field of view, depth 0.02–1.5 m;
+#: image "up" is the flange's +x side (the side the camera sits on).
+WRIST_CAMERA = CameraMount("wrist", link="flange", position=WRIST_CAMERA_POSITION, look_at=WRIST_CAMERA_LOOK_AT,
+                           up=(1.0, 0.0, 0.0), size=(160, 160), fov_deg=60.0, near=0.02, far=1.5)
 
 
 def ur3_joints() -> tuple[DHJoint, ...]:
@@ -178,7 +203,7 @@ def ur3_urdf_path(gripper: GripperSpec = GRIPPER) -> str:
 
 def ur3_branch(floor_z: float = 0.0, elbow_clearance: float = 0.10, wrist_clearance: float = 0.10,
                wrist_sign: float = -1.0, shoulder_sign: float = -1.0):
-    """An IK branch test for :class:`~scenes.sim.arm.PyBulletArm` (``ik_branch``).
+    """The UR3's IK branch test (``ArmModel.branch``; ``ik_branch`` of the simulated arm).
 
     The UR3 reaches a pose in up to eight ways (shoulder × elbow × wrist).  Keeping IK on one of
     them makes consecutive answers continuous, so no move swings the arm through the workspace.
@@ -229,4 +254,13 @@ def ur3_model(gripper: GripperSpec = GRIPPER) -> ArmModel:
         urdf_path=lambda: ur3_urdf_path(gripper),
         max_torque=UR3_SIM_MAX_TORQUE,
         gripper=gripper,
+        title="UR3",
+        home=UR3_HOME,
+        ik=UR3_IK,
+        branch=ur3_branch,
+        cameras=(WRIST_CAMERA,),
     )
+
+
+#: The UR3 with its gripper, as the registry lists it.
+ROBOT = ur3_model()

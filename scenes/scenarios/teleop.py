@@ -55,7 +55,7 @@ def run(user: int, seed: int, safety_distance: float = 0.30, retrain: bool = Fal
     from gestures.imu.spotting import Segment
     from gestures.imu.streaming import StreamingRecognizer
     from planners.teleop import CommandFeed, TeleopBlackboard, teleop_tree
-    from scenes.robots.pioneer import PioneerBase
+    from scenes.sim.diff_drive import DiffDriveBase
     from scenes.sim.world import World
     from scenes.worlds.arena import build_arena
 
@@ -75,7 +75,7 @@ def run(user: int, seed: int, safety_distance: float = 0.30, retrain: bool = Fal
     world = World()
     try:
         arena = build_arena(world, ARENA)
-        base = PioneerBase(world, obstacles=arena.walls)
+        base = DiffDriveBase(world, obstacles=arena.walls)
         tree = py_trees.trees.BehaviourTree(teleop_tree(safety_distance))
         tree.setup(base=base)
         feed = CommandFeed(StreamingRecognizer(model), session.timestamps, session.samples, board)

@@ -3,48 +3,36 @@
 The arm follows joint trajectories physically: before every physics step a world callback
 samples the trajectory and sets PyBullet's position drives (position target plus velocity
 feed-forward, strong torque limits).  Kinematics (forward and inverse) are computed in numpy
-from the same DH table the URDF was generated from, so they never touch the physics state.
+(:mod:`scenes.robots.kinematics`) from the same DH table the URDF was generated from, so they
+never touch the physics state.  Observers (:meth:`PyBulletArm.add_observer`) hear of every
+trajectory's start and end and of every physics step.
 """
 
 from __future__ import annotations
 
-import itertools
+import dataclasses
 import math
 from typing import Callable
 
 import numpy as np
 import pybullet as p
 
-from scenes.robots.dh import ArmModel
-from scenes.robots.ur3 import ur3_model
+from scenes.robots import DEFAULT_ARM, get_robot
+from scenes.robots.kinematics import InverseKinematics, pose_from_matrix
+from scenes.robots.model import ArmModel
 from scenes.sim.world import World
-from skills.motion import plan_stop
-from skills.errors import ConfigurationError, MotionError, UnreachableError
-from skills.robot import Camera, JointLimits, Pose
+from skills.motion.joint import plan_stop
+from skills.errors import ConfigurationError, MotionError
+from skills.robot import Camera, JointLimits, MotionEvent, MotionObserver, Pose
 
-__all__ = ["PyBulletArm", "PyBulletGripper", "JointRecorder", "pose_from_matrix", "IK_POSITION_TOLERANCE",
-           "IK_ORIENTATION_TOLERANCE"]
+__all__ = ["PyBulletArm", "PyBulletGripper", "JointRecorder"]
 
-# --- control and IK constants (one place) ---------------------------------------------------
+# --- control constants (one place; the IK settings are the robot file's) ---------------------
 #: Fraction of the position error the arm's drives remove per step (PyBullet ``positionGain``);
 #: the velocity feed-forward does the tracking, this only cancels drift.
 POSITION_GAIN = 0.3
 #: A trajectory may start this far [rad] from the measured joint state (tracking lag).
 START_TOLERANCE = 0.05
-#: IK succeeds when the TCP is this close to the target: metres and radians.
-IK_POSITION_TOLERANCE = 1e-5
-IK_ORIENTATION_TOLERANCE = 1e-4
-#: Damped-least-squares settings: iterations per attempt, random restarts, damping, step cap.
-IK_MAX_ITERATIONS = 60
-IK_RESTARTS = 12
-IK_BRANCH_DRAWS = 30  # random draws per restart to find a start on the IK branch
-IK_DAMPING = 1e-3
-IK_MAX_STEP = 0.4  # rad, largest joint step per iteration
-#: A solution within this joint distance [rad] of the seed is taken without further restarts.
-IK_NEAR_SEED = 1.0
-#: An attempt still this far [m] from the target after this many iterations is abandoned.
-IK_GIVE_UP_AFTER = 25
-IK_GIVE_UP_ERROR = 0.01
 #: Gripper: a finger moving slower than this [m/s] has stopped; a command counts as motion
 #: for this long [s] even before the fingers pick up speed.
 FINGER_STOPPED_SPEED = 5e-3
@@ -57,69 +45,34 @@ FINGER_LINKAGE_FORCE = 500.0
 CONTACT_MIN_FORCE = 0.05
 
 
-def pose_from_matrix(t: np.ndarray) -> Pose:
-    """The :class:`Pose` of a 4 × 4 homogeneous transform."""
-    r = t[:3, :3]
-    # Shepperd's method: robust quaternion from a rotation matrix, (x, y, z, w)
-    tr = r[0, 0] + r[1, 1] + r[2, 2]
-    if tr > 0:
-        s = math.sqrt(tr + 1.0) * 2
-        q = ((r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s, 0.25 * s)
-    elif r[0, 0] > r[1, 1] and r[0, 0] > r[2, 2]:
-        s = math.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2]) * 2
-        q = (0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s, (r[2, 1] - r[1, 2]) / s)
-    elif r[1, 1] > r[2, 2]:
-        s = math.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2]) * 2
-        q = ((r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s, (r[0, 2] - r[2, 0]) / s)
-    else:
-        s = math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1]) * 2
-        q = ((r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s, (r[1, 0] - r[0, 1]) / s)
-    return Pose(t[:3, 3].copy(), np.array(q))
-
-
-def _rotation_error(r_target: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """Rotation vector (world frame) that turns ``r`` into ``r_target``."""
-    e = r_target @ r.T
-    cos = max(-1.0, min(1.0, (e[0, 0] + e[1, 1] + e[2, 2] - 1.0) / 2.0))
-    angle = math.acos(cos)
-    v = np.array([e[2, 1] - e[1, 2], e[0, 2] - e[2, 0], e[1, 0] - e[0, 1]])
-    if angle < 1e-9:
-        return 0.5 * v
-    if angle > math.pi - 1e-4:  # near a half turn the skew part vanishes: use the symmetric part
-        b = (e + np.eye(3)) / 2.0
-        k = int(np.argmax(np.diag(b)))
-        axis = b[:, k] / math.sqrt(max(b[k, k], 1e-12))
-        if axis @ v < 0:
-            axis = -axis
-        return angle * axis / np.linalg.norm(axis)
-    return angle / (2.0 * math.sin(angle)) * v
-
-
 class JointRecorder:
-    """Measured joint positions and velocities at every physics step while it is recording.
+    """Measured joint positions and velocities at every control step while it is recording.
 
-    The world runs callbacks before each step, so each sample is the state the previous step
-    produced; :meth:`stop` adds the latest state so that no step is missed.
+    An observer of the arm (:meth:`PyBulletArm.add_observer`): each ``"step"`` event carries the
+    state the previous step produced; :meth:`stop` adds the latest state so that no step is
+    missed.
     """
 
-    def __init__(self, arm: "PyBulletArm"):
+    def __init__(self, arm):
         self._arm = arm
         self._t: list[float] = []
         self._q: list[np.ndarray] = []
         self._qd: list[np.ndarray] = []
         self.recording = True
-        arm.world.add_step_callback(self._sample)
+        arm.add_observer(self._on_event)
 
-    def _sample(self, world: World) -> None:
-        self._t.append(world.time)
-        q, qd = self._arm._joint_state()
-        self._q.append(q)
-        self._qd.append(qd)
+    def _on_event(self, event: MotionEvent) -> None:
+        if event.kind == "step":
+            self._t.append(event.time)
+            self._q.append(event.positions)
+            self._qd.append(event.velocities)
 
     def stop(self) -> "JointRecorder":
         if self.recording:
-            self._arm.world.remove_step_callback(self._sample)
-            self._sample(self._arm.world)
+            self._arm.remove_observer(self._on_event)
+            self._t.append(self._arm.time())
+            self._q.append(self._arm.joint_positions())
+            self._qd.append(self._arm.joint_velocities())
             self.recording = False
         return self
 
@@ -218,34 +171,45 @@ class PyBulletArm:
     ----------
     world:
         The world that owns the physics client and the clock.
-    model:
-        The arm's description (default: the UR3 with its gripper).
+    robot:
+        The arm: a name from :data:`scenes.robots.ROBOTS` (default ``"ur3"``) or an
+        :class:`~scenes.robots.model.ArmModel`.
     base_pose:
         Pose of DH frame 0 in the world.
     initial_positions:
-        Joint configuration to start from (default: all zeros).
+        Joint configuration to start from (default: the robot's home configuration).
     seed:
-        Seed of the IK restarts' random generator (IK answers are deterministic).
+        Seed of the IK restarts' random generator (default: the robot file's ``ik.seed``; IK
+        answers are deterministic).
     ik_branch:
         ``ik_branch(q, frames) -> bool`` (``frames``: world poses of DH frames ``0 … n``): IK only
-        returns configurations it accepts.  A scene uses it to keep the arm on one kinematic
-        branch clear of its table (see :func:`scenes.robots.ur3.ur3_branch`), so consecutive IK
-        answers never flip the elbow or wrist through the workspace.
+        returns configurations it accepts.  A scene passes ``model.ik_branch(floor_z)`` to keep
+        the arm on one kinematic branch clear of its table, so consecutive IK answers never flip
+        the elbow or wrist through the workspace.  Default: any configuration.
+
+    The cameras the robot file mounts on the arm (``model.cameras``) are built and listed in
+    :attr:`cameras`; a scene adds its fixed ones.
     """
 
-    def __init__(self, world: World, model: ArmModel | None = None, base_pose: Pose | None = None,
-                 initial_positions=None, seed: int = 0,
+    def __init__(self, world: World, robot: str | ArmModel = DEFAULT_ARM, base_pose: Pose | None = None,
+                 initial_positions=None, seed: int | None = None,
                  ik_branch: Callable[[np.ndarray, list], bool] | None = None):
+        from scenes.sim.camera import PyBulletCamera, look_at
+
         self.world = world
-        self.model = model if model is not None else ur3_model()
+        self.model: ArmModel = get_robot(robot, kind="arm") if isinstance(robot, str) else robot
+        if not isinstance(self.model, ArmModel):
+            raise ConfigurationError(f"robot must be a robot name or an ArmModel, got {type(robot).__name__}")
         self.name = self.model.name
         self.joint_names = tuple(self.model.joint_names)
         self.limits: JointLimits = self.model.limits
         base_pose = base_pose if base_pose is not None else Pose(np.zeros(3))
         self.base_pose = base_pose
         self.chain = self.model.chain(base_pose.matrix())
-        self._ik_seed = int(seed)
+        settings = self.model.ik if seed is None else dataclasses.replace(self.model.ik, seed=int(seed))
         self.ik_branch = ik_branch
+        #: The numpy IK solver (the same a real-robot driver would use).
+        self.ik = InverseKinematics(self.chain, self.limits, settings, branch=ik_branch, name=self.name)
         self.body = p.loadURDF(self.model.urdf_path(), basePosition=base_pose.position.tolist(),
                                baseOrientation=base_pose.orientation.tolist(), useFixedBase=True,
                                flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=world.client)
@@ -260,7 +224,7 @@ class PyBulletArm:
         self._forces = list(self.model.max_torque)
         self._kp = [POSITION_GAIN] * dof
         self._kd = [1.0] * dof
-        q0 = np.zeros(dof) if initial_positions is None else self._as_q(initial_positions, "initial_positions")
+        q0 = self.model.home_q() if initial_positions is None else self._as_q(initial_positions, "initial_positions")
         if not self.limits.contains(q0):
             raise ConfigurationError(f"initial joint positions {np.round(q0, 4).tolist()} lie outside the joint limits")
         for idx, value in zip(self.joint_indices, q0):
@@ -268,6 +232,9 @@ class PyBulletArm:
         self._trajectory = None
         self._t_start = 0.0
         self._next_q: np.ndarray | None = None
+        self._cause = ""
+        self._unended = None  # the trajectory whose "end" the observers have not heard yet
+        self._observers: list[MotionObserver] = []
         self._hold(q0)
         spec = self.model.gripper
         if spec is not None:
@@ -277,6 +244,13 @@ class PyBulletArm:
         else:
             self.gripper = None
         self.cameras: dict[str, Camera] = {}
+        for mount in self.model.cameras:
+            if mount.link not in self.links:
+                raise ConfigurationError(f"{self.name}: camera {mount.name!r} is mounted on unknown link {mount.link!r}")
+            self.cameras[mount.name] = PyBulletCamera(
+                world, mount.name, *mount.size, fov_deg=mount.fov_deg, near=mount.near, far=mount.far,
+                body=self.body, link=self.links[mount.link],
+                link_from_camera=look_at(mount.position, mount.look_at, up=mount.up))
         world.add_step_callback(self._on_step)
 
     # -- state -----------------------------------------------------------------------------
@@ -313,105 +287,38 @@ class PyBulletArm:
                            physicsClientId=self.world.client)
         return Pose(np.array(s[4]), np.array(s[5]))
 
-    def _solve_from(self, start: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, float, float]:
-        """Damped least squares from ``start``; returns (q, position error, orientation error)."""
-        q = start.copy()
-        lower, upper = self.limits.lower, self.limits.upper
-        p_t, r_t = target[:3, 3], target[:3, :3]
-        ep = er = math.inf
-        eye6 = np.eye(6)
-        for iteration in range(IK_MAX_ITERATIONS):
-            tcp, jac = self.chain.tcp_and_jacobian(q)
-            e = np.concatenate([p_t - tcp[:3, 3], _rotation_error(r_t, tcp[:3, :3])])
-            ep, er = float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
-            if ep < 0.05 * IK_POSITION_TOLERANCE and er < 0.05 * IK_ORIENTATION_TOLERANCE:
-                break
-            if iteration >= IK_GIVE_UP_AFTER and ep > IK_GIVE_UP_ERROR:  # stuck far away: restart
-                break
-            # damping grows with the error: robust far away, Gauss–Newton-fast close in
-            lam2 = IK_DAMPING * min(1.0, ep + er) + 1e-9
-            dq = jac.T @ np.linalg.solve(jac @ jac.T + lam2 * eye6, e)
-            step = float(np.max(np.abs(dq)))
-            if step > IK_MAX_STEP:
-                dq *= IK_MAX_STEP / step
-            q = np.clip(q + dq, lower, upper)
-        return q, ep, er
-
-    def _nearest_alias(self, q: np.ndarray, seed: np.ndarray) -> np.ndarray:
-        """Add whole turns to each joint to bring it closest to the seed within the limits."""
-        two_pi = 2.0 * math.pi
-        k = np.round((seed - q) / two_pi)
-        out = q + k * two_pi
-        for _ in range(2):
-            out = np.where(out > self.limits.upper, out - two_pi, out)
-            out = np.where(out < self.limits.lower, out + two_pi, out)
-        return out
-
-    def _on_branch(self, q: np.ndarray) -> bool:
-        return self.ik_branch is None or bool(self.ik_branch(q, self.chain.frames(q)))
-
-    def _random_start(self, rng: np.random.Generator) -> np.ndarray:
-        """A random configuration, on the IK branch if a few draws find one (solutions tend to
-        stay on the branch they start from, so this raises the hit rate of restarts)."""
-        for _ in range(IK_BRANCH_DRAWS):
-            q = rng.uniform(-math.pi, math.pi, self.limits.dof)
-            if self._on_branch(q):
-                return q
-        return q
-
     def inverse_kinematics(self, pose: Pose, seed=None) -> np.ndarray:
         """Joint positions that put the TCP at ``pose``, nearest ``seed`` (default: the current ones).
 
-        Damped least squares on the numpy DH model from the seed, then from seeded random
-        restarts; whole turns are added or removed per joint to come closest to the seed.
-        With an ``ik_branch`` the first solution on it is the answer.  Raises
-        :class:`~skills.errors.UnreachableError` when none is found within the tolerances.
+        Solved in numpy by :class:`~scenes.robots.kinematics.InverseKinematics` with the robot
+        file's settings and the arm's ``ik_branch``; raises
+        :class:`~skills.errors.UnreachableError` when no solution is found within the tolerances.
         """
-        target = pose.matrix()
-        if not np.all(np.isfinite(target)):
-            raise ConfigurationError(f"target pose must be finite, got {pose}")
-        seed = self.joint_positions() if seed is None else self._as_q(seed, "seed")
-        seed = np.clip(seed, self.limits.lower, self.limits.upper)
-        # a target farther from the shoulder than the stretched arm is refused at once
-        shoulder = self.chain.frames(np.zeros(self.limits.dof))[1][:3, 3]
-        reach = sum(math.hypot(j.a, j.d) for j in self.chain.joints[1:]) + float(
-            np.linalg.norm(self.chain.flange_from_tcp[:3, 3]))
-        distance = float(np.linalg.norm(target[:3, 3] - shoulder))
-        if distance > reach:
-            raise UnreachableError(
-                f"{self.name} cannot reach position {np.round(pose.position, 3).tolist()} m: it is "
-                f"{distance:.3f} m from the shoulder, beyond the arm's reach of {reach:.3f} m")
-        rng = np.random.default_rng(self._ik_seed)
-        best: tuple[float, np.ndarray] | None = None
-        closest_error = (math.inf, math.inf)
-        rejected = 0
-        starts = itertools.chain([seed], (self._random_start(rng) for _ in range(IK_RESTARTS)))  # lazy
-        for attempt, start in enumerate(starts):
-            q, ep, er = self._solve_from(start, target)
-            if ep <= IK_POSITION_TOLERANCE and er <= IK_ORIENTATION_TOLERANCE:
-                q = self._nearest_alias(q, seed)
-                if not (self.limits.contains(q) and self._on_branch(q)):
-                    rejected += 1
-                    continue
-                cost = float(np.linalg.norm(q - seed))
-                if best is None or cost < best[0]:
-                    best = (cost, q)
-                # a branch leaves one solution up to whole turns (taken nearest the seed above)
-                if cost < IK_NEAR_SEED or self.ik_branch is not None:
-                    break
-            elif ep + er < sum(closest_error):
-                closest_error = (ep, er)
-        if best is None and rejected:
-            raise UnreachableError(
-                f"{self.name} reaches position {np.round(pose.position, 3).tolist()} m only outside its "
-                f"allowed kinematic branch ({getattr(self.ik_branch, '__doc__', '') or 'ik_branch'})")
-        if best is None:
-            raise UnreachableError(
-                f"no configuration of {self.name} within its joint limits reaches position "
-                f"{np.round(pose.position, 3).tolist()} m with orientation (x, y, z, w) "
-                f"{np.round(pose.orientation, 3).tolist()}; closest attempt missed by "
-                f"{closest_error[0] * 1000:.1f} mm and {closest_error[1]:.3f} rad")
-        return best[1]
+        return self.ik.solve(pose, self.joint_positions() if seed is None else seed)
+
+    # -- observers -------------------------------------------------------------------------
+    def add_observer(self, observer: MotionObserver) -> None:
+        """Call ``observer(event)`` per trajectory start and end and per physics step (see
+        :class:`skills.robot.MotionEvent`).  Observers must not command the arm."""
+        if not callable(observer):
+            raise ConfigurationError(f"an observer must be callable, got {type(observer).__name__}")
+        self._observers.append(observer)
+
+    def remove_observer(self, observer: MotionObserver) -> None:
+        try:
+            self._observers.remove(observer)
+        except ValueError:
+            raise ConfigurationError("remove_observer: that observer was never added (or was removed)") from None
+
+    def _tell(self, event: MotionEvent) -> None:
+        for observer in list(self._observers):
+            observer(event)
+
+    def _end(self, preempted: bool) -> None:
+        """Tell the observers that the trajectory they last heard start is over."""
+        traj, self._unended = self._unended, None
+        if traj is not None and self._observers:
+            self._tell(MotionEvent("end", self.world.time, traj, cause=self._cause, preempted=preempted))
 
     # -- motion ----------------------------------------------------------------------------
     def _hold(self, q: np.ndarray) -> None:
@@ -420,10 +327,14 @@ class PyBulletArm:
                                     positionGains=self._kp, velocityGains=self._kd, forces=self._forces,
                                     physicsClientId=self.world.client)
 
-    def _start(self, trajectory) -> None:
+    def _start(self, trajectory, cause: str) -> None:
+        self._end(preempted=self.is_executing())
         self._trajectory = trajectory
         self._t_start = self.world.time
         self._next_q = None
+        self._cause, self._unended = cause, trajectory
+        if self._observers:
+            self._tell(MotionEvent("start", self.world.time, trajectory, cause=cause))
 
     def execute(self, trajectory) -> None:
         duration = getattr(trajectory, "duration", None)
@@ -440,7 +351,7 @@ class PyBulletArm:
             raise MotionError(
                 f"trajectory starts {gap:.3f} rad away from the arm's joint state (allowed "
                 f"{START_TOLERANCE} rad): plan it from the current configuration")
-        self._start(trajectory)
+        self._start(trajectory, "execute")
 
     def is_executing(self) -> bool:
         return self._trajectory is not None and self.world.time - self._t_start < float(self._trajectory.duration)
@@ -452,9 +363,16 @@ class PyBulletArm:
         else:
             q, qd = self._joint_state()
             qdd = np.zeros_like(q)
-        self._start(plan_stop(q, qd, qdd, self.limits))
+        self._start(plan_stop(q, qd, qdd, self.limits), "stop")
 
     def _on_step(self, world: World) -> None:
+        self._control(world)
+        if self._observers:
+            q, qd = self._joint_state()
+            self._tell(MotionEvent("step", world.time, self._trajectory, cause=self._cause if self._trajectory
+                                   is not None else "", positions=q, velocities=qd))
+
+    def _control(self, world: World) -> None:
         traj = self._trajectory
         if traj is None:
             return
@@ -464,6 +382,7 @@ class PyBulletArm:
         if t >= duration:
             self._trajectory = None
             self._hold(np.clip(np.asarray(traj.at(duration)[0], dtype=float), self.limits.lower, self.limits.upper))
+            self._end(preempted=False)
             return
         q = self._next_q if self._next_q is not None else np.asarray(traj.at(t)[0], dtype=float)
         q_next = np.asarray(traj.at(min(t + dt, duration))[0], dtype=float)

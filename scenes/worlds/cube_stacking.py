@@ -1,10 +1,12 @@
-"""The cube-stacking desk of seed 004 §5.4: a UR3 on a table, three coloured cubes, two cameras.
+"""The cube-stacking desk of seed 004 §5.4: an arm (a UR3) on a table, three coloured cubes, two cameras.
 
-The table top is the plane ``z = 0`` and the UR3's base (DH frame 0) sits at the world origin.
+The table top is the plane ``z = 0`` and the arm's base (DH frame 0) sits at the world origin.
 Cubes are scattered from a seed over an annulus in front of the arm (``+x`` half-plane), far
 enough apart to grasp each one and well inside the reach, so that any of them can carry a
-three-cube stack.  A fixed camera looks straight down on the workspace (search, SH); an
-eye-in-hand camera rides on the flange (search precisely, SHP).  Grasping is physical: friction
+three-cube stack.  A fixed camera looks straight down on the workspace (search, SH); the
+arm's eye-in-hand camera ``wrist`` rides on its flange (search precisely, SHP).  The arm is any
+robot of :data:`scenes.robots.ROBOTS` with a gripper and a ``wrist`` camera; its home pose, IK
+branch and camera mount come from its robot file.  Grasping is physical: friction
 between pads and cube, never a constraint.
 """
 
@@ -16,7 +18,7 @@ from typing import Mapping, Sequence
 import numpy as np
 import pybullet as p
 
-from scenes.robots.ur3 import WRIST_CAMERA_LOOK_AT, WRIST_CAMERA_POSITION, ur3_branch
+from scenes.robots import DEFAULT_ARM, get_robot
 from scenes.sim.arm import PyBulletArm
 from scenes.sim.camera import PyBulletCamera, look_at
 from scenes.sim.world import World
@@ -25,7 +27,7 @@ from common.files import atomic_output
 from skills.perception import CUBE_SIZE as PERCEPTION_CUBE_SIZE
 from skills.robot import Pose
 
-__all__ = ["CubeStackingWorld", "CUBE_SIZE", "COLOURS", "HOME_Q"]
+__all__ = ["CubeStackingWorld", "CUBE_SIZE", "COLOURS"]
 
 # --- scene figures (one place) ---------------------------------------------------------------
 CUBE_SIZE = PERCEPTION_CUBE_SIZE  # m, edge of each cube: the size the skills expect
@@ -49,20 +51,11 @@ TABLE_XY_RANGE = ((TABLE_CENTRE_XY[0] - TABLE_HALF_EXTENTS[0] + 0.03, TABLE_CENT
 PLACEMENT_RADIUS = (0.20, 0.36)
 PLACEMENT_BEARING = (-math.radians(60.0), math.radians(60.0))
 MIN_CUBE_DISTANCE = 0.12
-#: Start configuration: on the IK branch (elbow up, see ur3_branch), tool pointing down at about
-#: (-0.12, -0.12, 0.30) m, behind the workspace so that the top camera sees all of it.
-HOME_Q = (0.0619, -2.2153, 1.7260, -1.0815, -1.5708, 1.6327)
-#: IK keeps the UR3 elbow-up with its wrist unflipped, and its elbow and wrist joints this high
-#: above the table top [m] (see scenes.robots.ur3.ur3_branch).
-ELBOW_CLEARANCE = 0.10
-WRIST_CLEARANCE = 0.10
 #: The fixed top camera: position, the point it looks at, image size and vertical field of view.
 TOP_CAMERA_EYE = (0.22, 0.0, 0.95)
 TOP_CAMERA_TARGET = (0.22, 0.0, 0.0)
 TOP_CAMERA_SIZE = (200, 200)
 TOP_CAMERA_FOV_DEG = 50.0
-WRIST_CAMERA_SIZE = (160, 160)
-WRIST_CAMERA_FOV_DEG = 60.0
 #: Viewpoint of :meth:`CubeStackingWorld.snapshot_png`.
 SNAPSHOT_EYE = (0.95, -0.75, 0.70)
 SNAPSHOT_TARGET = (0.15, 0.0, 0.08)
@@ -77,21 +70,28 @@ class CubeStackingWorld:
     Attributes: ``world``, ``arm`` (a :class:`~scenes.sim.arm.PyBulletArm` whose ``cameras``
     are ``top`` and ``wrist``), ``cubes`` (colour → body id), ``cube_size``, ``colours``
     (colour → RGB), ``table`` (body id; its top is the plane ``table_top_z = 0``),
-    ``top_camera``, ``wrist_camera``, ``home_q`` (start configuration, a good IK seed).
+    ``top_camera``, ``wrist_camera``, ``home_q`` (start configuration, a good IK seed: the
+    robot's home), ``robot`` (its :class:`~scenes.robots.model.ArmModel`).  ``robot`` names the
+    arm (default ``"ur3"``); it starts at its home pose and keeps to its IK branch above the table.
     """
 
     def __init__(self, seed: int, gui: bool = False,
-                 cube_at: Mapping[str, Sequence[float]] | None = None):
+                 cube_at: Mapping[str, Sequence[float]] | None = None, robot: str = DEFAULT_ARM):
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
             raise ConfigurationError(f"seed must be an integer, got {seed!r}")
         seed = int(seed)
         if seed < 0:
             raise ConfigurationError(f"seed must be non-negative, got {seed}")
         self.seed = seed
+        self.robot = get_robot(robot, kind="arm")
+        if self.robot.gripper is None or "wrist" not in {m.name for m in self.robot.cameras}:
+            raise ConfigurationError(f"cube stacking needs an arm with a gripper and a 'wrist' camera; "
+                                     f"{self.robot.label} has {'a' if self.robot.gripper else 'no'} gripper and "
+                                     f"cameras {[m.name for m in self.robot.cameras]}")
         self.cube_size = CUBE_SIZE
         self.table_top_z = 0.0
         self.colours = dict(COLOURS)
-        self.home_q = np.array(HOME_Q)
+        self.home_q = self.robot.home_q()
         self._cube_at = {}
         for colour, xy in (cube_at or {}).items():
             if colour not in self.colours:
@@ -118,20 +118,17 @@ class CubeStackingWorld:
                                                      physicsClientId=client),
             basePosition=(*TABLE_CENTRE_XY, -half[2]), physicsClientId=client)
         p.changeDynamics(self.table, -1, lateralFriction=TABLE_FRICTION, physicsClientId=client)
-        self.arm = PyBulletArm(self.world, initial_positions=self.home_q, 
-                               ik_branch=ur3_branch(0.0, ELBOW_CLEARANCE, WRIST_CLEARANCE))
+        self.arm = PyBulletArm(self.world, self.robot, initial_positions=self.home_q,
+                               ik_branch=self.robot.ik_branch(floor_z=self.table_top_z))
         # the base column stands on the table: its capsule may touch the top, never push on it
         for link in (-1, self.arm.links["link_1"]):
             p.setCollisionFilterPair(self.table, self.arm.body, -1, link, 0, physicsClientId=client)
         self.top_camera = PyBulletCamera(
             self.world, "top", *TOP_CAMERA_SIZE, fov_deg=TOP_CAMERA_FOV_DEG, near=0.3, far=2.0,
             world_from_camera=look_at(TOP_CAMERA_EYE, TOP_CAMERA_TARGET, up=(1.0, 0.0, 0.0)))
-        # eye-in-hand: image "up" is the flange's +x side (the side the camera sits on)
-        mount = look_at(WRIST_CAMERA_POSITION, WRIST_CAMERA_LOOK_AT, up=(1.0, 0.0, 0.0))
-        self.wrist_camera = PyBulletCamera(
-            self.world, "wrist", *WRIST_CAMERA_SIZE, fov_deg=WRIST_CAMERA_FOV_DEG, near=0.02, far=1.5,
-            body=self.arm.body, link=self.arm.flange_link, link_from_camera=mount)
-        self.arm.cameras = {"top": self.top_camera, "wrist": self.wrist_camera}
+        # eye-in-hand: the arm built it from its robot file's mount
+        self.wrist_camera = self.arm.cameras["wrist"]
+        self.arm.cameras = {"top": self.top_camera, **self.arm.cameras}
         self.cubes: dict[str, int] = {}
         rng = np.random.default_rng(self.seed)
         # Cubes put by hand first (checked: on the table, in view, reachable, apart), then the
@@ -177,7 +174,7 @@ class CubeStackingWorld:
 
         :class:`ConfigurationError` when the spot is off the table, outside the top camera's view
         or too close to another hand-placed cube; :class:`~skills.errors.UnreachableError` when
-        the UR3 cannot grasp a cube there from above, or stack two more on it.
+        the arm cannot grasp a cube there from above, or stack two more on it.
         """
         where = f"({xy[0]:.2f}, {xy[1]:.2f}) m"
         lo, hi = TABLE_XY_RANGE
@@ -200,7 +197,7 @@ class CubeStackingWorld:
                 seed = self.arm.inverse_kinematics(Pose(np.array([xy[0], xy[1], height]), down), seed=seed)
             except UnreachableError:
                 raise UnreachableError(
-                    f"{colour} cube at {where} is outside the UR3's reach for a grasp from above "
+                    f"{colour} cube at {where} is outside the {self.robot.label}'s reach for a grasp from above "
                     f"({np.hypot(*xy):.2f} m from the base axis; cubes go {PLACEMENT_RADIUS[0]:.2f}–"
                     f"{PLACEMENT_RADIUS[1]:.2f} m)") from None
 
