@@ -17,7 +17,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from skills.base import Skill, SkillResult
+from skills.errors import ConfigurationError, MotionError
 from skills.perception import CUBE_SIZE, CubeEstimate
+from skills.robot import MotionEvent
 
 TABLE_Z = CUBE_SIZE / 2.0  # centre height of a cube standing on the table
 TICK = 0.1  # s of robot time per tree tick in run()
@@ -46,17 +48,77 @@ class FakeGripper:
 
 @dataclass
 class FakeArm:
+    """An arm that follows trajectories perfectly, one control step per tree tick (:meth:`step`).
+
+    It implements the observer hook of :class:`skills.robot.Arm` like the simulated arm: a
+    ``"start"`` per trajectory, a ``"step"`` per tick with the joint state, an ``"end"`` when the
+    trajectory is over or replaced; :meth:`stop` brings it to rest at once (no stop trajectory).
+    """
+
     world: "FakeWorld"
     name: str = "fake"
     gripper: FakeGripper = field(default_factory=FakeGripper)
     cameras: dict = field(default_factory=dict)
     stopped: int = 0
+    q: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    observers: list = field(default_factory=list)
+    trajectory: object = None
+    started_at: float = 0.0
 
     def time(self) -> float:
         return self.world.clock
 
+    def joint_positions(self) -> np.ndarray:
+        return self.q.copy()
+
+    def joint_velocities(self) -> np.ndarray:
+        if self.is_executing():
+            return np.asarray(self.trajectory.at(self.time() - self.started_at)[1], dtype=float)
+        return np.zeros_like(self.q)
+
+    def add_observer(self, observer) -> None:
+        self.observers.append(observer)
+
+    def remove_observer(self, observer) -> None:
+        if observer not in self.observers:
+            raise ConfigurationError("remove_observer: that observer was never added (or was removed)")
+        self.observers.remove(observer)
+
+    def _tell(self, kind: str, **fields) -> None:
+        for observer in list(self.observers):
+            observer(MotionEvent(kind, self.time(), **fields))
+
+    def _end(self, preempted: bool) -> None:
+        if self.trajectory is not None:
+            traj, self.trajectory = self.trajectory, None
+            self._tell("end", trajectory=traj, cause="execute", preempted=preempted)
+
+    def is_executing(self) -> bool:
+        return self.trajectory is not None and self.time() - self.started_at < float(self.trajectory.duration)
+
+    def execute(self, trajectory) -> None:
+        q0 = np.asarray(trajectory.at(0.0)[0], dtype=float)
+        if q0.shape != self.q.shape or np.max(np.abs(q0 - self.q)) > 1e-6:
+            raise MotionError("trajectory does not start at the fake arm's joint state")
+        self._end(preempted=self.is_executing())
+        self.trajectory, self.started_at = trajectory, self.time()
+        self._tell("start", trajectory=trajectory, cause="execute")
+
+    def step(self) -> None:
+        """One control step at the current clock: follow the trajectory, tell the observers."""
+        if self.trajectory is not None:
+            t = self.time() - self.started_at
+            self.q = np.asarray(self.trajectory.at(t)[0], dtype=float)
+            if t >= float(self.trajectory.duration):
+                self._end(preempted=False)
+        self._tell("step", trajectory=self.trajectory, positions=self.joint_positions(),
+                   velocities=self.joint_velocities())
+
     def stop(self) -> None:
         self.stopped += 1
+        if self.trajectory is not None:
+            self.q = np.asarray(self.trajectory.at(self.time() - self.started_at)[0], dtype=float)
+        self._end(preempted=self.is_executing())
 
 
 class FakeWorld:
@@ -284,6 +346,7 @@ def run(root, world: FakeWorld, max_ticks: int = 2000):
     for tick in range(1, max_ticks + 1):
         bt.tick()
         world.clock += TICK
+        world.arm.step()
         if bt.root.status != py_trees.common.Status.RUNNING:
             return bt, bt.root.status, tick
     raise AssertionError(f"tree still running after {max_ticks} ticks")

@@ -19,8 +19,8 @@ from skills.robot import JointLimits, Pose
 PI = math.pi
 DT = 0.001  # dense check step (the simulation steps at 240 Hz, ~4.2 ms)
 
-# UR3-like limits (datasheet speeds; acceleration and jerk are the conservative documented picks).
-UR3_LIMITS = JointLimits(
+# Limits of a small six-axis arm (180 and 360 deg/s; 5 rad/s², 50 rad/s³): the shape of the arms this plans for.
+ARM_LIMITS = JointLimits(
     lower=np.full(6, -2 * PI),
     upper=np.full(6, 2 * PI),
     max_velocity=np.array([PI, PI, PI, 2 * PI, 2 * PI, 2 * PI]),
@@ -41,7 +41,7 @@ def dense(traj: JointTrajectory, dt: float = DT):
     return traj.sample(dt)
 
 
-def assert_within_limits(traj: JointTrajectory, limits: JointLimits = UR3_LIMITS) -> None:
+def assert_within_limits(traj: JointTrajectory, limits: JointLimits = ARM_LIMITS) -> None:
     t, q, qd, qdd, _ = dense(traj)
     # Jerk is checked independently of the implementation: differences of sampled acceleration.
     jerk = np.diff(qdd, axis=0) / np.diff(t)[:, None]
@@ -100,7 +100,7 @@ PLANAR_LIMITS = JointLimits(
 
 
 class DHArm:
-    """A UR3-shaped 6-DOF arm from its standard DH table, with damped-least-squares IK."""
+    """A 6-DOF arm from a standard DH table (a small industrial arm's), with damped-least-squares IK."""
 
     a = (0.0, -0.24365, -0.21325, 0.0, 0.0, 0.0)
     d = (0.1519, 0.0, 0.0, 0.11235, 0.08535, 0.0819)
@@ -150,7 +150,7 @@ def _quat_from_matrix(R: np.ndarray) -> np.ndarray:
 
 def test_joint_motion_respects_all_limits_and_reaches_the_goal_at_rest():
     q0, q1 = WAYPOINTS[0], WAYPOINTS[2]
-    traj = plan_joint_motion(q0, q1, UR3_LIMITS)
+    traj = plan_joint_motion(q0, q1, ARM_LIMITS)
     assert traj.dof == 6 and len(traj.segments) == 1 and isinstance(traj.segments[0], RuckigSegment)
     assert_within_limits(traj)
     assert_consistent_derivatives(traj)
@@ -172,7 +172,7 @@ def test_joint_motion_is_time_optimal_for_its_slowest_joint_and_synchronises_the
     d_accel = v * (t_a + 2 * t_j) / 2  # distance to reach v from rest (symmetric profile)
     expected = 2 * (t_a + 2 * t_j) + (d - 2 * d_accel) / v
     q1 = np.array([d, 0.5, -0.5, 0.2, 0.0, 0.0])
-    traj = plan_joint_motion(np.zeros(6), q1, UR3_LIMITS)
+    traj = plan_joint_motion(np.zeros(6), q1, ARM_LIMITS)
     assert traj.duration == pytest.approx(expected, rel=1e-9)
     # Time synchronisation: every moving joint is still on its way 50 ms before the end.
     q_late, qd_late, _ = traj.at(traj.duration - 0.05)
@@ -182,7 +182,7 @@ def test_joint_motion_is_time_optimal_for_its_slowest_joint_and_synchronises_the
 
 def test_joint_motion_from_a_moving_state_continues_smoothly():
     v0, a0 = np.array([1.0, -0.5, 0.3, 2.0, 0.0, -1.0]), np.array([2.0, 0.0, -1.0, 0.0, 3.0, 0.0])
-    traj = plan_joint_motion(WAYPOINTS[0], WAYPOINTS[1], UR3_LIMITS, v_start=v0, a_start=a0)
+    traj = plan_joint_motion(WAYPOINTS[0], WAYPOINTS[1], ARM_LIMITS, v_start=v0, a_start=a0)
     q, qd, qdd = traj.at(0.0)
     np.testing.assert_allclose(qd, v0, atol=1e-12)
     np.testing.assert_allclose(qdd, a0, atol=1e-12)
@@ -190,14 +190,14 @@ def test_joint_motion_from_a_moving_state_continues_smoothly():
 
 
 def test_at_is_clamped_outside_the_trajectory():
-    traj = plan_joint_motion(WAYPOINTS[0], WAYPOINTS[1], UR3_LIMITS)
+    traj = plan_joint_motion(WAYPOINTS[0], WAYPOINTS[1], ARM_LIMITS)
     np.testing.assert_allclose(traj.at(-5.0)[0], WAYPOINTS[0])
     np.testing.assert_allclose(traj.at(traj.duration + 10.0)[0], WAYPOINTS[1], atol=1e-9)
     np.testing.assert_allclose(traj.at(traj.duration + 10.0)[1], 0, atol=1e-9)
 
 
 def test_zero_length_motion_is_an_empty_trajectory():
-    traj = plan_joint_motion(WAYPOINTS[1], WAYPOINTS[1], UR3_LIMITS)
+    traj = plan_joint_motion(WAYPOINTS[1], WAYPOINTS[1], ARM_LIMITS)
     assert traj.duration == 0.0
     np.testing.assert_allclose(traj.at(0.3)[0], WAYPOINTS[1])
 
@@ -206,7 +206,7 @@ def test_zero_length_motion_is_an_empty_trajectory():
 
 
 def test_chain_through_waypoints_passes_each_one_and_respects_all_limits():
-    traj = plan_through(WAYPOINTS, UR3_LIMITS)
+    traj = plan_through(WAYPOINTS, ARM_LIMITS)
     assert len(traj.segments) == len(WAYPOINTS) - 1
     assert_within_limits(traj)
     assert_consistent_derivatives(traj)
@@ -219,7 +219,7 @@ def test_chain_through_waypoints_passes_each_one_and_respects_all_limits():
 
 
 def test_chain_does_not_stop_at_inner_waypoints_and_is_continuous_there():
-    traj = plan_through(WAYPOINTS, UR3_LIMITS)
+    traj = plan_through(WAYPOINTS, ARM_LIMITS)
     t0, moving = 0.0, 0
     for a, b in zip(traj.segments[:-1], traj.segments[1:]):
         t0 += a.duration
@@ -234,16 +234,16 @@ def test_chain_does_not_stop_at_inner_waypoints_and_is_continuous_there():
 
 
 def test_chain_is_faster_than_stopping_at_every_waypoint():
-    chained = plan_through(WAYPOINTS, UR3_LIMITS)
-    stopping = plan_through(WAYPOINTS, UR3_LIMITS, scales=[0.0])
+    chained = plan_through(WAYPOINTS, ARM_LIMITS)
+    stopping = plan_through(WAYPOINTS, ARM_LIMITS, scales=[0.0])
     assert all(np.allclose(s.final_state[1], 0) for s in stopping.segments)
     assert chained.duration < 0.95 * stopping.duration
     assert chained.optimal_duration == pytest.approx(chained.duration)
 
 
 def test_chain_keeps_reversing_joints_inside_the_range_near_a_limit():
-    limits = JointLimits(lower=np.full(6, -1.0), upper=np.full(6, 1.0), max_velocity=UR3_LIMITS.max_velocity,
-                         max_acceleration=UR3_LIMITS.max_acceleration, max_jerk=UR3_LIMITS.max_jerk)
+    limits = JointLimits(lower=np.full(6, -1.0), upper=np.full(6, 1.0), max_velocity=ARM_LIMITS.max_velocity,
+                         max_acceleration=ARM_LIMITS.max_acceleration, max_jerk=ARM_LIMITS.max_jerk)
     wps = np.array([[-0.9] * 6, [0.0] * 6, [0.99] * 6, [0.2] * 6])
     traj = plan_through(wps, limits)
     assert_within_limits(traj, limits)
@@ -252,21 +252,21 @@ def test_chain_keeps_reversing_joints_inside_the_range_near_a_limit():
 def test_explicit_via_velocities_are_used():
     vias = np.zeros((len(WAYPOINTS) - 2, 6))
     vias[1, 0] = 0.4
-    traj = plan_through(WAYPOINTS, UR3_LIMITS, via_velocities=vias)
+    traj = plan_through(WAYPOINTS, ARM_LIMITS, via_velocities=vias)
     np.testing.assert_allclose(traj.segments[1].final_state[1], vias[1], atol=1e-9)
 
 
 def test_concatenation_joins_matching_trajectories_and_refuses_a_gap():
-    a = plan_joint_motion(WAYPOINTS[0], WAYPOINTS[1], UR3_LIMITS)
-    b = plan_joint_motion(WAYPOINTS[1], WAYPOINTS[2], UR3_LIMITS)
+    a = plan_joint_motion(WAYPOINTS[0], WAYPOINTS[1], ARM_LIMITS)
+    b = plan_joint_motion(WAYPOINTS[1], WAYPOINTS[2], ARM_LIMITS)
     ab = a.then(b)
     assert ab.duration == pytest.approx(a.duration + b.duration)
     assert ab.optimal_duration == pytest.approx(ab.duration)
     np.testing.assert_allclose(ab.at(a.duration + 0.1)[0], b.at(0.1)[0])
-    back = plan_joint_motion(WAYPOINTS[2], WAYPOINTS[0], UR3_LIMITS)
+    back = plan_joint_motion(WAYPOINTS[2], WAYPOINTS[0], ARM_LIMITS)
     assert len(JointTrajectory.concatenate([a, b, back]).segments) == 3
     with pytest.raises(MotionError, match=r"pieces 0 and 1 do not join: joint \d position"):
-        JointTrajectory.concatenate([a, plan_joint_motion(WAYPOINTS[2], WAYPOINTS[3], UR3_LIMITS)])
+        JointTrajectory.concatenate([a, plan_joint_motion(WAYPOINTS[2], WAYPOINTS[3], ARM_LIMITS)])
 
 
 # ---------------------------------------------------------------------------------- stop
@@ -276,7 +276,7 @@ def test_stop_comes_to_rest_within_the_limits():
     q, qd, qdd = WAYPOINTS[1], np.array([3.0, -2.5, 1.0, 6.0, -4.0, 0.5]), np.array([-2.0, 3.0, -5.0, 0.0, 2.0, -1.0])
     # (A state whose acceleration pushes a joint past its speed limit faster than the jerk limit
     # can take the acceleration off cannot be stopped within the limits; this one can.)
-    stop = plan_stop(q, qd, qdd, UR3_LIMITS)
+    stop = plan_stop(q, qd, qdd, ARM_LIMITS)
     s_q, s_qd, s_qdd = stop.at(0.0)
     np.testing.assert_allclose(s_qd, qd)
     np.testing.assert_allclose(s_qdd, qdd)
@@ -288,9 +288,9 @@ def test_stop_comes_to_rest_within_the_limits():
 
 
 def test_stop_of_a_preempted_motion_joins_the_motion_where_it_was():
-    move = plan_joint_motion(WAYPOINTS[0], WAYPOINTS[3], UR3_LIMITS)
+    move = plan_joint_motion(WAYPOINTS[0], WAYPOINTS[3], ARM_LIMITS)
     t_preempt = 0.4 * move.duration
-    stop = plan_stop(*move.at(t_preempt), UR3_LIMITS)
+    stop = plan_stop(*move.at(t_preempt), ARM_LIMITS)
     np.testing.assert_allclose(stop.start_state[0], move.at(t_preempt)[0])
     assert np.linalg.norm(stop.final_state[1]) < 1e-9
 
@@ -348,18 +348,18 @@ def test_line_is_slowed_down_where_the_joints_cannot_keep_up():
     assert np.max(np.abs(qd)) > 0.9 * 0.3  # slowed just enough, not far more
 
 
-def test_ur3_approach_line_with_rotation_stays_on_the_line():
+def test_six_axis_approach_line_with_rotation_stays_on_the_line():
     arm = DHArm()
     q0 = np.array([0.2, -1.4, 1.6, -1.8, -1.57, 0.3])
     start = arm.fk(q0)
     tilt = np.array([math.sin(0.15), 0.0, 0.0, math.cos(0.15)])  # 0.3 rad about x
     goal = Pose(start.position + [0.0, 0.03, -0.08], quaternion_multiply(tilt, start.orientation))
-    traj = plan_cartesian_line(arm.fk, arm.ik, q0, goal, UR3_LIMITS, max_speed=0.10)
-    dev = _check_line(traj, arm.fk, start, goal, UR3_LIMITS)
+    traj = plan_cartesian_line(arm.fk, arm.ik, q0, goal, ARM_LIMITS, max_speed=0.10)
+    dev = _check_line(traj, arm.fk, start, goal, ARM_LIMITS)
     assert dev < 1e-4
     assert traj.segments[0].max_path_deviation < 1e-4
     # Joins a joint motion that ends where the line starts.
-    approach = plan_joint_motion(WAYPOINTS[0], q0, UR3_LIMITS).then(traj)
+    approach = plan_joint_motion(WAYPOINTS[0], q0, ARM_LIMITS).then(traj)
     assert approach.duration == pytest.approx(approach.segments[0].duration + traj.duration)
 
 
@@ -392,17 +392,17 @@ def test_line_refuses_an_ik_that_jumps_branches():
 
 
 def test_quintic_baseline_respects_velocity_and_acceleration_and_is_slower_than_ruckig():
-    base = plan_quintic_through(WAYPOINTS, UR3_LIMITS)
+    base = plan_quintic_through(WAYPOINTS, ARM_LIMITS)
     t, q, qd, qdd, qddd = base.sample(DT)
-    assert check_limits(t, q, qd, qdd, UR3_LIMITS) == []
+    assert check_limits(t, q, qd, qdd, ARM_LIMITS) == []
     # Stretched to the limit: some joint reaches its velocity or acceleration bound in each segment.
-    ratio = np.maximum(np.abs(qd) / UR3_LIMITS.max_velocity, np.abs(qdd) / UR3_LIMITS.max_acceleration)
+    ratio = np.maximum(np.abs(qd) / ARM_LIMITS.max_velocity, np.abs(qdd) / ARM_LIMITS.max_acceleration)
     assert ratio.max() > 0.99
     assert_consistent_derivatives(base)
     for k, seg in enumerate(base.segments):
         np.testing.assert_allclose(seg.final_state[0], WAYPOINTS[k + 1], atol=1e-12)
         np.testing.assert_allclose(seg.final_state[1], 0, atol=1e-12)
-    ruck = plan_through(WAYPOINTS, UR3_LIMITS)
+    ruck = plan_through(WAYPOINTS, ARM_LIMITS)
     assert base.duration > ruck.duration
     # Jerk is not limited in the baseline; it starts each segment with a jerk step.
     assert peak_jerk(base) > 0
@@ -412,7 +412,7 @@ def test_quintic_baseline_respects_velocity_and_acceleration_and_is_slower_than_
 
 def test_peak_jerk_of_a_quintic_matches_its_closed_form():
     q0, q1 = np.zeros(6), np.array([1.0, 0, 0, 0, 0, 0])
-    base = plan_quintic_through([q0, q1], UR3_LIMITS)
+    base = plan_quintic_through([q0, q1], ARM_LIMITS)
     T = base.duration
     assert peak_jerk(base) == pytest.approx(60.0 / T**3, rel=1e-6)
 
@@ -427,18 +427,18 @@ def test_check_limits_names_joint_quantity_time_and_excess():
     q[2, 4] = 7.0
     qd[1, 1] = -4.0
     qdd[0, 5] = 5.5
-    problems = check_limits(t, q, qd, qdd, UR3_LIMITS)
+    problems = check_limits(t, q, qd, qdd, ARM_LIMITS)
     assert len(problems) == 3
     assert any(p.startswith("joint 5 position") and "t=0.2000" in p for p in problems)
     assert any(p.startswith("joint 2 velocity") and "by 0.858" in p and "t=0.1000" in p for p in problems)
     assert any(p.startswith("joint 6 acceleration") and "by 0.5" in p for p in problems)
-    assert check_limits(t, np.zeros((3, 6)), np.zeros((3, 6)), np.zeros((3, 6)), UR3_LIMITS) == []
+    assert check_limits(t, np.zeros((3, 6)), np.zeros((3, 6)), np.zeros((3, 6)), ARM_LIMITS) == []
     jerk = np.zeros((3, 6))
     jerk[1, 0] = -60.0
-    assert check_limits(t, np.zeros((3, 6)), np.zeros((3, 6)), np.zeros((3, 6)), UR3_LIMITS, qddd=jerk) == [
+    assert check_limits(t, np.zeros((3, 6)), np.zeros((3, 6)), np.zeros((3, 6)), ARM_LIMITS, qddd=jerk) == [
         "joint 1 jerk -60 rad/s³ exceeds 50 by 10 at t=0.1000 s"]
     q[0, 0] = float("nan")
-    assert any(p.startswith("joint 1 position nan") for p in check_limits(t, q, qd, qdd, UR3_LIMITS))
+    assert any(p.startswith("joint 1 position nan") for p in check_limits(t, q, qd, qdd, ARM_LIMITS))
 
 
 # ----------------------------------------------------------------------------- bad input
@@ -448,7 +448,7 @@ def test_goal_outside_the_joint_range_names_the_joint():
     goal = WAYPOINTS[1].copy()
     goal[3] = 7.0
     with pytest.raises(MotionError, match="q_goal of joint 4 is 7 rad, outside its range"):
-        plan_joint_motion(WAYPOINTS[0], goal, UR3_LIMITS)
+        plan_joint_motion(WAYPOINTS[0], goal, ARM_LIMITS)
 
 
 @pytest.mark.parametrize("bad, message", [
@@ -458,26 +458,26 @@ def test_goal_outside_the_joint_range_names_the_joint():
 ])
 def test_malformed_goal_is_refused_with_a_specific_error(bad, message):
     with pytest.raises(MotionInputError, match=message) as info:
-        plan_joint_motion(WAYPOINTS[0], bad, UR3_LIMITS)
+        plan_joint_motion(WAYPOINTS[0], bad, ARM_LIMITS)
     assert isinstance(info.value, ConfigurationError) and isinstance(info.value, MotionError)
 
 
 def test_start_velocity_above_the_limit_is_refused():
     with pytest.raises(MotionInputError, match="v_start of joint 1 is 4 rad/s, above its limit 3.14159"):
-        plan_joint_motion(WAYPOINTS[0], WAYPOINTS[1], UR3_LIMITS, v_start=[4.0, 0, 0, 0, 0, 0])
+        plan_joint_motion(WAYPOINTS[0], WAYPOINTS[1], ARM_LIMITS, v_start=[4.0, 0, 0, 0, 0, 0])
 
 
 def test_bad_waypoints_and_limits_are_refused():
     with pytest.raises(MotionInputError, match=r"shape \(n >= 2, 6\)"):
-        plan_through(WAYPOINTS[:1], UR3_LIMITS)
+        plan_through(WAYPOINTS[:1], ARM_LIMITS)
     bad = WAYPOINTS.copy()
     bad[2, 0] = -9.0
     with pytest.raises(MotionInputError, match="waypoint 2 of joint 1 is -9 rad"):
-        plan_through(bad, UR3_LIMITS)
+        plan_through(bad, ARM_LIMITS)
     with pytest.raises(MotionInputError, match="waypoint 2 of joint 1"):
-        plan_quintic_through(bad, UR3_LIMITS)
-    zero_jerk = JointLimits(UR3_LIMITS.lower, UR3_LIMITS.upper, UR3_LIMITS.max_velocity,
-                            UR3_LIMITS.max_acceleration, np.array([50.0, 50, 0, 50, 50, 50]))
+        plan_quintic_through(bad, ARM_LIMITS)
+    zero_jerk = JointLimits(ARM_LIMITS.lower, ARM_LIMITS.upper, ARM_LIMITS.max_velocity,
+                            ARM_LIMITS.max_acceleration, np.array([50.0, 50, 0, 50, 50, 50]))
     with pytest.raises(MotionInputError, match="max_jerk of joint 3 must be positive"):
         plan_joint_motion(WAYPOINTS[0], WAYPOINTS[1], zero_jerk)
     with pytest.raises(MotionInputError, match="max_speed must be a positive number"):
@@ -488,14 +488,14 @@ def test_bad_waypoints_and_limits_are_refused():
 def test_move_on_a_ruckig_profile_boundary_still_plans():
     # 0.1 rad from rest with a = 5, j = 50 is exactly 2a³/j², where ruckig 0.19 alone gives up.
     q1 = np.array([0.0, 0.0, 0.1, 0.0, 0.0, 0.0])
-    traj = plan_joint_motion(np.zeros(6), q1, UR3_LIMITS)
+    traj = plan_joint_motion(np.zeros(6), q1, ARM_LIMITS)
     assert traj.duration == pytest.approx(4 * 5.0 / 50.0, rel=1e-4)
     assert_within_limits(traj)
 
 
 def test_chain_through_a_repeated_waypoint_waits_nowhere():
     wps = np.vstack([WAYPOINTS[:2], WAYPOINTS[1:3]])
-    traj = plan_through(wps, UR3_LIMITS)
+    traj = plan_through(wps, ARM_LIMITS)
     assert traj.segments[1].duration == 0.0
     assert_within_limits(traj)
     np.testing.assert_allclose(traj.final_state[0], WAYPOINTS[2], atol=1e-9)
@@ -505,9 +505,9 @@ def test_nan_waypoint_and_nan_state_are_refused():
     bad = WAYPOINTS.copy()
     bad[1, 5] = float("nan")
     with pytest.raises(MotionInputError, match="waypoint 1 of joint 6 is nan"):
-        plan_through(bad, UR3_LIMITS)
+        plan_through(bad, ARM_LIMITS)
     with pytest.raises(MotionInputError, match="qd of joint 2 is inf"):
-        plan_stop(WAYPOINTS[0], [0.0, float("inf"), 0, 0, 0, 0], np.zeros(6), UR3_LIMITS)
+        plan_stop(WAYPOINTS[0], [0.0, float("inf"), 0, 0, 0, 0], np.zeros(6), ARM_LIMITS)
 
 
 def test_at_agrees_with_sample_for_every_kind_of_piece():
@@ -516,8 +516,8 @@ def test_at_agrees_with_sample_for_every_kind_of_piece():
     start = arm.fk(q0)
     line = plan_cartesian_line(arm.fk, arm.ik, q0, Pose(start.position + [0.05, 0.04, 0.0], start.orientation),
                                PLANAR_LIMITS)
-    chain = plan_through(WAYPOINTS, UR3_LIMITS)
-    quintic = plan_quintic_through(WAYPOINTS, UR3_LIMITS)
+    chain = plan_through(WAYPOINTS, ARM_LIMITS)
+    quintic = plan_quintic_through(WAYPOINTS, ARM_LIMITS)
     rng = np.random.default_rng(0)
     for traj in (line, chain, quintic):
         t, q, qd, qdd, qddd = traj.sample(0.0137)
@@ -525,7 +525,7 @@ def test_at_agrees_with_sample_for_every_kind_of_piece():
             for sampled, direct in zip((q[k], qd[k], qdd[k]), traj.at(t[k])):
                 np.testing.assert_allclose(sampled, direct, atol=1e-9)
             if 0 < t[k] < traj.duration:  # jerk by difference of at() where it is smooth enough
-                np.testing.assert_allclose(qddd[k], traj.jerk_at(t[k]), atol=1e-3 * np.max(UR3_LIMITS.max_jerk))
+                np.testing.assert_allclose(qddd[k], traj.jerk_at(t[k]), atol=1e-3 * np.max(ARM_LIMITS.max_jerk))
 
 
 def test_fast_but_continuous_joint_motion_on_a_line_is_refined_not_refused():
@@ -548,12 +548,12 @@ def test_random_chains_and_stops_never_break_the_limits():
         wps = rng.uniform(-2.5, 2.5, (n, 6)) if trial % 2 else np.cumsum(rng.normal(0, 0.3, (n, 6)), axis=0)
         if trial % 4 == 0:
             wps = np.round(wps, 1)  # round numbers land on ruckig's profile boundaries
-        traj = plan_through(wps, UR3_LIMITS)
-        assert traj.violations(UR3_LIMITS, dt=0.002) == []
-        assert traj.duration <= plan_through(wps, UR3_LIMITS, scales=[0.0]).duration + 1e-9
+        traj = plan_through(wps, ARM_LIMITS)
+        assert traj.violations(ARM_LIMITS, dt=0.002) == []
+        assert traj.duration <= plan_through(wps, ARM_LIMITS, scales=[0.0]).duration + 1e-9
         np.testing.assert_allclose(traj.final_state[0], wps[-1], atol=1e-9)
-        stop = plan_stop(*traj.at(rng.uniform(0, traj.duration)), UR3_LIMITS)
-        assert stop.violations(UR3_LIMITS, dt=0.002) == []
+        stop = plan_stop(*traj.at(rng.uniform(0, traj.duration)), ARM_LIMITS)
+        assert stop.violations(ARM_LIMITS, dt=0.002) == []
         assert np.linalg.norm(stop.final_state[1]) < 1e-9
 
 
@@ -583,9 +583,9 @@ def test_line_jerk_stays_within_the_limit_at_the_profile_switches():
     start = arm.fk(q0)
     for offset in ([0.0, 0.0, -0.10], [0.05, -0.04, -0.06], [0.0, 0.08, 0.02]):
         goal = Pose(start.position + offset, start.orientation)
-        traj = plan_cartesian_line(arm.fk, arm.ik, q0, goal, UR3_LIMITS, max_speed=0.15)
+        traj = plan_cartesian_line(arm.fk, arm.ik, q0, goal, ARM_LIMITS, max_speed=0.15)
         seg = traj.segments[0]
         switches = np.cumsum(seg.timing.profiles[0][0].t)[:-1]
         ts = np.concatenate([switches - 1e-9, switches + 1e-9, np.linspace(0, seg.duration, 20001)])
         _, _, _, qddd = seg.sample_many(np.clip(ts, 0, seg.duration))
-        assert np.max(np.abs(qddd) / UR3_LIMITS.max_jerk) <= 1.0 + 1e-6
+        assert np.max(np.abs(qddd) / ARM_LIMITS.max_jerk) <= 1.0 + 1e-6

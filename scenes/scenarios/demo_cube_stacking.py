@@ -159,6 +159,7 @@ def main(args: argparse.Namespace) -> int:
     root = compile_program(program, known_objects=known)
     with CubeStackingWorld(args.seed) as scene:
         run = run_program(scene, root, result["recognised_order"], timeout=args.timeout)
+        robot = scene.robot.label
         if out is not None:
             scene.snapshot_png(str(out / "final_scene.png"))
             artefacts.append(str(out / "final_scene.png"))
@@ -177,7 +178,7 @@ def main(args: argparse.Namespace) -> int:
         print(json.dumps(result))
     else:
         verdict = "SUCCESS" if result["success"] else "FAILURE"
-        print(f"{verdict}: demonstrated {','.join(order)}, the UR3 built {','.join(run.observed_order) or 'nothing'}")
+        print(f"{verdict}: demonstrated {','.join(order)}, the {robot} built {','.join(run.observed_order) or 'nothing'}")
         if run.failure_reason:
             print(f"why: {run.failure_reason}")
         if artefacts:
