@@ -44,4 +44,5 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
 # ``therblig NAME``: single commands.
 COMMANDS: dict[str, tuple[str, str]] = {
     "program": ("therblig.program_command", "turn a saved demonstration into a program"),
+    "replay": ("therblig.replay_command", "print a recorded run's tree at any time and draw its timeline"),
 }
