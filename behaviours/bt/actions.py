@@ -2,7 +2,7 @@
 
 * :class:`Script` (``code``) — runs the script, SUCCESS (a run-time error raises, as BT.CPP throws).
 * :class:`ScriptCondition` (``code``) — SUCCESS if the script's value is true, else FAILURE.
-* :class:`AlwaysSuccess`, :class:`AlwaysFailure`.
+* :class:`AlwaysSuccess`, :class:`AlwaysFailure`; :class:`UnsetBlackboard` (``key``) removes an entry.
 * :class:`SetBlackboard` (``value``, ``output_key``) — writes ``value`` (a literal, or the entry a
   ``{key}`` reference names) into the entry ``output_key``; a literal string written into an
   existing number entry is converted, as BT.CPP's typed entries convert it.
@@ -18,7 +18,7 @@ from py_trees.common import Status
 from .blackboard import ROOT, Literal, Reference, Scope, resolve_reference
 from .script import ScriptRuntimeError, parse, truthy, _store_into
 
-__all__ = ["Script", "ScriptCondition", "AlwaysSuccess", "AlwaysFailure", "SetBlackboard"]
+__all__ = ["Script", "ScriptCondition", "AlwaysSuccess", "AlwaysFailure", "SetBlackboard", "UnsetBlackboard"]
 
 
 class Script(py_trees.behaviour.Behaviour):
@@ -112,4 +112,21 @@ class SetBlackboard(py_trees.behaviour.Behaviour):
             new = _store_into(existing, new, self.output_key)
         self.scope.set(self.output_key, new)
         self.feedback_message = f"{self.output_key} = {new!r}"
+        return Status.SUCCESS
+
+
+class UnsetBlackboard(py_trees.behaviour.Behaviour):
+    """BT.CPP ``UnsetBlackboard``: remove the entry ``key`` (nothing to do if it does not exist); SUCCESS."""
+
+    tag = "UnsetBlackboard"
+    asynchronous = False
+
+    def __init__(self, name: str | None = None, *, key: str, scope: Scope = ROOT) -> None:
+        super().__init__(name or self.tag)
+        target = resolve_reference(key, "key")
+        self.key = target.key if isinstance(target, Reference) else key
+        self.scope = scope
+
+    def update(self) -> Status:
+        py_trees.blackboard.Blackboard.storage.pop(self.scope.key(self.key), None)
         return Status.SUCCESS
