@@ -75,3 +75,11 @@ def test_every_refused_tag_has_a_reason():
         with pytest.raises(NodeConfigurationError, match="not supported"):
             lookup(tag)
         assert reason
+
+
+def test_the_documentation_lists_every_supported_and_refused_tag():
+    from pathlib import Path
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "bt-cpp.md").read_text()
+    for tag in [*CATALOGUE, *REFUSED]:
+        assert f"| `{tag}` |" in page, tag

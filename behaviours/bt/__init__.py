@@ -36,6 +36,7 @@ Script                     code                                         run the 
 ScriptCondition            code                                         SUCCESS if the script is true
 AlwaysSuccess/AlwaysFailure —                                           one tick
 SetBlackboard              value, output_key                            write value into output_key
+UnsetBlackboard            key                                          remove the entry key
 Sleep                      msec                                         RUNNING for msec of the tree clock
 (any node)                 _failureIf _successIf _skipIf _while         pre-conditions (scripts)
 (any node)                 _onSuccess _onFailure _onHalted _post        post-conditions (scripts)

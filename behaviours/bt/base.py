@@ -31,7 +31,6 @@ from py_trees.common import Status
 
 from common.errors import TherbligError
 
-from .blackboard import ROOT, Scope
 from .clock import ClockError, TreeClock, clock_from_setup
 
 __all__ = ["SKIPPED", "Skipped", "BTNode", "BTControl", "BTDecorator", "ClockedMixin", "tick_child", "halt",
@@ -222,9 +221,3 @@ class ClockedMixin:
             raise ClockError(f"{self.tag} {self.name!r} has no clock: set the tree up with "
                              "BehaviourTree(root).setup(clock=...) (or arm=... whose time() is used)")
         return float(self.clock.now())
-
-
-class ScopedMixin:
-    """Nodes that read the blackboard through a BT.CPP :class:`~behaviours.bt.blackboard.Scope`."""
-
-    scope: Scope = ROOT

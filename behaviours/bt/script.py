@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 from common.errors import TherbligError
 
@@ -286,8 +286,7 @@ class _Parser:
                 continue
             out.append(self.expr(0))
             tok = self.peek()
-            if tok.kind != "end" and not (tok.kind == "op" and tok.text == ";") and _left_bp(tok) < 0 \
-                    and tok.kind == "op":
+            if tok.kind == "op" and tok.text != ";":  # e.g. a stray ')' or ':'
                 raise self.error("unexpected token after a statement", tok)
         if not out:
             raise ScriptSyntaxError("the script is empty", self.source, "", 1)
@@ -540,7 +539,3 @@ def parse(source: str) -> Program:
 def run_script(source: str, scope: Scope = ROOT) -> Any:
     """Parse and run ``source`` in ``scope`` (a convenience; nodes parse once and keep the Program)."""
     return parse(source).run(scope)
-
-
-def programs(sources: Sequence[str]) -> list[Program]:  # pragma: no cover - convenience
-    return [parse(s) for s in sources]
