@@ -89,6 +89,9 @@ class SkillBehaviour(PortSpecMixin, py_trees.behaviour.Behaviour):
 
     skill_name: ClassVar[str] = ""
     therblig: ClassVar[str] = ""
+    # Starts motion that outlives a tick: BT.CPP reactive nodes (behaviours.bt) halt a running
+    # sibling before such a behaviour starts.
+    asynchronous: ClassVar[bool] = True
     # The hand-state key is written by G, TL and R, read by Holding.
     hand_access: ClassVar[Access | None] = None
 

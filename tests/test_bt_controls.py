@@ -130,3 +130,29 @@ def test_skipped_children_count_as_in_bt_cpp():
     assert tick(Sequence(children=[a, b])) == ["SUCCESS"]
     only_skipped = Sequence(children=[Conditions(Scripted("c", "F"), {"_skipIf": "flag"})])
     assert tick(only_skipped) == ["SKIPPED"]
+
+
+def test_reactive_backchaining_keeps_the_running_action_while_its_guard_holds():
+    """ReactiveSequence[Fallback(done?, act1), act2]: once act1 has run, act2 runs undisturbed."""
+    log = []
+    done = Scripted("done?", "FSSSS", log)
+    act1, act2 = Scripted("act1", "RS", log), Scripted("act2", "RRRS", log)
+    rs = ReactiveSequence(children=[Fallback(children=[done, act1]), act2])
+    assert tick(rs, 5) == ["RUNNING", "RUNNING", "RUNNING", "RUNNING", "SUCCESS"]
+    assert log.count("start act2") == 1 and "halt act2" not in log
+
+
+def test_a_halted_reactive_sequence_halts_its_running_child_and_starts_afresh():
+    log = []
+    rs = ReactiveSequence(children=[Scripted("c", "S", log), Scripted("a", "R", log)])
+    tick(rs)
+    rs.stop(Status.INVALID)
+    assert log[-1] == "halt a" and rs.running_index == -1 and running(rs) == []
+
+
+def test_if_then_else_halted_mid_branch_decides_again():
+    cond, then, other = Scripted("c", "SF"), Scripted("t", "R"), Scripted("e", "S")
+    node = IfThenElse(children=[cond, then, other])
+    tick(node)
+    node.stop(Status.INVALID)
+    assert tick(node) == ["SUCCESS"] and cond.ticks == 2 and other.ticks == 1
