@@ -75,8 +75,9 @@ COMMON_ATTRIBUTES = {
 }
 
 STRUCTURAL = {
-    "SubTree": "a reference to another <BehaviorTree ID=...>: built by the XML importer with a child "
-               "blackboard Scope (ports remapped as written, _autoremap) — see behaviours.bt.blackboard",
+    "SubTree": "a reference to another <BehaviorTree ID=...>: the XML importer builds its body with "
+               "behaviours.bt.subtree.subtree_scope (ports remapped as written, literals, {=}, _autoremap) "
+               "and holds it in behaviours.bt.subtree.SubTree",
     "include": "<include path=...> of another file: resolved by the XML importer relative to the including file",
 }
 
