@@ -294,3 +294,13 @@ def test_parallel_issue_819_sequence_vs_reactive_sequence(control, second_tick):
         <{control}><TestCondition name="cond2"/><Sleep msec="200"/></{control}></Parallel>'''), counters)
     assert tick_once(tree) == "RUNNING" and counters == [1, 1]
     assert tick_once(tree) == "RUNNING" and counters == second_tick
+
+
+def test_reactive_issue_587_skipped_retry_runs_once():
+    counters = [0, 0]
+    tree = load(XML.format('''<Sequence><Script code="test := false"/><ReactiveSequence>
+        <RetryUntilSuccessful name="Retry 1" num_attempts="-1" _skipIf="test ">
+            <TestA name="Success 1" _onSuccess="test = true"/></RetryUntilSuccessful>
+        <RetryUntilSuccessful name="Retry 2" num_attempts="5"><AlwaysFailure name="Failure 2"/></RetryUntilSuccessful>
+        </ReactiveSequence></Sequence>'''), counters)
+    assert tick_while_running(tree) == "FAILURE" and counters[0] == 1
