@@ -55,7 +55,7 @@ def draw_timeline(log: Any, path: str) -> str:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.collections import PolyCollection
+    from matplotlib.collections import LineCollection, PolyCollection
     from matplotlib.patches import Patch
 
     from common.files import atomic_output
@@ -76,15 +76,23 @@ def draw_timeline(log: Any, path: str) -> str:
     dpi = min(100 if n <= 100 else 60, 60000 / height)  # Agg's limit is 2**16 pixels a side
     fig, ax = plt.subplots(figsize=(11, height), dpi=dpi)
     # one collection per status, however many nodes: drawing stays fast for thousands of rows
+    # a status held for no time (a FAILURE retried within the same tick) is drawn as a mark
     boxes: dict[str, list] = {status: [] for status in STATUS_COLOURS}
+    marks: dict[str, list] = {status: [] for status in STATUS_COLOURS}
     for row, uid in enumerate(order):
         for a, b, status in spans[uid]:
-            if status in boxes:
+            if status not in boxes:
+                continue
+            if b - a > 1e-12:
                 boxes[status].append([(a, row - 0.4), (b, row - 0.4), (b, row + 0.4), (a, row + 0.4)])
-    for status, verts in boxes.items():
-        if verts:
-            ax.add_collection(PolyCollection(verts, facecolors=STATUS_COLOURS[status], edgecolors="face",
+            else:
+                marks[status].append([(a, row - 0.45), (a, row + 0.45)])
+    for status in STATUS_COLOURS:
+        if boxes[status]:
+            ax.add_collection(PolyCollection(boxes[status], facecolors=STATUS_COLOURS[status], edgecolors="face",
                                              linewidths=0.3))
+        if marks[status]:
+            ax.add_collection(LineCollection(marks[status], colors=STATUS_COLOURS[status], linewidths=2.5))
     labels = []
     for uid in order:
         node = log.nodes[uid]
@@ -93,17 +101,18 @@ def draw_timeline(log: Any, path: str) -> str:
     # labels as plain texts beside the rows (py_trees-sized trees have hundreds of nodes; axis
     # ticks cost ten times more to build than texts)
     ax.set_yticks([])
-    to_label = matplotlib.transforms.blended_transform_factory(ax.transAxes, ax.transData)
+    to_label = matplotlib.transforms.blended_transform_factory(fig.transFigure, ax.transData)
     for row, label in enumerate(labels):
-        ax.text(-0.01, row, label, transform=to_label, ha="right", va="center", fontsize=7, clip_on=False)
+        fig.text(0.005, row, label, transform=to_label, ha="left", va="center", fontsize=7, family="monospace")
     ax.set_ylim(n - 0.5, -0.5)
     ax.set_xlabel("time of the tree's clock (s)" if log.time_unit == "s" else "tick")
     end = max([b for s in spans.values() for _, b, _ in s] + [log.end_time, log.t0 + 1e-9])
     ax.set_xlim(log.t0, end)
     ax.grid(axis="x", alpha=0.3)
-    ax.legend(handles=[Patch(color=c, label=s) for s, c in STATUS_COLOURS.items()], loc="upper right", fontsize=7)
-    ax.set_title(f"{log.path.name}: {len(log.ticks)} ticks, {n} nodes", fontsize=9)
-    fig.subplots_adjust(left=0.32, right=0.98, top=1 - 0.45 / height, bottom=0.6 / height)
+    fig.legend(handles=[Patch(color=c, label=s) for s, c in STATUS_COLOURS.items()], loc="upper right", ncol=4,
+               fontsize=7, frameon=False)
+    fig.text(0.005, 1 - 0.12 / height, f"{log.path.name}: {len(log.ticks)} ticks, {n} nodes", fontsize=9, va="top")
+    fig.subplots_adjust(left=0.36, right=0.98, top=1 - 0.4 / height, bottom=0.6 / height)
     with atomic_output(path, suffix=".png") as tmp:
         fig.savefig(tmp, format="png")
     plt.close(fig)
