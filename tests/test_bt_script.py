@@ -72,6 +72,8 @@ def test_run_time_errors_name_the_problem():
         run_script("s > 3")
     with pytest.raises(ScriptRuntimeError, match="not permitted"):
         run_script("s - 1")
+    run_script("flag := true; flag = 'false'")
+    assert ROOT.get("flag") is False
     run_script("i := 1")
     with pytest.raises(ScriptRuntimeError, match="truncated"):
         run_script("i = 2.5")

@@ -407,6 +407,8 @@ def _store_into(existing: Any, value: Any, key: str) -> Any:
     if isinstance(existing, bool):
         if _is_number(value) and float(value) in (0.0, 1.0):
             return bool(value)
+        if isinstance(value, str):
+            return truthy(value)  # 'true'/'false'/'1'/'0', as BT.CPP's bool converter reads them
     elif isinstance(existing, int) and _is_number(value):
         if float(value).is_integer():
             return int(value)
