@@ -15,7 +15,8 @@ moment two actions run, e.g. two motions on one arm).  Here the running child is
 an asynchronous leaf of the child being ticked starts (the fix proposed in BehaviorTree.CPP PR
 #93); synchronous children (conditions) are re-checked without disturbing it.  A leaf is
 asynchronous if its class says ``asynchronous = True`` or once it has returned RUNNING; the
-statuses each tick returns are BT.CPP's.
+statuses each tick returns are BT.CPP's.  (Leaves under py_trees' own composites are not seen
+starting; there the running sibling is halted right after, as BT.CPP does.)
 Skipped children (``_skipIf``) count as in BT.CPP: a node whose children were all skipped is skipped.
 """
 
