@@ -220,12 +220,12 @@ def run_demos(recogniser, n: int, seed: int, robot: bool) -> dict:
 
 def _run_on_robot(program, order, seed) -> dict:
     from planners.compile import compile as compile_program
-    from scenes.scenarios.cube_stacking import run_program
-    from scenes.worlds.cube_stacking import COLOURS, CubeStackingWorld
+    from scenes.runner import run_scenario
+    from scenes.scenarios.cube_stacking import CubeStacking
+    from scenes.worlds.cube_stacking import COLOURS
 
     root = compile_program(program, known_objects=list(COLOURS))
-    with CubeStackingWorld(seed % 1000) as scene:
-        result = run_program(scene, root, order)
+    result = run_scenario(CubeStacking(order, root, seed=seed % 1000)).result
     return dict(success=bool(result.success), observed_order=list(result.observed_order),
                 sim_time_s=result.sim_time_s, wall_time_s=result.wall_time_s)
 

@@ -290,7 +290,8 @@ def run_once(order: Sequence[str], seed: int, *, timeout: float, keep_samples: b
     """One instrumented cube-stacking run; returns its figures (and the raw log if asked)."""
     from planners.compile import compile as compile_program
     from planners.therbligs import order_to_therbligs
-    from scenes.scenarios.cube_stacking import run_program
+    from scenes.runner import run_episode
+    from scenes.scenarios.cube_stacking import CubeStacking
     from scenes.worlds.cube_stacking import CubeStackingWorld
 
     root = compile_program(order_to_therbligs(order), known_objects=list(COLOURS))
@@ -299,7 +300,7 @@ def run_once(order: Sequence[str], seed: int, *, timeout: float, keep_samples: b
         recorder = arm.record()
         with MotionLog(arm) as log:
             cpu0 = time.process_time()
-            result = run_program(scene, root, order, timeout=timeout)
+            result, _ = run_episode(CubeStacking(order, root, seed=seed, timeout=timeout), scene)
             cpu = time.process_time() - cpu0
         recorder.stop()
         t, q, qd = recorder.times, recorder.positions, recorder.velocities

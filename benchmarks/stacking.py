@@ -36,17 +36,12 @@ DEFAULT_SEEDS = "1,2,3"
 
 
 def run_once(order, seed: int, timeout: float) -> dict:
-    """One uninstrumented run of the scenario; returns the figures of its StackingResult."""
-    from planners.compile import compile as compile_program
-    from planners.therbligs import order_to_therbligs
-    from scenes.scenarios.cube_stacking import run_program
-    from scenes.worlds.cube_stacking import CubeStackingWorld
+    """One uninstrumented run of the scenario (through the scenario runner); its figures."""
+    from scenes.runner import run_scenario
+    from scenes.scenarios.cube_stacking import CubeStacking
 
-    root = compile_program(order_to_therbligs(order), known_objects=list(COLOURS))
-    with CubeStackingWorld(seed) as scene:
-        cpu0 = time.process_time()
-        result = run_program(scene, root, order, timeout=timeout)
-        cpu = time.process_time() - cpu0
+    run = run_scenario(CubeStacking(order, seed=seed, timeout=timeout))
+    result, cpu = run.result, run.episode.cpu_time_s
     return {"order": list(order), "seed": int(seed), "success": bool(result.success),
             "observed_order": result.observed_order, "failure_reason": result.failure_reason,
             "sim_time_s": result.sim_time_s, "wall_time_s": result.wall_time_s,

@@ -1,4 +1,7 @@
-"""PyBullet worlds, robot models, simulated sensors, scenarios and the command line.
+"""PyBullet worlds, robot models, simulated sensors, scenarios and the one scenario runner.
+
+The command line is the application package :mod:`therblig`, above this one; nothing here
+imports it or :mod:`benchmarks`.
 
 PyBullet prints its build time on standard error when it is first imported, which would put a
 stray line before every one-line error message of the command line; it is imported here once

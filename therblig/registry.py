@@ -12,16 +12,16 @@ from __future__ import annotations
 # ``therblig run NAME``: scenarios in simulation.
 SCENARIOS: dict[str, tuple[str, str]] = {
     "cube-stacking": (
-        "scenes.scenarios.cube_stacking",
+        "therblig.commands.run_cube_stacking",
         "a UR3 stacks green, red and blue cubes in the requested order",
     ),
-    "teleop": ("scenes.scenarios.teleop", "drive a Pioneer 3-DX with wrist-IMU gestures (multilayer HMM recogniser)"),
+    "teleop": ("therblig.commands.run_teleop", "drive a Pioneer 3-DX with wrist-IMU gestures (multilayer HMM recogniser)"),
 }
 
 # ``therblig demo NAME``: programming by demonstration (show the task, the robot repeats it).
 DEMOS: dict[str, tuple[str, str]] = {
     "cube-stacking": (
-        "scenes.scenarios.demo_cube_stacking",
+        "therblig.commands.demo_cube_stacking",
         "a teacher's hand stacks the cubes on camera; the UR3 learns the program and repeats it",
     ),
 }
@@ -43,6 +43,6 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
 
 # ``therblig NAME``: single commands.
 COMMANDS: dict[str, tuple[str, str]] = {
-    "program": ("therblig.program_command", "turn a saved demonstration into a program"),
+    "program": ("therblig.commands.program", "turn a saved demonstration into a program"),
     "replay": ("therblig.replay_command", "print a recorded run's tree at any time and draw its timeline"),
 }

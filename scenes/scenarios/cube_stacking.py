@@ -1,4 +1,4 @@
-"""A UR3 stacks the green, red and blue cubes in the order you ask, bottom to top.
+"""Cube stacking: a UR3 stacks the green, red and blue cubes in a given order, bottom to top.
 
 The order becomes a therblig program (TE, G, TL, R for each cube placed), the planner compiles
 it into a behaviour tree with the unobservable searches SH and SHP inserted (seed 004 §5.4) and
@@ -6,23 +6,14 @@ bounded recovery, and the tree runs on a simulated UR3 with jerk-limited motion 
 grasp.  Success is judged from the physics state, not from the robot's beliefs: the cubes must
 stand in the requested order, each resting on the one below with centres within 1 cm.
 
-examples:
-  therblig run cube-stacking --order green,red,blue --seed 3
-  therblig run cube-stacking --order blue,red --seed 1 --json
-  therblig run cube-stacking --order red,green,blue --out artefacts/run     (XML, tree picture, PNG)
-  therblig run cube-stacking --program artefacts/run/program.xml --seed 3  (run a saved program)
-  therblig run cube-stacking --order green,red,blue --cube-at red=0.30,0.10
-
-exit status: 0 when the stack is built, 1 when the robot failed, 2 on bad input (nothing moves).
+This module is the scenario as a library (:class:`CubeStacking` for :mod:`scenes.runner`, the
+judge :func:`observed_stack`, the input checks and the program loader); the command
+``therblig run cube-stacking`` is :mod:`therblig.commands.run_cube_stacking`, and the benchmarks
+call the same scenario through the runner.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
-import math
-import sys
-import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Sequence
@@ -31,17 +22,19 @@ import numpy as np
 import py_trees
 from py_trees.common import Status
 
+from common.files import write_json
 from planners.compile import bind, compile as compile_program, failure_reason, placements
-from planners.therbligs import (ProgramError, Therblig, order_to_therbligs, placements_to_therbligs,
-                                stack_order_from_therbligs, validate)
+from planners.therbligs import ProgramError, Therblig, order_to_therbligs, placements_to_therbligs, validate
+from scenes.runner import Episode, Scenario, run_episode
 from skills.errors import ConfigurationError
-from common.files import atomic_write
 
 TICK_PERIOD = 1.0 / 60.0  # s of simulation between two ticks of the tree
 DEFAULT_TIMEOUT = 240.0  # s of simulation before a run is abandoned
 SETTLE_TIME = 0.5  # s of physics after the tree ends, before the stack is judged
 ALIGNMENT_TOLERANCE = 0.01  # m, horizontal offset allowed between a cube and the one below
 HEIGHT_TOLERANCE = 0.008  # m, vertical slack of "resting on"
+#: what a run with an output folder can leave, in the order written by default
+ARTEFACTS = ("program.xml", "tree.png", "final_scene.png", "result.json")
 
 
 @dataclass
@@ -126,49 +119,98 @@ def observed_stack(positions: dict[str, np.ndarray], cube_size: float, table_z: 
     return best, best_err
 
 
-def run_tree(scene, root: py_trees.behaviour.Behaviour, *, timeout: float = DEFAULT_TIMEOUT,
-             tick_period: float = TICK_PERIOD) -> tuple[Status, int]:
-    """Tick ``root`` bound to the scene's arm until it ends or ``timeout`` s of simulation pass."""
-    tree = bind(root, scene.arm)
-    steps_per_tick = max(1, int(round(tick_period / scene.world.timestep)))
-    deadline = scene.world.time + timeout
-    ticks = 0
-    try:
-        while scene.world.time < deadline:
-            tree.tick()
-            ticks += 1
-            if tree.root.status in (Status.SUCCESS, Status.FAILURE):
-                break
-            scene.world.step(steps_per_tick)
-        else:
-            tree.root.stop(Status.INVALID)  # time is up: preempt whatever runs (it stops its motion)
-    finally:
+class CubeStacking(Scenario):
+    """The scenario as the runner sees it: a program, a stack order and the world of a seed.
+
+    ``root`` is the compiled (or loaded) tree; without it the program compiled from ``order`` is
+    used.  ``world_options`` go to :class:`scenes.worlds.cube_stacking.CubeStackingWorld` as
+    given (``gui``, ``cube_at``, ...).  ``artefacts`` picks which of :data:`ARTEFACTS` a run with an
+    output folder writes, in that order.
+    """
+
+    def __init__(self, order: Sequence[str], root: py_trees.behaviour.Behaviour | None = None, *,
+                 seed: int = 3, timeout: float = DEFAULT_TIMEOUT, tick_period: float = TICK_PERIOD,
+                 artefacts: Sequence[str] = ARTEFACTS, **world_options) -> None:
+        unknown = [a for a in artefacts if a not in ARTEFACTS]
+        if unknown:
+            raise ConfigurationError(f"unknown artefact {unknown[0]!r}; a cube-stacking run writes {', '.join(ARTEFACTS)}")
+        self.order = list(order)
+        self.root = root
+        self.seed = seed
+        self.timeout = float(timeout)
+        self.tick_period = float(tick_period)
+        self.artefacts = tuple(artefacts)
+        self.world_options = world_options
+        self.drawing_backend: str | None = None  # how tree.png was drawn, once written
+
+    def build(self):
+        from scenes.worlds.cube_stacking import COLOURS, CubeStackingWorld
+
+        if self.root is None:
+            self.root = compile_program(order_to_therbligs(self.order), known_objects=list(COLOURS))
+        return CubeStackingWorld(self.seed, **self.world_options)
+
+    def bind(self, scene) -> py_trees.trees.BehaviourTree:
+        return bind(self.root, scene.arm)
+
+    def deadline(self, scene) -> float:
+        return scene.world.time + self.timeout
+
+    def halt(self, scene) -> None:
         scene.arm.stop()
-    return tree.root.status, ticks
+
+    def settle(self, scene) -> None:
+        scene.world.run_for(SETTLE_TIME)
+
+    def judge(self, scene, episode: Episode) -> StackingResult:
+        positions = {c: scene.cube_pose(c).position for c in scene.cubes}
+        observed, err = observed_stack(positions, scene.cube_size, scene.table_top_z)
+        success = observed == self.order
+        status = episode.status
+        reason = failure_reason(self.root) if status == Status.FAILURE else ""
+        if status == Status.RUNNING or status == Status.INVALID:
+            reason = f"timed out after {self.timeout:.0f} s of simulation"
+        if status == Status.SUCCESS and not success:
+            reason = "the tree believed it succeeded, but the physics shows a different stack"
+        sim, wall = round(episode.sim_time_s, 4), round(episode.wall_time_s, 4)
+        return StackingResult(
+            success=success, order=list(self.order), observed_order=observed, seed=int(scene.seed),
+            sim_time_s=sim, wall_time_s=wall,
+            real_time_factor=round(episode.sim_time_s / episode.wall_time_s, 2) if episode.wall_time_s > 0 else None,
+            ticks=episode.ticks, tree_status=status.value if hasattr(status, "value") else str(status),
+            failure_reason=reason, max_alignment_error_m=err,
+            cube_positions={c: [round(float(v), 5) for v in p] for c, p in positions.items()})
+
+    def write_artefacts(self, scene, result: StackingResult, out: Path) -> list[str]:
+        from planners.draw import draw_tree
+        from planners.xml_io import save_xml
+
+        written = []
+        for name in self.artefacts:
+            path = out / name
+            if name == "program.xml":
+                save_xml(self.root, path)
+            elif name == "tree.png":
+                self.drawing_backend = draw_tree(self.root, path)
+                written.append(f"{path} ({self.drawing_backend})")
+                continue
+            elif name == "final_scene.png":
+                scene.snapshot_png(str(path))
+            elif name == "result.json":
+                write_json(path, result.to_json())
+            written.append(str(path))
+        return written
 
 
 def run_program(scene, root: py_trees.behaviour.Behaviour, order: Sequence[str], *,
                 timeout: float = DEFAULT_TIMEOUT, tick_period: float = TICK_PERIOD) -> StackingResult:
-    """Run a compiled (or loaded) program in ``scene`` and judge the stack from the physics."""
-    wall0, sim0 = time.perf_counter(), scene.world.time
-    status, ticks = run_tree(scene, root, timeout=timeout, tick_period=tick_period)
-    scene.world.run_for(SETTLE_TIME)
-    wall = time.perf_counter() - wall0
-    sim = scene.world.time - sim0
-    positions = {c: scene.cube_pose(c).position for c in scene.cubes}
-    observed, err = observed_stack(positions, scene.cube_size, scene.table_top_z)
-    success = observed == list(order)
-    reason = failure_reason(root) if status == Status.FAILURE else ""
-    if status == Status.RUNNING or status == Status.INVALID:
-        reason = f"timed out after {timeout:.0f} s of simulation"
-    if status == Status.SUCCESS and not success:
-        reason = "the tree believed it succeeded, but the physics shows a different stack"
-    return StackingResult(
-        success=success, order=list(order), observed_order=observed, seed=int(scene.seed),
-        sim_time_s=round(sim, 4), wall_time_s=round(wall, 4),
-        real_time_factor=round(sim / wall, 2) if wall > 0 else None, ticks=ticks,
-        tree_status=status.value if hasattr(status, "value") else str(status), failure_reason=reason,
-        max_alignment_error_m=err, cube_positions={c: [round(float(v), 5) for v in p] for c, p in positions.items()})
+    """Run a compiled (or loaded) program in a scene already built and judge the stack from the physics.
+
+    For callers that build (and perhaps instrument) the world themselves; otherwise
+    ``run_scenario(CubeStacking(order, root, seed=...))`` builds it too.
+    """
+    scenario = CubeStacking(order, root, seed=int(scene.seed), timeout=timeout, tick_period=tick_period)
+    return run_episode(scenario, scene)[0]
 
 
 def load_program(path: str, known: Sequence[str]) -> tuple[py_trees.behaviour.Behaviour, list[Therblig]]:
@@ -192,76 +234,3 @@ def load_program(path: str, known: Sequence[str]) -> tuple[py_trees.behaviour.Be
     program = placements_to_therbligs(placements(root))
     validate(program, known_objects=known)
     return root, program
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--order", help="bottom-to-top colours, comma separated, e.g. green,red,blue "
-                        "(default: the program's own order with --program, else green,red,blue)")
-    parser.add_argument("--seed", type=int, default=3, help="seed of the cube placement (default 3)")
-    parser.add_argument("--program", metavar="XML", help="run a saved BehaviorTree.CPP v4 program instead of "
-                        "compiling one from --order")
-    parser.add_argument("--cube-at", action="append", metavar="COLOUR=X,Y", default=[],
-                        help="put a cube at X,Y metres in the robot's base frame (repeatable); "
-                        "refused if the UR3 cannot reach it")
-    parser.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT,
-                        help=f"seconds of simulation before giving up (default {DEFAULT_TIMEOUT:.0f})")
-    parser.add_argument("--json", action="store_true", help="print one JSON object instead of the report")
-    parser.add_argument("--out", metavar="DIR", help="write program.xml, tree.png, final_scene.png and result.json")
-    parser.add_argument("--gui", action="store_true", help="show PyBullet's window (needs a display)")
-    parser.add_argument("--quiet", action="store_true", help="do not print the tree")
-
-
-def main(args: argparse.Namespace) -> int:
-    from scenes.worlds.cube_stacking import COLOURS, CubeStackingWorld
-
-    known = list(COLOURS)
-    # Everything that can be wrong with the input is checked before the world is built.
-    if not (math.isfinite(args.timeout) and args.timeout > 0):
-        raise ConfigurationError(f"--timeout must be a positive number of seconds, got {args.timeout}")
-    cube_at = parse_cube_at(args.cube_at, known)
-    if args.program:
-        root, program = load_program(args.program, known)
-        order = stack_order_from_therbligs(program)
-        if args.order and parse_order(args.order, known) != order:
-            raise ProgramError(f"{args.program} stacks {','.join(order)}, not the --order {args.order}")
-    else:
-        order = parse_order(args.order or "green,red,blue", known)
-        program = order_to_therbligs(order)
-        root = compile_program(program, known_objects=known)
-    out = Path(args.out) if args.out else None
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-
-    with CubeStackingWorld(args.seed, gui=args.gui, cube_at=cube_at) as scene:
-        if not args.json and not args.quiet:
-            from planners.draw import ascii_tree
-
-            print("program: " + ", ".join(str(t) for t in program))
-            print(ascii_tree(root))
-        result = run_program(scene, root, order, timeout=args.timeout)
-        if out is not None:
-            from planners.draw import GRAPHVIZ_HINT, draw_tree
-            from planners.xml_io import save_xml
-
-            save_xml(root, out / "program.xml")
-            backend = draw_tree(root, out / "tree.png")
-            if backend != "graphviz":
-                print(f"note: {GRAPHVIZ_HINT}", file=sys.stderr)
-            scene.snapshot_png(str(out / "final_scene.png"))
-            atomic_write(out / "result.json", json.dumps(result.to_json(), indent=2, allow_nan=False) + "\n")
-            if not args.json:
-                print(f"wrote {out / 'program.xml'}, {out / 'tree.png'} ({backend}), "
-                      f"{out / 'final_scene.png'}, {out / 'result.json'}", file=sys.stderr)
-
-    if args.json:
-        print(json.dumps(result.to_json(), allow_nan=False))
-    else:
-        verdict = "SUCCESS" if result.success else "FAILURE"
-        print(f"{verdict}: asked {','.join(result.order)}, built {','.join(result.observed_order) or 'nothing'}"
-              + (f" (worst centre offset {result.max_alignment_error_m * 1000:.1f} mm)"
-                 if np.isfinite(result.max_alignment_error_m) else ""))
-        if result.failure_reason:
-            print(f"why: {result.failure_reason}")
-        print(f"sim time {result.sim_time_s:.1f} s, wall time {result.wall_time_s:.1f} s, "
-              f"real-time factor {result.real_time_factor:.1f}, {result.ticks} ticks")
-    return 0 if result.success else 1

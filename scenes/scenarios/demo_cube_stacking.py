@@ -1,57 +1,36 @@
 """Programming by demonstration: a teacher stacks the cubes under the camera, the UR3 repeats it.
 
-A simulated teacher's hand (size, skin tone, rotation and lighting drawn from --seed) stacks
-the green, red and blue cubes in --order (bottom first) under the demonstration camera
+A simulated teacher's hand (size, skin tone, rotation and lighting drawn from the seed) stacks
+the green, red and blue cubes in an order (bottom first) under the demonstration camera
 (200 x 200, straight down, seed 004 §5.2).  The teacher is a new user: before demonstrating
 they hold an open hand over the 15 workspace cells under each light (§3.1.2), and the shipped
 skin GMM is extended with their skin from those frames (never from the demonstration's own).
 From the demonstration's images the recogniser then segments the skin, calibrates the hand's
 pose, classifies its shape with the CNN, post-processes the transitive frames, finds the
 cubes by colour, and the spatial and temporal rules of §5.3 read the therbligs TE, G, TL, R
-with their cubes.  The compiler inserts SH and SHP and builds
-the behaviour tree, which the UR3 runs in the cube-stacking world of the same seed (its own
-cube layout: the robot finds the cubes itself).  Success: the robot's stack, judged from the
+with their cubes.  The compiler inserts SH and SHP and builds the behaviour tree, which the
+UR3 runs in the cube-stacking world of the same seed (its own cube layout: the robot finds the
+cubes itself) through :mod:`scenes.runner`.  Success: the robot's stack, judged from the
 physics, has the demonstrated order.
 
-The recogniser is the shipped one (gestures/hand_images/models/, trained by
-`therblig bench hand-images --save-models ...`); --models selects another manifest.
-
-examples:
-  therblig demo cube-stacking --order red,blue,green --seed 4
-  therblig demo cube-stacking --order blue,green,red --seed 7 --json
-  therblig demo cube-stacking --order green,red,blue --out artefacts/demo
-      (demonstration.npz, demonstration.gif, contact_sheet.png, program.xml, tree.png, result.json)
-  therblig program --from-demo artefacts/demo/demonstration.npz --xml program.xml
-
-exit status: 0 when the robot's stack has the demonstrated order, 1 when the demonstration was
-refused or the robot failed, 2 on bad input.
+This module is the scenario as a library (:func:`demonstrate`); the command
+``therblig demo cube-stacking`` is :mod:`therblig.commands.demo_cube_stacking`.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
-import sys
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable, Sequence
 
 import numpy as np
 
+from common.files import atomic_output, write_json
+
 DEFAULT_ORDER = "red,blue,green"
 DEFAULT_SEED = 4
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--order", default=DEFAULT_ORDER,
-                        help=f"the stack the teacher builds, bottom first, comma separated (default {DEFAULT_ORDER})")
-    parser.add_argument("--seed", type=int, default=DEFAULT_SEED,
-                        help=f"seed of the teacher, the lighting and both cube layouts (default {DEFAULT_SEED})")
-    parser.add_argument("--models", metavar="MANIFEST", help="recogniser manifest (default: the shipped models)")
-    parser.add_argument("--timeout", type=float, default=240.0,
-                        help="seconds of simulation before the robot gives up (default 240)")
-    parser.add_argument("--json", action="store_true", help="print one JSON object instead of the report")
-    parser.add_argument("--out", metavar="DIR", help="write the demonstration (NPZ, GIF, contact sheet with the "
-                        "recognised label of every frame), program.xml, tree.png and result.json")
+DEFAULT_TIMEOUT = 240.0  # s of simulation before the robot gives up
 
 
 def recognise(demo, models: str | None = None):
@@ -70,7 +49,7 @@ def frame_labels(obs, reading=None) -> list[str]:
 
 
 def write_frames(demo, labels: list[str], out: Path) -> list[str]:
-    """An animated GIF and a contact sheet of the demonstration, each frame with its label."""
+    """An animated GIF and a contact sheet of the demonstration, each frame with its label (atomically)."""
     from PIL import Image, ImageDraw
 
     tiles = []
@@ -81,7 +60,9 @@ def write_frames(demo, labels: list[str], out: Path) -> list[str]:
         draw.text((2, 1), f"{t:5.2f}s {text}", fill=(255, 255, 0))
         tiles.append(img)
     gif = out / "demonstration.gif"
-    tiles[0].save(gif, save_all=True, append_images=tiles[1::2][1:], duration=int(2000 / 15), loop=0)
+    with atomic_output(gif, suffix=".gif") as tmp:
+        tiles[0].save(tmp, format="GIF", save_all=True, append_images=tiles[1::2][1:],
+                      duration=int(2000 / 15), loop=0)
     step = max(1, len(tiles) // 40)
     chosen = tiles[::step]
     cols = 8
@@ -90,43 +71,63 @@ def write_frames(demo, labels: list[str], out: Path) -> list[str]:
     sheet = Image.new("RGB", (cols * w, rows * h), (40, 40, 40))
     for i, tile in enumerate(chosen):
         sheet.paste(tile, ((i % cols) * w, (i // cols) * h))
-    sheet.quantize(128).save(out / "contact_sheet.png", optimize=True)
+    with atomic_output(out / "contact_sheet.png", suffix=".png") as tmp:
+        sheet.quantize(128).save(tmp, format="PNG", optimize=True)
     return [str(gif), str(out / "contact_sheet.png")]
 
 
-def main(args: argparse.Namespace) -> int:
+@dataclass
+class Demonstration:
+    """What :func:`demonstrate` did: the result (a JSON-ready dict) and the robot's run, if any."""
+
+    result: dict
+    run: object | None = None          # scenes.runner.Run of the robot's attempt (None when refused)
+    artefacts: list[str] = field(default_factory=list)
+    robot: str | None = None           # the robot that repeated it, by its label (None when refused)
+
+    @property
+    def refused(self) -> bool:
+        return self.run is None
+
+
+def demonstrate(order: Sequence[str], seed: int = DEFAULT_SEED, *, models: str | None = None,
+                timeout: float = DEFAULT_TIMEOUT, out: str | Path | None = None,
+                progress: Callable[[str], None] | None = None) -> Demonstration:
+    """Render a teacher stacking ``order``, recognise the program, let the UR3 run it and judge its stack.
+
+    ``order`` must be valid colours (see :func:`scenes.scenarios.cube_stacking.parse_order`).
+    ``progress(message)`` hears what happens while it happens.  A demonstration the planner
+    refuses gives ``success=False`` with the reasons under ``refused`` and no robot run.  With
+    ``out`` the demonstration (NPZ, GIF, labelled contact sheet), the final scene, the program,
+    its picture and ``result.json`` are written there, atomically.
+    """
     from gestures.hand_images.demo_file import save_demonstration
     from planners.compile import compile as compile_program
     from planners.demonstration import DemonstrationError
     from scenes.hand.demonstrator import render_demonstration
-    from scenes.scenarios.cube_stacking import parse_order, run_program
-    from scenes.worlds.cube_stacking import COLOURS, CubeStackingWorld
-    from skills.errors import ConfigurationError
+    from scenes.runner import run_scenario
+    from scenes.scenarios.cube_stacking import CubeStacking
+    from scenes.worlds.cube_stacking import COLOURS
 
-    known = list(COLOURS)
-    order = parse_order(args.order, known)
-    if args.timeout <= 0:
-        raise ConfigurationError(f"--timeout must be positive, got {args.timeout}")
-    if args.seed < 0:
-        raise ConfigurationError(f"--seed must be 0 or more, got {args.seed}")
-    out = Path(args.out) if args.out else None
+    say = progress or (lambda message: None)
+    order = list(order)
+    out = Path(out) if out is not None else None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-    say = (lambda m: None) if args.json else (lambda m: print(m, flush=True))
 
     t0 = time.perf_counter()
-    demo = render_demonstration(order, seed=args.seed, colours=dict(COLOURS))
+    demo = render_demonstration(order, seed=seed, colours=dict(COLOURS))
     say(f"demonstration: {len(demo)} frames ({demo.timestamps[-1]:.1f} s) of a teacher stacking "
         f"{','.join(order)} (hand x{demo.metadata['generator']['subject']['scale']:.2f}, lights "
         f"{'->'.join(x[1] for x in demo.metadata['generator']['light_schedule'])})")
-    result: dict = dict(demonstrated_order=order, seed=args.seed, frames=len(demo))
+    result: dict = dict(demonstrated_order=order, seed=seed, frames=len(demo))
     artefacts: list[str] = []
     if out is not None:
         save_demonstration(out / "demonstration.npz", demo)
         artefacts.append(str(out / "demonstration.npz"))
     reading = obs = None
     try:
-        program, reading, obs = recognise(demo, args.models)
+        program, reading, obs = recognise(demo, models)
     except DemonstrationError as exc:
         result.update(success=False, refused=exc.problems, recognised_therbligs=[], observed_order=[])
         if obs is None:
@@ -144,43 +145,21 @@ def main(args: argparse.Namespace) -> int:
         from gestures.hand_images.recogniser import MANIFEST, HandImageRecogniser
 
         if obs is None:   # refused: still label the frames for the report
-            obs = HandImageRecogniser.load(args.models or MANIFEST).observe(demo)
+            obs = HandImageRecogniser.load(models or MANIFEST).observe(demo)
         artefacts += write_frames(demo, frame_labels(obs, reading), out)
-
     if reading is None:
-        if args.json:
-            print(json.dumps(result))
-        else:
-            print("REFUSED: the demonstration does not make a program:")
-            for problem in result["refused"]:
-                print(f"  - {problem}")
-        return 1
+        return Demonstration(result=result, artefacts=artefacts)
 
-    root = compile_program(program, known_objects=known)
-    with CubeStackingWorld(args.seed) as scene:
-        run = run_program(scene, root, result["recognised_order"], timeout=args.timeout)
-        robot = scene.robot.label
-        if out is not None:
-            scene.snapshot_png(str(out / "final_scene.png"))
-            artefacts.append(str(out / "final_scene.png"))
-    result.update(observed_order=list(run.observed_order), success=list(run.observed_order) == order,
-                  robot=run.to_json(), recognition_s=round(t_rec, 2), wall_time_s=round(time.perf_counter() - t0, 2))
+    root = compile_program(program, known_objects=list(COLOURS))
+    scenario = CubeStacking(result["recognised_order"], root, seed=seed, timeout=timeout,
+                            artefacts=("final_scene.png", "program.xml", "tree.png"))
+    robots: list[str] = []
+    run = run_scenario(scenario, out=out, when_built=lambda scene: robots.append(scene.robot.label))
+    robot = run.result
+    result.update(observed_order=list(robot.observed_order), success=list(robot.observed_order) == order,
+                  robot=robot.to_json(), recognition_s=round(t_rec, 2), wall_time_s=round(time.perf_counter() - t0, 2))
     if out is not None:
-        from planners.draw import draw_tree
-        from planners.xml_io import save_xml
-
-        save_xml(root, out / "program.xml")
-        backend = draw_tree(root, out / "tree.png")
-        artefacts += [str(out / "program.xml"), f"{out / 'tree.png'} ({backend})", str(out / "result.json")]
+        artefacts += run.artefacts + [str(out / "result.json")]
         result["artefacts"] = artefacts
-        (out / "result.json").write_text(json.dumps(result, indent=2) + "\n")
-    if args.json:
-        print(json.dumps(result))
-    else:
-        verdict = "SUCCESS" if result["success"] else "FAILURE"
-        print(f"{verdict}: demonstrated {','.join(order)}, the {robot} built {','.join(run.observed_order) or 'nothing'}")
-        if run.failure_reason:
-            print(f"why: {run.failure_reason}")
-        if artefacts:
-            print("wrote " + ", ".join(artefacts), file=sys.stderr)
-    return 0 if result["success"] else 1
+        write_json(out / "result.json", result)
+    return Demonstration(result=result, run=run, artefacts=artefacts, robot=robots[0])

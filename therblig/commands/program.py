@@ -14,7 +14,8 @@ examples:
 from __future__ import annotations
 
 import argparse
-import json
+
+from common.files import to_json
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -25,17 +26,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    # No import of scenes here: reading a program needs the recogniser and the planner, not PyBullet.
     from gestures.hand_images.demo_file import load_demonstration
+    from gestures.hand_images.recogniser import MANIFEST, HandImageRecogniser
     from planners.compile import compile as compile_program
-    from planners.demonstration import DemonstrationError, demonstrated_order
-    from scenes.scenarios.demo_cube_stacking import recognise
+    from planners.demonstration import DemonstrationError, demonstrated_order, program_from_demonstration
 
     demo = load_demonstration(args.from_demo)
     try:
-        program, reading, _ = recognise(demo, args.models)
+        program, reading, _ = program_from_demonstration(demo, HandImageRecogniser.load(args.models or MANIFEST))
     except DemonstrationError as exc:
         if args.json:
-            print(json.dumps(dict(success=False, refused=exc.problems)))
+            print(to_json(dict(success=False, refused=exc.problems)))
         else:
             print("REFUSED: the demonstration does not make a program:")
             for problem in exc.problems:
@@ -48,7 +50,7 @@ def main(args: argparse.Namespace) -> int:
 
         result["xml"] = str(save_xml(compile_program(program), args.xml))
     if args.json:
-        print(json.dumps(result))
+        print(to_json(result))
     else:
         print("program: " + ", ".join(result["recognised_therbligs"]))
         print("stack (bottom first): " + ",".join(result["demonstrated_order"]))

@@ -1,0 +1,156 @@
+"""One runner for every scenario: build the world, bind the tree, tick until done, judge, write artefacts.
+
+A scenario (:class:`Scenario`) says only what is its own: which world it builds, which tree it
+binds to which robot, when it is over, how it is judged and which artefacts it leaves.  The
+runner owns the loop, so every scenario ticks its tree by the same rules:
+
+- the tree is ticked once every ``tick_period`` s of simulation, the physics stepped in between
+  by the whole number of steps nearest to it (at least one);
+- a *task* (``finish_on_completion``) is done when its root succeeds or fails; if the deadline
+  comes first, the timeout rule preempts the tree (``Status.INVALID``: the running skill
+  stops its motion) and the episode is marked ``timed_out``;
+- a *session* (a reactive tree that never finishes by itself, as teleoperation) runs until
+  its deadline and simply ends there;
+- afterwards the robot is always halted (even after an error); then the scene may settle
+  (physics only) before it is judged, inside the world, from the physics state.
+
+Benchmarks and commands call :func:`run_scenario` (or :func:`run_episode` on a scene they built
+and instrumented themselves); no scenario keeps a loop of its own.
+"""
+
+from __future__ import annotations
+
+import time
+from abc import ABC, abstractmethod
+from contextlib import AbstractContextManager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Generic, TypeVar
+
+import py_trees
+from py_trees.common import Status
+
+Scene = TypeVar("Scene")
+Result = TypeVar("Result")
+
+
+@dataclass(frozen=True)
+class Episode:
+    """How one tick loop went: the tree's last status and the time it took."""
+
+    status: Status
+    ticks: int
+    timed_out: bool        # the deadline came before the task finished (never set for a session)
+    sim_time_s: float      # simulated time of the loop and the settling after it
+    tick_wall_s: float     # wall-clock time of the tick loop alone
+    wall_time_s: float     # wall-clock time of the loop and the settling
+    cpu_time_s: float      # this process's CPU time over the same span
+
+
+@dataclass
+class Run(Generic[Result]):
+    """A scenario's judged result, its episode and the artefacts written (paths, in order)."""
+
+    result: Result
+    episode: Episode
+    artefacts: list[str] = field(default_factory=list)
+
+
+class Scenario(ABC, Generic[Scene, Result]):
+    """What a scenario tells the runner; everything else is the runner's."""
+
+    #: s of simulation between two ticks of the tree
+    tick_period: float = 1.0 / 60.0
+    #: True for a task (ends when the root succeeds or fails), False for a session
+    finish_on_completion: bool = True
+
+    @abstractmethod
+    def build(self) -> AbstractContextManager[Scene]:
+        """A context manager that builds the world and yields the scene; it closes the world."""
+
+    @abstractmethod
+    def bind(self, scene: Scene) -> py_trees.trees.BehaviourTree:
+        """The tree, set up with the scene's robot."""
+
+    @abstractmethod
+    def deadline(self, scene: Scene) -> float:
+        """The simulated time (on the world's clock) at which the episode ends at the latest."""
+
+    def world(self, scene: Scene):
+        """The scene's :class:`scenes.sim.world.World` (its clock and stepping)."""
+        return scene.world
+
+    def before_tick(self, scene: Scene) -> None:
+        """Bring the inputs up to the world's clock before a tick (a sensor stream, for one)."""
+
+    def halt(self, scene: Scene) -> None:
+        """Stop the robot; called after the loop, whatever happened in it."""
+
+    def settle(self, scene: Scene) -> None:
+        """Let the scene come to rest (physics only) before it is judged."""
+
+    @abstractmethod
+    def judge(self, scene: Scene, episode: Episode) -> Result:
+        """The result, measured from the scene (the physics state, not the robot's beliefs)."""
+
+    def write_artefacts(self, scene: Scene, result: Result, out: Path) -> list[str]:
+        """Write what the run leaves behind into ``out`` (atomically); return the paths."""
+        return []
+
+
+def tick_until_done(tree: py_trees.trees.BehaviourTree, world, deadline: float, *, tick_period: float,
+                    finish_on_completion: bool = True, before_tick=None) -> tuple[Status, int, bool]:
+    """Tick ``tree`` in step with ``world`` until it is done or ``deadline``; (status, ticks, timed out)."""
+    steps_per_tick = max(1, int(round(tick_period / world.timestep)))
+    ticks = 0
+    while world.time < deadline:
+        if before_tick is not None:
+            before_tick()
+        tree.tick()
+        ticks += 1
+        if finish_on_completion and tree.root.status in (Status.SUCCESS, Status.FAILURE):
+            return tree.root.status, ticks, False
+        world.step(steps_per_tick)
+    if finish_on_completion:
+        tree.root.stop(Status.INVALID)  # time is up: preempt whatever runs (it stops its motion)
+        return tree.root.status, ticks, True
+    return tree.root.status, ticks, False
+
+
+def run_episode(scenario: Scenario[Scene, Result], scene: Scene) -> tuple[Result, Episode]:
+    """Bind, tick until done, settle and judge ``scenario`` in a scene already built."""
+    world = scenario.world(scene)
+    wall0, cpu0, sim0 = time.perf_counter(), time.process_time(), world.time
+    tree = scenario.bind(scene)
+    loop0 = time.perf_counter()
+    try:
+        status, ticks, timed_out = tick_until_done(
+            tree, world, scenario.deadline(scene), tick_period=scenario.tick_period,
+            finish_on_completion=scenario.finish_on_completion,
+            before_tick=lambda: scenario.before_tick(scene))
+        tick_wall = time.perf_counter() - loop0
+    finally:
+        scenario.halt(scene)
+    scenario.settle(scene)
+    episode = Episode(status=status, ticks=ticks, timed_out=timed_out, sim_time_s=world.time - sim0,
+                      tick_wall_s=tick_wall, wall_time_s=time.perf_counter() - wall0,
+                      cpu_time_s=time.process_time() - cpu0)
+    return scenario.judge(scene, episode), episode
+
+
+def run_scenario(scenario: Scenario[Any, Result], out: str | Path | None = None, *,
+                 when_built: Callable[[Any], None] | None = None) -> Run[Result]:
+    """Build the scenario's world, run one episode in it, judge it and (with ``out``) write its artefacts.
+
+    ``when_built(scene)`` is called once the world stands (its own input checks have passed),
+    before the episode: where a command announces the run, so a refused input prints nothing.
+    """
+    folder = Path(out) if out is not None else None
+    if folder is not None:
+        folder.mkdir(parents=True, exist_ok=True)
+    with scenario.build() as scene:
+        if when_built is not None:
+            when_built(scene)
+        result, episode = run_episode(scenario, scene)
+        artefacts = scenario.write_artefacts(scene, result, folder) if folder is not None else []
+    return Run(result=result, episode=episode, artefacts=artefacts)

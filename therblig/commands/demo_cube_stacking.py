@@ -1,0 +1,79 @@
+"""Programming by demonstration: a teacher stacks the cubes under the camera, the UR3 repeats it.
+
+A simulated teacher's hand (size, skin tone, rotation and lighting drawn from --seed) stacks
+the green, red and blue cubes in --order (bottom first) under the demonstration camera
+(200 x 200, straight down, seed 004 §5.2).  The teacher is a new user: before demonstrating
+they hold an open hand over the 15 workspace cells under each light (§3.1.2), and the shipped
+skin GMM is extended with their skin from those frames (never from the demonstration's own).
+From the demonstration's images the recogniser then segments the skin, calibrates the hand's
+pose, classifies its shape with the CNN, post-processes the transitive frames, finds the
+cubes by colour, and the spatial and temporal rules of §5.3 read the therbligs TE, G, TL, R
+with their cubes.  The compiler inserts SH and SHP and builds
+the behaviour tree, which the UR3 runs in the cube-stacking world of the same seed (its own
+cube layout: the robot finds the cubes itself).  Success: the robot's stack, judged from the
+physics, has the demonstrated order.
+
+The recogniser is the shipped one (gestures/hand_images/models/, trained by
+`therblig bench hand-images --save-models ...`); --models selects another manifest.
+
+examples:
+  therblig demo cube-stacking --order red,blue,green --seed 4
+  therblig demo cube-stacking --order blue,green,red --seed 7 --json
+  therblig demo cube-stacking --order green,red,blue --out artefacts/demo
+      (demonstration.npz, demonstration.gif, contact_sheet.png, program.xml, tree.png, result.json)
+  therblig program --from-demo artefacts/demo/demonstration.npz --xml program.xml
+
+exit status: 0 when the robot's stack has the demonstrated order, 1 when the demonstration was
+refused or the robot failed, 2 on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from common.files import to_json
+from scenes.scenarios.cube_stacking import parse_order
+from scenes.scenarios.demo_cube_stacking import DEFAULT_ORDER, DEFAULT_SEED, DEFAULT_TIMEOUT, demonstrate
+from skills.errors import ConfigurationError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--order", default=DEFAULT_ORDER,
+                        help=f"the stack the teacher builds, bottom first, comma separated (default {DEFAULT_ORDER})")
+    parser.add_argument("--seed", type=int, default=DEFAULT_SEED,
+                        help=f"seed of the teacher, the lighting and both cube layouts (default {DEFAULT_SEED})")
+    parser.add_argument("--models", metavar="MANIFEST", help="recogniser manifest (default: the shipped models)")
+    parser.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT,
+                        help=f"seconds of simulation before the robot gives up (default {DEFAULT_TIMEOUT:.0f})")
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of the report")
+    parser.add_argument("--out", metavar="DIR", help="write the demonstration (NPZ, GIF, contact sheet with the "
+                        "recognised label of every frame), program.xml, tree.png and result.json")
+
+
+def main(args: argparse.Namespace) -> int:
+    from scenes.worlds.cube_stacking import COLOURS
+
+    order = parse_order(args.order, list(COLOURS))
+    if args.timeout <= 0:
+        raise ConfigurationError(f"--timeout must be positive, got {args.timeout}")
+    if args.seed < 0:
+        raise ConfigurationError(f"--seed must be 0 or more, got {args.seed}")
+    say = None if args.json else (lambda message: print(message, flush=True))
+    done = demonstrate(order, args.seed, models=args.models, timeout=args.timeout, out=args.out, progress=say)
+    result = done.result
+    if args.json:
+        print(to_json(result))
+    elif done.refused:
+        print("REFUSED: the demonstration does not make a program:")
+        for problem in result["refused"]:
+            print(f"  - {problem}")
+    else:
+        robot = done.run.result
+        verdict = "SUCCESS" if result["success"] else "FAILURE"
+        print(f"{verdict}: demonstrated {','.join(order)}, the {done.robot} built {','.join(robot.observed_order) or 'nothing'}")
+        if robot.failure_reason:
+            print(f"why: {robot.failure_reason}")
+        if done.artefacts:
+            print("wrote " + ", ".join(done.artefacts), file=sys.stderr)
+    return 0 if result["success"] else 1
