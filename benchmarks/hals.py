@@ -39,7 +39,7 @@ import time
 
 import numpy as np
 
-from common.files import to_json
+from common.files import atomic_output, atomic_write, to_json
 
 CONFIGS = ("none", "fixed", "rl")
 CONFIG_TITLES = {"none": "Only recognition", "fixed": "Recognition + p=0.5",
@@ -327,6 +327,11 @@ def _table(s) -> str:
     return "\n".join(lines)
 
 
+def _save(fig, path: str) -> None:
+    with atomic_output(path, suffix=".png") as tmp:
+        fig.savefig(tmp, format="png", dpi=100)
+
+
 def _plots(s, out: str) -> list[str]:
     import matplotlib
     matplotlib.use("Agg")
@@ -346,7 +351,7 @@ def _plots(s, out: str) -> list[str]:
         ax.set_title(f"{CONFIG_TITLES[c]} ({100 * s['configs'][c]['accuracy']:.2f}%)")
     fig.tight_layout()
     files.append(os.path.join(out, "confusion.png"))
-    fig.savefig(files[-1], dpi=100)
+    _save(fig, files[-1])
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(6, 4))
@@ -360,7 +365,7 @@ def _plots(s, out: str) -> list[str]:
     ax.legend()
     fig.tight_layout()
     files.append(os.path.join(out, "ci_groups.png"))
-    fig.savefig(files[-1], dpi=100)
+    _save(fig, files[-1])
     plt.close(fig)
 
     hist = s["rl_p_history_user1"]
@@ -377,7 +382,7 @@ def _plots(s, out: str) -> list[str]:
     fig.suptitle("Weight p chosen by SARSA, user 1 (Fig. 12)")
     fig.tight_layout()
     files.append(os.path.join(out, "p_evolution.png"))
-    fig.savefig(files[-1], dpi=100)
+    _save(fig, files[-1])
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(5, 5))
@@ -391,7 +396,7 @@ def _plots(s, out: str) -> list[str]:
     ax.legend(loc="lower right", fontsize=8)
     fig.tight_layout()
     files.append(os.path.join(out, "roc.png"))
-    fig.savefig(files[-1], dpi=100)
+    _save(fig, files[-1])
     plt.close(fig)
     return files
 
@@ -405,12 +410,11 @@ def main(args) -> int:
     if args.out:
         files = _plots(s, args.out)
         report = os.path.join(args.out, "report.md")
-        with open(report, "w") as fh:
-            fh.write("# HALS gesture recognition benchmark\n\n")
-            fh.write(f"`therblig bench hals --users {args.users} --gestures {args.gestures} "
-                     f"--seed {args.seed}`\n\n```\n{_table(s)}\n```\n\n")
-            for f in files:
-                fh.write(f"![{os.path.basename(f)}]({os.path.basename(f)})\n\n")
+        text = ("# HALS gesture recognition benchmark\n\n"
+                f"`therblig bench hals --users {args.users} --gestures {args.gestures} "
+                f"--seed {args.seed}`\n\n```\n{_table(s)}\n```\n\n")
+        text += "".join(f"![{os.path.basename(f)}]({os.path.basename(f)})\n\n" for f in files)
+        atomic_write(report, text)
         _progress(f"wrote {', '.join(files + [report])}")
     if args.json:
         cfg = s["configs"]

@@ -47,7 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
-from common.files import to_json
+from common.files import atomic_output, atomic_write, to_json, write_json
 from gestures.hand_images.baselines import EigenfaceClassifier, FourierDescriptorClassifier
 from gestures.hand_images.classes import HAND_SHAPES
 from gestures.hand_images.cnn import CNNClassifier
@@ -388,8 +388,8 @@ def write_out(r: dict, out: Path) -> None:
     import matplotlib.pyplot as plt
 
     out.mkdir(parents=True, exist_ok=True)
-    (out / "report.json").write_text(to_json(r, indent=2) + "\n")
-    (out / "report.md").write_text("```\n" + report_table(r) + "\n```\n")
+    write_json(out / "report.json", r)
+    atomic_write(out / "report.md", "```\n" + report_table(r) + "\n```\n")
     fig, ax = plt.subplots(1, 2, figsize=(12, 4.5))
     x = np.arange(len(HAND_SHAPES))
     for i, k in enumerate(("cnn", "eigenface", "fourier")):
@@ -408,7 +408,8 @@ def write_out(r: dict, out: Path) -> None:
             ax[1].text(j, i, str(v), ha="center", va="center", fontsize=7)
     ax[1].set_title("CNN confusion (rows: true, cols: predicted)")
     fig.tight_layout()
-    fig.savefig(out / "accuracy.png", dpi=110)
+    with atomic_output(out / "accuracy.png", suffix=".png") as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
     plt.close(fig)
 
 

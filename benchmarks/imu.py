@@ -26,14 +26,13 @@ Examples:
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from common.files import to_json
+from common.files import atomic_output, atomic_write, to_json, write_json
 from gestures.errors import GestureError
 
 
@@ -244,7 +243,8 @@ def _plots(r: dict, out: Path) -> list[str]:
         ax[-1].set_xlabel("time [s]")
         fig.tight_layout()
         name = f"session_u{s.user}_s{s.session}.png"
-        fig.savefig(out / name, dpi=90)
+        with atomic_output(out / name, suffix=".png") as tmp:
+            fig.savefig(tmp, format="png", dpi=90)
         plt.close(fig)
         names.append(name)
     return names
@@ -263,10 +263,10 @@ def main(args) -> int:
         pngs = _plots(r, args.out)
         report = ["# IMU gesture recognition benchmark", "", "```", _table(r), "```", "",
                   "Upper-HMM transitions (rows: previous command) and emissions (held-out confusion of the lower layer):", "",
-                  "```", json.dumps({"transition": r["upper_transition"], "emission": r["upper_emission"]}), "```", ""]
+                  "```", to_json({"transition": r["upper_transition"], "emission": r["upper_emission"]}), "```", ""]
         report += [f"![{p}]({p})" for p in pngs]
-        (args.out / "report.md").write_text("\n".join(report) + "\n")
-        (args.out / "result.json").write_text(to_json(public, indent=2) + "\n")
+        atomic_write(args.out / "report.md", "\n".join(report) + "\n")
+        write_json(args.out / "result.json", public)
         log(f"wrote {args.out}/report.md and {len(pngs)} plots")
     if args.json:
         print(to_json(public))

@@ -26,10 +26,9 @@ import itertools
 import os
 import statistics
 import sys
-import time
 
 from common.files import to_json
-from benchmarks.motion import COLOURS, parse_orders, parse_seeds
+from benchmarks.motion import parse_orders, parse_seeds
 from skills.errors import ConfigurationError
 
 DEFAULT_SEEDS = "1,2,3"

@@ -11,6 +11,7 @@ import sys
 
 import numpy as np
 
+from common.files import atomic_output
 from gestures.hand_images.classes import HAND_SHAPES
 from scenes.hand import difficulty as D
 from scenes.hand.dataset import CARRIES_CUBE, HandImageRenderer, Subject
@@ -42,7 +43,8 @@ def example_sheet(path: str, seed: int = 0) -> str:
                     tiles.append(rgb[45:165, 40:160])
                 rows.append(np.concatenate(tiles, axis=1))
                 r.close()
-    Image.fromarray(np.concatenate(rows, axis=0)).quantize(96).save(path, optimize=True)
+    with atomic_output(path, suffix=".png") as tmp:
+        Image.fromarray(np.concatenate(rows, axis=0)).quantize(96).save(tmp, format="PNG", optimize=True)
     return path
 
 
