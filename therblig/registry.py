@@ -3,8 +3,9 @@
 Each entry is ``name: (module, one-line summary)``.  The module defines
 ``add_arguments(parser)`` and ``main(args) -> int``; its docstring becomes the ``--help`` text.
 Modules are imported only when their command runs, so ``therblig --help`` stays fast and
-``therblig bench hals`` never imports PyBullet.  Adding a scenario, demonstration or benchmark is
-one module plus one line here.
+``therblig bench hals`` never imports PyBullet.  Adding a scenario or demonstration is its
+library module in ``scenes/scenarios/``, its command module in ``therblig/commands/`` and one
+line here; a benchmark is one module in ``benchmarks/`` plus one line (docs/architecture.md).
 """
 
 from __future__ import annotations
