@@ -45,5 +45,5 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
 # ``therblig NAME``: single commands.
 COMMANDS: dict[str, tuple[str, str]] = {
     "program": ("therblig.commands.program", "turn a saved demonstration into a program"),
-    "replay": ("therblig.replay_command", "print a recorded run's tree at any time and draw its timeline"),
+    "replay": ("therblig.commands.replay", "print a recorded run's tree at any time and draw its timeline"),
 }

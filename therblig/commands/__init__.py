@@ -10,6 +10,7 @@ scenario of :mod:`scenes.scenarios` through :mod:`scenes.runner`, or a planner.
     run_teleop.py           therblig run teleop
     demo_cube_stacking.py   therblig demo cube-stacking
     program.py              therblig program
+    replay.py               therblig replay
 
 Benchmarks (``therblig bench NAME``) are command modules of :mod:`benchmarks`, which sits
 beside this package; nothing below the application imports these modules.

@@ -16,9 +16,10 @@ examples:
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from typing import Any
+
+from common.files import to_json
 
 STATUS_COLOURS = {"RUNNING": "#f2c14e", "SUCCESS": "#4caf50", "FAILURE": "#e53935", "SKIPPED": "#9e9e9e"}
 STATUS_MARKS = {"IDLE": " ", "RUNNING": "~", "SUCCESS": "+", "FAILURE": "x", "SKIPPED": "-"}
@@ -134,7 +135,7 @@ def main(args: argparse.Namespace) -> int:
     t = log.ticks[tick - 1]["t"] if tick > 0 else log.t0
     timeline = draw_timeline(log, args.timeline) if args.timeline else None
     if args.json:
-        print(json.dumps(dict(
+        print(to_json(dict(
             log=str(log.path), ticks=len(log.ticks), truncated=log.truncated, tick=tick, t=t,
             nodes=[dict(uid=n["uid"], path=n["path"], name=n["name"], tag=n["tag"], status=statuses[n["uid"]])
                    for n in log.nodes],
