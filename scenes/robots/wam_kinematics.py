@@ -1,0 +1,211 @@
+"""Pure-numpy kinematics of the Barrett WAM: forward kinematics from its DH table and an
+inverse kinematics that spends the seventh joint (the arm's one-dimensional null space) on
+staying away from the joint limits.
+
+The WAM is redundant for a 6-D pose: every reachable pose has a one-parameter family of
+configurations (the elbow swings about the shoulder-wrist line).  :class:`WamKinematics` solves
+the pose with damped least squares and, in the Jacobian's null space, descends the
+joint-limit cost
+
+    H(q) = 1/2 · Σ_i ((q_i − m_i) / (u_i − l_i))²      (m_i: the middle of joint i's range)
+
+so among all configurations that reach the pose it drifts to the one most centred in its
+ranges (Liégeois' gradient projection).  No PyBullet, no simulator state: the same functions
+serve a real arm's driver.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from scenes.robots.dh import DHChain
+from scenes.robots.wam import WAM_HOME, wam_chain
+from skills.errors import ConfigurationError, UnreachableError
+
+__all__ = ["IKSolution", "WamKinematics", "limit_cost", "limit_margin", "rotation_error",
+           "IK_POSITION_TOLERANCE", "IK_ORIENTATION_TOLERANCE"]
+
+# --- the solver's settings (one place) ------------------------------------------------------
+#: A pose counts as reached within these errors: metres and radians.
+IK_POSITION_TOLERANCE = 1e-6
+IK_ORIENTATION_TOLERANCE = 1e-5
+#: Iterations per start, seeded random restarts after the seed and the home pose fail.
+IK_MAX_ITERATIONS = 200
+IK_RESTARTS = 8
+#: Damping of the least-squares step (scaled by the error, so it vanishes near the answer).
+IK_DAMPING = 1e-2
+#: Largest joint step per iteration [rad].
+IK_MAX_STEP = 0.3
+#: Fraction of Newton's step on H along the null direction taken per iteration.
+NULL_SPACE_GAIN = 0.8
+#: The same fraction while tracking a moving target (slow drift, no visible elbow swing).
+NULL_SPACE_TRACK_GAIN = 0.05
+#: The null-space motion has settled when its step is below this [rad].
+NULL_SPACE_SETTLED = 1e-7
+
+
+def rotation_error(r_target: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Rotation vector (world frame) that turns ``r`` into ``r_target``."""
+    e = r_target @ r.T
+    cos = max(-1.0, min(1.0, (e[0, 0] + e[1, 1] + e[2, 2] - 1.0) / 2.0))
+    angle = math.acos(cos)
+    v = np.array([e[2, 1] - e[1, 2], e[0, 2] - e[2, 0], e[1, 0] - e[0, 1]])
+    if angle < 1e-9:
+        return 0.5 * v
+    if angle > math.pi - 1e-4:
+        b = (e + np.eye(3)) / 2.0
+        k = int(np.argmax(np.diag(b)))
+        axis = b[:, k] / math.sqrt(max(b[k, k], 1e-12))
+        if axis @ v < 0:
+            axis = -axis
+        return angle * axis / np.linalg.norm(axis)
+    return angle / (2.0 * math.sin(angle)) * v
+
+
+def limit_cost(q, lower, upper) -> float:
+    """The joint-limit cost H(q) above (0 at the middle of every range)."""
+    q, lower, upper = (np.asarray(x, dtype=float) for x in (q, lower, upper))
+    return float(0.5 * np.sum(((q - (lower + upper) / 2.0) / (upper - lower)) ** 2))
+
+
+def limit_margin(q, lower, upper) -> float:
+    """The smallest distance [rad] of any joint from either of its limits."""
+    q = np.asarray(q, dtype=float)
+    return float(np.min(np.minimum(q - np.asarray(lower), np.asarray(upper) - q)))
+
+
+@dataclass(frozen=True)
+class IKSolution:
+    """An IK answer: the joints, the errors left, and how far the nearest joint is from a limit."""
+
+    q: np.ndarray
+    position_error: float
+    orientation_error: float
+    limit_margin: float
+    iterations: int
+
+
+class WamKinematics:
+    """Forward and inverse kinematics of a WAM placed at ``world_from_base`` (4 × 4).
+
+    Parameters
+    ----------
+    world_from_base:
+        Pose of the WAM's DH frame 0 in the world (default: the identity).
+    seed:
+        Seed of the random restarts (answers are deterministic).
+    null_space:
+        Descend the joint-limit cost in the null space (``False``: plain damped least squares,
+        for comparison).
+    """
+
+    def __init__(self, world_from_base: np.ndarray | None = None, seed: int = 0, null_space: bool = True):
+        self.chain: DHChain = wam_chain(world_from_base)
+        self.lower, self.upper = self.chain.lower, self.chain.upper
+        self._mid = (self.lower + self.upper) / 2.0
+        self._span2 = (self.upper - self.lower) ** 2
+        self.seed = int(seed)
+        self.null_space = bool(null_space)
+
+    @property
+    def dof(self) -> int:
+        return self.chain.dof
+
+    def forward(self, q) -> np.ndarray:
+        """World pose (4 × 4) of the TCP (the magnet's face)."""
+        return self.chain.tcp(q)
+
+    def flange(self, q) -> np.ndarray:
+        return self.chain.flange(q)
+
+    def _null_step(self, q: np.ndarray, jac: np.ndarray) -> np.ndarray:
+        """Newton's step on H along the Jacobian's null direction (the self-motion of the elbow)."""
+        _, sv, vt = np.linalg.svd(jac)
+        if sv[-1] < 1e-6:  # near a singularity the null space is not one-dimensional: skip
+            return np.zeros(self.dof)
+        n = vt[-1]
+        grad = (q - self._mid) / self._span2
+        curvature = float(n @ (n / self._span2))
+        t = -float(grad @ n) / curvature * NULL_SPACE_GAIN
+        return np.clip(t, -IK_MAX_STEP, IK_MAX_STEP) * n
+
+    def _iterate(self, start: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, float, float, int]:
+        q = np.clip(start, self.lower, self.upper)
+        p_t, r_t = target[:3, 3], target[:3, :3]
+        ep = er = math.inf
+        n = self.dof
+        for iteration in range(1, IK_MAX_ITERATIONS + 1):
+            tcp, jac = self.chain.tcp_and_jacobian(q)
+            e = np.concatenate([p_t - tcp[:3, 3], rotation_error(r_t, tcp[:3, :3])])
+            ep, er = float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
+            lam2 = (IK_DAMPING * min(1.0, ep + er)) ** 2 + 1e-12
+            dq = jac.T @ np.linalg.solve(jac @ jac.T + lam2 * np.eye(6), e)
+            null_step = 0.0
+            if self.null_space:
+                dn = self._null_step(q, jac)
+                null_step = float(np.max(np.abs(dn)))
+                dq = dq + dn
+            if ep < IK_POSITION_TOLERANCE * 0.1 and er < IK_ORIENTATION_TOLERANCE * 0.1 and (
+                    null_step < NULL_SPACE_SETTLED):
+                break
+            step = float(np.max(np.abs(dq)))
+            if step > IK_MAX_STEP:
+                dq *= IK_MAX_STEP / step
+            q = np.clip(q + dq, self.lower, self.upper)
+        tcp = self.chain.tcp(q)
+        ep = float(np.linalg.norm(p_t - tcp[:3, 3]))
+        er = float(np.linalg.norm(rotation_error(r_t, tcp[:3, :3])))
+        return q, ep, er, iteration
+
+    def inverse(self, target, seed=None, max_restarts: int = IK_RESTARTS) -> IKSolution:
+        """Joints that put the TCP at ``target`` (4 × 4), starting from ``seed`` (default: home).
+
+        Tries the seed, then the home pose, then ``max_restarts`` seeded random starts; raises
+        :class:`~skills.errors.UnreachableError` with the closest miss when none converges.
+        """
+        target = np.asarray(target, dtype=float)
+        if target.shape != (4, 4) or not np.all(np.isfinite(target)):
+            raise ConfigurationError("an IK target must be a finite 4 x 4 homogeneous transform")
+        home = np.array(WAM_HOME)
+        seed = home if seed is None else np.asarray(seed, dtype=float).reshape(-1)
+        if seed.shape[0] != self.dof or not np.all(np.isfinite(seed)):
+            raise ConfigurationError(f"an IK seed must be {self.dof} finite joint values")
+        rng = np.random.default_rng(self.seed)
+        starts = [seed, home] + [rng.uniform(self.lower, self.upper) for _ in range(max_restarts)]
+        closest = (math.inf, math.inf)
+        for start in starts:
+            q, ep, er, it = self._iterate(start, target)
+            if ep <= IK_POSITION_TOLERANCE and er <= IK_ORIENTATION_TOLERANCE:
+                return IKSolution(q, ep, er, limit_margin(q, self.lower, self.upper), it)
+            if ep + er < sum(closest):
+                closest = (ep, er)
+        raise UnreachableError(
+            f"no WAM configuration within its joint limits reaches position "
+            f"{np.round(target[:3, 3], 3).tolist()} m with the asked orientation; closest attempt missed by "
+            f"{closest[0] * 1000:.1f} mm and {closest[1]:.3f} rad")
+
+    def track(self, target, q_previous, iterations: int = 3) -> IKSolution:
+        """A few iterations from the previous answer: the cheap IK of a continuously moving target.
+
+        Falls back to :meth:`inverse` when these do not converge.
+        """
+        target = np.asarray(target, dtype=float)
+        q = np.asarray(q_previous, dtype=float).copy()
+        p_t, r_t = target[:3, 3], target[:3, :3]
+        n = self.dof
+        for _ in range(iterations):
+            tcp, jac = self.chain.tcp_and_jacobian(q)
+            e = np.concatenate([p_t - tcp[:3, 3], rotation_error(r_t, tcp[:3, :3])])
+            dq = jac.T @ np.linalg.solve(jac @ jac.T + 1e-10 * np.eye(6), e)
+            if self.null_space:
+                dq = dq + NULL_SPACE_TRACK_GAIN * self._null_step(q, jac)
+            q = np.clip(q + dq, self.lower, self.upper)
+        tcp = self.chain.tcp(q)
+        ep = float(np.linalg.norm(p_t - tcp[:3, 3]))
+        er = float(np.linalg.norm(rotation_error(r_t, tcp[:3, :3])))
+        if ep > 1e-5 or er > 1e-4:
+            return self.inverse(target, seed=q_previous)
+        return IKSolution(q, ep, er, limit_margin(q, self.lower, self.upper), iterations)
