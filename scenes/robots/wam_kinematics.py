@@ -39,6 +39,9 @@ IK_RESTARTS = 8
 IK_DAMPING = 1e-2
 #: Largest joint step per iteration [rad].
 IK_MAX_STEP = 0.3
+#: While tracking, an answer this close to the target is taken as it is [m, rad].
+TRACK_POSITION_TOLERANCE = 2e-6
+TRACK_ORIENTATION_TOLERANCE = 2e-5
 #: Fraction of Newton's step on H along the null direction taken per iteration.
 NULL_SPACE_GAIN = 0.8
 #: The same fraction while tracking a moving target (slow drift, no visible elbow swing).
@@ -196,16 +199,21 @@ class WamKinematics:
         q = np.asarray(q_previous, dtype=float).copy()
         p_t, r_t = target[:3, 3], target[:3, :3]
         n = self.dof
+        ep = er = math.inf
         for _ in range(iterations):
             tcp, jac = self.chain.tcp_and_jacobian(q)
             e = np.concatenate([p_t - tcp[:3, 3], rotation_error(r_t, tcp[:3, :3])])
+            ep, er = float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
+            if ep < TRACK_POSITION_TOLERANCE and er < TRACK_ORIENTATION_TOLERANCE:
+                break
             dq = jac.T @ np.linalg.solve(jac @ jac.T + 1e-10 * np.eye(6), e)
             if self.null_space:
                 dq = dq + NULL_SPACE_TRACK_GAIN * self._null_step(q, jac)
             q = np.clip(q + dq, self.lower, self.upper)
-        tcp = self.chain.tcp(q)
-        ep = float(np.linalg.norm(p_t - tcp[:3, 3]))
-        er = float(np.linalg.norm(rotation_error(r_t, tcp[:3, :3])))
+        else:
+            tcp = self.chain.tcp(q)
+            ep = float(np.linalg.norm(p_t - tcp[:3, 3]))
+            er = float(np.linalg.norm(rotation_error(r_t, tcp[:3, :3])))
         if ep > 1e-5 or er > 1e-4:
             return self.inverse(target, seed=q_previous)
         return IKSolution(q, ep, er, limit_margin(q, self.lower, self.upper), iterations)

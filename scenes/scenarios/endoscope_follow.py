@@ -1,0 +1,289 @@
+"""The endoscope-follow scenario: a scripted surgeon works in the abdomen while the WAM's magnet
+moves the mini-camera to keep the instrument tip (or the surgeon's hand) centred.
+
+Scene (seed 000 §2.5): the abdominal simulator (:mod:`scenes.worlds.abdomen`), the WAM with the
+external magnet (:mod:`scenes.sim.magnet_rig`), the magnetically anchored camera
+(:mod:`scenes.sim.magnetic_camera`), and the seeded scripted surgeon
+(:mod:`scenes.worlds.surgeon`).  The behaviour tree is ``Sequence[EndoscopeView(start view),
+EndoscopeFollow(target)]``, ticked at :data:`TICK_HZ`.
+
+Scoring uses the ground truth the follower never sees: at every rendered frame the true target
+point is projected into the true camera pose; it is *in view* when it projects inside the image
+in front of the lens and the rendered depth there is not nearer than its surface (not occluded).
+The centring error is its distance from the image centre over the half-diagonal.  The camera
+*moves* in a frame when its body travelled more than :data:`MOVING_THRESHOLD` since the last one.
+Jerk: every commanded magnet sample and every commanded WAM joint sample (one per physics step)
+is differentiated three times and compared with the limits; ``camera_jerk_peak_over_limit`` is
+the largest ratio (≤ 1 means within the limits at every step).
+
+Modes: ``follow`` (the skill), and the benchmark's baselines ``fixed`` (the camera stays at the
+start view) and ``no-dead-zone`` (the same follower re-centring at any error).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import py_trees
+
+from skills.errors import ConfigurationError
+
+__all__ = ["TICK_HZ", "PHYSICS_HZ", "FRAME_HZ", "MODES", "check_request", "run", "RunResult"]
+
+#: Behaviour-tree ticks per second of simulation; physics steps per second; camera frames per second.
+TICK_HZ = 30.0
+PHYSICS_HZ = 120.0
+FRAME_HZ = 10.0
+#: The camera counts as moving in a frame when it travelled more than this since the last [m].
+MOVING_THRESHOLD = 0.001
+#: Limits of the command's inputs.
+MAX_DURATION_S = 600.0
+MIN_DURATION_S = 1.0
+MAX_SEED = 1_000_000
+MODES = ("follow", "fixed", "no-dead-zone")
+#: Where the magnet may go on the wall: the cavity less a margin [m].
+MAGNET_REGION = ((-0.20, 0.20), (-0.15, 0.15))
+
+
+def check_request(seed, target: str, duration_s, start_view: str, mode: str = "follow") -> None:
+    """Refuse bad input before anything is built (one clear :class:`ConfigurationError`)."""
+    from scenes.worlds.abdomen import VIEW_PRESETS
+    from skills.endoscope import TARGETS
+
+    if target not in TARGETS:
+        raise ConfigurationError(f"unknown --target {target!r}: choose one of {', '.join(TARGETS)}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed <= MAX_SEED:
+        raise ConfigurationError(f"--seed must be an integer in [0, {MAX_SEED}], got {seed!r}")
+    if isinstance(duration_s, bool) or not isinstance(duration_s, (int, float)) or not math.isfinite(duration_s) \
+            or not MIN_DURATION_S <= duration_s <= MAX_DURATION_S:
+        raise ConfigurationError(f"--duration must lie in [{MIN_DURATION_S:g}, {MAX_DURATION_S:g}] s, got {duration_s!r}")
+    if not isinstance(start_view, str) or start_view not in VIEW_PRESETS:
+        raise ConfigurationError(f"unknown --view {start_view!r}: choose one of {', '.join(VIEW_PRESETS)}")
+    if mode not in MODES:
+        raise ConfigurationError(f"unknown mode {mode!r}: choose one of {', '.join(MODES)}")
+
+
+@dataclass
+class RunResult:
+    """Everything a run measured (``summary()`` is the command's JSON)."""
+
+    summary: dict
+    frames: list = field(default_factory=list)  # (rgb, detection or None) for the GIF
+    outside_rgb: np.ndarray | None = None
+    tree_text: str = ""
+    tree_xml: str = ""
+
+
+def _jerk_ratio(times, samples, limit) -> float:
+    if len(samples) < 5:
+        return 0.0
+    x = np.asarray(samples, dtype=float)
+    dt = float(np.median(np.diff(times)))
+    jerk = np.diff(x, n=3, axis=0) / dt ** 3
+    if np.ndim(limit) == 0:
+        return float(np.max(np.linalg.norm(jerk, axis=1)) / limit)
+    return float(np.max(np.abs(jerk) / np.asarray(limit)))
+
+
+def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: str = "overview",
+        mode: str = "follow", keep_frames: bool = False) -> RunResult:
+    """Run the scenario; see the module docstring.  Bad input raises before anything is built."""
+    check_request(seed, target, duration_s, start_view, mode)
+    from behaviours.endoscope import EndoscopeFollowBehaviour, EndoscopeViewBehaviour
+    from planners.draw import ascii_tree
+    from scenes.robots.wam import WAM_MAX_JERK
+    from scenes.sim.magnet_rig import WamMagnetRig
+    from scenes.sim.world import World
+    from scenes.worlds.abdomen import MARKER_RGB, VIEW_PRESETS, WALL_THICKNESS, WALL_Z, build_abdomen
+    from scenes.worlds.surgeon import ScriptedSurgeon
+    from skills.endoscope import ViewPreset, centring_error
+
+    wall0 = time.perf_counter()
+    presets = {k: ViewPreset(tuple(v["xy"]), float(v["fov_deg"])) for k, v in VIEW_PRESETS.items()}
+    surgeon = ScriptedSurgeon(int(seed), float(duration_s))
+    py_trees.blackboard.Blackboard.clear()
+    world = World(timestep=1.0 / PHYSICS_HZ)
+    result = RunResult(summary={})
+    try:
+        abdomen = build_abdomen(world)
+        start = presets[start_view]
+        rig = WamMagnetRig(world, WALL_Z, WALL_THICKNESS, start.xy, MAGNET_REGION, presets,
+                           fov_deg=start.fov_deg, rate_hz=FRAME_HZ, seed=int(seed))
+        truth = surgeon.tool_tip if target == "tool" else surgeon.hand
+        t_offset = [0.0]
+
+        def move_surgeon(w) -> None:
+            t = w.time - t_offset[0]
+            abdomen.place_surgeon(surgeon.hand(max(t, 0.0)), surgeon.tool_tip(max(t, 0.0)))
+
+        world.add_step_callback(move_surgeon)
+        abdomen.place_surgeon(surgeon.hand(0.0), surgeon.tool_tip(0.0))
+        world.run_for(0.5)  # the camera settles on the wall under the magnet
+
+        # -- the program
+        dead_zone = 0.0 if mode == "no-dead-zone" else 0.15
+        children = [EndoscopeViewBehaviour(name="ShowStartView")]
+        children[0].setup_ports(port_remappings={"preset": f"/{py_trees.ports.CONST_PREFIX}{start_view}"})
+        if mode != "fixed":
+            follow = EndoscopeFollowBehaviour(name="FollowTarget")
+            follow.setup_ports(port_remappings={
+                "target": f"/{py_trees.ports.CONST_PREFIX}{target}",
+                "dead_zone": f"/{py_trees.ports.CONST_PREFIX}{str(dead_zone).replace('.', py_trees.ports.DOT_REPLACEMENT)}",
+                "detection": "/endoscope/target"})
+            children.append(follow)
+        root = py_trees.composites.Sequence(name="Endoscope", memory=True, children=children)
+        tree = py_trees.trees.BehaviourTree(root)
+        tree.setup(arm=rig, markers=MARKER_RGB)
+
+        # -- scoring at every rendered frame (ground truth, never seen by the follower)
+        score = {"in_view": [], "error": [], "moving": [], "truth": {}}
+        last_cam = [rig.camera.pose()[:3, 3].copy()]
+        k_radius = abdomen.target_radius(target)
+
+        def on_frame(frame) -> None:
+            if world.time < t_offset[0]:
+                return
+            gt = truth(world.time - t_offset[0])
+            u, v, z = rig.camera.project(gt)
+            k = frame.intrinsics
+            inside = z > 0 and 0 <= u < k.width and 0 <= v < k.height
+            visible = False
+            if inside:
+                rendered = float(frame.depth[int(v), int(u)])
+                visible = rendered >= z - k_radius - 0.01
+            score["in_view"].append(bool(visible))
+            score["error"].append(centring_error(u, v, k) if z > 0 else math.inf)
+            cam = rig.camera.pose()[:3, 3]
+            score["moving"].append(bool(np.linalg.norm(cam - last_cam[0]) > MOVING_THRESHOLD))
+            last_cam[0] = cam.copy()
+            score["truth"][round(frame.timestamp, 6)] = (u, v, visible)
+            if keep_frames and len(result.frames) < 1200:
+                result.frames.append((frame.rgb, round(frame.timestamp, 6)))
+
+        rig.camera.on_frame.append(on_frame)
+        t_offset[0] = world.time
+        steps_per_tick = max(1, int(round(PHYSICS_HZ / TICK_HZ)))
+        end = world.time + float(duration_s)
+        failure = ""
+        sim0 = time.perf_counter()
+        while world.time < end:
+            tree.tick()
+            if root.status == py_trees.common.Status.FAILURE:
+                leaf = root.tip() or root
+                failure = next((c.feedback_message for c in root.iterate() if c.status == py_trees.common.Status.FAILURE
+                                and c is not root), "") or leaf.feedback_message
+                break
+            world.step(steps_per_tick)
+            if mode == "fixed" and rig.camera.lost:
+                failure = "camera lost"
+                break
+        sim_wall = time.perf_counter() - sim0
+        # the follower's detections (made at the tick after each frame), matched to the truth
+        detections = {}
+        if mode != "fixed" and follow.skill is not None:
+            detections = {round(t, 6): d for t, d in follow.skill.detections}
+        det_error_px = [math.hypot(d.u - score["truth"][t][0], d.v - score["truth"][t][1])
+                        for t, d in detections.items() if d is not None and t in score["truth"] and score["truth"][t][2]]
+        detected = [detections.get(t) is not None for t in score["truth"]]
+        result.frames = [(rgb, detections.get(t)) for rgb, t in result.frames]
+        root.stop(py_trees.common.Status.INVALID)  # preempt: the follower brakes the magnet
+        sim_time = world.time - t_offset[0]
+        log_t = np.array([t for t, _, _ in rig.log])
+        magnet_ratio = _jerk_ratio(log_t, [xy for _, xy, _ in rig.log], rig.limits().max_jerk)
+        joint_ratio = _jerk_ratio(log_t, [q for _, _, q in rig.log], WAM_MAX_JERK)
+        errors = np.array(score["error"], dtype=float)
+        in_view = np.array(score["in_view"], dtype=bool)
+        if keep_frames:
+            result.outside_rgb = _outside_view(world)
+        result.tree_text = ascii_tree(root)
+        try:
+            from planners.xml_io import to_xml
+
+            result.tree_xml = to_xml(root)
+        except Exception as exc:  # the exporter's vocabulary may not know these nodes yet
+            result.tree_xml = f"<!-- not exportable: {exc} -->\n"
+        finite = errors[np.isfinite(errors)]
+        lost = int(rig.camera.losses)
+        if lost and not failure:
+            failure = "camera lost"
+        limits = rig.limits()
+        result.summary = {
+            "scenario": "endoscope-follow",
+            "seed": int(seed),
+            "target": target,
+            "mode": mode,
+            "start_view": start_view,
+            "success": not failure and lost == 0,
+            "failure_reason": failure or None,
+            "in_view_share": round(float(in_view.mean()), 4) if len(in_view) else 0.0,
+            "centring_error_median": round(float(np.median(errors)), 4) if len(errors) and np.isfinite(np.median(errors)) else None,
+            "centring_error_p95": round(float(np.percentile(finite, 95)), 4) if len(finite) else None,
+            "camera_lost": lost,
+            "camera_jerk_peak_over_limit": round(max(magnet_ratio, joint_ratio), 4),
+            "magnet_jerk_peak_over_limit": round(magnet_ratio, 4),
+            "joint_jerk_peak_over_limit": round(joint_ratio, 4),
+            "camera_moving_share": round(float(np.mean(score["moving"])), 4) if score["moving"] else 0.0,
+            "detection_rate": round(float(np.mean(detected)), 4) if detected else 0.0,
+            "detector_error_px_median": round(float(np.median(det_error_px)), 2) if det_error_px else None,
+            "frames": int(len(in_view)),
+            "magnet_speed_limit_m_s": round(limits.max_speed, 4),
+            "camera_loss_speed_m_s": round(limits.loss_speed, 4),
+            "sim_time_s": round(float(sim_time), 3),
+            "wall_time_s": round(time.perf_counter() - wall0, 3),
+            "real_time_factor": round(float(sim_time) / sim_wall, 2) if sim_wall > 0 else None,
+            "render_ms_per_frame": round(1000 * rig.camera.render_seconds / max(1, rig.camera.frames_rendered), 1),
+        }
+    finally:
+        world.close()
+    return result
+
+
+def _outside_view(world) -> np.ndarray:
+    """A picture of the set-up from outside, through the open front of the simulator."""
+    import pybullet as p
+
+    view = p.computeViewMatrix([0.25, -1.25, 0.75], [0.0, -0.2, 0.22], [0, 0, 1], physicsClientId=world.client)
+    proj = p.computeProjectionMatrixFOV(45, 4 / 3, 0.05, 5.0, physicsClientId=world.client)
+    _, _, rgba, _, _ = p.getCameraImage(640, 480, view, proj, renderer=p.ER_TINY_RENDERER,
+                                        flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=world.client)
+    return np.asarray(rgba, dtype=np.uint8).reshape(480, 640, 4)[:, :, :3].copy()
+
+
+def write_outputs(result: RunResult, out: Path) -> list[str]:
+    """The endoscope GIF (detected target marked), the outside PNG, the tree (text and XML), result.json."""
+    from PIL import Image, ImageDraw
+
+    from common.files import atomic_output, atomic_write, write_json
+
+    out.mkdir(parents=True, exist_ok=True)
+    tiles = []
+    for rgb, det in result.frames:
+        img = Image.fromarray(rgb).resize((320, 240), Image.NEAREST)
+        draw = ImageDraw.Draw(img)
+        cx, cy = 160, 118
+        draw.line([cx - 6, cy, cx + 6, cy], fill=(255, 255, 255))
+        draw.line([cx, cy - 6, cx, cy + 6], fill=(255, 255, 255))
+        if det is not None:
+            u, v = 2 * det.u, 2 * det.v
+            draw.ellipse([u - 9, v - 9, u + 9, v + 9], outline=(255, 255, 0), width=2)
+        tiles.append(img)
+    paths = []
+    if tiles:
+        gif = out / "endoscope.gif"
+        with atomic_output(gif) as tmp:
+            tiles[0].save(tmp, format="GIF", save_all=True, append_images=tiles[1:], duration=100, loop=0)
+        paths.append(str(gif))
+    if result.outside_rgb is not None:
+        png = out / "outside.png"
+        with atomic_output(png) as tmp:
+            Image.fromarray(result.outside_rgb).save(tmp, format="PNG")
+        paths.append(str(png))
+    atomic_write(out / "tree.txt", result.tree_text + "\n")
+    atomic_write(out / "program.xml", result.tree_xml)
+    write_json(out / "result.json", result.summary)
+    paths += [str(out / "tree.txt"), str(out / "program.xml"), str(out / "result.json")]
+    return paths

@@ -1,0 +1,224 @@
+"""The abdominal simulator of seed 000 §2.5: a 37 × 47 × 20 cm cavity under an abdominal wall.
+
+World frame: the cavity's floor centre is the origin, ``z`` up, the 47 cm side along ``x``.
+Inside lie a kidney and its hilum — ureter, renal artery and renal vein as separate, named
+bodies (:data:`HILUM`, the one place of their geometry) — on a tissue floor.  The abdominal wall
+(:data:`WALL_THICKNESS`, within the HandPort's 4 cm) closes the top; a hand port admits the
+surgeon's hand and trocar ports admit the tools.  The surgeon's gloved hand and laparoscopic
+tool are kinematic bodies driven by :class:`scenes.worlds.surgeon.ScriptedSurgeon`; they pass
+through the wall at their ports (the ports are drawn, not cut: the bodies do not collide).
+
+Simplifications (documented): organs are capsules and spheres, the ports are rings on the wall,
+the hand is a palm with two finger blocks and a forearm (not the glove's jointed hand model),
+and the front side wall is collision-only so that the outside view looks into the cavity.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+import pybullet as p
+
+from scenes.sim.world import World
+
+__all__ = ["CAVITY_SIZE", "WALL_THICKNESS", "WALL_Z", "HAND_PORT", "TOOL_PORT", "ROBOT_TOOL_PORT", "HILUM",
+           "KIDNEY", "MARKER_RGB", "Tube", "AbdomenWorld", "build_abdomen", "VIEW_PRESETS"]
+
+# --- the simulator (seed 000 §2.5; shared/facts/robots.md) -----------------------------------
+#: Inner cavity (x, y, z) [m]: 47 × 37 × 20 cm.
+CAVITY_SIZE: tuple[float, float, float] = (0.47, 0.37, 0.20)
+#: Abdominal wall thickness [m] (the HandPort admits walls up to 4 cm).
+WALL_THICKNESS: float = 0.03
+#: Height of the wall's inner face, where the camera rests [m].
+WALL_Z: float = CAVITY_SIZE[2]
+#: Hand port on the wall: centre (x, y) and ring radius [m].
+HAND_PORT: tuple[float, float, float] = (0.17, -0.11, 0.045)
+#: Trocar port of the surgeon's own tool and of the robot's tool (next issue): (x, y, radius).
+TOOL_PORT: tuple[float, float, float] = (-0.19, -0.13, 0.008)
+ROBOT_TOOL_PORT: tuple[float, float, float] = (-0.19, 0.13, 0.008)
+
+# --- the kidney and its hilum: the one place of their geometry --------------------------------
+#: Kidney: centre [m], half-length of its long axis (along y) [m], radius [m], colour.
+KIDNEY: dict = {"centre": (-0.03, 0.03, 0.032), "half_length": 0.03, "radius": 0.03,
+                "rgba": (0.50, 0.16, 0.12, 1.0)}
+
+
+@dataclass(frozen=True)
+class Tube:
+    """A tubular structure of the hilum: a capsule from ``start`` to ``end`` [m], ``radius`` [m]."""
+
+    start: tuple[float, float, float]
+    end: tuple[float, float, float]
+    radius: float
+    rgba: tuple[float, float, float, float]
+
+
+#: The hilum on the kidney's medial (+x) side: vessels run medially to the great vessels, the
+#: ureter runs down towards the bladder (-y).  Radii: vein 5 mm, artery 3 mm, ureter 3 mm.
+HILUM: Mapping[str, Tube] = {
+    "renal_vein": Tube((0.0, 0.035, 0.034), (0.075, 0.05, 0.03), 0.005, (0.20, 0.24, 0.55, 1.0)),
+    "renal_artery": Tube((0.0, 0.025, 0.042), (0.075, 0.035, 0.045), 0.003, (0.80, 0.10, 0.10, 1.0)),
+    "ureter": Tube((-0.002, 0.012, 0.026), (0.04, -0.10, 0.012), 0.003, (0.90, 0.86, 0.66, 1.0)),
+}
+#: The hilum's centre: where the "hilum" view looks.
+HILUM_CENTRE: tuple[float, float, float] = (0.02, 0.03, 0.036)
+
+# --- colours the endoscope's detector looks for (saturated, unlike any tissue) ----------------
+MARKER_RGB: dict[str, tuple[float, float, float]] = {
+    "tool": (0.95, 0.10, 0.85),   # magenta band on the instrument's tip
+    "hand": (0.10, 0.75, 0.80),   # teal surgical glove
+}
+TISSUE_RGBA = (0.80, 0.52, 0.47, 1.0)
+WALL_RGBA = (0.86, 0.70, 0.64, 1.0)
+SHAFT_RGBA = (0.55, 0.56, 0.58, 1.0)
+SLEEVE_RGBA = (0.86, 0.87, 0.90, 1.0)
+#: The tool: shaft radius and length [m], tip marker radius [m].
+TOOL_SHAFT_RADIUS = 0.0025
+TOOL_SHAFT_LENGTH = 0.32
+TOOL_TIP_RADIUS = 0.006
+#: Only this much of the shaft and of the forearm is drawn, from the tip and the wrist [m]: the
+#: tiny renderer does not clip triangles at the lens plane, and geometry reaching up past the
+#: camera costs a full-screen scan per triangle.  Nothing the camera looks at is missing.
+TOOL_SHAFT_DRAWN = 0.11
+FOREARM_DRAWN = 0.07
+#: The hand: palm half extents [m]; the forearm's radius [m].
+PALM_HALF_EXTENTS = (0.045, 0.04, 0.012)
+FOREARM_RADIUS = 0.035
+
+#: Views the protocol may ask for: the magnet's (x, y) on the wall [m] and the field of view [deg].
+VIEW_PRESETS: dict[str, dict] = {
+    "hilum": {"xy": (0.02, 0.03), "fov_deg": 60.0},
+    "hand-port": {"xy": (0.12, -0.07), "fov_deg": 70.0},
+    "overview": {"xy": (0.0, 0.0), "fov_deg": 95.0},
+}
+
+
+def _box(world: World, half, centre, rgba, visual: bool = True, collide: bool = True, mass: float = 0.0) -> int:
+    c = world.client
+    col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c) if collide else -1
+    vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=rgba, physicsClientId=c) if visual else -1
+    return p.createMultiBody(mass, col, vis, basePosition=centre, physicsClientId=c)
+
+
+def _capsule_between(world: World, a, b, radius, rgba, collide: bool = False) -> int:
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    length = float(np.linalg.norm(b - a))
+    c = world.client
+    vis = p.createVisualShape(p.GEOM_CAPSULE, radius=radius, length=length, rgbaColor=rgba, physicsClientId=c)
+    col = p.createCollisionShape(p.GEOM_CAPSULE, radius=radius, height=length, physicsClientId=c) if collide else -1
+    return p.createMultiBody(0.0, col, vis, basePosition=((a + b) / 2).tolist(),
+                             baseOrientation=_z_to(b - a), physicsClientId=c)
+
+
+def _z_to(direction) -> list[float]:
+    """Quaternion (x, y, z, w) turning +z onto ``direction``."""
+    d = np.asarray(direction, float)
+    d = d / np.linalg.norm(d)
+    axis = np.cross([0.0, 0.0, 1.0], d)
+    s = float(np.linalg.norm(axis))
+    if s < 1e-9:
+        return [0.0, 0.0, 0.0, 1.0] if d[2] > 0 else [1.0, 0.0, 0.0, 0.0]
+    angle = math.atan2(s, float(d[2]))
+    axis = axis / s * math.sin(angle / 2)
+    return [float(axis[0]), float(axis[1]), float(axis[2]), math.cos(angle / 2)]
+
+
+class AbdomenWorld:
+    """The built simulator: body ids by name, and the surgeon's bodies to move each step."""
+
+    def __init__(self, world: World):
+        self.world = world
+        self.bodies: dict[str, int] = {}
+        c = world.client
+        sx, sy, sz = CAVITY_SIZE
+        t = 0.01  # side walls 1 cm
+        # the floor: a collision box drawn as one quad (the tiny renderer's cost grows with the
+        # screen area of every triangle, and a box has six faces that cover the whole view)
+        floor_col = p.createCollisionShape(p.GEOM_BOX, halfExtents=(sx / 2, sy / 2, 0.005), physicsClientId=c)
+        quad = [[-sx / 2, -sy / 2, 0.005], [sx / 2, -sy / 2, 0.005], [sx / 2, sy / 2, 0.005], [-sx / 2, sy / 2, 0.005]]
+        floor_vis = p.createVisualShape(p.GEOM_MESH, vertices=quad, indices=[0, 1, 2, 0, 2, 3],
+                                        rgbaColor=TISSUE_RGBA, physicsClientId=c)
+        self.bodies["floor"] = p.createMultiBody(0.0, floor_col, floor_vis, basePosition=(0, 0, -0.005),
+                                                 physicsClientId=c)
+        self.bodies["wall"] = _box(world, (sx / 2 + t, sy / 2 + t, WALL_THICKNESS / 2),
+                                   (0, 0, WALL_Z + WALL_THICKNESS / 2), WALL_RGBA)
+        for name, half, centre, visual in (
+                ("side_xm", (t / 2, sy / 2, sz / 2), (-sx / 2 - t / 2, 0, sz / 2), True),
+                ("side_xp", (t / 2, sy / 2, sz / 2), (sx / 2 + t / 2, 0, sz / 2), True),
+                ("side_yp", (sx / 2, t / 2, sz / 2), (0, sy / 2 + t / 2, sz / 2), True),
+                ("side_ym", (sx / 2, t / 2, sz / 2), (0, -sy / 2 - t / 2, sz / 2), False)):
+            self.bodies[name] = _box(world, half, centre, WALL_RGBA, visual=visual)
+        for body in (self.bodies["floor"], self.bodies["wall"]):
+            p.changeDynamics(body, -1, lateralFriction=1.0, physicsClientId=c)
+        # ports: rings drawn on the wall's outer and inner faces
+        for name, (x, y, r) in (("hand_port", HAND_PORT), ("tool_port", TOOL_PORT), ("robot_tool_port", ROBOT_TOOL_PORT)):
+            vis = p.createVisualShape(p.GEOM_CYLINDER, radius=r + 0.008, length=WALL_THICKNESS + 0.004,
+                                      rgbaColor=(0.25, 0.25, 0.28, 1.0), physicsClientId=c)
+            self.bodies[name] = p.createMultiBody(0.0, -1, vis, basePosition=(x, y, WALL_Z + WALL_THICKNESS / 2),
+                                                  physicsClientId=c)
+        k = KIDNEY
+        cx, cy, cz = k["centre"]
+        self.bodies["kidney"] = _capsule_between(world, (cx, cy - k["half_length"], cz), (cx, cy + k["half_length"], cz),
+                                                 k["radius"], k["rgba"], collide=True)
+        for name, tube in HILUM.items():
+            self.bodies[name] = _capsule_between(world, tube.start, tube.end, tube.radius, tube.rgba)
+        # bowel loops for a busier picture (colours of tissue, none like a marker)
+        for i, (x, y, r) in enumerate(((-0.16, 0.11, 0.035), (0.14, 0.12, 0.04), (-0.15, -0.05, 0.03))):
+            vis = p.createVisualShape(p.GEOM_SPHERE, radius=r, rgbaColor=(0.86, 0.62, 0.55, 1.0), physicsClientId=c)
+            self.bodies[f"bowel_{i}"] = p.createMultiBody(0.0, -1, vis, basePosition=(x, y, r * 0.8), physicsClientId=c)
+        self._build_surgeon()
+
+    # -- the surgeon's hand and tool ---------------------------------------------------------
+    def _build_surgeon(self) -> None:
+        c = self.world.client
+        shaft = p.createVisualShape(p.GEOM_CYLINDER, radius=TOOL_SHAFT_RADIUS, length=TOOL_SHAFT_DRAWN,
+                                    rgbaColor=SHAFT_RGBA, visualFramePosition=(0, 0, TOOL_SHAFT_DRAWN / 2),
+                                    physicsClientId=c)
+        self.bodies["tool_shaft"] = p.createMultiBody(0.0, -1, shaft, physicsClientId=c)
+        tip = p.createVisualShape(p.GEOM_SPHERE, radius=TOOL_TIP_RADIUS, rgbaColor=(*MARKER_RGB["tool"], 1.0),
+                                  physicsClientId=c)
+        self.bodies["tool_tip"] = p.createMultiBody(0.0, -1, tip, physicsClientId=c)
+        hx, hy, hz = PALM_HALF_EXTENTS
+        glove = (*MARKER_RGB["hand"], 1.0)
+        shapes = [
+            (p.GEOM_BOX, dict(halfExtents=PALM_HALF_EXTENTS), (0, 0, 0)),
+            (p.GEOM_BOX, dict(halfExtents=(0.036, 0.035, 0.009)), (0.0, hy + 0.032, -0.004)),  # fingers
+            (p.GEOM_BOX, dict(halfExtents=(0.02, 0.01, 0.008)), (hx + 0.012, -0.005, -0.002)),  # thumb
+        ]
+        vis = p.createVisualShapeArray(
+            shapeTypes=[s[0] for s in shapes], halfExtents=[s[1]["halfExtents"] for s in shapes],
+            visualFramePositions=[s[2] for s in shapes], rgbaColors=[glove] * len(shapes), physicsClientId=c)
+        self.bodies["hand"] = p.createMultiBody(0.0, -1, vis, physicsClientId=c)
+        arm = p.createVisualShape(p.GEOM_CYLINDER, radius=FOREARM_RADIUS, length=FOREARM_DRAWN, rgbaColor=SLEEVE_RGBA,
+                                  visualFramePosition=(0, 0, FOREARM_DRAWN / 2), physicsClientId=c)
+        self.bodies["forearm"] = p.createMultiBody(0.0, -1, arm, physicsClientId=c)
+
+    def place_surgeon(self, hand, tool_tip) -> None:
+        """Put the hand's palm centre at ``hand`` and the tool's tip at ``tool_tip`` [m].
+
+        The tool's shaft runs from the tip through its trocar port (the fulcrum); the forearm from
+        the wrist through the hand port.
+        """
+        c = self.world.client
+        tip = np.asarray(tool_tip, float)
+        port = np.array([TOOL_PORT[0], TOOL_PORT[1], WALL_Z + WALL_THICKNESS / 2])
+        p.resetBasePositionAndOrientation(self.bodies["tool_shaft"], tip.tolist(), _z_to(port - tip), physicsClientId=c)
+        p.resetBasePositionAndOrientation(self.bodies["tool_tip"], tip.tolist(), [0, 0, 0, 1], physicsClientId=c)
+        palm = np.asarray(hand, float)
+        hand_port = np.array([HAND_PORT[0], HAND_PORT[1], WALL_Z + WALL_THICKNESS])
+        wrist = palm + np.array([0.0, -PALM_HALF_EXTENTS[1], 0.0])
+        direction = hand_port - wrist
+        p.resetBasePositionAndOrientation(self.bodies["hand"], palm.tolist(), [0, 0, 0, 1], physicsClientId=c)
+        p.resetBasePositionAndOrientation(self.bodies["forearm"], wrist.tolist(), _z_to(direction), physicsClientId=c)
+
+    @staticmethod
+    def target_radius(target: str) -> float:
+        """How far the target's visible surface lies from its ground-truth point [m] (occlusion test)."""
+        return TOOL_TIP_RADIUS if target == "tool" else PALM_HALF_EXTENTS[2]
+
+
+def build_abdomen(world: World) -> AbdomenWorld:
+    return AbdomenWorld(world)

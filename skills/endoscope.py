@@ -1,0 +1,427 @@
+"""The endoscope camera's skills: keep a target centred (reactive), or show a view (proactive).
+
+Seed 000 §2.2: the endoscope combines a reactive behaviour — tracking an instrument — with a
+proactive one that follows the surgery's workflow.  Here the camera is a magnetically anchored
+mini-camera inside the abdomen, moved by a magnet outside (on the WAM); skills talk to it through
+the :class:`CameraRig` protocol and never see the simulator's ground truth:
+
+* :func:`detect_marker` finds the target (the instrument's magenta tip band or the teal glove)
+  in the rendered RGB-D frame by colour, with the depth there;
+* :class:`EndoscopeFollow` keeps it near the image centre: a dead zone with hysteresis (no motion
+  while the target stays near the centre — a calm picture), jerk-limited magnet motion along the
+  wall re-planned with ruckig from the current state at every new frame, speed and separation
+  kept inside what the magnetic coupling allows (:class:`MagnetLimits`), and when the target
+  leaves the view or is hidden, the lens widens and the camera searches around where it was
+  last seen instead of jumping;
+* :class:`EndoscopeView` moves to a named view (:class:`ViewPreset`: the hilum, the hand port,
+  an overview) that the protocol asks for at a stage.
+
+Both fail with a named reason: the camera lost (the Hall sensor reads the magnets too far
+apart), an unreachable magnet pose, or a target never found.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Mapping, Protocol, runtime_checkable
+
+import numpy as np
+
+from skills.base import Skill, SkillResult
+from skills.errors import ConfigurationError, MotionError, PerceptionError, UnreachableError
+from skills.motion import plan_joint_motion
+from skills.robot import JointLimits, RGBDImage
+
+__all__ = ["MagnetLimits", "ViewPreset", "CameraRig", "Detection", "detect_marker", "plan_magnet_path",
+           "check_preset", "TARGETS", "FollowSettings", "EndoscopeFollow", "EndoscopeView", "CameraLostError",
+           "centring_error"]
+
+#: What the follower can be asked to follow.
+TARGETS = ("tool", "hand")
+
+
+class CameraLostError(PerceptionError):
+    """The magnet no longer holds the camera."""
+
+
+@dataclass(frozen=True)
+class MagnetLimits:
+    """How the magnet may move without losing the camera (derived from the coupling; SI units).
+
+    ``max_speed``, ``max_acceleration``, ``max_jerk``: the magnet's Cartesian limits along the wall;
+    ``nominal_separation``: magnet to camera magnet when the camera sits under it;
+    ``safe_separation``: the follower stops and waits for the camera above this;
+    ``lost_separation``: above this the camera is lost; ``detach_lag``, ``loss_speed``: the
+    lateral lag and magnet speed at which the camera would fall (for reports).
+    """
+
+    max_speed: float
+    max_acceleration: float
+    max_jerk: float
+    nominal_separation: float
+    safe_separation: float
+    lost_separation: float
+    detach_lag: float = math.nan
+    loss_speed: float = math.nan
+
+
+@dataclass(frozen=True)
+class ViewPreset:
+    """A view the protocol may ask for: the magnet's ``(x, y)`` on the wall [m], the lens' field of view [deg]."""
+
+    xy: tuple[float, float]
+    fov_deg: float
+
+
+@runtime_checkable
+class CameraRig(Protocol):
+    """The magnet arm and its camera, as the endoscope skills see them (no ground truth)."""
+
+    def time(self) -> float: ...
+
+    def frame(self) -> RGBDImage | None:
+        """The latest RGB-D frame (rendered at the camera's fixed rate)."""
+
+    def limits(self) -> MagnetLimits: ...
+
+    def magnet_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The commanded magnet ``(x, y)`` position, velocity and acceleration now."""
+
+    def follow(self, path) -> None:
+        """Make the magnet follow ``path`` (``.duration``, ``.at(t) -> (p, v, a)``, t from now)."""
+
+    def separation(self) -> float:
+        """Magnet-to-camera distance [m] read by the magnet's Hall sensor."""
+
+    def fault(self) -> str:
+        """Why the magnet could not follow its path ("" when it could)."""
+
+    def wall_region(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        """Where on the wall the magnet may go: ((x_min, x_max), (y_min, y_max))."""
+
+    def image_axes(self) -> np.ndarray:
+        """2 × 2: world (x, y) of the image's x and y axes (columns), from the camera's mount."""
+
+    def field_of_view(self) -> float: ...
+
+    def set_field_of_view(self, fov_deg: float) -> float: ...
+
+    def view_presets(self) -> Mapping[str, ViewPreset]: ...
+
+
+# ------------------------------------------------------------------------------ detection
+@dataclass(frozen=True)
+class Detection:
+    """The target in one frame: pixel centroid ``(u, v)``, its depth [m] and size [px]."""
+
+    u: float
+    v: float
+    depth: float
+    pixels: int
+    timestamp: float
+
+
+#: A pixel matches a marker when its chromaticity is this close to the marker's and it is
+#: this saturated (max − min of its RGB, 0–255); a detection needs this many pixels.
+CHROMA_TOLERANCE = 0.09
+MIN_SATURATION = 60
+MIN_PIXELS = 4
+
+
+def detect_marker(frame: RGBDImage, rgb, min_pixels: int = MIN_PIXELS,
+                  tolerance: float = CHROMA_TOLERANCE) -> Detection | None:
+    """The largest blob of the marker colour ``rgb`` (in [0, 1]) in ``frame``, or ``None``.
+
+    Chromaticity (r, g, b) / (r + g + b) is compared, so shading changes brightness, not the
+    match; depth is the blob's median depth.
+    """
+    from scipy import ndimage
+
+    img = frame.rgb.astype(np.float32)
+    total = img.sum(axis=2) + 1e-3
+    chroma = img / total[..., None]
+    want = np.asarray(rgb, dtype=np.float32)
+    want = want / want.sum()
+    mask = (np.linalg.norm(chroma - want, axis=2) < tolerance) & (img.max(axis=2) - img.min(axis=2) > MIN_SATURATION)
+    if mask.sum() < min_pixels:
+        return None
+    labels, n = ndimage.label(mask)
+    sizes = np.bincount(labels.ravel())[1:]
+    best = int(np.argmax(sizes)) + 1
+    if sizes[best - 1] < min_pixels:
+        return None
+    vs, us = np.nonzero(labels == best)
+    depth = float(np.median(frame.depth[vs, us]))
+    return Detection(float(us.mean()), float(vs.mean()), depth, int(sizes[best - 1]), float(frame.timestamp))
+
+
+def centring_error(u: float, v: float, intrinsics) -> float:
+    """Distance of pixel ``(u, v)`` from the image centre, over the half-diagonal."""
+    half_diag = 0.5 * math.hypot(intrinsics.width, intrinsics.height)
+    return math.hypot(u - intrinsics.cx, v - intrinsics.cy) / half_diag
+
+
+# ------------------------------------------------------------------------------ motion
+def plan_magnet_path(state, goal, limits: MagnetLimits, region):
+    """A jerk-limited (ruckig) path of the magnet's ``(x, y)`` from ``state`` = (p, v, a) to rest at ``goal``.
+
+    Per-axis limits are the Cartesian ones over √2, so the speed, acceleration and jerk
+    vectors never exceed :class:`MagnetLimits` in magnitude.
+    """
+    (x0, y0), v0, a0 = (np.asarray(s, dtype=float) for s in state)
+    (xlo, xhi), (ylo, yhi) = region
+    lo, hi = np.array([xlo, ylo]), np.array([xhi, yhi])
+    goal = np.clip(np.asarray(goal, dtype=float), lo, hi)
+    r2 = math.sqrt(2.0)
+    axes = JointLimits(lower=lo - 0.05, upper=hi + 0.05, max_velocity=np.full(2, limits.max_speed / r2),
+                       max_acceleration=np.full(2, limits.max_acceleration / r2),
+                       max_jerk=np.full(2, limits.max_jerk / r2))
+    v0 = np.clip(v0, -axes.max_velocity, axes.max_velocity)
+    a0 = np.clip(a0, -axes.max_acceleration, axes.max_acceleration)
+    return plan_joint_motion(np.array([x0, y0]), goal, axes, v_start=v0, a_start=a0)
+
+
+def check_preset(name: str, presets: Mapping[str, ViewPreset]) -> ViewPreset:
+    """The preset called ``name``; a clear error names the ones there are."""
+    if not isinstance(name, str) or name not in presets:
+        raise ConfigurationError(f"unknown endoscope view {name!r}: choose one of {', '.join(sorted(presets))}")
+    preset = presets[name]
+    if not (len(preset.xy) == 2 and all(math.isfinite(c) for c in preset.xy) and math.isfinite(preset.fov_deg)):
+        raise ConfigurationError(f"endoscope view {name!r} is malformed: {preset}")
+    return preset
+
+
+class _RigSkill(Skill):
+    """What both endoscope skills share: loss and fault checks, and planning magnet moves."""
+
+    def __init__(self, rig: CameraRig):
+        self.rig = rig
+        self.moving_to: np.ndarray | None = None
+
+    def _check_camera(self) -> str:
+        limits = self.rig.limits()
+        fault = self.rig.fault()
+        if fault:
+            return f"unreachable magnet pose: {fault}"
+        sep = self.rig.separation()
+        if sep > limits.lost_separation:
+            return (f"camera lost: the Hall sensor reads the magnets {sep * 1000:.0f} mm apart (lost above "
+                    f"{limits.lost_separation * 1000:.0f} mm)")
+        return ""
+
+    def _move_to(self, goal) -> None:
+        goal = np.asarray(goal, dtype=float)
+        try:
+            path = plan_magnet_path(self.rig.magnet_state(), goal, self.rig.limits(), self.rig.wall_region())
+        except MotionError as exc:
+            raise UnreachableError(f"no jerk-limited magnet path to {np.round(goal, 3).tolist()} m: {exc}") from None
+        self.rig.follow(path)
+        self.moving_to = goal
+
+    def _halt(self) -> None:
+        p, v, a = self.rig.magnet_state()
+        if np.linalg.norm(v) > 1e-6 or np.linalg.norm(a) > 1e-6:
+            self._move_to(p + v * 0.0)  # plan to rest from the current state (ruckig brakes smoothly)
+
+    def cancel(self) -> None:
+        """Stop the magnet smoothly where it is (a preempted behaviour calls this)."""
+        try:
+            self._halt()
+        except UnreachableError:
+            pass
+
+
+# ------------------------------------------------------------------------------ follow
+@dataclass(frozen=True)
+class FollowSettings:
+    """How :class:`EndoscopeFollow` keeps the target centred (errors over the half-diagonal).
+
+    dead_zone: start re-centring when the target is farther than this from the centre;
+    settle: stop re-centring once it is this close (hysteresis: a calm picture);
+    lead: seconds of the target's estimated image velocity added to the goal (anticipation);
+    lost_frames: frames without a detection before the lens widens and the search starts;
+    search_fov_deg: the widened field of view; search_radius, search_period: the search spiral
+    around the last sighting [m, s]; give_up_s: a search this long without a sighting fails;
+    fov_deg: the working field of view; duration_s: follow this long, then SUCCESS (None: until
+    preempted).
+    """
+
+    dead_zone: float = 0.15
+    settle: float = 0.04
+    lead: float = 0.25
+    lost_frames: int = 2
+    search_fov_deg: float = 100.0
+    search_radius: float = 0.05
+    search_period: float = 3.0
+    give_up_s: float = 10.0
+    fov_deg: float = 70.0
+    duration_s: float | None = None
+
+    def __post_init__(self) -> None:
+        if not (0.0 <= self.settle <= self.dead_zone < 1.0):
+            raise ConfigurationError(f"need 0 <= settle <= dead_zone < 1, got settle={self.settle}, "
+                                     f"dead_zone={self.dead_zone}")
+        if self.lost_frames < 1 or not self.give_up_s > 0:
+            raise ConfigurationError("lost_frames must be >= 1 and give_up_s > 0")
+
+
+class EndoscopeFollow(_RigSkill):
+    """Keep the instrument tip (``target="tool"``) or the surgeon's hand (``"hand"``) centred.
+
+    Each new frame: detect the target; inside the dead zone nothing moves; outside it the goal
+    is the magnet position that would put the target in the centre (its offset back-projected
+    with its depth, plus a short lead) and ruckig re-plans from the current state.  While the
+    Hall sensor reads more than the safe separation the magnet waits for the camera.  Without a
+    detection for ``lost_frames`` the lens widens and the magnet spirals around the last
+    sighting; a sighting narrows the lens again.  RUNNING while following; SUCCESS after
+    ``duration_s`` if given; FAILURE with the reason when the camera is lost, the magnet cannot
+    reach its goal, or the target stays unseen for ``give_up_s``.
+    """
+
+    name = "EndoscopeFollow"
+
+    def __init__(self, rig: CameraRig, target: str, marker_rgb, settings: FollowSettings = FollowSettings()):
+        if target not in TARGETS:
+            raise ConfigurationError(f"unknown endoscope target {target!r}: choose one of {', '.join(TARGETS)}")
+        super().__init__(rig)
+        self.target, self.marker_rgb, self.settings = target, tuple(marker_rgb), settings
+        self.detection: Detection | None = None
+        self.detections: list[tuple[float, Detection | None]] = []
+        self.mode = "calm"
+        self._last_frame_t = -math.inf
+        self._missed = 0
+        self._last_seen_xy: np.ndarray | None = None
+        self._search_started: float | None = None
+        self._started_at = 0.0
+        self._previous: tuple[float, np.ndarray] | None = None
+
+    def start(self) -> None:
+        self._started_at = self.rig.time()
+        self.rig.set_field_of_view(self.settings.fov_deg)
+
+    # -- the target's world offset from the camera's axis
+    def _offset(self, det: Detection, frame: RGBDImage) -> np.ndarray:
+        k = frame.intrinsics
+        x = (det.u - k.cx) / k.fx * det.depth
+        y = (det.v - k.cy) / k.fy * det.depth
+        return self.rig.image_axes() @ np.array([x, y])
+
+    def step(self) -> SkillResult:
+        problem = self._check_camera()
+        if problem:
+            return SkillResult.failure(problem)
+        s = self.settings
+        now = self.rig.time()
+        if s.duration_s is not None and now - self._started_at >= s.duration_s:
+            self._halt()
+            return SkillResult.success(self.detection, f"followed the {self.target} for {s.duration_s:g} s")
+        frame = self.rig.frame()
+        if frame is None or frame.timestamp <= self._last_frame_t:
+            return SkillResult.running(self._why())
+        self._last_frame_t = frame.timestamp
+        det = detect_marker(frame, self.marker_rgb)
+        self.detection = det
+        self.detections.append((frame.timestamp, det))
+        try:
+            if det is None:
+                self._on_missed(now)
+            else:
+                self._on_seen(det, frame, now)
+        except UnreachableError as exc:
+            return SkillResult.failure(f"unreachable magnet pose: {exc}")
+        if self._search_started is not None and now - self._search_started > s.give_up_s:
+            self._halt()
+            return SkillResult.failure(f"target never found: no {self.target} in view for {s.give_up_s:g} s of search")
+        return SkillResult.running(self._why())
+
+    def _why(self) -> str:
+        return {"calm": f"{self.target} in the dead zone", "centring": f"centring the {self.target}",
+                "waiting": "waiting for the camera to catch up with the magnet",
+                "search": f"{self.target} out of view: searching with a wide lens"}[self.mode]
+
+    def _on_seen(self, det: Detection, frame: RGBDImage, now: float) -> None:
+        s = self.settings
+        self._missed = 0
+        magnet, _, _ = self.rig.magnet_state()
+        offset = self._offset(det, frame)
+        if self.mode == "search" or self.rig.field_of_view() > s.fov_deg + 1e-6:
+            self.rig.set_field_of_view(s.fov_deg)  # found: back to the working lens
+            self._search_started = None
+            self.mode = "centring"
+        err = centring_error(det.u, det.v, frame.intrinsics)
+        here_xy = magnet + offset  # where the target is, relative to the magnet's commanded position
+        velocity = np.zeros(2)
+        if self._previous is not None and now > self._previous[0]:
+            velocity = (here_xy - self._previous[1]) / (now - self._previous[0])
+        self._previous = (now, here_xy)
+        self._last_seen_xy = here_xy
+        if self.rig.separation() > self.rig.limits().safe_separation:
+            self.mode = "waiting"
+            self._halt()
+            return
+        if self.mode in ("calm", "waiting"):
+            if err <= s.dead_zone:
+                self.mode = "calm"
+                return
+            self.mode = "centring"
+        if err <= s.settle:
+            self.mode = "calm"
+            return
+        speed = float(np.linalg.norm(velocity))
+        lead = velocity * s.lead if speed < 0.5 else np.zeros(2)
+        self._move_to(here_xy + lead)
+
+    def _on_missed(self, now: float) -> None:
+        s = self.settings
+        self._missed += 1
+        self._previous = None
+        if self._missed < s.lost_frames:
+            return
+        if self.mode != "search":
+            self.mode = "search"
+            self._search_started = now
+            self.rig.set_field_of_view(s.search_fov_deg)
+            self._halt()
+            return
+        # a slow spiral around the last sighting (or the magnet's position), growing to search_radius
+        centre = self._last_seen_xy if self._last_seen_xy is not None else self.rig.magnet_state()[0]
+        t = now - self._search_started
+        r = s.search_radius * min(1.0, t / (2.0 * s.search_period))
+        angle = 2.0 * math.pi * t / s.search_period
+        self._move_to(centre + r * np.array([math.cos(angle), math.sin(angle)]))
+
+
+# ------------------------------------------------------------------------------ views
+class EndoscopeView(_RigSkill):
+    """Move the camera to a named view (``"hilum"``, ``"hand-port"``, ``"overview"``) and set its lens.
+
+    SUCCESS once the magnet has arrived and the camera has caught up (the Hall sensor reads
+    less than the safe separation); FAILURE if the camera is lost or the pose is unreachable.
+    """
+
+    name = "EndoscopeView"
+
+    def __init__(self, rig: CameraRig, preset: str, timeout_s: float = 20.0):
+        super().__init__(rig)
+        self.preset_name = preset
+        self.preset = check_preset(preset, rig.view_presets())
+        self.timeout_s = float(timeout_s)
+        self._started = 0.0
+
+    def start(self) -> None:
+        self._started = self.rig.time()
+        self.rig.set_field_of_view(self.preset.fov_deg)
+        self._move_to(self.preset.xy)
+
+    def step(self) -> SkillResult:
+        problem = self._check_camera()
+        if problem:
+            return SkillResult.failure(problem)
+        p, v, _ = self.rig.magnet_state()
+        arrived = np.linalg.norm(p - np.asarray(self.preset.xy)) < 1e-3 and np.linalg.norm(v) < 1e-4
+        if arrived and self.rig.separation() <= self.rig.limits().safe_separation:
+            return SkillResult.success(self.preset_name, f"showing the {self.preset_name} view")
+        if self.rig.time() - self._started > self.timeout_s:
+            return SkillResult.failure(f"the {self.preset_name} view was not reached in {self.timeout_s:g} s")
+        return SkillResult.running(f"moving to the {self.preset_name} view")
