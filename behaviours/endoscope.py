@@ -55,7 +55,7 @@ class EndoscopeFollowBehaviour(_EndoscopeBehaviour):
     skill_name, xml_tag = "EndoscopeFollow", "EndoscopeFollow"
     INPUT_PORTS = {
         "target": PortInformation(data_type=str, description="what to keep centred: tool or hand"),
-        "dead_zone": PortInformation(data_type=float, default_value=0.15,
+        "dead_zone": PortInformation(data_type=float, default_value=0.10,
                                      description="no motion while the target is this close to the centre "
                                                  "(fraction of the half-diagonal)"),
     }

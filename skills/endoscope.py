@@ -5,7 +5,7 @@ proactive one that follows the surgery's workflow.  Here the camera is a magneti
 mini-camera inside the abdomen, moved by a magnet outside (on the WAM); skills talk to it through
 the :class:`CameraRig` protocol and never see the simulator's ground truth:
 
-* :func:`detect_marker` finds the target (the instrument's magenta tip band or the teal glove)
+* :func:`detect_marker` finds the target (the instrument's magenta tip band or the teal patch on the glove)
   in the rendered RGB-D frame by colour, with the depth there;
 * :class:`EndoscopeFollow` keeps it near the image centre: a dead zone with hysteresis (no motion
   while the target stays near the centre — a calm picture), jerk-limited magnet motion along the
@@ -247,8 +247,8 @@ class FollowSettings:
     preempted).
     """
 
-    dead_zone: float = 0.15
-    settle: float = 0.04
+    dead_zone: float = 0.10
+    settle: float = 0.03
     lead: float = 0.25
     lost_frames: int = 2
     search_fov_deg: float = 100.0

@@ -17,6 +17,7 @@ SCENARIOS: dict[str, tuple[str, str]] = {
         "a UR3 stacks green, red and blue cubes in the requested order",
     ),
     "teleop": ("therblig.commands.run_teleop", "drive a Pioneer 3-DX with wrist-IMU gestures (multilayer HMM recogniser)"),
+    "endoscope-follow": ("therblig.endoscope_follow_command", "a WAM moves the magnetic endoscope camera to follow the surgeon's tool or hand"),
 }
 
 # ``therblig demo NAME``: programming by demonstration (show the task, the robot repeats it).
@@ -40,6 +41,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "stacking": ("benchmarks.stacking", "cube stacking success over all six orders x seeds, sim vs wall time"),
     "hals": ("benchmarks.hals", "HALS glove gestures: HMM library, CI, online update none/fixed p/RL"),
     "imu": ("benchmarks.imu", "wrist-IMU gestures: lower HMMs vs multilayer HMM accuracy, spotting, latency"),
+    "endoscope": ("benchmarks.endoscope", "endoscope follower vs fixed camera vs no dead zone over seeds x targets"),
 }
 
 # ``therblig NAME``: single commands.

@@ -40,8 +40,8 @@ IK_DAMPING = 1e-2
 #: Largest joint step per iteration [rad].
 IK_MAX_STEP = 0.3
 #: While tracking, an answer this close to the target is taken as it is [m, rad].
-TRACK_POSITION_TOLERANCE = 2e-6
-TRACK_ORIENTATION_TOLERANCE = 2e-5
+TRACK_POSITION_TOLERANCE = 1e-7
+TRACK_ORIENTATION_TOLERANCE = 1e-6
 #: Fraction of Newton's step on H along the null direction taken per iteration.
 NULL_SPACE_GAIN = 0.8
 #: The same fraction while tracking a moving target (slow drift, no visible elbow swing).
@@ -200,16 +200,19 @@ class WamKinematics:
         p_t, r_t = target[:3, 3], target[:3, :3]
         n = self.dof
         ep = er = math.inf
+        if self.null_space:
+            # the null-space drift once per call, so that its rate does not depend on how many
+            # iterations the task needs (a varying drift would put jerk spikes on the joints)
+            q = np.clip(q + NULL_SPACE_TRACK_GAIN * self._null_step(q, self.chain.tcp_and_jacobian(q)[1]),
+                        self.lower, self.upper)
         for _ in range(iterations):
             tcp, jac = self.chain.tcp_and_jacobian(q)
             e = np.concatenate([p_t - tcp[:3, 3], rotation_error(r_t, tcp[:3, :3])])
             ep, er = float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
             if ep < TRACK_POSITION_TOLERANCE and er < TRACK_ORIENTATION_TOLERANCE:
                 break
-            dq = jac.T @ np.linalg.solve(jac @ jac.T + 1e-10 * np.eye(6), e)
-            if self.null_space:
-                dq = dq + NULL_SPACE_TRACK_GAIN * self._null_step(q, jac)
-            q = np.clip(q + dq, self.lower, self.upper)
+            # minimum-norm step: no motion of its own in the null space
+            q = np.clip(q + jac.T @ np.linalg.solve(jac @ jac.T + 1e-12 * np.eye(6), e), self.lower, self.upper)
         else:
             tcp = self.chain.tcp(q)
             ep = float(np.linalg.norm(p_t - tcp[:3, 3]))

@@ -113,7 +113,8 @@ def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: s
         start = presets[start_view]
         rig = WamMagnetRig(world, WALL_Z, WALL_THICKNESS, start.xy, MAGNET_REGION, presets,
                            fov_deg=start.fov_deg, rate_hz=FRAME_HZ, seed=int(seed))
-        truth = surgeon.tool_tip if target == "tool" else surgeon.hand
+        def truth(t: float) -> np.ndarray:
+            return abdomen.target_point(target, surgeon.hand(t), surgeon.tool_tip(t))
         t_offset = [0.0]
 
         def move_surgeon(w) -> None:
@@ -125,7 +126,7 @@ def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: s
         world.run_for(0.5)  # the camera settles on the wall under the magnet
 
         # -- the program
-        dead_zone = 0.0 if mode == "no-dead-zone" else 0.15
+        dead_zone = 0.0 if mode == "no-dead-zone" else 0.10
         children = [EndoscopeViewBehaviour(name="ShowStartView")]
         children[0].setup_ports(port_remappings={"preset": f"/{py_trees.ports.CONST_PREFIX}{start_view}"})
         if mode != "fixed":
@@ -246,7 +247,7 @@ def _outside_view(world) -> np.ndarray:
     """A picture of the set-up from outside, through the open front of the simulator."""
     import pybullet as p
 
-    view = p.computeViewMatrix([0.25, -1.25, 0.75], [0.0, -0.2, 0.22], [0, 0, 1], physicsClientId=world.client)
+    view = p.computeViewMatrix([-0.25, -0.95, 0.30], [0.05, 0.0, 0.12], [0, 0, 1], physicsClientId=world.client)
     proj = p.computeProjectionMatrixFOV(45, 4 / 3, 0.05, 5.0, physicsClientId=world.client)
     _, _, rgba, _, _ = p.getCameraImage(640, 480, view, proj, renderer=p.ER_TINY_RENDERER,
                                         flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=world.client)

@@ -27,9 +27,9 @@ from skills.robot import Pose, RGBDImage
 
 __all__ = ["WamMagnetRig", "WAM_BASE_POSE"]
 
-#: The WAM's DH frame 0 in the abdomen's frame: beside the 37 cm side, shoulder 50 cm above the
-#: cavity floor, facing the simulator (+y).
-WAM_BASE_POSE = Pose(np.array([0.0, -0.62, 0.50]), np.array([0.0, 0.0, math.sin(math.pi / 4), math.cos(math.pi / 4)]))
+#: The WAM's DH frame 0 in the abdomen's frame: beyond the +x end of the simulator, shoulder
+#: 50 cm above the cavity floor, facing it (-x); the open -y side stays free for the outside view.
+WAM_BASE_POSE = Pose(np.array([0.62, 0.0, 0.50]), np.array([0.0, 0.0, 1.0, 0.0]))
 #: The magnet keeps its face-down orientation with this yaw (magnet x along world x).
 MAGNET_ROTATION = np.diag([1.0, -1.0, -1.0])
 

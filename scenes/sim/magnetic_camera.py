@@ -62,6 +62,8 @@ class MagneticCoupling:
         Fraction of the derived loss limits that the follower may use.
     max_acceleration, max_jerk:
         The magnet's Cartesian acceleration [m/s²] and jerk [m/s³] limits (calm camera motion).
+        At 5 m/s³ the WAM's joints reached 30.04 rad/s³ (over WAM_MAX_JERK) in the magnet's
+        region; 3.5 m/s³ keeps them near 21 rad/s³.  The scenario checks every step.
     """
 
     camera_size: tuple[float, float, float] = (0.035, 0.022, 0.016)
@@ -77,8 +79,8 @@ class MagneticCoupling:
     align_damping: float = 0.0004
     lost_separation: float = 0.09
     safety: float = 0.5
-    max_acceleration: float = 0.4
-    max_jerk: float = 2.0
+    max_acceleration: float = 1.0
+    max_jerk: float = 3.5
 
     def nominal_separation(self, wall_thickness: float) -> float:
         """Magnet face to camera magnet when the camera sits right under the magnet [m]."""
@@ -130,6 +132,11 @@ def coupling_limits(wall_thickness: float, coupling: MagneticCoupling = COUPLING
 
 
 _GL_FROM_CV = np.diag([1.0, -1.0, -1.0, 1.0])
+
+
+def _cross(a, b) -> np.ndarray:
+    """``a × b`` of two 3-vectors (np.cross costs ten times more for one pair)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 class MagneticCamera:
@@ -280,7 +287,7 @@ class MagneticCamera:
         strength = float(attraction(d, k)) / k.force_ref
         up, want_up = pose[:3, 2], r / max(d, 1e-6)
         x_axis, want_x = pose[:3, 0], magnet[:3, 0] - (magnet[:3, 0] @ want_up) * want_up
-        torque = k.align_stiffness * strength * (np.cross(up, want_up) + np.cross(x_axis, want_x)) - k.align_damping * ang
+        torque = k.align_stiffness * strength * (_cross(up, want_up) + _cross(x_axis, want_x)) - k.align_damping * ang
         p.applyExternalTorque(self.body, -1, torque.tolist(), p.WORLD_FRAME, physicsClientId=c)
         if not self.lost and d > k.lost_separation:
             self.lost, self.lost_at = True, world.time

@@ -9,7 +9,7 @@ tool are kinematic bodies driven by :class:`scenes.worlds.surgeon.ScriptedSurgeo
 through the wall at their ports (the ports are drawn, not cut: the bodies do not collide).
 
 Simplifications (documented): organs are capsules and spheres, the ports are rings on the wall,
-the hand is a palm with two finger blocks and a forearm (not the glove's jointed hand model),
+the hand is a palm, a finger block and a thumb with a marker patch on its back, and a forearm (not the glove's jointed hand model),
 and the front side wall is collision-only so that the outside view looks into the cavity.
 """
 
@@ -69,8 +69,12 @@ HILUM_CENTRE: tuple[float, float, float] = (0.02, 0.03, 0.036)
 # --- colours the endoscope's detector looks for (saturated, unlike any tissue) ----------------
 MARKER_RGB: dict[str, tuple[float, float, float]] = {
     "tool": (0.95, 0.10, 0.85),   # magenta band on the instrument's tip
-    "hand": (0.10, 0.75, 0.80),   # teal surgical glove
+    "hand": (0.10, 0.75, 0.80),   # teal patch on the back of the surgeon's glove
 }
+#: The glove itself: pale latex, unsaturated (no marker colour).
+GLOVE_RGBA = (0.80, 0.84, 0.66, 1.0)
+#: The marker patch on the back of the hand: half extents [m], centred over the palm.
+HAND_MARKER_HALF_EXTENTS = (0.016, 0.016, 0.002)
 TISSUE_RGBA = (0.80, 0.52, 0.47, 1.0)
 WALL_RGBA = (0.86, 0.70, 0.64, 1.0)
 SHAFT_RGBA = (0.55, 0.56, 0.58, 1.0)
@@ -182,15 +186,18 @@ class AbdomenWorld:
                                   physicsClientId=c)
         self.bodies["tool_tip"] = p.createMultiBody(0.0, -1, tip, physicsClientId=c)
         hx, hy, hz = PALM_HALF_EXTENTS
-        glove = (*MARKER_RGB["hand"], 1.0)
+        glove = GLOVE_RGBA
+        mx, my, mz = HAND_MARKER_HALF_EXTENTS
         shapes = [
             (p.GEOM_BOX, dict(halfExtents=PALM_HALF_EXTENTS), (0, 0, 0)),
             (p.GEOM_BOX, dict(halfExtents=(0.036, 0.035, 0.009)), (0.0, hy + 0.032, -0.004)),  # fingers
             (p.GEOM_BOX, dict(halfExtents=(0.02, 0.01, 0.008)), (hx + 0.012, -0.005, -0.002)),  # thumb
+            (p.GEOM_BOX, dict(halfExtents=HAND_MARKER_HALF_EXTENTS), (0.0, 0.0, hz + mz)),  # marker patch
         ]
         vis = p.createVisualShapeArray(
             shapeTypes=[s[0] for s in shapes], halfExtents=[s[1]["halfExtents"] for s in shapes],
-            visualFramePositions=[s[2] for s in shapes], rgbaColors=[glove] * len(shapes), physicsClientId=c)
+            visualFramePositions=[s[2] for s in shapes], rgbaColors=[glove] * (len(shapes) - 1) + [(*MARKER_RGB["hand"], 1.0)],
+            physicsClientId=c)
         self.bodies["hand"] = p.createMultiBody(0.0, -1, vis, physicsClientId=c)
         arm = p.createVisualShape(p.GEOM_CYLINDER, radius=FOREARM_RADIUS, length=FOREARM_DRAWN, rgbaColor=SLEEVE_RGBA,
                                   visualFramePosition=(0, 0, FOREARM_DRAWN / 2), physicsClientId=c)
@@ -215,9 +222,17 @@ class AbdomenWorld:
         p.resetBasePositionAndOrientation(self.bodies["forearm"], wrist.tolist(), _z_to(direction), physicsClientId=c)
 
     @staticmethod
+    def target_point(target: str, hand, tool_tip) -> np.ndarray:
+        """The ground-truth point of a target [m]: the tool's tip, or the centre of the hand's marker
+        patch (on the back of the palm, which faces the wall)."""
+        if target == "tool":
+            return np.asarray(tool_tip, float)
+        return np.asarray(hand, float) + np.array([0.0, 0.0, PALM_HALF_EXTENTS[2] + HAND_MARKER_HALF_EXTENTS[2]])
+
+    @staticmethod
     def target_radius(target: str) -> float:
         """How far the target's visible surface lies from its ground-truth point [m] (occlusion test)."""
-        return TOOL_TIP_RADIUS if target == "tool" else PALM_HALF_EXTENTS[2]
+        return TOOL_TIP_RADIUS if target == "tool" else HAND_MARKER_HALF_EXTENTS[2]
 
 
 def build_abdomen(world: World) -> AbdomenWorld:

@@ -1,0 +1,122 @@
+"""Endoscope benchmark: the follower against a fixed camera and a follower without dead zone.
+
+Runs the endoscope-follow scenario for every seed x target (tool, hand) in three modes, side by
+side in one run, on the same scripted surgeon (fixed difficulty, scenes.worlds.surgeon):
+
+  follow         the EndoscopeFollow skill (dead zone 0.10 of the half-diagonal, hysteresis)
+  fixed          the camera stays at the start view (overview) the whole time
+  no-dead-zone   the same follower re-centring at any error
+
+For each mode it reports, over all runs: in_view_share (share of frames in which the ground-truth
+target projects inside the image, unoccluded), the centring error's median and 95th percentile
+(over all frames, normalised by the half-diagonal), camera losses, the peak commanded jerk over
+its limit (magnet and WAM joints, every physics step), the share of frames in which the camera
+moves (a calm picture moves little), and the real-time factor with the camera rendering.
+Goals (issue 11): in view >= 0.999, median error <= 0.10, no loss, jerk within limits, less motion
+than no-dead-zone, real-time factor >= 5.
+
+examples:
+  therblig bench endoscope                   (seeds 0,1,2; 30 s each)
+  therblig bench endoscope --seeds 0,1 --duration 20 --json
+
+Progress goes to stderr; --json prints exactly one JSON object on stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from common.files import to_json
+from skills.errors import ConfigurationError
+
+MODES = ("follow", "fixed", "no-dead-zone")
+TARGETS = ("tool", "hand")
+GOALS = {"in_view_share": 0.999, "centring_error_median": 0.10, "real_time_factor": 5.0}
+
+
+def _seeds(text: str) -> list[int]:
+    try:
+        seeds = [int(s) for s in text.split(",") if s.strip()]
+    except ValueError:
+        raise ConfigurationError(f"--seeds must be comma-separated integers, got {text!r}") from None
+    if not seeds or any(s < 0 for s in seeds):
+        raise ConfigurationError(f"--seeds must be non-negative integers, got {text!r}")
+    return seeds
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--seeds", default="0,1,2", help="comma-separated surgeon seeds (default 0,1,2)")
+    parser.add_argument("--duration", type=float, default=30.0, help="seconds per run (default 30)")
+    parser.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+
+
+def _aggregate(runs: list[dict]) -> dict:
+    def values(key):
+        return [r[key] for r in runs if r.get(key) is not None]
+
+    return {
+        "runs": len(runs),
+        "success_share": round(float(np.mean([r["success"] for r in runs])), 4),
+        "in_view_share": round(float(np.mean(values("in_view_share"))), 4),
+        "in_view_share_min": round(float(np.min(values("in_view_share"))), 4),
+        "centring_error_median": round(float(np.median(values("centring_error_median"))), 4),
+        "centring_error_p95": round(float(np.median(values("centring_error_p95"))), 4),
+        "camera_lost": int(sum(values("camera_lost"))),
+        "camera_jerk_peak_over_limit": round(float(np.max(values("camera_jerk_peak_over_limit"))), 4),
+        "camera_moving_share": round(float(np.mean(values("camera_moving_share"))), 4),
+        "real_time_factor_median": round(float(np.median(values("real_time_factor"))), 2),
+        "render_ms_per_frame": round(float(np.median(values("render_ms_per_frame"))), 1),
+        "failures": [f"seed {r['seed']} {r['target']}: {r['failure_reason']}" for r in runs if not r["success"]],
+    }
+
+
+def main(args: argparse.Namespace) -> int:
+    from scenes.scenarios.endoscope_follow import check_request, run
+
+    seeds = _seeds(args.seeds)
+    for seed in seeds:
+        check_request(seed, "tool", args.duration, "overview")
+    runs: dict[str, list[dict]] = {m: [] for m in MODES}
+    total, k = len(seeds) * len(TARGETS) * len(MODES), 0
+    for seed in seeds:
+        for target in TARGETS:
+            for mode in MODES:
+                k += 1
+                print(f"[{k}/{total}] seed {seed} {target} {mode} ...", file=sys.stderr, flush=True)
+                r = run(seed, target, args.duration, "overview", mode).summary
+                runs[mode].append(r)
+                print(f"    in view {r['in_view_share']}, error median {r['centring_error_median']}, "
+                      f"moving {r['camera_moving_share']}, rtf {r['real_time_factor']}", file=sys.stderr, flush=True)
+    summary = {m: _aggregate(runs[m]) for m in MODES}
+    f = summary["follow"]
+    goals = {
+        "in_view_share>=0.999": f["in_view_share_min"] >= GOALS["in_view_share"],
+        "centring_error_median<=0.10": f["centring_error_median"] <= GOALS["centring_error_median"],
+        "camera_lost==0": f["camera_lost"] == 0,
+        "jerk_within_limits": f["camera_jerk_peak_over_limit"] <= 1.0 + 1e-6,
+        "less_motion_than_no_dead_zone": f["camera_moving_share"] < summary["no-dead-zone"]["camera_moving_share"],
+        "real_time_factor>=5": f["real_time_factor_median"] >= GOALS["real_time_factor"],
+    }
+    result = {"benchmark": "endoscope", "seeds": seeds, "targets": list(TARGETS), "duration_s": args.duration,
+              "modes": summary, "goals_met": goals,
+              "runs": {m: runs[m] for m in MODES}}
+    if args.json:
+        print(to_json(result))
+        return 0
+    rows = [("in view share (mean)", "in_view_share"), ("in view share (min)", "in_view_share_min"),
+            ("centring error median", "centring_error_median"), ("centring error p95", "centring_error_p95"),
+            ("camera lost", "camera_lost"), ("peak jerk / limit", "camera_jerk_peak_over_limit"),
+            ("camera moving share", "camera_moving_share"), ("real-time factor", "real_time_factor_median"),
+            ("render ms / frame", "render_ms_per_frame"), ("success share", "success_share")]
+    print(f"endoscope benchmark: seeds {','.join(map(str, seeds))} x targets tool,hand, {args.duration:g} s each")
+    print(f"{'metric':26s}" + "".join(f"{m:>16s}" for m in MODES))
+    for label, key in rows:
+        print(f"{label:26s}" + "".join(f"{summary[m][key]!s:>16s}" for m in MODES))
+    print("goals: " + ", ".join(f"{g} {'met' if ok else 'NOT met'}" for g, ok in goals.items()))
+    for m in MODES:
+        for failure in summary[m]["failures"]:
+            print(f"  {m}: {failure}")
+    return 0

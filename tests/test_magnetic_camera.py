@@ -1,0 +1,123 @@
+"""The magnetically anchored camera: attraction law, derived limits, lag behind a moving magnet,
+loss when the magnet moves too fast or too far, and the detector against the ground truth."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from scenes.sim.magnetic_camera import COUPLING, MagneticCamera, attraction, coupling_limits
+from scenes.sim.world import World
+from scenes.worlds.abdomen import MARKER_RGB, WALL_THICKNESS, WALL_Z, build_abdomen
+from skills.endoscope import detect_marker
+
+
+class MovingMagnet:
+    """A magnet face (axis down) that slides along +x at ``speed`` after ``start`` and may lift."""
+
+    def __init__(self, world, speed=0.0, start=0.3, stop=math.inf, lift=0.0):
+        self.world, self.speed, self.start, self.stop, self.lift = world, speed, start, stop, lift
+
+    def x(self):
+        t = min(max(self.world.time - self.start, 0.0), self.stop - self.start)
+        return self.speed * t
+
+    def __call__(self):
+        m = np.eye(4)
+        m[:3, :3] = np.diag([1.0, -1.0, -1.0])
+        m[:3, 3] = (self.x(), 0.0, WALL_Z + WALL_THICKNESS + COUPLING.clearance + self.lift)
+        return m
+
+
+@pytest.fixture()
+def scene():
+    world = World(timestep=1.0 / 120.0)
+    abdomen = build_abdomen(world)
+    abdomen.place_surgeon((0.12, -0.05, 0.08), (-0.12, -0.05, 0.08))  # away from the camera's path
+    yield world, abdomen
+    world.close()
+
+
+def _camera(world, magnet, rate_hz=0.5):
+    return MagneticCamera(world, magnet, (0.0, 0.0), WALL_Z, WALL_THICKNESS, rate_hz=rate_hz)
+
+
+def test_the_attraction_falls_with_distance_and_is_capped():
+    d = np.linspace(0.005, 0.2, 50)
+    f = attraction(d)
+    assert np.all(np.diff(f) <= 0) and f.max() == COUPLING.force_cap
+    assert attraction(2 * COUPLING.distance_ref) == pytest.approx(COUPLING.force_ref / 16)
+
+
+def test_the_limits_follow_from_the_coupling():
+    limits = coupling_limits(WALL_THICKNESS)
+    assert limits.max_speed == pytest.approx(COUPLING.safety * limits.loss_speed)
+    assert 0.0 < limits.detach_lag < 0.1
+    assert limits.nominal_separation < limits.safe_separation < limits.lost_separation
+    thicker = coupling_limits(WALL_THICKNESS + 0.01)
+    assert thicker.loss_speed < limits.loss_speed  # a thicker wall holds the camera less firmly
+
+
+def test_the_camera_hangs_under_the_magnet_and_lags_behind_it_when_it_moves(scene):
+    world, _ = scene
+    limits = coupling_limits(WALL_THICKNESS)
+    magnet = MovingMagnet(world, speed=limits.max_speed, start=0.5, stop=1.5)
+    cam = _camera(world, magnet)
+    world.run_for(0.5)
+    assert cam.separation() == pytest.approx(limits.nominal_separation, abs=1e-3)
+    world.run_for(0.8)  # mid-move
+    lag = magnet.x() - cam.pose()[0, 3]
+    assert 0.003 < lag < limits.detach_lag  # behind the magnet, still held
+    world.run_for(1.5)  # the magnet has stopped: the camera catches up (up to the static friction)
+    assert magnet.x() - cam.pose()[0, 3] < lag
+    assert not cam.lost and cam.losses == 0
+
+
+def test_a_magnet_moving_faster_than_the_coupling_allows_loses_the_camera(scene):
+    world, _ = scene
+    limits = coupling_limits(WALL_THICKNESS)
+    cam = _camera(world, MovingMagnet(world, speed=2.5 * limits.loss_speed, start=0.5))
+    world.run_for(2.0)
+    assert cam.lost and cam.losses == 1
+    assert cam.pose()[2, 3] < WALL_Z - 0.02  # it fell off the wall
+
+
+def test_a_magnet_lifted_too_far_from_the_wall_loses_the_camera(scene):
+    world, _ = scene
+    cam = _camera(world, MovingMagnet(world, lift=0.05))
+    world.run_for(1.0)
+    assert cam.lost
+
+
+def test_the_detector_finds_the_tool_tip_and_the_glove_where_the_ground_truth_projects(scene):
+    world, abdomen = scene
+    cam = _camera(world, MovingMagnet(world))
+    world.run_for(0.3)
+    rng = np.random.default_rng(5)
+    errors = {"tool": [], "hand": []}
+    for _ in range(4):
+        tool = np.array([rng.uniform(0.0, 0.05), rng.uniform(-0.03, 0.03), rng.uniform(0.05, 0.10)])
+        hand = tool + np.array([-0.075, -0.035, 0.0])  # beside the tool, not over it
+        abdomen.place_surgeon(hand, tool)
+        frame = cam.render()
+        for target, truth in (("tool", tool), ("hand", hand)):
+            u, v, z = cam.project(abdomen.target_point(target, hand, tool))
+            det = detect_marker(frame, MARKER_RGB[target])
+            assert det is not None, f"{target} not found at {truth}"
+            errors[target].append(math.hypot(det.u - u, det.v - v))
+            assert det.depth == pytest.approx(z, abs=0.03)
+    assert max(errors["tool"]) < 2.0  # pixels
+    assert max(errors["hand"]) < 6.0  # pixels (3-5 px: the patch is 3 cm wide, partly shaded)
+    abdomen.place_surgeon((0.2, 0.15, 0.05), (-0.2, 0.15, 0.05))  # both far outside the view
+    frame = cam.render()
+    assert detect_marker(frame, MARKER_RGB["tool"]) is None
+
+
+def test_frames_come_at_the_fixed_rate(scene):
+    world, _ = scene
+    cam = _camera(world, MovingMagnet(world), rate_hz=10.0)
+    world.run_for(1.0)
+    assert cam.frames_rendered == 10
+    assert cam.latest_frame().rgb.shape == (120, 160, 3)
