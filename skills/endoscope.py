@@ -243,7 +243,10 @@ class FollowSettings:
     lost_frames: frames without a detection before the lens widens and the search starts;
     search_fov_deg: the widened field of view; search_radius, search_period: the search spiral
     around the last sighting [m, s]; give_up_s: a search this long without a sighting fails;
-    fov_deg: the working field of view; duration_s: follow this long, then SUCCESS (None: until
+    fov_deg: the working field of view; zoom_out_error, zoom_in_error: a target this far from the
+    centre (about to leave the picture, e.g. in a quick move the magnet may not match) widens the
+    lens to search_fov_deg until it is back within zoom_in_error (as a camera assistant zooms
+    out rather than swing the camera); duration_s: follow this long, then SUCCESS (None: until
     preempted).
     """
 
@@ -256,6 +259,8 @@ class FollowSettings:
     search_period: float = 3.0
     give_up_s: float = 10.0
     fov_deg: float = 70.0
+    zoom_out_error: float = 0.6
+    zoom_in_error: float = 0.2
     duration_s: float | None = None
 
     def __post_init__(self) -> None:
@@ -345,11 +350,15 @@ class EndoscopeFollow(_RigSkill):
         self._missed = 0
         magnet, _, _ = self.rig.magnet_state()
         offset = self._offset(det, frame)
-        if self.mode == "search" or self.rig.field_of_view() > s.fov_deg + 1e-6:
-            self.rig.set_field_of_view(s.fov_deg)  # found: back to the working lens
+        err = centring_error(det.u, det.v, frame.intrinsics)
+        if self.mode == "search":
             self._search_started = None
             self.mode = "centring"
-        err = centring_error(det.u, det.v, frame.intrinsics)
+        wide = self.rig.field_of_view() > s.fov_deg + 1e-6
+        if not wide and err > s.zoom_out_error:
+            self.rig.set_field_of_view(s.search_fov_deg)  # about to leave the picture: zoom out
+        elif wide and err < s.zoom_in_error:
+            self.rig.set_field_of_view(s.fov_deg)  # back near the centre: the working lens
         here_xy = magnet + offset  # where the target is, relative to the magnet's commanded position
         velocity = np.zeros(2)
         if self._previous is not None and now > self._previous[0]:

@@ -67,9 +67,17 @@ def test_a_found_target_narrows_the_lens_again():
     skill = EndoscopeFollow(rig, "tool", MAGENTA)
     skill.start()
     _tick(skill, rig, 3)
-    rig.blob = (100.0, 59.0)
+    rig.blob = (90.0, 59.0)  # seen near the centre of the wide view
     _tick(skill, rig, 1)
     assert rig.fov == FollowSettings().fov_deg and skill.mode != "search"
+
+
+def test_a_target_about_to_leave_the_picture_widens_the_lens():
+    rig = FakeRig(blob=(155.0, 110.0))
+    skill = EndoscopeFollow(rig, "tool", MAGENTA)
+    skill.start()
+    _tick(skill, rig, 1)
+    assert rig.fov == FollowSettings().search_fov_deg and skill.mode == "centring"
 
 
 def test_camera_loss_and_unreachable_magnet_poses_fail_with_their_reason():

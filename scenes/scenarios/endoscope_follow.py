@@ -100,7 +100,7 @@ def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: s
     from scenes.sim.world import World
     from scenes.worlds.abdomen import MARKER_RGB, VIEW_PRESETS, WALL_THICKNESS, WALL_Z, build_abdomen
     from scenes.worlds.surgeon import ScriptedSurgeon
-    from skills.endoscope import ViewPreset, centring_error
+    from skills.endoscope import FollowSettings, ViewPreset, centring_error
 
     wall0 = time.perf_counter()
     presets = {k: ViewPreset(tuple(v["xy"]), float(v["fov_deg"])) for k, v in VIEW_PRESETS.items()}
@@ -141,7 +141,7 @@ def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: s
         tree.setup(arm=rig, markers=MARKER_RGB)
 
         # -- scoring at every rendered frame (ground truth, never seen by the follower)
-        score = {"in_view": [], "error": [], "moving": [], "truth": {}}
+        score = {"in_view": [], "error": [], "moving": [], "wide": [], "truth": {}}
         last_cam = [rig.camera.pose()[:3, 3].copy()]
         k_radius = abdomen.target_radius(target)
 
@@ -162,6 +162,7 @@ def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: s
             score["moving"].append(bool(np.linalg.norm(cam - last_cam[0]) > MOVING_THRESHOLD))
             last_cam[0] = cam.copy()
             score["truth"][round(frame.timestamp, 6)] = (u, v, visible)
+            score["wide"].append(rig.field_of_view() > FollowSettings().fov_deg + 1e-6)
             if keep_frames and len(result.frames) < 1200:
                 result.frames.append((frame.rgb, round(frame.timestamp, 6)))
 
@@ -228,6 +229,7 @@ def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: s
             "magnet_jerk_peak_over_limit": round(magnet_ratio, 4),
             "joint_jerk_peak_over_limit": round(joint_ratio, 4),
             "camera_moving_share": round(float(np.mean(score["moving"])), 4) if score["moving"] else 0.0,
+            "wide_lens_share": round(float(np.mean(score["wide"])), 4) if score["wide"] else 0.0,
             "detection_rate": round(float(np.mean(detected)), 4) if detected else 0.0,
             "detector_error_px_median": round(float(np.median(det_error_px)), 2) if det_error_px else None,
             "frames": int(len(in_view)),

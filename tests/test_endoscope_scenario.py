@@ -1,0 +1,50 @@
+"""`therblig run endoscope-follow`: bad input is refused before anything moves; a short run follows
+the tool with the camera held, within the jerk limits, and writes its artefacts."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from scenes.sim import world as world_module
+from therblig.cli import main as cli
+
+
+@pytest.fixture()
+def nothing_may_be_built(monkeypatch):
+    def refuse(*args, **kwargs):
+        raise AssertionError("a world was built for bad input")
+
+    monkeypatch.setattr(world_module.World, "__init__", refuse)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--target", "scalpel"], "unknown --target 'scalpel'"),
+    (["--duration", "-5"], "--duration must lie in"),
+    (["--duration", "1e9"], "--duration must lie in"),
+    (["--duration", "nan"], "--duration must lie in"),
+    (["--seed", "-1"], "--seed must be an integer in"),
+    (["--seed", "99999999999"], "--seed must be an integer in"),
+    (["--seed", "two"], "--seed must be an integer"),
+    (["--view", "hilum,overview"], "unknown --view"),
+])
+def test_bad_input_gets_one_line_and_exit_2_before_anything_moves(argv, message, capsys, nothing_may_be_built):
+    assert cli(["run", "endoscope-follow", *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1, err
+
+
+def test_a_short_run_follows_the_tool_and_reports_every_figure(tmp_path, capsys):
+    out = tmp_path / "run"
+    code = cli(["run", "endoscope-follow", "--seed", "2", "--duration", "3", "--json", "--out", str(out)])
+    result = json.loads(capsys.readouterr().out)
+    assert code == 0, result
+    for key in ("success", "in_view_share", "centring_error_median", "centring_error_p95", "camera_lost",
+                "camera_jerk_peak_over_limit", "sim_time_s", "wall_time_s", "real_time_factor"):
+        assert key in result, key
+    assert result["camera_lost"] == 0 and result["success"] is True
+    assert result["camera_jerk_peak_over_limit"] <= 1.0 + 1e-6
+    assert result["frames"] == 30 and result["in_view_share"] > 0.9
+    for name in ("endoscope.gif", "outside.png", "tree.txt", "program.xml", "result.json"):
+        assert (out / name).stat().st_size > 0, name
