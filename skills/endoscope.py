@@ -222,7 +222,7 @@ class _RigSkill(Skill):
     def _halt(self) -> None:
         p, v, a = self.rig.magnet_state()
         if np.linalg.norm(v) > 1e-6 or np.linalg.norm(a) > 1e-6:
-            self._move_to(p + v * 0.0)  # plan to rest from the current state (ruckig brakes smoothly)
+            self._move_to(p)  # to rest from the current state: ruckig brakes smoothly (and may overshoot)
 
     def cancel(self) -> None:
         """Stop the magnet smoothly where it is (a preempted behaviour calls this)."""

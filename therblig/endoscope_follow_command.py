@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 
@@ -61,7 +62,13 @@ def main(args) -> int:
         from skills.errors import ConfigurationError
 
         raise ConfigurationError(f"--out {args.out} exists and is not a folder")
-    result = run(args.seed, args.target, args.duration, args.view, keep_frames=args.out is not None)
+    from skills.errors import UnreachableError
+
+    try:
+        result = run(args.seed, args.target, args.duration, args.view, keep_frames=args.out is not None)
+    except UnreachableError as exc:  # the start view itself out of the WAM's reach: a robot failure
+        print(f"therblig: endoscope-follow failed: unreachable magnet pose: {exc}", file=sys.stderr)
+        return 1
     r = result.summary
     if args.out is not None:
         r["outputs"] = write_outputs(result, args.out)

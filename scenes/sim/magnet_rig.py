@@ -11,7 +11,6 @@ ordinary :class:`scenes.sim.arm.PyBulletArm` trajectory.  Every commanded sample
 
 from __future__ import annotations
 
-import math
 from typing import Mapping
 
 import numpy as np
