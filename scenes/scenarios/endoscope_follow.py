@@ -141,7 +141,7 @@ def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: s
         tree.setup(arm=rig, markers=MARKER_RGB)
 
         # -- scoring at every rendered frame (ground truth, never seen by the follower)
-        score = {"in_view": [], "error": [], "moving": [], "wide": [], "truth": {}}
+        score = {"in_view": [], "error": [], "moving": [], "wide": [], "occluded": [], "truth": {}}
         last_cam = [rig.camera.pose()[:3, 3].copy()]
         k_radius = abdomen.target_radius(target)
 
@@ -157,6 +157,7 @@ def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: s
                 rendered = float(frame.depth[int(v), int(u)])
                 visible = rendered >= z - k_radius - 0.01
             score["in_view"].append(bool(visible))
+            score["occluded"].append(bool(inside and not visible))
             score["error"].append(centring_error(u, v, k) if z > 0 else math.inf)
             cam = rig.camera.pose()[:3, 3]
             score["moving"].append(bool(np.linalg.norm(cam - last_cam[0]) > MOVING_THRESHOLD))
@@ -229,6 +230,7 @@ def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: s
             "magnet_jerk_peak_over_limit": round(magnet_ratio, 4),
             "joint_jerk_peak_over_limit": round(joint_ratio, 4),
             "camera_moving_share": round(float(np.mean(score["moving"])), 4) if score["moving"] else 0.0,
+            "occluded_share": round(float(np.mean(score["occluded"])), 4) if score["occluded"] else 0.0,
             "wide_lens_share": round(float(np.mean(score["wide"])), 4) if score["wide"] else 0.0,
             "detection_rate": round(float(np.mean(detected)), 4) if detected else 0.0,
             "detector_error_px_median": round(float(np.median(det_error_px)), 2) if det_error_px else None,
