@@ -420,6 +420,11 @@ class EndoscopeView(_RigSkill):
 
     def start(self) -> None:
         self._started = self.rig.time()
+        (xlo, xhi), (ylo, yhi) = self.rig.wall_region()
+        x, y = self.preset.xy
+        if not (xlo <= x <= xhi and ylo <= y <= yhi):
+            raise UnreachableError(f"unreachable magnet pose: the {self.preset_name} view at ({x:.3f}, {y:.3f}) m "
+                                   f"lies outside the magnet's region on the wall {self.rig.wall_region()}")
         self.rig.set_field_of_view(self.preset.fov_deg)
         self._move_to(self.preset.xy)
 

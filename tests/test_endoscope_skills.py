@@ -11,8 +11,8 @@ from py_trees.parsers import behaviour_tree_xml as bt_xml
 
 from behaviours.endoscope import ENDOSCOPE_BEHAVIOURS, EndoscopeFollowBehaviour, EndoscopeViewBehaviour
 from skills.base import SkillStatus
-from skills.endoscope import CameraRig, EndoscopeFollow, EndoscopeView, FollowSettings, plan_magnet_path
-from skills.errors import ConfigurationError
+from skills.endoscope import CameraRig, EndoscopeFollow, EndoscopeView, FollowSettings, ViewPreset, plan_magnet_path
+from skills.errors import ConfigurationError, UnreachableError
 from tests.endoscope_helpers import LIMITS, MAGENTA, FakeRig
 
 
@@ -115,6 +115,14 @@ def test_a_view_succeeds_once_the_magnet_has_arrived():
     assert result.status is SkillStatus.RUNNING
     result = _tick(skill, rig, 40)
     assert result.status is SkillStatus.SUCCESS
+
+
+def test_a_view_outside_the_magnets_region_is_an_unreachable_magnet_pose():
+    rig = FakeRig()
+    rig.view_presets = lambda: {"far": ViewPreset((0.5, 0.0), 60.0)}
+    with pytest.raises(UnreachableError, match="unreachable magnet pose"):
+        EndoscopeView(rig, "far").start()
+    assert rig.follows == []
 
 
 def test_magnet_paths_are_jerk_limited_and_start_from_the_current_state():
