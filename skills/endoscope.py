@@ -30,7 +30,7 @@ import numpy as np
 
 from skills.base import Skill, SkillResult
 from skills.errors import ConfigurationError, MotionError, PerceptionError, UnreachableError
-from skills.motion import plan_joint_motion
+from skills.motion.joint import plan_joint_motion
 from skills.robot import JointLimits, RGBDImage
 
 __all__ = ["MagnetLimits", "ViewPreset", "CameraRig", "Detection", "detect_marker", "plan_magnet_path",

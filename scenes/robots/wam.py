@@ -13,7 +13,8 @@ import math
 
 import numpy as np
 
-from scenes.robots.dh import ArmModel, DHChain, DHJoint, inertial_xml, urdf_file, urdf_from_dh
+from scenes.robots.dh import DHChain, DHJoint, inertial_xml, urdf_file, urdf_from_dh
+from scenes.robots.model import ArmModel
 from skills.robot import JointLimits
 
 __all__ = [
@@ -34,6 +35,7 @@ __all__ = [
     "wam_urdf",
     "wam_urdf_path",
     "wam_model",
+    "ROBOT",
 ]
 
 # --- Published (WAM Arm User's Manual, Spong DH; theta offsets 0) -------------------------
@@ -140,9 +142,15 @@ def wam_urdf_path() -> str:
 
 
 def wam_model() -> ArmModel:
-    """The WAM with its magnet as one :class:`~scenes.robots.dh.ArmModel`."""
+    """The WAM with its magnet as one :class:`~scenes.robots.model.ArmModel`.
+
+    Its IK for the magnet rig is :class:`scenes.robots.wam_kinematics.WamKinematics` (null space
+    kept away from the joint limits); the generic solver the simulated arm builds also works.
+    """
     return ArmModel(
         name="wam",
+        title="Barrett WAM",
+        home=WAM_HOME,
         joints=wam_joints(),
         joint_names=WAM_JOINT_NAMES,
         limits=wam_limits(),
@@ -151,3 +159,7 @@ def wam_model() -> ArmModel:
         max_torque=WAM_SIM_MAX_TORQUE,
         gripper=None,
     )
+
+
+#: The WAM as the robot registry would list it (``scenes.robots.ROBOTS``; not registered yet).
+ROBOT = wam_model()
