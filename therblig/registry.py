@@ -17,7 +17,7 @@ SCENARIOS: dict[str, tuple[str, str]] = {
         "a UR3 stacks green, red and blue cubes in the requested order",
     ),
     "teleop": ("therblig.commands.run_teleop", "drive a Pioneer 3-DX with wrist-IMU gestures (multilayer HMM recogniser)"),
-    "endoscope-follow": ("therblig.endoscope_follow_command", "a WAM moves the magnetic endoscope camera to follow the surgeon's tool or hand"),
+    "endoscope-follow": ("therblig.commands.run_endoscope_follow", "a WAM moves the magnetic endoscope camera to follow the surgeon's tool or hand"),
 }
 
 # ``therblig demo NAME``: programming by demonstration (show the task, the robot repeats it).

@@ -11,7 +11,7 @@ models, limits and inverse kinematics (:mod:`scenes.robots.kinematics`).
 
 from __future__ import annotations
 
-from scenes.robots import pioneer, ur3
+from scenes.robots import pioneer, ur3, wam
 from scenes.robots.dh import DHChain, DHJoint
 from scenes.robots.kinematics import IKSettings, InverseKinematics
 from scenes.robots.model import ArmModel, CameraMount
@@ -21,7 +21,7 @@ __all__ = ["ROBOTS", "DEFAULT_ARM", "DEFAULT_MOBILE_BASE", "get_robot", "ArmMode
            "DHJoint", "IKSettings", "InverseKinematics"]
 
 #: Every robot of the project by name.  Adding a robot: one file with its ``ROBOT``, one line here.
-ROBOTS: dict[str, object] = {robot.name: robot for robot in (ur3.ROBOT, pioneer.ROBOT)}
+ROBOTS: dict[str, object] = {robot.name: robot for robot in (ur3.ROBOT, wam.ROBOT, pioneer.ROBOT)}
 
 #: The arm a world or the simulated arm gets when none is named.
 DEFAULT_ARM = ur3.ROBOT.name

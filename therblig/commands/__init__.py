@@ -8,6 +8,7 @@ scenario of :mod:`scenes.scenarios` through :mod:`scenes.runner`, or a planner.
 
     run_cube_stacking.py    therblig run cube-stacking
     run_teleop.py           therblig run teleop
+    run_endoscope_follow.py therblig run endoscope-follow
     demo_cube_stacking.py   therblig demo cube-stacking
     program.py              therblig program
     replay.py               therblig replay
