@@ -73,10 +73,10 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
     import torch
 
     from gestures.imu.preprocessing import FRAMES
-    from gestures.imu.recognizer import match_segments, session_frames, train_recognizer
+    from gestures.imu.recogniser import match_segments, session_frames, train_recogniser
     from gestures.imu.simulator import COMMANDS, simulate_session
     from gestures.imu.spotting import Segment
-    from gestures.imu.streaming import CommandEvent, StreamingRecognizer
+    from gestures.imu.streaming import StreamingRecogniser
     from gestures.imu.upper_hmm import EVIDENCE_KINDS, UpperHMM
 
     if users < 1:
@@ -108,7 +108,7 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
         test = [simulate_session(u, s, seed) for u in test_users for s in te_idx]
         log(f"users {train_users} -> test users {test_users}: {len(train)}/{len(val)}/{len(test)} "
             "train/validation/test sessions")
-        runs.append((train_recognizer(train, val, upper=UpperHMM(len(COMMANDS), evidence=evidence), frame=frame,
+        runs.append((train_recogniser(train, val, upper=UpperHMM(len(COMMANDS), evidence=evidence), frame=frame,
                                       cv_by={"sessions": "session", "users": "user"}[evidence_from],
                                       verbose=True), test))
     train_s = time.perf_counter() - t0
@@ -123,16 +123,16 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
     per_session = []
     stream_s = 0.0
     for model, s in [(m, s) for m, tests in runs for s in tests]:
-        rec = StreamingRecognizer(model)
+        rec = StreamingRecogniser(model)
         ts = time.perf_counter()
-        events = [e for e in rec.run(s.timestamps, s.samples) if isinstance(e, CommandEvent)]
+        events = rec.run(s.timestamps, s.samples)
         stream_s += time.perf_counter() - ts
         rate = s.sample_rate_hz
         spotted = []
         for e in events:
-            start = int(round(e.start_time * rate))
-            spotted.append(Segment(start, start + int(round((e.end_time - e.start_time) * rate)),
-                                   int(round(e.detected_time * rate))))
+            start = int(round(e.start * rate))
+            spotted.append(Segment(start, start + int(round((e.end - e.start) * rate)),
+                                   int(round(e.details["detected_time"] * rate))))
         match = match_segments(s.segments, spotted)
         false_alarms += len(events) - sum(m is not None for m in match)
         for g, m in zip(s.segments, match):
@@ -141,13 +141,13 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
                 missed += 1
                 continue
             e = events[m]
-            ok_lower[g.command] += COMMANDS.index(e.lower_command) == g.command
-            ok_upper[g.command] += e.index == g.command
+            ok_lower[g.command] += COMMANDS.index(e.details["lower_command"]) == g.command
+            ok_upper[g.command] += e.details["index"] == g.command
             true_end = s.timestamps[g.end - 1] + 1.0 / rate
-            latencies.append(e.detected_time + e.compute_s - true_end)
-            computes.append(e.compute_s)
+            latencies.append(e.details["detected_time"] + e.details["compute_s"] - true_end)
+            computes.append(e.details["compute_s"])
         _, Y = session_frames(s.samples, rate)
-        frame_pred = model.spotter.predict(Y)
+        frame_pred = model.spotter_.predict(Y)
         spot_right += int(np.sum(frame_pred == (s.labels >= 0)))
         spot_total += len(frame_pred)
         per_session.append({"user": s.user, "session": s.session, "events": events, "match": match,
@@ -176,11 +176,11 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
         "upper_evidence": evidence,
         "feature_frame": frame,
         "evidence_from": evidence_from,
-        "upper_temperature": [m.upper.temperature_ for m, _ in runs],
-        "upper_mix": [m.upper.mix_ for m, _ in runs],
-        "held_out_gestures": [m.info["held_out_gestures"] for m, _ in runs],
-        "upper_transition": runs[0][0].upper.transmat_.round(3).tolist(),
-        "upper_emission": runs[0][0].upper.emissionprob_.round(3).tolist(),
+        "upper_temperature": [m.upper_.temperature_ for m, _ in runs],
+        "upper_mix": [m.upper_.mix_ for m, _ in runs],
+        "held_out_gestures": [m.info_["held_out_gestures"] for m, _ in runs],
+        "upper_transition": runs[0][0].upper_.transmat_.round(3).tolist(),
+        "upper_emission": runs[0][0].upper_.emissionprob_.round(3).tolist(),
         "_sessions": per_session,
     }
 
@@ -222,9 +222,9 @@ def _plots(r: dict, out: Path) -> list[str]:
         lower = np.full(len(t), -1.0)
         upper = np.full(len(t), -1.0)
         for e in ps["events"]:
-            a, b = int(round(e.start_time * s.sample_rate_hz)), int(round(e.end_time * s.sample_rate_hz))
-            lower[a:b] = COMMANDS.index(e.lower_command)
-            upper[a:b] = e.index
+            a, b = int(round(e.start * s.sample_rate_hz)), int(round(e.end * s.sample_rate_hz))
+            lower[a:b] = COMMANDS.index(e.details["lower_command"])
+            upper[a:b] = e.details["index"]
         fig, ax = plt.subplots(4, 1, figsize=(12, 8), sharex=True)
         ax[0].plot(t, s.samples[:, 3:], lw=0.6)
         ax[0].set_ylabel("gyro [rad/s]")

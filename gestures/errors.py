@@ -33,10 +33,6 @@ class FeatureSetMismatchError(GestureError):
     """A library was trained on another feature set than the one it is used with."""
 
 
-class LibraryFormatError(GestureError):
-    """A saved library is corrupt, truncated, of another version or not a library at all."""
-
-
 class UnknownGestureError(GestureError):
     """A gesture name the library does not know (e.g. when relabelling a record)."""
 
@@ -89,3 +85,17 @@ class NotFittedError(GestureError):
 class ModelFileError(GestureError):
     """A saved model or demonstration file is missing, damaged (truncated, corrupt), of
     another format version, or does not match."""
+
+
+# -- one error class per kind of model file (gestures.persistence) --------------------------
+class LibraryFormatError(ModelFileError):
+    """A saved glove gesture library is corrupt, truncated, of another version or not a library."""
+
+
+class ImuModelFileError(ModelFileError):
+    """An IMU recogniser file is missing, damaged, foreign or of another version."""
+
+
+class HandModelFileError(ModelFileError):
+    """A hand-image model file (skin model, CNN, the whole recogniser) is missing, damaged,
+    foreign or of another version."""

@@ -96,11 +96,8 @@ class CommandFeed:
     acts on a command when it would have been recognised in real time.
     """
 
-    def __init__(self, recognizer, timestamps, samples, board: TeleopBlackboard):
-        from gestures.imu.streaming import CommandEvent
-
-        self._event_type = CommandEvent
-        self.recognizer = recognizer
+    def __init__(self, recogniser, timestamps, samples, board: TeleopBlackboard):
+        self.recogniser = recogniser
         self.timestamps = timestamps
         self.samples = samples
         self.board = board
@@ -114,10 +111,9 @@ class CommandFeed:
     def feed_until(self, t: float) -> list:
         new = []
         while self._next < len(self.timestamps) and self.timestamps[self._next] <= t:
-            for event in self.recognizer.push(self.timestamps[self._next], self.samples[self._next]):
-                if isinstance(event, self._event_type):
-                    self.board.post(event.command)
-                    new.append(event)
+            for event in self.recogniser.push(self.timestamps[self._next], self.samples[self._next]):
+                self.board.post(event.label)
+                new.append(event)
             self._next += 1
         self.events.extend(new)
         return new

@@ -6,7 +6,7 @@ from functools import lru_cache
 
 import torch
 
-from gestures.imu.recognizer import train_recognizer
+from gestures.imu.recogniser import train_recogniser
 from gestures.imu.simulator import simulate_session
 
 torch.set_num_threads(1)
@@ -26,5 +26,5 @@ def small_model():
 
     train = [session(u, s) for u in range(2) for s in range(2)]
     val = [session(u, 2) for u in range(2)]
-    return train_recognizer(train, val, spotter=GestureSpotter(epochs=250, max_restarts=1),
+    return train_recogniser(train, val, spotter=GestureSpotter(epochs=250, max_restarts=1),
                             lower=LowerHMMClassifier(n_iter=10, n_restarts=2))

@@ -4,7 +4,7 @@ from hmmlearn.hmm import CategoricalHMM
 
 from gestures.errors import GestureError, NotFittedError, UnknownCommandError
 from gestures.imu.lower_hmm import LowerHMMClassifier, forward_log_likelihood, window_bounds
-from gestures.imu.recognizer import session_frames
+from gestures.imu.recogniser import session_frames
 from tests.imu_helpers import session, small_model
 
 
@@ -27,7 +27,7 @@ def test_forward_recursion_equals_hmmlearn():
 
 
 def test_twenty_symbols_twenty_states_and_floored_emissions():
-    lower = small_model().lower
+    lower = small_model().lower_
     assert lower.centroids_.shape == (20, 9)
     assert lower.emissionprob_.shape == (5, 20, 20)
     assert lower.emissionprob_.min() >= 1e-3 * 0.9  # floored then renormalised
@@ -36,7 +36,7 @@ def test_twenty_symbols_twenty_states_and_floored_emissions():
 
 
 def test_held_out_ground_truth_segments_are_recognised():
-    lower = small_model().lower
+    lower = small_model().lower_
     X, y = [], []
     for s in (session(0, 3), session(1, 3)):  # sessions no layer was trained on
         V, _ = session_frames(s.samples, 150.0)
@@ -49,7 +49,7 @@ def test_held_out_ground_truth_segments_are_recognised():
 
 
 def test_majority_vote_breaks_ties_by_likelihood():
-    lower = small_model().lower
+    lower = small_model().lower_
     # one window each for gestures 0 and 1; summed log-likelihoods -6 and -5: gesture 1 wins
     ll = np.array([[-1.0, -5, -9, -9, -9], [-5, 0.0, -9, -9, -9]])
     winner, votes = lower.decide(ll)
@@ -60,10 +60,10 @@ def test_bad_input_is_refused():
     with pytest.raises(NotFittedError):
         LowerHMMClassifier().predict([np.zeros((10, 9))])
     with pytest.raises(GestureError, match=r"\(n, 9\)"):
-        small_model().lower.predict([np.zeros((10, 6))])
+        small_model().lower_.predict([np.zeros((10, 6))])
     with pytest.raises(GestureError, match="NaN"):
-        small_model().lower.predict([np.full((10, 9), np.nan)])
+        small_model().lower_.predict([np.full((10, 9), np.nan)])
     with pytest.raises(UnknownCommandError):
-        small_model().lower.window_log_likelihoods(np.array([0, 20]))
+        small_model().lower_.window_log_likelihoods(np.array([0, 20]))
     with pytest.raises(GestureError, match="two gestures"):
         LowerHMMClassifier().fit([np.zeros((10, 9))], [0])

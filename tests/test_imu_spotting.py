@@ -36,7 +36,7 @@ def test_the_low_passed_view_lifts_a_weak_slow_wave_above_the_sensor_noise():
 
 
 def test_the_network_is_two_log_sigmoid_layers_and_a_hard_limit():
-    spotter = small_model().spotter
+    spotter = small_model().spotter_
     net = spotter.network_
     assert isinstance(net, SpottingNetwork)
     X = SpotFeatures().transform(session(1, 4).samples)[::50]
@@ -52,7 +52,7 @@ def test_the_network_is_two_log_sigmoid_layers_and_a_hard_limit():
 
 def test_the_spotter_labels_held_out_frames_well():
     s = session(1, 4)  # not in the training sessions
-    acc = small_model().spotter.score(SpotFeatures().transform(s.samples), (s.labels >= 0).astype(int))
+    acc = small_model().spotter_.score(SpotFeatures().transform(s.samples), (s.labels >= 0).astype(int))
     assert acc > 0.9
 
 

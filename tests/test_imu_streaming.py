@@ -2,44 +2,50 @@ import numpy as np
 import pytest
 
 from gestures.errors import NonFiniteSampleError, SampleRateError, StreamError, TimestampError
-from gestures.imu.recognizer import recognise_session
-from gestures.imu.streaming import CommandEvent, GapEvent, StreamingRecognizer
+from gestures.base import GestureEvent, StreamingFrontEnd
+from gestures.imu.recogniser import recognise_session
+from gestures.imu.streaming import StreamingRecogniser
 from tests.imu_helpers import session, small_model
 
 
 def _commands(events):
-    return [e.command for e in events if isinstance(e, CommandEvent)]
+    return [e.label for e in events]
 
 
 def test_streaming_gives_the_offline_decisions_with_posteriors_and_latency():
     model = small_model()
     s = session(0, 4)  # held out
     offline = recognise_session(model, s.samples)
-    events = StreamingRecognizer(model).run(s.timestamps, s.samples)
-    assert [model.commands.index(e.command) for e in events] == [d.upper for d in offline]
-    assert [model.commands.index(e.lower_command) for e in events] == [d.lower for d in offline]
+    stream = StreamingRecogniser(model)
+    assert isinstance(stream, StreamingFrontEnd)
+    events = stream.run(s.timestamps, s.samples)
+    assert all(isinstance(e, GestureEvent) for e in events)
+    assert [model.commands.index(e.label) for e in events] == [d.upper for d in offline]
+    assert [model.commands.index(e.details["lower_command"]) for e in events] == [d.lower for d in offline]
     for e in events:
-        assert e.posterior.shape == (5,) and e.posterior.sum() == pytest.approx(1.0)
-        assert e.index == int(np.argmax(e.posterior))
-        assert e.detected_time > e.end_time > e.start_time
-        assert e.latency_s > 0.0 and e.compute_s > 0.0
-    correct = sum(e.command == model.commands[g.command] for e, g in zip(events, s.segments))
+        posterior = e.details["posterior"]
+        assert posterior.shape == (5,) and posterior.sum() == pytest.approx(1.0)
+        assert e.details["index"] == int(np.argmax(posterior)) and e.confidence == posterior.max()
+        assert e.details["detected_time"] > e.end > e.start
+        assert e.segment.start_time == e.start and e.segment.end_time == e.end
+        assert e.latency > 0.0 and e.details["compute_s"] > 0.0
+    correct = sum(e.label == model.commands[g.command] for e, g in zip(events, s.segments))
     assert len(events) >= 18 and correct >= 16
 
 
 def test_the_lower_layer_alone_can_be_streamed():
     model = small_model()
     s = session(1, 4)
-    events = StreamingRecognizer(model, use_upper=False).run(s.timestamps, s.samples)
-    assert all(e.posterior is None and e.command == e.lower_command for e in events)
+    events = StreamingRecogniser(model, use_upper=False).run(s.timestamps, s.samples)
+    assert all(e.details["posterior"] is None and e.label == e.details["lower_command"] for e in events)
 
 
 def test_nan_samples_are_rejected_and_change_nothing():
     model = small_model()
     s = session(0, 4)
     n = s.segments[1].end + 300
-    clean = StreamingRecognizer(model).run(s.timestamps[:n], s.samples[:n])
-    rec = StreamingRecognizer(model)
+    clean = StreamingRecogniser(model).run(s.timestamps[:n], s.samples[:n])
+    rec = StreamingRecogniser(model)
     events = []
     for i, (t, x) in enumerate(zip(s.timestamps[:n], s.samples[:n])):
         if i == s.segments[1].start + 50:
@@ -57,19 +63,19 @@ def test_a_gap_resets_spotting_and_discards_the_open_gesture():
     g = s.segments[2]
     drop = np.arange(g.start + 100, g.start + 130)  # 30 samples lost in the middle of gesture 3
     keep = np.setdiff1d(np.arange(s.segments[4].end + 300), drop)
-    events = StreamingRecognizer(model).run(s.timestamps[keep], s.samples[keep])
-    gaps = [e for e in events if isinstance(e, GapEvent)]
+    stream = StreamingRecogniser(model)
+    commands = stream.run(s.timestamps[keep], s.samples[keep])
+    gaps = stream.gaps
     assert len(gaps) == 1 and gaps[0].missing_samples == 30 and gaps[0].discarded_segment
     # no command is made of the interrupted gesture's first part; the gestures before and
     # after the gap are still recognised
-    commands = [e for e in events if isinstance(e, CommandEvent)]
-    assert not any(e.start_time < s.timestamps[drop[0]] < e.end_time for e in commands)
-    assert any(abs(e.start_time - s.timestamps[s.segments[3].start]) < 0.2 for e in commands)
-    assert sum(e.end_time <= s.timestamps[drop[0]] for e in commands) >= 2
+    assert not any(e.start < s.timestamps[drop[0]] < e.end for e in commands)
+    assert any(abs(e.start - s.timestamps[s.segments[3].start]) < 0.2 for e in commands)
+    assert sum(e.end <= s.timestamps[drop[0]] for e in commands) >= 2
 
 
 def test_timestamps_must_increase():
-    rec = StreamingRecognizer(small_model())
+    rec = StreamingRecogniser(small_model())
     rec.push(0.0, np.zeros(6))
     with pytest.raises(TimestampError):
         rec.push(0.0, np.zeros(6))
@@ -78,11 +84,11 @@ def test_timestamps_must_increase():
 
 
 def test_a_stream_at_another_rate_is_refused():
-    fast = StreamingRecognizer(small_model())
+    fast = StreamingRecogniser(small_model())
     fast.push(0.0, np.zeros(6))
     with pytest.raises(SampleRateError, match="300 Hz"):
         fast.push(1 / 300, np.zeros(6))
-    slow = StreamingRecognizer(small_model())
+    slow = StreamingRecogniser(small_model())
     with pytest.raises(SampleRateError, match="100 Hz"):
         for i in range(10):
             slow.push(i / 100, np.zeros(6))
@@ -92,8 +98,8 @@ def test_two_streams_on_one_model_keep_their_own_context():
     model = small_model()
     a, b = session(0, 4), session(1, 4)
     n = 4000
-    alone = [_commands(StreamingRecognizer(model).run(s.timestamps[:n], s.samples[:n])) for s in (a, b)]
-    ra, rb = StreamingRecognizer(model), StreamingRecognizer(model)
+    alone = [_commands(StreamingRecogniser(model).run(s.timestamps[:n], s.samples[:n])) for s in (a, b)]
+    ra, rb = StreamingRecogniser(model), StreamingRecogniser(model)
     ea, eb = [], []
     for i in range(n):  # interleaved, sample by sample
         ea += ra.push(a.timestamps[i], a.samples[i])
@@ -117,7 +123,13 @@ class _ScriptedSpotter:
 
 
 def test_a_gesture_cut_by_the_network_is_streamed_whole():
-    from dataclasses import replace
+    from sklearn.base import clone
+
+    def replace(m, spotter=None, join_gap=None):
+        out = clone(m).set_params(join_gap=join_gap)
+        out.spotter_, out.lower_, out.upper_, out.info_ = spotter or m.spotter_, m.lower_, m.upper_, m.info_
+        out.classes_, out.n_channels_ = m.classes_, m.n_channels_
+        return out
 
     model = small_model()
     s = session(0, 4)
@@ -128,11 +140,11 @@ def test_a_gesture_cut_by_the_network_is_streamed_whole():
     scripted = replace(model, spotter=_ScriptedSpotter(labels), join_gap=60)
     offline = recognise_session(scripted, s.samples)
     assert any(d.segment.start == g.start and d.segment.end == g.end for d in offline)
-    events = [e for e in StreamingRecognizer(scripted).run(s.timestamps, s.samples) if isinstance(e, CommandEvent)]
-    assert [(round(e.start_time * 150), round(e.end_time * 150)) for e in events] == \
-        [(d.segment.start, d.segment.end) for d in offline]
-    assert [model.commands.index(e.command) for e in events] == [d.upper for d in offline]
-    np.testing.assert_allclose([e.posterior for e in events], [d.posterior for d in offline], atol=1e-9)
+    scripted.spotter_.i = 0
+    events = StreamingRecogniser(scripted).run(s.timestamps, s.samples)
+    assert [(e.segment.start, e.segment.end) for e in events] == [(d.segment.start, d.segment.end) for d in offline]
+    assert [model.commands.index(e.label) for e in events] == [d.upper for d in offline]
+    np.testing.assert_allclose([e.details["posterior"] for e in events], [d.posterior for d in offline], atol=1e-9)
     # without joining, the 60-frame fragment is dropped and the gesture starts 100 frames late
-    cut = recognise_session(replace(scripted, join_gap=0), s.samples)
+    cut = recognise_session(replace(scripted, spotter=scripted.spotter_, join_gap=0), s.samples)
     assert any(d.segment.start == g.start + 100 for d in cut)

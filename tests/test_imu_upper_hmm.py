@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from gestures.errors import GestureError, NotFittedError, UnknownCommandError
-from gestures.imu.upper_hmm import UpperHMM, confusion_counts, transition_counts
+from gestures.imu.upper_hmm import CommandFilter, UpperHMM, confusion_counts, transition_counts
 
 
 def test_forward_filter_matches_a_hand_computed_example():  # the paper's hard decisions
@@ -131,14 +131,20 @@ def test_a_refused_refit_leaves_the_fitted_model_as_it_was():
     assert (up.temperature_, up.mix_) == before[2:]
 
 
-def test_streaming_updates_equal_the_batch_filter():
+def test_streaming_updates_equal_the_batch_filter_and_the_belief_lives_in_the_stream():
     up = UpperHMM(n_commands=2, evidence="decision").set_matrices([[0.2, 0.8], [0.6, 0.4]], [[0.9, 0.1], [0.3, 0.7]])
-    up.reset()
-    steps = [up.update(o) for o in (1, 0, 1)]
+    stream = CommandFilter(up)
+    steps = [stream.update(o) for o in (1, 0, 1)]
     np.testing.assert_allclose(steps, up.filter([1, 0, 1]))
+    assert not hasattr(up, "alpha_")                # the model holds no filter state
+    other = CommandFilter(up)                       # a second stream starts from pi
+    np.testing.assert_allclose(other.belief, up.startprob_)
+    stream.reset()
+    np.testing.assert_allclose(stream.belief, up.startprob_)
     soft = UpperHMM(n_commands=2).set_matrices([[0.2, 0.8], [0.6, 0.4]], [[0.9, 0.1], [0.3, 0.7]]).set_calibration(0.7, 0.2)
     sc = [[0.0, -1.0], [-2.0, 0.0], [0.5, 0.0]]
-    steps = [soft.update(o, s) for o, s in zip((0, 1, 0), sc)]
+    stream = CommandFilter(soft)
+    steps = [stream.update(o, s) for o, s in zip((0, 1, 0), sc)]
     np.testing.assert_allclose(steps, soft.filter([0, 1, 0], sc))
 
 
@@ -158,18 +164,18 @@ def test_fit_takes_transitions_from_context_and_emissions_from_validation():
 def test_unknown_commands_and_bad_use_are_refused():
     up = UpperHMM(n_commands=3, evidence="decision").set_matrices(np.ones((3, 3)), np.ones((3, 3)))
     with pytest.raises(UnknownCommandError, match="unknown command"):
-        up.update(3)
+        CommandFilter(up).update(3)
     with pytest.raises(UnknownCommandError):
         up.filter([0, -1])
     with pytest.raises(UnknownCommandError):
         up.filter(np.array([0.0, 1.5]))
     with pytest.raises(NotFittedError):
-        UpperHMM().update(0)
+        CommandFilter(UpperHMM())
     with pytest.raises(GestureError, match="non-negative"):
         UpperHMM(n_commands=2).set_matrices(-np.ones((2, 2)), np.ones((2, 2)))
     with pytest.raises(GestureError, match="length"):
         confusion_counts([[0, 1]], [[0]], 2)
-    soft = UpperHMM(n_commands=3).set_matrices(np.ones((3, 3)), np.ones((3, 3)))
+    soft = CommandFilter(UpperHMM(n_commands=3).set_matrices(np.ones((3, 3)), np.ones((3, 3))))
     with pytest.raises(GestureError, match="scores"):
         soft.update(0)                                  # soft evidence without the scores
     with pytest.raises(GestureError, match="NaN"):
@@ -177,7 +183,7 @@ def test_unknown_commands_and_bad_use_are_refused():
     with pytest.raises(GestureError, match="array"):
         soft.update(0, [0.0, 1.0])
     with pytest.raises(GestureError, match="temperature"):
-        soft.set_calibration(0.0, 0.5)
+        soft.hmm.set_calibration(0.0, 0.5)
     with pytest.raises(GestureError, match="evidence"):
         UpperHMM(evidence="votes").fit([[0]], [[0]])
     with pytest.raises(GestureError, match="scores"):

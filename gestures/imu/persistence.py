@@ -1,14 +1,14 @@
-"""Saving and loading a trained IMU recogniser in a safe, versioned format.
+"""Saving and loading a trained IMU recogniser (kind ``imu-recogniser`` of :mod:`gestures.persistence`).
 
-A model is one NumPy ``.npz`` file, written atomically (temporary file in the same directory,
-fsync, ``os.replace``) so that an interrupted save leaves the old model intact.  It holds
+One file (``.npz``) holds the arrays of the layers (scalers, K-means centroids, the lower HMMs,
+the upper HMM), the spotting network's torch ``state_dict`` (loaded with ``weights_only=True``)
+and a JSON manifest with the settings, SHA-256 checksums of every array and weight, and what the
+model was trained on.  A recogniser fitted on isolated recordings (no spotting network, no upper
+layer) saves and loads too.  Damaged, foreign or other-version files raise
+:class:`~gestures.errors.ImuModelFileError`.
 
-* the arrays of the layers (scalers, K-means centroids, the lower HMMs, the upper HMM),
-* ``spotter_state``: the spotting network's torch ``state_dict`` as the bytes of
-  ``torch.save``, read back with ``torch.load(..., weights_only=True)``,
-* ``meta``: a JSON header (format name and version, settings, the SHA-256 of the network bytes).
-
-The file is read with ``allow_pickle=False``; a damaged network or another version is refused.
+:func:`load_legacy_v3` reads the former single-purpose format (``therblig-imu-recognizer``
+version 3) so that ``therblig models convert`` can re-save old files without retraining.
 """
 
 from __future__ import annotations
@@ -21,114 +21,148 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from gestures.errors import ModelFileError
-from common.files import atomic_write_bytes, read_npz
+from common.files import read_npz
+from gestures.errors import ImuModelFileError
 from gestures.imu.lower_hmm import LowerHMMClassifier
 from gestures.imu.preprocessing import FRAMES
-from gestures.imu.recognizer import ImuRecognizer
+from gestures.imu.recogniser import ImuRecogniser
 from gestures.imu.spotting import GestureSpotter, SpotFeatures, SpottingNetwork
 from gestures.imu.upper_hmm import UpperHMM
+from gestures.persistence import ModelFile, load_model, save_model
 
-__all__ = ["FORMAT", "VERSION", "save_recognizer", "load_recognizer", "atomic_write_bytes"]
+__all__ = ["KIND", "KIND_VERSION", "save_recogniser", "load_recogniser", "load_legacy_v3"]
 
-FORMAT = "therblig-imu-recognizer"
-VERSION = 3  # 2: the upper HMM's soft-evidence observation model; the counters' join_gap; 3: the feature frame
+KIND = "imu-recogniser"
+KIND_VERSION = 1
+LEGACY_FORMAT = "therblig-imu-recognizer"   # the former format's name, spelt as it was written
+LEGACY_VERSION = 3
 
 
-def save_recognizer(model: ImuRecognizer, path) -> Path:
-    """Save ``model`` at ``path`` (``.npz`` added if missing); returns the NPZ path."""
+def save_recogniser(model: ImuRecogniser, path) -> Path:
+    """Save a fitted ``model`` at ``path`` (``.npz`` added if missing); returns the path."""
+    model._check_fitted()
     path = Path(path)
     if path.suffix != ".npz":
         path = path.with_name(path.name + ".npz")
-    if model.upper is None:
-        raise ModelFileError("only a complete recogniser (with its upper HMM) can be saved")
-    buf = io.BytesIO()
-    torch.save(model.spotter.network_.state_dict(), buf)
-    net_bytes = buf.getvalue()
-    sp, lo, up = model.spotter, model.lower, model.upper
+    sp, lo, up = model.spotter_, model.lower_, model.upper_
     meta = {
-        "format": FORMAT,
-        "version": VERSION,
-        "commands": list(model.commands),
-        "rate_hz": model.rate_hz,
-        "frame": model.frame,
+        "commands": list(model.commands), "rate_hz": model.rate_hz, "frame": model.frame,
         "counters": {"start_threshold": model.start_threshold, "end_threshold": model.end_threshold,
                      "min_length": model.min_length, "join_gap": model.join_gap},
-        "spotter": {"n_hidden": sp.n_hidden, "n_inputs": int(sp.mean_.size),
-                    "sha256": hashlib.sha256(net_bytes).hexdigest()},
+        "spotter": None if sp is None else {"n_hidden": sp.n_hidden, "n_inputs": int(sp.mean_.size),
+                                            "train_accuracy": float(sp.train_accuracy_)},
         "lower": {"n_symbols": lo.n_symbols, "n_states": lo.n_states, "window": lo.window, "step": lo.step,
                   "emission_floor": lo.emission_floor},
-        "upper": {"smoothing": up.smoothing, "evidence": up.evidence, "temperature": up.temperature_,
-                  "mix": up.mix_, "temperature_prior": list(up.temperature_prior), "mix_prior": list(up.mix_prior)},
-        "info": model.info,
+        "upper": None if up is None else {
+            "n_commands": up.n_commands, "smoothing": up.smoothing, "evidence": up.evidence,
+            "temperature": up.temperature_, "mix": up.mix_, "temperature_prior": list(up.temperature_prior),
+            "mix_prior": list(up.mix_prior)},
+        "info": model.info_,
     }
-    arrays = {
-        "spot_mean": sp.mean_, "spot_scale": sp.scale_,
-        "lower_classes": lo.classes_, "lower_mean": lo.mean_, "lower_scale": lo.scale_,
-        "lower_centroids": lo.centroids_, "lower_startprob": lo.startprob_,
-        "lower_transmat": lo.transmat_, "lower_emission": lo.emissionprob_,
-        "upper_transmat": up.transmat_, "upper_emission": up.emissionprob_, "upper_startprob": up.startprob_,
-        "spotter_state": np.frombuffer(net_bytes, dtype=np.uint8),
-        "meta": np.array(json.dumps(meta)),
-    }
-    out = io.BytesIO()
-    np.savez(out, **arrays)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_bytes(path, out.getvalue())
-    return path
+    arrays = {"lower_classes": lo.classes_, "lower_mean": lo.mean_, "lower_scale": lo.scale_,
+              "lower_centroids": lo.centroids_, "lower_startprob": lo.startprob_,
+              "lower_transmat": lo.transmat_, "lower_emission": lo.emissionprob_}
+    weights = {}
+    if sp is not None:
+        arrays.update(spot_mean=sp.mean_, spot_scale=sp.scale_)
+        weights["spotter"] = sp.network_.state_dict()
+    if up is not None:
+        arrays.update(upper_transmat=up.transmat_, upper_emission=up.emissionprob_, upper_startprob=up.startprob_)
+    return save_model(path, ModelFile(KIND, KIND_VERSION, meta, arrays, weights))
 
 
-def load_recognizer(path) -> ImuRecognizer:
-    """Load a recogniser saved by :func:`save_recognizer`; damaged or foreign files raise."""
+def load_recogniser(path) -> ImuRecogniser:
+    """Load a recogniser saved by :func:`save_recogniser`; damaged or foreign files raise."""
+    f = load_model(path, KIND, (KIND_VERSION,), ImuModelFileError, what="IMU recogniser")
+    meta, arrays = f.meta, f.arrays
+    if meta.get("frame") not in FRAMES:
+        raise ImuModelFileError(f"{path} names an unknown feature frame {meta.get('frame')!r} "
+                                f"(known: {', '.join(FRAMES)})")
+    try:
+        spotter = None
+        if meta["spotter"] is not None:
+            sm = meta["spotter"]
+            spotter = _spotter(f.weights["spotter"], sm["n_hidden"], sm["n_inputs"], arrays["spot_mean"],
+                               arrays["spot_scale"], float(sm["train_accuracy"]), float(meta["rate_hz"]))
+        lower = _lower(meta["lower"], arrays)
+        upper = None
+        if meta["upper"] is not None:
+            um = meta["upper"]
+            upper = _upper(um, len(meta["commands"]), arrays["upper_transmat"], arrays["upper_emission"],
+                           arrays["upper_startprob"])
+        return _assemble(meta, spotter, lower, upper, meta["info"])
+    except (KeyError, RuntimeError, ValueError, TypeError) as exc:
+        raise ImuModelFileError(f"{path} is damaged or inconsistent ({exc})") from exc
+
+
+def _spotter(state, n_hidden, n_inputs, mean, scale, accuracy, rate_hz) -> GestureSpotter:
+    spotter = GestureSpotter(n_hidden=n_hidden)
+    net = SpottingNetwork(n_inputs, n_hidden)
+    net.load_state_dict(state)
+    spotter.network_ = net.eval()
+    spotter.mean_, spotter.scale_ = mean, scale
+    spotter.train_accuracy_ = accuracy
+    spotter._export_weights()
+    expected = SpotFeatures(rate_hz).n_features
+    if int(n_inputs) != expected or mean.shape != (expected,) or scale.shape != (expected,):
+        raise ValueError(f"its spotting network takes {n_inputs} inputs, this library computes {expected}")
+    return spotter
+
+
+def _lower(lm: dict, arrays: dict) -> LowerHMMClassifier:
+    lower = LowerHMMClassifier(n_symbols=lm["n_symbols"], n_states=lm["n_states"], window=lm["window"],
+                               step=lm["step"], emission_floor=lm["emission_floor"])
+    lower.classes_ = arrays["lower_classes"].astype(int)
+    lower.mean_, lower.scale_ = arrays["lower_mean"], arrays["lower_scale"]
+    lower.centroids_ = arrays["lower_centroids"]
+    lower.startprob_, lower.transmat_ = arrays["lower_startprob"], arrays["lower_transmat"]
+    lower.emissionprob_ = arrays["lower_emission"]
+    if lower.mean_.shape != (9,) or lower.centroids_.shape != (lower.n_symbols, 9):
+        raise ValueError(f"its lower layer expects vectors of shape {lower.mean_.shape}, not the 9-D vectors of eq. (3)")
+    return lower
+
+
+def _upper(um: dict, n_commands: int, transmat, emission, startprob, legacy: bool = False) -> UpperHMM:
+    upper = UpperHMM(n_commands=n_commands, smoothing=um["smoothing"], evidence=um["evidence"],
+                     temperature_prior=tuple(um["temperature_prior"]), mix_prior=tuple(um["mix_prior"]))
+    if legacy:   # the former format's reader normalised the saved rows once more: do as it did
+        upper.set_matrices(transmat, emission, startprob)
+    else:
+        upper.restore(transmat, emission, startprob)
+    upper.set_calibration(float(um["temperature"]), float(um["mix"]))
+    return upper
+
+
+def _assemble(meta, spotter, lower, upper, info) -> ImuRecogniser:
+    c = meta["counters"]
+    model = ImuRecogniser(rate_hz=float(meta["rate_hz"]), start_threshold=int(c["start_threshold"]),
+                          end_threshold=int(c["end_threshold"]), min_length=int(c["min_length"]),
+                          join_gap=int(c["join_gap"]), commands=tuple(meta["commands"]), frame=str(meta["frame"]))
+    model.spotter_, model.lower_, model.upper_, model.info_ = spotter, lower, upper, info
+    model.classes_, model.n_channels_ = np.array(model.commands), ImuRecogniser.n_channels
+    return model
+
+
+def load_legacy_v3(path) -> ImuRecogniser:
+    """Read a model of the former single-purpose format (version 3), for ``therblig models convert``."""
     path = Path(path)
-    if not path.is_file():
-        raise ModelFileError(f"no recogniser model at {path}")
     try:
         arrays = read_npz(path)
         meta = json.loads(str(arrays.pop("meta")))
     except (OSError, ValueError, KeyError, json.JSONDecodeError) as exc:
-        raise ModelFileError(f"{path} is not a readable recogniser model ({exc})") from exc
-    if meta.get("format") != FORMAT:
-        raise ModelFileError(f"{path} is not a {FORMAT} file")
-    if meta.get("version") != VERSION:
-        raise ModelFileError(f"{path} has format version {meta.get('version')}; this library reads version {VERSION}")
-    if meta.get("frame") not in FRAMES:
-        raise ModelFileError(f"{path} names an unknown feature frame {meta.get('frame')!r} (known: {', '.join(FRAMES)})")
+        raise ImuModelFileError(f"{path} is not a readable recogniser model ({exc})") from exc
+    if meta.get("format") != LEGACY_FORMAT or meta.get("version") != LEGACY_VERSION:
+        raise ImuModelFileError(f"{path} is not a {LEGACY_FORMAT} version {LEGACY_VERSION} file")
     net_bytes = arrays.get("spotter_state", np.zeros(0, dtype=np.uint8)).tobytes()
     if hashlib.sha256(net_bytes).hexdigest() != meta.get("spotter", {}).get("sha256"):
-        raise ModelFileError(f"the spotting network in {path} is damaged (digest mismatch)")
+        raise ImuModelFileError(f"the spotting network in {path} is damaged (digest mismatch)")
     try:
         state = torch.load(io.BytesIO(net_bytes), weights_only=True)
-        spotter = GestureSpotter(n_hidden=meta["spotter"]["n_hidden"])
-        net = SpottingNetwork(meta["spotter"]["n_inputs"], meta["spotter"]["n_hidden"])
-        net.load_state_dict(state)
-        spotter.network_ = net.eval()
-        spotter.mean_, spotter.scale_ = arrays["spot_mean"], arrays["spot_scale"]
-        spotter.train_accuracy_ = float(meta["info"].get("spotting_train_accuracy", float("nan")))
-        spotter._export_weights()
-        n_inputs = SpotFeatures(float(meta["rate_hz"])).n_features
-        if int(meta["spotter"]["n_inputs"]) != n_inputs or spotter.mean_.shape != (n_inputs,) \
-                or spotter.scale_.shape != (n_inputs,):
-            raise ValueError(f"its spotting network takes {meta['spotter']['n_inputs']} inputs, "
-                             f"this library computes {n_inputs}")
-        lm = meta["lower"]
-        lower = LowerHMMClassifier(n_symbols=lm["n_symbols"], n_states=lm["n_states"], window=lm["window"],
-                                   step=lm["step"], emission_floor=lm["emission_floor"])
-        lower.classes_ = arrays["lower_classes"].astype(int)
-        lower.mean_, lower.scale_ = arrays["lower_mean"], arrays["lower_scale"]
-        lower.centroids_ = arrays["lower_centroids"]
-        lower.startprob_, lower.transmat_ = arrays["lower_startprob"], arrays["lower_transmat"]
-        lower.emissionprob_ = arrays["lower_emission"]
-        if lower.mean_.shape != (9,) or lower.centroids_.shape != (lower.n_symbols, 9):
-            raise ValueError(f"its lower layer expects vectors of shape {lower.mean_.shape}, not the 9-D vectors of eq. (3)")
-        um = meta["upper"]
-        upper = UpperHMM(n_commands=len(meta["commands"]), smoothing=um["smoothing"], evidence=um["evidence"],
-                         temperature_prior=tuple(um["temperature_prior"]), mix_prior=tuple(um["mix_prior"]))
-        upper.set_matrices(arrays["upper_transmat"], arrays["upper_emission"], arrays["upper_startprob"])
-        upper.set_calibration(float(um["temperature"]), float(um["mix"]))
-        c = meta["counters"]
-        return ImuRecognizer(spotter, lower, upper, float(meta["rate_hz"]), int(c["start_threshold"]),
-                             int(c["end_threshold"]), int(c["min_length"]), int(c["join_gap"]),
-                             tuple(meta["commands"]), meta["info"], str(meta["frame"]))
+        sm = meta["spotter"]
+        spotter = _spotter(state, sm["n_hidden"], sm["n_inputs"], arrays["spot_mean"], arrays["spot_scale"],
+                           float(meta["info"].get("spotting_train_accuracy", float("nan"))), float(meta["rate_hz"]))
+        upper = _upper(meta["upper"], len(meta["commands"]), arrays["upper_transmat"], arrays["upper_emission"],
+                       arrays["upper_startprob"], legacy=True)
+        return _assemble(meta, spotter, _lower(meta["lower"], arrays), upper, meta["info"])
     except (KeyError, RuntimeError, ValueError, TypeError, EOFError) as exc:
-        raise ModelFileError(f"{path} is damaged or inconsistent ({exc})") from exc
+        raise ImuModelFileError(f"{path} is damaged or inconsistent ({exc})") from exc

@@ -13,68 +13,60 @@ Bad input (documented behaviour, tested):
   than the recogniser was trained for);
 * a gap longer than ``1.25 / rate`` (dropped samples) resets the filters, the spotting
   features and the counters and discards an open segment, so no command is made of data with
-  a hole; the upper layer's context is kept.  A :class:`GapEvent` reports it.  Three gaps in a
+  a hole; the upper layer's context is kept.  A :class:`StreamGap` in ``gaps`` records it.  Three gaps in a
   row of the same length mean a slower stream and raise :class:`SampleRateError`.
 """
 
 from __future__ import annotations
 
-import copy
 import time
 from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
+from gestures.base import GestureEvent, Segment as StreamSegment, StreamingFrontEnd
 from gestures.errors import NonFiniteSampleError, SampleRateError, StreamError, TimestampError
 from gestures.imu.lower_hmm import window_bounds
 from gestures.imu.preprocessing import FeatureExtractor
-from gestures.imu.recognizer import ImuRecognizer, decide_segment
+from gestures.imu.recogniser import ImuRecogniser, decide_segment
 from gestures.imu.spotting import Segment, SpotFeatures
+from gestures.imu.upper_hmm import CommandFilter
 
-__all__ = ["CommandEvent", "GapEvent", "StreamingRecognizer"]
+__all__ = ["StreamGap", "StreamingRecogniser"]
 
 MIN_INTERVAL = 0.75   # x the nominal sample interval: faster means a wrong rate
 MAX_INTERVAL = 1.25   # x the nominal sample interval: slower means dropped samples
 
 
 @dataclass(frozen=True)
-class CommandEvent:
-    """A recognised command."""
-
-    command: str
-    index: int
-    posterior: np.ndarray | None   # upper-layer posterior over the commands (None without one)
-    lower_command: str             # what the lower HMMs alone decided
-    start_time: float              # stream time of the segment's first sample
-    end_time: float                # stream time just after the segment's last sample
-    detected_time: float           # stream time of the sample that closed the segment
-    compute_s: float               # wall time spent on the sample that produced the event
-    stroke_s: float                # FFT stroke duration of the gesture
-
-    @property
-    def latency_s(self) -> float:
-        """Delay from the end of the spotted gesture to this event on a real-time stream."""
-        return self.detected_time - self.end_time + self.compute_s
-
-
-@dataclass(frozen=True)
-class GapEvent:
-    """Samples were missing; the spotting state was reset."""
+class StreamGap:
+    """Samples were missing; the spotting state was reset (kept in ``StreamingRecogniser.gaps``)."""
 
     time: float
     missing_samples: int
     discarded_segment: bool
 
 
-class StreamingRecognizer:
-    """Feed with :meth:`push`; ``use_upper=False`` reports the lower layer's decisions only."""
+class StreamingRecogniser(StreamingFrontEnd):
+    """Feed with :meth:`push`; ``use_upper=False`` reports the lower layer's decisions only.
 
-    def __init__(self, model: ImuRecognizer, use_upper: bool = True):
+    Every command is a :class:`~gestures.base.GestureEvent`: ``label`` the command name,
+    ``confidence`` the upper layer's posterior of it (the lower layer's vote share without one),
+    ``start``/``end`` the stream times of the segment (its first sample, just after its last),
+    ``latency`` the delay from the segment's end to the event on a real-time stream;
+    ``details`` holds ``index`` (command index), ``posterior`` (the upper layer's posterior or
+    None), ``lower_command``, ``votes``, ``detected_time`` (stream time of the sample that closed
+    the segment), ``compute_s`` (wall time spent on that sample) and ``stroke_s`` (FFT stroke
+    duration).  Gaps in the stream are not gestures: they are recorded in :attr:`gaps`.
+    """
+
+    def __init__(self, model: ImuRecogniser, use_upper: bool = True):
+        model._check_streamable()
         self.model = model
-        self.use_upper = use_upper and model.upper is not None
+        self.use_upper = use_upper and model.upper_ is not None
         # the filter's state (the posterior) belongs to this stream, not to the shared model
-        self.upper = copy.deepcopy(model.upper) if self.use_upper else None
+        self.upper = CommandFilter(model.upper_) if self.use_upper else None
         self.rate_hz = model.rate_hz
         self.features = FeatureExtractor(self.rate_hz, model.frame)
         self.spot = SpotFeatures(self.rate_hz)
@@ -89,6 +81,7 @@ class StreamingRecognizer:
         self._last_t: float | None = None
         self._gap_dts: list[float] = []
         self.frame = 0
+        self.gaps: list[StreamGap] = []
         if self.upper is not None:
             self.upper.reset()
 
@@ -120,12 +113,12 @@ class StreamingRecognizer:
         return dt
 
     # -- the stream ----------------------------------------------------------------------
-    def push(self, t: float, sample) -> list:
+    def push(self, t: float, sample) -> list[GestureEvent]:
         """Process one sample taken at stream time ``t`` (seconds); returns the new events."""
         t0 = time.perf_counter()
         sample = np.asarray(sample, dtype=float).reshape(-1)
         dt = self._check(float(t), sample)
-        events: list = []
+        events: list[GestureEvent] = []
         nominal = 1.0 / self.rate_hz
         if dt is not None and dt > MAX_INTERVAL * nominal:
             if len(self._gap_dts) >= 2 and all(abs(g - dt) < 0.1 * dt for g in self._gap_dts[-2:]):
@@ -134,14 +127,14 @@ class StreamingRecognizer:
             self._gap_dts.append(dt)
             discarded = self._seg_sym is not None or self.segmenter.in_gesture
             self._reset_spotting()
-            events.append(GapEvent(float(t), int(round(dt / nominal)) - 1, discarded))
+            self.gaps.append(StreamGap(float(t), int(round(dt / nominal)) - 1, discarded))
         else:
             self._gap_dts.clear()
         self._last_t = float(t)
         model = self.model
         v = self.features.step(sample)
-        sym = int(model.lower.symbols(v)[0])
-        label = model.spotter.predict_frame(self.spot.step(sample))
+        sym = int(model.lower_.symbols(v)[0])
+        label = model.spotter_.predict_frame(self.spot.step(sample))
         self._history.append((sym, v, float(t)))
         was_open = self.segmenter.in_gesture
         closed = self.segmenter.step(label, self.frame)
@@ -159,10 +152,10 @@ class StreamingRecognizer:
             self._seg_V.append(v)
         if self._seg_sym is not None and self.segmenter.in_gesture:
             # score every full window (``step`` apart) as soon as its last frame is in
-            w, st = model.lower.window, model.lower.step
+            w, st = model.lower_.window, model.lower_.step
             while len(self._seg_ll) * st + w <= len(self._seg_sym):
                 a = len(self._seg_ll) * st
-                self._seg_ll.append(model.lower.window_log_likelihoods(np.array(self._seg_sym[a:a + w])))
+                self._seg_ll.append(model.lower_.window_log_likelihoods(np.array(self._seg_sym[a:a + w])))
         if closed is not None and self._seg_sym is not None:
             events.append(self._decide(closed, t, t0))
         if not self.segmenter.in_gesture and closed is None and was_open:
@@ -170,16 +163,17 @@ class StreamingRecognizer:
         self.frame += 1
         return events
 
-    def _decide(self, seg: Segment, t: float, t0: float) -> CommandEvent:
+    def _decide(self, seg: Segment, t: float, t0: float) -> GestureEvent:
         model = self.model
+        lower = model.lower_
         length = seg.end - seg.start
         symbols = np.array(self._seg_sym[:length])
         V = np.array(self._seg_V[:length])
-        bounds = window_bounds(length, model.lower.window, model.lower.step)
+        bounds = window_bounds(length, lower.window, lower.step)
         # windows scored while the segment was open, in order, then whatever is still missing
-        scored = self._seg_ll[: sum(1 for a, b in bounds if b - a == model.lower.window and a % model.lower.step == 0)]
+        scored = self._seg_ll[: sum(1 for a, b in bounds if b - a == lower.window and a % lower.step == 0)]
         rest = bounds[len(scored):]
-        ll = scored + [model.lower.window_log_likelihoods(symbols[a:b]) for a, b in rest]
+        ll = scored + [lower.window_log_likelihoods(symbols[a:b]) for a, b in rest]
         dec = decide_segment(model, symbols, V, seg, np.array(ll), upper=self.upper)
         start_time = self._seg_t0
         end_time = start_time + length / self.rate_hz
@@ -187,15 +181,19 @@ class StreamingRecognizer:
         self._seg_V = None
         self._seg_ll = []
         cmd = dec.upper if dec.upper is not None else dec.lower
-        return CommandEvent(
-            command=model.commands[cmd], index=cmd, posterior=dec.posterior,
-            lower_command=model.commands[dec.lower], start_time=start_time, end_time=end_time,
-            detected_time=float(t), compute_s=time.perf_counter() - t0, stroke_s=dec.stroke_s,
+        confidence = float(dec.posterior[cmd]) if dec.posterior is not None else float(dec.votes[cmd])
+        compute_s = time.perf_counter() - t0
+        return GestureEvent(
+            label=model.commands[cmd], confidence=confidence, start=start_time, end=end_time,
+            latency=float(t) - end_time + compute_s,
+            segment=StreamSegment(seg.start, seg.end, start_time, end_time),
+            details=dict(index=cmd, posterior=dec.posterior, lower_command=model.commands[dec.lower],
+                         votes=dec.votes, detected_time=float(t), compute_s=compute_s, stroke_s=dec.stroke_s),
         )
 
-    def run(self, timestamps, samples) -> list:
-        """Push a whole recording; returns all events."""
+    def run(self, timestamps, samples) -> list[GestureEvent]:
+        """Push a whole recording (then :meth:`flush`); returns all events."""
         events = []
         for t, x in zip(timestamps, samples):
             events.extend(self.push(t, x))
-        return events
+        return events + self.flush()

@@ -42,7 +42,7 @@ from sklearn.base import BaseEstimator
 
 from gestures.errors import GestureError, NotFittedError, UnknownCommandError
 
-__all__ = ["UpperHMM", "transition_counts", "confusion_counts", "EVIDENCE_KINDS"]
+__all__ = ["UpperHMM", "CommandFilter", "transition_counts", "confusion_counts", "EVIDENCE_KINDS"]
 
 EVIDENCE_KINDS = ("soft", "decision")
 
@@ -195,7 +195,21 @@ class UpperHMM(BaseEstimator):
         self.startprob_ = pi / pi.sum()  # eq. (14): uniform by default
         if not hasattr(self, "temperature_"):
             self.temperature_, self.mix_ = 1.0, 1.0
-        self.reset()
+        return self
+
+    def restore(self, transition: np.ndarray, emission: np.ndarray, startprob: np.ndarray) -> "UpperHMM":
+        """Take saved, already normalised matrices exactly as they are (no renormalisation, so a
+        loaded model predicts bit for bit as the saved one); rows must sum to 1."""
+        n = self.n_commands
+        mats = [np.asarray(m, dtype=float) for m in (transition, emission, startprob)]
+        if mats[0].shape != (n, n) or mats[1].shape != (n, n) or mats[2].shape != (n,):
+            raise GestureError(f"transition and emission must be ({n}, {n}) and startprob ({n},)")
+        for m in mats:
+            if not np.all(np.isfinite(m)) or (m < 0).any() or not np.allclose(m.sum(axis=-1), 1.0, atol=1e-9):
+                raise GestureError("saved upper-HMM matrices must be non-negative with rows summing to 1")
+        self.transmat_, self.emissionprob_, self.startprob_ = mats
+        if not hasattr(self, "temperature_"):
+            self.temperature_, self.mix_ = 1.0, 1.0
         return self
 
     def set_calibration(self, temperature: float, mix: float) -> "UpperHMM":
@@ -220,18 +234,15 @@ class UpperHMM(BaseEstimator):
         s = _check_scores(np.atleast_2d(score), self.n_commands, 1, "a score")
         return self._mix(s, self._decision_posterior(o), self.temperature_, self.mix_)[0]
 
-    # -- streaming -----------------------------------------------------------------------
-    def reset(self) -> None:
-        """Forget the session: the posterior returns to ``α_0 = π``."""
-        self.alpha_ = self.startprob_.copy()
-
-    def update(self, observation: int, score=None) -> np.ndarray:
-        """One step of eq. (13): the posterior over commands after the lower layer's
-        decision ``observation`` (and, for soft evidence, its (n,) per-frame log-likelihoods)."""
+    # -- one step of the filter ----------------------------------------------------------
+    def step(self, belief: np.ndarray, observation: int, score=None) -> np.ndarray:
+        """One step of eq. (13): the posterior over commands after ``belief`` (the previous
+        posterior, ``α_t``) and the lower layer's decision ``observation`` (and, for soft evidence,
+        its (n,) per-frame log-likelihoods).  The model is not changed: the belief belongs to the
+        stream (see :class:`CommandFilter`)."""
         b = self.observation_likelihood(observation, score)
-        alpha = b * (self.alpha_ @ self.transmat_)
-        self.alpha_ = alpha / alpha.sum()
-        return self.alpha_.copy()
+        alpha = b * (np.asarray(belief) @ self.transmat_)
+        return alpha / alpha.sum()
 
     # -- batch ---------------------------------------------------------------------------
     def filter(self, observations, scores=None) -> np.ndarray:
@@ -244,11 +255,8 @@ class UpperHMM(BaseEstimator):
             sc = _check_scores(scores, self.n_commands, len(obs), "a score sequence")
         else:
             sc = [None] * len(obs)
-        saved = self.alpha_
-        self.reset()
-        out = np.array([self.update(int(o), s) for o, s in zip(obs, sc)]).reshape(len(obs), self.n_commands)
-        self.alpha_ = saved
-        return out
+        stream = CommandFilter(self)
+        return np.array([stream.update(int(o), s) for o, s in zip(obs, sc)]).reshape(len(obs), self.n_commands)
 
     def predict_proba(self, X, scores=None) -> list[np.ndarray]:
         scores = [None] * len(X) if scores is None else scores
@@ -262,3 +270,22 @@ class UpperHMM(BaseEstimator):
         pred = np.concatenate([np.asarray(p) for p in self.predict(X, scores)])
         true = np.concatenate([np.asarray(t) for t in y])
         return float(np.mean(pred == true))
+
+
+class CommandFilter:
+    """The upper HMM's belief over one stream of commands: the filter's state, kept apart from
+    the (shared, read-only) :class:`UpperHMM` so one trained model can serve many streams."""
+
+    def __init__(self, hmm: UpperHMM):
+        hmm._check_fitted()
+        self.hmm = hmm
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the session: the belief returns to ``α_0 = π``."""
+        self.belief = self.hmm.startprob_.copy()
+
+    def update(self, observation: int, score=None) -> np.ndarray:
+        """The posterior after one more lower-layer observation (a copy)."""
+        self.belief = self.hmm.step(self.belief, observation, score)
+        return self.belief.copy()

@@ -11,7 +11,8 @@ base at the safety distance from the arena's walls and reports why.
 This module is the scenario as a library (:class:`Teleoperation` for :mod:`scenes.runner`,
 :func:`run` for the judged figures); the command ``therblig run teleop`` is
 :mod:`therblig.commands.run_teleop`.  The tree is a session, not a task: it runs until the
-stream has ended and :data:`TAIL_S` more seconds have passed.
+stream has ended and :data:`TAIL_S` more seconds have passed.  The recogniser is the one shipped
+in gestures/imu/data/recogniser.npz (see gestures/imu/pretrained.py), or trained at start-up.
 """
 
 from __future__ import annotations
@@ -84,12 +85,12 @@ class Teleoperation(Scenario):
             world.close()
 
     def bind(self, scene: TeleopScene) -> py_trees.trees.BehaviourTree:
-        from gestures.imu.streaming import StreamingRecognizer
+        from gestures.imu.streaming import StreamingRecogniser
         from planners.teleop import CommandFeed, teleop_tree
 
         tree = py_trees.trees.BehaviourTree(teleop_tree(self.safety_distance))
         tree.setup(base=scene.base)
-        scene.feed = CommandFeed(StreamingRecognizer(self.model), self.session.timestamps,
+        scene.feed = CommandFeed(StreamingRecogniser(self.model), self.session.timestamps,
                                  self.session.samples, scene.board)
         return tree
 
@@ -101,7 +102,7 @@ class Teleoperation(Scenario):
 
     def judge(self, scene: TeleopScene, episode: Episode) -> dict:
         from gestures.imu import pretrained
-        from gestures.imu.recognizer import match_segments
+        from gestures.imu.recogniser import match_segments
         from gestures.imu.simulator import COMMANDS
         from gestures.imu.spotting import Segment
 
@@ -110,17 +111,17 @@ class Teleoperation(Scenario):
         collisions = scene.base.collisions
         end_time = self.deadline(scene)
         rate = session.sample_rate_hz
-        spotted = [Segment(int(round(e.start_time * rate)), int(round(e.end_time * rate)), 0) for e in feed.events]
+        spotted = [Segment(int(round(e.start * rate)), int(round(e.end * rate)), 0) for e in feed.events]
         match = match_segments(session.segments, spotted)
-        correct = sum(m is not None and feed.events[m].index == g.command for g, m in zip(session.segments, match))
+        correct = sum(m is not None and feed.events[m].details["index"] == g.command for g, m in zip(session.segments, match))
         return {
             "user": self.user,
             "seed": self.seed,
             "session": pretrained.FIRST_UNSEEN_SESSION + self.seed,
             "model": "trained at start-up" if self.retrain else str(pretrained.PRETRAINED_PATH.name) + " (shipped)",
             "commands_true": [COMMANDS[c] for c in session.commands],
-            "commands_recognised": [e.command for e in feed.events],
-            "commands_lower_layer": [e.lower_command for e in feed.events],
+            "commands_recognised": [e.label for e in feed.events],
+            "commands_lower_layer": [e.details["lower_command"] for e in feed.events],
             "commands_executed": [e["command"] for e in board.executed],
             "accuracy": correct / len(session.segments),
             "false_alarms": len(feed.events) - sum(m is not None for m in match),
@@ -128,7 +129,7 @@ class Teleoperation(Scenario):
             "collisions": int(collisions),
             "final_pose": {"x": round(float(pose.x), 4), "y": round(float(pose.y), 4),
                            "yaw_deg": round(math.degrees(float(pose.yaw)), 2)},
-            "latency_ms_median": float(np.median([e.latency_s for e in feed.events]) * 1e3) if feed.events else None,
+            "latency_ms_median": float(np.median([e.latency for e in feed.events]) * 1e3) if feed.events else None,
             "sim_time_s": round(float(end_time), 3),
             "ticks": episode.ticks,
             "wall_time_s": round(time.perf_counter() - self.wall0, 3),

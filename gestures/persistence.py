@@ -1,0 +1,161 @@
+"""The one file format of trained gesture models: a versioned JSON manifest, NPZ arrays and
+torch state dicts in one archive, checksummed, written atomically, read without pickle.
+
+A model file is a NumPy ``.npz`` archive (a zip) that holds
+
+* ``manifest``: UTF-8 JSON as a uint8 array::
+
+      {"format": "therblig-model", "version": 1,
+       "kind": "gesture-library" | "imu-recogniser" | "hand-images" | ...,
+       "kind_version": n,            # version of that kind's own layout
+       "meta": {...},                 # settings and small facts of the model (strict JSON)
+       "arrays":  {name: {"sha256": hex, "dtype": "<f8", "shape": [...]}},
+       "weights": {name: {"sha256": hex}}}
+
+* ``array.<name>``: every NumPy array of the model, stored as it is (bit-exact floats);
+* ``weights.<name>``: every torch ``state_dict`` as the bytes of ``torch.save``, a uint8
+  array, read back with ``torch.load(..., weights_only=True)``.
+
+The SHA-256 of an array covers its dtype, shape and bytes; that of a weight, its bytes.  A
+file is written through :func:`common.files.atomic_write_bytes` (an interrupted save leaves
+the previous file intact) and read through :func:`common.files.read_npz` (never unpickling).
+Anything that is not this format, another version or kind, fails a checksum or lacks an
+entry raises the error class the caller names (each kind of file has its own, all deriving
+from :class:`~gestures.errors.ModelFileError`), and nothing is half-loaded.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from common.files import atomic_write_bytes, read_npz
+from gestures.errors import ModelFileError
+
+__all__ = ["FORMAT", "VERSION", "ModelFile", "save_model", "load_model", "array_digest"]
+
+FORMAT = "therblig-model"
+VERSION = 1
+_ARRAY, _WEIGHTS, _MANIFEST = "array.", "weights.", "manifest"
+
+
+@dataclass
+class ModelFile:
+    """What a model file holds: its kind, the kind's layout version, metadata, arrays, weights."""
+
+    kind: str
+    kind_version: int
+    meta: dict
+    arrays: dict[str, np.ndarray] = field(default_factory=dict)
+    weights: dict[str, dict] = field(default_factory=dict)   # name -> torch state dict
+
+
+def array_digest(a: np.ndarray) -> str:
+    """SHA-256 of an array's dtype, shape and C-order bytes."""
+    a = np.ascontiguousarray(a)
+    h = hashlib.sha256()
+    h.update(a.dtype.str.encode())
+    h.update(json.dumps(list(a.shape)).encode())
+    h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _torch_bytes(state: dict) -> bytes:
+    import torch
+
+    buf = io.BytesIO()
+    torch.save(state, buf)
+    return buf.getvalue()
+
+
+def save_model(path: str | os.PathLike, model: ModelFile) -> Path:
+    """Write ``model`` to ``path`` atomically (the name is kept as given); returns the path."""
+    entries: dict[str, np.ndarray] = {}
+    arrays, weights = {}, {}
+    for name, value in model.arrays.items():
+        a = np.asarray(value)
+        if a.dtype == object:
+            raise ModelFileError(f"array {name!r} holds Python objects; model files store plain arrays")
+        entries[_ARRAY + name] = a
+        arrays[name] = {"sha256": array_digest(a), "dtype": a.dtype.str, "shape": list(a.shape)}
+    for name, state in model.weights.items():
+        data = _torch_bytes(state)
+        entries[_WEIGHTS + name] = np.frombuffer(data, dtype=np.uint8)
+        weights[name] = {"sha256": hashlib.sha256(data).hexdigest()}
+    manifest = {"format": FORMAT, "version": VERSION, "kind": model.kind,
+                "kind_version": int(model.kind_version), "meta": model.meta,
+                "arrays": arrays, "weights": weights}
+    try:
+        text = json.dumps(manifest, sort_keys=True, allow_nan=False)
+    except (TypeError, ValueError) as exc:
+        raise ModelFileError(f"model metadata is not strict JSON: {exc}") from None
+    entries[_MANIFEST] = np.frombuffer(text.encode("utf-8"), dtype=np.uint8)
+    out = io.BytesIO()
+    np.savez(out, **entries)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(path, out.getvalue())
+    return path
+
+
+def load_model(path: str | os.PathLike, kind: str, versions, error: type[ModelFileError] = ModelFileError,
+               what: str = "model") -> ModelFile:
+    """The checked content of a model file of ``kind`` in one of the layout ``versions``.
+
+    Every failure raises ``error`` (a :class:`ModelFileError` subclass) naming the file."""
+    try:
+        entries = read_npz(path)
+    except FileNotFoundError:
+        raise error(f"{path}: no {what} file there") from None
+    except ValueError as exc:
+        raise error(f"{path}: not a readable {what} file: {exc}") from None
+    if _MANIFEST not in entries:
+        raise error(f"{path}: not a therblig {what} file (no manifest; an older format?)")
+    try:
+        manifest = json.loads(entries.pop(_MANIFEST).astype(np.uint8).tobytes().decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError, ValueError) as exc:
+        raise error(f"{path}: the manifest is not valid JSON: {exc}") from None
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+        raise error(f"{path}: not a {FORMAT} file")
+    if manifest.get("version") != VERSION:
+        raise error(f"{path}: {FORMAT} version {manifest.get('version')!r} is not supported "
+                    f"(this library reads version {VERSION})")
+    if manifest.get("kind") != kind:
+        raise error(f"{path}: holds a {manifest.get('kind')!r} model, not a {kind!r} one")
+    versions = tuple(versions)
+    if manifest.get("kind_version") not in versions:
+        raise error(f"{path}: {kind} layout version {manifest.get('kind_version')!r} is not supported "
+                    f"(this library reads {', '.join(map(str, versions))})")
+    listed_a, listed_w = manifest.get("arrays"), manifest.get("weights")
+    if not isinstance(listed_a, dict) or not isinstance(listed_w, dict) or not isinstance(manifest.get("meta"), dict):
+        raise error(f"{path}: the manifest lacks its meta, arrays or weights entries")
+    arrays = {}
+    for name, info in listed_a.items():
+        a = entries.get(_ARRAY + name)
+        if a is None:
+            raise error(f"{path}: array {name!r} is missing")
+        if not isinstance(info, dict) or array_digest(a) != info.get("sha256"):
+            raise error(f"{path}: array {name!r} is damaged (SHA-256 mismatch)")
+        arrays[name] = a
+    weights = {}
+    if listed_w:
+        import torch
+
+        for name, info in listed_w.items():
+            raw = entries.get(_WEIGHTS + name)
+            if raw is None:
+                raise error(f"{path}: weights {name!r} are missing")
+            data = raw.astype(np.uint8).tobytes()
+            if not isinstance(info, dict) or hashlib.sha256(data).hexdigest() != info.get("sha256"):
+                raise error(f"{path}: weights {name!r} are damaged (SHA-256 mismatch)")
+            try:
+                weights[name] = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
+            except Exception as exc:  # noqa: BLE001 - unpickling refused, truncated archive, ...
+                raise error(f"{path}: weights {name!r} are not a plain state dict: {exc}") from None
+    return ModelFile(kind, int(manifest["kind_version"]), manifest["meta"], arrays, weights)
