@@ -92,7 +92,7 @@ def _train_user(surgeon, repetitions: int, seed: int):
     for g in GESTURES:
         rec = surgeon.perform([g] * repetitions, glitches=True)
         for seg in segmenter.segment(rec.features):
-            X.append(rec.features[seg.start:seg.stop])
+            X.append(rec.features[seg.start:seg.end])
             y.append(g)
     library = GestureLibrary(relevance=RELEVANCE, feature_names=FEATURE_NAMES,
                              random_state=seed).fit(X, y)
@@ -103,7 +103,7 @@ def _truth_of(event, truth):
     """Ground-truth event (label, start, stop) overlapping ``event`` most, or None."""
     best, best_ov = None, 0
     for item in truth:
-        ov = min(event.stop, item[2]) - max(event.start, item[1])
+        ov = min(event.segment.end, item[2]) - max(event.segment.start, item[1])
         if ov > best_ov:
             best, best_ov = item, ov
     return best
@@ -128,8 +128,8 @@ def _run_config(name, library, segmenter, recording, seed):
     online = OnlineRecogniser(copy.deepcopy(library), policy)
     stream = StreamingRecogniser(online, segmenter)
     events = []
-    for frame in recording.features:
-        for ev in stream.push(frame):
+    for k, frame in enumerate(recording.features):
+        for ev in stream.push(k / segmenter.rate_hz, frame):
             events.append(ev)
             _react(online, ev, recording.events)
     for ev in stream.flush():
@@ -141,7 +141,7 @@ def _run_config(name, library, segmenter, recording, seed):
 
 def _react(online, event, truth) -> None:
     """The simulated surgeon objects when the event is not the gesture just performed."""
-    if event.status == "bad":
+    if event.details["status"] == "bad":
         return
     item = _truth_of(event, truth)
     actual = None if item is None or item[0] == "unintended" else item[0]
@@ -160,20 +160,20 @@ def _score_user(events, recording, classes):
         if item is None or item[0] == "unintended":
             continue
         gi = gestures.index(item)
-        ov = min(ev.stop, item[2]) - max(ev.start, item[1])
+        ov = min(ev.segment.end, item[2]) - max(ev.segment.start, item[1])
         if gi not in assigned or ov > assigned[gi][1]:
             assigned[gi] = (k, ov)
     rows = []
     for gi, (label, a, b) in enumerate(gestures):
         if gi in assigned:
             ev = events[assigned[gi][0]]
-            rows.append((label, ev.label, ev.confidence, ev.status,
-                         _margin_scores(ev.log_likelihoods, list(GESTURES))))
+            rows.append((label, ev.label, ev.confidence, ev.details["status"],
+                         _margin_scores(ev.details["log_likelihoods"], list(GESTURES))))
         else:
             rows.append((label, "missed", 0.0, "missed", None))
     unintended_hits = sum(1 for ev in events
                           if (_truth_of(ev, recording.events) or ("",))[0] == "unintended")
-    unintended_bad = sum(1 for ev in events if ev.status == "bad"
+    unintended_bad = sum(1 for ev in events if ev.details["status"] == "bad"
                          and (_truth_of(ev, recording.events) or ("",))[0] == "unintended")
     return rows, len(unintended), unintended_hits, unintended_bad
 
@@ -181,7 +181,6 @@ def _score_user(events, recording, classes):
 
 def run(users: int, n_gestures: int, repetitions: int, seed: int):
     from gestures.glove.simulator import GESTURES, DIFFICULTY, Surgeon, random_session
-    from gestures.hals import GestureEvent  # noqa: F401 - documents the event type
 
     logging.getLogger("hmmlearn").setLevel(logging.ERROR)
     pin = _one_core()
@@ -225,7 +224,7 @@ def run(users: int, n_gestures: int, repetitions: int, seed: int):
             if name == "none":
                 # Recognition time: the library's full recognition of every recorded event.
                 for ev in events:
-                    record = recording.features[ev.start:ev.stop]
+                    record = recording.features[ev.segment.start:ev.segment.end]
                     tic = time.perf_counter()
                     library.recognise(record)
                     latencies.append(time.perf_counter() - tic)

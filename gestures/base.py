@@ -49,9 +49,13 @@ class Segment:
     end: int
     start_time: float
     end_time: float
+    truncated: bool = False   # cut at a maximum length (the gesture may go on)
 
     @property
     def n_samples(self) -> int:
+        return self.end - self.start
+
+    def __len__(self) -> int:
         return self.end - self.start
 
 

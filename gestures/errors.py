@@ -25,10 +25,6 @@ class SegmentTooShortError(GestureError):
     """A segment has too few samples to be encoded and scored."""
 
 
-class EmptyLibraryError(GestureError):
-    """The library holds no trained gesture (not fitted, or fitted on nothing usable)."""
-
-
 class FeatureSetMismatchError(GestureError):
     """A library was trained on another feature set than the one it is used with."""
 
@@ -80,6 +76,10 @@ class SampleRateError(StreamError):
 # -- shared by the recognisers -----------------------------------------------------------
 class NotFittedError(GestureError):
     """A recogniser or model was used before ``fit`` (or loading a model)."""
+
+
+class EmptyLibraryError(NotFittedError):
+    """The library holds no trained gesture (not fitted, or fitted on nothing usable)."""
 
 
 class ModelFileError(GestureError):

@@ -1,14 +1,18 @@
-"""Saved gesture libraries: versioned JSON, atomic writes, corrupt files refused."""
+"""Saved gesture libraries: one model file (gestures.persistence), atomic writes, damaged files
+refused, the former JSON files still read."""
 
-import json
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from gestures.errors import FeatureSetMismatchError, LibraryFormatError
+from gestures.errors import FeatureSetMismatchError, LibraryFormatError, ModelFileError
 from gestures.hals import EnergySegmenter, GestureLibrary, SarsaWeight, load_library, save_library
+from gestures.persistence import ModelFile, load_model, save_model
 from tests.hals_synthetic import RELEVANCE, dataset
+
+LEGACY = Path(__file__).with_name("data") / "legacy_library_v1.json"
 
 
 @pytest.fixture(scope="module")
@@ -24,10 +28,9 @@ def trained():
 
 def test_round_trip_gives_identical_recognitions(tmp_path, trained):
     lib, seg, pol = trained
-    path = tmp_path / "surgeon.json"
+    path = tmp_path / "surgeon.npz"
     save_library(path, lib, seg, pol)
-    doc = json.loads(path.read_text())
-    assert doc["format"] == "therblig-gesture-library" and doc["version"] == 1
+    assert load_model(path, "gesture-library", (1,)).meta["classes"] == ["lift", "pinch", "wave"]
     lib2, seg2, pol2 = load_library(path, expected_features=["a", "b", "c"])
     X, _ = dataset(42, 4)
     assert np.array_equal(lib.score_samples(X), lib2.score_samples(X))
@@ -36,34 +39,35 @@ def test_round_trip_gives_identical_recognitions(tmp_path, trained):
     assert list(lib2.feature_names_in_) == ["a", "b", "c"]
 
 
+def test_integer_labels_come_back_as_integers(tmp_path):
+    X, y = dataset(0, 6)
+    names = sorted(set(y))
+    lib = GestureLibrary(relevance=RELEVANCE).fit(X, [names.index(v) for v in y])
+    save_library(tmp_path / "ints.npz", lib)
+    loaded, _, _ = load_library(tmp_path / "ints.npz")
+    assert loaded.classes_.tolist() == [0, 1, 2] and loaded.predict(X[:3]).tolist() == lib.predict(X[:3]).tolist()
+
+
+def test_a_library_of_the_former_json_format_loads_as_it_was_trained(trained):
+    lib, _, _ = trained          # the same training as the one that wrote the legacy file
+    old, seg, pol = load_library(LEGACY, expected_features=["a", "b", "c"])
+    X, _ = dataset(42, 4)
+    assert np.array_equal(old.score_samples(X), lib.score_samples(X))
+    assert seg.rate_hz == 50 and pol.decisions_ == 12 and pol.q_[2, 3] == 0.7
+
+
 def test_the_sarsa_reward_reading_is_saved(tmp_path, trained):
     lib, seg, _ = trained
-    path = tmp_path / "surgeon.json"
+    path = tmp_path / "surgeon.npz"
     save_library(path, lib, seg, SarsaWeight(per_gesture=False))
     assert load_library(path)[2].per_gesture is False
     save_library(path, lib, seg, SarsaWeight())
     assert load_library(path)[2].per_gesture is True
 
 
-def test_a_file_written_before_the_newer_parameters_loads_as_trained(tmp_path, trained):
-    import hashlib
-    from gestures.hals.persistence import _canonical
-    lib, seg, pol = trained
-    path = tmp_path / "surgeon.json"
-    save_library(path, lib, seg, pol)
-    doc = json.loads(path.read_text())
-    for key in ("similarity", "neighbour_weight"):
-        del doc["payload"]["params"][key]
-    doc["sha256"] = hashlib.sha256(_canonical(doc["payload"])).hexdigest()
-    path.write_text(json.dumps(doc))
-    old, _, _ = load_library(path)
-    assert old.similarity == "gesture" and old.neighbour_weight == 0.0
-    assert lib.similarity == "library" and lib.neighbour_weight == 0.2
-
-
 def test_interrupted_save_keeps_the_previous_file(tmp_path, trained, monkeypatch):
     lib, _, _ = trained
-    path = tmp_path / "surgeon.json"
+    path = tmp_path / "surgeon.npz"
     save_library(path, lib)
     before = path.read_bytes()
 
@@ -74,48 +78,49 @@ def test_interrupted_save_keeps_the_previous_file(tmp_path, trained, monkeypatch
     with pytest.raises(OSError):
         save_library(path, lib)
     assert path.read_bytes() == before
-    assert [p.name for p in tmp_path.iterdir()] == ["surgeon.json"]   # no temp file left
+    assert [p.name for p in tmp_path.iterdir()] == ["surgeon.npz"]   # no temp file left
 
 
-@pytest.mark.parametrize("damage", ["truncate", "garbage", "foreign", "version", "tamper",
-                                    "shape", "missing"])
+@pytest.mark.parametrize("damage", ["truncate", "garbage", "foreign", "tamper", "shape", "missing",
+                                    "legacy-truncated"])
 def test_damaged_files_are_refused(tmp_path, trained, damage):
     lib, _, _ = trained
-    path = tmp_path / "surgeon.json"
+    path = tmp_path / "surgeon.npz"
     save_library(path, lib)
-    text = path.read_text()
-    doc = json.loads(text)
+    raw = path.read_bytes()
     if damage == "truncate":
-        path.write_text(text[: len(text) // 2])
+        path.write_bytes(raw[: len(raw) // 2])
     elif damage == "garbage":
         path.write_bytes(b"\x89PNG\r\n\x1a\n\x00\xff")
     elif damage == "foreign":
-        path.write_text(json.dumps({"format": "something-else", "weights": [1, 2]}))
-    elif damage == "version":
-        doc["version"] = 99
-        path.write_text(json.dumps(doc))
+        save_model(path, ModelFile("imu-recogniser", 1, {}, {"x": np.zeros(3)}))
     elif damage == "tamper":
-        doc["payload"]["models"]["lift"]["transmat"][0][0] = 0.5
-        path.write_text(json.dumps(doc))
+        with np.load(path) as z:
+            entries = {k: z[k] for k in z.files}
+        entries["array.hmm0_transmat"] = entries["array.hmm0_transmat"] * 1.0
+        entries["array.hmm0_transmat"][0, 0] = 0.5
+        np.savez(path, **entries)
     elif damage in ("shape", "missing"):
-        # consistent checksum, inconsistent content: the structural checks must catch it
-        from gestures.hals.persistence import _canonical
-        import hashlib
+        # consistent checksums, inconsistent content: the structural checks must catch it
+        f = load_model(path, "gesture-library", (1,))
         if damage == "shape":
-            doc["payload"]["models"]["lift"]["emissionprob"] = [[1.0]]
+            f.arrays["hmm0_emissionprob"] = np.ones((1, 1))
         else:
-            del doc["payload"]["discretisers"]
-        doc["sha256"] = hashlib.sha256(_canonical(doc["payload"])).hexdigest()
-        path.write_text(json.dumps(doc))
+            del f.meta["discretisers"]
+        save_model(path, f)
+    else:
+        text = LEGACY.read_text()
+        path.write_text(text[: len(text) // 2])
     with pytest.raises(LibraryFormatError):
         load_library(path)
+    assert issubclass(LibraryFormatError, ModelFileError)
 
 
 def test_missing_file_and_other_feature_set(tmp_path, trained):
     lib, _, _ = trained
     with pytest.raises(LibraryFormatError):
-        load_library(tmp_path / "nope.json")
-    path = tmp_path / "surgeon.json"
+        load_library(tmp_path / "nope.npz")
+    path = tmp_path / "surgeon.npz"
     save_library(path, lib)
     with pytest.raises(FeatureSetMismatchError):
         load_library(path, expected_features=["l1", "l2", "l3"])

@@ -31,8 +31,8 @@ def test_thresholds_come_from_rest_and_segments_cover_the_movements():
     segs = seg.segment(x)
     assert len(segs) == 2
     for s, (a, b) in zip(segs, [(100, 160), (300, 380)]):
-        overlap = min(s.stop, b) - max(s.start, a)
-        assert overlap > 0.7 * (b - a) and abs(s.start - a) < 15 and abs(s.stop - b) < 15
+        overlap = min(s.end, b) - max(s.start, a)
+        assert overlap > 0.7 * (b - a) and abs(s.start - a) < 15 and abs(s.end - b) < 15
 
 
 def test_streaming_push_gives_the_offline_segments():
@@ -40,15 +40,15 @@ def test_streaming_push_gives_the_offline_segments():
     seg = EnergySegmenter(rate_hz=50, window_s=0.2, min_length_s=0.2, hold_s=0.3).fit(
         rng.normal(0, 0.01, size=(500, 3)))
     x = stream_with_bumps(rng, [(50, 120, 1), (200, 230, 0), (400, 470, 2)])
-    offline = [(s.start, s.stop) for s in seg.segment(x)]
+    offline = [(s.start, s.end) for s in seg.segment(x)]
     online = []
     for frame in x:
         s = seg.push(frame)
         if s is not None:
-            online.append((s.start, s.stop))
+            online.append((s.start, s.end))
     s = seg.flush()
     if s is not None:
-        online.append((s.start, s.stop))
+        online.append((s.start, s.end))
     assert online == offline and len(online) == 3
 
 
@@ -62,8 +62,8 @@ def test_maximum_length_cuts_and_minimum_length_drops():
     segs = seg.segment(x)
     assert all(len(s) <= 50 for s in segs)
     assert any(s.truncated for s in segs)
-    assert all(a.stop <= b.start for a, b in zip(segs, segs[1:]))   # cuts do not overlap
-    assert all(s.stop < 310 for s in segs)   # the blip gave nothing
+    assert all(a.end <= b.start for a, b in zip(segs, segs[1:]))   # cuts do not overlap
+    assert all(s.end < 310 for s in segs)   # the blip gave nothing
 
 
 def test_bad_input_is_refused_and_changes_nothing():

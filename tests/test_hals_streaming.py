@@ -5,6 +5,7 @@ import logging
 import numpy as np
 import pytest
 
+from gestures.base import GestureEvent
 from gestures.errors import FeatureCountError, FeatureSetMismatchError, InvalidSampleError
 from gestures.glove import FEATURE_NAMES, RELEVANCE, glove_features
 from gestures.glove.simulator import GESTURES, Surgeon
@@ -22,7 +23,7 @@ def surgeon_library():
     for g in GESTURES:
         rec = surgeon.perform([g] * 12, glitches=True)
         for s in seg.segment(rec.features):
-            X.append(rec.features[s.start:s.stop])
+            X.append(rec.features[s.start:s.end])
             y.append(g)
     lib = GestureLibrary(relevance=RELEVANCE, feature_names=FEATURE_NAMES).fit(X, y)
     surgeon.new_session()                       # the held-out day
@@ -37,10 +38,12 @@ def test_held_out_glove_session_streams_into_timed_events(surgeon_library):
     stream = StreamingRecogniser(OnlineRecogniser(lib, SarsaWeight(random_state=0)), seg)
     events = []
     for k, frame in enumerate(rec.features):
-        events += stream.push(frame)
+        events += stream.push(k / rec.rate_hz, frame)
     events += stream.flush()
-    assert len(events) == len(order)
-    times = [(e.t_start, e.t_end) for e in events]
+    assert len(events) == len(order) and all(isinstance(e, GestureEvent) for e in events)
+    times = [(e.start, e.end) for e in events]
+    assert all(e.segment.start_time == e.start and e.details["status"] in ("pending", "ok", "bad")
+               for e in events)
     assert all(a < b for a, b in times) and all(b1 <= a2 for (_, b1), (a2, _) in
                                                 zip(times, times[1:]))
     truth = [(a / rec.rate_hz, b / rec.rate_hz) for _, a, b in rec.events]
@@ -56,7 +59,7 @@ def test_raw_glove_frames_through_the_feature_function(surgeon_library):
     rec = surgeon.perform(["scissors"], unintended=False)
     frames = rec.frames(surgeon.hand)          # (T, 5, 4, 4, 4) joint transforms T_ij^0
     stream = StreamingRecogniser(lib, seg, features=glove_features)
-    events = [e for f in frames for e in stream.push(f)] + stream.flush()
+    events = [e for k, f in enumerate(frames) for e in stream.push(k / rec.rate_hz, f)] + stream.flush()
     assert [e.label for e in events] == ["scissors"]
 
 
@@ -64,13 +67,15 @@ def test_bad_frames_raise_and_leave_the_stream_unchanged(surgeon_library):
     surgeon, seg, lib = surgeon_library
     stream = StreamingRecogniser(lib, seg)
     rec = surgeon.rest_recording(1.0)
-    for f in rec.features[:10]:
-        stream.push(f)
+    for k, f in enumerate(rec.features[:10]):
+        stream.push(k / rec.rate_hz, f)
     with pytest.raises(InvalidSampleError):
-        stream.push(np.full(22, np.nan))
+        stream.push(0.2, np.full(22, np.nan))
     with pytest.raises(FeatureCountError):
-        stream.push(np.zeros(21))
+        stream.push(0.2, np.zeros(21))
     assert stream._k == 10 and stream.segmenter._k == 10
+    stream.reset()
+    assert stream._k == 0 and stream.segmenter._k == 0
 
 
 def test_segmenter_for_another_feature_set_is_refused(surgeon_library):

@@ -54,9 +54,9 @@ def test_dtw_fitting_removes_glove_repetitions_spoiled_by_sensor_errors():
         seg = EnergySegmenter().fit(surgeon.rest_recording(6.0).features)
         rec = surgeon.perform(["grabbing"] * 25, glitches=True)
         segs = seg.segment(rec.features)
-        spoiled = [any(min(s.stop, b) - max(s.start, a) > 0 for a, b in rec.glitched)
+        spoiled = [any(min(s.end, b) - max(s.start, a) > 0 for a, b in rec.glitched)
                    for s in segs]
-        fit = fit_repetitions([rec.features[s.start:s.stop] for s in segs], RELEVANCE)
+        fit = fit_repetitions([rec.features[s.start:s.end] for s in segs], RELEVANCE)
         out = set(fit.removed.tolist())
         glitches += sum(spoiled)
         clean += len(segs) - sum(spoiled)

@@ -14,8 +14,8 @@ Pipeline (one module a stage)::
     online_update    eq. (10)-(11)
     sarsa            eq. (12) choice of p (and the none / fixed-p policies)
     dynamic          recognise -> confirm / correct, bad results
-    streaming        frames one at a time -> events
-    persistence      versioned atomic JSON save / load
+    streaming        samples one at a time -> gestures.base.GestureEvent
+    persistence      save / load through gestures.persistence
 """
 
 from gestures.hals.confidence import ci_group, confidence_index
@@ -23,9 +23,9 @@ from gestures.hals.dynamic import OnlineRecogniser, Outcome
 from gestures.hals.library import GestureLibrary, Recognition
 from gestures.hals.persistence import load_library, save_library
 from gestures.hals.sarsa import FixedWeight, NoUpdate, SarsaWeight
-from gestures.hals.segmentation import EnergySegmenter, Segment
-from gestures.hals.streaming import GestureEvent, StreamingRecogniser
+from gestures.hals.segmentation import EnergySegmenter
+from gestures.hals.streaming import StreamingRecogniser
 
 __all__ = ["ci_group", "confidence_index", "OnlineRecogniser", "Outcome", "GestureLibrary",
            "Recognition", "load_library", "save_library", "FixedWeight", "NoUpdate",
-           "SarsaWeight", "EnergySegmenter", "Segment", "GestureEvent", "StreamingRecogniser"]
+           "SarsaWeight", "EnergySegmenter", "StreamingRecogniser"]

@@ -63,7 +63,7 @@ class OnlineRecogniser:
         """Recognise a record; the previous pending one is confirmed first (no objection)."""
         recognition = self.library.recognise(record)   # validates before any state change
         if valid_gestures is not None:
-            unknown = set(valid_gestures) - set(map(str, self.library.classes_))
+            unknown = set(valid_gestures) - set(self.library.classes_.tolist())
             if unknown:
                 raise UnknownGestureError(f"unknown gesture(s) {sorted(unknown)} in the stage")
         self.confirm()
@@ -103,9 +103,9 @@ class OnlineRecogniser:
         last = self._pending or (self.log_[-1] if self.log_ else None)
         if last is None:
             raise EmptyLibraryError("nothing to correct: no record was recognised yet")
-        if label is not None and label not in set(map(str, self.library.classes_)):
+        if label is not None and label not in set(self.library.classes_.tolist()):
             raise UnknownGestureError(
-                f"cannot relabel as {label!r}; known gestures: {', '.join(self.library.classes_)}")
+                f"cannot relabel as {label!r}; known gestures: {', '.join(map(str, self.library.classes_))}")
         if last.status in ("updated", "kept"):
             raise GestureError("the last record was already confirmed; correct it before the "
                                "next gesture is recognised")

@@ -7,18 +7,21 @@ selected features, eq. (7) tags, and one banded 5-state discrete HMM per gesture
 (§2.4) scores a record under every gesture by the forward algorithm and reports the winner and
 the confidence index of eq. (9).
 
-scikit-learn contract: parameters are constructor arguments, ``fit`` returns ``self``,
-learned state ends in ``_``.  Every method validates its input before touching any state, so a
-call that raises leaves the library exactly as it was.
+The library is a :class:`gestures.base.SequenceRecogniser`: X is a list of ``(T, D)`` feature
+sequences, y their gesture labels (any hashable; given back as given); parameters are
+constructor arguments, ``fit`` returns ``self``, learned state ends in ``_``.  Every method
+validates its input before touching any state, so a call that raises leaves the library exactly
+as it was.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Hashable
 
 import numpy as np
-from sklearn.base import BaseEstimator
 
+from gestures.base import SequenceRecogniser, check_labels
 from gestures.errors import (EmptyLibraryError, FeatureCountError, TrainingDataError,
                              UnknownGestureError)
 from gestures.hals.confidence import confidence_index
@@ -35,13 +38,13 @@ from gestures.hals.validation import as_sequence
 class Recognition:
     """The answer for one record: winning gesture, CI and the evidence."""
 
-    label: str
+    label: Hashable
     confidence: float
     log_likelihoods: dict      # gesture -> log P(E | lambda_g)
     symbols: np.ndarray        # the record's 0-based tags (kept for the online update)
 
 
-class GestureLibrary(BaseEstimator):
+class GestureLibrary(SequenceRecogniser):
     """Per-surgeon library of discrete-HMM gesture models trained automatically.
 
     Parameters
@@ -90,7 +93,8 @@ class GestureLibrary(BaseEstimator):
 
     # -- training --------------------------------------------------------------------------------
     def fit(self, X, y, rest=None) -> "GestureLibrary":
-        """Train one HMM per distinct label of ``y`` from the sequences ``X``."""
+        """Train one HMM per distinct label of ``y`` from the sequences ``X``; ``rest`` (optional)
+        is a recording of the still hand that sets the relevance thresholds (see the class)."""
         if self.similarity not in ("library", "gesture"):
             raise TrainingDataError(
                 f"similarity must be 'library' or 'gesture'; got {self.similarity!r}")
@@ -105,8 +109,8 @@ class GestureLibrary(BaseEstimator):
         n_features = first.shape[1]
         seqs = [as_sequence(x, n_features, self.min_length, what=f"training sequence {i}")
                 for i, x in enumerate(X)]
-        labels = [str(v) for v in y]
-        classes = sorted(set(labels))
+        labels = check_labels(y, len(seqs))
+        classes = sorted(set(labels), key=_label_order)
         names = self._names(n_features)
         relevance = self._relevance(seqs, n_features, rest)
 
@@ -146,9 +150,10 @@ class GestureLibrary(BaseEstimator):
 
         # Commit the learned state only now that everything succeeded.
         self.n_features_in_ = n_features
+        self.n_channels_ = n_features
         self.feature_names_in_ = names
         self.relevance_ = relevance
-        self.classes_ = np.array(classes)
+        self.classes_ = _class_array(classes)
         self.selected_features_ = np.array(selected)
         self.selections_ = {g: [int(v) for v in selections[g].selected] for g in classes}
         self.discretisers_ = discretisers
@@ -218,8 +223,8 @@ class GestureLibrary(BaseEstimator):
         symbols = self.encode(x)
         ll = np.array([self.models_[g].log_likelihood(symbols) for g in self.classes_])
         best = int(np.argmax(ll))
-        return Recognition(str(self.classes_[best]), confidence_index(ll),
-                           dict(zip(map(str, self.classes_), map(float, ll))), symbols)
+        return Recognition(_plain(self.classes_[best]), confidence_index(ll),
+                           dict(zip(map(_plain, self.classes_), map(float, ll))), symbols)
 
     def score_samples(self, X) -> np.ndarray:
         """(n_records, n_gestures) log-likelihoods."""
@@ -250,20 +255,39 @@ class GestureLibrary(BaseEstimator):
     def score(self, X, y) -> float:
         """Accuracy of ``predict`` on labelled records."""
         pred = self.predict(X)
-        return float(np.mean(pred == np.asarray([str(v) for v in y])))
+        labels = check_labels(y, len(pred))
+        return float(np.mean([p == t for p, t in zip(map(_plain, pred), labels)]))
 
     # -- online update support ---------------------------------------------------------------
-    def model(self, label: str) -> GestureHMM:
+    def model(self, label) -> GestureHMM:
         self._check_fitted()
         if label not in self.models_:
             raise UnknownGestureError(
-                f"unknown gesture {label!r}; the library knows {', '.join(self.classes_)}")
+                f"unknown gesture {label!r}; the library knows {', '.join(map(str, self.classes_))}")
         return self.models_[label]
 
-    def replace_model(self, label: str, hmm: GestureHMM) -> None:
+    def replace_model(self, label, hmm: GestureHMM) -> None:
         """Swap in updated parameters of one gesture (shapes are checked first)."""
         old = self.model(label)
         if (hmm.transmat.shape != old.transmat.shape
                 or hmm.emissionprob.shape != old.emissionprob.shape):
             raise FeatureCountError("updated HMM parameters have the wrong shape")
         self.models_[label] = hmm
+
+
+def _label_order(label):
+    """Sort key of labels: by value within a type, types apart (so mixed labels still sort)."""
+    return (type(label).__name__, label)
+
+
+def _class_array(classes: list) -> np.ndarray:
+    arr = np.empty(len(classes), dtype=object) if len({type(c) for c in classes}) > 1 else None
+    if arr is None:
+        return np.array(classes)
+    arr[:] = classes
+    return arr
+
+
+def _plain(value):
+    """A label as given to ``fit`` (numpy scalars back to Python ones)."""
+    return value.item() if isinstance(value, np.generic) else value

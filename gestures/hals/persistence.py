@@ -1,34 +1,22 @@
-"""Saving and loading a surgeon's gesture library: versioned JSON, atomic, checksummed.
+"""Saving and loading a surgeon's gesture library (kind ``gesture-library`` of
+:mod:`gestures.persistence`): one NPZ archive, a JSON manifest, checksummed, atomic.
 
-File format ``therblig-gesture-library`` version 1 (UTF-8 JSON object)::
+Layout version 1 of the kind:
 
-    {
-      "format":  "therblig-gesture-library",
-      "version": 1,
-      "sha256":  hex SHA-256 of the canonical JSON of "payload" (sorted keys, no spaces),
-      "payload": {
-        "params":            constructor parameters of GestureLibrary,
-        "feature_names":     [names of the input columns],
-        "relevance":         [relevance threshold per feature],
-        "classes":           [gesture names],
-        "selected_features": [column indices used for tags, in eq. (7) order],
-        "selections":        {gesture: [column indices that gesture selected]},
-        "discretisers":      [{"centres": [...], "hysteresis": h, "ch_score": s}, ...],
-        "n_symbols":         prod of the cluster counts,
-        "models":            {gesture: {"startprob": [S], "transmat": [[S x S]],
-                                        "emissionprob": [[S x n_symbols]]}},
-        "training_report":   {gesture: {...}},
-        "segmenter":         null or {"params": {...}, "thresholds": [...]},
-        "policy":            null or the SARSA state {"q": [[3 x 5]], "decisions": n,
-                             "per_gesture": bool (optional, default true), ...}
-      }
-    }
+* ``meta``: ``params`` (constructor parameters of GestureLibrary), ``feature_names``,
+  ``classes`` (the labels as given to ``fit``: JSON strings or numbers), ``selected_features``,
+  ``selections`` and ``training_report`` (one entry per class, in ``classes`` order),
+  ``discretisers`` (``hysteresis`` and ``ch_score`` of each), ``n_symbols``, ``segmenter``
+  (null or its parameters), ``policy`` (null or the SARSA settings and ``decisions``);
+* arrays: ``relevance``, ``disc<i>_centres`` per discretiser, ``hmm<k>_startprob``,
+  ``hmm<k>_transmat``, ``hmm<k>_emissionprob`` per class ``k``, ``segmenter_thresholds``,
+  ``policy_q``.
 
-Floats are written with Python's shortest round-trip repr, so a load gives back bit-identical
-parameters.  No pickle anywhere.  ``save_library`` writes a temporary file in the target
-directory, fsyncs it and renames it over the target (``os.replace``), so an interrupted save
-leaves the previous file intact.  ``load_library`` refuses anything that is not valid JSON, not
-this format, another version, fails the checksum or has inconsistent shapes.
+Arrays are stored as they are, so a load gives back bit-identical parameters.  ``load_library``
+refuses anything that is not this format, another version, fails a checksum or has inconsistent
+shapes (:class:`~gestures.errors.LibraryFormatError`).  It also reads the former JSON format
+(``therblig-gesture-library`` version 1, see :func:`library_from_legacy_dict`), so libraries
+saved before still load; they are written in the new format when saved again.
 """
 
 from __future__ import annotations
@@ -38,69 +26,84 @@ import json
 
 import numpy as np
 
-from gestures.errors import FeatureSetMismatchError, LibraryFormatError
-from common.files import atomic_write_bytes
+from gestures.errors import FeatureSetMismatchError, GestureError, LibraryFormatError
 from gestures.hals.discretisation import XMeansDiscretiser
 from gestures.hals.hmm import GestureHMM
-from gestures.hals.library import GestureLibrary
+from gestures.hals.library import GestureLibrary, _class_array, _plain
 from gestures.hals.sarsa import SarsaWeight
 from gestures.hals.segmentation import EnergySegmenter
+from gestures.persistence import ModelFile, load_model, save_model
 
-FORMAT = "therblig-gesture-library"
-VERSION = 1
+KIND = "gesture-library"
+KIND_VERSION = 1
+LEGACY_FORMAT = "therblig-gesture-library"
+LEGACY_VERSION = 1
 
 _PARAMS = ("n_states", "outlier_factor", "similarity_threshold", "max_per_gesture", "k_min",
            "k_max", "hysteresis", "n_iter", "emission_floor", "min_length", "random_state",
            "similarity", "neighbour_weight")
-# Parameters added after version 1 was first written; a file without them gets these values
-# (the behaviour such a file was trained and updated with).
+# Parameters added after legacy version 1 was first written; a file without them gets these
+# values (the behaviour such a file was trained and updated with).
 _PARAM_DEFAULTS = {"similarity": "gesture", "neighbour_weight": 0.0}
 _SEG_PARAMS = ("rate_hz", "window_s", "threshold_factor", "max_length_s", "min_length_s",
                "hold_s")
 
 
-def _canonical(payload: dict) -> bytes:
-    return json.dumps(payload, sort_keys=True, separators=(",", ":"),
-                      allow_nan=False).encode("utf-8")
-
-
-def library_to_dict(library: GestureLibrary, segmenter: EnergySegmenter | None = None,
-                    policy: SarsaWeight | None = None) -> dict:
-    """The whole document (header and payload) of a fitted library."""
+def save_library(path, library: GestureLibrary, segmenter: EnergySegmenter | None = None,
+                 policy: SarsaWeight | None = None) -> None:
+    """Write the library (and optionally its segmenter and SARSA policy) atomically to ``path``."""
     library._check_fitted()
-    payload = {
+    classes = [_plain(c) for c in library.classes_]
+    meta = {
         "params": {k: getattr(library, k) for k in _PARAMS},
         "feature_names": list(library.feature_names_in_),
-        "relevance": library.relevance_.tolist(),
-        "classes": [str(c) for c in library.classes_],
+        "classes": classes,
         "selected_features": [int(v) for v in library.selected_features_],
-        "selections": library.selections_,
-        "discretisers": [{"centres": d.centres_.tolist(), "hysteresis": d.hysteresis,
-                          "ch_score": float(d.ch_score_)} for d in library.discretisers_],
+        "selections": [library.selections_[c] for c in classes],
+        "training_report": [library.training_report_.get(c, {}) for c in classes],
+        "discretisers": [{"hysteresis": d.hysteresis, "ch_score": float(d.ch_score_)}
+                         for d in library.discretisers_],
         "n_symbols": int(library.n_symbols_),
-        "models": {g: {"startprob": m.startprob.tolist(), "transmat": m.transmat.tolist(),
-                       "emissionprob": m.emissionprob.tolist()}
-                   for g, m in library.models_.items()},
-        "training_report": library.training_report_,
-        "segmenter": None if segmenter is None else {
-            "params": {k: getattr(segmenter, k) for k in _SEG_PARAMS},
-            "thresholds": segmenter.thresholds_.tolist()},
+        "segmenter": None if segmenter is None else {k: getattr(segmenter, k) for k in _SEG_PARAMS},
         "policy": None if policy is None else {
             "alpha": policy.alpha, "gamma": policy.gamma, "epsilon_start": policy.epsilon_start,
             "epsilon_after": policy.epsilon_after, "switch_after": policy.switch_after,
             "weights": list(policy.weights), "per_gesture": bool(policy.per_gesture),
-            "q": policy.q_.tolist(),
             "decisions": policy.decisions_},
     }
-    return {"format": FORMAT, "version": VERSION,
-            "sha256": hashlib.sha256(_canonical(payload)).hexdigest(), "payload": payload}
+    arrays = {"relevance": library.relevance_}
+    for i, d in enumerate(library.discretisers_):
+        arrays[f"disc{i}_centres"] = d.centres_
+    for k, c in enumerate(classes):
+        m = library.models_[c]
+        arrays.update({f"hmm{k}_startprob": m.startprob, f"hmm{k}_transmat": m.transmat,
+                       f"hmm{k}_emissionprob": m.emissionprob})
+    if segmenter is not None:
+        arrays["segmenter_thresholds"] = segmenter.thresholds_
+    if policy is not None:
+        arrays["policy_q"] = policy.q_
+    save_model(path, ModelFile(KIND, KIND_VERSION, meta, arrays))
 
 
-def save_library(path, library: GestureLibrary, segmenter: EnergySegmenter | None = None,
-                 policy: SarsaWeight | None = None) -> None:
-    """Write the library atomically to ``path`` (JSON)."""
-    data = json.dumps(library_to_dict(library, segmenter, policy), allow_nan=False).encode()
-    atomic_write_bytes(path, data)
+def load_library(path, expected_features=None):
+    """(library, segmenter or None, policy or None) from a file written by ``save_library``
+    (or by the former JSON writer)."""
+    try:
+        with open(path, "rb") as fh:
+            legacy = fh.read(1) == b"{"
+    except FileNotFoundError:
+        raise LibraryFormatError(f"no gesture library at {path}") from None
+    except OSError as exc:
+        raise LibraryFormatError(f"{path}: cannot read a gesture library: {exc}") from None
+    if legacy:
+        return _load_legacy(path, expected_features)
+    f = load_model(path, KIND, (KIND_VERSION,), LibraryFormatError, what="gesture library")
+    try:
+        return _from_file(f.meta, f.arrays, expected_features)
+    except GestureError:
+        raise
+    except (KeyError, TypeError, IndexError, ValueError) as exc:
+        raise LibraryFormatError(f"gesture library is missing or has a malformed field: {exc}") from None
 
 
 def _matrix(value, shape, what: str) -> np.ndarray:
@@ -118,14 +121,106 @@ def _matrix(value, shape, what: str) -> np.ndarray:
     return arr
 
 
-def library_from_dict(doc, expected_features=None):
-    """(library, segmenter or None, policy or None) from a document; checks everything."""
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise LibraryFormatError(f"not a therblig gesture library (format must be {FORMAT!r})")
-    if doc.get("version") != VERSION:
+def _discretiser(centres, hysteresis: float, ch_score: float) -> XMeansDiscretiser:
+    d = XMeansDiscretiser(hysteresis=float(hysteresis))
+    centres = np.asarray(centres, dtype=float)
+    if centres.ndim != 1 or len(centres) < 2 or np.any(np.diff(centres) <= 0):
+        raise LibraryFormatError("discretiser centres must be >= 2 increasing values")
+    d.centres_, d.ch_score_, d.n_clusters_ = centres, float(ch_score), len(centres)
+    mids = (centres[1:] + centres[:-1]) / 2.0
+    half = d.hysteresis * np.diff(centres) / 2.0
+    d.boundaries_, d.band_low_, d.band_high_ = mids, mids - half, mids + half
+    return d
+
+
+def _assemble(params, names, relevance, selected, discs, n_symbols, classes, models, selections,
+              report, expected_features, seg_params, thresholds, pol, q):
+    if expected_features is not None and list(expected_features) != names:
+        raise FeatureSetMismatchError(
+            f"the library was trained on features {names[:4]}... ({len(names)}), not on the "
+            f"expected {list(expected_features)[:4]}... ({len(list(expected_features))})")
+    lib = GestureLibrary(**{k: params[k] if k in params else _PARAM_DEFAULTS[k] for k in _PARAMS},
+                         feature_names=names)
+    n_features = len(names)
+    relevance = np.asarray(relevance, dtype=float)
+    if relevance.shape != (n_features,):
+        raise LibraryFormatError("relevance thresholds do not match the feature names")
+    selected = np.asarray(selected, dtype=int)
+    if len(selected) == 0 or np.any(selected < 0) or np.any(selected >= n_features):
+        raise LibraryFormatError("selected features out of range")
+    if len(discs) != len(selected):
+        raise LibraryFormatError("one discretiser per selected feature is required")
+    counts = np.array([d.n_clusters_ for d in discs])
+    if int(n_symbols) != int(np.prod(counts)):
+        raise LibraryFormatError("n_symbols is not the product of the cluster counts")
+    if not classes or len(set(classes)) != len(classes) or len(models) != len(classes):
+        raise LibraryFormatError("classes and models do not match")
+    s = int(params["n_states"])
+    lib.models_ = {}
+    for c, m in zip(classes, models):
+        lib.models_[c] = GestureHMM(_matrix(m[0], (s,), f"{c} startprob"),
+                                    _matrix(m[1], (s, s), f"{c} transmat"),
+                                    _matrix(m[2], (s, int(n_symbols)), f"{c} emissionprob"))
+    lib.n_features_in_ = lib.n_channels_ = n_features
+    lib.feature_names_in_ = names
+    lib.relevance_ = relevance
+    lib.classes_ = _class_array(list(classes))
+    lib.selected_features_ = selected
+    lib.selections_ = {c: [int(v) for v in sel] for c, sel in zip(classes, selections)}
+    lib.discretisers_ = discs
+    lib.cluster_counts_ = counts
+    lib.n_symbols_ = int(n_symbols)
+    lib.training_report_ = report
+    segmenter = None
+    if seg_params is not None:
+        segmenter = EnergySegmenter(**{k: seg_params[k] for k in _SEG_PARAMS})
+        thresholds = np.asarray(thresholds, dtype=float)
+        if thresholds.shape != (n_features,) or np.any(thresholds <= 0):
+            raise LibraryFormatError("segmenter thresholds do not match the feature set")
+        segmenter.thresholds_, segmenter.n_features_in_ = thresholds, n_features
+        segmenter.reset()
+    policy = None
+    if pol is not None:
+        policy = SarsaWeight(pol["alpha"], pol["gamma"], pol["epsilon_start"],
+                             pol["epsilon_after"], pol["switch_after"], pol["weights"],
+                             per_gesture=bool(pol.get("per_gesture", True)))
+        q = np.asarray(q, dtype=float)
+        if q.shape != policy.q_.shape or not np.all(np.isfinite(q)):
+            raise LibraryFormatError("SARSA table has the wrong shape")
+        policy.q_, policy.decisions_ = q, int(pol["decisions"])
+    return lib, segmenter, policy
+
+
+def _from_file(meta: dict, arrays: dict, expected_features):
+    classes = list(meta["classes"])
+    discs = [_discretiser(arrays[f"disc{i}_centres"], d["hysteresis"], d["ch_score"])
+             for i, d in enumerate(meta["discretisers"])]
+    models = [(arrays[f"hmm{k}_startprob"], arrays[f"hmm{k}_transmat"], arrays[f"hmm{k}_emissionprob"])
+              for k in range(len(classes))]
+    if len(meta["selections"]) != len(classes) or len(meta["training_report"]) != len(classes):
+        raise LibraryFormatError("selections and training report need one entry per class")
+    report = dict(zip(classes, meta["training_report"]))
+    return _assemble(meta["params"], [str(n) for n in meta["feature_names"]], arrays["relevance"],
+                     meta["selected_features"], discs, meta["n_symbols"], classes, models,
+                     meta["selections"], report, expected_features, meta["segmenter"],
+                     arrays.get("segmenter_thresholds"), meta["policy"], arrays.get("policy_q"))
+
+
+# -- the former JSON format (read only) ---------------------------------------------------------
+def _canonical(payload: dict) -> bytes:
+    return json.dumps(payload, sort_keys=True, separators=(",", ":"),
+                      allow_nan=False).encode("utf-8")
+
+
+def library_from_legacy_dict(doc, expected_features=None):
+    """(library, segmenter or None, policy or None) from a document of the former JSON format
+    (``{"format": "therblig-gesture-library", "version": 1, "sha256": ..., "payload": ...}``)."""
+    if not isinstance(doc, dict) or doc.get("format") != LEGACY_FORMAT:
+        raise LibraryFormatError(f"not a therblig gesture library (format must be {LEGACY_FORMAT!r})")
+    if doc.get("version") != LEGACY_VERSION:
         raise LibraryFormatError(
             f"gesture library version {doc.get('version')!r} is not supported (this is "
-            f"version {VERSION})")
+            f"version {LEGACY_VERSION})")
     payload = doc.get("payload")
     if not isinstance(payload, dict):
         raise LibraryFormatError("gesture library has no payload")
@@ -136,99 +231,32 @@ def library_from_dict(doc, expected_features=None):
     if digest != doc.get("sha256"):
         raise LibraryFormatError("gesture library checksum mismatch: the file is corrupt")
     try:
-        return _build(payload, expected_features)
+        p = payload
+        classes = [str(c) for c in p["classes"]]
+        if set(classes) != set(p["models"]):
+            raise LibraryFormatError("classes and models do not match")
+        discs = [_discretiser(e["centres"], e["hysteresis"], e["ch_score"]) for e in p["discretisers"]]
+        models = [(p["models"][c]["startprob"], p["models"][c]["transmat"], p["models"][c]["emissionprob"])
+                  for c in classes]
+        seg = p.get("segmenter")
+        pol = p.get("policy")
+        return _assemble(p["params"], [str(n) for n in p["feature_names"]], p["relevance"],
+                         p["selected_features"], discs, p["n_symbols"], classes, models,
+                         [p["selections"].get(c, []) for c in classes], p.get("training_report", {}),
+                         expected_features, None if seg is None else seg["params"],
+                         None if seg is None else seg["thresholds"], pol,
+                         None if pol is None else pol["q"])
     except (KeyError, TypeError, IndexError) as exc:
-        raise LibraryFormatError(f"gesture library is missing or has a malformed field: {exc}")
+        raise LibraryFormatError(f"gesture library is missing or has a malformed field: {exc}") from None
 
 
-def _build(payload: dict, expected_features):
-    names = [str(n) for n in payload["feature_names"]]
-    if expected_features is not None and list(expected_features) != names:
-        raise FeatureSetMismatchError(
-            f"the library was trained on features {names[:4]}... ({len(names)}), not on the "
-            f"expected {list(expected_features)[:4]}... ({len(list(expected_features))})")
-    params = payload["params"]
-    lib = GestureLibrary(**{k: params[k] if k in params else _PARAM_DEFAULTS[k]
-                            for k in _PARAMS}, feature_names=names)
-    n_features = len(names)
-    relevance = np.asarray(payload["relevance"], dtype=float)
-    if relevance.shape != (n_features,):
-        raise LibraryFormatError("relevance thresholds do not match the feature names")
-    selected = np.asarray(payload["selected_features"], dtype=int)
-    if len(selected) == 0 or np.any(selected < 0) or np.any(selected >= n_features):
-        raise LibraryFormatError("selected features out of range")
-    discs = []
-    for entry in payload["discretisers"]:
-        d = XMeansDiscretiser(hysteresis=float(entry["hysteresis"]))
-        centres = np.asarray(entry["centres"], dtype=float)
-        if centres.ndim != 1 or len(centres) < 2 or np.any(np.diff(centres) <= 0):
-            raise LibraryFormatError("discretiser centres must be >= 2 increasing values")
-        d.centres_, d.ch_score_, d.n_clusters_ = centres, float(entry["ch_score"]), len(centres)
-        mids = (centres[1:] + centres[:-1]) / 2.0
-        half = d.hysteresis * np.diff(centres) / 2.0
-        d.boundaries_, d.band_low_, d.band_high_ = mids, mids - half, mids + half
-        discs.append(d)
-    if len(discs) != len(selected):
-        raise LibraryFormatError("one discretiser per selected feature is required")
-    counts = np.array([d.n_clusters_ for d in discs])
-    n_symbols = int(payload["n_symbols"])
-    if n_symbols != int(np.prod(counts)):
-        raise LibraryFormatError("n_symbols is not the product of the cluster counts")
-    classes = [str(c) for c in payload["classes"]]
-    if not classes or set(classes) != set(payload["models"]):
-        raise LibraryFormatError("classes and models do not match")
-    s = int(params["n_states"])
-    models = {}
-    for g in classes:
-        m = payload["models"][g]
-        models[g] = GestureHMM(_matrix(m["startprob"], (s,), f"{g} startprob"),
-                               _matrix(m["transmat"], (s, s), f"{g} transmat"),
-                               _matrix(m["emissionprob"], (s, n_symbols), f"{g} emissionprob"))
-    lib.n_features_in_ = n_features
-    lib.feature_names_in_ = names
-    lib.relevance_ = relevance
-    lib.classes_ = np.array(classes)
-    lib.selected_features_ = selected
-    lib.selections_ = {g: [int(v) for v in payload["selections"].get(g, [])] for g in classes}
-    lib.discretisers_ = discs
-    lib.cluster_counts_ = counts
-    lib.n_symbols_ = n_symbols
-    lib.models_ = models
-    lib.training_report_ = payload.get("training_report", {})
-
-    segmenter = None
-    if payload.get("segmenter") is not None:
-        seg = payload["segmenter"]
-        segmenter = EnergySegmenter(**{k: seg["params"][k] for k in _SEG_PARAMS})
-        thresholds = np.asarray(seg["thresholds"], dtype=float)
-        if thresholds.shape != (n_features,) or np.any(thresholds <= 0):
-            raise LibraryFormatError("segmenter thresholds do not match the feature set")
-        segmenter.thresholds_, segmenter.n_features_in_ = thresholds, n_features
-        segmenter.reset()
-    policy = None
-    if payload.get("policy") is not None:
-        pol = payload["policy"]
-        policy = SarsaWeight(pol["alpha"], pol["gamma"], pol["epsilon_start"],
-                             pol["epsilon_after"], pol["switch_after"], pol["weights"],
-                             per_gesture=bool(pol.get("per_gesture", True)))
-        q = np.asarray(pol["q"], dtype=float)
-        if q.shape != policy.q_.shape or not np.all(np.isfinite(q)):
-            raise LibraryFormatError("SARSA table has the wrong shape")
-        policy.q_, policy.decisions_ = q, int(pol["decisions"])
-    return lib, segmenter, policy
-
-
-def load_library(path, expected_features=None):
-    """(library, segmenter or None, policy or None) from a file written by ``save_library``."""
-    try:
-        with open(path, "rb") as fh:
-            raw = fh.read()
-    except FileNotFoundError:
-        raise LibraryFormatError(f"no gesture library at {path}") from None
+def _load_legacy(path, expected_features):
+    with open(path, "rb") as fh:
+        raw = fh.read()
     try:
         doc = json.loads(raw.decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise LibraryFormatError(
             f"{path} is not a gesture library (not valid JSON: corrupt or truncated: {exc})"
         ) from None
-    return library_from_dict(doc, expected_features)
+    return library_from_legacy_dict(doc, expected_features)

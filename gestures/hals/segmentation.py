@@ -18,24 +18,14 @@ pause come out as two segments; pass ``window_s=1.0`` for the paper's value.
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
 
 import numpy as np
 
+from gestures.base import Segment
 from gestures.errors import EmptyLibraryError, GestureError
 from gestures.hals.validation import as_frame, as_sequence
 
-
-@dataclass(frozen=True)
-class Segment:
-    """Samples ``[start, stop)`` of a stream hold one candidate gesture."""
-
-    start: int
-    stop: int
-    truncated: bool = False  # cut at the maximum length
-
-    def __len__(self) -> int:
-        return self.stop - self.start
+__all__ = ["EnergySegmenter", "Segment", "window_energy"]
 
 
 def window_energy(x: np.ndarray, window: int) -> np.ndarray:
@@ -161,16 +151,20 @@ class EnergySegmenter:
         if self._quiet >= self.hold:
             return self._close(k - self._quiet + 1 - half)
         if k + 1 - self._start >= self.max_length:
-            seg = Segment(self._start, k + 1, truncated=True)
+            seg = self._segment(self._start, k + 1, truncated=True)
             self._start = None
             self._cut_at = k + 1
             return seg if len(seg) >= self.min_length else None
         return None
 
+    def _segment(self, start: int, end: int, truncated: bool = False) -> Segment:
+        """Samples ``[start, end)``; times in seconds from the first sample at ``rate_hz``."""
+        return Segment(start, end, start / self.rate_hz, end / self.rate_hz, truncated)
+
     def _close(self, stop: int) -> Segment | None:
         if self._start is None:
             return None
-        seg = Segment(self._start, max(stop, self._start + 1))
+        seg = self._segment(self._start, max(stop, self._start + 1))
         self._start = None
         self._quiet = 0
         return seg if len(seg) >= self.min_length else None

@@ -1,46 +1,36 @@
-"""Streaming front end: frames one at a time in, recognised-gesture events out.
+"""Streaming front end of the glove library: samples one at a time in, gesture events out.
 
-Each frame goes through an optional feature function (e.g. ``glove_features`` for raw glove
+Each sample goes through an optional feature function (e.g. ``glove_features`` for raw glove
 transforms), the energy segmenter of eq. (6) and, when a segment ends, the recogniser
-(a :class:`GestureLibrary` or an :class:`OnlineRecogniser`).  An event carries the gesture, the
-CI, start and end timestamps (seconds from the first frame, or the caller's clock) and whether
-it is a bad result.  A frame that is rejected (NaN, wrong size) raises and changes nothing.
+(a :class:`GestureLibrary` or an :class:`OnlineRecogniser`).  Every event is a
+:class:`gestures.base.GestureEvent`: the gesture, the CI of eq. (9) as ``confidence``, the stream
+times of the segment's first and last samples as ``start`` and ``end``, ``latency`` the delay
+from the segment's end to the event (the recogniser's wall time), the :class:`Segment`, and in
+``details``: ``status`` ("pending"/"ok" or "bad"), ``reason``, ``log_likelihoods`` (gesture ->
+log P) and ``recognise_s`` (wall time of the recogniser call; with an OnlineRecogniser it
+includes confirming the previous record's update).  A sample that is rejected (NaN, wrong
+size) raises and changes nothing.
 """
 
 from __future__ import annotations
 
 import time
 from collections import deque
-from dataclasses import dataclass, field
 
 import numpy as np
 
+from gestures.base import GestureEvent, Segment, StreamingFrontEnd
 from gestures.errors import FeatureSetMismatchError
 from gestures.hals.dynamic import OnlineRecogniser
 from gestures.hals.library import GestureLibrary
 from gestures.hals.segmentation import EnergySegmenter
 from gestures.hals.validation import as_frame
 
-
-@dataclass
-class GestureEvent:
-    """One recognised gesture in the stream."""
-
-    label: str
-    confidence: float
-    t_start: float
-    t_end: float
-    start: int             # sample indices [start, stop) in the stream
-    stop: int
-    status: str            # "pending"/"ok" or "bad"
-    reason: str = ""
-    log_likelihoods: dict = field(default_factory=dict)
-    recognise_s: float = 0.0   # wall time of the recogniser call (with an OnlineRecogniser it
-                               # includes confirming the previous record's update)
+__all__ = ["StreamingRecogniser"]
 
 
-class StreamingRecogniser:
-    """Feed ``push(frame)``; collect :class:`GestureEvent` lists."""
+class StreamingRecogniser(StreamingFrontEnd):
+    """Feed ``push(t, sample)``; collect :class:`GestureEvent` lists."""
 
     def __init__(self, recogniser, segmenter: EnergySegmenter, features=None,
                  valid_gestures=None):
@@ -58,18 +48,26 @@ class StreamingRecogniser:
         self.segmenter = segmenter
         self.features = features
         self.valid_gestures = valid_gestures
-        self.segmenter.reset()
         self._frames = deque(maxlen=segmenter.max_length + segmenter.window + 2)
         self._times = deque(maxlen=self._frames.maxlen)
+        self.reset()
+
+    def reset(self) -> None:
+        """A new stream: forget the samples and any open segment."""
+        self.segmenter.reset()
+        self._frames.clear()
+        self._times.clear()
         self._k = 0
 
-    def push(self, frame, t: float | None = None) -> list[GestureEvent]:
-        """One frame in; the events of segments that ended at this frame out."""
-        x = self.features(np.asarray(frame)) if self.features is not None else frame
+    def push(self, t: float, sample) -> list[GestureEvent]:
+        """One sample taken at stream time ``t`` (seconds) in; the events of segments that
+        ended at this sample out."""
+        x = self.features(np.asarray(sample)) if self.features is not None else sample
         x = as_frame(x, self.library.n_features_in_)
+        t = float(t)
         segment = self.segmenter.push(x)
         self._frames.append(x)
-        self._times.append(self._k / self.segmenter.rate_hz if t is None else float(t))
+        self._times.append(t)
         self._k += 1
         return [] if segment is None else self._recognise(segment)
 
@@ -80,7 +78,7 @@ class StreamingRecogniser:
 
     def _recognise(self, segment) -> list[GestureEvent]:
         first = self._k - len(self._frames)
-        lo, hi = max(segment.start, first), min(segment.stop, self._k)
+        lo, hi = max(segment.start, first), min(segment.end, self._k)
         if hi - lo < self.library.min_length:
             return []
         record = np.asarray(list(self._frames)[lo - first:hi - first])
@@ -95,5 +93,8 @@ class StreamingRecogniser:
                 status, reason = "bad", f"{rec.label} is not valid in the current stage"
         elapsed = time.perf_counter() - tic
         times = list(self._times)
-        return [GestureEvent(rec.label, rec.confidence, times[lo - first], times[hi - 1 - first],
-                             lo, hi, status, reason, dict(rec.log_likelihoods), elapsed)]
+        t0, t1 = times[lo - first], times[hi - 1 - first]
+        return [GestureEvent(rec.label, rec.confidence, t0, t1, elapsed,
+                             Segment(lo, hi, t0, t1, segment.truncated),
+                             {"status": status, "reason": reason,
+                              "log_likelihoods": dict(rec.log_likelihoods), "recognise_s": elapsed})]
