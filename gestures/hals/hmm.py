@@ -7,8 +7,10 @@ Baum-Welch).  V starts from the tags seen in successive fifths of the training r
 <-> s-th fifth), which breaks the symmetry between states.  After training, V is floored at
 ``emission_floor`` and renormalised, so a tag never seen in training costs a bounded penalty
 instead of -inf.  Training uses hmmlearn's CategoricalHMM with ``n_features`` = alphabet size;
-scoring calls hmmlearn's compiled scaled forward pass directly (no per-call validation), which
-keeps a recognition well under a millisecond.
+scoring goes through its public ``score`` (the scaled forward pass; one CategoricalHMM per
+gesture is kept with the parameters).  The online update needs the forward and backward
+lattices, which hmmlearn does not expose publicly: :mod:`gestures.hals.forward` computes them
+(the same arithmetic, checked against hmmlearn's ``score`` and posteriors by a test).
 
 Neighbouring tags: eq. (7) tags are mixed-radix numbers of ordered cluster indices, so two tags
 one digit apart are neighbouring values of one feature.  The trained V gives each tag a share
@@ -23,10 +25,9 @@ development users, smoothing the record estimates too kept the CI 0.03-0.05 lowe
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
-from hmmlearn import _hmmc
 from hmmlearn.hmm import CategoricalHMM
 
 
@@ -37,17 +38,25 @@ class GestureHMM:
     startprob: np.ndarray   # pi, (S,)
     transmat: np.ndarray    # U, (S, S)
     emissionprob: np.ndarray  # V, (S, n_symbols)
+    _scorer: CategoricalHMM | None = field(default=None, init=False, repr=False, compare=False)
 
     @property
     def n_states(self) -> int:
         return len(self.startprob)
 
+    def as_hmmlearn(self) -> CategoricalHMM:
+        """These parameters as a (fitted) hmmlearn CategoricalHMM, scaled implementation."""
+        if self._scorer is None:
+            m = CategoricalHMM(n_components=self.n_states, n_features=self.emissionprob.shape[1],
+                               implementation="scaling", init_params="", params="")
+            m.startprob_, m.transmat_, m.emissionprob_ = self.startprob, self.transmat, self.emissionprob
+            self._scorer = m
+        return self._scorer
+
     def log_likelihood(self, symbols: np.ndarray) -> float:
-        """log P(E | lambda_g) by the scaled forward algorithm."""
-        frameprob = self.emissionprob[:, symbols].T
-        logprob, _, _ = _hmmc.forward_scaling(self.startprob, self.transmat,
-                                              np.ascontiguousarray(frameprob))
-        return float(logprob)
+        """log P(E | lambda_g) by the scaled forward algorithm (hmmlearn's public ``score``)."""
+        symbols = np.asarray(symbols, dtype=np.int64).reshape(-1, 1)
+        return float(self.as_hmmlearn().score(symbols))
 
     def copy(self) -> "GestureHMM":
         return GestureHMM(self.startprob.copy(), self.transmat.copy(), self.emissionprob.copy())

@@ -14,9 +14,9 @@ the trained V so a tag absent from the record does not vanish from the library.
 from __future__ import annotations
 
 import numpy as np
-from hmmlearn import _hmmc
 
 from gestures.errors import GestureError
+from gestures.hals.forward import backward_scaling, forward_scaling, posteriors, xi_sum
 from gestures.hals.hmm import GestureHMM, floor_emissions
 
 
@@ -24,12 +24,11 @@ def record_matrices(hmm: GestureHMM, symbols: np.ndarray) -> tuple[np.ndarray, n
     """(U_new, V_new) of one record: a single Baum-Welch step from ``hmm``."""
     symbols = np.asarray(symbols, dtype=np.int64)
     frameprob = np.ascontiguousarray(hmm.emissionprob[:, symbols].T)
-    _, fwd, scaling = _hmmc.forward_scaling(hmm.startprob, hmm.transmat, frameprob)
-    bwd = _hmmc.backward_scaling(hmm.startprob, hmm.transmat, frameprob, scaling)
-    gamma = fwd * bwd
-    gamma /= gamma.sum(axis=1, keepdims=True)
+    _, fwd, scaling = forward_scaling(hmm.startprob, hmm.transmat, frameprob)
+    bwd = backward_scaling(hmm.transmat, frameprob, scaling)
+    gamma = posteriors(fwd, bwd)
     if len(symbols) > 1:
-        xi = _hmmc.compute_scaling_xi_sum(fwd, hmm.transmat, bwd, frameprob)
+        xi = xi_sum(fwd, hmm.transmat, bwd, frameprob)
     else:
         xi = np.zeros_like(hmm.transmat)
     u_new = hmm.transmat.copy()
