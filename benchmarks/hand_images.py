@@ -33,8 +33,9 @@ What it measures, on rendered data whose difficulty is fixed in scenes/hand/diff
 examples:
   therblig bench hand-images                      (about 15 minutes on this 2-core machine)
   therblig bench hand-images --json --out artefacts/hand-images
-  therblig bench hand-images --per-class 100 --save-models gestures/hand_images/models
-      (this is how the shipped models were made)
+  therblig bench hand-images --per-class 100 --save-models gestures/hand_images/models/hand_images.npz
+      (this is how the shipped models were made; `therblig models rebuild --only hand-images` trains
+      the same models without the evaluation)
   therblig bench hand-images --per-class 20 --demos 3 --epochs 5   (a quick smoke run)
 """
 
@@ -79,8 +80,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-robot", dest="robot", action="store_false",
                         help="judge the demonstrations by the recognised program only, without running "
                         "each program on the UR3 (default: run it and check the robot's stack)")
-    parser.add_argument("--save-models", metavar="DIR",
-                        help="save the skin GMM and CNN trained on all subjects (manifest_v1.json + files)")
+    parser.add_argument("--save-models", metavar="FILE",
+                        help="save the skin GMM and CNN trained on all subjects (one model file, .npz)")
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
     parser.add_argument("--out", metavar="DIR", help="write report.json, report.md and plots")
 
@@ -274,7 +275,7 @@ def run(args) -> dict:
             t = time.perf_counter()
             for rgb in data["rgb"][:200]:
                 try:
-                    HandImageRecogniser(gmm_all, models[0]).calibrate(rgb, _mpp())
+                    HandImageRecogniser.from_stages(gmm_all, models[0]).calibrate(rgb, _mpp())
                 except Exception:  # noqa: BLE001 - timing the front end only
                     pass
             timing["skin_and_calibration"] = 1000 * (time.perf_counter() - t) / 200
@@ -308,7 +309,7 @@ def run(args) -> dict:
     # the recogniser of the demonstrations: trained on all subjects
     log("training the demonstration recogniser on all 8 subjects")
     cnn_all = make_cnn(args, args.seed).fit(grey[ok], y[ok])
-    recogniser = HandImageRecogniser(gmm_all, cnn_all)
+    recogniser = HandImageRecogniser.from_stages(gmm_all, cnn_all)
     if args.save_models:
         path = recogniser.save(args.save_models, note=f"therblig bench hand-images --seed {args.seed} "
                                f"--per-class {args.per_class} --epochs {args.epochs} --members {args.members}")

@@ -7,7 +7,7 @@ import pytest
 
 from gestures.errors import ModelFileError
 from gestures.hand_images.demo_file import load_demonstration, save_demonstration
-from gestures.hand_images.recogniser import MANIFEST, HandImageRecogniser
+from gestures.hand_images.recogniser import MODEL_FILE, HandImageRecogniser
 from planners.demonstration import DemonstrationError, DemonstrationPlanner, program_from_demonstration
 from planners.therbligs import order_to_therbligs
 from therblig.cli import main as cli
@@ -16,7 +16,7 @@ from scenes.hand.demonstrator import render_demonstration
 
 @pytest.fixture(scope="module")
 def recogniser():
-    return HandImageRecogniser.load(MANIFEST)
+    return HandImageRecogniser.load(MODEL_FILE)
 
 
 @pytest.fixture(scope="module")
@@ -66,19 +66,21 @@ def test_program_command_refuses_a_truncated_file_in_one_line(tmp_path, demo, ca
 
 
 def test_a_missing_model_manifest_says_how_to_make_one(tmp_path):
-    with pytest.raises(ModelFileError, match="bench hand-images --save-models"):
-        HandImageRecogniser.load(tmp_path / "none.json")
+    with pytest.raises(ModelFileError, match="therblig models rebuild"):
+        HandImageRecogniser.load(tmp_path / "none.npz")
 
 
-def test_a_manifest_with_a_bad_or_missing_entry_is_refused_by_name(tmp_path):
-    spec = json.loads(MANIFEST.read_text())
+def test_a_model_file_with_a_bad_or_missing_setting_is_refused_by_name(tmp_path):
+    from gestures.persistence import load_model, save_model
+
+    shipped = load_model(MODEL_FILE, "hand-images", (1,))
     for name, change, message in (("weight", dict(teacher_weight=2.0), "teacher_weight"),
                                   ("weight_text", dict(teacher_weight="half"), "teacher_weight"),
                                   ("crop", dict(crop_m="wide"), "wrong type"),
                                   ("missing", dict(floor=None), "missing entry 'floor'")):
-        bad = {k: v for k, v in dict(spec, **change).items() if v is not None}
-        path = tmp_path / f"{name}.json"
-        path.write_text(json.dumps(bad))
+        f = load_model(MODEL_FILE, "hand-images", (1,))
+        f.meta["settings"] = {k: v for k, v in dict(shipped.meta["settings"], **change).items() if v is not None}
+        path = save_model(tmp_path / f"{name}.npz", f)
         with pytest.raises(ModelFileError, match=message):
             HandImageRecogniser.load(path)
 

@@ -4,9 +4,12 @@ import numpy as np
 import pytest
 import torch
 
-from gestures.errors import ImageFormatError, ModelFileError, NotFittedError
+from gestures.errors import HandModelFileError, ImageFormatError, ModelFileError, NotFittedError
 from gestures.hand_images.classes import HAND_SHAPES
 from gestures.hand_images.cnn import CNNClassifier, HandShapeNet
+from gestures.hand_images.legacy import load_legacy_cnn
+from gestures.hand_images.skin import GMMSkinModel
+from gestures.persistence import load_model, save_model
 
 
 def test_layers_have_the_sizes_of_fig_9():
@@ -50,12 +53,12 @@ def test_weights_round_trip_as_a_state_dict_loaded_weights_only(tmp_path):
     rng = np.random.default_rng(1)
     X, y = bars(70, rng)
     cnn = CNNClassifier(epochs=1).fit(X, y)
-    path = tmp_path / "cnn.pt"
+    path = tmp_path / "cnn.npz"
     cnn.save(path)
-    blob = torch.load(path, weights_only=True)     # must not need pickle of arbitrary objects
-    assert set(blob["members"][0]) >= {"features.0.weight", "classifier.3.bias"}
+    weights = load_model(path, "hand-cnn", (1,)).weights   # torch.load(weights_only=True) inside
+    assert set(weights["member0"]) >= {"features.0.weight", "classifier.3.bias"}
     again = CNNClassifier.load(path)
-    assert np.allclose(again.predict_proba(X), cnn.predict_proba(X))
+    assert np.array_equal(again.predict_proba(X), cnn.predict_proba(X))
 
 
 def test_an_ensemble_averages_the_scores_of_its_members_and_saves_them_all(tmp_path):
@@ -72,18 +75,18 @@ def test_an_ensemble_averages_the_scores_of_its_members_and_saves_them_all(tmp_p
     assert np.allclose(p0.predict_proba(X), single.predict_proba(X), atol=1e-6)
     assert not np.allclose(p0.predict_proba(X), p1.predict_proba(X))
     assert np.allclose(ens.predict_proba(X), (p0.predict_proba(X) + p1.predict_proba(X)) / 2, atol=1e-6)
-    ens.save(tmp_path / "ens.pt")
-    again = CNNClassifier.load(tmp_path / "ens.pt")
+    ens.save(tmp_path / "ens.npz")
+    again = CNNClassifier.load(tmp_path / "ens.npz")
     assert again.n_members == 2 and np.allclose(again.predict_proba(X), ens.predict_proba(X))
 
 
-def test_a_version_1_file_with_one_state_dict_still_loads(tmp_path):
+def test_a_former_version_1_file_with_one_state_dict_still_loads(tmp_path):
     rng = np.random.default_rng(4)
     X, y = bars(70, rng)
     cnn = CNNClassifier(epochs=1).fit(X, y)
     torch.save({"format": "therblig-hand-cnn", "version": 1, "classes": list(HAND_SHAPES),
                 "state_dict": cnn.members_[0].state_dict(), "settings": {"epochs": 1}}, tmp_path / "v1.pt")
-    again = CNNClassifier.load(tmp_path / "v1.pt")
+    again = load_legacy_cnn(tmp_path / "v1.pt")
     # version 1 predicted from the crop alone, so it is read back without the zoomed test views
     assert again.n_members == 1 and again.test_views == ()
     cnn.test_views = ()
@@ -93,28 +96,34 @@ def test_a_version_1_file_with_one_state_dict_still_loads(tmp_path):
 def test_broken_weight_files_are_refused(tmp_path):
     rng = np.random.default_rng(2)
     X, y = bars(30, rng)
-    path = tmp_path / "cnn.pt"
+    path = tmp_path / "cnn.npz"
     CNNClassifier(epochs=1).fit(X, y).save(path)
     data = path.read_bytes()
     path.write_bytes(data[: len(data) // 3])
-    with pytest.raises(ModelFileError):
+    with pytest.raises(HandModelFileError):
         CNNClassifier.load(path)
+    GMMSkinModel(n_components=1, n_background_components=1).fit(
+        np.full((40, 3), 180, np.uint8) + np.arange(40)[:, None].astype(np.uint8),
+        np.full((40, 3), 60, np.uint8) + np.arange(40)[:, None].astype(np.uint8)).save(tmp_path / "skin.npz")
+    with pytest.raises(HandModelFileError, match="not a 'hand-cnn'"):
+        CNNClassifier.load(tmp_path / "skin.npz")
+    with pytest.raises(HandModelFileError, match="no hand-shape CNN file"):
+        CNNClassifier.load(tmp_path / "missing.npz")
     torch.save({"format": "something-else"}, tmp_path / "other.pt")
     with pytest.raises(ModelFileError, match="not a therblig-hand-cnn"):
-        CNNClassifier.load(tmp_path / "other.pt")
-    with pytest.raises(ModelFileError, match="no such file"):
-        CNNClassifier.load(tmp_path / "missing.pt")
+        load_legacy_cnn(tmp_path / "other.pt")
 
 
 def test_a_weights_file_with_bad_settings_is_refused(tmp_path):
     cnn = CNNClassifier(epochs=1).fit(*bars(30, np.random.default_rng(6)))
-    blob = {"format": "therblig-hand-cnn", "version": 2, "classes": list(HAND_SHAPES),
-            "members": [cnn.members_[0].state_dict()]}
-    for name, views, message in (("text", "zoom", "test_views must be"), ("zero", ((0.0, 0.0),), "scale > 0"),
+    cnn.save(tmp_path / "cnn.npz")
+    for name, views, message in (("text", "zoom", "settings"), ("zero", ((0.0, 0.0),), "scale > 0"),
                                  ("short", ((1.0,),), "scale > 0")):
-        torch.save(dict(blob, settings={"test_views": views}), tmp_path / f"{name}.pt")
-        with pytest.raises(ModelFileError, match=message):
-            CNNClassifier.load(tmp_path / f"{name}.pt")
+        f = load_model(tmp_path / "cnn.npz", "hand-cnn", (1,))
+        f.meta["settings"]["test_views"] = views
+        save_model(tmp_path / f"{name}.npz", f)
+        with pytest.raises(HandModelFileError, match=message):
+            CNNClassifier.load(tmp_path / f"{name}.npz")
 
 
 def test_wrong_inputs_get_clear_errors():

@@ -66,7 +66,7 @@ def test_truncated_or_foreign_skin_file_is_refused(tmp_path):
     with pytest.raises(ModelFileError, match="truncated or corrupt"):
         GMMSkinModel.load(path)
     np.savez(tmp_path / "other.npz", x=np.zeros(3))
-    with pytest.raises(ModelFileError, match="missing arrays"):
+    with pytest.raises(ModelFileError, match="no manifest"):
         GMMSkinModel.load(tmp_path / "other.npz")
 
 
@@ -157,7 +157,7 @@ def test_the_recogniser_adapts_its_skin_model_to_the_teacher_of_a_demonstration_
     plain = Demonstration(frames, np.arange(2) / 15.0, meta)
     taught = Demonstration(frames, np.arange(2) / 15.0, meta,
                            SkinSession(session_frames, np.full((3, 2), 20.0), np.full(3, 5.0)))
-    rec = HandImageRecogniser(skin, CNNClassifier())
+    rec = HandImageRecogniser.from_stages(skin, CNNClassifier())
     assert rec.skin_for(plain) is skin and rec.skin_for(plain).predict_mask(frames[0]).mean() < 0.05
     assert rec.skin_for(taught).predict_mask(frames[0]).mean() > 0.95
     rec.teacher_weight = None                       # a recogniser told to ignore sessions

@@ -5,9 +5,8 @@ I1 28x28 -> C2 six 5x5 convolutions (6 @ 24x24) -> S3 2x2 subsampling (6 @ 12x12
 -> H7 192 -> O8 7.  Subsampling is 2x2 averaging (LeNet's); the non-linearity is ReLU and
 O8 is a softmax, whose values are the "O8 scores" the post-processing of §3.2.2 thresholds.
 
-Weights are saved as torch state dicts (one per ensemble member) together with a format tag,
-the class names and the training settings, written atomically and loaded with
-``weights_only=True``.
+Weights are saved through :mod:`gestures.persistence` as torch state dicts (one per ensemble
+member) with the class names and the training settings, loaded with ``weights_only=True``.
 """
 
 from __future__ import annotations
@@ -19,18 +18,18 @@ import numpy as np
 import torch
 from torch import nn
 
-from gestures.errors import ImageFormatError, ModelFileError, NotFittedError
+from gestures.errors import HandModelFileError, ImageFormatError, NotFittedError
 from gestures.hand_images.calibration import CROP_SIZE
 from gestures.hand_images.classes import HAND_SHAPES
-from gestures.hand_images.files import atomic_replace
+from gestures.persistence import ModelFile, load_model, save_model
 
-CNN_FORMAT = "therblig-hand-cnn"
+CNN_KIND = "hand-cnn"
 # (degrees, scale) views averaged with each crop at prediction: the crop zoomed in and out by
 # about the ±8 % by which the size normalisation (sqrt of the hand's area) varies between the
 # shapes of one hand; inside the training augmentation's range.  Chosen on development
 # subjects (gestures/hand_images/README.md).
 TEST_VIEWS = ((0.0, 1.08), (0.0, 0.93))
-CNN_VERSION = 2   # v2: a list of member state dicts (v1, one state dict, still loads)
+CNN_VERSION = 1   # of the kind "hand-cnn"; files of the former torch format: gestures.hand_images.legacy
 
 
 class HandShapeNet(nn.Module):
@@ -158,53 +157,59 @@ class CNNClassifier:
     def predict(self, X) -> np.ndarray:
         return self.predict_proba(X).argmax(axis=1)
 
-    # -- persistence ---------------------------------------------------------------------
-    def save(self, path: str | os.PathLike) -> None:
+    # -- persistence (gestures.persistence, kind "hand-cnn") ---------------------------------
+    def to_file(self) -> tuple[dict, dict]:
+        """(meta, weights) of the trained CNN: settings, class names, one state dict a member."""
         if not hasattr(self, "members_"):
             raise NotFittedError("the CNN is not trained; nothing to save")
-        blob = {"format": CNN_FORMAT, "version": CNN_VERSION, "classes": list(HAND_SHAPES),
-                "members": [net.state_dict() for net in self.members_],
-                "settings": {k: getattr(self, k) for k in _SETTINGS}}
-        atomic_replace(path, lambda fh: torch.save(blob, fh))
+        settings = {k: getattr(self, k) for k in _SETTINGS}
+        settings["test_views"] = [[float(a), float(b)] for a, b in self.test_views]
+        meta = {"classes": list(HAND_SHAPES), "settings": settings, "n_members": len(self.members_)}
+        return meta, {f"member{m}": net.state_dict() for m, net in enumerate(self.members_)}
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> "CNNClassifier":
+    def from_file(cls, meta: dict, weights: dict, path="CNN") -> "CNNClassifier":
+        """The CNN of :meth:`to_file`'s (meta, weights); inconsistent content raises."""
+        if list(meta.get("classes", [])) != list(HAND_SHAPES):
+            raise HandModelFileError(f"{path}: trained for classes {meta.get('classes')}, not {list(HAND_SHAPES)}")
         try:
-            blob = torch.load(os.fspath(path), map_location="cpu", weights_only=True)
-        except FileNotFoundError:
-            raise ModelFileError(f"{path}: no such file") from None
-        except Exception as exc:  # truncated zip, unpickling refused, ...
-            raise ModelFileError(f"{path}: not a readable CNN weights file: {exc}") from None
-        if not isinstance(blob, dict) or blob.get("format") != CNN_FORMAT or blob.get("version") not in (1, CNN_VERSION):
-            raise ModelFileError(f"{path}: not a {CNN_FORMAT} v1 or v{CNN_VERSION} file")
-        if list(blob.get("classes", [])) != list(HAND_SHAPES):
-            raise ModelFileError(f"{path}: trained for classes {blob.get('classes')}, not {list(HAND_SHAPES)}")
-        settings = blob.get("settings", {})
-        try:
-            kwargs = {k: settings[k] for k in _SETTINGS if k in settings}
-            if blob["version"] == 1:
-                kwargs["test_views"] = ()   # v1 predicted from the crop alone; its thresholds were set so
+            kwargs = {k: v for k, v in meta["settings"].items() if k in _SETTINGS}
+            kwargs["test_views"] = tuple(tuple(float(x) for x in v) for v in kwargs.get("test_views", TEST_VIEWS))
             model = cls(**kwargs)
             views_ok = all(len(v) == 2 and np.isfinite(v).all() and v[1] > 0 for v in model.test_views)
-        except (TypeError, ValueError, AttributeError) as exc:
-            raise ModelFileError(f"{path}: unreadable settings: {exc}") from None
+            states = [weights[f"member{m}"] for m in range(int(meta["n_members"]))]
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise HandModelFileError(f"{path}: unreadable CNN settings or weights: {exc}") from None
         if not views_ok:
-            raise ModelFileError(f"{path}: test_views must be (degrees, scale > 0) pairs, got {model.test_views}")
-        states = [blob.get("state_dict")] if blob["version"] == 1 else blob.get("members")
-        if not isinstance(states, list) or not states:
-            raise ModelFileError(f"{path}: holds no network weights")
-        model.members_ = []
+            raise HandModelFileError(f"{path}: test_views must be (degrees, scale > 0) pairs, got {model.test_views}")
+        if not states:
+            raise HandModelFileError(f"{path}: holds no network weights")
+        model._restore(states, path)
+        return model
+
+    def _restore(self, states: list, path) -> None:
+        members = []
         for state in states:
             net = HandShapeNet()
             try:
                 net.load_state_dict(state)
             except (RuntimeError, KeyError, TypeError, AttributeError) as exc:
-                raise ModelFileError(f"{path}: weights do not fit the network: {exc}") from None
+                raise HandModelFileError(f"{path}: weights do not fit the network: {exc}") from None
             net.eval()
-            model.members_.append(net)
-        model.n_members = len(model.members_)
-        model.classes_ = np.arange(len(HAND_SHAPES))
-        return model
+            members.append(net)
+        self.members_ = members
+        self.n_members = len(members)
+        self.classes_ = np.arange(len(HAND_SHAPES))
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the trained CNN to one model file (kind ``hand-cnn``)."""
+        meta, weights = self.to_file()
+        save_model(path, ModelFile(CNN_KIND, CNN_VERSION, meta, {}, weights))
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "CNNClassifier":
+        f = load_model(path, CNN_KIND, (CNN_VERSION,), HandModelFileError, what="hand-shape CNN")
+        return cls.from_file(f.meta, f.weights, path)
 
 
 _SETTINGS = ("epochs", "batch_size", "learning_rate", "weight_decay", "augment", "random_state", "n_members",

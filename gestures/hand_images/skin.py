@@ -33,10 +33,10 @@ import numpy as np
 from scipy import ndimage
 from sklearn.mixture import GaussianMixture
 
-from gestures.errors import ImageFormatError, ModelFileError, NotFittedError
-from gestures.hand_images.files import atomic_save_npz, decode_json, encode_json, load_npz
+from gestures.errors import HandModelFileError, ImageFormatError, NotFittedError
+from gestures.persistence import ModelFile, load_model, save_model
 
-SKIN_FORMAT = "therblig-skin-gmm"
+SKIN_KIND = "skin-gmm"
 SKIN_VERSION = 1
 _LEVELS = 64  # look-up table resolution per channel (4 grey levels a bin)
 
@@ -206,8 +206,9 @@ class GMMSkinModel:
     def predict_mask(self, rgb: np.ndarray) -> np.ndarray:
         return self.log_likelihood_ratio(rgb) > self.log_ratio
 
-    # -- persistence (NPZ, no pickle) ------------------------------------------------------
-    def save(self, path: str | os.PathLike) -> None:
+    # -- persistence (gestures.persistence, kind "skin-gmm") -------------------------------
+    def to_file(self) -> tuple[dict, dict]:
+        """(meta, arrays) of the fitted model, for :mod:`gestures.persistence`."""
         if not hasattr(self, "skin_gmm_"):
             raise NotFittedError("the skin model is not trained; nothing to save")
         arrays = {}
@@ -215,36 +216,45 @@ class GMMSkinModel:
             arrays[f"{tag}_weights"] = gmm.weights_
             arrays[f"{tag}_means"] = gmm.means_
             arrays[f"{tag}_covariances"] = gmm.covariances_
-        meta = dict(format=SKIN_FORMAT, version=SKIN_VERSION, log_ratio=self.log_ratio, smoothing=self.smoothing,
-                    shading_floor=self.shading_floor,
-                    n_components=self.n_components, n_background_components=self.n_background_components)
-        arrays["metadata_json"] = encode_json(meta)
-        atomic_save_npz(path, arrays)
+        meta = dict(log_ratio=self.log_ratio, smoothing=self.smoothing, shading_floor=self.shading_floor,
+                    n_components=self.n_components, n_background_components=self.n_background_components,
+                    max_samples=self.max_samples, random_state=self.random_state)
+        return meta, arrays
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> "GMMSkinModel":
-        arrays = load_npz(path, required=("metadata_json", "skin_weights", "skin_means", "skin_covariances",
-                                          "background_weights", "background_means", "background_covariances"))
-        meta = decode_json(arrays["metadata_json"], path)
-        if meta.get("format") != SKIN_FORMAT or meta.get("version") != SKIN_VERSION:
-            raise ModelFileError(f"{path}: not a {SKIN_FORMAT} v{SKIN_VERSION} file (got {meta.get('format')!r} "
-                                 f"v{meta.get('version')!r})")
-        model = cls(n_components=int(meta["n_components"]),
-                    n_background_components=int(meta["n_background_components"]),
-                    log_ratio=float(meta["log_ratio"]), smoothing=float(meta.get("smoothing", 1.0)),
-                    shading_floor=meta.get("shading_floor"))
+    def from_file(cls, meta: dict, arrays: dict, path="skin model") -> "GMMSkinModel":
+        """The model of :meth:`to_file`'s (meta, arrays); inconsistent content raises."""
+        try:
+            model = cls(n_components=int(meta["n_components"]),
+                        n_background_components=int(meta["n_background_components"]),
+                        log_ratio=float(meta["log_ratio"]), smoothing=float(meta.get("smoothing", 1.0)),
+                        shading_floor=meta.get("shading_floor"),
+                        max_samples=int(meta.get("max_samples", 20000)),
+                        random_state=int(meta.get("random_state", 0)))
+            parts = [arrays[f"{tag}_{k}"] for tag in ("skin", "background") for k in ("weights", "means", "covariances")]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise HandModelFileError(f"{path}: skin model entry missing or malformed: {exc}") from None
         gmms = []
-        for tag in ("skin", "background"):
-            w, m, c = (arrays[f"{tag}_{k}"] for k in ("weights", "means", "covariances"))
+        for tag, (w, m, c) in zip(("skin", "background"), (parts[:3], parts[3:])):
             if m.ndim != 2 or m.shape[1] != 3 or c.shape != (len(m), 3, 3) or w.shape != (len(m),):
-                raise ModelFileError(f"{path}: {tag} mixture arrays have inconsistent shapes")
+                raise HandModelFileError(f"{path}: {tag} mixture arrays have inconsistent shapes")
             gmm = GaussianMixture(n_components=len(m), covariance_type="full")
             gmm.weights_, gmm.means_, gmm.covariances_ = w, m, c
             try:
                 gmm.precisions_cholesky_ = np.linalg.cholesky(np.linalg.inv(c))
             except np.linalg.LinAlgError as exc:
-                raise ModelFileError(f"{path}: {tag} covariances are not positive definite") from exc
+                raise HandModelFileError(f"{path}: {tag} covariances are not positive definite") from exc
             gmms.append(gmm)
         model.skin_gmm_, model.background_gmm_ = gmms
         model._tabulate()
         return model
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the fitted model to one model file (kind ``skin-gmm``)."""
+        meta, arrays = self.to_file()
+        save_model(path, ModelFile(SKIN_KIND, SKIN_VERSION, meta, arrays))
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "GMMSkinModel":
+        f = load_model(path, SKIN_KIND, (SKIN_VERSION,), HandModelFileError, what="skin model")
+        return cls.from_file(f.meta, f.arrays, path)

@@ -64,4 +64,4 @@ def train_recogniser(subjects: list[Subject], n_per_class: int, seed: int, epoch
     grey, _, ok = calibrate_images(skin, data["rgb"])
     log(f"training the CNN on {ok.sum()} crops ({(~ok).sum()} images without a usable hand left out)")
     cnn = CNNClassifier(epochs=epochs, random_state=seed).fit(grey[ok], data["label"][ok])
-    return HandImageRecogniser(skin, cnn)
+    return HandImageRecogniser.from_stages(skin, cnn)

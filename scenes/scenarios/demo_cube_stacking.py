@@ -14,7 +14,9 @@ cubes itself) through :mod:`scenes.runner`.  Success: the robot's stack, judged 
 physics, has the demonstrated order.
 
 This module is the scenario as a library (:func:`demonstrate`); the command
-``therblig demo cube-stacking`` is :mod:`therblig.commands.demo_cube_stacking`.
+``therblig demo cube-stacking`` is :mod:`therblig.commands.demo_cube_stacking`.  The recogniser is
+the shipped one (gestures/hand_images/models/hand_images.npz, made by
+``therblig models rebuild --only hand-images``), or another model file.
 """
 
 from __future__ import annotations
@@ -35,10 +37,10 @@ DEFAULT_TIMEOUT = 240.0  # s of simulation before the robot gives up
 
 def recognise(demo, models: str | None = None):
     """Demonstration -> (program, reading, observations); raises DemonstrationError on refusal."""
-    from gestures.hand_images.recogniser import MANIFEST, HandImageRecogniser
+    from gestures.hand_images.recogniser import MODEL_FILE, HandImageRecogniser
     from planners.demonstration import program_from_demonstration
 
-    recogniser = HandImageRecogniser.load(models or MANIFEST)
+    recogniser = HandImageRecogniser.load(models or MODEL_FILE)
     return program_from_demonstration(demo, recogniser)
 
 
@@ -142,10 +144,10 @@ def demonstrate(order: Sequence[str], seed: int = DEFAULT_SEED, *, models: str |
                       undetermined_frames=int(sum(n == "undetermined" for n in names)))
         say("recognised: " + ", ".join(result["recognised_therbligs"]))
     if out is not None:
-        from gestures.hand_images.recogniser import MANIFEST, HandImageRecogniser
+        from gestures.hand_images.recogniser import MODEL_FILE, HandImageRecogniser
 
         if obs is None:   # refused: still label the frames for the report
-            obs = HandImageRecogniser.load(models or MANIFEST).observe(demo)
+            obs = HandImageRecogniser.load(models or MODEL_FILE).observe(demo)
         artefacts += write_frames(demo, frame_labels(obs, reading), out)
     if reading is None:
         return Demonstration(result=result, artefacts=artefacts)

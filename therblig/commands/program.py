@@ -21,7 +21,7 @@ from common.files import to_json
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--from-demo", required=True, metavar="FILE", help="the demonstration file (.npz)")
     parser.add_argument("--xml", metavar="OUT", help="write the compiled program as BehaviorTree.CPP v4 XML")
-    parser.add_argument("--models", metavar="MANIFEST", help="recogniser manifest (default: the shipped models)")
+    parser.add_argument("--models", metavar="FILE", help="hand-image model file (default: the shipped models)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
