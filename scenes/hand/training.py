@@ -65,3 +65,28 @@ def train_recogniser(subjects: list[Subject], n_per_class: int, seed: int, epoch
     log(f"training the CNN on {ok.sum()} crops ({(~ok).sum()} images without a usable hand left out)")
     cnn = CNNClassifier(epochs=epochs, random_state=seed).fit(grey[ok], data["label"][ok])
     return HandImageRecogniser.from_stages(skin, cnn)
+
+
+#: The settings the shipped hand-image models were made with (``therblig models rebuild``); the
+#: same as ``therblig bench hand-images --seed 0 --per-class 100 --epochs 120 --members 1``.
+SHIPPED = dict(seed=0, per_class=100, epochs=120, members=1)
+N_SUBJECTS = 8
+
+
+def train_shipped_models(seed: int = 0, per_class: int = 100, epochs: int = 120, members: int = 1,
+                         verbose: bool = False) -> HandImageRecogniser:
+    """The recogniser of the demonstrations, trained as the benchmark trains it on all 8
+    subjects: the skin GMM from every subject's 15-cell session (seed + 99), the CNN on the
+    calibrated crops of ``per_class`` rendered images per shape and subject (seed + 1)."""
+    from scenes.hand.dataset import make_subjects
+
+    log = (lambda m: print(m, file=sys.stderr, flush=True)) if verbose else (lambda m: None)
+    subjects = make_subjects(N_SUBJECTS, seed=seed)
+    log(f"rendering {per_class} images x 7 shapes x {N_SUBJECTS} subjects")
+    data = render_dataset(subjects, per_class, seed=seed + 1)
+    log("skin GMM from the 15-cell calibration session of all subjects")
+    skin = train_skin_model(subjects, seed=seed + 99)
+    grey, _, ok = calibrate_images(skin, data["rgb"])
+    log(f"training the CNN on {int(ok.sum())} crops ({int((~ok).sum())} images without a usable hand left out)")
+    cnn = CNNClassifier(epochs=epochs, n_members=members, random_state=seed).fit(grey[ok], data["label"][ok])
+    return HandImageRecogniser.from_stages(skin, cnn)

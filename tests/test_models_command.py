@@ -1,0 +1,46 @@
+"""`therblig models`: rebuild and convert the shipped models (a tiny configuration; the full
+hand-image retraining takes 15 minutes and is not run here)."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from therblig.cli import main as cli
+
+
+def test_bad_arguments_are_one_line_errors(tmp_path, capsys):
+    assert cli(["models", "rebuild", "--only", "wam"]) == 2
+    assert cli(["models", "rebuild", "--only", "imu", "--epochs", "3"]) == 2
+    assert "settings of the hand-image models" in capsys.readouterr().err
+    assert cli(["models", "rebuild", "--only", "hand-images", "--per-class", "0"]) == 2
+    (tmp_path / "file").write_text("x")
+    assert cli(["models", "rebuild", "--only", "imu", "--out", str(tmp_path / "file")]) == 2
+    assert cli(["models", "convert", str(tmp_path / "missing.npz"), "--out", str(tmp_path / "x.npz")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 3 and all(line.startswith("therblig") for line in err.splitlines())
+
+
+def test_a_tiny_hand_image_rebuild_writes_a_loadable_model(tmp_path, capsys):
+    from gestures.hand_images.recogniser import HandImageRecogniser
+
+    assert cli(["models", "rebuild", "--only", "hand-images", "--per-class", "1", "--epochs", "1",
+                "--out", str(tmp_path), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    path = Path(out["written"]["hand-images"])
+    assert path == tmp_path / "hand_images.npz"
+    model = HandImageRecogniser.load(path)
+    assert model.cnn_.epochs == 1 and len(model.classes_) == 7
+
+
+def test_convert_re_saves_a_former_glove_library_with_the_same_scores(tmp_path, capsys):
+    from gestures.hals import load_library
+    from tests.hals_synthetic import dataset
+
+    legacy = Path(__file__).with_name("data") / "legacy_library_v1.json"
+    assert cli(["models", "convert", str(legacy), "--out", str(tmp_path / "lib.npz"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["kind"] == "gesture-library"
+    X, _ = dataset(42, 4)
+    old, new = load_library(legacy)[0], load_library(tmp_path / "lib.npz")[0]
+    assert np.array_equal(old.score_samples(X), new.score_samples(X))
