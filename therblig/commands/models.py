@@ -12,7 +12,7 @@ with, and writes it in the one model-file format of gestures/persistence.py:
 
 Without --out the shipped files are replaced (atomically); --out DIR writes them there instead.
 
-``convert FILE`` re-saves a model file of a former format (the IMU recognizer .npz of format
+``convert FILE`` re-saves a model file of a former format (the IMU model .npz of the former format
 version 3, a hand-model manifest_v1.json with its skin and CNN files, a glove gesture library
 of the JSON format) in the current format, with the same weights: its predictions are bit for
 bit those of the old file.
@@ -52,7 +52,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     convert = sub.add_parser("convert", help="re-save a model file of a former format",
                              description="Re-save a former model file in the current format (same weights).")
     convert.add_argument("source", metavar="FILE",
-                         help="recognizer .npz (IMU, format 3), manifest_v1.json (hand images) or a JSON glove library")
+                         help="former IMU model .npz (format 3), manifest_v1.json (hand images) or a JSON glove library")
     convert.add_argument("--out", metavar="FILE", required=True, help="the new model file (.npz)")
     convert.add_argument("--json", action="store_true", help="print one JSON object")
 
