@@ -13,8 +13,8 @@ the behaviour tree, which the UR3 runs in the cube-stacking world of the same se
 cube layout: the robot finds the cubes itself).  Success: the robot's stack, judged from the
 physics, has the demonstrated order.
 
-The recogniser is the shipped one (gestures/hand_images/models/, trained by
-`therblig bench hand-images --save-models ...`); --models selects another manifest.
+The recogniser is the shipped one (gestures/hand_images/models/hand_images.npz, made by
+`therblig models rebuild --only hand-images`); --models selects another model file.
 
 examples:
   therblig demo cube-stacking --order red,blue,green --seed 4
@@ -43,7 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"the stack the teacher builds, bottom first, comma separated (default {DEFAULT_ORDER})")
     parser.add_argument("--seed", type=int, default=DEFAULT_SEED,
                         help=f"seed of the teacher, the lighting and both cube layouts (default {DEFAULT_SEED})")
-    parser.add_argument("--models", metavar="MANIFEST", help="recogniser manifest (default: the shipped models)")
+    parser.add_argument("--models", metavar="FILE", help="hand-image model file (default: the shipped models/hand_images.npz)")
     parser.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT,
                         help=f"seconds of simulation before the robot gives up (default {DEFAULT_TIMEOUT:.0f})")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the report")

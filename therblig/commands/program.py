@@ -28,13 +28,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     # No import of scenes here: reading a program needs the recogniser and the planner, not PyBullet.
     from gestures.hand_images.demo_file import load_demonstration
-    from gestures.hand_images.recogniser import MANIFEST, HandImageRecogniser
+    from gestures.hand_images.recogniser import MODEL_FILE, HandImageRecogniser
     from planners.compile import compile as compile_program
     from planners.demonstration import DemonstrationError, demonstrated_order, program_from_demonstration
 
     demo = load_demonstration(args.from_demo)
     try:
-        program, reading, _ = program_from_demonstration(demo, HandImageRecogniser.load(args.models or MANIFEST))
+        program, reading, _ = program_from_demonstration(demo, HandImageRecogniser.load(args.models or MODEL_FILE))
     except DemonstrationError as exc:
         if args.json:
             print(to_json(dict(success=False, refused=exc.problems)))

@@ -8,7 +8,7 @@ jerk-limited velocity profiles: forward 0.4 m/s, backward 0.25 m/s, turns on the
 0.6 rad/s, stop.  A stop preempts any motion within one tick (30 Hz); a wall guard stops the
 base at the safety distance from the arena's walls and reports why.
 
-The recogniser is the one shipped in gestures/imu/data/recognizer.npz (trained on sessions
+The recogniser is the one shipped in gestures/imu/data/recogniser.npz (trained on sessions
 0-6 of users 0-2, see gestures/imu/pretrained.py); --retrain trains the same one at start-up
 instead (one to two minutes).
 
