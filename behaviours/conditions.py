@@ -22,7 +22,9 @@ from py_trees.ports import NoDataAvailable, PortInformation
 from skills.errors import ConfigurationError
 from skills.perception import CUBE_SIZE, CubeEstimate
 
-from .skill_behaviour import HELD_KEY, PortSpecMixin
+from .ports import PortSpecMixin
+from .registry import NodeKind, register
+from .skill_behaviour import HELD_KEY
 
 __all__ = ["Holding", "On", "AtLevel", "CONDITIONS", "ON_TOLERANCE", "OVER_TOLERANCE"]
 
@@ -163,3 +165,6 @@ class AtLevel(PortSpecMixin, py_trees.behaviour.Behaviour):
 
 
 CONDITIONS = (Holding, On, AtLevel)
+
+for _condition in CONDITIONS:
+    register(_condition, kind=NodeKind.CONDITION)

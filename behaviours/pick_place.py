@@ -1,6 +1,6 @@
 """The behaviours of the six basic skills (seed 004 §4.1): SH, SHP, TE, G, TL and R, and two helpers.
 
-Each wraps the skill of the same name in ``skills.pick_place`` (see
+Each wraps the skill of the same name in :mod:`skills.pick_place`, imported here (see
 :class:`behaviours.skill_behaviour.SkillBehaviour` for the life of a skill behaviour).
 Ports say where each one reads and writes, so a program exported to BehaviorTree.CPP XML
 shows its data flow::
@@ -23,9 +23,11 @@ import numpy as np
 from py_trees.common import Access
 from py_trees.ports import NoDataAvailable, PortInformation
 
+from skills import pick_place as skills
 from skills.base import Skill
 from skills.perception import CubeEstimate
 
+from .registry import NodeKind, register
 from .skill_behaviour import SkillBehaviour
 
 __all__ = ["Search", "SearchPrecisely", "TransportEmpty", "Grasp", "TransportLoaded", "Release", "SearchClear",
@@ -45,7 +47,7 @@ class Search(SkillBehaviour):
     the arm hides the cube from the camera.
     """
 
-    skill_name, therblig = "Search", "SH"
+    skill_type, therblig = skills.Search, "SH"
     INPUT_PORTS = {"colour": _COLOUR}
     OUTPUT_PORTS = {"estimate": _estimate("where the top camera sees the cube (written on success)")}
 
@@ -64,7 +66,7 @@ class Search(SkillBehaviour):
 class SearchPrecisely(SkillBehaviour):
     """SHP: look at ``colour`` with the wrist camera near ``estimate``; write the refined estimate."""
 
-    skill_name, therblig = "SearchPrecisely", "SHP"
+    skill_type, therblig = skills.SearchPrecisely, "SHP"
     INPUT_PORTS = {"colour": _COLOUR, "estimate": _estimate("where the cube is believed to be")}
     OUTPUT_PORTS = {"refined": _estimate("where the wrist camera sees the cube (written on success)")}
 
@@ -78,7 +80,7 @@ class SearchPrecisely(SkillBehaviour):
 class TransportEmpty(SkillBehaviour):
     """TE: open the hand and move it to the pre-grasp pose above ``estimate``."""
 
-    skill_name, therblig = "TransportEmpty", "TE"
+    skill_type, therblig = skills.TransportEmpty, "TE"
     INPUT_PORTS = {"estimate": _estimate("the cube to reach")}
     OUTPUT_PORTS: dict[str, PortInformation] = {}
 
@@ -89,7 +91,7 @@ class TransportEmpty(SkillBehaviour):
 class Grasp(SkillBehaviour):
     """G: grasp the cube at ``estimate``; on success the hand holds ``colour`` (``/held``)."""
 
-    skill_name, therblig = "Grasp", "G"
+    skill_type, therblig = skills.Grasp, "G"
     hand_access = Access.WRITE
     INPUT_PORTS = {"colour": _COLOUR, "estimate": _estimate("the cube to grasp (refined by SHP)")}
     OUTPUT_PORTS: dict[str, PortInformation] = {}
@@ -107,7 +109,7 @@ class Grasp(SkillBehaviour):
 class TransportLoaded(SkillBehaviour):
     """TL: carry ``colour`` to above ``onto``; a ``dropped`` failure empties the hand (``/held``)."""
 
-    skill_name, therblig = "TransportLoaded", "TL"
+    skill_type, therblig = skills.TransportLoaded, "TL"
     hand_access = Access.WRITE
     INPUT_PORTS = {"colour": _COLOUR, "onto": _estimate("the cube to carry it to")}
     OUTPUT_PORTS: dict[str, PortInformation] = {}
@@ -123,7 +125,7 @@ class TransportLoaded(SkillBehaviour):
 class Release(SkillBehaviour):
     """R: put ``colour`` down on ``onto`` and retreat; on success the hand is empty (``/held``)."""
 
-    skill_name, therblig = "Release", "R"
+    skill_type, therblig = skills.Release, "R"
     hand_access = Access.WRITE
     INPUT_PORTS = {"colour": _COLOUR, "onto": _estimate("the cube to put it on")}
     OUTPUT_PORTS: dict[str, PortInformation] = {}
@@ -147,7 +149,7 @@ class SearchClear(SkillBehaviour):
     the run, where the arm stands clear of the camera), or ``setup(park=q)``.
     """
 
-    skill_name, therblig = "SearchClear", "SH"
+    skill_type, therblig = skills.SearchClear, "SH"
     INPUT_PORTS = {"colour": _COLOUR}
     OUTPUT_PORTS = {"estimate": _estimate("where the top camera sees the cube now (written on success)")}
 
@@ -175,7 +177,7 @@ class PutDown(SkillBehaviour):
     Used when the cube it was to go on has been knocked away; on success the hand is empty.
     """
 
-    skill_name, therblig = "PutDown", ""
+    skill_type, therblig = skills.PutDown, ""
     hand_access = Access.WRITE
     INPUT_PORTS = {"colour": _COLOUR, "at": _estimate("where on the table to set it (where it was picked)")}
     OUTPUT_PORTS: dict[str, PortInformation] = {}
@@ -193,3 +195,6 @@ class PutDown(SkillBehaviour):
 
 SKILL_BEHAVIOURS = (Search, SearchPrecisely, TransportEmpty, Grasp, TransportLoaded, Release, SearchClear, PutDown)
 """The skill behaviours by class; their class names are their XML tags."""
+
+for _behaviour in SKILL_BEHAVIOURS:
+    register(_behaviour, kind=NodeKind.ACTION)

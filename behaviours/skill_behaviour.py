@@ -9,9 +9,10 @@ The skill's life maps onto the behaviour's life::
 
 The robot is not part of the program: trees are built (or loaded from XML) unbound and get their
 arm at set-up time, the py_trees way: ``py_trees.trees.BehaviourTree(root).setup(arm=arm)``
-(or :func:`planners.compile.bind`).  Skill classes are looked up by name in
-``skills.pick_place`` when a behaviour first starts, unless a ``skill_factory`` mapping
-``{skill class name: callable}`` is given to ``setup`` (tests pass fakes this way).
+(or :func:`planners.compile.bind`).  Each behaviour names the skill class it runs
+(:attr:`SkillBehaviour.skill_type`, imported from ``skills.pick_place``); a ``skill_factory``
+mapping ``{skill class name: callable}`` given to ``setup`` replaces it (tests pass fakes
+this way).
 
 The hand state lives on the blackboard under :data:`HELD_KEY` (the colour of the held cube, or
 ``None``); the skill behaviours that change what the hand holds (G, TL, R) keep it up to date.
@@ -19,17 +20,19 @@ The hand state lives on the blackboard under :data:`HELD_KEY` (the colour of the
 
 from __future__ import annotations
 
-import importlib
 from typing import Any, Callable, ClassVar, Mapping
 
 import py_trees
 from py_trees.common import Access, Status
-from py_trees.ports import CONST_PREFIX, NoDataAvailable, PortsMixin, decode_const_value
+from py_trees.ports import NoDataAvailable
 
 from skills.base import Skill, SkillResult, SkillStatus
 from skills.errors import ConfigurationError, TherbligError
 
-__all__ = ["HELD_KEY", "CUBES_NAMESPACE", "SKILLS_MODULE", "cube_key", "PortSpecMixin", "SkillBehaviour", "Sleep"]
+from .ports import PortSpecMixin
+from .registry import NodeKind, register
+
+__all__ = ["HELD_KEY", "CUBES_NAMESPACE", "cube_key", "PortSpecMixin", "SkillBehaviour", "Sleep"]
 
 HELD_KEY = "/held"
 """Blackboard key of the colour of the cube in the hand (``None`` or absent: the hand is empty)."""
@@ -37,44 +40,17 @@ HELD_KEY = "/held"
 CUBES_NAMESPACE = "/cubes"
 """Blackboard namespace of the latest cube estimates: ``/cubes/<colour>`` holds a CubeEstimate."""
 
-SKILLS_MODULE = "skills.pick_place"
-"""Where the skill classes named by :attr:`SkillBehaviour.skill_name` are found by default."""
-
 
 def cube_key(colour: str) -> str:
     """The blackboard key of the latest estimate of ``colour``, e.g. ``/cubes/red``."""
     return f"{CUBES_NAMESPACE}/{colour}"
 
 
-class PortSpecMixin(PortsMixin):
-    """Remember how each port was wired, as the XML attribute that wired it.
-
-    ``port_spec`` maps a port to ``"{cubes/red}"`` (a blackboard key) or ``"red"`` (a direct
-    value).  Both ways of building a node (:func:`planners.compile.make_node` and the py_trees
-    XML parser) go through :meth:`setup_ports`, so the exporter reads the wiring back from here.
-    """
-
-    def setup_ports(self, port_remappings: dict | None = None, subtree_namespace: str = "/",
-                    logger: Any = None) -> None:
-        spec: dict[str, str] = {}
-        for port, key in (port_remappings or {}).items():
-            if CONST_PREFIX in key:
-                spec[port] = decode_const_value(key)
-            else:
-                spec[port] = "{" + str(key).lstrip("/") + "}"
-        self.port_spec = spec
-        super().setup_ports(port_remappings=port_remappings, subtree_namespace=subtree_namespace, logger=logger)
-
-    def read_input(self, port: str) -> Any:
-        """The value on an input port; :class:`NoDataAvailable` says which key is still empty."""
-        return self.get_input(port)
-
-
 class SkillBehaviour(PortSpecMixin, py_trees.behaviour.Behaviour):
     """Run one skill: RUNNING while it moves, SUCCESS or FAILURE (with its reason) when it ends.
 
-    Subclasses declare ``INPUT_PORTS``/``OUTPUT_PORTS``, name their skill class in
-    :attr:`skill_name` and build it in :meth:`make_skill`; :meth:`on_success` and
+    Subclasses declare ``INPUT_PORTS``/``OUTPUT_PORTS``, name the skill class they run in
+    :attr:`skill_type` and build it in :meth:`make_skill`; :meth:`on_success` and
     :meth:`on_failure` write what the skill found or changed to the blackboard.
 
     Life:
@@ -87,7 +63,7 @@ class SkillBehaviour(PortSpecMixin, py_trees.behaviour.Behaviour):
       skill is cancelled so the arm stops.
     """
 
-    skill_name: ClassVar[str] = ""
+    skill_type: ClassVar[type[Skill] | None] = None
     therblig: ClassVar[str] = ""
     # Starts motion that outlives a tick: BT.CPP reactive nodes (behaviours.bt) halt a running
     # sibling before such a behaviour starts.
@@ -115,6 +91,11 @@ class SkillBehaviour(PortSpecMixin, py_trees.behaviour.Behaviour):
         if kwargs.get("skill_factory") is not None:
             self.skill_factory = kwargs["skill_factory"]
 
+    @property
+    def skill_name(self) -> str:
+        """The name of the skill class this behaviour runs (the key of a ``skill_factory``)."""
+        return self.skill_type.__name__ if self.skill_type is not None else ""
+
     def skill_class(self) -> Callable[..., Skill]:
         """The callable that builds this behaviour's skill (a fake from the factory, or the real class)."""
         if self.skill_factory is not None:
@@ -122,11 +103,9 @@ class SkillBehaviour(PortSpecMixin, py_trees.behaviour.Behaviour):
                 return self.skill_factory[self.skill_name]
             except KeyError:
                 raise ConfigurationError(f"{self.name}: the skill factory has no {self.skill_name!r}") from None
-        module = importlib.import_module(SKILLS_MODULE)
-        try:
-            return getattr(module, self.skill_name)
-        except AttributeError:
-            raise ConfigurationError(f"{self.name}: {SKILLS_MODULE} has no skill {self.skill_name!r}") from None
+        if self.skill_type is None:
+            raise ConfigurationError(f"{self.name}: {type(self).__name__} names no skill class (skill_type)")
+        return self.skill_type
 
     def make_skill(self, build: Callable[..., Skill]) -> Skill:  # pragma: no cover - abstract
         """Read the input ports and build the skill with ``build(self.arm, ...)``."""
@@ -224,3 +203,6 @@ class Sleep(PortSpecMixin, py_trees.behaviour.Behaviour):
             return Status.RUNNING
         self.feedback_message = "slept"
         return Status.SUCCESS
+
+
+register(Sleep, kind=NodeKind.ACTION, builtin=True)

@@ -12,6 +12,10 @@ and these behaviours read it.  They record what they did:
 * ``/teleop/guard_log``   list of ``{"time", "command", "reason"}``, one per guard episode.
 
 All behaviours take the base at set-up time: ``BehaviourTree(root).setup(base=base)``.
+They are node types of the registry (:mod:`behaviours.registry`), so a teleoperation tree is
+built, exported to BehaviorTree.CPP XML and loaded back like any program: ``CommandIs`` and
+``DriveCommand`` take the ``command`` they answer as a port, ``PathBlocked`` its
+``safety_distance``.
 """
 
 from __future__ import annotations
@@ -22,10 +26,14 @@ from typing import Any
 import numpy as np
 import py_trees
 from py_trees.common import Access, Status
+from py_trees.ports import PortInformation
 
 from skills.errors import ConfigurationError, TherbligError
 from skills.mobile_base import MobileBase
 from skills.velocity import AT_REST, DriveAtVelocity, StopBase, braking_distance
+
+from .ports import PortSpecMixin
+from .registry import NodeKind, register
 
 __all__ = ["COMMAND_KEY", "COMMAND_ID_KEY", "EXECUTED_KEY", "GUARD_KEY", "GUARD_LOG_KEY",
            "TELEOP_VELOCITIES", "SAFETY_DISTANCE", "CommandIs", "DriveCommand", "StopCommand",
@@ -57,13 +65,26 @@ def _check_command(command: str) -> str:
     return command
 
 
-class _BaseBehaviour(py_trees.behaviour.Behaviour):
+def _check_safety_distance(value: float) -> float:
+    value = float(value)
+    if not 0.0 < value < 5.0:
+        raise ConfigurationError(f"safety distance must lie in (0, 5) m, got {value}")
+    return value
+
+
+_COMMAND = PortInformation(data_type=str, description="the command: " + ", ".join(TELEOP_VELOCITIES))
+
+
+class _BaseBehaviour(PortSpecMixin, py_trees.behaviour.Behaviour):
     """Holds the base given at set-up and a blackboard client for the teleop keys."""
 
     KEYS: dict[str, Access] = {}
+    INPUT_PORTS: dict[str, PortInformation]
+    OUTPUT_PORTS: dict[str, PortInformation]
 
-    def __init__(self, name: str):
-        super().__init__(name=name)
+    def __init__(self, name: str | None = None, behaviour_class_name: str | None = None):
+        name = name or type(self).__name__
+        super().__init__(name=name, behaviour_class_name=behaviour_class_name)
         self.base: MobileBase | None = None
         self.bb = self.attach_blackboard_client(name=name)
         for key, access in self.KEYS.items():
@@ -83,14 +104,27 @@ class _BaseBehaviour(py_trees.behaviour.Behaviour):
         return self.bb.get(key) if self.bb.exists(key) else default
 
 
-class CommandIs(_BaseBehaviour):
+class _CommandPort:
+    """The ``command`` port: a direct value is checked when the node is built, a key when read."""
+
+    INPUT_PORTS = {"command": _COMMAND}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def setup_ports(self, *args, **kwargs) -> None:
+        super().setup_ports(*args, **kwargs)
+        value = self.direct_value("command")
+        if value is not None:
+            _check_command(value)
+
+    @property
+    def command(self) -> str:
+        return _check_command(self.get_input("command"))
+
+
+class CommandIs(_CommandPort, _BaseBehaviour):
     """SUCCESS while the latest command is ``command``."""
 
     KEYS = {COMMAND_KEY: Access.READ}
-
-    def __init__(self, command: str):
-        self.command = _check_command(command)
-        super().__init__(name=f"Command is {command}?")
 
     def update(self) -> Status:
         return Status.SUCCESS if self._read(COMMAND_KEY) == self.command else Status.FAILURE
@@ -98,6 +132,8 @@ class CommandIs(_BaseBehaviour):
 
 class _CommandAction(_BaseBehaviour):
     KEYS = {COMMAND_ID_KEY: Access.READ, EXECUTED_KEY: Access.WRITE}
+    INPUT_PORTS: dict[str, PortInformation] = {}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
 
     def _log_executed(self, command: str) -> None:
         cid = self._read(COMMAND_ID_KEY)
@@ -107,20 +143,20 @@ class _CommandAction(_BaseBehaviour):
             self.bb.set(EXECUTED_KEY, log)
 
 
-class DriveCommand(_CommandAction):
+class DriveCommand(_CommandPort, _CommandAction):
     """Drive at the command's velocity with a jerk-limited profile; RUNNING while it holds it."""
 
-    def __init__(self, command: str):
-        self.command = _check_command(command)
-        super().__init__(name=f"Drive {command}")
+    def __init__(self, name: str | None = None, behaviour_class_name: str | None = None):
+        super().__init__(name=name, behaviour_class_name=behaviour_class_name)
         self.skill: DriveAtVelocity | None = None
 
     def initialise(self) -> None:
         base = self._need_base()
-        self.skill = DriveAtVelocity(base, TELEOP_VELOCITIES[self.command])
+        command = self.command
+        self.skill = DriveAtVelocity(base, TELEOP_VELOCITIES[command])
         self.skill.start()
-        self._log_executed(self.command)
-        self.feedback_message = f"driving at {TELEOP_VELOCITIES[self.command]}"
+        self._log_executed(command)
+        self.feedback_message = f"driving at {TELEOP_VELOCITIES[command]}"
 
     def update(self) -> Status:
         result = self.skill.step()
@@ -136,8 +172,8 @@ class DriveCommand(_CommandAction):
 class StopCommand(_CommandAction):
     """Stop the base (jerk-limited, starting in the tick the stop command is first seen)."""
 
-    def __init__(self, name: str = "Stop"):
-        super().__init__(name=name)
+    def __init__(self, name: str | None = None, behaviour_class_name: str | None = None):
+        super().__init__(name=name or "Stop", behaviour_class_name=behaviour_class_name)
         self.skill: StopBase | None = None
 
     def initialise(self) -> None:
@@ -201,13 +237,28 @@ class PathBlocked(_BaseBehaviour):
 
     KEYS = {COMMAND_KEY: Access.READ, COMMAND_ID_KEY: Access.READ, GUARD_KEY: Access.WRITE,
             GUARD_LOG_KEY: Access.WRITE}
+    INPUT_PORTS = {"safety_distance": PortInformation(
+        data_type=float, required=False, default_value=SAFETY_DISTANCE,
+        description="free space, m, the guard keeps between the body and an obstacle (0 to 5)")}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
 
-    def __init__(self, safety_distance: float = SAFETY_DISTANCE):
-        if not 0.0 < safety_distance < 5.0:
-            raise ConfigurationError(f"safety distance must lie in (0, 5) m, got {safety_distance}")
-        super().__init__(name="Path blocked?")
-        self.safety_distance = float(safety_distance)
+    def __init__(self, name: str | None = None, behaviour_class_name: str | None = None):
+        super().__init__(name=name or "Path blocked?", behaviour_class_name=behaviour_class_name)
         self._latched: tuple[object, str] | None = None  # (command id, reason) being held
+
+    def setup_ports(self, *args, **kwargs) -> None:
+        super().setup_ports(*args, **kwargs)
+        value = self.direct_value("safety_distance")
+        if value is not None:
+            try:
+                _check_safety_distance(value)
+            except ValueError:
+                raise ConfigurationError(f"safety distance must be a number of metres in (0, 5), got {value!r}") \
+                    from None
+
+    @property
+    def safety_distance(self) -> float:
+        return _check_safety_distance(self.get_input("safety_distance"))
 
     def update(self) -> Status:
         base = self._need_base()
@@ -234,8 +285,11 @@ class PathBlocked(_BaseBehaviour):
 class GuardStop(_BaseBehaviour):
     """Stop the base because the guard said so: RUNNING while it decelerates, then SUCCESS."""
 
-    def __init__(self):
-        super().__init__(name="Guard stop")
+    INPUT_PORTS: dict[str, PortInformation] = {}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def __init__(self, name: str | None = None, behaviour_class_name: str | None = None):
+        super().__init__(name=name or "Guard stop", behaviour_class_name=behaviour_class_name)
         self.skill: StopBase | None = None
 
     def initialise(self) -> None:
@@ -253,8 +307,11 @@ class GuardStop(_BaseBehaviour):
 class HoldStill(_BaseBehaviour):
     """No command yet: keep the base at rest (RUNNING)."""
 
-    def __init__(self):
-        super().__init__(name="Hold still")
+    INPUT_PORTS: dict[str, PortInformation] = {}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def __init__(self, name: str | None = None, behaviour_class_name: str | None = None):
+        super().__init__(name=name or "Hold still", behaviour_class_name=behaviour_class_name)
 
     def update(self) -> Status:
         base = self._need_base()
@@ -262,3 +319,9 @@ class HoldStill(_BaseBehaviour):
         if profile is not None and np.any(profile.target != 0.0):
             base.stop()
         return Status.RUNNING
+
+
+register(CommandIs, kind=NodeKind.CONDITION)
+register(PathBlocked, kind=NodeKind.CONDITION)
+for _action in (DriveCommand, StopCommand, GuardStop, HoldStill):
+    register(_action, kind=NodeKind.ACTION)

@@ -103,11 +103,10 @@ from typing import Any, Callable, Mapping, Sequence
 
 import py_trees
 from py_trees.common import Status
-from py_trees.ports import CONST_PREFIX, DOT_REPLACEMENT, PortInformation, PortsMixin
 
-from behaviours.conditions import CONDITIONS
-from behaviours.pick_place import SKILL_BEHAVIOURS
-from behaviours.skill_behaviour import CUBES_NAMESPACE, HELD_KEY, PortSpecMixin, Sleep
+from behaviours.control import ForceFailure, ReactiveFallback, ReactiveSequence, RetryUntilSuccessful, failure_reason
+from behaviours.registry import REGISTRY
+from behaviours.skill_behaviour import CUBES_NAMESPACE, HELD_KEY
 from skills.base import Skill
 
 from .therbligs import ProgramError, Therblig, TherbligKind, validate
@@ -123,144 +122,23 @@ __all__ = [
     "ReactiveSequence",
     "ReactiveFallback",
     "ForceFailure",
-    "NODE_CLASSES",
 ]
-
-
-# -- control nodes in BehaviorTree.CPP's vocabulary -----------------------------------------
-class RetryUntilSuccessful(PortSpecMixin, py_trees.decorators.Retry):
-    """BT.CPP's ``RetryUntilSuccessful``: rerun the child after a failure, ``num_attempts`` times in all.
-
-    The feedback says which attempt failed and why (the failing leaf and its reason).
-    """
-
-    INPUT_PORTS: dict[str, PortInformation] = {}
-    OUTPUT_PORTS: dict[str, PortInformation] = {}
-
-    def __init__(self, name: str, child: py_trees.behaviour.Behaviour, num_attempts: int = 1,
-                 behaviour_class_name: str | None = None) -> None:
-        num_attempts = int(num_attempts)
-        if num_attempts < 1:
-            raise ProgramError(f"{name}: num_attempts must be at least 1, got {num_attempts}")
-        super().__init__(name=name, child=child, num_failures=num_attempts, behaviour_class_name=behaviour_class_name)
-        self.last_failure = ""
-
-    @property
-    def num_attempts(self) -> int:
-        return self.num_failures
-
-    def update(self) -> Status:
-        status = super().update()
-        if self.decorated.status == Status.FAILURE:
-            self.last_failure = failure_reason(self.decorated)
-            if status == Status.RUNNING:
-                self.feedback_message = (f"attempt {self.failures} of {self.num_failures} failed "
-                                         f"({self.last_failure}); trying again")
-            else:
-                self.feedback_message = f"gave up after {self.num_failures} attempts; last: {self.last_failure}"
-        return status
-
-
-class _Reactive(PortSpecMixin):
-    """A composite without memory (BT.CPP's reactive nodes): every tick starts from the first child."""
-
-    INPUT_PORTS: dict[str, PortInformation] = {}
-    OUTPUT_PORTS: dict[str, PortInformation] = {}
-
-    def __init__(self, name: str, children: Sequence[py_trees.behaviour.Behaviour] | None = None,
-                 behaviour_class_name: str | None = None) -> None:
-        super().__init__(name=name, memory=False, children=list(children or []),
-                         behaviour_class_name=behaviour_class_name)
-
-
-class ReactiveSequence(_Reactive, py_trees.composites.Sequence):
-    """BT.CPP's ``ReactiveSequence``: every tick starts again from the first child."""
-
-
-class ReactiveFallback(_Reactive, py_trees.composites.Selector):
-    """BT.CPP's ``ReactiveFallback``: a selector that re-checks higher priorities every tick."""
-
-
-class ForceFailure(PortSpecMixin, py_trees.decorators.Decorator):
-    """BT.CPP's ``ForceFailure``: whatever the child ends with, report FAILURE (RUNNING stays RUNNING)."""
-
-    INPUT_PORTS: dict[str, PortInformation] = {}
-    OUTPUT_PORTS: dict[str, PortInformation] = {}
-
-    def __init__(self, name: str, child: py_trees.behaviour.Behaviour, behaviour_class_name: str | None = None) -> None:
-        super().__init__(name=name, child=child, behaviour_class_name=behaviour_class_name)
-        self.cause = ""
-
-    def initialise(self) -> None:
-        # As the last resort of a Fallback this runs because the sibling before it just failed;
-        # note why now (a Fallback with memory invalidates that sibling on its next tick).
-        self.cause = ""
-        siblings = self.parent.children if isinstance(self.parent, py_trees.composites.Selector) else []
-        k = siblings.index(self) if self in siblings else 0
-        if k > 0 and siblings[k - 1].status == Status.FAILURE:
-            self.cause = failure_reason(siblings[k - 1])
-
-    def update(self) -> Status:
-        if self.decorated.status == Status.RUNNING:
-            self.feedback_message = self.decorated.feedback_message
-            return Status.RUNNING
-        self.feedback_message = f"forced failure ({self.decorated.name}: {self.decorated.feedback_message})"
-        return Status.FAILURE
-
-
-BUILTIN_TAGS = {"RetryUntilSuccessful", "ReactiveSequence", "ReactiveFallback", "ForceFailure", "Sleep"}
-"""Tags that BehaviorTree.CPP (and so Groot2) already knows; the XML's TreeNodesModel omits them."""
-
-NODE_CLASSES: dict[str, type[PortsMixin]] = {
-    cls.__name__: cls
-    for cls in (*SKILL_BEHAVIOURS, *CONDITIONS, RetryUntilSuccessful, ReactiveSequence, ReactiveFallback,
-                ForceFailure, Sleep)
-}
-"""Our XML vocabulary: tag -> class (the built-in Sequence/Fallback/Inverter come from py_trees)."""
-
-
-def _remapping(value: str) -> str:
-    """The key the py_trees XML parser would wire an attribute value to (``{k}`` -> ``/k``)."""
-    value = str(value)
-    if value.startswith("{") and value.endswith("}"):
-        key = value[1:-1]
-        return key if key.startswith("/") else "/" + key
-    if "{" in value or "}" in value:
-        raise ProgramError(f"malformed blackboard reference {value!r}: expected '{{key}}'")
-    return "/" + CONST_PREFIX + value.replace(".", DOT_REPLACEMENT)
 
 
 def make_node(tag: str, name: str | None = None, *, children: Sequence[py_trees.behaviour.Behaviour] = (),
               **attributes: Any) -> py_trees.behaviour.Behaviour:
     """Build a node from its XML tag and attributes, exactly as the XML loader would.
 
-    Port attributes are direct values (``colour="red"``) or blackboard references
-    (``estimate="{cubes/red}"``); other attributes are constructor arguments
-    (``num_attempts=3``).  ``Sequence``/``Fallback`` are py_trees composites with memory.
+    The node types are those of :data:`behaviours.registry.REGISTRY`.  Port attributes are
+    direct values (``colour="red"``) or blackboard references (``estimate="{cubes/red}"``);
+    static ports are constructor arguments (``num_attempts=3``).  ``Sequence``/``Fallback``
+    are py_trees composites with memory.  Names may not contain dots (the XML loader scopes
+    names with them).
     """
     name = name or tag
     if "." in name:
         raise ProgramError(f"node name {name!r}: dots are reserved by the XML loader's name scoping")
-    if tag == "Sequence":
-        return py_trees.composites.Sequence(name=name, memory=True, children=list(children))
-    if tag == "Fallback":
-        return py_trees.composites.Selector(name=name, memory=True, children=list(children))
-    if tag == "Inverter":
-        (child,) = children
-        return py_trees.decorators.Inverter(name=name, child=child)
-    cls = NODE_CLASSES.get(tag)
-    if cls is None:
-        raise ProgramError(f"unknown node tag {tag!r}; known: Sequence, Fallback, Inverter, {', '.join(NODE_CLASSES)}")
-    ports = {k: v for k, v in attributes.items() if k in cls.input_ports() or k in cls.output_ports()}
-    params = {k: v for k, v in attributes.items() if k not in ports}
-    if issubclass(cls, py_trees.decorators.Decorator):
-        (child,) = children
-        params["child"] = child
-    elif issubclass(cls, py_trees.composites.Composite):
-        params["children"] = list(children)
-    node = cls(name=name, behaviour_class_name=tag, **params)
-    node.setup_ports(port_remappings={port: _remapping(v) for port, v in ports.items()})
-    return node
+    return REGISTRY.create(tag, name, children=children, **attributes)
 
 
 # -- the compiler ----------------------------------------------------------------------------
@@ -470,34 +348,6 @@ def bind(tree: py_trees.behaviour.Behaviour | py_trees.trees.BehaviourTree, arm:
     bt = tree if isinstance(tree, py_trees.trees.BehaviourTree) else py_trees.trees.BehaviourTree(tree)
     bt.setup(arm=arm, skill_factory=skill_factory)
     return bt
-
-
-def failure_reason(node: py_trees.behaviour.Behaviour) -> str:
-    """Why ``node`` failed: the failing leaf's name and feedback (``""`` if it did not fail).
-
-    Follows decorators to their child, sequences to the child they stopped at, and fallbacks
-    (all of whose children failed) to their last child that is not a last-resort ``ForceFailure``
-    (a "let it settle" wait, a "put it back"); such a last resort noted why it had to run.
-    The fallback with memory invalidates a failed child when it moves on, so that child may
-    show INVALID here; its feedback still says why it failed.
-    """
-    if node.status != Status.FAILURE:
-        return ""
-    while node.children:
-        if isinstance(node, py_trees.decorators.Decorator):
-            inner = node.decorated
-        elif isinstance(node, py_trees.composites.Selector):
-            last = node.children[-1]
-            if isinstance(last, ForceFailure) and last.cause:
-                return last.cause  # what failed before the fallback's last resort ran
-            real = [c for c in node.children if not isinstance(c, ForceFailure)]
-            inner = real[-1] if real else node.current_child
-        else:
-            inner = node.current_child
-        if inner is None:
-            break
-        node = inner
-    return f"{node.name}: {node.feedback_message}" if node.feedback_message else node.name
 
 
 def placements(tree: py_trees.behaviour.Behaviour | py_trees.trees.BehaviourTree) -> list[tuple[str, str]]:

@@ -9,8 +9,11 @@
     ├── Backward, Turn left, Turn right: likewise
     └── Hold still                                        (no command yet)
 
-Because nothing in it has memory, a new command takes effect in the first tick that sees it:
-a stop preempts any motion within one tick, and the guard preempts everything.
+Because nothing in it has memory (BT.CPP's ``ReactiveFallback`` and ``ReactiveSequence``), a
+new command takes effect in the first tick that sees it: a stop preempts any motion within one
+tick, and the guard preempts everything.  The tree is built from the node registry like the
+cube-stacking programs, so it exports to BehaviorTree.CPP v4 XML (:func:`planners.xml_io.to_xml`)
+and loads back (:func:`planners.xml_io.from_xml`) the same way.
 
 :class:`CommandFeed` pushes IMU samples through a streaming recogniser and writes each
 recognised command to the blackboard (``/teleop/command`` and a growing ``/teleop/command_id``).
@@ -22,9 +25,10 @@ import py_trees
 from py_trees.common import Access
 
 from behaviours.teleop import (COMMAND_ID_KEY, COMMAND_KEY, EXECUTED_KEY, GUARD_KEY, GUARD_LOG_KEY,
-                               SAFETY_DISTANCE, TELEOP_VELOCITIES, CommandIs, DriveCommand, GuardStop,
-                               HoldStill, PathBlocked, StopCommand)
+                               SAFETY_DISTANCE, TELEOP_VELOCITIES)
 from skills.errors import ConfigurationError
+
+from .compile import make_node
 
 __all__ = ["teleop_tree", "CommandFeed", "TeleopBlackboard"]
 
@@ -33,18 +37,20 @@ _MOTIONS = ("forward", "backward", "turn_left", "turn_right")
 
 def teleop_tree(safety_distance: float = SAFETY_DISTANCE) -> py_trees.behaviour.Behaviour:
     """The reactive teleoperation tree (unbound: set it up with ``setup(base=base)``)."""
-    root = py_trees.composites.Selector(name="Teleop", memory=False)
-    guard = py_trees.composites.Sequence(name="Guard", memory=False)
-    guard.add_children([PathBlocked(safety_distance), GuardStop()])
-    stop = py_trees.composites.Sequence(name="Stop", memory=False)
-    stop.add_children([CommandIs("stop"), StopCommand()])
-    root.add_children([guard, stop])
+    branches = [
+        make_node("ReactiveSequence", "Guard", children=[
+            make_node("PathBlocked", "Path blocked?", safety_distance=repr(float(safety_distance))),
+            make_node("GuardStop", "Guard stop")]),
+        make_node("ReactiveSequence", "Stop", children=[
+            make_node("CommandIs", "Command is stop?", command="stop"),
+            make_node("StopCommand", "Stop")]),
+    ]
     for motion in _MOTIONS:
-        branch = py_trees.composites.Sequence(name=motion.replace("_", " ").capitalize(), memory=False)
-        branch.add_children([CommandIs(motion), DriveCommand(motion)])
-        root.add_child(branch)
-    root.add_child(HoldStill())
-    return root
+        branches.append(make_node("ReactiveSequence", motion.replace("_", " ").capitalize(), children=[
+            make_node("CommandIs", f"Command is {motion}?", command=motion),
+            make_node("DriveCommand", f"Drive {motion}", command=motion)]))
+    branches.append(make_node("HoldStill", "Hold still"))
+    return make_node("ReactiveFallback", "Teleop", children=branches)
 
 
 class TeleopBlackboard:

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from enum import Enum
 from typing import Iterable, Sequence
 
-from skills.errors import TherbligError
+from behaviours.errors import ProgramError
 
 __all__ = [
     "ProgramError",
@@ -32,10 +32,6 @@ __all__ = [
     "placements_to_therbligs",
     "stack_order_from_therbligs",
 ]
-
-
-class ProgramError(TherbligError, ValueError):
-    """A therblig program (text, sequence or XML file) that cannot be run as written."""
 
 
 class TherbligKind(str, Enum):

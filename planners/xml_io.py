@@ -9,18 +9,22 @@ Export (:func:`to_xml`) writes::
             ...
               <Search name="SH red" colour="red" estimate="{cubes/red}"/>
       </BehaviorTree>
-      <TreeNodesModel>  <!-- our actions and conditions with their ports, for Groot2 -->
+      <TreeNodesModel>  <!-- every node used that BT.CPP does not know, with its ports, for Groot2 -->
         <Action ID="Search"><input_port name="colour" type="std::string">…</input_port>…</Action>
       </TreeNodesModel>
     </root>
 
-Control nodes map to BT.CPP's: a py_trees ``Sequence``/``Selector`` with memory is BT.CPP's
-``Sequence``/``Fallback`` (both resume at a RUNNING child), without memory its
+The vocabulary is the node registry's (:data:`behaviours.registry.REGISTRY`): a node's tag is
+its registered ID, its attributes are its ports (and static parameters such as
+``num_attempts``), and the ``TreeNodesModel`` is generated from the entries of the nodes the
+tree uses.  py_trees' own composites map to BT.CPP's: a ``Sequence``/``Selector`` with memory
+is BT.CPP's ``Sequence``/``Fallback`` (both resume at a RUNNING child), without memory its
 ``ReactiveSequence``/``ReactiveFallback``; ``Retry`` is ``RetryUntilSuccessful num_attempts``.
 
-Import (:func:`from_xml`) checks the document (tags, required ports, attributes) so a bad file
-gets one clear line, then builds the tree with :func:`py_trees.parsers.behaviour_tree_xml.parse_behaviour_tree_xml`
-restricted to our vocabulary.  The parser scopes node names with their parents' names
+Import (:func:`from_xml`) checks the document against the registry (tags, required ports,
+attributes, children) so a bad file gets one clear line, then builds the tree with
+:func:`py_trees.parsers.behaviour_tree_xml.parse_behaviour_tree_xml` restricted to the
+registry's node types.  The parser scopes node names with their parents' names
 (``a.b.c``); the loader strips that scoping again so a loaded tree carries the names it was saved with.
 """
 
@@ -34,24 +38,24 @@ from typing import Any
 
 import py_trees
 from py_trees.parsers import behaviour_tree_xml as bt_xml
+from py_trees.ports import PortsMixin
 
-from behaviours.conditions import CONDITIONS
-from behaviours.skill_behaviour import PortSpecMixin
-
-from .compile import BUILTIN_TAGS, NODE_CLASSES, RetryUntilSuccessful
+from behaviours.ports import PortSpecMixin
+from behaviours.registry import REGISTRY, NodeKind, NodeType
+from common.errors import TherbligError
 from common.files import atomic_write
 
 from .therbligs import ProgramError
 
-__all__ = ["to_xml", "from_xml", "save_xml", "load_xml", "tree_signature", "MAIN_TREE_ID", "FORMAT"]
+__all__ = ["to_xml", "from_xml", "save_xml", "load_xml", "tree_signature", "nodes_model", "MAIN_TREE_ID", "FORMAT"]
 
 FORMAT = "4"
 MAIN_TREE_ID = "MainTree"
 
-# Tags the py_trees parser builds itself (case-insensitive there); we accept the BT.CPP spellings.
-_BUILTIN_COMPOSITES = {"Sequence", "Fallback", "Selector"}
-_BUILTIN_DECORATORS = {"Inverter", "Retry"}
 _BT_TYPES = {str: "std::string", int: "int", float: "double", bool: "bool"}
+_MODEL_ELEMENTS = {NodeKind.CONTROL: "Control", NodeKind.DECORATOR: "Decorator", NodeKind.ACTION: "Action",
+                   NodeKind.CONDITION: "Condition", NodeKind.SUBTREE: "SubTree"}
+_PORT_ELEMENTS = {"in": "input_port", "out": "output_port", "inout": "inout_port"}
 
 
 def _root_of(tree: Any) -> py_trees.behaviour.Behaviour:
@@ -63,16 +67,25 @@ def _root_of(tree: Any) -> py_trees.behaviour.Behaviour:
 
 
 # -- export -----------------------------------------------------------------------------------
-def _element(node: py_trees.behaviour.Behaviour, used: dict[str, type]) -> ET.Element:
+def _attribute(value: Any) -> str:
+    return ("true" if value else "false") if isinstance(value, bool) else str(value)
+
+
+def _element(node: py_trees.behaviour.Behaviour, used: dict[str, NodeType]) -> ET.Element:
     if isinstance(node, PortSpecMixin):
         tag = node.behaviour_class_name
+        entry = REGISTRY.get(tag) if tag in REGISTRY else None
+        if entry is None or (entry.cls is not None and not isinstance(node, entry.cls)):
+            raise ProgramError(f"cannot export node {node.name!r}: its tag {tag!r} is not a registered node type "
+                               f"of class {type(node).__name__}")
         elem = ET.Element(tag, {"name": node.name})
-        if isinstance(node, RetryUntilSuccessful):
-            elem.set("num_attempts", str(node.num_attempts))
+        for port in entry.static_ports:
+            if hasattr(node, port.name):
+                elem.set(port.name, _attribute(getattr(node, port.name)))
         for port, value in node.port_spec.items():
             elem.set(port, value)
-        if tag not in BUILTIN_TAGS:
-            used[tag] = type(node)
+        if not entry.builtin:
+            used[tag] = entry
     elif isinstance(node, py_trees.composites.Sequence):
         elem = ET.Element("Sequence" if node.memory else "ReactiveSequence", {"name": node.name})
     elif isinstance(node, py_trees.composites.Selector):
@@ -90,18 +103,19 @@ def _element(node: py_trees.behaviour.Behaviour, used: dict[str, type]) -> ET.El
     return elem
 
 
-def _nodes_model(used: dict[str, type]) -> ET.Element:
+def nodes_model(entries: Any) -> ET.Element:
+    """Groot2's ``<TreeNodesModel>`` for the given registry entries (or IDs): each node with its ports."""
     model = ET.Element("TreeNodesModel")
-    for tag in sorted(used):
-        cls = used[tag]
-        kind = "Condition" if cls in CONDITIONS else "Action"
-        entry = ET.SubElement(model, kind, {"ID": tag})
-        for direction, ports in (("input_port", cls.input_ports()), ("output_port", cls.output_ports())):
-            for port, info in ports.items():
-                attrs = {"name": port, "type": _BT_TYPES.get(info.data_type, info.data_type.__name__)}
-                if info.has_default:
-                    attrs["default"] = str(info.default_value)
-                ET.SubElement(entry, direction, attrs).text = info.description or None
+    chosen = [REGISTRY.get(e) if isinstance(e, str) else e for e in entries]
+    for entry in sorted(chosen, key=lambda e: e.id):
+        elem = ET.SubElement(model, _MODEL_ELEMENTS[entry.kind], {"ID": entry.id})
+        ports = sorted(entry.ports, key=lambda p: ("in", "out", "inout").index(p.direction))  # stable
+        for port in ports:
+            kind = port.type if isinstance(port.type, str) else _BT_TYPES.get(port.type, port.type.__name__)
+            attrs = {"name": port.name, "type": kind}
+            if port.has_default:
+                attrs["default"] = _attribute(port.default)
+            ET.SubElement(elem, _PORT_ELEMENTS[port.direction], attrs).text = port.description or None
     return model
 
 
@@ -111,7 +125,7 @@ def to_xml(tree: Any, *, tree_id: str = MAIN_TREE_ID) -> str:
     doc = ET.Element("root", {"BTCPP_format": FORMAT, "main_tree_to_execute": tree_id})
     bt = ET.SubElement(doc, "BehaviorTree", {"ID": tree_id})
     bt.append(_element(_root_of(tree), used))
-    doc.append(_nodes_model(used))
+    doc.append(nodes_model(used.values()))
     ET.indent(doc, space="  ")
     return ET.tostring(doc, encoding="unicode") + "\n"
 
@@ -123,60 +137,28 @@ def save_xml(tree: Any, path: str | os.PathLike) -> Path:
 
 # -- import -----------------------------------------------------------------------------------
 def _check(elem: ET.Element, where: str) -> None:
-    """Refuse unknown tags, unknown attributes and missing required ports, naming the node."""
+    """Refuse unknown tags, unknown attributes, missing required ports and wrong children, naming the node."""
     tag = elem.tag
     label = f"{where}<{tag} name={elem.get('name')!r}>" if elem.get("name") else f"{where}<{tag}>"
     children = list(elem)
-    if tag in NODE_CLASSES:
-        cls = NODE_CLASSES[tag]
-        ports = {**cls.input_ports(), **cls.output_ports()}
-        params = {"num_attempts"} if cls is RetryUntilSuccessful else set()
-        for attr in elem.attrib:
-            if attr != "name" and attr not in ports and attr not in params:
-                known = ", ".join([*ports, *sorted(params)]) or "none"
-                raise ProgramError(f"{label}: unknown attribute {attr!r} (ports/parameters: {known})")
-        missing = [p for p, info in ports.items() if info.required and not info.has_default and p not in elem.attrib]
-        if cls is RetryUntilSuccessful and "num_attempts" not in elem.attrib:
-            missing.append("num_attempts")
-        if missing:
-            raise ProgramError(f"{label}: missing required port {', '.join(missing)}")
-        for attr, value in elem.attrib.items():
-            if ("{" in value or "}" in value) and not (value.startswith("{") and value.endswith("}")
-                                                       and value.count("{") == 1 and value.count("}") == 1):
-                raise ProgramError(f"{label}: attribute {attr}={value!r} is not a '{{key}}' reference")
-        if cls is RetryUntilSuccessful:
-            try:
-                if int(elem.attrib["num_attempts"]) < 1:
-                    raise ValueError
-            except ValueError:
-                raise ProgramError(f"{label}: num_attempts must be a whole number of at least 1, "
-                                   f"got {elem.attrib['num_attempts']!r}") from None
-        is_parent = issubclass(cls, (py_trees.composites.Composite, py_trees.decorators.Decorator))
-        if not is_parent and children:
-            raise ProgramError(f"{label}: a leaf node cannot have children")
-        if issubclass(cls, py_trees.decorators.Decorator) and len(children) != 1:
-            raise ProgramError(f"{label}: a decorator needs exactly one child, found {len(children)}")
-    elif tag in _BUILTIN_COMPOSITES:
-        unknown = set(elem.attrib) - {"name", "memory"}
-        if unknown:
-            raise ProgramError(f"{label}: unknown attribute {sorted(unknown)[0]!r}")
-    elif tag in _BUILTIN_DECORATORS:
-        if len(children) != 1:
-            raise ProgramError(f"{label}: a decorator needs exactly one child, found {len(children)}")
-        if tag == "Retry":
-            try:
-                if int(elem.attrib["num_failures"]) < 1:
-                    raise ValueError
-            except KeyError:
-                raise ProgramError(f"{label}: missing required attribute num_failures") from None
-            except ValueError:
-                raise ProgramError(f"{label}: num_failures must be a whole number of at least 1, "
-                                   f"got {elem.attrib['num_failures']!r}") from None
-    else:
-        known = ", ".join(sorted({*_BUILTIN_COMPOSITES, *_BUILTIN_DECORATORS, *NODE_CLASSES}))
-        raise ProgramError(f"{label}: unknown node tag {tag!r} (known: {known})")
+    if tag not in REGISTRY:
+        raise ProgramError(f"{label}: unknown node tag {tag!r} (known: {', '.join(sorted(REGISTRY.ids()))})")
+    entry = REGISTRY.get(tag)
+    attributes = {k: v for k, v in elem.attrib.items() if k != "name"}
+    entry.check_attributes(attributes, label)
+    entry.check_children(len(children), label)
     for child in children:
         _check(child, where)
+
+
+def _parser_registry() -> dict[str, type]:
+    """The registry's node types as py_trees' parser takes them: tag -> PortsMixin class.
+
+    Node types that are py_trees' own composites (Sequence, Fallback, Selector, Inverter,
+    Retry) are left to the parser, which builds them the same way the registry does.
+    """
+    return {t.id: t.factory for t in REGISTRY
+            if isinstance(t.factory, type) and issubclass(t.factory, PortsMixin)}
 
 
 def _read_document(text_or_path: str | os.PathLike) -> tuple[ET.Element, str, str]:
@@ -239,9 +221,9 @@ def from_xml(text_or_path: str | os.PathLike) -> py_trees.behaviour.Behaviour:
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
-        tree = bt_xml.parse_behaviour_tree_xml(tmp, main_tree_id=main.get("ID"), node_registry=dict(NODE_CLASSES))
+        tree = bt_xml.parse_behaviour_tree_xml(tmp, main_tree_id=main.get("ID"), node_registry=_parser_registry())
     except (ValueError, KeyError, TypeError, NotImplementedError, RuntimeError, AssertionError,
-            bt_xml.XMLParserError) as exc:
+            bt_xml.XMLParserError, TherbligError) as exc:
         message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise ProgramError(f"{label}: cannot build the tree ({message})") from None
     finally:
