@@ -251,10 +251,10 @@ class PathBlocked(_BaseBehaviour):
         value = self.direct_value("safety_distance")
         if value is not None:
             try:
-                _check_safety_distance(value)
+                metres = float(value)
             except ValueError:
-                raise ConfigurationError(f"safety distance must be a number of metres in (0, 5), got {value!r}") \
-                    from None
+                raise ConfigurationError(f"safety distance must be a number of metres, got {value!r}") from None
+            _check_safety_distance(metres)
 
     @property
     def safety_distance(self) -> float:

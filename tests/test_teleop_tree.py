@@ -1,10 +1,13 @@
 import math
+import xml.etree.ElementTree as ET
 
 import numpy as np
 import py_trees
 import pytest
 
 from planners.teleop import TeleopBlackboard, teleop_tree
+from planners.therbligs import ProgramError
+from planners.xml_io import from_xml, to_xml, tree_signature
 from scenes.sim.diff_drive import DiffDriveBase
 from scenes.sim.world import World
 from scenes.worlds.arena import build_arena
@@ -119,3 +122,58 @@ def test_unknown_commands_and_an_unbound_tree_are_refused(scene):
     board.post("forward")
     with pytest.raises(ConfigurationError, match="has no base"):
         tree.tick()
+
+
+def test_the_teleop_tree_exports_to_bt_cpp_xml_and_loads_back_the_same():
+    tree = teleop_tree(0.45)
+    text = to_xml(tree)
+    doc = ET.fromstring(text)
+    assert doc.find(".//ReactiveFallback[@name='Teleop']") is not None
+    assert doc.find(".//PathBlocked").get("safety_distance") == "0.45"
+    assert doc.find(".//DriveCommand[@name='Drive turn_left']").get("command") == "turn_left"
+    loaded = from_xml(text)
+    assert tree_signature(loaded) == tree_signature(tree)
+    assert tree_signature(loaded) != tree_signature(teleop_tree(0.3))  # the signature sees the port value
+    assert to_xml(loaded) == text
+
+
+def _scripted(tree, world, arena):
+    base = DiffDriveBase(world, BasePose(0.0, 0.0, 0.0), obstacles=arena.walls)
+    board = TeleopBlackboard()
+    bt = py_trees.trees.BehaviourTree(tree)
+    bt.setup(base=base)
+    for command, seconds in (("forward", 1.5), ("turn_left", 1.0), ("stop", 1.0), ("backward", 0.5)):
+        board.post(command)
+        _run(world, bt, seconds)
+    return [e["command"] for e in board.executed], base.pose(), base.velocity()
+
+
+def test_the_loaded_teleop_tree_drives_the_base_like_the_built_one():
+    results = []
+    for make in (teleop_tree, lambda: from_xml(to_xml(teleop_tree()))):
+        py_trees.blackboard.Blackboard.clear()
+        world = World()
+        try:
+            results.append(_scripted(make(), world, build_arena(world, (6.0, 6.0))))
+        finally:
+            world.close()
+    (executed_a, pose_a, v_a), (executed_b, pose_b, v_b) = results
+    assert executed_a == executed_b == ["forward", "turn_left", "stop", "backward"]
+    assert pose_a == pose_b and np.array_equal(v_a, v_b)
+    assert pose_a.x > 0.2 and pose_a.yaw > 0.2  # it did drive and turn
+
+
+@pytest.mark.parametrize("attribute, words", [
+    ('command="jump"', "unknown teleoperation command 'jump'"),
+    ('command="stop" safety_distance="0.3"', "unknown attribute 'safety_distance'"),
+])
+def test_a_teleop_file_with_a_bad_command_is_refused(attribute, words):
+    text = ('<root BTCPP_format="4" main_tree_to_execute="T"><BehaviorTree ID="T">'
+            f'<CommandIs name="c" {attribute}/></BehaviorTree></root>')
+    with pytest.raises(ProgramError, match=words):
+        from_xml(text)
+
+
+def test_a_guard_distance_out_of_range_is_refused_when_the_tree_is_built():
+    with pytest.raises(ConfigurationError, match="safety distance must lie in"):
+        teleop_tree(7.0)
