@@ -181,7 +181,8 @@ def time_per_image(models, gte, mte, okte) -> dict:
 
 
 def run_demos(recogniser, n: int, seed: int, robot: bool) -> dict:
-    from planners.demonstration import DemonstrationError, DemonstrationPlanner, demonstrated_order, to_program
+    from planners.demonstration import DemonstrationError, DemonstrationPlanner, to_program
+    from planners.therbligs import stack_order_from_therbligs
     from scenes.hand.demonstrator import render_demonstration
 
     rng = np.random.default_rng(seed + 7919)
@@ -204,7 +205,7 @@ def run_demos(recogniser, n: int, seed: int, robot: bool) -> dict:
         try:
             reading = DemonstrationPlanner().read(obs)
             program = to_program(reading)
-            row["recognised_order"] = demonstrated_order(reading)
+            row["recognised_order"] = stack_order_from_therbligs(program)
             row["success"] = row["recognised_order"] == order
         except DemonstrationError as exc:
             row.update(recognised_order=None, success=False, refused=exc.problems[:3])

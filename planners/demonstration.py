@@ -10,9 +10,13 @@ hand — into the set of therbligs the frame could show.  The *temporal state ma
 so a grasp is never followed by a reach ("G cannot jump to TE"), a carry never by a grasp.
 The machine keeps its state while the state is a candidate, switches to the allowed
 successor when it is not (after ``min_run`` agreeing frames, against short misreadings), and
-holds through undetermined frames.  Runs of equal states become therbligs; each gets its
-cube from the images: the cube that moves with the hand during the carry is the one
-grasped, the cube it comes to rest on is the target of TL and R.
+holds through undetermined frames.  Runs of equal states become therbligs — the same
+:class:`planners.therbligs.Therblig` objects every program is made of, with the frames they
+were seen in — and each gets its cube from the images: the cube that moves with the hand
+during the carry is the one grasped, the cube it comes to rest on is the target of TL and R.
+The therbligs read are checked against the one therblig grammar
+(:func:`planners.therbligs.validate`), and the stack they build is read with
+:func:`planners.therbligs.stack_order_from_therbligs`.
 
 A demonstration that does not add up is refused with a :class:`DemonstrationError` whose
 ``problems`` say where (frames, seconds) and why: a run of frames no rule explains, a grasp
@@ -32,7 +36,9 @@ from gestures.hand_images.recogniser import Observations
 from skills.errors import TherbligError
 from skills.perception import CUBE_SIZE
 
-TE, G, TL, R = "TE", "G", "TL", "R"
+from .therbligs import GrammarError, ProgramError, Therblig, TherbligKind, stack_order_from_therbligs, validate
+
+TE, G, TL, R = TherbligKind.TE, TherbligKind.G, TherbligKind.TL, TherbligKind.R
 ALLOWED_NEXT = {None: {TE}, TE: {TE, G}, G: {G, TL, R}, TL: {TL, R}, R: {R, TE}}
 PREFERRED_NEXT = {None: TE, TE: G, G: TL, TL: R, R: TE}
 
@@ -62,15 +68,6 @@ class DemonstrationError(TherbligError, ValueError):
         super().__init__(f"demonstration refused: {head}{more}")
 
 
-@dataclass(frozen=True)
-class RecognisedTherblig:
-    kind: str
-    obj: str | None
-    target: str | None
-    first_frame: int
-    last_frame: int
-
-
 @dataclass
 class DemonstrationReading:
     """What the planner read from a demonstration, frame by frame and therblig by therblig."""
@@ -78,7 +75,7 @@ class DemonstrationReading:
     states: list                       # (N,) therblig per frame (None before the first)
     candidates: list                   # (N,) frozenset or None (undetermined frame)
     situations: list                   # (N,) spatial situation per frame
-    therbligs: list[RecognisedTherblig]
+    therbligs: list[Therblig]         # with first_frame/last_frame: where each was seen
     observed_order: list[str]          # the stack seen in the last frames, bottom first
     warnings: list[str] = field(default_factory=list)
 
@@ -255,7 +252,7 @@ class DemonstrationPlanner:
         states, cands, problems = self.track(obs, situations)
         warnings: list[str] = []
         runs = _runs(states)
-        therbligs: list[RecognisedTherblig] = []
+        therbligs: list[Therblig] = []
         held = None
         covered_by: dict[str, str] = {}   # cube -> the cube placed on it
         for i, (kind, a, b) in enumerate(runs):
@@ -273,19 +270,19 @@ class DemonstrationPlanner:
                 elif not self.keep_final_transport:
                     warnings.append(f"frames {a}-{b}: hand moves empty to no grasp (retreat), left out")
                     continue
-                therbligs.append(RecognisedTherblig(TE, obj, None, a, b))
+                therbligs.append(Therblig(TE, obj, None, a, b))
             elif kind == G:
-                therbligs.append(RecognisedTherblig(G, held, None, a, b))
+                therbligs.append(Therblig(G, held, None, a, b))
             elif kind in (TL, R):
                 target = self._target(obs, runs, i, held, problems) if held else None
                 while target in covered_by and covered_by[target] != held:
                     target = covered_by[target]   # cubes seen at one place form a stack: its top
-                therbligs.append(RecognisedTherblig(kind, held, target, a, b))
+                therbligs.append(Therblig(kind, held, target, a, b))
                 if kind == R:
                     if target is not None:
                         covered_by[target] = held
                     held = None
-        # the grammar of a pick and place: TE G TL R, each cube once
+        # the one therblig grammar (planners.therbligs), its refusal placed in the frames
         problems += _grammar_problems(therbligs, obs)
         problems += self._hidden_moves(obs, states, therbligs)
         order = self.observed_order(obs)
@@ -475,63 +472,44 @@ def _displacements(obs, a, b) -> dict[str, float]:
     return out
 
 
-def _grammar_problems(therbligs: list[RecognisedTherblig], obs) -> list[str]:
-    problems = []
-    kinds = [t.kind for t in therbligs]
-    i = 0
-    while i < len(therbligs):
-        tb = therbligs[i]
-        when = f"frames {tb.first_frame}-{tb.last_frame} ({obs.timestamps[tb.first_frame]:.2f} s)"
-        if tb.kind == TE:
-            i += 1
-            continue
-        if tb.kind == G:
-            rest = kinds[i + 1:i + 3]
-            if rest != [TL, R]:
-                if R not in kinds[i + 1:]:
-                    problems.append(f"{when}: {tb.obj} grasped but never released")
-                else:
-                    problems.append(f"{when}: {tb.obj} grasped and released without being carried")
-            i += 1
-            continue
-        if tb.kind in (TL, R) and (i == 0 or kinds[i - 1] not in (G, TL)):
-            problems.append(f"{when}: {tb.kind} of {tb.obj} without a grasp before it")
-        i += 1
-    if therbligs and not any(t.kind == G for t in therbligs):
-        problems.append("no grasp was recognised in the whole demonstration")
+def _when(tb: Therblig, obs) -> str:
+    return f"frames {tb.first_frame}-{tb.last_frame} ({obs.timestamps[tb.first_frame]:.2f} s)"
+
+
+def _grammar_problems(therbligs: list[Therblig], obs) -> list[str]:
+    """Where the recognised therbligs break the therblig grammar (:func:`planners.therbligs.validate`)."""
     if not therbligs:
-        problems.append("no therbligs were recognised (no hand seen?)")
-    return problems
+        return ["no therbligs were recognised (no hand seen?)"]
+    try:
+        validate(therbligs)
+    except GrammarError as exc:
+        return [f"{_when(therbligs[exc.position - 1], obs)}: {exc}"]
+    return []
 
 
-def _layout_problems(therbligs: list[RecognisedTherblig], observed: list[str]) -> list[str]:
+def _layout_problems(therbligs: list[Therblig], observed: list[str]) -> list[str]:
+    """The places must build one stack, one cube on the top of it after the other, and it must be
+    the stack the last frames show."""
     placed = [(t.obj, t.target) for t in therbligs if t.kind == R]
     if not placed:
         return []
-    stack = [placed[0][1]]
-    for obj, target in placed:
-        if target != stack[-1]:
-            return [f"{obj} placed on {target}, but the top of the stack then is {stack[-1]}: "
-                    "not one stack"]
-        stack.append(obj)
+    try:
+        stack = stack_order_from_therbligs(therbligs)
+    except ProgramError as exc:
+        return [f"the recognised places do not build one stack: {exc}"]
+    built = [(top, below) for below, top in zip(stack, stack[1:])]
+    if placed != built:
+        obj, target = next(p for p, q in zip(placed, built) if p != q)
+        return [f"{obj} placed on {target}, but the stack {','.join(stack)} is not built one cube on top of the other"]
     if observed and stack != observed:
         return [f"the recognised places build {stack} but the last frames show the stack {observed}"]
     return []
 
 
-def demonstrated_order(reading: DemonstrationReading) -> list[str]:
-    """The stack (bottom first) the recognised therbligs build."""
-    placed = [(t.obj, t.target) for t in reading.therbligs if t.kind == R]
-    return [placed[0][1]] + [o for o, _ in placed] if placed else []
-
-
-def to_program(reading: DemonstrationReading) -> list:
-    """The recognised therbligs as the foundation's :class:`planners.therbligs.Therblig` list,
-    validated against the program grammar (which the compiler then extends with SH and SHP)."""
-    from planners.therbligs import Therblig, TherbligKind, validate
-
-    seq = [Therblig(TherbligKind(t.kind), t.obj, t.target) for t in reading.therbligs]
-    return validate(seq)
+def to_program(reading: DemonstrationReading) -> list[Therblig]:
+    """The recognised therbligs, validated against the program grammar (which the compiler then
+    extends with SH and SHP)."""
+    return validate(reading.therbligs)
 
 
 def program_from_demonstration(demo, recogniser, planner: DemonstrationPlanner | None = None):

@@ -10,13 +10,17 @@ to TE)::
     empty ──TE x──▶ reaching x ──G x──▶ holding x ──TL x->y──▶ over y with x ──R x on y──▶ empty
 
 :func:`validate` walks that machine and refuses the first therblig that does not fit, naming
-its 1-based position and the rule it breaks.
+its 1-based position and the rule it breaks (:class:`GrammarError`, whose ``position`` says
+which therblig).  Every source of programs speaks this one vocabulary: the text parser, the
+stacking orders (:func:`order_to_therbligs`) and the demonstration planner
+(:mod:`planners.demonstration`, whose therbligs also carry the frames they were seen in);
+:func:`stack_order_from_therbligs` is the one way to read a stack order back from therbligs.
 """
 
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import Enum
 from typing import Iterable, Sequence
 
@@ -24,6 +28,7 @@ from behaviours.errors import ProgramError
 
 __all__ = [
     "ProgramError",
+    "GrammarError",
     "TherbligKind",
     "Therblig",
     "parse_therbligs",
@@ -32,6 +37,14 @@ __all__ = [
     "placements_to_therbligs",
     "stack_order_from_therbligs",
 ]
+
+
+class GrammarError(ProgramError):
+    """A therblig sequence that breaks the grammar; ``position`` is the 1-based index of the therblig."""
+
+    def __init__(self, message: str, position: int) -> None:
+        super().__init__(message)
+        self.position = position
 
 
 class TherbligKind(str, Enum):
@@ -66,11 +79,17 @@ for _kind in TherbligKind:
 
 @dataclass(frozen=True)
 class Therblig:
-    """One element of motion applied to an object ``obj`` (and, for TL and R, a ``target``)."""
+    """One element of motion applied to an object ``obj`` (and, for TL and R, a ``target``).
+
+    A therblig read from a demonstration also says where it was seen: ``first_frame`` and
+    ``last_frame`` (inclusive); they do not take part in comparisons.
+    """
 
     kind: TherbligKind
     obj: str
     target: str | None = None
+    first_frame: int | None = field(default=None, compare=False)
+    last_frame: int | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "kind", TherbligKind(self.kind))
@@ -130,12 +149,12 @@ def parse_therbligs(text: str) -> list[Therblig]:
     return out
 
 
-def _refuse(position: int, t: Therblig, problem: str, rule: str) -> ProgramError:
-    return ProgramError(f"therblig {position} ({t}): {problem} (rule: {rule})")
+def _refuse(position: int, t: Therblig, problem: str, rule: str) -> GrammarError:
+    return GrammarError(f"therblig {position} ({t}): {problem} (rule: {rule})", position)
 
 
 def validate(seq: Sequence[Therblig], known_objects: Iterable[str] | None = None) -> list[Therblig]:
-    """Check ``seq`` against the hand-state grammar; return it as a list, or raise :class:`ProgramError`.
+    """Check ``seq`` against the hand-state grammar; return it as a list, or raise :class:`GrammarError`.
 
     Rules (SH and SHP may appear anywhere and do not change the hand):
 
@@ -156,7 +175,7 @@ def validate(seq: Sequence[Therblig], known_objects: Iterable[str] | None = None
     under: dict[str, str] = {}  # placed cube -> the cube it rests on
     for position, t in enumerate(seq, start=1):
         if not isinstance(t, Therblig):
-            raise ProgramError(f"therblig {position}: expected a Therblig, got {type(t).__name__} {t!r}")
+            raise GrammarError(f"therblig {position}: expected a Therblig, got {type(t).__name__} {t!r}", position)
         if known is not None:
             for name in (t.obj, t.target):
                 if name is not None and name not in known:
@@ -208,9 +227,9 @@ def validate(seq: Sequence[Therblig], known_objects: Iterable[str] | None = None
             state, item, target = "empty", None, None
     if state != "empty":
         last = len(seq)
-        what = "grasped" if state in ("holding", "over") else "reached for"
-        raise ProgramError(f"therblig {last} ({seq[-1]}): the program ends while {item} is {what} and not released "
-                           "(rule: a program ends with an empty hand)")
+        problem = (f"{item} grasped but never released" if state in ("holding", "over")
+                   else f"the hand reached for {item} but never grasped it")
+        raise GrammarError(f"therblig {last} ({seq[-1]}): {problem} (rule: a program ends with an empty hand)", last)
     return seq
 
 

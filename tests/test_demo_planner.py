@@ -6,7 +6,8 @@ import pytest
 from gestures.hand_images.classes import HAND_SHAPES
 from gestures.hand_images.recogniser import Observations
 from planners.demonstration import (SPATIAL_RULES, DemonstrationError, DemonstrationPlanner, SpatialRules,
-                                    demonstrated_order, resting_on_limit, to_program)
+                                    resting_on_limit, to_program)
+from planners.therbligs import Therblig, TherbligKind, stack_order_from_therbligs
 
 MPP = 0.0025     # metres per pixel
 HAND_RADIUS = 12  # pixels from the hand centre to its fingertips, in this toy world
@@ -84,7 +85,12 @@ def test_one_pick_and_place_becomes_te_g_tl_r_with_its_cubes():
     reading = DemonstrationPlanner().read(demo.observations())
     got = [(t.kind, t.obj, t.target) for t in reading.therbligs]
     assert got == [("TE", "green", None), ("G", "green", None), ("TL", "green", "blue"), ("R", "green", "blue")]
-    assert demonstrated_order(reading) == ["blue", "green"]
+    # the program's own vocabulary, each therblig with the frames it was seen in
+    assert reading.therbligs == [Therblig(TherbligKind.TE, "green"), Therblig(TherbligKind.G, "green"),
+                                 Therblig(TherbligKind.TL, "green", "blue"), Therblig(TherbligKind.R, "green", "blue")]
+    frames = [(t.first_frame, t.last_frame) for t in reading.therbligs]
+    assert all(a <= b < c for (a, b), (c, _) in zip(frames, frames[1:]))
+    assert stack_order_from_therbligs(reading.therbligs) == ["blue", "green"]
     assert reading.observed_order == ["blue", "green"]
 
 
@@ -93,7 +99,7 @@ def test_two_picks_build_the_demonstrated_stack_and_a_valid_program():
     pick_and_place(demo, "red", "green", start=(100, 190))
     pick_and_place(demo, "blue", "red", start=(120, 150))
     reading = DemonstrationPlanner().read(demo.observations())
-    assert demonstrated_order(reading) == ["green", "red", "blue"]
+    assert stack_order_from_therbligs(reading.therbligs) == ["green", "red", "blue"]
     program = [str(t) for t in to_program(reading)]
     assert program == ["TE red", "G red", "TL red->green", "R red on green",
                        "TE blue", "G blue", "TL blue->red", "R blue on red"]
@@ -124,6 +130,7 @@ def test_a_grasp_never_released_is_refused_with_where():
         DemonstrationPlanner().read(demo.observations())
     text = " ".join(err.value.problems)
     assert "green grasped but never released" in text
+    assert "rule: a program ends with an empty hand" in text  # the one therblig grammar said so
     assert "frames" in text
 
 
@@ -198,7 +205,7 @@ def off_centre(metres):
 def test_a_cube_released_off_centre_but_over_the_top_face_rests_on_the_cube_below():
     demo = pick_and_place(ToyDemo(toy_cubes()), "green", "blue", start=(100, 190), placed_offset=off_centre(0.034))
     reading = DemonstrationPlanner().read(demo.observations())
-    assert demonstrated_order(reading) == ["blue", "green"]
+    assert stack_order_from_therbligs(reading.therbligs) == ["blue", "green"]
 
 
 def test_a_cube_released_beside_another_is_on_the_desk_and_refused():
@@ -221,4 +228,4 @@ def test_where_cubes_rest_is_measured_with_the_hand_away_from_them():
         assert len(covered) and covered[-1] < len(obs.shapes) - rules.settle_frames
         obs.cube_centre[name][covered] += off_centre(pull)
     reading = DemonstrationPlanner(rules).read(obs)
-    assert demonstrated_order(reading) == ["blue", "green"]
+    assert stack_order_from_therbligs(reading.therbligs) == ["blue", "green"]

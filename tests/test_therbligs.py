@@ -4,7 +4,7 @@ import itertools
 
 import pytest
 
-from planners.therbligs import (ProgramError, Therblig, TherbligKind, order_to_therbligs, parse_therbligs,
+from planners.therbligs import (GrammarError, ProgramError, Therblig, TherbligKind, order_to_therbligs, parse_therbligs,
                                 stack_order_from_therbligs, validate)
 from skills.errors import TherbligError
 
@@ -134,3 +134,19 @@ def test_two_separate_stacks_are_not_one_order():
                           "R green on yellow")
     with pytest.raises(ProgramError, match="2 stacks"):
         stack_order_from_therbligs(seq)
+
+
+def test_a_grammar_error_says_which_therblig_broke_the_rule():
+    seq = parse_therbligs("TE red, G red, TL red->blue, TE green")
+    with pytest.raises(GrammarError, match=r"therblig 4 \(TE green\): the hand still holds red") as info:
+        validate(seq)
+    assert info.value.position == 4 and isinstance(info.value, ProgramError)
+    with pytest.raises(GrammarError, match="red grasped but never released") as info:
+        validate(seq[:3])
+    assert info.value.position == 3
+
+
+def test_the_frames_a_therblig_was_seen_in_do_not_change_what_it_is():
+    seen = Therblig(TherbligKind.TL, "red", "blue", first_frame=12, last_frame=30)
+    assert seen == Therblig(TherbligKind.TL, "red", "blue") and str(seen) == "TL red->blue"
+    assert (seen.first_frame, seen.last_frame) == (12, 30)

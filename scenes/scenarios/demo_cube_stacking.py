@@ -106,6 +106,7 @@ def demonstrate(order: Sequence[str], seed: int = DEFAULT_SEED, *, models: str |
     from gestures.hand_images.demo_file import save_demonstration
     from planners.compile import compile as compile_program
     from planners.demonstration import DemonstrationError
+    from planners.therbligs import stack_order_from_therbligs
     from scenes.hand.demonstrator import render_demonstration
     from scenes.runner import run_scenario
     from scenes.scenarios.cube_stacking import CubeStacking
@@ -139,7 +140,7 @@ def demonstrate(order: Sequence[str], seed: int = DEFAULT_SEED, *, models: str |
         truth = demo.metadata["truth"]["shapes"]
         names = obs.shape_names()
         result.update(recognised_therbligs=[str(t) for t in program],
-                      recognised_order=reading.observed_order,
+                      recognised_order=stack_order_from_therbligs(program),
                       frame_shape_accuracy=round(float(np.mean([a == b for a, b in zip(names, truth)])), 3),
                       undetermined_frames=int(sum(n == "undetermined" for n in names)))
         say("recognised: " + ", ".join(result["recognised_therbligs"]))

@@ -30,7 +30,8 @@ def main(args: argparse.Namespace) -> int:
     from gestures.hand_images.demo_file import load_demonstration
     from gestures.hand_images.recogniser import MODEL_FILE, HandImageRecogniser
     from planners.compile import compile as compile_program
-    from planners.demonstration import DemonstrationError, demonstrated_order, program_from_demonstration
+    from planners.demonstration import DemonstrationError, program_from_demonstration
+    from planners.therbligs import stack_order_from_therbligs
 
     demo = load_demonstration(args.from_demo)
     try:
@@ -44,7 +45,7 @@ def main(args: argparse.Namespace) -> int:
                 print(f"  - {problem}")
         return 1
     result = dict(success=True, recognised_therbligs=[str(t) for t in program],
-                  demonstrated_order=demonstrated_order(reading))
+                  demonstrated_order=stack_order_from_therbligs(program))
     if args.xml:
         from planners.xml_io import save_xml
 
