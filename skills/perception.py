@@ -4,6 +4,16 @@ The search skills (SH with the camera above the workspace, SHP with the eye-in-h
 share one detector: segment the pixels of a colour by chroma, keep the largest blob,
 back-project it with the depth image, and fit the cube's top face.  Only camera data is used;
 ground truth from the simulator never enters here.
+
+The demonstration camera has a detector of its own
+(:class:`gestures.hand_images.objects.CubeFinder`), on purpose: that camera gives RGB without
+depth, so it can only answer "which pixels, centred where", never a pose in the robot's frame;
+its cubes share the image with the teacher's hand, whose skin (and the ruddy holes in a skin
+mask) must be ignored; and it names colours by hue against the scene's reference colours,
+which a warm lamp barely shifts, where this detector, on calibrated robot cameras with fixed
+lighting, keys on the dominant channel and fits the top face and yaw the grasp needs.  The
+layering also keeps them apart (skills and gestures import nothing of each other).  See
+docs/perception.md.
 """
 
 from __future__ import annotations

@@ -6,6 +6,14 @@ lies within ``hue_tolerance_deg`` of c's hue; a cube is seen when at least ``min
 such pixels form its largest blob.  Hue is nearly
 unchanged by the two lighting conditions (a warm lamp shifts it by a few degrees), unlike
 RGB values.
+
+Why this is not the robot's detector (:func:`skills.perception.locate_cube`): the
+demonstration camera has no depth image, so a sighting is a pixel centroid and a pixel count
+(what the spatial rules of §5.3 compare, frame by frame), not a metric pose with a yaw for a
+grasp; the cubes share the image with the teacher's hand, so colour inside the hand's outline
+must be ignored; and the lamps change from frame to frame, so colours are matched by hue to
+the scene's reference colours rather than by a fixed dominant channel.  The layering keeps
+the two apart as well (gestures knows nothing of the robot side).  See docs/perception.md.
 """
 
 from __future__ import annotations
