@@ -255,7 +255,8 @@ class NodeRegistry:
             raise NodeTypeError(f"node ID {tag!r} is already registered ({self._types[tag].factory!r}); "
                                 "pass replace=True to swap it")
         if cls is not None and issubclass(cls, py_trees.behaviour.Behaviour):
-            expected = {NodeKind.CONTROL: py_trees.composites.Composite, NodeKind.DECORATOR: py_trees.decorators.Decorator}
+            expected = {NodeKind.CONTROL: py_trees.composites.Composite,
+                        NodeKind.DECORATOR: py_trees.decorators.Decorator}
             parent = expected.get(kind)
             if parent is not None and not issubclass(cls, parent):
                 raise NodeTypeError(f"{tag}: a {kind} node must be a {parent.__name__}, {cls.__name__} is not")

@@ -102,9 +102,9 @@ from __future__ import annotations
 from typing import Any, Callable, Mapping, Sequence
 
 import py_trees
-from py_trees.common import Status
 
 from behaviours.control import ForceFailure, ReactiveFallback, ReactiveSequence, RetryUntilSuccessful, failure_reason
+from behaviours.pick_place import Release
 from behaviours.registry import REGISTRY
 from behaviours.skill_behaviour import CUBES_NAMESPACE, HELD_KEY
 from skills.base import Skill
@@ -356,8 +356,6 @@ def placements(tree: py_trees.behaviour.Behaviour | py_trees.trees.BehaviourTree
     Works on compiled and on loaded (XML) trees alike, so a saved program says which stack it
     builds without being run.
     """
-    from behaviours.pick_place import Release
-
     root = tree.root if isinstance(tree, py_trees.trees.BehaviourTree) else tree
     moves: list[tuple[str, str]] = []
     for node in root.iterate():

@@ -36,7 +36,8 @@ from gestures.hand_images.recogniser import Observations
 from skills.errors import TherbligError
 from skills.perception import CUBE_SIZE
 
-from .therbligs import GrammarError, ProgramError, Therblig, TherbligKind, stack_order_from_therbligs, validate
+from .therbligs import (GrammarError, ProgramError, Therblig, TherbligKind, stack_order_from_therbligs,
+                        validate)
 
 TE, G, TL, R = TherbligKind.TE, TherbligKind.G, TherbligKind.TL, TherbligKind.R
 ALLOWED_NEXT = {None: {TE}, TE: {TE, G}, G: {G, TL, R}, TL: {TL, R}, R: {R, TE}}
