@@ -130,7 +130,7 @@ class CommandIs(_CommandPort, _BaseBehaviour):
         return Status.SUCCESS if self._read(COMMAND_KEY) == self.command else Status.FAILURE
 
 
-class _CommandAction(_BaseBehaviour):
+class _CommandAction(_BaseBehaviour, register=False):
     KEYS = {COMMAND_ID_KEY: Access.READ, EXECUTED_KEY: Access.WRITE}
     INPUT_PORTS: dict[str, PortInformation] = {}
     OUTPUT_PORTS: dict[str, PortInformation] = {}
