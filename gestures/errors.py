@@ -99,3 +99,7 @@ class ImuModelFileError(ModelFileError):
 class HandModelFileError(ModelFileError):
     """A hand-image model file (skin model, CNN, the whole recogniser) is missing, damaged,
     foreign or of another version."""
+
+
+class MissingDependencyError(GestureError):
+    """An optional package a recogniser needs is not installed (the message says which extra)."""
