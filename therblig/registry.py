@@ -42,6 +42,9 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "hals": ("benchmarks.hals", "HALS glove gestures: HMM library, CI, online update none/fixed p/RL"),
     "imu": ("benchmarks.imu", "wrist-IMU gestures: lower HMMs vs multilayer HMM accuracy, spotting, latency"),
     "endoscope": ("benchmarks.endoscope", "endoscope follower vs fixed camera vs no dead zone over seeds x targets"),
+    "skeleton": ("benchmarks.skeleton", "skeleton commands (seed 003): 5x5-fold CV and leave-one-subject-out F-scores"),
+    "leap": ("benchmarks.leap", "Leap hand (seed 002): SVM vs k-NN vs ANBC postures, ND-DTW vs HMM gestures"),
+    "real-data": ("benchmarks.real_data", "aeon's recordings: the project's recognisers vs 1-NN DTW and MiniRocket"),
 }
 
 # ``therblig NAME``: single commands.

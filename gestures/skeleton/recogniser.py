@@ -53,8 +53,24 @@ class LabanHMMRecogniser(SequenceRecogniser):
         if sequences[0].shape[1] != N_CHANNELS:
             raise FeatureCountError(f"skeleton frames must have {N_CHANNELS} channels (19 joints x 3); "
                                     f"got {sequences[0].shape[1]}")
-        hmm = self._hmm().fit(self.features(sequences), y_index)
+        hmm = self._hmm().fit(self.features(sequences), y_index)  # labels as indices; classes_ set by fit
         self.hmm_ = hmm
 
     def _predict_proba(self, sequences) -> np.ndarray:
         return self.hmm_.predict_proba(self.features(sequences))
+
+    def fit_features(self, features, y) -> "LabanHMMRecogniser":
+        """Fit on Laban feature sequences already computed by :meth:`features` (what ``fit``
+        does after extracting them); for evaluations that reuse one extraction across folds."""
+        hmm = self._hmm().fit(features, y)
+        self.hmm_ = hmm
+        self.classes_ = hmm.classes_
+        self.n_channels_ = N_CHANNELS
+        return self
+
+    def predict_features(self, features) -> np.ndarray:
+        """Predict from Laban feature sequences (see :meth:`fit_features`)."""
+        if not hasattr(self, "hmm_"):
+            from gestures.errors import NotFittedError
+            raise NotFittedError("LabanHMMRecogniser is not fitted: call fit first")
+        return self.hmm_.predict(features)
