@@ -9,7 +9,7 @@ DEMO_OUT ?= artefacts/demo
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test,draw]'
+	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test,draw,bench]'
 	touch $(STAMP)
 
 install: $(STAMP)

@@ -1,0 +1,203 @@
+"""Real recordings: the project's sequence recognisers side by side with the field's baselines.
+
+The data sets are the recordings aeon ships (no download): BasicMotions (wrist
+accelerometer and gyroscope, 6 channels, 4 activities), GunPoint (one channel, hand x
+position, 2 classes) and JapaneseVowels (12 cepstral channels, 9 speakers, 7-29 samples), each
+on its published train/test split.  Every method is trained on the train split and scored on
+the test split in the same run:
+
+* the project's recognisers (names without a prefix, list PROJECT_METHODS): N-D DTW 1-NN
+  (full and 10 % band), the left-right discrete HMM on each series as it is, the skeleton
+  pipeline's back end (Algorithm 1 to T = 60, 12 K-means symbols, banded HMMs) on the raw
+  channels, and MiniRocket under the project's contract;
+* aeon's baselines (``aeon_``): 1-NN DTW with a full window and with a 10 % window, and the
+  MiniRocket classifier (on JapaneseVowels the baseline series are zero-padded to the longest
+  length, as aeon's MiniRocket needs equal lengths).
+
+Reported: test accuracy and prediction time per series (ms, wall clock on one thread).
+With --json: {"datasets": {NAME: {"accuracy": {METHOD: ...}, "ms_per_series": {METHOD: ...},
+"best_project": METHOD, "best_baseline": METHOD}}}.
+
+Needs the optional extra: pip install therblig[bench].
+
+Examples:
+  therblig bench real-data
+  therblig bench real-data --json
+  therblig bench real-data --datasets GunPoint --methods nd_dtw_w10,aeon_1nn_dtw_w10
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Callable
+
+import numpy as np
+
+from benchmarks._report import table
+from common.files import to_json
+from gestures.errors import GestureError, MissingDependencyError
+
+DATASETS = ("BasicMotions", "GunPoint", "JapaneseVowels")
+
+
+def _nd_dtw(window):
+    def make():
+        from gestures.leap import NDDTWRecogniser
+        return NDDTWRecogniser(window=window)
+    return make
+
+
+def _discrete_hmm():
+    from gestures.discrete_hmm import DiscreteHMMRecogniser
+    return DiscreteHMMRecogniser(n_states=8, n_symbols=12, resample_to=None)
+
+
+def _skeleton_style_hmm():
+    from gestures.discrete_hmm import DiscreteHMMRecogniser
+    return DiscreteHMMRecogniser(n_states=8, n_symbols=12, resample_to=60, band=3)
+
+
+def _minirocket():
+    from gestures.modern import MiniRocketRecogniser
+    return MiniRocketRecogniser()
+
+
+# The project's sequence recognisers: name -> factory of a fresh recogniser under the shared
+# contract (fit on a list of (T, D) arrays and labels, predict a list).  One line per entry.
+PROJECT_METHODS: dict[str, Callable] = {
+    "nd_dtw": _nd_dtw(None),
+    "nd_dtw_w10": _nd_dtw(0.1),
+    "discrete_hmm": _discrete_hmm,
+    "skeleton_style_hmm": _skeleton_style_hmm,
+    "minirocket": _minirocket,
+    # To add once the glove library and the IMU lower layer follow the shared contract:
+    # "glove_library": lambda: GestureLibrary(...),
+    # "imu_lower_hmm": lambda: LowerHMMClassifier(...),
+}
+
+
+def _aeon_knn(window: float):
+    def make():
+        from aeon.classification.distance_based import KNeighborsTimeSeriesClassifier
+        return KNeighborsTimeSeriesClassifier(distance="dtw", distance_params={"window": window}, n_neighbors=1)
+    return make
+
+
+def _aeon_minirocket():
+    from aeon.classification.convolution_based import MiniRocketClassifier
+    return MiniRocketClassifier(random_state=0)
+
+
+# aeon's baselines: name -> (factory, needs equal lengths)
+BASELINES: dict[str, tuple[Callable, bool]] = {
+    "aeon_1nn_dtw": (_aeon_knn(1.0), False),
+    "aeon_1nn_dtw_w10": (_aeon_knn(0.1), False),
+    "aeon_minirocket": (_aeon_minirocket, True),
+}
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--datasets", default=",".join(DATASETS),
+                        help=f"comma-separated data sets (default all: {','.join(DATASETS)})")
+    parser.add_argument("--methods", default=None,
+                        help="comma-separated methods (default all: " + ",".join(list(PROJECT_METHODS) + list(BASELINES))
+                        + ")")
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout (progress on stderr)")
+
+
+def _aeon():
+    try:
+        import aeon  # noqa: F401
+    except ImportError:
+        raise MissingDependencyError("bench real-data needs aeon: pip install therblig[bench]") from None
+
+
+def load(name: str):
+    """``(X_train, y_train, X_test, y_test)``: lists of ``(T, D)`` arrays and string labels."""
+    _aeon()
+    from aeon import datasets
+
+    loaders = {"BasicMotions": datasets.load_basic_motions, "GunPoint": datasets.load_gunpoint,
+               "JapaneseVowels": datasets.load_japanese_vowels}
+    if name not in loaders:
+        raise GestureError(f"unknown data set {name!r}; known: {', '.join(DATASETS)}")
+    out = []
+    for split in ("train", "test"):
+        X, y = loaders[name](split=split)
+        out += [[np.asarray(x, dtype=float).T for x in X], [str(v) for v in y]]
+    return tuple(out)
+
+
+def _to_aeon(seqs: list[np.ndarray], pad_to: int | None):
+    """aeon's collection layout: (n, D, T) when lengths agree (or padded), else a list of (D, T)."""
+    if pad_to is not None:
+        return np.stack([np.vstack([s, np.zeros((pad_to - len(s), s.shape[1]))]).T for s in seqs])
+    if len({len(s) for s in seqs}) == 1:
+        return np.stack([s.T for s in seqs])
+    return [s.T.copy() for s in seqs]
+
+
+def _parse(text: str | None, known, what: str) -> list[str]:
+    if text is None:
+        return list(known)
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    unknown = [n for n in names if n not in known]
+    if unknown or not names:
+        raise GestureError(f"unknown {what} {', '.join(unknown) or '(none given)'}; known: {', '.join(known)}")
+    return names
+
+
+def run(datasets=DATASETS, methods=None, log=lambda m: None) -> dict:
+    _aeon()
+    methods = list(PROJECT_METHODS) + list(BASELINES) if methods is None else list(methods)
+    result = {}
+    for name in datasets:
+        Xtr, ytr, Xte, yte = load(name)
+        log(f"{name}: {len(Xtr)} train / {len(Xte)} test series, {Xtr[0].shape[1]} channels")
+        acc, ms = {}, {}
+        longest = max(len(s) for s in Xtr + Xte)
+        equal = len({len(s) for s in Xtr + Xte}) == 1
+        for m in methods:
+            t0 = time.perf_counter()
+            if m in PROJECT_METHODS:
+                model = PROJECT_METHODS[m]().fit(Xtr, ytr)
+                fit_s = time.perf_counter() - t0
+                t0 = time.perf_counter()
+                pred = model.predict(Xte)
+            else:
+                make, needs_equal = BASELINES[m]
+                pad = None if equal or not needs_equal else longest
+                model = make().fit(_to_aeon(Xtr, pad), np.array(ytr))
+                fit_s = time.perf_counter() - t0
+                t0 = time.perf_counter()
+                pred = model.predict(_to_aeon(Xte, pad))
+            ms[m] = 1e3 * (time.perf_counter() - t0) / len(Xte)
+            acc[m] = float(np.mean(np.asarray(pred, dtype=str) == np.asarray(yte)))
+            log(f"  {m}: accuracy {acc[m]:.3f}, {ms[m]:.2f} ms per series (fit {fit_s:.1f} s)")
+        proj = [m for m in acc if not m.startswith("aeon_")]
+        base = [m for m in acc if m.startswith("aeon_")]
+        result[name] = {"accuracy": acc, "ms_per_series": ms,
+                        "best_project": max(proj, key=acc.get) if proj else None,
+                        "best_baseline": max(base, key=acc.get) if base else None}
+    return {"datasets": result}
+
+
+def _table(r: dict) -> str:
+    out = []
+    for name, d in r["datasets"].items():
+        rows = [[m, f"{d['accuracy'][m]:.3f}", f"{d['ms_per_series'][m]:.2f}"] for m in d["accuracy"]]
+        out += [f"{name}: best project {d['best_project']}, best baseline {d['best_baseline']}",
+                table(rows, ["method", "accuracy", "ms/series"]), ""]
+    return "\n".join(out).rstrip()
+
+
+def main(args) -> int:
+    def log(msg: str) -> None:
+        print(msg, file=sys.stderr, flush=True)
+
+    datasets = _parse(args.datasets, DATASETS, "data set")
+    methods = _parse(args.methods, list(PROJECT_METHODS) + list(BASELINES), "method")
+    r = run(datasets, methods, log)
+    print(to_json(r) if args.json else _table(r))
+    return 0
