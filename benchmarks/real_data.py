@@ -14,7 +14,8 @@ the test split in the same run:
   MiniRocket classifier (on JapaneseVowels the baseline series are zero-padded to the longest
   length, as aeon's MiniRocket needs equal lengths).
 
-Reported: test accuracy and prediction time per series (ms, wall clock on one thread).
+Reported: test accuracy and prediction time per series (ms, wall clock; aeon's numba kernels
+are compiled on a few series before the timed run).
 With --json: {"datasets": {NAME: {"accuracy": {METHOD: ...}, "ms_per_series": {METHOD: ...},
 "best_project": METHOD, "best_baseline": METHOD}}}.
 
@@ -138,6 +139,14 @@ def _to_aeon(seqs: list[np.ndarray], pad_to: int | None):
     return [s.T.copy() for s in seqs]
 
 
+def _few(y: list) -> list[int]:
+    """Indices of two series of every class (a warm-up set)."""
+    seen: dict = {}
+    for i, c in enumerate(y):
+        seen.setdefault(c, []).append(i)
+    return [i for idx in seen.values() for i in idx[:2]]
+
+
 def _parse(text: str | None, known, what: str) -> list[str]:
     if text is None:
         return list(known)
@@ -159,6 +168,12 @@ def run(datasets=DATASETS, methods=None, log=lambda m: None) -> dict:
         longest = max(len(s) for s in Xtr + Xte)
         equal = len({len(s) for s in Xtr + Xte}) == 1
         for m in methods:
+            if m in BASELINES:  # compile aeon's numba kernels on a few series first: not timed
+                make, needs_equal = BASELINES[m]
+                pad = None if equal or not needs_equal else longest
+                few = _few(ytr)
+                make().fit(_to_aeon([Xtr[i] for i in few], pad), np.array([ytr[i] for i in few])).predict(
+                    _to_aeon(Xte[:2], pad))
             t0 = time.perf_counter()
             if m in PROJECT_METHODS:
                 model = PROJECT_METHODS[m]().fit(Xtr, ytr)

@@ -7,6 +7,10 @@ displacement over the last ``velocity_lag`` frames divided by the time they span
 difference of tracker positions is mostly noise).  The stretch between start and end, framed
 by ``margin`` still frames, is given to a fitted recogniser.
 
+Limitation of the rule itself: a gesture that holds a pose for ``still_frames`` frames or more
+(an arm held out sideways for a slow user) ends there, and its second half is spotted as
+another gesture; ``bench skeleton`` counts these as false alarms.
+
 Works for any sensor: ``point_dims`` channels form one point (3 for a skeleton's joints, 1 to
 treat every channel on its own), and the speed threshold is in the channels' unit per second.
 """
