@@ -95,3 +95,15 @@ def test_bad_training_data_is_refused_and_leaves_the_fitted_model_as_it_was(fitt
     with pytest.raises(InvalidSampleError):
         model.fit([], [])
     _same(model, X, before)
+
+
+@pytest.mark.parametrize("entry", [e for e in ENTRIES if e[0] != "laban-hmm"], ids=lambda e: e[0])
+def test_any_sensor_one_channel_data_and_mixed_lengths(entry):
+    name, make, data = entry
+    X, y = data()
+    one = [x[:, -1:] for x in X]  # one informative channel
+    model = make().fit(one, y)
+    assert model.n_channels_ == 1
+    assert model.score(one, y) >= 0.6
+    with pytest.raises(FeatureCountError):
+        model.predict([X[0]])
