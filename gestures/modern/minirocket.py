@@ -6,7 +6,8 @@ cross-validated regularisation learns on those features.  It is among the most a
 time-series classifiers of the UCR/UEA benchmarks for a fraction of their cost.
 
 Any channel count; any length: every sequence is resampled linearly to ``length`` samples
-(``None``: the median training length, at least 9, MiniRocket's shortest kernel span), so
+(``None``: the longest training length, at least 9, MiniRocket's shortest kernel span, so that
+no training sequence loses samples), so
 sequences of different lengths (and a stream's spotted segments) all fit.  aeon is an optional
 dependency, imported when the recogniser is fitted.
 """
@@ -68,7 +69,7 @@ class MiniRocketRecogniser(SequenceRecogniser):
             raise TrainingDataError(f"length must be None or at least {_MIN_LENGTH}, got {self.length}")
         if int(self.n_kernels) < 84:
             raise TrainingDataError(f"n_kernels must be at least 84, got {self.n_kernels}")
-        L = int(self.length) if self.length is not None else max(_MIN_LENGTH, int(np.median([len(s) for s in sequences])))
+        L = int(self.length) if self.length is not None else max(_MIN_LENGTH, max(len(s) for s in sequences))
         X = self._batch(sequences, L)
         rocket = MiniRocket(n_kernels=int(self.n_kernels), random_state=self.random_state).fit(X)
         F = rocket.transform(X)
