@@ -29,8 +29,8 @@ class Entry:
     name: str
     make: Callable[[], Any]                  # the unfitted recogniser
     data: Callable[[], tuple]                # (X_train, y_train, fit_kwargs, X_test)
-    save: Callable[[Any, Any], Any]          # (model, path)
-    load: Callable[[Any], Any]               # path -> model
+    save: Callable[[Any, Any], Any] | None   # (model, path); None: no file format yet
+    load: Callable[[Any], Any] | None        # path -> model
     bad: dict = field(default_factory=dict)  # kind -> (make a bad item from a good one, error class)
 
 
@@ -154,6 +154,27 @@ SEQUENCE_ERRORS = {"nan": (_with_nan, InvalidSampleError),
                    "channels": (_one_channel_more, FeatureCountError),
                    "short": (lambda x: np.asarray(x)[:5], SegmentTooShortError)}
 
+def _new_recogniser_entries() -> list[Entry]:
+    """The seed-002/003 and modern recognisers (tests/recogniser_entries.py): their data are
+    small generated sets; they have no file format yet, so the save/load test skips them."""
+    from tests.recogniser_entries import ENTRIES as NEW
+
+    def data(make_data):
+        def build():
+            X, y = make_data()
+            return X, y, {}, X[::2]
+        return build
+
+    def short(make):
+        length = max(make()._min_length() - 1, 0)
+        return lambda x: np.asarray(x)[:length]
+
+    return [Entry(name, make, data(make_data), None, None,
+                  {"nan": SEQUENCE_ERRORS["nan"], "channels": SEQUENCE_ERRORS["channels"],
+                   "short": (short(make), SegmentTooShortError)})
+            for name, make, make_data in NEW]
+
+
 ENTRIES = [
     Entry("glove library", _glove, _glove_data, _glove_save, _glove_load, SEQUENCE_ERRORS),
     Entry("imu recogniser", _imu, _imu_data, _imu_save, _imu_load, SEQUENCE_ERRORS),
@@ -161,6 +182,7 @@ ENTRIES = [
           {"nan": (_with_nan, InvalidSampleError),
            "channels": (_one_channel_more, FeatureCountError),
            "short": (lambda x: np.asarray(x)[:20, :20], SegmentTooShortError)}),
+    *_new_recogniser_entries(),
 ]
 
 
@@ -207,6 +229,8 @@ def test_parameters_are_constructor_arguments_and_clone_gives_an_unfitted_twin(f
 
 def test_a_saved_model_loads_and_predicts_the_same(fitted, tmp_path):
     entry, model, _, _, X_test = fitted
+    if entry.save is None:
+        pytest.skip(f"{entry.name} has no file format yet")
     path = tmp_path / "model.npz"
     entry.save(model, path)
     loaded = entry.load(path)
