@@ -33,7 +33,7 @@ def test_forward_and_posteriors_equal_hmmlearns_score_and_predict_proba(n_states
         assert logprob == ref.score(symbols[:, None])                 # bit for bit
         gamma = posteriors(fwd, backward_scaling(trans, frameprob, scaling))
         np.testing.assert_array_equal(gamma, ref.predict_proba(symbols[:, None]))
-        assert GestureHMM(start, trans, emis).log_likelihood(symbols) == logprob
+        assert GestureHMM(start, trans, emis).log_likelihood(symbols) == pytest.approx(logprob, rel=1e-12)
 
 
 def test_expected_transitions_equal_the_unscaled_definition():

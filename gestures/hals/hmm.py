@@ -7,8 +7,9 @@ Baum-Welch).  V starts from the tags seen in successive fifths of the training r
 <-> s-th fifth), which breaks the symmetry between states.  After training, V is floored at
 ``emission_floor`` and renormalised, so a tag never seen in training costs a bounded penalty
 instead of -inf.  Training uses hmmlearn's CategoricalHMM with ``n_features`` = alphabet size;
-scoring goes through its public ``score`` (the scaled forward pass; one CategoricalHMM per
-gesture is kept with the parameters).  The online update needs the forward and backward
+scoring is the one scaled forward pass of :mod:`gestures.hmm_forward`, all gestures of a
+library at once (hmmlearn's public ``score`` validates its model on every call, which costs
+more than the recursion itself; a test checks the two agree).  The online update needs the forward and backward
 lattices, which hmmlearn does not expose publicly: :mod:`gestures.hals.forward` computes them
 (the same arithmetic, checked against hmmlearn's ``score`` and posteriors by a test).
 
@@ -29,6 +30,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from hmmlearn.hmm import CategoricalHMM
+
+from gestures.hmm_forward import forward_log_likelihood
 
 
 @dataclass
@@ -54,9 +57,10 @@ class GestureHMM:
         return self._scorer
 
     def log_likelihood(self, symbols: np.ndarray) -> float:
-        """log P(E | lambda_g) by the scaled forward algorithm (hmmlearn's public ``score``)."""
-        symbols = np.asarray(symbols, dtype=np.int64).reshape(-1, 1)
-        return float(self.as_hmmlearn().score(symbols))
+        """log P(E | lambda_g) by the scaled forward algorithm (:mod:`gestures.hmm_forward`)."""
+        symbols = np.asarray(symbols, dtype=np.int64).reshape(-1)
+        return float(forward_log_likelihood(symbols, self.startprob[None], self.transmat[None],
+                                            self.emissionprob[None])[0])
 
     def copy(self) -> "GestureHMM":
         return GestureHMM(self.startprob.copy(), self.transmat.copy(), self.emissionprob.copy())

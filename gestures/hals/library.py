@@ -32,6 +32,7 @@ from gestures.hals.feature_selection import (movement_peaks, select_features,
                                              union_of_selections)
 from gestures.hals.hmm import GestureHMM, train_hmm
 from gestures.hals.validation import as_sequence
+from gestures.hmm_forward import forward_log_likelihood
 
 
 @dataclass
@@ -215,13 +216,19 @@ class GestureLibrary(SequenceRecogniser):
     # -- recognition -----------------------------------------------------------------------------
     def log_likelihoods(self, x) -> np.ndarray:
         """log P(E | lambda_g) of one record for every gesture, in ``classes_`` order."""
-        symbols = self.encode(x)
-        return np.array([self.models_[g].log_likelihood(symbols) for g in self.classes_])
+        return self._log_likelihoods(self.encode(x))
+
+    def _log_likelihoods(self, symbols: np.ndarray) -> np.ndarray:
+        """Every gesture's forward log-likelihood of one record's tags, in one pass."""
+        models = [self.models_[g] for g in self.classes_]
+        return forward_log_likelihood(symbols, np.stack([m.startprob for m in models]),
+                                      np.stack([m.transmat for m in models]),
+                                      np.stack([m.emissionprob for m in models]))
 
     def recognise(self, x) -> Recognition:
         """The winning gesture of one record and its confidence index (eq. (9))."""
         symbols = self.encode(x)
-        ll = np.array([self.models_[g].log_likelihood(symbols) for g in self.classes_])
+        ll = self._log_likelihoods(symbols)
         best = int(np.argmax(ll))
         return Recognition(_plain(self.classes_[best]), confidence_index(ll),
                            dict(zip(map(_plain, self.classes_), map(float, ll))), symbols)

@@ -16,6 +16,7 @@ from hmmlearn.hmm import CategoricalHMM
 from sklearn.cluster import KMeans
 
 from gestures.errors import GestureError, NotFittedError, UnknownCommandError
+from gestures.hmm_forward import forward_log_likelihood  # noqa: F401  (also re-exported)
 
 __all__ = ["LowerHMMClassifier", "window_bounds", "forward_log_likelihood"]
 
@@ -33,25 +34,6 @@ def window_bounds(length: int, window: int, step: int) -> list[tuple[int, int]]:
     if bounds[-1][1] != length:
         bounds.append((length - window, length))
     return bounds
-
-
-def forward_log_likelihood(symbols: np.ndarray, startprob: np.ndarray, transmat: np.ndarray,
-                           emission: np.ndarray) -> np.ndarray:
-    """log P(O | λ_c) for every model c at once by the scaled forward recursion (eq. 5).
-
-    ``startprob`` (C, N), ``transmat`` (C, N, N), ``emission`` (C, N, M); returns (C,).
-    """
-    o = np.asarray(symbols, dtype=int)
-    alpha = startprob * emission[:, :, o[0]]
-    scale = alpha.sum(axis=1)
-    log_l = np.log(scale)
-    alpha = alpha / scale[:, None]
-    for sym in o[1:]:
-        alpha = np.einsum("cn,cnm->cm", alpha, transmat) * emission[:, :, sym]
-        scale = alpha.sum(axis=1)
-        log_l = log_l + np.log(scale)
-        alpha = alpha / scale[:, None]
-    return log_l
 
 
 class LowerHMMClassifier(BaseEstimator):
