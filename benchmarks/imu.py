@@ -75,7 +75,7 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
     from gestures.imu.preprocessing import FRAMES
     from gestures.imu.recogniser import match_segments, session_frames, train_recogniser
     from gestures.imu.simulator import COMMANDS, simulate_session
-    from gestures.imu.spotting import Segment
+    from gestures.base import Segment
     from gestures.imu.streaming import StreamingRecogniser
     from gestures.imu.upper_hmm import EVIDENCE_KINDS, UpperHMM
 
@@ -132,7 +132,7 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
         for e in events:
             start = int(round(e.start * rate))
             spotted.append(Segment(start, start + int(round((e.end - e.start) * rate)),
-                                   int(round(e.details["detected_time"] * rate))))
+                                   detected=int(round(e.details["detected_time"] * rate))))
         match = match_segments(s.segments, spotted)
         false_alarms += len(events) - sum(m is not None for m in match)
         for g, m in zip(s.segments, match):

@@ -42,14 +42,20 @@ __all__ = ["GestureEvent", "Segment", "SequenceRecogniser", "StreamingFrontEnd",
 
 @dataclass(frozen=True)
 class Segment:
-    """A stretch of a stream that holds one gesture: sample indices ``[start, end)`` and the
-    stream times of its first sample and of the end of its last one."""
+    """A stretch of a stream that holds one gesture: sample indices ``[start, end)`` and, where
+    the stream has a clock, the times of its first sample and of the end of its last one.
+
+    ``detected`` is the index of the sample that closed the segment (a spotter's end counter
+    fires some samples after the gesture ends); ``truncated`` says it was cut at a maximum
+    length (the gesture may go on).
+    """
 
     start: int
     end: int
-    start_time: float
-    end_time: float
-    truncated: bool = False   # cut at a maximum length (the gesture may go on)
+    start_time: float | None = None
+    end_time: float | None = None
+    truncated: bool = False
+    detected: int | None = None
 
     @property
     def n_samples(self) -> int:

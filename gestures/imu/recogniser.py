@@ -20,7 +20,8 @@ from gestures.errors import GestureError, NotFittedError, TrainingDataError, Unk
 from gestures.imu.lower_hmm import LowerHMMClassifier, window_bounds
 from gestures.imu.preprocessing import FeatureExtractor, stroke_duration
 from gestures.imu.simulator import COMMANDS, GestureSegment, ImuSession
-from gestures.imu.spotting import GestureSegmenter, GestureSpotter, Segment, SpotFeatures
+from gestures.base import Segment
+from gestures.imu.spotting import GestureSegmenter, GestureSpotter, SpotFeatures
 from gestures.imu.upper_hmm import CommandFilter, UpperHMM
 
 __all__ = ["ImuRecogniser", "SegmentDecision", "train_recogniser", "recognise_session", "match_segments",
@@ -212,7 +213,7 @@ class ImuRecogniser(ClassifierMixin, BaseEstimator):
         out = []
         for x in seqs:
             V = FeatureExtractor(self.rate_hz, self.frame).transform(x)
-            out.append(decide_segment(self, self.lower_.symbols(V), V, Segment(0, len(V), len(V))))
+            out.append(decide_segment(self, self.lower_.symbols(V), V, Segment(0, len(V), detected=len(V))))
         return out
 
     def predict_proba(self, X) -> np.ndarray:

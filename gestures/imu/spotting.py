@@ -11,17 +11,17 @@ errors neither start nor split a gesture.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 import numpy as np
 from sklearn.base import BaseEstimator
 import torch
 from scipy.signal import lfilter
 
+from gestures.base import Segment
 from gestures.errors import GestureError, NotFittedError
 from gestures.imu.preprocessing import LowPass
 
-__all__ = ["SpotFeatures", "SpottingNetwork", "GestureSpotter", "GestureSegmenter", "Segment"]
+__all__ = ["SpotFeatures", "SpottingNetwork", "GestureSpotter", "GestureSegmenter"]
 
 GRAVITY_TAU_S = 0.5      # time constant of the running gravity/bias estimate
 RECENT_LAGS = 9          # magnitudes of the last 9 samples (60 ms at 150 Hz)
@@ -253,15 +253,6 @@ class GestureSpotter(BaseEstimator):
         return float(np.mean(self.predict(X) == np.asarray(y)))
 
 
-@dataclass(frozen=True)
-class Segment:
-    """A spotted gesture: frames ``start`` (inclusive) to ``end`` (exclusive), closed at ``detected``."""
-
-    start: int
-    end: int
-    detected: int
-
-
 class GestureSegmenter:
     """The two counters of §2.1 over the frame labels of the network.
 
@@ -316,7 +307,7 @@ class GestureSegmenter:
             self.on_count = 0
             self.off_count = 0
             if end - start >= self.min_length:
-                return Segment(start, end, index)
+                return Segment(start, end, detected=index)
             self.fragment = (start, end) if self.join_gap > 0 else None
         return None
 

@@ -25,12 +25,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gestures.base import GestureEvent, Segment as StreamSegment, StreamingFrontEnd
+from gestures.base import GestureEvent, Segment, StreamingFrontEnd
 from gestures.errors import NonFiniteSampleError, SampleRateError, StreamError, TimestampError
 from gestures.imu.lower_hmm import window_bounds
 from gestures.imu.preprocessing import FeatureExtractor
 from gestures.imu.recogniser import ImuRecogniser, decide_segment
-from gestures.imu.spotting import Segment, SpotFeatures
+from gestures.imu.spotting import SpotFeatures
 from gestures.imu.upper_hmm import CommandFilter
 
 __all__ = ["StreamGap", "StreamingRecogniser"]
@@ -186,7 +186,7 @@ class StreamingRecogniser(StreamingFrontEnd):
         return GestureEvent(
             label=model.commands[cmd], confidence=confidence, start=start_time, end=end_time,
             latency=float(t) - end_time + compute_s,
-            segment=StreamSegment(seg.start, seg.end, start_time, end_time),
+            segment=Segment(seg.start, seg.end, start_time, end_time, detected=seg.detected),
             details=dict(index=cmd, posterior=dec.posterior, lower_command=model.commands[dec.lower],
                          votes=dec.votes, detected_time=float(t), compute_s=compute_s, stroke_s=dec.stroke_s),
         )

@@ -104,14 +104,14 @@ class Teleoperation(Scenario):
         from gestures.imu import pretrained
         from gestures.imu.recogniser import match_segments
         from gestures.imu.simulator import COMMANDS
-        from gestures.imu.spotting import Segment
+        from gestures.base import Segment
 
         session, feed, board = self.session, scene.feed, scene.board
         pose = scene.base.pose()
         collisions = scene.base.collisions
         end_time = self.deadline(scene)
         rate = session.sample_rate_hz
-        spotted = [Segment(int(round(e.start * rate)), int(round(e.end * rate)), 0) for e in feed.events]
+        spotted = [Segment(int(round(e.start * rate)), int(round(e.end * rate)), detected=0) for e in feed.events]
         match = match_segments(session.segments, spotted)
         correct = sum(m is not None and feed.events[m].details["index"] == g.command for g, m in zip(session.segments, match))
         return {
