@@ -11,7 +11,7 @@ from scenes.sim.world import World
 from skills.errors import ConfigurationError
 from skills.motion.joint import plan_joint_motion
 from skills.robot import Arm
-from tests.fake_arm import TICK, FakeWorld
+from therblig.testing.fakes import TICK, FakeWorld
 
 Q_START = np.array([-0.97, -1.76, -1.12, 1.31, -1.57, 0.60])
 Q_GOAL = np.array([-0.60, -1.50, -1.40, 1.10, -1.40, 1.00])

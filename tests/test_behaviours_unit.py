@@ -1,4 +1,4 @@
-"""Skill behaviours and conditions, ticked against fake skills (no physics)."""
+"""Skill behaviours and conditions, ticked against fake skills (no physics), with the testing kit."""
 
 import numpy as np
 import py_trees
@@ -10,32 +10,14 @@ from planners.compile import ReactiveFallback, bind, compile, failure_reason, ma
 from planners.therbligs import order_to_therbligs
 from skills.errors import ConfigurationError
 from skills.perception import CUBE_SIZE, CubeEstimate
-from tests.fake_arm import TABLE_Z, FakeWorld, run
+from therblig.testing import TABLE_Z, FakeWorld, blackboard_value, tick_until
+from therblig.testing.fakes import run
 
-
-@pytest.fixture(autouse=True)
-def clean_blackboard():
-    py_trees.blackboard.Blackboard.clear()
-    yield
-    py_trees.blackboard.Blackboard.clear()
-
-
-def blackboard_value(key):
-    return py_trees.blackboard.Blackboard.get(key)
+pytestmark = pytest.mark.usefixtures("blackboard")  # the kit's fixture: an empty blackboard per test
 
 
 def put(key, value):
     py_trees.blackboard.Blackboard.set(key, value)
-
-
-def tick_until_done(node, limit=50):
-    statuses = []
-    for _ in range(limit):
-        node.tick_once()
-        statuses.append(node.status)
-        if node.status != Status.RUNNING:
-            return statuses
-    raise AssertionError("still running")
 
 
 def bound(node, world):
@@ -46,8 +28,7 @@ def bound(node, world):
 def test_search_is_running_while_the_skill_runs_then_writes_the_estimate():
     world = FakeWorld(steps=4)
     sh = bound(make_node("Search", "SH red", colour="red", estimate="{cubes/red}"), world)
-    statuses = tick_until_done(sh)
-    assert statuses == [Status.RUNNING] * 3 + [Status.SUCCESS]
+    assert tick_until(sh, Status.SUCCESS) == 4  # RUNNING for the skill's first three polls
     est = blackboard_value("/cubes/red")
     assert isinstance(est, CubeEstimate) and est.colour == "red"
     np.testing.assert_allclose(est.position, world.cubes["red"])
@@ -56,9 +37,9 @@ def test_search_is_running_while_the_skill_runs_then_writes_the_estimate():
 def test_search_passes_the_previous_estimate_as_prior():
     world = FakeWorld(steps=1)
     sh = bound(make_node("Search", "SH red", colour="red", estimate="{cubes/red}"), world)
-    tick_until_done(sh)
+    tick_until(sh, Status.SUCCESS)
     first = blackboard_value("/cubes/red")
-    tick_until_done(sh)
+    tick_until(sh, Status.SUCCESS)
     assert sh.skill is not None and sh.skill.prior is first
 
 
@@ -67,7 +48,7 @@ def test_search_precisely_refines_the_estimate_in_place():
     put("/cubes/red", CubeEstimate("red", np.array([0.31, 0.11, TABLE_Z]), source="top"))
     shp = bound(make_node("SearchPrecisely", "SHP red", colour="red", estimate="{cubes/red}",
                           refined="{cubes/red}"), world)
-    assert tick_until_done(shp)[-1] == Status.SUCCESS
+    tick_until(shp, Status.SUCCESS)
     assert blackboard_value("/cubes/red").source == "wrist"
     np.testing.assert_allclose(blackboard_value("/cubes/red").position, world.cubes["red"])
 
@@ -76,11 +57,11 @@ def test_grasp_sets_the_held_cube_and_a_failure_reason_reaches_the_feedback():
     world = FakeWorld(steps=2)
     put("/cubes/red", world.estimate("red", "wrist"))
     g = bound(make_node("Grasp", "G red", colour="red", estimate="{cubes/red}"), world)
-    assert tick_until_done(g)[-1] == Status.SUCCESS
+    tick_until(g, Status.SUCCESS)
     assert blackboard_value(HELD_KEY) == "red"
 
     world.fail("Grasp", "red", "not held: the cube slipped out while lifting")
-    assert tick_until_done(g)[-1] == Status.FAILURE
+    tick_until(g, Status.FAILURE)
     assert g.feedback_message == "not held: the cube slipped out while lifting"
     assert blackboard_value(HELD_KEY) is None
 
@@ -91,7 +72,7 @@ def test_dropped_during_transport_empties_the_hand():
     put(HELD_KEY, "red")
     world.fail("TransportLoaded", "red", "dropped: red fell out of the hand during transport")
     tl = bound(make_node("TransportLoaded", "TL red->blue", colour="red", onto="{cubes/blue}"), world)
-    assert tick_until_done(tl)[-1] == Status.FAILURE
+    tick_until(tl, Status.FAILURE)
     assert tl.feedback_message.startswith("dropped")
     assert blackboard_value(HELD_KEY) is None
 
@@ -99,7 +80,7 @@ def test_dropped_during_transport_empties_the_hand():
 def test_missing_input_is_a_failure_that_names_the_port():
     world = FakeWorld()
     te = bound(make_node("TransportEmpty", "TE red", estimate="{cubes/red}"), world)
-    assert tick_until_done(te) == [Status.FAILURE]
+    assert tick_until(te, Status.FAILURE) == 1
     assert "missing input" in te.feedback_message and "estimate" in te.feedback_message
     assert world.log == []  # nothing was started
 
@@ -134,7 +115,7 @@ def test_a_finished_skill_is_not_cancelled():
     world = FakeWorld(steps=1)
     put("/cubes/red", world.estimate("red", "wrist"))
     g = bound(make_node("Grasp", "G red", colour="red", estimate="{cubes/red}"), world)
-    tick_until_done(g)
+    tick_until(g, Status.SUCCESS)
     g.stop(Status.INVALID)
     assert world.cancelled == []
 
@@ -204,7 +185,7 @@ def test_compiled_program_stacks_the_cubes():
 
 def test_a_grasp_that_does_not_hold_is_searched_again_and_retried():
     world = FakeWorld()
-    world.fail("Grasp", "red", "not held: the cube slipped out while lifting", times=2)
+    world.slip_first_grasp("red", times=2)
     _, status, _ = run(compile(order_to_therbligs(["blue", "red"]), max_grasp_attempts=3), world)
     assert status == Status.SUCCESS and world.stack_order() == ["blue", "red"]
     assert world.starts("Grasp", "red") == 3
@@ -400,7 +381,7 @@ def test_search_clear_parks_where_the_arm_was_set_up_and_writes_a_fresh_estimate
     sh.setup(park=[0.0] * 6)
     np.testing.assert_allclose(sh.park, 0.0)
     sh.arm = world.arm
-    assert tick_until_done(sh)[-1] == Status.SUCCESS
+    tick_until(sh, Status.SUCCESS)
     assert sh.skill.park is sh.park and blackboard_value("/cubes/red").source == "top"
 
 
@@ -410,6 +391,6 @@ def test_put_down_empties_the_hand_and_sets_the_cube_on_the_table():
     put(HELD_KEY, "red")
     put("/cubes/red", CubeEstimate("red", np.array([0.3, 0.1, TABLE_Z]), source="wrist"))
     down = bound(make_node("PutDown", "put red back", colour="red", at="{cubes/red}"), world)
-    assert tick_until_done(down)[-1] == Status.SUCCESS
+    tick_until(down, Status.SUCCESS)
     assert blackboard_value(HELD_KEY) is None and world.held is None
     np.testing.assert_allclose(world.cubes["red"], [0.3, 0.1, TABLE_Z])

@@ -7,7 +7,7 @@ from behaviours.bt.actions import AlwaysSuccess
 from behaviours.bt.base import NodeConfigurationError
 from behaviours.bt.catalogue import CATALOGUE, REFUSED, build_node, lookup, node_attributes
 from behaviours.bt.prepost import Conditions
-from tests.bt_helpers import tick
+from therblig.testing.leaves import tick
 
 
 def _leaf():

@@ -9,7 +9,7 @@ from behaviours.bt.controls import (Fallback, IfThenElse, ReactiveFallback, Reac
                                     SequenceWithMemory, Switch2, Switch3, WhileDoElse, check_string_equality)
 from behaviours.bt.blackboard import ROOT
 from behaviours.bt.prepost import Conditions
-from tests.bt_helpers import Scripted, running, tick
+from therblig.testing.leaves import Scripted, running, tick
 
 
 @pytest.fixture(autouse=True)

@@ -14,7 +14,7 @@ from behaviours.bt.decorators import (ForceFailure, ForceSuccess, Inverter, Keep
 from behaviours.bt.parallel import Parallel, ParallelAll
 from behaviours.bt.prepost import Conditions
 from behaviours.bt.timing import Delay, Sleep, Timeout
-from tests.bt_helpers import Scripted, running, tick
+from therblig.testing.leaves import Scripted, running, tick
 
 
 @pytest.fixture(autouse=True)

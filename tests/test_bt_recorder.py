@@ -12,7 +12,7 @@ from behaviours.bt.controls import ReactiveSequence, Sequence
 from behaviours.bt.decorators import RetryUntilSuccessful
 from behaviours.bt.recorder import RunLogError, RunRecorder, read_log
 from behaviours.bt.timing import Sleep
-from tests.bt_helpers import Scripted
+from therblig.testing.leaves import Scripted
 from therblig.cli import main as cli
 
 

@@ -7,7 +7,7 @@ from behaviours.bt.actions import Script
 from behaviours.bt.base import NodeConfigurationError
 from behaviours.bt.blackboard import ROOT
 from behaviours.bt.subtree import SubTree, constant_value, subtree_scope
-from tests.bt_helpers import tick
+from therblig.testing.leaves import tick
 
 STORE = py_trees.blackboard.Blackboard.storage
 

@@ -8,7 +8,7 @@ from behaviours.pick_place import Grasp, PutDown, Search, SearchClear, SearchPre
 from planners.compile import ForceFailure, RetryUntilSuccessful, bind, compile, make_node, placements
 from planners.draw import ascii_tree, draw_tree
 from planners.therbligs import ProgramError, order_to_therbligs, parse_therbligs
-from tests.fake_arm import FakeWorld, run
+from therblig.testing.fakes import FakeWorld, run
 
 
 @pytest.fixture(autouse=True)

@@ -10,7 +10,7 @@ from behaviours.pick_place import SKILL_BEHAVIOURS
 from planners.compile import ReactiveSequence, RetryUntilSuccessful, compile
 from planners.therbligs import ProgramError, order_to_therbligs
 from planners.xml_io import from_xml, load_xml, save_xml, to_xml, tree_signature
-from tests.fake_arm import FakeWorld, run
+from therblig.testing.fakes import FakeWorld, run
 
 
 @pytest.fixture(autouse=True)

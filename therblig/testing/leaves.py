@@ -1,9 +1,16 @@
-"""Scripted leaves for the BT.CPP node tests: each returns a given status per tick and logs its life."""
+"""Scripted leaves: behaviours that return given statuses tick by tick and log their life.
+
+What BehaviorTree.CPP's own unit tests use to pin down a control node or a decorator: put
+``Scripted("a", "RRS", log)`` leaves under the node and read, from the shared log, which child
+started, was ticked and was halted, in which order.
+"""
 
 from __future__ import annotations
 
 import py_trees
 from py_trees.common import Status
+
+__all__ = ["Scripted", "tick", "running", "S", "F", "R"]
 
 S, F, R = Status.SUCCESS, Status.FAILURE, Status.RUNNING
 LETTER = {"S": S, "F": F, "R": R}
@@ -48,4 +55,5 @@ def tick(root: py_trees.behaviour.Behaviour, n: int = 1) -> list[str]:
 
 
 def running(root: py_trees.behaviour.Behaviour) -> list[str]:
+    """Names of the leaves that are RUNNING now."""
     return [n.name for n in root.iterate() if not n.children and n.status == Status.RUNNING]

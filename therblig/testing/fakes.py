@@ -1,4 +1,8 @@
-"""A table-top world without physics, for testing behaviours and compiled trees.
+"""Fake robots without physics, for testing skills, behaviours and programs in milliseconds.
+
+Import path: ``therblig.testing.fakes`` (or the names re-exported by ``therblig.testing``).
+
+A table-top world without physics, for testing behaviours and compiled trees.
 
 ``FakeWorld`` knows where each cube truly is and what the hand holds; its fake skills take a
 fixed number of steps (RUNNING meanwhile) and then change the world as the real skill would.
@@ -6,7 +10,14 @@ A test scripts failures per skill and colour: ``world.fail("Grasp", "red", "not 
 makes the next G of red fail with that reason (and leave the cube where it was), and disturbances:
 ``world.knock_when("TransportLoaded", "red", "green", (0.35, -0.2))`` moves green onto the table
 there when a TL of red finishes.  Like the real wrist camera, SHP fails when the cube is more than
-two cube sizes from where it is looked for.
+two cube sizes from where it is looked for.  Scripted outcomes in the domain's words:
+``FakeWorld(steps=N)`` (every motion takes N ticks), ``world.slip_first_grasp("red")``,
+``world.hide("red")`` (no camera sees it), ``world.place("red", (x, y))``.
+
+Besides the arm: :class:`FakeCamera` (a top-down RGB-D camera that draws the world's cubes, or
+nothing, so the real perception runs on it), :class:`FakeMobileBase` (a differential drive that
+follows velocity profiles exactly, with scripted range readings) and :func:`sample_stream` (a
+sensor stream with a gap, for streaming recognisers).
 """
 
 from __future__ import annotations
@@ -18,11 +29,16 @@ import numpy as np
 
 from skills.base import Skill, SkillResult
 from skills.errors import ConfigurationError, MotionError
-from skills.perception import CUBE_SIZE, CubeEstimate
-from skills.robot import MotionEvent
+from skills.mobile_base import BaseLimits, BasePose, RangeScan
+from skills.perception import COLOUR_CHANNELS, CUBE_SIZE, CubeEstimate
+from skills.robot import CameraIntrinsics, MotionEvent, RGBDImage
+
+__all__ = ["FakeWorld", "FakeArm", "FakeGripper", "FakeCamera", "FakeMobileBase", "FakeSkill", "FAKE_SKILLS",
+           "sample_stream", "run", "TABLE_Z", "TICK", "SLIP"]
 
 TABLE_Z = CUBE_SIZE / 2.0  # centre height of a cube standing on the table
 TICK = 0.1  # s of robot time per tree tick in run()
+SLIP = "not held: slipped"  # the reason a scripted slipping grasp fails with
 
 
 @dataclass
@@ -131,6 +147,7 @@ class FakeWorld:
         self.steps = steps
         self.held: str | None = None
         self.arm = FakeArm(self)
+        self.arm.cameras = {"top": FakeCamera(self)}
         self.ticks = 0  # skill polls
         self.clock = 0.0  # robot clock, s: run() advances it by TICK each tree tick
         self.log: list[tuple[str, str]] = []  # (skill, colour) in the order skills were started
@@ -139,6 +156,12 @@ class FakeWorld:
         self.slides_off: dict[str, int] = defaultdict(int)  # releases after which the cube slides off
         self._knocks: list[tuple[str, str, str, np.ndarray]] = []
         self.knocked: list[tuple[str, str]] = []  # (cube, during which skill) as the knocks happened
+        self.hidden: set[str] = set()  # cubes no camera sees (hide())
+
+    def advance(self, dt: float = TICK) -> None:
+        """Move the robot clock on by ``dt`` and let the arm take its control step (call between ticks)."""
+        self.clock += dt
+        self.arm.step()
 
     def knock_when(self, skill: str, colour: str, victim: str, xy: tuple[float, float]) -> None:
         """When ``skill`` of ``colour`` next finishes, ``victim`` is knocked onto the table at ``xy``."""
@@ -152,8 +175,33 @@ class FakeWorld:
                 self.knocked.append((knock[2], skill))
 
     def fail(self, skill: str, colour: str, reason: str, times: int = 1) -> None:
+        """The next ``times`` runs of ``skill`` on ``colour`` fail with ``reason`` (after their N ticks)."""
+        if skill not in FAKE_SKILLS:
+            raise ConfigurationError(f"fail: no fake skill {skill!r}; fake skills are {', '.join(FAKE_SKILLS)}")
         for _ in range(times):
             self._failures[(skill, colour)].append(reason)
+
+    def slip_first_grasp(self, colour: str, times: int = 1) -> None:
+        """The first ``times`` grasps of ``colour`` slip: G fails with :data:`SLIP`, the cube stays put."""
+        self.fail("Grasp", colour, SLIP, times)
+
+    def hide(self, colour: str) -> None:
+        """No camera sees ``colour`` from now on: SH/SHP of it fail, :class:`FakeCamera` does not draw it."""
+        self._cube(colour)
+        self.hidden.add(colour)
+
+    def show(self, colour: str) -> None:
+        self.hidden.discard(colour)
+
+    def place(self, colour: str, xy: tuple[float, float]) -> None:
+        """Put ``colour`` on the table at ``xy`` (metres), as a person tidying the table would."""
+        self._cube(colour)
+        self.cubes[colour] = np.array([float(xy[0]), float(xy[1]), TABLE_Z])
+
+    def _cube(self, colour: str) -> np.ndarray:
+        if colour not in self.cubes:
+            raise ConfigurationError(f"no {colour!r} cube in the fake world; its cubes are {', '.join(self.cubes)}")
+        return self.cubes[colour]
 
     def scripted_failure(self, skill: str, colour: str) -> str | None:
         queue = self._failures.get((skill, colour))
@@ -162,7 +210,11 @@ class FakeWorld:
     def estimate(self, colour: str, source: str) -> CubeEstimate:
         return CubeEstimate(colour, self.cubes[colour].copy(), 0.0, source, float(self.ticks))
 
+    def seen(self, colour: str) -> bool:
+        return colour in self.cubes and colour not in self.hidden
+
     def starts(self, skill: str, colour: str | None = None) -> int:
+        """How many times ``skill`` was started (on ``colour``, or on any cube)."""
         return sum(1 for s, c in self.log if s == skill and (colour is None or c == colour))
 
     def stack_order(self) -> list[str]:
@@ -231,6 +283,8 @@ class FakeSearch(FakeSkill):
         self.prior = prior
 
     def finish(self):
+        if not self.world.seen(self.colour):
+            return SkillResult.failure(f"{self.colour} cube not visible to the top camera (0 pixels)")
         return SkillResult.success(self.world.estimate(self.colour, "top"))
 
 
@@ -242,6 +296,8 @@ class FakeSearchPrecisely(FakeSkill):
         self.given = estimate
 
     def finish(self):
+        if not self.world.seen(self.colour):
+            return SkillResult.failure(f"{self.colour} cube not visible to the wrist camera (0 pixels)")
         seen = self.world.estimate(self.colour, "wrist")
         if np.linalg.norm(seen.position[:2] - self.given.position[:2]) > 2 * CUBE_SIZE:
             return SkillResult.failure(f"{self.colour} cube not visible to the wrist camera (0 pixels)")
@@ -336,6 +392,155 @@ FAKE_SKILLS = {cls.skill: cls for cls in (FakeSearch, FakeSearchPrecisely, FakeT
                                          FakeTransportLoaded, FakeRelease, FakeSearchClear, FakePutDown)}
 
 
+#: Colours the fake camera paints cubes in (saturated, so skills.perception classifies them).
+PAINT = {"red": (205, 30, 35), "green": (30, 190, 40), "blue": (35, 45, 210)}
+TABLE_PAINT = (150, 140, 130)
+
+
+class FakeCamera:
+    """A top-down pinhole RGB-D camera over the fake table: it draws each cube's top face where the
+    world says the cube is, and nothing for a hidden cube (``world.hide``).
+
+    Being a :class:`skills.robot.Camera`, it lets the real perception (``skills.perception.locate_cube``)
+    and the real search skills run without a renderer.
+    """
+
+    def __init__(self, world: FakeWorld, name: str = "top", *, centre: tuple[float, float] = (0.25, 0.0),
+                 height: float = 1.0, size: tuple[int, int] = (160, 120), fov_deg: float = 45.0):
+        if height <= CUBE_SIZE:
+            raise ConfigurationError(f"FakeCamera height must be above the cubes (> {CUBE_SIZE} m), got {height}")
+        self.world, self.name, self.height = world, name, float(height)
+        w, h = size
+        f = (h / 2) / np.tan(np.radians(fov_deg) / 2)
+        self.intrinsics = CameraIntrinsics(w, h, f, f, (w - 1) / 2, (h - 1) / 2)
+        # camera x along world x, looking straight down (z forward = world -z), y = z × x
+        self.world_from_camera = np.eye(4)
+        self.world_from_camera[:3, :3] = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
+        self.world_from_camera[:3, 3] = (centre[0], centre[1], self.height)
+        self.captures = 0
+
+    def _pixel(self, point: np.ndarray) -> tuple[float, float, float]:
+        cam = self.world_from_camera[:3, :3].T @ (point - self.world_from_camera[:3, 3])
+        k = self.intrinsics
+        return k.fx * cam[0] / cam[2] + k.cx, k.fy * cam[1] / cam[2] + k.cy, float(cam[2])
+
+    def capture(self) -> RGBDImage:
+        k = self.intrinsics
+        rgb = np.empty((k.height, k.width, 3), dtype=np.uint8)
+        rgb[:] = TABLE_PAINT
+        depth = np.full((k.height, k.width), self.height, dtype=np.float32)  # the table top is z = 0
+        half = CUBE_SIZE / 2.0
+        for colour, centre in sorted(self.world.cubes.items(), key=lambda item: item[1][2]):  # higher cubes on top
+            if not self.world.seen(colour):
+                continue
+            top = centre + np.array([0.0, 0.0, half])
+            (u0, v0, z), (u1, v1, _) = self._pixel(top - [half, -half, 0]), self._pixel(top + [half, -half, 0])
+            us = slice(max(0, int(np.ceil(min(u0, u1)))), min(k.width, int(np.floor(max(u0, u1))) + 1))
+            vs = slice(max(0, int(np.ceil(min(v0, v1)))), min(k.height, int(np.floor(max(v0, v1))) + 1))
+            rgb[vs, us] = PAINT.get(colour, (200, 200, 200)) if colour in COLOUR_CHANNELS else (200, 200, 200)
+            depth[vs, us] = z
+        self.captures += 1
+        return RGBDImage(rgb, depth, k, self.world_from_camera.copy(), self.world.clock)
+
+
+class FakeMobileBase:
+    """A differential drive that follows every velocity profile exactly; :meth:`step` advances it.
+
+    It implements :class:`skills.mobile_base.MobileBase`.  Range readings are scripted:
+    ``base.see_obstacle(0.4)`` makes every sensor read 0.4 m until ``base.clear_view()``.
+    """
+
+    def __init__(self, limits: BaseLimits | None = None, *, name: str = "fake-base",
+                 footprint: tuple[float, float] = (0.45, 0.38), sensor_angles=None, max_range: float = 5.0):
+        self.name, self.footprint = name, footprint
+        self.limits = limits or BaseLimits(0.8, 1.5, 0.6, 2.0, 3.0, 8.0)
+        self.angles = np.radians(np.asarray(sensor_angles if sensor_angles is not None
+                                            else (-90, -50, -30, -10, 10, 30, 50, 90), dtype=float))
+        self.max_range = float(max_range)
+        self.clock = 0.0
+        self._pose = np.zeros(3)
+        self._profile = None
+        self._t0 = 0.0
+        self._held = np.zeros(2)  # velocity held with no profile (after stop: zero)
+        self._ranges = np.full(len(self.angles), self.max_range)
+        self.stops = 0
+
+    def time(self) -> float:
+        return self.clock
+
+    def pose(self) -> BasePose:
+        return BasePose(*(float(x) for x in self._pose))
+
+    def _state(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._profile is None:
+            return self._held.copy(), np.zeros(2)
+        _, v, a = self._profile.at(self.clock - self._t0)
+        return np.asarray(v, float), np.asarray(a, float)
+
+    def velocity(self) -> np.ndarray:
+        return self._state()[0]
+
+    def acceleration(self) -> np.ndarray:
+        return self._state()[1]
+
+    def execute_velocity(self, profile) -> None:
+        self._profile, self._t0 = profile, self.clock
+
+    def active_profile(self):
+        return self._profile
+
+    def stop(self) -> None:
+        from skills.velocity import plan_velocity
+
+        self.stops += 1
+        v, a = self._state()
+        self.execute_velocity(plan_velocity(v, a, np.zeros(2), self.limits))
+
+    def ranges(self) -> RangeScan:
+        origins = np.zeros((len(self.angles), 2))
+        return RangeScan(self.angles.copy(), self._ranges.copy(), origins, self.max_range)
+
+    def see_obstacle(self, distance: float) -> None:
+        if not 0.0 <= distance <= self.max_range:
+            raise ConfigurationError(f"obstacle distance must lie in [0, {self.max_range}] m, got {distance}")
+        self._ranges[:] = distance
+
+    def clear_view(self) -> None:
+        self._ranges[:] = self.max_range
+
+    def step(self, dt: float = TICK) -> None:
+        """Advance the clock by ``dt`` and move the base with its commanded velocity (midpoint rule)."""
+        if dt <= 0:
+            raise ConfigurationError(f"step: dt must be positive, got {dt}")
+        v0 = self.velocity()
+        self.clock += dt
+        v1 = self.velocity()
+        v, w = (v0 + v1) / 2
+        yaw = self._pose[2] + w * dt / 2
+        self._pose += (v * np.cos(yaw) * dt, v * np.sin(yaw) * dt, w * dt)
+
+
+def sample_stream(rate: float = 50.0, duration: float = 2.0, dim: int = 3, *, gap: tuple[float, float] | None = None,
+                  seed: int = 0) -> list[tuple[float, np.ndarray]]:
+    """``(t, sample)`` pairs of a smooth ``dim``-channel signal at ``rate`` Hz with none inside ``gap``
+    (a dropped radio link, a sensor restart), to feed a :class:`gestures.base.StreamingFrontEnd` with
+    ``front.push(t, sample)``.  Seeded, so a test sees the same stream every run."""
+    if rate <= 0 or duration <= 0 or dim < 1:
+        raise ConfigurationError(f"sample_stream needs rate > 0, duration > 0 and dim >= 1 "
+                                 f"(got {rate}, {duration}, {dim})")
+    if gap is not None and not 0 <= gap[0] < gap[1]:
+        raise ConfigurationError(f"gap must be (start, end) with 0 <= start < end, got {gap}")
+    rng = np.random.default_rng(seed)
+    phase = rng.uniform(0, 2 * np.pi, dim)
+    out = []
+    for i in range(int(round(duration * rate))):
+        t = i / rate
+        if gap is not None and gap[0] <= t < gap[1]:
+            continue
+        out.append((t, np.sin(2 * np.pi * 0.5 * t + phase) + 0.01 * rng.standard_normal(dim)))
+    return out
+
+
 def run(root, world: FakeWorld, max_ticks: int = 2000):
     """Tick a tree bound to the fake arm until it stops running; return (BehaviourTree, status, ticks)."""
     import py_trees
@@ -345,8 +550,7 @@ def run(root, world: FakeWorld, max_ticks: int = 2000):
     bt = bind(root, world.arm, skill_factory=world.factory())
     for tick in range(1, max_ticks + 1):
         bt.tick()
-        world.clock += TICK
-        world.arm.step()
+        world.advance(TICK)
         if bt.root.status != py_trees.common.Status.RUNNING:
             return bt, bt.root.status, tick
     raise AssertionError(f"tree still running after {max_ticks} ticks")
