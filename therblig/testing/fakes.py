@@ -31,10 +31,10 @@ from skills.base import Skill, SkillResult
 from skills.errors import ConfigurationError, MotionError
 from skills.mobile_base import BaseLimits, BasePose, RangeScan
 from skills.perception import COLOUR_CHANNELS, CUBE_SIZE, CubeEstimate
-from skills.robot import CameraIntrinsics, MotionEvent, RGBDImage
+from skills.robot import CameraIntrinsics, JointLimits, MotionEvent, RGBDImage
 
 __all__ = ["FakeWorld", "FakeArm", "FakeGripper", "FakeCamera", "FakeMobileBase", "FakeSkill", "FAKE_SKILLS",
-           "sample_stream", "run", "TABLE_Z", "TICK", "SLIP"]
+           "sample_stream", "fake_limits", "run", "TABLE_Z", "TICK", "SLIP"]
 
 TABLE_Z = CUBE_SIZE / 2.0  # centre height of a cube standing on the table
 TICK = 0.1  # s of robot time per tree tick in run()
@@ -62,6 +62,13 @@ class FakeGripper:
         return self.contact
 
 
+def fake_limits(dof: int = 6) -> JointLimits:
+    """Joint limits of a generic 6-axis arm (±2π rad, π rad/s, 2π rad/s², 20π rad/s³), so a skill
+    under test can plan jerk-limited motions without a robot model."""
+    ones = np.ones(dof)
+    return JointLimits(-2 * np.pi * ones, 2 * np.pi * ones, np.pi * ones, 2 * np.pi * ones, 20 * np.pi * ones)
+
+
 @dataclass
 class FakeArm:
     """An arm that follows trajectories perfectly, one control step per tree tick (:meth:`step`).
@@ -69,10 +76,14 @@ class FakeArm:
     It implements the observer hook of :class:`skills.robot.Arm` like the simulated arm: a
     ``"start"`` per trajectory, a ``"step"`` per tick with the joint state, an ``"end"`` when the
     trajectory is over or replaced; :meth:`stop` brings it to rest at once (no stop trajectory).
+    It has joint limits (:func:`fake_limits`) but no kinematics: a skill that needs inverse
+    kinematics is tested in a simulated scene (``cube_world``).
     """
 
     world: "FakeWorld"
     name: str = "fake"
+    joint_names: tuple = ("joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6")
+    limits: JointLimits = field(default_factory=fake_limits)
     gripper: FakeGripper = field(default_factory=FakeGripper)
     cameras: dict = field(default_factory=dict)
     stopped: int = 0

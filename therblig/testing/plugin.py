@@ -21,19 +21,16 @@ Simulated scenes (PyBullet, DIRECT mode; closed after the test, pass or fail):
 * ``cube_world``: a factory, ``scene = cube_world(seed=3)``;
 * ``teleop_arena``: the walled arena with the Pioneer 3-DX;
 * ``surgical_scene``: the abdomen with the magnetic endoscope rig.
+
+pytest imports every installed plugin at every start, in every project; this module therefore
+imports only pytest, and each fixture imports what it needs when a test asks for it.
 """
 
 from __future__ import annotations
 
 from contextlib import ExitStack
 
-import py_trees
 import pytest
-
-from behaviours.bt.clock import ManualClock
-
-from . import scenes
-from .fakes import FakeMobileBase, FakeWorld
 
 
 def pytest_configure(config: pytest.Config) -> None:
@@ -43,33 +40,46 @@ def pytest_configure(config: pytest.Config) -> None:
 @pytest.fixture
 def blackboard():
     """py_trees' blackboard, empty at the start and the end (it is global to the process)."""
+    import py_trees
+
     py_trees.blackboard.Blackboard.clear()
     yield py_trees.blackboard.Blackboard
     py_trees.blackboard.Blackboard.clear()
 
 
 @pytest.fixture
-def fake_world(blackboard) -> FakeWorld:
+def fake_world(blackboard):
+    """A FakeWorld: red, green and blue cubes on a table, 3 ticks per motion, an empty blackboard."""
+    from .fakes import FakeWorld
+
     return FakeWorld()
 
 
 @pytest.fixture
 def fake_arm(fake_world):
+    """The fake world's arm (observer hook, joint limits, gripper, top camera; no kinematics)."""
     return fake_world.arm
 
 
 @pytest.fixture
 def fake_camera(fake_world):
+    """The fake world's top-down RGB-D camera: it draws the cubes that are not hidden."""
     return fake_world.arm.cameras["top"]
 
 
 @pytest.fixture
-def fake_base() -> FakeMobileBase:
+def fake_base():
+    """A FakeMobileBase at the origin: it follows velocity profiles exactly, ranges are scripted."""
+    from .fakes import FakeMobileBase
+
     return FakeMobileBase()
 
 
 @pytest.fixture
-def manual_clock() -> ManualClock:
+def manual_clock():
+    """A ManualClock at 0 s for the tree (``tree.setup(clock=manual_clock)``), moved by the test."""
+    from behaviours.bt.clock import ManualClock
+
     return ManualClock()
 
 
@@ -93,17 +103,25 @@ def run_log(tmp_path):
 @pytest.fixture
 def cube_world(blackboard):
     """``cube_world(seed=0, **options)`` → a CubeStackingWorld; every one made is closed after the test."""
+    from . import scenes
+
     with ExitStack() as stack:
         yield lambda seed=0, **options: stack.enter_context(scenes.cube_world(seed, **options))
 
 
 @pytest.fixture
 def teleop_arena(blackboard):
+    """The teleoperation arena (``.world``, ``.arena``, ``.base``: a simulated Pioneer 3-DX), closed after the test."""
+    from . import scenes
+
     with scenes.teleop_arena() as arena:
         yield arena
 
 
 @pytest.fixture
 def surgical_scene(blackboard):
+    """The abdomen and the magnetic endoscope rig (``.world``, ``.abdomen``, ``.rig``), closed after the test."""
+    from . import scenes
+
     with scenes.surgical_scene() as scene:
         yield scene
