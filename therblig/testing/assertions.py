@@ -30,13 +30,21 @@ _MISSING = object()
 def find_node(tree: Tree, name: str) -> py_trees.behaviour.Behaviour:
     """The one node called ``name``; an AssertionError listing the names there are otherwise."""
     root = root_of(tree)
-    found = [n for n in root.iterate() if n.name == name]
+    nodes = list(_preorder(root))
+    found = [n for n in nodes if n.name == name]
     if len(found) == 1:
         return found[0]
-    names = ", ".join(repr(n.name) for n in root.iterate())
+    names = ", ".join(repr(n.name) for n in nodes)
     if not found:
         raise AssertionError(f"no node called {name!r} in {root.name!r}; its nodes are {names}")
     raise AssertionError(f"{len(found)} nodes are called {name!r} in {root.name!r}; give them distinct names")
+
+
+def _preorder(node: py_trees.behaviour.Behaviour):
+    """The root first, then each child's subtree in order: the order a reader of the program sees."""
+    yield node
+    for child in node.children:
+        yield from _preorder(child)
 
 
 def assert_status(tree: Tree, name: str, status: Status) -> None:
@@ -52,7 +60,7 @@ class TickCounter(py_trees.visitors.VisitorBase):
 
     ``ticks[name]``: ticks in which the node was ticked; ``starts[name]``: ticks in which it was
     ticked while not already RUNNING (its ``initialise`` ran); ``ran``: names in the order they
-    were first ticked.
+    were first ticked (within one tick, a parent before its children, as they were entered).
     """
 
     def __init__(self) -> None:
@@ -61,23 +69,32 @@ class TickCounter(py_trees.visitors.VisitorBase):
         self.starts: Counter[str] = Counter()
         self.ran: list[str] = []
         self._was: dict[Any, Status] = {}
+        self._visited: set[Any] = set()
 
     def attach(self, tree: py_trees.trees.BehaviourTree) -> "TickCounter":
         tree.add_visitor(self)
         tree.add_pre_tick_handler(self._before)
+        tree.add_post_tick_handler(self._after)
         return self
 
     def _before(self, tree: py_trees.trees.BehaviourTree) -> None:
         self._was = {n.id: n.status for n in tree.root.iterate()}
+        self._visited = set()
 
     def run(self, behaviour: py_trees.behaviour.Behaviour) -> None:
-        name = behaviour.name
-        if name not in self.ticks:
-            self.ran.append(name)
-        self.ticks[name] += 1
+        if behaviour.id in self._visited:
+            return  # ticked twice within one tick (under a Repeat): one tick, one start
+        self._visited.add(behaviour.id)
+        self.ticks[behaviour.name] += 1
         if self._was.get(behaviour.id) != Status.RUNNING:
-            self.starts[name] += 1
-            self._was[behaviour.id] = Status.RUNNING  # a second visit in the same tick is no new start
+            self.starts[behaviour.name] += 1
+
+    def _after(self, tree: py_trees.trees.BehaviourTree) -> None:
+        known = set(self.ran)
+        for node in _preorder(tree.root):
+            if node.id in self._visited and node.name not in known:
+                self.ran.append(node.name)
+                known.add(node.name)
 
 
 def count_ticks(tree: py_trees.trees.BehaviourTree) -> TickCounter:
