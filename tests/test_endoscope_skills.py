@@ -13,7 +13,7 @@ from behaviours.endoscope import ENDOSCOPE_BEHAVIOURS, EndoscopeFollowBehaviour,
 from skills.base import SkillStatus
 from skills.endoscope import CameraRig, EndoscopeFollow, EndoscopeView, FollowSettings, ViewPreset, plan_magnet_path
 from skills.errors import ConfigurationError, UnreachableError
-from tests.endoscope_helpers import LIMITS, MAGENTA, FakeRig
+from therblig.testing.endoscope import LIMITS, MAGENTA, FakeRig
 
 
 def _tick(skill, rig, n=1, dt=0.1):

@@ -224,3 +224,15 @@ def test_describe_names_why_failed_nodes_failed():
     leaf.feedback_message = "not held: slipped"
     tick_n(leaf, 1)
     assert describe(leaf).endswith("failures:\n  G red: not held: slipped")
+
+
+def test_the_fake_rig_shows_its_marker_where_it_is_told_and_nothing_when_hidden(fake_rig):
+    from skills.endoscope import CameraRig, detect_marker
+    from therblig.testing.endoscope import MAGENTA
+
+    assert isinstance(fake_rig, CameraRig)
+    fake_rig.blob = (40.0, 30.0)
+    seen = detect_marker(fake_rig.frame(), MAGENTA)
+    assert seen is not None and abs(seen.u - 40.0) < 1.0 and abs(seen.v - 30.0) < 1.0
+    fake_rig.blob = None
+    assert detect_marker(fake_rig.frame(), MAGENTA) is None

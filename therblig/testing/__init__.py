@@ -15,6 +15,7 @@ from typing import Any
 _WHERE = {
     "ManualClock": "behaviours.bt.clock",
     "Scripted": ".leaves",
+    "FakeRig": ".endoscope",
     **{name: ".fakes" for name in ("FakeWorld", "FakeArm", "FakeGripper", "FakeCamera", "FakeMobileBase",
                                    "sample_stream", "fake_limits", "SLIP", "TABLE_Z", "TICK")},
     **{name: ".ticking" for name in ("tick_once", "tick_n", "tick_until", "describe")},

@@ -11,6 +11,7 @@ Fakes (no physics, milliseconds per test):
 * ``fake_world``: a :class:`~therblig.testing.fakes.FakeWorld` (red, green and blue cubes on a
   table; every motion takes 3 ticks; script slips, hidden cubes and knocks on it);
 * ``fake_arm``, ``fake_camera``: its arm and its top camera; ``fake_base``: a mobile base;
+  ``fake_rig``: a magnetic endoscope rig showing a magenta marker at the image centre;
 * ``manual_clock``: a :class:`~behaviours.bt.clock.ManualClock` at 0 s;
 * ``blackboard``: py_trees' process-wide blackboard, emptied before and after the test;
 * ``run_log``: ``run_log(tree, clock=None)`` attaches a run recorder writing into the test's
@@ -73,6 +74,14 @@ def fake_base():
     from .fakes import FakeMobileBase
 
     return FakeMobileBase()
+
+
+@pytest.fixture
+def fake_rig():
+    """A FakeRig (``skills.endoscope.CameraRig``): frames with a magenta marker near the centre."""
+    from .endoscope import FakeRig
+
+    return FakeRig()
 
 
 @pytest.fixture

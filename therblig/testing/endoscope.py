@@ -1,4 +1,10 @@
-"""A fake camera rig for the endoscope skills: synthetic frames with a coloured blob, no physics."""
+"""A fake magnetic endoscope rig for the endoscope skills: synthetic frames with a coloured blob, no physics.
+
+:class:`FakeRig` implements :class:`skills.endoscope.CameraRig`.  Scripted outcomes: the marker
+at a given pixel (``FakeRig(blob=(u, v))``) or not in view (``blob=None``; set ``rig.blob`` at
+any time), a fault (``rig.fault_text = "..."``), a magnet that slips off the wall
+(``rig.sep = LIMITS.lost_separation``).  Time moves by ``rig.advance(dt)``.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +12,8 @@ import numpy as np
 
 from skills.endoscope import MagnetLimits, ViewPreset
 from skills.robot import CameraIntrinsics, RGBDImage
+
+__all__ = ["FakeRig", "MAGENTA", "LIMITS", "PRESETS"]
 
 MAGENTA = (0.95, 0.10, 0.85)
 LIMITS = MagnetLimits(max_speed=0.08, max_acceleration=1.0, max_jerk=5.0, nominal_separation=0.037,
