@@ -2,8 +2,6 @@
 
 Import path: ``therblig.testing.fakes`` (or the names re-exported by ``therblig.testing``).
 
-A table-top world without physics, for testing behaviours and compiled trees.
-
 ``FakeWorld`` knows where each cube truly is and what the hand holds; its fake skills take a
 fixed number of steps (RUNNING meanwhile) and then change the world as the real skill would.
 A test scripts failures per skill and colour: ``world.fail("Grasp", "red", "not held: slipped")``
@@ -15,9 +13,9 @@ two cube sizes from where it is looked for.  Scripted outcomes in the domain's w
 ``world.hide("red")`` (no camera sees it), ``world.place("red", (x, y))``.
 
 Besides the arm: :class:`FakeCamera` (a top-down RGB-D camera that draws the world's cubes, or
-nothing, so the real perception runs on it), :class:`FakeMobileBase` (a differential drive that
-follows velocity profiles exactly, with scripted range readings) and :func:`sample_stream` (a
-sensor stream with a gap, for streaming recognisers).
+nothing, so the real perception runs on it); from their own modules, :class:`FakeMobileBase`
+(``mobile.py``: a differential drive that follows velocity profiles exactly, with scripted range
+readings) and :func:`sample_stream` (``streams.py``: a sensor stream with a gap).
 """
 
 from __future__ import annotations
@@ -29,9 +27,11 @@ import numpy as np
 
 from skills.base import Skill, SkillResult
 from skills.errors import ConfigurationError, MotionError
-from skills.mobile_base import BaseLimits, BasePose, RangeScan
-from skills.perception import COLOUR_CHANNELS, CUBE_SIZE, CubeEstimate
+from skills.perception import CUBE_SIZE, CubeEstimate
 from skills.robot import CameraIntrinsics, JointLimits, MotionEvent, RGBDImage
+
+from .mobile import FakeMobileBase
+from .streams import sample_stream
 
 __all__ = ["FakeWorld", "FakeArm", "FakeGripper", "FakeCamera", "FakeMobileBase", "FakeSkill", "FAKE_SKILLS",
            "sample_stream", "fake_limits", "run", "TABLE_Z", "TICK", "SLIP"]
@@ -448,108 +448,10 @@ class FakeCamera:
             (u0, v0, z), (u1, v1, _) = self._pixel(top - [half, -half, 0]), self._pixel(top + [half, -half, 0])
             us = slice(max(0, int(np.ceil(min(u0, u1)))), min(k.width, int(np.floor(max(u0, u1))) + 1))
             vs = slice(max(0, int(np.ceil(min(v0, v1)))), min(k.height, int(np.floor(max(v0, v1))) + 1))
-            rgb[vs, us] = PAINT.get(colour, (200, 200, 200)) if colour in COLOUR_CHANNELS else (200, 200, 200)
+            rgb[vs, us] = PAINT.get(colour, (200, 200, 200))  # an unknown colour: unsaturated grey
             depth[vs, us] = z
         self.captures += 1
         return RGBDImage(rgb, depth, k, self.world_from_camera.copy(), self.world.clock)
-
-
-class FakeMobileBase:
-    """A differential drive that follows every velocity profile exactly; :meth:`step` advances it.
-
-    It implements :class:`skills.mobile_base.MobileBase`.  Range readings are scripted:
-    ``base.see_obstacle(0.4)`` makes every sensor read 0.4 m until ``base.clear_view()``.
-    """
-
-    def __init__(self, limits: BaseLimits | None = None, *, name: str = "fake-base",
-                 footprint: tuple[float, float] = (0.45, 0.38), sensor_angles=None, max_range: float = 5.0):
-        self.name, self.footprint = name, footprint
-        self.limits = limits or BaseLimits(0.8, 1.5, 0.6, 2.0, 3.0, 8.0)
-        self.angles = np.radians(np.asarray(sensor_angles if sensor_angles is not None
-                                            else (-90, -50, -30, -10, 10, 30, 50, 90), dtype=float))
-        self.max_range = float(max_range)
-        self.clock = 0.0
-        self._pose = np.zeros(3)
-        self._profile = None
-        self._t0 = 0.0
-        self._held = np.zeros(2)  # velocity held with no profile (after stop: zero)
-        self._ranges = np.full(len(self.angles), self.max_range)
-        self.stops = 0
-
-    def time(self) -> float:
-        return self.clock
-
-    def pose(self) -> BasePose:
-        return BasePose(*(float(x) for x in self._pose))
-
-    def _state(self) -> tuple[np.ndarray, np.ndarray]:
-        if self._profile is None:
-            return self._held.copy(), np.zeros(2)
-        _, v, a = self._profile.at(self.clock - self._t0)
-        return np.asarray(v, float), np.asarray(a, float)
-
-    def velocity(self) -> np.ndarray:
-        return self._state()[0]
-
-    def acceleration(self) -> np.ndarray:
-        return self._state()[1]
-
-    def execute_velocity(self, profile) -> None:
-        self._profile, self._t0 = profile, self.clock
-
-    def active_profile(self):
-        return self._profile
-
-    def stop(self) -> None:
-        from skills.velocity import plan_velocity
-
-        self.stops += 1
-        v, a = self._state()
-        self.execute_velocity(plan_velocity(v, a, np.zeros(2), self.limits))
-
-    def ranges(self) -> RangeScan:
-        origins = np.zeros((len(self.angles), 2))
-        return RangeScan(self.angles.copy(), self._ranges.copy(), origins, self.max_range)
-
-    def see_obstacle(self, distance: float) -> None:
-        if not 0.0 <= distance <= self.max_range:
-            raise ConfigurationError(f"obstacle distance must lie in [0, {self.max_range}] m, got {distance}")
-        self._ranges[:] = distance
-
-    def clear_view(self) -> None:
-        self._ranges[:] = self.max_range
-
-    def step(self, dt: float = TICK) -> None:
-        """Advance the clock by ``dt`` and move the base with its commanded velocity (midpoint rule)."""
-        if dt <= 0:
-            raise ConfigurationError(f"step: dt must be positive, got {dt}")
-        v0 = self.velocity()
-        self.clock += dt
-        v1 = self.velocity()
-        v, w = (v0 + v1) / 2
-        yaw = self._pose[2] + w * dt / 2
-        self._pose += (v * np.cos(yaw) * dt, v * np.sin(yaw) * dt, w * dt)
-
-
-def sample_stream(rate: float = 50.0, duration: float = 2.0, dim: int = 3, *, gap: tuple[float, float] | None = None,
-                  seed: int = 0) -> list[tuple[float, np.ndarray]]:
-    """``(t, sample)`` pairs of a smooth ``dim``-channel signal at ``rate`` Hz with none inside ``gap``
-    (a dropped radio link, a sensor restart), to feed a :class:`gestures.base.StreamingFrontEnd` with
-    ``front.push(t, sample)``.  Seeded, so a test sees the same stream every run."""
-    if rate <= 0 or duration <= 0 or dim < 1:
-        raise ConfigurationError(f"sample_stream needs rate > 0, duration > 0 and dim >= 1 "
-                                 f"(got {rate}, {duration}, {dim})")
-    if gap is not None and not 0 <= gap[0] < gap[1]:
-        raise ConfigurationError(f"gap must be (start, end) with 0 <= start < end, got {gap}")
-    rng = np.random.default_rng(seed)
-    phase = rng.uniform(0, 2 * np.pi, dim)
-    out = []
-    for i in range(int(round(duration * rate))):
-        t = i / rate
-        if gap is not None and gap[0] <= t < gap[1]:
-            continue
-        out.append((t, np.sin(2 * np.pi * 0.5 * t + phase) + 0.01 * rng.standard_normal(dim)))
-    return out
 
 
 def run(root, world: FakeWorld, max_ticks: int = 2000):

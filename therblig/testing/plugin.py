@@ -71,7 +71,7 @@ def fake_camera(fake_world):
 @pytest.fixture
 def fake_base():
     """A FakeMobileBase at the origin: it follows velocity profiles exactly, ranges are scripted."""
-    from .fakes import FakeMobileBase
+    from .mobile import FakeMobileBase
 
     return FakeMobileBase()
 
