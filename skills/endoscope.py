@@ -138,14 +138,21 @@ def detect_marker(frame: RGBDImage, rgb, min_pixels: int = MIN_PIXELS,
     """
     from scipy import ndimage
 
-    img = frame.rgb.astype(np.float32)
-    total = img.sum(axis=2) + 1e-3
-    chroma = img / total[..., None]
+    img = frame.rgb
+    # saturation first (integer arithmetic on every pixel), chromaticity only where it passes
+    saturated = (img.max(axis=2).astype(np.int16) - img.min(axis=2)) > MIN_SATURATION
+    vs, us = np.nonzero(saturated)
+    if len(vs) < min_pixels:
+        return None
+    px = img[vs, us].astype(np.float32)
+    chroma = px / (px.sum(axis=1, keepdims=True) + 1e-3)
     want = np.asarray(rgb, dtype=np.float32)
     want = want / want.sum()
-    mask = (np.linalg.norm(chroma - want, axis=2) < tolerance) & (img.max(axis=2) - img.min(axis=2) > MIN_SATURATION)
-    if mask.sum() < min_pixels:
+    match = np.einsum("ij,ij->i", chroma - want, chroma - want) < tolerance * tolerance
+    if match.sum() < min_pixels:
         return None
+    mask = np.zeros(img.shape[:2], dtype=bool)
+    mask[vs[match], us[match]] = True
     labels, n = ndimage.label(mask)
     sizes = np.bincount(labels.ravel())[1:]
     best = int(np.argmax(sizes)) + 1

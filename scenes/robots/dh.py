@@ -103,18 +103,16 @@ class DHChain:
         q = self._check(q)
         theta = q + self._offset
         ct, st = np.cos(theta), np.sin(theta)
+        # all n link transforms in one array (one numpy call per entry, not per joint)
+        ca, sa = self._ca, self._sa
+        steps = np.zeros((self.dof, 4, 4))
+        steps[:, 0, 0], steps[:, 0, 1], steps[:, 0, 2], steps[:, 0, 3] = ct, -st * ca, st * sa, self._a * ct
+        steps[:, 1, 0], steps[:, 1, 1], steps[:, 1, 2], steps[:, 1, 3] = st, ct * ca, -ct * sa, self._a * st
+        steps[:, 2, 1], steps[:, 2, 2], steps[:, 2, 3] = sa, ca, self._d
+        steps[:, 3, 3] = 1.0
         out = [self.world_from_base]
         t = self.world_from_base
-        for i in range(self.dof):
-            ca, sa, a = self._ca[i], self._sa[i], self._a[i]
-            step = np.array(
-                [
-                    [ct[i], -st[i] * ca, st[i] * sa, a * ct[i]],
-                    [st[i], ct[i] * ca, -ct[i] * sa, a * st[i]],
-                    [0.0, sa, ca, self._d[i]],
-                    [0.0, 0.0, 0.0, 1.0],
-                ]
-            )
+        for step in steps:
             t = t @ step
             out.append(t)
         return out

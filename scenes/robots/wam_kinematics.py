@@ -198,23 +198,26 @@ class WamKinematics:
         target = np.asarray(target, dtype=float)
         q = np.asarray(q_previous, dtype=float).copy()
         p_t, r_t = target[:3, 3], target[:3, :3]
-        n = self.dof
+        # one Jacobian serves the null-space drift and the first task step (the drift moves q by
+        # far less than the Jacobian changes over); later iterations, rarely needed, make their own
+        tcp, jac = self.chain.tcp_and_jacobian(q)
+        # the null-space drift once per call, so that its rate does not depend on how many
+        # iterations the task needs (a varying drift would put jerk spikes on the joints)
+        drift = NULL_SPACE_TRACK_GAIN * self._null_step(q, jac) if self.null_space else 0.0
         ep = er = math.inf
-        if self.null_space:
-            # the null-space drift once per call, so that its rate does not depend on how many
-            # iterations the task needs (a varying drift would put jerk spikes on the joints)
-            q = np.clip(q + NULL_SPACE_TRACK_GAIN * self._null_step(q, self.chain.tcp_and_jacobian(q)[1]),
-                        self.lower, self.upper)
-        for _ in range(iterations):
-            tcp, jac = self.chain.tcp_and_jacobian(q)
+        for k in range(iterations):
             e = np.concatenate([p_t - tcp[:3, 3], rotation_error(r_t, tcp[:3, :3])])
             ep, er = float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
-            if ep < TRACK_POSITION_TOLERANCE and er < TRACK_ORIENTATION_TOLERANCE:
+            if k > 0 and ep < TRACK_POSITION_TOLERANCE and er < TRACK_ORIENTATION_TOLERANCE:
                 break
+            if k > 0:
+                jac = self.chain.tcp_and_jacobian(q)[1]
             # minimum-norm step: no motion of its own in the null space
-            q = np.clip(q + jac.T @ np.linalg.solve(jac @ jac.T + 1e-12 * np.eye(6), e), self.lower, self.upper)
+            step = jac.T @ np.linalg.solve(jac @ jac.T + 1e-12 * np.eye(6), e)
+            q = np.clip(q + step + drift, self.lower, self.upper)
+            drift = 0.0
+            tcp = self.chain.tcp(q)  # forward kinematics only, to check the step
         else:
-            tcp = self.chain.tcp(q)
             ep = float(np.linalg.norm(p_t - tcp[:3, 3]))
             er = float(np.linalg.norm(rotation_error(r_t, tcp[:3, :3])))
         if ep > 1e-5 or er > 1e-4:

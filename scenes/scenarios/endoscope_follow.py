@@ -118,10 +118,12 @@ def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: s
         t_offset = [0.0]
 
         def move_surgeon(w) -> None:
+            # the hand and the tool collide with nothing: only the camera's picture needs them, so
+            # they are placed just before each frame, at the very time the frame is scored
             t = w.time - t_offset[0]
             abdomen.place_surgeon(surgeon.hand(max(t, 0.0)), surgeon.tool_tip(max(t, 0.0)))
 
-        world.add_step_callback(move_surgeon)
+        rig.camera.before_render.append(move_surgeon)
         abdomen.place_surgeon(surgeon.hand(0.0), surgeon.tool_tip(0.0))
         world.run_for(0.5)  # the camera settles on the wall under the magnet
 
@@ -148,7 +150,7 @@ def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: s
         def on_frame(frame) -> None:
             if world.time < t_offset[0]:
                 return
-            gt = truth(world.time - t_offset[0])
+            gt = truth(max(world.time - t_offset[0], 0.0))  # where move_surgeon put it for this frame
             u, v, z = rig.camera.project(gt)
             k = frame.intrinsics
             inside = z > 0 and 0 <= u < k.width and 0 <= v < k.height
@@ -173,6 +175,7 @@ def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: s
         end = world.time + float(duration_s)
         failure = ""
         sim0 = time.perf_counter()
+        cpu0 = time.process_time()
         while world.time < end:
             tree.tick()
             if root.status == py_trees.common.Status.FAILURE:
@@ -185,6 +188,7 @@ def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: s
                 failure = "camera lost"
                 break
         sim_wall = time.perf_counter() - sim0
+        sim_cpu = time.process_time() - cpu0
         # the follower's detections (made at the tick after each frame), matched to the truth
         detections = {}
         if mode != "fixed" and follow.skill is not None:
@@ -240,6 +244,9 @@ def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: s
             "sim_time_s": round(float(sim_time), 3),
             "wall_time_s": round(time.perf_counter() - wall0, 3),
             "real_time_factor": round(float(sim_time) / sim_wall, 2) if sim_wall > 0 else None,
+            # CPU seconds of this process per simulated second: less sensitive than the wall
+            # clock to other processes sharing the machine
+            "cpu_s_per_sim_s": round(sim_cpu / float(sim_time), 4) if sim_time > 0 else None,
             "render_ms_per_frame": round(1000 * rig.camera.render_seconds / max(1, rig.camera.frames_rendered), 1),
         }
     finally:

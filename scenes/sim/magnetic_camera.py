@@ -190,6 +190,9 @@ class MagneticCamera:
         self.frames_rendered = 0
         self.render_seconds = 0.0
         self.on_frame = []  # callbacks f(frame) after each render (scoring, recording)
+        # callbacks f(world) just before each render: what only the picture needs (bodies that do
+        # not collide, e.g. the scripted surgeon's) need be placed only then
+        self.before_render = []
         world.add_step_callback(self._on_step)
 
     # -- state ---------------------------------------------------------------------------------
@@ -293,6 +296,8 @@ class MagneticCamera:
             self.lost, self.lost_at = True, world.time
             self.losses += 1
         if world.steps % self._frame_period_steps == 0:
+            for callback in self.before_render:
+                callback(world)
             self._frame = self.render()
             for callback in self.on_frame:
                 callback(self._frame)
