@@ -69,6 +69,8 @@ def _aggregate(runs: list[dict]) -> dict:
         "camera_moving_share": round(float(np.mean(values("camera_moving_share"))), 4),
         "real_time_factor_median": round(float(np.median(values("real_time_factor"))), 2),
         "render_ms_per_frame": round(float(np.median(values("render_ms_per_frame"))), 1),
+        "cpu_s_per_sim_s_median": round(float(np.median(values("cpu_s_per_sim_s"))), 4),
+        "occluded_share": round(float(np.mean(values("occluded_share"))), 4),
         "failures": [f"seed {r['seed']} {r['target']}: {r['failure_reason']}" for r in runs if not r["success"]],
     }
 
@@ -89,7 +91,8 @@ def main(args: argparse.Namespace) -> int:
                 r = run(seed, target, args.duration, "overview", mode).summary
                 runs[mode].append(r)
                 print(f"    in view {r['in_view_share']}, error median {r['centring_error_median']}, "
-                      f"moving {r['camera_moving_share']}, rtf {r['real_time_factor']}", file=sys.stderr, flush=True)
+                      f"moving {r['camera_moving_share']}, rtf {r['real_time_factor']}, "
+                      f"cpu s / sim s {r['cpu_s_per_sim_s']}", file=sys.stderr, flush=True)
     summary = {m: _aggregate(runs[m]) for m in MODES}
     f = summary["follow"]
     goals = {
@@ -110,11 +113,16 @@ def main(args: argparse.Namespace) -> int:
             ("centring error median", "centring_error_median"), ("centring error p95", "centring_error_p95"),
             ("camera lost", "camera_lost"), ("peak jerk / limit", "camera_jerk_peak_over_limit"),
             ("camera moving share", "camera_moving_share"), ("real-time factor", "real_time_factor_median"),
-            ("render ms / frame", "render_ms_per_frame"), ("success share", "success_share")]
+            ("render ms / frame", "render_ms_per_frame"), ("cpu s / sim s (median)", "cpu_s_per_sim_s_median"),
+            ("occluded share (mean)", "occluded_share"), ("success share", "success_share")]
     print(f"endoscope benchmark: seeds {','.join(map(str, seeds))} x targets tool,hand, {args.duration:g} s each")
     print(f"{'metric':26s}" + "".join(f"{m:>16s}" for m in MODES))
     for label, key in rows:
         print(f"{label:26s}" + "".join(f"{summary[m][key]!s:>16s}" for m in MODES))
+    print("per run (follow | no-dead-zone | fixed): in view, error median, moving share")
+    for a, b, c in zip(runs["follow"], runs["no-dead-zone"], runs["fixed"]):
+        print(f"  seed {a['seed']} {a['target']:4s}  " + " | ".join(
+            f"{r['in_view_share']} {r['centring_error_median']} {r['camera_moving_share']}" for r in (a, b, c)))
     print("goals: " + ", ".join(f"{g} {'met' if ok else 'NOT met'}" for g, ok in goals.items()))
     for m in MODES:
         for failure in summary[m]["failures"]:
