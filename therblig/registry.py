@@ -45,6 +45,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "skeleton": ("benchmarks.skeleton", "skeleton commands (seed 003): 5x5-fold CV and leave-one-subject-out F-scores"),
     "leap": ("benchmarks.leap", "Leap hand (seed 002): SVM vs k-NN vs ANBC postures, ND-DTW vs HMM gestures"),
     "real-data": ("benchmarks.real_data", "aeon's recordings: the project's recognisers vs 1-NN DTW and MiniRocket"),
+    "endoscope-occlusion": ("benchmarks.endoscope_occlusion", "how often the hand hides the tool tip from every camera position: the in-view bound"),
 }
 
 # ``therblig NAME``: single commands.

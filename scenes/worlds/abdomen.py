@@ -25,7 +25,7 @@ import pybullet as p
 from scenes.sim.world import World
 
 __all__ = ["CAVITY_SIZE", "WALL_THICKNESS", "WALL_Z", "HAND_PORT", "TOOL_PORT", "ROBOT_TOOL_PORT", "HILUM",
-           "KIDNEY", "MARKER_RGB", "Tube", "AbdomenWorld", "build_abdomen", "VIEW_PRESETS"]
+           "KIDNEY", "MARKER_RGB", "HAND_PARTS", "forearm_pose", "Tube", "AbdomenWorld", "build_abdomen", "VIEW_PRESETS"]
 
 # --- the simulator (seed 000 §2.5; shared/facts/robots.md) -----------------------------------
 #: Inner cavity (x, y, z) [m]: 47 × 37 × 20 cm.
@@ -91,6 +91,13 @@ FOREARM_DRAWN = 0.07
 #: The hand: palm half extents [m]; the forearm's radius [m].
 PALM_HALF_EXTENTS = (0.045, 0.04, 0.012)
 FOREARM_RADIUS = 0.035
+#: The hand's boxes: (name, half extents, offset from the palm centre) [m]; the marker patch last.
+HAND_PARTS: tuple[tuple[str, tuple[float, float, float], tuple[float, float, float]], ...] = (
+    ("palm", PALM_HALF_EXTENTS, (0.0, 0.0, 0.0)),
+    ("fingers", (0.036, 0.035, 0.009), (0.0, PALM_HALF_EXTENTS[1] + 0.032, -0.004)),
+    ("thumb", (0.02, 0.01, 0.008), (PALM_HALF_EXTENTS[0] + 0.012, -0.005, -0.002)),
+    ("marker", HAND_MARKER_HALF_EXTENTS, (0.0, 0.0, PALM_HALF_EXTENTS[2] + HAND_MARKER_HALF_EXTENTS[2])),
+)
 
 #: Views the protocol may ask for: the magnet's (x, y) on the wall [m] and the field of view [deg].
 VIEW_PRESETS: dict[str, dict] = {
@@ -185,19 +192,11 @@ class AbdomenWorld:
         tip = p.createVisualShape(p.GEOM_SPHERE, radius=TOOL_TIP_RADIUS, rgbaColor=(*MARKER_RGB["tool"], 1.0),
                                   physicsClientId=c)
         self.bodies["tool_tip"] = p.createMultiBody(0.0, -1, tip, physicsClientId=c)
-        hx, hy, hz = PALM_HALF_EXTENTS
         glove = GLOVE_RGBA
-        mx, my, mz = HAND_MARKER_HALF_EXTENTS
-        shapes = [
-            (p.GEOM_BOX, dict(halfExtents=PALM_HALF_EXTENTS), (0, 0, 0)),
-            (p.GEOM_BOX, dict(halfExtents=(0.036, 0.035, 0.009)), (0.0, hy + 0.032, -0.004)),  # fingers
-            (p.GEOM_BOX, dict(halfExtents=(0.02, 0.01, 0.008)), (hx + 0.012, -0.005, -0.002)),  # thumb
-            (p.GEOM_BOX, dict(halfExtents=HAND_MARKER_HALF_EXTENTS), (0.0, 0.0, hz + mz)),  # marker patch
-        ]
         vis = p.createVisualShapeArray(
-            shapeTypes=[s[0] for s in shapes], halfExtents=[s[1]["halfExtents"] for s in shapes],
-            visualFramePositions=[s[2] for s in shapes], rgbaColors=[glove] * (len(shapes) - 1) + [(*MARKER_RGB["hand"], 1.0)],
-            physicsClientId=c)
+            shapeTypes=[p.GEOM_BOX] * len(HAND_PARTS), halfExtents=[half for _, half, _ in HAND_PARTS],
+            visualFramePositions=[at for _, _, at in HAND_PARTS],
+            rgbaColors=[glove] * (len(HAND_PARTS) - 1) + [(*MARKER_RGB["hand"], 1.0)], physicsClientId=c)
         self.bodies["hand"] = p.createMultiBody(0.0, -1, vis, physicsClientId=c)
         arm = p.createVisualShape(p.GEOM_CYLINDER, radius=FOREARM_RADIUS, length=FOREARM_DRAWN, rgbaColor=SLEEVE_RGBA,
                                   visualFramePosition=(0, 0, FOREARM_DRAWN / 2), physicsClientId=c)
@@ -215,11 +214,9 @@ class AbdomenWorld:
         p.resetBasePositionAndOrientation(self.bodies["tool_shaft"], tip.tolist(), _z_to(port - tip), physicsClientId=c)
         p.resetBasePositionAndOrientation(self.bodies["tool_tip"], tip.tolist(), [0, 0, 0, 1], physicsClientId=c)
         palm = np.asarray(hand, float)
-        hand_port = np.array([HAND_PORT[0], HAND_PORT[1], WALL_Z + WALL_THICKNESS])
-        wrist = palm + np.array([0.0, -PALM_HALF_EXTENTS[1], 0.0])
-        direction = hand_port - wrist
+        wrist, forearm = forearm_pose(palm)
         p.resetBasePositionAndOrientation(self.bodies["hand"], palm.tolist(), [0, 0, 0, 1], physicsClientId=c)
-        p.resetBasePositionAndOrientation(self.bodies["forearm"], wrist.tolist(), _z_to(direction), physicsClientId=c)
+        p.resetBasePositionAndOrientation(self.bodies["forearm"], wrist.tolist(), forearm, physicsClientId=c)
 
     @staticmethod
     def target_point(target: str, hand, tool_tip) -> np.ndarray:
@@ -233,6 +230,14 @@ class AbdomenWorld:
     def target_radius(target: str) -> float:
         """How far the target's visible surface lies from its ground-truth point [m] (occlusion test)."""
         return TOOL_TIP_RADIUS if target == "tool" else HAND_MARKER_HALF_EXTENTS[2]
+
+
+def forearm_pose(palm) -> tuple[np.ndarray, list[float]]:
+    """The forearm's base (the wrist) and orientation for a palm centre: it runs to the hand port."""
+    palm = np.asarray(palm, float)
+    hand_port = np.array([HAND_PORT[0], HAND_PORT[1], WALL_Z + WALL_THICKNESS])
+    wrist = palm + np.array([0.0, -PALM_HALF_EXTENTS[1], 0.0])
+    return wrist, _z_to(hand_port - wrist)
 
 
 def build_abdomen(world: World) -> AbdomenWorld:
