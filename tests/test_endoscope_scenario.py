@@ -41,10 +41,35 @@ def test_a_short_run_follows_the_tool_and_reports_every_figure(tmp_path, capsys)
     result = json.loads(capsys.readouterr().out)
     assert code == 0, result
     for key in ("success", "in_view_share", "centring_error_median", "centring_error_p95", "camera_lost",
-                "camera_jerk_peak_over_limit", "sim_time_s", "wall_time_s", "real_time_factor"):
+                "camera_jerk_peak_over_limit", "sim_time_s", "wall_time_s", "real_time_factor", "cpu_s_per_sim_s"):
         assert key in result, key
     assert result["camera_lost"] == 0 and result["success"] is True
     assert result["camera_jerk_peak_over_limit"] <= 1.0 + 1e-6
     assert result["frames"] == 30 and result["in_view_share"] > 0.9
     for name in ("endoscope.gif", "outside.png", "tree.txt", "program.xml", "result.json"):
         assert (out / name).stat().st_size > 0, name
+
+
+@pytest.mark.parametrize("reason", ["camera lost: the Hall sensor reads the magnets 95 mm apart",
+                                    "target never found: no tool in view for 10 s of search"])
+def test_a_run_that_ends_with_a_reason_exits_1_and_names_it(reason, monkeypatch, capsys):
+    from scenes.scenarios import endoscope_follow
+
+    def failed_run(*args, **kwargs):
+        return endoscope_follow.RunResult(summary={"success": False, "failure_reason": reason, "seed": 0})
+
+    monkeypatch.setattr(endoscope_follow, "run", failed_run)
+    assert cli(["run", "endoscope-follow", "--json"]) == 1
+    assert json.loads(capsys.readouterr().out)["failure_reason"] == reason
+
+
+def test_an_unreachable_magnet_pose_exits_1_with_its_reason(monkeypatch, capsys):
+    from scenes.scenarios import endoscope_follow
+    from skills.errors import UnreachableError
+
+    def unreachable(*args, **kwargs):
+        raise UnreachableError("the overview view lies outside the magnet's region")
+
+    monkeypatch.setattr(endoscope_follow, "run", unreachable)
+    assert cli(["run", "endoscope-follow"]) == 1
+    assert "unreachable magnet pose" in capsys.readouterr().err
