@@ -8,7 +8,9 @@ every line is blocked is out of view for any follower: wherever the magnet put t
 hand hides the tip.  So 1 - hidden_everywhere_share bounds the tool's in_view_share (issue 11's
 goal: >= 0.999) from above, for the same seed and duration as `therblig bench endoscope`.
 
-It also reports the share hidden from straight above the tip (where a centred camera looks from).
+It also reports the share hidden from straight above the tip (where a centred camera looks from),
+and the share hidden from everywhere by the hand *or* the organs (kidney, hilum, bowel loops: a
+tip that dips behind or into tissue); the bound uses the latter.
 
 examples:
   therblig bench endoscope-occlusion                     (seeds 0,1,2; 30 s each)
@@ -42,17 +44,20 @@ def hidden_shares(seed: int, duration_s: float) -> dict:
     surgeon = ScriptedSurgeon(seed, duration_s)
     times = np.arange(0.0, duration_s, 1.0 / FRAME_HZ)
     lens_z = WALL_Z - COUPLING.camera_size[2]
-    everywhere = above = 0
-    with HandOcclusion(MAGNET_REGION, lens_z) as anywhere, HandOcclusion(MAGNET_REGION, lens_z, grid=(1, 1)) as top:
+    everywhere = above = with_organs = 0
+    with HandOcclusion(MAGNET_REGION, lens_z) as anywhere, HandOcclusion(MAGNET_REGION, lens_z, grid=(1, 1)) as top, \
+            HandOcclusion(MAGNET_REGION, lens_z, organs=True) as tissue:
         for t in times:
             tip, palm = surgeon.tool_tip(t), surgeon.hand(t)
             everywhere += anywhere.visible_share(palm, tip) == 0.0
+            with_organs += tissue.visible_share(palm, tip) == 0.0
             top.lenses[:] = (tip[0], tip[1], lens_z)
             above += top.visible_share(palm, tip) == 0.0
     n = len(times)
     return {"seed": seed, "frames": n, "hidden_everywhere": int(everywhere),
             "hidden_everywhere_share": round(everywhere / n, 4), "hidden_from_above_share": round(above / n, 4),
-            "tool_in_view_share_bound": round(1.0 - everywhere / n, 4)}
+            "hidden_everywhere_with_organs_share": round(with_organs / n, 4),
+            "tool_in_view_share_bound": round(1.0 - with_organs / n, 4)}
 
 
 def main(args: argparse.Namespace) -> int:
@@ -65,9 +70,10 @@ def main(args: argparse.Namespace) -> int:
     if args.json:
         print(to_json({"benchmark": "endoscope-occlusion", "duration_s": args.duration, "seeds": rows}))
         return 0
-    print(f"tool tip hidden by the hand ({args.duration:g} s per seed, frames at the endoscope's rate)")
-    print(f"{'seed':>6s}{'frames':>8s}{'hidden everywhere':>19s}{'hidden from above':>19s}{'in-view bound':>15s}")
+    print(f"tool tip hidden from every lens position over the magnet region ({args.duration:g} s per seed, at the frame rate)")
+    print(f"{'seed':>6s}{'frames':>8s}{'hand, everywhere':>18s}{'hand, from above':>18s}{'hand+organs, everywhere':>25s}"
+          f"{'in-view bound':>15s}")
     for r in rows:
-        print(f"{r['seed']:>6d}{r['frames']:>8d}{r['hidden_everywhere_share']:>19}{r['hidden_from_above_share']:>19}"
-              f"{r['tool_in_view_share_bound']:>15}")
+        print(f"{r['seed']:>6d}{r['frames']:>8d}{r['hidden_everywhere_share']:>18}{r['hidden_from_above_share']:>18}"
+              f"{r['hidden_everywhere_with_organs_share']:>25}{r['tool_in_view_share_bound']:>15}")
     return 0

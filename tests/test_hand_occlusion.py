@@ -26,3 +26,11 @@ def test_a_hand_far_to_the_side_hides_nothing(occlusion):
 def test_a_hand_beside_the_tip_hides_it_from_some_positions_only(occlusion):
     share = occlusion.visible_share((0.06, 0.0, 0.10), (0.0, 0.0, 0.06))
     assert 0.0 < share < 1.0
+
+
+def test_a_tip_just_under_the_kidneys_surface_is_hidden_only_when_the_organs_count():
+    tip, hand_far = (-0.03, 0.03, 0.05), (0.15, -0.10, 0.08)
+    with HandOcclusion(MAGNET_REGION, LENS_Z, grid=(11, 8), organs=True) as with_organs:
+        assert with_organs.visible_share(hand_far, tip) == 0.0
+    with HandOcclusion(MAGNET_REGION, LENS_Z, grid=(11, 8)) as hand_only:
+        assert hand_only.visible_share(hand_far, tip) == 1.0

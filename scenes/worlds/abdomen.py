@@ -25,7 +25,7 @@ import pybullet as p
 from scenes.sim.world import World
 
 __all__ = ["CAVITY_SIZE", "WALL_THICKNESS", "WALL_Z", "HAND_PORT", "TOOL_PORT", "ROBOT_TOOL_PORT", "HILUM",
-           "KIDNEY", "MARKER_RGB", "HAND_PARTS", "forearm_pose", "Tube", "AbdomenWorld", "build_abdomen", "VIEW_PRESETS"]
+           "KIDNEY", "MARKER_RGB", "HAND_PARTS", "BOWEL", "forearm_pose", "Tube", "AbdomenWorld", "build_abdomen", "VIEW_PRESETS"]
 
 # --- the simulator (seed 000 §2.5; shared/facts/robots.md) -----------------------------------
 #: Inner cavity (x, y, z) [m]: 47 × 37 × 20 cm.
@@ -63,6 +63,9 @@ HILUM: Mapping[str, Tube] = {
     "renal_artery": Tube((0.0, 0.025, 0.042), (0.075, 0.035, 0.045), 0.003, (0.80, 0.10, 0.10, 1.0)),
     "ureter": Tube((-0.002, 0.012, 0.026), (0.04, -0.10, 0.012), 0.003, (0.90, 0.86, 0.66, 1.0)),
 }
+#: Bowel loops for a busier picture: (centre, radius) [m] of spheres resting 20 % sunk in the floor.
+BOWEL: tuple[tuple[tuple[float, float, float], float], ...] = tuple(
+    ((x, y, 0.8 * r), r) for x, y, r in ((-0.16, 0.11, 0.035), (0.14, 0.12, 0.04), (-0.15, -0.05, 0.03)))
 #: The hilum's centre: where the "hilum" view looks.
 HILUM_CENTRE: tuple[float, float, float] = (0.02, 0.03, 0.036)
 
@@ -177,9 +180,9 @@ class AbdomenWorld:
         for name, tube in HILUM.items():
             self.bodies[name] = _capsule_between(world, tube.start, tube.end, tube.radius, tube.rgba)
         # bowel loops for a busier picture (colours of tissue, none like a marker)
-        for i, (x, y, r) in enumerate(((-0.16, 0.11, 0.035), (0.14, 0.12, 0.04), (-0.15, -0.05, 0.03))):
+        for i, (centre, r) in enumerate(BOWEL):
             vis = p.createVisualShape(p.GEOM_SPHERE, radius=r, rgbaColor=(0.86, 0.62, 0.55, 1.0), physicsClientId=c)
-            self.bodies[f"bowel_{i}"] = p.createMultiBody(0.0, -1, vis, basePosition=(x, y, r * 0.8), physicsClientId=c)
+            self.bodies[f"bowel_{i}"] = p.createMultiBody(0.0, -1, vis, basePosition=centre, physicsClientId=c)
         self._build_surgeon()
 
     # -- the surgeon's hand and tool ---------------------------------------------------------
