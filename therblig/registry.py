@@ -46,6 +46,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "leap": ("benchmarks.leap", "Leap hand (seed 002): SVM vs k-NN vs ANBC postures, ND-DTW vs HMM gestures"),
     "real-data": ("benchmarks.real_data", "aeon's recordings: the project's recognisers vs 1-NN DTW and MiniRocket"),
     "endoscope-occlusion": ("benchmarks.endoscope_occlusion", "how often the hand hides the tool tip from every camera position: the in-view bound"),
+    "faults": ("benchmarks.faults", "cube stacking under injected faults: recovered / named failure / false success / hang, limits"),
 }
 
 # ``therblig NAME``: single commands.
