@@ -24,6 +24,8 @@ Progress goes to stderr; --json prints exactly one JSON object on stdout.
 
 from __future__ import annotations
 
+from common.checks import positive_float
+
 import argparse
 import sys
 
@@ -49,7 +51,7 @@ def _seeds(text: str) -> list[int]:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", default="0,1,2", help="comma-separated surgeon seeds (default 0,1,2)")
-    parser.add_argument("--duration", type=float, default=30.0, help="seconds per run (default 30)")
+    parser.add_argument("--duration", type=positive_float, default=30.0, help="seconds per run (default 30)")
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
 
 

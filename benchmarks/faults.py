@@ -28,8 +28,9 @@ Progress goes to stderr; --json prints exactly one JSON object on stdout.
 
 from __future__ import annotations
 
+from common.checks import positive_float
+
 import argparse
-import math
 import sys
 import time
 
@@ -172,24 +173,14 @@ def _fault_name(text: str) -> str:
     return text
 
 
-def _positive_finite(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text!r}")
-    return value
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", default=DEFAULT_SEEDS,
                         help=f"comma-separated seeds of the cube placement (default {DEFAULT_SEEDS})")
     parser.add_argument("--faults", nargs="+", type=_fault_name, metavar="FAULT", default=list(FAULT_NAMES),
                         help="which faults to inject (default all: " + ", ".join(FAULT_NAMES) + ")")
-    parser.add_argument("--timeout", type=_positive_finite, default=DEFAULT_TIMEOUT,
+    parser.add_argument("--timeout", type=positive_float, default=DEFAULT_TIMEOUT,
                         help=f"seconds of simulation per run before it counts as a hang (default {DEFAULT_TIMEOUT:g})")
-    parser.add_argument("--wall-budget", type=_positive_finite, default=DEFAULT_WALL_BUDGET,
+    parser.add_argument("--wall-budget", type=positive_float, default=DEFAULT_WALL_BUDGET,
                         help=f"seconds of wall-clock time per run before it counts as a hang "
                         f"(default {DEFAULT_WALL_BUDGET:g})")
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")

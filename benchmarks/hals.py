@@ -31,6 +31,8 @@ Examples:
 
 from __future__ import annotations
 
+from common.checks import nonnegative_int, positive_int
+
 import copy
 import logging
 import os
@@ -47,13 +49,13 @@ CONFIG_TITLES = {"none": "Only recognition", "fixed": "Recognition + p=0.5",
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--users", type=int, default=10,
+    parser.add_argument("--users", type=positive_int, default=10,
                         help="number of simulated surgeons (default: 10, as the paper)")
-    parser.add_argument("--gestures", type=int, default=60,
+    parser.add_argument("--gestures", type=positive_int, default=60,
                         help="gestures per held-out session (default: 60, as the paper)")
-    parser.add_argument("--repetitions", type=int, default=30,
+    parser.add_argument("--repetitions", type=positive_int, default=30,
                         help="training repetitions per gesture (default: 30, as the paper)")
-    parser.add_argument("--seed", type=int, default=0, help="base random seed (default: 0)")
+    parser.add_argument("--seed", type=nonnegative_int, default=0, help="base random seed (default: 0)")
     parser.add_argument("--json", action="store_true",
                         help="print exactly one JSON object on stdout (progress to stderr)")
     parser.add_argument("--out", default=None,

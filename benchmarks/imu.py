@@ -26,6 +26,8 @@ Examples:
 
 from __future__ import annotations
 
+from common.checks import nonnegative_int, positive_int
+
 import sys
 import time
 from pathlib import Path
@@ -37,10 +39,10 @@ from gestures.errors import GestureError
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--users", type=int, default=3, help="simulated users (default 3)")
-    parser.add_argument("--sessions", type=int, default=10,
+    parser.add_argument("--users", type=positive_int, default=3, help="simulated users (default 3)")
+    parser.add_argument("--sessions", type=positive_int, default=10,
                         help="sessions per user, split 50/20/30 %% train/validation/test (default 10, minimum 3)")
-    parser.add_argument("--seed", type=int, default=0, help="population seed of the simulated users (default 0)")
+    parser.add_argument("--seed", type=nonnegative_int, default=0, help="population seed of the simulated users (default 0)")
     parser.add_argument("--holdout", choices=("sessions", "users"), default="sessions",
                         help="what the test data are: held-out sessions of the training users (default), or "
                              "each user in turn, with a model trained on the other users only")

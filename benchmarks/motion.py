@@ -38,6 +38,8 @@ ruckig vs quintic, for a few segments).
 
 from __future__ import annotations
 
+from common.checks import positive_float
+
 import argparse
 import itertools
 import math
@@ -529,7 +531,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--orders", nargs="+", default=list(DEFAULT_ORDERS), metavar="ORDER",
                         help="one or more bottom-to-top orders, e.g. green,red,blue blue,red,green, "
                         "or 'all' for the six orders of the three cubes (default green,red,blue)")
-    parser.add_argument("--timeout", type=float, default=240.0,
+    parser.add_argument("--timeout", type=positive_float, default=240.0,
                         help="seconds of simulation before a run is abandoned (default 240)")
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
     parser.add_argument("--out", metavar="DIR", help="write motion.md and velocity_profiles.png into DIR")

@@ -21,6 +21,8 @@ Progress goes to stderr; --json prints exactly one JSON object on stdout.  The e
 
 from __future__ import annotations
 
+from common.checks import positive_float
+
 import argparse
 import itertools
 import os
@@ -97,7 +99,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--orders", nargs="+", default=["all"], metavar="ORDER",
                         help="bottom-to-top orders such as green,red,blue (several allowed), or 'all' "
                         "for the six orders of the three cubes (default all)")
-    parser.add_argument("--timeout", type=float, default=240.0,
+    parser.add_argument("--timeout", type=positive_float, default=240.0,
                         help="seconds of simulation before a run is abandoned (default 240)")
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
     parser.add_argument("--strict", action="store_true", help="exit with status 1 if any run failed")

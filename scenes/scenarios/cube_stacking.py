@@ -77,7 +77,7 @@ def parse_order(text: str, known: Sequence[str]) -> list[str]:
 
 
 def parse_cube_at(items: Sequence[str], known: Sequence[str]) -> dict[str, tuple[float, float]]:
-    """``["red=0.3,0.1"]`` → ``{'red': (0.3, 0.1)}``."""
+    """``["red=0.3,0.1"]`` → ``{'red': (0.3, 0.1)}``, refusing a colour placed twice and non-finite X,Y."""
     out: dict[str, tuple[float, float]] = {}
     for item in items or []:
         colour, sep, xy = item.partition("=")
@@ -88,6 +88,10 @@ def parse_cube_at(items: Sequence[str], known: Sequence[str]) -> dict[str, tuple
             x, y = (float(v) for v in xy.split(","))
         except ValueError:
             raise ConfigurationError(f"--cube-at {item!r}: X,Y must be two numbers in metres") from None
+        if not (np.isfinite(x) and np.isfinite(y)):
+            raise ConfigurationError(f"--cube-at {item!r}: X,Y must be finite numbers in metres")
+        if colour in out:
+            raise ConfigurationError(f"--cube-at places the {colour} cube twice; give each colour once")
         out[colour] = (x, y)
     return out
 

@@ -32,22 +32,27 @@ from __future__ import annotations
 import argparse
 import sys
 
+from common.checks import check_out_dir, existing_file, nonempty, nonnegative_int, positive_float, writable_out_dir
 from common.files import to_json
 from scenes.scenarios.cube_stacking import parse_order
 from scenes.scenarios.demo_cube_stacking import DEFAULT_ORDER, DEFAULT_SEED, DEFAULT_TIMEOUT, demonstrate
 from skills.errors import ConfigurationError
 
+#: every file --out may receive (a folder in the way of one is refused before anything runs)
+OUT_FILES = ("demonstration.npz", "demonstration.gif", "contact_sheet.png", "program.xml", "tree.png",
+             "final_scene.png", "result.json")
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--order", default=DEFAULT_ORDER,
+    parser.add_argument("--order", type=nonempty, default=DEFAULT_ORDER,
                         help=f"the stack the teacher builds, bottom first, comma separated (default {DEFAULT_ORDER})")
-    parser.add_argument("--seed", type=int, default=DEFAULT_SEED,
+    parser.add_argument("--seed", type=nonnegative_int, default=DEFAULT_SEED,
                         help=f"seed of the teacher, the lighting and both cube layouts (default {DEFAULT_SEED})")
-    parser.add_argument("--models", metavar="FILE", help="hand-image model file (default: the shipped models/hand_images.npz)")
-    parser.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT,
+    parser.add_argument("--models", metavar="FILE", type=existing_file, help="hand-image model file (default: the shipped models/hand_images.npz)")
+    parser.add_argument("--timeout", type=positive_float, default=DEFAULT_TIMEOUT,
                         help=f"seconds of simulation before the robot gives up (default {DEFAULT_TIMEOUT:.0f})")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the report")
-    parser.add_argument("--out", metavar="DIR", help="write the demonstration (NPZ, GIF, contact sheet with the "
+    parser.add_argument("--out", metavar="DIR", type=writable_out_dir, help="write the demonstration (NPZ, GIF, contact sheet with the "
                         "recognised label of every frame), program.xml, tree.png and result.json")
 
 
@@ -59,6 +64,13 @@ def main(args: argparse.Namespace) -> int:
         raise ConfigurationError(f"--timeout must be positive, got {args.timeout}")
     if args.seed < 0:
         raise ConfigurationError(f"--seed must be 0 or more, got {args.seed}")
+    if args.out is not None:
+        check_out_dir(args.out, OUT_FILES)
+    if args.models is not None:
+        # a bad model file is refused now, not after minutes of rendering
+        from gestures.hand_images.recogniser import HandImageRecogniser
+
+        HandImageRecogniser.load(args.models)
     say = None if args.json else (lambda message: print(message, flush=True))
     done = demonstrate(order, args.seed, models=args.models, timeout=args.timeout, out=args.out, progress=say)
     result = done.result

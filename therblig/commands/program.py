@@ -15,13 +15,14 @@ from __future__ import annotations
 
 import argparse
 
+from common.checks import OutputError, check_out_dir, existing_file, nonempty
 from common.files import to_json
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--from-demo", required=True, metavar="FILE", help="the demonstration file (.npz)")
-    parser.add_argument("--xml", metavar="OUT", help="write the compiled program as BehaviorTree.CPP v4 XML")
-    parser.add_argument("--models", metavar="FILE", help="hand-image model file (default: the shipped models)")
+    parser.add_argument("--from-demo", required=True, metavar="FILE", type=existing_file, help="the demonstration file (.npz)")
+    parser.add_argument("--xml", metavar="OUT", type=nonempty, help="write the compiled program as BehaviorTree.CPP v4 XML")
+    parser.add_argument("--models", metavar="FILE", type=existing_file, help="hand-image model file (default: the shipped models)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -33,6 +34,13 @@ def main(args: argparse.Namespace) -> int:
     from planners.demonstration import DemonstrationError, program_from_demonstration
     from planners.therbligs import stack_order_from_therbligs
 
+    if args.xml:
+        from pathlib import Path
+
+        xml = Path(args.xml)
+        if xml.is_dir():
+            raise OutputError(f"--xml {xml} is a folder")
+        check_out_dir(xml.parent)
     demo = load_demonstration(args.from_demo)
     try:
         program, reading, _ = program_from_demonstration(demo, HandImageRecogniser.load(args.models or MODEL_FILE))

@@ -24,27 +24,28 @@ import sys
 
 import numpy as np
 
+from common.checks import check_out_dir, existing_file, nonempty, nonnegative_int, positive_float, writable_out_dir
 from common.files import to_json
 from planners.compile import compile as compile_program
 from planners.therbligs import ProgramError, order_to_therbligs, stack_order_from_therbligs
 from scenes.runner import run_scenario
-from scenes.scenarios.cube_stacking import DEFAULT_TIMEOUT, CubeStacking, load_program, parse_cube_at, parse_order
+from scenes.scenarios.cube_stacking import ARTEFACTS, DEFAULT_TIMEOUT, CubeStacking, load_program, parse_cube_at, parse_order
 from skills.errors import ConfigurationError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--order", help="bottom-to-top colours, comma separated, e.g. green,red,blue "
+    parser.add_argument("--order", type=nonempty, help="bottom-to-top colours, comma separated, e.g. green,red,blue "
                         "(default: the program's own order with --program, else green,red,blue)")
-    parser.add_argument("--seed", type=int, default=3, help="seed of the cube placement (default 3)")
-    parser.add_argument("--program", metavar="XML", help="run a saved BehaviorTree.CPP v4 program instead of "
+    parser.add_argument("--seed", type=nonnegative_int, default=3, help="seed of the cube placement (default 3)")
+    parser.add_argument("--program", metavar="XML", type=existing_file, help="run a saved BehaviorTree.CPP v4 program instead of "
                         "compiling one from --order")
-    parser.add_argument("--cube-at", action="append", metavar="COLOUR=X,Y", default=[],
+    parser.add_argument("--cube-at", action="append", type=nonempty, metavar="COLOUR=X,Y", default=[],
                         help="put a cube at X,Y metres in the robot's base frame (repeatable); "
-                        "refused if the UR3 cannot reach it")
-    parser.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT,
+                        "refused if the UR3 cannot reach it; one per colour)")
+    parser.add_argument("--timeout", type=positive_float, default=DEFAULT_TIMEOUT,
                         help=f"seconds of simulation before giving up (default {DEFAULT_TIMEOUT:.0f})")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the report")
-    parser.add_argument("--out", metavar="DIR", help="write program.xml, tree.png, final_scene.png and result.json")
+    parser.add_argument("--out", metavar="DIR", type=writable_out_dir, help="write program.xml, tree.png, final_scene.png and result.json")
     parser.add_argument("--gui", action="store_true", help="show PyBullet's window (needs a display)")
     parser.add_argument("--quiet", action="store_true", help="do not print the tree")
 
@@ -57,6 +58,8 @@ def main(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.timeout) and args.timeout > 0):
         raise ConfigurationError(f"--timeout must be a positive number of seconds, got {args.timeout}")
     cube_at = parse_cube_at(args.cube_at, known)
+    if args.out is not None:
+        check_out_dir(args.out, ARTEFACTS)
     if args.program:
         root, program = load_program(args.program, known)
         order = stack_order_from_therbligs(program)

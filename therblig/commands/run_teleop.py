@@ -24,16 +24,17 @@ from __future__ import annotations
 
 import argparse
 
+from common.checks import nonnegative_float, nonnegative_int
 from common.files import to_json
 from scenes.scenarios.teleop import DEFAULT_SAFETY_DISTANCE, run
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--user", type=int, default=2,
+    parser.add_argument("--user", type=nonnegative_int, default=2,
                         help="simulated user 0, 1 or 2 (the users the recogniser knows; default 2)")
-    parser.add_argument("--seed", type=int, default=5,
+    parser.add_argument("--seed", type=nonnegative_int, default=5,
                         help="which unseen session of that user to stream (default 5)")
-    parser.add_argument("--safety-distance", type=float, default=DEFAULT_SAFETY_DISTANCE,
+    parser.add_argument("--safety-distance", type=nonnegative_float, default=DEFAULT_SAFETY_DISTANCE,
                         help="free space in metres the wall guard keeps in front of the body "
                         f"(default {DEFAULT_SAFETY_DISTANCE:.2f})")
     parser.add_argument("--retrain", action="store_true",
