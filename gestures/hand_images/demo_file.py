@@ -77,8 +77,8 @@ class Demonstration:
 
     def __post_init__(self) -> None:
         self.frames = np.asarray(self.frames)
+        problem = _problem(self.frames, np.asarray(self.timestamps), self.metadata)
         self.timestamps = np.asarray(self.timestamps, dtype=np.float64)
-        problem = _problem(self.frames, self.timestamps, self.metadata)
         if problem:
             raise ModelFileError(f"not a valid demonstration: {problem}")
         if self.calibration is not None and self.calibration.frames.shape[1:] != self.frames.shape[1:]:
@@ -97,6 +97,15 @@ class Demonstration:
         return len(self.frames)
 
 
+#: a desk camera sees the desk at millimetres per pixel; a metre per pixel is already absurd
+MAX_METRES_PER_PIXEL = 1.0
+
+
+def _is_real(value) -> bool:
+    """A finite JSON number (not a bool, not a string that looks like one)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value)
+
+
 def _problem(frames: np.ndarray, timestamps: np.ndarray, meta: dict) -> str | None:
     if frames.dtype != np.uint8 or frames.ndim != 4 or frames.shape[3] != 3:
         return f"frames must be uint8 (N, H, W, 3), got {frames.dtype} {frames.shape}"
@@ -104,22 +113,25 @@ def _problem(frames: np.ndarray, timestamps: np.ndarray, meta: dict) -> str | No
         return "no frames"
     if timestamps.shape != (len(frames),):
         return f"{len(frames)} frames but timestamps of shape {timestamps.shape}"
+    if timestamps.dtype.kind not in "iuf":
+        return f"timestamps must be real numbers, got {timestamps.dtype}"
     if not np.all(np.isfinite(timestamps)) or np.any(np.diff(timestamps) <= 0):
         return "timestamps must be finite and strictly increasing"
     cam = meta.get("camera")
     if not isinstance(cam, dict) or "metres_per_pixel" not in cam or "intrinsics" not in cam:
         return "metadata lacks camera.intrinsics / camera.metres_per_pixel"
-    try:
-        if not float(cam["metres_per_pixel"]) > 0:
-            return "camera.metres_per_pixel must be positive"
-    except (TypeError, ValueError):
+    mpp = cam["metres_per_pixel"]
+    if not _is_real(mpp):
         return "camera.metres_per_pixel must be a number"
+    if not 0 < mpp <= MAX_METRES_PER_PIXEL:
+        return f"camera.metres_per_pixel must lie in (0, {MAX_METRES_PER_PIXEL:g}] m, got {mpp!r}"
     cols = meta.get("colours")
     if not isinstance(cols, dict) or not cols:
         return "metadata lacks the cube colours"
     for name, rgb in cols.items():
-        if not (isinstance(rgb, (list, tuple)) and len(rgb) == 3):
-            return f"colour of {name!r} must be three numbers"
+        if not (isinstance(rgb, (list, tuple)) and len(rgb) == 3
+                and all(_is_real(v) and 0.0 <= v <= 1.0 for v in rgb)):
+            return f"colour of {name!r} must be three numbers in [0, 1]"
     return None
 
 
@@ -135,7 +147,10 @@ def save_demonstration(path: str | os.PathLike, demo: Demonstration) -> None:
 def load_demonstration(path: str | os.PathLike) -> Demonstration:
     """Read a demonstration file; a truncated, corrupt or foreign file raises ModelFileError."""
     arrays = load_npz(path, required=("frames", "timestamps", "metadata_json"))
-    meta = decode_json(arrays["metadata_json"], path)
+    try:
+        meta = decode_json(arrays["metadata_json"], path)
+    except RecursionError:
+        raise ModelFileError(f"{path}: metadata is nested too deeply to be a demonstration") from None
     if meta.get("format") != DEMO_FORMAT:
         raise ModelFileError(f"{path}: not a demonstration file (format {meta.get('format')!r})")
     if meta.get("version") != DEMO_VERSION:
