@@ -31,7 +31,7 @@ Examples:
 
 from __future__ import annotations
 
-from common.checks import nonnegative_int, positive_int
+from common.checks import nonnegative_int, positive_int, writable_out_dir
 
 import copy
 import logging
@@ -58,7 +58,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--seed", type=nonnegative_int, default=0, help="base random seed (default: 0)")
     parser.add_argument("--json", action="store_true",
                         help="print exactly one JSON object on stdout (progress to stderr)")
-    parser.add_argument("--out", default=None,
+    parser.add_argument("--out", default=None, type=writable_out_dir,
                         help="directory for PNG plots and a markdown report (created)")
 
 

@@ -41,7 +41,7 @@ examples:
 
 from __future__ import annotations
 
-from common.checks import nonnegative_int, positive_int
+from common.checks import nonempty, nonnegative_int, positive_int, writable_out_dir
 
 import argparse
 import sys
@@ -82,10 +82,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-robot", dest="robot", action="store_false",
                         help="judge the demonstrations by the recognised program only, without running "
                         "each program on the UR3 (default: run it and check the robot's stack)")
-    parser.add_argument("--save-models", metavar="FILE",
+    parser.add_argument("--save-models", metavar="FILE", type=nonempty,
                         help="save the skin GMM and CNN trained on all subjects (one model file, .npz)")
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
-    parser.add_argument("--out", metavar="DIR", help="write report.json, report.md and plots")
+    parser.add_argument("--out", metavar="DIR", type=writable_out_dir, help="write report.json, report.md and plots")
 
 
 # -- measurements ----------------------------------------------------------------------------

@@ -26,7 +26,7 @@ Examples:
 
 from __future__ import annotations
 
-from common.checks import nonnegative_int, positive_int
+from common.checks import nonnegative_int, positive_int, writable_out_dir
 
 import sys
 import time
@@ -59,7 +59,7 @@ def add_arguments(parser) -> None:
                              "user decoded by lower HMMs of the others; no better on the development "
                              "populations' new users, see docs/imu.md)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout (progress on stderr)")
-    parser.add_argument("--out", type=Path, default=None,
+    parser.add_argument("--out", type=writable_out_dir, default=None,
                         help="directory for plots (PNG) and a markdown report (default: none)")
 
 

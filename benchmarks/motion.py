@@ -38,7 +38,7 @@ ruckig vs quintic, for a few segments).
 
 from __future__ import annotations
 
-from common.checks import positive_float
+from common.checks import positive_float, writable_out_dir
 
 import argparse
 import itertools
@@ -534,7 +534,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--timeout", type=positive_float, default=240.0,
                         help="seconds of simulation before a run is abandoned (default 240)")
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
-    parser.add_argument("--out", metavar="DIR", help="write motion.md and velocity_profiles.png into DIR")
+    parser.add_argument("--out", metavar="DIR", type=writable_out_dir, help="write motion.md and velocity_profiles.png into DIR")
 
 
 def main(args: argparse.Namespace) -> int:

@@ -100,7 +100,7 @@ def _probe(folder: Path) -> str:
     try:
         fd, name = tempfile.mkstemp(prefix=".therblig-probe-", dir=folder)
     except OSError as exc:
-        return f"cannot write into {folder} ({exc.strerror or exc})"
+        return f"cannot create a file in {folder} ({exc.strerror or exc})"
     os.close(fd)
     os.unlink(name)
     return ""

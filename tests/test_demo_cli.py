@@ -31,4 +31,5 @@ def test_bad_orders_are_refused_in_one_line_before_anything_is_rendered(capsys):
 def test_a_negative_seed_is_refused_in_one_line_before_anything_is_rendered(capsys):
     assert cli(["demo", "cube-stacking", "--seed", "-1"]) == 2
     err = capsys.readouterr().err
-    assert "--seed must be 0 or more" in err and err.count("\n") == 1, err
+    assert err.startswith("therblig: error: argument --seed:") and "whole number >= 0" in err, err
+    assert err.count("\n") == 1, err

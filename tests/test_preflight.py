@@ -33,7 +33,7 @@ def refused(capsys, *argv) -> str:
     err = capsys.readouterr().err
     assert code == 2, err
     lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("therblig"), err
+    assert len(lines) == 1 and lines[0].startswith("therblig: error:"), err
     assert "Traceback" not in err
     return lines[0]
 
@@ -51,7 +51,7 @@ def unwritable_folder(tmp_path) -> str:
 # defect 4: an --out that cannot take the results is discovered before the robot moves
 def test_an_existing_folder_that_cannot_be_written_is_refused_before_the_run(capsys, started, tmp_path):
     line = refused(capsys, "run", "cube-stacking", "--out", unwritable_folder(tmp_path))
-    assert "cannot write" in line and started == []
+    assert "cannot create a file in" in line and started == []
 
 
 def test_program_xml_being_a_folder_is_refused_before_the_run(capsys, started, tmp_path):

@@ -29,7 +29,7 @@ class _Parser(argparse.ArgumentParser):
     """An argparse parser whose errors are one line and exit with code 2."""
 
     def error(self, message: str) -> None:  # pragma: no cover - exercised through main()
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see --help)\n")
+        self.exit(EXIT_USAGE, f"therblig: error: {message} (see {self.prog} --help)\n")
 
 
 def _registry_group(sub, name: str, help_text: str, registry: dict[str, tuple[str, str]],

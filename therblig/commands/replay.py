@@ -15,6 +15,8 @@ examples:
 
 from __future__ import annotations
 
+from common.checks import existing_file, finite_float, nonempty, nonnegative_int
+
 import argparse
 import math
 from typing import Any
@@ -26,12 +28,12 @@ STATUS_MARKS = {"IDLE": " ", "RUNNING": "~", "SUCCESS": "+", "FAILURE": "x", "SK
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("log", metavar="LOG", help="the run log (JSON lines, docs/run-log.md)")
+    parser.add_argument("log", metavar="LOG", type=existing_file, help="the run log (JSON lines, docs/run-log.md)")
     when = parser.add_mutually_exclusive_group()
-    when.add_argument("--at", type=float, metavar="T", help="show the tree at time T of the tree's clock "
+    when.add_argument("--at", type=finite_float, metavar="T", help="show the tree at time T of the tree's clock "
                       "(default: after the last tick)")
-    when.add_argument("--tick", type=int, metavar="N", help="show the tree after the N-th tick")
-    parser.add_argument("--timeline", metavar="OUT.png", help="draw which nodes ran when (PNG)")
+    when.add_argument("--tick", type=nonnegative_int, metavar="N", help="show the tree after the N-th tick")
+    parser.add_argument("--timeline", metavar="OUT.png", type=nonempty, help="draw which nodes ran when (PNG)")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the tree")
 
 
