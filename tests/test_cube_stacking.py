@@ -84,8 +84,8 @@ def _cli(capsys, *argv):
     (["--cube-at", "red=abc"], "two numbers"),
     (["--cube-at", "red=-0.27,0.0"], "outside the top camera's view"),
     (["--order", "green,,red"], "empty entry"),
-    (["--timeout", "nan"], "positive number of seconds"),
-    (["--seed", "x"], "invalid int value"),
+    (["--timeout", "nan"], "not a positive finite number"),
+    (["--seed", "x"], "is not a whole number >= 0"),
 ])
 def test_bad_input_gets_one_line_and_exit_code_2(capsys, argv, message):
     code, out, err = _cli(capsys, "run", "cube-stacking", *argv)
