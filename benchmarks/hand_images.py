@@ -41,7 +41,7 @@ examples:
 
 from __future__ import annotations
 
-from common.checks import nonempty, nonnegative_int, positive_int, writable_out_dir
+from common.checks import nonempty, writable_out_dir
 
 import argparse
 import sys
@@ -69,16 +69,16 @@ def log(msg: str) -> None:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--seed", type=nonnegative_int, default=0, help="seed of subjects, images and demonstrations (default 0)")
-    parser.add_argument("--per-class", type=positive_int, default=100,
+    parser.add_argument("--seed", type=int, default=0, help="seed of subjects, images and demonstrations (default 0)")
+    parser.add_argument("--per-class", type=int, default=100,
                         help="images per subject and hand shape (default 100: 600 train / 200 test a class a fold)")
-    parser.add_argument("--epochs", type=positive_int, default=120,
+    parser.add_argument("--epochs", type=int, default=120,
                         help="CNN training epochs (default 120; chosen on development subjects, see "
                         "gestures/hand_images/README.md)")
-    parser.add_argument("--members", type=positive_int, default=1,
+    parser.add_argument("--members", type=int, default=1,
                         help="CNNs of the §3.2.1 architecture whose O8 scores are averaged (default 1: on "
                         "development subjects two 60-epoch members gained less than one of 120 epochs)")
-    parser.add_argument("--demos", type=nonnegative_int, default=20, help="random demonstrations end to end (default 20)")
+    parser.add_argument("--demos", type=int, default=20, help="random demonstrations end to end (default 20)")
     parser.add_argument("--no-robot", dest="robot", action="store_false",
                         help="judge the demonstrations by the recognised program only, without running "
                         "each program on the UR3 (default: run it and check the robot's stack)")

@@ -26,7 +26,7 @@ Examples:
 
 from __future__ import annotations
 
-from common.checks import nonnegative_int, positive_int, writable_out_dir
+from common.checks import nonnegative_int, writable_out_dir
 
 import sys
 import time
@@ -39,8 +39,8 @@ from gestures.errors import GestureError
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--users", type=positive_int, default=3, help="simulated users (default 3)")
-    parser.add_argument("--sessions", type=positive_int, default=10,
+    parser.add_argument("--users", type=int, default=3, help="simulated users (default 3)")
+    parser.add_argument("--sessions", type=int, default=10,
                         help="sessions per user, split 50/20/30 %% train/validation/test (default 10, minimum 3)")
     parser.add_argument("--seed", type=nonnegative_int, default=0, help="population seed of the simulated users (default 0)")
     parser.add_argument("--holdout", choices=("sessions", "users"), default="sessions",

@@ -92,7 +92,7 @@ def test_demo_models_missing_or_not_a_manifest_is_refused_before_rendering(capsy
     ("run", "cube-stacking", "--seed", "-1"),
     ("run", "cube-stacking", "--cube-at", "red=nan,0.1"),
     ("run", "teleop", "--safety-distance", "nan"),
-    ("run", "endoscope-follow", "--duration", "inf"),
+    ("run", "endoscope-follow", "--out", ""),
     ("bench", "stacking", "--timeout", "inf"),
     ("bench", "faults", "--timeout", "nan"),
 ])

@@ -24,7 +24,7 @@ exit status: 0 when the camera followed to the end, 1 when the run ended with a 
 
 from __future__ import annotations
 
-from common.checks import finite_float, writable_out_dir
+from common.checks import writable_out_dir
 
 import argparse
 import json
@@ -47,7 +47,7 @@ def add_arguments(parser) -> None:
                         help="the scripted surgeon's motions (integer 0..1000000; default 0)")
     parser.add_argument("--target", default="tool",
                         help="what to keep centred: tool (the instrument's tip) or hand (default tool)")
-    parser.add_argument("--duration", type=finite_float, default=30.0,
+    parser.add_argument("--duration", type=_number(float, "--duration"), default=30.0,
                         help="seconds the surgeon works, 1..600 (default 30)")
     parser.add_argument("--view", default="overview",
                         help="the view shown first: hilum, hand-port or overview (default overview)")
