@@ -43,14 +43,11 @@ def parse_msec(value: object, what: str) -> int:
     return number
 
 
-class Timeout(ClockedMixin, BTDecorator):
-    """BT.CPP ``Timeout``: halt the child and fail if it is still RUNNING after ``msec`` ms of the tree's clock."""
+class _TimedDecorator(ClockedMixin, BTDecorator):
+    """A decorator that measures the tree's clock from its first tick after a halt."""
 
-    tag = "Timeout"
-
-    def __init__(self, child: py_trees.behaviour.Behaviour, name: str | None = None, *, msec: int) -> None:
+    def __init__(self, child: py_trees.behaviour.Behaviour, name: str | None = None) -> None:
         super().__init__(child, name)
-        self.msec = parse_msec(msec, "Timeout msec")
         self.started_at: float | None = None
 
     def setup(self, **kwargs: Any) -> None:
@@ -59,11 +56,30 @@ class Timeout(ClockedMixin, BTDecorator):
     def halt_state(self) -> None:
         self.started_at = None
 
-    def bt_tick(self) -> Gen:
+    def _start_if_idle(self) -> bool:
+        """Start the clock if it is not running; True when it started now."""
         if self.started_at is None:
             self.started_at = self.now()
-        elif self.msec > 0 and self.decorated.status == Status.RUNNING \
-                and self.now() - self.started_at >= self.msec / 1000.0 - EPSILON_S:
+            return True
+        return False
+
+    def _reached(self, msec: int) -> bool:
+        return self.now() - self.started_at >= msec / 1000.0 - EPSILON_S
+
+
+class Timeout(_TimedDecorator):
+    """BT.CPP ``Timeout``: halt the child and fail if it is still RUNNING after ``msec`` ms of the tree's clock."""
+
+    tag = "Timeout"
+
+    def __init__(self, child: py_trees.behaviour.Behaviour, name: str | None = None, *, msec: int) -> None:
+        super().__init__(child, name)
+        self.msec = parse_msec(msec, "Timeout msec")
+
+    def bt_tick(self) -> Gen:
+        started_now = self._start_if_idle()
+        if not started_now and self.msec > 0 and self.decorated.status == Status.RUNNING \
+                and self._reached(self.msec):
             halt(self.decorated)
             self.started_at = None
             self.feedback_message = f"timed out after {self.msec} ms"
@@ -75,7 +91,7 @@ class Timeout(ClockedMixin, BTDecorator):
         return result
 
 
-class Delay(ClockedMixin, BTDecorator):
+class Delay(_TimedDecorator):
     """BT.CPP ``Delay``: wait ``delay_msec`` ms of the tree's clock, then tick the child."""
 
     tag = "Delay"
@@ -83,18 +99,10 @@ class Delay(ClockedMixin, BTDecorator):
     def __init__(self, child: py_trees.behaviour.Behaviour, name: str | None = None, *, delay_msec: int) -> None:
         super().__init__(child, name)
         self.delay_msec = parse_msec(delay_msec, "Delay delay_msec")
-        self.started_at: float | None = None
-
-    def setup(self, **kwargs: Any) -> None:
-        ClockedMixin.setup(self, **kwargs)
-
-    def halt_state(self) -> None:
-        self.started_at = None
 
     def bt_tick(self) -> Gen:
-        if self.started_at is None:
-            self.started_at = self.now()
-        if self.now() - self.started_at < self.delay_msec / 1000.0 - EPSILON_S:
+        self._start_if_idle()
+        if not self._reached(self.delay_msec):
             self.feedback_message = "waiting"
             return Status.RUNNING
         result = yield from tick_child(self.decorated)

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from scenes.robots.dh import DHChain
+from scenes.robots.kinematics import rotation_error
 from scenes.robots.wam import WAM_HOME, wam_chain
 from skills.errors import ConfigurationError, UnreachableError
 
@@ -48,24 +49,6 @@ NULL_SPACE_GAIN = 0.8
 NULL_SPACE_TRACK_GAIN = 0.05
 #: The null-space motion has settled when its step is below this [rad].
 NULL_SPACE_SETTLED = 1e-7
-
-
-def rotation_error(r_target: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """Rotation vector (world frame) that turns ``r`` into ``r_target``."""
-    e = r_target @ r.T
-    cos = max(-1.0, min(1.0, (e[0, 0] + e[1, 1] + e[2, 2] - 1.0) / 2.0))
-    angle = math.acos(cos)
-    v = np.array([e[2, 1] - e[1, 2], e[0, 2] - e[2, 0], e[1, 0] - e[0, 1]])
-    if angle < 1e-9:
-        return 0.5 * v
-    if angle > math.pi - 1e-4:
-        b = (e + np.eye(3)) / 2.0
-        k = int(np.argmax(np.diag(b)))
-        axis = b[:, k] / math.sqrt(max(b[k, k], 1e-12))
-        if axis @ v < 0:
-            axis = -axis
-        return angle * axis / np.linalg.norm(axis)
-    return angle / (2.0 * math.sin(angle)) * v
 
 
 def limit_cost(q, lower, upper) -> float:
