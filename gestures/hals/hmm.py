@@ -26,7 +26,7 @@ development users, smoothing the record estimates too kept the CI 0.03-0.05 lowe
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from hmmlearn.hmm import CategoricalHMM
@@ -41,20 +41,10 @@ class GestureHMM:
     startprob: np.ndarray   # pi, (S,)
     transmat: np.ndarray    # U, (S, S)
     emissionprob: np.ndarray  # V, (S, n_symbols)
-    _scorer: CategoricalHMM | None = field(default=None, init=False, repr=False, compare=False)
 
     @property
     def n_states(self) -> int:
         return len(self.startprob)
-
-    def as_hmmlearn(self) -> CategoricalHMM:
-        """These parameters as a (fitted) hmmlearn CategoricalHMM, scaled implementation."""
-        if self._scorer is None:
-            m = CategoricalHMM(n_components=self.n_states, n_features=self.emissionprob.shape[1],
-                               implementation="scaling", init_params="", params="")
-            m.startprob_, m.transmat_, m.emissionprob_ = self.startprob, self.transmat, self.emissionprob
-            self._scorer = m
-        return self._scorer
 
     def log_likelihood(self, symbols: np.ndarray) -> float:
         """log P(E | lambda_g) by the scaled forward algorithm (:mod:`gestures.hmm_forward`)."""
