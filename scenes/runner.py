@@ -14,6 +14,10 @@ runner owns the loop, so every scenario ticks its tree by the same rules:
 - afterwards the robot is always halted (even after an error); then the scene may settle
   (physics only) before it is judged, inside the world, from the physics state.
 
+With an ``out`` folder every run is also recorded: a
+:class:`behaviours.bt.recorder.RunRecorder` on the world's clock writes ``run-log.jsonl`` there
+(format: docs/run-log.md; ``therblig replay out/run-log.jsonl`` prints and draws it).
+
 Benchmarks and commands call :func:`run_scenario` (or :func:`run_episode` on a scene they built
 and instrumented themselves); no scenario keeps a loop of its own.
 """
@@ -29,6 +33,12 @@ from typing import Any, Callable, Generic, TypeVar
 
 import py_trees
 from py_trees.common import Status
+
+from behaviours.bt.clock import CallableClock
+from behaviours.bt.recorder import RunRecorder
+
+#: the run log written next to a run's other artefacts (``run_scenario(..., out=DIR)``)
+RUN_LOG = "run-log.jsonl"
 
 Scene = TypeVar("Scene")
 Result = TypeVar("Result")
@@ -117,11 +127,17 @@ def tick_until_done(tree: py_trees.trees.BehaviourTree, world, deadline: float, 
     return tree.root.status, ticks, False
 
 
-def run_episode(scenario: Scenario[Scene, Result], scene: Scene) -> tuple[Result, Episode]:
-    """Bind, tick until done, settle and judge ``scenario`` in a scene already built."""
+def run_episode(scenario: Scenario[Scene, Result], scene: Scene, *,
+                log: str | Path | None = None) -> tuple[Result, Episode]:
+    """Bind, tick until done, settle and judge ``scenario`` in a scene already built.
+
+    With ``log`` (a file path) every tick is recorded there in the run-log format, timed by the
+    world's clock; the log is flushed tick by tick, so an interrupted run keeps what it did.
+    """
     world = scenario.world(scene)
     wall0, cpu0, sim0 = time.perf_counter(), time.process_time(), world.time
     tree = scenario.bind(scene)
+    recorder = RunRecorder(log, clock=CallableClock(lambda: world.time)).attach(tree) if log is not None else None
     loop0 = time.perf_counter()
     try:
         status, ticks, timed_out = tick_until_done(
@@ -131,6 +147,8 @@ def run_episode(scenario: Scenario[Scene, Result], scene: Scene) -> tuple[Result
         tick_wall = time.perf_counter() - loop0
     finally:
         scenario.halt(scene)
+        if recorder is not None:
+            recorder.close()
     scenario.settle(scene)
     episode = Episode(status=status, ticks=ticks, timed_out=timed_out, sim_time_s=world.time - sim0,
                       tick_wall_s=tick_wall, wall_time_s=time.perf_counter() - wall0,
@@ -139,8 +157,11 @@ def run_episode(scenario: Scenario[Scene, Result], scene: Scene) -> tuple[Result
 
 
 def run_scenario(scenario: Scenario[Any, Result], out: str | Path | None = None, *,
-                 when_built: Callable[[Any], None] | None = None) -> Run[Result]:
+                 when_built: Callable[[Any], None] | None = None, record: bool = True) -> Run[Result]:
     """Build the scenario's world, run one episode in it, judge it and (with ``out``) write its artefacts.
+
+    With ``out`` and ``record`` (the default) the run is recorded to ``out/run-log.jsonl``
+    (:data:`RUN_LOG`), listed first among the artefacts.
 
     ``when_built(scene)`` is called once the world stands (its own input checks have passed),
     before the episode: where a command announces the run, so a refused input prints nothing.
@@ -151,6 +172,9 @@ def run_scenario(scenario: Scenario[Any, Result], out: str | Path | None = None,
     with scenario.build() as scene:
         if when_built is not None:
             when_built(scene)
-        result, episode = run_episode(scenario, scene)
-        artefacts = scenario.write_artefacts(scene, result, folder) if folder is not None else []
+        log = folder / RUN_LOG if folder is not None and record else None
+        result, episode = run_episode(scenario, scene, log=log)
+        artefacts = [str(log)] if log is not None else []
+        if folder is not None:
+            artefacts += scenario.write_artefacts(scene, result, folder)
     return Run(result=result, episode=episode, artefacts=artefacts)

@@ -6,6 +6,7 @@ import numpy as np
 import pybullet as p
 import pytest
 
+from behaviours.bt.recorder import read_log
 from planners.compile import compile as compile_program
 from planners.therbligs import order_to_therbligs
 from scenes.scenarios.cube_stacking import observed_stack, run_program
@@ -128,8 +129,13 @@ def test_json_run_writes_artefacts_and_the_saved_program_runs_again(capsys, tmp_
     for key in ("order", "observed_order", "sim_time_s", "wall_time_s"):
         assert key in result
     assert result["observed_order"] == ["red", "blue"]
-    for name in ("program.xml", "tree.png", "final_scene.png", "result.json"):
+    for name in ("run-log.jsonl", "program.xml", "tree.png", "final_scene.png", "result.json"):
         assert (tmp_path / name).stat().st_size > 0
+    # the run was recorded on the world's clock: the log ends where the run ended, as it ended
+    log = read_log(tmp_path / "run-log.jsonl")
+    assert log.time_unit == "s" and abs(log.end_time - result["sim_time_s"]) < 1.0
+    assert len(log.ticks) == result["ticks"] and log.statuses_at()[0] == "SUCCESS"
+    assert any(node["tag"] == "Grasp" for node in log.nodes)
     code, out, _ = _cli(capsys, "run", "cube-stacking", "--program", str(tmp_path / "program.xml"),
                         "--seed", "2", "--json")
     again = json.loads(out)

@@ -40,7 +40,7 @@ from skills.errors import ConfigurationError
 
 #: every file --out may receive (a folder in the way of one is refused before anything runs)
 OUT_FILES = ("demonstration.npz", "demonstration.gif", "contact_sheet.png", "program.xml", "tree.png",
-             "final_scene.png", "result.json")
+             "final_scene.png", "run-log.jsonl", "result.json")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

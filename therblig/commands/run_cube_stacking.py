@@ -29,6 +29,7 @@ from common.files import to_json
 from planners.compile import compile as compile_program
 from planners.therbligs import ProgramError, order_to_therbligs, stack_order_from_therbligs
 from scenes.runner import run_scenario
+from scenes.runner import RUN_LOG
 from scenes.scenarios.cube_stacking import ARTEFACTS, DEFAULT_TIMEOUT, CubeStacking, load_program, parse_cube_at, parse_order
 from skills.errors import ConfigurationError
 
@@ -45,7 +46,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--timeout", type=positive_float, default=DEFAULT_TIMEOUT,
                         help=f"seconds of simulation before giving up (default {DEFAULT_TIMEOUT:.0f})")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the report")
-    parser.add_argument("--out", metavar="DIR", type=writable_out_dir, help="write program.xml, tree.png, final_scene.png and result.json")
+    parser.add_argument("--out", metavar="DIR", type=writable_out_dir, help="write run-log.jsonl (every tick, for `therblig replay`), program.xml, tree.png, final_scene.png and result.json")
     parser.add_argument("--gui", action="store_true", help="show PyBullet's window (needs a display)")
     parser.add_argument("--quiet", action="store_true", help="do not print the tree")
 
@@ -59,7 +60,7 @@ def main(args: argparse.Namespace) -> int:
         raise ConfigurationError(f"--timeout must be a positive number of seconds, got {args.timeout}")
     cube_at = parse_cube_at(args.cube_at, known)
     if args.out is not None:
-        check_out_dir(args.out, ARTEFACTS)
+        check_out_dir(args.out, (RUN_LOG, *ARTEFACTS))
     if args.program:
         root, program = load_program(args.program, known)
         order = stack_order_from_therbligs(program)
