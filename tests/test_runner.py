@@ -7,6 +7,8 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
+from behaviours.bt.recorder import read_log
+
 from scenes.runner import Scenario, run_scenario
 
 
@@ -115,5 +117,15 @@ def test_the_robot_is_halted_and_the_world_closed_when_a_tick_fails():
 def test_artefacts_are_written_only_with_an_output_folder(tmp_path):
     assert run_scenario(Toy(Counting(2), timeout=1.0)).artefacts == []
     run = run_scenario(Toy(Counting(2), timeout=1.0), out=tmp_path / "run")
-    assert run.artefacts == [str(tmp_path / "run" / "result.txt")]
+    assert run.artefacts == [str(tmp_path / "run" / "run-log.jsonl"), str(tmp_path / "run" / "result.txt")]
     assert (tmp_path / "run" / "result.txt").read_text() == "2"
+
+
+def test_a_run_with_an_output_folder_is_recorded_on_the_world_clock(tmp_path):
+    run = run_scenario(Toy(Counting(3), timeout=1.0), out=tmp_path / "run")
+    log = read_log(tmp_path / "run" / "run-log.jsonl")
+    assert len(log.ticks) == run.episode.ticks and log.time_unit == "s"
+    assert [t["t"] for t in log.ticks] == sorted(t["t"] for t in log.ticks)   # simulated seconds, in order
+    assert log.statuses_at()[0] == run.episode.status.name
+    unrecorded = run_scenario(Toy(Counting(3), timeout=1.0), out=tmp_path / "quiet", record=False)
+    assert not (tmp_path / "quiet" / "run-log.jsonl").exists() and unrecorded.artefacts == [str(tmp_path / "quiet" / "result.txt")]
