@@ -8,7 +8,6 @@ import pytest
 from py_trees.common import Status
 
 from behaviours.bt.recorder import read_log
-
 from scenes.runner import Scenario, run_scenario
 
 
