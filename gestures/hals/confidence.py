@@ -35,10 +35,11 @@ def confidence_index(log_likelihoods) -> float:
     return float(min((p_max - p_2) / (2.0 * abs(p_max)), 1.0))
 
 
-def ci_group(ci: float) -> int:
-    """Index of the CI group: 0 for [0, 0.5), 1 for [0.5, 0.8), 2 for [0.8, 1.0]."""
-    if ci < 0.5:
-        return 0
-    if ci < 0.8:
-        return 1
-    return 2
+def ci_group(ci: float, groups=CI_GROUPS) -> int:
+    """Index of the CI group of ``ci``: with eq. (18)'s groups 0 for [0, 0.5), 1 for [0.5, 0.8),
+    2 for [0.8, 1.0].  ``groups`` are ascending ``(low, high)`` pairs that tile [0, 1] (a
+    protocol's S6); each is half-open except the last, which includes 1."""
+    for k, (_, high) in enumerate(groups[:-1]):
+        if ci < high:
+            return k
+    return len(groups) - 1

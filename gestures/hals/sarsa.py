@@ -1,6 +1,7 @@
 """Choice of the update weight p by SARSA (seed 000 eq. (12)) and the simpler policies.
 
-States are the three CI groups of eq. (18), actions the weights p in {0.2, ..., 0.6} (eq. (17)).
+States are the three CI groups of eq. (18), actions the weights p in {0.2, ..., 0.6} (eq. (17));
+both are constructor arguments (``ci_groups``, ``weights``) so a protocol's S5 and S6 set them.
 
 When is the reward observed?  Choosing p for a record of gesture g changes only lambda_g
 (eq. (10)-(11)).  Its consequence is the CI the updated lambda_g earns the next time the
@@ -57,7 +58,7 @@ class SarsaWeight:
     def __init__(self, alpha: float = 0.3, gamma: float = 0.9, epsilon_start: float = 0.4,
                  epsilon_after: float = 0.2, switch_after: int = 20,
                  weights=WEIGHTS, per_gesture: bool = True,
-                 random_state: int | None = None):
+                 random_state: int | None = None, ci_groups=CI_GROUPS):
         self.alpha = alpha
         self.gamma = gamma
         self.epsilon_start = epsilon_start
@@ -66,7 +67,8 @@ class SarsaWeight:
         self.weights = tuple(weights)
         self.per_gesture = per_gesture
         self.random_state = random_state
-        self.q_ = np.zeros((len(CI_GROUPS), len(self.weights)))
+        self.ci_groups = tuple(tuple(g) for g in ci_groups)
+        self.q_ = np.zeros((len(self.ci_groups), len(self.weights)))
         self.decisions_ = 0
         self.pending_ = {}            # gesture (or None) -> (state, action) awaiting its reward
         self.history_ = []            # (decision number, group, p) of every choice
@@ -86,7 +88,7 @@ class SarsaWeight:
     def choose(self, ci: float, gesture=None) -> float:
         """Reward the pending choice of this record's gesture with ``ci``, then choose p."""
         key = gesture if self.per_gesture else None
-        state = ci_group(ci)
+        state = ci_group(ci, self.ci_groups)
         action = self._act(state)
         if key in self.pending_:
             s, a = self.pending_[key]

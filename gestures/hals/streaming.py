@@ -7,7 +7,8 @@ transforms), the energy segmenter of eq. (6) and, when a segment ends, the recog
 times of the segment's first and last samples as ``start`` and ``end``, ``latency`` the delay
 from the segment's end to the event (the recogniser's wall time), the :class:`Segment`, and in
 ``details``: ``status`` ("pending"/"ok" or "bad"), ``reason``, ``log_likelihoods`` (gesture ->
-log P) and ``recognise_s`` (wall time of the recogniser call; with an OnlineRecogniser it
+log P), ``symbols`` (the record's encoded tags, what the online update of eq. (10)-(11) needs)
+and ``recognise_s`` (wall time of the recogniser call; with an OnlineRecogniser it
 includes confirming the previous record's update).  A sample that is rejected (NaN, wrong
 size) raises and changes nothing.
 """
@@ -97,4 +98,5 @@ class StreamingRecogniser(StreamingFrontEnd):
         return [GestureEvent(rec.label, rec.confidence, t0, t1, elapsed,
                              Segment(lo, hi, t0, t1, segment.truncated),
                              {"status": status, "reason": reason,
-                              "log_likelihoods": dict(rec.log_likelihoods), "recognise_s": elapsed})]
+                              "log_likelihoods": dict(rec.log_likelihoods), "symbols": rec.symbols,
+                              "recognise_s": elapsed})]

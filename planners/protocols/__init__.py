@@ -1,0 +1,1 @@
+"""Protocol files (the semantic memory, see planners.protocol_file) that ship with therblig."""
