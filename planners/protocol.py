@@ -520,7 +520,7 @@ def run_procedure(root: py_trees.behaviour.Behaviour, memory: WorkingMemory, clo
     while True:
         if on_tick is not None:
             on_tick(clock.now())
-        tree.tick()
+        root.tick_once()
         if root.status in (Status.SUCCESS, Status.FAILURE):
             break
         if clock.now() >= timeout_s:

@@ -116,3 +116,97 @@ class ScriptedSurgeon:
 
     def truth_of(self, start: float, end: float) -> str | None:
         return self.glove.truth_of(start, end)
+
+
+# -- one procedure, ready to tick ---------------------------------------------------------------
+#: Surgeon ``n`` (1-based) is the glove simulator's ``Surgeon(SURGEON_SEED_BASE + n)``; the tests
+#: never use these surgeons (they run on synthetic libraries), so every surgeon is held out.
+SURGEON_SEED_BASE = 12_000
+MAX_SURGEON = 10_000
+
+
+def check_surgeon(number: Any) -> int:
+    if isinstance(number, bool) or not isinstance(number, (int, np.integer)) or not 1 <= number <= MAX_SURGEON:
+        from .protocol_file import ProtocolError
+        raise ProtocolError(f"unknown surgeon {number!r}: surgeons are numbered 1 to {MAX_SURGEON}")
+    return int(number)
+
+
+def trained_surgeon(number: int, repetitions: int = 30):
+    """``(surgeon, library, segmenter)``: surgeon ``number`` after the training session that built
+    their own library (the procedure is a later session: see :func:`procedure_session`)."""
+    from gestures.glove.simulator import Surgeon
+    from gestures.glove.training import train_surgeon_library
+
+    number = check_surgeon(number)
+    surgeon = Surgeon(SURGEON_SEED_BASE + number)
+    library, segmenter = train_surgeon_library(surgeon, repetitions, random_state=number)
+    return surgeon, library, segmenter
+
+
+def procedure_session(surgeon: Any, seed: int) -> Any:
+    """A copy of a trained ``surgeon`` on another day (seeded): the procedure's session."""
+    import copy
+
+    day = copy.deepcopy(surgeon)
+    day.rng = np.random.default_rng([SURGEON_SEED_BASE, int(seed)])
+    day.new_session()
+    return day
+
+
+@dataclass
+class Procedure:
+    """Everything one protocol run needs: the working memory, its surgeon and the compiled tree."""
+
+    memory: WorkingMemory
+    surgeon: ScriptedSurgeon
+    root: Any
+
+
+def prepare_procedure(semantic: Any, protocol: Any, surgeon: Any, library: Any, segmenter: Any, seed: int,
+                      clock: Any, registry: Any = None, emergency_stop_at: float | None = None,
+                      echo: bool = False) -> Procedure:
+    """The surgeon's library (a copy: the procedure updates it online), the reacting scripted
+    surgeon on the procedure's session, the working memory and the protocol's tree."""
+    import copy
+
+    from gestures.hals import SarsaWeight, StreamingRecogniser
+
+    from .protocol import compile_protocol
+
+    day = procedure_session(surgeon, seed)
+    scripted = ScriptedSurgeon(day, seed, emergency_stop_at=emergency_stop_at)
+    policy = SarsaWeight(weights=semantic.weights, ci_groups=semantic.ci_groups, random_state=seed)
+    memory = WorkingMemory(semantic, protocol, StreamingRecogniser(copy.deepcopy(library), segmenter), clock,
+                           feed=scripted, policy=policy, echo=echo)
+    scripted.attach(memory)
+    return Procedure(memory, scripted, compile_protocol(protocol, memory, registry))
+
+
+def score_procedure(procedure: Procedure) -> dict:
+    """The run's protocol figures against the ground truth of the glove stream.
+
+    ``gestures_true``: the gestures the hand made (intended, made); ``wrong_actions``: stages
+    entered on a record that was not the trigger gesture (a misrecognition the robot acted on);
+    ``recognition``: of the records that covered a real gesture, how many were recognised as it.
+    """
+    memory, scripted = procedure.memory, procedure.surgeon
+    truth = [(r, scripted.truth_of(r.start, r.end)) for r in memory.records]
+    wrong = [r for r, t in truth if r.status == "accepted" and t != r.label]
+    real = [(r, t) for r, t in truth if t not in (None, "unintended")]
+    stage_latency = [e["start"] - e["gesture_end"] for e in memory.stage_log if e["gesture_end"] is not None]
+    out = memory.summary()
+    out.update({
+        "gestures_true": [{"intended": i, "made": m, "t": round(t, 3)} for i, m, t in scripted.performed],
+        "wrong_gestures_made": sum(i != m for i, m, _ in scripted.performed),
+        "unintended_movements": sum(1 for label, *_ in scripted.glove.truth if label == "unintended"),
+        "records": len(memory.records),
+        "records_of_gestures": len(real),
+        "records_recognised_right": sum(r.label == t for r, t in real),
+        "records_of_unintended": sum(t == "unintended" for _, t in truth),
+        "wrong_actions": len(wrong),
+        "corrections_given": len(scripted.corrections),
+        "stage_latency_s": stage_latency,
+        "recognition_latency_s": [r.recognised_at - r.end for r in memory.records],
+    })
+    return out

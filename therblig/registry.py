@@ -46,6 +46,8 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "leap": ("benchmarks.leap", "Leap hand (seed 002): SVM vs k-NN vs ANBC postures, ND-DTW vs HMM gestures"),
     "real-data": ("benchmarks.real_data", "aeon's recordings: the project's recognisers vs 1-NN DTW and MiniRocket"),
     "endoscope-occlusion": ("benchmarks.endoscope_occlusion", "how often the hand hides the tool tip from every camera position: the in-view bound"),
+    "kidney-protocol": ("benchmarks.kidney_protocol", "kidney-resection protocol without physics: gesture -> stage "
+                        "recognition, bad results, corrections, wrong actions over held-out surgeons x seeds"),
     "faults": ("benchmarks.faults", "cube stacking under injected faults: recovered / named failure / false success / hang, limits"),
 }
 

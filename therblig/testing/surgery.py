@@ -84,6 +84,7 @@ class StandIn(PortSpecMixin, py_trees.behaviour.Behaviour):
         self.memory: Any = None
         self.clock: Any = None
         self.started = 0.0
+        self._call: str | None = None
 
     def setup(self, **kwargs: Any) -> None:
         self.arms = kwargs.get("arms", self.arms)
@@ -96,11 +97,15 @@ class StandIn(PortSpecMixin, py_trees.behaviour.Behaviour):
         return float(self.clock.now()) if self.clock is not None else 0.0
 
     def call(self) -> str:
-        args = ", ".join(str(self.read_input(p)) for p in SURGICAL_PORTS[self.tag])
-        return f"{self.tag}({args})"
+        """``Tag(port values)``, as the log writes it (read when the action starts)."""
+        if self._call is None:
+            args = ", ".join(str(self.read_input(p)) for p in SURGICAL_PORTS[self.tag])
+            self._call = f"{self.tag}({args})"
+        return self._call
 
     def initialise(self) -> None:
         self.started = self._now()
+        self._call = None
         if self.arms is not None:
             self.arms.moving[ARM_OF[self.tag]] = self.call()
             self.arms.record("start " + self.call())
