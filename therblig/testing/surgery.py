@@ -18,6 +18,7 @@ until it is halted, as the real one does.
 
 from __future__ import annotations
 
+import types
 from typing import Any
 
 import py_trees
@@ -27,7 +28,7 @@ from py_trees.ports import PortInformation
 from behaviours.ports import PortSpecMixin
 from behaviours.registry import REGISTRY, NodeKind
 
-__all__ = ["StandIn", "StandInArms", "standin_registry", "DURATIONS_S", "SURGICAL_PORTS", "ARM_OF"]
+__all__ = ["StandIn", "STANDINS", "StandInArms", "standin_registry", "DURATIONS_S", "SURGICAL_PORTS", "ARM_OF"]
 
 #: How long each stand-in runs [s of the tree clock]; None: until halted.  Orders of magnitude of
 #: the real motions (an insertion through the trocar, a clip, a cut), fixed here once.
@@ -71,7 +72,7 @@ class StandInArms:
         return [text for _, text in self.log if text.startswith(prefix)]
 
 
-class StandIn(PortSpecMixin, py_trees.behaviour.Behaviour):
+class StandIn(PortSpecMixin, py_trees.behaviour.Behaviour, register=False):
     """A surgical action that only takes time (see the module docstring)."""
 
     INPUT_PORTS: dict[str, PortInformation] = {}
@@ -134,13 +135,19 @@ class StandIn(PortSpecMixin, py_trees.behaviour.Behaviour):
 
 def _standin_class(tag: str) -> type:
     ports = {p: PortInformation(data_type=str, description=f"the {p}") for p in SURGICAL_PORTS[tag]}
-    return type(tag, (StandIn,), {"tag": tag, "INPUT_PORTS": ports, "OUTPUT_PORTS": {},
-                                  "__doc__": f"Stand-in for {tag}: runs for a fixed time, moves nothing."})
+    body = {"tag": tag, "INPUT_PORTS": ports, "OUTPUT_PORTS": {},
+            "__doc__": f"Stand-in for {tag}: runs for a fixed time, moves nothing."}
+    # not in py_trees' global ports registry: the real skill behaviour owns the tag there
+    return types.new_class(f"StandIn{tag}", (StandIn,), {"register": False}, lambda ns: ns.update(body))
+
+
+#: One stand-in class per surgical tag (made once, shared by every stand-in registry).
+STANDINS: dict[str, type] = {tag: _standin_class(tag) for tag in SURGICAL_PORTS}
 
 
 def standin_registry(base: Any = None) -> Any:
     """A copy of ``base`` (default: the node registry) with every surgical tag a :class:`StandIn`."""
     registry = (REGISTRY if base is None else base).copy()
     for tag in SURGICAL_PORTS:
-        registry.register(_standin_class(tag), kind=NodeKind.ACTION, replace=True)
+        registry.register(STANDINS[tag], id=tag, kind=NodeKind.ACTION, replace=True)
     return registry
