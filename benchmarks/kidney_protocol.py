@@ -8,7 +8,7 @@ reacting scripted surgeon (:mod:`planners.surgeon`, fixed settings) makes each g
 gesture when the protocol waits for it, with natural pauses, the simulator's unintended
 movements, occasional wrong gestures, and corrections when the system announces a gesture the
 hand did not make.  The protocol tree (:mod:`planners.protocol`) runs on the tree clock at 30 Hz
-with stand-in actions (:mod:`therblig.testing.surgery`: fixed durations, no robot) and the
+with stand-in actions (:mod:`behaviours.standins`: fixed durations, no robot) and the
 library updated online with p chosen by SARSA.
 
 Reported: completion (all six stages within the time limit), stages completed, the stage
@@ -62,7 +62,7 @@ def run(surgeons, seeds, repetitions: int, protocol_name: str = "kidney_resectio
     from planners.protocol import run_procedure
     from planners.protocol_file import load_protocol
     from planners.surgeon import prepare_procedure, score_procedure, trained_surgeon
-    from therblig.testing.surgery import StandInArms, standin_registry
+    from behaviours.standins import StandInArms, standin_registry
 
     logging.getLogger("hmmlearn").setLevel(logging.ERROR)
     registry = standin_registry()

@@ -191,6 +191,10 @@ class WorkingMemory:
         """An event from the scene (an instrument inserted) or from a test, seen at the next tick."""
         self.posted.append(event)
 
+    def instrument_inserted(self, instrument: str, t: float | None = None) -> None:
+        """The scene (or the tool arm's skill) saw ``instrument`` inserted through the trocar."""
+        self.post(SurgeryEvent(self.now() if t is None else float(t), "instrument_inserted", str(instrument)))
+
     def perceive(self) -> int:
         """Recognise every glove record and take every event up to now; returns how many came."""
         now = self.now()
