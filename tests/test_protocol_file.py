@@ -127,3 +127,17 @@ def test_unknown_protocols_are_refused_by_name():
 def test_protocol_errors_are_therblig_errors():
     with pytest.raises(TherbligError):
         parse_semantic_memory([], "list.json", registry=REGISTRY)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--protocol", "appendectomy"], "unknown protocol 'appendectomy'"),
+    (["--protocol", str(DATA / "missing.json")], "no such protocol file"),
+    (["--repetitions", "2"], "--repetitions must be at least 3"),
+    (["--surgeons", "0"], "--surgeons"),
+])
+def test_the_protocol_benchmark_refuses_bad_input_in_one_line(args, message, capsys):
+    from therblig.cli import main as cli
+
+    assert cli(["bench", "kidney-protocol", *args]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and err.startswith("therblig: error: ")

@@ -32,6 +32,7 @@ from gestures.hals.hmm import GestureHMM
 from gestures.hals.library import GestureLibrary, _class_array, _plain
 from gestures.hals.sarsa import SarsaWeight
 from gestures.hals.segmentation import EnergySegmenter
+from gestures.hals.confidence import CI_GROUPS
 from gestures.persistence import ModelFile, load_model, save_model
 
 KIND = "gesture-library"
@@ -69,7 +70,7 @@ def save_library(path, library: GestureLibrary, segmenter: EnergySegmenter | Non
             "alpha": policy.alpha, "gamma": policy.gamma, "epsilon_start": policy.epsilon_start,
             "epsilon_after": policy.epsilon_after, "switch_after": policy.switch_after,
             "weights": list(policy.weights), "per_gesture": bool(policy.per_gesture),
-            "decisions": policy.decisions_},
+            "ci_groups": [list(g) for g in policy.ci_groups], "decisions": policy.decisions_},
     }
     arrays = {"relevance": library.relevance_}
     for i, d in enumerate(library.discretisers_):
@@ -181,9 +182,13 @@ def _assemble(params, names, relevance, selected, discs, n_symbols, classes, mod
         segmenter.reset()
     policy = None
     if pol is not None:
+        try:   # files written before the CI groups were a parameter have eq. (18)'s
+            groups = tuple((float(lo), float(hi)) for lo, hi in pol.get("ci_groups", CI_GROUPS))
+        except (TypeError, ValueError):
+            raise LibraryFormatError("SARSA CI groups are not [low, high] pairs") from None
         policy = SarsaWeight(pol["alpha"], pol["gamma"], pol["epsilon_start"],
                              pol["epsilon_after"], pol["switch_after"], pol["weights"],
-                             per_gesture=bool(pol.get("per_gesture", True)))
+                             per_gesture=bool(pol.get("per_gesture", True)), ci_groups=groups)
         q = np.asarray(q, dtype=float)
         if q.shape != policy.q_.shape or not np.all(np.isfinite(q)):
             raise LibraryFormatError("SARSA table has the wrong shape")
