@@ -136,7 +136,12 @@ class StandIn(PortSpecMixin, py_trees.behaviour.Behaviour, register=False):
 
 def _standin_class(tag: str) -> type:
     ports = {p: PortInformation(data_type=str, description=f"the {p}") for p in SURGICAL_PORTS[tag]}
-    body = {"tag": tag, "INPUT_PORTS": ports, "OUTPUT_PORTS": {},
+    outputs: dict[str, PortInformation] = {}
+    from .endoscope import ENDOSCOPE_BEHAVIOURS
+
+    if tag in ENDOSCOPE_BEHAVIOURS:     # the camera's behaviours exist: take their ports as they are
+        ports, outputs = dict(ENDOSCOPE_BEHAVIOURS[tag].INPUT_PORTS), dict(ENDOSCOPE_BEHAVIOURS[tag].OUTPUT_PORTS)
+    body = {"tag": tag, "INPUT_PORTS": ports, "OUTPUT_PORTS": outputs,
             "__doc__": f"Stand-in for {tag}: runs for a fixed time, moves nothing."}
     # not in py_trees' global ports registry: the real skill behaviour owns the tag there
     return types.new_class(f"StandIn{tag}", (StandIn,), {"register": False}, lambda ns: ns.update(body))

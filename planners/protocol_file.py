@@ -120,7 +120,8 @@ class Action:
     ports: Mapping[str, Any] = field(default_factory=dict)
 
     def describe(self) -> str:
-        args = ", ".join(f"{v}" for v in self.ports.values())
+        """``Clip(ureter, patient_1)``: the tag and its direct values (blackboard wiring left out)."""
+        args = ", ".join(str(v) for v in self.ports.values() if not str(v).startswith("{"))
         return f"{self.node}({args})"
 
     def to_dict(self) -> dict:

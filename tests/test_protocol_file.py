@@ -141,3 +141,17 @@ def test_the_protocol_benchmark_refuses_bad_input_in_one_line(args, message, cap
     assert cli(["bench", "kidney-protocol", *args]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1 and err.startswith("therblig: error: ")
+
+
+def test_the_shipped_file_fits_the_real_camera_behaviours():
+    from behaviours.endoscope import ENDOSCOPE_BEHAVIOURS
+    from behaviours.registry import NodeKind
+    from behaviours.standins import STANDINS
+
+    registry = standin_registry()
+    for tag, cls in ENDOSCOPE_BEHAVIOURS.items():          # the real EndoscopeFollow / EndoscopeView
+        registry.register(cls, id=tag, kind=NodeKind.ACTION, replace=True)
+    _, protocol = load_protocol("kidney_resection", registry=registry)
+    follow = protocol.stage(2).camera_actions[0]
+    assert follow.node == "EndoscopeFollow" and follow.ports["target"] == "tool"
+    assert set(STANDINS["EndoscopeFollow"].INPUT_PORTS) == set(ENDOSCOPE_BEHAVIOURS["EndoscopeFollow"].INPUT_PORTS)
