@@ -279,7 +279,8 @@ class WorkingMemory:
         stage = self.protocol.stage(number)
         if stage.trigger.is_gesture:
             rec = self.candidate
-            if rec is None or self.now() < rec.recognised_at + self.semantic.confirmation_s:
+            if rec is None or rec.stage_awaited != number \
+                    or self.now() < rec.recognised_at + self.semantic.confirmation_s:
                 return None
             rec.status, self.candidate, self.accepted = "accepted", None, rec
             return rec
@@ -361,8 +362,12 @@ class Perceive(_ProtocolLeaf):
     asynchronous = False
 
     def update(self) -> Status:
-        n = self.wm().perceive()
-        self.feedback_message = f"{n} new records/events" if n else "nothing new"
+        wm = self.wm()
+        said = len(wm.messages)
+        n = wm.perceive()
+        told = "; ".join(text for _, text in wm.messages[said:])
+        # what the surgeon was just told is the feedback (shown by ascii_tree and the like)
+        self.feedback_message = told or (f"{n} new records/events" if n else "nothing new")
         return Status.SUCCESS
 
 
