@@ -39,6 +39,10 @@ that moved it, the messages to the surgeon and the logs.  The bad-result path of
   sequence halts every running action in that same tick (a halted skill cancels its motion),
   and ``SafeStop`` halts both arms through the callbacks in :attr:`WorkingMemory.halt_callbacks`.
 
+Perceived events: the tool arm's ``InsertInstrument`` reports each insertion on the blackboard
+(:data:`INSERTED_EVENT_KEY`), which ``Perceive`` reads; a scene may also call
+:meth:`WorkingMemory.instrument_inserted`.
+
 The leaves get the working memory at set-up (``tree.setup(memory=wm, ...)``, as the endoscope
 behaviours get their rig) or from :func:`compile_protocol`.  Times are the tree clock's.
 """
@@ -62,12 +66,16 @@ from behaviours.registry import REGISTRY, NodeKind, Port, register
 
 from .protocol_file import Protocol, ProtocolError, SemanticMemory, Stage
 
-__all__ = ["run_procedure", "SurgeryEvent", "Record", "WorkingMemory", "compile_protocol", "PROTOCOL_NODES", "EVENT_KINDS",
+__all__ = ["run_procedure", "INSERTED_EVENT_KEY", "SurgeryEvent", "Record", "WorkingMemory", "compile_protocol", "PROTOCOL_NODES", "EVENT_KINDS",
            "Perceive", "EmergencyStopClear", "AwaitTrigger", "EnterStage", "ChooseWeight", "UpdateLibrary",
            "SafeStop"]
 
 #: The discrete events of the surgeon's and the scene's stream.
 EVENT_KINDS = ("correction", "instrument_inserted", "emergency_stop")
+#: Where the tool arm's ``InsertInstrument`` behaviour reports an insertion on the blackboard:
+#: ``{"instrument": name, "time": s, "count": n}``, a new value per insertion.  ``Perceive``
+#: turns each new value into an ``instrument_inserted`` event.
+INSERTED_EVENT_KEY = "/tool/inserted"
 
 
 @dataclass(frozen=True)
@@ -149,6 +157,10 @@ class WorkingMemory:
         self.accepted: Record | None = None      # the record that moved the protocol into the stage
         self.pending_trigger: Record | SurgeryEvent | None = None
         self.waiting_for: int | None = None      # the stage an AwaitTrigger is waiting for now
+        self._inserted_seen: tuple | None = None
+        value = py_trees.blackboard.Blackboard.storage.get(INSERTED_EVENT_KEY)
+        if isinstance(value, dict):              # an insertion from before this procedure is not news
+            self._inserted_seen = (value.get("count"), value.get("time"), value.get("instrument"))
         self.inserted: list[SurgeryEvent] = []   # instrument insertions not yet consumed
         self.posted: list[SurgeryEvent] = []     # events posted by the scene or stand-ins
         self.events: list[SurgeryEvent] = []     # every discrete event seen
@@ -204,6 +216,7 @@ class WorkingMemory:
                 for ev in self.stream.push(t, sample):
                     items.append((t, 0, ev))
             items.extend((e.t, 1, e) for e in self.feed.events_until(now))
+        self._read_blackboard(now)
         due = [e for e in self.posted if e.t <= now]
         self.posted = [e for e in self.posted if e.t > now]
         items.extend((e.t, 1, e) for e in due)
@@ -213,6 +226,19 @@ class WorkingMemory:
             else:
                 self._event(item)
         return len(items)
+
+    def _read_blackboard(self, now: float) -> None:
+        """An insertion the tool arm reported on the blackboard (:data:`INSERTED_EVENT_KEY`)."""
+        value = py_trees.blackboard.Blackboard.storage.get(INSERTED_EVENT_KEY)
+        if not isinstance(value, dict) or "instrument" not in value:
+            return
+        stamp = (value.get("count"), value.get("time"), value.get("instrument"))
+        if stamp == self._inserted_seen:
+            return
+        self._inserted_seen = stamp
+        t = value.get("time")
+        self.post(SurgeryEvent(float(t) if isinstance(t, (int, float)) and t <= now else now, "instrument_inserted",
+                               str(value["instrument"])))
 
     def _judge(self, event: Any) -> None:
         """Fig. 3: a valid record becomes the candidate; anything else is a bad result."""

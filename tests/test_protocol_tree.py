@@ -55,7 +55,7 @@ def test_the_tree_has_one_subtree_per_stage_and_a_parallel_camera(kidney_library
     actions = stage4.decorated.children[3]
     assert isinstance(actions, Parallel) and actions.success_count == 1     # PR5: tool || camera
     tool, camera = actions.children
-    assert [c.name for c in tool.children][0] == "Clip(ureter, patient_1)"
+    assert [c.name for c in tool.children][:3] == ["Clip(ureter, patient)"] * 2 + ["Clip(ureter, specimen)"]
     assert isinstance(tool.children[-1], AwaitTrigger) and tool.children[-1].stage == 5   # PR6
     assert [c.name for c in camera.children] == ["EndoscopeFollow(tool)"]
     assert isinstance(root.children[0].children[0], Perceive)                # PR1 at every tick
@@ -86,7 +86,7 @@ def test_the_stage_machine_follows_a_hand_written_procedure(kidney_library):
     assert tool == ["InsertInstrument(forceps)", "GraspTissue(kidney)", "RetractTissue()", "RetractInstrument()",
                     "InsertInstrument(clip_applier)"] + [
         f"Clip({v}, {p})" for v in ("ureter", "renal_artery", "renal_vein")
-        for p in ("patient_1", "patient_2", "specimen")] + [
+        for p in ("patient", "patient", "specimen")] + [
         "RetractInstrument()", "InsertInstrument(scissors)", "Cut(ureter)", "Cut(renal_artery)", "Cut(renal_vein)",
         "RetractInstrument()"]
     # the camera follows during a stage and is halted when the next one starts
@@ -171,3 +171,24 @@ def test_the_protocol_tree_exports_to_bt_cpp_xml_and_loads_back(kidney_library):
     text = to_xml(root)
     assert text.count("<BehaviorTree ID=") == 7 and '<SubTree ID="Stage4"' in text
     assert tree_signature(from_xml(text)) == tree_signature(root)
+
+
+def test_an_insertion_reported_on_the_blackboard_is_a_perceived_event(kidney_library):
+    import py_trees
+
+    from planners.protocol import INSERTED_EVENT_KEY
+
+    library, records = kidney_library
+    storage = py_trees.blackboard.Blackboard.storage
+    storage[INSERTED_EVENT_KEY] = {"instrument": "scissors", "time": 0.0, "count": 1}   # before: not news
+    try:
+        root, memory, arms, clock = procedure([("gesture", 1.0, "grabbing", 0.9)], library, records)
+        clock.set(5.0)
+        storage[INSERTED_EVENT_KEY] = {"instrument": "forceps", "time": 5.0, "count": 2}
+        memory.perceive()
+        assert [(e.kind, e.value, e.t) for e in memory.events] == [("instrument_inserted", "forceps", 5.0)]
+        assert memory.take_trigger(2).value == "forceps"
+        memory.perceive()                                         # the same value again: no new event
+        assert len(memory.events) == 1
+    finally:
+        storage.pop(INSERTED_EVENT_KEY, None)
