@@ -162,14 +162,18 @@ def test_a_library_that_lacks_a_protocol_gesture_is_refused():
         WorkingMemory(semantic, protocol, HandWrittenStream(library), ManualClock())
 
 
-@pytest.mark.xfail(strict=True, reason="planners/xml_io.py on main exports no SubTree, Parallel or behaviours.bt "
-                                       "controls yet (branch xml extends it); remove this mark once it does")
-def test_the_protocol_tree_exports_to_bt_cpp_xml_and_loads_back(kidney_library):
+@pytest.mark.xfail(strict=True, reason="needs two branches not on main yet: xml (planners/xml_io.py exports SubTree, "
+                                       "Parallel and the behaviours.bt controls) and rcm (the surgical tags and "
+                                       "EndoscopeFollow/EndoscopeView in the node registry); remove this mark once "
+                                       "both have landed")
+def test_the_protocol_tree_exports_to_bt_cpp_xml_and_loads_back():
     from planners.xml_io import from_xml, to_xml, tree_signature
 
-    root, *_ = procedure([], *kidney_library)
+    _, protocol = load_protocol("kidney_resection")           # the project's registry: the real skills
+    root = compile_protocol(protocol)
     text = to_xml(root)
     assert text.count("<BehaviorTree ID=") == 7 and '<SubTree ID="Stage4"' in text
+    assert '<Parallel name="stage 4 actions" success_count="1" failure_count="1">' in text
     assert tree_signature(from_xml(text)) == tree_signature(root)
 
 
