@@ -350,7 +350,7 @@ class NodeRegistry:
 
 def _standard_library() -> None:
     """Import the modules of the standard vocabulary; each registers its nodes at import."""
-    from . import conditions, control, pick_place, skill_behaviour, teleop  # noqa: F401
+    from . import conditions, control, pick_place, places, skill_behaviour, teleop  # noqa: F401
 
 
 REGISTRY = NodeRegistry(loader=_standard_library)

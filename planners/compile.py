@@ -104,10 +104,14 @@ from typing import Any, Callable, Mapping, Sequence
 import py_trees
 
 from behaviours.control import ForceFailure, ReactiveFallback, ReactiveSequence, RetryUntilSuccessful, failure_reason
+from behaviours.bt.blackboard import ROOT
+from behaviours.bt.subtree import SubTree, subtree_scope
 from behaviours.pick_place import Release
+from behaviours.places import PLACES_NAMESPACE
 from behaviours.registry import REGISTRY
 from behaviours.skill_behaviour import CUBES_NAMESPACE, HELD_KEY
 from skills.base import Skill
+from skills.workcell import TABLE, is_pad, pad_name, pad_target
 
 from .therbligs import ProgramError, Therblig, TherbligKind, validate
 
@@ -117,6 +121,8 @@ __all__ = [
     "forget_world_state",
     "make_node",
     "placements",
+    "level_subtrees",
+    "exporter_writes_subtrees",
     "failure_reason",
     "RetryUntilSuccessful",
     "ReactiveSequence",
@@ -142,8 +148,33 @@ def make_node(tag: str, name: str | None = None, *, children: Sequence[py_trees.
 
 
 # -- the compiler ----------------------------------------------------------------------------
-def _key(colour: str) -> str:
-    return "{cubes/" + colour + "}"
+_TABLE_SPOT = "table_"  # internal name of the spot where a cube is set down on the table: table_<cube>
+
+
+def _key(name: str) -> str:
+    """The blackboard entry of a cube (``{cubes/red}``), a pad (``{places/pad_A}``) or a table spot."""
+    if is_pad(name):
+        return "{" + PLACES_NAMESPACE.lstrip("/") + "/pad_" + pad_name(name) + "}"
+    if name.startswith(_TABLE_SPOT):
+        return "{" + PLACES_NAMESPACE.lstrip("/") + "/" + name + "}"
+    return "{cubes/" + name + "}"
+
+
+def _is_place(name: str) -> bool:
+    return is_pad(name) or name.startswith(_TABLE_SPOT)
+
+
+def _label(name: str) -> str:
+    return TABLE if name.startswith(_TABLE_SPOT) else name
+
+
+def _find_target(x: str, y: str) -> py_trees.behaviour.Behaviour:
+    """SH of a target: a cube is searched for; a pad is read from the bench's map; a table spot is chosen."""
+    if is_pad(y):
+        return make_node("LocatePad", f"locate {y}", pad=pad_name(y), place=_key(y))
+    if y.startswith(_TABLE_SPOT):
+        return make_node("FindFreeSpot", f"free spot for {x}", cube=x, spot=_key(y))
+    return make_node("Search", f"SH {y}", colour=y, estimate=_key(y))
 
 
 def _or_settle(node: py_trees.behaviour.Behaviour, x: str, settle_ms: int) -> py_trees.behaviour.Behaviour:
@@ -176,7 +207,8 @@ def _look(c: str, level: int, base: str) -> py_trees.behaviour.Behaviour:
     """``c`` seen now (never from memory) at ``level`` of the tower on ``base``?"""
     return make_node("Sequence", f"look: {c} at level {level}?", children=[
         make_node("SearchClear", f"SH {c} (look)", colour=c, estimate=_key(c)),
-        make_node("AtLevel", f"{c} at level {level} on {base}?", cube=_key(c), base=_key(base), level=str(level)),
+        make_node("AtLevel", f"{c} at level {level} on {_label(base)}?", cube=_key(c), base=_key(base),
+                  level=str(level)),
     ])
 
 
@@ -200,15 +232,15 @@ def _place(n: int, x: str, y: str, level: int, base: str, *, max_grasp_attempts:
         make_node("Holding", f"holding {x}", cube=x),
         _pick(n, x, max_grasp_attempts, settle_ms),
     ])
-    carry = make_node("Sequence", f"{n} carry {x} to {y}", children=[
+    carry = make_node("Sequence", f"{n} carry {x} to {_label(y)}", children=[
         in_hand,
-        make_node("Search", f"SH {y}", colour=y, estimate=_key(y)),
-        _or_settle(make_node("TransportLoaded", f"TL {x}->{y}", colour=x, onto=_key(y)), x, settle_ms),
+        _find_target(x, y),
+        _or_settle(make_node("TransportLoaded", f"TL {x}->{_label(y)}", colour=x, onto=_key(y)), x, settle_ms),
     ])
     steps: list[py_trees.behaviour.Behaviour] = [
-        make_node("RetryUntilSuccessful", f"{n} carry {x} to {y} ({max_replace_attempts} attempts)",
+        make_node("RetryUntilSuccessful", f"{n} carry {x} to {_label(y)} ({max_replace_attempts} attempts)",
                   children=[carry], num_attempts=max_replace_attempts)]
-    if refine_target:
+    if refine_target and not _is_place(y):
         # The last look before R: y must still be where the tower needs it.  If it is not (knocked
         # away while x was carried), x goes back where it was picked ({cubes/x} still says where)
         # rather than onto the displaced y, and the failure sends the tree to repair the tower.
@@ -222,14 +254,14 @@ def _place(n: int, x: str, y: str, level: int, base: str, *, max_grasp_attempts:
             make_node("ForceFailure", f"then fail ({x} put back)", children=[
                 make_node("PutDown", f"put {x} back", colour=x, at=_key(x))]),
         ]))
-    steps.append(make_node("Release", f"R {x} on {y}", colour=x, onto=_key(y)))
+    steps.append(make_node("Release", f"R {x} on {_label(y)}", colour=x, onto=_key(y)))
     if check_placement:
         # Look down at the placed cube from the retreat pose; it should sit on y's estimate.
         steps += [
             make_node("SearchPrecisely", f"SHP {x} (check)", colour=x, estimate=_key(y), refined=_key(x)),
-            _or_settle(make_node("On", f"{x} on {y}?", a=_key(x), b=_key(y)), x, settle_ms),
+            _or_settle(make_node("On", f"{x} on {_label(y)}?", a=_key(x), b=_key(y)), x, settle_ms),
         ]
-    return make_node("Sequence", f"{n} put {x} on {y}", children=steps)
+    return make_node("Sequence", f"{n} put {x} on {_label(y)}", children=steps)
 
 
 def _towers(moves: Sequence[tuple[str, str]]) -> tuple[list[tuple[int, str, list[tuple[str, int]]]],
@@ -265,7 +297,8 @@ def _towers(moves: Sequence[tuple[str, str]]) -> tuple[list[tuple[int, str, list
 
 def compile(therbligs: Sequence[Therblig], *, max_grasp_attempts: int = 3, max_replace_attempts: int = 2,
             max_repairs: int = 2, refine_target: bool = True, check_placement: bool = True, survey: bool = True,
-            settle_time: float = 1.0, known_objects: Sequence[str] | None = None) -> py_trees.behaviour.Behaviour:
+            settle_time: float = 1.0, known_objects: Sequence[str] | None = None,
+            subtrees: bool | None = None) -> py_trees.behaviour.Behaviour:
     """The behaviour tree (its root, unbound to any arm) that carries out ``therbligs``.
 
     The program is validated first (:func:`planners.therbligs.validate`); SH and SHP in the
@@ -287,6 +320,14 @@ def compile(therbligs: Sequence[Therblig], *, max_grasp_attempts: int = 3, max_r
         settle_time: seconds (robot clock) to let a cube come to rest after G, TL or the placement
             check failed, before the retry searches for it; 0 leaves the waits out.
         known_objects: if given, refuse programs that name other objects.
+        subtrees: wrap each tower level (its "already?" check and its placement) in a
+            :class:`behaviours.bt.subtree.SubTree` of its own (issue 10: one subtree per level, exported
+            as its own ``<BehaviorTree>``).  ``None`` (the default): when the XML exporter writes SubTree
+            nodes (:func:`exporter_writes_subtrees`), so that every compiled program can be saved.
+
+    Targets may be cubes, pads (``pad:A``: read from the bench's map, then treated as the level-0
+    base of a tower) and ``table`` (a free spot is chosen when the cube is carried); several towers
+    may be built in any interleaving: each level is checked against its own tower's base.
     """
     for label, value, least in (("max_grasp_attempts", max_grasp_attempts, 1),
                                 ("max_replace_attempts", max_replace_attempts, 1), ("max_repairs", max_repairs, 0)):
@@ -296,29 +337,73 @@ def compile(therbligs: Sequence[Therblig], *, max_grasp_attempts: int = 3, max_r
         raise ProgramError(f"settle_time must be a non-negative number of seconds, got {settle_time!r}")
     settle_ms = int(round(settle_time * 1000))
     seq = validate(therbligs, known_objects=known_objects)
-    moves = [(t.obj, t.target) for t in seq if t.kind is TherbligKind.R]
+    moves = [(t.obj, _TABLE_SPOT + t.obj if t.target == TABLE else t.target) for t in seq if t.kind is TherbligKind.R]
+    if subtrees is None:
+        subtrees = exporter_writes_subtrees()
     units: list[py_trees.behaviour.Behaviour] = []
-    if survey:
-        cubes = list(dict.fromkeys(c for move in moves for c in move))
+    pads = list(dict.fromkeys(y for _, y in moves if is_pad(y)))
+    if survey or pads:
+        cubes = list(dict.fromkeys(c for move in moves for c in move if not _is_place(c)))
+        looks = [make_node("Search", f"SH {c} (survey)", colour=c, estimate=_key(c)) for c in cubes] if survey else []
         units.append(make_node("Sequence", "look at the table", children=[
-            make_node("Search", f"SH {c} (survey)", colour=c, estimate=_key(c)) for c in cubes]))
+            *looks, *(make_node("LocatePad", f"locate {y}", pad=pad_name(y), place=_key(y)) for y in pads)]))
     per_move, tops = _towers(moves)
     levels = []
     for n, ((x, y), (level, base, terms)) in enumerate(zip(moves, per_move), start=1):
         put = _place(n, x, y, level, base, max_grasp_attempts=max_grasp_attempts,
                      max_replace_attempts=max_replace_attempts, refine_target=refine_target,
                      check_placement=check_placement, settle_ms=settle_ms)
-        levels.append(make_node("Fallback", f"{n} {x} on {y}", children=[
-            _already(f"{n} {x} on {y} already?", terms, base), put]))
-    finals = [_already(f"{c} at level {level} on {base}, the top?", [(c, level)], base) for c, level, base in tops]
+        title = f"{n} {x} on {_label(y)}"
+        level_node = make_node("Fallback", title, children=[_already(f"{title} already?", terms, base), put])
+        levels.append(_as_subtree(level_node, n) if subtrees else level_node)
+    finals = [_already(f"{c} at level {level} on {_label(base)}, the top?", [(c, level)], base)
+              for c, level, base in tops]
     final = finals[0] if len(finals) == 1 else make_node("Sequence", "every tower intact?", children=finals)
     if len(finals) == 1:
         final.name = "tower intact?"
     build = make_node("Sequence", "build", children=[*levels, final])
     units.append(make_node("RetryUntilSuccessful", f"build (up to {max_repairs} repairs)", children=[build],
                            num_attempts=max_repairs + 1))
-    title = "stack " + ", ".join(f"{x} on {y}" for x, y in moves)
+    title = "stack " + ", ".join(f"{x} on {_label(y)}" for x, y in moves)
     return make_node("Sequence", title, children=units)
+
+
+def _as_subtree(level: py_trees.behaviour.Behaviour, n: int) -> SubTree:
+    """One tower level as a BT.CPP ``<SubTree ID="Level<n>" _autoremap="true">``.
+
+    ``_autoremap``: the level reads and writes the main tree's entries (``cubes/*``, ``places/*``)
+    as they are, so it runs exactly as the same level inlined.
+    """
+    attributes = {"ID": f"Level{n}", "name": level.name, "_autoremap": "true"}
+    return SubTree(level, attributes, scope=subtree_scope(ROOT, attributes, instance=n))
+
+
+def level_subtrees(tree: py_trees.behaviour.Behaviour | py_trees.trees.BehaviourTree) -> list[SubTree]:
+    """The tower levels of a compiled program that are SubTrees, in order."""
+    root = tree.root if isinstance(tree, py_trees.trees.BehaviourTree) else tree
+    return [node for node in root.iterate() if isinstance(node, SubTree)]
+
+
+_EXPORTER_WRITES_SUBTREES: bool | None = None
+
+
+def exporter_writes_subtrees() -> bool:
+    """Whether :func:`planners.xml_io.to_xml` writes SubTree nodes (asked once, by exporting one).
+
+    The exporter that writes a SubTree as its own ``<BehaviorTree>`` is being made on another
+    branch (issue 10); until it lands, compiled levels stay inline so every program can be saved.
+    """
+    global _EXPORTER_WRITES_SUBTREES
+    if _EXPORTER_WRITES_SUBTREES is None:
+        from .xml_io import to_xml
+
+        probe = _as_subtree(make_node("Holding", "probe", cube="red"), 0)
+        try:
+            to_xml(make_node("Sequence", "probe", children=[probe]))
+            _EXPORTER_WRITES_SUBTREES = True
+        except ProgramError:
+            _EXPORTER_WRITES_SUBTREES = False
+    return _EXPORTER_WRITES_SUBTREES
 
 
 def forget_world_state() -> None:
@@ -362,7 +447,15 @@ def placements(tree: py_trees.behaviour.Behaviour | py_trees.trees.BehaviourTree
         if isinstance(node, Release):
             spec = getattr(node, "port_spec", {})
             onto = str(spec.get("onto", "")).strip("{}")
-            if not onto.startswith(CUBES_NAMESPACE.lstrip("/") + "/"):
-                raise ProgramError(f"{node.name}: 'onto' must name a cube estimate like {{cubes/blue}}, got {onto!r}")
-            moves.append((str(spec.get("colour")), onto.split("/", 1)[1]))
+            places = PLACES_NAMESPACE.lstrip("/") + "/"
+            if onto.startswith(places + "pad_"):
+                target = pad_target(onto[len(places + "pad_"):])
+            elif onto.startswith(places + _TABLE_SPOT):
+                target = TABLE
+            elif onto.startswith(CUBES_NAMESPACE.lstrip("/") + "/"):
+                target = onto.split("/", 1)[1]
+            else:
+                raise ProgramError(f"{node.name}: 'onto' must name a cube estimate like {{cubes/blue}} or a place "
+                                   f"like {{places/pad_A}}, got {onto!r}")
+            moves.append((str(spec.get("colour")), target))
     return moves

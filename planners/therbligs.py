@@ -25,6 +25,7 @@ from enum import Enum
 from typing import Iterable, Sequence
 
 from behaviours.errors import ProgramError
+from skills.workcell import PAD_PREFIX, PADS, TABLE, is_pad, pad_name
 
 __all__ = [
     "ProgramError",
@@ -36,6 +37,11 @@ __all__ = [
     "order_to_therbligs",
     "placements_to_therbligs",
     "stack_order_from_therbligs",
+    "Tower",
+    "parse_task",
+    "task_to_therbligs",
+    "towers_from_therbligs",
+    "is_place",
 ]
 
 
@@ -103,7 +109,8 @@ class Therblig:
 
 
 # "TE green" | "TL green->blue" | "TL green→blue" | "R green on blue" (also "R green->blue").
-_NAME = r"[A-Za-z][A-Za-z0-9_]*"
+# A target may also be a place: "R red on pad:A", "R red on table".
+_NAME = r"[A-Za-z][A-Za-z0-9_]*(?::[A-Za-z0-9_]+)?"
 _ITEM = re.compile(
     rf"^(?P<kind>[A-Za-z]+)\s+(?P<obj>{_NAME})"
     rf"(?:\s*(?:->|→|\s+on\s+|\s+onto\s+)\s*(?P<target>{_NAME}))?$",
@@ -139,7 +146,7 @@ def parse_therbligs(text: str) -> list[Therblig]:
         except ValueError:
             known = ", ".join(k.value for k in TherbligKind)
             raise ProgramError(f"therblig {position} ({item!r}): unknown therblig {word!r}; known: {known}") from None
-        obj, target = match["obj"].lower(), (match["target"].lower() if match["target"] else None)
+        obj, target = match["obj"].lower(), (_place_case(match["target"]) if match["target"] else None)
         if kind in _NEEDS_TARGET and target is None:
             example = f"TL {obj}->blue" if kind is TherbligKind.TL else f"R {obj} on blue"
             raise ProgramError(f"therblig {position} ({item!r}): {kind.value} needs a target, e.g. {example!r}")
@@ -149,11 +156,23 @@ def parse_therbligs(text: str) -> list[Therblig]:
     return out
 
 
+def _place_case(name: str) -> str:
+    """Cube names are lower case, pad letters upper case: ``PAD:a`` -> ``pad:A``."""
+    name = name.lower()
+    return PAD_PREFIX + name[len(PAD_PREFIX):].upper() if name.startswith(PAD_PREFIX) else name
+
+
+def is_place(name: str | None) -> bool:
+    """Whether a target names a place on the table (``pad:A`` or ``table``) rather than a cube."""
+    return name is not None and (name == TABLE or is_pad(name))
+
+
 def _refuse(position: int, t: Therblig, problem: str, rule: str) -> GrammarError:
     return GrammarError(f"therblig {position} ({t}): {problem} (rule: {rule})", position)
 
 
-def validate(seq: Sequence[Therblig], known_objects: Iterable[str] | None = None) -> list[Therblig]:
+def validate(seq: Sequence[Therblig], known_objects: Iterable[str] | None = None,
+             known_pads: Iterable[str] | None = None) -> list[Therblig]:
     """Check ``seq`` against the hand-state grammar; return it as a list, or raise :class:`GrammarError`.
 
     Rules (SH and SHP may appear anywhere and do not change the hand):
@@ -163,12 +182,16 @@ def validate(seq: Sequence[Therblig], known_objects: Iterable[str] | None = None
     * ``TL x->y`` follows ``G x``, with ``y`` not ``x`` and ``y`` free (not under another cube);
     * ``R x on y`` follows ``TL x->y``;
     * a program ends with an empty hand (every grasped cube is released);
-    * with ``known_objects``, every object and target is one of them.
+    * a target may be a place: ``pad:X`` (one cube per pad: a pad is covered like a cube) or
+      ``table`` (any free spot; never covered); a place is never picked;
+    * with ``known_objects``, every object and cube target is one of them; with ``known_pads``
+      (letters; default the bench's, :data:`skills.workcell.PADS`) every pad is one of them.
     """
     seq = list(seq)
     if not seq:
         raise ProgramError("empty therblig program: nothing to do")
     known = None if known_objects is None else {str(k).lower() for k in known_objects}
+    pads = {str(k).upper() for k in (PADS if known_pads is None else known_pads)}
     state, item = "empty", None  # states: empty | reaching | holding | over
     target = None
     covered: set[str] = set()  # cubes with another cube on top
@@ -176,9 +199,14 @@ def validate(seq: Sequence[Therblig], known_objects: Iterable[str] | None = None
     for position, t in enumerate(seq, start=1):
         if not isinstance(t, Therblig):
             raise GrammarError(f"therblig {position}: expected a Therblig, got {type(t).__name__} {t!r}", position)
+        if is_place(t.obj):
+            raise _refuse(position, t, f"{t.obj} is a place, not a cube", "only cubes are picked and carried")
+        if t.target is not None and is_pad(t.target) and pad_name(t.target) not in pads:
+            raise _refuse(position, t, f"unknown pad {t.target!r}",
+                          f"pads are {', '.join(PAD_PREFIX + p for p in sorted(pads)) or 'none'}")
         if known is not None:
             for name in (t.obj, t.target):
-                if name is not None and name not in known:
+                if name is not None and not is_place(name) and name not in known:
                     raise _refuse(position, t, f"unknown object {name!r}",
                                   f"objects are one of {', '.join(sorted(known))}")
         k = t.kind
@@ -212,7 +240,7 @@ def validate(seq: Sequence[Therblig], known_objects: Iterable[str] | None = None
                 raise _refuse(position, t, f"{t.obj} cannot be carried onto itself", "TL x->y needs y different from x")
             if t.target in covered:
                 raise _refuse(position, t, f"{t.target} already has a cube on top of it",
-                              "a cube is placed only on a free cube")
+                              "a cube is placed only on a free cube or pad")
             state, target = "over", t.target
         elif k is TherbligKind.R:
             if state != "over" or item != t.obj:
@@ -223,7 +251,8 @@ def validate(seq: Sequence[Therblig], known_objects: Iterable[str] | None = None
                 raise _refuse(position, t, f"{t.obj} was carried to {target}, not {t.target}",
                               "R x on y follows TL x->y with the same y")
             under[t.obj] = t.target
-            covered.add(t.target)
+            if t.target != TABLE:
+                covered.add(t.target)
             state, item, target = "empty", None, None
     if state != "empty":
         last = len(seq)
@@ -255,9 +284,12 @@ def placements_to_therbligs(moves: Sequence[tuple[str, str]]) -> list[Therblig]:
 def stack_order_from_therbligs(seq: Sequence[Therblig]) -> list[str]:
     """The bottom-to-top order of the single stack a valid program builds.
 
-    Raises :class:`ProgramError` when the releases do not build one tower (e.g. two separate stacks).
+    Raises :class:`ProgramError` when the releases do not build one tower (e.g. two separate stacks,
+    or a tower on a pad: use :func:`towers_from_therbligs`).
     """
     seq = validate(seq)
+    if any(t.kind is TherbligKind.R and is_place(t.target) for t in seq):
+        raise ProgramError("the program puts cubes on places (pads or the table): it is not one plain stack")
     on: dict[str, str] = {}
     for t in seq:
         if t.kind is TherbligKind.R:
@@ -277,3 +309,107 @@ def stack_order_from_therbligs(seq: Sequence[Therblig]) -> list[str]:
     if len(order) != len(on) + 1:
         raise ProgramError("the program builds more than one stack")
     return order[::-1]
+
+
+# -- tasks: several towers, on pads or where their bottom cube lies ------------------------------
+@dataclass(frozen=True)
+class Tower:
+    """A tower to build: ``cubes`` bottom to top, standing on ``place`` (``pad:A``), or, with no
+    place, on its bottom cube where that cube lies (then it needs at least two cubes)."""
+
+    cubes: tuple[str, ...]
+    place: str | None = None
+
+    def __str__(self) -> str:
+        return ",".join(([self.place] if self.place else []) + list(self.cubes))
+
+    def moves(self) -> list[tuple[str, str]]:
+        """The (cube, onto) releases that build it, bottom first."""
+        below = [self.place] if self.place else []
+        chain = below + list(self.cubes)
+        return list(zip(chain[1:], chain[:-1]))
+
+
+def parse_task(text: str, known: Sequence[str], known_pads: Iterable[str] | None = None,
+               max_height: int | None = None) -> list[Tower]:
+    """``"red,blue,green | pad:A,yellow,purple"`` -> two towers (``|`` separates towers, bottom first).
+
+    A tower may start with a pad (``pad:A,red``: red on pad A, the rest on red).  Refused
+    (:class:`ProgramError`, naming the problem): an unknown colour or pad, a cube used twice, a pad
+    used twice, a tower of one cube not on a pad, a tower taller than ``max_height`` cubes.
+    """
+    known = [str(k).lower() for k in known]
+    pads = {str(k).upper() for k in (PADS if known_pads is None else known_pads)}
+    towers: list[Tower] = []
+    seen: set[str] = set()
+    for part in str(text).split("|"):
+        names = [n.strip() for n in part.split(",")]
+        if "" in names or not part.strip():
+            raise ProgramError(f"--task has an empty entry in {text!r}: write towers like "
+                               "'red,blue,green | pad:A,yellow,purple'")
+        place = None
+        if is_pad(_place_case(names[0])):
+            place = _place_case(names[0])
+            names = names[1:]
+            if pad_name(place) not in pads:
+                raise ProgramError(f"unknown pad {place!r} in --task; the pads are "
+                                   f"{', '.join(PAD_PREFIX + p for p in sorted(pads)) or 'none (use --pads)'}")
+            if place in seen:
+                raise ProgramError(f"--task puts two towers on {place}")
+            seen.add(place)
+        cubes = [n.lower() for n in names]
+        for c in cubes:
+            if is_place(c) or is_pad(_place_case(c)):
+                raise ProgramError(f"{c!r} in --task: a place may only start a tower (e.g. pad:A,red,blue)")
+            if c not in known:
+                raise ProgramError(f"unknown colour {c!r} in --task; the cubes are {', '.join(known)}")
+            if c in seen:
+                raise ProgramError(f"--task uses the {c} cube twice")
+            seen.add(c)
+        if not cubes:
+            raise ProgramError(f"the tower {part.strip()!r} in --task has no cubes")
+        if place is None and len(cubes) < 2:
+            raise ProgramError(f"the tower {part.strip()!r} in --task has one cube and no pad: nothing to build "
+                               "(put it on a pad, e.g. pad:A,red, or add a cube)")
+        if max_height is not None and len(cubes) > max_height:
+            raise ProgramError(f"the tower {part.strip()!r} has {len(cubes)} cubes; the arm reaches the top of "
+                               f"towers of at most {max_height}")
+        towers.append(Tower(tuple(cubes), place))
+    return towers
+
+
+def task_to_therbligs(towers: Sequence[Tower]) -> list[Therblig]:
+    """The program that builds ``towers`` one after the other, each bottom up."""
+    moves = [move for tower in towers for move in tower.moves()]
+    if not moves:
+        raise ProgramError("the task moves no cube")
+    return placements_to_therbligs(moves)
+
+
+def towers_from_therbligs(seq: Sequence[Therblig]) -> list[Tower]:
+    """The towers a valid program leaves, in the order their bottoms were first placed on.
+
+    A cube's last release decides where it ends; a chain of cubes resting on one another is a
+    tower, on a pad when its bottom cube was released on one.  Cubes put on the table alone are
+    not towers.
+    """
+    seq = validate(seq)
+    on: dict[str, str] = {}
+    first_use: dict[str, int] = {}
+    for i, t in enumerate(seq):
+        if t.kind is TherbligKind.R:
+            on[t.obj] = t.target
+            first_use.setdefault(t.target, i)
+            first_use.setdefault(t.obj, i)
+    above = {target: cube for cube, target in on.items()}
+    bottoms = [c for c in first_use if not is_place(c) and (c not in on or is_pad(on[c]))
+               and (c in above or (c in on and is_pad(on[c])))]
+    bottoms.sort(key=lambda c: first_use[c])
+    towers = []
+    for bottom in bottoms:
+        chain = [bottom]
+        while chain[-1] in above:
+            chain.append(above[chain[-1]])
+        place = on.get(bottom)
+        towers.append(Tower(tuple(chain), place if place is not None and is_pad(place) else None))
+    return towers

@@ -25,12 +25,20 @@ from scipy import ndimage
 
 from .errors import PerceptionError
 from .robot import RGBDImage
+from .workcell import CUBE_COLOURS
 
 CUBE_SIZE = 0.05  # m, edge of the cubes of the stacking task (seed 004 §5.4)
 
 # Which RGB channel dominates each colour.  Detection is by chroma, not by absolute values, so
 # shading and the renderer's lighting change brightness without changing the class.
 COLOUR_CHANNELS: dict[str, int] = {"red": 0, "green": 1, "blue": 2}
+
+# The other cube colours (yellow, purple, cyan: two strong channels) are told by hue: within
+# ``HUE_TOLERANCE_DEG`` of the reference hue of their rendering colour (skills/workcell.py), with
+# the same saturation and brightness floors and a chroma (max - min) of at least MIN_DOMINANCE.
+# The primaries keep the dominant-channel rule above (their detection is as it always was); a
+# primary's rule excludes the mixed colours since their two strong channels are close.
+HUE_TOLERANCE_DEG = 25.0
 
 MIN_SATURATION = 0.55  # (max - min) / max of a pixel's RGB
 MIN_VALUE = 0.12  # max channel in [0, 1]; darker pixels are shadows
@@ -54,10 +62,24 @@ class CubeEstimate:
         object.__setattr__(self, "position", np.asarray(self.position, dtype=float).reshape(3))
 
 
+def _hue_deg(img: np.ndarray) -> np.ndarray:
+    """Hue in degrees [0, 360) of RGB values in [0, 1] (last axis)."""
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    mx, mn = img.max(axis=-1), img.min(axis=-1)
+    delta = np.where(mx - mn > 1e-6, mx - mn, 1.0)
+    hue = np.where(mx == r, ((g - b) / delta) % 6.0, np.where(mx == g, (b - r) / delta + 2.0, (r - g) / delta + 4.0))
+    return hue * 60.0
+
+
+REFERENCE_HUES: dict[str, float] = {
+    name: float(_hue_deg(np.asarray(rgb, dtype=np.float32)))
+    for name, rgb in CUBE_COLOURS.items() if name not in COLOUR_CHANNELS}
+
+
 def colour_mask(rgb: np.ndarray, colour: str) -> np.ndarray:
     """Boolean mask of the pixels whose chroma says ``colour``."""
-    if colour not in COLOUR_CHANNELS:
-        raise PerceptionError(f"unknown colour {colour!r}; known colours: {', '.join(COLOUR_CHANNELS)}")
+    if colour not in COLOUR_CHANNELS and colour not in REFERENCE_HUES:
+        raise PerceptionError(f"unknown colour {colour!r}; known colours: {', '.join(CUBE_COLOURS)}")
     img = np.asarray(rgb)
     if img.ndim != 3 or img.shape[2] < 3:
         raise PerceptionError(f"expected an (H, W, 3) RGB image, got shape {img.shape}")
@@ -65,6 +87,10 @@ def colour_mask(rgb: np.ndarray, colour: str) -> np.ndarray:
     vmax = img.max(axis=2)
     vmin = img.min(axis=2)
     saturation = (vmax - vmin) / np.maximum(vmax, 1e-6)
+    if colour in REFERENCE_HUES:
+        off = np.abs((_hue_deg(img) - REFERENCE_HUES[colour] + 180.0) % 360.0 - 180.0)
+        return ((off <= HUE_TOLERANCE_DEG) & (saturation >= MIN_SATURATION) & (vmax >= MIN_VALUE)
+                & (vmax - vmin >= MIN_DOMINANCE))
     channel = COLOUR_CHANNELS[colour]
     others = np.delete(img, channel, axis=2).max(axis=2)
     return (

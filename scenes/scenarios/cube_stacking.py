@@ -1,10 +1,16 @@
-"""Cube stacking: a UR3 stacks the green, red and blue cubes in a given order, bottom to top.
+"""Cube stacking: a UR3 builds towers of coloured cubes (one or several, on their bottom cube or on pads).
 
 The order becomes a therblig program (TE, G, TL, R for each cube placed), the planner compiles
 it into a behaviour tree with the unobservable searches SH and SHP inserted (seed 004 §5.4) and
 bounded recovery, and the tree runs on a simulated UR3 with jerk-limited motion and a friction
 grasp.  Success is judged from the physics state, not from the robot's beliefs: the cubes must
-stand in the requested order, each resting on the one below with centres within 1 cm.
+stand in the requested order, each resting on the one below with centres within 1 cm (and a
+tower on a pad with its bottom cube on the pad, centre within :data:`PAD_TOLERANCE`).
+
+A task is one tower (``order``, bottom first: the original three-cube task) or several
+(:class:`planners.therbligs.Tower`, e.g. from :func:`planners.therbligs.parse_task` of
+``"red,blue,green | pad:A,yellow,purple"``); the world holds the cubes the task needs (three at
+least) and the pads when the task names one.
 
 This module is the scenario as a library (:class:`CubeStacking` for :mod:`scenes.runner`, the
 judge :func:`observed_stack`, the input checks and the program loader); the command
@@ -24,7 +30,8 @@ from py_trees.common import Status
 
 from common.files import write_json
 from planners.compile import bind, compile as compile_program, failure_reason, placements
-from planners.therbligs import ProgramError, Therblig, order_to_therbligs, placements_to_therbligs, validate
+from planners.therbligs import (ProgramError, Therblig, Tower, order_to_therbligs, placements_to_therbligs,
+                                task_to_therbligs, towers_from_therbligs, validate)
 from scenes.runner import Episode, Scenario, run_episode
 from skills.errors import ConfigurationError
 
@@ -33,6 +40,7 @@ DEFAULT_TIMEOUT = 240.0  # s of simulation before a run is abandoned
 SETTLE_TIME = 0.5  # s of physics after the tree ends, before the stack is judged
 ALIGNMENT_TOLERANCE = 0.01  # m, horizontal offset allowed between a cube and the one below
 HEIGHT_TOLERANCE = 0.008  # m, vertical slack of "resting on"
+PAD_TOLERANCE = 0.02  # m, horizontal offset allowed between a tower's bottom cube and its pad's centre
 #: what a run with an output folder can leave, in the order written by default
 ARTEFACTS = ("program.xml", "tree.png", "final_scene.png", "result.json")
 
@@ -123,6 +131,56 @@ def observed_stack(positions: dict[str, np.ndarray], cube_size: float, table_z: 
     return best, best_err
 
 
+def chain_from(bottom: str, positions: dict[str, np.ndarray], cube_size: float,
+               table_z: float = 0.0) -> tuple[list[str], float]:
+    """The cubes resting one on another from ``bottom`` up (``[]`` if ``bottom`` is not on the table)."""
+    pos = positions.get(bottom)
+    if pos is None or abs(pos[2] - (table_z + cube_size / 2.0)) > HEIGHT_TOLERANCE:
+        return [], float("nan")
+    tower, worst = [bottom], 0.0
+    while True:
+        below = positions[tower[-1]]
+        above = [(c, float(np.linalg.norm(p[:2] - below[:2]))) for c, p in positions.items()
+                 if c not in tower and abs(p[2] - below[2] - cube_size) <= HEIGHT_TOLERANCE]
+        above = [(c, e) for c, e in above if e <= ALIGNMENT_TOLERANCE]
+        if not above:
+            return tower, (worst if len(tower) > 1 else float("nan"))
+        cube, err = min(above, key=lambda ce: ce[1])
+        tower.append(cube)
+        worst = max(worst, err)
+
+
+def judge_towers(towers: Sequence[Tower], positions: dict[str, np.ndarray], cube_size: float,
+                 pads: dict[str, tuple[float, float]], table_z: float = 0.0) -> tuple[bool, list[list[str]], float]:
+    """Are all ``towers`` standing (each exactly its cubes, bottom on its pad if it has one)?
+
+    Returns (success, the chain standing on each tower's bottom cube, worst xy offset).
+    """
+    from skills.workcell import pad_name
+
+    ok, seen, worst = True, [], 0.0
+    for tower in towers:
+        chain, err = chain_from(tower.cubes[0], positions, cube_size, table_z)
+        seen.append(chain)
+        if np.isfinite(err):
+            worst = max(worst, err)
+        if chain != list(tower.cubes):
+            ok = False
+        if tower.place is not None and chain:
+            pad = np.asarray(pads.get(pad_name(tower.place), (np.inf, np.inf)))
+            if not np.linalg.norm(positions[tower.cubes[0]][:2] - pad) <= PAD_TOLERANCE:
+                ok = False
+    return ok, seen, (worst if any(len(c) > 1 for c in seen) else float("nan"))
+
+
+def cubes_needed(towers: Sequence[Tower], known: Sequence[str]) -> int:
+    """How many cubes the world must hold for ``towers``: up to the last colour used (three at least)."""
+    from scenes.worlds.cube_stacking import DEFAULT_CUBES
+
+    used = [c for t in towers for c in t.cubes]
+    return max([DEFAULT_CUBES] + [list(known).index(c) + 1 for c in used])
+
+
 class CubeStacking(Scenario):
     """The scenario as the runner sees it: a program, a stack order and the world of a seed.
 
@@ -132,13 +190,20 @@ class CubeStacking(Scenario):
     output folder writes, in that order.
     """
 
-    def __init__(self, order: Sequence[str], root: py_trees.behaviour.Behaviour | None = None, *,
+    def __init__(self, order: Sequence[str] | Sequence[Tower], root: py_trees.behaviour.Behaviour | None = None, *,
                  seed: int = 3, timeout: float = DEFAULT_TIMEOUT, tick_period: float = TICK_PERIOD,
                  artefacts: Sequence[str] = ARTEFACTS, **world_options) -> None:
         unknown = [a for a in artefacts if a not in ARTEFACTS]
         if unknown:
             raise ConfigurationError(f"unknown artefact {unknown[0]!r}; a cube-stacking run writes {', '.join(ARTEFACTS)}")
-        self.order = list(order)
+        items = list(order)
+        if items and all(isinstance(t, Tower) for t in items):
+            self.towers = items
+        else:
+            self.towers = [Tower(tuple(items))]
+        #: one plain tower keeps the original judge (the tallest tower must be it)
+        self.plain = len(self.towers) == 1 and self.towers[0].place is None
+        self.order = list(self.towers[0].cubes) if len(self.towers) == 1 else [list(t.cubes) for t in self.towers]
         self.root = root
         self.seed = seed
         self.timeout = float(timeout)
@@ -148,11 +213,21 @@ class CubeStacking(Scenario):
         self.drawing_backend: str | None = None  # how tree.png was drawn, once written
 
     def build(self):
-        from scenes.worlds.cube_stacking import COLOURS, CubeStackingWorld
+        from scenes.worlds.cube_stacking import ALL_COLOURS, CubeStackingWorld
 
         if self.root is None:
-            self.root = compile_program(order_to_therbligs(self.order), known_objects=list(COLOURS))
-        return CubeStackingWorld(self.seed, **self.world_options)
+            program = order_to_therbligs(self.order) if self.plain else task_to_therbligs(self.towers)
+            self.root = compile_program(program, known_objects=list(ALL_COLOURS))
+        options = dict(self.world_options)
+        options.setdefault("cubes", cubes_needed(self.towers, list(ALL_COLOURS)))
+        options.setdefault("pads", any(t.place for t in self.towers))
+        world = CubeStackingWorld(self.seed, **options)
+        try:
+            check_task_fits(self.towers, world)
+        except BaseException:
+            world.close()
+            raise
+        return world
 
     def bind(self, scene) -> py_trees.trees.BehaviourTree:
         return bind(self.root, scene.arm)
@@ -168,8 +243,13 @@ class CubeStacking(Scenario):
 
     def judge(self, scene, episode: Episode) -> StackingResult:
         positions = {c: scene.cube_pose(c).position for c in scene.cubes}
-        observed, err = observed_stack(positions, scene.cube_size, scene.table_top_z)
-        success = observed == self.order
+        if self.plain:
+            observed, err = observed_stack(positions, scene.cube_size, scene.table_top_z)
+            success = observed == self.order
+        else:
+            success, chains, err = judge_towers(self.towers, positions, scene.cube_size, scene.pads,
+                                                scene.table_top_z)
+            observed = chains[0] if len(self.towers) == 1 else chains
         status = episode.status
         reason = failure_reason(self.root) if status == Status.FAILURE else ""
         if status == Status.RUNNING or status == Status.INVALID:
@@ -206,6 +286,24 @@ class CubeStacking(Scenario):
         return written
 
 
+def check_task_fits(towers: Sequence[Tower], world) -> None:
+    """Refuse (ConfigurationError, before anything moves) a task the world cannot hold or the arm reach."""
+    from skills.workcell import pad_name
+
+    missing = [c for t in towers for c in t.cubes if c not in world.cubes]
+    if missing:
+        raise ConfigurationError(f"the task needs the {missing[0]} cube, but the world holds only "
+                                 f"{len(world.cubes)} cubes ({', '.join(world.cubes)})")
+    for t in towers:
+        if t.place is not None and pad_name(t.place) not in world.pads:
+            raise ConfigurationError(f"the task puts a tower on {t.place}, but the table has "
+                                     f"{'no pads (add --pads)' if not world.pads else 'pads ' + ', '.join(world.pads)}")
+    tallest = max(len(t.cubes) for t in towers)
+    if tallest > 2 and tallest > world.max_tower_height():
+        raise ConfigurationError(f"a tower of {tallest} cubes is taller than the {world.robot.label} can build "
+                                 f"(at most {world.max_tower_height()} cubes wherever they lie)")
+
+
 def run_program(scene, root: py_trees.behaviour.Behaviour, order: Sequence[str], *,
                 timeout: float = DEFAULT_TIMEOUT, tick_period: float = TICK_PERIOD) -> StackingResult:
     """Run a compiled (or loaded) program in a scene already built and judge the stack from the physics.
@@ -238,3 +336,11 @@ def load_program(path: str, known: Sequence[str]) -> tuple[py_trees.behaviour.Be
     program = placements_to_therbligs(placements(root))
     validate(program, known_objects=known)
     return root, program
+
+
+def program_towers(program: Sequence[Therblig]) -> list[Tower]:
+    """The towers a program leaves (one plain tower reads as before)."""
+    towers = towers_from_therbligs(program)
+    if not towers:
+        raise ProgramError("the program builds no tower (it puts no cube on another cube or a pad)")
+    return towers

@@ -1,4 +1,8 @@
-"""The cube-stacking desk of seed 004 §5.4: an arm (a UR3) on a table, three coloured cubes, two cameras.
+"""The cube-stacking desk of seed 004 §5.4: an arm (a UR3) on a table, coloured cubes, two cameras.
+
+The world holds two to six cubes (three by default: green, red, blue) of the colours of
+:data:`skills.workcell.CUBE_COLOURS`, and optionally the marked pads A, B, C of
+:data:`skills.workcell.PADS` (dark tape squares on the table a program can name: ``pad:A``).
 
 The table top is the plane ``z = 0`` and the arm's base (DH frame 0) sits at the world origin.
 Cubes are scattered from a seed over an annulus in front of the arm (``+x`` half-plane), far
@@ -26,20 +30,21 @@ from skills.errors import ConfigurationError, UnreachableError
 from common.files import atomic_output
 from skills.perception import CUBE_SIZE as PERCEPTION_CUBE_SIZE
 from skills.robot import Pose
+from skills.workcell import CUBE_COLOURS, MAX_CUBES, PAD_RGB, PAD_SIZE, PADS
 
-__all__ = ["CubeStackingWorld", "CUBE_SIZE", "COLOURS"]
+__all__ = ["CubeStackingWorld", "CUBE_SIZE", "COLOURS", "ALL_COLOURS", "MAX_CUBES", "DEFAULT_CUBES",
+           "PADS", "max_tower_height"]
 
 # --- scene figures (one place) ---------------------------------------------------------------
 CUBE_SIZE = PERCEPTION_CUBE_SIZE  # m, edge of each cube: the size the skills expect
 CUBE_MASS = 0.1  # kg
 CUBE_FRICTION = 1.0  # lateral friction; PyBullet multiplies the two bodies' coefficients
 TABLE_FRICTION = 0.6
-#: Saturated rendering colours (RGB in [0, 1]) so that colour segmentation is easy.
-COLOURS: dict[str, tuple[float, float, float]] = {
-    "green": (0.05, 0.80, 0.05),
-    "red": (0.85, 0.05, 0.05),
-    "blue": (0.05, 0.15, 0.90),
-}
+#: Every cube colour the bench knows (skills/workcell.py: rendering and detection in one place).
+ALL_COLOURS: dict[str, tuple[float, float, float]] = dict(CUBE_COLOURS)
+DEFAULT_CUBES = 3
+#: The cubes of the default world (the first three colours: green, red, blue).
+COLOURS: dict[str, tuple[float, float, float]] = dict(list(CUBE_COLOURS.items())[:DEFAULT_CUBES])
 TABLE_RGB = (0.82, 0.80, 0.76)
 #: The table: centre of its top face (x, y) and half extents (x, y, thickness/2) [m].
 TABLE_CENTRE_XY = (0.20, 0.0)
@@ -51,6 +56,15 @@ TABLE_XY_RANGE = ((TABLE_CENTRE_XY[0] - TABLE_HALF_EXTENTS[0] + 0.03, TABLE_CENT
 PLACEMENT_RADIUS = (0.20, 0.36)
 PLACEMENT_BEARING = (-math.radians(60.0), math.radians(60.0))
 MIN_CUBE_DISTANCE = 0.12
+#: With more than three cubes, or with the pads, the cubes spread over a wider sector (the narrow
+#: one cannot hold them apart) and stay closer to the base (the UR3 builds a six-cube tower from
+#: above only within about 0.28 m of its base axis); three cubes without pads keep the original
+#: layout of every seed.
+WIDE_PLACEMENT_RADIUS = (0.16, 0.28)
+WIDE_PLACEMENT_BEARING = (-math.radians(100.0), math.radians(100.0))
+WIDE_MIN_CUBE_DISTANCE = 0.10
+#: A cube is sampled at least this far from a pad's centre (a pad's half diagonal plus a cube).
+PAD_CLEARANCE = 0.09
 #: The fixed top camera: position, the point it looks at, image size and vertical field of view.
 TOP_CAMERA_EYE = (0.22, 0.0, 0.95)
 TOP_CAMERA_TARGET = (0.22, 0.0, 0.0)
@@ -76,7 +90,8 @@ class CubeStackingWorld:
     """
 
     def __init__(self, seed: int, gui: bool = False,
-                 cube_at: Mapping[str, Sequence[float]] | None = None, robot: str = DEFAULT_ARM):
+                 cube_at: Mapping[str, Sequence[float]] | None = None, robot: str = DEFAULT_ARM,
+                 cubes: int | Sequence[str] = DEFAULT_CUBES, pads: bool = False):
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
             raise ConfigurationError(f"seed must be an integer, got {seed!r}")
         seed = int(seed)
@@ -90,7 +105,8 @@ class CubeStackingWorld:
                                      f"cameras {[m.name for m in self.robot.cameras]}")
         self.cube_size = CUBE_SIZE
         self.table_top_z = 0.0
-        self.colours = dict(COLOURS)
+        self.colours = _choose_colours(cubes)
+        self.pads = dict(PADS) if pads else {}
         self.home_q = self.robot.home_q()
         self._cube_at = {}
         for colour, xy in (cube_at or {}).items():
@@ -106,6 +122,11 @@ class CubeStackingWorld:
         except BaseException:
             self.world.close()
             raise
+
+    @property
+    def wide(self) -> bool:
+        """Whether the cubes spread over the wide sector (more than three cubes, or pads)."""
+        return len(self.colours) > DEFAULT_CUBES or bool(self.pads)
 
     def _build(self) -> None:
         client = self.world.client
@@ -129,6 +150,13 @@ class CubeStackingWorld:
         # eye-in-hand: the arm built it from its robot file's mount
         self.wrist_camera = self.arm.cameras["wrist"]
         self.arm.cameras = {"top": self.top_camera, **self.arm.cameras}
+        self.pad_bodies: dict[str, int] = {}
+        for letter, (x, y) in self.pads.items():
+            # a visual-only square 1 mm high: the cubes stand on the table through it
+            visual = p.createVisualShape(p.GEOM_BOX, halfExtents=[PAD_SIZE / 2, PAD_SIZE / 2, 0.0005],
+                                         rgbaColor=(*PAD_RGB, 1.0), physicsClientId=client)
+            self.pad_bodies[letter] = p.createMultiBody(baseMass=0.0, baseVisualShapeIndex=visual,
+                                                        basePosition=(x, y, 0.0005), physicsClientId=client)
         self.cubes: dict[str, int] = {}
         rng = np.random.default_rng(self.seed)
         # Cubes put by hand first (checked: on the table, in view, reachable, apart), then the
@@ -140,7 +168,8 @@ class CubeStackingWorld:
         chosen = dict(self._cube_at)
         for colour in self.colours:
             if colour not in chosen:
-                chosen[colour] = self._sample_position(rng, positions)
+                chosen[colour] = self._sample_position(rng, positions, self.wide,
+                                                       [np.array(xy) for xy in self.pads.values()])
                 positions.append(chosen[colour])
         half_cube = CUBE_SIZE / 2.0
         shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=[half_cube] * 3, physicsClientId=client)
@@ -158,15 +187,19 @@ class CubeStackingWorld:
             self.cubes[colour] = body
 
     @staticmethod
-    def _sample_position(rng: np.random.Generator, taken: list[np.ndarray]) -> np.ndarray:
-        r0, r1 = PLACEMENT_RADIUS
+    def _sample_position(rng: np.random.Generator, taken: list[np.ndarray], wide: bool = False,
+                         pads: Sequence[np.ndarray] = ()) -> np.ndarray:
+        (r0, r1), sector, gap = ((WIDE_PLACEMENT_RADIUS, WIDE_PLACEMENT_BEARING, WIDE_MIN_CUBE_DISTANCE) if wide
+                                 else (PLACEMENT_RADIUS, PLACEMENT_BEARING, MIN_CUBE_DISTANCE))
         for _ in range(10_000):
             r = math.sqrt(rng.uniform(r0 * r0, r1 * r1))  # uniform over the annulus' area
-            bearing = rng.uniform(*PLACEMENT_BEARING)
+            bearing = rng.uniform(*sector)
             xy = np.array([r * math.cos(bearing), r * math.sin(bearing)])
-            if all(np.linalg.norm(xy - other) >= MIN_CUBE_DISTANCE for other in taken):
+            if all(np.linalg.norm(xy - other) >= gap for other in taken) and \
+                    all(np.linalg.norm(xy - pad) >= PAD_CLEARANCE for pad in pads):
                 return xy
         raise ConfigurationError("could not place the cubes apart; widen PLACEMENT_RADIUS")  # pragma: no cover
+
 
     # -- arranging the scene -----------------------------------------------------------------
     def _check_spot(self, colour: str, xy: np.ndarray, taken: Sequence[np.ndarray]) -> None:
@@ -186,6 +219,10 @@ class CubeStackingWorld:
         k = self.top_camera.intrinsics
         if not (np.all(uv >= 0) and np.all(uv[:, 0] <= k.width - 1) and np.all(uv[:, 1] <= k.height - 1)):
             raise ConfigurationError(f"{colour} cube at {where} is outside the top camera's view")
+        for letter, pad in self.pads.items():
+            if np.linalg.norm(np.asarray(pad) - xy) < PAD_CLEARANCE:
+                raise ConfigurationError(
+                    f"{colour} cube at {where} is closer than {PAD_CLEARANCE * 100:.0f} cm to pad {letter}")
         for other in taken:
             if np.linalg.norm(other - xy) < MIN_CUBE_DISTANCE:
                 raise ConfigurationError(
@@ -200,6 +237,10 @@ class CubeStackingWorld:
                     f"{colour} cube at {where} is outside the {self.robot.label}'s reach for a grasp from above "
                     f"({np.hypot(*xy):.2f} m from the base axis; cubes go {PLACEMENT_RADIUS[0]:.2f}–"
                     f"{PLACEMENT_RADIUS[1]:.2f} m)") from None
+
+    def max_tower_height(self) -> int:
+        """The most cubes a tower may have anywhere the cubes can stand (see :func:`max_tower_height`)."""
+        return max_tower_height(self.arm, self.home_q, wide=self.wide)
 
     # -- ground truth and pictures ----------------------------------------------------------
     def _cube(self, colour: str) -> int:
@@ -234,3 +275,41 @@ class CubeStackingWorld:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _choose_colours(cubes: int | Sequence[str]) -> dict[str, tuple[float, float, float]]:
+    """The world's cubes: the first ``cubes`` colours, or the colours named (in the bench's order)."""
+    if isinstance(cubes, (int, np.integer)) and not isinstance(cubes, bool):
+        if not 1 <= int(cubes) <= MAX_CUBES:
+            raise ConfigurationError(f"the world holds 1 to {MAX_CUBES} cubes, got {int(cubes)}")
+        return dict(list(ALL_COLOURS.items())[: int(cubes)])
+    names = [str(c).lower() for c in cubes]
+    unknown = [c for c in names if c not in ALL_COLOURS]
+    if unknown:
+        raise ConfigurationError(f"unknown colour {unknown[0]!r}; valid colours are {', '.join(ALL_COLOURS)}")
+    return {c: rgb for c, rgb in ALL_COLOURS.items() if c in names}
+
+
+def max_tower_height(arm, home_q, wide: bool = False) -> int:
+    """The tallest tower (in cubes) the arm can build wherever a cube may be placed (world layout rule).
+
+    A tower of n cubes needs the hand, holding its top cube, ``APPROACH_HEIGHT`` above the top of
+    the level below, so the arm must reach ``(n - 1) * CUBE_SIZE + CUBE_SIZE / 2 + 0.10 + CUBE_SIZE``
+    above the table top from above, at the far edge and at the sides of the placement sector (and
+    over the pads).  Computed with the arm's own inverse kinematics.
+    """
+    r1 = (WIDE_PLACEMENT_RADIUS if wide else PLACEMENT_RADIUS)[1]
+    bearings = WIDE_PLACEMENT_BEARING if wide else PLACEMENT_BEARING
+    spots = [np.array([r1 * math.cos(b), r1 * math.sin(b)]) for b in (bearings[0], 0.0, bearings[1])]
+    spots += [np.asarray(xy) for xy in PADS.values()]
+    down = np.array([1.0, 0.0, 0.0, 0.0])
+    best = 1
+    for n in range(2, MAX_CUBES + 1):
+        height = (n - 1) * CUBE_SIZE + CUBE_SIZE / 2.0 + 0.10 + CUBE_SIZE
+        try:
+            for xy in spots:
+                arm.inverse_kinematics(Pose(np.array([xy[0], xy[1], height]), down), seed=home_q)
+        except UnreachableError:
+            break
+        best = n
+    return best
