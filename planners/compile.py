@@ -375,7 +375,11 @@ def _as_subtree(level: py_trees.behaviour.Behaviour, n: int) -> SubTree:
     as they are, so it runs exactly as the same level inlined.
     """
     attributes = {"ID": f"Level{n}", "name": level.name, "_autoremap": "true"}
-    return SubTree(level, attributes, scope=subtree_scope(ROOT, attributes, instance=n))
+    node = SubTree(level, attributes, scope=subtree_scope(ROOT, attributes, instance=n))
+    # Keep the finished level's statuses (BT.CPP would reset them to IDLE): the repair loop reruns
+    # the level anyway, and failure_reason() follows them down to the leaf that failed.
+    node.reset_finished_child = False
+    return node
 
 
 def level_subtrees(tree: py_trees.behaviour.Behaviour | py_trees.trees.BehaviourTree) -> list[SubTree]:

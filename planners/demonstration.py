@@ -36,8 +36,8 @@ from gestures.hand_images.recogniser import Observations
 from skills.errors import TherbligError
 from skills.perception import CUBE_SIZE
 
-from .therbligs import (GrammarError, ProgramError, Therblig, TherbligKind, stack_order_from_therbligs,
-                        validate)
+from .therbligs import (GrammarError, ProgramError, Therblig, TherbligKind, is_place, stack_order_from_therbligs,
+                        towers_from_therbligs, validate)
 
 TE, G, TL, R = TherbligKind.TE, TherbligKind.G, TherbligKind.TL, TherbligKind.R
 ALLOWED_NEXT = {None: {TE}, TE: {TE, G}, G: {G, TL, R}, TL: {TL, R}, R: {R, TE}}
@@ -77,8 +77,9 @@ class DemonstrationReading:
     candidates: list                   # (N,) frozenset or None (undetermined frame)
     situations: list                   # (N,) spatial situation per frame
     therbligs: list[Therblig]         # with first_frame/last_frame: where each was seen
-    observed_order: list[str]          # the stack seen in the last frames, bottom first
+    observed_order: list[str]          # the (tallest) stack seen in the last frames, bottom first
     warnings: list[str] = field(default_factory=list)
+    observed_towers: list[list[str]] = field(default_factory=list)  # every tower seen at the end
 
 
 def resting_on_limit(cube_m: float) -> float:
@@ -105,6 +106,7 @@ class SpatialRules:
     displaced_m: float = 0.04  # a well-seen cube this far from where it was has been moved
     cube_m: float = CUBE_SIZE  # edge of the cubes (the cube-stacking world's)
     settle_frames: int = 5    # frames, with the hand away, whose median is where a cube rests
+    pad_m: float = 0.035      # a cube released on the desk this close to a pad's centre is on the pad
 
     @property
     def resting_m(self) -> float:
@@ -286,12 +288,13 @@ class DemonstrationPlanner:
         # the one therblig grammar (planners.therbligs), its refusal placed in the frames
         problems += _grammar_problems(therbligs, obs)
         problems += self._hidden_moves(obs, states, therbligs)
-        order = self.observed_order(obs)
+        towers = self.observed_towers(obs)
+        order = max(towers, key=len) if towers else []
         if not problems:
-            problems += _layout_problems(therbligs, order)
+            problems += _layout_problems(therbligs, order, towers)
         if problems:
             raise DemonstrationError(problems)
-        return DemonstrationReading(states, cands, situations, therbligs, order, warnings)
+        return DemonstrationReading(states, cands, situations, therbligs, order, warnings, towers)
 
     def _grasped(self, obs: Observations, runs, i: int, which: list) -> str | None:
         """The cube that moves with the hand after this grasp, else the one nearest it."""
@@ -343,11 +346,23 @@ class DemonstrationPlanner:
             if d < best_d:
                 best, best_d = name, d
         if best is None or best_d > self.rules.resting_m:
+            pad, pad_d = self._nearest_pad(obs, pos)
+            if pad is not None and pad_d <= self.rules.pad_m:
+                return pad
             if runs[i][0] == R:
                 problems.append(f"frames {runs[j][1]}-{end} ({obs.timestamps[end]:.2f} s): {held} released "
                                 f"on the desk, not on a cube (nearest cube {best_d:.3f} m away)")
             return None
         return best
+
+    @staticmethod
+    def _nearest_pad(obs: Observations, pos: np.ndarray) -> tuple[str | None, float]:
+        """The marked place nearest ``pos`` (pixels) and its distance in metres."""
+        pads = getattr(obs, "pads", None) or {}
+        if not pads:
+            return None, np.inf
+        name = min(pads, key=lambda k: np.linalg.norm(pos - pads[k]))
+        return name, float(np.linalg.norm(pos - pads[name]) * obs.metres_per_pixel)
 
     def _resting(self, obs: Observations, name: str, a: int, b: int, first: bool) -> np.ndarray | None:
         """Median centre of ``name`` over the first (or last) ``settle_frames`` frames in [a, b)
@@ -392,10 +407,16 @@ class DemonstrationPlanner:
         return problems
 
     def observed_order(self, obs: Observations) -> list[str]:
-        """The stack at the end of the demonstration, bottom first, from cube positions.
+        """The (tallest) stack at the end of the demonstration, bottom first, from cube positions."""
+        towers = self.observed_towers(obs)
+        return max(towers, key=len) if towers else []
+
+    def observed_towers(self, obs: Observations) -> list[list[str]]:
+        """Every tower at the end of the demonstration, bottom first, from cube positions.
 
         Cubes that lie within ``resting_m`` of each other form a stack; its order is the order in
-        which they came to rest there (a cube placed later lies on top).
+        which they came to rest there (a cube placed later lies on top).  A stack of two or more
+        is a tower, and so is a single cube resting on a pad; towers are listed tallest first.
         """
         names = list(obs.cube_centre)
         n = len(obs.shapes)
@@ -423,7 +444,7 @@ class DemonstrationPlanner:
             else:
                 groups.append([k])
         groups.sort(key=len, reverse=True)
-        return groups[0] if groups else []
+        return [g for g in groups if len(g) > 1 or self._nearest_pad(obs, final[g[0]])[1] <= self.rules.pad_m]
 
 
 def _runs(states: list) -> list[tuple]:
@@ -488,11 +509,29 @@ def _grammar_problems(therbligs: list[Therblig], obs) -> list[str]:
     return []
 
 
-def _layout_problems(therbligs: list[Therblig], observed: list[str]) -> list[str]:
-    """The places must build one stack, one cube on the top of it after the other, and it must be
-    the stack the last frames show."""
+def _layout_problems(therbligs: list[Therblig], observed: list[str],
+                     observed_towers: list[list[str]] | None = None) -> list[str]:
+    """The places must build the towers the last frames show: one stack, one cube on the top of it
+    after the other (the original task), or, with several towers or pads, each tower the program
+    builds standing at the end."""
     placed = [(t.obj, t.target) for t in therbligs if t.kind == R]
     if not placed:
+        return []
+    several = any(is_place(t) for _, t in placed)
+    if not several:
+        try:
+            stack_order_from_therbligs(therbligs)
+        except ProgramError:
+            several = True
+    if several:
+        try:
+            towers = [list(t.cubes) for t in towers_from_therbligs(therbligs)]
+        except ProgramError as exc:
+            return [f"the recognised places do not build towers: {exc}"]
+        seen = observed_towers if observed_towers is not None else [observed]
+        if sorted(map(tuple, towers)) != sorted(map(tuple, seen)):
+            return [f"the recognised places build {' | '.join(','.join(t) for t in towers)} but the last frames "
+                    f"show {' | '.join(','.join(t) for t in seen) or 'no tower'}"]
         return []
     try:
         stack = stack_order_from_therbligs(therbligs)

@@ -77,7 +77,7 @@ def _cli(capsys, *argv):
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--order", "green,purple,blue"], "unknown colour 'purple'"),
+    (["--order", "green,pink,blue"], "unknown colour 'pink'"),
     (["--order", "green,green"], "names a cube twice"),
     (["--order", "green"], "at least two colours"),
     (["--cube-at", "red=0.6,0.0"], "outside the UR3's reach"),
@@ -115,8 +115,8 @@ def test_a_saved_program_naming_an_unknown_cube_is_refused(capsys, tmp_path):
 
     good = tmp_path / "good.xml"
     save_xml(compile_program(order_to_therbligs(["red", "blue"])), good)
-    bad = tmp_path / "purple.xml"
-    bad.write_text(good.read_text().replace("red", "purple"))
+    bad = tmp_path / "pink.xml"
+    bad.write_text(good.read_text().replace("red", "pink"))
     code, _, err = _cli(capsys, "run", "cube-stacking", "--program", str(bad))
     assert code == 2 and "unknown cube 'purple'" in err and len(err.strip().splitlines()) == 1
 

@@ -22,7 +22,7 @@ def test_the_robot_repeats_the_demonstrated_stack_and_writes_its_artefacts(tmp_p
 
 
 def test_bad_orders_are_refused_in_one_line_before_anything_is_rendered(capsys):
-    for order in ("red,red,blue", "red,purple", "red"):
+    for order in ("red,red,blue", "red,pink", "red"):
         assert cli(["demo", "cube-stacking", "--order", order]) == 2
         err = capsys.readouterr().err
         assert err.startswith("therblig: error:") and err.count("\n") == 1, err

@@ -14,7 +14,7 @@ from __future__ import annotations
 SCENARIOS: dict[str, tuple[str, str]] = {
     "cube-stacking": (
         "therblig.commands.run_cube_stacking",
-        "a UR3 stacks green, red and blue cubes in the requested order",
+        "a UR3 builds towers of up to six coloured cubes (one or several, on pads)",
     ),
     "teleop": ("therblig.commands.run_teleop", "drive a Pioneer 3-DX with wrist-IMU gestures (multilayer HMM recogniser)"),
     "endoscope-follow": ("therblig.commands.run_endoscope_follow", "a WAM moves the magnetic endoscope camera to follow the surgeon's tool or hand"),
@@ -49,6 +49,8 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "kidney-protocol": ("benchmarks.kidney_protocol", "kidney-resection protocol without physics: gesture -> stage "
                         "recognition, bad results, corrections, wrong actions over held-out surgeons x seeds"),
     "faults": ("benchmarks.faults", "cube stacking under injected faults: recovered / named failure / false success / hang, limits"),
+    "tasks": ("benchmarks.tasks", "2-6 cubes, one/two towers and pads: success, tree size, time per cube, "
+              "demonstrations, generalisation to new layouts"),
 }
 
 # ``therblig NAME``: single commands.

@@ -22,7 +22,9 @@ disk sampled round it.  A recogniser adapts its skin model to the teacher from t
 Metadata keys: ``format`` and ``version`` (required); ``camera`` with ``intrinsics``
 (width, height, fx, fy, cx, cy), ``world_from_camera`` (4 x 4 list) and
 ``metres_per_pixel`` at the desk (required: the planner turns pixel distances into metres);
-``colours`` (cube name -> RGB 0..1, required: cubes are found by colour); optional
+``colours`` (cube name -> RGB 0..1, required: cubes are found by colour); optional ``pads``
+(marked places on the desk, ``"pad:A"`` -> (u, v) pixel centre in the frames: where a cube
+released on the desk counts as put on a pad); optional
 ``generator`` (how a simulated demonstration was made) and ``truth`` (per-frame ground truth
 for evaluation only: shapes, therbligs, the demonstrated order; a planner never reads it).
 """

@@ -57,6 +57,7 @@ class Observations:
     cube_gap_px: dict = field(default_factory=dict)   # name -> (N,) cube centre to nearest hand pixel
     metres_per_pixel: float = 1.0
     cube_pixels: dict = field(default_factory=dict)   # name -> (N,) pixels of the cube seen (0 unseen)
+    pads: dict = field(default_factory=dict)          # marked place ("pad:A") -> (u, v) pixels, from the file
 
     def well_seen(self, name: str, fraction: float = 0.6) -> np.ndarray:
         """Frames where most of the cube is visible, so its centre is not pulled by occlusion."""
@@ -260,7 +261,8 @@ class HandImageRecogniser(ClassifierMixin, BaseEstimator):
         if have.any():
             scores[have] = self.cnn_.predict_proba(crops[have])
         shapes = resolve_transitive(scores, self.confident, self.floor, self.max_distance)
-        return Observations(demo.timestamps.copy(), shapes, scores, centre, reasons, cube_c, gaps, mpp, pixels)
+        pads = {str(k): np.asarray(v, dtype=float).reshape(2) for k, v in (demo.metadata.get("pads") or {}).items()}
+        return Observations(demo.timestamps.copy(), shapes, scores, centre, reasons, cube_c, gaps, mpp, pixels, pads)
 
     # -- files (gestures.persistence, kind "hand-images") ----------------------------------
     def save(self, path: str | os.PathLike = MODEL_FILE, note: str = "") -> Path:

@@ -1,5 +1,9 @@
 """A scripted teacher who stacks the cubes in a requested order in front of the top camera.
 
+Beyond one tower, :meth:`Demonstrator.perform_moves` takes any sequence of placements
+``(cube, target)``, the target a cube or a pad (``pad:A``): several towers, built one after the
+other or alternately, and cubes put on the desk's marked pads.
+
 For each cube after the first (``order`` lists the stack bottom first, as the cube-stacking
 scenario does) the hand performs the four observable therbligs of §5.4:
 
@@ -26,7 +30,7 @@ from gestures.hand_images.classes import HAND_SHAPES
 from gestures.hand_images.demo_file import Demonstration
 from scenes.hand import difficulty as D
 from scenes.hand.dataset import Subject, hand_orientation, make_subjects, skin_session
-from scenes.hand.desk import CUBE_SIZE, DEFAULT_COLOURS, Desk
+from scenes.hand.desk import CUBE_SIZE, DEFAULT_COLOURS, DESK_PADS, Desk, TopCamera
 from scenes.hand.hand_model import HandModel
 from scenes.hand.shapes import as_joint_dict, blend, shape_angles
 
@@ -55,6 +59,27 @@ def random_layout(seed: int, names=("green", "red", "blue"), spread: float = 0.1
         d = np.linalg.norm(xy[:, None] - xy[None], axis=-1) + np.eye(len(names))
         if d.min() >= min_gap:
             return {n: (float(x), float(y), CUBE_SIZE / 2) for n, (x, y) in zip(names, xy)}
+    raise RuntimeError("could not place the cubes")  # pragma: no cover
+
+
+def wide_layout(seed: int, names, pads=DESK_PADS) -> dict[str, tuple[float, float, float]]:
+    """Cube positions for more than three cubes or a desk with pads (the wide layout of
+    :mod:`scenes.hand.difficulty`): one at a time, apart from the others and from the pads."""
+    rng = np.random.default_rng(seed)
+    (x0, x1), (y0, y1) = D.WIDE_LAYOUT_X, D.WIDE_LAYOUT_Y
+    for _ in range(200):
+        placed: list[np.ndarray] = []
+        for _name in names:
+            for _ in range(2000):
+                xy = np.array([rng.uniform(x0, x1), rng.uniform(y0, y1)])
+                if all(np.linalg.norm(xy - q) >= D.WIDE_LAYOUT_GAP for q in placed) and \
+                        all(np.linalg.norm(xy - np.asarray(q)) >= D.WIDE_LAYOUT_PAD_GAP for q in pads.values()):
+                    placed.append(xy)
+                    break
+            else:
+                break
+        if len(placed) == len(names):
+            return {n: (float(x), float(y), CUBE_SIZE / 2) for n, (x, y) in zip(names, placed)}
     raise RuntimeError("could not place the cubes")  # pragma: no cover
 
 
@@ -92,14 +117,18 @@ class Demonstrator:
 
     # -- the script -----------------------------------------------------------------------
     def script(self, order: list[str]) -> tuple[Key, list[Key]]:
+        """The keys of stacking ``order`` (bottom first): each cube onto the one before it."""
+        return self.script_moves([(c, below) for below, c in zip(order[:-1], order[1:])])
+
+    def script_moves(self, moves: list[tuple[str, str]]) -> tuple[Key, list[Key]]:
+        """The keys of the placements ``moves``: each ``(cube, target)``, target a cube or ``pad:X``."""
         cube = {k: self.desk.cube_position(k) for k in self.desk.cubes}
         cam = self.desk.camera
         start = np.array([cam.centre[0] + self.rng.uniform(-0.06, 0.06), cam.centre[1] - 0.13, 0.16])
         first = Key(start, self._yaw_towards(start + [0, 0.2, 0]), "open", 0.0, "TE")
         keys: list[Key] = []
         here = start
-        top = {order[0]: cube[order[0]]}
-        for below, c in zip(order[:-1], order[1:]):
+        for c, below in moves:
             pc = cube[c]
             yaw = self._yaw_towards(pc)
             above = pc + [0.0, 0.0, 0.09]
@@ -113,7 +142,7 @@ class Demonstrator:
             keys.append(Key(grip, yaw, "pregrasp", D.SHAPE_CHANGE_S + 0.2, "TE", c))
             keys.append(Key(grip, yaw, "pinch", D.SHAPE_CHANGE_S, "G", c))
             keys.append(Key(grip, yaw, "pinch", D.DWELL_S, "G", c, attach=c))
-            base = top[below]
+            base = cube[below] if below in cube else self.desk.place_position(below)
             put = base + [0.0, 0.0, CUBE_SIZE + 0.004]
             lift = pc + [0.0, 0.0, 0.10]
             yaw2 = self._yaw_towards(base)
@@ -126,8 +155,7 @@ class Demonstrator:
             away = put + [0.0, -0.02, 0.09]
             keys.append(Key(away, yaw2, "open", 0.6, "TE"))
             here = away
-            top[c] = base + [0.0, 0.0, CUBE_SIZE]
-            cube[c] = top[c]
+            cube[c] = base + [0.0, 0.0, CUBE_SIZE]
         keys.append(Key(start, first.yaw, "open", self._travel(here, start), "TE"))
         return first, keys
 
@@ -137,7 +165,25 @@ class Demonstrator:
         if unknown or len(set(order)) != len(order) or len(order) < 2:
             raise ValueError(f"order must name at least two distinct cubes of {sorted(self.desk.cubes)}, "
                              f"got {order}")
-        first, keys = self.script(list(order))
+        return self.perform_moves([(c, below) for below, c in zip(order[:-1], order[1:])], light_schedule,
+                                  order=list(order))
+
+    def perform_moves(self, moves: list[tuple[str, str]], light_schedule: list[tuple[float, str]] | None = None,
+                      order: list | None = None) -> Demonstration:
+        """Render the placements ``moves`` (``(cube, target)``, target a cube or ``pad:X``) in turn.
+
+        ``order`` is what the ground truth calls the demonstrated task (default: the moves).
+        """
+        placed: set[str] = set()
+        for c, below in moves:
+            if c not in self.desk.cubes or not (below in self.desk.cubes or
+                                                (below.startswith("pad:") and below[4:] in self.desk.pads)):
+                raise ValueError(f"moves must name cubes of {sorted(self.desk.cubes)} and pads of "
+                                 f"{sorted(self.desk.pads)}, got {c} on {below}")
+            if below in placed or c == below:
+                raise ValueError(f"{c} cannot go on {below}: it is covered or the same cube")
+            placed.add(below)
+        first, keys = self.script_moves(list(moves))
         total = sum(k.duration for k in keys)
         if light_schedule is None:
             light_schedule = self._light_schedule(total)
@@ -180,11 +226,15 @@ class Demonstrator:
                 self.hand.set_pose(palm, hand_orientation(key.yaw))
                 held_offset = self.desk.cube_position(held) - self.hand.grasp_point()
             if key.detach and held is not None:
-                below = self.desk.cube_position(key.target)
+                below = self.desk.place_position(key.target)
                 self.desk.set_cube(held, below + [0.0, 0.0, CUBE_SIZE], hand_orientation(key.yaw))
                 held = None
             prev, prev_angles = key, target_angles
-        meta = self._metadata(order, truth_shape, truth_therblig, lights, light_schedule)
+        meta = self._metadata(order if order is not None else [list(m) for m in moves], truth_shape,
+                              truth_therblig, lights, light_schedule)
+        meta["truth"]["moves"] = [list(m) for m in moves]
+        if self.desk.pads:
+            meta["pads"] = self.desk.pads_px()
         return Demonstration(np.stack(frames), np.array(times), meta)
 
     def _light_schedule(self, total: float) -> list[tuple[float, str]]:
@@ -220,23 +270,36 @@ def _light_at(schedule, t: float) -> str:
     return light
 
 
-def render_demonstration(order: list[str], seed: int, cube_positions=None, colours=None,
-                         subject: Subject | None = None, with_skin_session: bool = True) -> Demonstration:
+def render_demonstration(order: list[str] | None, seed: int, cube_positions=None, colours=None,
+                         subject: Subject | None = None, with_skin_session: bool = True, *,
+                         moves: list[tuple[str, str]] | None = None, pads: bool = False) -> Demonstration:
     """One complete demonstration of ``order`` drawn from ``seed`` (layout, subject, lights).
 
     With ``with_skin_session`` (the default) the teacher first does the §3.1.2 sampling session:
     an open hand over each of the 15 cells under each light, rendered on an empty desk and
     stored as the demonstration's ``calibration`` (a recogniser adapts its skin model to the
     teacher from it).  The demonstration's frames do not depend on it.
+
+    ``moves`` (instead of ``order``) demonstrates any placements, e.g. two towers built
+    alternately; ``pads`` marks the desk's pads A, B, C.  More than three cubes, or pads, use the
+    wide layout (:func:`wide_layout`) and a camera centred on the desk.
     """
     rng = np.random.default_rng(seed)
     if subject is None:
         size = float(rng.uniform(*D.HAND_SIZE_RANGE))
         subject = make_subjects(1, seed=int(rng.integers(1 << 30)), sizes=(size,))[0]
-    layout = cube_positions or random_layout(int(rng.integers(1 << 30)), names=tuple((colours or DEFAULT_COLOURS)))
-    with Desk(layout, colours) as desk:
+    names = tuple(colours or DEFAULT_COLOURS)
+    wide = len(names) > 3 or pads
+    if cube_positions:
+        layout = cube_positions
+    elif wide:
+        layout = wide_layout(int(rng.integers(1 << 30)), names, DESK_PADS if pads else {})
+    else:
+        layout = random_layout(int(rng.integers(1 << 30)), names=names)
+    with Desk(layout, colours, camera=TopCamera(centre=(0.0, 0.0)) if wide else None,
+              pads=DESK_PADS if pads else None) as desk:
         demo = Demonstrator(desk, subject, seed=int(rng.integers(1 << 30)))
-        demonstration = demo.perform(list(order))
+        demonstration = demo.perform_moves(list(moves)) if moves is not None else demo.perform(list(order))
     if with_skin_session:
         # through the constructor again, so the session's frames are checked against the demonstration's
         demonstration = replace(demonstration,

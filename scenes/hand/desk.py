@@ -14,13 +14,17 @@ import numpy as np
 import pybullet as p
 
 from scenes.hand import difficulty as D
+from skills.workcell import CUBE_COLOURS, PAD_RGB, PAD_SIZE
 
 CUBE_SIZE = 0.05
 DESK_TOP_Z = 0.0
 # The cube-stacking world's table and cube colours (scenes/worlds/cube_stacking.py), so the
 # teacher demonstrates with the cubes the robot will stack.
 DESK_RGB = (0.82, 0.80, 0.76)
-DEFAULT_COLOURS = {"green": (0.05, 0.80, 0.05), "red": (0.85, 0.05, 0.05), "blue": (0.05, 0.15, 0.90)}
+DEFAULT_COLOURS = dict(list(CUBE_COLOURS.items())[:3])   # green, red, blue
+#: The desk's marked pads (letter -> desk x, y [m] about the desk centre), drawn as the robot's
+#: bench draws its pads (skills/workcell.py: colour and size), near the teacher's edge of the view.
+DESK_PADS = {"A": (-0.14, -0.20), "B": (0.0, -0.20), "C": (0.14, -0.20)}
 LIGHTS = tuple(D.LIGHTING)
 
 
@@ -72,8 +76,9 @@ class Desk:
 
     def __init__(self, cube_positions: dict[str, tuple[float, float, float]] | None = None,
                  colours: dict[str, tuple[float, float, float]] | None = None,
-                 camera: TopCamera | None = None):
+                 camera: TopCamera | None = None, pads: dict[str, tuple[float, float]] | None = None):
         self.client = p.connect(p.DIRECT)
+        self.pads = dict(pads or {})
         self.colours = dict(colours or DEFAULT_COLOURS)
         half = CUBE_SIZE / 2
         if cube_positions is None:
@@ -90,6 +95,10 @@ class Desk:
                                   physicsClientId=self.client)
         self.desk = p.createMultiBody(0, -1, top, [camera.centre[0], camera.centre[1], DESK_TOP_Z - 0.01],
                                       physicsClientId=self.client)
+        for letter, (x, y) in self.pads.items():
+            vis = p.createVisualShape(p.GEOM_BOX, halfExtents=[PAD_SIZE / 2, PAD_SIZE / 2, 0.0005],
+                                      rgbaColor=list(PAD_RGB) + [1], physicsClientId=self.client)
+            p.createMultiBody(0, -1, vis, [x, y, DESK_TOP_Z + 0.0005], physicsClientId=self.client)
         self.cubes: dict[str, int] = {}
         for name, position in cube_positions.items():
             vis = p.createVisualShape(p.GEOM_BOX, halfExtents=[half] * 3,
@@ -103,6 +112,19 @@ class Desk:
             u, v = self.camera.pixel_of(self.cube_position(name))
             if not (margin <= u < self.camera.size - margin and margin <= v < self.camera.size - margin):
                 raise ValueError(f"the {name} cube lies outside the demonstration camera's view")
+
+    def place_position(self, target: str) -> np.ndarray:
+        """Where a cube put on ``target`` (a cube or ``pad:X``) comes to rest, less one cube: the
+        centre of the cube ``target``, or of a virtual cube sunk into the desk under pad X."""
+        if target.startswith("pad:"):
+            x, y = self.pads[target[4:]]
+            return np.array([x, y, DESK_TOP_Z - CUBE_SIZE / 2])
+        return self.cube_position(target)
+
+    def pads_px(self) -> dict[str, list[float]]:
+        """The pads' centres in the image, ``pad:X`` -> (u, v) pixels (the metadata's ``pads``)."""
+        return {f"pad:{k}": [float(v) for v in self.camera.pixel_of((x, y, DESK_TOP_Z))]
+                for k, (x, y) in self.pads.items()}
 
     def cube_position(self, name: str) -> np.ndarray:
         return np.asarray(p.getBasePositionAndOrientation(self.cubes[name], physicsClientId=self.client)[0])

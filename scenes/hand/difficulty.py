@@ -52,3 +52,11 @@ DWELL_S = 0.35                        # s, the hand rests this long in each key 
 REACH_YAW_NOISE_DEG = 20.0             # std of the hand's yaw about the shoulder-to-cube line
 POINT_FIRST_PROB = 0.3                # chance that the teacher points at a cube before reaching
 DEMO_LIGHT_SWITCH_PROB = 0.5          # chance that the light is switched during a demo
+# More than three cubes, or the pads: the wide layout (three cubes without pads keep the original
+# layout of every seed, so the data of GENERATOR_VERSION 1 is unchanged).  Cube centres are drawn
+# one at a time in this desk rectangle [m, about the camera's centre], apart from each other and
+# from the pads (which lie near the teacher's edge, y = -0.20).
+WIDE_LAYOUT_X = (-0.17, 0.17)
+WIDE_LAYOUT_Y = (-0.12, 0.19)
+WIDE_LAYOUT_GAP = 0.10                # m between cube centres
+WIDE_LAYOUT_PAD_GAP = 0.09            # m from a cube centre to a pad centre

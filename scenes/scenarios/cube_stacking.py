@@ -50,8 +50,8 @@ class StackingResult:
     """What a run did, measured from the physics state at the end."""
 
     success: bool
-    order: list[str]
-    observed_order: list[str]
+    order: list  # the cubes bottom first; one list per tower when there are several
+    observed_order: list
     seed: int
     sim_time_s: float
     wall_time_s: float
@@ -61,6 +61,7 @@ class StackingResult:
     failure_reason: str = ""
     max_alignment_error_m: float = float("nan")
     cube_positions: dict[str, list[float]] = field(default_factory=dict)
+    task: str = ""  # the towers as --task writes them ("red,blue | pad:A,green")
 
     def to_json(self) -> dict:
         out = asdict(self)
@@ -82,6 +83,49 @@ def parse_order(text: str, known: Sequence[str]) -> list[str]:
     if len(set(order)) != len(order):
         raise ConfigurationError(f"--order names a cube twice: {text!r}")
     return order
+
+
+def choose_task(*, order: str | None = None, task: str | None = None, cubes: int | None = None,
+                seed: int = 0) -> list[Tower]:
+    """The towers a run builds, from the command line's ``--order``, ``--task`` or ``--cubes``.
+
+    ``--order`` (one tower, bottom first) and ``--task`` (towers separated by ``|``, each may start
+    on a pad) exclude each other; with neither, ``--cubes N`` asks for one tower of all N cubes
+    in an order drawn from ``seed``, and nothing at all for green,red,blue.  With ``--cubes`` every
+    cube named must be one of the N the world then holds.  Refusals are one-line errors.
+    """
+    from planners.therbligs import parse_task
+    from scenes.worlds.cube_stacking import ALL_COLOURS, MAX_CUBES
+
+    known = list(ALL_COLOURS)
+    if cubes is not None and not 2 <= int(cubes) <= MAX_CUBES:
+        raise ConfigurationError(f"--cubes must be 2 to {MAX_CUBES} (the colours are {', '.join(known)}), got {cubes}")
+    if order is not None and task is not None:
+        raise ConfigurationError("give --order (one tower) or --task (several towers), not both")
+    if task is not None:
+        try:
+            towers = parse_task(task, known)
+        except ProgramError as exc:
+            raise ConfigurationError(str(exc)) from None
+    elif order is not None:
+        towers = [Tower(tuple(parse_order(order, known)))]
+    elif cubes is not None:
+        rng = np.random.default_rng(seed)
+        towers = [Tower(tuple(str(c) for c in rng.permutation(known[: int(cubes)])))]
+    else:
+        towers = [Tower(("green", "red", "blue"))]
+    if cubes is not None:
+        held = known[: int(cubes)]
+        extra = [c for t in towers for c in t.cubes if c not in held]
+        if extra:
+            raise ConfigurationError(f"the task needs the {extra[0]} cube, but --cubes {cubes} puts only "
+                                     f"{', '.join(held)} on the table")
+    return towers
+
+
+def task_text(towers: Sequence[Tower]) -> str:
+    """``"red,blue | pad:A,green"``: how a task is written on the command line."""
+    return " | ".join(str(t) for t in towers)
 
 
 def parse_cube_at(items: Sequence[str], known: Sequence[str]) -> dict[str, tuple[float, float]]:
@@ -263,7 +307,8 @@ class CubeStacking(Scenario):
             real_time_factor=round(episode.sim_time_s / episode.wall_time_s, 2) if episode.wall_time_s > 0 else None,
             ticks=episode.ticks, tree_status=status.value if hasattr(status, "value") else str(status),
             failure_reason=reason, max_alignment_error_m=err,
-            cube_positions={c: [round(float(v), 5) for v in p] for c, p in positions.items()})
+            cube_positions={c: [round(float(v), 5) for v in p] for c, p in positions.items()},
+            task=task_text(self.towers))
 
     def write_artefacts(self, scene, result: StackingResult, out: Path) -> list[str]:
         from planners.draw import draw_tree

@@ -94,10 +94,17 @@ class Demonstration:
 
 def demonstrate(order: Sequence[str], seed: int = DEFAULT_SEED, *, models: str | None = None,
                 timeout: float = DEFAULT_TIMEOUT, out: str | Path | None = None,
-                progress: Callable[[str], None] | None = None) -> Demonstration:
+                progress: Callable[[str], None] | None = None, *, towers=None, moves=None,
+                cubes: int | None = None, pads: bool = False) -> Demonstration:
     """Render a teacher stacking ``order``, recognise the program, let the UR3 run it and judge its stack.
 
     ``order`` must be valid colours (see :func:`scenes.scenarios.cube_stacking.parse_order`).
+    Instead of ``order``: ``towers`` (:class:`planners.therbligs.Tower`, built one after the other)
+    or ``moves`` (``(cube, target)`` placements in the teacher's order, e.g. two towers built
+    alternately; a target may be ``pad:X``).  ``cubes``: how many cubes lie on the desk and the
+    robot's table (default: three, or as many as the task needs); ``pads``: mark the pads (on by
+    itself when the task names one).  With several towers or pads, ``demonstrated_order`` and
+    ``observed_order`` hold one list per tower.
     ``progress(message)`` hears what happens while it happens.  A demonstration the planner
     refuses gives ``success=False`` with the reasons under ``refused`` and no robot run.  With
     ``out`` the demonstration (NPZ, GIF, labelled contact sheet), the final scene, the program,
@@ -106,24 +113,39 @@ def demonstrate(order: Sequence[str], seed: int = DEFAULT_SEED, *, models: str |
     from gestures.hand_images.demo_file import save_demonstration
     from planners.compile import compile as compile_program
     from planners.demonstration import DemonstrationError
-    from planners.therbligs import stack_order_from_therbligs
+    from planners.therbligs import (Tower, placements_to_therbligs, stack_order_from_therbligs,
+                                    towers_from_therbligs)
     from scenes.hand.demonstrator import render_demonstration
     from scenes.runner import run_scenario
-    from scenes.scenarios.cube_stacking import CubeStacking
-    from scenes.worlds.cube_stacking import COLOURS
+    from scenes.scenarios.cube_stacking import CubeStacking, cubes_needed, task_text
+    from scenes.worlds.cube_stacking import ALL_COLOURS
 
     say = progress or (lambda message: None)
-    order = list(order)
+    if moves is not None:
+        moves = [(str(c), str(t)) for c, t in moves]
+        towers = towers_from_therbligs(placements_to_therbligs(moves))
+    elif towers is not None:
+        towers = list(towers)
+        moves = [m for t in towers for m in t.moves()]
+    else:
+        towers = [Tower(tuple(order))]
+    plain = len(towers) == 1 and towers[0].place is None and moves is None
+    order = list(towers[0].cubes) if len(towers) == 1 else [list(t.cubes) for t in towers]
+    n_cubes = cubes if cubes is not None else cubes_needed(towers, list(ALL_COLOURS))
+    pads = bool(pads or any(t.place for t in towers))
+    colours = dict(list(ALL_COLOURS.items())[:n_cubes])
     out = Path(out) if out is not None else None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
 
     t0 = time.perf_counter()
-    demo = render_demonstration(order, seed=seed, colours=dict(COLOURS))
+    demo = render_demonstration(None if moves is not None else order, seed=seed, colours=colours,
+                                moves=moves, pads=pads)
+    shown = ",".join(order) if plain else task_text(towers)
     say(f"demonstration: {len(demo)} frames ({demo.timestamps[-1]:.1f} s) of a teacher stacking "
-        f"{','.join(order)} (hand x{demo.metadata['generator']['subject']['scale']:.2f}, lights "
+        f"{shown} (hand x{demo.metadata['generator']['subject']['scale']:.2f}, lights "
         f"{'->'.join(x[1] for x in demo.metadata['generator']['light_schedule'])})")
-    result: dict = dict(demonstrated_order=order, seed=seed, frames=len(demo))
+    result: dict = dict(demonstrated_order=order, seed=seed, frames=len(demo), task=task_text(towers))
     artefacts: list[str] = []
     if out is not None:
         save_demonstration(out / "demonstration.npz", demo)
@@ -139,8 +161,13 @@ def demonstrate(order: Sequence[str], seed: int = DEFAULT_SEED, *, models: str |
     if reading is not None:
         truth = demo.metadata["truth"]["shapes"]
         names = obs.shape_names()
+        recognised = towers_from_therbligs(program)
+        one = len(recognised) == 1 and recognised[0].place is None
         result.update(recognised_therbligs=[str(t) for t in program],
-                      recognised_order=stack_order_from_therbligs(program),
+                      recognised_order=(stack_order_from_therbligs(program) if one and plain else
+                                        [list(t.cubes) for t in recognised] if len(recognised) != 1
+                                        else list(recognised[0].cubes)),
+                      recognised_task=task_text(recognised),
                       frame_shape_accuracy=round(float(np.mean([a == b for a, b in zip(names, truth)])), 3),
                       undetermined_frames=int(sum(n == "undetermined" for n in names)))
         say("recognised: " + ", ".join(result["recognised_therbligs"]))
@@ -153,13 +180,15 @@ def demonstrate(order: Sequence[str], seed: int = DEFAULT_SEED, *, models: str |
     if reading is None:
         return Demonstration(result=result, artefacts=artefacts)
 
-    root = compile_program(program, known_objects=list(COLOURS))
-    scenario = CubeStacking(result["recognised_order"], root, seed=seed, timeout=timeout,
-                            artefacts=("final_scene.png", "program.xml", "tree.png"))
+    root = compile_program(program, known_objects=list(ALL_COLOURS))
+    scenario = CubeStacking(result["recognised_order"] if one and plain else recognised, root, seed=seed,
+                            timeout=timeout, artefacts=("final_scene.png", "program.xml", "tree.png"),
+                            cubes=n_cubes, pads=pads)
     robots: list[str] = []
     run = run_scenario(scenario, out=out, when_built=lambda scene: robots.append(scene.robot.label))
     robot = run.result
-    result.update(observed_order=list(robot.observed_order), success=list(robot.observed_order) == order,
+    same = list(robot.observed_order) == order
+    result.update(observed_order=list(robot.observed_order), success=same if plain else (same and robot.success),
                   robot=robot.to_json(), recognition_s=round(t_rec, 2), wall_time_s=round(time.perf_counter() - t0, 2))
     if out is not None:
         artefacts += run.artefacts + [str(out / "result.json")]

@@ -58,10 +58,10 @@ PLACEMENT_BEARING = (-math.radians(60.0), math.radians(60.0))
 MIN_CUBE_DISTANCE = 0.12
 #: With more than three cubes, or with the pads, the cubes spread over a wider sector (the narrow
 #: one cannot hold them apart) and stay closer to the base (the UR3 builds a six-cube tower from
-#: above only within about 0.28 m of its base axis); three cubes without pads keep the original
-#: layout of every seed.
-WIDE_PLACEMENT_RADIUS = (0.16, 0.28)
-WIDE_PLACEMENT_BEARING = (-math.radians(100.0), math.radians(100.0))
+#: above only within about 0.28 m of its base axis; nearer than 0.20 m its links sweep the cubes
+#: away); three cubes without pads keep the original layout of every seed.
+WIDE_PLACEMENT_RADIUS = (0.20, 0.28)
+WIDE_PLACEMENT_BEARING = (-math.radians(105.0), math.radians(105.0))
 WIDE_MIN_CUBE_DISTANCE = 0.10
 #: A cube is sampled at least this far from a pad's centre (a pad's half diagonal plus a cube).
 PAD_CLEARANCE = 0.09

@@ -16,8 +16,14 @@ physics, has the demonstrated order.
 The recogniser is the shipped one (gestures/hand_images/models/hand_images.npz, made by
 `therblig models rebuild --only hand-images`); --models selects another model file.
 
+--task demonstrates several towers (separated by '|', each bottom first, a tower may start on
+a pad: "red,blue | pad:A,green"), built one after the other; --cubes N puts N cubes (up to six:
+green, red, blue, yellow, purple, cyan) on the desk and the robot's table; --pads marks the pads.
+
 examples:
   therblig demo cube-stacking --order red,blue,green --seed 4
+  therblig demo cube-stacking --task "red,blue | yellow,purple" --seed 2
+  therblig demo cube-stacking --task "pad:A,green,red" --seed 3 --json
   therblig demo cube-stacking --order blue,green,red --seed 7 --json
   therblig demo cube-stacking --order green,red,blue --out artefacts/demo
       (demonstration.npz, demonstration.gif, contact_sheet.png, program.xml, tree.png, result.json)
@@ -32,9 +38,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from common.checks import check_out_dir, existing_file, nonempty, nonnegative_int, positive_float, writable_out_dir
+from common.checks import (check_out_dir, existing_file, nonempty, nonnegative_int, positive_float, positive_int,
+                           writable_out_dir)
 from common.files import to_json
-from scenes.scenarios.cube_stacking import parse_order
+from scenes.scenarios.cube_stacking import choose_task, task_text
 from scenes.scenarios.demo_cube_stacking import DEFAULT_ORDER, DEFAULT_SEED, DEFAULT_TIMEOUT, demonstrate
 from skills.errors import ConfigurationError
 
@@ -44,8 +51,16 @@ OUT_FILES = ("demonstration.npz", "demonstration.gif", "contact_sheet.png", "pro
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--order", type=nonempty, default=DEFAULT_ORDER,
+    parser.add_argument("--order", type=nonempty,
                         help=f"the stack the teacher builds, bottom first, comma separated (default {DEFAULT_ORDER})")
+    parser.add_argument("--task", type=nonempty, metavar="TOWERS",
+                        help="several towers the teacher builds, separated by '|', each bottom first; a tower may "
+                        "start on a pad: \"red,blue | pad:A,green\" (instead of --order)")
+    parser.add_argument("--cubes", type=positive_int, metavar="N",
+                        help="cubes on the desk and the table, 2 to 6 (default: three, or as many as the task "
+                        "needs); without --order or --task: one tower of all N in an order drawn from --seed")
+    parser.add_argument("--pads", action="store_true",
+                        help="mark the pads A, B and C (on by itself when the task names a pad)")
     parser.add_argument("--seed", type=nonnegative_int, default=DEFAULT_SEED,
                         help=f"seed of the teacher, the lighting and both cube layouts (default {DEFAULT_SEED})")
     parser.add_argument("--models", metavar="FILE", type=existing_file, help="hand-image model file (default: the shipped models/hand_images.npz)")
@@ -57,9 +72,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from scenes.worlds.cube_stacking import COLOURS
-
-    order = parse_order(args.order, list(COLOURS))
+    if args.order is None and args.task is None and args.cubes is None:
+        args.order = DEFAULT_ORDER
+    towers = choose_task(order=args.order, task=args.task, cubes=args.cubes, seed=args.seed)
+    plain = len(towers) == 1 and towers[0].place is None
     if args.timeout <= 0:
         raise ConfigurationError(f"--timeout must be positive, got {args.timeout}")
     if args.seed < 0:
@@ -72,7 +88,12 @@ def main(args: argparse.Namespace) -> int:
 
         HandImageRecogniser.load(args.models)
     say = None if args.json else (lambda message: print(message, flush=True))
-    done = demonstrate(order, args.seed, models=args.models, timeout=args.timeout, out=args.out, progress=say)
+    if plain:
+        done = demonstrate(list(towers[0].cubes), args.seed, models=args.models, timeout=args.timeout, out=args.out,
+                           progress=say, cubes=args.cubes, pads=args.pads)
+    else:
+        done = demonstrate(None, args.seed, models=args.models, timeout=args.timeout, out=args.out, progress=say,
+                           towers=towers, cubes=args.cubes, pads=args.pads)
     result = done.result
     if args.json:
         print(to_json(result))
@@ -83,7 +104,13 @@ def main(args: argparse.Namespace) -> int:
     else:
         robot = done.run.result
         verdict = "SUCCESS" if result["success"] else "FAILURE"
-        print(f"{verdict}: demonstrated {','.join(order)}, the {done.robot} built {','.join(robot.observed_order) or 'nothing'}")
+        if plain:
+            print(f"{verdict}: demonstrated {','.join(towers[0].cubes)}, the {done.robot} built "
+                  f"{','.join(robot.observed_order) or 'nothing'}")
+        else:
+            built = robot.observed_order if len(towers) > 1 else [robot.observed_order]
+            print(f"{verdict}: demonstrated {task_text(towers)}, the {done.robot} built "
+                  f"{' | '.join(','.join(c) or 'nothing' for c in built)}")
         if robot.failure_reason:
             print(f"why: {robot.failure_reason}")
         if done.artefacts:

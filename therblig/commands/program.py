@@ -32,7 +32,7 @@ def main(args: argparse.Namespace) -> int:
     from gestures.hand_images.recogniser import MODEL_FILE, HandImageRecogniser
     from planners.compile import compile as compile_program
     from planners.demonstration import DemonstrationError, program_from_demonstration
-    from planners.therbligs import stack_order_from_therbligs
+    from planners.therbligs import stack_order_from_therbligs, towers_from_therbligs
 
     if args.xml:
         from pathlib import Path
@@ -52,8 +52,13 @@ def main(args: argparse.Namespace) -> int:
             for problem in exc.problems:
                 print(f"  - {problem}")
         return 1
-    result = dict(success=True, recognised_therbligs=[str(t) for t in program],
-                  demonstrated_order=stack_order_from_therbligs(program))
+    towers = towers_from_therbligs(program)
+    if len(towers) == 1 and towers[0].place is None:
+        order = stack_order_from_therbligs(program)
+    else:
+        order = [list(t.cubes) for t in towers] if len(towers) > 1 else list(towers[0].cubes)
+    result = dict(success=True, recognised_therbligs=[str(t) for t in program], demonstrated_order=order,
+                  towers=[str(t) for t in towers])
     if args.xml:
         from planners.xml_io import save_xml
 
@@ -62,7 +67,8 @@ def main(args: argparse.Namespace) -> int:
         print(to_json(result))
     else:
         print("program: " + ", ".join(result["recognised_therbligs"]))
-        print("stack (bottom first): " + ",".join(result["demonstrated_order"]))
+        print(("stack (bottom first): " if len(towers) == 1 else "towers (bottom first): ")
+              + " | ".join(result["towers"]))
         if args.xml:
             print(f"wrote {result['xml']}")
     return 0

@@ -1,4 +1,4 @@
-"""A UR3 stacks the green, red and blue cubes in the order you ask, bottom to top.
+"""A UR3 builds the towers of coloured cubes you ask for: one tower, several, on marked pads.
 
 The order becomes a therblig program (TE, G, TL, R for each cube placed), the planner compiles
 it into a behaviour tree with the unobservable searches SH and SHP inserted (seed 004 §5.4) and
@@ -6,12 +6,23 @@ bounded recovery, and the tree runs on a simulated UR3 with jerk-limited motion 
 grasp.  Success is judged from the physics state, not from the robot's beliefs: the cubes must
 stand in the requested order, each resting on the one below with centres within 1 cm.
 
+The world holds up to six cubes (green, red, blue, yellow, purple, cyan; three unless the task
+needs more or --cubes says) and, with --pads or a task that names one, the pads A, B and C.
+
 examples:
   therblig run cube-stacking --order green,red,blue --seed 3
+  therblig run cube-stacking --task "red,blue,green | yellow,purple" --seed 2    (two towers)
+  therblig run cube-stacking --task "pad:A,red,blue | pad:C,green" --seed 1      (towers on pads)
+  therblig run cube-stacking --cubes 5 --seed 4          (one tower of five cubes, order from the seed)
   therblig run cube-stacking --order blue,red --seed 1 --json
   therblig run cube-stacking --order red,green,blue --out artefacts/run     (XML, tree picture, PNG)
   therblig run cube-stacking --program artefacts/run/program.xml --seed 3  (run a saved program)
   therblig run cube-stacking --order green,red,blue --cube-at red=0.30,0.10
+
+task syntax: towers separated by '|', each bottom first, comma separated; a tower may start
+with a pad (pad:A,red,blue: red on pad A, blue on red).  Refused before anything moves: an
+unknown colour or pad, a cube used twice, a tower taller than the arm can build, a cube the
+world does not hold (--cubes).
 
 exit status: 0 when the stack is built, 1 when the robot failed, 2 on bad input (nothing moves).
 """
@@ -24,19 +35,29 @@ import sys
 
 import numpy as np
 
-from common.checks import check_out_dir, existing_file, nonempty, nonnegative_int, positive_float, writable_out_dir
+from common.checks import (check_out_dir, existing_file, nonempty, nonnegative_int, positive_float, positive_int,
+                           writable_out_dir)
 from common.files import to_json
 from planners.compile import compile as compile_program
-from planners.therbligs import ProgramError, order_to_therbligs, stack_order_from_therbligs
+from planners.therbligs import ProgramError, order_to_therbligs, task_to_therbligs
 from scenes.runner import run_scenario
 from scenes.runner import RUN_LOG
-from scenes.scenarios.cube_stacking import ARTEFACTS, DEFAULT_TIMEOUT, CubeStacking, load_program, parse_cube_at, parse_order
+from scenes.scenarios.cube_stacking import (ARTEFACTS, DEFAULT_TIMEOUT, CubeStacking, choose_task, cubes_needed,
+                                            load_program, parse_cube_at, parse_order, program_towers, task_text)
 from skills.errors import ConfigurationError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--order", type=nonempty, help="bottom-to-top colours, comma separated, e.g. green,red,blue "
                         "(default: the program's own order with --program, else green,red,blue)")
+    parser.add_argument("--task", type=nonempty, metavar="TOWERS",
+                        help="several towers, separated by '|', each bottom first; a tower may start on a pad: "
+                        "\"red,blue,green | pad:A,yellow,purple\" (instead of --order)")
+    parser.add_argument("--cubes", type=positive_int, metavar="N",
+                        help="cubes on the table, 2 to 6 (default: three, or as many as the task needs); "
+                        "without --order or --task: one tower of all N in an order drawn from --seed")
+    parser.add_argument("--pads", action="store_true",
+                        help="mark the pads A, B and C on the table (on by itself when the task names a pad)")
     parser.add_argument("--seed", type=nonnegative_int, default=3, help="seed of the cube placement (default 3)")
     parser.add_argument("--program", metavar="XML", type=existing_file, help="run a saved BehaviorTree.CPP v4 program instead of "
                         "compiling one from --order")
@@ -52,9 +73,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from scenes.worlds.cube_stacking import COLOURS
+    from scenes.worlds.cube_stacking import ALL_COLOURS
 
-    known = list(COLOURS)
+    known = list(ALL_COLOURS)
     # Everything that can be wrong with the input is checked before the world is built.
     if not (math.isfinite(args.timeout) and args.timeout > 0):
         raise ConfigurationError(f"--timeout must be a positive number of seconds, got {args.timeout}")
@@ -63,13 +84,25 @@ def main(args: argparse.Namespace) -> int:
         check_out_dir(args.out, (RUN_LOG, *ARTEFACTS))
     if args.program:
         root, program = load_program(args.program, known)
-        order = stack_order_from_therbligs(program)
-        if args.order and parse_order(args.order, known) != order:
-            raise ProgramError(f"{args.program} stacks {','.join(order)}, not the --order {args.order}")
+        towers = program_towers(program)
+        asked = choose_task(order=args.order, task=args.task, cubes=args.cubes, seed=args.seed) \
+            if (args.order or args.task) else None
+        if asked is not None and asked != towers:
+            raise ProgramError(f"{args.program} builds {task_text(towers)}, not {task_text(asked)}")
     else:
-        order = parse_order(args.order or "green,red,blue", known)
-        program = order_to_therbligs(order)
+        towers = choose_task(order=args.order, task=args.task, cubes=args.cubes, seed=args.seed)
+        plain = len(towers) == 1 and towers[0].place is None
+        program = order_to_therbligs(list(towers[0].cubes)) if plain else task_to_therbligs(towers)
         root = compile_program(program, known_objects=known)
+    n_cubes = args.cubes if args.cubes is not None else cubes_needed(towers, known)
+    if n_cubes < cubes_needed(towers, known):
+        raise ConfigurationError(f"the program needs {cubes_needed(towers, known)} cubes, but --cubes {args.cubes} "
+                                 f"puts only {', '.join(known[:n_cubes])} on the table")
+    unknown_cube_at = [c for c in cube_at if c not in known[:n_cubes]]
+    if unknown_cube_at:
+        raise ConfigurationError(f"--cube-at places the {unknown_cube_at[0]} cube, which is not on the table "
+                                 f"(the cubes are {', '.join(known[:n_cubes])})")
+    pads = args.pads or any(t.place for t in towers)
 
     def announce(scene) -> None:
         if not args.json and not args.quiet:
@@ -78,7 +111,8 @@ def main(args: argparse.Namespace) -> int:
             print("program: " + ", ".join(str(t) for t in program))
             print(ascii_tree(root))
 
-    scenario = CubeStacking(order, root, seed=args.seed, timeout=args.timeout, gui=args.gui, cube_at=cube_at)
+    scenario = CubeStacking(towers, root, seed=args.seed, timeout=args.timeout, gui=args.gui, cube_at=cube_at,
+                            cubes=n_cubes, pads=pads)
     run = run_scenario(scenario, out=args.out, when_built=announce)
     result = run.result
     if run.artefacts:
@@ -93,7 +127,11 @@ def main(args: argparse.Namespace) -> int:
         print(to_json(result.to_json()))
     else:
         verdict = "SUCCESS" if result.success else "FAILURE"
-        print(f"{verdict}: asked {','.join(result.order)}, built {','.join(result.observed_order) or 'nothing'}"
+        several = len(towers) > 1
+        asked_text = result.task if several or towers[0].place else ",".join(result.order)
+        built = (" | ".join(",".join(c) or "nothing" for c in result.observed_order) if several
+                 else ",".join(result.observed_order) or "nothing")
+        print(f"{verdict}: asked {asked_text}, built {built}"
               + (f" (worst centre offset {result.max_alignment_error_m * 1000:.1f} mm)"
                  if np.isfinite(result.max_alignment_error_m) else ""))
         if result.failure_reason:

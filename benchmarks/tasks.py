@@ -1,0 +1,330 @@
+"""Tasks benchmark: programming by demonstration beyond one three-cube tower (issue 15).
+
+For 2 to 6 cubes and three task shapes — ``one`` tower of all the cubes, ``two`` towers (four
+cubes or more), ``pads`` (the cubes split over towers standing on pads A and B) — over seeds:
+
+* **given tasks**: the task is compiled (program size: nodes of the tree; compile time) and run
+  on the UR3 with cameras (success judged from the physics; simulated and wall time per cube
+  moved; real-time factor, and sim time over this process's CPU time: the factor on an
+  unshared core);
+* **demonstrations**: a simulated teacher builds the same task under the demonstration camera
+  (seeded teacher, lighting and desk layout, at :mod:`scenes.hand.difficulty`'s fixed settings),
+  the program is read from the images and run by the UR3 on the world of the same seed
+  (demonstrated task reproduced);
+* **generalisation**: each demonstrated program is run on ``--layouts`` new cube layouts (world
+  seeds never used for that demonstration): a program names cubes and places, not positions.
+
+The cube order of each task is drawn from its seed.  Compile time and tree size of every size
+and shape are also measured without running (``growth``), for the picture (``--out``:
+``tasks.png``, time per cube moved and tree size against the number of cubes).
+
+examples:
+  therblig bench tasks                                        (every size and shape, seeds 1,2,3)
+  therblig bench tasks --sizes 2,4,6 --shapes one --seeds 1 --json
+  therblig bench tasks --demos 0 --layouts 0 --out artefacts/bench   (given tasks only, with the picture)
+
+Progress goes to stderr; --json prints exactly one JSON object on stdout (``success_rate``,
+``demo_success_rate``, ``generalisation_rate``, ``rows``: one per task size and shape, and
+``runs``).  A run that raises is recorded as that run's failure and the benchmark goes on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from common.checks import nonnegative_int, positive_float, writable_out_dir
+from common.files import atomic_output, to_json
+from skills.errors import ConfigurationError
+
+SHAPES = ("one", "two", "pads")
+DEFAULT_SIZES = "2,3,4,5,6"
+DEFAULT_SEEDS = "1,2,3"
+DEFAULT_LAYOUTS = 10
+#: world seeds of the generalisation layouts: far from the task seeds, one block per demonstration
+LAYOUT_SEED_BASE = 1000
+
+
+def task_for(n: int, shape: str, seed: int):
+    """The towers of a task of ``n`` cubes of ``shape``, its cube order drawn from ``seed`` (None: no such task)."""
+    from planners.therbligs import Tower
+    from scenes.worlds.cube_stacking import ALL_COLOURS
+
+    cubes = [str(c) for c in np.random.default_rng(seed).permutation(list(ALL_COLOURS)[:n])]
+    if shape == "one":
+        return [Tower(tuple(cubes))]
+    if shape == "two":
+        if n < 4:
+            return None
+        k = (n + 1) // 2
+        return [Tower(tuple(cubes[:k])), Tower(tuple(cubes[k:]))]
+    if shape == "pads":
+        k = (n + 1) // 2
+        return [Tower(tuple(cubes[:k]), "pad:A"), Tower(tuple(cubes[k:]), "pad:B")]
+    raise ConfigurationError(f"unknown task shape {shape!r}; shapes are {', '.join(SHAPES)}")
+
+
+def moves_of(towers) -> int:
+    return sum(len(t.moves()) for t in towers)
+
+
+def compile_figures(towers) -> tuple[object, int, float]:
+    """The compiled tree, its node count and the compile time [s] (median of 5)."""
+    from planners.compile import compile as compile_program
+    from planners.therbligs import task_to_therbligs
+    from scenes.worlds.cube_stacking import ALL_COLOURS
+
+    program = task_to_therbligs(towers)
+    times = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        root = compile_program(program, known_objects=list(ALL_COLOURS))
+        times.append(time.perf_counter() - t0)
+    return root, sum(1 for _ in root.iterate()), statistics.median(times)
+
+
+def robot_run(towers, root, seed: int, timeout: float, n: int) -> dict:
+    from scenes.runner import run_scenario
+    from scenes.scenarios.cube_stacking import CubeStacking
+
+    run = run_scenario(CubeStacking(towers, root, seed=seed, timeout=timeout, cubes=n,
+                                    pads=any(t.place for t in towers)))
+    r, cpu = run.result, run.episode.cpu_time_s
+    moved = max(1, moves_of(towers))
+    return {"success": bool(r.success), "observed": r.observed_order, "failure_reason": r.failure_reason,
+            "sim_time_s": r.sim_time_s, "wall_time_s": r.wall_time_s, "real_time_factor": r.real_time_factor,
+            "real_time_factor_cpu": round(r.sim_time_s / cpu, 2) if cpu > 0 else None,
+            "sim_s_per_cube": round(r.sim_time_s / moved, 3), "wall_s_per_cube": round(r.wall_time_s / moved, 3)}
+
+
+def _failed(exc: Exception) -> dict:
+    return {"success": False, "observed": [], "failure_reason": f"error: {type(exc).__name__}: {exc}",
+            "sim_time_s": None, "wall_time_s": None, "real_time_factor": None, "real_time_factor_cpu": None,
+            "sim_s_per_cube": None, "wall_s_per_cube": None}
+
+
+def demo_run(towers, seed: int, timeout: float, n: int, layouts: int) -> dict:
+    """Render, read and run the demonstration of ``towers``; then its program on ``layouts`` new layouts."""
+    from planners.compile import compile as compile_program
+    from planners.demonstration import DemonstrationError
+    from planners.therbligs import towers_from_therbligs
+    from scenes.hand.demonstrator import render_demonstration
+    from scenes.scenarios.demo_cube_stacking import recognise
+    from scenes.worlds.cube_stacking import ALL_COLOURS
+
+    colours = dict(list(ALL_COLOURS.items())[:n])
+    pads = any(t.place for t in towers)
+    demo = render_demonstration(None, seed, colours=colours, moves=[m for t in towers for m in t.moves()], pads=pads)
+    out = {"frames": len(demo), "refused": None, "recognised": None, "reproduced": False, "robot": None,
+           "layouts": []}
+    try:
+        program, _, _ = recognise(demo)
+    except DemonstrationError as exc:
+        out["refused"] = exc.problems
+        return out
+    read = towers_from_therbligs(program)
+    out["recognised"] = " | ".join(str(t) for t in read)
+    if read != list(towers):
+        return out
+    root = compile_program(program, known_objects=list(ALL_COLOURS))
+    out["robot"] = robot_run(read, root, seed, timeout, n)
+    out["reproduced"] = out["robot"]["success"]
+    for k in range(layouts):
+        layout = LAYOUT_SEED_BASE + 100 * seed + k
+        try:
+            again = robot_run(read, compile_program(program, known_objects=list(ALL_COLOURS)), layout, timeout, n)
+        except Exception as exc:  # noqa: BLE001 - one broken run must not hide the others' figures
+            again = _failed(exc)
+        out["layouts"].append({"seed": layout, "success": again["success"], "failure_reason": again["failure_reason"]})
+    return out
+
+
+def _rate(flags) -> float | None:
+    flags = list(flags)
+    return sum(flags) / len(flags) if flags else None
+
+
+def _median(values):
+    values = [v for v in values if v is not None]
+    return statistics.median(values) if values else None
+
+
+def summarise(runs: list[dict], growth: list[dict]) -> dict:
+    rows = []
+    for key in dict.fromkeys((r["cubes"], r["shape"]) for r in runs):
+        mine = [r for r in runs if (r["cubes"], r["shape"]) == key]
+        demos = [r["demo"] for r in mine if r.get("demo") is not None]
+        layouts = [x["success"] for d in demos for x in d["layouts"]]
+        rows.append({
+            "cubes": key[0], "shape": key[1], "runs": len(mine),
+            "success_rate": _rate(r["given"]["success"] for r in mine),
+            "tree_nodes": mine[0]["tree_nodes"], "compile_ms": round(_median(r["compile_ms"] for r in mine), 3),
+            "sim_s_per_cube": _median(r["given"]["sim_s_per_cube"] for r in mine),
+            "wall_s_per_cube": _median(r["given"]["wall_s_per_cube"] for r in mine),
+            "real_time_factor": _median(r["given"]["real_time_factor"] for r in mine),
+            "real_time_factor_cpu": _median(r["given"]["real_time_factor_cpu"] for r in mine),
+            "demo_runs": len(demos), "demo_success_rate": _rate(d["reproduced"] for d in demos),
+            "generalisation_runs": len(layouts), "generalisation_rate": _rate(layouts),
+        })
+    return {
+        "benchmark": "tasks",
+        "success_rate": _rate(r["given"]["success"] for r in runs),
+        "demo_success_rate": _rate(r["demo"]["reproduced"] for r in runs if r.get("demo") is not None),
+        "generalisation_rate": _rate(x["success"] for r in runs if r.get("demo") for x in r["demo"]["layouts"]),
+        "rows": rows,
+        "growth": growth,
+        "runs": runs,
+        "machine": {"cpus": os.cpu_count()},
+    }
+
+
+def _fmt(v, spec: str, width: int) -> str:
+    return f"{v:{width}{spec}}" if v is not None else f"{'-':>{width}}"
+
+
+def table(summary: dict) -> str:
+    head = (f"{'cubes':>5} {'shape':<5} {'runs':>4} {'success':>8} {'nodes':>6} {'compile ms':>10} {'sim s/cube':>10} "
+            f"{'wall s/cube':>11} {'RTF':>5} {'RTF cpu':>7} {'demos':>5} {'demo ok':>7} {'layouts':>7} {'general.':>8}")
+    lines = [head, "-" * len(head)]
+    for r in summary["rows"]:
+        lines.append(f"{r['cubes']:>5} {r['shape']:<5} {r['runs']:>4} {_fmt(r['success_rate'], '.2f', 8)} "
+                     f"{r['tree_nodes']:>6} {_fmt(r['compile_ms'], '.2f', 10)} {_fmt(r['sim_s_per_cube'], '.1f', 10)} "
+                     f"{_fmt(r['wall_s_per_cube'], '.1f', 11)} {_fmt(r['real_time_factor'], '.2f', 5)} "
+                     f"{_fmt(r['real_time_factor_cpu'], '.2f', 7)} {r['demo_runs']:>5} "
+                     f"{_fmt(r['demo_success_rate'], '.2f', 7)} {r['generalisation_runs']:>7} "
+                     f"{_fmt(r['generalisation_rate'], '.2f', 8)}")
+    lines += ["", "growth (compiled, not run): " + ", ".join(
+        f"{g['cubes']} cubes {g['shape']}: {g['tree_nodes']} nodes {g['compile_ms']:.2f} ms" for g in summary["growth"])]
+    s = summary
+    lines.append(f"success rate {_fmt(s['success_rate'], '.3f', 0)}, demonstrations reproduced "
+                 f"{_fmt(s['demo_success_rate'], '.3f', 0)}, generalisation {_fmt(s['generalisation_rate'], '.3f', 0)}")
+    failures = [(r["cubes"], r["shape"], r["seed"], r["given"]["failure_reason"]) for r in s["runs"]
+                if not r["given"]["success"]]
+    for n, shape, seed, why in failures:
+        lines.append(f"  given {n} cubes {shape} seed {seed} failed: {why}")
+    for r in s["runs"]:
+        d = r.get("demo")
+        if d is not None and not d["reproduced"]:
+            why = d["refused"] or (d["robot"] or {}).get("failure_reason") or f"read {d['recognised']}"
+            lines.append(f"  demo {r['cubes']} cubes {r['shape']} seed {r['seed']} not reproduced: {why}")
+    load = s["machine"].get("load_average_before")
+    if load:
+        lines.append(f"load average before {load[0]:.2f}, after {s['machine']['load_average_after'][0]:.2f} "
+                     f"on {s['machine']['cpus']} CPUs")
+    return "\n".join(lines)
+
+
+def picture(summary: dict, path: Path) -> Path:
+    """Time per cube moved and tree size against the number of cubes, one line per shape (atomically)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_t, ax_n) = plt.subplots(1, 2, figsize=(9, 3.6))
+    for shape in SHAPES:
+        rows = [r for r in summary["rows"] if r["shape"] == shape and r["sim_s_per_cube"] is not None]
+        if rows:
+            x = [r["cubes"] for r in rows]
+            ax_t.plot(x, [r["sim_s_per_cube"] for r in rows], "o-", label=f"{shape}: simulated")
+            ax_t.plot(x, [r["wall_s_per_cube"] for r in rows], "s--", label=f"{shape}: wall")
+        grown = [g for g in summary["growth"] if g["shape"] == shape]
+        if grown:
+            ax_n.plot([g["cubes"] for g in grown], [g["tree_nodes"] for g in grown], "o-", label=shape)
+    ax_t.set(xlabel="cubes", ylabel="s per cube moved", title="time per cube moved")
+    ax_n.set(xlabel="cubes", ylabel="nodes", title="program size (behaviour tree nodes)")
+    for ax in (ax_t, ax_n):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    with atomic_output(path, suffix=".png") as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _int_list(text: str, what: str, lo: int, hi: int) -> list[int]:
+    try:
+        values = [int(v) for v in str(text).split(",") if v.strip()]
+    except ValueError:
+        raise ConfigurationError(f"--{what} wants comma-separated whole numbers, got {text!r}") from None
+    if not values or any(not lo <= v <= hi for v in values):
+        raise ConfigurationError(f"--{what} wants whole numbers from {lo} to {hi}, got {text!r}")
+    return values
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--sizes", default=DEFAULT_SIZES, help=f"numbers of cubes, 2 to 6 (default {DEFAULT_SIZES})")
+    parser.add_argument("--shapes", default=",".join(SHAPES),
+                        help=f"task shapes, comma separated, of {', '.join(SHAPES)} (default all)")
+    parser.add_argument("--seeds", default=DEFAULT_SEEDS, help=f"task and world seeds (default {DEFAULT_SEEDS})")
+    parser.add_argument("--demos", type=nonnegative_int, default=None, metavar="K",
+                        help="demonstrate the task for the first K seeds of each size and shape (default: every seed)")
+    parser.add_argument("--layouts", type=nonnegative_int, default=DEFAULT_LAYOUTS,
+                        help=f"new layouts each demonstrated program runs on (default {DEFAULT_LAYOUTS})")
+    parser.add_argument("--timeout", type=positive_float, default=400.0,
+                        help="seconds of simulation before a run is abandoned (default 400)")
+    parser.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    parser.add_argument("--out", metavar="DIR", type=writable_out_dir, help="write tasks.png and tasks.json there")
+
+
+def main(args: argparse.Namespace) -> int:
+    from scenes.worlds.cube_stacking import MAX_CUBES
+
+    sizes = _int_list(args.sizes, "sizes", 2, MAX_CUBES)
+    seeds = _int_list(args.seeds, "seeds", 0, 10**9)
+    shapes = [s.strip() for s in str(args.shapes).split(",") if s.strip()]
+    bad = [s for s in shapes if s not in SHAPES]
+    if bad or not shapes:
+        raise ConfigurationError(f"--shapes wants some of {', '.join(SHAPES)}, got {args.shapes!r}")
+    demos = len(seeds) if args.demos is None else args.demos
+    load_before = os.getloadavg()
+    growth = []
+    for shape in shapes:
+        for n in range(2, MAX_CUBES + 1):
+            towers = task_for(n, shape, 0)
+            if towers is not None:
+                _, nodes, seconds = compile_figures(towers)
+                growth.append({"cubes": n, "shape": shape, "tree_nodes": nodes, "compile_ms": round(seconds * 1e3, 3)})
+    plan = [(n, shape, seed) for n in sizes for shape in shapes for seed in seeds if task_for(n, shape, seed)]
+    runs = []
+    for k, (n, shape, seed) in enumerate(plan, start=1):
+        towers = task_for(n, shape, seed)
+        text = " | ".join(str(t) for t in towers)
+        print(f"[{k}/{len(plan)}] {n} cubes {shape} seed {seed}: {text} ...", file=sys.stderr, flush=True)
+        root, nodes, seconds = compile_figures(towers)
+        try:
+            given = robot_run(towers, root, seed, args.timeout, n)
+        except Exception as exc:  # noqa: BLE001 - one broken run must not hide the others' figures
+            given = _failed(exc)
+        print(f"    given: {'built' if given['success'] else 'FAILED ' + given['failure_reason']}", file=sys.stderr,
+              flush=True)
+        run = {"cubes": n, "shape": shape, "seed": seed, "task": text, "tree_nodes": nodes,
+               "compile_ms": round(seconds * 1e3, 3), "given": given, "demo": None}
+        if seeds.index(seed) < demos:
+            try:
+                run["demo"] = demo_run(towers, seed, args.timeout, n, args.layouts)
+            except Exception as exc:  # noqa: BLE001
+                run["demo"] = {"frames": 0, "refused": [f"error: {type(exc).__name__}: {exc}"], "recognised": None,
+                               "reproduced": False, "robot": None, "layouts": []}
+            d = run["demo"]
+            print(f"    demo: {'reproduced' if d['reproduced'] else 'NOT reproduced'}; layouts "
+                  f"{sum(x['success'] for x in d['layouts'])}/{len(d['layouts'])}", file=sys.stderr, flush=True)
+        runs.append(run)
+    summary = summarise(runs, growth)
+    summary["machine"].update(load_average_before=list(load_before), load_average_after=list(os.getloadavg()))
+    if args.out is not None:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        summary["picture"] = str(picture(summary, out / "tasks.png"))
+        from common.files import write_json
+
+        write_json(out / "tasks.json", summary)
+    print(to_json(summary) if args.json else table(summary))
+    return 0
