@@ -36,8 +36,8 @@ __all__ = ["LocatePad", "FindFreeSpot", "PLACES_NAMESPACE", "place_estimate", "F
 PLACES_NAMESPACE = "/places"
 #: Where a free spot is looked for: radius from the base axis [m], bearing [rad], and how far it
 #: must stay from every cube seen and every pad [m].
-FREE_SPOT_RADIUS = (0.18, 0.28)
-FREE_SPOT_BEARING = (-math.radians(95.0), math.radians(95.0))
+FREE_SPOT_RADIUS = (0.20, 0.28)
+FREE_SPOT_BEARING = (-math.radians(90.0), math.radians(90.0))
 FREE_SPOT_CLEARANCE = 0.10
 
 

@@ -12,8 +12,8 @@ The first three are the original bench's, in its order: a world of three cubes i
 before.  ``tests/test_workcell.py`` renders all six under both lights and checks that the project's
 own finders keep them apart.
 
-Pads.  Marked places on the table (dark grey tape squares, unsaturated so no colour finder sees a
-cube there) that a therblig can name as a target, ``R red on pad:A``.  They are fixtures of the
+Pads.  Marked places on the table (blue-grey tape squares, unsaturated so no colour finder sees a
+cube there, nor the skin model a hand) that a therblig can name as a target, ``R red on pad:A``.  They are fixtures of the
 bench: their positions are the robot's calibrated map (as a real cell's marked places are taught
 once), not something the robot searches for, and the world draws them from the same table.
 """
@@ -39,12 +39,14 @@ TABLE = "table"
 PAD_PREFIX = "pad:"
 #: pad letter -> (x, y) of its centre on the table [m], in the robot's base frame.
 PADS: dict[str, tuple[float, float]] = {
-    "A": (0.20, -0.18),
-    "B": (0.27, 0.0),
-    "C": (0.20, 0.18),
+    "A": (0.25, -0.22),
+    "B": (0.33, 0.0),
+    "C": (0.25, 0.22),
 }
 PAD_SIZE = 0.07  # m, edge of a pad's square
-PAD_RGB = (0.30, 0.30, 0.32)  # dark grey tape: saturation 0.06, no cube colour
+#: blue-grey tape: saturation 0.2, far below a cube colour's; dark grey or black tape is read as
+#: (dark) skin under the warm lamp, white as light skin, so neither would do
+PAD_RGB = (0.60, 0.66, 0.75)
 
 
 def colours_for(n: int) -> dict[str, tuple[float, float, float]]:

@@ -343,10 +343,14 @@ def check_task_fits(towers: Sequence[Tower], world) -> None:
         if t.place is not None and pad_name(t.place) not in world.pads:
             raise ConfigurationError(f"the task puts a tower on {t.place}, but the table has "
                                      f"{'no pads (add --pads)' if not world.pads else 'pads ' + ', '.join(world.pads)}")
-    tallest = max(len(t.cubes) for t in towers)
-    if tallest > 2 and tallest > world.max_tower_height():
-        raise ConfigurationError(f"a tower of {tallest} cubes is taller than the {world.robot.label} can build "
-                                 f"(at most {world.max_tower_height()} cubes wherever they lie)")
+    for t in towers:
+        bottom = None if t.place else t.cubes[0]
+        reach = world.max_tower_height(bottom, pad_name(t.place) if t.place else None)
+        if len(t.cubes) > 2 and len(t.cubes) > reach:
+            where = (f"on {t.place}" if t.place else f"on the {bottom} cube where it was put"
+                     if bottom in getattr(world, "_cube_at", {}) else "wherever the cubes lie")
+            raise ConfigurationError(f"the tower {t} has {len(t.cubes)} cubes, taller than the {world.robot.label} "
+                                     f"can build {where} (at most {reach})")
 
 
 def run_program(scene, root: py_trees.behaviour.Behaviour, order: Sequence[str], *,

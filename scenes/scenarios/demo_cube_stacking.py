@@ -94,7 +94,7 @@ class Demonstration:
 
 def demonstrate(order: Sequence[str], seed: int = DEFAULT_SEED, *, models: str | None = None,
                 timeout: float = DEFAULT_TIMEOUT, out: str | Path | None = None,
-                progress: Callable[[str], None] | None = None, *, towers=None, moves=None,
+                progress: Callable[[str], None] | None = None, towers=None, moves=None,
                 cubes: int | None = None, pads: bool = False) -> Demonstration:
     """Render a teacher stacking ``order``, recognise the program, let the UR3 run it and judge its stack.
 

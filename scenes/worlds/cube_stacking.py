@@ -58,10 +58,10 @@ PLACEMENT_BEARING = (-math.radians(60.0), math.radians(60.0))
 MIN_CUBE_DISTANCE = 0.12
 #: With more than three cubes, or with the pads, the cubes spread over a wider sector (the narrow
 #: one cannot hold them apart) and stay closer to the base (the UR3 builds a six-cube tower from
-#: above only within about 0.28 m of its base axis; nearer than 0.20 m its links sweep the cubes
-#: away); three cubes without pads keep the original layout of every seed.
+#: above only within about 0.28 m of its base axis; nearer than 0.20 m, or behind it, its links
+#: sweep the cubes away); three cubes without pads keep the original layout of every seed.
 WIDE_PLACEMENT_RADIUS = (0.20, 0.28)
-WIDE_PLACEMENT_BEARING = (-math.radians(105.0), math.radians(105.0))
+WIDE_PLACEMENT_BEARING = (-math.radians(90.0), math.radians(90.0))
 WIDE_MIN_CUBE_DISTANCE = 0.10
 #: A cube is sampled at least this far from a pad's centre (a pad's half diagonal plus a cube).
 PAD_CLEARANCE = 0.09
@@ -166,11 +166,19 @@ class CubeStackingWorld:
             self._check_spot(colour, xy, positions)
             positions.append(xy)
         chosen = dict(self._cube_at)
-        for colour in self.colours:
-            if colour not in chosen:
-                chosen[colour] = self._sample_position(rng, positions, self.wide,
-                                                       [np.array(xy) for xy in self.pads.values()])
-                positions.append(chosen[colour])
+        given = list(positions)
+        for attempt in range(20):  # a random layout can jam (no room left for the last cube): draw it again
+            try:
+                for colour in self.colours:
+                    if colour not in chosen:
+                        chosen[colour] = self._sample_position(rng, positions, self.wide,
+                                                               [np.array(xy) for xy in self.pads.values()])
+                        positions.append(chosen[colour])
+                break
+            except ConfigurationError:
+                if attempt == 19:
+                    raise
+                chosen, positions = dict(self._cube_at), list(given)
         half_cube = CUBE_SIZE / 2.0
         shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=[half_cube] * 3, physicsClientId=client)
         for colour, rgb in self.colours.items():
@@ -238,8 +246,13 @@ class CubeStackingWorld:
                     f"({np.hypot(*xy):.2f} m from the base axis; cubes go {PLACEMENT_RADIUS[0]:.2f}–"
                     f"{PLACEMENT_RADIUS[1]:.2f} m)") from None
 
-    def max_tower_height(self) -> int:
-        """The most cubes a tower may have anywhere the cubes can stand (see :func:`max_tower_height`)."""
+    def max_tower_height(self, bottom: str | None = None, pad: str | None = None) -> int:
+        """The most cubes a tower may have anywhere the cubes can stand (see :func:`max_tower_height`),
+        or, for a ``bottom`` cube put by hand (``cube_at``), on that spot, or on pad ``pad`` (a letter)."""
+        if pad is not None:
+            return max_tower_height(self.arm, self.home_q, spots=[np.asarray(PADS[pad])])
+        if bottom is not None and bottom in self._cube_at:
+            return max_tower_height(self.arm, self.home_q, spots=[self._cube_at[bottom]])
         return max_tower_height(self.arm, self.home_q, wide=self.wide)
 
     # -- ground truth and pictures ----------------------------------------------------------
@@ -290,7 +303,7 @@ def _choose_colours(cubes: int | Sequence[str]) -> dict[str, tuple[float, float,
     return {c: rgb for c, rgb in ALL_COLOURS.items() if c in names}
 
 
-def max_tower_height(arm, home_q, wide: bool = False) -> int:
+def max_tower_height(arm, home_q, wide: bool = False, spots: Sequence[np.ndarray] | None = None) -> int:
     """The tallest tower (in cubes) the arm can build wherever a cube may be placed (world layout rule).
 
     A tower of n cubes needs the hand, holding its top cube, ``APPROACH_HEIGHT`` above the top of
@@ -298,10 +311,10 @@ def max_tower_height(arm, home_q, wide: bool = False) -> int:
     above the table top from above, at the far edge and at the sides of the placement sector (and
     over the pads).  Computed with the arm's own inverse kinematics.
     """
-    r1 = (WIDE_PLACEMENT_RADIUS if wide else PLACEMENT_RADIUS)[1]
-    bearings = WIDE_PLACEMENT_BEARING if wide else PLACEMENT_BEARING
-    spots = [np.array([r1 * math.cos(b), r1 * math.sin(b)]) for b in (bearings[0], 0.0, bearings[1])]
-    spots += [np.asarray(xy) for xy in PADS.values()]
+    if spots is None:
+        r1 = (WIDE_PLACEMENT_RADIUS if wide else PLACEMENT_RADIUS)[1]
+        bearings = WIDE_PLACEMENT_BEARING if wide else PLACEMENT_BEARING
+        spots = [np.array([r1 * math.cos(b), r1 * math.sin(b)]) for b in (bearings[0], 0.0, bearings[1])]
     down = np.array([1.0, 0.0, 0.0, 0.0])
     best = 1
     for n in range(2, MAX_CUBES + 1):
