@@ -6,6 +6,8 @@
   actions ``SearchClear`` (a fresh look that never uses memory, parking the arm if it hides the
   cube) and ``PutDown`` (set the held cube back where it was picked);
 * :mod:`behaviours.conditions` — ``Holding(cube)``, ``On(a, b)`` and ``AtLevel(cube, base, level)``;
+* :mod:`behaviours.places` — places as targets: ``LocatePad`` (a marked pad, from the bench's map)
+  and ``FindFreeSpot`` (a free spot of the table), written under ``/places``;
 * :mod:`behaviours.teleop` — the mobile-base teleoperation behaviours;
 * :mod:`behaviours.control` — BehaviorTree.CPP's control nodes that py_trees spells differently
   (``ReactiveSequence``, ``ReactiveFallback``, ``RetryUntilSuccessful``, ``ForceFailure``);

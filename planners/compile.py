@@ -92,6 +92,16 @@ was when the tree was set up) and look again.  On the UR3 scene an undisturbed r
 0.07-0.12 s more simulation time than without the checks (all six orders x seeds 1-3; e.g. blue,
 green, red: 17.80 / 17.82 / 17.40 s against 17.73 / 17.72 / 17.32 s).
 
+Places and several towers (issue 15): a target may be a pad (``R x on pad:A``: ``LocatePad``
+writes the pad's place from the bench's map, ``{places/pad_A}``, in the first look at the table)
+or the table (``R x on table``: ``FindFreeSpot`` chooses a spot clear of every cube seen,
+``{places/table_x}``).  A place is given to TL, R, ``On`` and ``AtLevel`` as a virtual cube sunk
+into the table, so it is simply the level-0 base of its tower and every tower keeps the checks
+and repairs above; towers may be built in any interleaving (each level is checked against its
+own tower's base).  With ``subtrees=True`` each level — its "already?" and its placement — is a
+``SubTree`` of its own (``<SubTree ID="Level<n>" _autoremap="true">``, issue 10); by default
+levels are SubTrees once the XML exporter writes them (:func:`exporter_writes_subtrees`).
+
 The arm is not in the tree: bind it with :func:`bind` (or ``BehaviourTree(root).setup(arm=arm)``).
 Failure messages say why: each retry's feedback names the attempt and the leaf that failed, and
 :func:`failure_reason` follows a failed tree down to its failing leaf.
