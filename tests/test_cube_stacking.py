@@ -118,7 +118,7 @@ def test_a_saved_program_naming_an_unknown_cube_is_refused(capsys, tmp_path):
     bad = tmp_path / "pink.xml"
     bad.write_text(good.read_text().replace("red", "pink"))
     code, _, err = _cli(capsys, "run", "cube-stacking", "--program", str(bad))
-    assert code == 2 and "unknown cube 'purple'" in err and len(err.strip().splitlines()) == 1
+    assert code == 2 and "unknown cube 'pink'" in err and len(err.strip().splitlines()) == 1
 
 
 def test_json_run_writes_artefacts_and_the_saved_program_runs_again(capsys, tmp_path):
