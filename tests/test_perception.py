@@ -32,8 +32,8 @@ def test_colour_mask_separates_saturated_colours_from_grey_and_shadow():
 
 
 def test_unknown_colour_and_bad_images_are_refused():
-    with pytest.raises(PerceptionError, match="unknown colour 'purple'"):
-        colour_mask(np.zeros((4, 4, 3), np.uint8), "purple")
+    with pytest.raises(PerceptionError, match="unknown colour 'pink'"):
+        colour_mask(np.zeros((4, 4, 3), np.uint8), "pink")
     with pytest.raises(PerceptionError, match="RGB image"):
         colour_mask(np.zeros((4, 4), np.uint8), "red")
 
