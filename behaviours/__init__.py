@@ -1,7 +1,7 @@
 """py_trees behaviours and conditions that wrap the skills of :mod:`skills`.
 
 * :mod:`behaviours.skill_behaviour` — the life of a skill inside a tree (start, step, cancel),
-  and ``Sleep`` on the robot's clock;
+  (``Sleep`` is BT.CPP's, :class:`behaviours.bt.timing.Sleep`, on the tree's clock);
 * :mod:`behaviours.pick_place` — SH, SHP, TE, G, TL and R with typed ports, plus the recovery
   actions ``SearchClear`` (a fresh look that never uses memory, parking the arm if it hides the
   cube) and ``PutDown`` (set the held cube back where it was picked);

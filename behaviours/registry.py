@@ -50,8 +50,10 @@ from typing import Any, Callable, Iterable, Iterator, Sequence
 import py_trees
 from py_trees.ports import PortInformation, PortsMixin
 
+from common.errors import TherbligError
+
 from .errors import NodeTypeError, ProgramError
-from .ports import is_reference, remapping
+from .ports import PortSpecMixin, is_reference, remapping
 
 __all__ = ["NodeKind", "Port", "NodeType", "NodeRegistry", "UnknownNodeError", "REGISTRY", "register",
            "NO_DEFAULT"]
@@ -167,6 +169,7 @@ class NodeType:
     cls: type | None = None
     description: str = ""
     builtin: bool = False
+    builder: Callable[..., py_trees.behaviour.Behaviour] | None = None
     _by_name: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -239,8 +242,14 @@ class NodeRegistry:
     # -- registration ---------------------------------------------------------------------
     def register(self, factory: Callable[..., py_trees.behaviour.Behaviour], *, kind: NodeKind | str,
                  id: str | None = None, ports: Sequence[Port] = (), cls: type | None = None,
-                 description: str | None = None, builtin: bool = False, replace: bool = False) -> NodeType:
-        """Register one node type; returns its entry.  See the module docstring."""
+                 description: str | None = None, builtin: bool = False, replace: bool = False,
+                 builder: Callable[..., py_trees.behaviour.Behaviour] | None = None) -> NodeType:
+        """Register one node type; returns its entry.  See the module docstring.
+
+        ``builder(tag, attributes, children, scope=...)`` (BT.CPP's standard nodes: the catalogue's
+        :func:`behaviours.bt.catalogue.build_node`) builds the node from its XML attributes as
+        text and checks them itself; ``factory`` is then only the class.
+        """
         try:
             kind = NodeKind(kind)
         except ValueError:
@@ -271,11 +280,12 @@ class NodeRegistry:
             all_ports.append(port)
         if "name" in names:
             raise NodeTypeError(f"{tag}: 'name' is the node's name, not a port")
-        if any(not p.static for p in all_ports) and not (cls is not None and issubclass(cls, PortsMixin)):
+        if builder is None and any(not p.static for p in all_ports) \
+                and not (cls is not None and issubclass(cls, PortsMixin)):
             raise NodeTypeError(f"{tag}: a node with wired ports must be a py_trees PortsMixin")
         entry = NodeType(tag, kind, factory, tuple(all_ports), cls,
                          _first_line(cls.__doc__ if description is None and cls is not None else description),
-                         builtin)
+                         builtin, builder)
         self._types[tag] = entry
         return entry
 
@@ -322,21 +332,40 @@ class NodeRegistry:
 
     # -- the factory ----------------------------------------------------------------------
     def create(self, id: str, name: str | None = None, *, children: Iterable[py_trees.behaviour.Behaviour] = (),
-               **attributes: Any) -> py_trees.behaviour.Behaviour:
-        """Build a node of type ``id``.
+               scope: Any = None, **attributes: Any) -> py_trees.behaviour.Behaviour:
+        """Build a node of type ``id``, read as BehaviorTree.CPP reads ``<id name=... attributes...>``.
 
-        Wired ports take a blackboard reference (``estimate="{cubes/red}"``) or a direct value
-        (``colour="red"``, ``tolerance="0.02"``); static ports a value (``num_attempts=3``).
-        Unknown IDs, unknown attributes, missing required ports and a wrong number of children
-        raise :class:`ProgramError` naming the node.
+        Wired ports take a blackboard reference (``estimate="{cubes/red}"``, ``{@key}`` the root
+        tree's entry, ``{=}`` the entry named like the port) or a direct value (``colour="red"``,
+        ``tolerance="0.02"``); static ports a value (``num_attempts=3``).  ``_description`` is
+        kept (``node.bt_description``) and the pre/post-condition scripts (``_skipIf``, ...)
+        wrap the node (:mod:`behaviours.bt.prepost`).  ``scope`` is the blackboard
+        (:class:`behaviours.bt.blackboard.Scope`) of the (sub)tree the node is built in; keys are
+        resolved in it.  Unknown IDs, unknown attributes, missing required ports and a wrong
+        number of children raise :class:`ProgramError` naming the node.
         """
+        from .bt.base import NodeConfigurationError
+        from .bt.blackboard import ROOT, Reference, resolve_reference
+        from .bt.prepost import ATTRIBUTES as CONDITIONS
+        from .bt.prepost import with_conditions
+
         entry = self.get(id)
+        scope = ROOT if scope is None else scope
+        children = list(children)
+        if entry.builder is not None:
+            text = {"name": name} if name else {}
+            text.update({k: _as_text(v) for k, v in attributes.items()})
+            try:
+                return entry.builder(id, text, children, scope=scope)
+            except NodeConfigurationError as exc:
+                raise ProgramError(str(exc)) from None
         name = name or id
         where = f"<{id} name={name!r}>"
-        children = list(children)
+        description = attributes.pop("_description", None)
+        scripts = {k: attributes.pop(k) for k in list(attributes) if k in CONDITIONS}
         entry.check_children(len(children), where)
         static = entry.check_attributes(attributes, where)
-        wired = {k: v for k, v in attributes.items() if k not in static}
+        wired = {k: _as_text(v) for k, v in attributes.items() if k not in static}
         kwargs: dict[str, Any] = dict(static)
         if entry.kind is NodeKind.DECORATOR:
             kwargs["child"] = children[0]
@@ -344,12 +373,51 @@ class NodeRegistry:
             kwargs["children"] = children
         node = entry.factory(name=name, behaviour_class_name=id, **kwargs)
         if isinstance(node, PortsMixin):
-            node.setup_ports(port_remappings={port: remapping(v) for port, v in wired.items()})
-        return node
+            keys = {}
+            for port, value in wired.items():
+                try:
+                    ref = resolve_reference(value, port)
+                except TherbligError as exc:
+                    raise ProgramError(f"{where}: {exc}") from None
+                keys[port] = scope.key(ref.key) if isinstance(ref, Reference) else remapping(value)
+            node.setup_ports(port_remappings=keys)
+            if isinstance(node, PortSpecMixin):
+                node.port_spec = dict(wired)  # as written: the exporter writes it back unchanged
+        node.bt_description = description
+        try:
+            return with_conditions(node, scripts, scope=scope)
+        except TherbligError as exc:
+            raise ProgramError(f"{where}: {exc}") from None
+
+
+def _as_text(value: Any) -> Any:
+    """A Python value given to :meth:`NodeRegistry.create` as BT.CPP's XML would write it."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return str(value)
+    return value
+
+
+_KINDS = {"Control": NodeKind.CONTROL, "Decorator": NodeKind.DECORATOR, "Action": NodeKind.ACTION,
+          "Condition": NodeKind.CONDITION}
+
+
+def register_bt_standard(registry: "NodeRegistry") -> None:
+    """Register BehaviorTree.CPP 4's standard nodes (:data:`behaviours.bt.catalogue.CATALOGUE`)."""
+    from .bt.catalogue import CATALOGUE, build_node
+
+    for t in CATALOGUE.values():
+        ports = [Port(p.name, p.direction, p.type, NO_DEFAULT if p.default is None else p.default,
+                      p.description or p.name, required=p.required, static=not p.reference) for p in t.ports]
+        registry.register(t.cls, id=t.tag, kind=_KINDS[t.kind], ports=ports, description=t.summary,
+                          builtin=True, builder=build_node, replace=True)
 
 
 def _standard_library() -> None:
-    """Import the modules of the standard vocabulary; each registers its nodes at import."""
+    """Register the standard vocabulary: BT.CPP's standard nodes, then the project's modules
+    (each registers its nodes at import)."""
+    register_bt_standard(REGISTRY)
     from . import conditions, control, pick_place, places, skill_behaviour, teleop  # noqa: F401
 
 

@@ -29,8 +29,8 @@ from py_trees.ports import NoDataAvailable
 from skills.base import Skill, SkillResult, SkillStatus
 from skills.errors import ConfigurationError, TherbligError
 
+from .bt.timing import Sleep as _BTSleep
 from .ports import PortSpecMixin
-from .registry import NodeKind, register
 
 __all__ = ["HELD_KEY", "CUBES_NAMESPACE", "cube_key", "PortSpecMixin", "SkillBehaviour", "Sleep"]
 
@@ -169,40 +169,5 @@ class SkillBehaviour(PortSpecMixin, py_trees.behaviour.Behaviour):
             self.skill = None
 
 
-class Sleep(PortSpecMixin, py_trees.behaviour.Behaviour):
-    """BT.CPP's ``Sleep``: RUNNING for ``msec`` milliseconds of the robot's clock, then SUCCESS.
-
-    The robot's clock (``arm.time()``) is simulation time in simulation, so a sleep lets the
-    world move on (a dropped cube comes to rest) without waiting on the wall clock.
-
-    Life: ``setup(arm=...)``; ``initialise`` notes the start time; ``update`` compares.
-    """
-
-    INPUT_PORTS = {"msec": py_trees.ports.PortInformation(data_type=int, description="how long to wait, ms")}
-    OUTPUT_PORTS: dict = {}
-
-    def __init__(self, name: str | None = None, behaviour_class_name: str | None = None) -> None:
-        super().__init__(name=name or "Sleep", behaviour_class_name=behaviour_class_name)
-        self.arm: Any = None
-        self._until = 0.0
-
-    def setup(self, **kwargs: Any) -> None:
-        if kwargs.get("arm") is not None:
-            self.arm = kwargs["arm"]
-
-    def initialise(self) -> None:
-        if self.arm is None:
-            raise ConfigurationError(f"behaviour {self.name!r} has no arm (its clock): set the tree up with "
-                                     "BehaviourTree(root).setup(arm=arm)")
-        self._until = float(self.arm.time()) + int(self.get_input("msec")) / 1000.0
-
-    def update(self) -> Status:
-        left = self._until - float(self.arm.time())
-        if left > 0.0:
-            self.feedback_message = f"{left:.2f} s left"
-            return Status.RUNNING
-        self.feedback_message = "slept"
-        return Status.SUCCESS
-
-
-register(Sleep, kind=NodeKind.ACTION, builtin=True)
+# BT.CPP's Sleep on the tree's clock (the arm's time() when the tree is set up with arm=...).
+Sleep = _BTSleep

@@ -57,7 +57,18 @@ def draw_tree(tree: Any, path_png: str | os.PathLike, *, backend: str = "auto") 
 
 
 def _kind(node: py_trees.behaviour.Behaviour) -> tuple[str, str]:
-    """(symbol, face colour) in py_trees' dot palette."""
+    """(symbol, face colour) in py_trees' dot palette; BT.CPP's nodes (behaviours.bt) by their tag."""
+    tag = getattr(node, "tag", "")
+    if tag in ("Sequence", "SequenceWithMemory", "ReactiveSequence"):
+        return ("⇉" if tag.startswith("Reactive") else "→"), "#ffa500"
+    if tag in ("Fallback", "ReactiveFallback"):
+        return ("⁇" if tag.startswith("Reactive") else "?"), "#00ffff"
+    if tag in ("Parallel", "ParallelAll"):
+        return "‖", "#ffd700"
+    if tag in ("RetryUntilSuccessful", "Repeat"):
+        return "↻", "#f8f8ff"
+    if tag == "SubTree":
+        return "⊞", "#e0e0ff"
     if isinstance(node, py_trees.composites.Sequence):
         return ("→" if node.memory else "⇉"), "#ffa500"
     if isinstance(node, py_trees.composites.Selector):

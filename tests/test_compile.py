@@ -5,6 +5,7 @@ import pytest
 from py_trees.common import Status
 
 from behaviours.pick_place import Grasp, PutDown, Search, SearchClear, SearchPrecisely
+from behaviours.control import Fallback, Sequence
 from planners.compile import ForceFailure, RetryUntilSuccessful, bind, compile, make_node, placements
 from planners.draw import ascii_tree, draw_tree
 from planners.therbligs import ProgramError, order_to_therbligs, parse_therbligs
@@ -37,7 +38,7 @@ def test_searches_are_inserted_around_every_pick_and_place():
 
 def test_each_level_is_checked_first_and_placed_only_if_it_is_not_there():
     root = compile(order_to_therbligs(["blue", "red", "green"]))
-    assert isinstance(root, py_trees.composites.Sequence) and root.memory
+    assert isinstance(root, Sequence)  # BT.CPP's Sequence (behaviours.bt): resumes a RUNNING child
     survey, build = root.children
     assert survey.name == "look at the table"
     assert leaves(survey) == ["SH red (survey)", "SH blue (survey)", "SH green (survey)"]
@@ -45,7 +46,7 @@ def test_each_level_is_checked_first_and_placed_only_if_it_is_not_there():
     levels = build.children[0].children
     assert [c.name for c in levels] == ["1 red on blue", "2 green on red", "tower intact?"]
     for level in levels[:2]:
-        assert isinstance(level, py_trees.composites.Selector) and level.memory
+        assert isinstance(level, Fallback)
         assert [c.name for c in level.children] == [f"{level.name} already?", level.name.replace(" ", " put ", 1)]
     # level 1 is there if red is seen on blue, or green (placed later) is seen on top of it
     assert leaves(levels[0].children[0]) == ["SH green (look)", "green at level 2 on blue?",

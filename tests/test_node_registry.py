@@ -16,9 +16,10 @@ from planners.therbligs import order_to_therbligs
 from planners.xml_io import from_xml, load_xml, to_xml, tree_signature
 
 STANDARD = {
-    NodeKind.CONTROL: {"Sequence", "Fallback", "Selector", "ReactiveSequence", "ReactiveFallback"},
-    NodeKind.DECORATOR: {"Inverter", "RetryUntilSuccessful", "Retry", "ForceFailure"},
-    NodeKind.ACTION: {"Sleep", "Search", "SearchPrecisely", "TransportEmpty", "Grasp", "TransportLoaded", "Release",
+    NodeKind.CONTROL: {"Sequence", "Fallback", "ReactiveSequence", "ReactiveFallback", "Parallel", "IfThenElse",
+                       "Switch2"},
+    NodeKind.DECORATOR: {"Inverter", "RetryUntilSuccessful", "ForceFailure", "Timeout", "Delay", "Repeat"},
+    NodeKind.ACTION: {"Sleep", "Script", "SetBlackboard", "Search", "SearchPrecisely", "TransportEmpty", "Grasp", "TransportLoaded", "Release",
                       "SearchClear", "PutDown", "DriveCommand", "StopCommand", "GuardStop", "HoldStill"},
     NodeKind.CONDITION: {"Holding", "On", "AtLevel", "CommandIs", "PathBlocked"},
 }
@@ -36,14 +37,27 @@ def test_the_standard_vocabulary_is_registered_by_kind():
         assert {t.id for t in REGISTRY.of_kind(kind)} >= ids, kind
 
 
+def test_one_vocabulary_the_bt_cpp_standard_nodes_are_the_registrys():
+    from behaviours.bt.catalogue import CATALOGUE, REFUSED
+    from behaviours.bt.timing import Sleep
+
+    for tag, kind in CATALOGUE.items():
+        assert REGISTRY.get(tag).cls is kind.cls and REGISTRY.get(tag).builtin
+    assert REGISTRY.get("Sleep").cls is Sleep
+    assert not {"Selector", "Retry"} & set(REGISTRY.ids()) and {"Selector", "Retry"} <= set(REFUSED)
+    node = REGISTRY.create("Sleep", "wait", msec=20)
+    assert isinstance(node, Sleep) and node.msec == 20
+
+
 def _sample_attributes(entry):
     """A value for every port that must be given: a literal for static ports, a key otherwise."""
     return {p.name: (p.minimum or 1) if p.static else "{test/" + p.name + "}"
             for p in entry.ports if p.must_be_given}
 
 
-@pytest.mark.parametrize("entry", list(REGISTRY), ids=lambda e: e.id)
+@pytest.mark.parametrize("entry", [e for e in REGISTRY if e.builder is None], ids=lambda e: e.id)
 def test_every_node_type_declares_its_ports_and_builds_from_them(entry):
+    """The project's own node types (BT.CPP's standard ones: tests/test_bt_catalogue.py)."""
     for port in entry.ports:
         assert port.description, f"{entry.id}.{port.name} has no description"
         assert port.direction in ("in", "out", "inout") and port.type is not None
@@ -93,12 +107,12 @@ def test_the_factory_refuses_wrong_ports_and_children_naming_the_node():
         REGISTRY.create("Search", "SH red", colur="red", estimate="{cubes/red}")
     with pytest.raises(ProgramError, match=r"<Search name='SH red'>: missing required port colour"):
         REGISTRY.create("Search", "SH red", estimate="{cubes/red}")
-    with pytest.raises(ProgramError, match="num_attempts must be a whole number of at least 1, got 0"):
-        REGISTRY.create("RetryUntilSuccessful", "r", children=[py_trees.behaviours.Success()], num_attempts=0)
-    with pytest.raises(ProgramError, match="takes a value, not a blackboard reference"):
+    with pytest.raises(ProgramError, match=r"num_attempts must be -1 \(for ever\) or at least 0, got -2"):
+        REGISTRY.create("RetryUntilSuccessful", "r", children=[py_trees.behaviours.Success()], num_attempts=-2)
+    with pytest.raises(ProgramError, match="give a value, not a {key} reference"):
         REGISTRY.create("RetryUntilSuccessful", "r", children=[py_trees.behaviours.Success()],
                         num_attempts="{n}")
-    with pytest.raises(ProgramError, match="a decorator needs exactly one child, found 0"):
+    with pytest.raises(ProgramError, match="a decorator node needs exactly 1 child, found 0"):
         REGISTRY.create("ForceFailure", "f")
     with pytest.raises(ProgramError, match="a leaf node cannot have children"):
         REGISTRY.create("Holding", "h", children=[py_trees.behaviours.Success()], cube="red")
@@ -141,8 +155,8 @@ def test_a_program_written_by_the_exporter_before_the_registry_still_loads(tmp_p
         assert fh.read() == '<?xml version="1.0" encoding="UTF-8"?>\n' + to_xml(loaded)
 
 
-def test_a_py_trees_memory_attribute_must_be_true_or_false():
+def test_a_py_trees_memory_attribute_is_refused_naming_bt_cpps_nodes():
     text = ('<root BTCPP_format="4" main_tree_to_execute="T"><BehaviorTree ID="T">'
-            '<Sequence name="s" memory="1"><Holding name="h" cube="red"/></Sequence></BehaviorTree></root>')
-    with pytest.raises(ProgramError, match="memory must be true or false, got '1'"):
+            '<Sequence name="s" memory="true"><Holding name="h" cube="red"/></Sequence></BehaviorTree></root>')
+    with pytest.raises(ProgramError, match="attribute 'memory' is not supported: py_trees' option.*SequenceWithMemory"):
         from_xml(text)

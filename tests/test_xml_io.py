@@ -7,6 +7,7 @@ import pytest
 from py_trees.common import Status
 
 from behaviours.pick_place import SKILL_BEHAVIOURS
+from behaviours.control import Inverter
 from planners.compile import ReactiveSequence, RetryUntilSuccessful, compile
 from planners.therbligs import ProgramError, order_to_therbligs
 from planners.xml_io import from_xml, load_xml, save_xml, to_xml, tree_signature
@@ -64,8 +65,7 @@ def test_round_trip_gives_an_equivalent_tree(program):
         assert getattr(a, "port_spec", None) == getattr(b, "port_spec", None)
         if isinstance(a, RetryUntilSuccessful):
             assert a.num_attempts == b.num_attempts
-        if isinstance(a, py_trees.composites.Composite):
-            assert a.memory == b.memory
+        assert getattr(a, "bt_attributes", None) == getattr(b, "bt_attributes", None)
     assert to_xml(loaded) == to_xml(program)
 
 
@@ -107,8 +107,8 @@ def test_a_hand_written_groot_style_file_loads():
       </BehaviorTree>
     </root>"""
     root = from_xml(text)
-    assert isinstance(root, ReactiveSequence) and not root.memory
-    assert isinstance(root.children[0], py_trees.decorators.Inverter)
+    assert isinstance(root, ReactiveSequence)
+    assert isinstance(root.children[0], Inverter)
     assert root.children[1].num_attempts == 2
     assert [n.name for n in root.iterate()] == ["holding red", "not yet holding", "SH red", "G red", "pick red",
                                                 "try", "careful pick"]  # py_trees iterates children first
@@ -135,15 +135,13 @@ def _with(body):
     (_with('<RetryUntilSuccessful name="r"><Holding cube="red"/></RetryUntilSuccessful>'),
      "missing required port num_attempts"),
     (_with('<RetryUntilSuccessful name="r" num_attempts="zero"><Holding cube="red"/></RetryUntilSuccessful>'),
-     "num_attempts must be a whole number"),
-    (_with('<RetryUntilSuccessful name="r" num_attempts="2"/>'), "needs exactly one child"),
-    (_with('<Retry name="r" num_failures="x"><Holding cube="red"/></Retry>'), "num_failures must be a whole number"),
+     "num_attempts must be a whole number (-1 for ever)"),
+    (_with('<RetryUntilSuccessful name="r" num_attempts="2"/>'), "needs exactly 1 child, found 0"),
+    (_with('<Retry name="r" num_failures="x"><Holding cube="red"/></Retry>'), "write RetryUntilSuccessful num_attempts"),
     (_with('<On name="o" a="{cubes/red}" b="{cubes/blue}" size="big"/>'), "Cannot convert Value 'big'"),
-    (_with('<Sequence name="a"><Holding name="h" cube="red"/><Holding name="h" cube="red"/></Sequence>'),
-     "Duplicate node name"),
     (_with('<Holding cube="red"><Holding cube="blue"/></Holding>'), "leaf node cannot have children"),
     (_with('<Sequence/><Sequence/>'), "exactly one root node"),
-    (_with('<SubTree ID="X"/>'), "subtrees are not supported"),
+    (_with('<SubTree ID="X"/>'), "no <BehaviorTree ID='X'>"),
 ])
 def test_bad_files_get_one_line_errors(text, words):
     with pytest.raises(ProgramError) as info:
@@ -161,5 +159,5 @@ def test_a_missing_file_is_a_program_error(tmp_path):
 def test_export_refuses_nodes_it_cannot_write():
     root = py_trees.composites.Parallel("p", policy=py_trees.common.ParallelPolicy.SuccessOnAll(),
                                         children=[py_trees.behaviours.Success("ok")])
-    with pytest.raises(ProgramError, match="cannot export node 'p' of type Parallel"):
+    with pytest.raises(ProgramError, match="cannot export node 'p' of type Parallel to BehaviorTree.CPP XML"):
         to_xml(root)

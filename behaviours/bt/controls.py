@@ -59,6 +59,7 @@ class _Ordered(BTControl):
             self.skipped_count = 0
         while self.current_index < n:
             child = self.children[self.current_index]
+            self.current_child = child  # remembered for failure_reason (children are reset to IDLE)
             result = yield from tick_child(child)
             if result == Status.RUNNING:
                 return Status.RUNNING
@@ -119,6 +120,7 @@ class _Reactive(BTControl):
             # The sibling still RUNNING from an earlier tick is halted *before* an asynchronous
             # leaf in this child starts (BT.CPP halts it only after: two actions run at once).
             others = [c for i, c in enumerate(self.children) if i != index]
+            self.current_child = child
             with halt_before_start(others):
                 result = yield from tick_child(child)
             all_skipped &= result is SKIPPED

@@ -98,10 +98,34 @@ class ForceSuccess(BTDecorator):
 
 
 class ForceFailure(ForceSuccess):
-    """BT.CPP ``ForceFailure``."""
+    """BT.CPP ``ForceFailure``; as a Fallback's last resort it notes why the sibling before it failed."""
 
     tag = "ForceFailure"
     forced = Status.FAILURE
+
+    def __init__(self, child: py_trees.behaviour.Behaviour, name: str | None = None) -> None:
+        super().__init__(child, name)
+        self.cause = ""
+
+    def initialise(self) -> None:
+        # It runs because the sibling before it just failed (a "let it settle", a "put it back"):
+        # note why now, the Fallback resets that sibling later.
+        from .reasons import failure_reason, is_fallback
+
+        self.cause = ""
+        siblings = self.parent.children if self.parent is not None and is_fallback(self.parent) else []
+        k = next((i for i, c in enumerate(siblings) if c is self), 0)
+        if k > 0 and siblings[k - 1].status == Status.FAILURE:
+            self.cause = failure_reason(siblings[k - 1])
+
+    def bt_tick(self) -> Gen:
+        result = yield from super().bt_tick()
+        inner = self.decorated
+        if result == Status.RUNNING:
+            self.feedback_message = inner.feedback_message
+        elif result == Status.FAILURE:
+            self.feedback_message = f"forced failure ({inner.name}: {inner.feedback_message})"
+        return result
 
 
 class Repeat(BTDecorator):
@@ -148,9 +172,25 @@ class RetryUntilSuccessful(BTDecorator):
         super().__init__(child, name)
         self.num_attempts = parse_count(num_attempts, "RetryUntilSuccessful num_attempts")
         self.tries = 0
+        self.failures = 0  # failed attempts since the node started (kept after it ends, for reports)
+        self.last_failure = ""  # why the last attempt failed: its failing leaf and feedback
+
+    def initialise(self) -> None:
+        self.failures, self.last_failure = 0, ""
 
     def halt_state(self) -> None:
         self.tries = 0
+
+    def _failed(self) -> None:
+        from .reasons import failure_reason
+
+        self.failures += 1
+        self.last_failure = failure_reason(self.decorated)
+        if self._loop():
+            total = "unlimited" if self.num_attempts == -1 else self.num_attempts
+            self.feedback_message = (f"attempt {self.tries} of {total} failed ({self.last_failure}); trying again")
+        else:
+            self.feedback_message = f"gave up after {self.num_attempts} attempts; last: {self.last_failure}"
 
     def _loop(self) -> bool:
         return self.tries < self.num_attempts or self.num_attempts == -1
@@ -164,6 +204,7 @@ class RetryUntilSuccessful(BTDecorator):
                 return Status.SUCCESS
             if result == Status.FAILURE:
                 self.tries += 1
+                self._failed()
                 halt(self.decorated)
                 continue
             if result == Status.RUNNING:
