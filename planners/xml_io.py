@@ -49,6 +49,7 @@ one-line message.
 
 from __future__ import annotations
 
+import io
 import os
 import stat
 import xml.etree.ElementTree as ET
@@ -81,8 +82,9 @@ MAX_FILE_BYTES = 4_000_000
 """The largest program file read (each file, includes too): a compiled six-cube program is ~0.1 MB."""
 MAX_DEPTH = 200
 """The deepest nesting of nodes in the tree as built (subtrees expanded); compiled programs reach ~15."""
-MAX_NODES = 50_000
-"""The most nodes a program may build (every subtree instance counted), and the most elements a file may hold."""
+MAX_NODES = 10_000
+"""The most nodes a program may build (every subtree instance counted, checked before building), and the
+most elements a file may hold; a compiled six-cube program has ~400."""
 MAX_INCLUDES = 64
 """The most files one program may include (directly or not)."""
 
@@ -206,11 +208,10 @@ class _Exporter:
                                    "bodies (one <BehaviorTree> per ID; give each body its own tree_id)")
             return
         self.bodies[tree_id] = ""  # reserved: a subtree that contains itself is caught below
-        bt = ET.Element("BehaviorTree", {"ID": tree_id})
+        bt = self.trees[tree_id] = ET.Element("BehaviorTree", {"ID": tree_id})  # in order of first appearance
         body = self.element(node.decorated)
         bt.append(body)
         self.bodies[tree_id] = ET.tostring(body, encoding="unicode")
-        self.trees[tree_id] = bt
 
 
 def nodes_model(entries: Any) -> ET.Element:
@@ -277,27 +278,32 @@ def _read_file(path: Path, label: str) -> str:
 
 
 def _parse(text: str, label: str) -> ET.Element:
-    if len(text.encode("utf-8", "surrogatepass")) > MAX_FILE_BYTES:
+    """The document's root element; DTDs, entities, oversized, too deep or too large documents refused
+    while parsing (the parse stops at the first element beyond a limit)."""
+    data = text.encode("utf-8", "surrogatepass")
+    if len(data) > MAX_FILE_BYTES:
         raise ProgramError(f"{label}: more than {MAX_FILE_BYTES} bytes, more than a program may have")
+    count = depth = 0
+    root = None
     try:
-        root = SafeET.fromstring(text, forbid_dtd=True, forbid_entities=True, forbid_external=True)
+        for event, elem in SafeET.iterparse(io.BytesIO(data), events=("start", "end"), forbid_dtd=True,
+                                            forbid_entities=True, forbid_external=True):
+            if event == "end":
+                depth -= 1
+                continue
+            root = elem if root is None else root
+            count, depth = count + 1, depth + 1
+            if count > MAX_NODES:
+                raise ProgramError(f"{label}: more than {MAX_NODES} elements, more than a program may have")
+            if depth > MAX_DEPTH + 2:  # <root>, <BehaviorTree>, then the nodes
+                raise ProgramError(f"{label}: nodes nested more than {MAX_DEPTH} deep, more than a program may have")
     except DefusedXmlException as exc:
         raise ProgramError(f"{label}: DTDs, entities and external references are not allowed in a program "
                            f"({type(exc).__name__})") from None
     except ET.ParseError as exc:
         raise ProgramError(f"{label}: malformed XML ({exc})") from None
-    count = 0
-    for _ in root.iter():  # iterative (C): no recursion on a hostile depth
-        count += 1
-        if count > MAX_NODES:
-            raise ProgramError(f"{label}: more than {MAX_NODES} elements, more than a program may have")
-    depth, stack = 0, [(root, 1)]
-    while stack:
-        elem, d = stack.pop()
-        if d > MAX_DEPTH + 2:  # <root>, <BehaviorTree>, then the nodes
-            raise ProgramError(f"{label}: nodes nested more than {MAX_DEPTH} deep, more than a program may have")
-        depth = max(depth, d)
-        stack.extend((child, d + 1) for child in elem)
+    if root is None:
+        raise ProgramError(f"{label}: malformed XML (no element)")
     return root
 
 
@@ -451,6 +457,28 @@ def _main_id(root: ET.Element, document: _Document, label: str) -> str:
     return main_id
 
 
+def _check_size(document: _Document, main_id: str, label: str) -> None:
+    """Refuse a program whose subtrees expand beyond :data:`MAX_NODES` before building anything."""
+    sizes: dict[str, int] = {}
+
+    def size(tree_id: str, stack: tuple[str, ...]) -> int:
+        if tree_id in sizes:
+            return sizes[tree_id]
+        if tree_id in stack or len(stack) > MAX_DEPTH:
+            return 0  # a cycle or a chain too deep: the builder refuses it, naming it
+        total = 0
+        for elem in document.trees[tree_id][0].iter():
+            total += 1
+            if elem.tag == "SubTree" and elem.get("ID") in document.trees:
+                total += size(elem.get("ID"), stack + (tree_id,))
+            if total > MAX_NODES:
+                raise ProgramError(f"{label}: the tree would have more than {MAX_NODES} nodes (subtrees expanded)")
+        sizes[tree_id] = total
+        return total
+
+    size(main_id, ())
+
+
 def from_xml(text_or_path: str | os.PathLike) -> py_trees.behaviour.Behaviour:
     """Load a program saved by :func:`to_xml` or edited in Groot2: XML text or a file path.
 
@@ -469,6 +497,7 @@ def from_xml(text_or_path: str | os.PathLike) -> py_trees.behaviour.Behaviour:
         document.files.append(path.resolve())
     document.load(root, label, path)
     main_id = _main_id(root, document, label)
+    _check_size(document, main_id, label)
     return _Builder(document, label).tree(main_id, ROOT, (), 1)
 
 
