@@ -33,9 +33,11 @@ is not a class, declares them all.  The factory is called as
 and, if the node has ports, wired with ``node.setup_ports(...)``.  ``replace=True`` swaps an
 existing entry (e.g. a node re-implemented with BehaviorTree.CPP's exact semantics).
 
-The standard vocabulary registers itself when first looked up: the modules listed in
-:func:`_standard_library` (control nodes, ``Sleep``, the skill behaviours, the conditions, the
-teleoperation behaviours) are imported then; a module with new standard nodes is added there.
+The standard vocabulary registers itself when first looked up (:func:`_standard_library`):
+BehaviorTree.CPP 4's standard nodes from :data:`behaviours.bt.catalogue.CATALOGUE` (``Sequence``,
+``Fallback``, ``Parallel``, ``Timeout``, ``Sleep``, ``Script``, ... with BT.CPP's semantics; their
+entries build through the catalogue's ``build_node``), then the modules of the skill behaviours,
+the conditions and the teleoperation behaviours; a module with new standard nodes is added there.
 Nothing here knows about XML parsing: :meth:`NodeRegistry.create` takes attribute values as
 strings or Python values, so any importer (py_trees' parser, a BT.CPP one) can use it.
 """

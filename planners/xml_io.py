@@ -79,12 +79,12 @@ FORMAT = "4"
 MAIN_TREE_ID = "MainTree"
 
 MAX_FILE_BYTES = 4_000_000
-"""The largest program file read (each file, includes too): a compiled six-cube program is ~0.1 MB."""
+"""The largest program file read (each file, includes too): a compiled six-cube program is 24 kB."""
 MAX_DEPTH = 200
-"""The deepest nesting of nodes in the tree as built (subtrees expanded); compiled programs reach ~15."""
+"""The deepest nesting of nodes in the tree as built (subtrees expanded); a compiled six-cube program reaches 13."""
 MAX_NODES = 10_000
 """The most nodes a program may build (every subtree instance counted, checked before building), and the
-most elements a file may hold; a compiled six-cube program has ~400."""
+most elements a file may hold; a compiled six-cube program has 220."""
 MAX_INCLUDES = 64
 """The most files one program may include (directly or not)."""
 

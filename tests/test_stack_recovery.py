@@ -16,6 +16,7 @@ from planners.therbligs import order_to_therbligs
 from scenes.scenarios.cube_stacking import run_program
 from scenes.worlds.cube_stacking import CubeStackingWorld
 from skills.pick_place import SearchClear, TransportEmpty
+from skills.base import SkillStatus
 from skills.perception import CubeEstimate
 
 ORDER = ["blue", "green", "red"]
@@ -40,7 +41,9 @@ def test_green_knocked_off_blue_while_red_is_carried_is_found_and_the_tower_rebu
                 seen["knocked"] = scene.cube_pose("green").position - scene.cube_pose("blue").position
                 p.resetBasePositionAndOrientation(scene.cubes["green"], [*spot, scene.cube_size / 2],
                                                   [0, 0, 0, 1], physicsClientId=world.client)
-            if seen["red_at_put_back"] is None and put_back.status == Status.SUCCESS:
+            # the put-back finished (BT.CPP resets a finished decorator child to IDLE: read its last poll)
+            done = put_back.last_result is not None and put_back.last_result.status == SkillStatus.SUCCESS
+            if seen["red_at_put_back"] is None and done:
                 seen["red_at_put_back"] = scene.cube_pose("red").position
             for n in releases:
                 if n.status == Status.SUCCESS and last[n.name] != Status.SUCCESS:

@@ -351,3 +351,21 @@ def test_the_compiler_and_the_loader_build_the_same_classes():
     assert {Sequence, Fallback, Sleep, Search} <= kinds
     loaded = from_xml(to_xml(program))
     assert [type(n) for n in loaded.iterate()] == [type(n) for n in program.iterate()]
+
+
+def test_make_subtree_is_the_exporters_contract_for_tree_builders():
+    from behaviours.bt.subtree import make_subtree
+
+    def look(colour):
+        return make_subtree(f"Look_{colour}", lambda scope: make_node(
+            "Search", f"SH {colour}", colour=colour, estimate="{seen}", scope=scope),
+            name=f"look at {colour}", ports={"seen": "{cubes/" + colour + "}"})
+
+    root = make_node("Sequence", "look twice", children=[look("red"), look("blue")])
+    assert [c.tree_id for c in root.children] == ["Look_red", "Look_blue"]
+    _, status, _ = run(root, FakeWorld())
+    assert status == Status.SUCCESS and {"/cubes/red", "/cubes/blue"} <= set(STORE)  # remapped to the parent
+    doc = ET.fromstring(to_xml(root))
+    assert [t.get("ID") for t in doc.findall("BehaviorTree")] == ["MainTree", "Look_red", "Look_blue"]
+    assert doc.find(".//SubTree[@ID='Look_red']").get("seen") == "{cubes/red}"
+    assert tree_signature(from_xml(to_xml(root))) == tree_signature(root)

@@ -18,12 +18,24 @@ built with; :class:`SubTree` is the node that holds the subtree's root (as BT.CP
 
     scope = subtree_scope(parent_scope, attrs, instance=k)      # k: the importer's counter
     node = SubTree(build(body_of[attrs["ID"]], scope), attrs, scope=scope)
+
+A tree builder (the compiler) does the same with :func:`make_subtree`, building the body's nodes in
+the scope it is given (``make_node(..., scope=scope)``)::
+
+    level = make_subtree("Level1", lambda scope: make_node("Sequence", "1 red on blue", scope=scope,
+                                                           children=[...]), name="1 red on blue",
+                         autoremap=True)
+
+The exporter (:func:`planners.xml_io.to_xml`) writes such a node as ``<SubTree ID=tree_id ...>`` with
+the attributes it was made with, and its body once as ``<BehaviorTree ID=tree_id>``; SubTree nodes
+with one ``tree_id`` must have identical bodies.
 """
 
 from __future__ import annotations
 
+import itertools
 import re
-from typing import Generator
+from typing import Callable, Generator
 
 import py_trees
 
@@ -32,7 +44,7 @@ from .blackboard import Scope, is_reference, resolve_reference, Reference
 from .decorators import parse_bool
 from .prepost import ATTRIBUTES as CONDITION_ATTRIBUTES
 
-__all__ = ["SubTree", "subtree_scope", "remappings", "constant_value", "NOT_PORTS"]
+__all__ = ["SubTree", "subtree_scope", "make_subtree", "remappings", "constant_value", "NOT_PORTS"]
 
 NOT_PORTS = {"ID", "name", "_description", "_autoremap", *CONDITION_ATTRIBUTES}
 _PORT_NAME = re.compile(r"[A-Za-z][^\s{}\[\]()<>&\"'*,.:;=|^~!?@#$%/\\]*")
@@ -97,6 +109,31 @@ class SubTree(BTDecorator):
         self.bt_description = attributes.get("_description")
         self.scope = scope
 
+    @property
+    def tree_id(self) -> str:
+        """The ID of the ``<BehaviorTree>`` this node runs (its body)."""
+        return self.subtree_id
+
     def bt_tick(self) -> Generator[py_trees.behaviour.Behaviour, None, TickResult]:
         result = yield from tick_child(self.decorated)
         return result
+
+
+_INSTANCES = itertools.count(1)
+
+
+def make_subtree(tree_id: str, build_body: Callable[[Scope], py_trees.behaviour.Behaviour], *,
+                 name: str | None = None, ports: dict[str, str] | None = None, autoremap: bool = False,
+                 parent: Scope | None = None) -> SubTree:
+    """A :class:`SubTree` node running ``build_body(scope)`` in a scope of its own.
+
+    ``ports`` are the remappings as XML writes them (``{"cube": "{target}", "level": "2"}``);
+    ``autoremap`` shares every other key with the parent (BT.CPP's ``_autoremap``).
+    """
+    from .blackboard import ROOT
+
+    attrs = {"ID": tree_id, **({"name": name} if name else {}), **(ports or {})}
+    if autoremap:
+        attrs["_autoremap"] = "true"
+    scope = subtree_scope(parent or ROOT, attrs, instance=next(_INSTANCES))
+    return SubTree(build_body(scope), attrs, scope=scope)
