@@ -92,6 +92,12 @@ _BT_TYPES = {str: "std::string", int: "int", float: "double", bool: "bool"}
 _MODEL_ELEMENTS = {NodeKind.CONTROL: "Control", NodeKind.DECORATOR: "Decorator", NodeKind.ACTION: "Action",
                    NodeKind.CONDITION: "Condition", NodeKind.SUBTREE: "SubTree"}
 _PORT_ELEMENTS = {"in": "input_port", "out": "output_port", "inout": "inout_port"}
+_METADATA = ("_uid", "_fullpath")
+"""Attributes BT.CPP writes itself (``writeTreeToXML`` with metadata) and ignores when reading; so do we.
+Other attributes starting with ``_`` are refused as unknown (BT.CPP ignores them: a misspelt ``_skipif``
+would be lost without a word)."""
+_FORBIDDEN_IN_IDS = set(' \t\n\r<>&"\'/\\:*?|.')
+"""Characters BT.CPP 4.10 refuses in a tree ID (``findForbiddenChar``)."""
 _REFUSED_ROOT_ELEMENTS = {
     "import": "is not BehaviorTree.CPP 4's: write <include path=\"file.xml\"/>",
     "Import": "is not BehaviorTree.CPP 4's: write <include path=\"file.xml\"/>",
@@ -333,6 +339,10 @@ class _Document:
                     if len(elements) != 1:  # BT.CPP: an ID may be left out only by a file's one element
                         raise ProgramError(f"{label}: a <BehaviorTree> needs an ID when the file holds more than it")
                     tree_id = "MainTree" if "MainTree" not in self.trees else f"BehaviorTree_{len(self.trees)}"
+                bad = sorted(set(tree_id) & _FORBIDDEN_IN_IDS)
+                if bad:
+                    raise ProgramError(f"{label}: <BehaviorTree ID={tree_id!r}>: BT.CPP refuses the character "
+                                       f"{bad[0]!r} in a tree ID")
                 if tree_id in self.trees:
                     raise ProgramError(f"{label}: two <BehaviorTree ID={tree_id!r}> (also in {self.origin[tree_id]}); "
                                        "give each tree its own ID")
@@ -341,7 +351,7 @@ class _Document:
                 if len(elem) != 1:
                     raise ProgramError(f"{label}: <BehaviorTree ID={tree_id!r}> must have exactly one root node, "
                                        f"found {len(elem)}")
-                unknown = sorted(set(elem.attrib) - {"ID", "_description", "_fullpath"})
+                unknown = sorted(set(elem.attrib) - {"ID", "_description", *_METADATA})
                 if unknown:
                     raise ProgramError(f"{label}: <BehaviorTree ID={tree_id!r}>: unknown attribute {unknown[0]!r}")
                 self.trees[tree_id] = elem
@@ -391,7 +401,8 @@ class _Builder:
         return self.node(self.document.trees[tree_id][0], scope, stack + (tree_id,), depth)
 
     def node(self, elem: ET.Element, scope: Scope, stack: tuple[str, ...], depth: int) -> py_trees.behaviour.Behaviour:
-        tag, attrs = elem.tag, dict(elem.attrib)
+        tag = elem.tag
+        attrs = {k: v for k, v in elem.attrib.items() if k not in _METADATA}
         where = f"{self.label}: <{tag} name={attrs['name']!r}>" if attrs.get("name") else f"{self.label}: <{tag}>"
         if stack[-1] != stack[0]:
             where += f" (in <BehaviorTree ID={stack[-1]!r}>)"

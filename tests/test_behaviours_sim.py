@@ -6,7 +6,7 @@ import pybullet as p
 import pytest
 from py_trees.common import Status
 
-from planners.compile import bind, compile as compile_program, make_node
+from planners.compile import bind, compile as compile_program, failure_reason, make_node
 from planners.therbligs import order_to_therbligs
 from scenes.scenarios.cube_stacking import run_program
 from scenes.worlds.cube_stacking import CubeStackingWorld
@@ -156,4 +156,5 @@ def test_on_fails_when_the_cube_is_beside_not_on_the_other(scene):
         make_node("Search", "SH blue", colour="blue", estimate="{cubes/blue}"),
         make_node("On", "green on blue?", a="{cubes/green}", b="{cubes/blue}")]), scene.arm)
     assert tick_until_done(tree, scene) == Status.FAILURE
-    assert tree.root.children[2].status == Status.FAILURE
+    # BT.CPP resets the children of a failed Sequence to IDLE: the failure reason names the failing leaf
+    assert failure_reason(tree.root).startswith("green on blue?: ")

@@ -369,3 +369,15 @@ def test_make_subtree_is_the_exporters_contract_for_tree_builders():
     assert [t.get("ID") for t in doc.findall("BehaviorTree")] == ["MainTree", "Look_red", "Look_blue"]
     assert doc.find(".//SubTree[@ID='Look_red']").get("seen") == "{cubes/red}"
     assert tree_signature(from_xml(to_xml(root))) == tree_signature(root)
+
+
+def test_bt_cpps_own_metadata_is_ignored_and_a_misspelt_condition_is_refused():
+    text = _with('<Sequence _uid="1"><AlwaysSuccess _uid="2" _fullpath="T/AlwaysSuccess"/>'
+                 '<SubTree ID="S" _uid="3" _fullpath="T/S"/></Sequence>',
+                 '<BehaviorTree ID="S" _fullpath="T/S"><AlwaysSuccess/></BehaviorTree>')
+    root = from_xml(text)
+    assert "_uid" not in to_xml(root) and "_fullpath" not in to_xml(root)
+    with pytest.raises(ProgramError, match="unknown attribute '_skipif'"):
+        from_xml(_with('<Holding cube="red" _skipif="true"/>'))
+    with pytest.raises(ProgramError, match="BT.CPP refuses the character '.' in a tree ID"):
+        from_xml('<root BTCPP_format="4"><BehaviorTree ID="a.b"><AlwaysSuccess/></BehaviorTree></root>')
