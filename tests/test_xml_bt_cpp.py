@@ -338,7 +338,10 @@ def test_the_command_line_prints_one_line_for_a_hostile_program(capsys, tmp_path
     lowercase = tmp_path / "lower.xml"
     lowercase.write_text(_with("<AlwaysSuccess/>").replace("<BehaviorTree", '<include path="/etc/passwd"/>'
                                                                            "<BehaviorTree", 1))
-    for path, words in [(deep, "nested more than"), (lowercase, "points outside the folder")]:
+    cases = [(deep, "nested more than"), (lowercase, "points outside the folder")]
+    if Path("/etc/passwd").is_file():
+        cases.append((Path("/etc/passwd"), "malformed XML"))  # was: internal error (ParseError)
+    for path, words in cases:
         code = main(["run", "cube-stacking", "--program", str(path)])
         err = capsys.readouterr().err
         assert code == 2 and words in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
