@@ -76,8 +76,8 @@ def test_every_node_type_declares_its_ports_and_builds_from_them(entry):
 
 
 def _used_tags(xml_text):
-    (bt,) = ET.fromstring(xml_text).findall("BehaviorTree")
-    return {e.tag for e in bt.iter()} - {"BehaviorTree"}
+    bts = ET.fromstring(xml_text).findall("BehaviorTree")
+    return {e.tag for bt in bts for e in bt.iter()} - {"BehaviorTree"}
 
 
 @pytest.mark.parametrize("tree", [compile(order_to_therbligs(["green", "red", "blue"])), teleop_tree()],

@@ -29,9 +29,9 @@ def program():
 def test_export_is_behaviortree_cpp_v4(program):
     doc = ET.fromstring(to_xml(program))
     assert doc.tag == "root" and doc.get("BTCPP_format") == "4"
-    (bt,) = doc.findall("BehaviorTree")
-    assert doc.get("main_tree_to_execute") == bt.get("ID")
-    root = bt[0]
+    bt = doc  # the main tree and its subtrees (one <BehaviorTree> each)
+    main = doc.find(f"BehaviorTree[@ID='{doc.get('main_tree_to_execute')}']")
+    root = main[0]
     assert root.tag == "Sequence" and root.get("name") == program.name
     retries = bt.findall(".//RetryUntilSuccessful")
     assert sorted(r.get("num_attempts") for r in retries) == ["2", "2", "3", "4", "4"]
