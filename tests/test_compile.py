@@ -37,7 +37,7 @@ def test_searches_are_inserted_around_every_pick_and_place():
 
 
 def test_each_level_is_checked_first_and_placed_only_if_it_is_not_there():
-    root = compile(order_to_therbligs(["blue", "red", "green"]))
+    root = compile(order_to_therbligs(["blue", "red", "green"]), subtrees=False)  # the levels inline
     assert isinstance(root, Sequence)  # BT.CPP's Sequence (behaviours.bt): resumes a RUNNING child
     survey, build = root.children
     assert survey.name == "look at the table"
@@ -79,7 +79,7 @@ def test_put_back_is_not_a_placement():
 
 def test_levels_follow_the_towers_a_program_builds():
     root = compile(parse_therbligs("TE red, G red, TL red->blue, R red on blue, "
-                                   "TE green, G green, TL green->yellow, R green on yellow"))
+                                   "TE green, G green, TL green->yellow, R green on yellow"), subtrees=False)  # the levels inline
     build = root.children[1].children[0]
     assert [c.name for c in build.children] == ["1 red on blue", "2 green on yellow", "every tower intact?"]
     assert leaves(build.children[0].children[0]) == ["SH red (look)", "red at level 1 on blue?"]

@@ -77,7 +77,7 @@ def test_every_node_type_declares_its_ports_and_builds_from_them(entry):
 
 def _used_tags(xml_text):
     bts = ET.fromstring(xml_text).findall("BehaviorTree")
-    return {e.tag for bt in bts for e in bt.iter()} - {"BehaviorTree"}
+    return {e.tag for bt in bts for e in bt.iter()} - {"BehaviorTree", "SubTree"}
 
 
 @pytest.mark.parametrize("tree", [compile(order_to_therbligs(["green", "red", "blue"])), teleop_tree()],
@@ -149,7 +149,7 @@ def test_adding_a_node_type_is_one_registration_call():
 def test_a_program_written_by_the_exporter_before_the_registry_still_loads(tmp_path):
     path = "tests/data/program_before_registry.xml"
     loaded = load_xml(path)
-    again = compile(order_to_therbligs(["blue", "red", "green"]))
+    again = compile(order_to_therbligs(["blue", "red", "green"]), subtrees=False)  # written before subtrees
     assert tree_signature(loaded) == tree_signature(again)
     with open(path, encoding="utf-8") as fh:
         assert fh.read() == '<?xml version="1.0" encoding="UTF-8"?>\n' + to_xml(loaded)
