@@ -9,7 +9,7 @@ DEMO_OUT ?= artefacts/demo
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test,draw,bench]'
+	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test,draw,bench,cluster]'
 	touch $(STAMP)
 
 install: $(STAMP)

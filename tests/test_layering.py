@@ -1,7 +1,7 @@
 """The import rule: dependencies point one way, and a test says so for every module.
 
-    therblig, benchmarks  ->  scenes -> planners -> behaviours -> skills
-                                           \\-> gestures
+    therblig -> benchmarks -> sweeps -> scenes -> planners -> behaviours -> skills
+                                                               \\-> gestures
                       (everyone) -> common
 
 Every import of every module (at the top, inside functions, relative ones resolved, and
@@ -31,8 +31,9 @@ ALLOWED: dict[str, frozenset[str]] = {
     "behaviours": frozenset({"skills", "common"}),
     "planners": frozenset({"behaviours", "skills", "gestures", "common"}),
     "scenes": frozenset({"planners", "behaviours", "skills", "gestures", "common"}),
-    "benchmarks": frozenset({"scenes", "planners", "behaviours", "skills", "gestures", "common"}),
-    "therblig": frozenset({"benchmarks", "scenes", "planners", "behaviours", "skills", "gestures", "common"}),
+    "sweeps": frozenset({"scenes", "planners", "behaviours", "skills", "gestures", "common"}),
+    "benchmarks": frozenset({"sweeps", "scenes", "planners", "behaviours", "skills", "gestures", "common"}),
+    "therblig": frozenset({"benchmarks", "sweeps", "scenes", "planners", "behaviours", "skills", "gestures", "common"}),
 }
 PACKAGES = frozenset(ALLOWED)
 

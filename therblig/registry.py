@@ -58,4 +58,5 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "program": ("therblig.commands.program", "turn a saved demonstration into a program"),
     "replay": ("therblig.commands.replay", "print a recorded run's tree at any time and draw its timeline"),
     "models": ("therblig.commands.models", "rebuild or convert the shipped trained models"),
+    "sweep": ("therblig.commands.sweep", "run a scenario over many seeds, here or on Ray: success rate, reasons, times"),
 }

@@ -1,0 +1,45 @@
+"""The options every sweeping command shares: ``--workers N`` and ``--address ADDR``.
+
+Benchmarks and ``therblig sweep`` add them with :func:`add_arguments` and check them with
+:func:`check` before anything is rendered, trained or simulated, so that a ``--workers``
+without Ray installed is one line (``therblig: error: … pip install 'therblig[cluster]'``).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from sweeps.executor import check_workers, import_ray
+
+
+def _workers(text: str) -> int:
+    try:
+        value = int(str(text).strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of workers") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: at least one worker")
+    return value
+
+
+def add_arguments(parser: argparse.ArgumentParser, unit: str = "unit") -> None:
+    group = parser.add_argument_group("execution (default: one after another in this process)")
+    group.add_argument("--workers", type=_workers, default=None, metavar="N",
+                       help=f"run each {unit} as a Ray task on N local workers (Ray is started and stopped "
+                       "here; needs pip install 'therblig[cluster]'); with --address: at most N at once")
+    group.add_argument("--address", default=None, metavar="ADDR",
+                       help="run on the running Ray cluster at ADDR (HOST:PORT of its head, or auto); "
+                       "see docs/scaling.md")
+
+
+def check(args: argparse.Namespace) -> None:
+    """Refuse a bad --workers/--address, or either one without Ray, before any work starts."""
+    workers, address = getattr(args, "workers", None), getattr(args, "address", None)
+    check_workers(workers, address)
+    if workers is not None or address is not None:
+        import_ray()
+
+
+def execution(args: argparse.Namespace) -> dict:
+    """``workers`` and ``address`` for :func:`sweeps.executor.run_units`."""
+    return {"workers": getattr(args, "workers", None), "address": getattr(args, "address", None)}
