@@ -170,6 +170,25 @@ def _run_here(units: list[Unit], retries: int, listener: Listener) -> list[Outco
     return outcomes
 
 
+#: ray.init options of every sweep: no dashboard, workers' output not copied into the command's.
+RAY_OPTIONS = dict(include_dashboard=False, log_to_driver=False, configure_logging=False)
+
+
+def start_local_ray(ray, num_cpus: int | None) -> None:
+    """``ray.init(num_cpus=...)`` on this machine, its workers importing this very checkout."""
+    # local workers are children of this process and inherit its environment
+    before = os.environ.get("PYTHONPATH")
+    parts = [p for p in (before or "").split(os.pathsep) if p]
+    os.environ["PYTHONPATH"] = os.pathsep.join([str(PROJECT_ROOT)] + [p for p in parts if p != str(PROJECT_ROOT)])
+    try:
+        ray.init(num_cpus=num_cpus, **RAY_OPTIONS)
+    finally:  # the raylet (and so every worker) has its copy; this process keeps its own setting
+        if before is None:
+            os.environ.pop("PYTHONPATH", None)
+        else:
+            os.environ["PYTHONPATH"] = before
+
+
 class RaySession:
     """Ray for one sweep: a local instance started and shut down here, or a cluster joined and left.
 
@@ -187,16 +206,11 @@ class RaySession:
         ray = self.ray
         t0 = time.perf_counter()
         if not ray.is_initialized():
-            options = dict(include_dashboard=False, log_to_driver=False, configure_logging=False)
             if self.address is None:
-                # local workers are children of this process: they import this very checkout
-                path = os.environ.get("PYTHONPATH", "")
-                if str(PROJECT_ROOT) not in path.split(os.pathsep):
-                    os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (str(PROJECT_ROOT), path) if p)
-                ray.init(num_cpus=self.workers, **options)
+                start_local_ray(ray, self.workers)
             else:
                 try:
-                    ray.init(address=self.address, **options)
+                    ray.init(address=self.address, **RAY_OPTIONS)
                 except Exception as exc:  # noqa: BLE001 - Ray raises ConnectionError, RuntimeError, ...
                     raise SweepError(f"cannot reach the Ray cluster at --address {self.address}: {exc}") from None
             self.started_here = True
