@@ -18,6 +18,7 @@ than no-dead-zone, real-time factor >= 5.
 examples:
   therblig bench endoscope                   (seeds 0,1,2; 30 s each)
   therblig bench endoscope --seeds 0,1 --duration 20 --json
+  therblig bench endoscope --workers 2          (each seed x target x mode a Ray task; same table)
 
 Progress goes to stderr; --json prints exactly one JSON object on stdout.
 """
@@ -53,6 +54,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", default="0,1,2", help="comma-separated surgeon seeds (default 0,1,2)")
     parser.add_argument("--duration", type=positive_float, default=30.0, help="seconds per run (default 30)")
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    from sweeps import options
+
+    options.add_arguments(parser, unit="seed x target x mode")
 
 
 def _aggregate(runs: list[dict]) -> dict:
@@ -77,24 +81,47 @@ def _aggregate(runs: list[dict]) -> dict:
     }
 
 
+def run_summary(seed: int, target: str, mode: str, duration: float) -> dict:
+    """One run of the scenario (one unit: its own world, here or in a Ray worker); its summary."""
+    from scenes.scenarios.endoscope_follow import run
+
+    return run(seed, target, duration, "overview", mode).summary
+
+
 def main(args: argparse.Namespace) -> int:
-    from scenes.scenarios.endoscope_follow import check_request, run
+    from scenes.scenarios.endoscope_follow import check_request
+
+    from sweeps import options
+    from sweeps.executor import Unit, run_units
 
     seeds = _seeds(args.seeds)
     for seed in seeds:
         check_request(seed, "tool", args.duration, "overview")
+    options.check(args)
     runs: dict[str, list[dict]] = {m: [] for m in MODES}
-    total, k = len(seeds) * len(TARGETS) * len(MODES), 0
-    for seed in seeds:
-        for target in TARGETS:
-            for mode in MODES:
-                k += 1
-                print(f"[{k}/{total}] seed {seed} {target} {mode} ...", file=sys.stderr, flush=True)
-                r = run(seed, target, args.duration, "overview", mode).summary
-                runs[mode].append(r)
-                print(f"    in view {r['in_view_share']}, error median {r['centring_error_median']}, "
-                      f"moving {r['camera_moving_share']}, rtf {r['real_time_factor']}, "
-                      f"cpu s / sim s {r['cpu_s_per_sim_s']}", file=sys.stderr, flush=True)
+    plan = [(seed, target, mode) for seed in seeds for target in TARGETS for mode in MODES]
+    total = len(plan)
+    units = [Unit(key, run_summary, (*key, args.duration)) for key in plan]
+    parallel = args.workers is not None or args.address is not None
+
+    def started(k: int, key) -> None:
+        print(f"[{k + 1}/{total}] seed {key[0]} {key[1]} {key[2]} ...", file=sys.stderr, flush=True)
+
+    def done(k: int, outcome) -> None:
+        if not outcome.ok:
+            return  # the progress line has said why
+        r = outcome.value
+        print(f"    {f'[{k + 1}/{total}] ' if parallel else ''}in view {r['in_view_share']}, error median "
+              f"{r['centring_error_median']}, moving {r['camera_moving_share']}, rtf {r['real_time_factor']}, "
+              f"cpu s / sim s {r['cpu_s_per_sim_s']}", file=sys.stderr, flush=True)
+
+    outcomes = run_units(units, listener=options.listener(args, "bench endoscope", started, done),
+                         **options.execution(args))
+    broken = [f"seed {k[0]} {k[1]} {k[2]}: {o.error}" for k, o in zip(plan, outcomes) if not o.ok]
+    if broken:  # the aggregates need every run: name the broken ones and stop
+        raise RuntimeError("endoscope runs failed on both attempts: " + "; ".join(broken))
+    for (_, _, mode), outcome in zip(plan, outcomes):
+        runs[mode].append(outcome.value)
     summary = {m: _aggregate(runs[m]) for m in MODES}
     f = summary["follow"]
     goals = {

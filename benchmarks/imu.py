@@ -22,6 +22,7 @@ Examples:
   therblig bench imu --evidence decision     # the paper's filter over hard decisions only
   therblig bench imu --frame sensor          # 9-D vectors in the sensor's frame (not turned to the vertical)
   therblig bench imu --holdout users --evidence-from users   # upper HMM calibrated leave-one-user-out
+  therblig bench imu --holdout users --workers 2   # the per-user models trained as Ray tasks
 """
 
 from __future__ import annotations
@@ -61,6 +62,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout (progress on stderr)")
     parser.add_argument("--out", type=writable_out_dir, default=None,
                         help="directory for plots (PNG) and a markdown report (default: none)")
+    from sweeps import options
+
+    options.add_arguments(parser, unit="model (one, or one per held-out user with --holdout users)")
 
 
 def _split(n: int) -> tuple[range, range, range]:
@@ -70,22 +74,84 @@ def _split(n: int) -> tuple[range, range, range]:
     return range(n_train), range(n_train, n_train + n_val), range(n_train + n_val, n)
 
 
-def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str = "sessions",
-        evidence: str = "soft", frame: str = "gravity", evidence_from: str = "sessions") -> dict:
+def run_fold(train_users: list[int], test_users: list[int], tr_idx: list[int], va_idx: list[int],
+             te_idx: list[int], seed: int, evidence: str, frame: str, evidence_from: str) -> dict:
+    """One model: trained on ``train_users``' sessions, its test sessions streamed; the counts.
+
+    A unit of the benchmark: everything it needs is simulated here from the population seed, and
+    everything it returns is plain numbers, arrays and the sessions (for the plots).
+    """
     import torch
 
-    from gestures.imu.preprocessing import FRAMES
+    from gestures.base import Segment
     from gestures.imu.recogniser import match_segments, session_frames, train_recogniser
     from gestures.imu.simulator import COMMANDS, simulate_session
-    from gestures.base import Segment
     from gestures.imu.streaming import StreamingRecogniser
-    from gestures.imu.upper_hmm import EVIDENCE_KINDS, UpperHMM
+    from gestures.imu.upper_hmm import UpperHMM
+
+    torch.set_num_threads(1)
+    t0 = time.perf_counter()
+    train = [simulate_session(u, s, seed) for u in train_users for s in tr_idx]
+    val = [simulate_session(u, s, seed) for u in train_users for s in va_idx]
+    test = [simulate_session(u, s, seed) for u in test_users for s in te_idx]
+    model = train_recogniser(train, val, upper=UpperHMM(len(COMMANDS), evidence=evidence), frame=frame,
+                             cv_by={"sessions": "session", "users": "user"}[evidence_from], verbose=True)
+    train_s = time.perf_counter() - t0
+    n_cmd = len(COMMANDS)
+    out = {"total": np.zeros(n_cmd), "ok_lower": np.zeros(n_cmd), "ok_upper": np.zeros(n_cmd),
+           "latencies": [], "computes": [], "false_alarms": 0, "missed": 0, "spot_right": 0, "spot_total": 0,
+           "stream_s": 0.0, "sessions": [], "train_s": train_s, "samples": sum(len(s.samples) for s in test)}
+    for s in test:
+        rec = StreamingRecogniser(model)
+        ts = time.perf_counter()
+        events = rec.run(s.timestamps, s.samples)
+        out["stream_s"] += time.perf_counter() - ts
+        rate = s.sample_rate_hz
+        spotted = []
+        for e in events:
+            start = int(round(e.start * rate))
+            spotted.append(Segment(start, start + int(round((e.end - e.start) * rate)),
+                                   detected=int(round(e.details["detected_time"] * rate))))
+        match = match_segments(s.segments, spotted)
+        out["false_alarms"] += len(events) - sum(m is not None for m in match)
+        for g, m in zip(s.segments, match):
+            out["total"][g.command] += 1
+            if m is None:
+                out["missed"] += 1
+                continue
+            e = events[m]
+            out["ok_lower"][g.command] += COMMANDS.index(e.details["lower_command"]) == g.command
+            out["ok_upper"][g.command] += e.details["index"] == g.command
+            true_end = s.timestamps[g.end - 1] + 1.0 / rate
+            out["latencies"].append(e.details["detected_time"] + e.details["compute_s"] - true_end)
+            out["computes"].append(e.details["compute_s"])
+        _, Y = session_frames(s.samples, rate)
+        frame_pred = model.spotter_.predict(Y)
+        out["spot_right"] += int(np.sum(frame_pred == (s.labels >= 0)))
+        out["spot_total"] += len(frame_pred)
+        out["sessions"].append({"user": s.user, "session": s.session, "events": events, "match": match,
+                                "frame_pred": frame_pred, "data": s})
+    out.update(upper_temperature=model.upper_.temperature_, upper_mix=model.upper_.mix_,
+               held_out_gestures=model.info_["held_out_gestures"],
+               upper_transition=model.upper_.transmat_.round(3).tolist(),
+               upper_emission=model.upper_.emissionprob_.round(3).tolist())
+    return out
+
+
+def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str = "sessions",
+        evidence: str = "soft", frame: str = "gravity", evidence_from: str = "sessions", *,
+        workers: int | None = None, address: str | None = None, listener=None) -> dict:
+    """The benchmark's figures; ``workers``/``address`` run its folds on Ray, ``listener(on_unit)``
+    makes the :class:`sweeps.executor.Listener` that watches them."""
+    from gestures.imu.preprocessing import FRAMES
+    from gestures.imu.simulator import COMMANDS
+    from gestures.imu.upper_hmm import EVIDENCE_KINDS
+    from sweeps.executor import Unit, run_units
 
     if users < 1:
         raise GestureError(f"--users must be at least 1, got {users}")
     if sessions < 3:
         raise GestureError(f"--sessions must be at least 3 (train, validation, test), got {sessions}")
-    torch.set_num_threads(1)
     if holdout not in ("sessions", "users"):
         raise GestureError(f"--holdout must be 'sessions' or 'users', got {holdout!r}")
     if evidence not in EVIDENCE_KINDS:
@@ -99,21 +165,32 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
     if evidence_from == "users" and users - (holdout == "users") < 2:
         raise GestureError("--evidence-from users needs at least 2 training users")
     tr_idx, va_idx, te_idx = _split(sessions)
-    t0 = time.perf_counter()
-    # (model, test sessions) pairs: one model for all users, or one per held-out user
+    # one unit per model: train it, then stream its test sessions (one model for all users, or
+    # one per held-out user); each unit runs here or, with workers/address, as a Ray task
     folds = [list(range(users))] if holdout == "sessions" else [[k] for k in range(users)]
-    runs = []
+    plan = []
     for test_users in folds:
         train_users = list(range(users)) if holdout == "sessions" else [u for u in range(users) if u not in test_users]
-        train = [simulate_session(u, s, seed) for u in train_users for s in tr_idx]
-        val = [simulate_session(u, s, seed) for u in train_users for s in va_idx]
-        test = [simulate_session(u, s, seed) for u in test_users for s in te_idx]
-        log(f"users {train_users} -> test users {test_users}: {len(train)}/{len(val)}/{len(test)} "
-            "train/validation/test sessions")
-        runs.append((train_recogniser(train, val, upper=UpperHMM(len(COMMANDS), evidence=evidence), frame=frame,
-                                      cv_by={"sessions": "session", "users": "user"}[evidence_from],
-                                      verbose=True), test))
-    train_s = time.perf_counter() - t0
+        log(f"users {train_users} -> test users {test_users}: {len(train_users) * len(tr_idx)}/"
+            f"{len(train_users) * len(va_idx)}/{len(test_users) * len(te_idx)} train/validation/test sessions")
+        plan.append(Unit(tuple(test_users), run_fold, (train_users, test_users, list(tr_idx), list(va_idx),
+                                                         list(te_idx), seed, evidence, frame, evidence_from)))
+
+    def done(k: int, outcome) -> None:
+        if outcome.ok:
+            for ps in outcome.value["sessions"]:
+                log(f"  user {ps['user']} session {ps['session']}: {len(ps['events'])} events for "
+                    f"{len(ps['data'].segments)} gestures")
+
+    from sweeps.options import UnitLog
+
+    watcher = listener(done) if listener is not None else UnitLog(on_unit=done)
+    outcomes = run_units(plan, listener=watcher, workers=workers, address=address)
+    broken = [f"test users {o.key}: {o.error}" for o in outcomes if not o.ok]
+    if broken:
+        raise RuntimeError("IMU folds failed on both attempts: " + "; ".join(broken))
+    fold_results = [o.value for o in outcomes]
+    train_s = sum(f["train_s"] for f in fold_results)
     log(f"trained in {train_s:.1f} s")
 
     n_cmd = len(COMMANDS)
@@ -124,40 +201,21 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
     spot_right = spot_total = 0
     per_session = []
     stream_s = 0.0
-    for model, s in [(m, s) for m, tests in runs for s in tests]:
-        rec = StreamingRecogniser(model)
-        ts = time.perf_counter()
-        events = rec.run(s.timestamps, s.samples)
-        stream_s += time.perf_counter() - ts
-        rate = s.sample_rate_hz
-        spotted = []
-        for e in events:
-            start = int(round(e.start * rate))
-            spotted.append(Segment(start, start + int(round((e.end - e.start) * rate)),
-                                   detected=int(round(e.details["detected_time"] * rate))))
-        match = match_segments(s.segments, spotted)
-        false_alarms += len(events) - sum(m is not None for m in match)
-        for g, m in zip(s.segments, match):
-            total[g.command] += 1
-            if m is None:
-                missed += 1
-                continue
-            e = events[m]
-            ok_lower[g.command] += COMMANDS.index(e.details["lower_command"]) == g.command
-            ok_upper[g.command] += e.details["index"] == g.command
-            true_end = s.timestamps[g.end - 1] + 1.0 / rate
-            latencies.append(e.details["detected_time"] + e.details["compute_s"] - true_end)
-            computes.append(e.details["compute_s"])
-        _, Y = session_frames(s.samples, rate)
-        frame_pred = model.spotter_.predict(Y)
-        spot_right += int(np.sum(frame_pred == (s.labels >= 0)))
-        spot_total += len(frame_pred)
-        per_session.append({"user": s.user, "session": s.session, "events": events, "match": match,
-                            "frame_pred": frame_pred, "data": s})
-        log(f"  user {s.user} session {s.session}: {len(events)} events for {len(s.segments)} gestures")
+    for fold in fold_results:
+        total += fold["total"]
+        ok_lower += fold["ok_lower"]
+        ok_upper += fold["ok_upper"]
+        latencies += fold["latencies"]
+        computes += fold["computes"]
+        false_alarms += fold["false_alarms"]
+        missed += fold["missed"]
+        spot_right += fold["spot_right"]
+        spot_total += fold["spot_total"]
+        stream_s += fold["stream_s"]
+        per_session += fold["sessions"]
     lower_acc = ok_lower / np.maximum(total, 1)
     upper_acc = ok_upper / np.maximum(total, 1)
-    n_samples = sum(len(s.samples) for _, tests in runs for s in tests)
+    n_samples = sum(f["samples"] for f in fold_results)
     return {
         "users": users, "sessions": sessions, "seed": seed, "holdout": holdout,
         "split": {"train": len(tr_idx), "validation": len(va_idx), "test": len(te_idx)},
@@ -178,11 +236,11 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
         "upper_evidence": evidence,
         "feature_frame": frame,
         "evidence_from": evidence_from,
-        "upper_temperature": [m.upper_.temperature_ for m, _ in runs],
-        "upper_mix": [m.upper_.mix_ for m, _ in runs],
-        "held_out_gestures": [m.info_["held_out_gestures"] for m, _ in runs],
-        "upper_transition": runs[0][0].upper_.transmat_.round(3).tolist(),
-        "upper_emission": runs[0][0].upper_.emissionprob_.round(3).tolist(),
+        "upper_temperature": [f["upper_temperature"] for f in fold_results],
+        "upper_mix": [f["upper_mix"] for f in fold_results],
+        "held_out_gestures": [f["held_out_gestures"] for f in fold_results],
+        "upper_transition": fold_results[0]["upper_transition"],
+        "upper_emission": fold_results[0]["upper_emission"],
         "_sessions": per_session,
     }
 
@@ -256,8 +314,12 @@ def main(args) -> int:
     def log(msg: str) -> None:
         print(msg, file=sys.stderr, flush=True)
 
+    from sweeps import options
+
+    options.check(args)
     wall = time.perf_counter()
-    r = run(args.users, args.sessions, args.seed, log, args.holdout, args.evidence, args.frame, args.evidence_from)
+    r = run(args.users, args.sessions, args.seed, log, args.holdout, args.evidence, args.frame, args.evidence_from,
+            **options.execution(args), listener=lambda on_unit: options.listener(args, "bench imu", None, on_unit))
     r["wall_s"] = time.perf_counter() - wall
     public = {k: v for k, v in r.items() if not k.startswith("_")}
     if args.out is not None:

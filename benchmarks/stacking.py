@@ -7,13 +7,16 @@ bottom to top, centres aligned within 1 cm).  Per run: success, observed order, 
 reason, sim and wall time; summary: successes, success rate, median real-time factor (sim /
 wall time) and median sim time / CPU time of this process (the factor on an unshared core).
 
-An unexpected exception inside one run is recorded as that run's failure (its type and message
-are the failure reason) and the benchmark carries on with the next run.
+An unexpected exception inside one run is retried once, then recorded as that run's failure
+(its type and message are the failure reason) and the benchmark carries on with the next run.
+Each order x seed is one unit: --workers N runs them on N local Ray workers, --address on a
+Ray cluster (docs/scaling.md); the table is the same, in the same order.
 
 examples:
   therblig bench stacking                          (six orders x seeds 1,2,3)
   therblig bench stacking --seeds 4 --json
   therblig bench stacking --orders green,red,blue blue,green,red --seeds 1,2
+  therblig bench stacking --workers 2
 
 Progress goes to stderr; --json prints exactly one JSON object on stdout.  The exit status is
 0 when the benchmark ran (whatever the success rate), or 1 with --strict if a run failed.
@@ -103,30 +106,49 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="seconds of simulation before a run is abandoned (default 240)")
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
     parser.add_argument("--strict", action="store_true", help="exit with status 1 if any run failed")
+    from sweeps import options
+
+    options.add_arguments(parser, unit="order x seed")
+
+
+def failed_run(order, seed: int, reason: str) -> dict:
+    """The figures of a run that raised (on both attempts): its reason, no measurements."""
+    return {"order": list(order), "seed": seed, "success": False, "observed_order": [],
+            "failure_reason": f"error: {reason}", "sim_time_s": None,
+            "wall_time_s": None, "real_time_factor": None, "ticks": None, "max_alignment_error_m": None,
+            "cpu_time_s": None, "real_time_factor_cpu": None}
 
 
 def main(args: argparse.Namespace) -> int:
+    from sweeps import options
+    from sweeps.executor import Unit, run_units
+
     seeds = parse_seeds(args.seeds)
     orders = parse_orders(args.orders)
     if not args.timeout > 0:
         raise ConfigurationError(f"--timeout must be positive, got {args.timeout}")
+    options.check(args)
     load_before = os.getloadavg()
-    runs = []
     plan = list(itertools.product(orders, seeds))
-    for k, (order, seed) in enumerate(plan, start=1):
-        print(f"[{k}/{len(plan)}] {','.join(order)} seed {seed} ...", file=sys.stderr, flush=True)
-        try:
-            run = run_once(order, seed, args.timeout)
-        except Exception as exc:  # noqa: BLE001 - one broken run must not hide the others' figures
-            run = {"order": list(order), "seed": seed, "success": False, "observed_order": [],
-                   "failure_reason": f"error: {type(exc).__name__}: {exc}", "sim_time_s": None,
-                   "wall_time_s": None, "real_time_factor": None, "ticks": None, "max_alignment_error_m": None,
-                   "cpu_time_s": None, "real_time_factor_cpu": None}
-        print(f"    {'built' if run['success'] else 'FAILED'} {','.join(run['observed_order'])}"
+    # one unit per order x seed: each builds and closes its own world, here or in a Ray worker
+    units = [Unit((",".join(order), seed), run_once, (order, seed, args.timeout)) for order, seed in plan]
+
+    def started(k: int, key) -> None:
+        print(f"[{k + 1}/{len(plan)}] {key[0]} seed {key[1]} ...", file=sys.stderr, flush=True)
+
+    def done(k: int, outcome) -> None:
+        order, seed = plan[k]
+        run = outcome.value if outcome.ok else failed_run(order, seed, outcome.error)
+        prefix = f"    [{k + 1}/{len(plan)}] " if getattr(args, "workers", None) or getattr(args, "address", None) else "    "
+        print(f"{prefix}{'built' if run['success'] else 'FAILED'} {','.join(run['observed_order'])}"
               + (f" ({run['failure_reason']})" if run["failure_reason"] else "")
               + (f"; sim {run['sim_time_s']:.1f} s, wall {run['wall_time_s']:.2f} s"
                  if run["sim_time_s"] is not None else ""), file=sys.stderr, flush=True)
-        runs.append(run)
+
+    outcomes = run_units(units, listener=options.listener(args, "bench stacking", started, done),
+                         **options.execution(args))
+    # an exception inside one run is that run's failure: the others' figures still count
+    runs = [o.value if o.ok else failed_run(order, seed, o.error) for (order, seed), o in zip(plan, outcomes)]
     summary = summarise(runs)
     summary["machine"].update(load_average_before=list(load_before), load_average_after=list(os.getloadavg()))
     if args.json:

@@ -101,6 +101,8 @@ class Listener:
 
     def update(self, done: int, failed: int, running: int) -> None: ...
 
+    def unit_started(self, index: int, key: Any) -> None: ...
+
     def unit_done(self, index: int, outcome: Outcome) -> None: ...
 
     def retrying(self, index: int, key: Any, reason: str) -> None: ...
@@ -150,6 +152,7 @@ def _run_here(units: list[Unit], retries: int, listener: Listener) -> list[Outco
     failed = 0
     for index, unit in enumerate(units):
         listener.update(index, failed, 1)
+        listener.unit_started(index, unit.key)
         errors: list[str] = []
         while True:
             status, value, wall, worker = call_unit(unit.fn, unit.args, unit.kwargs)
@@ -224,8 +227,36 @@ class RaySession:
             self.ray.shutdown()
 
 
+def call_unit_flat(fn: Callable[..., Any], n_args: int, names: tuple, *values) -> tuple:
+    """:func:`call_unit` with the arguments flat, so that Ray resolves the shared objects among them."""
+    return call_unit(fn, tuple(values[:n_args]), dict(zip(names, values[n_args:])))
+
+
+_PLAIN = (int, float, str, bool, bytes, type(None))
+
+
+def _flat(ray, unit: Unit, shared: dict[int, Any]) -> tuple:
+    """The unit's call for Ray: an argument object that several units pass goes to Ray's object
+    store once (``shared`` maps its id to the reference), not once per unit."""
+    values = []
+    for value in (*unit.args, *unit.kwargs.values()):
+        if not isinstance(value, _PLAIN) and id(value) in shared:
+            entry = shared[id(value)]
+            if entry[1] is None:
+                entry[1] = ray.put(value)
+            value = entry[1]
+        values.append(value)
+    return (unit.fn, len(unit.args), tuple(unit.kwargs), *values)
+
+
 def _run_on_ray(ray, units: list[Unit], slots: int, retries: int, listener: Listener) -> list[Outcome]:
-    remote = ray.remote(num_cpus=1, max_retries=0)(call_unit)
+    remote = ray.remote(num_cpus=1, max_retries=0)(call_unit_flat)
+    seen: dict[int, int] = {}
+    for unit in units:
+        for value in (*unit.args, *unit.kwargs.values()):
+            if not isinstance(value, _PLAIN):
+                seen[id(value)] = seen.get(id(value), 0) + 1
+    shared: dict[int, list] = {i: [None, None] for i, n in seen.items() if n > 1}
     listener.started(len(units), slots)
     outcomes: list[Outcome | None] = [None] * len(units)
     errors: list[list[str]] = [[] for _ in units]
@@ -236,7 +267,9 @@ def _run_on_ray(ray, units: list[Unit], slots: int, retries: int, listener: List
         while queue and len(running) < slots:
             index = queue.pop()
             unit = units[index]
-            running[remote.remote(unit.fn, tuple(unit.args), dict(unit.kwargs))] = index
+            running[remote.remote(*_flat(ray, unit, shared))] = index
+            if not errors[index]:
+                listener.unit_started(index, unit.key)
         listener.update(done, failed, len(running))
         ready, _ = ray.wait(list(running), num_returns=1, timeout=0.5)
         for ref in ready:

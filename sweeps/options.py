@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import argparse
 
-from sweeps.executor import check_workers, import_ray
+from typing import Any, Callable
+
+from sweeps.executor import Listener, Outcome, check_workers, import_ray
 
 
 def _workers(text: str) -> int:
@@ -43,3 +45,33 @@ def check(args: argparse.Namespace) -> None:
 def execution(args: argparse.Namespace) -> dict:
     """``workers`` and ``address`` for :func:`sweeps.executor.run_units`."""
     return {"workers": getattr(args, "workers", None), "address": getattr(args, "address", None)}
+
+
+class UnitLog(Listener):
+    """A benchmark's own per-unit lines and nothing else: its output run in-process, as before."""
+
+    def __init__(self, on_start: Callable[[int, Any], None] | None = None,
+                 on_unit: Callable[[int, Outcome], None] | None = None) -> None:
+        self.on_start, self.on_unit = on_start, on_unit
+        self.workers = 1
+
+    def started(self, total: int, workers: int) -> None:
+        self.workers = workers
+
+    def unit_started(self, index: int, key: Any) -> None:
+        if self.on_start is not None:
+            self.on_start(index, key)
+
+    def unit_done(self, index: int, outcome: Outcome) -> None:
+        if self.on_unit is not None:
+            self.on_unit(index, outcome)
+
+
+def listener(args: argparse.Namespace, label: str, on_start=None, on_unit=None) -> Listener:
+    """In this process: only the benchmark's own lines (its output unchanged).  On Ray: those lines
+    and the progress line (done, failed, running, time left) on stderr."""
+    from sweeps.progress import ProgressBar
+
+    if getattr(args, "workers", None) is None and getattr(args, "address", None) is None:
+        return UnitLog(on_start, on_unit)
+    return ProgressBar(label=label, on_start=on_start, on_unit=on_unit)

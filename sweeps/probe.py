@@ -61,3 +61,8 @@ def die_for(seed: int, dying: tuple[int, ...], driver_pid: int) -> dict:
     if int(seed) in dying and os.getpid() != int(driver_pid):
         os._exit(17)
     return {"seed": int(seed)}
+
+
+def weighted_sum(seed: int, values) -> float:
+    """``seed`` times the sum of ``values``: a unit that reads a large argument shared by many units."""
+    return float(int(seed) * sum(float(v) for v in values))

@@ -27,18 +27,19 @@ def format_duration(seconds: float | None) -> str:
 class ProgressBar(Listener):
     """A :class:`~sweeps.executor.Listener` drawing ``[#####.....] 12/40 done, 1 failed, 2 running, ETA 1:05``.
 
-    ``on_unit(index, outcome)`` (optional) is called as each unit ends, e.g. a benchmark's own
-    per-unit line; ``label`` starts the line; ``quiet`` draws nothing (for ``--json``) but still
+    ``on_start(index, key)`` and ``on_unit(index, outcome)`` (optional) are called as each unit
+    starts and ends, e.g. a benchmark's own per-unit lines; ``label`` starts the line; ``quiet`` draws nothing (for ``--json``) but still
     records the worker count and calls ``on_unit``.
     """
 
     def __init__(self, stream: TextIO | None = None, *, label: str = "sweep", width: int = 24,
                  every_s: float = 5.0, on_unit: Callable[[int, Outcome], None] | None = None,
+                 on_start: Callable[[int, Any], None] | None = None,
                  clock: Callable[[], float] = time.perf_counter, quiet: bool = False) -> None:
         self.quiet = quiet
         self.stream = stream if stream is not None else sys.stderr
         self.label, self.width, self.every_s = label, width, every_s
-        self.on_unit, self.clock = on_unit, clock
+        self.on_unit, self.on_start, self.clock = on_unit, on_start, clock
         self.tty = not quiet and bool(getattr(self.stream, "isatty", lambda: False)())
         self.total = self.workers = 0
         self.state = (0, 0, 0)
@@ -76,6 +77,12 @@ class ProgressBar(Listener):
         elif not self.tty and not self.quiet and changed and now - self.last_draw >= self.every_s:
             self._print(self.line())
             self.last_draw = now
+
+    def unit_started(self, index: int, key: Any) -> None:
+        if self.on_start is not None:
+            if self.tty:
+                self.stream.write("\r\x1b[K")
+            self.on_start(index, key)
 
     def unit_done(self, index: int, outcome: Outcome) -> None:
         if not outcome.ok:

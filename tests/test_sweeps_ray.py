@@ -13,7 +13,7 @@ import pytest
 ray = pytest.importorskip("ray", reason="Ray is the optional extra therblig[cluster]")
 
 from sweeps import probe  # noqa: E402
-from sweeps.executor import Unit, run_units, start_local_ray  # noqa: E402
+from sweeps.executor import Listener, Unit, run_units, start_local_ray  # noqa: E402
 from sweeps.scenarios import SWEEPS  # noqa: E402
 
 
@@ -26,24 +26,18 @@ def local_ray():
     ray.shutdown()
 
 
-class Recorder:
+class Recorder(Listener):
     def __init__(self):
-        self.workers, self.retried = None, []
+        self.workers, self.retried, self.most_running = None, [], 0
 
     def started(self, total, workers):
         self.workers = workers
 
     def update(self, done, failed, running):
-        assert running <= self.workers
-
-    def unit_done(self, index, outcome):
-        pass
+        self.most_running = max(self.most_running, running)
 
     def retrying(self, index, key, reason):
         self.retried.append(key)
-
-    def finished(self):
-        pass
 
 
 def test_one_and_two_workers_give_the_in_process_results_in_seed_order(local_ray):
@@ -61,7 +55,7 @@ def test_one_and_two_workers_give_the_in_process_results_in_seed_order(local_ray
     for workers in (1, 2):
         recorder = Recorder()
         outcomes = run_units(units, workers=workers, listener=recorder)
-        assert recorder.workers == workers
+        assert recorder.workers == workers and recorder.most_running == workers
         seen[workers] = {o.worker for o in outcomes}
         assert deterministic(outcomes) == here
     assert [r["seed"] for r in here] == seeds
@@ -69,15 +63,18 @@ def test_one_and_two_workers_give_the_in_process_results_in_seed_order(local_ray
 
 
 def test_a_unit_that_raises_and_a_worker_that_dies_are_reported_by_unit(local_ray, tmp_path):
+    shared = list(range(1000))   # one argument of two units: in Ray's object store once
     units = ([Unit(s, probe.fail_for, (s, (1,))) for s in range(3)]
              + [Unit(3, probe.die_for, (3, (3,), os.getpid())), Unit(4, probe.fail_once, (4, str(tmp_path)))]
-             + [Unit(s, probe.work, (s, 2000)) for s in range(5, 8)])
+             + [Unit(s, probe.work, (s, 2000)) for s in range(5, 8)]
+             + [Unit(s, probe.weighted_sum, (s, shared)) for s in (8, 9)])
     recorder = Recorder()
     outcomes = run_units(units, workers=2, listener=recorder)
-    assert [o.key for o in outcomes] == list(range(8))
-    assert [o.ok for o in outcomes] == [True, False, True, False, True, True, True, True]
+    assert [o.key for o in outcomes] == list(range(10))
+    assert [o.ok for o in outcomes] == [True, False, True, False, True, True, True, True, True, True]
     assert outcomes[1].attempts == 2 and outcomes[1].error.startswith("ValueError: unit 1 fails on purpose")
     assert outcomes[3].attempts == 2 and outcomes[3].error.startswith("worker died")
     assert outcomes[4].attempts == 2 and outcomes[4].value == {"seed": 4}
     assert sorted(recorder.retried) == [1, 3, 4]
-    assert [o.value for o in outcomes[5:]] == [probe.work(s, 2000) for s in range(5, 8)]
+    assert [o.value for o in outcomes[5:8]] == [probe.work(s, 2000) for s in range(5, 8)]
+    assert [o.value for o in outcomes[8:]] == [8 * 499500.0, 9 * 499500.0]
