@@ -37,6 +37,8 @@ examples:
       (this is how the shipped models were made; `therblig models rebuild --only hand-images` trains
       the same models without the evaluation)
   therblig bench hand-images --per-class 20 --demos 3 --epochs 5   (a quick smoke run)
+  therblig bench hand-images --workers 2   (the four folds as Ray tasks; time per image is then
+      measured while another fold trains)
 """
 
 from __future__ import annotations
@@ -86,6 +88,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="save the skin GMM and CNN trained on all subjects (one model file, .npz)")
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
     parser.add_argument("--out", metavar="DIR", type=writable_out_dir, help="write report.json, report.md and plots")
+    from sweeps import options
+
+    options.add_arguments(parser, unit="of the four folds")
 
 
 # -- measurements ----------------------------------------------------------------------------
@@ -234,8 +239,46 @@ def _run_on_robot(program, order, seed) -> dict:
                 sim_time_s=result.sim_time_s, wall_time_s=result.wall_time_s)
 
 
+def run_fold(f: int, test_subjects, subjects, data, grey, masks, ok, gmm_all, settings, seed: int,
+             verbose: bool = True) -> dict:
+    """Fold ``f`` (a unit): skin scores of its test subjects and the three shape classifiers trained
+    on the other subjects; the first fold also times the classifiers and the front end."""
+    from scenes.hand.training import train_skin_model
+
+    say = log if verbose else (lambda msg: None)
+    y, subj = data["label"], data["subject"]
+    tr_sub = [s for i, s in enumerate(subjects) if i not in test_subjects]
+    te = np.isin(subj, test_subjects)
+    say(f"fold {f + 1}/4: skin scores (threshold, GMM, GMM without the test users' session, "
+        "and that GMM adapted to each test user's own session)")
+    gmm_ho = train_skin_model(tr_sub, seed=seed + 10 * f)
+    rgb_te, mask_te, light_te = data["rgb"][te], data["mask"][te], data["light"][te]
+    skin = dict(gmm=skin_scores(gmm_all, rgb_te, mask_te, light_te),
+                gmm_unseen_users=skin_scores(gmm_ho, rgb_te, mask_te, light_te),
+                gmm_unseen_users_adapted=adapted_skin_scores(gmm_ho, subjects, test_subjects, data, seed + 10 * f),
+                threshold=skin_scores(ThresholdSkin(), rgb_te, mask_te, light_te))
+    say(f"fold {f + 1}/4: training CNN, Eigenface, Fourier on {int(ok[~te].sum())} crops")
+    preds, models = evaluate_split((grey[~te], masks[~te], ok[~te], y[~te]),
+                                   (grey[te], masks[te], ok[te], y[te]), settings, seed + f)
+    accuracy = {k: float((p == y[te]).mean()) for k, p in preds.items()}
+    timing = None
+    if f == 0:
+        timing = time_per_image(models, grey[te], masks[te], ok[te])
+        t = time.perf_counter()
+        for rgb in data["rgb"][:200]:
+            try:
+                HandImageRecogniser.from_stages(gmm_all, models[0]).calibrate(rgb, _mpp())
+            except Exception:  # noqa: BLE001 - timing the front end only
+                pass
+        timing["skin_and_calibration"] = 1000 * (time.perf_counter() - t) / 200
+    say(f"fold {f + 1}/4: " + ", ".join(f"{k} {v:.3f}" for k, v in accuracy.items()))
+    return dict(skin=skin, preds=preds, accuracy=accuracy, timing=timing)
+
+
 # -- the benchmark ---------------------------------------------------------------------------
 def run(args) -> dict:
+    from sweeps.executor import Unit, run_units
+
     from scenes.hand.dataset import make_subjects, render_dataset
     from scenes.hand.training import calibrate_images, train_skin_model
 
@@ -255,34 +298,33 @@ def run(args) -> dict:
     folds, skin_rows = [], []
     preds_all = {k: np.full(len(y), -1) for k in ("cnn", "eigenface", "fourier")}
     timing = None
-    for f, test_subjects in enumerate(FOLDS):
-        tr_sub = [s for i, s in enumerate(subjects) if i not in test_subjects]
+    parallel = getattr(args, "workers", None) is not None or getattr(args, "address", None) is not None
+    settings = argparse.Namespace(epochs=args.epochs, members=args.members)
+    # one unit per fold (skin scores, then CNN / Eigenface / Fourier trained and scored), here or
+    # as Ray tasks; the images are shared by the folds (in Ray's object store once)
+    units = [Unit(f, run_fold, (f, test_subjects, subjects, data, grey, masks, ok, gmm_all, settings,
+                                args.seed, not parallel))
+             for f, test_subjects in enumerate(FOLDS)]
+
+    def done(k: int, outcome) -> None:
+        if parallel and outcome.ok:
+            log(f"fold {k + 1}/4: " + ", ".join(f"{n} {v:.3f}" for n, v in outcome.value["accuracy"].items()))
+
+    from sweeps import options
+
+    outcomes = run_units(units, listener=options.listener(args, "bench hand-images", None, done),
+                         **options.execution(args))
+    broken = [f"fold {o.key + 1}: {o.error}" for o in outcomes if not o.ok]
+    if broken:
+        raise RuntimeError("hand-image folds failed on both attempts: " + "; ".join(broken))
+    for test_subjects, outcome in zip(FOLDS, outcomes):
+        fold = outcome.value
         te = np.isin(subj, test_subjects)
-        log(f"fold {f + 1}/4: skin scores (threshold, GMM, GMM without the test users' session, "
-            "and that GMM adapted to each test user's own session)")
-        gmm_ho = train_skin_model(tr_sub, seed=args.seed + 10 * f)
-        rgb_te, mask_te, light_te = data["rgb"][te], data["mask"][te], data["light"][te]
-        skin_rows.append(dict(gmm=skin_scores(gmm_all, rgb_te, mask_te, light_te),
-                              gmm_unseen_users=skin_scores(gmm_ho, rgb_te, mask_te, light_te),
-                              gmm_unseen_users_adapted=adapted_skin_scores(gmm_ho, subjects, test_subjects, data,
-                                                                           args.seed + 10 * f),
-                              threshold=skin_scores(ThresholdSkin(), rgb_te, mask_te, light_te)))
-        log(f"fold {f + 1}/4: training CNN, Eigenface, Fourier on {int(ok[~te].sum())} crops")
-        preds, models = evaluate_split((grey[~te], masks[~te], ok[~te], y[~te]),
-                                       (grey[te], masks[te], ok[te], y[te]), args, args.seed + f)
-        for k, p in preds.items():
+        skin_rows.append(fold["skin"])
+        for k, p in fold["preds"].items():
             preds_all[k][te] = p
-        folds.append({k: float((p == y[te]).mean()) for k, p in preds.items()})
-        if timing is None:
-            timing = time_per_image(models, grey[te], masks[te], ok[te])
-            t = time.perf_counter()
-            for rgb in data["rgb"][:200]:
-                try:
-                    HandImageRecogniser.from_stages(gmm_all, models[0]).calibrate(rgb, _mpp())
-                except Exception:  # noqa: BLE001 - timing the front end only
-                    pass
-            timing["skin_and_calibration"] = 1000 * (time.perf_counter() - t) / 200
-        log(f"fold {f + 1}/4: " + ", ".join(f"{k} {v:.3f}" for k, v in folds[-1].items()))
+        folds.append(fold["accuracy"])
+        timing = timing or fold["timing"]
 
     # hand size (Tables 10-11)
     log("hand size: training on the middle sizes, testing on the smallest and largest")
@@ -435,7 +477,10 @@ def check_arguments(args) -> None:
 
 
 def main(args) -> int:
+    from sweeps import options
+
     check_arguments(args)
+    options.check(args)
     r = run(args)
     if args.out:
         write_out(r, Path(args.out))

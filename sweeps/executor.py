@@ -178,18 +178,34 @@ RAY_OPTIONS = dict(include_dashboard=False, log_to_driver=False, configure_loggi
 
 
 def start_local_ray(ray, num_cpus: int | None) -> None:
-    """``ray.init(num_cpus=...)`` on this machine, its workers importing this very checkout."""
-    # local workers are children of this process and inherit its environment
-    before = os.environ.get("PYTHONPATH")
-    parts = [p for p in (before or "").split(os.pathsep) if p]
-    os.environ["PYTHONPATH"] = os.pathsep.join([str(PROJECT_ROOT)] + [p for p in parts if p != str(PROJECT_ROOT)])
+    """``ray.init(num_cpus=...)`` on this machine, its workers importing this very checkout.
+
+    The workers run at this command's own priority: Ray lowers its workers' priority by 15 by
+    default, which on a machine shared with other work leaves them only idle cycles.
+    """
+    # local workers are children of this process: they inherit its environment at start-up
+    wanted = {"PYTHONPATH": os.pathsep.join(
+                  [str(PROJECT_ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep)
+                                         if p and p != str(PROJECT_ROOT)]),
+              "RAY_worker_niceness": os.environ.get("RAY_worker_niceness", "0")}
+    before = {k: os.environ.get(k) for k in wanted}
+    os.environ.update(wanted)
     try:
-        ray.init(num_cpus=num_cpus, **RAY_OPTIONS)
-    finally:  # the raylet (and so every worker) has its copy; this process keeps its own setting
-        if before is None:
-            os.environ.pop("PYTHONPATH", None)
-        else:
-            os.environ["PYTHONPATH"] = before
+        for attempt in (1, 2):   # on a crowded machine Ray's own 30 s start-up limit can pass
+            try:
+                ray.init(num_cpus=num_cpus, **RAY_OPTIONS)
+                break
+            except Exception as exc:  # noqa: BLE001 - Ray raises plain Exception for a slow start
+                ray.shutdown()
+                if attempt == 2:
+                    raise SweepError(f"Ray could not start here ({str(exc).splitlines()[0][:200]}); "
+                                     "try again when the machine is less busy, or run without --workers") from None
+    finally:  # the raylet (and so every worker) has its copy; this process keeps its own settings
+        for key, value in before.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
 
 
 class RaySession:

@@ -48,6 +48,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "endoscope-occlusion": ("benchmarks.endoscope_occlusion", "how often the hand hides the tool tip from every camera position: the in-view bound"),
     "kidney-protocol": ("benchmarks.kidney_protocol", "kidney-resection protocol without physics: gesture -> stage "
                         "recognition, bad results, corrections, wrong actions over held-out surgeons x seeds"),
+    "scaling": ("benchmarks.scaling", "the execution layer: one sweep here, on 1 and 2 Ray workers; speed-up, overhead per unit"),
     "faults": ("benchmarks.faults", "cube stacking under injected faults: recovered / named failure / false success / hang, limits"),
     "tasks": ("benchmarks.tasks", "2-6 cubes, one/two towers and pads: success, tree size, time per cube, "
               "demonstrations, generalisation to new layouts"),

@@ -12,6 +12,7 @@ scenario of :mod:`scenes.scenarios` through :mod:`scenes.runner`, or a planner.
     demo_cube_stacking.py   therblig demo cube-stacking
     program.py              therblig program
     replay.py               therblig replay
+    sweep.py                therblig sweep (a scenario over many seeds, here or on Ray; see sweeps/)
 
 Benchmarks (``therblig bench NAME``) are command modules of :mod:`benchmarks`, which sits
 beside this package; nothing below the application imports these modules.
