@@ -31,6 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", default="0,1,2", help="comma-separated surgeon seeds (default 0,1,2)")
     parser.add_argument("--duration", type=float, default=30.0, help="seconds per seed (default 30)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    from sweeps import options
+
+    options.add_arguments(parser, unit="seed")
 
 
 def hidden_shares(seed: int, duration_s: float) -> dict:
@@ -62,11 +65,19 @@ def hidden_shares(seed: int, duration_s: float) -> dict:
 
 def main(args: argparse.Namespace) -> int:
     from scenes.scenarios.endoscope_follow import check_request
+    from sweeps import options
+    from sweeps.executor import Unit, run_units
 
     seeds = _seeds(args.seeds)
     for seed in seeds:
         check_request(seed, "tool", args.duration, "overview")
-    rows = [hidden_shares(seed, float(args.duration)) for seed in seeds]
+    options.check(args)
+    outcomes = run_units([Unit(seed, hidden_shares, (seed, float(args.duration))) for seed in seeds],
+                         listener=options.listener(args, "bench endoscope-occlusion"), **options.execution(args))
+    broken = [f"seed {o.key}: {o.error}" for o in outcomes if not o.ok]
+    if broken:
+        raise RuntimeError("occlusion runs failed on both attempts: " + "; ".join(broken))
+    rows = [o.value for o in outcomes]
     if args.json:
         print(to_json({"benchmark": "endoscope-occlusion", "duration_s": args.duration, "seeds": rows}))
         return 0

@@ -184,22 +184,38 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"seconds of wall-clock time per run before it counts as a hang "
                         f"(default {DEFAULT_WALL_BUDGET:g})")
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    from sweeps import options
+
+    options.add_arguments(parser, unit="fault x seed")
 
 
 def main(args: argparse.Namespace) -> int:
+    from sweeps import options
+    from sweeps.executor import Unit, run_units
+
     seeds = parse_seeds(args.seeds)
     if len(set(args.faults)) != len(args.faults):
         raise ConfigurationError("--faults names a fault twice")
+    options.check(args)
     plan = [(f, s) for f in args.faults for s in seeds]
-    runs = []
-    for k, (fault, seed) in enumerate(plan, start=1):
-        run = run_once(fault, seed, timeout=args.timeout, wall_budget_s=args.wall_budget)
-        print(f"[{k}/{len(plan)}] {fault} seed {seed}: {run['class']}"
+    # one unit per fault x seed (its own world), here or as Ray tasks; the table keeps plan order
+    units = [Unit(key, run_once, key, {"timeout": args.timeout, "wall_budget_s": args.wall_budget}) for key in plan]
+
+    def done(k: int, outcome) -> None:
+        if not outcome.ok:
+            return
+        run, (fault, seed) = outcome.value, plan[k]
+        print(f"[{k + 1}/{len(plan)}] {fault} seed {seed}: {run['class']}"
               + (f" ({run['failure_reason']})" if run["failure_reason"] else "")
               + (f"; {run['limit_violations']} limit violations" if run["limit_violations"] else "")
               + ("" if run["fired_at_s"] is not None else "; the fault never fired"),
               file=sys.stderr, flush=True)
-        runs.append(run)
+
+    outcomes = run_units(units, listener=options.listener(args, "bench faults", None, done), **options.execution(args))
+    broken = [f"{k[0]} seed {k[1]}: {o.error}" for k, o in zip(plan, outcomes) if not o.ok]
+    if broken:  # every run must be classified: name the broken ones and stop
+        raise RuntimeError("fault runs failed on both attempts: " + "; ".join(broken))
+    runs = [o.value for o in outcomes]
     summary = summarise(runs)
     print(to_json(summary) if args.json else table(summary))
     return 0
