@@ -138,3 +138,13 @@ def test_sweep_json_gives_units_success_rate_workers_and_results_in_seed_order(c
     assert {"order", "observed_order", "cube_positions", "sim_time_s"} <= set(summary["results"][0])
     assert sorted(p.name for p in tmp_path.iterdir()) == ["report.md", "result.json", "success.png", "times.png"]
     assert "| 2 | no | timed out after 1 s of simulation |" in (tmp_path / "report.md").read_text()
+
+
+def test_the_scaling_model_is_worker_bound_until_the_driver_saturates():
+    from benchmarks.scaling import predict
+
+    few = predict(latency_s=0.005, driver_s=0.002, unit_s=1.0, workers=8)
+    assert not few["driver_bound"] and few["efficiency"] == pytest.approx(1 / 1.005, abs=1e-4)
+    many = predict(latency_s=0.005, driver_s=0.002, unit_s=1.0, workers=512)
+    assert many["driver_bound"] and many["units_per_s"] == 500.0
+    assert many["efficiency"] == pytest.approx(500 / 512, abs=1e-4)
