@@ -96,18 +96,23 @@ class TeleopBlackboard:
 
 
 class CommandFeed:
-    """Stream IMU samples through a recogniser; each command event is posted to the blackboard.
+    """Stream sensor samples through a streaming front end; each command event is posted to the blackboard.
 
     ``feed_until(t)`` pushes every sample stamped up to ``t`` (the world clock), so the robot
-    acts on a command when it would have been recognised in real time.
+    acts on a command when it would have been recognised in real time.  ``translate`` maps a
+    recognised label to a teleoperation command (default: the label itself); a label it maps
+    to ``None`` is a command the base does not act on (a skeleton's salute): it is recorded in
+    ``acknowledged`` (time, label) and nothing is posted.
     """
 
-    def __init__(self, recogniser, timestamps, samples, board: TeleopBlackboard):
+    def __init__(self, recogniser, timestamps, samples, board: TeleopBlackboard, translate=None):
         self.recogniser = recogniser
         self.timestamps = timestamps
         self.samples = samples
         self.board = board
+        self.translate = translate if translate is not None else (lambda label: label)
         self.events: list = []
+        self.acknowledged: list[dict] = []
         self._next = 0
 
     @property
@@ -118,7 +123,12 @@ class CommandFeed:
         new = []
         while self._next < len(self.timestamps) and self.timestamps[self._next] <= t:
             for event in self.recogniser.push(self.timestamps[self._next], self.samples[self._next]):
-                self.board.post(event.label)
+                command = self.translate(event.label)
+                if command is None:
+                    self.acknowledged.append({"time": round(float(self.timestamps[self._next]), 3),
+                                              "command": str(event.label)})
+                else:
+                    self.board.post(command)
                 new.append(event)
             self._next += 1
         self.events.extend(new)

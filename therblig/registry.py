@@ -17,6 +17,10 @@ SCENARIOS: dict[str, tuple[str, str]] = {
         "a UR3 builds towers of up to six coloured cubes (one or several, on pads)",
     ),
     "teleop": ("therblig.commands.run_teleop", "drive a Pioneer 3-DX with wrist-IMU gestures (multilayer HMM recogniser)"),
+    "skeleton-teleop": ("therblig.commands.run_skeleton_teleop",
+                        "drive a Pioneer 3-DX with skeleton gestures of a held-out user (seed 003 Laban HMMs)"),
+    "robot-hand": ("therblig.commands.run_robot_hand",
+                   "a robot hand shows a held-out user's recognised Leap postures; gestures turn its wrist"),
     "endoscope-follow": ("therblig.commands.run_endoscope_follow", "a WAM moves the magnetic endoscope camera to follow the surgeon's tool or hand"),
 }
 
