@@ -15,7 +15,7 @@ tick, and the guard preempts everything.  The tree is built from the node regist
 cube-stacking programs, so it exports to BehaviorTree.CPP v4 XML (:func:`planners.xml_io.to_xml`)
 and loads back (:func:`planners.xml_io.from_xml`) the same way.
 
-:class:`CommandFeed` pushes IMU samples through a streaming recogniser and writes each
+:class:`CommandFeed` pushes sensor samples through a streaming front end and writes each
 recognised command to the blackboard (``/teleop/command`` and a growing ``/teleop/command_id``).
 """
 

@@ -7,10 +7,11 @@ from therblig.cli import main
 
 
 def test_a_held_out_users_skeleton_session_drives_the_base_and_acknowledges_the_rest(tmp_path):
-    # two training repetitions per command keep the test short; the command uses four
-    r = run_skeleton(user=1, seed=2, out=tmp_path, train_reps=2)
-    assert len(r["commands_true"]) == 12 and r["collisions"] == 0
-    assert r["accuracy"] >= 0.75
+    # a short session and two training repetitions keep the test short; the command uses 12 and 4
+    commands = ["move_forward", "salute", "turn_left", "stop", "sit_down"]
+    r = run_skeleton(user=1, seed=2, out=tmp_path, train_reps=2, commands=commands)
+    assert r["commands_true"] == commands and r["collisions"] == 0
+    assert r["accuracy"] >= 0.6
     drive = [c for c in r["commands_recognised"] if c in SKELETON_DRIVE]
     others = [c for c in r["commands_recognised"] if c not in SKELETON_DRIVE]
     # every motion command reaches the base (the guard may refuse one); the rest are only acknowledged

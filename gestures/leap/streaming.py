@@ -51,7 +51,7 @@ class SignSpotter(StreamingFrontEnd):
     """
 
     def __init__(self, posture_recogniser=None, gesture_recogniser=None, gap_s: float = 0.25,
-                 travel_mm: float = 60.0, turn_deg: float = 30.0, min_frames: int = 5):
+                 travel_mm: float = 60.0, turn_deg: float = 20.0, min_frames: int = 5):
         if posture_recogniser is None and gesture_recogniser is None:
             raise TrainingDataError("SignSpotter needs a posture recogniser, a gesture recogniser or both")
         for r in (posture_recogniser, gesture_recogniser):
@@ -72,14 +72,15 @@ class SignSpotter(StreamingFrontEnd):
         self._times: list[float] = []
         self._n = 0
         self._start_index = 0
+        self._last_t: float | None = None
 
     def push(self, t: float, sample) -> list[GestureEvent]:
         frame = check_sequence(np.asarray(sample, dtype=float).reshape(1, -1), N_CHANNELS, what="Leap frame")[0]
         t = float(t)
         if not np.isfinite(t):
             raise TimestampError("timestamp is NaN or infinite")
-        if self._times and t <= self._times[-1]:
-            raise TimestampError(f"timestamp {t} does not increase (last {self._times[-1]})")
+        if self._last_t is not None and t <= self._last_t:
+            raise TimestampError(f"timestamp {t} does not increase (last {self._last_t})")
         events = []
         if self._times and t - self._times[-1] >= self.gap_s:
             events = self._close(now=self._times[-1] + self.gap_s)
@@ -87,6 +88,7 @@ class SignSpotter(StreamingFrontEnd):
             self._start_index = self._n
         self._frames.append(frame)
         self._times.append(t)
+        self._last_t = t
         self._n += 1
         return events
 

@@ -6,5 +6,6 @@ prints and what a benchmark counts are the same judged result.
 
     cube_stacking.py        CubeStacking: a UR3 stacks the cubes in an order
     demo_cube_stacking.py   demonstrate(): a teacher shows the stack, the UR3 repeats it
-    teleop.py               Teleoperation: wrist-IMU gestures drive a Pioneer 3-DX
+    teleop.py               Teleoperation: wrist-IMU or skeleton gestures drive a Pioneer 3-DX
+    robot_hand.py           RobotHandSigns: a robot hand shows a held-out user's Leap signs
 """

@@ -147,10 +147,11 @@ class SkeletonCommands(CommandStream):
 
     The recogniser is trained at start-up on the other ``SKELETON_USERS - 1`` users
     (``train_reps`` isolated repetitions of each of the eight commands); ``seed`` picks the
-    session: the eight commands in a seeded order, then four more motion commands.
+    session: the eight commands in a seeded order, then four more motion commands (``commands``
+    replaces them by commands of one's choice).
     """
 
-    def __init__(self, user: int, seed: int, train_reps: int = SKELETON_TRAIN_REPS) -> None:
+    def __init__(self, user: int, seed: int, train_reps: int = SKELETON_TRAIN_REPS, commands=None) -> None:
         if user not in range(SKELETON_USERS):
             raise ConfigurationError(f"--user must be one of {list(range(SKELETON_USERS))} (the simulated "
                                      f"population; the others train the recogniser), got {user}")
@@ -166,6 +167,10 @@ class SkeletonCommands(CommandStream):
         rng = np.random.default_rng([SKELETON_POPULATION_SEED, user, seed, 13])
         order = [str(c) for c in rng.permutation(COMMANDS)]
         order += [str(c) for c in rng.choice(sorted(SKELETON_DRIVE), SKELETON_SESSION_LENGTH - len(order))]
+        if commands is not None:
+            order = [str(c) for c in commands]
+            if not order:
+                raise ConfigurationError("a session needs at least one command")
         recs = [simulate_gesture(c, u, r, SKELETON_POPULATION_SEED) for u in others for c in COMMANDS
                 for r in range(train_reps)]
         self.recogniser = LabanHMMRecogniser().fit([r.frames for r in recs], [r.command for r in recs])
@@ -292,9 +297,9 @@ def run(user: int, seed: int, safety_distance: float = DEFAULT_SAFETY_DISTANCE, 
 
 
 def run_skeleton(user: int, seed: int, safety_distance: float = DEFAULT_SAFETY_DISTANCE, out=None,
-                 train_reps: int = SKELETON_TRAIN_REPS) -> dict:
+                 train_reps: int = SKELETON_TRAIN_REPS, commands=None) -> dict:
     """Stream a held-out user's skeleton session into the base; the judged figures (JSON-ready).
 
     With ``out`` the run log (run-log.jsonl) and result.json are written there."""
     check_safety_distance(safety_distance)
-    return run_scenario(Teleoperation(SkeletonCommands(user, seed, train_reps), safety_distance), out).result
+    return run_scenario(Teleoperation(SkeletonCommands(user, seed, train_reps, commands), safety_distance), out).result
