@@ -156,7 +156,8 @@ SEQUENCE_ERRORS = {"nan": (_with_nan, InvalidSampleError),
 
 def _new_recogniser_entries() -> list[Entry]:
     """The seed-002/003 and modern recognisers (tests/recogniser_entries.py): their data are
-    small generated sets; they have no file format yet, so the save/load test skips them."""
+    small generated sets.  ND-DTW, k-NN and ANBC have their file format (gestures/leap/persistence.py);
+    the others have none yet, so the save/load test skips them."""
     from tests.recogniser_entries import ENTRIES as NEW
 
     def data(make_data):
@@ -169,7 +170,11 @@ def _new_recogniser_entries() -> list[Entry]:
         length = max(make()._min_length() - 1, 0)
         return lambda x: np.asarray(x)[:length]
 
-    return [Entry(name, make, data(make_data), None, None,
+    from gestures.leap.persistence import load_recogniser, save_recogniser
+
+    with_files = {"nd-dtw", "nd-dtw-medoid", "knn-posture", "anbc"}   # the others: no file format yet
+    return [Entry(name, make, data(make_data), *((save_recogniser, load_recogniser) if name in with_files
+                                                 else (None, None)),
                   {"nan": SEQUENCE_ERRORS["nan"], "channels": SEQUENCE_ERRORS["channels"],
                    "short": (short(make), SegmentTooShortError)})
             for name, make, make_data in NEW]
