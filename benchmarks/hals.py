@@ -23,8 +23,19 @@ over time (Fig. 12) and the recognition time per gesture (encoding + every forwa
 measured pinned to one core).  The simulator's difficulty (gestures.glove.simulator.DIFFICULTY)
 is fixed; nothing here tunes it.
 
+With --new-surgeon the question is another: can a surgeon who was not in the training data use
+a library trained on others?  One library is trained on --train-surgeons other surgeons
+(--pool-repetitions repetitions of each gesture each, pooled); every tested surgeon (--users)
+then makes 5 prompted calibration repetitions of each gesture, and the library is adapted with
+the first 0, 1, 3 and 5 of them by the online update of eq. (10)-(11)
+(gestures.hals.calibration: running-mean weights p = 1/(k+1)).  Each adapted library
+recognises the surgeon's held-out session (another day, 60 gestures, recognition only); the
+segmentation thresholds come from the surgeon's own 10 s rest recording.  Reported: accuracy
+after 0, 1, 3, 5 repetitions, per surgeon and overall, and the recognition time per gesture.
+
 Examples:
   therblig bench hals
+  therblig bench hals --new-surgeon --seed 0
   therblig bench hals --users 3 --gestures 30 --seed 1
   therblig bench hals --json --out artefacts/hals
 """
@@ -44,6 +55,15 @@ import numpy as np
 from common.files import atomic_output, atomic_write, to_json
 
 CONFIGS = ("none", "fixed", "rl")
+RL_READINGS = ("gain", "ci", "literal")
+DEFAULT_RL = "gain"
+
+
+def _rl_policy(reading: str, seed):
+    from gestures.hals import SarsaWeight
+    return {"gain": lambda: SarsaWeight(reward="gain", random_state=seed),
+            "ci": lambda: SarsaWeight(reward="ci", random_state=seed),
+            "literal": lambda: SarsaWeight(reward="ci", per_gesture=False, random_state=seed)}[reading]()
 CONFIG_TITLES = {"none": "Only recognition", "fixed": "Recognition + p=0.5",
                  "rl": "Recognition + RL"}
 
@@ -56,6 +76,19 @@ def add_arguments(parser) -> None:
     parser.add_argument("--repetitions", type=positive_int, default=30,
                         help="training repetitions per gesture (default: 30, as the paper)")
     parser.add_argument("--seed", type=nonnegative_int, default=0, help="base random seed (default: 0)")
+    parser.add_argument("--rl", choices=RL_READINGS, default=DEFAULT_RL,
+                        help="what SARSA (eq. (12)) is rewarded with: 'gain', the rise in the next same-gesture "
+                             "record's CI that the update caused (that record scored with and without it); 'ci', "
+                             "that record's CI; 'literal', the CI of the next record of any gesture (the paper's "
+                             f"wording). Default {DEFAULT_RL}; see docs/hals.md")
+    parser.add_argument("--new-surgeon", action="store_true",
+                        help="test surgeons who are not in the training data: a library of other surgeons, "
+                             "calibrated with 0, 1, 3, 5 repetitions per gesture")
+    parser.add_argument("--train-surgeons", type=positive_int, default=8,
+                        help="with --new-surgeon: surgeons the shared library is trained on (default 8)")
+    parser.add_argument("--pool-repetitions", type=positive_int, default=10,
+                        help="with --new-surgeon: training repetitions of each gesture per training surgeon "
+                             "(default 10)")
     parser.add_argument("--json", action="store_true",
                         help="print exactly one JSON object on stdout (progress to stderr)")
     parser.add_argument("--out", default=None, type=writable_out_dir,
@@ -121,12 +154,11 @@ def _margin_scores(event_ll: dict, classes) -> np.ndarray:
     return out
 
 
-def _run_config(name, library, segmenter, recording, seed):
-    from gestures.hals import FixedWeight, NoUpdate, OnlineRecogniser, SarsaWeight
+def _run_config(name, library, segmenter, recording, seed, rl: str = DEFAULT_RL):
+    from gestures.hals import FixedWeight, NoUpdate, OnlineRecogniser
     from gestures.hals import StreamingRecogniser
 
-    policy = {"none": NoUpdate(), "fixed": FixedWeight(0.5),
-              "rl": SarsaWeight(random_state=seed)}[name]
+    policy = NoUpdate() if name == "none" else FixedWeight(0.5) if name == "fixed" else _rl_policy(rl, seed)
     online = OnlineRecogniser(copy.deepcopy(library), policy)
     stream = StreamingRecogniser(online, segmenter)
     events = []
@@ -181,7 +213,7 @@ def _score_user(events, recording, classes):
 
 
 
-def run(users: int, n_gestures: int, repetitions: int, seed: int):
+def run(users: int, n_gestures: int, repetitions: int, seed: int, rl: str = DEFAULT_RL):
     from gestures.glove.simulator import GESTURES, DIFFICULTY, Surgeon, random_session
 
     logging.getLogger("hmmlearn").setLevel(logging.ERROR)
@@ -209,7 +241,7 @@ def run(users: int, n_gestures: int, repetitions: int, seed: int):
         classes = [str(c) for c in library.classes_]
         for name in CONFIGS:
             events, online, policy = _run_config(name, library, segmenter, recording,
-                                                 user_seed)
+                                                 user_seed, rl)
             rows, n_unint, hits, unint_bad = _score_user(events, recording, classes)
             res = results[name]
             res["rows"].extend(rows)
@@ -235,7 +267,111 @@ def run(users: int, n_gestures: int, repetitions: int, seed: int):
                   f"{','.join(train_info[-1]['features'])} ({library.n_symbols_} tags); "
                   + ", ".join(f"{c} {100 * acc[c]:.1f}%" for c in CONFIGS))
     wall = time.perf_counter() - t0
-    return _summarise(results, latencies, train_info, GESTURES, wall, pin)
+    summary = _summarise(results, latencies, train_info, GESTURES, wall, pin)
+    summary["rl_reading"] = rl
+    return summary
+
+
+CALIBRATION_STEPS = (0, 1, 3, 5)
+NEW_SURGEON_OFFSET = 500   # surgeons seed*1000 + 500 + k are tested; training ones are seed*1000 + k
+
+
+def _prompted(surgeon, segmenter, repetitions: int, glitches: bool):
+    """Segmented prompted repetitions of every gesture, in gesture order: (records, labels)."""
+    from gestures.glove.simulator import GESTURES
+    X, y = [], []
+    for g in GESTURES:
+        rec = surgeon.perform([g] * repetitions, glitches=glitches)
+        for seg in segmenter.segment(rec.features):
+            X.append(rec.features[seg.start:seg.end])
+            y.append(g)
+    return X, y
+
+
+def run_new_surgeon(users: int, n_gestures: int, train_surgeons: int, pool_repetitions: int, seed: int):
+    """Accuracy of a library of other surgeons on new ones after 0, 1, 3, 5 calibration repetitions."""
+    from gestures.glove import FEATURE_NAMES, RELEVANCE
+    from gestures.glove.simulator import DIFFICULTY, GESTURES, Surgeon, random_session
+    from gestures.hals import EnergySegmenter, GestureLibrary
+    from gestures.hals.calibration import calibrate_library
+
+    logging.getLogger("hmmlearn").setLevel(logging.ERROR)
+    pin = _one_core()
+    t0 = time.perf_counter()
+    X, y = [], []
+    for k in range(train_surgeons):
+        surgeon = Surgeon(seed * 1000 + k, DIFFICULTY)
+        segmenter = EnergySegmenter(rate_hz=DIFFICULTY.rate_hz).fit(surgeon.rest_recording(10.0).features)
+        a, b = _prompted(surgeon, segmenter, pool_repetitions, glitches=True)
+        X += a
+        y += b
+    library = GestureLibrary(relevance=RELEVANCE, feature_names=FEATURE_NAMES, random_state=seed).fit(X, y)
+    train_s = time.perf_counter() - t0
+    _progress(f"shared library: {train_surgeons} surgeons, {len(X)} records, {train_s:.1f} s; features "
+              f"{','.join(library.feature_names_in_[i] for i in library.selected_features_)} ({library.n_symbols_} tags)")
+    per_user = {k: [] for k in CALIBRATION_STEPS}
+    rows = {k: [] for k in CALIBRATION_STEPS}
+    latencies = []
+    for u in range(users):
+        user_seed = seed * 1000 + NEW_SURGEON_OFFSET + u
+        surgeon = Surgeon(user_seed, DIFFICULTY)
+        segmenter = EnergySegmenter(rate_hz=DIFFICULTY.rate_hz).fit(surgeon.rest_recording(10.0).features)
+        cal_X, cal_y = _prompted(surgeon, segmenter, max(CALIBRATION_STEPS), glitches=False)
+        surgeon.new_session()
+        recording = surgeon.perform(random_session(np.random.default_rng(user_seed + 7), n_gestures),
+                                    unintended=True)
+        for k in CALIBRATION_STEPS:
+            keep = [i for i, g in enumerate(cal_y) if cal_y[:i + 1].count(g) <= k]
+            adapted = calibrate_library(library, [cal_X[i] for i in keep], [cal_y[i] for i in keep])
+            events, online, _ = _run_config("none", adapted, segmenter, recording, user_seed)
+            urows, *_ = _score_user(events, recording, list(GESTURES))
+            rows[k].extend(urows)
+            per_user[k].append(float(np.mean([r[0] == r[1] for r in urows])))
+            if k == 3:
+                for ev in events:
+                    record = recording.features[ev.segment.start:ev.segment.end]
+                    tic = time.perf_counter()
+                    adapted.recognise(record)
+                    latencies.append(time.perf_counter() - tic)
+        _progress(f"new surgeon {u + 1}/{users}: " + ", ".join(
+            f"{k} reps {100 * per_user[k][-1]:.1f}%" for k in CALIBRATION_STEPS))
+    labels = list(GESTURES)
+    cols = labels + ["missed"]
+    confusion = {}
+    for k in CALIBRATION_STEPS:
+        conf = np.zeros((len(labels), len(cols)), dtype=int)
+        for true, pred, *_ in rows[k]:
+            conf[labels.index(true), cols.index(pred)] += 1
+        confusion[k] = conf.tolist()
+    return {"accuracy": {str(k): float(np.mean([r[0] == r[1] for r in rows[k]])) for k in CALIBRATION_STEPS},
+            "accuracy_per_surgeon": {str(k): per_user[k] for k in CALIBRATION_STEPS},
+            "confusion": {str(k): confusion[k] for k in CALIBRATION_STEPS}, "labels": labels,
+            "train_surgeons": train_surgeons, "pool_repetitions": pool_repetitions, "train_records": len(X),
+            "features": [library.feature_names_in_[i] for i in library.selected_features_],
+            "latency_ms_median": float(np.median(latencies) * 1e3),
+            "latency_ms_p95": float(np.percentile(latencies, 95) * 1e3), "n_latency": len(latencies),
+            "train_s": train_s, "wall_s": time.perf_counter() - t0, "pinning": pin}
+
+
+def _new_surgeon_table(s, users, seed) -> str:
+    lines = [f"HALS glove, new surgeons (seed {seed}): library of {s['train_surgeons']} other surgeons "
+             f"x {s['pool_repetitions']} repetitions ({s['train_records']} records; features {','.join(s['features'])}), "
+             "adapted by eq. (10)-(11) with k prompted repetitions per gesture",
+             f"{'surgeon':<10}" + "".join(f"{str(k) + ' reps':>10}" for k in CALIBRATION_STEPS)]
+    for u in range(users):
+        lines.append(f"{u + 1:<10}" + "".join(f"{100 * s['accuracy_per_surgeon'][str(k)][u]:>9.1f}%"
+                                             for k in CALIBRATION_STEPS))
+    lines.append(f"{'all':<10}" + "".join(f"{100 * s['accuracy'][str(k)]:>9.2f}%" for k in CALIBRATION_STEPS))
+    labels = s["labels"]
+    for k in CALIBRATION_STEPS:
+        lines.append(f"confusion after {k} repetitions: rows performed, columns recognised")
+        lines.append(f"  {'':<10}" + "".join(f"{h:>10}" for h in labels + ["missed"]))
+        for lab, row in zip(labels, s["confusion"][str(k)]):
+            lines.append(f"  {lab:<10}" + "".join(f"{v:>10}" for v in row))
+    lines.append(f"recognition time per gesture (3 repetitions): median {s['latency_ms_median']:.3f} ms, "
+                 f"p95 {s['latency_ms_p95']:.3f} ms over {s['n_latency']} records ({s['pinning']})")
+    lines.append(f"training {s['train_s']:.1f} s, wall time {s['wall_s']:.1f} s")
+    return "\n".join(lines)
 
 
 def _summarise(results, latencies, train_info, gestures, wall, pin):
@@ -287,7 +423,7 @@ def _summarise(results, latencies, train_info, gestures, wall, pin):
 def _table(s) -> str:
     lines = []
     cfg = s["configs"]
-    lines.append("HALS glove gesture recognition (seed 000 §3), held-out sessions")
+    lines.append(f"HALS glove gesture recognition (seed 000 §3), held-out sessions; RL reward: {s['rl_reading']}")
     lines.append(f"{'configuration':<22}{'accuracy':>9}{'CI mean':>9}{'CI<.5':>8}{'.5-.8':>8}"
                  f"{'>=.8':>8}{'CI=1':>8}{'AUC':>8}{'bad':>6}{'corr.':>7}{'upd.':>6}")
     for c in CONFIGS:
@@ -407,7 +543,19 @@ def main(args) -> int:
 
     if args.users < 1 or args.gestures < 1 or args.repetitions < 3:
         raise GestureError("--users and --gestures must be >= 1 and --repetitions >= 3")
-    s = run(args.users, args.gestures, args.repetitions, args.seed)
+    if args.new_surgeon:
+        if args.out:
+            raise GestureError("--out is not available with --new-surgeon (it prints a table or, with --json, JSON)")
+        if args.pool_repetitions < 2:
+            raise GestureError("--pool-repetitions must be >= 2 (a gesture needs two repetitions to be fitted)")
+        s = run_new_surgeon(args.users, args.gestures, args.train_surgeons, args.pool_repetitions, args.seed)
+        if args.json:
+            print(to_json({k: v for k, v in s.items() if k not in ("confusion",)} |
+                          {"users": args.users, "gestures": args.gestures, "seed": args.seed, "new_surgeon": True}))
+        else:
+            print(_new_surgeon_table(s, args.users, args.seed))
+        return 0
+    s = run(args.users, args.gestures, args.repetitions, args.seed, args.rl)
     if args.out:
         files = _plots(s, args.out)
         report = os.path.join(args.out, "report.md")
@@ -426,7 +574,7 @@ def main(args) -> int:
                "latency_ms_median": s["latency_ms_median"],
                "latency_ms_p95": s["latency_ms_p95"],
                "users": args.users, "gestures": args.gestures, "seed": args.seed,
-               "wall_s": s["wall_s"]}
+               "rl_reading": s["rl_reading"], "wall_s": s["wall_s"]}
         print(to_json(out))
     else:
         print(_table(s))

@@ -23,6 +23,16 @@ Examples:
   therblig bench imu --frame sensor          # 9-D vectors in the sensor's frame (not turned to the vertical)
   therblig bench imu --holdout users --evidence-from users   # upper HMM calibrated leave-one-user-out
   therblig bench imu --holdout users --workers 2   # the per-user models trained as Ray tasks
+  therblig bench imu --holdout users --calibration 5 --forgetting 0.1   # adaptation settings
+
+With --holdout users the test sessions are also run with the model adapted to each new user
+(gestures.imu.adaptation): "online" (the upper layer's transitions and, from confident
+commands, the lower HMMs learn from the user's own recognised commands as the sessions go,
+with forgetting --forgetting per command) and "calibrated" (first --calibration prompted
+repetitions of each command adapt the lower HMMs, then online).  A user's test sessions are
+streamed in order and the adaptation carries over from one to the next; every command is
+decided before it is learnt from.  The calibration recording is a session of its own (session
+index 10000 of the user, commands prompted in turn), never a test session.
 """
 
 from __future__ import annotations
@@ -65,6 +75,15 @@ def add_arguments(parser) -> None:
     from sweeps import options
 
     options.add_arguments(parser, unit="model (one, or one per held-out user with --holdout users)")
+    parser.add_argument("--calibration", type=nonnegative_int, default=3,
+                        help="with --holdout users: prompted repetitions of each command the new user makes "
+                             "before the test sessions, to calibrate the lower HMMs (default 3; 0: none)")
+    parser.add_argument("--forgetting", type=float, default=None,
+                        help="with --holdout users: forgetting rate of the online adaptation per recognised "
+                             "command, in (0, 1] (default 0.05: about 20 commands of memory)")
+
+
+CALIBRATION_SESSION = 10000  # session index of a new user's prompted calibration recording
 
 
 def _split(n: int) -> tuple[range, range, range]:
@@ -75,7 +94,8 @@ def _split(n: int) -> tuple[range, range, range]:
 
 
 def run_fold(train_users: list[int], test_users: list[int], tr_idx: list[int], va_idx: list[int],
-             te_idx: list[int], seed: int, evidence: str, frame: str, evidence_from: str) -> dict:
+             te_idx: list[int], seed: int, evidence: str, frame: str, evidence_from: str,
+             adapt: bool = False, calibration: int = 3, forgetting: float = 0.05) -> dict:
     """One model: trained on ``train_users``' sessions, its test sessions streamed; the counts.
 
     A unit of the benchmark: everything it needs is simulated here from the population seed, and
@@ -131,6 +151,9 @@ def run_fold(train_users: list[int], test_users: list[int], tr_idx: list[int], v
         out["spot_total"] += len(frame_pred)
         out["sessions"].append({"user": s.user, "session": s.session, "events": events, "match": match,
                                 "frame_pred": frame_pred, "data": s})
+    if adapt:
+        out["adaptation"] = {name: _adapted_counts(model, test, seed, calibration if calibrate else 0, forgetting)
+                             for name, calibrate in [("online", False)] + ([("calibrated", True)] if calibration > 0 else [])}
     out.update(upper_temperature=model.upper_.temperature_, upper_mix=model.upper_.mix_,
                held_out_gestures=model.info_["held_out_gestures"],
                upper_transition=model.upper_.transmat_.round(3).tolist(),
@@ -138,8 +161,57 @@ def run_fold(train_users: list[int], test_users: list[int], tr_idx: list[int], v
     return out
 
 
+def _adapted_counts(model, test: list, seed: int, calibration: int, forgetting: float) -> dict:
+    """Stream ``test`` (in order per user) through the model adapted to each new user; the counts.
+
+    One :class:`gestures.imu.adaptation.UserAdaptation` per user, calibrated first on
+    ``calibration`` prompted repetitions of each command (its own recording, session
+    :data:`CALIBRATION_SESSION`), carried over from one of the user's sessions to the next.
+    """
+    from gestures.base import Segment
+    from gestures.imu.adaptation import UserAdaptation
+    from gestures.imu.recogniser import match_segments
+    from gestures.imu.simulator import COMMANDS, simulate_session
+
+    n_cmd = len(COMMANDS)
+    out = {"total": np.zeros(n_cmd), "ok_lower": np.zeros(n_cmd), "ok_upper": np.zeros(n_cmd),
+           "latencies": [], "computes": [], "false_alarms": 0, "missed": 0}
+    streams = {}
+    for s in test:
+        if s.user not in streams:
+            ad = UserAdaptation(model, forgetting=forgetting)
+            if calibration > 0:
+                cal = simulate_session(s.user, CALIBRATION_SESSION, seed, commands=list(range(n_cmd)) * calibration)
+                ad.calibrate(cal.samples, cal.segments)
+            streams[s.user] = ad.stream()
+        rec = streams[s.user]
+        rec.reset()  # a new session: the filter's belief starts again (learnt adaptation stays)
+        events = rec.run(s.timestamps, s.samples)
+        rate = s.sample_rate_hz
+        spotted = []
+        for e in events:
+            start = int(round(e.start * rate))
+            spotted.append(Segment(start, start + int(round((e.end - e.start) * rate)),
+                                   detected=int(round(e.details["detected_time"] * rate))))
+        match = match_segments(s.segments, spotted)
+        out["false_alarms"] += len(events) - sum(m is not None for m in match)
+        for g, m in zip(s.segments, match):
+            out["total"][g.command] += 1
+            if m is None:
+                out["missed"] += 1
+                continue
+            e = events[m]
+            out["ok_lower"][g.command] += COMMANDS.index(e.details["lower_command"]) == g.command
+            out["ok_upper"][g.command] += e.details["index"] == g.command
+            true_end = s.timestamps[g.end - 1] + 1.0 / rate
+            out["latencies"].append(e.details["detected_time"] + e.details["compute_s"] - true_end)
+            out["computes"].append(e.details["compute_s"])
+    return out
+
+
 def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str = "sessions",
-        evidence: str = "soft", frame: str = "gravity", evidence_from: str = "sessions", *,
+        evidence: str = "soft", frame: str = "gravity", evidence_from: str = "sessions",
+        calibration: int = 3, forgetting: float | None = None, *,
         workers: int | None = None, address: str | None = None, listener=None) -> dict:
     """The benchmark's figures; ``workers``/``address`` run its folds on Ray, ``listener(on_unit)``
     makes the :class:`sweeps.executor.Listener` that watches them."""
@@ -147,6 +219,7 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
     from gestures.imu.simulator import COMMANDS
     from gestures.imu.upper_hmm import EVIDENCE_KINDS
     from sweeps.executor import Unit, run_units
+    from gestures.imu.adaptation import DEFAULT_FORGETTING
 
     if users < 1:
         raise GestureError(f"--users must be at least 1, got {users}")
@@ -164,6 +237,11 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
         raise GestureError(f"--evidence-from must be sessions or users, got {evidence_from!r}")
     if evidence_from == "users" and users - (holdout == "users") < 2:
         raise GestureError("--evidence-from users needs at least 2 training users")
+    forgetting = DEFAULT_FORGETTING if forgetting is None else forgetting
+    if not (0.0 < forgetting <= 1.0):
+        raise GestureError(f"--forgetting must lie in (0, 1], got {forgetting}")
+    if calibration < 0:
+        raise GestureError(f"--calibration must be 0 or more repetitions, got {calibration}")
     tr_idx, va_idx, te_idx = _split(sessions)
     # one unit per model: train it, then stream its test sessions (one model for all users, or
     # one per held-out user); each unit runs here or, with workers/address, as a Ray task
@@ -174,7 +252,8 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
         log(f"users {train_users} -> test users {test_users}: {len(train_users) * len(tr_idx)}/"
             f"{len(train_users) * len(va_idx)}/{len(test_users) * len(te_idx)} train/validation/test sessions")
         plan.append(Unit(tuple(test_users), run_fold, (train_users, test_users, list(tr_idx), list(va_idx),
-                                                         list(te_idx), seed, evidence, frame, evidence_from)))
+                                                         list(te_idx), seed, evidence, frame, evidence_from,
+                                                         holdout == "users", calibration, forgetting)))
 
     def done(k: int, outcome) -> None:
         if outcome.ok:
@@ -216,6 +295,22 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
     lower_acc = ok_lower / np.maximum(total, 1)
     upper_acc = ok_upper / np.maximum(total, 1)
     n_samples = sum(f["samples"] for f in fold_results)
+    adaptation = {}
+    for name in (fold_results[0].get("adaptation") or {}):
+        parts = [f["adaptation"][name] for f in fold_results]
+        t = sum(p["total"] for p in parts)
+        lo = sum(p["ok_lower"] for p in parts) / np.maximum(t, 1)
+        up = sum(p["ok_upper"] for p in parts) / np.maximum(t, 1)
+        lat = [x for p in parts for x in p["latencies"]]
+        com = [x for p in parts for x in p["computes"]]
+        adaptation[name] = {
+            "lhmm_accuracy_per_gesture": lo.round(4).tolist(), "mhmm_accuracy_per_gesture": up.round(4).tolist(),
+            "lhmm_accuracy": float(lo.mean()), "mhmm_accuracy": float(up.mean()),
+            "missed_gestures": sum(p["missed"] for p in parts), "false_alarms": sum(p["false_alarms"] for p in parts),
+            "latency_ms_median": float(np.median(lat) * 1e3) if lat else float("nan"),
+            "compute_ms_median": float(np.median(com) * 1e3) if com else float("nan"),
+            "compute_ms_p99": float(np.percentile(com, 99) * 1e3) if com else float("nan"),
+        }
     return {
         "users": users, "sessions": sessions, "seed": seed, "holdout": holdout,
         "split": {"train": len(tr_idx), "validation": len(va_idx), "test": len(te_idx)},
@@ -226,6 +321,9 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
         "lhmm_accuracy": float(lower_acc.mean()),
         "mhmm_accuracy": float(upper_acc.mean()),
         "spotting_frame_accuracy": spot_right / max(1, spot_total),
+        "adaptation": adaptation,
+        "adaptation_settings": {"calibration_repetitions": calibration if holdout == "users" else 0,
+                                "forgetting": forgetting} if holdout == "users" else {},
         "missed_gestures": missed,
         "false_alarms": false_alarms,
         "latency_ms_median": float(np.median(latencies) * 1e3) if latencies else float("nan"),
@@ -263,6 +361,24 @@ def _table(r: dict) -> str:
         f"(from {', '.join(map(str, r['held_out_gestures']))} held-out gestures)",
         f"streaming cost            {r['stream_us_per_sample']:.0f} us/sample; training {r['train_s']:.1f} s",
     ]
+    if r.get("adaptation"):
+        st = r["adaptation_settings"]
+        lines.append(f"adapted to each new user (forgetting {st['forgetting']:g} per command; "
+                     f"calibration: {st['calibration_repetitions']} repetitions per command)")
+        lines.append(f"{'adaptation':<12}" + "".join(f"{g[:9]:>10}" for g in r["gestures"]) + f"{'mean':>8}{'missed':>8}{'f.a.':>6}")
+        rows = [("none", {"lhmm_accuracy_per_gesture": r["lhmm_accuracy_per_gesture"],
+                          "mhmm_accuracy_per_gesture": r["mhmm_accuracy_per_gesture"],
+                          "lhmm_accuracy": r["lhmm_accuracy"], "mhmm_accuracy": r["mhmm_accuracy"],
+                          "missed_gestures": r["missed_gestures"], "false_alarms": r["false_alarms"]})]
+        rows += list(r["adaptation"].items())
+        for name, a in rows:
+            for layer in ("lhmm", "mhmm"):
+                lines.append(f"{name + ' ' + layer.upper():<12}"
+                             + "".join(f"{100 * v:>10.1f}" for v in a[f"{layer}_accuracy_per_gesture"])
+                             + f"{100 * a[f'{layer}_accuracy']:>8.1f}{a['missed_gestures']:>8}{a['false_alarms']:>6}")
+        for name, a in r["adaptation"].items():
+            lines.append(f"compute at the closing sample, {name}: median {a['compute_ms_median']:.2f} ms, "
+                         f"p99 {a['compute_ms_p99']:.2f} ms")
     return "\n".join(lines)
 
 
@@ -319,7 +435,7 @@ def main(args) -> int:
     options.check(args)
     wall = time.perf_counter()
     r = run(args.users, args.sessions, args.seed, log, args.holdout, args.evidence, args.frame, args.evidence_from,
-            **options.execution(args), listener=lambda on_unit: options.listener(args, "bench imu", None, on_unit))
+            args.calibration, args.forgetting, **options.execution(args), listener=lambda on_unit: options.listener(args, "bench imu", None, on_unit))
     r["wall_s"] = time.perf_counter() - wall
     public = {k: v for k, v in r.items() if not k.startswith("_")}
     if args.out is not None:

@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from gestures.errors import EmptyLibraryError, GestureError, UnknownGestureError
+from gestures.hals.confidence import confidence_index
 from gestures.hals.library import GestureLibrary, Recognition
 from gestures.hals.online_update import updated_model
 from gestures.hals.sarsa import NoUpdate
@@ -53,6 +54,7 @@ class OnlineRecogniser:
     relabelled_: list = field(default_factory=list, init=False)
     _pending: Outcome | None = field(default=None, init=False, repr=False)
     _pending_record: object = field(default=None, init=False, repr=False)
+    _before: dict = field(default_factory=dict, init=False, repr=False)  # gesture -> model before its last update
 
     def __post_init__(self):
         self.library._check_fitted()
@@ -85,10 +87,14 @@ class OnlineRecogniser:
         outcome = self._pending
         if outcome is None:
             return None
-        p = float(self.policy.choose(outcome.confidence, outcome.label))
+        label = outcome.recognition.label
+        baseline = self._baseline(outcome.recognition)
+        # a policy rewarded by CI gain also gets the CI without the last update (others: as before)
+        p = float(self.policy.choose(outcome.confidence, label) if baseline is None
+                  else self.policy.choose(outcome.confidence, label, baseline))
         if p > 0.0:
-            label = outcome.recognition.label
             hmm = self.library.model(label)
+            self._before[label] = hmm
             new = updated_model(hmm, outcome.recognition.symbols, p,
                                 self.library.emission_floor)
             self.library.replace_model(label, new)
@@ -97,6 +103,15 @@ class OnlineRecogniser:
             outcome.status = "kept"
         self._pending, self._pending_record = None, None
         return outcome
+
+    def _baseline(self, recognition) -> float | None:
+        """The record's CI had its gesture's last update not been made (None: never updated);
+        only a policy rewarded by CI gain needs it."""
+        if getattr(self.policy, "reward", "ci") != "gain" or recognition.label not in self._before:
+            return None
+        ll = dict(recognition.log_likelihoods)
+        ll[recognition.label] = self._before[recognition.label].log_likelihood(recognition.symbols)
+        return confidence_index(list(ll.values()))
 
     def correct(self, label: str | None = None) -> Outcome:
         """The last record was misrecognised or unintended: p = 0, optionally relabel it."""

@@ -7,7 +7,8 @@ Layout version 1 of the kind:
   ``classes`` (the labels as given to ``fit``: JSON strings or numbers), ``selected_features``,
   ``selections`` and ``training_report`` (one entry per class, in ``classes`` order),
   ``discretisers`` (``hysteresis`` and ``ch_score`` of each), ``n_symbols``, ``segmenter``
-  (null or its parameters), ``policy`` (null or the SARSA settings and ``decisions``);
+  (null or its parameters), ``policy`` (null or the SARSA settings and ``decisions``; its
+  ``reward``, "ci" or "gain", may be missing from older files, which then load as "ci");
 * arrays: ``relevance``, ``disc<i>_centres`` per discretiser, ``hmm<k>_startprob``,
   ``hmm<k>_transmat``, ``hmm<k>_emissionprob`` per class ``k``, ``segmenter_thresholds``,
   ``policy_q``.
@@ -70,6 +71,7 @@ def save_library(path, library: GestureLibrary, segmenter: EnergySegmenter | Non
             "alpha": policy.alpha, "gamma": policy.gamma, "epsilon_start": policy.epsilon_start,
             "epsilon_after": policy.epsilon_after, "switch_after": policy.switch_after,
             "weights": list(policy.weights), "per_gesture": bool(policy.per_gesture),
+            "reward": policy.reward,
             "ci_groups": [list(g) for g in policy.ci_groups], "decisions": policy.decisions_},
     }
     arrays = {"relevance": library.relevance_}
@@ -188,7 +190,8 @@ def _assemble(params, names, relevance, selected, discs, n_symbols, classes, mod
             raise LibraryFormatError("SARSA CI groups are not [low, high] pairs") from None
         policy = SarsaWeight(pol["alpha"], pol["gamma"], pol["epsilon_start"],
                              pol["epsilon_after"], pol["switch_after"], pol["weights"],
-                             per_gesture=bool(pol.get("per_gesture", True)), ci_groups=groups)
+                             per_gesture=bool(pol.get("per_gesture", True)), ci_groups=groups,
+                             reward=str(pol.get("reward", "ci")))
         q = np.asarray(q, dtype=float)
         if q.shape != policy.q_.shape or not np.all(np.isfinite(q)):
             raise LibraryFormatError("SARSA table has the wrong shape")

@@ -18,15 +18,28 @@ with a_{h+1} the action actually chosen (epsilon-greedy) in s_{h+1}: on-policy S
 Q-table is shared by all gestures (the paper learns three p, one per CI group).
 epsilon is 0.4 for the first 20 decisions and 0.2 afterwards (§3); ties between equal
 Q-values are broken at random so the untrained table does not always pick p = 0.2.
+
+What is rewarded (``reward``):
+
+* ``"ci"`` (the paper's reading, default): r_{h+1} is the CI of the next record.
+* ``"gain"``: r_{h+1} is how much the update raised that CI: the CI of the next record of g
+  under the updated lambda_g minus its CI under lambda_g as it was before the update (the caller,
+  :class:`gestures.hals.dynamic.OnlineRecogniser`, scores the record both ways and passes
+  ``baseline``).  The CI of the next record varies from record to record (sd ~0.17 among
+  well-detected records) far more than any choice of p moves it (~0.005); scoring the same
+  record under both models removes that variation from the reward, so the Q-values compare the
+  actions and not the records they happened to meet.  Needs ``per_gesture=True``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from gestures.errors import GestureError
 from gestures.hals.confidence import CI_GROUPS, ci_group
 
 WEIGHTS = (0.2, 0.3, 0.4, 0.5, 0.6)
+REWARDS = ("ci", "gain")
 
 
 class NoUpdate:
@@ -34,7 +47,7 @@ class NoUpdate:
 
     name = "none"
 
-    def choose(self, ci: float, gesture=None) -> float:
+    def choose(self, ci: float, gesture=None, baseline: float | None = None) -> float:
         return 0.0
 
 
@@ -46,7 +59,7 @@ class FixedWeight:
     def __init__(self, p: float = 0.5):
         self.p = p
 
-    def choose(self, ci: float, gesture=None) -> float:
+    def choose(self, ci: float, gesture=None, baseline: float | None = None) -> float:
         return self.p
 
 
@@ -57,8 +70,13 @@ class SarsaWeight:
 
     def __init__(self, alpha: float = 0.3, gamma: float = 0.9, epsilon_start: float = 0.4,
                  epsilon_after: float = 0.2, switch_after: int = 20,
-                 weights=WEIGHTS, per_gesture: bool = True,
+                 weights=WEIGHTS, per_gesture: bool = True, reward: str = "ci",
                  random_state: int | None = None, ci_groups=CI_GROUPS):
+        if reward not in REWARDS:
+            raise GestureError(f"reward must be one of {REWARDS}, got {reward!r}")
+        if reward == "gain" and not per_gesture:
+            raise GestureError("the 'gain' reward compares two models of one gesture: it needs per_gesture=True")
+        self.reward = reward
         self.alpha = alpha
         self.gamma = gamma
         self.epsilon_start = epsilon_start
@@ -85,15 +103,17 @@ class SarsaWeight:
         best = np.flatnonzero(row == row.max())
         return int(best[0] if len(best) == 1 else self._rng.choice(best))
 
-    def choose(self, ci: float, gesture=None) -> float:
-        """Reward the pending choice of this record's gesture with ``ci``, then choose p."""
+    def choose(self, ci: float, gesture=None, baseline: float | None = None) -> float:
+        """Reward the pending choice of this record's gesture with ``ci`` (``"gain"``: with
+        ``ci - baseline``, ``baseline`` the record's CI before that choice's update), then choose p."""
         key = gesture if self.per_gesture else None
         state = ci_group(ci, self.ci_groups)
         action = self._act(state)
         if key in self.pending_:
             s, a = self.pending_[key]
-            delta = self.alpha * (ci + self.gamma * self.q_[state, action] - self.q_[s, a])
-            self.q_[s, a] += delta
+            r = ci if self.reward == "ci" else (ci - baseline if baseline is not None else None)
+            if r is not None:
+                self.q_[s, a] += self.alpha * (r + self.gamma * self.q_[state, action] - self.q_[s, a])
         self.pending_[key] = (state, action)
         self.decisions_ += 1
         p = self.weights[action]

@@ -1,0 +1,220 @@
+"""Adapting a trained IMU recogniser to a new user (issue 18).
+
+A recogniser trained on some people meets a person it has never seen.  Two things can be
+learnt from that person without a full training set:
+
+* **calibration** (optional, before use): a few prompted repetitions of each command.  The lower
+  HMMs' emission rows are re-estimated by *maximum a posteriori* adaptation of discrete HMMs
+  (Gauvain & Lee 1994): the state posteriors of each calibration gesture under its own
+  command's HMM (forward-backward) give expected symbol counts ``E[i, k]``, and
+
+      B'[i, k] = (r B[i, k] + E[i, k]) / (r + sum_k E[i, k])
+
+  with ``r`` (``relevance``, in frames per state) how much the trained model weighs against the
+  user's data.  A state the user's gestures hardly visit keeps its trained row; a state they
+  fill is pulled to the user's own symbols.  The K-means codebook, the transitions inside the
+  gesture HMMs, the spotting network and the soft-evidence calibration are kept.
+
+* **online adaptation** (as the session goes): every command the recogniser emits teaches
+  (self-training on the user's *recognised* commands, no ground truth):
+
+  - the upper layer's transitions: ``A' ∝ κ A + N`` with ``N[i, j]`` the user's recognised
+    ``i → j`` transitions, each count multiplied by the forgetting factor ``λ`` at every new
+    transition (``forgetting = 1 - λ``: the user's habits are remembered over about
+    ``1 / forgetting`` commands; κ = ``context_strength`` pseudo-transitions per row keep the
+    population's prior);
+  - optionally the lower layer, with the same MAP rule, from each segment whose upper-layer
+    posterior is at least ``min_posterior`` (a confident decision; a wrong label taught to the
+    lower layer is what self-training must avoid).  Its expected counts decay with the same λ.
+
+All of it happens on a private copy (:attr:`UserAdaptation.model_`): the shared trained model
+is never changed, so one file serves every user.  Why a MAP rule and not a refit: with 3
+repetitions per command (~1000 frames for 20 states) a Baum-Welch refit on the user alone
+overfits, while MAP falls back on the trained rows wherever the user gave little evidence.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+from hmmlearn.hmm import CategoricalHMM
+
+from gestures.errors import GestureError, NotFittedError, TrainingDataError
+from gestures.imu.preprocessing import FeatureExtractor
+from gestures.imu.recogniser import ImuRecogniser
+from gestures.imu.simulator import command_index
+
+__all__ = ["UserAdaptation", "AdaptiveStreamingRecogniser", "DEFAULT_FORGETTING", "DEFAULT_RELEVANCE"]
+
+#: 1 - λ per recognised command: a user's habits are remembered over about 20 commands.
+DEFAULT_FORGETTING = 0.05
+#: MAP relevance factor of the lower HMMs' emissions, in frames per state.
+DEFAULT_RELEVANCE = 30.0
+
+
+def _check_unit(value, what: str, closed_low: bool = True) -> float:
+    v = float(value)
+    if not np.isfinite(v) or v < 0.0 or v > 1.0 or (not closed_low and v == 0.0):
+        raise GestureError(f"{what} must lie in {'[' if closed_low else '('}0, 1], got {value}")
+    return v
+
+
+class UserAdaptation:
+    """One user's adapted copy of a trained :class:`ImuRecogniser`.
+
+    ``forgetting`` (1 - λ): how fast the user's own statistics fade, per recognised command;
+    ``context_strength`` (κ): the population's transition matrix as pseudo-transitions per row;
+    ``relevance`` (r): frames per state the trained emissions weigh in the MAP rule;
+    ``online_lower``: whether confident recognised commands also adapt the lower HMMs;
+    ``min_posterior``: the upper-layer posterior a command needs to teach the lower layer.
+    """
+
+    def __init__(self, model: ImuRecogniser, forgetting: float = DEFAULT_FORGETTING,
+                 context_strength: float = 10.0, relevance: float = DEFAULT_RELEVANCE,
+                 online_lower: bool = True, online_context: bool = True, min_posterior: float = 0.9):
+        if not isinstance(model, ImuRecogniser):
+            raise GestureError(f"need a trained ImuRecogniser, got {type(model).__name__}")
+        model._check_streamable()
+        if model.upper_ is None:
+            raise NotFittedError("the recogniser has no upper layer to adapt; train it on sessions")
+        self.forgetting = _check_unit(forgetting, "forgetting")
+        self.min_posterior = _check_unit(min_posterior, "min_posterior")
+        if not (np.isfinite(context_strength) and context_strength > 0):
+            raise GestureError(f"context_strength must be > 0, got {context_strength}")
+        if not (np.isfinite(relevance) and relevance > 0):
+            raise GestureError(f"relevance must be > 0, got {relevance}")
+        self.context_strength = float(context_strength)
+        self.relevance = float(relevance)
+        self.online_lower = bool(online_lower)
+        self.online_context = bool(online_context)
+        self.model_ = copy.deepcopy(model)
+        lower, upper = self.model_.lower_, self.model_.upper_
+        self.prior_transitions_ = upper.transmat_.copy()
+        self.prior_emissions_ = lower.emissionprob_.copy()
+        self.transition_counts_ = np.zeros_like(upper.transmat_)
+        self.emission_counts_ = np.zeros_like(lower.emissionprob_)      # online, decaying
+        self.calibration_counts_ = np.zeros_like(lower.emissionprob_)   # calibration, kept
+        self.calibrated_gestures_ = 0
+        self.taught_gestures_ = 0
+        self.observed_commands_ = 0
+        self._last_command: int | None = None
+
+    # -- the lower layer ---------------------------------------------------------------------
+    def _expected_counts(self, c: int, symbols: np.ndarray) -> np.ndarray:
+        """(N, M) expected symbol counts per state of one gesture under HMM ``c`` (forward-backward)."""
+        lower = self.model_.lower_
+        hmm = CategoricalHMM(n_components=lower.n_states, n_features=lower.n_symbols)
+        hmm.startprob_, hmm.transmat_, hmm.emissionprob_ = (lower.startprob_[c], lower.transmat_[c],
+                                                             lower.emissionprob_[c])
+        _, gamma = hmm.score_samples(np.asarray(symbols, dtype=int)[:, None])
+        counts = np.zeros((lower.n_states, lower.n_symbols))
+        np.add.at(counts.T, np.asarray(symbols, dtype=int), gamma)
+        return counts
+
+    def _refresh_emissions(self) -> None:
+        lower = self.model_.lower_
+        E = self.calibration_counts_ + self.emission_counts_
+        r = self.relevance
+        B = (r * self.prior_emissions_ + E) / (r + E.sum(axis=2, keepdims=True))
+        B = np.maximum(B, lower.emission_floor)
+        lower.emissionprob_ = B / B.sum(axis=2, keepdims=True)
+
+    def _class_of(self, command: int) -> int:
+        classes = self.model_.lower_.classes_.tolist()
+        if command not in classes:
+            raise GestureError(f"the lower layer has no HMM for command {command}")
+        return classes.index(command)
+
+    def calibrate(self, samples, segments, iterations: int = 2) -> "UserAdaptation":
+        """Adapt the lower HMMs to prompted calibration gestures.
+
+        ``samples`` is one continuous recording (n, 6) of the new user; ``segments`` the
+        prompted gestures in it, each with ``start``, ``end`` (sample indices) and ``command``
+        (index or name), e.g. :class:`~gestures.imu.simulator.GestureSegment`.  The features
+        are computed over the whole recording (the filters and the gravity estimate settle as
+        in use).  ``iterations`` MAP re-estimations (state posteriors under the adapted model).
+        """
+        x = np.asarray(samples, dtype=float)
+        if x.ndim != 2 or x.shape[1] != 6 or not np.all(np.isfinite(x)):
+            raise TrainingDataError(f"calibration samples must be a finite (n, 6) array, got shape {x.shape}")
+        segs = list(segments)
+        if not segs:
+            raise TrainingDataError("calibration needs at least one prompted gesture")
+        parsed = []
+        for s in segs:
+            a, b = int(s.start), int(s.end)
+            if not 0 <= a < b <= len(x):
+                raise TrainingDataError(f"calibration gesture [{a}, {b}) lies outside the recording of {len(x)} samples")
+            parsed.append((a, b, self._class_of(command_index(s.command))))
+        if int(iterations) < 1:
+            raise GestureError(f"iterations must be at least 1, got {iterations}")
+        V = FeatureExtractor(self.model_.rate_hz, self.model_.frame).transform(x)
+        symbols = self.model_.lower_.symbols(V)
+        for _ in range(int(iterations)):
+            counts = np.zeros_like(self.calibration_counts_)
+            for a, b, c in parsed:
+                counts[c] += self._expected_counts(c, symbols[a:b])
+            self.calibration_counts_ = counts
+            self._refresh_emissions()
+        self.calibrated_gestures_ = len(parsed)
+        return self
+
+    # -- online ------------------------------------------------------------------------------
+    def observe(self, command: int, posterior=None, symbols=None) -> None:
+        """Learn from one recognised command (its upper-layer ``posterior`` and the segment's
+        lower-layer ``symbols``); call in stream order.  A new session: :meth:`new_session`."""
+        cmd = command_index(command)
+        lam = 1.0 - self.forgetting
+        if self.online_context and self._last_command is not None:
+            self.transition_counts_ *= lam
+            self.transition_counts_[self._last_command, cmd] += 1.0
+            A = self.context_strength * self.prior_transitions_ + self.transition_counts_
+            upper = self.model_.upper_
+            upper.transmat_ = A / A.sum(axis=1, keepdims=True)
+        self._last_command = cmd
+        self.observed_commands_ += 1
+        confident = posterior is not None and float(np.max(posterior)) >= self.min_posterior
+        if self.online_lower and confident and symbols is not None and len(symbols) > 0:
+            self.emission_counts_ *= lam
+            c = self._class_of(cmd)
+            self.emission_counts_[c] += self._expected_counts(c, np.asarray(symbols, dtype=int))
+            self._refresh_emissions()
+            self.taught_gestures_ += 1
+
+    def new_session(self) -> None:
+        """A new session begins: no transition into its first command (the learnt state stays)."""
+        self._last_command = None
+
+    def stream(self) -> "AdaptiveStreamingRecogniser":
+        """A streaming recogniser over the adapted model that keeps adapting it."""
+        return AdaptiveStreamingRecogniser(self)
+
+    def info(self) -> dict:
+        return {"calibrated_gestures": self.calibrated_gestures_, "observed_commands": self.observed_commands_,
+                "taught_gestures": self.taught_gestures_, "forgetting": self.forgetting}
+
+
+def _streaming_base():
+    from gestures.imu.streaming import StreamingRecogniser  # streaming imports recogniser; keep the module light
+    return StreamingRecogniser
+
+
+class AdaptiveStreamingRecogniser(_streaming_base()):
+    """:class:`~gestures.imu.streaming.StreamingRecogniser` whose every command also feeds
+    :meth:`UserAdaptation.observe`: a command is decided by the model as it was, then taught."""
+
+    def __init__(self, adaptation: UserAdaptation):
+        self.adaptation = adaptation
+        super().__init__(adaptation.model_)
+
+    def reset(self) -> None:
+        super().reset()
+        if hasattr(self, "adaptation"):
+            self.adaptation.new_session()
+
+    def _decide(self, seg, t, t0):
+        symbols = np.array(self._seg_sym[: seg.end - seg.start])
+        event = super()._decide(seg, t, t0)
+        self.adaptation.observe(event.details["index"], event.details["posterior"], symbols)
+        return event

@@ -1,0 +1,82 @@
+"""Adapting a trained IMU recogniser to a new user: calibration, online context, forgetting."""
+
+import numpy as np
+import pytest
+
+from gestures.errors import GestureError, TrainingDataError
+from gestures.imu.adaptation import UserAdaptation
+from gestures.imu.preprocessing import FeatureExtractor
+from gestures.imu.simulator import simulate_session
+from gestures.imu.streaming import StreamingRecogniser
+from tests.imu_helpers import POPULATION, small_model
+
+NEW_USER = 2  # small_model() is trained on users 0 and 1
+
+
+def _calibration(reps=2):
+    return simulate_session(NEW_USER, 10000, POPULATION, commands=list(range(5)) * reps)
+
+
+def _own_class_log_likelihood(model, session):
+    """Mean per-frame log-likelihood of each prompted gesture under its own command's HMM."""
+    V = FeatureExtractor(model.rate_hz, model.frame).transform(session.samples)
+    sym = model.lower_.symbols(V)
+    lower = model.lower_
+    return np.mean([lower.window_log_likelihoods(sym[g.start:g.end])[list(lower.classes_).index(g.command)]
+                    / (g.end - g.start) for g in session.segments])
+
+
+def test_calibration_fits_the_lower_hmms_to_the_new_user_and_leaves_the_shared_model_alone():
+    model = small_model()
+    before = model.lower_.emissionprob_.copy()
+    cal = _calibration()
+    adaptation = UserAdaptation(model).calibrate(cal.samples, cal.segments)
+    other = simulate_session(NEW_USER, 10001, POPULATION, commands=list(range(5)) * 2)  # unseen gestures
+    assert _own_class_log_likelihood(adaptation.model_, other) > _own_class_log_likelihood(model, other)
+    np.testing.assert_array_equal(model.lower_.emissionprob_, before)
+    np.testing.assert_allclose(adaptation.model_.lower_.emissionprob_.sum(axis=2), 1.0)
+    assert adaptation.calibrated_gestures_ == 10
+
+
+def test_recognised_transitions_reshape_the_context_and_fade_with_the_forgetting_rate():
+    model = small_model()
+    slow = UserAdaptation(model, forgetting=0.05, online_lower=False)
+    prior = slow.model_.upper_.transmat_.copy()
+    for cmd in [0, 1] * 20:             # this user goes forward -> backward -> forward ...
+        slow.observe(cmd)
+    A = slow.model_.upper_.transmat_
+    assert A[0, 1] > prior[0, 1] + 0.3 and A[1, 0] > prior[1, 0] + 0.3
+    np.testing.assert_array_equal(model.upper_.transmat_, prior)
+    forgetful = UserAdaptation(model, forgetting=1.0, online_lower=False)
+    for cmd in [0, 1] * 20 + [0, 2]:    # total forgetting: only the last transition is remembered
+        forgetful.observe(cmd)
+    np.testing.assert_allclose(forgetful.transition_counts_[0], [0, 0, 1, 0, 0])
+    forgetful.new_session()             # no transition across sessions
+    forgetful.observe(4)
+    assert forgetful.transition_counts_[2, 4] == 0
+
+
+def test_an_adaptive_stream_decides_first_and_learns_afterwards():
+    model = small_model()
+    test = simulate_session(NEW_USER, 7, POPULATION)
+    plain = StreamingRecogniser(model).run(test.timestamps, test.samples)
+    adaptation = UserAdaptation(model, min_posterior=0.0)
+    adaptive = adaptation.stream().run(test.timestamps, test.samples)
+    assert len(adaptive) > 0
+    assert adaptive[0].label == plain[0].label and adaptive[0].confidence == pytest.approx(plain[0].confidence)
+    assert adaptation.observed_commands_ == len(adaptive) and adaptation.taught_gestures_ == len(adaptive)
+
+
+def test_bad_calibration_input_is_refused_and_changes_nothing():
+    adaptation = UserAdaptation(small_model())
+    before = adaptation.model_.lower_.emissionprob_.copy()
+    cal = _calibration(reps=1)
+    with pytest.raises(TrainingDataError, match="finite"):
+        adaptation.calibrate(cal.samples[:, :3], cal.segments)
+    with pytest.raises(TrainingDataError, match="outside the recording"):
+        adaptation.calibrate(cal.samples[:100], cal.segments)
+    with pytest.raises(TrainingDataError, match="at least one"):
+        adaptation.calibrate(cal.samples, [])
+    np.testing.assert_array_equal(adaptation.model_.lower_.emissionprob_, before)
+    with pytest.raises(GestureError, match="forgetting"):
+        UserAdaptation(small_model(), forgetting=1.5)
