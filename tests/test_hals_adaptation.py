@@ -1,0 +1,92 @@
+"""A library calibrated to a new surgeon, and SARSA rewarded by the CI gain of its update."""
+
+import copy
+
+import numpy as np
+import pytest
+
+from gestures.errors import GestureError, InvalidSampleError, UnknownGestureError
+from gestures.hals import GestureLibrary, OnlineRecogniser, SarsaWeight
+from gestures.hals.calibration import calibrate_library, calibration_weight
+from gestures.hals.confidence import confidence_index
+from tests.hals_synthetic import RELEVANCE, dataset
+
+
+@pytest.fixture(scope="module")
+def trained():
+    X, y = dataset(0, 10)
+    return GestureLibrary(relevance=RELEVANCE, random_state=0).fit(X, y)
+
+
+def _stretched(X, factor=1.35):
+    """The same gestures made larger, as by another surgeon."""
+    return [x * factor for x in X]
+
+
+def test_running_weights_average_the_library_and_the_records():
+    assert [calibration_weight(k) for k in (1, 2, 3)] == pytest.approx([1 / 2, 1 / 3, 1 / 4])
+    assert calibration_weight(4, 0.5) == 0.5
+    with pytest.raises(GestureError, match="running"):
+        calibration_weight(1, "fast")
+    with pytest.raises(GestureError, match=r"\(0, 1\]"):
+        calibration_weight(1, 1.5)
+
+
+def test_calibration_pulls_each_gesture_towards_the_surgeons_records_in_a_copy(trained):
+    X, y = dataset(3, 3)
+    X = _stretched(X)
+    before = {g: trained.model(g).emissionprob.copy() for g in trained.classes_}
+    adapted = calibrate_library(trained, X, y)
+    test, ty = dataset(4, 3)
+    test = _stretched(test)
+    own = lambda lib: np.mean([lib.log_likelihoods(x)[list(lib.classes_).index(g)] for x, g in zip(test, ty)])  # noqa: E731
+    assert own(adapted) > own(trained)
+    for g in trained.classes_:
+        np.testing.assert_array_equal(trained.model(g).emissionprob, before[g])
+
+
+def test_bad_calibration_records_are_refused_before_anything_is_learnt(trained):
+    X, y = dataset(3, 1)
+    with pytest.raises(UnknownGestureError, match="knows"):
+        calibrate_library(trained, X, ["lift", "wave", "scalpel"])
+    broken = [x.copy() for x in X]
+    broken[2][5, 0] = np.nan
+    with pytest.raises(InvalidSampleError):
+        calibrate_library(trained, broken, y)
+
+
+def test_gain_reward_is_the_rise_in_ci_the_update_caused():
+    pol = SarsaWeight(alpha=0.3, gamma=0.9, epsilon_start=0.0, epsilon_after=0.0, reward="gain", random_state=0)
+    pol.q_[2] = [0.0, 0.0, 0.0, 0.5, 0.0]
+    pol.choose(0.9, "grabbing")                      # (2, 3) waits for the next grabbing
+    pol.choose(0.95, "grabbing", baseline=0.85)      # the update raised its CI by 0.1:
+    # Q = 0.5 + 0.3 * (0.1 + 0.9 * 0.5 - 0.5) = 0.5 + 0.3 * 0.05 = 0.515
+    assert pol.q_[2, 3] == pytest.approx(0.515)
+    pol.choose(0.9, "grabbing")                      # no baseline (never updated): no reward
+    assert pol.q_[2, 3] == pytest.approx(0.515)
+    with pytest.raises(GestureError, match="per_gesture"):
+        SarsaWeight(reward="gain", per_gesture=False)
+    with pytest.raises(GestureError, match="reward"):
+        SarsaWeight(reward="speed")
+
+
+def test_the_online_recogniser_scores_the_next_record_with_the_model_before_the_update(trained):
+    X, y = dataset(5, 4)
+    lift = [x for x, g in zip(X, y) if g == "lift"]
+    calls = []
+
+    class Recording(SarsaWeight):
+        def choose(self, ci, gesture=None, baseline=None):
+            calls.append((ci, gesture, baseline))
+            return 0.6
+
+    lib = copy.deepcopy(trained)
+    before = copy.deepcopy(lib.model("lift"))
+    online = OnlineRecogniser(lib, Recording(reward="gain", random_state=0))
+    online.recognise(lift[0])
+    second = online.recognise(lift[1])               # confirms the first: lift updated with p = 0.6
+    online.confirm()
+    assert calls[0][2] is None
+    ll = dict(second.recognition.log_likelihoods)
+    ll["lift"] = before.log_likelihood(second.recognition.symbols)
+    assert calls[1][1] == "lift" and calls[1][2] == pytest.approx(confidence_index(list(ll.values())))
