@@ -37,7 +37,7 @@ index 10000 of the user, commands prompted in turn), never a test session.
 
 from __future__ import annotations
 
-from common.checks import nonnegative_int, writable_out_dir
+from common.checks import nonnegative_int, positive_float, writable_out_dir
 
 import sys
 import time
@@ -78,7 +78,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--calibration", type=nonnegative_int, default=3,
                         help="with --holdout users: prompted repetitions of each command the new user makes "
                              "before the test sessions, to calibrate the lower HMMs (default 3; 0: none)")
-    parser.add_argument("--forgetting", type=float, default=None,
+    parser.add_argument("--forgetting", type=positive_float, default=None,
                         help="with --holdout users: forgetting rate of the online adaptation per recognised "
                              "command, in (0, 1] (default 0.05: about 20 commands of memory)")
 

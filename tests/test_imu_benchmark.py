@@ -11,6 +11,7 @@ from therblig.cli import main as cli
     (["--holdout", "users", "--users", "1"], "--holdout users needs at least 2 users"),
     (["--holdout", "users", "--users", "2", "--evidence-from", "users"], "needs at least 2 training users"),
     (["--users", "1", "--evidence-from", "users"], "needs at least 2 training users"),
+    (["--holdout", "users", "--forgetting", "1.5"], "--forgetting must lie in (0, 1]"),
 ])
 def test_unusable_settings_are_refused_in_one_line(args, message, capsys):
     assert cli(["bench", "imu", *args]) == 2
