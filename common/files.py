@@ -15,6 +15,8 @@ import glob
 import json
 import math
 import os
+import re
+import stat as _stat
 import tempfile
 import time
 import zipfile
@@ -160,21 +162,50 @@ def write_json(path: str | os.PathLike, value: Any, indent: int | None = 2) -> P
 
 
 # -- NPZ -----------------------------------------------------------------------------------
-def read_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:
+#: the largest file (and the largest unpacked NPZ content) a loader reads unless told otherwise
+MAX_FILE_BYTES = 1 << 30
+
+
+def check_file_size(path: str | os.PathLike, max_bytes: int = MAX_FILE_BYTES) -> int:
+    """The size of the regular file ``path``; ``ValueError`` if it is larger than ``max_bytes``
+    (``FileNotFoundError`` if missing; ``ValueError`` for a folder, FIFO or device, which a
+    loader must never open: reading a FIFO would block)."""
+    path = os.fspath(path)
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise
+    except OSError as exc:
+        raise ValueError(f"cannot be read ({exc.strerror or exc})") from None
+    if _stat.S_ISDIR(st.st_mode):
+        raise ValueError("is a folder, not a file")
+    if not _stat.S_ISREG(st.st_mode):
+        raise ValueError("is not a regular file (a FIFO, socket or device)")
+    if st.st_size > max_bytes:
+        raise ValueError(f"is {st.st_size} bytes, more than the {max_bytes} this reader accepts")
+    return st.st_size
+
+
+def read_npz(path: str | os.PathLike, max_bytes: int = MAX_FILE_BYTES) -> dict[str, np.ndarray]:
     """Every array of an NPZ file, never unpickling anything.
 
     Raises ``FileNotFoundError`` for a missing file and ``ValueError`` with a message a user can
     act on for anything else that is not a plain NPZ archive (another kind of file, a truncated
-    or damaged archive, object arrays that only pickle could read); callers wrap it in their
-    own error class.
+    or damaged archive, object arrays that only pickle could read, a file or an unpacked content
+    larger than ``max_bytes``: a small compressed archive cannot unpack into gigabytes); callers
+    wrap it in their own error class.
     """
     path = os.fspath(path)
-    if os.path.isdir(path):
-        raise ValueError("is a folder, not an NPZ file")
-    if not os.path.isfile(path):
-        raise FileNotFoundError(path)
+    check_file_size(path, max_bytes)
     if not zipfile.is_zipfile(path):
         raise ValueError("not a readable NPZ archive (truncated or corrupt, or another kind of file)")
+    try:
+        with zipfile.ZipFile(path) as zf:
+            unpacked = sum(info.file_size for info in zf.infolist())
+    except (zipfile.BadZipFile, OSError, ValueError) as exc:
+        raise ValueError(f"truncated or corrupt NPZ archive ({exc})") from None
+    if unpacked > max_bytes:
+        raise ValueError(f"unpacks to {unpacked} bytes, more than the {max_bytes} this reader accepts")
     try:
         with np.load(path, allow_pickle=False) as data:
             return {k: data[k] for k in data.files}
@@ -184,3 +215,44 @@ def read_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:
         raise ValueError(f"truncated or corrupt NPZ archive ({exc})") from None
     except Exception as exc:  # BadZipFile, zlib.error, EOFError ... from a damaged member
         raise ValueError(f"truncated or corrupt NPZ archive ({type(exc).__name__}: {exc})") from None
+
+
+# -- JSON read back ------------------------------------------------------------------------
+#: the deepest nesting of lists and objects a JSON document therblig reads may have
+MAX_JSON_DEPTH = 64
+
+
+def _refuse_constant(name: str):
+    raise ValueError(f"{name} is not a JSON number (NaN and infinity are refused)")
+
+
+_STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
+
+
+def json_depth(text: str) -> int:
+    """How deeply the lists and objects of JSON ``text`` nest (counted without recursion)."""
+    skeleton = np.frombuffer(_STRING.sub("", text).encode("utf-8"), dtype=np.uint8)
+    if skeleton.size == 0:
+        return 0
+    step = (np.isin(skeleton, (ord("["), ord("{"))).astype(np.int64)
+            - np.isin(skeleton, (ord("]"), ord("}"))))
+    return int(max(0, np.cumsum(step).max()))
+
+
+def parse_json(data: bytes | str, max_depth: int = MAX_JSON_DEPTH) -> Any:
+    """Strict JSON from ``data``: ``ValueError`` (a message a user can act on) for text that is not
+    UTF-8, not JSON, uses NaN or infinity, or nests deeper than ``max_depth``."""
+    if isinstance(data, (bytes, bytearray, memoryview)):
+        try:
+            data = bytes(data).decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise ValueError(f"not UTF-8 text ({exc})") from None
+    depth = json_depth(data)
+    if depth > max_depth:
+        raise ValueError(f"JSON nested {depth} levels deep, more than the {max_depth} allowed")
+    try:
+        return json.loads(data, parse_constant=_refuse_constant)
+    except RecursionError:  # pragma: no cover - the depth check comes first
+        raise ValueError(f"JSON nested more than {max_depth} levels deep") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"not valid JSON ({exc})") from None

@@ -19,8 +19,13 @@ A model file is a NumPy ``.npz`` archive (a zip) that holds
 The SHA-256 of an array covers its dtype, shape and bytes; that of a weight, its bytes.  A
 file is written through :func:`common.files.atomic_write_bytes` (an interrupted save leaves
 the previous file intact) and read through :func:`common.files.read_npz` (never unpickling).
-Anything that is not this format, another version or kind, fails a checksum or lacks an
-entry raises the error class the caller names (each kind of file has its own, all deriving
+A file larger than ``max_bytes`` (1 GiB unless the kind says less) is not opened; the manifest
+is strict JSON (no NaN, nesting at most 64 deep); every floating-point array and every tensor of
+a state dict must be finite (a NaN weight would make every prediction the same class), unless
+the kind names the arrays that may hold NaN or infinity.  The kind's own loader then checks
+shapes, ranges and its settings (``common.schema``).  Anything that is not this format,
+another version or kind, fails a checksum or lacks an entry raises the error class the caller
+names (each kind of file has its own, all deriving
 from :class:`~gestures.errors.ModelFileError`), and nothing is half-loaded.
 """
 
@@ -35,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from common.files import atomic_write_bytes, read_npz
+from common.files import MAX_FILE_BYTES, atomic_write_bytes, parse_json, read_npz
 from gestures.errors import ModelFileError
 
 __all__ = ["FORMAT", "VERSION", "ModelFile", "save_model", "load_model", "array_digest"]
@@ -105,12 +110,13 @@ def save_model(path: str | os.PathLike, model: ModelFile) -> Path:
 
 
 def load_model(path: str | os.PathLike, kind: str, versions, error: type[ModelFileError] = ModelFileError,
-               what: str = "model") -> ModelFile:
+               what: str = "model", max_bytes: int = MAX_FILE_BYTES, allow_nonfinite=()) -> ModelFile:
     """The checked content of a model file of ``kind`` in one of the layout ``versions``.
 
-    Every failure raises ``error`` (a :class:`ModelFileError` subclass) naming the file."""
+    Every failure raises ``error`` (a :class:`ModelFileError` subclass) naming the file;
+    ``allow_nonfinite`` names the arrays that may hold NaN or infinity."""
     try:
-        entries = read_npz(path)
+        entries = read_npz(path, max_bytes)
     except FileNotFoundError:
         raise error(f"{path}: no {what} file there") from None
     except ValueError as exc:
@@ -118,18 +124,18 @@ def load_model(path: str | os.PathLike, kind: str, versions, error: type[ModelFi
     if _MANIFEST not in entries:
         raise error(f"{path}: not a therblig {what} file (no manifest; an older format?)")
     try:
-        manifest = json.loads(entries.pop(_MANIFEST).astype(np.uint8).tobytes().decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError, ValueError) as exc:
-        raise error(f"{path}: the manifest is not valid JSON: {exc}") from None
+        manifest = parse_json(entries.pop(_MANIFEST).astype(np.uint8).tobytes())
+    except (ValueError, TypeError) as exc:
+        raise error(f"{path}: the manifest is not valid: {exc}") from None
     if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
         raise error(f"{path}: not a {FORMAT} file")
-    if manifest.get("version") != VERSION:
+    if type(manifest.get("version")) is not int or manifest.get("version") != VERSION:
         raise error(f"{path}: {FORMAT} version {manifest.get('version')!r} is not supported "
                     f"(this library reads version {VERSION})")
     if manifest.get("kind") != kind:
         raise error(f"{path}: holds a {manifest.get('kind')!r} model, not a {kind!r} one")
     versions = tuple(versions)
-    if manifest.get("kind_version") not in versions:
+    if type(manifest.get("kind_version")) is not int or manifest.get("kind_version") not in versions:
         raise error(f"{path}: {kind} layout version {manifest.get('kind_version')!r} is not supported "
                     f"(this library reads {', '.join(map(str, versions))})")
     listed_a, listed_w = manifest.get("arrays"), manifest.get("weights")
@@ -142,6 +148,8 @@ def load_model(path: str | os.PathLike, kind: str, versions, error: type[ModelFi
             raise error(f"{path}: array {name!r} is missing")
         if not isinstance(info, dict) or array_digest(a) != info.get("sha256"):
             raise error(f"{path}: array {name!r} is damaged (SHA-256 mismatch)")
+        if a.dtype.kind in "fc" and name not in allow_nonfinite and not np.all(np.isfinite(a)):
+            raise error(f"{path}: array {name!r} holds NaN or infinity")
         arrays[name] = a
     weights = {}
     if listed_w:
@@ -158,4 +166,19 @@ def load_model(path: str | os.PathLike, kind: str, versions, error: type[ModelFi
                 weights[name] = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
             except Exception as exc:  # noqa: BLE001 - unpickling refused, truncated archive, ...
                 raise error(f"{path}: weights {name!r} are not a plain state dict: {exc}") from None
+            _check_state(weights[name], f"{path}: weights {name!r}", error)
     return ModelFile(kind, int(manifest["kind_version"]), manifest["meta"], arrays, weights)
+
+
+def _check_state(state, where: str, error: type[ModelFileError]) -> None:
+    """A state dict is a flat mapping of names to finite tensors (a NaN or infinite weight makes
+    every prediction the same)."""
+    import torch
+
+    if not isinstance(state, dict):
+        raise error(f"{where} are not a state dict (a {type(state).__name__})")
+    for key, tensor in state.items():
+        if not isinstance(key, str) or not isinstance(tensor, torch.Tensor):
+            raise error(f"{where}: entry {key!r} is not a named tensor")
+        if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all()):
+            raise error(f"{where}: tensor {key!r} holds NaN or infinity")

@@ -3,7 +3,11 @@
 One file (``.npz``) holds the arrays of the layers (scalers, K-means centroids, the lower HMMs,
 the upper HMM), the spotting network's torch ``state_dict`` (loaded with ``weights_only=True``)
 and a JSON manifest with the settings, SHA-256 checksums of every array and weight, and what the
-model was trained on.  A recogniser fitted on isolated recordings (no spotting network, no upper
+model was trained on.  Beyond the checksums (which catch damage, not a consistent file with wrong
+content), :func:`load_recogniser` checks every setting's type and range and every array's shape,
+finiteness and range: scalers positive, centroids finite, the start, transition and emission
+probabilities of both HMM layers non-negative with rows summing to 1, the network's tensors
+finite.  A recogniser fitted on isolated recordings (no spotting network, no upper
 layer) saves and loads too.  Damaged, foreign or other-version files raise
 :class:`~gestures.errors.ImuModelFileError`.
 
@@ -21,6 +25,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from common import schema
 from common.files import read_npz
 from gestures.errors import ImuModelFileError
 from gestures.imu.lower_hmm import LowerHMMClassifier
@@ -72,13 +77,15 @@ def save_recogniser(model: ImuRecogniser, path) -> Path:
 
 
 def load_recogniser(path) -> ImuRecogniser:
-    """Load a recogniser saved by :func:`save_recogniser`; damaged or foreign files raise."""
-    f = load_model(path, KIND, (KIND_VERSION,), ImuModelFileError, what="IMU recogniser")
+    """Load a recogniser saved by :func:`save_recogniser`; damaged, foreign or inconsistent files
+    raise :class:`ImuModelFileError` and nothing is loaded."""
+    f = load_model(path, KIND, (KIND_VERSION,), ImuModelFileError, what="IMU recogniser", max_bytes=MAX_BYTES)
     meta, arrays = f.meta, f.arrays
     if meta.get("frame") not in FRAMES:
         raise ImuModelFileError(f"{path} names an unknown feature frame {meta.get('frame')!r} "
                                 f"(known: {', '.join(FRAMES)})")
     try:
+        _check_file(meta, arrays, f.weights)
         spotter = None
         if meta["spotter"] is not None:
             sm = meta["spotter"]
@@ -91,8 +98,76 @@ def load_recogniser(path) -> ImuRecogniser:
             upper = _upper(um, len(meta["commands"]), arrays["upper_transmat"], arrays["upper_emission"],
                            arrays["upper_startprob"])
         return _assemble(meta, spotter, lower, upper, meta["info"])
+    except ImuModelFileError as exc:
+        raise ImuModelFileError(f"{path}: {exc}") from None
     except (KeyError, RuntimeError, ValueError, TypeError) as exc:
         raise ImuModelFileError(f"{path} is damaged or inconsistent ({exc})") from exc
+
+
+#: an IMU recogniser file is tens of kilobytes; no honest one comes near this
+MAX_BYTES = 64 << 20
+MIN_RATE_HZ, MAX_RATE_HZ = 10.0, 10_000.0
+
+
+def _check_file(meta: dict, arrays: dict, weights: dict) -> None:
+    """Every setting and array of an IMU recogniser file, checked before anything is built."""
+    E = ImuModelFileError
+    commands = meta.get("commands")
+    if (not isinstance(commands, list) or len(commands) < 2 or len(set(map(str, commands))) != len(commands)
+            or not all(isinstance(c, str) and c for c in commands)):
+        raise E(f"commands must be a list of two or more distinct names, got {commands!r}"[:300])
+    schema.real(meta.get("rate_hz"), "rate_hz", E, MIN_RATE_HZ, MAX_RATE_HZ)
+    c = schema.mapping(meta.get("counters"), "counters", E)
+    for key in ("start_threshold", "end_threshold", "min_length", "join_gap"):
+        schema.integer(c.get(key), f"counters.{key}", E, 0, 1_000_000)
+    lm = schema.mapping(meta.get("lower"), "lower", E)
+    n_sym = schema.integer(lm.get("n_symbols"), "lower.n_symbols", E, 2, 10_000)
+    n_st = schema.integer(lm.get("n_states"), "lower.n_states", E, 1, 10_000)
+    schema.integer(lm.get("window"), "lower.window", E, 1, 1_000_000)
+    schema.integer(lm.get("step"), "lower.step", E, 1, 1_000_000)
+    schema.real(lm.get("emission_floor"), "lower.emission_floor", E, 0.0, 1.0, high_open=True)
+    for name in ("lower_classes", "lower_mean", "lower_scale", "lower_centroids", "lower_startprob",
+                 "lower_transmat", "lower_emission"):
+        if name not in arrays:
+            raise E(f"array {name!r} is missing")
+    classes = arrays["lower_classes"]
+    if (classes.dtype.kind not in "iu" or classes.ndim != 1 or len(classes) < 2
+            or len(np.unique(classes)) != len(classes) or classes.min() < 0 or classes.max() >= len(commands)):
+        raise E(f"lower_classes must be distinct command indices below {len(commands)}, got {classes!r}"[:300])
+    n_cls = len(classes)
+    schema.finite_array(arrays["lower_mean"], "lower_mean", E, (9,))
+    schema.finite_array(arrays["lower_scale"], "lower_scale", E, (9,), low=0.0, low_open=True)
+    schema.finite_array(arrays["lower_centroids"], "lower_centroids", E, (n_sym, 9))
+    schema.stochastic(arrays["lower_startprob"], "lower_startprob", E, (n_cls, n_st))
+    schema.stochastic(arrays["lower_transmat"], "lower_transmat", E, (n_cls, n_st, n_st))
+    schema.stochastic(arrays["lower_emission"], "lower_emission", E, (n_cls, n_st, n_sym))
+    sm = meta.get("spotter")
+    if sm is not None:
+        sm = schema.mapping(sm, "spotter", E)
+        schema.integer(sm.get("n_hidden"), "spotter.n_hidden", E, 1, 100_000)
+        n_in = schema.integer(sm.get("n_inputs"), "spotter.n_inputs", E, 1, 100_000)
+        schema.real(sm.get("train_accuracy"), "spotter.train_accuracy", E, 0.0, 1.0)
+        if "spotter" not in weights or "spot_mean" not in arrays or "spot_scale" not in arrays:
+            raise E("the spotting network's weights or scaler are missing")
+        schema.finite_array(arrays["spot_mean"], "spot_mean", E, (n_in,))
+        schema.finite_array(arrays["spot_scale"], "spot_scale", E, (n_in,), low=0.0, low_open=True)
+    um = meta.get("upper")
+    if um is not None:
+        um = schema.mapping(um, "upper", E)
+        if um.get("n_commands") != len(commands):
+            raise E(f"upper.n_commands {um.get('n_commands')!r} differs from the {len(commands)} commands")
+        schema.real(um.get("smoothing"), "upper.smoothing", E, 0.0, 1.0)
+        schema.text(um.get("evidence"), "upper.evidence", E, ("soft", "decision"))
+        schema.real(um.get("temperature"), "upper.temperature", E, 0.0, low_open=True)
+        schema.real(um.get("mix"), "upper.mix", E, 0.0, 1.0)
+        schema.real_list(um.get("temperature_prior"), "upper.temperature_prior", E, 2, low=0.0, low_open=True)
+        schema.real_list(um.get("mix_prior"), "upper.mix_prior", E, 2, low=0.0, low_open=True)
+        n = len(commands)
+        for name, shape in (("upper_transmat", (n, n)), ("upper_emission", (n, n)), ("upper_startprob", (n,))):
+            if name not in arrays:
+                raise E(f"array {name!r} is missing")
+            schema.stochastic(arrays[name], name, E, shape, atol=1e-9)
+    schema.mapping(meta.get("info"), "info", E)
 
 
 def _spotter(state, n_hidden, n_inputs, mean, scale, accuracy, rate_hz) -> GestureSpotter:
@@ -105,7 +180,8 @@ def _spotter(state, n_hidden, n_inputs, mean, scale, accuracy, rate_hz) -> Gestu
     spotter._export_weights()
     expected = SpotFeatures(rate_hz).n_features
     if int(n_inputs) != expected or mean.shape != (expected,) or scale.shape != (expected,):
-        raise ValueError(f"its spotting network takes {n_inputs} inputs, this library computes {expected}")
+        raise ValueError(f"its spotting network takes {n_inputs} inputs (scaler of {mean.shape[0]} and "
+                         f"{scale.shape[0]}), this library computes {expected}")
     return spotter
 
 
