@@ -12,6 +12,7 @@ numpy values as plain numbers.  NPZ files are read without ever unpickling.
 from __future__ import annotations
 
 import glob
+import io
 import json
 import math
 import os
@@ -186,8 +187,8 @@ def check_file_size(path: str | os.PathLike, max_bytes: int = MAX_FILE_BYTES) ->
     return st.st_size
 
 
-def read_npz(path: str | os.PathLike, max_bytes: int = MAX_FILE_BYTES) -> dict[str, np.ndarray]:
-    """Every array of an NPZ file, never unpickling anything.
+def read_npz(source: str | os.PathLike | bytes, max_bytes: int = MAX_FILE_BYTES) -> dict[str, np.ndarray]:
+    """Every array of an NPZ file (a path, or the file's bytes), never unpickling anything.
 
     Raises ``FileNotFoundError`` for a missing file and ``ValueError`` with a message a user can
     act on for anything else that is not a plain NPZ archive (another kind of file, a truncated
@@ -195,8 +196,13 @@ def read_npz(path: str | os.PathLike, max_bytes: int = MAX_FILE_BYTES) -> dict[s
     larger than ``max_bytes``: a small compressed archive cannot unpack into gigabytes); callers
     wrap it in their own error class.
     """
-    path = os.fspath(path)
-    check_file_size(path, max_bytes)
+    if isinstance(source, (bytes, bytearray, memoryview)):
+        if len(source) > max_bytes:
+            raise ValueError(f"is {len(source)} bytes, more than the {max_bytes} this reader accepts")
+        path = io.BytesIO(bytes(source))
+    else:
+        path = os.fspath(source)
+        check_file_size(path, max_bytes)
     if not zipfile.is_zipfile(path):
         raise ValueError("not a readable NPZ archive (truncated or corrupt, or another kind of file)")
     try:
@@ -206,6 +212,8 @@ def read_npz(path: str | os.PathLike, max_bytes: int = MAX_FILE_BYTES) -> dict[s
         raise ValueError(f"truncated or corrupt NPZ archive ({exc})") from None
     if unpacked > max_bytes:
         raise ValueError(f"unpacks to {unpacked} bytes, more than the {max_bytes} this reader accepts")
+    if isinstance(path, io.BytesIO):
+        path.seek(0)
     try:
         with np.load(path, allow_pickle=False) as data:
             return {k: data[k] for k in data.files}

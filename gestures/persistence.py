@@ -16,7 +16,12 @@ A model file is a NumPy ``.npz`` archive (a zip) that holds
 * ``weights.<name>``: every torch ``state_dict`` as the bytes of ``torch.save``, a uint8
   array, read back with ``torch.load(..., weights_only=True)``.
 
-The SHA-256 of an array covers its dtype, shape and bytes; that of a weight, its bytes.  A
+The SHA-256 of an array covers its dtype, shape and bytes; that of a weight, its bytes.  The
+archive's comment (the last 80 bytes of the file) seals the whole file: ``therblig-sha256:``
+and the SHA-256 of every byte before the digest, so that any damage, also to the manifest or to
+the zip headers, is refused (a single flipped bit anywhere).  Files written before the seal
+(no archive comment) still load on the arrays' and weights' checksums; a file whose comment is
+not a valid seal is refused.  A
 file is written through :func:`common.files.atomic_write_bytes` (an interrupted save leaves
 the previous file intact) and read through :func:`common.files.read_npz` (never unpickling).
 A file larger than ``max_bytes`` (1 GiB unless the kind says less) is not opened; the manifest
@@ -35,12 +40,13 @@ import hashlib
 import io
 import json
 import os
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from common.files import MAX_FILE_BYTES, atomic_write_bytes, parse_json, read_npz
+from common.files import MAX_FILE_BYTES, atomic_write_bytes, check_file_size, parse_json, read_npz
 from gestures.errors import ModelFileError
 
 __all__ = ["FORMAT", "VERSION", "ModelFile", "save_model", "load_model", "array_digest"]
@@ -105,8 +111,34 @@ def save_model(path: str | os.PathLike, model: ModelFile) -> Path:
     np.savez(out, **entries)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_bytes(path, out.getvalue())
+    atomic_write_bytes(path, _sealed(out))
     return path
+
+
+_SEAL = b"therblig-sha256:"
+_SEAL_BYTES = len(_SEAL) + 64
+
+
+def _sealed(archive: io.BytesIO) -> bytes:
+    """The archive with the whole-file seal as its zip comment."""
+    with zipfile.ZipFile(archive, "a") as zf:
+        zf.comment = _SEAL + b"0" * 64
+    data = archive.getvalue()
+    return data[:-64] + hashlib.sha256(data[:-64]).hexdigest().encode("ascii")
+
+
+def _check_seal(data: bytes) -> str | None:
+    """Why the whole-file seal of ``data`` is broken, or None (also for an unsealed older file)."""
+    if data[-_SEAL_BYTES:-64] == _SEAL:
+        if hashlib.sha256(data[:-64]).hexdigest().encode("ascii") != data[-64:]:
+            return "the file is damaged (whole-file SHA-256 mismatch)"
+        return None
+    try:
+        with zipfile.ZipFile(io.BytesIO(data)) as zf:
+            comment = zf.comment
+    except (zipfile.BadZipFile, OSError, ValueError) as exc:
+        return f"not a readable archive ({exc})"
+    return "the file is damaged (its seal is not a SHA-256 digest)" if comment else None
 
 
 def load_model(path: str | os.PathLike, kind: str, versions, error: type[ModelFileError] = ModelFileError,
@@ -116,10 +148,20 @@ def load_model(path: str | os.PathLike, kind: str, versions, error: type[ModelFi
     Every failure raises ``error`` (a :class:`ModelFileError` subclass) naming the file;
     ``allow_nonfinite`` names the arrays that may hold NaN or infinity."""
     try:
-        entries = read_npz(path, max_bytes)
+        check_file_size(path, max_bytes)
+        with open(path, "rb") as fh:
+            data = fh.read(max_bytes + 1)
+        if not zipfile.is_zipfile(io.BytesIO(data)):
+            raise ValueError("not a readable NPZ archive (truncated or corrupt, or another kind of file)")
+        broken = _check_seal(data)
+        if broken:
+            raise error(f"{path}: {broken}")
+        entries = read_npz(data, max_bytes)
     except FileNotFoundError:
         raise error(f"{path}: no {what} file there") from None
-    except ValueError as exc:
+    except (ValueError, OSError) as exc:
+        if isinstance(exc, error):
+            raise
         raise error(f"{path}: not a readable {what} file: {exc}") from None
     if _MANIFEST not in entries:
         raise error(f"{path}: not a therblig {what} file (no manifest; an older format?)")

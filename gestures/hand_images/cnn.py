@@ -18,6 +18,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from common import schema
 from gestures.errors import HandModelFileError, ImageFormatError, NotFittedError
 from gestures.hand_images.calibration import CROP_SIZE
 from gestures.hand_images.classes import HAND_SHAPES
@@ -172,6 +173,7 @@ class CNNClassifier:
         """The CNN of :meth:`to_file`'s (meta, weights); inconsistent content raises."""
         if list(meta.get("classes", [])) != list(HAND_SHAPES):
             raise HandModelFileError(f"{path}: trained for classes {meta.get('classes')}, not {list(HAND_SHAPES)}")
+        _check_settings(meta, path)
         try:
             kwargs = {k: v for k, v in meta["settings"].items() if k in _SETTINGS}
             kwargs["test_views"] = tuple(tuple(float(x) for x in v) for v in kwargs.get("test_views", TEST_VIEWS))
@@ -210,6 +212,31 @@ class CNNClassifier:
     def load(cls, path: str | os.PathLike) -> "CNNClassifier":
         f = load_model(path, CNN_KIND, (CNN_VERSION,), HandModelFileError, what="hand-shape CNN")
         return cls.from_file(f.meta, f.weights, path)
+
+
+def _check_settings(meta: dict, path) -> None:
+    """Type and range of every training setting a CNN file names (test_views are checked after)."""
+    E = HandModelFileError
+    settings = meta.get("settings")
+    if not isinstance(settings, dict):
+        raise E(f"{path}: unreadable CNN settings: settings must be a JSON object")
+    try:
+        schema.integer(meta.get("n_members"), "n_members", E, 1, 100)
+        for key in ("epochs", "batch_size"):
+            if key in settings:
+                schema.integer(settings[key], f"settings.{key}", E, 1, 10_000_000)
+        if "n_members" in settings:
+            schema.integer(settings["n_members"], "settings.n_members", E, 1, 100)
+        if "random_state" in settings:
+            schema.integer(settings["random_state"], "settings.random_state", E)
+        if "augment" in settings:
+            schema.boolean(settings["augment"], "settings.augment", E)
+        for key in ("learning_rate", "weight_decay", "rotate_deg", "scale_jitter", "shift_px", "gain_jitter",
+                    "label_smoothing"):
+            if key in settings:
+                schema.real(settings[key], f"settings.{key}", E, 0.0)
+    except HandModelFileError as exc:
+        raise HandModelFileError(f"{path}: unreadable CNN settings: {exc}") from None
 
 
 _SETTINGS = ("epochs", "batch_size", "learning_rate", "weight_decay", "augment", "random_state", "n_members",

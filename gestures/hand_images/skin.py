@@ -33,6 +33,7 @@ import numpy as np
 from scipy import ndimage
 from sklearn.mixture import GaussianMixture
 
+from common import schema
 from gestures.errors import HandModelFileError, ImageFormatError, NotFittedError
 from gestures.persistence import ModelFile, load_model, save_model
 
@@ -234,6 +235,24 @@ class GMMSkinModel:
             parts = [arrays[f"{tag}_{k}"] for tag in ("skin", "background") for k in ("weights", "means", "covariances")]
         except (KeyError, TypeError, ValueError) as exc:
             raise HandModelFileError(f"{path}: skin model entry missing or malformed: {exc}") from None
+        E = HandModelFileError
+        try:
+            for key in ("n_components", "n_background_components", "max_samples"):
+                if key in meta:
+                    schema.integer(meta[key], key, E, 1, 10_000_000)
+            schema.real(meta.get("log_ratio"), "log_ratio", E)
+            if "smoothing" in meta:
+                schema.real(meta["smoothing"], "smoothing", E, 0.0, 100.0)
+            if meta.get("shading_floor") is not None:
+                schema.real(meta["shading_floor"], "shading_floor", E, 0.0, 1.0)
+            for tag, (w, m, c) in zip(("skin", "background"), (parts[:3], parts[3:])):
+                schema.finite_array(m, f"{tag}_means", E, (None, 3))
+                schema.stochastic(w, f"{tag}_weights", E, (len(m),))
+                schema.finite_array(c, f"{tag}_covariances", E, (len(m), 3, 3))
+                if not np.allclose(c, np.swapaxes(c, 1, 2)):
+                    raise E(f"{tag}_covariances are not symmetric")
+        except HandModelFileError as exc:
+            raise HandModelFileError(f"{path}: {exc}") from None
         gmms = []
         for tag, (w, m, c) in zip(("skin", "background"), (parts[:3], parts[3:])):
             if m.ndim != 2 or m.shape[1] != 3 or c.shape != (len(m), 3, 3) or w.shape != (len(m),):
