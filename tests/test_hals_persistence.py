@@ -124,3 +124,60 @@ def test_missing_file_and_other_feature_set(tmp_path, trained):
     save_library(path, lib)
     with pytest.raises(FeatureSetMismatchError):
         load_library(path, expected_features=["l1", "l2", "l3"])
+
+
+# -- defect 10 of issue 14: every field of a library is checked, one clear error each ---------
+def _legacy_with(tmp_path, edit):
+    """The legacy library file with ``edit(payload)`` applied and its checksum redone (a
+    consistent file whose content is wrong: anyone can recompute a SHA-256)."""
+    import hashlib
+    import json
+
+    doc = json.loads(LEGACY.read_text())
+    edit(doc["payload"])
+    canonical = json.dumps(doc["payload"], sort_keys=True, separators=(",", ":"), allow_nan=False)
+    doc["sha256"] = hashlib.sha256(canonical.encode()).hexdigest()
+    path = tmp_path / "edited.json"
+    path.write_text(json.dumps(doc))
+    return path
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda p: p["params"].update(n_states="five"), "params.n_states must be a whole number"),
+    (lambda p: p["params"].update(hysteresis="abc"), "params.hysteresis must be a finite number"),
+    (lambda p: p["discretisers"][0].update(hysteresis="abc"), "hysteresis must be a finite number"),
+    (lambda p: p["segmenter"]["params"].update(rate_hz=-50), "segmenter.rate_hz must be > 0"),
+    (lambda p: p["policy"].update(alpha="0.3"), "policy.alpha must be a finite number"),
+    (lambda p: p["policy"].update(weights=[0.2, True]), r"policy.weights\[1\] must be a finite number"),
+    (lambda p: p["params"].update(similarity=7), "params.similarity must be a string"),
+], ids=["n_states", "hysteresis", "disc-hysteresis", "rate_hz", "alpha", "weights", "similarity"])
+def test_a_field_of_the_wrong_type_or_range_is_refused_with_one_line(tmp_path, edit, words):
+    path = _legacy_with(tmp_path, edit)
+    with pytest.raises(LibraryFormatError, match=words) as info:
+        load_library(path)
+    assert "\n" not in str(info.value) and str(path) in str(info.value)
+
+
+def test_the_same_checks_guard_the_model_file_format(tmp_path, trained):
+    lib, seg, pol = trained
+    save_library(tmp_path / "lib.npz", lib, seg, pol)
+    f = load_model(tmp_path / "lib.npz", "gesture-library", (1,))
+    f.meta["segmenter"]["rate_hz"] = -50
+    save_model(tmp_path / "neg.npz", f)
+    with pytest.raises(LibraryFormatError, match="segmenter.rate_hz must be > 0"):
+        load_library(tmp_path / "neg.npz")
+
+
+def test_a_folder_a_fifo_and_deep_json_are_refused_with_one_line(tmp_path):
+    (tmp_path / "folder.npz").mkdir()
+    with pytest.raises(LibraryFormatError, match="is a folder"):
+        load_library(tmp_path / "folder.npz")
+    os.mkfifo(tmp_path / "fifo")
+    with pytest.raises(LibraryFormatError, match="not a regular file"):
+        load_library(tmp_path / "fifo")   # refused without opening it: reading would block
+    (tmp_path / "deep.json").write_text("{" + '"a":[' * 100_000 + "]" * 100_000 + "}")
+    with pytest.raises(LibraryFormatError, match="nested 100001 levels deep"):
+        load_library(tmp_path / "deep.json")
+    (tmp_path / "nan.json").write_text('{"format": "therblig-gesture-library", "version": NaN}')
+    with pytest.raises(LibraryFormatError, match="NaN"):
+        load_library(tmp_path / "nan.json")

@@ -14,8 +14,11 @@ Layout version 1 of the kind:
   ``policy_q``.
 
 Arrays are stored as they are, so a load gives back bit-identical parameters.  ``load_library``
-refuses anything that is not this format, another version, fails a checksum or has inconsistent
-shapes (:class:`~gestures.errors.LibraryFormatError`).  It also reads the former JSON format
+refuses anything that is not this format, another version, fails a checksum, is larger than
+:data:`MAX_BYTES`, has inconsistent shapes, or holds a setting of the wrong type or range (every
+parameter of the library, the segmenter and the SARSA policy is checked: ``n_states: "five"``,
+a negative ``rate_hz`` or a string ``alpha`` are refused, not coerced) with one
+:class:`~gestures.errors.LibraryFormatError`.  It also reads the former JSON format
 (``therblig-gesture-library`` version 1, see :func:`library_from_legacy_dict`), so libraries
 saved before still load; they are written in the new format when saved again.
 """
@@ -27,6 +30,8 @@ import json
 
 import numpy as np
 
+from common import schema
+from common.files import check_file_size, parse_json
 from gestures.errors import FeatureSetMismatchError, GestureError, LibraryFormatError
 from gestures.hals.discretisation import XMeansDiscretiser
 from gestures.hals.hmm import GestureHMM
@@ -47,6 +52,9 @@ _PARAMS = ("n_states", "outlier_factor", "similarity_threshold", "max_per_gestur
 # Parameters added after legacy version 1 was first written; a file without them gets these
 # values (the behaviour such a file was trained and updated with).
 _PARAM_DEFAULTS = {"similarity": "gesture", "neighbour_weight": 0.0}
+#: a gesture library is kilobytes to a few megabytes
+MAX_BYTES = 256 << 20
+
 _SEG_PARAMS = ("rate_hz", "window_s", "threshold_factor", "max_length_s", "min_length_s",
                "hold_s")
 
@@ -92,21 +100,73 @@ def load_library(path, expected_features=None):
     """(library, segmenter or None, policy or None) from a file written by ``save_library``
     (or by the former JSON writer)."""
     try:
+        check_file_size(path, MAX_BYTES)
         with open(path, "rb") as fh:
             legacy = fh.read(1) == b"{"
     except FileNotFoundError:
         raise LibraryFormatError(f"no gesture library at {path}") from None
+    except ValueError as exc:
+        raise LibraryFormatError(f"{path}: not a gesture library: it {exc}") from None
     except OSError as exc:
-        raise LibraryFormatError(f"{path}: cannot read a gesture library: {exc}") from None
+        raise LibraryFormatError(f"{path}: cannot read a gesture library: {exc.strerror or exc}") from None
     if legacy:
         return _load_legacy(path, expected_features)
-    f = load_model(path, KIND, (KIND_VERSION,), LibraryFormatError, what="gesture library")
+    f = load_model(path, KIND, (KIND_VERSION,), LibraryFormatError, what="gesture library", max_bytes=MAX_BYTES)
     try:
         return _from_file(f.meta, f.arrays, expected_features)
+    except LibraryFormatError as exc:
+        raise LibraryFormatError(f"{path}: {exc}") from None
     except GestureError:
         raise
-    except (KeyError, TypeError, IndexError, ValueError) as exc:
-        raise LibraryFormatError(f"gesture library is missing or has a malformed field: {exc}") from None
+    except (KeyError, TypeError, IndexError, ValueError, AttributeError) as exc:
+        raise LibraryFormatError(f"{path}: gesture library is missing or has a malformed field: {exc}") from None
+
+
+def _check_settings(params, seg_params, pol) -> None:
+    """Type and range of every setting of the library, its segmenter and its SARSA policy."""
+    E = LibraryFormatError
+    schema.mapping(params, "params", E)
+    p = {**_PARAM_DEFAULTS, **params}
+    missing = [k for k in _PARAMS if k not in p]
+    if missing:
+        raise E(f"params lacks {', '.join(missing)}")
+    schema.integer(p["n_states"], "params.n_states", E, 1, 1000)
+    schema.real(p["outlier_factor"], "params.outlier_factor", E, 0.0, low_open=True)
+    schema.real(p["similarity_threshold"], "params.similarity_threshold", E, 0.0)
+    schema.integer(p["max_per_gesture"], "params.max_per_gesture", E, 1, 10_000)
+    k_min = schema.integer(p["k_min"], "params.k_min", E, 2, 1000)
+    schema.integer(p["k_max"], "params.k_max", E, k_min, 1000)
+    schema.real(p["hysteresis"], "params.hysteresis", E, 0.0, 1.0, high_open=True)
+    schema.integer(p["n_iter"], "params.n_iter", E, 1, 1_000_000)
+    schema.real(p["emission_floor"], "params.emission_floor", E, 0.0, 1.0, high_open=True)
+    schema.integer(p["min_length"], "params.min_length", E, 1, 10_000_000)
+    if p["random_state"] is not None:
+        schema.integer(p["random_state"], "params.random_state", E)
+    schema.text(p["similarity"], "params.similarity", E, ("library", "gesture"))
+    schema.real(p["neighbour_weight"], "params.neighbour_weight", E, 0.0, 1.0)
+    if seg_params is not None:
+        schema.mapping(seg_params, "segmenter", E)
+        missing = [k for k in _SEG_PARAMS if k not in seg_params]
+        if missing:
+            raise E(f"segmenter lacks {', '.join(missing)}")
+        schema.real(seg_params["rate_hz"], "segmenter.rate_hz", E, 0.0, 100_000.0, low_open=True)
+        for key in ("window_s", "threshold_factor", "max_length_s"):
+            schema.real(seg_params[key], f"segmenter.{key}", E, 0.0, 3600.0, low_open=True)
+        for key in ("min_length_s", "hold_s"):
+            schema.real(seg_params[key], f"segmenter.{key}", E, 0.0, 3600.0)
+    if pol is not None:
+        schema.mapping(pol, "policy", E)
+        schema.real(pol.get("alpha"), "policy.alpha", E, 0.0, 1.0, low_open=True)
+        schema.real(pol.get("gamma"), "policy.gamma", E, 0.0, 1.0)
+        schema.real(pol.get("epsilon_start"), "policy.epsilon_start", E, 0.0, 1.0)
+        schema.real(pol.get("epsilon_after"), "policy.epsilon_after", E, 0.0, 1.0)
+        schema.integer(pol.get("switch_after"), "policy.switch_after", E, 0)
+        weights = schema.real_list(pol.get("weights"), "policy.weights", E, low=0.0, high=1.0)
+        if not weights:
+            raise E("policy.weights must list at least one weight")
+        if "per_gesture" in pol:
+            schema.boolean(pol["per_gesture"], "policy.per_gesture", E)
+        schema.integer(pol.get("decisions"), "policy.decisions", E, 0)
 
 
 def _matrix(value, shape, what: str) -> np.ndarray:
@@ -125,8 +185,10 @@ def _matrix(value, shape, what: str) -> np.ndarray:
 
 
 def _discretiser(centres, hysteresis: float, ch_score: float) -> XMeansDiscretiser:
-    d = XMeansDiscretiser(hysteresis=float(hysteresis))
-    centres = np.asarray(centres, dtype=float)
+    hysteresis = schema.real(hysteresis, "discretisers[].hysteresis", LibraryFormatError, 0.0, 1.0, high_open=True)
+    ch_score = schema.real(ch_score, "discretisers[].ch_score", LibraryFormatError)
+    d = XMeansDiscretiser(hysteresis=hysteresis)
+    centres = schema.finite_array(centres, "discretiser centres", LibraryFormatError)
     if centres.ndim != 1 or len(centres) < 2 or np.any(np.diff(centres) <= 0):
         raise LibraryFormatError("discretiser centres must be >= 2 increasing values")
     d.centres_, d.ch_score_, d.n_clusters_ = centres, float(ch_score), len(centres)
@@ -142,19 +204,22 @@ def _assemble(params, names, relevance, selected, discs, n_symbols, classes, mod
         raise FeatureSetMismatchError(
             f"the library was trained on features {names[:4]}... ({len(names)}), not on the "
             f"expected {list(expected_features)[:4]}... ({len(list(expected_features))})")
+    _check_settings(params, seg_params, pol)
     lib = GestureLibrary(**{k: params[k] if k in params else _PARAM_DEFAULTS[k] for k in _PARAMS},
                          feature_names=names)
     n_features = len(names)
-    relevance = np.asarray(relevance, dtype=float)
+    relevance = schema.finite_array(relevance, "relevance", LibraryFormatError)
     if relevance.shape != (n_features,):
         raise LibraryFormatError("relevance thresholds do not match the feature names")
+    if not isinstance(selected, list) or not all(isinstance(v, int) and not isinstance(v, bool) for v in selected):
+        raise LibraryFormatError("selected features must be a list of feature indices")
     selected = np.asarray(selected, dtype=int)
     if len(selected) == 0 or np.any(selected < 0) or np.any(selected >= n_features):
         raise LibraryFormatError("selected features out of range")
     if len(discs) != len(selected):
         raise LibraryFormatError("one discretiser per selected feature is required")
     counts = np.array([d.n_clusters_ for d in discs])
-    if int(n_symbols) != int(np.prod(counts)):
+    if schema.integer(n_symbols, "n_symbols", LibraryFormatError, 1) != int(np.prod(counts)):
         raise LibraryFormatError("n_symbols is not the product of the cluster counts")
     if not classes or len(set(classes)) != len(classes) or len(models) != len(classes):
         raise LibraryFormatError("classes and models do not match")
@@ -177,7 +242,7 @@ def _assemble(params, names, relevance, selected, discs, n_symbols, classes, mod
     segmenter = None
     if seg_params is not None:
         segmenter = EnergySegmenter(**{k: seg_params[k] for k in _SEG_PARAMS})
-        thresholds = np.asarray(thresholds, dtype=float)
+        thresholds = schema.finite_array(thresholds, "segmenter thresholds", LibraryFormatError)
         if thresholds.shape != (n_features,) or np.any(thresholds <= 0):
             raise LibraryFormatError("segmenter thresholds do not match the feature set")
         segmenter.thresholds_, segmenter.n_features_in_ = thresholds, n_features
@@ -254,17 +319,24 @@ def library_from_legacy_dict(doc, expected_features=None):
                          expected_features, None if seg is None else seg["params"],
                          None if seg is None else seg["thresholds"], pol,
                          None if pol is None else pol["q"])
-    except (KeyError, TypeError, IndexError) as exc:
+    except (KeyError, TypeError, IndexError, AttributeError) as exc:
         raise LibraryFormatError(f"gesture library is missing or has a malformed field: {exc}") from None
 
 
 def _load_legacy(path, expected_features):
     with open(path, "rb") as fh:
-        raw = fh.read()
+        raw = fh.read(MAX_BYTES + 1)
     try:
-        doc = json.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        doc = parse_json(raw)
+    except ValueError as exc:
         raise LibraryFormatError(
-            f"{path} is not a gesture library (not valid JSON: corrupt or truncated: {exc})"
+            f"{path} is not a gesture library (corrupt or truncated: {exc})"
         ) from None
-    return library_from_legacy_dict(doc, expected_features)
+    try:
+        return library_from_legacy_dict(doc, expected_features)
+    except GestureError as exc:
+        if isinstance(exc, LibraryFormatError) and not str(exc).startswith(str(path)):
+            raise LibraryFormatError(f"{path}: {exc}") from None
+        raise
+    except (ValueError, AttributeError) as exc:
+        raise LibraryFormatError(f"{path}: gesture library has a malformed field: {exc}") from None
