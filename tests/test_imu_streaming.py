@@ -86,12 +86,72 @@ def test_timestamps_must_increase():
 def test_a_stream_at_another_rate_is_refused():
     fast = StreamingRecogniser(small_model())
     fast.push(0.0, np.zeros(6))
-    with pytest.raises(SampleRateError, match="300 Hz"):
-        fast.push(1 / 300, np.zeros(6))
+    with pytest.raises(SampleRateError, match="400 Hz"):
+        fast.push(1 / 400, np.zeros(6))      # a single interval far too short: at once
     slow = StreamingRecogniser(small_model())
-    with pytest.raises(SampleRateError, match="100 Hz"):
-        for i in range(10):
+    with pytest.raises(SampleRateError, match="~100 Hz.*accepts 136-167 Hz"):
+        for i in range(40):
             slow.push(i / 100, np.zeros(6))
+
+
+# -- defect 5 of issue 14: the gap rule at every rate, jittered timestamps ------------------
+def _at_rate(model, rate_hz):
+    """The same learned layers, run at ``rate_hz`` (only the stream's clock and filters change)."""
+    from sklearn.base import clone
+
+    out = clone(model).set_params(rate_hz=rate_hz)
+    out.spotter_, out.lower_, out.upper_, out.info_ = model.spotter_, model.lower_, model.upper_, model.info_
+    out.classes_, out.n_channels_ = model.classes_, model.n_channels_
+    return out
+
+
+def _shipped():
+    from gestures.imu.pretrained import load_pretrained
+
+    return load_pretrained()
+
+
+@pytest.mark.parametrize("rate_hz", [100, 120, 150, 200, 333, 500, 1000])
+def test_the_gap_rule_counts_exactly_the_dropped_samples_at_every_rate(rate_hz):
+    s = session(0, 4)
+    n = 500
+    rng = np.random.default_rng(rate_hz)
+    times = (np.arange(n) + rng.uniform(-0.2, 0.2, n)) / rate_hz   # ±20 % timestamp jitter
+    keep = np.setdiff1d(np.arange(n), [100, 250, 251, 400, 401, 402, 403, 404])  # drops of 1, 2, 5
+    stream = StreamingRecogniser(_at_rate(_shipped(), rate_hz))
+    stream.run(times[keep], s.samples[keep])
+    assert [g.missing_samples for g in stream.gaps] == [1, 2, 5]
+
+
+def test_at_exactly_120_hz_a_120_hz_recogniser_hears_every_command_and_jitter_changes_nothing():
+    s = session(0, 4)
+    n = 3000
+    model = _at_rate(_shipped(), 120)
+    exact = StreamingRecogniser(model)
+    heard = exact.run(np.arange(n) / 120, s.samples[:n])
+    jittered = StreamingRecogniser(model)
+    times = (np.arange(n) + np.random.default_rng(5).uniform(-0.2, 0.2, n)) / 120
+    assert _commands(jittered.run(times, s.samples[:n])) == _commands(heard)
+    assert len(heard) >= 3 and exact.gaps == [] and jittered.gaps == []
+
+
+def test_a_120_hz_stream_into_a_150_hz_recogniser_is_refused_within_a_fifth_of_a_second():
+    stream = StreamingRecogniser(_shipped())
+    with pytest.raises(SampleRateError, match="~120 Hz.*trained at 150 Hz") as info:
+        for i in range(200):
+            stream.push(i / 120, np.zeros(6))
+    assert i / 120 <= 0.2 and stream.gaps == [] and "\n" not in str(info.value)
+
+
+def test_complex_and_text_samples_and_timestamps_are_refused():
+    stream = StreamingRecogniser(_shipped())
+    with pytest.raises(StreamError, match="complex numbers"):
+        stream.push(0.0, np.zeros(6) + 1j)
+    with pytest.raises(StreamError, match="6 real numbers"):
+        stream.push(0.0, ["a"] * 6)
+    with pytest.raises(TimestampError, match="real number of seconds"):
+        stream.push("0.0", np.zeros(6))
+    assert stream.push(0.0, np.zeros(6)) == []   # nothing was changed by the refusals
 
 
 def test_two_streams_on_one_model_keep_their_own_context():

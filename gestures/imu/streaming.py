@@ -7,14 +7,24 @@ only the last window, the majority vote and one upper-HMM step remain to be done
 
 Bad input (documented behaviour, tested):
 
-* a sample with NaN/inf, of the wrong shape, or a timestamp that does not increase raises
+* a sample with NaN/inf, of the wrong shape, complex or not numeric, or a timestamp that is not
+  a real number or does not increase raises
   (:class:`NonFiniteSampleError`, :class:`StreamError`, :class:`TimestampError`) and changes nothing;
-* samples closer than ``0.75 / rate`` raise :class:`SampleRateError` (the stream is faster
-  than the recogniser was trained for);
-* a gap longer than ``1.25 / rate`` (dropped samples) resets the filters, the spotting
-  features and the counters and discards an open segment, so no command is made of data with
-  a hole; the upper layer's context is kept.  A :class:`StreamGap` in ``gaps`` records it.  Three gaps in a
-  row of the same length mean a slower stream and raise :class:`SampleRateError`.
+* the stream's rate is judged on the mean of its last :data:`RATE_WINDOW` sample intervals,
+  dropouts left out: once :data:`RATE_MIN_INTERVALS` are in, a mean more than
+  :data:`RATE_TOLERANCE` (10 %) off
+  the recogniser's interval raises :class:`SampleRateError` naming the stream's rate (a 120 Hz
+  stream into a 150 Hz recogniser is refused within a tenth of a second, never left deaf);
+* timestamp jitter is tolerated: a single interval may lie anywhere between
+  :data:`MIN_INTERVAL` (0.4) and :data:`GAP_INTERVAL` (1.5) nominal intervals, so timestamps
+  jittered by up to ±20 % of the interval (intervals 0.6–1.4) are neither refused nor gaps;
+  a single interval shorter than 0.4 raises :class:`SampleRateError` at once;
+* an interval longer than :data:`GAP_INTERVAL` (1.5) nominal intervals is a gap (at least one
+  sample dropped): it resets the filters, the spotting features and the counters and
+  discards an open segment, so no command is made of data with a hole; the upper layer's
+  context is kept.  A :class:`StreamGap` in ``gaps`` records it.  The threshold lies halfway
+  between one interval and two, so no rounding of a timestamp can make a regular stream's
+  samples gaps, whatever its rate.
 """
 
 from __future__ import annotations
@@ -35,8 +45,11 @@ from gestures.imu.upper_hmm import CommandFilter
 
 __all__ = ["StreamGap", "StreamingRecogniser"]
 
-MIN_INTERVAL = 0.75   # x the nominal sample interval: faster means a wrong rate
-MAX_INTERVAL = 1.25   # x the nominal sample interval: slower means dropped samples
+MIN_INTERVAL = 0.4    # x the nominal interval: a single interval shorter than this is a wrong rate
+GAP_INTERVAL = 1.5    # x the nominal interval: a longer one means dropped samples (a gap)
+RATE_TOLERANCE = 0.10  # the median interval may be this far (relatively) off the nominal one
+RATE_WINDOW = 48       # sample intervals whose mean (dropouts left out) judges the stream's rate
+RATE_MIN_INTERVALS = 24  # intervals needed before the rate is judged
 
 
 @dataclass(frozen=True)
@@ -46,6 +59,25 @@ class StreamGap:
     time: float
     missing_samples: int
     discarded_segment: bool
+
+
+def _real_sample(sample) -> np.ndarray:
+    """The sample as a flat float array; complex, text or other non-real values are refused (a
+    complex sample is not silently cut to its real part)."""
+    try:
+        raw = np.asarray(sample)
+    except (ValueError, TypeError) as exc:
+        raise StreamError(f"a sample must be 6 real numbers: {exc}") from None
+    if raw.dtype.kind not in "iuf":
+        kind = "complex numbers" if raw.dtype.kind == "c" else f"values of type {raw.dtype}"
+        raise StreamError(f"a sample must be 6 real numbers, got {kind}; it was rejected")
+    return raw.astype(float).reshape(-1)
+
+
+def _real_time(t) -> float:
+    if isinstance(t, (bool, np.bool_)) or not isinstance(t, (int, float, np.integer, np.floating)):
+        raise TimestampError(f"a timestamp must be a real number of seconds, got {t!r}"[:200])
+    return float(t)
 
 
 class StreamingRecogniser(StreamingFrontEnd):
@@ -79,7 +111,7 @@ class StreamingRecogniser(StreamingFrontEnd):
         """Forget everything, including the upper layer's context (a new session)."""
         self._reset_spotting()
         self._last_t: float | None = None
-        self._gap_dts: list[float] = []
+        self._intervals: deque[float] = deque(maxlen=RATE_WINDOW)
         self.frame = 0
         self.gaps: list[StreamGap] = []
         if self.upper is not None:
@@ -110,26 +142,33 @@ class StreamingRecogniser(StreamingFrontEnd):
         if dt < MIN_INTERVAL * nominal:
             raise SampleRateError(f"samples {dt * 1e3:.2f} ms apart (~{1.0 / dt:.0f} Hz); "
                                   f"the recogniser was trained at {self.rate_hz:g} Hz")
+        recent = np.array(list(self._intervals)[1 - RATE_WINDOW:] + [dt])
+        if len(recent) >= RATE_MIN_INTERVALS:
+            # the mean interval, dropouts (longer than 1.5 x the median) left out: jitter of
+            # the timestamps cancels in it, a few dropped samples do not move it
+            regular = recent[recent <= GAP_INTERVAL * np.median(recent)]
+            interval = float(regular.mean())
+            if abs(interval / nominal - 1.0) > RATE_TOLERANCE:
+                low, high = self.rate_hz / (1 + RATE_TOLERANCE), self.rate_hz / (1 - RATE_TOLERANCE)
+                raise SampleRateError(f"the stream runs at ~{1.0 / interval:.0f} Hz (its last {len(recent)} "
+                                      f"sample intervals); the recogniser was trained at {self.rate_hz:g} Hz "
+                                      f"and accepts {low:.0f}-{high:.0f} Hz")
         return dt
 
     # -- the stream ----------------------------------------------------------------------
     def push(self, t: float, sample) -> list[GestureEvent]:
         """Process one sample taken at stream time ``t`` (seconds); returns the new events."""
         t0 = time.perf_counter()
-        sample = np.asarray(sample, dtype=float).reshape(-1)
-        dt = self._check(float(t), sample)
+        sample = _real_sample(sample)
+        dt = self._check(_real_time(t), sample)
         events: list[GestureEvent] = []
         nominal = 1.0 / self.rate_hz
-        if dt is not None and dt > MAX_INTERVAL * nominal:
-            if len(self._gap_dts) >= 2 and all(abs(g - dt) < 0.1 * dt for g in self._gap_dts[-2:]):
-                raise SampleRateError(f"samples keep arriving {dt * 1e3:.1f} ms apart (~{1.0 / dt:.0f} Hz); "
-                                      f"the recogniser was trained at {self.rate_hz:g} Hz")
-            self._gap_dts.append(dt)
+        if dt is not None:
+            self._intervals.append(dt)
+        if dt is not None and dt > GAP_INTERVAL * nominal:
             discarded = self._seg_sym is not None or self.segmenter.in_gesture
             self._reset_spotting()
-            self.gaps.append(StreamGap(float(t), int(round(dt / nominal)) - 1, discarded))
-        else:
-            self._gap_dts.clear()
+            self.gaps.append(StreamGap(float(t), max(1, int(round(dt / nominal)) - 1), discarded))
         self._last_t = float(t)
         model = self.model
         v = self.features.step(sample)
