@@ -257,7 +257,7 @@ def parse_json(data: bytes | str, max_depth: int = MAX_JSON_DEPTH) -> Any:
             raise ValueError(f"not UTF-8 text ({exc})") from None
     depth = json_depth(data)
     if depth > max_depth:
-        raise ValueError(f"JSON nested {depth} levels deep, more than the {max_depth} allowed")
+        raise ValueError(f"JSON nested too deeply ({depth} levels, more than the {max_depth} allowed)")
     try:
         return json.loads(data, parse_constant=_refuse_constant)
     except RecursionError:  # pragma: no cover - the depth check comes first

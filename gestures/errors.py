@@ -101,5 +101,10 @@ class HandModelFileError(ModelFileError):
     foreign or of another version."""
 
 
+class DemonstrationFileError(ModelFileError):
+    """A saved demonstration (camera frames, timestamps, metadata) is missing, damaged, foreign,
+    of another version, larger than the reader accepts or holds values it cannot use."""
+
+
 class MissingDependencyError(GestureError):
     """An optional package a recogniser needs is not installed (the message says which extra)."""

@@ -176,7 +176,7 @@ def test_a_folder_a_fifo_and_deep_json_are_refused_with_one_line(tmp_path):
     with pytest.raises(LibraryFormatError, match="not a regular file"):
         load_library(tmp_path / "fifo")   # refused without opening it: reading would block
     (tmp_path / "deep.json").write_text("{" + '"a":[' * 100_000 + "]" * 100_000 + "}")
-    with pytest.raises(LibraryFormatError, match="nested 100001 levels deep"):
+    with pytest.raises(LibraryFormatError, match=r"nested too deeply \(100001 levels"):
         load_library(tmp_path / "deep.json")
     (tmp_path / "nan.json").write_text('{"format": "therblig-gesture-library", "version": NaN}')
     with pytest.raises(LibraryFormatError, match="NaN"):

@@ -53,6 +53,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "kidney-protocol": ("benchmarks.kidney_protocol", "kidney-resection protocol without physics: gesture -> stage "
                         "recognition, bad results, corrections, wrong actions over held-out surgeons x seeds"),
     "scaling": ("benchmarks.scaling", "the execution layer: one sweep here, on 1 and 2 Ray workers; speed-up, overhead per unit"),
+    "imu-false-alarms": ("benchmarks.imu_false_alarms", "false commands per minute of the IMU stream in idle, noise, drift, non-gesture motion, a sine sweep"),
     "faults": ("benchmarks.faults", "cube stacking under injected faults: recovered / named failure / false success / hang, limits"),
     "tasks": ("benchmarks.tasks", "2-6 cubes, one/two towers and pads: success, tree size, time per cube, "
               "demonstrations, generalisation to new layouts"),

@@ -284,22 +284,36 @@ def _fail(path: Path, message: str) -> RunLogError:
     return RunLogError(f"{path}: not a readable therblig run log ({message})")
 
 
+#: the largest run log read (a long run of a big tree is a few megabytes)
+MAX_LOG_BYTES = 512 << 20
+
+
 def read_log(path: str | os.PathLike) -> RunLog:
-    """Read a run log; raises :class:`RunLogError` (one clear line) for anything else."""
+    """Read a run log; raises :class:`RunLogError` (one clear line) for anything else.
+
+    A log larger than :data:`MAX_LOG_BYTES`, a FIFO or device, a line that is not strict JSON
+    (NaN, infinity) or nests deeper than 64 levels is refused."""
+    from common.files import check_file_size, parse_json
+
     path = Path(path)
-    if path.is_dir():
-        raise _fail(path, "it is a folder")
-    if not path.is_file():
-        raise RunLogError(f"{path}: no such run log")
     try:
-        lines = path.read_text(encoding="utf-8").splitlines()
+        check_file_size(path, MAX_LOG_BYTES)
+    except FileNotFoundError:
+        raise RunLogError(f"{path}: no such run log") from None
+    except ValueError as exc:
+        raise _fail(path, f"it {exc}") from None
+    try:
+        lines = path.read_bytes().decode("utf-8").splitlines()
     except UnicodeDecodeError:
         raise _fail(path, "it is not UTF-8 text") from None
+    except OSError as exc:
+        raise _fail(path, f"it cannot be read: {exc.strerror or exc}") from None
     if not lines:
         raise _fail(path, "it is empty")
+    json_loads = parse_json
     try:
-        header = json.loads(lines[0])
-    except json.JSONDecodeError:
+        header = json_loads(lines[0])
+    except ValueError:
         raise _fail(path, "its first line is not a JSON header") from None
     if not isinstance(header, dict) or header.get("format") != LOG_FORMAT:
         raise _fail(path, f"its header does not say format {LOG_FORMAT!r}")
@@ -320,13 +334,14 @@ def read_log(path: str | os.PathLike) -> RunLog:
     truncated = False
     for number, text in enumerate(lines[1:], start=2):
         try:
-            line = json.loads(text)
-        except json.JSONDecodeError:
+            line = json_loads(text)
+        except ValueError:
             if number == len(lines):
                 truncated = True  # an interrupted run: the last line was half written
                 break
             raise _fail(path, f"line {number} is not JSON") from None
-        ok = (isinstance(line, dict) and isinstance(line.get("t"), (int, float)) and isinstance(line.get("changes"), list)
+        ok = (isinstance(line, dict) and isinstance(line.get("t"), (int, float)) and not isinstance(line.get("t"), bool)
+              and isinstance(line.get("changes"), list)
               and all(isinstance(c, list) and len(c) >= 3 and isinstance(c[0], int) and 0 <= c[0] < len(nodes)
                       and c[1] in STATUSES and c[2] in STATUSES for c in line["changes"])
               and isinstance(line.get("blackboard", {}), dict) and isinstance(line.get("removed", []), list))
@@ -335,6 +350,9 @@ def read_log(path: str | os.PathLike) -> RunLog:
         if ticks and line["t"] < ticks[-1]["t"]:
             raise _fail(path, f"line {number}: the time goes backwards")
         ticks.append(line)
+    t0 = header.get("t0") or 0.0
+    if not isinstance(t0, (int, float)) or isinstance(t0, bool) or not isinstance(header.get("blackboard") or {}, dict):
+        raise _fail(path, "its header's t0 or blackboard is malformed")
     return RunLog(path=path, nodes=nodes, initial=list(statuses), blackboard0=dict(header.get("blackboard") or {}),
                   ticks=ticks, time_unit=str(header.get("time_unit", "s")), t0=float(header.get("t0") or 0.0),
                   truncated=truncated)

@@ -36,8 +36,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gestures.errors import ModelFileError
+from gestures.errors import DemonstrationFileError
 from gestures.hand_images.files import atomic_save_npz, decode_json, encode_json, load_npz
+
+#: the largest demonstration read (a minute of 640 x 480 frames at 15 Hz is ~800 MB unpacked)
+MAX_DEMO_BYTES = 2 << 30
 
 DEMO_FORMAT = "therblig-demonstration"
 DEMO_VERSION = 1
@@ -58,13 +61,13 @@ class SkinSession:
         self.radius_px = np.asarray(self.radius_px, dtype=np.float64)
         f = self.frames
         if f.dtype != np.uint8 or f.ndim != 4 or f.shape[3] != 3 or len(f) == 0:
-            raise ModelFileError(f"not a valid skin session: frames must be uint8 (K, H, W, 3), "
+            raise DemonstrationFileError(f"not a valid skin session: frames must be uint8 (K, H, W, 3), "
                                  f"got {f.dtype} {f.shape}")
         if self.palm_px.shape != (len(f), 2) or self.radius_px.shape != (len(f),):
-            raise ModelFileError(f"not a valid skin session: {len(f)} frames but hand centres of shape "
+            raise DemonstrationFileError(f"not a valid skin session: {len(f)} frames but hand centres of shape "
                                  f"{self.palm_px.shape} and radii of shape {self.radius_px.shape}")
         if not (np.all(np.isfinite(self.palm_px)) and np.all(self.radius_px > 0)):
-            raise ModelFileError("not a valid skin session: hand centres must be finite and radii positive")
+            raise DemonstrationFileError("not a valid skin session: hand centres must be finite and radii positive")
 
     def __len__(self) -> int:
         return len(self.frames)
@@ -82,9 +85,9 @@ class Demonstration:
         problem = _problem(self.frames, np.asarray(self.timestamps), self.metadata)
         self.timestamps = np.asarray(self.timestamps, dtype=np.float64)
         if problem:
-            raise ModelFileError(f"not a valid demonstration: {problem}")
+            raise DemonstrationFileError(f"not a valid demonstration: {problem}")
         if self.calibration is not None and self.calibration.frames.shape[1:] != self.frames.shape[1:]:
-            raise ModelFileError(f"not a valid demonstration: skin-session frames of shape "
+            raise DemonstrationFileError(f"not a valid demonstration: skin-session frames of shape "
                                  f"{self.calibration.frames.shape[1:]} differ from the frames' {self.frames.shape[1:]}")
 
     @property
@@ -147,23 +150,21 @@ def save_demonstration(path: str | os.PathLike, demo: Demonstration) -> None:
 
 
 def load_demonstration(path: str | os.PathLike) -> Demonstration:
-    """Read a demonstration file; a truncated, corrupt or foreign file raises ModelFileError."""
-    arrays = load_npz(path, required=("frames", "timestamps", "metadata_json"))
-    try:
-        meta = decode_json(arrays["metadata_json"], path)
-    except RecursionError:
-        raise ModelFileError(f"{path}: metadata is nested too deeply to be a demonstration") from None
+    """Read a demonstration file; a truncated, corrupt or foreign file raises DemonstrationFileError."""
+    arrays = load_npz(path, required=("frames", "timestamps", "metadata_json"), error=DemonstrationFileError,
+                      max_bytes=MAX_DEMO_BYTES)
+    meta = decode_json(arrays["metadata_json"], path, DemonstrationFileError)
     if meta.get("format") != DEMO_FORMAT:
-        raise ModelFileError(f"{path}: not a demonstration file (format {meta.get('format')!r})")
+        raise DemonstrationFileError(f"{path}: not a demonstration file (format {meta.get('format')!r})")
     if meta.get("version") != DEMO_VERSION:
-        raise ModelFileError(f"{path}: demonstration format version {meta.get('version')!r} "
+        raise DemonstrationFileError(f"{path}: demonstration format version {meta.get('version')!r} "
                              f"is not supported (this reader knows version {DEMO_VERSION})")
     present = [k for k in _SESSION_ARRAYS if f"calibration_{k}" in arrays]
     if present and len(present) != len(_SESSION_ARRAYS):
-        raise ModelFileError(f"{path}: the skin session needs all of calibration_{{{', '.join(_SESSION_ARRAYS)}}}, "
+        raise DemonstrationFileError(f"{path}: the skin session needs all of calibration_{{{', '.join(_SESSION_ARRAYS)}}}, "
                              f"found only {present}")
     try:
         session = SkinSession(*(arrays[f"calibration_{k}"] for k in _SESSION_ARRAYS)) if present else None
         return Demonstration(arrays["frames"], arrays["timestamps"], meta, session)
-    except ModelFileError as exc:
-        raise ModelFileError(f"{path}: {exc}") from None
+    except DemonstrationFileError as exc:
+        raise DemonstrationFileError(f"{path}: {exc}") from None
