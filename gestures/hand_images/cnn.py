@@ -171,7 +171,7 @@ class CNNClassifier:
     @classmethod
     def from_file(cls, meta: dict, weights: dict, path="CNN") -> "CNNClassifier":
         """The CNN of :meth:`to_file`'s (meta, weights); inconsistent content raises."""
-        if list(meta.get("classes", [])) != list(HAND_SHAPES):
+        if not isinstance(meta.get("classes"), list) or meta["classes"] != list(HAND_SHAPES):
             raise HandModelFileError(f"{path}: trained for classes {meta.get('classes')}, not {list(HAND_SHAPES)}")
         _check_settings(meta, path)
         try:
