@@ -3,7 +3,8 @@
 Streams minutes of each non-gesture kind of :mod:`gestures.imu.nongesture` (idle, noise, drift,
 periodic non-gesture motion, an adversarial left-right sine sweep through the waving band),
 worn by simulated user USER, sample by sample through the shipped recogniser (or --model) and
-counts the commands it makes: every one is false.  Reported per kind: false commands, false
+counts the commands it makes: every one is false.  Segments the stream's rejection rule
+(``gestures/imu/streaming.py``: too few strokes, too long, too unsure) refused are counted apart.  Reported per kind: false commands, false
 commands per minute and which commands they were.  Goal: at most 0.1 per minute on every kind
 but the sweep; the sweep is gesture-like motion by design and is reported, not hidden.
 
@@ -79,6 +80,7 @@ def run(kinds, minutes: float, seed: int = 0, user: int = 0, model=None, log=lam
         per_min = len(events) / minutes
         rows[kind] = {"minutes": minutes, "false_commands": len(events), "per_minute": per_min,
                       "commands": dict(Counter(e.label for e in events)), "gaps": len(stream.gaps),
+                      "rejected_segments": len(stream.rejected),
                       "goal_met": per_min <= GOAL_PER_MINUTE, "wall_s": time.perf_counter() - t0}
         log(f"{kind}: {len(events)} false commands in {minutes:g} min")
     return {"kinds": rows, "goal_per_minute": GOAL_PER_MINUTE,

@@ -208,3 +208,22 @@ def test_a_gesture_cut_by_the_network_is_streamed_whole():
     # without joining, the 60-frame fragment is dropped and the gesture starts 100 frames late
     cut = recognise_session(replace(scripted, spotter=scripted.spotter_, join_gap=0), s.samples)
     assert any(d.segment.start == g.start + 100 for d in cut)
+
+
+# -- false commands (issue 14): a closed segment must look like a command gesture ----------
+@pytest.mark.parametrize("duration, stroke, confidence, reason", [
+    (1.2, 1.2, 0.99, "1.0 strokes, fewer than 2"),          # no repeated stroke: a reach, drift
+    (40.0, 0.27, 0.99, "40.0 s long, longer than 6 s"),     # continuous waving is not a command
+    (2.9, 0.19, 0.30, "confidence 0.30 below 0.5"),         # the upper layer does not favour it
+    (1.9, 0.5, 0.99, None),                                 # a command gesture
+])
+def test_a_segment_is_a_command_only_with_two_strokes_a_gesture_length_and_a_majority(duration, stroke,
+                                                                                      confidence, reason):
+    assert StreamingRecogniser(_shipped())._rejection(duration, stroke, confidence) == reason
+
+
+def test_rejection_settings_are_checked():
+    with pytest.raises(StreamError, match="min_confidence must lie in"):
+        StreamingRecogniser(_shipped(), min_confidence=1.5)
+    with pytest.raises(StreamError, match="max_duration_s must be a finite number"):
+        StreamingRecogniser(_shipped(), max_duration_s=float("nan"))

@@ -25,6 +25,15 @@ Bad input (documented behaviour, tested):
   context is kept.  A :class:`StreamGap` in ``gaps`` records it.  The threshold lies halfway
   between one interval and two, so no rounding of a timestamp can make a regular stream's
   samples gaps, whatever its rate.
+
+Rejection (false commands, issue 14): a closed segment is turned into a command only if it
+holds at least ``min_strokes`` (2) strokes of its FFT stroke duration (motion without a
+repeated stroke, such as a reach, drift or a sensor burst, has the segment's own length as its
+fundamental), lasts at most ``max_duration_s`` (6 s; a command gesture of 2.5-4.5 cycles lasts
+1-3.5 s, so continuous waving is not a command) and the command it decides for has a posterior
+(or, without the upper layer, a vote share) of at least ``min_confidence`` (0.5).  A rejected
+segment leaves the upper layer's context as it was and is recorded in :attr:`rejected`.  The
+three values were chosen on development streams (other seeds and users than the benchmarks').
 """
 
 from __future__ import annotations
@@ -43,13 +52,24 @@ from gestures.imu.recogniser import ImuRecogniser, decide_segment
 from gestures.imu.spotting import SpotFeatures
 from gestures.imu.upper_hmm import CommandFilter
 
-__all__ = ["StreamGap", "StreamingRecogniser"]
+__all__ = ["StreamGap", "RejectedSegment", "StreamingRecogniser"]
 
 MIN_INTERVAL = 0.4    # x the nominal interval: a single interval shorter than this is a wrong rate
 GAP_INTERVAL = 1.5    # x the nominal interval: a longer one means dropped samples (a gap)
 RATE_TOLERANCE = 0.10  # the median interval may be this far (relatively) off the nominal one
 RATE_WINDOW = 48       # sample intervals whose mean (dropouts left out) judges the stream's rate
 RATE_MIN_INTERVALS = 24  # intervals needed before the rate is judged
+
+
+@dataclass(frozen=True)
+class RejectedSegment:
+    """A closed segment that was not made a command (kept in ``StreamingRecogniser.rejected``)."""
+
+    start: float
+    end: float
+    label: str
+    confidence: float
+    reason: str
 
 
 @dataclass(frozen=True)
@@ -93,8 +113,16 @@ class StreamingRecogniser(StreamingFrontEnd):
     duration).  Gaps in the stream are not gestures: they are recorded in :attr:`gaps`.
     """
 
-    def __init__(self, model: ImuRecogniser, use_upper: bool = True):
+    def __init__(self, model: ImuRecogniser, use_upper: bool = True, min_strokes: float = 2.0,
+                 max_duration_s: float = 6.0, min_confidence: float = 0.5):
         model._check_streamable()
+        for name, value, low in (("min_strokes", min_strokes, 0.0), ("max_duration_s", max_duration_s, 0.0),
+                                 ("min_confidence", min_confidence, 0.0)):
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value < low:
+                raise StreamError(f"{name} must be a finite number >= {low:g}, got {value!r}")
+        if min_confidence > 1.0:
+            raise StreamError(f"min_confidence must lie in [0, 1], got {min_confidence!r}")
+        self.min_strokes, self.max_duration_s, self.min_confidence = float(min_strokes), float(max_duration_s), float(min_confidence)
         self.model = model
         self.use_upper = use_upper and model.upper_ is not None
         # the filter's state (the posterior) belongs to this stream, not to the shared model
@@ -114,6 +142,7 @@ class StreamingRecogniser(StreamingFrontEnd):
         self._intervals: deque[float] = deque(maxlen=RATE_WINDOW)
         self.frame = 0
         self.gaps: list[StreamGap] = []
+        self.rejected: list[RejectedSegment] = []
         if self.upper is not None:
             self.upper.reset()
 
@@ -196,13 +225,26 @@ class StreamingRecogniser(StreamingFrontEnd):
                 a = len(self._seg_ll) * st
                 self._seg_ll.append(model.lower_.window_log_likelihoods(np.array(self._seg_sym[a:a + w])))
         if closed is not None and self._seg_sym is not None:
-            events.append(self._decide(closed, t, t0))
+            event = self._decide(closed, t, t0)
+            if event is not None:
+                events.append(event)
         if not self.segmenter.in_gesture and closed is None and was_open:
             self._seg_sym = None  # a segment shorter than min_length was dropped
         self.frame += 1
         return events
 
-    def _decide(self, seg: Segment, t: float, t0: float) -> GestureEvent:
+    def _rejection(self, duration: float, stroke_s, confidence: float) -> str | None:
+        """Why a closed segment is not a command, or None."""
+        if stroke_s is not None and np.isfinite(stroke_s) and stroke_s > 0 \
+                and duration / stroke_s < self.min_strokes - 1e-9:
+            return f"{duration / stroke_s:.1f} strokes, fewer than {self.min_strokes:g}"
+        if duration > self.max_duration_s:
+            return f"{duration:.1f} s long, longer than {self.max_duration_s:g} s"
+        if confidence < self.min_confidence:
+            return f"confidence {confidence:.2f} below {self.min_confidence:g}"
+        return None
+
+    def _decide(self, seg: Segment, t: float, t0: float) -> GestureEvent | None:
         model = self.model
         lower = model.lower_
         length = seg.end - seg.start
@@ -213,6 +255,7 @@ class StreamingRecogniser(StreamingFrontEnd):
         scored = self._seg_ll[: sum(1 for a, b in bounds if b - a == lower.window and a % lower.step == 0)]
         rest = bounds[len(scored):]
         ll = scored + [lower.window_log_likelihoods(symbols[a:b]) for a, b in rest]
+        belief = None if self.upper is None else self.upper.belief.copy()
         dec = decide_segment(model, symbols, V, seg, np.array(ll), upper=self.upper)
         start_time = self._seg_t0
         end_time = start_time + length / self.rate_hz
@@ -221,6 +264,12 @@ class StreamingRecogniser(StreamingFrontEnd):
         self._seg_ll = []
         cmd = dec.upper if dec.upper is not None else dec.lower
         confidence = float(dec.posterior[cmd]) if dec.posterior is not None else float(dec.votes[cmd])
+        reason = self._rejection(end_time - start_time, dec.stroke_s, confidence)
+        if reason is not None:
+            if belief is not None:
+                self.upper.belief = belief   # a rejected segment is no context for the next one
+            self.rejected.append(RejectedSegment(start_time, end_time, model.commands[cmd], confidence, reason))
+            return None
         compute_s = time.perf_counter() - t0
         return GestureEvent(
             label=model.commands[cmd], confidence=confidence, start=start_time, end=end_time,
