@@ -201,6 +201,29 @@ def _load_program(path):
     return from_xml(path)
 
 
+def _protocol(folder: Path) -> Path:
+    from planners.protocol_file import PROTOCOLS_DIR
+
+    path = folder / "protocol.json"
+    path.write_bytes((PROTOCOLS_DIR / "kidney_resection.json").read_bytes())
+    return path
+
+
+def _load_protocol(path):
+    from planners.protocol_file import load_semantic_memory
+
+    return load_semantic_memory(path)
+
+
+def _json_meta(path) -> dict:
+    return json.loads(Path(path).read_text())
+
+
+def _json_rewrite(path, meta, out):
+    Path(out).write_text(json.dumps(meta))
+    return out
+
+
 def _errors():
     from behaviours.errors import ProgramError
     from behaviours.bt.recorder import RunLogError
@@ -228,7 +251,14 @@ def _loaders() -> dict[str, Loader]:
         "demonstration": Loader("demonstration", _demo, _load_demo, demo, False, _demo_meta, _demo_rewrite),
         "run-log": Loader("run-log", _run_log, _load_log, log, False, _log_meta, _log_rewrite),
         "program": Loader("program", _program, _load_program, program, False),
+        "protocol": Loader("protocol", _protocol, _load_protocol, _protocol_error(), False, _json_meta, _json_rewrite),
     }
+
+
+def _protocol_error():
+    from planners.protocol_file import ProtocolError
+
+    return ProtocolError
 
 
 @functools.lru_cache(maxsize=None)
@@ -237,7 +267,8 @@ def loaders() -> dict[str, Loader]:
     return _loaders()
 
 
-LOADER_NAMES = ("imu-model", "hand-cnn", "skin-gmm", "glove-library", "demonstration", "run-log", "program")
+LOADER_NAMES = ("imu-model", "hand-cnn", "skin-gmm", "glove-library", "demonstration", "run-log", "program",
+                "protocol")
 
 
 # -- damage ---------------------------------------------------------------------------------
