@@ -94,3 +94,12 @@ def test_the_fuzz_cases_can_fail():
     broken = fuzz.Loader("broken", loader.make, lambda p: {}["missing"], loader.error, False)
     assert fuzz.run_case(broken, path)[0] == "crash"
     assert fuzz.run_case(loader, path)[0] == "loaded"
+
+
+@pytest.mark.parametrize("value", [2**70, -(2**70), 10**400])
+def test_an_integer_beyond_any_float_in_a_colour_is_refused(value):
+    """Found by ``bench fuzz``: np.isfinite of such an integer raised TypeError."""
+    loader, path, _ = valid("demonstration")
+    case = loader.rewrite(path, fuzz.with_field(loader.meta(path), ("colours", "blue", 1), value),
+                          FOLDER / "demonstration" / "huge.npz")
+    assert fuzz.run_case(loader, case)[0] == "refused"

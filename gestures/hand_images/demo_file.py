@@ -31,6 +31,7 @@ for evaluation only: shapes, therbligs, the demonstrated order; a planner never 
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass, field
 
@@ -108,7 +109,12 @@ MAX_METRES_PER_PIXEL = 1.0
 
 def _is_real(value) -> bool:
     """A finite JSON number (not a bool, not a string that looks like one)."""
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value)
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:   # an integer beyond any float
+        return False
 
 
 def _problem(frames: np.ndarray, timestamps: np.ndarray, meta: dict) -> str | None:
