@@ -54,7 +54,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
                         "recognition, bad results, corrections, wrong actions over held-out surgeons x seeds"),
     "scaling": ("benchmarks.scaling", "the execution layer: one sweep here, on 1 and 2 Ray workers; speed-up, overhead per unit"),
     "imu-false-alarms": ("benchmarks.imu_false_alarms", "false commands per minute of the IMU stream in idle, noise, drift, non-gesture motion, a sine sweep"),
-    "fuzz": ("benchmarks.fuzz", "fuzz every loader and the command line for minutes: cases, crashes, 30 single-bit flips per model file"),
+    "fuzz": ("therblig.testing.fuzz_bench", "fuzz every loader and the command line for minutes: cases, crashes, 30 single-bit flips per model file"),
     "faults": ("benchmarks.faults", "cube stacking under injected faults: recovered / named failure / false success / hang, limits"),
     "tasks": ("benchmarks.tasks", "2-6 cubes, one/two towers and pads: success, tree size, time per cube, "
               "demonstrations, generalisation to new layouts"),

@@ -11,6 +11,9 @@ out.  First, for each sealed model file, exactly --flips single-bit flips at ran
 A crash is anything but the loader's documented error (or, for the command line, an exit
 code other than 0, 1, 2 or a traceback).  Goal: 0 crashes, 0 damaged sealed files accepted.
 
+(This benchmark lives beside its cases in ``therblig/testing`` rather than in ``benchmarks/``:
+it drives ``therblig.cli``, which ``benchmarks/`` may not import.)
+
 Examples:
   therblig bench fuzz --minutes 1
   therblig bench fuzz --minutes 10 --seed 3 --json
