@@ -216,5 +216,7 @@ class AdaptiveStreamingRecogniser(_streaming_base()):
     def _decide(self, seg, t, t0):
         symbols = np.array(self._seg_sym[: seg.end - seg.start])
         event = super()._decide(seg, t, t0)
+        if event is None:  # rejected by the stream (too few strokes, too long, too unsure): nothing to learn
+            return None
         self.adaptation.observe(event.details["index"], event.details["posterior"], symbols)
         return event
