@@ -24,6 +24,7 @@ from py_trees.ports import PortInformation
 from skills.base import Skill
 from skills.errors import ConfigurationError
 
+from .registry import NodeKind, register
 from .skill_behaviour import SkillBehaviour
 
 __all__ = ["EndoscopeFollowBehaviour", "EndoscopeViewBehaviour", "ENDOSCOPE_BEHAVIOURS", "ENDOSCOPE_SKILLS_MODULE"]
@@ -93,3 +94,6 @@ class EndoscopeViewBehaviour(_EndoscopeBehaviour):
 
 #: XML tag -> class, for a loader's node registry.
 ENDOSCOPE_BEHAVIOURS = {"EndoscopeFollow": EndoscopeFollowBehaviour, "EndoscopeView": EndoscopeViewBehaviour}
+
+for _tag, _cls in ENDOSCOPE_BEHAVIOURS.items():
+    register(_cls, id=_tag, kind=NodeKind.ACTION)

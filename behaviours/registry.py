@@ -420,7 +420,7 @@ def _standard_library() -> None:
     """Register the standard vocabulary: BT.CPP's standard nodes, then the project's modules
     (each registers its nodes at import)."""
     register_bt_standard(REGISTRY)
-    from . import conditions, control, pick_place, places, skill_behaviour, teleop  # noqa: F401
+    from . import conditions, control, endoscope, laparoscopy, pick_place, places, skill_behaviour, teleop  # noqa: F401
 
 
 REGISTRY = NodeRegistry(loader=_standard_library)

@@ -83,6 +83,7 @@ class WamMagnetRig:
         self._path_t0 = world.time
         self._hold_xy = start_xy.copy()
         self._fault = ""
+        self._halted = ""
         self.log: list[tuple[float, np.ndarray, np.ndarray]] = []  # (t, magnet xy commanded, q commanded)
         self.camera = MagneticCamera(world, self._magnet_face_pose, start_xy, wall_z, wall_thickness, coupling,
                                      fov_deg=fov_deg, rate_hz=rate_hz, seed=seed)
@@ -133,6 +134,8 @@ class WamMagnetRig:
         return self._commanded_xy(self.world.time)
 
     def follow(self, path) -> None:
+        if self._halted:
+            raise UnreachableError(f"the camera arm is halted ({self._halted})")
         (xlo, xhi), (ylo, yhi) = self._region
         end = np.asarray(path.at(path.duration)[0], dtype=float)
         if not (xlo - 1e-6 <= end[0] <= xhi + 1e-6 and ylo - 1e-6 <= end[1] <= yhi + 1e-6):
@@ -140,6 +143,19 @@ class WamMagnetRig:
                                    f"{self._region}")
         self._hold_xy = end
         self._path, self._path_t0 = path, self.world.time
+
+    def emergency_stop(self, reason: str = "emergency stop") -> None:
+        """Brake the magnet now (jerk-limited, from its commanded state) and refuse every later path."""
+        if self._halted:
+            return
+        from skills.endoscope import plan_magnet_path
+
+        p, v, a = self._commanded_xy(self.world.time)
+        if np.linalg.norm(v) > 1e-9 or np.linalg.norm(a) > 1e-9:
+            path = plan_magnet_path((p, v, a), p, self._limits, self._region)
+            self._hold_xy = np.asarray(path.at(path.duration)[0], dtype=float)
+            self._path, self._path_t0 = path, self.world.time
+        self._halted = reason
 
     def separation(self) -> float:
         return self.camera.hall_separation()

@@ -1,0 +1,309 @@
+"""The kidney-resection scene (seed 000 §2.5, Fig. 8): both arms over the abdominal simulator,
+and a smoke run of the six stages' tool actions, hand-written (not gesture-driven).
+
+:func:`surgical_scene` builds the building block a protocol runs on: the abdomen
+(:mod:`scenes.worlds.abdomen`) with the WAM's magnetic camera rig (as ``endoscope-follow`` has it,
+optional), the UR3 holding the instrument through the robot's trocar
+(:class:`scenes.sim.tool_rig.UR3ToolRig`) and the tissue judge
+(:class:`scenes.worlds.surgical_field.SurgicalField`) — with the RCM error, the clip and cut rule
+and the instrument's contacts measured at every physics step.  A tree binds to it with
+``BehaviourTree(root).setup(arm=scene.camera, markers=MARKER_RGB, tool=scene.tool)``
+(:meth:`SurgicalScene.bind`).  :class:`ToolFault` injects "clip dropped" or "e-stop" at a time or
+at the n-th tool event; :meth:`SurgicalScene.before_tick` fires them and
+:meth:`SurgicalScene.report` gives the figures a run reports.
+
+:class:`KidneyResectionSmoke` (a :class:`scenes.runner.Scenario`) runs :func:`smoke_tree`: the
+tool actions of Table 1 in order — forceps in, grasp and retract the kidney (stage 2); clip
+applier in, two clips on the patient's side and one on the specimen's of the ureter, the renal
+artery and the renal vein (stage 4); scissors in, cut the three between their clips (stage 5);
+instrument out (stage 6); the camera shows the hilum and then the overview.  The protocol's
+compiled tree replaces this sequence later.
+
+The robot's trocar is :data:`TOOL_TROCAR_XY`: above the hilum's medial side, where the shaft
+meets the ureter and both vessels at most 23° from perpendicular (the clip applier's jaws must
+cross them; the port of the previous issue, at the simulator's lateral corner, met the vessels
+almost along their length).  The UR3 and the surgeon's kinematic forearm may overlap in space
+(neither collides with anything).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterator, Sequence
+
+import numpy as np
+import py_trees
+
+from scenes.runner import Episode, Scenario
+from skills.errors import ConfigurationError
+
+__all__ = ["PHYSICS_HZ", "TICK_HZ", "TOOL_TROCAR_XY", "FAULT_EFFECTS", "TOOL_EVENTS", "ToolFault", "SurgicalScene",
+           "surgical_scene", "smoke_tree", "KidneyResectionSmoke", "VESSEL_ORDER"]
+
+#: Physics steps and behaviour-tree ticks per simulated second (the camera needs 120 Hz).
+PHYSICS_HZ = 120.0
+TICK_HZ = 30.0
+#: The robot's trocar on the wall: (x, y) [m].
+TOOL_TROCAR_XY = (0.10, -0.04)
+#: The order the smoke run clips and cuts in (the artery before the vein, as surgeons do).
+VESSEL_ORDER = ("ureter", "renal_artery", "renal_vein")
+#: What a fault can do, and the tool events it can wait for.
+FAULT_EFFECTS = ("clip-dropped", "e-stop")
+TOOL_EVENTS = ("inserted", "clip", "cut")
+
+
+@dataclass
+class ToolFault:
+    """``effect`` (``clip-dropped`` or ``e-stop``) at ``at_s`` of the run, or when the ``nth`` tool
+    event ``on_event`` (``inserted``, ``clip``, ``cut``) has happened.  ``vessel`` narrows a dropped clip."""
+
+    effect: str
+    at_s: float | None = None
+    on_event: str | None = None
+    nth: int = 1
+    vessel: str | None = None
+    fired_at: float | None = None
+    outcome: str = ""
+
+    def __post_init__(self) -> None:
+        if self.effect not in FAULT_EFFECTS:
+            raise ConfigurationError(f"unknown fault {self.effect!r}: choose one of {', '.join(FAULT_EFFECTS)}")
+        if (self.at_s is None) == (self.on_event is None):
+            raise ConfigurationError("a tool fault needs exactly one trigger: at_s or on_event")
+        if self.on_event is not None and self.on_event not in TOOL_EVENTS:
+            raise ConfigurationError(f"unknown tool event {self.on_event!r}: choose one of {', '.join(TOOL_EVENTS)}")
+        if self.at_s is not None and not (math.isfinite(self.at_s) and self.at_s >= 0):
+            raise ConfigurationError(f"a fault's time must be finite and >= 0 s, got {self.at_s}")
+        if self.nth < 1:
+            raise ConfigurationError(f"nth must be >= 1, got {self.nth}")
+
+
+@dataclass
+class SurgicalScene:
+    """The built scene: world, abdomen, tissue judge, tool arm, camera rig (or ``None``), faults."""
+
+    world: object
+    abdomen: object
+    field: object
+    tool: object
+    camera: object | None
+    faults: list[ToolFault] = field(default_factory=list)
+    start_time: float = 0.0
+    surgeon: object | None = None
+
+    def bind(self, root) -> py_trees.trees.BehaviourTree:
+        """A tree over ``root`` set up with both arms."""
+        from scenes.worlds.abdomen import MARKER_RGB
+
+        tree = py_trees.trees.BehaviourTree(root)
+        tree.setup(arm=self.camera, markers=MARKER_RGB, tool=self.tool)
+        return tree
+
+    def event_count(self, kind: str) -> int:
+        if kind == "inserted":
+            return self.tool.insertions
+        if kind == "clip":
+            return sum(1 for _, what in self.field.log if what.startswith("clip holds"))
+        return sum(len(c) for c in self.field.cuts.values())
+
+    def before_tick(self) -> None:
+        """Fire the faults whose trigger has come (called before every tick)."""
+        now = self.world.time
+        for fault in self.faults:
+            if fault.fired_at is not None:
+                continue
+            due = (now - self.start_time >= fault.at_s) if fault.at_s is not None else \
+                self.event_count(fault.on_event) >= fault.nth
+            if not due:
+                continue
+            fault.fired_at = now
+            if fault.effect == "clip-dropped":
+                fault.outcome = self.field.drop_clip(fault.vessel, now)
+            else:
+                self.emergency_stop()
+                fault.outcome = "both arms halted"
+
+    def emergency_stop(self, reason: str = "emergency stop") -> None:
+        """Halt both arms at once: the tool brakes in trocar coordinates, the magnet along the wall."""
+        self.tool.emergency_stop(reason)
+        if self.camera is not None:
+            self.camera.emergency_stop(reason)
+
+    def report(self) -> dict:
+        """The tool arm's figures (the keys of the kidney-resection command's JSON)."""
+        e = np.asarray(self.tool.rcm_errors, dtype=float) * 1000.0
+        f = self.field
+        unintended = [c for c in f.contacts if not c.intended]
+        return {
+            "rcm_error_max_mm": round(float(e.max()), 4) if len(e) else 0.0,
+            "rcm_error_p99_mm": round(float(np.percentile(e, 99)), 4) if len(e) else 0.0,
+            "rcm_samples": int(len(e)),
+            "clips": {v: [round(s, 3) for s in f.held_clips(v)] for v in f.vessels},
+            "clips_fired": f.clips_fired,
+            "clips_dropped": f.clips_dropped,
+            "cuts": {v: [round(s, 3) for s in f.cuts[v]] for v in f.vessels},
+            "unsafe_cuts": len(f.unsafe_cuts),
+            "cut_rule_breaches": len(f.breaches),
+            "contacts": len(f.contacts),
+            "unintended_contacts": len(unintended),
+            "unintended": [{"time_s": round(c.time - self.start_time, 3), "body": c.body, "instrument": c.instrument}
+                           for c in unintended],
+            "instrument_events": [{"time_s": round(t - self.start_time, 3), "event": k, "instrument": n}
+                                  for t, k, n in self.tool.events],
+            "tool_fault": self.tool.fault() or None,
+            "faults": [{"effect": x.effect, "fired_at_s": None if x.fired_at is None else round(x.fired_at - self.start_time, 3),
+                        "outcome": x.outcome} for x in self.faults],
+            "field_log": [(round(t - self.start_time, 3), what) for t, what in f.log],
+        }
+
+
+def _structures():
+    from scenes.worlds.abdomen import HILUM, KIDNEY
+    from skills.laparoscopy import Structure
+
+    out = {n: Structure(n, t.start, t.end, t.radius) for n, t in HILUM.items()}
+    cx, cy, cz = KIDNEY["centre"]
+    h = KIDNEY["half_length"]
+    out["kidney"] = Structure("kidney", (cx, cy - h, cz), (cx, cy + h, cz), KIDNEY["radius"])
+    return out
+
+
+@contextmanager
+def surgical_scene(seed: int = 0, camera: bool = True, instrument: str = "forceps", inserted: bool = False,
+                   faults: Sequence[ToolFault] = (), start_view: str = "overview") -> Iterator[SurgicalScene]:
+    """Build the scene (see the module docstring); the world closes when the block ends.
+
+    ``camera=False`` leaves the WAM out (tests of the tool arm); ``inserted`` starts the
+    ``instrument`` at the ready pose inside instead of outside the trocar.
+    """
+    from scenes.sim.tool_rig import UR3ToolRig
+    from scenes.sim.world import World
+    from scenes.worlds.abdomen import BOWEL, HILUM, HILUM_CENTRE, VIEW_PRESETS, WALL_THICKNESS, WALL_Z, build_abdomen
+    from scenes.worlds.surgical_field import SurgicalField
+
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ConfigurationError(f"seed must be a non-negative integer, got {seed!r}")
+    if start_view not in VIEW_PRESETS:
+        raise ConfigurationError(f"unknown view {start_view!r}: choose one of {', '.join(VIEW_PRESETS)}")
+    faults = list(faults)
+    py_trees.blackboard.Blackboard.clear()
+    world = World(timestep=1.0 / PHYSICS_HZ)
+    try:
+        abdomen = build_abdomen(world)
+        abdomen.place_surgeon((0.15, -0.09, 0.17), (-0.16, -0.11, 0.14))  # hand and tool resting near their ports
+        field_ = SurgicalField(world, _structures(), tuple(HILUM),
+                               [(f"bowel_{i}", c, r) for i, (c, r) in enumerate(BOWEL)])
+        trocar = (TOOL_TROCAR_XY[0], TOOL_TROCAR_XY[1], WALL_Z + WALL_THICKNESS / 2)
+        tool = UR3ToolRig(world, trocar, WALL_THICKNESS, HILUM_CENTRE, field_, instrument=instrument,
+                          inserted=inserted)
+        rig = None
+        if camera:
+            from scenes.scenarios.endoscope_follow import FRAME_HZ, MAGNET_REGION
+            from scenes.sim.magnet_rig import WamMagnetRig
+            from skills.endoscope import ViewPreset
+
+            presets = {k: ViewPreset(tuple(v["xy"]), float(v["fov_deg"])) for k, v in VIEW_PRESETS.items()}
+            start = presets[start_view]
+            rig = WamMagnetRig(world, WALL_Z, WALL_THICKNESS, start.xy, MAGNET_REGION, presets,
+                               fov_deg=start.fov_deg, rate_hz=FRAME_HZ, seed=int(seed))
+            world.run_for(0.5)  # the camera settles on the wall under the magnet
+        yield SurgicalScene(world, abdomen, field_, tool, rig, faults, start_time=world.time)
+    finally:
+        world.close()
+
+
+def _node(tag: str, name: str | None = None, **ports):
+    from behaviours.registry import REGISTRY
+
+    return REGISTRY.create(tag, name=name or tag, **ports)
+
+
+def smoke_tree(camera: bool = True) -> py_trees.behaviour.Behaviour:
+    """The six stages' tool actions as one hand-written sequence (see the module docstring)."""
+    seq = py_trees.composites.Sequence
+
+    def stage(number: int, children) -> py_trees.behaviour.Behaviour:
+        return seq(name=f"Stage{number}", memory=True, children=list(children))
+
+    view = (lambda preset: [_node("EndoscopeView", f"View_{preset}", preset=preset)]) if camera else (lambda p: [])
+    clips = [_node("Clip", f"Clip_{v}_{i}", vessel=v, position=side)
+             for v in VESSEL_ORDER for i, side in enumerate(("patient", "patient", "specimen"))]
+    cuts = [_node("Cut", f"Cut_{v}", vessel=v) for v in VESSEL_ORDER]
+    stages = [
+        stage(1, view("hilum") or [py_trees.behaviours.Success(name="NoCamera")]),
+        stage(2, [_node("InsertInstrument", "InsertForceps", instrument="forceps"),
+                  _node("GraspTissue", "GraspKidney", target="kidney"), _node("RetractTissue")]),
+        stage(3, view("hilum") or [py_trees.behaviours.Success(name="NoCamera")]),
+        stage(4, [_node("InsertInstrument", "InsertClipApplier", instrument="clip_applier"), *clips]),
+        stage(5, [_node("InsertInstrument", "InsertScissors", instrument="scissors"), *cuts]),
+        stage(6, [_node("RetractInstrument"), *view("overview")]),
+    ]
+    return seq(name="KidneyResectionTool", memory=True, children=stages)
+
+
+class KidneyResectionSmoke(Scenario):
+    """The smoke run (see the module docstring) on :func:`surgical_scene`, judged from the tissue."""
+
+    tick_period = 1.0 / TICK_HZ
+
+    def __init__(self, seed: int = 0, camera: bool = True, faults: Sequence[ToolFault] = (),
+                 max_sim_s: float = 400.0):
+        self.seed, self.camera, self.faults, self.max_sim_s = int(seed), bool(camera), list(faults), float(max_sim_s)
+        self.root = None
+        self._cpu0 = 0.0
+
+    def build(self):
+        return surgical_scene(self.seed, camera=self.camera, faults=self.faults)
+
+    def bind(self, scene: SurgicalScene):
+        self.root = smoke_tree(self.camera)
+        self._cpu0 = time.process_time()
+        return scene.bind(self.root)
+
+    def deadline(self, scene: SurgicalScene) -> float:
+        return scene.world.time + self.max_sim_s
+
+    def before_tick(self, scene: SurgicalScene) -> None:
+        scene.before_tick()
+
+    def halt(self, scene: SurgicalScene) -> None:
+        if self.root is not None and self.root.status == py_trees.common.Status.RUNNING:
+            self.root.stop(py_trees.common.Status.INVALID)
+
+    def judge(self, scene: SurgicalScene, episode: Episode) -> dict:
+        out = scene.report()
+        failure = ""
+        if episode.status == py_trees.common.Status.FAILURE:
+            failed = [n for n in self.root.iterate() if n.status == py_trees.common.Status.FAILURE
+                      and not n.children]
+            failure = failed[0].feedback_message if failed else "the tree failed"
+        elif episode.timed_out:
+            failure = f"not done within {self.max_sim_s:g} s"
+        done_cutting = all(scene.field.cuts[v] for v in VESSEL_ORDER)
+        if not failure and (out["unsafe_cuts"] or out["cut_rule_breaches"]):
+            failure = "a vessel was cut without its clips"
+        stages = sum(1 for s in self.root.children if s.status == py_trees.common.Status.SUCCESS)
+        out.update({
+            "scenario": "kidney-resection-smoke",
+            "seed": self.seed,
+            "success": not failure and done_cutting,
+            "failure_reason": failure or None,
+            "stages_completed": stages,
+            "sim_time_s": round(episode.sim_time_s, 3),
+            "wall_time_s": round(episode.wall_time_s, 3),
+            "real_time_factor": round(episode.sim_time_s / episode.tick_wall_s, 2) if episode.tick_wall_s > 0 else None,
+            "cpu_s_per_sim_s": round(episode.cpu_time_s / episode.sim_time_s, 4) if episode.sim_time_s > 0 else None,
+            "ik_fallbacks": scene.tool.ik_fallbacks,
+        })
+        return out
+
+    def write_artefacts(self, scene: SurgicalScene, result: dict, out: Path) -> list[str]:
+        from common.files import write_json
+
+        path = out / "result.json"
+        write_json(path, result)
+        return [str(path)]
