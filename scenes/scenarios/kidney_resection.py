@@ -23,7 +23,9 @@ The robot's trocar is :data:`TOOL_TROCAR_XY`: above the hilum's medial side, whe
 meets the ureter and both vessels at most 23° from perpendicular (the clip applier's jaws must
 cross them; the port of the previous issue, at the simulator's lateral corner, met the vessels
 almost along their length).  The UR3 and the surgeon's kinematic forearm may overlap in space
-(neither collides with anything).
+(neither collides with anything).  The UR3 and the WAM do not collide in the physics either
+(nothing plans the two arms apart yet; a collision would knock the shaft off its trocar): the
+ticks at which they overlap are counted (``arm_overlap_ticks``).
 """
 
 from __future__ import annotations
@@ -48,7 +50,7 @@ __all__ = ["PHYSICS_HZ", "TICK_HZ", "TOOL_TROCAR_XY", "FAULT_EFFECTS", "TOOL_EVE
 PHYSICS_HZ = 120.0
 TICK_HZ = 30.0
 #: The robot's trocar on the wall: (x, y) [m].
-TOOL_TROCAR_XY = (0.10, -0.04)
+TOOL_TROCAR_XY = (0.0, -0.04)
 #: The order the smoke run clips and cuts in (the artery before the vein, as surgeons do).
 VESSEL_ORDER = ("ureter", "renal_artery", "renal_vein")
 #: What a fault can do, and the tool events it can wait for.
@@ -94,6 +96,8 @@ class SurgicalScene:
     faults: list[ToolFault] = field(default_factory=list)
     start_time: float = 0.0
     surgeon: object | None = None
+    #: ticks at which the UR3 and the WAM overlapped (they do not collide in the physics)
+    arm_overlap_ticks: int = 0
 
     def bind(self, root) -> py_trees.trees.BehaviourTree:
         """A tree over ``root`` set up with both arms."""
@@ -111,8 +115,14 @@ class SurgicalScene:
         return sum(len(c) for c in self.field.cuts.values())
 
     def before_tick(self) -> None:
-        """Fire the faults whose trigger has come (called before every tick)."""
+        """Count the ticks at which the arms overlap; fire the faults whose trigger has come
+        (called before every tick)."""
         now = self.world.time
+        if self.camera is not None:
+            import pybullet as p
+
+            if p.getClosestPoints(self.tool.arm.body, self.camera.arm.body, 0.0, physicsClientId=self.world.client):
+                self.arm_overlap_ticks += 1
         for fault in self.faults:
             if fault.fired_at is not None:
                 continue
@@ -155,6 +165,7 @@ class SurgicalScene:
             "instrument_events": [{"time_s": round(t - self.start_time, 3), "event": k, "instrument": n}
                                   for t, k, n in self.tool.events],
             "tool_fault": self.tool.fault() or None,
+            "arm_overlap_ticks": self.arm_overlap_ticks,
             "faults": [{"effect": x.effect, "fired_at_s": None if x.fired_at is None else round(x.fired_at - self.start_time, 3),
                         "outcome": x.outcome} for x in self.faults],
             "field_log": [(round(t - self.start_time, 3), what) for t, what in f.log],
@@ -210,10 +221,23 @@ def surgical_scene(seed: int = 0, camera: bool = True, instrument: str = "forcep
             start = presets[start_view]
             rig = WamMagnetRig(world, WALL_Z, WALL_THICKNESS, start.xy, MAGNET_REGION, presets,
                                fov_deg=start.fov_deg, rate_hz=FRAME_HZ, seed=int(seed))
+            _no_arm_collisions(world, tool.arm.body, rig.arm.body)
             world.run_for(0.5)  # the camera settles on the wall under the magnet
         yield SurgicalScene(world, abdomen, field_, tool, rig, faults, start_time=world.time)
     finally:
         world.close()
+
+
+def _no_arm_collisions(world, a: int, b: int) -> None:
+    """The two arms pass through each other in the physics (their overlaps are counted instead,
+    :meth:`SurgicalScene.before_tick`): nothing plans them apart yet, and a collision would knock
+    the instrument off its trocar."""
+    import pybullet as p
+
+    c = world.client
+    for i in range(-1, p.getNumJoints(a, physicsClientId=c)):
+        for j in range(-1, p.getNumJoints(b, physicsClientId=c)):
+            p.setCollisionFilterPair(a, b, i, j, 0, physicsClientId=c)
 
 
 def _node(tag: str, name: str | None = None, **ports):

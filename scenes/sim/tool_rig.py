@@ -48,9 +48,9 @@ TOOL_ARM_BASE_POSE = Pose(np.array([0.10, -0.40, 0.40]))
 RCM_STOP_ERROR = 0.005
 #: Speed, acceleration and jerk of the trocar coordinates: pitch, yaw [rad/s…], depth [m/s…],
 #: roll [rad/s…] (our choice: calm motion near tissue, well inside the UR3's joint limits).
-TROCAR_MAX_VELOCITY = (0.5, 0.5, 0.06, 1.5)
-TROCAR_MAX_ACCELERATION = (1.5, 1.5, 0.25, 4.0)
-TROCAR_MAX_JERK = (15.0, 15.0, 2.5, 40.0)
+TROCAR_MAX_VELOCITY = (0.5, 0.5, 0.10, 1.5)
+TROCAR_MAX_ACCELERATION = (1.5, 1.5, 0.4, 4.0)
+TROCAR_MAX_JERK = (15.0, 15.0, 4.0, 40.0)
 #: Pitch and yaw stay within this tilt of straight down [rad].
 MAX_TILT = 0.9
 #: Newton steps of the per-step tracking IK before it falls back to the full solver; its tolerances.

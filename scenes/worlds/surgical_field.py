@@ -167,7 +167,7 @@ class SurgicalField:
         self.unsafe_cuts: list[tuple[float, str, str]] = []
         self.breaches: set[tuple[str, float]] = set()  # cut places whose clips stopped meeting the rule
         self.grasped: str | None = None
-        self._opening_before = 1.0
+        self._opening_before: float | None = None  # none before the first step: no phantom closing
         self._fail_next_clip = False
 
     # -- what skills and the scene ask -----------------------------------------------------------
@@ -206,7 +206,8 @@ class SurgicalField:
         elif self._touching:
             self._touching.clear()
         if spec is not None:
-            closing = self._opening_before > FIRE_OPENING >= opening and inside_length > 0.0
+            closing = (self._opening_before is not None and self._opening_before > FIRE_OPENING >= opening
+                       and inside_length > 0.0)
             if closing:
                 if spec.action == "clip":
                     self._fire_clip(time, spec, rotation, tip)
