@@ -58,6 +58,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "faults": ("benchmarks.faults", "cube stacking under injected faults: recovered / named failure / false success / hang, limits"),
     "tasks": ("benchmarks.tasks", "2-6 cubes, one/two towers and pads: success, tree size, time per cube, "
               "demonstrations, generalisation to new layouts"),
+    "tool-arm": ("benchmarks.tool_arm", "the laparoscopic tool arm's smoke run: RCM error, clips and cuts, contacts, cost per sim s"),
 }
 
 # ``therblig NAME``: single commands.

@@ -25,7 +25,9 @@ cross them; the port of the previous issue, at the simulator's lateral corner, m
 almost along their length).  The UR3 and the surgeon's kinematic forearm may overlap in space
 (neither collides with anything).  The UR3 and the WAM do not collide in the physics either
 (nothing plans the two arms apart yet; a collision would knock the shaft off its trocar): the
-ticks at which they overlap are counted (``arm_overlap_ticks``).
+ticks at which they overlap are counted (``arm_overlap_ticks``).  They do overlap while the camera
+shows the hilum: the WAM's wrist comes down to the magnet 7 cm from the trocar, where the UR3's
+last wrist link sits above the instrument's housing, whatever the UR3's base.
 """
 
 from __future__ import annotations
