@@ -37,7 +37,7 @@ from scenes.worlds.surgical_field import SurgicalField
 from skills.errors import ConfigurationError, MotionError, UnreachableError
 from skills.laparoscopy import InstrumentSpec, PortGeometry, Structure
 from skills.motion.joint import plan_stop
-from skills.motion.rcm import tool_pose
+from skills.motion.rcm import tool_pose, trocar_coordinates
 from skills.robot import JointLimits, Pose
 
 __all__ = ["UR3ToolRig", "TOOL_ARM_BASE_POSE", "TROCAR_LIMITS", "RCM_STOP_ERROR", "trocar_limits"]
@@ -57,6 +57,8 @@ MAX_TILT = 0.9
 TRACK_ITERATIONS = 4
 TRACK_POSITION_TOLERANCE = 2e-7
 TRACK_ORIENTATION_TOLERANCE = 2e-6
+#: A first Newton step smaller than this [rad] is taken without a check (see ``UR3ToolRig._track``).
+TRACK_SMALL_STEP = 0.01
 
 
 def trocar_limits(retracted_depth: float, max_depth: float) -> JointLimits:
@@ -126,9 +128,8 @@ class UR3ToolRig:
         self.field = field
         self._instruments = dict(instruments)
         self.trocar = np.asarray(trocar_point, dtype=float)
+        self._trocar = tuple(float(c) for c in self.trocar)
         half = wall_thickness / 2.0
-        from skills.motion.rcm import trocar_coordinates
-
         aim = trocar_coordinates(self.trocar, ready_target)
         ready = (float(aim[0]), float(aim[1]), half + ready_depth_inside, 0.0)
         self._port = PortGeometry(tuple(self.trocar), inside_depth=half + 0.005, retracted_depth=-(half + 0.02),
@@ -147,6 +148,8 @@ class UR3ToolRig:
         self._path = _Hold(start)
         self._path_t0 = world.time
         self._fault = ""
+        self._stop_pending = False
+        self._wall_half = half
         self._instrument: str | None = instrument
         self._exchange_to: str | None = None
         self._exchange_done = math.inf
@@ -176,7 +179,13 @@ class UR3ToolRig:
         return self._path.at(min(max(t - self._path_t0, 0.0), self._path.duration))
 
     def _track(self, target: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """Newton steps from the previous answer (one Jacobian, then forward kinematics to check)."""
+        """One Newton step from the previous answer per control step.
+
+        The target moves by micrometres between steps, so one step from the last answer lands
+        within nanometres; that residual is measured at the next step (its first Jacobian serves
+        both), so one Jacobian per step suffices.  A large step or a residual above the tolerances
+        is refined with more steps, and the full solver takes over if those fail.
+        """
         chain = self.kinematics.chain
         p_t, r_t = target[:3, 3], target[:3, :3]
         e = self._e
@@ -188,7 +197,10 @@ class UR3ToolRig:
                 return q
             if k > 0:
                 jac = chain.tcp_and_jacobian(q)[1]
-            q = q + np.linalg.solve(jac, e)  # the UR3 is square: away from singularities J is invertible
+            dq = np.linalg.solve(jac, e)  # the UR3 is square: away from singularities J is invertible
+            q = q + dq
+            if k == 0 and float(np.max(np.abs(dq))) < TRACK_SMALL_STEP:
+                return q  # its residual is second order in the step: checked at the next call
             tcp = chain.tcp(q)
         self.ik_fallbacks += 1
         return self.kinematics.solve(pose_from_matrix(target), q)
@@ -211,6 +223,9 @@ class UR3ToolRig:
     def _on_step(self, world: World) -> None:
         dt = world.timestep
         now = world.time
+        if self._stop_pending:
+            self._stop_pending = False
+            self.arm.stop()
         # the jaws and the exchange
         spec = self._instruments.get(self._instrument) if self._instrument else None
         if spec is not None:
@@ -224,17 +239,19 @@ class UR3ToolRig:
         # the pose the physics produced
         state = p.getLinkState(self.arm.body, self._tcp_link, computeForwardKinematics=True,
                                physicsClientId=world.client)
-        tip = np.array(state[4])
-        rot = np.array(p.getMatrixFromQuaternion(state[5])).reshape(3, 3)
-        axis = rot[:, 2]
-        w = self.trocar - tip
-        depth = -float(w @ axis)  # how far the tip lies beyond the trocar point along the shaft
+        (tx, ty, tz), (qx, qy, qz, qw) = state[4], state[5]
+        # the shaft's axis (the tip frame's z) from the quaternion, in scalars
+        ax, ay, az = 2 * (qx * qz + qy * qw), 2 * (qy * qz - qx * qw), 1 - 2 * (qx * qx + qy * qy)
+        wx, wy, wz = self._trocar[0] - tx, self._trocar[1] - ty, self._trocar[2] - tz
+        depth = -(wx * ax + wy * ay + wz * az)  # how far the tip lies beyond the trocar point along the shaft
         if 0.0 < depth < SHAFT_LENGTH:  # the shaft is in the trocar
-            err = math.sqrt(max(0.0, float(w @ w) - depth * depth))
+            err = math.sqrt(max(0.0, wx * wx + wy * wy + wz * wz - depth * depth))
             self.rcm_errors.append(err)
             if err > RCM_STOP_ERROR and not self._fault:
                 self._stop(f"RCM error {err * 1000:.1f} mm above {RCM_STOP_ERROR * 1000:.0f} mm: "
                            "the shaft left the trocar point, the arm stopped")
+                self._stop_pending = False
+                self.arm.stop()
         inside = depth >= self._port.inside_depth and self._instrument is not None
         if inside and not self._was_inside:
             self.insertions += 1
@@ -242,12 +259,17 @@ class UR3ToolRig:
         elif self._was_inside and not inside and depth < self._port.inside_depth:
             self.events.append((now, "retracted", self._instrument or ""))
         self._was_inside = inside
-        inside_length = depth - self._port.inside_depth + 0.005
-        self.field.step(now, spec, rot, tip, inside_length, self._opening)
+        inside_length = depth - self._wall_half  # the shaft's length beyond the wall's inner face
+        if inside_length > 0.0 or spec is not None:
+            rot = np.array(p.getMatrixFromQuaternion(state[5])).reshape(3, 3)
+            self.field.step(now, spec, rot, np.array(state[4]), inside_length, self._opening)
 
     def _stop(self, reason: str) -> None:
-        self._fault = self._fault or reason
-        self.arm.stop()
+        """Latch the reason; the arm's joint stop is started by the next monitor step (never from
+        inside the arm's own control call)."""
+        if not self._fault:
+            self._fault = reason
+            self._stop_pending = True
 
     def _paint(self, name: str | None) -> None:
         rgba = INSTRUMENT_RGBA.get(name, (0.2, 0.2, 0.2, 1.0))
