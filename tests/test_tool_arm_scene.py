@@ -140,3 +140,26 @@ def test_the_tool_arm_reaches_every_clip_place_on_the_hilum():
                 coords = trocar_coordinates(c, p_ + 0.5 * jaw * d, np.cross(d, s_tube.direction))
                 assert rig.limits().contains(coords)
                 q = rig.kinematics.solve(pose_from_matrix(tool_pose(c, coords)), q)
+
+
+def test_the_smoke_program_of_the_six_stages_exports_to_xml_and_back():
+    from planners.xml_io import from_xml, to_xml
+    from scenes.scenarios.kidney_resection import smoke_tree
+
+    root = smoke_tree(camera=True)
+    text = to_xml(root)
+    for tag in ("InsertInstrument", "GraspTissue", "RetractTissue", "Clip", "Cut", "RetractInstrument", "EndoscopeView"):
+        assert f"<{tag} " in text
+    back = from_xml(text)
+    assert to_xml(back.root if hasattr(back, "root") else back) == text
+
+
+@pytest.mark.parametrize("kwargs,match", [({"effect": "explode", "at_s": 1.0}, "unknown fault"),
+                                          ({"effect": "e-stop"}, "exactly one trigger"),
+                                          ({"effect": "e-stop", "on_event": "sneeze"}, "unknown tool event"),
+                                          ({"effect": "clip-dropped", "at_s": -1.0}, "finite and >= 0")])
+def test_a_bad_fault_is_refused_with_a_clear_message(kwargs, match):
+    from skills.errors import ConfigurationError
+
+    with pytest.raises(ConfigurationError, match=match):
+        ToolFault(**kwargs)

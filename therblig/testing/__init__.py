@@ -16,6 +16,7 @@ _WHERE = {
     "ManualClock": "behaviours.bt.clock",
     "Scripted": ".leaves",
     "FakeRig": ".endoscope",
+    "FakeToolRig": ".laparoscopy",
     "FakeMobileBase": ".mobile",
     "sample_stream": ".streams",
     **{name: ".fakes" for name in ("FakeWorld", "FakeArm", "FakeGripper", "FakeCamera",
