@@ -57,6 +57,8 @@ MAX_TILT = 0.9
 TRACK_ITERATIONS = 4
 TRACK_POSITION_TOLERANCE = 2e-7
 TRACK_ORIENTATION_TOLERANCE = 2e-6
+#: The full solver's answer may differ from the last one by at most this much per joint [rad].
+TRACK_MAX_JUMP = 0.1
 #: A first Newton step smaller than this [rad] is taken without a check (see ``UR3ToolRig._track``).
 TRACK_SMALL_STEP = 0.01
 
@@ -203,7 +205,12 @@ class UR3ToolRig:
                 return q  # its residual is second order in the step: checked at the next call
             tcp = chain.tcp(q)
         self.ik_fallbacks += 1
-        return self.kinematics.solve(pose_from_matrix(target), q)
+        start = q
+        q = self.kinematics.solve(pose_from_matrix(target), q)
+        if float(np.max(np.abs(q - start))) > TRACK_MAX_JUMP:  # another branch: the arm would swing
+            raise UnreachableError(f"the instrument's pose is reachable only on another arm configuration "
+                                   f"(a joint would jump {float(np.max(np.abs(q - start))):.2f} rad)")
+        return q
 
     def _joints_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         if abs(t - self._q_t) < 1e-9:
@@ -242,10 +249,14 @@ class UR3ToolRig:
         (tx, ty, tz), (qx, qy, qz, qw) = state[4], state[5]
         # the shaft's axis (the tip frame's z) from the quaternion, in scalars
         ax, ay, az = 2 * (qx * qz + qy * qw), 2 * (qy * qz - qx * qw), 1 - 2 * (qx * qx + qy * qy)
+        norm = math.sqrt(ax * ax + ay * ay + az * az)  # the physics' quaternion is unit only to ~1e-7
+        ax, ay, az = ax / norm, ay / norm, az / norm
         wx, wy, wz = self._trocar[0] - tx, self._trocar[1] - ty, self._trocar[2] - tz
         depth = -(wx * ax + wy * ay + wz * az)  # how far the tip lies beyond the trocar point along the shaft
         if 0.0 < depth < SHAFT_LENGTH:  # the shaft is in the trocar
-            err = math.sqrt(max(0.0, wx * wx + wy * wy + wz * wz - depth * depth))
+            # |w × a|: the trocar point's distance from the axis, free of the cancellation in |w|² − depth²
+            cx, cy, cz = wy * az - wz * ay, wz * ax - wx * az, wx * ay - wy * ax
+            err = math.sqrt(cx * cx + cy * cy + cz * cz)
             self.rcm_errors.append(err)
             if err > RCM_STOP_ERROR and not self._fault:
                 self._stop(f"RCM error {err * 1000:.1f} mm above {RCM_STOP_ERROR * 1000:.0f} mm: "
