@@ -19,8 +19,9 @@ artery and the renal vein (stage 4); scissors in, cut the three between their cl
 instrument out (stage 6); the camera shows the hilum and then the overview.  The protocol's
 compiled tree replaces this sequence later.
 
-The robot's trocar is :data:`TOOL_TROCAR_XY`: above the hilum's medial side, where the shaft
-meets the ureter and both vessels at most 23° from perpendicular (the clip applier's jaws must
+The robot's trocar is :data:`scenes.worlds.abdomen.ROBOT_TOOL_PORT`: above the hilum's medial side, where the shaft
+meets the ureter and both vessels at most 26° from perpendicular at every clip place (23° at
+those the smoke run uses; the clip tolerance is 30°) (the clip applier's jaws must
 cross them; the port of the previous issue, at the simulator's lateral corner, met the vessels
 almost along their length).  The UR3 and the surgeon's kinematic forearm may overlap in space
 (neither collides with anything).  The UR3 and the WAM do not collide in the physics either
@@ -45,14 +46,12 @@ import py_trees
 from scenes.runner import Episode, Scenario
 from skills.errors import ConfigurationError
 
-__all__ = ["PHYSICS_HZ", "TICK_HZ", "TOOL_TROCAR_XY", "FAULT_EFFECTS", "TOOL_EVENTS", "ToolFault", "SurgicalScene",
+__all__ = ["PHYSICS_HZ", "TICK_HZ", "FAULT_EFFECTS", "TOOL_EVENTS", "ToolFault", "SurgicalScene",
            "surgical_scene", "smoke_tree", "KidneyResectionSmoke", "VESSEL_ORDER"]
 
 #: Physics steps and behaviour-tree ticks per simulated second (the camera needs 120 Hz).
 PHYSICS_HZ = 120.0
 TICK_HZ = 30.0
-#: The robot's trocar on the wall: (x, y) [m].
-TOOL_TROCAR_XY = (0.0, -0.04)
 #: The order the smoke run clips and cuts in (the artery before the vein, as surgeons do).
 VESSEL_ORDER = ("ureter", "renal_artery", "renal_vein")
 #: What a fault can do, and the tool events it can wait for.
@@ -195,7 +194,8 @@ def surgical_scene(seed: int = 0, camera: bool = True, instrument: str = "forcep
     """
     from scenes.sim.tool_rig import UR3ToolRig
     from scenes.sim.world import World
-    from scenes.worlds.abdomen import BOWEL, HILUM, HILUM_CENTRE, VIEW_PRESETS, WALL_THICKNESS, WALL_Z, build_abdomen
+    from scenes.worlds.abdomen import (BOWEL, HILUM, HILUM_CENTRE, ROBOT_TOOL_PORT, VIEW_PRESETS, WALL_THICKNESS,
+                                       WALL_Z, build_abdomen)
     from scenes.worlds.surgical_field import SurgicalField
 
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
@@ -210,7 +210,7 @@ def surgical_scene(seed: int = 0, camera: bool = True, instrument: str = "forcep
         abdomen.place_surgeon((0.15, -0.09, 0.17), (-0.16, -0.11, 0.14))  # hand and tool resting near their ports
         field_ = SurgicalField(world, _structures(), tuple(HILUM),
                                [(f"bowel_{i}", c, r) for i, (c, r) in enumerate(BOWEL)])
-        trocar = (TOOL_TROCAR_XY[0], TOOL_TROCAR_XY[1], WALL_Z + WALL_THICKNESS / 2)
+        trocar = (ROBOT_TOOL_PORT[0], ROBOT_TOOL_PORT[1], WALL_Z + WALL_THICKNESS / 2)
         tool = UR3ToolRig(world, trocar, WALL_THICKNESS, HILUM_CENTRE, field_, instrument=instrument,
                           inserted=inserted)
         rig = None

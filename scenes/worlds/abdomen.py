@@ -36,9 +36,11 @@ WALL_THICKNESS: float = 0.03
 WALL_Z: float = CAVITY_SIZE[2]
 #: Hand port on the wall: centre (x, y) and ring radius [m].
 HAND_PORT: tuple[float, float, float] = (0.17, -0.11, 0.045)
-#: Trocar port of the surgeon's own tool and of the robot's tool (next issue): (x, y, radius).
+#: Trocar port of the surgeon's own tool and of the robot's tool: (x, y, radius).  The robot's
+#: lies above the hilum's medial side, where its shaft meets the ureter and both renal vessels
+#: roughly across (the clip applier's jaws must cross them; see docs/tool-arm.md).
 TOOL_PORT: tuple[float, float, float] = (-0.19, -0.13, 0.008)
-ROBOT_TOOL_PORT: tuple[float, float, float] = (-0.19, 0.13, 0.008)
+ROBOT_TOOL_PORT: tuple[float, float, float] = (0.0, -0.04, 0.008)
 
 # --- the kidney and its hilum: the one place of their geometry --------------------------------
 #: Kidney: centre [m], half-length of its long axis (along y) [m], radius [m], colour.
