@@ -162,10 +162,6 @@ def test_a_library_that_lacks_a_protocol_gesture_is_refused():
         WorkingMemory(semantic, protocol, HandWrittenStream(library), ManualClock())
 
 
-@pytest.mark.xfail(strict=True, reason="needs two branches not on main yet: xml (planners/xml_io.py exports SubTree, "
-                                       "Parallel and the behaviours.bt controls) and rcm (the surgical tags and "
-                                       "EndoscopeFollow/EndoscopeView in the node registry); remove this mark once "
-                                       "both have landed")
 def test_the_protocol_tree_exports_to_bt_cpp_xml_and_loads_back():
     from planners.xml_io import from_xml, to_xml, tree_signature
 
