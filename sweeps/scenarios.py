@@ -169,6 +169,50 @@ def endoscope_unit(seed: int, target: str = "tool", duration: float = 30.0, view
     return out
 
 
+# -- skeleton teleoperation and the robot hand ------------------------------------------------------
+def _population(size: Callable[[], int], what: str) -> Callable[[str], int]:
+    def parse(text: str) -> int:
+        user = int(text)
+        if not 0 <= user < size():
+            raise ValueError(f"the user must be one of 0-{size() - 1} ({what}), got {text}")
+        return user
+    return parse
+
+
+def _skeleton_users() -> int:
+    from scenes.scenarios.teleop import SKELETON_USERS
+
+    return SKELETON_USERS
+
+
+def _leap_users() -> int:
+    from scenes.scenarios.robot_hand import LEAP_USERS
+
+    return LEAP_USERS
+
+
+def skeleton_teleop_unit(seed: int, user: int = 0, safety_distance: float = 0.30) -> dict:
+    """One skeleton-driven teleoperation session (``seed``) of held-out ``user``; success: no collision."""
+    from scenes.scenarios.teleop import run_skeleton
+
+    result = run_skeleton(int(user), int(seed), float(safety_distance))
+    out = {"seed": int(seed), "success": result["collisions"] == 0,
+           "failure_reason": f"{result['collisions']} collision(s) with the arena's walls" if result["collisions"] else ""}
+    out.update((k, v) for k, v in result.items() if k != "seed")
+    return out
+
+
+def robot_hand_unit(seed: int, user: int = 0) -> dict:
+    """One signing session (``seed``) of held-out ``user`` shown by the robot hand: the command's JSON."""
+    from scenes.scenarios.robot_hand import run
+
+    result = run(int(user), int(seed))
+    out = {"seed": int(seed), "success": bool(result["success"])}
+    out.update((k, v) for k, v in result.items() if k not in ("seed", "success"))
+    out["failure_reason"] = out.get("failure_reason") or ""
+    return out
+
+
 SWEEPS: dict[str, ScenarioSweep] = {
     "cube-stacking": ScenarioSweep(
         name="cube-stacking", unit=cube_stacking_unit,
@@ -191,6 +235,19 @@ SWEEPS: dict[str, ScenarioSweep] = {
         timing_keys=frozenset({"wall_time_s", "real_time_factor", "cpu_s_per_sim_s", "render_ms_per_frame"}),
         check=_check_endoscope, max_seed=1_000_000,
         summary_keys=("in_view_share", "centring_error_median", "camera_moving_share", "sim_time_s", "wall_time_s")),
+    "skeleton-teleop": ScenarioSweep(
+        name="skeleton-teleop", unit=skeleton_teleop_unit,
+        options=(TaskOption("user", _population(_skeleton_users, "the simulated skeleton users"), 0,
+                            "held-out simulated user; the recogniser trains on the others"),
+                 TaskOption("safety-distance", _safety, 0.30, "free space in metres the wall guard keeps")),
+        timing_keys=frozenset({"wall_time_s", "real_time_factor", "latency_ms_median"}),
+        summary_keys=("accuracy", "false_alarms", "sim_time_s", "wall_time_s", "latency_ms_median")),
+    "robot-hand": ScenarioSweep(
+        name="robot-hand", unit=robot_hand_unit,
+        options=(TaskOption("user", _population(_leap_users, "the simulated Leap users"), 0,
+                            "held-out simulated user; the recognisers train on the others"),),
+        timing_keys=frozenset({"wall_time_s", "real_time_factor", "mean_latency_ms"}),
+        summary_keys=("accuracy", "mean_latency_ms", "sim_time_s", "wall_time_s")),
 }
 
 
