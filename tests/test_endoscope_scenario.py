@@ -46,8 +46,13 @@ def test_a_short_run_follows_the_tool_and_reports_every_figure(tmp_path, capsys)
     assert result["camera_lost"] == 0 and result["success"] is True
     assert result["camera_jerk_peak_over_limit"] <= 1.0 + 1e-6
     assert result["frames"] == 30 and result["in_view_share"] > 0.9
-    for name in ("endoscope.gif", "outside.png", "tree.txt", "program.xml", "result.json"):
+    for name in ("endoscope.gif", "outside.png", "tree.txt", "program.xml", "result.json", "run-log.jsonl"):
         assert (out / name).stat().st_size > 0, name
+    from behaviours.bt.recorder import read_log
+
+    log = read_log(out / "run-log.jsonl")      # every tick, on the simulated clock: about 3 s of them
+    assert log.time_unit == "s" and 2.5 < log.end_time - log.t0 < 3.5
+    assert {n["tag"] for n in log.nodes} >= {"EndoscopeView", "EndoscopeFollow"}
 
 
 @pytest.mark.parametrize("reason", ["camera lost: the Hall sensor reads the magnets 95 mm apart",

@@ -90,8 +90,12 @@ def _jerk_ratio(times, samples, limit) -> float:
 
 
 def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: str = "overview",
-        mode: str = "follow", keep_frames: bool = False) -> RunResult:
-    """Run the scenario; see the module docstring.  Bad input raises before anything is built."""
+        mode: str = "follow", keep_frames: bool = False, log=None) -> RunResult:
+    """Run the scenario; see the module docstring.  Bad input raises before anything is built.
+
+    With ``log`` (a file path) every tick of the tree is recorded there in the run-log format
+    (docs/run-log.md), timed by the world's simulated clock.
+    """
     check_request(seed, target, duration_s, start_view, mode)
     from behaviours.endoscope import EndoscopeFollowBehaviour, EndoscopeViewBehaviour
     from planners.draw import ascii_tree
@@ -141,6 +145,12 @@ def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: s
         root = py_trees.composites.Sequence(name="Endoscope", memory=True, children=children)
         tree = py_trees.trees.BehaviourTree(root)
         tree.setup(arm=rig, markers=MARKER_RGB)
+        recorder = None
+        if log is not None:
+            from behaviours.bt.clock import CallableClock
+            from behaviours.bt.recorder import RunRecorder
+
+            recorder = RunRecorder(log, clock=CallableClock(lambda: world.time)).attach(tree)
 
         # -- scoring at every rendered frame (ground truth, never seen by the follower)
         score = {"in_view": [], "error": [], "moving": [], "wide": [], "occluded": [], "truth": {}}
@@ -198,6 +208,8 @@ def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: s
         detected = [detections.get(t) is not None for t in score["truth"]]
         result.frames = [(rgb, detections.get(t)) for rgb, t in result.frames]
         root.stop(py_trees.common.Status.INVALID)  # preempt: the follower brakes the magnet
+        if recorder is not None:
+            recorder.close()
         sim_time = world.time - t_offset[0]
         log_t = np.array([t for t, _, _ in rig.log])
         magnet_ratio = _jerk_ratio(log_t, [xy for _, xy, _ in rig.log], rig.limits().max_jerk)

@@ -16,7 +16,8 @@ examples:
 --json prints one object with success, in_view_share, centring_error_median,
 centring_error_p95, camera_lost, camera_jerk_peak_over_limit, camera_moving_share, sim_time_s,
 wall_time_s, real_time_factor (and more).  --out writes endoscope.gif (the endoscope's view,
-the detected target ringed), outside.png, tree.txt, program.xml and result.json.
+the detected target ringed), outside.png, tree.txt, program.xml, result.json and run-log.jsonl
+(every tick of the tree, for `therblig replay`).
 
 exit status: 0 when the camera followed to the end, 1 when the run ended with a named reason
 (camera lost, unreachable magnet pose, target never found), 2 on bad input.
@@ -67,13 +68,16 @@ def main(args) -> int:
     from skills.errors import UnreachableError
 
     try:
-        result = run(args.seed, args.target, args.duration, args.view, keep_frames=args.out is not None)
+        if args.out is not None:
+            args.out.mkdir(parents=True, exist_ok=True)
+        result = run(args.seed, args.target, args.duration, args.view, keep_frames=args.out is not None,
+                     log=args.out / "run-log.jsonl" if args.out is not None else None)
     except UnreachableError as exc:  # the start view itself out of the WAM's reach: a robot failure
         print(f"therblig: endoscope-follow failed: unreachable magnet pose: {exc}", file=sys.stderr)
         return 1
     r = result.summary
     if args.out is not None:
-        r["outputs"] = write_outputs(result, args.out)
+        r["outputs"] = write_outputs(result, args.out) + [str(args.out / "run-log.jsonl")]
     if args.json:
         print(json.dumps(r))
     else:
