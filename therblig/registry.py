@@ -22,6 +22,9 @@ SCENARIOS: dict[str, tuple[str, str]] = {
     "robot-hand": ("therblig.commands.run_robot_hand",
                    "a robot hand shows a held-out user's recognised Leap postures; gestures turn its wrist"),
     "endoscope-follow": ("therblig.commands.run_endoscope_follow", "a WAM moves the magnetic endoscope camera to follow the surgeon's tool or hand"),
+    "kidney-resection": ("therblig.commands.run_kidney_resection",
+                         "the surgeon's glove gestures move a kidney-resection protocol; a UR3 clips and cuts "
+                         "through a trocar while the WAM's camera follows"),
 }
 
 # ``therblig demo NAME``: programming by demonstration (show the task, the robot repeats it).

@@ -333,3 +333,167 @@ class KidneyResectionSmoke(Scenario):
         path = out / "result.json"
         write_json(path, result)
         return [str(path)]
+
+
+# -- the whole procedure: the protocol driven by the surgeon's glove ---------------------------------
+#: Simulated seconds after which a procedure counts as not completed (as ``bench kidney-protocol``).
+PROCEDURE_TIMEOUT_S = 900.0
+#: Training repetitions per gesture of the surgeon's own earlier session (as the paper).
+TRAINING_REPETITIONS = 30
+
+
+class KidneyResection(Scenario):
+    """The whole kidney resection (seed 000 §2.5): surgeon ``surgeon``'s glove moves the shipped
+    protocol from stage to stage, and each stage's actions run on both arms of :func:`surgical_scene`.
+
+    Surgeon ``n`` is trained on their own earlier session (:func:`planners.surgeon.trained_surgeon`,
+    ``repetitions`` per gesture); the procedure is a later session, seeded by ``seed``
+    (:func:`planners.surgeon.prepare_procedure`).  The glove stream is played in step with the
+    world's clock: the protocol's ``Perceive`` reads it up to the world time at every tick, and
+    the tool arm's insertions reach it through the blackboard (``/tool/inserted``).  Both arms'
+    stops are the working memory's halt callbacks, so an emergency stop (``emergency_stop_at``,
+    seconds into the procedure) or a failed action halts them both.
+
+    ``stages`` runs only the protocol's first ``stages`` stages (a shortened procedure, for tests);
+    ``trained`` may hand in ``(surgeon, library, segmenter)`` already trained (a benchmark trains once
+    per surgeon).  The camera's in-view share is not scored here (the surgeon's hand and tool rest
+    at their ports, so there is no moving target whose ground truth could be checked).
+    """
+
+    tick_period = 1.0 / TICK_HZ
+
+    def __init__(self, surgeon: int, seed: int, *, protocol: str = "kidney_resection",
+                 repetitions: int = TRAINING_REPETITIONS, stages: int | None = None,
+                 max_sim_s: float = PROCEDURE_TIMEOUT_S, emergency_stop_at: float | None = None,
+                 trained: tuple | None = None) -> None:
+        from dataclasses import replace
+
+        from planners.protocol_file import load_protocol
+        from planners.surgeon import check_surgeon
+
+        self.surgeon_number = check_surgeon(surgeon)
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ConfigurationError(f"seed must be a non-negative integer, got {seed!r}")
+        if isinstance(repetitions, bool) or not isinstance(repetitions, (int, np.integer)) or repetitions < 3:
+            raise ConfigurationError(f"repetitions must be an integer of at least 3, got {repetitions!r}")
+        if not (math.isfinite(max_sim_s) and max_sim_s > 0):
+            raise ConfigurationError(f"the time limit must be a positive number of seconds, got {max_sim_s}")
+        if emergency_stop_at is not None and not (math.isfinite(emergency_stop_at) and emergency_stop_at >= 0):
+            raise ConfigurationError(f"the emergency stop must come at a finite time >= 0 s, got {emergency_stop_at}")
+        self.semantic, protocol_ = load_protocol(protocol)
+        if stages is not None:
+            if isinstance(stages, bool) or not isinstance(stages, (int, np.integer)) or \
+                    not 1 <= stages <= len(protocol_.stages):
+                raise ConfigurationError(f"stages must be 1 to {len(protocol_.stages)}, got {stages!r}")
+            protocol_ = replace(protocol_, stages=protocol_.stages[:int(stages)])
+        self.protocol = protocol_
+        self.seed, self.repetitions, self.max_sim_s = int(seed), int(repetitions), float(max_sim_s)
+        self.emergency_stop_at = emergency_stop_at
+        self.trained = trained
+        self.procedure = None
+        self.root = None
+        self.train_s = 0.0
+
+    def build(self):
+        if self.trained is None:
+            from planners.surgeon import trained_surgeon
+
+            tic = time.perf_counter()
+            self.trained = trained_surgeon(self.surgeon_number, self.repetitions)
+            self.train_s = time.perf_counter() - tic
+        return surgical_scene(self.seed, camera=True)
+
+    def bind(self, scene: SurgicalScene):
+        from behaviours.bt.clock import CallableClock
+        from planners.surgeon import prepare_procedure
+        from scenes.worlds.abdomen import MARKER_RGB
+
+        world, t0 = scene.world, scene.start_time
+        clock = CallableClock(lambda: world.time - t0)  # procedure time: 0 when the surgeon begins
+        surgeon, library, segmenter = self.trained
+        emergency = None if self.emergency_stop_at is None else float(self.emergency_stop_at)
+        self.procedure = prepare_procedure(self.semantic, self.protocol, surgeon, library, segmenter, self.seed,
+                                           clock, emergency_stop_at=emergency)
+        wm = self.procedure.memory
+        wm.halt_callbacks += [lambda: scene.tool.emergency_stop("the protocol halted the arms"),
+                              lambda: scene.camera.emergency_stop("the protocol halted the arms")]
+        self.root = self.procedure.root
+        tree = py_trees.trees.BehaviourTree(self.root)
+        tree.setup(memory=wm, clock=clock, arm=scene.camera, tool=scene.tool, markers=MARKER_RGB)
+        return tree
+
+    def deadline(self, scene: SurgicalScene) -> float:
+        return scene.start_time + self.max_sim_s
+
+    def before_tick(self, scene: SurgicalScene) -> None:
+        scene.before_tick()
+
+    def halt(self, scene: SurgicalScene) -> None:
+        if self.root is not None and self.root.status == py_trees.common.Status.RUNNING:
+            self.root.stop(py_trees.common.Status.INVALID)
+        if self.procedure is not None:
+            self.procedure.memory.finish()
+
+    def judge(self, scene: SurgicalScene, episode: Episode) -> dict:
+        from planners.surgeon import score_procedure
+
+        tool = scene.report()
+        score = score_procedure(self.procedure)
+        n_stages = len(self.protocol.stages)
+        failure = score["failure_reason"] or ""
+        if not failure and episode.timed_out:
+            failure = f"the procedure did not end within {self.max_sim_s:g} s"
+        if not failure and episode.status == py_trees.common.Status.FAILURE:
+            failure = "the protocol tree failed"
+        if not failure and tool["tool_fault"]:
+            failure = str(tool["tool_fault"])
+        if not failure and (tool["unsafe_cuts"] or tool["cut_rule_breaches"]):
+            failure = "a vessel was cut without its clips"
+        if not failure and score["wrong_actions"]:
+            failure = f"the robot acted on {score['wrong_actions']} misrecognised gesture(s)"
+        if not failure and score["stage"] < n_stages:
+            failure = f"the procedure stopped in stage {score['stage']} of {n_stages}"
+        cuts_needed = n_stages == 6  # only the full procedure must end with the three vessels cut
+        if not failure and cuts_needed and not all(scene.field.cuts[v] for v in VESSEL_ORDER):
+            failure = "the procedure ended without every vessel cut"
+        sim = episode.sim_time_s
+        return {
+            "scenario": "kidney-resection",
+            "surgeon": self.surgeon_number,
+            "seed": self.seed,
+            "protocol": self.protocol.name,
+            "success": not failure,
+            "stages_completed": score["stages_completed"],
+            "stages": n_stages,
+            "stage_log": score["stage_log"],
+            "gestures_true": score["gestures_true"],
+            "gestures_recognised": score["gestures_recognised"],
+            "bad_results": score["bad_results"],
+            "corrections": score["corrections"],
+            "wrong_actions": score["wrong_actions"],
+            "messages": score["messages"],
+            "clips": tool["clips"],
+            "clips_fired": tool["clips_fired"],
+            "cuts": tool["cuts"],
+            "unsafe_cuts": tool["unsafe_cuts"],
+            "rcm_error_max_mm": tool["rcm_error_max_mm"],
+            "rcm_error_p99_mm": tool["rcm_error_p99_mm"],
+            "unintended_contacts": tool["unintended_contacts"],
+            "arm_overlap_ticks": tool["arm_overlap_ticks"],
+            "emergency_stop_at": score["emergency_stop_at"],
+            "sim_time_s": round(sim, 3),
+            "wall_time_s": round(episode.wall_time_s, 3),
+            "train_s": round(self.train_s, 3),
+            "real_time_factor": round(sim / episode.tick_wall_s, 2) if episode.tick_wall_s > 0 else None,
+            "failure_reason": failure or None,
+        }
+
+    def write_artefacts(self, scene: SurgicalScene, result: dict, out: Path) -> list[str]:
+        from common.files import atomic_write, write_json
+        from planners.xml_io import to_xml
+
+        paths = [write_json(out / "result.json", result)]
+        xml = out / "program.xml"
+        atomic_write(xml, to_xml(self.root))
+        paths.append(xml)
+        return [str(p) for p in paths]
