@@ -213,6 +213,35 @@ def robot_hand_unit(seed: int, user: int = 0) -> dict:
     return out
 
 
+# -- the kidney resection --------------------------------------------------------------------------
+def _surgeon(text: str) -> int:
+    from planners.surgeon import MAX_SURGEON
+
+    number = int(text)
+    if not 1 <= number <= MAX_SURGEON:
+        raise ValueError(f"the surgeon must be one of 1-{MAX_SURGEON}, got {text}")
+    return number
+
+
+def _stages(text: str) -> int:
+    number = int(text)
+    if not 1 <= number <= 6:
+        raise ValueError(f"stages must be 1 to 6 (the protocol's first N stages), got {text}")
+    return number
+
+
+def kidney_resection_unit(seed: int, surgeon: int = 1, stages: int = 6) -> dict:
+    """One kidney resection (procedure session ``seed``) of ``surgeon``: the command's JSON."""
+    from scenes.runner import run_scenario
+    from scenes.scenarios.kidney_resection import KidneyResection
+
+    result = run_scenario(KidneyResection(int(surgeon), int(seed), stages=int(stages))).result
+    out = {"seed": int(seed), "success": bool(result["success"])}
+    out.update((k, v) for k, v in result.items() if k not in ("seed", "success"))
+    out["failure_reason"] = out.get("failure_reason") or ""
+    return out
+
+
 SWEEPS: dict[str, ScenarioSweep] = {
     "cube-stacking": ScenarioSweep(
         name="cube-stacking", unit=cube_stacking_unit,
@@ -248,6 +277,13 @@ SWEEPS: dict[str, ScenarioSweep] = {
                             "held-out simulated user; the recognisers train on the others"),),
         timing_keys=frozenset({"wall_time_s", "real_time_factor", "mean_latency_ms"}),
         summary_keys=("accuracy", "mean_latency_ms", "sim_time_s", "wall_time_s")),
+    "kidney-resection": ScenarioSweep(
+        name="kidney-resection", unit=kidney_resection_unit,
+        options=(TaskOption("surgeon", _surgeon, 1, "the simulated surgeon (their own gesture library), 1-10000"),
+                 TaskOption("stages", _stages, 6, "run only the protocol's first N stages (a shortened procedure)")),
+        timing_keys=frozenset({"wall_time_s", "real_time_factor", "train_s"}),
+        summary_keys=("stages_completed", "bad_results", "corrections", "wrong_actions", "rcm_error_max_mm",
+                      "sim_time_s", "wall_time_s")),
 }
 
 

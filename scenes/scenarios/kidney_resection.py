@@ -356,8 +356,9 @@ class KidneyResection(Scenario):
 
     ``stages`` runs only the protocol's first ``stages`` stages (a shortened procedure, for tests);
     ``trained`` may hand in ``(surgeon, library, segmenter)`` already trained (a benchmark trains once
-    per surgeon).  The camera's in-view share is not scored here (the surgeon's hand and tool rest
-    at their ports, so there is no moving target whose ground truth could be checked).
+    per surgeon).  The surgeon's own hand and tool move as ``endoscope-follow``'s scripted surgeon of
+    ``seed`` (they are not yet tied to the glove stream); ``in_view_share`` is the share of camera
+    frames, taken while an ``EndoscopeFollow`` runs, in which its target is truly in view.
     """
 
     tick_period = 1.0 / TICK_HZ
@@ -418,9 +419,46 @@ class KidneyResection(Scenario):
         wm.halt_callbacks += [lambda: scene.tool.emergency_stop("the protocol halted the arms"),
                               lambda: scene.camera.emergency_stop("the protocol halted the arms")]
         self.root = self.procedure.root
+        self._move_surgeon_and_score(scene)
         tree = py_trees.trees.BehaviourTree(self.root)
         tree.setup(memory=wm, clock=clock, arm=scene.camera, tool=scene.tool, markers=MARKER_RGB)
         return tree
+
+    def _move_surgeon_and_score(self, scene: SurgicalScene) -> None:
+        """The surgeon's own hand and tool move in the scene (:class:`scenes.worlds.surgeon.ScriptedSurgeon`
+        of ``seed``, as in ``endoscope-follow``), placed before every camera frame; each frame taken
+        while an ``EndoscopeFollow`` runs is scored: is its target truly in view (ground truth)."""
+        from behaviours.endoscope import EndoscopeFollowBehaviour
+        from scenes.worlds.surgeon import ScriptedSurgeon
+
+        world, abdomen, rig, t0 = scene.world, scene.abdomen, scene.camera, scene.start_time
+        hands = ScriptedSurgeon(self.seed, self.max_sim_s + 1.0)
+        followers = [n for n in self.root.iterate() if isinstance(n, EndoscopeFollowBehaviour)]
+        self.in_view: list[bool] = []
+
+        def place(_w=None) -> None:
+            t = max(world.time - t0, 0.0)
+            abdomen.place_surgeon(hands.hand(t), hands.tool_tip(t))
+
+        def score(frame) -> None:
+            running = [f for f in followers if f.status == py_trees.common.Status.RUNNING]
+            if not running:
+                return
+            skill = getattr(running[0], "skill", None)
+            target = getattr(skill, "target", None)
+            if target is None:
+                return
+            t = max(world.time - t0, 0.0)
+            gt = abdomen.target_point(target, hands.hand(t), hands.tool_tip(t))
+            u, v, z = rig.camera.project(gt)
+            k = frame.intrinsics
+            visible = z > 0 and 0 <= u < k.width and 0 <= v < k.height and \
+                float(frame.depth[int(v), int(u)]) >= z - abdomen.target_radius(target) - 0.01
+            self.in_view.append(bool(visible))
+
+        place()
+        rig.camera.before_render.append(place)
+        rig.camera.on_frame.append(score)
 
     def deadline(self, scene: SurgicalScene) -> float:
         return scene.start_time + self.max_sim_s
@@ -479,6 +517,8 @@ class KidneyResection(Scenario):
             "rcm_error_max_mm": tool["rcm_error_max_mm"],
             "rcm_error_p99_mm": tool["rcm_error_p99_mm"],
             "unintended_contacts": tool["unintended_contacts"],
+            "in_view_share": round(float(np.mean(self.in_view)), 4) if self.in_view else None,
+            "in_view_frames": len(self.in_view),
             "arm_overlap_ticks": tool["arm_overlap_ticks"],
             "emergency_stop_at": score["emergency_stop_at"],
             "sim_time_s": round(sim, 3),

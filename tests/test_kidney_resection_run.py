@@ -1,0 +1,74 @@
+"""`therblig run kidney-resection`: the surgeon's glove moves the shipped protocol on both arms in
+the physics; bad input is refused before anything moves; a failed procedure exits 1 with its reason.
+
+The end-to-end run is the shortened procedure (``--stages 2``: the grabbing gesture brings the
+forceps in, their insertion starts stage 2, the forceps grasp the kidney) with a small library
+(``--repetitions 6``): the whole six stages take minutes and belong to the benchmark."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from planners import surgeon as surgeon_module
+from scenes.sim import world as world_module
+from therblig.cli import main as cli
+
+
+@pytest.fixture()
+def nothing_may_be_built(monkeypatch):
+    def refuse(*args, **kwargs):
+        raise AssertionError("a world was built or a surgeon trained for bad input")
+
+    monkeypatch.setattr(world_module.World, "__init__", refuse)
+    monkeypatch.setattr(surgeon_module, "trained_surgeon", refuse)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--surgeon", "0"], "--surgeon"),
+    (["--surgeon", "10001"], "unknown surgeon 10001"),
+    (["--surgeon", "one"], "--surgeon"),
+    (["--seed", "-1"], "--seed"),
+    (["--protocol", "appendectomy"], "unknown protocol 'appendectomy'"),
+    (["--stages", "7"], "stages must be 1 to 6"),
+    (["--repetitions", "2"], "repetitions must be an integer of at least 3"),
+])
+def test_bad_input_gets_one_line_and_exit_2_before_anything_moves(argv, message, capsys, nothing_may_be_built):
+    assert cli(["run", "kidney-resection", *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err, err
+
+
+def test_the_grabbing_gesture_brings_the_forceps_in_and_their_insertion_starts_stage_two(tmp_path, capsys):
+    out = tmp_path / "run"
+    code = cli(["run", "kidney-resection", "--surgeon", "1", "--seed", "0", "--stages", "2",
+                "--repetitions", "6", "--json", "--out", str(out)])
+    result = json.loads(capsys.readouterr().out)
+    assert code == 0 and result["success"], result["failure_reason"]
+    assert result["stages_completed"] == 2 and result["wrong_actions"] == 0
+    first, second = result["stage_log"]
+    assert (first["trigger"], first["gesture"]) == ("grabbing gesture", "grabbing")
+    assert second["trigger"] == "instrument_inserted (forceps)" and second["start"] >= first["start"]
+    # the stage was entered on a gesture the hand really made, before the stage began
+    assert any(g["made"] == "grabbing" and g["t"] <= first["gesture_end"] for g in result["gestures_true"])
+    assert result["rcm_error_max_mm"] <= 1.0 and result["unsafe_cuts"] == 0
+    assert result["clips_fired"] == 0 and result["sim_time_s"] > second["start"]
+    for key in ("bad_results", "corrections", "cuts", "clips", "unintended_contacts", "in_view_share",
+                "wall_time_s", "real_time_factor"):
+        assert key in result
+    assert sorted(p.name for p in out.iterdir()) == ["program.xml", "result.json", "run-log.jsonl"]
+    assert json.loads((out / "result.json").read_text())["stage_log"] == result["stage_log"]
+    xml = (out / "program.xml").read_text()
+    assert 'BTCPP_format="4"' in xml and "Stage2" in xml and "GraspTissue" in xml
+
+
+def test_an_emergency_stop_ends_the_procedure_with_exit_1_and_its_reason(capsys):
+    code = cli(["run", "kidney-resection", "--surgeon", "1", "--seed", "0", "--stages", "2",
+                "--repetitions", "6", "--emergency-stop-at", "2", "--json"])
+    captured = capsys.readouterr()
+    result = json.loads(captured.out)
+    assert code == 1 and not result["success"]
+    assert result["failure_reason"].startswith("emergency stop at 2.")
+    assert result["stages_completed"] == 0 and result["sim_time_s"] < 3.0
+    assert "therblig: kidney-resection failed: emergency stop" in captured.err
