@@ -77,6 +77,8 @@ __all__ = ["to_xml", "from_xml", "save_xml", "load_xml", "tree_signature", "node
 
 FORMAT = "4"
 MAIN_TREE_ID = "MainTree"
+#: the attribute of a loaded tree's root that keeps its main ``<BehaviorTree ID>`` for export
+MAIN_ID_ATTRIBUTE = "bt_main_tree_id"
 
 MAX_FILE_BYTES = 4_000_000
 """The largest program file read (each file, includes too): a compiled six-cube program is 24 kB."""
@@ -181,7 +183,8 @@ def _node_xml(node: py_trees.behaviour.Behaviour) -> tuple[str, dict[str, str], 
 
 # -- export -----------------------------------------------------------------------------------
 class _Exporter:
-    def __init__(self) -> None:
+    def __init__(self, main_id: str = MAIN_TREE_ID) -> None:
+        self.main_id = main_id
         self.used: dict[str, NodeType] = {}
         self.trees: dict[str, ET.Element] = {}  # subtree ID -> its <BehaviorTree>, in order of appearance
         self.bodies: dict[str, str] = {}  # subtree ID -> its body's XML text (identical bodies shared)
@@ -204,9 +207,9 @@ class _Exporter:
 
     def _subtree(self, node: SubTree) -> None:
         tree_id = node.subtree_id
-        if not tree_id or tree_id == MAIN_TREE_ID:
+        if not tree_id or tree_id == self.main_id:
             raise ProgramError(f"cannot export SubTree {node.name!r}: its tree_id must name a tree other than "
-                               f"{MAIN_TREE_ID!r}, got {tree_id!r}")
+                               f"the main tree {self.main_id!r}, got {tree_id!r}")
         if tree_id in self.bodies:
             body = self.bodies[tree_id]
             if ET.tostring(self.element(node.decorated), encoding="unicode") != body:
@@ -236,13 +239,16 @@ def nodes_model(entries: Any) -> ET.Element:
     return model
 
 
-def to_xml(tree: Any, *, tree_id: str = MAIN_TREE_ID) -> str:
+def to_xml(tree: Any, *, tree_id: str | None = None) -> str:
     """The BehaviorTree.CPP v4 XML of ``tree`` (a root behaviour or a BehaviourTree).
 
     SubTree nodes become ``<SubTree>`` references to ``<BehaviorTree>``s of their own, written
-    after the main tree in the order they first appear.
+    after the main tree in the order they first appear.  The main tree's ID is ``tree_id``;
+    by default the ID it was loaded with (:func:`from_xml` keeps it), else ``MainTree``.
     """
-    exporter = _Exporter()
+    if tree_id is None:
+        tree_id = getattr(_root_of(tree), MAIN_ID_ATTRIBUTE, None) or MAIN_TREE_ID
+    exporter = _Exporter(tree_id)
     doc = ET.Element("root", {"BTCPP_format": FORMAT, "main_tree_to_execute": tree_id})
     bt = ET.SubElement(doc, "BehaviorTree", {"ID": tree_id})
     bt.append(exporter.element(_root_of(tree)))
@@ -509,7 +515,9 @@ def from_xml(text_or_path: str | os.PathLike) -> py_trees.behaviour.Behaviour:
     document.load(root, label, path)
     main_id = _main_id(root, document, label)
     _check_size(document, main_id, label)
-    return _Builder(document, label).tree(main_id, ROOT, (), 1)
+    tree = _Builder(document, label).tree(main_id, ROOT, (), 1)
+    setattr(tree, MAIN_ID_ATTRIBUTE, main_id)   # exported again under the ID it was written with
+    return tree
 
 
 def load_xml(path: str | os.PathLike) -> py_trees.behaviour.Behaviour:

@@ -100,7 +100,7 @@ def test_subtrees_remap_ports_as_bt_cpp_does():
 
 def test_the_export_writes_each_subtree_once_and_the_unused_tree_is_not_part_of_the_program():
     doc = ET.fromstring(to_xml(load_xml(DATA / "subtrees.xml")))
-    assert [t.get("ID") for t in doc.findall("BehaviorTree")] == ["MainTree", "Pick", "Count"]
+    assert [t.get("ID") for t in doc.findall("BehaviorTree")] == ["Main", "Pick", "Count"]  # the main tree keeps its ID
     refs = doc.findall(".//SubTree")
     assert [(r.get("ID"), r.get("name")) for r in refs] == [("Pick", "pick.one"), ("Count", "Count"),
                                                             ("Count", "count inside")]
@@ -134,7 +134,7 @@ def test_includes_are_resolved_relative_to_the_including_file():
     root = load_xml(DATA / "include_main.xml")
     assert _tick_to_end(root, ManualClock()) == Status.SUCCESS and STORE["/picked"] == 1
     ids = [t.get("ID") for t in ET.fromstring(to_xml(root)).findall("BehaviorTree")]
-    assert ids == ["MainTree", "Pick", "CountPick"]
+    assert ids == ["Main", "Pick", "CountPick"]  # the main tree keeps its ID
 
 
 def test_bt_cpps_rule_for_the_main_tree():
@@ -384,3 +384,13 @@ def test_bt_cpps_own_metadata_is_ignored_and_a_misspelt_condition_is_refused():
         from_xml(_with('<Holding cube="red" _skipif="true"/>'))
     with pytest.raises(ProgramError, match="BT.CPP refuses the character '.' in a tree ID"):
         from_xml('<root BTCPP_format="4"><BehaviorTree ID="a.b"><AlwaysSuccess/></BehaviorTree></root>')
+
+
+def test_the_main_tree_keeps_the_id_it_was_written_with():
+    text = ('<root BTCPP_format="4" main_tree_to_execute="Main">'
+            '<BehaviorTree ID="Main"><SubTree ID="Sub"/></BehaviorTree>'
+            '<BehaviorTree ID="Sub"><AlwaysSuccess/></BehaviorTree></root>')
+    again = ET.fromstring(to_xml(from_xml(text)))
+    assert again.get("main_tree_to_execute") == "Main"
+    assert [bt.get("ID") for bt in again.iter("BehaviorTree")] == ["Main", "Sub"]
+    assert ET.fromstring(to_xml(from_xml(text), tree_id="Other")).get("main_tree_to_execute") == "Other"
