@@ -93,6 +93,34 @@ def _split(n: int) -> tuple[range, range, range]:
     return range(n_train), range(n_train, n_train + n_val), range(n_train + n_val, n)
 
 
+def _score_session(s, events: list, out: dict) -> list:
+    """Match a session's events to its true gestures and add the counts to ``out``; the matches."""
+    from gestures.base import Segment
+    from gestures.imu.recogniser import match_segments
+    from gestures.imu.simulator import COMMANDS
+
+    rate = s.sample_rate_hz
+    spotted = []
+    for e in events:
+        start = int(round(e.start * rate))
+        spotted.append(Segment(start, start + int(round((e.end - e.start) * rate)),
+                               detected=int(round(e.details["detected_time"] * rate))))
+    match = match_segments(s.segments, spotted)
+    out["false_alarms"] += len(events) - sum(m is not None for m in match)
+    for g, m in zip(s.segments, match):
+        out["total"][g.command] += 1
+        if m is None:
+            out["missed"] += 1
+            continue
+        e = events[m]
+        out["ok_lower"][g.command] += COMMANDS.index(e.details["lower_command"]) == g.command
+        out["ok_upper"][g.command] += e.details["index"] == g.command
+        true_end = s.timestamps[g.end - 1] + 1.0 / rate
+        out["latencies"].append(e.details["detected_time"] + e.details["compute_s"] - true_end)
+        out["computes"].append(e.details["compute_s"])
+    return match
+
+
 def run_fold(train_users: list[int], test_users: list[int], tr_idx: list[int], va_idx: list[int],
              te_idx: list[int], seed: int, evidence: str, frame: str, evidence_from: str,
              adapt: bool = False, calibration: int = 3, forgetting: float = 0.05) -> dict:
@@ -103,8 +131,7 @@ def run_fold(train_users: list[int], test_users: list[int], tr_idx: list[int], v
     """
     import torch
 
-    from gestures.base import Segment
-    from gestures.imu.recogniser import match_segments, session_frames, train_recogniser
+    from gestures.imu.recogniser import session_frames, train_recogniser
     from gestures.imu.simulator import COMMANDS, simulate_session
     from gestures.imu.streaming import StreamingRecogniser
     from gestures.imu.upper_hmm import UpperHMM
@@ -127,24 +154,7 @@ def run_fold(train_users: list[int], test_users: list[int], tr_idx: list[int], v
         events = rec.run(s.timestamps, s.samples)
         out["stream_s"] += time.perf_counter() - ts
         rate = s.sample_rate_hz
-        spotted = []
-        for e in events:
-            start = int(round(e.start * rate))
-            spotted.append(Segment(start, start + int(round((e.end - e.start) * rate)),
-                                   detected=int(round(e.details["detected_time"] * rate))))
-        match = match_segments(s.segments, spotted)
-        out["false_alarms"] += len(events) - sum(m is not None for m in match)
-        for g, m in zip(s.segments, match):
-            out["total"][g.command] += 1
-            if m is None:
-                out["missed"] += 1
-                continue
-            e = events[m]
-            out["ok_lower"][g.command] += COMMANDS.index(e.details["lower_command"]) == g.command
-            out["ok_upper"][g.command] += e.details["index"] == g.command
-            true_end = s.timestamps[g.end - 1] + 1.0 / rate
-            out["latencies"].append(e.details["detected_time"] + e.details["compute_s"] - true_end)
-            out["computes"].append(e.details["compute_s"])
+        match = _score_session(s, events, out)
         _, Y = session_frames(s.samples, rate)
         frame_pred = model.spotter_.predict(Y)
         out["spot_right"] += int(np.sum(frame_pred == (s.labels >= 0)))
@@ -168,9 +178,7 @@ def _adapted_counts(model, test: list, seed: int, calibration: int, forgetting: 
     ``calibration`` prompted repetitions of each command (its own recording, session
     :data:`CALIBRATION_SESSION`), carried over from one of the user's sessions to the next.
     """
-    from gestures.base import Segment
     from gestures.imu.adaptation import UserAdaptation
-    from gestures.imu.recogniser import match_segments
     from gestures.imu.simulator import COMMANDS, simulate_session
 
     n_cmd = len(COMMANDS)
@@ -187,25 +195,7 @@ def _adapted_counts(model, test: list, seed: int, calibration: int, forgetting: 
         rec = streams[s.user]
         rec.reset()  # a new session: the filter's belief starts again (learnt adaptation stays)
         events = rec.run(s.timestamps, s.samples)
-        rate = s.sample_rate_hz
-        spotted = []
-        for e in events:
-            start = int(round(e.start * rate))
-            spotted.append(Segment(start, start + int(round((e.end - e.start) * rate)),
-                                   detected=int(round(e.details["detected_time"] * rate))))
-        match = match_segments(s.segments, spotted)
-        out["false_alarms"] += len(events) - sum(m is not None for m in match)
-        for g, m in zip(s.segments, match):
-            out["total"][g.command] += 1
-            if m is None:
-                out["missed"] += 1
-                continue
-            e = events[m]
-            out["ok_lower"][g.command] += COMMANDS.index(e.details["lower_command"]) == g.command
-            out["ok_upper"][g.command] += e.details["index"] == g.command
-            true_end = s.timestamps[g.end - 1] + 1.0 / rate
-            out["latencies"].append(e.details["detected_time"] + e.details["compute_s"] - true_end)
-            out["computes"].append(e.details["compute_s"])
+        _score_session(s, events, out)
     return out
 
 
