@@ -12,6 +12,11 @@ take about --unit-seconds here):
           execution layer adds to every unit (submit, schedule, return); with N workers,
           wall / units is the least time between two units finishing (the driver's rate)
 
+The busy sweep is timed in --rounds rounds; each round runs it in this process, on 1 worker and
+on 2 workers back to back, so that a drift of this shared host's speed (units here vary by
+10-20 % from minute to minute) falls on every configuration of a round alike.  The speed-ups
+are the medians of the rounds' ratios; every round is printed.
+
 Ray's own start-up is timed apart (once per command, not per unit).  From the empty-unit
 figures the benchmark predicts the efficiency of sweeps of 1 s units on 8, 64 and 512 workers
 (docs/scaling.md explains the model).  The machine is shared: the load average before and
@@ -20,6 +25,7 @@ after is reported, and a loaded machine lowers the speed-up.
 examples:
   therblig bench scaling
   therblig bench scaling --units 8 --unit-seconds 2 --json
+  therblig bench scaling --rounds 5
 
 Needs Ray (pip install 'therblig[cluster]').  Progress goes to stderr; --json prints exactly one
 JSON object on stdout.
@@ -32,6 +38,8 @@ import math
 import os
 import sys
 import time
+
+import numpy as np
 
 from common.checks import positive_float, positive_int
 from common.files import to_json
@@ -47,6 +55,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="about how long one busy unit takes here, in seconds (default 1)")
     parser.add_argument("--empty-units", type=positive_int, default=200,
                         help="near-empty units for the overhead per unit (default 200)")
+    parser.add_argument("--rounds", type=positive_int, default=3,
+                        help="rounds of (in process, 1 worker, 2 workers), back to back; the speed-ups "
+                             "are the medians over rounds (default 3)")
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
 
 
@@ -79,58 +90,78 @@ def main(args: argparse.Namespace) -> int:
     busy = [Unit(s, probe.work, (s, iterations)) for s in range(args.units)]
     empty = [Unit(s, probe.noop, (s,)) for s in range(args.empty_units)]
 
-    t = time.perf_counter()
-    reference = run_units(busy)
-    in_process_s = time.perf_counter() - t
-    _log(f"in process: {args.units} units in {in_process_s:.2f} s")
-
     if ray.is_initialized():
         ray.shutdown()
     t = time.perf_counter()
     start_local_ray(ray, max(WORKER_COUNTS))
     startup_s = time.perf_counter() - t
     _log(f"Ray started with {max(WORKER_COUNTS)} CPUs in {startup_s:.1f} s")
-    rows = []
+    rounds: list[dict] = []
+    empties: dict[int, dict] = {}
+    reference = None
     try:
         run_units(empty[:4], workers=max(WORKER_COUNTS))  # start the worker processes before timing
-        for workers in WORKER_COUNTS:
+        for k in range(args.rounds):
+            # One round times the same sweep in this process and on each worker count, back to
+            # back, so that a drift of the machine's speed (a shared host) falls on all of them.
             t = time.perf_counter()
-            outcomes = run_units(busy, workers=workers)
-            wall = time.perf_counter() - t
-            unit_time = sum(o.wall_s or 0.0 for o in outcomes)
+            outcomes = run_units(busy)
+            here = {"wall_s": round(time.perf_counter() - t, 3),
+                    "unit_time_s": round(sum(o.wall_s or 0.0 for o in outcomes), 3)}
+            if reference is None:
+                reference = [o.value for o in outcomes]
+            rows = []
+            for workers in WORKER_COUNTS:
+                t = time.perf_counter()
+                outcomes = run_units(busy, workers=workers)
+                wall = time.perf_counter() - t
+                unit_time = sum(o.wall_s or 0.0 for o in outcomes)
+                rows.append({"workers": workers, "wall_s": round(wall, 3), "unit_time_s": round(unit_time, 3),
+                             "identical_results": [o.value for o in outcomes] == reference,
+                             "failed_units": sum(not o.ok for o in outcomes),
+                             "busy_overhead_ms_per_unit": round(1000 * (workers * wall - unit_time) / len(busy), 2)})
+                _log(f"round {k + 1}/{args.rounds}: {workers} worker(s): {args.units} units in {wall:.2f} s")
+            _log(f"round {k + 1}/{args.rounds}: in process {here['wall_s']:.2f} s")
+            one, two = rows[0], rows[-1]
+            rounds.append({"round": k + 1, "in_process": here, "runs": rows,
+                           "speed_up": round(one["wall_s"] / two["wall_s"], 3),
+                           "speed_up_vs_in_process": round(here["wall_s"] / two["wall_s"], 3)})
+        for workers in WORKER_COUNTS:
             t = time.perf_counter()
             run_units(empty, workers=workers)
             empty_wall = time.perf_counter() - t
-            rows.append({"workers": workers, "wall_s": round(wall, 3), "unit_time_s": round(unit_time, 3),
-                         "identical_results": [o.value for o in outcomes] == [o.value for o in reference],
-                         "failed_units": sum(not o.ok for o in outcomes),
-                         "busy_overhead_ms_per_unit": round(1000 * (workers * wall - unit_time) / len(busy), 2),
-                         "empty_wall_s": round(empty_wall, 3),
-                         "empty_ms_per_unit": round(1000 * empty_wall / len(empty), 3)})
-            _log(f"{workers} worker(s): {args.units} units in {wall:.2f} s; {len(empty)} empty units in {empty_wall:.2f} s")
+            empties[workers] = {"workers": workers, "empty_wall_s": round(empty_wall, 3),
+                                "empty_ms_per_unit": round(1000 * empty_wall / len(empty), 3)}
+            _log(f"{workers} worker(s): {len(empty)} empty units in {empty_wall:.2f} s")
     finally:
         ray.shutdown()
     load_after = os.getloadavg()
-    one, two = rows[0], rows[-1]
-    speed_up = one["wall_s"] / two["wall_s"]
-    latency_s = one["empty_ms_per_unit"] / 1000.0      # one worker: a unit's round trip
-    driver_s = two["empty_ms_per_unit"] / 1000.0       # the most workers: the driver's rate
+    speed_up = float(np.median([r["speed_up"] for r in rounds]))
+    speed_up_here = float(np.median([r["speed_up_vs_in_process"] for r in rounds]))
+    latency_s = empties[WORKER_COUNTS[0]]["empty_ms_per_unit"] / 1000.0   # one worker: a unit's round trip
+    driver_s = empties[WORKER_COUNTS[-1]]["empty_ms_per_unit"] / 1000.0   # the most workers: the driver's rate
+    overhead = empties[WORKER_COUNTS[0]]["empty_ms_per_unit"]
+    identical = all(r["identical_results"] for rnd in rounds for r in rnd["runs"])
     result = {
         "benchmark": "scaling",
         "units": args.units, "unit_seconds_target": args.unit_seconds, "iterations_per_unit": iterations,
-        "empty_units": args.empty_units,
-        "in_process_s": round(in_process_s, 3),
+        "empty_units": args.empty_units, "rounds": args.rounds,
+        "in_process_s": float(np.median([r["in_process"]["wall_s"] for r in rounds])),
         "ray_startup_s": round(startup_s, 2),
-        "runs": rows,
+        "per_round": rounds,
+        "runs": [{"workers": w,
+                  "wall_s": float(np.median([next(x for x in r["runs"] if x["workers"] == w)["wall_s"] for r in rounds])),
+                  **empties[w]} for w in WORKER_COUNTS],
         "speed_up": round(speed_up, 3),
-        "efficiency": round(speed_up / two["workers"], 3),
-        "speed_up_vs_in_process": round(in_process_s / two["wall_s"], 3),
-        "overhead_ms_per_unit": one["empty_ms_per_unit"],
-        "identical_results": all(r["identical_results"] for r in rows),
+        "efficiency": round(speed_up / WORKER_COUNTS[-1], 3),
+        "speed_up_vs_in_process": round(speed_up_here, 3),
+        "overhead_ms_per_unit": overhead,
+        "identical_results": identical,
         "predicted_1s_units": [predict(latency_s, driver_s, 1.0, n) for n in PREDICT_FOR],
         "goals_met": {"speed_up_2_workers>=1.8": speed_up >= GOALS["speed_up_2_workers"],
-                      "overhead_ms_per_unit<=50": one["empty_ms_per_unit"] <= GOALS["overhead_ms_per_unit"],
-                      "identical_results": all(r["identical_results"] for r in rows)},
+                      "speed_up_2_workers_vs_in_process>=1.8": speed_up_here >= GOALS["speed_up_2_workers"],
+                      "overhead_ms_per_unit<=50": overhead <= GOALS["overhead_ms_per_unit"],
+                      "identical_results": identical},
         "machine": {"cpus": os.cpu_count(), "load_average_before": list(load_before),
                     "load_average_after": list(load_after)},
     }
@@ -138,14 +169,19 @@ def main(args: argparse.Namespace) -> int:
         print(to_json(result))
         return 0
     print(f"scaling: {args.units} units of ~{args.unit_seconds:g} s ({iterations} iterations), "
-          f"{args.empty_units} empty units; Ray start-up {startup_s:.1f} s (once per command)")
-    print(f"{'workers':>8}{'wall s':>9}{'units s':>9}{'overhead ms/unit':>18}{'empty ms/unit':>15}  identical")
-    print(f"{'here':>8}{in_process_s:>9.2f}")
-    for r in rows:
-        print(f"{r['workers']:>8}{r['wall_s']:>9.2f}{r['unit_time_s']:>9.2f}{r['busy_overhead_ms_per_unit']:>18.1f}"
-              f"{r['empty_ms_per_unit']:>15.2f}  {'yes' if r['identical_results'] else 'NO'}")
-    print(f"speed-up with {two['workers']} workers {speed_up:.2f} (efficiency {result['efficiency']:.2f}); "
-          f"vs in process {result['speed_up_vs_in_process']:.2f}; overhead per unit {one['empty_ms_per_unit']:.2f} ms")
+          f"{args.empty_units} empty units, {args.rounds} rounds; Ray start-up {startup_s:.1f} s (once per command)")
+    print(f"{'round':>6}{'here s':>9}" + "".join(f"{f'{w} worker s':>12}{'units s':>9}" for w in WORKER_COUNTS)
+          + f"{'speed-up':>10}{'vs here':>9}  identical")
+    for r in rounds:
+        print(f"{r['round']:>6}{r['in_process']['wall_s']:>9.2f}"
+              + "".join(f"{x['wall_s']:>12.2f}{x['unit_time_s']:>9.2f}" for x in r["runs"])
+              + f"{r['speed_up']:>10.2f}{r['speed_up_vs_in_process']:>9.2f}  "
+              + ("yes" if all(x["identical_results"] for x in r["runs"]) else "NO"))
+    for w in WORKER_COUNTS:
+        print(f"empty units, {w} worker(s): {empties[w]['empty_ms_per_unit']:.2f} ms/unit")
+    print(f"median over rounds: speed-up with {WORKER_COUNTS[-1]} workers {speed_up:.2f} "
+          f"(efficiency {result['efficiency']:.2f}); vs in process {speed_up_here:.2f}; "
+          f"overhead per unit {overhead:.2f} ms")
     print("predicted for 1 s units: " + ", ".join(
         f"{p['workers']} workers efficiency {p['efficiency']:.3f}{' (driver-bound)' if p['driver_bound'] else ''}"
         for p in result["predicted_1s_units"]))
