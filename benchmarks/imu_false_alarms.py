@@ -59,9 +59,13 @@ def add_arguments(parser) -> None:
     parser.add_argument("--model", type=existing_file, default=None,
                         help="an IMU recogniser file (default: the shipped model)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    from sweeps import options
+
+    options.add_arguments(parser, unit="kind of stream")
 
 
-def run(kinds, minutes: float, seed: int = 0, user: int = 0, model=None, log=lambda m: None) -> dict:
+def kind_row(kind: str, minutes: float, seed: int = 0, user: int = 0, model_path=None) -> dict:
+    """One unit: ``minutes`` of one kind of non-gesture stream through the streaming recogniser."""
     import torch
 
     from gestures.imu.nongesture import nongesture_stream
@@ -69,20 +73,41 @@ def run(kinds, minutes: float, seed: int = 0, user: int = 0, model=None, log=lam
     from gestures.imu.streaming import StreamingRecogniser
 
     torch.set_num_threads(1)
-    if model is None:
+    if model_path is None:
         model = load_pretrained()
+    else:
+        from gestures.imu.persistence import load_recogniser
+
+        model = load_recogniser(model_path)
+    t0 = time.perf_counter()
+    times, samples = nongesture_stream(kind, minutes, seed=seed, user=user)
+    stream = StreamingRecogniser(model)
+    events = stream.run(times, samples)
+    per_min = len(events) / minutes
+    return {"minutes": minutes, "false_commands": len(events), "per_minute": per_min,
+            "commands": dict(Counter(e.label for e in events)), "gaps": len(stream.gaps),
+            "rejected_segments": len(stream.rejected),
+            "goal_met": per_min <= GOAL_PER_MINUTE, "wall_s": time.perf_counter() - t0}
+
+
+def run(kinds, minutes: float, seed: int = 0, user: int = 0, model_path=None, log=lambda m: None,
+        execution=None, listener=None) -> dict:
+    """Every kind of stream a unit, in this process or on Ray (``execution``: ``workers``/``address``)."""
+    from sweeps.executor import Unit, run_units
+
+    kinds = list(kinds)
+    units = [Unit(kind, kind_row, (kind, minutes, seed, user, None if model_path is None else str(model_path)))
+             for kind in kinds]
+    outcomes = run_units(units, listener=listener, **(execution or {}))
+    failed = [o for o in outcomes if not o.ok]
+    if failed:
+        from gestures.errors import GestureError
+
+        raise GestureError("bench imu-false-alarms: " + "; ".join(f"{o.key}: {o.error}" for o in failed))
     rows = {}
-    for kind in kinds:
-        t0 = time.perf_counter()
-        times, samples = nongesture_stream(kind, minutes, seed=seed, user=user)
-        stream = StreamingRecogniser(model)
-        events = stream.run(times, samples)
-        per_min = len(events) / minutes
-        rows[kind] = {"minutes": minutes, "false_commands": len(events), "per_minute": per_min,
-                      "commands": dict(Counter(e.label for e in events)), "gaps": len(stream.gaps),
-                      "rejected_segments": len(stream.rejected),
-                      "goal_met": per_min <= GOAL_PER_MINUTE, "wall_s": time.perf_counter() - t0}
-        log(f"{kind}: {len(events)} false commands in {minutes:g} min")
+    for kind, o in zip(kinds, outcomes):
+        rows[kind] = o.value
+        log(f"{kind}: {o.value['false_commands']} false commands in {minutes:g} min")
     return {"kinds": rows, "goal_per_minute": GOAL_PER_MINUTE,
             "goal_met_except_sweep": all(r["goal_met"] for k, r in rows.items() if k != "sweep")}
 
@@ -99,14 +124,17 @@ def _table(r: dict) -> str:
 
 
 def main(args) -> int:
-    model = None
+    from sweeps import options
+
     if args.model is not None:
         from gestures.imu.persistence import load_recogniser
 
-        model = load_recogniser(args.model)   # refused before any stream is made
+        load_recogniser(args.model)   # refused before any stream is made
+    options.check(args)
     wall = time.perf_counter()
-    r = run(args.kinds, args.minutes, args.seed, args.user, model,
-            log=lambda m: print(m, file=sys.stderr, flush=True))
+    r = run(args.kinds, args.minutes, args.seed, args.user, args.model,
+            log=lambda m: print(m, file=sys.stderr, flush=True), execution=options.execution(args),
+            listener=options.listener(args, "bench imu-false-alarms"))
     r["wall_s"] = time.perf_counter() - wall
     if args.json:
         print(to_json(r))

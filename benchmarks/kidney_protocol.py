@@ -22,6 +22,7 @@ Examples:
   therblig bench kidney-protocol
   therblig bench kidney-protocol --surgeons 2 --seeds 2 --repetitions 10
   therblig bench kidney-protocol --json
+  therblig bench kidney-protocol --workers 2        (each surgeon a Ray task)
 """
 
 from __future__ import annotations
@@ -51,13 +52,17 @@ def add_arguments(parser) -> None:
     parser.add_argument("--protocol", default="kidney_resection",
                         help="a shipped protocol name or a protocol file (default: kidney_resection)")
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object (progress to stderr)")
+    from sweeps import options
+
+    options.add_arguments(parser, unit="surgeon")
 
 
 def _progress(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-def run(surgeons, seeds, repetitions: int, protocol_name: str = "kidney_resection") -> dict:
+def surgeon_runs(number: int, seeds, repetitions: int, protocol_name: str = "kidney_resection") -> list[dict]:
+    """One unit: train surgeon ``number``'s library once, then run each seed's procedure; plain data."""
     from behaviours.bt.clock import ManualClock
     from planners.protocol import run_procedure
     from planners.protocol_file import load_protocol
@@ -67,28 +72,60 @@ def run(surgeons, seeds, repetitions: int, protocol_name: str = "kidney_resectio
     logging.getLogger("hmmlearn").setLevel(logging.ERROR)
     registry = standin_registry()
     semantic, protocol = load_protocol(protocol_name, registry=registry)
-    runs, t0 = [], time.perf_counter()
-    for number in surgeons:
+    tic = time.perf_counter()
+    surgeon, library, segmenter = trained_surgeon(number, repetitions)
+    train_s = time.perf_counter() - tic
+    runs = []
+    for seed in seeds:
+        clock = ManualClock()
+        proc = prepare_procedure(semantic, protocol, surgeon, library, segmenter, seed, clock, registry)
+        arms = StandInArms()
+        proc.memory.halt_callbacks += [arms.halt_tool, arms.halt_camera]
         tic = time.perf_counter()
-        surgeon, library, segmenter = trained_surgeon(number, repetitions)
-        train_s = time.perf_counter() - tic
-        for seed in seeds:
-            clock = ManualClock()
-            proc = prepare_procedure(semantic, protocol, surgeon, library, segmenter, seed, clock, registry)
-            arms = StandInArms()
-            proc.memory.halt_callbacks += [arms.halt_tool, arms.halt_camera]
-            tic = time.perf_counter()
-            status = run_procedure(proc.root, proc.memory, clock, tick_hz=TICK_HZ, timeout_s=TIMEOUT_S, arms=arms)
-            wall = time.perf_counter() - tic
-            score = score_procedure(proc)
-            score.update(surgeon=number, seed=seed, success=status.name == "SUCCESS"
-                         and score["stage"] == len(protocol.stages), sim_time_s=clock.now(), wall_time_s=wall,
-                         train_s=train_s)
-            runs.append(score)
-            _progress(f"surgeon {number} seed {seed}: {'completed' if score['success'] else 'NOT completed'} "
-                      f"stages {score['stage']}/{len(protocol.stages)} in {clock.now():.0f} s sim, "
+        status = run_procedure(proc.root, proc.memory, clock, tick_hz=TICK_HZ, timeout_s=TIMEOUT_S, arms=arms)
+        wall = time.perf_counter() - tic
+        score = score_procedure(proc)
+        score.update(surgeon=number, seed=seed, success=status.name == "SUCCESS"
+                     and score["stage"] == len(protocol.stages), sim_time_s=clock.now(), wall_time_s=wall,
+                     train_s=train_s)
+        runs.append(score)
+    return runs
+
+
+def run(surgeons, seeds, repetitions: int, protocol_name: str = "kidney_resection", execution=None,
+        args=None) -> dict:
+    """Every surgeon a unit (its library trained once, its seeds' procedures after), in this process
+    or on Ray (``execution``: :func:`sweeps.options.execution`'s keywords)."""
+    from planners.protocol_file import load_protocol
+    from behaviours.standins import standin_registry
+    from sweeps import options
+    from sweeps.executor import Unit, run_units
+
+    _, protocol = load_protocol(protocol_name, registry=standin_registry())
+    seeds = list(seeds)
+    surgeons = list(surgeons)
+
+    def done(k: int, outcome) -> None:
+        if not outcome.ok:
+            _progress(f"surgeon {surgeons[k]}: ERROR {outcome.error}")
+            return
+        for score in outcome.value:
+            _progress(f"surgeon {score['surgeon']} seed {score['seed']}: "
+                      f"{'completed' if score['success'] else 'NOT completed'} "
+                      f"stages {score['stage']}/{len(protocol.stages)} in {score['sim_time_s']:.0f} s sim, "
                       f"{score['bad_results']} bad, {score['corrections']} corrected, "
-                      f"{score['wrong_actions']} wrong actions ({wall:.1f} s wall)")
+                      f"{score['wrong_actions']} wrong actions ({score['wall_time_s']:.1f} s wall)")
+
+    t0 = time.perf_counter()
+    units = [Unit(n, surgeon_runs, (n, seeds, repetitions, protocol_name)) for n in surgeons]
+    listener = options.listener(args, "bench kidney-protocol", None, done) if args is not None else None
+    outcomes = run_units(units, listener=listener, **(execution or {}))
+    failed = [o for o in outcomes if not o.ok]
+    if failed:
+        from gestures.errors import GestureError
+
+        raise GestureError("bench kidney-protocol: " + "; ".join(f"surgeon {o.key}: {o.error}" for o in failed))
+    runs = [score for o in outcomes for score in o.value]
     return _summarise(runs, protocol, time.perf_counter() - t0)
 
 
@@ -163,7 +200,10 @@ def main(args) -> int:
         raise GestureError("--repetitions must be at least 3")
     surgeons = range(args.first_surgeon, args.first_surgeon + args.surgeons)
     seeds = range(args.first_seed, args.first_seed + args.seeds)
-    s = run(surgeons, seeds, args.repetitions, args.protocol)
+    from sweeps import options
+
+    options.check(args)
+    s = run(surgeons, seeds, args.repetitions, args.protocol, execution=options.execution(args), args=args)
     if args.json:
         print(to_json(s))
     else:

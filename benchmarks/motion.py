@@ -30,6 +30,7 @@ examples:
   therblig bench motion                           (green,red,blue on seeds 3,4,5)
   therblig bench motion --seeds 3 --json
   therblig bench motion --orders all --seeds 1,2,3 --out artefacts/bench-motion
+  therblig bench motion --orders all --seeds 1,2,3 --workers 2      (each order x seed a Ray task)
 
 Progress goes to stderr; --json prints exactly one JSON object on stdout.  --out DIR writes
 motion.md (report) and velocity_profiles.png (one run's planned and measured joint velocities,
@@ -535,9 +536,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="seconds of simulation before a run is abandoned (default 240)")
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
     parser.add_argument("--out", metavar="DIR", type=writable_out_dir, help="write motion.md and velocity_profiles.png into DIR")
+    from sweeps import options
+
+    options.add_arguments(parser, unit="order x seed")
 
 
 def main(args: argparse.Namespace) -> int:
+    from sweeps import options
+    from sweeps.executor import Unit, run_units
+
     seeds = parse_seeds(args.seeds)
     orders = parse_orders(args.orders)
     if not args.timeout > 0:
@@ -545,18 +552,47 @@ def main(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
+    options.check(args)
     load_before = os.getloadavg()
-    runs = []
-    for k, (order, seed) in enumerate(itertools.product(orders, seeds), start=1):
-        print(f"[{k}/{len(orders) * len(seeds)}] {','.join(order)} seed {seed} ...", file=sys.stderr, flush=True)
-        run = run_once(order, seed, timeout=args.timeout, keep_samples=(out is not None and k == 1))
-        print(f"    {'built' if run['success'] else 'FAILED'}; sim {run['sim_time_s']:.1f} s, wall "
+    plan = list(itertools.product(orders, seeds))
+    total = len(plan)
+
+    def started(k: int, key) -> None:
+        print(f"[{k + 1}/{total}] {key[0]} seed {key[1]} ...", file=sys.stderr, flush=True)
+
+    def done(k: int, outcome) -> None:
+        if not outcome.ok:
+            print(f"    [{k + 1}/{total}] ERROR: {outcome.error}", file=sys.stderr, flush=True)
+            return
+        run = outcome.value
+        print(f"    [{k + 1}/{total}] {'built' if run['success'] else 'FAILED'}; sim {run['sim_time_s']:.1f} s, wall "
               f"{run['wall_time_s']:.2f} s, RTF {run['real_time_factor']:.1f}, exec/opt "
               f"{run['executed_over_optimal']:.4f}", file=sys.stderr, flush=True)
-        runs.append(run)
+
+    first = None
+    if out is not None:
+        # the velocity-profile picture needs the first run's trajectories, which stay in this process
+        started(0, (",".join(plan[0][0]), plan[0][1]))
+        first = run_once(plan[0][0], plan[0][1], timeout=args.timeout, keep_samples=True)
+    # one unit per order x seed: each builds and closes its own world, here or in a Ray worker
+    units = [Unit((",".join(order), seed), run_once, (order, seed), {"timeout": args.timeout})
+             for order, seed in plan[1 if first is not None else 0:]]
+    offset = 1 if first is not None else 0
+    outcomes = run_units(units, listener=options.listener(
+        args, "bench motion", lambda k, key: started(k + offset, key), lambda k, o: done(k + offset, o)),
+        **options.execution(args))
+    runs = ([first] if first is not None else []) + [o.value for o in outcomes if o.ok]
+    errors = [{"order": o.key[0], "seed": o.key[1], "error": o.error} for o in outcomes if not o.ok]
+    if not runs:
+        raise ConfigurationError("every run of bench motion raised: " + "; ".join(
+            f"{e['order']} seed {e['seed']}: {e['error']}" for e in errors))
     summary = summarise(runs)
+    summary["errors"] = errors
     summary["machine"].update(load_average_before=list(load_before), load_average_after=list(os.getloadavg()))
     table = _table(summary)
+    if errors:
+        table += "\n" + "\n".join(f"ERROR (left out of the figures): {e['order']} seed {e['seed']}: {e['error']}"
+                                   for e in errors)
     if out is not None:
         png = out / "velocity_profiles.png"
         plot_profiles(runs[0], png)
@@ -566,4 +602,4 @@ def main(args: argparse.Namespace) -> int:
         print(to_json(summary))
     else:
         print(table)
-    return 0
+    return 1 if errors else 0

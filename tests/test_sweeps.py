@@ -148,3 +148,12 @@ def test_the_scaling_model_is_worker_bound_until_the_driver_saturates():
     many = predict(latency_s=0.005, driver_s=0.002, unit_s=1.0, workers=512)
     assert many["driver_bound"] and many["units_per_s"] == 500.0
     assert many["efficiency"] == pytest.approx(500 / 512, abs=1e-4)
+
+
+@pytest.mark.parametrize("bench", ["motion", "kidney-protocol"])
+def test_benchmarks_on_the_layer_say_how_to_get_ray_before_anything_runs(bench, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "ray", None)
+    assert cli(["bench", bench, "--workers", "2"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "pip install 'therblig[cluster]'" in err[0]
+
