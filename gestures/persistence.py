@@ -49,7 +49,7 @@ import numpy as np
 from common.files import MAX_FILE_BYTES, atomic_write_bytes, check_file_size, parse_json, read_npz
 from gestures.errors import ModelFileError
 
-__all__ = ["FORMAT", "VERSION", "ModelFile", "save_model", "load_model", "array_digest"]
+__all__ = ["FORMAT", "VERSION", "ModelFile", "save_model", "load_model", "model_kind", "array_digest"]
 
 FORMAT = "therblig-model"
 VERSION = 1
@@ -141,12 +141,8 @@ def _check_seal(data: bytes) -> str | None:
     return "the file is damaged (its seal is not a SHA-256 digest)" if comment else None
 
 
-def load_model(path: str | os.PathLike, kind: str, versions, error: type[ModelFileError] = ModelFileError,
-               what: str = "model", max_bytes: int = MAX_FILE_BYTES, allow_nonfinite=()) -> ModelFile:
-    """The checked content of a model file of ``kind`` in one of the layout ``versions``.
-
-    Every failure raises ``error`` (a :class:`ModelFileError` subclass) naming the file;
-    ``allow_nonfinite`` names the arrays that may hold NaN or infinity."""
+def _read_manifest(path, error: type[ModelFileError], what: str, max_bytes: int) -> tuple[dict, dict]:
+    """The manifest and the raw entries of a sealed, readable model archive (or ``error``)."""
     try:
         check_file_size(path, max_bytes)
         with open(path, "rb") as fh:
@@ -171,15 +167,37 @@ def load_model(path: str | os.PathLike, kind: str, versions, error: type[ModelFi
         raise error(f"{path}: the manifest is not valid: {exc}") from None
     if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
         raise error(f"{path}: not a {FORMAT} file")
-    if type(manifest.get("version")) is not int or manifest.get("version") != VERSION:
-        raise error(f"{path}: {FORMAT} version {manifest.get('version')!r} is not supported "
-                    f"(this library reads version {VERSION})")
+    return manifest, entries
+
+
+def model_kind(path: str | os.PathLike, error: type[ModelFileError] = ModelFileError,
+               max_bytes: int = MAX_FILE_BYTES) -> str:
+    """The kind a model file says it holds (after its seal and manifest are checked)."""
+    manifest, _ = _read_manifest(path, error, "model", max_bytes)
+    if not isinstance(manifest.get("kind"), str):
+        raise error(f"{path}: the manifest names no kind of model")
+    return manifest["kind"]
+
+
+def load_model(path: str | os.PathLike, kind: str, versions, error: type[ModelFileError] = ModelFileError,
+               what: str = "model", max_bytes: int = MAX_FILE_BYTES, allow_nonfinite=()) -> ModelFile:
+    """The checked content of a model file of ``kind`` in one of the layout ``versions``.
+
+    Every failure raises ``error`` (a :class:`ModelFileError` subclass) naming the file;
+    ``allow_nonfinite`` names the arrays that may hold NaN or infinity.  A file of a newer
+    format or layout version than this library reads is refused with a message that says so."""
+    manifest, entries = _read_manifest(path, error, what, max_bytes)
+    version = manifest.get("version")
+    if type(version) is not int or version != VERSION:
+        raise error(f"{path}: {FORMAT} version {version!r} is not supported (this library reads version "
+                    f"{VERSION}){_newer(version, (VERSION,))}"[:400])
     if manifest.get("kind") != kind:
-        raise error(f"{path}: holds a {manifest.get('kind')!r} model, not a {kind!r} one")
+        raise error(f"{path}: holds a {manifest.get('kind')!r} model, not a {kind!r} one"[:400])
     versions = tuple(versions)
-    if type(manifest.get("kind_version")) is not int or manifest.get("kind_version") not in versions:
-        raise error(f"{path}: {kind} layout version {manifest.get('kind_version')!r} is not supported "
-                    f"(this library reads {', '.join(map(str, versions))})")
+    kind_version = manifest.get("kind_version")
+    if type(kind_version) is not int or kind_version not in versions:
+        raise error(f"{path}: {kind} layout version {kind_version!r} is not supported "
+                    f"(this library reads {', '.join(map(str, versions))}){_newer(kind_version, versions)}"[:400])
     listed_a, listed_w = manifest.get("arrays"), manifest.get("weights")
     if not isinstance(listed_a, dict) or not isinstance(listed_w, dict) or not isinstance(manifest.get("meta"), dict):
         raise error(f"{path}: the manifest lacks its meta, arrays or weights entries")
@@ -210,6 +228,13 @@ def load_model(path: str | os.PathLike, kind: str, versions, error: type[ModelFi
                 raise error(f"{path}: weights {name!r} are not a plain state dict: {exc}") from None
             _check_state(weights[name], f"{path}: weights {name!r}", error)
     return ModelFile(kind, int(manifest["kind_version"]), manifest["meta"], arrays, weights)
+
+
+def _newer(version, versions) -> str:
+    """The hint for a file written by a newer therblig than this one."""
+    if type(version) is int and version > max(versions):
+        return ": the file was written by a newer version of therblig; upgrade therblig to read it"
+    return ""
 
 
 def _check_state(state, where: str, error: type[ModelFileError]) -> None:

@@ -22,6 +22,7 @@ from gestures.errors import MissingDependencyError, TrainingDataError
 __all__ = ["MiniRocketRecogniser", "MissingDependencyError", "resample_to_length"]
 
 _MIN_LENGTH = 9
+_PROBES = 4   # training series kept to check a saved transform (gestures/modern/persistence.py)
 
 
 def _aeon_minirocket():
@@ -76,6 +77,8 @@ class MiniRocketRecogniser(SequenceRecogniser):
         scaler = StandardScaler(with_mean=True).fit(F)
         ridge = RidgeClassifierCV(alphas=np.logspace(-3, 3, 10)).fit(scaler.transform(F), y_index)
         self.length_, self.rocket_, self.scaler_, self.ridge_ = L, rocket, scaler, ridge
+        # a few training series, resampled: a model file checks its rebuilt transform on them
+        self.probe_ = X[:_PROBES].astype(np.float32)
 
     def _predict_proba(self, sequences) -> np.ndarray:
         F = self.scaler_.transform(self.rocket_.transform(self._batch(sequences, self.length_)))
