@@ -29,8 +29,8 @@ class Entry:
     name: str
     make: Callable[[], Any]                  # the unfitted recogniser
     data: Callable[[], tuple]                # (X_train, y_train, fit_kwargs, X_test)
-    save: Callable[[Any, Any], Any] | None   # (model, path); None: no file format yet
-    load: Callable[[Any], Any] | None        # path -> model
+    save: Callable[[Any, Any], Any]          # (model, path)
+    load: Callable[[Any], Any]               # path -> model
     bad: dict = field(default_factory=dict)  # kind -> (make a bad item from a good one, error class)
 
 
@@ -156,8 +156,8 @@ SEQUENCE_ERRORS = {"nan": (_with_nan, InvalidSampleError),
 
 def _new_recogniser_entries() -> list[Entry]:
     """The seed-002/003 and modern recognisers (tests/recogniser_entries.py): their data are
-    small generated sets.  ND-DTW, k-NN and ANBC have their file format (gestures/leap/persistence.py);
-    the others have none yet, so the save/load test skips them."""
+    small generated sets; each is saved and loaded through the one entry point of every
+    sequence recogniser's file (gestures/recogniser_files.py), which picks the kind's module."""
     from tests.recogniser_entries import ENTRIES as NEW
 
     def data(make_data):
@@ -170,11 +170,9 @@ def _new_recogniser_entries() -> list[Entry]:
         length = max(make()._min_length() - 1, 0)
         return lambda x: np.asarray(x)[:length]
 
-    from gestures.leap.persistence import load_recogniser, save_recogniser
+    from gestures.recogniser_files import load_recogniser, save_recogniser
 
-    with_files = {"nd-dtw", "nd-dtw-medoid", "knn-posture", "anbc"}   # the others: no file format yet
-    return [Entry(name, make, data(make_data), *((save_recogniser, load_recogniser) if name in with_files
-                                                 else (None, None)),
+    return [Entry(name, make, data(make_data), save_recogniser, load_recogniser,
                   {"nan": SEQUENCE_ERRORS["nan"], "channels": SEQUENCE_ERRORS["channels"],
                    "short": (short(make), SegmentTooShortError)})
             for name, make, make_data in NEW]
@@ -234,15 +232,27 @@ def test_parameters_are_constructor_arguments_and_clone_gives_an_unfitted_twin(f
 
 def test_a_saved_model_loads_and_predicts_the_same(fitted, tmp_path):
     entry, model, _, _, X_test = fitted
-    if entry.save is None:
-        pytest.skip(f"{entry.name} has no file format yet")
     path = tmp_path / "model.npz"
     entry.save(model, path)
     loaded = entry.load(path)
+    assert type(loaded) is type(model) and loaded.classes_.tolist() == model.classes_.tolist()
     assert np.array_equal(loaded.predict_proba(X_test), model.predict_proba(X_test))
     assert loaded.predict(X_test).tolist() == model.predict(X_test).tolist()
     path.write_bytes(path.read_bytes()[:200])
     with pytest.raises(ModelFileError):
+        entry.load(path)
+
+
+def test_a_file_of_a_newer_layout_is_refused_saying_so(fitted, tmp_path):
+    from gestures.persistence import ModelFile, load_model, model_kind, save_model
+
+    entry, model, _, _, _ = fitted
+    path = tmp_path / "model.npz"
+    entry.save(model, path)
+    kind = model_kind(path)
+    f = load_model(path, kind, range(1, 100))
+    save_model(path, ModelFile(kind, f.kind_version + 1, f.meta, f.arrays, f.weights))
+    with pytest.raises(ModelFileError, match="newer version of therblig"):
         entry.load(path)
 
 

@@ -224,6 +224,94 @@ def _json_rewrite(path, meta, out):
     return out
 
 
+# -- sequence recognisers (gestures/recogniser_files.py): small fits on generated waves ---------
+def _waves(n_channels: int = 3, per_class: int = 4, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    X, y = [], []
+    for label, freq in (("slow", 1.0), ("mid", 2.0), ("fast", 3.5)):
+        for _ in range(per_class):
+            t = np.linspace(0, 1, int(rng.integers(20, 30)))
+            x = np.stack([np.sin(2 * np.pi * freq * t + k) for k in range(n_channels)], axis=1)
+            X.append(x + rng.normal(0, 0.1, x.shape))
+            y.append(label)
+    return X, y
+
+
+def _recogniser_file(make, name: str, n_channels: int = 3):
+    def write(folder: Path) -> Path:
+        from gestures.recogniser_files import save_recogniser
+
+        X, y = _waves(n_channels)
+        return save_recogniser(make().fit(X, y), folder / f"{name}.npz")
+    return write
+
+
+def _svm():
+    from gestures.leap import SVMPostureRecogniser
+    return SVMPostureRecogniser()
+
+
+def _knn():
+    from gestures.leap import KNNPostureRecogniser
+    return KNNPostureRecogniser(n_neighbors=3)
+
+
+def _anbc():
+    from gestures.leap import ANBCRecogniser
+    return ANBCRecogniser()
+
+
+def _dtw():
+    from gestures.leap import NDDTWRecogniser
+    return NDDTWRecogniser(window=0.2)
+
+
+def _hmm():
+    from gestures.discrete_hmm import DiscreteHMMRecogniser
+    return DiscreteHMMRecogniser(n_states=4, n_symbols=6, n_iter=3, resample_to=20)
+
+
+def _minirocket():
+    from gestures.modern import MiniRocketRecogniser
+    return MiniRocketRecogniser(n_kernels=84)
+
+
+def _laban(folder: Path) -> Path:
+    """A Laban HMM fitted on Laban-feature-shaped waves (its features are computed from
+    skeletons; the file holds only what is learnt after them)."""
+    from gestures.skeleton import LabanHMMRecogniser
+    from gestures.skeleton.features import N_FEATURES
+    from gestures.skeleton.persistence import save_recogniser
+
+    X, y = _waves(N_FEATURES)
+    model = LabanHMMRecogniser(T=20, n_symbols=6, n_states=4, n_iter=3).fit_features(X, y)
+    return save_recogniser(model, folder / "laban.npz")
+
+
+def _load_any_recogniser(path):
+    from gestures.recogniser_files import load_recogniser
+
+    return load_recogniser(path)
+
+
+def _recogniser_loaders() -> dict[str, "Loader"]:
+    """One loader per kind (and per Leap class) of sequence-recogniser file."""
+    import importlib.util
+
+    from gestures.recogniser_files import RecogniserFileError
+
+    kinds = {"leap-svm": ("leap-recogniser", _recogniser_file(_svm, "svm")),
+             "leap-knn": ("leap-recogniser", _recogniser_file(_knn, "knn")),
+             "leap-anbc": ("leap-recogniser", _recogniser_file(_anbc, "anbc")),
+             "leap-nd-dtw": ("leap-recogniser", _recogniser_file(_dtw, "nd_dtw")),
+             "discrete-hmm": ("discrete-hmm", _recogniser_file(_hmm, "discrete_hmm")),
+             "laban-hmm": ("laban-hmm", _laban)}
+    if importlib.util.find_spec("aeon") is not None:
+        kinds["minirocket"] = ("minirocket", _recogniser_file(_minirocket, "minirocket"))
+    return {name: Loader(name, make, _load_any_recogniser, RecogniserFileError, True, _model_meta(kind),
+                         _model_rewrite(kind)) for name, (kind, make) in kinds.items()}
+
+
 def _errors():
     from behaviours.errors import ProgramError
     from behaviours.bt.recorder import RunLogError
@@ -252,6 +340,7 @@ def _loaders() -> dict[str, Loader]:
         "run-log": Loader("run-log", _run_log, _load_log, log, False, _log_meta, _log_rewrite),
         "program": Loader("program", _program, _load_program, program, False),
         "protocol": Loader("protocol", _protocol, _load_protocol, _protocol_error(), False, _json_meta, _json_rewrite),
+        **_recogniser_loaders(),
     }
 
 
@@ -267,8 +356,15 @@ def loaders() -> dict[str, Loader]:
     return _loaders()
 
 
-LOADER_NAMES = ("imu-model", "hand-cnn", "skin-gmm", "glove-library", "demonstration", "run-log", "program",
-                "protocol")
+def _loader_names() -> tuple[str, ...]:
+    import importlib.util
+
+    names = ("imu-model", "hand-cnn", "skin-gmm", "glove-library", "demonstration", "run-log", "program", "protocol",
+             "leap-svm", "leap-knn", "leap-anbc", "leap-nd-dtw", "discrete-hmm", "laban-hmm")
+    return names + (("minirocket",) if importlib.util.find_spec("aeon") is not None else ())
+
+
+LOADER_NAMES = _loader_names()   # the MiniRocket file only where aeon (the bench extra) is installed
 
 
 # -- damage ---------------------------------------------------------------------------------
