@@ -35,9 +35,21 @@ def test_another_kind_of_model_file_and_unsaved_recognisers_are_refused(tmp_path
     other = save_model(tmp_path / "other.npz", ModelFile("imu-recogniser", 1, {}, {}))
     with pytest.raises(LeapModelFileError, match="not a 'leap-recogniser'"):
         load_recogniser(other)
+    from gestures.discrete_hmm import DiscreteHMMRecogniser
+
     X, y = posture_data()
-    with pytest.raises(LeapModelFileError, match="no Leap model file for SVMPostureRecogniser"):
-        save_recogniser(SVMPostureRecogniser().fit(X, y), tmp_path / "svm.npz")
+    with pytest.raises(LeapModelFileError, match="no Leap model file for DiscreteHMMRecogniser"):
+        save_recogniser(DiscreteHMMRecogniser(n_states=2, n_symbols=4, n_iter=2).fit(X, y), tmp_path / "hmm.npz")
+    assert not (tmp_path / "hmm.npz").exists()
+
+
+def test_the_posture_svm_loads_as_an_svc_that_answers_bit_for_bit(tmp_path):
+    X, y = posture_data()
+    model = SVMPostureRecogniser().fit(X, y)
+    loaded = load_recogniser(save_recogniser(model, tmp_path / "svm.npz"))
+    pooled = model._pooled(X)
+    np.testing.assert_array_equal(loaded.model_.decision_function(pooled), model.model_.decision_function(pooled))
+    assert type(loaded.model_.steps[1][1]).__name__ == "SVC"
 
 
 def test_labels_come_back_as_given(tmp_path):
