@@ -49,7 +49,8 @@ import numpy as np
 from common.files import MAX_FILE_BYTES, atomic_write_bytes, check_file_size, parse_json, read_npz
 from gestures.errors import ModelFileError
 
-__all__ = ["FORMAT", "VERSION", "ModelFile", "save_model", "load_model", "model_kind", "array_digest"]
+__all__ = ["FORMAT", "VERSION", "ModelFile", "save_model", "load_model", "model_kind", "model_manifest",
+           "array_digest"]
 
 FORMAT = "therblig-model"
 VERSION = 1
@@ -170,13 +171,20 @@ def _read_manifest(path, error: type[ModelFileError], what: str, max_bytes: int)
     return manifest, entries
 
 
-def model_kind(path: str | os.PathLike, error: type[ModelFileError] = ModelFileError,
-               max_bytes: int = MAX_FILE_BYTES) -> str:
-    """The kind a model file says it holds (after its seal and manifest are checked)."""
+def model_manifest(path: str | os.PathLike, error: type[ModelFileError] = ModelFileError,
+                   max_bytes: int = MAX_FILE_BYTES) -> dict:
+    """The manifest of a model file whose seal holds, unchecked beyond its format name and a
+    kind named (for telling which loader to use; that loader checks the rest)."""
     manifest, _ = _read_manifest(path, error, "model", max_bytes)
     if not isinstance(manifest.get("kind"), str):
         raise error(f"{path}: the manifest names no kind of model")
-    return manifest["kind"]
+    return manifest
+
+
+def model_kind(path: str | os.PathLike, error: type[ModelFileError] = ModelFileError,
+               max_bytes: int = MAX_FILE_BYTES) -> str:
+    """The kind a model file says it holds (after its seal and manifest are checked)."""
+    return model_manifest(path, error, max_bytes)["kind"]
 
 
 def load_model(path: str | os.PathLike, kind: str, versions, error: type[ModelFileError] = ModelFileError,

@@ -44,3 +44,25 @@ def test_convert_re_saves_a_former_glove_library_with_the_same_scores(tmp_path, 
     X, _ = dataset(42, 4)
     old, new = load_library(legacy)[0], load_library(tmp_path / "lib.npz")[0]
     assert np.array_equal(old.score_samples(X), new.score_samples(X))
+
+
+def test_info_checks_a_recogniser_file_and_tells_its_kind_labels_and_channels(tmp_path, capsys):
+    from gestures.discrete_hmm import DiscreteHMMRecogniser
+    from gestures.recogniser_files import save_recogniser
+    from tests.recogniser_entries import wave_data
+
+    X, y = wave_data()
+    path = save_recogniser(DiscreteHMMRecogniser(n_states=3, n_symbols=4, n_iter=2).fit(X, y), tmp_path / "hmm.npz")
+    assert cli(["models", "info", str(path), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert (out["kind"], out["class"], out["classes"], out["n_channels"], out["sealed"]) == \
+        ("discrete-hmm", "DiscreteHMMRecogniser", ["fast", "mid", "slow"], 3, True)
+    assert cli(["models", "info", str(path)]) == 0
+    assert "discrete-hmm (layout 1), DiscreteHMMRecogniser; every check passed" in capsys.readouterr().out
+    assert cli(["models", "convert", str(path), "--out", str(tmp_path / "again.npz")]) == 2
+    assert "already in the current format" in capsys.readouterr().err
+    data = path.read_bytes()
+    path.write_bytes(data[:-1] + (b"1" if data[-1:] == b"0" else b"0"))   # another last digit of the seal
+    assert cli(["models", "info", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("therblig: error:") and "damaged" in err and err.count("\n") == 1

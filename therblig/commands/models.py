@@ -12,6 +12,13 @@ with, and writes it in the one model-file format of gestures/persistence.py:
 
 Without --out the shipped files are replaced (atomically); --out DIR writes them there instead.
 
+``info FILE`` loads any model file of therblig with its own checked loader and tells what it
+holds: its kind and layout version, the recogniser's class, labels and channel count, its
+arrays and whether it is sealed.  The kinds: imu-recogniser, hand-images, hand-cnn, skin-gmm,
+gesture-library, and the sequence recognisers' leap-recogniser (posture SVM, k-NN, ANBC,
+N-D DTW), discrete-hmm, laban-hmm (skeleton commands) and minirocket
+(gestures/recogniser_files.py).
+
 ``convert FILE`` re-saves a model file of a former format (the IMU model .npz of the former format
 version 3, a hand-model manifest_v1.json with its skin and CNN files, a glove gesture library
 of the JSON format) in the current format, with the same weights: its predictions are bit for
@@ -21,12 +28,14 @@ examples:
   therblig models rebuild --only imu --out /tmp/models
   therblig models rebuild                      (everything, in place; about 17 minutes)
   therblig models convert old/manifest_v1.json --out gestures/hand_images/models/hand_images.npz
+  therblig models info postures.npz --json
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from pathlib import Path
 
@@ -55,6 +64,47 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                          help="former IMU model .npz (format 3), manifest_v1.json (hand images) or a JSON glove library")
     convert.add_argument("--out", metavar="FILE", required=True, help="the new model file (.npz)")
     convert.add_argument("--json", action="store_true", help="print one JSON object")
+    info = sub.add_parser("info", help="check a model file and tell what it holds",
+                          description="Load a model file of any kind with its checked loader and tell what it "
+                                      "holds (kind, class, labels, channels, arrays, seal).")
+    info.add_argument("file", metavar="FILE", help="a therblig model file (.npz)")
+    info.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _loaders() -> dict:
+    """Every kind of model file -> the loader that checks it."""
+    from gestures.hals import load_library
+    from gestures.hand_images.cnn import CNNClassifier
+    from gestures.hand_images.recogniser import HandImageRecogniser
+    from gestures.hand_images.skin import GMMSkinModel
+    from gestures.imu.persistence import load_recogniser as load_imu
+    from gestures.recogniser_files import KINDS, load_recogniser
+
+    table = {"imu-recogniser": load_imu, "gesture-library": load_library, "hand-images": HandImageRecogniser.load,
+             "hand-cnn": CNNClassifier.load, "skin-gmm": GMMSkinModel.load}
+    table.update({kind: load_recogniser for kind in KINDS})
+    return table
+
+
+def info(path: str) -> dict:
+    """What the model file at ``path`` holds, after its kind's loader has checked all of it."""
+    from gestures.persistence import model_manifest
+
+    manifest = model_manifest(path)
+    kind, loaders = manifest["kind"], _loaders()
+    if kind not in loaders:
+        raise ModelsCommandError(f"{path}: a model of kind {kind!r}, which this therblig does not know "
+                                 f"(known: {', '.join(sorted(loaders))})"[:400])
+    loaders[kind](path)                      # every check of the kind, or its one-line error
+    meta = manifest["meta"]
+    with open(path, "rb") as fh:
+        fh.seek(-80, os.SEEK_END)
+        tail = fh.read()
+    return {"file": str(path), "kind": kind, "kind_version": manifest["kind_version"],
+            "class": meta.get("class") if isinstance(meta.get("class"), str) else None,
+            "classes": meta.get("classes", meta.get("commands")), "n_channels": meta.get("n_channels"),
+            "arrays": len(manifest["arrays"]), "weights": len(manifest["weights"]),
+            "bytes": os.path.getsize(path), "sealed": tail[:16] == b"therblig-sha256:"}
 
 
 def shipped_paths(out: str | None) -> dict[str, Path]:
@@ -100,6 +150,17 @@ def convert(source: str, out: str) -> tuple[str, str]:
     if not src.is_file():
         raise ModelsCommandError(f"{source}: no such file")
     head = src.read_bytes()[:1]
+    if src.suffix == ".npz":
+        from gestures.errors import ModelFileError
+        from gestures.persistence import model_kind
+
+        try:
+            kind = model_kind(src)
+        except ModelFileError:
+            kind = None                      # not the current format: a former one, read below
+        if kind is not None:
+            raise ModelsCommandError(f"{source} is already in the current format (a {kind!r} model); "
+                                     "nothing to convert"[:400])
     if src.suffix == ".json" and head == b"{":
         spec = json.loads(src.read_text())
         if spec.get("format") == "therblig-hand-models":
@@ -119,6 +180,21 @@ def convert(source: str, out: str) -> tuple[str, str]:
 
 def main(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
+    if args.action == "info":
+        result = info(args.file)
+        if args.json:
+            print(json.dumps(result))
+            return 0
+        labels = result["classes"]
+        what = f"{result['kind']} (layout {result['kind_version']})" + (f", {result['class']}" if result["class"] else "")
+        print(f"{result['file']}: {what}; every check passed")
+        if isinstance(labels, list):
+            print(f"labels ({len(labels)}): {', '.join(map(str, labels))}"[:300])
+        if result["n_channels"] is not None:
+            print(f"channels: {result['n_channels']}")
+        print(f"arrays {result['arrays']}, state dicts {result['weights']}, {result['bytes']} bytes, "
+              f"{'sealed' if result['sealed'] else 'not sealed (written before the seal)'}")
+        return 0
     if args.action == "rebuild":
         result = dict(written=rebuild(args.only, args.out, args.per_class, args.epochs, verbose=True))
     else:

@@ -2,7 +2,8 @@
 
 Plays the cases of :mod:`therblig.testing.fuzz` (the ones ``tests/test_fuzz.py`` plays a few of)
 in a loop until --minutes have passed, round robin over the targets: for each loader (IMU
-model, hand CNN, skin GMM, glove library, demonstration, run log, program XML) a valid file
+model, hand CNN, skin GMM, glove library, demonstration, run log, program XML, protocol, the
+sequence recognisers' model files of every kind) a valid file
 damaged (1-3 flipped bits, a cut, inserted bytes) or, checksums kept right, an arbitrary JSON
 value in one metadata field; and argv for ``therblig.cli.main`` with the commands' work stubbed
 out.  First, for each sealed model file, exactly --flips single-bit flips at random positions
