@@ -43,12 +43,12 @@ PARAMS = {"n_states": integer(1, 10_000), "n_symbols": integer(1, 100_000),
           "topology": choice("left-right", "ergodic"), "band": integer(1, 10_000),
           "resample_to": optional(integer(1, 1_000_000)), "resample_eps": real(0.0), "n_iter": integer(1),
           "emission_floor": real(0.0, 1.0, low_open=True, high_open=True), "standardise": boolean(),
-          "random_state": integer()}
+          "random_state": optional(integer())}
 
 
 def pack(model, error: type[RecogniserFileError], prefix: str = "") -> tuple[dict, dict]:
     """The manifest entries and arrays of a fitted DiscreteHMMRecogniser (names under ``prefix``)."""
-    meta = {"class": type(model).__name__, "params": saved_params(model, error),
+    meta = {"class": type(model).__name__, "params": saved_params(model, error, PARAMS),
             "classes": labels_meta(model, error), "n_channels": int(model.n_channels_),
             "n_symbols": int(model.n_symbols_)}
     arrays = {"mean": model.mean_, "scale": model.scale_, "centres": model.kmeans_.cluster_centers_,

@@ -65,9 +65,17 @@ def json_scalar(value, what: str, error: type[ModelFileError]):
     raise error(f"cannot save {what} {value!r}: only strings, finite numbers, booleans and None are stored"[:300])
 
 
-def saved_params(model, error: type[ModelFileError]) -> dict:
-    """The constructor arguments of ``model`` as JSON scalars (a list or array is refused)."""
-    return {k: json_scalar(v, f"parameter {k}", error) for k, v in model.get_params(deep=False).items()}
+def saved_params(model, error: type[ModelFileError], spec: "ParamSpec") -> dict:
+    """The constructor arguments of ``model`` as JSON scalars, each one that the loader's
+    ``spec`` accepts (so that a file written always loads; a list or array is refused)."""
+    out = {}
+    for k, v in model.get_params(deep=False).items():
+        out[k] = json_scalar(v, f"parameter {k}", error)
+        try:
+            spec[k](out[k], f"parameter {k}", error)
+        except error as exc:
+            raise error(f"cannot save {type(model).__name__}: {exc}"[:400]) from None
+    return out
 
 
 def labels_meta(model, error: type[ModelFileError]) -> list:
@@ -209,7 +217,7 @@ class FileReader:
         for c in classes:
             if not (c is None or isinstance(c, (str, bool, int, float))):
                 self.fail(f"{self.where}.{key} holds {type(c).__name__} {c!r}; labels are strings, numbers, booleans or null"[:300])
-        if len({(type(c), c) for c in classes}) != len(classes):
+        if len(set(classes)) != len(classes):          # as fit counts them (1 == 1.0 == True)
             self.fail(f"{self.where}.{key} holds a label twice")
         return np.array(classes, dtype=object) if len({type(c) for c in classes}) > 1 else np.array(classes)
 

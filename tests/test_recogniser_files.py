@@ -167,4 +167,17 @@ def test_what_a_file_cannot_hold_is_refused_when_saving_and_nothing_is_written(t
         save_recogniser(model, tmp_path / "m.npz")
     with pytest.raises(RecogniserFileError, match="no model file for dict"):
         save_recogniser({}, tmp_path / "m.npz")
+    from gestures.leap import KNNPostureRecogniser
+
+    with pytest.raises(RecogniserFileError, match="parameter n_neighbors must be a whole number, got 3.0"):
+        save_recogniser(KNNPostureRecogniser(n_neighbors=3.0).fit(X, y), tmp_path / "m.npz")  # loading would refuse it
     assert not (tmp_path / "m.npz").exists()
+
+
+def test_a_recogniser_with_no_fixed_seed_saves_and_loads(tmp_path):
+    from gestures.discrete_hmm import DiscreteHMMRecogniser
+
+    X, y = wave_data()
+    model = DiscreteHMMRecogniser(n_states=3, n_symbols=4, n_iter=2, random_state=None).fit(X, y)
+    loaded = load_recogniser(save_recogniser(model, tmp_path / "m.npz"))
+    assert loaded.random_state is None and np.array_equal(loaded.predict_proba(X), model.predict_proba(X))

@@ -76,7 +76,7 @@ def save_recogniser(model, path: str | os.PathLike):
     if name == "ANBCRecogniser" and model.weights is not None:
         raise LeapModelFileError("cannot save an ANBC with per-channel weights given as a parameter yet")
     meta = {"class": name, "classes": labels_meta(model, LeapModelFileError),
-            "params": saved_params(model, LeapModelFileError), "n_channels": int(model.n_channels_)}
+            "params": saved_params(model, LeapModelFileError, PARAMS[name]), "n_channels": int(model.n_channels_)}
     if name == "SVMPostureRecogniser":
         scaler, svc = model.model_.steps[0][1], model.model_.steps[1][1]
         arrays = dict(_scaler_arrays(scaler), support=svc.support_, support_vectors=svc.support_vectors_,
@@ -120,7 +120,7 @@ def _svc(r: FileReader, params: dict, K: int, D: int):
     n_sv = len(sv)
     n_train = r.integer("n_train", low=max(n_sv, K))
     support = r.array("support", (n_sv,), "i", low=0, high=n_train - 1, dtype=np.int32)
-    n_support = r.array("n_support", (K,), "i", low=1, dtype=np.int32)
+    n_support = r.array("n_support", (K,), "i", low=0, dtype=np.int32)
     if int(n_support.sum()) != n_sv:
         r.fail(f"array 'n_support' sums to {int(n_support.sum())}, but there are {n_sv} support vectors")
     pairs = K * (K - 1) // 2

@@ -44,7 +44,7 @@ KIND_VERSION = 1
 _KERNELS = 84            # MiniRocket's fixed kernels
 _PROBE_TOLERANCE = 0.005
 
-PARAMS = {"n_kernels": integer(84, 10_000_000), "length": optional(integer(9, 10_000_000)), "random_state": integer()}
+PARAMS = {"n_kernels": integer(84, 10_000_000), "length": optional(integer(9, 10_000_000)), "random_state": optional(integer())}
 
 
 class MiniRocketModelFileError(RecogniserFileError):
@@ -71,7 +71,7 @@ def save_recogniser(model, path: str | os.PathLike, probe=None):
     arrays.update(scaler_mean=scaler.mean_, scaler_scale=scaler.scale_, scaler_var=scaler.var_,
                   ridge_coef=ridge.coef_, ridge_intercept=np.atleast_1d(ridge.intercept_),
                   probe_x=probe_x, probe_features=rocket.transform(probe_x))
-    meta = {"class": "MiniRocketRecogniser", "params": saved_params(model, MiniRocketModelFileError),
+    meta = {"class": "MiniRocketRecogniser", "params": saved_params(model, MiniRocketModelFileError, PARAMS),
             "classes": labels_meta(model, MiniRocketModelFileError), "n_channels": int(model.n_channels_),
             "length": int(model.length_), "n_kernels": int(rocket.n_kernels_),
             "max_dilations_per_kernel": int(rocket.max_dilations_per_kernel),

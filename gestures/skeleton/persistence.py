@@ -24,7 +24,7 @@ import os
 
 from gestures.discrete_hmm_files import pack, unpack
 from gestures.persistence import ModelFile, load_model, save_model
-from gestures.recogniser_files import (FileReader, RecogniserFileError, integer, labels_meta, real,
+from gestures.recogniser_files import (FileReader, RecogniserFileError, integer, labels_meta, optional, real,
                                        saved_params)
 
 __all__ = ["SkeletonModelFileError", "KIND", "KIND_VERSION", "save_recogniser", "load_recogniser"]
@@ -34,7 +34,7 @@ KIND_VERSION = 1
 
 PARAMS = {"T": integer(1, 1_000_000), "n_symbols": integer(1, 100_000), "n_states": integer(1, 10_000),
           "band": integer(1, 10_000), "resample_eps": real(0.0), "n_iter": integer(1), "smooth": integer(1, 10_000),
-          "random_state": integer()}
+          "random_state": optional(integer())}
 
 
 class SkeletonModelFileError(RecogniserFileError):
@@ -47,7 +47,7 @@ def save_recogniser(model, path: str | os.PathLike):
 
     if type(model).__name__ != "LabanHMMRecogniser":
         raise SkeletonModelFileError(f"a laban-hmm file holds a LabanHMMRecogniser, not a {type(model).__name__}")
-    meta = {"class": "LabanHMMRecogniser", "params": saved_params(model, SkeletonModelFileError),
+    meta = {"class": "LabanHMMRecogniser", "params": saved_params(model, SkeletonModelFileError, PARAMS),
             "classes": labels_meta(model, SkeletonModelFileError), "n_channels": int(model.n_channels_),
             "n_features": N_FEATURES}
     meta["hmm"], arrays = pack(model.hmm_, SkeletonModelFileError, prefix="hmm.")
