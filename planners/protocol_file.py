@@ -286,7 +286,7 @@ class _Checker:
             return Trigger(gesture=gesture)
         if "event" in value:
             event = value["event"]
-            if event not in EVENTS:
+            if not isinstance(event, str) or event not in EVENTS:
                 self.fail(where, f"unknown event {event!r} (events: {', '.join(EVENTS)})")
             self.obj(value, where, {"event", EVENTS[event]})
             return Trigger(event=event, value=self.text(value[EVENTS[event]], f"{where}.{EVENTS[event]}", _NAME))

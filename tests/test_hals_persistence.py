@@ -65,6 +65,16 @@ def test_the_sarsa_reward_reading_is_saved(tmp_path, trained):
     assert load_library(path)[2].per_gesture is True
 
 
+def test_a_policy_setting_the_policy_refuses_is_a_damaged_file(tmp_path, trained):
+    lib, seg, _ = trained
+    policy = SarsaWeight()
+    policy.reward = "applause"            # what a damaged or hand-edited file could hold
+    path = tmp_path / "surgeon.npz"
+    save_library(path, lib, seg, policy)
+    with pytest.raises(LibraryFormatError, match="SARSA policy: reward must be one of"):
+        load_library(path)
+
+
 def test_interrupted_save_keeps_the_previous_file(tmp_path, trained, monkeypatch):
     lib, _, _ = trained
     path = tmp_path / "surgeon.npz"

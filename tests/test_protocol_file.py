@@ -93,6 +93,8 @@ def test_a_gesture_not_in_the_library_is_refused(tmp_path):
      "stages[1].trigger: waits for the 'forceps' instrument to be inserted, but no earlier stage inserts it"),
     (lambda d: d["protocols"][0]["stages"][5].update(actions={}), "stages[5].actions: a stage needs at least one"),
     (lambda d: d["protocols"][0]["stages"][1].update(trigger={"event": "smoke"}), "unknown event 'smoke'"),
+    (lambda d: d["protocols"][0]["stages"][1].update(trigger={"event": ["instrument_inserted"]}),
+     "unknown event ['instrument_inserted']"),
     (lambda d: d["online_update"].update(ci_groups=[[0.0, 0.5], [0.6, 1.0]]), "must be ascending [low, high] pairs"),
     (lambda d: d["online_update"].update(weights=[0.2, 1.0]), "online_update.weights[1]: must be a number in (0, 1)"),
     (lambda d: d["recognition"].update(ci_threshold=1.5), "recognition.ci_threshold: must be a number in [0, 1]"),

@@ -253,10 +253,15 @@ def _assemble(params, names, relevance, selected, discs, n_symbols, classes, mod
             groups = tuple((float(lo), float(hi)) for lo, hi in pol.get("ci_groups", CI_GROUPS))
         except (TypeError, ValueError):
             raise LibraryFormatError("SARSA CI groups are not [low, high] pairs") from None
-        policy = SarsaWeight(pol["alpha"], pol["gamma"], pol["epsilon_start"],
-                             pol["epsilon_after"], pol["switch_after"], pol["weights"],
-                             per_gesture=bool(pol.get("per_gesture", True)), ci_groups=groups,
-                             reward=str(pol.get("reward", "ci")))
+        try:
+            policy = SarsaWeight(pol["alpha"], pol["gamma"], pol["epsilon_start"],
+                                 pol["epsilon_after"], pol["switch_after"], pol["weights"],
+                                 per_gesture=bool(pol.get("per_gesture", True)), ci_groups=groups,
+                                 reward=str(pol.get("reward", "ci")))
+        except LibraryFormatError:
+            raise
+        except GestureError as exc:   # a setting the policy itself refuses: the file is damaged
+            raise LibraryFormatError(f"SARSA policy: {exc}") from None
         q = np.asarray(q, dtype=float)
         if q.shape != policy.q_.shape or not np.all(np.isfinite(q)):
             raise LibraryFormatError("SARSA table has the wrong shape")
