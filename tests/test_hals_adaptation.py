@@ -90,3 +90,33 @@ def test_the_online_recogniser_scores_the_next_record_with_the_model_before_the_
     ll = dict(second.recognition.log_likelihoods)
     ll["lift"] = before.log_likelihood(second.recognition.symbols)
     assert calls[1][1] == "lift" and calls[1][2] == pytest.approx(confidence_index(list(ll.values())))
+
+
+def test_map_calibration_pools_the_repetitions_and_does_not_depend_on_their_order(trained):
+    X, y = dataset(3, 3)
+    X = _stretched(X)
+    adapted = calibrate_library(trained, X, y, schedule="map")
+    shuffled = calibrate_library(trained, X[::-1], y[::-1], schedule="map")
+    test, ty = dataset(4, 3)
+    test = _stretched(test)
+    own = lambda lib: np.mean([lib.log_likelihoods(x)[list(lib.classes_).index(g)] for x, g in zip(test, ty)])  # noqa: E731
+    assert own(adapted) > own(trained)
+    for g in trained.classes_:
+        np.testing.assert_allclose(adapted.model(g).emissionprob, shuffled.model(g).emissionprob, atol=1e-12)
+        np.testing.assert_allclose(adapted.model(g).emissionprob.sum(axis=1), 1.0)
+        assert np.all(adapted.model(g).emissionprob >= trained.emission_floor * 0.99)
+
+
+def test_map_relevance_sets_how_far_the_surgeon_pulls_the_library(trained):
+    X, y = dataset(3, 3)
+    X = _stretched(X)
+    moved = {}
+    for r in (1.0, 1000.0):
+        lib = calibrate_library(trained, X, y, schedule="map", relevance=r)
+        moved[r] = sum(np.abs(lib.model(g).emissionprob - trained.model(g).emissionprob).sum()
+                       for g in trained.classes_)
+    assert moved[1.0] > 5 * moved[1000.0] > 0
+    with pytest.raises(GestureError, match="relevance"):
+        calibrate_library(trained, X, y, schedule="map", relevance=0.0)
+    with pytest.raises(GestureError, match="pools"):
+        calibration_weight(1, "map")

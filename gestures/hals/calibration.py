@@ -11,18 +11,46 @@ running-mean weight ``p_k = 1 / (k + 1)``: after k records the library's model a
 weigh alike, as if averaged, so the last repetition does not wash out the earlier ones
 (``schedule="running"``).  ``schedule=p`` (a float) uses one weight for every record, like the
 online update of the session.  The discretiser and the alphabet stay those of the library.
+
+``schedule="map"`` pools the surgeon's repetitions of a gesture with the library's model by
+*maximum a posteriori* re-estimation of a discrete HMM (Gauvain & Lee 1994) instead of blending
+records one at a time: the expected tag counts ``E[s, k]`` and transition counts ``X[s, s']`` of
+every repetition of g under lambda_g (forward-backward, as eq. (10)-(11) estimate U_new and
+V_new) are summed, and
+
+    V'[s, k] = (r V[s, k] + E[s, k]) / (r + sum_k E[s, k])
+    U'[s, s'] = (r U[s, s'] + X[s, s']) / (r + sum_s' X[s, s'])
+
+with ``r`` (``relevance``) the library's weight in samples per state.  A state the repetitions
+fill is pulled to the surgeon's tags in proportion to the evidence; a state they hardly visit
+keeps its row (the running blend moves a row by the same p whether a record spent one sample
+or fifty in that state).  The result does not depend on the order of the repetitions.
+``smooth`` spreads the surgeon's counts over neighbouring tags with the library's own
+``neighbour_weight`` (:func:`gestures.hals.hmm.neighbour_smoothing`): the calibration is
+recorded once, the surgeon works on other days, and a tag one cluster away on such a day
+should not pay the floor.  Two re-estimations (posteriors under the adapted model).
 """
 
 from __future__ import annotations
 
 import copy
 
+import numpy as np
+
 from gestures.base import check_labels
 from gestures.errors import GestureError, UnknownGestureError
+from gestures.hals.forward import backward_scaling, forward_scaling, posteriors, xi_sum
+from gestures.hals.hmm import GestureHMM, floor_emissions, neighbour_smoothing
 from gestures.hals.library import GestureLibrary
 from gestures.hals.online_update import updated_model
 
-__all__ = ["calibrate_library", "calibration_weight"]
+__all__ = ["calibrate_library", "calibration_weight", "map_calibrated_model", "SCHEDULES",
+           "DEFAULT_RELEVANCE"]
+
+#: the named schedules (a float in (0, 1] is the third kind)
+SCHEDULES = ("running", "map")
+#: MAP relevance: the library's model weighs as much as this many of the surgeon's samples per state
+DEFAULT_RELEVANCE = 20.0
 
 
 def calibration_weight(k: int, schedule="running") -> float:
@@ -31,21 +59,67 @@ def calibration_weight(k: int, schedule="running") -> float:
         raise GestureError(f"calibration records are counted from 1, got {k}")
     if schedule == "running":
         return 1.0 / (int(k) + 1.0)
+    if schedule == "map":
+        raise GestureError("the 'map' schedule pools all repetitions at once: it has no per-record weight")
     try:
         p = float(schedule)
     except (TypeError, ValueError):
-        raise GestureError(f"schedule must be 'running' or a weight in (0, 1], got {schedule!r}") from None
+        raise GestureError(f"schedule must be 'running', 'map' or a weight in (0, 1], got {schedule!r}") from None
     if not 0.0 < p <= 1.0:
         raise GestureError(f"a fixed calibration weight must lie in (0, 1], got {p}")
     return p
 
 
-def calibrate_library(library: GestureLibrary, records, labels, schedule="running") -> GestureLibrary:
+def _counts(hmm: GestureHMM, symbols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Expected (tag counts (S, n_symbols), transition counts (S, S)) of one record under ``hmm``."""
+    symbols = np.asarray(symbols, dtype=np.int64)
+    frameprob = np.ascontiguousarray(hmm.emissionprob[:, symbols].T)
+    _, fwd, scaling = forward_scaling(hmm.startprob, hmm.transmat, frameprob)
+    bwd = backward_scaling(hmm.transmat, frameprob, scaling)
+    gamma = posteriors(fwd, bwd)
+    xi = xi_sum(fwd, hmm.transmat, bwd, frameprob) if len(symbols) > 1 else np.zeros_like(hmm.transmat)
+    tags = np.zeros_like(hmm.emissionprob)
+    np.add.at(tags.T, symbols, gamma)
+    xi = xi / max(float(xi.sum()), 1e-300) * max(len(symbols) - 1, 0)   # xi_sum is scaled: back to counts
+    return tags, xi
+
+
+def map_calibrated_model(hmm: GestureHMM, records, relevance: float, emission_floor: float,
+                         cluster_counts=None, neighbour_weight: float = 0.0,
+                         iterations: int = 2) -> GestureHMM:
+    """lambda_g re-estimated by MAP from a surgeon's encoded ``records`` of g (see the module)."""
+    if not (np.isfinite(relevance) and relevance > 0):
+        raise GestureError(f"relevance must be > 0 samples per state, got {relevance}")
+    model = hmm
+    for _ in range(int(iterations)):
+        E = np.zeros_like(hmm.emissionprob)
+        X = np.zeros_like(hmm.transmat)
+        for symbols in records:
+            e, x = _counts(model, symbols)
+            E += e
+            X += x
+        if cluster_counts is not None and neighbour_weight > 0.0:
+            n = E.sum(axis=1, keepdims=True)
+            E = neighbour_smoothing(E / np.maximum(n, 1e-300), cluster_counts, neighbour_weight) * n
+        v = (relevance * hmm.emissionprob + E) / (relevance + E.sum(axis=1, keepdims=True))
+        u = (relevance * hmm.transmat + X) / (relevance + X.sum(axis=1, keepdims=True))
+        model = GestureHMM(hmm.startprob.copy(), u / u.sum(axis=1, keepdims=True),
+                           floor_emissions(v, emission_floor))
+    return model
+
+
+def calibrate_library(library: GestureLibrary, records, labels, schedule="running",
+                      relevance: float = DEFAULT_RELEVANCE, smooth: bool = False) -> GestureLibrary:
     """A copy of ``library`` adapted to a surgeon's prompted ``records`` (a list of (T, D)
     arrays) of the gestures ``labels``, in the order they were made; ``library`` is unchanged.
-    Every record is checked before anything is learnt."""
+    Every record is checked before anything is learnt.  ``relevance`` and ``smooth`` apply to
+    ``schedule="map"`` (see the module)."""
     library._check_fitted()
-    calibration_weight(1, schedule)
+    if schedule == "map":
+        if not (np.isfinite(relevance) and relevance > 0):
+            raise GestureError(f"relevance must be > 0 samples per state, got {relevance}")
+    else:
+        calibration_weight(1, schedule)
     records = list(records)
     labels = check_labels(labels, len(records))
     known = set(library.classes_.tolist())
@@ -55,6 +129,13 @@ def calibrate_library(library: GestureLibrary, records, labels, schedule="runnin
                                   f"{', '.join(map(str, library.classes_))}")
     encoded = [library.encode(x) for x in records]          # validates every record first
     out = copy.deepcopy(library)
+    if schedule == "map":
+        for g in dict.fromkeys(labels):
+            mine = [sym for sym, lab in zip(encoded, labels) if lab == g]
+            out.replace_model(g, map_calibrated_model(
+                out.model(g), mine, relevance, out.emission_floor, out.cluster_counts_,
+                out.neighbour_weight if smooth else 0.0))
+        return out
     seen: dict = {}
     for symbols, g in zip(encoded, labels):
         seen[g] = seen.get(g, 0) + 1
