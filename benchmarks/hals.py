@@ -55,6 +55,8 @@ import numpy as np
 from common.files import atomic_output, atomic_write, to_json
 
 CONFIGS = ("none", "fixed", "rl")
+CALIBRATION_SCHEDULES = ("running", "map")
+DEFAULT_CALIBRATION = "running"
 RL_READINGS = ("gain", "ci", "literal")
 DEFAULT_RL = "gain"
 
@@ -89,6 +91,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("--pool-repetitions", type=positive_int, default=10,
                         help="with --new-surgeon: training repetitions of each gesture per training surgeon "
                              "(default 10)")
+    parser.add_argument("--calibration", choices=CALIBRATION_SCHEDULES, default=DEFAULT_CALIBRATION,
+                        help="with --new-surgeon: how the prompted repetitions adapt the library: 'running', "
+                             "eq. (10)-(11) record by record with p = 1/(k+1); 'map', all of a gesture's repetitions "
+                             "pooled with the library by MAP re-estimation (gestures.hals.calibration). "
+                             f"Default {DEFAULT_CALIBRATION}; see docs/hals.md")
     parser.add_argument("--json", action="store_true",
                         help="print exactly one JSON object on stdout (progress to stderr)")
     parser.add_argument("--out", default=None, type=writable_out_dir,
@@ -288,7 +295,8 @@ def _prompted(surgeon, segmenter, repetitions: int, glitches: bool):
     return X, y
 
 
-def run_new_surgeon(users: int, n_gestures: int, train_surgeons: int, pool_repetitions: int, seed: int):
+def run_new_surgeon(users: int, n_gestures: int, train_surgeons: int, pool_repetitions: int, seed: int,
+                    calibration: str = DEFAULT_CALIBRATION):
     """Accuracy of a library of other surgeons on new ones after 0, 1, 3, 5 calibration repetitions."""
     from gestures.glove import FEATURE_NAMES, RELEVANCE
     from gestures.glove.simulator import DIFFICULTY, GESTURES, Surgeon, random_session
@@ -322,7 +330,8 @@ def run_new_surgeon(users: int, n_gestures: int, train_surgeons: int, pool_repet
                                     unintended=True)
         for k in CALIBRATION_STEPS:
             keep = [i for i, g in enumerate(cal_y) if cal_y[:i + 1].count(g) <= k]
-            adapted = calibrate_library(library, [cal_X[i] for i in keep], [cal_y[i] for i in keep])
+            adapted = calibrate_library(library, [cal_X[i] for i in keep], [cal_y[i] for i in keep],
+                                        schedule=calibration)
             events, online, _ = _run_config("none", adapted, segmenter, recording, user_seed)
             urows, *_ = _score_user(events, recording, list(GESTURES))
             rows[k].extend(urows)
@@ -350,13 +359,14 @@ def run_new_surgeon(users: int, n_gestures: int, train_surgeons: int, pool_repet
             "features": [library.feature_names_in_[i] for i in library.selected_features_],
             "latency_ms_median": float(np.median(latencies) * 1e3),
             "latency_ms_p95": float(np.percentile(latencies, 95) * 1e3), "n_latency": len(latencies),
-            "train_s": train_s, "wall_s": time.perf_counter() - t0, "pinning": pin}
+            "train_s": train_s, "wall_s": time.perf_counter() - t0, "pinning": pin, "calibration": calibration}
 
 
 def _new_surgeon_table(s, users, seed) -> str:
     lines = [f"HALS glove, new surgeons (seed {seed}): library of {s['train_surgeons']} other surgeons "
              f"x {s['pool_repetitions']} repetitions ({s['train_records']} records; features {','.join(s['features'])}), "
-             "adapted by eq. (10)-(11) with k prompted repetitions per gesture",
+             f"adapted with k prompted repetitions per gesture ({s['calibration']}: "
+             + ("eq. (10)-(11), p = 1/(k+1)" if s["calibration"] == "running" else "MAP pooling with the library") + ")",
              f"{'surgeon':<10}" + "".join(f"{str(k) + ' reps':>10}" for k in CALIBRATION_STEPS)]
     for u in range(users):
         lines.append(f"{u + 1:<10}" + "".join(f"{100 * s['accuracy_per_surgeon'][str(k)][u]:>9.1f}%"
@@ -548,7 +558,8 @@ def main(args) -> int:
             raise GestureError("--out is not available with --new-surgeon (it prints a table or, with --json, JSON)")
         if args.pool_repetitions < 2:
             raise GestureError("--pool-repetitions must be >= 2 (a gesture needs two repetitions to be fitted)")
-        s = run_new_surgeon(args.users, args.gestures, args.train_surgeons, args.pool_repetitions, args.seed)
+        s = run_new_surgeon(args.users, args.gestures, args.train_surgeons, args.pool_repetitions, args.seed,
+                            args.calibration)
         if args.json:
             print(to_json({k: v for k, v in s.items() if k not in ("confusion",)} |
                           {"users": args.users, "gestures": args.gestures, "seed": args.seed, "new_surgeon": True}))
