@@ -27,8 +27,10 @@ With --new-surgeon the question is another: can a surgeon who was not in the tra
 a library trained on others?  One library is trained on --train-surgeons other surgeons
 (--pool-repetitions repetitions of each gesture each, pooled); every tested surgeon (--users)
 then makes 5 prompted calibration repetitions of each gesture, and the library is adapted with
-the first 0, 1, 3 and 5 of them by the online update of eq. (10)-(11)
-(gestures.hals.calibration: running-mean weights p = 1/(k+1)).  Each adapted library
+the first 0, 1, 3 and 5 of them
+(gestures.hals.calibration; --calibration map, the default: each gesture's repetitions pooled
+with the library by MAP re-estimation; --calibration running: eq. (10)-(11) record by record
+with running-mean weights p = 1/(k+1)).  Each adapted library
 recognises the surgeon's held-out session (another day, 60 gestures, recognition only); the
 segmentation thresholds come from the surgeon's own 10 s rest recording.  Reported: accuracy
 after 0, 1, 3, 5 repetitions, per surgeon and overall, and the recognition time per gesture.
@@ -56,7 +58,7 @@ from common.files import atomic_output, atomic_write, to_json
 
 CONFIGS = ("none", "fixed", "rl")
 CALIBRATION_SCHEDULES = ("running", "map")
-DEFAULT_CALIBRATION = "running"
+DEFAULT_CALIBRATION = "map"
 RL_READINGS = ("gain", "ci", "literal")
 DEFAULT_RL = "gain"
 
@@ -366,7 +368,8 @@ def _new_surgeon_table(s, users, seed) -> str:
     lines = [f"HALS glove, new surgeons (seed {seed}): library of {s['train_surgeons']} other surgeons "
              f"x {s['pool_repetitions']} repetitions ({s['train_records']} records; features {','.join(s['features'])}), "
              f"adapted with k prompted repetitions per gesture ({s['calibration']}: "
-             + ("eq. (10)-(11), p = 1/(k+1)" if s["calibration"] == "running" else "MAP pooling with the library") + ")",
+             + ("eq. (10)-(11), p = 1/(k+1)" if s["calibration"] == "running"
+                else "MAP pooling with the library, 50 samples per state, neighbour-smoothed counts") + ")",
              f"{'surgeon':<10}" + "".join(f"{str(k) + ' reps':>10}" for k in CALIBRATION_STEPS)]
     for u in range(users):
         lines.append(f"{u + 1:<10}" + "".join(f"{100 * s['accuracy_per_surgeon'][str(k)][u]:>9.1f}%"

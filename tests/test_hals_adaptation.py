@@ -36,7 +36,7 @@ def test_calibration_pulls_each_gesture_towards_the_surgeons_records_in_a_copy(t
     X, y = dataset(3, 3)
     X = _stretched(X)
     before = {g: trained.model(g).emissionprob.copy() for g in trained.classes_}
-    adapted = calibrate_library(trained, X, y)
+    adapted = calibrate_library(trained, X, y, schedule="running")
     test, ty = dataset(4, 3)
     test = _stretched(test)
     own = lambda lib: np.mean([lib.log_likelihoods(x)[list(lib.classes_).index(g)] for x, g in zip(test, ty)])  # noqa: E731

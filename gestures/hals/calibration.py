@@ -1,18 +1,12 @@
-"""A gesture library for a new surgeon: a library of other surgeons, calibrated online (issue 18).
+"""A gesture library for a new surgeon: a library of other surgeons, calibrated (issue 18).
 
 Seed 000 trains one library per surgeon from 30 repetitions of each gesture.  A surgeon who
 was not in the training data can instead start from a library trained on other surgeons and
-make a few prompted repetitions of each gesture; each one updates its gesture's model with the
-seed's own online rule, eq. (10)-(11) (:func:`gestures.hals.online_update.updated_model`), with
-the label the prompt gives (no recognition, so no wrong label is learnt).
+make a few prompted repetitions of each gesture, with the label the prompt gives (no
+recognition, so no wrong label is learnt).  The discretiser and the alphabet stay those of the
+library; only each gesture's HMM moves.
 
-The weight of the k-th calibration record of a gesture (k = 1, 2, ...) is, by default, the
-running-mean weight ``p_k = 1 / (k + 1)``: after k records the library's model and each record
-weigh alike, as if averaged, so the last repetition does not wash out the earlier ones
-(``schedule="running"``).  ``schedule=p`` (a float) uses one weight for every record, like the
-online update of the session.  The discretiser and the alphabet stay those of the library.
-
-``schedule="map"`` pools the surgeon's repetitions of a gesture with the library's model by
+``schedule="map"`` (the default) pools the surgeon's repetitions of a gesture with the library's model by
 *maximum a posteriori* re-estimation of a discrete HMM (Gauvain & Lee 1994) instead of blending
 records one at a time: the expected tag counts ``E[s, k]`` and transition counts ``X[s, s']`` of
 every repetition of g under lambda_g (forward-backward, as eq. (10)-(11) estimate U_new and
@@ -25,10 +19,20 @@ with ``r`` (``relevance``) the library's weight in samples per state.  A state t
 fill is pulled to the surgeon's tags in proportion to the evidence; a state they hardly visit
 keeps its row (the running blend moves a row by the same p whether a record spent one sample
 or fifty in that state).  The result does not depend on the order of the repetitions.
-``smooth`` spreads the surgeon's counts over neighbouring tags with the library's own
+``smooth`` (default) spreads the surgeon's counts over neighbouring tags with the library's own
 ``neighbour_weight`` (:func:`gestures.hals.hmm.neighbour_smoothing`): the calibration is
 recorded once, the surgeon works on other days, and a tag one cluster away on such a day
 should not pay the floor.  Two re-estimations (posteriors under the adapted model).
+
+``schedule="running"`` applies the seed's own online rule, eq. (10)-(11)
+(:func:`gestures.hals.online_update.updated_model`), record by record: the k-th record of a
+gesture (k = 1, 2, ...) is blended with the running-mean weight ``p_k = 1 / (k + 1)``, so after
+k records the library's model and each record weigh alike.  ``schedule=p`` (a float) uses one
+weight for every record, like the online update of the session.
+
+``relevance = 50`` and ``smooth=True`` were chosen on development surgeons (seeds 200, 201 of
+``bench hals --new-surgeon``; docs/hals.md): with fewer samples per state, or without the
+smoothing, one or three repetitions recorded on another day made a surgeon's gestures worse.
 """
 
 from __future__ import annotations
@@ -50,7 +54,7 @@ __all__ = ["calibrate_library", "calibration_weight", "map_calibrated_model", "S
 #: the named schedules (a float in (0, 1] is the third kind)
 SCHEDULES = ("running", "map")
 #: MAP relevance: the library's model weighs as much as this many of the surgeon's samples per state
-DEFAULT_RELEVANCE = 20.0
+DEFAULT_RELEVANCE = 50.0
 
 
 def calibration_weight(k: int, schedule="running") -> float:
@@ -108,8 +112,8 @@ def map_calibrated_model(hmm: GestureHMM, records, relevance: float, emission_fl
     return model
 
 
-def calibrate_library(library: GestureLibrary, records, labels, schedule="running",
-                      relevance: float = DEFAULT_RELEVANCE, smooth: bool = False) -> GestureLibrary:
+def calibrate_library(library: GestureLibrary, records, labels, schedule="map",
+                      relevance: float = DEFAULT_RELEVANCE, smooth: bool = True) -> GestureLibrary:
     """A copy of ``library`` adapted to a surgeon's prompted ``records`` (a list of (T, D)
     arrays) of the gestures ``labels``, in the order they were made; ``library`` is unchanged.
     Every record is checked before anything is learnt.  ``relevance`` and ``smooth`` apply to
