@@ -20,7 +20,8 @@ Reported per configuration: confusion matrix (rows performed, columns recognised
 well-detected gestures per CI group, CI = 1.0 rate per user (Table 3), mean CI, ROC AUC
 (one-vs-rest over the recognised events, class score = log-likelihood margin), p per CI group
 over time (Fig. 12) and the recognition time per gesture (encoding + every forward pass + CI,
-measured pinned to one core).  The simulator's difficulty (gestures.glove.simulator.DIFFICULTY)
+measured pinned to one core; wall time, and the thread's CPU time, which stays a valid
+single-core figure when other jobs share the machine).  The simulator's difficulty (gestures.glove.simulator.DIFFICULTY)
 is fixed; nothing here tunes it.
 
 With --new-surgeon the question is another: can a surgeon who was not in the training data use
@@ -123,6 +124,19 @@ def _one_core() -> str:
     except ImportError:  # pragma: no cover
         pass
     return note
+
+
+def _timed_recognition(library, record, latencies: list, cpu: list) -> None:
+    """One full recognition of ``record``: its wall time and the CPU time of this thread (the
+    latter stays a valid single-core figure on a machine shared with other jobs)."""
+    tic, cpu_tic = time.perf_counter(), time.thread_time()
+    library.recognise(record)
+    latencies.append(time.perf_counter() - tic)
+    cpu.append(time.thread_time() - cpu_tic)
+
+
+def _cpu_figures(cpu: list) -> dict:
+    return {"cpu_ms_median": float(np.median(cpu) * 1e3), "cpu_ms_p95": float(np.percentile(cpu, 95) * 1e3)}
 
 
 def _train_user(surgeon, repetitions: int, seed: int):
@@ -230,7 +244,7 @@ def run(users: int, n_gestures: int, repetitions: int, seed: int, rl: str = DEFA
     results = {c: {"rows": [], "per_user": [], "p_history": [], "greedy": [],
                    "unintended": [0, 0, 0], "bad": 0, "corrected": 0, "updated": 0}
                for c in CONFIGS}
-    latencies, train_info = [], []
+    latencies, cpu, train_info = [], [], []
     t0 = time.perf_counter()
     for u in range(users):
         user_seed = seed * 1000 + u
@@ -267,10 +281,8 @@ def run(users: int, n_gestures: int, repetitions: int, seed: int, rl: str = DEFA
             if name == "none":
                 # Recognition time: the library's full recognition of every recorded event.
                 for ev in events:
-                    record = recording.features[ev.segment.start:ev.segment.end]
-                    tic = time.perf_counter()
-                    library.recognise(record)
-                    latencies.append(time.perf_counter() - tic)
+                    _timed_recognition(library, recording.features[ev.segment.start:ev.segment.end],
+                                       latencies, cpu)
         acc = {c: np.mean([r[0] == r[1] for r in results[c]["per_user"][-1]]) for c in CONFIGS}
         _progress(f"user {u + 1}/{users}: train {train_s:.1f}s, features "
                   f"{','.join(train_info[-1]['features'])} ({library.n_symbols_} tags); "
@@ -278,6 +290,7 @@ def run(users: int, n_gestures: int, repetitions: int, seed: int, rl: str = DEFA
     wall = time.perf_counter() - t0
     summary = _summarise(results, latencies, train_info, GESTURES, wall, pin)
     summary["rl_reading"] = rl
+    summary.update(_cpu_figures(cpu))
     return summary
 
 
@@ -321,7 +334,7 @@ def run_new_surgeon(users: int, n_gestures: int, train_surgeons: int, pool_repet
               f"{','.join(library.feature_names_in_[i] for i in library.selected_features_)} ({library.n_symbols_} tags)")
     per_user = {k: [] for k in CALIBRATION_STEPS}
     rows = {k: [] for k in CALIBRATION_STEPS}
-    latencies = []
+    latencies, cpu = [], []
     for u in range(users):
         user_seed = seed * 1000 + NEW_SURGEON_OFFSET + u
         surgeon = Surgeon(user_seed, DIFFICULTY)
@@ -340,10 +353,8 @@ def run_new_surgeon(users: int, n_gestures: int, train_surgeons: int, pool_repet
             per_user[k].append(float(np.mean([r[0] == r[1] for r in urows])))
             if k == 3:
                 for ev in events:
-                    record = recording.features[ev.segment.start:ev.segment.end]
-                    tic = time.perf_counter()
-                    adapted.recognise(record)
-                    latencies.append(time.perf_counter() - tic)
+                    _timed_recognition(adapted, recording.features[ev.segment.start:ev.segment.end],
+                                       latencies, cpu)
         _progress(f"new surgeon {u + 1}/{users}: " + ", ".join(
             f"{k} reps {100 * per_user[k][-1]:.1f}%" for k in CALIBRATION_STEPS))
     labels = list(GESTURES)
@@ -361,6 +372,7 @@ def run_new_surgeon(users: int, n_gestures: int, train_surgeons: int, pool_repet
             "features": [library.feature_names_in_[i] for i in library.selected_features_],
             "latency_ms_median": float(np.median(latencies) * 1e3),
             "latency_ms_p95": float(np.percentile(latencies, 95) * 1e3), "n_latency": len(latencies),
+            **_cpu_figures(cpu),
             "train_s": train_s, "wall_s": time.perf_counter() - t0, "pinning": pin, "calibration": calibration}
 
 
@@ -382,7 +394,8 @@ def _new_surgeon_table(s, users, seed) -> str:
         for lab, row in zip(labels, s["confusion"][str(k)]):
             lines.append(f"  {lab:<10}" + "".join(f"{v:>10}" for v in row))
     lines.append(f"recognition time per gesture (3 repetitions): median {s['latency_ms_median']:.3f} ms, "
-                 f"p95 {s['latency_ms_p95']:.3f} ms over {s['n_latency']} records ({s['pinning']})")
+                 f"p95 {s['latency_ms_p95']:.3f} ms over {s['n_latency']} records ({s['pinning']}); "
+                 f"CPU time median {s['cpu_ms_median']:.3f} ms, p95 {s['cpu_ms_p95']:.3f} ms")
     lines.append(f"training {s['train_s']:.1f} s, wall time {s['wall_s']:.1f} s")
     return "\n".join(lines)
 
@@ -472,7 +485,7 @@ def _table(s) -> str:
                  f"events, {un['flagged_bad']} of those flagged bad (the rest corrected)")
     lines.append(f"recognition time per gesture: median {s['latency_ms_median']:.3f} ms, "
                  f"p95 {s['latency_ms_p95']:.3f} ms over {s['n_latency']} records "
-                 f"({s['pinning']})")
+                 f"({s['pinning']}); CPU time median {s['cpu_ms_median']:.3f} ms, p95 {s['cpu_ms_p95']:.3f} ms")
     lines.append(f"wall time {s['wall_s']:.1f} s")
     return "\n".join(lines)
 
@@ -587,6 +600,7 @@ def main(args) -> int:
                "auc": {c: cfg[c]["auc"] for c in CONFIGS},
                "latency_ms_median": s["latency_ms_median"],
                "latency_ms_p95": s["latency_ms_p95"],
+               "cpu_ms_median": s["cpu_ms_median"], "cpu_ms_p95": s["cpu_ms_p95"],
                "users": args.users, "gestures": args.gestures, "seed": args.seed,
                "rl_reading": s["rl_reading"], "wall_s": s["wall_s"]}
         print(to_json(out))
