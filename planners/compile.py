@@ -222,17 +222,34 @@ def _look(c: str, level: int, base: str) -> py_trees.behaviour.Behaviour:
     ])
 
 
-def _already(name: str, terms: Sequence[tuple[str, int]], base: str) -> py_trees.behaviour.Behaviour:
-    """Is the tower at least this high: is any of ``terms`` (cube, level), top first, seen in place?
+def _height_key(base: str) -> str:
+    """The script entry of how many levels of the tower on ``base`` stand: ``@tower_blue``, ``@tower_pad_A``."""
+    return "@tower_" + base.replace(":", "_")
 
-    From above only the top face of a tower shows, so a level is intact when the cube on it, or
-    any cube the program puts higher on the same tower, is seen at its own level.
+
+def _how_high(base: str, chain: Sequence[tuple[str, int]]) -> py_trees.behaviour.Behaviour:
+    """Look down the tower on ``base`` from its top, once: the first cube seen at its own level says how high it is.
+
+    ``chain`` is the (cube, level) pairs the program ends with on ``base``, top first.  From above
+    only a tower's top face shows, so a level is intact when the cube on it, or any cube the
+    program stacks higher on it, is seen at its own level; looking top first, the first such
+    sighting gives the height, and the looks below it are not needed.  One look per level and
+    tower, so the program grows linearly with the number of cubes.
     """
-    looks = [_look(c, level, base) for c, level in terms]
-    if len(looks) == 1:
-        looks[0].name = name
-        return looks[0]
-    return make_node("Fallback", name, children=looks)
+    key = _height_key(base)
+    looks = [make_node("Sequence", f"look: {c} at level {level}?", children=[
+        make_node("SearchClear", f"SH {c} (look)", colour=c, estimate=_key(c)),
+        make_node("AtLevel", f"{c} at level {level} on {_label(base)}?", cube=_key(c), base=_key(base),
+                  level=str(level)),
+        make_node("Script", f"{_label(base)} tower {level} high", code=f"{key} := {level}"),
+    ]) for c, level in chain]
+    return make_node("Fallback", f"how high is the tower on {_label(base)}?", children=[
+        *looks, make_node("Script", f"nothing stands on {_label(base)} yet", code=f"{key} := 0")])
+
+
+def _already(name: str, level: int, base: str) -> py_trees.behaviour.Behaviour:
+    """Is the tower on ``base`` at least ``level`` high (as its look at the start of this pass found)?"""
+    return make_node("ScriptCondition", name, code=f"{_height_key(base)} >= {level}")
 
 
 def _place(n: int, x: str, y: str, level: int, base: str, *, max_grasp_attempts: int, max_replace_attempts: int,
@@ -274,35 +291,31 @@ def _place(n: int, x: str, y: str, level: int, base: str, *, max_grasp_attempts:
     return make_node("Sequence", f"{n} put {x} on {_label(y)}", children=steps)
 
 
-def _towers(moves: Sequence[tuple[str, str]]) -> tuple[list[tuple[int, str, list[tuple[str, int]]]],
+def _towers(moves: Sequence[tuple[str, str]]) -> tuple[list[tuple[int, str, bool]], dict[str, list[tuple[str, int]]],
                                                         list[tuple[str, int, str]]]:
-    """Where each move puts its cube, and which cubes end on top.
+    """Where each move puts its cube, what each tower ends as, and which cubes end on top.
 
-    Returns, per move, ``(level, base, terms)``: the level ``x`` takes in the tower on ``base`` and
-    the (cube, level) pairs, top first, whose sighting in place shows the move is already done
-    (``x`` itself and whatever later moves stack on it); and the final tops ``(cube, level, base)``.
+    Returns, per move, ``(level, base, final)``: the level ``x`` takes in the tower on ``base``, and
+    whether it stays there (``x`` is not moved again later); per base, the (cube, level) pairs it
+    ends with, top first; and the final tops ``(cube, level, base)``.
     """
     where: dict[str, tuple[str, int]] = {}  # cube -> (base, level) after the moves so far
-    below: dict[str, str] = {}
+    last = {x: i for i, (x, _) in enumerate(moves)}
     per_move = []
     for i, (x, y) in enumerate(moves):
         base, level_y = where.get(y, (y, 0))
         where[x] = (base, level_y + 1)
-        below[x] = y
-        members = {x: level_y + 1}
-        for x2, y2 in moves[i + 1:]:
-            members.pop(x2, None)
-            if y2 in members:
-                members[x2] = members[y2] + 1
-        terms = sorted(members.items(), key=lambda cl: -cl[1])
-        per_move.append((level_y + 1, base, terms))
-    # Replay the final placement: a cube is a top if it was placed and nothing ends on it.
-    final_below: dict[str, str] = {}
-    for x, y in moves:
-        final_below[x] = y
+        per_move.append((level_y + 1, base, last[x] == i))
+    chains: dict[str, list[tuple[str, int]]] = {}
+    for (x, _), (level, base, final) in zip(moves, per_move):
+        if final:
+            chains.setdefault(base, []).append((x, level))
+    chains = {base: sorted(chain, key=lambda cl: -cl[1]) for base, chain in chains.items()}
+    # a cube is a top if it was placed and nothing ends on it
+    final_below = {x: y for x, y in moves}
     supporting = set(final_below.values())
     tops = [(c, where[c][1], where[c][0]) for c in dict.fromkeys(x for x, _ in moves) if c not in supporting]
-    return per_move, tops
+    return per_move, chains, tops
 
 
 def compile(therbligs: Sequence[Therblig], *, max_grasp_attempts: int = 3, max_replace_attempts: int = 2,
@@ -357,21 +370,27 @@ def compile(therbligs: Sequence[Therblig], *, max_grasp_attempts: int = 3, max_r
         looks = [make_node("Search", f"SH {c} (survey)", colour=c, estimate=_key(c)) for c in cubes] if survey else []
         units.append(make_node("Sequence", "look at the table", children=[
             *looks, *(make_node("LocatePad", f"locate {y}", pad=pad_name(y), place=_key(y)) for y in pads)]))
-    per_move, tops = _towers(moves)
+    per_move, chains, tops = _towers(moves)
+    heights = [_how_high(base, chain) for base, chain in chains.items()]
     levels = []
-    for n, ((x, y), (level, base, terms)) in enumerate(zip(moves, per_move), start=1):
+    for n, ((x, y), (level, base, final)) in enumerate(zip(moves, per_move), start=1):
         put = _place(n, x, y, level, base, max_grasp_attempts=max_grasp_attempts,
                      max_replace_attempts=max_replace_attempts, refine_target=refine_target,
                      check_placement=check_placement, settle_ms=settle_ms)
         title = f"{n} {x} on {_label(y)}"
-        level_node = make_node("Fallback", title, children=[_already(f"{title} already?", terms, base), put])
+        # a cube the program moves on later is not looked for here: its move is made again on every pass
+        checks = [_already(f"{title} already?", level, base)] if final else []
+        level_node = make_node("Fallback", title, children=[*checks, put])
         levels.append(_as_subtree(level_node, n) if subtrees else level_node)
-    finals = [_already(f"{c} at level {level} on {_label(base)}, the top?", [(c, level)], base)
-              for c, level, base in tops]
+    finals = [_look(c, level, base) for c, level, base in tops]
+    for node, (c, level, base) in zip(finals, tops):
+        node.name = f"{c} at level {level} on {_label(base)}, the top?"
     final = finals[0] if len(finals) == 1 else make_node("Sequence", "every tower intact?", children=finals)
     if len(finals) == 1:
         final.name = "tower intact?"
-    build = make_node("Sequence", "build", children=[*levels, final])
+    survey_towers = heights[0] if len(heights) == 1 else make_node("Sequence", "how high are the towers?",
+                                                                   children=heights)
+    build = make_node("Sequence", "build", children=[survey_towers, *levels, final])
     units.append(make_node("RetryUntilSuccessful", f"build (up to {max_repairs} repairs)", children=[build],
                            num_attempts=max_repairs + 1))
     title = "stack " + ", ".join(f"{x} on {_label(y)}" for x, y in moves)

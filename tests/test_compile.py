@@ -26,7 +26,9 @@ def leaves(root):
 def test_searches_are_inserted_around_every_pick_and_place():
     root = compile(parse_therbligs("TE green, G green, TL green->blue, R green on blue"))
     assert leaves(root) == ["SH green (survey)", "SH blue (survey)",
-                            "SH green (look)", "green at level 1 on blue?",  # already done? (a fresh look)
+                            "SH green (look)", "green at level 1 on blue?", "blue tower 1 high",  # how high? (a fresh look)
+                            "nothing stands on blue yet",
+                            "1 green on blue already?",  # the level is placed only if the look did not find it
                             "holding green", "SH green", "TE green", "SHP green", "G green", "let green settle",
                             "SH blue", "TL green->blue", "let green settle",
                             "SHP blue", "put green back",  # the last look at the target, else put back
@@ -43,15 +45,18 @@ def test_each_level_is_checked_first_and_placed_only_if_it_is_not_there():
     assert survey.name == "look at the table"
     assert leaves(survey) == ["SH red (survey)", "SH blue (survey)", "SH green (survey)"]
     assert isinstance(build, RetryUntilSuccessful) and build.num_attempts == 3  # two repairs
-    levels = build.children[0].children
+    how_high, *levels = build.children[0].children
+    # every pass first looks down the tower once, top first: the first cube seen at its level says
+    # how high the tower stands (from above only its top face shows)
+    assert isinstance(how_high, Fallback) and how_high.name == "how high is the tower on blue?"
+    assert leaves(how_high) == ["SH green (look)", "green at level 2 on blue?", "blue tower 2 high",
+                                "SH red (look)", "red at level 1 on blue?", "blue tower 1 high",
+                                "nothing stands on blue yet"]
     assert [c.name for c in levels] == ["1 red on blue", "2 green on red", "tower intact?"]
-    for level in levels[:2]:
+    for k, level in enumerate(levels[:2], start=1):
         assert isinstance(level, Fallback)
         assert [c.name for c in level.children] == [f"{level.name} already?", level.name.replace(" ", " put ", 1)]
-    # level 1 is there if red is seen on blue, or green (placed later) is seen on top of it
-    assert leaves(levels[0].children[0]) == ["SH green (look)", "green at level 2 on blue?",
-                                             "SH red (look)", "red at level 1 on blue?"]
-    assert leaves(levels[1].children[0]) == ["SH green (look)", "green at level 2 on blue?"]
+        assert level.children[0].code == f"@tower_blue >= {k}"  # what the look found, not a look of its own
     assert leaves(levels[2]) == ["SH green (look)", "green at level 2 on blue?"]
     by_name = {n.name: n for n in root.iterate()}
     assert isinstance(by_name["SH green (look)"], SearchClear)
@@ -81,9 +86,13 @@ def test_levels_follow_the_towers_a_program_builds():
     root = compile(parse_therbligs("TE red, G red, TL red->blue, R red on blue, "
                                    "TE green, G green, TL green->yellow, R green on yellow"), subtrees=False)  # the levels inline
     build = root.children[1].children[0]
-    assert [c.name for c in build.children] == ["1 red on blue", "2 green on yellow", "every tower intact?"]
-    assert leaves(build.children[0].children[0]) == ["SH red (look)", "red at level 1 on blue?"]
-    assert leaves(build.children[2]) == ["SH red (look)", "red at level 1 on blue?",
+    assert [c.name for c in build.children] == ["how high are the towers?", "1 red on blue", "2 green on yellow",
+                                                "every tower intact?"]
+    assert [c.name for c in build.children[0].children] == ["how high is the tower on blue?",
+                                                             "how high is the tower on yellow?"]
+    assert build.children[1].children[0].code == "@tower_blue >= 1"
+    assert build.children[2].children[0].code == "@tower_yellow >= 1"
+    assert leaves(build.children[3]) == ["SH red (look)", "red at level 1 on blue?",
                                          "SH green (look)", "green at level 1 on yellow?"]
 
 

@@ -138,11 +138,10 @@ def test_compiled_programs_keep_exporting_and_load_back_with_their_places():
     assert placements(loaded) == [("cyan", "pad:C"), ("red", "cyan"), ("yellow", "green")]
 
 
-def test_tree_size_grows_by_one_level_and_one_look_per_lower_level_for_each_cube():
-    # each cube adds a level (40 nodes) and, to every level below it, one look (3 nodes) in its
-    # "already?" check: from above only a tower's top shows, so a level is there when any cube on it is
+def test_tree_size_and_compile_work_grow_linearly_with_the_number_of_cubes():
+    # each cube adds a level and one look to its tower's "how high?" check: nothing more
     sizes = [sum(1 for _ in compile(task_to_therbligs([Tower(tuple(SIX[:n]))])).iterate()) for n in range(2, 7)]
-    assert list(np.diff(sizes, 2)) == [3, 3, 3]
+    assert list(np.diff(sizes, 2)) == [0, 0, 0]
     two = [sum(1 for _ in compile(task_to_therbligs([Tower(tuple(SIX[:n])), Tower(tuple(SIX[n:2 * n]))])).iterate())
            for n in (2, 3)]
     assert two[1] - two[0] == 2 * (sizes[1] - sizes[0])  # two towers: twice one tower's growth
