@@ -108,6 +108,36 @@ class Scenario(ABC, Generic[Scene, Result]):
         return []
 
 
+def tick_tree(tree: py_trees.trees.BehaviourTree) -> None:
+    """``tree.tick()``, without its walk over every node after the tick when no visitor needs it.
+
+    py_trees' ``BehaviourTree.tick`` ends by iterating the whole tree for its "full" visitors even
+    when there are none: on a six-cube program (some 200 nodes, ticked at 60 Hz) that walk was the
+    largest single cost of a run after the physics.  Handlers and visitors run exactly as in
+    ``tick()``; with a full visitor attached, ``tick()`` itself is called.
+    """
+    visitors = tree.visitors
+    if any(v.full for v in visitors):
+        tree.tick()
+        return
+    for handler in tree.pre_tick_handlers:
+        handler(tree)
+    for visitor in visitors:
+        visitor.initialise()
+    if visitors:
+        for node in tree.root.tick():
+            for visitor in visitors:
+                node.visit(visitor)
+    else:
+        for _ in tree.root.tick():
+            pass
+    for visitor in visitors:
+        visitor.finalise()
+    for handler in tree.post_tick_handlers:
+        handler(tree)
+    tree.count += 1
+
+
 def tick_until_done(tree: py_trees.trees.BehaviourTree, world, deadline: float, *, tick_period: float,
                     finish_on_completion: bool = True, before_tick=None) -> tuple[Status, int, bool]:
     """Tick ``tree`` in step with ``world`` until it is done or ``deadline``; (status, ticks, timed out)."""
@@ -116,7 +146,7 @@ def tick_until_done(tree: py_trees.trees.BehaviourTree, world, deadline: float, 
     while world.time < deadline:
         if before_tick is not None:
             before_tick()
-        tree.tick()
+        tick_tree(tree)
         ticks += 1
         if finish_on_completion and tree.root.status in (Status.SUCCESS, Status.FAILURE):
             return tree.root.status, ticks, False

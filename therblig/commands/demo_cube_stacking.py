@@ -38,12 +38,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from common.checks import (check_out_dir, existing_file, nonempty, nonnegative_int, positive_float, positive_int,
+from common.checks import (check_out_dir, existing_file, nonnegative_int, positive_float,
                            writable_out_dir)
 from common.files import to_json
-from scenes.scenarios.cube_stacking import choose_task, task_text
+from scenes.scenarios.cube_stacking import task_text
 from scenes.scenarios.demo_cube_stacking import DEFAULT_ORDER, DEFAULT_SEED, DEFAULT_TIMEOUT, demonstrate
 from skills.errors import ConfigurationError
+from therblig.commands.cube_task import add_task_arguments, task_from_arguments
 
 #: every file --out may receive (a folder in the way of one is refused before anything runs)
 OUT_FILES = ("demonstration.npz", "demonstration.gif", "contact_sheet.png", "program.xml", "tree.png",
@@ -51,16 +52,7 @@ OUT_FILES = ("demonstration.npz", "demonstration.gif", "contact_sheet.png", "pro
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--order", type=nonempty,
-                        help=f"the stack the teacher builds, bottom first, comma separated (default {DEFAULT_ORDER})")
-    parser.add_argument("--task", type=nonempty, metavar="TOWERS",
-                        help="several towers the teacher builds, separated by '|', each bottom first; a tower may "
-                        "start on a pad: \"red,blue | pad:A,green\" (instead of --order)")
-    parser.add_argument("--cubes", type=positive_int, metavar="N",
-                        help="cubes on the desk and the table, 2 to 6 (default: three, or as many as the task "
-                        "needs); without --order or --task: one tower of all N in an order drawn from --seed")
-    parser.add_argument("--pads", action="store_true",
-                        help="mark the pads A, B and C (on by itself when the task names a pad)")
+    add_task_arguments(parser, where="the desk and the table", order_default=DEFAULT_ORDER, builder="the teacher")
     parser.add_argument("--seed", type=nonnegative_int, default=DEFAULT_SEED,
                         help=f"seed of the teacher, the lighting and both cube layouts (default {DEFAULT_SEED})")
     parser.add_argument("--models", metavar="FILE", type=existing_file, help="hand-image model file (default: the shipped models/hand_images.npz)")
@@ -72,16 +64,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    if args.order is None and args.task is None and args.cubes is None:
-        args.order = DEFAULT_ORDER
-    towers = choose_task(order=args.order, task=args.task, cubes=args.cubes, seed=args.seed)
-    plain = len(towers) == 1 and towers[0].place is None
     if args.timeout <= 0:
         raise ConfigurationError(f"--timeout must be positive, got {args.timeout}")
     if args.seed < 0:
         raise ConfigurationError(f"--seed must be 0 or more, got {args.seed}")
     if args.out is not None:
         check_out_dir(args.out, OUT_FILES)
+    # the whole task is checked (the robot's reach included) before minutes of rendering
+    task = task_from_arguments(args, default_order=DEFAULT_ORDER, reach=True)
+    towers, plain = task.towers, task.plain
     if args.models is not None:
         # a bad model file is refused now, not after minutes of rendering
         from gestures.hand_images.recogniser import HandImageRecogniser
@@ -90,10 +81,10 @@ def main(args: argparse.Namespace) -> int:
     say = None if args.json else (lambda message: print(message, flush=True))
     if plain:
         done = demonstrate(list(towers[0].cubes), args.seed, models=args.models, timeout=args.timeout, out=args.out,
-                           progress=say, cubes=args.cubes, pads=args.pads)
+                           progress=say, cubes=task.cubes, pads=task.pads)
     else:
         done = demonstrate(None, args.seed, models=args.models, timeout=args.timeout, out=args.out, progress=say,
-                           towers=towers, cubes=args.cubes, pads=args.pads)
+                           towers=towers, cubes=task.cubes, pads=task.pads)
     result = done.result
     if args.json:
         print(to_json(result))

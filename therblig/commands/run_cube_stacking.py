@@ -35,29 +35,22 @@ import sys
 
 import numpy as np
 
-from common.checks import (check_out_dir, existing_file, nonempty, nonnegative_int, positive_float, positive_int,
+from common.checks import (check_out_dir, existing_file, nonempty, nonnegative_int, positive_float,
                            writable_out_dir)
 from common.files import to_json
 from planners.compile import compile as compile_program
 from planners.therbligs import ProgramError, order_to_therbligs, task_to_therbligs
 from scenes.runner import run_scenario
 from scenes.runner import RUN_LOG
-from scenes.scenarios.cube_stacking import (ARTEFACTS, DEFAULT_TIMEOUT, CubeStacking, choose_task, cubes_needed,
-                                            load_program, parse_cube_at, parse_order, program_towers, task_text)
+from scenes.scenarios.cube_stacking import (ARTEFACTS, DEFAULT_TIMEOUT, CubeStacking, load_program, parse_cube_at,
+                                            program_towers, task_text)
 from skills.errors import ConfigurationError
+from therblig.commands.cube_task import add_task_arguments, check_cubes_suffice, task_from_arguments
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--order", type=nonempty, help="bottom-to-top colours, comma separated, e.g. green,red,blue "
-                        "(default: the program's own order with --program, else green,red,blue)")
-    parser.add_argument("--task", type=nonempty, metavar="TOWERS",
-                        help="several towers, separated by '|', each bottom first; a tower may start on a pad: "
-                        "\"red,blue,green | pad:A,yellow,purple\" (instead of --order)")
-    parser.add_argument("--cubes", type=positive_int, metavar="N",
-                        help="cubes on the table, 2 to 6 (default: three, or as many as the task needs); "
-                        "without --order or --task: one tower of all N in an order drawn from --seed")
-    parser.add_argument("--pads", action="store_true",
-                        help="mark the pads A, B and C on the table (on by itself when the task names a pad)")
+    add_task_arguments(parser, where="the table", order_default="the program's own with --program, else "
+                       "green,red,blue")
     parser.add_argument("--seed", type=nonnegative_int, default=3, help="seed of the cube placement (default 3)")
     parser.add_argument("--program", metavar="XML", type=existing_file, help="run a saved BehaviorTree.CPP v4 program instead of "
                         "compiling one from --order")
@@ -85,24 +78,20 @@ def main(args: argparse.Namespace) -> int:
     if args.program:
         root, program = load_program(args.program, known)
         towers = program_towers(program)
-        asked = choose_task(order=args.order, task=args.task, cubes=args.cubes, seed=args.seed) \
-            if (args.order or args.task) else None
+        asked = task_from_arguments(args).towers if (args.order or args.task) else None
         if asked is not None and asked != towers:
             raise ProgramError(f"{args.program} builds {task_text(towers)}, not {task_text(asked)}")
+        n_cubes = check_cubes_suffice(towers, args.cubes)
+        pads = args.pads or any(t.place for t in towers)
     else:
-        towers = choose_task(order=args.order, task=args.task, cubes=args.cubes, seed=args.seed)
-        plain = len(towers) == 1 and towers[0].place is None
-        program = order_to_therbligs(list(towers[0].cubes)) if plain else task_to_therbligs(towers)
+        task = task_from_arguments(args, default_order="green,red,blue")
+        towers, n_cubes, pads = task.towers, task.cubes, task.pads
+        program = order_to_therbligs(list(towers[0].cubes)) if task.plain else task_to_therbligs(towers)
         root = compile_program(program, known_objects=known)
-    n_cubes = args.cubes if args.cubes is not None else cubes_needed(towers, known)
-    if n_cubes < cubes_needed(towers, known):
-        raise ConfigurationError(f"the program needs {cubes_needed(towers, known)} cubes, but --cubes {args.cubes} "
-                                 f"puts only {', '.join(known[:n_cubes])} on the table")
     unknown_cube_at = [c for c in cube_at if c not in known[:n_cubes]]
     if unknown_cube_at:
         raise ConfigurationError(f"--cube-at places the {unknown_cube_at[0]} cube, which is not on the table "
                                  f"(the cubes are {', '.join(known[:n_cubes])})")
-    pads = args.pads or any(t.place for t in towers)
 
     def announce(scene) -> None:
         if not args.json and not args.quiet:
