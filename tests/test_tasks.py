@@ -244,6 +244,15 @@ def test_a_tower_taller_than_the_arm_reaches_is_refused_before_anything_moves(ca
     assert code == 2 and "taller than the UR3 can build on the green cube" in err and out == ""
 
 
+def test_the_demonstration_refuses_a_tower_the_robot_cannot_build_before_anything_is_rendered(capsys, monkeypatch):
+    import therblig.commands.demo_cube_stacking as demo
+
+    monkeypatch.setattr(demo, "demonstrate", lambda *a, **k: pytest.fail("rendered before the task was checked"))
+    code, out, err = _cli(capsys, "demo", "cube-stacking", "--task", "pad:A," + ",".join(SIX), "--json")
+    assert code == 2 and "taller than the UR3 can build on pad:A" in err and out == ""
+    assert len(err.strip().splitlines()) == 1
+
+
 # -- the benchmark's pieces ------------------------------------------------------------------
 def test_the_benchmark_tasks_and_its_picture(tmp_path):
     from benchmarks.tasks import picture, summarise, table, task_for
