@@ -18,8 +18,13 @@ The cube order of each task is drawn from its seed.  Compile time and tree size 
 and shape are also measured without running (``growth``), for the picture (``--out``:
 ``tasks.png``, time per cube moved and tree size against the number of cubes).
 
+Every run (a given task, a demonstration, one layout of a demonstrated program) is one unit of
+:func:`sweeps.executor.run_units`: in this process by default, or ``--workers N`` Ray workers
+(the demonstrations' layouts run once every demonstration has been read).
+
 examples:
   therblig bench tasks                                        (every size and shape, seeds 1,2,3)
+  therblig bench tasks --workers 2 --out artefacts/bench      (the same on two Ray workers, with the picture)
   therblig bench tasks --sizes 2,4,6 --shapes one --seeds 1 --json
   therblig bench tasks --demos 0 --layouts 0 --out artefacts/bench   (given tasks only, with the picture)
 
@@ -74,15 +79,15 @@ def moves_of(towers) -> int:
     return sum(len(t.moves()) for t in towers)
 
 
-def compile_figures(towers) -> tuple[object, int, float]:
-    """The compiled tree, its node count and the compile time [s] (median of 5)."""
+def compile_figures(towers, repeats: int = 5) -> tuple[object, int, float]:
+    """The compiled tree, its node count and the compile time [s] (median of ``repeats``)."""
     from planners.compile import compile as compile_program
     from planners.therbligs import task_to_therbligs
     from scenes.worlds.cube_stacking import ALL_COLOURS
 
     program = task_to_therbligs(towers)
     times = []
-    for _ in range(5):
+    for _ in range(repeats):
         t0 = time.perf_counter()
         root = compile_program(program, known_objects=list(ALL_COLOURS))
         times.append(time.perf_counter() - t0)
@@ -109,8 +114,12 @@ def _failed(exc: Exception) -> dict:
             "sim_s_per_cube": None, "wall_s_per_cube": None}
 
 
-def demo_run(towers, seed: int, timeout: float, n: int, layouts: int) -> dict:
-    """Render, read and run the demonstration of ``towers``; then its program on ``layouts`` new layouts."""
+def demo_run(towers, seed: int, timeout: float, n: int) -> dict:
+    """Render and read the demonstration of ``towers``; run the program read on the world of ``seed``.
+
+    ``program`` (the therbligs read, as text) is kept when the demonstration was read as the task,
+    for the generalisation runs (:func:`layout_unit`).
+    """
     from planners.compile import compile as compile_program
     from planners.demonstration import DemonstrationError
     from planners.therbligs import towers_from_therbligs
@@ -122,7 +131,7 @@ def demo_run(towers, seed: int, timeout: float, n: int, layouts: int) -> dict:
     pads = any(t.place for t in towers)
     demo = render_demonstration(None, seed, colours=colours, moves=[m for t in towers for m in t.moves()], pads=pads)
     out = {"frames": len(demo), "refused": None, "recognised": None, "reproduced": False, "robot": None,
-           "layouts": []}
+           "program": None, "layouts": []}
     try:
         program, _, _ = recognise(demo)
     except DemonstrationError as exc:
@@ -132,22 +141,62 @@ def demo_run(towers, seed: int, timeout: float, n: int, layouts: int) -> dict:
     out["recognised"] = " | ".join(str(t) for t in read)
     if read != list(towers):
         return out
+    out["program"] = [str(t) for t in program]
     root = compile_program(program, known_objects=list(ALL_COLOURS))
     out["robot"] = robot_run(read, root, seed, timeout, n)
     out["reproduced"] = out["robot"]["success"]
-    for k in range(layouts):
-        layout = LAYOUT_SEED_BASE + 100 * seed + k
-        try:
-            again = robot_run(read, compile_program(program, known_objects=list(ALL_COLOURS)), layout, timeout, n)
-        except Exception as exc:  # noqa: BLE001 - one broken run must not hide the others' figures
-            again = _failed(exc)
-        out["layouts"].append({"seed": layout, "success": again["success"], "failure_reason": again["failure_reason"]})
     return out
+
+
+def layout_seeds(seed: int, layouts: int) -> list[int]:
+    """The world seeds of a demonstration's generalisation runs: never the demonstration's own."""
+    return [LAYOUT_SEED_BASE + 100 * seed + k for k in range(layouts)]
+
+
+# -- the units (one run each, here or on a Ray worker: see sweeps.executor) -------------------
+def given_unit(n: int, shape: str, seed: int, timeout: float) -> dict:
+    """Compile the task of (n, shape, seed) and run it: one given-task run."""
+    towers = task_for(n, shape, seed)
+    root, nodes, seconds = compile_figures(towers)
+    try:
+        given = robot_run(towers, root, seed, timeout, n)
+    except Exception as exc:  # noqa: BLE001 - one broken run must not hide the others' figures
+        given = _failed(exc)
+    return {"cubes": n, "shape": shape, "seed": seed, "task": " | ".join(str(t) for t in towers),
+            "tree_nodes": nodes, "compile_ms": round(seconds * 1e3, 3), "given": given, "demo": None}
+
+
+def demo_unit(n: int, shape: str, seed: int, timeout: float) -> dict:
+    """The demonstration of the task of (n, shape, seed), read and run by the robot."""
+    try:
+        return demo_run(task_for(n, shape, seed), seed, timeout, n)
+    except Exception as exc:  # noqa: BLE001
+        return {"frames": 0, "refused": [f"error: {type(exc).__name__}: {exc}"], "recognised": None,
+                "reproduced": False, "robot": None, "program": None, "layouts": []}
+
+
+def layout_unit(program: list[str], n: int, layout: int, timeout: float) -> dict:
+    """A demonstrated program (therbligs as text) run on the new layout of world seed ``layout``."""
+    from planners.compile import compile as compile_program
+    from planners.therbligs import parse_therbligs, towers_from_therbligs
+    from scenes.worlds.cube_stacking import ALL_COLOURS
+
+    therbligs = parse_therbligs(", ".join(program))
+    try:
+        again = robot_run(towers_from_therbligs(therbligs), compile_program(therbligs, known_objects=list(ALL_COLOURS)),
+                          layout, timeout, n)
+    except Exception as exc:  # noqa: BLE001 - one broken run must not hide the others' figures
+        again = _failed(exc)
+    return {"seed": layout, "success": again["success"], "failure_reason": again["failure_reason"]}
 
 
 def _rate(flags) -> float | None:
     flags = list(flags)
     return sum(flags) / len(flags) if flags else None
+
+
+def _round(v, digits: int):
+    return None if v is None else round(v, digits)
 
 
 def _median(values):
@@ -164,7 +213,7 @@ def summarise(runs: list[dict], growth: list[dict]) -> dict:
         rows.append({
             "cubes": key[0], "shape": key[1], "runs": len(mine),
             "success_rate": _rate(r["given"]["success"] for r in mine),
-            "tree_nodes": mine[0]["tree_nodes"], "compile_ms": round(_median(r["compile_ms"] for r in mine), 3),
+            "tree_nodes": mine[0]["tree_nodes"], "compile_ms": _round(_median(r["compile_ms"] for r in mine), 3),
             "sim_s_per_cube": _median(r["given"]["sim_s_per_cube"] for r in mine),
             "wall_s_per_cube": _median(r["given"]["wall_s_per_cube"] for r in mine),
             "real_time_factor": _median(r["given"]["real_time_factor"] for r in mine),
@@ -271,11 +320,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--timeout", type=positive_float, default=400.0,
                         help="seconds of simulation before a run is abandoned (default 400)")
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
-    parser.add_argument("--out", metavar="DIR", type=writable_out_dir, help="write tasks.png and tasks.json there")
+    parser.add_argument("--out", metavar="DIR", type=writable_out_dir,
+                        help="write tasks.png and tasks.json there (and tasks-partial.json as runs finish)")
+    from sweeps import options
+
+    options.add_arguments(parser, unit="run (a given task, a demonstration or one layout)")
 
 
 def main(args: argparse.Namespace) -> int:
     from scenes.worlds.cube_stacking import MAX_CUBES
+    from sweeps import options
+    from sweeps.executor import Unit, run_units
 
     sizes = _int_list(args.sizes, "sizes", 2, MAX_CUBES)
     seeds = _int_list(args.seeds, "seeds", 0, 10**9)
@@ -283,6 +338,7 @@ def main(args: argparse.Namespace) -> int:
     bad = [s for s in shapes if s not in SHAPES]
     if bad or not shapes:
         raise ConfigurationError(f"--shapes wants some of {', '.join(SHAPES)}, got {args.shapes!r}")
+    options.check(args)
     demos = len(seeds) if args.demos is None else args.demos
     load_before = os.getloadavg()
     growth = []
@@ -293,32 +349,66 @@ def main(args: argparse.Namespace) -> int:
                 _, nodes, seconds = compile_figures(towers)
                 growth.append({"cubes": n, "shape": shape, "tree_nodes": nodes, "compile_ms": round(seconds * 1e3, 3)})
     plan = [(n, shape, seed) for n in sizes for shape in shapes for seed in seeds if task_for(n, shape, seed)]
+    # first the given tasks and the demonstrations, one run per unit; then every demonstrated
+    # program read as its task on its new layouts, one run per unit
+    # (seed by seed, so that a grid stopped early has covered every size and shape evenly)
+    units = []
+    for key in sorted(plan, key=lambda k: (seeds.index(k[2]), k[0], shapes.index(k[1]))):
+        units.append(Unit(("given", *key), given_unit, (*key, args.timeout)))
+        if seeds.index(key[2]) < demos:
+            units.append(Unit(("demo", *key), demo_unit, (*key, args.timeout)))
+    partial: list = []
+    partial_path = Path(args.out) / "tasks-partial.json" if args.out is not None else None
+    total = [len(units)]
+
+    def started(k: int, key) -> None:
+        kind, n, shape, seed = key[:4]
+        extra = f" layout {key[4]}" if kind == "layout" else ""
+        print(f"[{k + 1}/{total[0]}] {kind} {n} cubes {shape} seed {seed}{extra} ...", file=sys.stderr, flush=True)
+
+    def done(k: int, outcome) -> None:
+        key = outcome.key
+        if outcome.ok:
+            v = outcome.value
+            if key[0] == "given":
+                said = "built" if v["given"]["success"] else "FAILED " + v["given"]["failure_reason"]
+            elif key[0] == "demo":
+                said = "reproduced" if v["reproduced"] else f"NOT reproduced (read {v['recognised']}, {v['refused']})"
+            else:
+                said = "built" if v["success"] else "FAILED " + v["failure_reason"]
+            print(f"    {' '.join(map(str, key))}: {said}", file=sys.stderr, flush=True)
+        partial.append({"key": list(key), "value": outcome.value, "error": outcome.error})
+        if partial_path is not None:  # what has finished so far, should the grid be stopped
+            from common.files import write_json
+
+            write_json(partial_path, {"benchmark": "tasks", "finished_units": partial})
+
+    outcomes = run_units(units, listener=options.listener(args, "bench tasks", started, done), **options.execution(args))
+    given = {o.key[1:]: o for o in outcomes if o.key[0] == "given"}
+    demo = {o.key[1:]: o for o in outcomes if o.key[0] == "demo"}
+    layouts = [Unit(("layout", *key, seed), layout_unit, (d.value["program"], key[0], seed, args.timeout))
+               for key, d in demo.items() if d.ok and d.value["program"] is not None
+               for seed in layout_seeds(key[2], args.layouts)]
+    total[0] = len(layouts)
+    done_layouts = run_units(layouts, listener=options.listener(args, "bench tasks (layouts)", started, done),
+                             **options.execution(args)) if layouts else []
     runs = []
-    for k, (n, shape, seed) in enumerate(plan, start=1):
-        towers = task_for(n, shape, seed)
-        text = " | ".join(str(t) for t in towers)
-        print(f"[{k}/{len(plan)}] {n} cubes {shape} seed {seed}: {text} ...", file=sys.stderr, flush=True)
-        root, nodes, seconds = compile_figures(towers)
-        try:
-            given = robot_run(towers, root, seed, args.timeout, n)
-        except Exception as exc:  # noqa: BLE001 - one broken run must not hide the others' figures
-            given = _failed(exc)
-        print(f"    given: {'built' if given['success'] else 'FAILED ' + given['failure_reason']}", file=sys.stderr,
-              flush=True)
-        run = {"cubes": n, "shape": shape, "seed": seed, "task": text, "tree_nodes": nodes,
-               "compile_ms": round(seconds * 1e3, 3), "given": given, "demo": None}
-        if seeds.index(seed) < demos:
-            try:
-                run["demo"] = demo_run(towers, seed, args.timeout, n, args.layouts)
-            except Exception as exc:  # noqa: BLE001
-                run["demo"] = {"frames": 0, "refused": [f"error: {type(exc).__name__}: {exc}"], "recognised": None,
-                               "reproduced": False, "robot": None, "layouts": []}
-            d = run["demo"]
-            print(f"    demo: {'reproduced' if d['reproduced'] else 'NOT reproduced'}; layouts "
-                  f"{sum(x['success'] for x in d['layouts'])}/{len(d['layouts'])}", file=sys.stderr, flush=True)
+    for key in plan:
+        o = given[key]
+        run = o.value if o.ok else {"cubes": key[0], "shape": key[1], "seed": key[2], "task": "",
+                                    "tree_nodes": None, "compile_ms": None, "given": _failed(RuntimeError(o.error)),
+                                    "demo": None}
+        if key in demo:
+            d = demo[key]
+            run["demo"] = d.value if d.ok else {"frames": 0, "refused": [f"error: {d.error}"], "recognised": None,
+                                                "reproduced": False, "robot": None, "program": None, "layouts": []}
+            run["demo"]["layouts"] = [
+                o.value if o.ok else {"seed": o.key[4], "success": False, "failure_reason": f"error: {o.error}"}
+                for o in done_layouts if o.key[1:4] == key]
         runs.append(run)
     summary = summarise(runs, growth)
-    summary["machine"].update(load_average_before=list(load_before), load_average_after=list(os.getloadavg()))
+    summary["machine"].update(load_average_before=list(load_before), load_average_after=list(os.getloadavg()),
+                              workers=getattr(args, "workers", None))
     if args.out is not None:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
