@@ -76,12 +76,6 @@ SNAPSHOT_TARGET = (0.15, 0.0, 0.08)
 SNAPSHOT_SIZE = (480, 360)
 #: Contact solver: more iterations keep the friction grasp from creeping.
 SOLVER_ITERATIONS = 80
-#: A cube whose motion (Bullet's sum of squared base velocities, m²/s² and rad²/s²) stays below
-#: this for Bullet's 2 s falls asleep: the engine stops simulating it until something awake (the
-#: hand, a falling cube) touches it.  Cubes resting on the table were most of the physics' cost
-#: (each one's contacts cost about as much as the whole arm); 1e-4 is 1 cm/s, far below any
-#: cube that slides, tips or is carried, and far above the jitter of one at rest.
-CUBE_SLEEP_THRESHOLD = 1e-4
 
 
 class CubeStackingWorld:
@@ -197,9 +191,7 @@ class CubeStackingWorld:
                                      baseOrientation=p.getQuaternionFromEuler((0.0, 0.0, yaw)),
                                      physicsClientId=client)
             p.changeDynamics(body, -1, lateralFriction=CUBE_FRICTION, spinningFriction=0.001,
-                             rollingFriction=0.0, restitution=0.0, frictionAnchor=False,
-                             activationState=p.ACTIVATION_STATE_ENABLE_SLEEPING,
-                             sleepThreshold=CUBE_SLEEP_THRESHOLD, physicsClientId=client)
+                             rollingFriction=0.0, restitution=0.0, frictionAnchor=False, physicsClientId=client)
             self.cubes[colour] = body
 
     @staticmethod
