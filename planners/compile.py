@@ -385,7 +385,12 @@ def compile(therbligs: Sequence[Therblig], *, max_grasp_attempts: int = 3, max_r
     finals = [_look(c, level, base) for c, level, base in tops]
     for node, (c, level, base) in zip(finals, tops):
         node.name = f"{c} at level {level} on {_label(base)}, the top?"
-    final = finals[0] if len(finals) == 1 else make_node("Sequence", "every tower intact?", children=finals)
+    if settle_ms > 0:
+        # The last look must see towers at rest: a tall tower the last release left swaying can
+        # still show its top in place and fall a moment later (the judge looks at the world at rest).
+        finals.insert(0, make_node("Sleep", "let the towers come to rest", msec=str(settle_ms)))
+    final = finals[0] if len(finals) == 1 else make_node(
+        "Sequence", "every tower intact?" if len(tops) > 1 else "tower intact?", children=finals)
     if len(finals) == 1:
         final.name = "tower intact?"
     survey_towers = heights[0] if len(heights) == 1 else make_node("Sequence", "how high are the towers?",

@@ -394,3 +394,25 @@ def test_put_down_empties_the_hand_and_sets_the_cube_on_the_table():
     tick_until(down, Status.SUCCESS)
     assert blackboard_value(HELD_KEY) is None and world.held is None
     np.testing.assert_allclose(world.cubes["red"], [0.3, 0.1, TABLE_Z])
+
+
+def test_the_last_look_waits_for_the_tower_to_come_to_rest():
+    # the top cube's release leaves the tower swaying: it looks intact for a moment, then falls
+    world = FakeWorld()
+    world.fall_after("Release", "green", "green", (0.35, -0.05), delay=0.8)
+    _, status, _ = run(compile(order_to_therbligs(["blue", "red", "green"])), world)
+    for _ in range(10):  # the world settles before it is judged
+        world.advance()
+    assert world.knocked == [("green", "falling")]
+    assert status == Status.SUCCESS and world.stack_order() == ["blue", "red", "green"]  # seen fallen: rebuilt
+    assert world.starts("Release", "green") == 2
+
+
+def test_without_the_wait_a_tower_that_falls_after_the_last_look_is_believed():
+    # what the wait is for: with no settle time the tree ends before the fall, believing a tower the world lost
+    world = FakeWorld()
+    world.fall_after("Release", "green", "green", (0.35, -0.05), delay=0.8)
+    _, status, _ = run(compile(order_to_therbligs(["blue", "red", "green"]), settle_time=0), world)
+    for _ in range(10):  # the world settles before it is judged
+        world.advance()
+    assert status == Status.SUCCESS and world.stack_order() == ["blue", "red"]

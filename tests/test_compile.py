@@ -33,7 +33,8 @@ def test_searches_are_inserted_around_every_pick_and_place():
                             "SH blue", "TL green->blue", "let green settle",
                             "SHP blue", "put green back",  # the last look at the target, else put back
                             "R green on blue", "SHP green (check)", "green on blue?", "let green settle",
-                            "SH green (look)", "green at level 1 on blue?"]  # the tower, at the end
+                            "let the towers come to rest",  # the tower, at the end and at rest
+                            "SH green (look)", "green at level 1 on blue?"]
     root = compile(parse_therbligs("TE green, G green, TL green->blue, R green on blue"), settle_time=0)
     assert [n for n in leaves(root) if "settle" in n] == []
 
@@ -57,7 +58,7 @@ def test_each_level_is_checked_first_and_placed_only_if_it_is_not_there():
         assert isinstance(level, Fallback)
         assert [c.name for c in level.children] == [f"{level.name} already?", level.name.replace(" ", " put ", 1)]
         assert level.children[0].code == f"@tower_blue >= {k}"  # what the look found, not a look of its own
-    assert leaves(levels[2]) == ["SH green (look)", "green at level 2 on blue?"]
+    assert leaves(levels[2]) == ["let the towers come to rest", "SH green (look)", "green at level 2 on blue?"]
     by_name = {n.name: n for n in root.iterate()}
     assert isinstance(by_name["SH green (look)"], SearchClear)
     assert by_name["green at level 2 on blue?"].port_spec == {"cube": "{cubes/green}", "base": "{cubes/blue}",
@@ -92,7 +93,7 @@ def test_levels_follow_the_towers_a_program_builds():
                                                              "how high is the tower on yellow?"]
     assert build.children[1].children[0].code == "@tower_blue >= 1"
     assert build.children[2].children[0].code == "@tower_yellow >= 1"
-    assert leaves(build.children[3]) == ["SH red (look)", "red at level 1 on blue?",
+    assert leaves(build.children[3]) == ["let the towers come to rest", "SH red (look)", "red at level 1 on blue?",
                                          "SH green (look)", "green at level 1 on yellow?"]
 
 

@@ -166,19 +166,32 @@ class FakeWorld:
         self._failures: dict[tuple[str, str], deque] = defaultdict(deque)
         self.slides_off: dict[str, int] = defaultdict(int)  # releases after which the cube slides off
         self._knocks: list[tuple[str, str, str, np.ndarray]] = []
+        self._falls: list[list] = []  # [when (None: not yet triggered), skill, colour, victim, xy, delay]
         self.knocked: list[tuple[str, str]] = []  # (cube, during which skill) as the knocks happened
         self.hidden: set[str] = set()  # cubes no camera sees (hide())
 
     def advance(self, dt: float = TICK) -> None:
         """Move the robot clock on by ``dt`` and let the arm take its control step (call between ticks)."""
         self.clock += dt
+        for fall in [f for f in self._falls if f[0] is not None and self.clock >= f[0]]:
+            self._falls.remove(fall)
+            self.cubes[fall[3]] = fall[4].copy()
+            self.knocked.append((fall[3], "falling"))
         self.arm.step()
+
+    def fall_after(self, skill: str, colour: str, victim: str, xy: tuple[float, float], delay: float) -> None:
+        """``delay`` seconds (robot clock) after ``skill`` of ``colour`` next finishes, ``victim`` falls onto
+        the table at ``xy``: a tower left swaying that looks intact for a moment."""
+        self._falls.append([None, skill, colour, victim, np.array([xy[0], xy[1], TABLE_Z]), float(delay)])
 
     def knock_when(self, skill: str, colour: str, victim: str, xy: tuple[float, float]) -> None:
         """When ``skill`` of ``colour`` next finishes, ``victim`` is knocked onto the table at ``xy``."""
         self._knocks.append((skill, colour, victim, np.array([xy[0], xy[1], TABLE_Z])))
 
     def after(self, skill: str, colour: str) -> None:
+        for fall in self._falls:
+            if fall[0] is None and (fall[1], fall[2]) == (skill, colour):
+                fall[0] = self.clock + fall[5]
         for knock in list(self._knocks):
             if knock[:2] == (skill, colour):
                 self._knocks.remove(knock)
