@@ -33,8 +33,40 @@ def quaternion_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def quaternion_angle(a: np.ndarray, b: np.ndarray) -> float:
-    """Rotation angle (rad) between two unit quaternions (x, y, z, w)."""
-    return float((Rotation.from_quat(a).inv() * Rotation.from_quat(b)).magnitude())
+    """Rotation angle (rad) between two unit quaternions (x, y, z, w).
+
+    Plain numpy (the planner asks it thousands of times a line, where building scipy Rotations
+    cost more than the arithmetic): the angle of ``a⁻¹ ⊗ b`` is ``2 atan2(|v|, |w|)`` of that
+    product, well conditioned near zero.
+    """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    a = a / np.sqrt(a @ a)
+    b = b / np.sqrt(b @ b)
+    w = a[3] * b[3] + a[:3] @ b[:3]
+    v = a[3] * b[:3] - b[3] * a[:3] - np.cross(a[:3], b[:3])
+    return float(2.0 * math.atan2(math.sqrt(v @ v), abs(w)))
+
+
+def _slerp_between(a: np.ndarray, b: np.ndarray) -> Callable[[float], np.ndarray]:
+    """``u -> slerp(a, b, u)`` in plain numpy, the short way (what :func:`orientation_path` gives)."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    a = a / np.sqrt(a @ a)
+    b = b / np.sqrt(b @ b)
+    d = float(a @ b)
+    if d < 0.0:
+        b, d = -b, -d
+    theta = math.acos(min(d, 1.0))
+    if theta < 1e-9:
+        return lambda u: a.copy()
+    s = math.sin(theta)
+
+    def at(u: float) -> np.ndarray:
+        q = (math.sin((1.0 - u) * theta) / s) * a + (math.sin(u * theta) / s) * b
+        return q / np.sqrt(q @ q)
+
+    return at
 
 
 def orientation_path(a: np.ndarray, b: np.ndarray) -> Slerp:
@@ -114,10 +146,10 @@ def plan_cartesian_line(fk: Callable[[np.ndarray], Pose], ik: Callable[[Pose, np
     if length < 1e-9 and angle < 1e-9:
         return plan_joint_motion(q0, q0, limits)
 
-    turn = orientation_path(start.orientation, goal_pose.orientation)
+    turn = _slerp_between(start.orientation, goal_pose.orientation)
 
     def pose_at(u: float) -> Pose:
-        return Pose(p0 + u * (p1 - p0), turn(u).as_quat())
+        return Pose(p0 + u * (p1 - p0), turn(u))
 
     def reach(u: float, seed: np.ndarray) -> np.ndarray:
         target = pose_at(u)
