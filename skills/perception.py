@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
+from scipy.spatial import ConvexHull, QhullError
 
 from .errors import PerceptionError
 from .robot import RGBDImage
@@ -113,6 +114,13 @@ def square_yaw(points_xy: np.ndarray) -> float:
     """Yaw in [-π/4, π/4) of a square from points on its face: the rotation of least bounding box."""
     pts = np.asarray(points_xy, dtype=float)
     pts = pts - pts.mean(axis=0)
+    # The box of each rotation touches only the points' convex hull: rotating its corners alone
+    # gives the same areas (bit for bit) for a fraction of the work on a close-up face.
+    if len(pts) > 16:
+        try:
+            pts = pts[ConvexHull(pts).vertices]
+        except QhullError:  # all on a line: keep every point
+            pass
     angles = np.deg2rad(np.arange(-45.0, 45.0, 0.5))
     c, s = np.cos(angles), np.sin(angles)
     # Rotate the points by -angle and measure the axis-aligned box of each rotation.
