@@ -9,12 +9,18 @@ as the robot of §5.4 "searched the red, green, and blue cubes" first).
 
 The placements are goal-directed (postcondition, precondition, action): placement k of a tower
 puts x at level k on the tower's base, and becomes ``Fallback[level k already there?, put x on y]``.
-"Already there" is a fresh look (``SearchClear``: a sighting now, never a remembered estimate)
-with ``AtLevel``: from above only a tower's top face shows, so the level is there when x, or a
-cube the program stacks higher on it, is seen at its own level over the base.  The levels run in
-a Sequence, then a last look at the tower's top, all inside ``RetryUntilSuccessful`` (``max_repairs``
-+ 1 attempts): when a placement fails or a check finds a level broken, the next attempt starts
-again from level 1; intact levels pass by a look alone, broken ones are placed again.
+Every attempt at the towers first asks how high each one stands, with fresh looks
+(``SearchClear``: a sighting now, never a remembered estimate) and ``AtLevel``: from above only a
+tower's top face shows, so a level is there when the cube on it, or any cube the program stacks
+higher on it, is seen at its own level over the base.  The looks go down the tower from its top
+and the first cube seen in place gives the height (a ``Script`` writes ``@tower_<base>``); a
+level's "already there?" is then ``ScriptCondition @tower_<base> >= k``.  One look per level and
+tower, one condition per level: the program's size grows linearly with the number of cubes
+(it grew quadratically while each level looked at every cube above it).  Then the levels run in
+a Sequence, and last, once the towers have had ``settle_time`` to come to rest, a look at each
+tower's top, all inside ``RetryUntilSuccessful`` (``max_repairs`` + 1 attempts): when a placement
+fails or a check finds a level broken, the next attempt looks again and starts from the lowest
+missing level; intact levels pass by the look alone, broken ones are placed again.
 
 For ``blue, red`` (``TE red, G red, TL red->blue, R red on blue``), as ``ascii_tree`` prints it::
 
@@ -24,10 +30,14 @@ For ``blue, red`` (``TE red, G red, TL red->blue, R red on blue``), as ``ascii_t
             --> SH blue (survey)
         -^- build (up to 2 repairs)                         RetryUntilSuccessful: the repair loop
             {-} build
-                {o} 1 red on blue                           Fallback (with memory)
-                    {-} 1 red on blue already?              postcondition, looked at now
+                {o} how high is the tower on blue?          Fallback (with memory), top first
+                    {-} look: red at level 1?
                         --> SH red (look)                   SearchClear
                         --> red at level 1 on blue?         AtLevel
+                        --> blue tower 1 high               Script @tower_blue := 1
+                    --> nothing stands on blue yet          Script @tower_blue := 0
+                {o} 1 red on blue                           Fallback (with memory)
+                    --> 1 red on blue already?              ScriptCondition @tower_blue >= 1
                     {-} 1 put red on blue
                         -^- 1 carry red to blue (2 attempts)
                             {-} 1 carry red to blue
@@ -51,13 +61,21 @@ For ``blue, red`` (``TE red, G red, TL red->blue, R red on blue``), as ``ascii_t
                         --> R red on blue
                         --> SHP red (check)
                         {o} red on blue? or let red settle ...            On
-                {-} tower intact?                           the top, looked at now
+                {-} tower intact?                           the top, looked at now, at rest
+                    --> let the towers come to rest         Sleep (settle_time)
                     --> SH red (look)
                     --> red at level 1 on blue?
 
 On a higher level the precondition also checks the target's level:
 ``Fallback[Sequence[SHP y, AtLevel(y, base, k-1)], ForceFailure[PutDown x]]`` ("y still at level
-k-1? or put x back"), and "already?" is a Fallback over the cubes that may stand on top, top first.
+k-1? or put x back").  A cube the program moves again later has no "already there?": its move is
+made on every attempt.
+
+Why the last look waits: the judge looks at the world at rest, and a tall tower the last release
+left swaying can show its top in place for a moment and fall after the tree has ended believing
+it (the likeliest cause of a six-cube run of stop 9 where "the tree believed it succeeded, but
+the physics shows a different stack"; that run has not been reproduced since).  After ``settle_time`` on the robot's clock the look sees what will be judged,
+and a fallen tower is repaired.
 
 Recovery:
 
