@@ -271,3 +271,14 @@ def test_the_benchmark_tasks_and_its_picture(tmp_path):
     assert summary["generalisation_rate"] == 1.0 and len(summary["rows"]) == 2
     assert "demo 3 cubes one seed 1 not reproduced" in table(summary)
     assert picture(summary, tmp_path / "tasks.png").stat().st_size > 0
+
+
+def test_the_benchmark_runs_one_unit_per_run_and_new_layouts_never_reuse_a_task_seed():
+    from benchmarks.tasks import demo_unit, given_unit, layout_seeds, layout_unit
+    from sweeps.executor import Unit
+
+    for fn in (given_unit, demo_unit, layout_unit):  # Ray workers import a unit's function by name
+        Unit(("k",), fn)
+    seeds = [layout_seeds(seed, 10) for seed in (1, 2, 3)]
+    assert all(len(set(s)) == 10 for s in seeds)
+    assert not set(seeds[0]) & set(seeds[1]) and not {1, 2, 3} & set(sum(seeds, []))
