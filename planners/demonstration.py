@@ -392,7 +392,9 @@ class DemonstrationPlanner:
                 if any(a - self.rules.window <= t <= b + self.rules.window for a, b in windows):
                     anchor = None
                     continue
-                if anchor is None:
+                if anchor is None or any(anchor < a - self.rules.window <= t for a, _ in windows):
+                    # a recognised carry lies between: the cube may have moved (it was not well
+                    # seen while carried: hidden in the hand, or on a tower at the image's edge)
                     anchor = t
                     continue
                 d = np.linalg.norm(c[t] - c[anchor]) * obs.metres_per_pixel
@@ -485,10 +487,18 @@ def _last_seen(obs, name, a, b):
 
 
 def _displacements(obs, a, b) -> dict[str, float]:
+    """How far each cube moved from before frame ``a`` to its last sighting in [a, b].
+
+    A cube not seen at all in [a, b] (the carried one, hidden in the hand all the way) is measured
+    where it is first seen after ``b``: else a cube whose visible part shrinks as it is covered (the
+    base of a tower, seen from above beside the cube put on it) would seem the one that moved most.
+    """
     out = {}
     for name in obs.cube_centre:
         p0 = _last_seen(obs, name, 0, a + 1)
         p1 = _last_seen(obs, name, a, b + 1)
+        if p1 is None:
+            p1 = _first_seen(obs, name, b + 1, len(obs.shapes))
         if p0 is not None and p1 is not None:
             out[name] = float(np.linalg.norm(p1 - p0) * obs.metres_per_pixel)
     return out

@@ -10,7 +10,7 @@ from behaviours.errors import ProgramError
 from behaviours.ports import PortSpecMixin
 from behaviours.registry import REGISTRY, NodeKind, NodeRegistry, Port, UnknownNodeError
 from common.errors import TherbligError
-from planners.compile import compile
+from planners.compile import compile, placements
 from planners.teleop import teleop_tree
 from planners.therbligs import order_to_therbligs
 from planners.xml_io import from_xml, load_xml, to_xml, tree_signature
@@ -149,8 +149,11 @@ def test_adding_a_node_type_is_one_registration_call():
 def test_a_program_written_by_the_exporter_before_the_registry_still_loads(tmp_path):
     path = "tests/data/program_before_registry.xml"
     loaded = load_xml(path)
-    again = compile(order_to_therbligs(["blue", "red", "green"]), subtrees=False)  # written before subtrees
-    assert tree_signature(loaded) == tree_signature(again)
+    # written by the compiler of that time (before subtrees, and before the per-tower height look
+    # of issue 15): it loads as the program it was, with its placements and its checks
+    assert placements(loaded) == [("red", "blue"), ("green", "red")]
+    names = [n.name for n in loaded.iterate()]
+    assert "1 red on blue already?" in names and "tower intact?" in names
     with open(path, encoding="utf-8") as fh:
         assert fh.read() == '<?xml version="1.0" encoding="UTF-8"?>\n' + to_xml(loaded)
 
