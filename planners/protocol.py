@@ -32,6 +32,9 @@ that moved it, the messages to the surgeon and the logs.  The bad-result path of
 * a record whose gesture is not the one the next stage waits for, or whose CI is below the
   protocol's ``ci_threshold``, is a *bad result*: nothing moves, the surgeon gets a message
   (printed when ``echo`` is on, and in :attr:`WorkingMemory.messages`), the protocol waits on;
+* a record made while the next stage waits for a perceived event (an instrument insertion) is
+  *unanswered*: no gesture is valid then and none is asked for, so it is logged and counted
+  (``records_unanswered``) but moves nothing and sends no message (docs/protocol.md);
 * a valid record becomes the *candidate*; the robot acts on it only after ``confirmation_s``
   without an objection.  The surgeon's correction (the seed's voice command; a
   ``correction`` event) drops it: relabelled, p = 0 (the library is not updated), no action;
@@ -111,7 +114,7 @@ class Record:
     end: float
     recognised_at: float
     symbols: np.ndarray = field(repr=False, default=None)
-    status: str = "candidate"      # candidate, accepted, corrected, bad, superseded
+    status: str = "candidate"      # candidate, accepted, corrected, bad, superseded, unanswered
     reason: str = ""
     stage_awaited: int | None = None
     p: float | None = None
@@ -246,7 +249,17 @@ class WorkingMemory:
         rec = Record(str(event.label), float(event.confidence), float(event.start), float(event.end), self.now(),
                      event.details.get("symbols"), stage_awaited=None if nxt is None else nxt.number)
         self.records.append(rec)
-        if nxt is None or not nxt.trigger.is_gesture or rec.label != nxt.trigger.gesture:
+        if nxt is not None and not nxt.trigger.is_gesture:
+            # Fig. 3 judges a record against the gestures valid in the stage; while the protocol
+            # waits for a perceived event no gesture is valid and none is asked for, so there is
+            # nothing to repeat: the record is logged, not answered (no message, no action)
+            rec.status = "unanswered"
+            rec.reason = (f"{rec.label} recognised while stage {self.stage} waits for the "
+                          f"{nxt.trigger.describe()}; no gesture is valid now")
+            self.note(f"record {rec.label} (CI {rec.ci:.2f}) not answered: {rec.reason}")
+            self._announce("unanswered", rec)
+            return
+        if nxt is None or rec.label != nxt.trigger.gesture:
             rec.status = "bad"
             wanted = ("nothing more" if nxt is None else f"the {nxt.trigger.describe()}")
             rec.reason = f"{rec.label} is not valid now: stage {self.stage} waits for {wanted}"
@@ -349,6 +362,7 @@ class WorkingMemory:
                 "gestures_recognised": [r.summary() for r in self.records],
                 "bad_results": sum(r.status == "bad" for r in self.records),
                 "corrections": sum(r.status == "corrected" for r in self.records),
+                "records_unanswered": sum(r.status == "unanswered" for r in self.records),
                 "messages": [{"t": round(t, 3), "text": m} for t, m in self.messages],
                 "emergency_stop_at": self.estop_at, "halted_at": self.halted_at,
                 "failure_reason": self.failure_reason}

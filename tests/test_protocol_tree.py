@@ -192,3 +192,20 @@ def test_an_insertion_reported_on_the_blackboard_is_a_perceived_event(kidney_lib
         assert len(memory.events) == 1
     finally:
         storage.pop(INSERTED_EVENT_KEY, None)
+
+
+def test_a_record_while_the_protocol_waits_for_an_insertion_is_logged_not_answered(kidney_library):
+    library, records = kidney_library
+    # stage 1 is entered at 2.5 s and its forceps go in for 3 s: stage 2 waits for that insertion
+    items = [("gesture", 1.0, "grabbing", 0.9), ("gesture", 3.0, "scissors", 0.9),
+             ("gesture", 12.0, "scissors", 0.9)]                        # stage 2 waits for forceps: bad
+    root, memory, arms, clock = procedure(items, library, records)
+    run_procedure(root, memory, clock, arms=arms, timeout_s=16)
+    statuses = [(r.label, r.status) for r in memory.records]
+    assert statuses == [("grabbing", "accepted"), ("scissors", "unanswered"), ("scissors", "bad")]
+    assert memory.stage == 2 and memory.stage_log[1]["trigger"] == "instrument_inserted (forceps)"
+    texts = [m for _, m in memory.messages]
+    assert len(texts) == 1 and texts[0].startswith("bad result: scissors is not valid now: stage 2")
+    assert any("not answered" in text and "instrument_inserted (forceps)" in text for _, text in memory.log)
+    summary = memory.summary()
+    assert summary["bad_results"] == 1 and summary["records_unanswered"] == 1

@@ -61,6 +61,8 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "faults": ("benchmarks.faults", "cube stacking under injected faults: recovered / named failure / false success / hang, limits"),
     "tasks": ("benchmarks.tasks", "2-6 cubes, one/two towers and pads: success, tree size, time per cube, "
               "demonstrations, generalisation to new layouts"),
+    "kidney-resection": ("benchmarks.kidney_resection", "whole kidney resections in the physics, held-out surgeons x "
+                         "seeds: completion, safety, RCM, in-view share, recognition, real-time factor"),
     "tool-arm": ("benchmarks.tool_arm", "the laparoscopic tool arm's smoke run: RCM error, clips and cuts, contacts, cost per sim s"),
 }
 

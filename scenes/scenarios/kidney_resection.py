@@ -509,6 +509,15 @@ class KidneyResection(Scenario):
             "bad_results": score["bad_results"],
             "corrections": score["corrections"],
             "wrong_actions": score["wrong_actions"],
+            "records": score["records"],
+            "records_unanswered": score["records_unanswered"],
+            "records_of_gestures": score["records_of_gestures"],
+            "records_recognised_right": score["records_recognised_right"],
+            "records_of_unintended": score["records_of_unintended"],
+            "wrong_gestures_made": score["wrong_gestures_made"],
+            "unintended_movements": score["unintended_movements"],
+            "recognition_latency_s": [round(x, 4) for x in score["recognition_latency_s"]],
+            "stage_latency_s": [round(x, 4) for x in score["stage_latency_s"]],
             "messages": score["messages"],
             "clips": tool["clips"],
             "clips_fired": tool["clips_fired"],
@@ -525,6 +534,9 @@ class KidneyResection(Scenario):
             "wall_time_s": round(episode.wall_time_s, 3),
             "train_s": round(self.train_s, 3),
             "real_time_factor": round(sim / episode.tick_wall_s, 2) if episode.tick_wall_s > 0 else None,
+            # by this process's CPU time: less sensitive than the wall clock to a shared machine
+            "cpu_time_s": round(episode.cpu_time_s, 3),
+            "real_time_factor_cpu": round(sim / episode.cpu_time_s, 2) if episode.cpu_time_s > 0 else None,
             "failure_reason": failure or None,
         }
 
