@@ -8,7 +8,9 @@ pause of :attr:`Difficulty.pause_range_s`, possibly with an unintended movement)
 ``("rest", seconds)`` (the hand still).  Every piece comes from the same simulator as the
 training sessions (same morphology, style and drift, glove noise, tremor), so the stream is
 what a glove on that surgeon's hand would send.  ``truth`` keeps the ground truth:
-``(label, start_s, end_s)`` of every gesture and unintended movement played.
+``(label, start_s, end_s)`` of every gesture and unintended movement played, and
+:attr:`LiveGlove.posture` the joint angles of the sample played last (what a scene shows the
+hand doing: the posture the streamed features were computed from).
 """
 
 from __future__ import annotations
@@ -31,6 +33,8 @@ class LiveGlove:
         self.rate_hz = surgeon.difficulty.rate_hz
         self.truth: list[tuple[str, float, float]] = []
         self._buffer = np.zeros((0, 0))
+        self._angles = np.zeros((0, 5, 4))
+        self.posture: np.ndarray | None = None   # (5, 4) joint angles [rad] of the last sample played
         self._k = 0            # index of the next sample of the whole stream
         self._start = 0        # stream index of the buffer's first sample
 
@@ -59,6 +63,7 @@ class LiveGlove:
         rec = s._record(traj, [])
         self._start = self._k
         self._buffer = rec.features
+        self._angles = rec.angles
         for label, a, b in events:
             self.truth.append((label, (self._k + a) / self.rate_hz, (self._k + b) / self.rate_hz))
 
@@ -69,6 +74,7 @@ class LiveGlove:
                 self._next_piece()
                 continue
             sample = self._buffer[self._k - self._start]
+            self.posture = self._angles[self._k - self._start]
             ts = self.time
             self._k += 1
             yield ts, sample

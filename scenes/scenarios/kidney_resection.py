@@ -99,6 +99,8 @@ class SurgicalScene:
     surgeon: object | None = None
     #: ticks at which the UR3 and the WAM overlapped (they do not collide in the physics)
     arm_overlap_ticks: int = 0
+    #: the glove's fingers (:class:`scenes.worlds.glove_hand.GloveHand`) when the scene was built with a hand
+    glove_hand: object | None = None
 
     def bind(self, root) -> py_trees.trees.BehaviourTree:
         """A tree over ``root`` set up with both arms."""
@@ -186,11 +188,14 @@ def _structures():
 
 @contextmanager
 def surgical_scene(seed: int = 0, camera: bool = True, instrument: str = "forceps", inserted: bool = False,
-                   faults: Sequence[ToolFault] = (), start_view: str = "overview") -> Iterator[SurgicalScene]:
+                   faults: Sequence[ToolFault] = (), start_view: str = "overview",
+                   hand=None) -> Iterator[SurgicalScene]:
     """Build the scene (see the module docstring); the world closes when the block ends.
 
     ``camera=False`` leaves the WAM out (tests of the tool arm); ``inserted`` starts the
-    ``instrument`` at the ready pose inside instead of outside the trocar.
+    ``instrument`` at the ready pose inside instead of outside the trocar.  ``hand`` (a
+    :class:`gestures.glove.hand_model.HandMorphology`) gives the surgeon's hand the glove's own
+    jointed fingers (:class:`scenes.worlds.glove_hand.GloveHand`) instead of the palm's finger blocks.
     """
     from scenes.sim.tool_rig import UR3ToolRig
     from scenes.sim.world import World
@@ -206,7 +211,12 @@ def surgical_scene(seed: int = 0, camera: bool = True, instrument: str = "forcep
     py_trees.blackboard.Blackboard.clear()
     world = World(timestep=1.0 / PHYSICS_HZ)
     try:
-        abdomen = build_abdomen(world)
+        abdomen = build_abdomen(world, fingers=hand is None)
+        glove_hand = None
+        if hand is not None:
+            from scenes.worlds.glove_hand import GloveHand
+
+            glove_hand = GloveHand(world, hand)
         abdomen.place_surgeon((0.15, -0.09, 0.17), (-0.16, -0.11, 0.14))  # hand and tool resting near their ports
         field_ = SurgicalField(world, _structures(), tuple(HILUM),
                                [(f"bowel_{i}", c, r) for i, (c, r) in enumerate(BOWEL)])
@@ -219,15 +229,109 @@ def surgical_scene(seed: int = 0, camera: bool = True, instrument: str = "forcep
             from scenes.sim.magnet_rig import WamMagnetRig
             from skills.endoscope import ViewPreset
 
-            presets = {k: ViewPreset(tuple(v["xy"]), float(v["fov_deg"])) for k, v in VIEW_PRESETS.items()}
+            views = {**VIEW_PRESETS, **SURGICAL_VIEW_PRESETS}
+            presets = {k: ViewPreset(tuple(v["xy"]), float(v["fov_deg"])) for k, v in views.items()}
             start = presets[start_view]
             rig = WamMagnetRig(world, WALL_Z, WALL_THICKNESS, start.xy, MAGNET_REGION, presets,
                                fov_deg=start.fov_deg, rate_hz=FRAME_HZ, seed=int(seed))
             _no_arm_collisions(world, tool.arm.body, rig.arm.body)
             world.run_for(0.5)  # the camera settles on the wall under the magnet
-        yield SurgicalScene(world, abdomen, field_, tool, rig, faults, start_time=world.time)
+        yield SurgicalScene(world, abdomen, field_, tool, rig, faults, start_time=world.time, glove_hand=glove_hand)
     finally:
         world.close()
+
+
+#: The surgical scene's own view presets (over :data:`scenes.worlds.abdomen.VIEW_PRESETS`): the hilum
+#: is shown from its cranial side, where the WAM's wrist stays clear of the UR3 working at the
+#: hilum.  From ``endoscope-follow``'s hilum spot, (0.02, 0.03) — 7 cm from the robot's trocar —
+#: the WAM's wrist came down through the UR3's wrist link (22 mm deep at the clip places).
+SURGICAL_VIEW_PRESETS: dict[str, dict] = {"hilum": {"xy": (0.04, 0.09), "fov_deg": 70.0}}
+#: The least distance the two arms' bodies must keep at a view preset [m] (they do not collide in
+#: the physics, so nothing else would keep them apart; :func:`check_views_clear`).
+ARM_CLEARANCE_M = 0.01
+
+
+def _work_envelope(scene: "SurgicalScene") -> list[np.ndarray]:
+    """Trocar coordinates of the instrument at work inside: its ready pose and its tip at the
+    kidney and along the middle of every hilar structure (where it grasps, clips and cuts)."""
+    from scenes.worlds.abdomen import HILUM, KIDNEY
+    from skills.motion.rcm import trocar_coordinates
+
+    port = scene.tool.port()
+    points = [np.asarray(t.start) + s * (np.asarray(t.end) - np.asarray(t.start))
+              for t in HILUM.values() for s in (0.2, 0.5, 0.8)]
+    points.append(np.asarray(KIDNEY["centre"], float) + np.array([KIDNEY["radius"], 0.0, 0.0]))
+    return [np.asarray(port.ready, float)] + [trocar_coordinates(scene.tool.trocar, q) for q in points]
+
+
+def arm_clearance(scene: "SurgicalScene", xy, tool_poses) -> float:
+    """The least distance [m] between the UR3's and the WAM's bodies (negative: how deep they
+    overlap) with the WAM's magnet at ``xy`` on the wall and the UR3's instrument at each of
+    ``tool_poses`` (trocar coordinates).  Both arms are posed kinematically and put back."""
+    import pybullet as p
+
+    tool, rig, c = scene.tool, scene.camera, scene.world.client
+
+    def joints(arm):
+        return [p.getJointState(arm.body, j, physicsClientId=c)[:2] for j in arm.joint_indices]
+
+    def pose(arm, q, qd=None):
+        for k, j in enumerate(arm.joint_indices):
+            p.resetJointState(arm.body, j, float(q[k]), 0.0 if qd is None else float(qd[k]), physicsClientId=c)
+
+    saved = {id(a): joints(a) for a in (tool.arm, rig.arm)}
+    try:
+        pose(rig.arm, rig.kinematics.inverse(rig._magnet_matrix(np.asarray(xy, float)), seed=rig._q).q)
+        least = math.inf
+        for coords in tool_poses:
+            pose(tool.arm, tool._initial_q(np.asarray(coords, float)))
+            found = p.getClosestPoints(tool.arm.body, rig.arm.body, 0.25, physicsClientId=c)
+            least = min(least, min((float(x[8]) for x in found), default=0.25))
+        return least
+    finally:
+        for arm in (tool.arm, rig.arm):
+            state = saved[id(arm)]
+            pose(arm, [q for q, _ in state], [v for _, v in state])
+
+
+def check_views_clear(scene: "SurgicalScene", uses) -> dict[str, float]:
+    """Refuse a view preset at which the WAM's wrist would come within :data:`ARM_CLEARANCE_M` of
+    the UR3 (``ConfigurationError``, before anything moves).  ``uses`` lists
+    ``(label, preset, instrument_inside)``: a view shown while an instrument is inside is checked
+    against the instrument's whole work envelope, one shown while it is out against the retracted
+    pose.  Returns the clearance [mm] of each use."""
+    port = scene.tool.port()
+    retracted = [np.array([port.ready[0], port.ready[1], port.retracted_depth, 0.0])]
+    inside = _work_envelope(scene)
+    out = {}
+    for label, preset, instrument_inside in uses:
+        xy = scene.camera.view_presets()[preset].xy
+        d = arm_clearance(scene, xy, inside if instrument_inside else retracted)
+        if d < ARM_CLEARANCE_M:
+            raise ConfigurationError(
+                f"{label}: the view preset {preset!r} (magnet at {tuple(round(float(v), 3) for v in xy)}) brings the "
+                f"WAM {abs(d) * 1000:.0f} mm {'into' if d < 0 else 'near'} the UR3 "
+                f"{'working inside' if instrument_inside else 'with its instrument out'}; the arms must stay "
+                f"{ARM_CLEARANCE_M * 1000:.0f} mm apart (move the preset away from the robot's trocar)")
+        out[label] = round(d * 1000.0, 1)
+    return out
+
+
+def protocol_view_uses(protocol) -> list[tuple[str, str, bool]]:
+    """``(label, preset, instrument_inside)`` of every ``EndoscopeView`` of ``protocol``: an instrument
+    counts as inside during a stage it is inside at any time of (inserted before or during it)."""
+    uses, inside = [], False
+    for stage in protocol.stages:
+        during = inside
+        for action in stage.tool_actions:
+            if action.node == "InsertInstrument":
+                inside = during = True
+            elif action.node == "RetractInstrument":
+                inside = False
+        for action in stage.camera_actions:
+            if action.node == "EndoscopeView":
+                uses.append((f"stage {stage.number}", str(action.ports["preset"]), during))
+    return uses
 
 
 def _no_arm_collisions(world, a: int, b: int) -> None:
@@ -357,7 +461,8 @@ class KidneyResection(Scenario):
     ``stages`` runs only the protocol's first ``stages`` stages (a shortened procedure, for tests);
     ``trained`` may hand in ``(surgeon, library, segmenter)`` already trained (a benchmark trains once
     per surgeon).  The surgeon's own hand and tool move as ``endoscope-follow``'s scripted surgeon of
-    ``seed`` (they are not yet tied to the glove stream); ``in_view_share`` is the share of camera
+    ``seed``; the hand's fingers take the posture of the glove sample being played (the glove's own
+    hand model with the surgeon's morphology, :mod:`scenes.worlds.glove_hand`); ``in_view_share`` is the share of camera
     frames, taken while an ``EndoscopeFollow`` runs, in which its target is truly in view.
     """
 
@@ -402,7 +507,7 @@ class KidneyResection(Scenario):
             tic = time.perf_counter()
             self.trained = trained_surgeon(self.surgeon_number, self.repetitions)
             self.train_s = time.perf_counter() - tic
-        return surgical_scene(self.seed, camera=True)
+        return surgical_scene(self.seed, camera=True, hand=self.trained[0].hand)
 
     def bind(self, scene: SurgicalScene):
         from behaviours.bt.clock import CallableClock
@@ -419,6 +524,8 @@ class KidneyResection(Scenario):
         wm.halt_callbacks += [lambda: scene.tool.emergency_stop("the protocol halted the arms"),
                               lambda: scene.camera.emergency_stop("the protocol halted the arms")]
         self.root = self.procedure.root
+        # the views the protocol asks for keep the WAM clear of the UR3 (refused otherwise)
+        self.view_clearance_mm = check_views_clear(scene, protocol_view_uses(self.protocol))
         self._move_surgeon_and_score(scene)
         tree = py_trees.trees.BehaviourTree(self.root)
         tree.setup(memory=wm, clock=clock, arm=scene.camera, tool=scene.tool, markers=MARKER_RGB)
@@ -426,19 +533,31 @@ class KidneyResection(Scenario):
 
     def _move_surgeon_and_score(self, scene: SurgicalScene) -> None:
         """The surgeon's own hand and tool move in the scene (:class:`scenes.worlds.surgeon.ScriptedSurgeon`
-        of ``seed``, as in ``endoscope-follow``), placed before every camera frame; each frame taken
-        while an ``EndoscopeFollow`` runs is scored: is its target truly in view (ground truth)."""
+        of ``seed``, as in ``endoscope-follow``), placed before every camera frame, and the hand's
+        fingers take the posture of the glove sample played last (the gesture you see is the
+        gesture in the data); each frame taken while an ``EndoscopeFollow`` runs is scored: is its
+        target truly in view (ground truth)."""
         from behaviours.endoscope import EndoscopeFollowBehaviour
         from scenes.worlds.surgeon import ScriptedSurgeon
 
+        from scenes.worlds.abdomen import forearm_pose
+
         world, abdomen, rig, t0 = scene.world, scene.abdomen, scene.camera, scene.start_time
         hands = ScriptedSurgeon(self.seed, self.max_sim_s + 1.0)
+        glove, fingers = self.procedure.surgeon.glove, scene.glove_hand
+        rest = np.deg2rad(glove.surgeon.rest)  # before the first sample: the surgeon's resting hand
+        self.postures_shown = 0
         followers = [n for n in self.root.iterate() if isinstance(n, EndoscopeFollowBehaviour)]
         self.in_view: list[bool] = []
 
         def place(_w=None) -> None:
             t = max(world.time - t0, 0.0)
-            abdomen.place_surgeon(hands.hand(t), hands.tool_tip(t))
+            palm = hands.hand(t)
+            abdomen.place_surgeon(palm, hands.tool_tip(t))
+            if fingers is not None:
+                posture = glove.posture
+                fingers.place(forearm_pose(palm)[0], rest if posture is None else posture)
+                self.postures_shown += posture is not None
 
         def score(frame) -> None:
             running = [f for f in followers if f.status == py_trees.common.Status.RUNNING]
@@ -529,6 +648,8 @@ class KidneyResection(Scenario):
             "in_view_share": round(float(np.mean(self.in_view)), 4) if self.in_view else None,
             "in_view_frames": len(self.in_view),
             "arm_overlap_ticks": tool["arm_overlap_ticks"],
+            "view_clearance_mm": self.view_clearance_mm,
+            "fingers_from_glove_frames": self.postures_shown,
             "emergency_stop_at": score["emergency_stop_at"],
             "sim_time_s": round(sim, 3),
             "wall_time_s": round(episode.wall_time_s, 3),

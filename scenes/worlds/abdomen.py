@@ -145,8 +145,9 @@ def _z_to(direction) -> list[float]:
 class AbdomenWorld:
     """The built simulator: body ids by name, and the surgeon's bodies to move each step."""
 
-    def __init__(self, world: World):
+    def __init__(self, world: World, fingers: bool = True):
         self.world = world
+        self.fingers = bool(fingers)   # False: the finger blocks are left out (scenes.worlds.glove_hand draws them)
         self.bodies: dict[str, int] = {}
         c = world.client
         sx, sy, sz = CAVITY_SIZE
@@ -198,10 +199,11 @@ class AbdomenWorld:
                                   physicsClientId=c)
         self.bodies["tool_tip"] = p.createMultiBody(0.0, -1, tip, physicsClientId=c)
         glove = GLOVE_RGBA
+        parts = [part for part in HAND_PARTS if self.fingers or part[0] in ("palm", "marker")]
         vis = p.createVisualShapeArray(
-            shapeTypes=[p.GEOM_BOX] * len(HAND_PARTS), halfExtents=[half for _, half, _ in HAND_PARTS],
-            visualFramePositions=[at for _, _, at in HAND_PARTS],
-            rgbaColors=[glove] * (len(HAND_PARTS) - 1) + [(*MARKER_RGB["hand"], 1.0)], physicsClientId=c)
+            shapeTypes=[p.GEOM_BOX] * len(parts), halfExtents=[half for _, half, _ in parts],
+            visualFramePositions=[at for _, _, at in parts],
+            rgbaColors=[glove] * (len(parts) - 1) + [(*MARKER_RGB["hand"], 1.0)], physicsClientId=c)
         self.bodies["hand"] = p.createMultiBody(0.0, -1, vis, physicsClientId=c)
         arm = p.createVisualShape(p.GEOM_CYLINDER, radius=FOREARM_RADIUS, length=FOREARM_DRAWN, rgbaColor=SLEEVE_RGBA,
                                   visualFramePosition=(0, 0, FOREARM_DRAWN / 2), physicsClientId=c)
@@ -245,5 +247,7 @@ def forearm_pose(palm) -> tuple[np.ndarray, list[float]]:
     return wrist, _z_to(hand_port - wrist)
 
 
-def build_abdomen(world: World) -> AbdomenWorld:
-    return AbdomenWorld(world)
+def build_abdomen(world: World, fingers: bool = True) -> AbdomenWorld:
+    """The simulator in ``world``; ``fingers=False`` leaves the hand's finger and thumb blocks out
+    (a scene that poses the glove's own fingers, :class:`scenes.worlds.glove_hand.GloveHand`)."""
+    return AbdomenWorld(world, fingers)
