@@ -57,7 +57,18 @@ def test_the_grabbing_gesture_brings_the_forceps_in_and_their_insertion_starts_s
     for key in ("bad_results", "corrections", "cuts", "clips", "unintended_contacts", "in_view_share",
                 "wall_time_s", "real_time_factor"):
         assert key in result
-    assert sorted(p.name for p in out.iterdir()) == ["program.xml", "result.json", "run-log.jsonl"]
+    assert sorted(p.name for p in out.iterdir()) == ["endoscope.gif", "outside.png", "program.xml", "result.json",
+                                                      "run-log.jsonl", "timeline.png", "tree.png"]
+    from PIL import Image
+
+    with Image.open(out / "endoscope.gif") as gif:          # the camera's own frames, one every 0.5 s
+        assert gif.size == (160, 120) and gif.n_frames >= int(result["sim_time_s"] / 0.5) - 2
+    for name in ("outside.png", "timeline.png", "tree.png"):
+        with Image.open(out / name) as picture:
+            assert picture.format == "PNG" and min(picture.size) > 100
+    # the hand's fingers were posed from the glove samples being played, and the shown views keep the arms apart
+    assert result["fingers_from_glove_frames"] > 0 and result["view_clearance_mm"] == {}
+    assert result["records_unanswered"] >= 0 and "arm_overlap_ticks" in result
     assert json.loads((out / "result.json").read_text())["stage_log"] == result["stage_log"]
     xml = (out / "program.xml").read_text()
     assert 'BTCPP_format="4"' in xml and "Stage2" in xml and "GraspTissue" in xml

@@ -471,7 +471,7 @@ class KidneyResection(Scenario):
     def __init__(self, surgeon: int, seed: int, *, protocol: str = "kidney_resection",
                  repetitions: int = TRAINING_REPETITIONS, stages: int | None = None,
                  max_sim_s: float = PROCEDURE_TIMEOUT_S, emergency_stop_at: float | None = None,
-                 trained: tuple | None = None) -> None:
+                 trained: tuple | None = None, keep_frames: bool = False) -> None:
         from dataclasses import replace
 
         from planners.protocol_file import load_protocol
@@ -496,6 +496,9 @@ class KidneyResection(Scenario):
         self.seed, self.repetitions, self.max_sim_s = int(seed), int(repetitions), float(max_sim_s)
         self.emergency_stop_at = emergency_stop_at
         self.trained = trained
+        self.keep_frames = bool(keep_frames)   # keep camera frames for the --out GIF
+        self.frames = None
+        self.drawing_backend: str | None = None  # how tree.png was drawn, once written
         self.procedure = None
         self.root = None
         self.train_s = 0.0
@@ -578,6 +581,11 @@ class KidneyResection(Scenario):
         place()
         rig.camera.before_render.append(place)
         rig.camera.on_frame.append(score)
+        if self.keep_frames:
+            from scenes.scenarios.kidney_artefacts import FrameKeeper
+
+            self.frames = FrameKeeper(lambda: max(world.time - t0, 0.0), lambda: self.procedure.memory.stage)
+            rig.camera.on_frame.append(self.frames)
 
     def deadline(self, scene: SurgicalScene) -> float:
         return scene.start_time + self.max_sim_s
@@ -662,11 +670,23 @@ class KidneyResection(Scenario):
         }
 
     def write_artefacts(self, scene: SurgicalScene, result: dict, out: Path) -> list[str]:
+        """result.json, program.xml, endoscope.gif, outside.png, timeline.png and tree.png
+        (:mod:`scenes.scenarios.kidney_artefacts`)."""
         from common.files import atomic_write, write_json
+        from planners.draw import draw_tree
         from planners.xml_io import to_xml
+        from scenes.scenarios import kidney_artefacts as pictures
 
-        paths = [write_json(out / "result.json", result)]
+        paths = [str(write_json(out / "result.json", result))]
         xml = out / "program.xml"
         atomic_write(xml, to_xml(self.root))
-        paths.append(xml)
-        return [str(p) for p in paths]
+        paths.append(str(xml))
+        gif = pictures.write_gif(self.frames.frames if self.frames is not None else [], out / "endoscope.gif")
+        if gif is not None:
+            paths.append(str(gif))
+        paths.append(str(pictures.write_png(pictures.outside_view(scene.world), out / "outside.png")))
+        truth = self.procedure.surgeon.glove.truth if self.procedure is not None else []
+        paths.append(str(pictures.write_timeline(result, truth, self.semantic.ci_threshold, out / "timeline.png")))
+        self.drawing_backend = draw_tree(self.root, out / "tree.png")
+        paths.append(f"{out / 'tree.png'} ({self.drawing_backend})")
+        return paths

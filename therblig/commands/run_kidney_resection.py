@@ -19,9 +19,13 @@ examples:
 --json prints one object: success, stages_completed, stage_log, gestures_true,
 gestures_recognised, bad_results, corrections, wrong_actions, clips (per vessel), cuts,
 unsafe_cuts, rcm_error_max_mm, rcm_error_p99_mm, unintended_contacts, sim_time_s, wall_time_s,
-real_time_factor, failure_reason (and more).  The camera's in-view share is not scored yet.
+real_time_factor, failure_reason (and more: in_view_share, arm_overlap_ticks, records_unanswered,
+view_clearance_mm, real_time_factor_cpu, ...).
 --out writes run-log.jsonl (every tick, for `therblig replay`), program.xml (the protocol tree,
-BehaviorTree.CPP v4) and result.json.
+BehaviorTree.CPP v4), result.json, endoscope.gif (the camera's view, one frame every 0.5 s,
+played 5x faster), outside.png (the set-up from outside), timeline.png (stages, the gestures
+made and recognised, their CI) and tree.png (the protocol tree; Graphviz's dot if installed —
+Debian package graphviz — else matplotlib).
 
 exit status: 0 when the procedure is completed, 1 when it failed (the reason is printed),
 2 on bad input (nothing moves).
@@ -54,10 +58,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the surgeon calls an emergency stop S seconds into the procedure")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the report")
     parser.add_argument("--out", metavar="DIR", type=writable_out_dir,
-                        help="write run-log.jsonl, program.xml (the protocol tree) and result.json")
+                        help="write run-log.jsonl, program.xml (the protocol tree), result.json, endoscope.gif, "
+                        "outside.png, timeline.png and tree.png")
 
 
-ARTEFACTS = ("result.json", "program.xml")
+ARTEFACTS = ("result.json", "program.xml", "endoscope.gif", "outside.png", "timeline.png", "tree.png")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -76,10 +81,14 @@ def main(args: argparse.Namespace) -> int:
                                repetitions=TRAINING_REPETITIONS if args.repetitions is None else args.repetitions,
                                stages=args.stages,
                                max_sim_s=PROCEDURE_TIMEOUT_S if args.timeout is None else args.timeout,
-                               emergency_stop_at=args.emergency_stop_at)
+                               emergency_stop_at=args.emergency_stop_at, keep_frames=args.out is not None)
     logging.getLogger("hmmlearn").setLevel(logging.ERROR)
     run = run_scenario(scenario, out=args.out)
     r = run.result
+    if run.artefacts and scenario.drawing_backend not in (None, "graphviz"):
+        from planners.draw import GRAPHVIZ_HINT
+
+        print(f"note: {GRAPHVIZ_HINT}", file=sys.stderr)
     if run.artefacts and not args.json:
         print("wrote " + ", ".join(run.artefacts), file=sys.stderr)
     if args.json:
