@@ -391,6 +391,9 @@ class KidneyResectionSmoke(Scenario):
 
     def bind(self, scene: SurgicalScene):
         self.root = smoke_tree(self.camera)
+        # the smoke run's views: the hilum with the instrument out (stage 1) and in (stage 3), the overview
+        self.view_clearance_mm = check_views_clear(scene, [("stage 1", "hilum", False), ("stage 3", "hilum", True),
+                                                           ("stage 6", "overview", False)]) if self.camera else {}
         self._cpu0 = time.process_time()
         return scene.bind(self.root)
 
@@ -428,6 +431,7 @@ class KidneyResectionSmoke(Scenario):
             "real_time_factor": round(episode.sim_time_s / episode.tick_wall_s, 2) if episode.tick_wall_s > 0 else None,
             "cpu_s_per_sim_s": round(episode.cpu_time_s / episode.sim_time_s, 4) if episode.sim_time_s > 0 else None,
             "ik_fallbacks": scene.tool.ik_fallbacks,
+            "view_clearance_mm": self.view_clearance_mm,
         })
         return out
 
