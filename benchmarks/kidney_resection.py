@@ -28,8 +28,11 @@ examples:
   therblig bench kidney-resection --workers 2             (each procedure a Ray task on 2 workers)
   therblig bench kidney-resection --surgeons 6 --seeds 0 --stages 2 --json   (one shortened procedure)
 
-A procedure takes ~140 s simulated and, with the camera rendering, ~2-3 min of wall time on one
-core.  Progress goes to stderr; --json prints exactly one JSON object on stdout.
+A procedure takes ~140 s simulated and, with the camera rendering, 2-6 min of wall time on a
+shared core.  Progress goes to stderr; --json prints exactly one JSON object on stdout.  With
+--out DIR, procedures.jsonl is rewritten (atomically) each time a procedure ends, one JSON line
+per finished procedure, so a long run interrupted keeps what it measured; at the end result.json
+(the JSON object) and report.txt (the table) are written there too.
 """
 
 from __future__ import annotations
@@ -37,8 +40,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from common.checks import positive_int
-from common.files import to_json
+from pathlib import Path
+
+from common.checks import check_out_dir, positive_int, writable_out_dir
+from common.files import atomic_write, to_json, write_json
 from skills.errors import ConfigurationError
 
 #: Surgeons used while developing the procedure: refused here (not held out).
@@ -98,6 +103,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--stages", type=positive_int, default=None,
                         help="run only the protocol's first N stages (a shortened procedure; default all 6)")
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    parser.add_argument("--out", metavar="DIR", type=writable_out_dir, default=None,
+                        help="write procedures.jsonl (rewritten as each procedure ends), result.json and report.txt")
     from sweeps import options
 
     options.add_arguments(parser, unit="procedure")
@@ -194,13 +201,29 @@ def goals_met(summary: dict) -> dict:
     }
 
 
+def result_of(runs: list[dict], surgeons, seeds, repetitions: int, stages: int | None) -> dict:
+    """The benchmark's JSON object over the procedures' kept results (all of them, or those an
+    interrupted run left in procedures.jsonl)."""
+    summary = aggregate(runs)
+    return {"benchmark": "kidney-resection", "surgeons": list(surgeons), "seeds": list(seeds),
+            "held_out": True, "development_surgeons": list(DEVELOPMENT_SURGEONS),
+            "repetitions": repetitions, "stages": stages or 6,
+            "summary": summary, "goals_met": goals_met(summary),
+            "runs": [{k: v for k, v in r.items() if k not in ("stage_log", "recognition_latency_s", "stage_latency_s")}
+                     for r in runs]}
+
+
 def main(args: argparse.Namespace) -> int:
     from sweeps import options
     from sweeps.executor import Unit, run_units
 
     surgeons, seeds = _numbers(args.surgeons, "surgeons"), _numbers(args.seeds, "seeds")
     check_plan(surgeons, seeds, args.repetitions, args.stages)
+    out = getattr(args, "out", None)
+    if out is not None:
+        out = check_out_dir(out, ("procedures.jsonl", "result.json", "report.txt"))
     options.check(args)
+    finished: dict[int, dict] = {}
     plan = [(s, k) for s in surgeons for k in seeds]
     total = len(plan)
     units = [Unit(key, procedure_unit, (*key, args.repetitions, args.stages)) for key in plan]
@@ -212,6 +235,10 @@ def main(args: argparse.Namespace) -> int:
         if not outcome.ok:
             return  # the progress line has said why
         r = outcome.value
+        if out is not None:  # what is measured so far survives an interrupted run
+            finished[k] = r
+            Path(out).mkdir(parents=True, exist_ok=True)
+            atomic_write(Path(out) / "procedures.jsonl", "".join(to_json(finished[i]) + "\n" for i in sorted(finished)))
         print(f"    [{k + 1}/{total}] {'completed' if r['success'] else 'FAILED: ' + str(r['failure_reason'])}, "
               f"{r['stages_completed']} stages, {r['sim_time_s']} s sim, {r['wall_time_s']} s wall, rtf "
               f"{r['real_time_factor']} (cpu {r['real_time_factor_cpu']})", file=sys.stderr, flush=True)
@@ -221,15 +248,10 @@ def main(args: argparse.Namespace) -> int:
     broken = [f"surgeon {k[0]} seed {k[1]}: {o.error}" for k, o in zip(plan, outcomes) if not o.ok]
     if broken:  # the aggregates need every procedure: name the broken ones and stop
         raise RuntimeError("kidney-resection procedures failed on both attempts: " + "; ".join(broken))
-    runs = [o.value for o in outcomes]
-    summary = aggregate(runs)
-    goals = goals_met(summary)
-    result = {"benchmark": "kidney-resection", "surgeons": surgeons, "seeds": seeds,
-              "held_out": True, "development_surgeons": list(DEVELOPMENT_SURGEONS),
-              "repetitions": args.repetitions, "stages": args.stages or 6,
-              "summary": summary, "goals_met": goals,
-              "runs": [{k: v for k, v in r.items() if k not in ("stage_log", "recognition_latency_s", "stage_latency_s")}
-                       for r in runs]}
+    result = result_of([o.value for o in outcomes], surgeons, seeds, args.repetitions, args.stages)
+    if out is not None:
+        write_json(Path(out) / "result.json", result)
+        atomic_write(Path(out) / "report.txt", report(result) + "\n")
     if args.json:
         print(to_json(result))
         return 0

@@ -76,3 +76,14 @@ def test_the_benchmark_refuses_bad_input_in_one_line_before_any_procedure(args, 
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1 and err.startswith("therblig: error: ")
     assert ran == []
+
+
+def test_with_out_every_finished_procedure_is_kept_and_the_report_written(monkeypatch, tmp_path, capsys):
+    monkeypatch.setattr(bench, "procedure_unit", fake_procedure)
+    out = tmp_path / "bench"
+    assert cli(["bench", "kidney-resection", "--surgeons", "9", "--seeds", "0,1", "--out", str(out)]) == 0
+    lines = [json.loads(line) for line in (out / "procedures.jsonl").read_text().splitlines()]
+    assert [(r["surgeon"], r["seed"]) for r in lines] == [(9, 0), (9, 1)]
+    result = json.loads((out / "result.json").read_text())
+    assert result["summary"]["procedures"] == 2
+    assert (out / "report.txt").read_text() == capsys.readouterr().out
