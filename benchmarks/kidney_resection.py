@@ -245,10 +245,14 @@ def main(args: argparse.Namespace) -> int:
 
     outcomes = run_units(units, listener=options.listener(args, "bench kidney-resection", started, done),
                          **options.execution(args))
+    # a unit that raised or whose worker died twice (not a failed procedure: it did not run to its
+    # end) is named and left out of the figures, which then cover fewer procedures than planned
     broken = [f"surgeon {k[0]} seed {k[1]}: {o.error}" for k, o in zip(plan, outcomes) if not o.ok]
-    if broken:  # the aggregates need every procedure: name the broken ones and stop
-        raise RuntimeError("kidney-resection procedures failed on both attempts: " + "; ".join(broken))
-    result = result_of([o.value for o in outcomes], surgeons, seeds, args.repetitions, args.stages)
+    runs = [o.value for o in outcomes if o.ok]
+    if not runs:
+        raise RuntimeError("no kidney-resection procedure ran to its end: " + "; ".join(broken))
+    result = result_of(runs, surgeons, seeds, args.repetitions, args.stages)
+    result["planned"], result["not_run"] = len(plan), broken
     if out is not None:
         write_json(Path(out) / "result.json", result)
         atomic_write(Path(out) / "report.txt", report(result) + "\n")
@@ -313,4 +317,8 @@ def report(result: dict) -> str:
         "goals: " + ", ".join(f"{k} {'met' if ok else 'NOT met'}" for k, ok in g.items()),
     ]
     lines += [f"  failed: {f}" for f in s["failures"]]
+    if result.get("not_run"):
+        lines.append(f"not run to their end ({len(result['not_run'])} of {result.get('planned')} planned; "
+                     "left out of the figures above):")
+        lines += [f"  {text}" for text in result["not_run"]]
     return "\n".join(lines)

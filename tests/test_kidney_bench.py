@@ -87,3 +87,18 @@ def test_with_out_every_finished_procedure_is_kept_and_the_report_written(monkey
     result = json.loads((out / "result.json").read_text())
     assert result["summary"]["procedures"] == 2
     assert (out / "report.txt").read_text() == capsys.readouterr().out
+
+
+def crashing_procedure(surgeon, seed, repetitions=30, stages=None):
+    if seed == 1:
+        raise MemoryError("the worker ran out of memory")
+    return fake_procedure(surgeon, seed, repetitions, stages)
+
+
+def test_a_procedure_that_did_not_run_to_its_end_is_named_and_left_out(monkeypatch, capsys):
+    monkeypatch.setattr(bench, "procedure_unit", crashing_procedure)
+    assert cli(["bench", "kidney-resection", "--surgeons", "6", "--seeds", "0,1", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["planned"] == 2 and out["summary"]["procedures"] == 1 and out["summary"]["completion_rate"] == 1.0
+    assert len(out["not_run"]) == 1 and out["not_run"][0].startswith("surgeon 6 seed 1:")
+    assert "ran out of memory" in out["not_run"][0]
