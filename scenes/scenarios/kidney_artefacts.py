@@ -67,15 +67,27 @@ def write_gif(frames: Sequence[tuple[float, int, np.ndarray]], path: Path) -> Pa
     return path
 
 
-def outside_view(world, width: int = 640, height: int = 480) -> np.ndarray:
-    """The set-up from outside, through the simulator's open front (-y) side: RGB (height, width, 3)."""
+def outside_view(world, front_wall: int | None = None, width: int = 640, height: int = 480) -> np.ndarray:
+    """The set-up from outside and in front (-y): both arms, the trocar and, inside, the organs, the
+    instrument and the surgeon's hand: RGB (height, width, 3).
+
+    The simulator's front side wall (``front_wall``, the abdomen's ``side_ym``) has no visual shape,
+    but PyBullet's renderer draws a body without one by its collision shape; it is moved out of
+    the picture for the render and put back."""
     import pybullet as p
 
     c = world.client
-    view = p.computeViewMatrix([0.05, -1.05, 0.55], [0.08, -0.05, 0.18], [0, 0, 1], physicsClientId=c)
-    proj = p.computeProjectionMatrixFOV(50, width / height, 0.05, 5.0, physicsClientId=c)
-    _, _, rgba, _, _ = p.getCameraImage(width, height, view, proj, renderer=p.ER_TINY_RENDERER,
-                                        flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=c)
+    saved = p.getBasePositionAndOrientation(front_wall, physicsClientId=c) if front_wall is not None else None
+    try:
+        if saved is not None:
+            p.resetBasePositionAndOrientation(front_wall, [0.0, 0.0, -50.0], saved[1], physicsClientId=c)
+        view = p.computeViewMatrix([-0.10, -1.00, 0.42], [0.05, 0.0, 0.17], [0, 0, 1], physicsClientId=c)
+        proj = p.computeProjectionMatrixFOV(55, width / height, 0.05, 5.0, physicsClientId=c)
+        _, _, rgba, _, _ = p.getCameraImage(width, height, view, proj, renderer=p.ER_TINY_RENDERER,
+                                            flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=c)
+    finally:
+        if saved is not None:
+            p.resetBasePositionAndOrientation(front_wall, saved[0], saved[1], physicsClientId=c)
     return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
 
 
@@ -116,8 +128,8 @@ def write_timeline(result: dict, truth: Sequence[tuple[str, float, float]], ci_t
         colour = _GESTURE_COLOURS.get(r["gesture"], "k")
         ax.broken_barh([(r["start"], max(r["end"] - r["start"], 0.05))], (rows["recognised"] - 0.3, 0.6),
                        facecolors=colour, alpha=0.55)
-        ax.plot([r["recognised_at"]], [rows["recognised"]], marker=_STATUS_MARKERS.get(r["status"], "."),
-                color="black", markersize=5, linestyle="none")
+        ax.plot([(r["start"] + r["end"]) / 2], [rows["recognised"]], marker=_STATUS_MARKERS.get(r["status"], "."),
+                color="black", markersize=5, linestyle="none")   # what the protocol did with the record
         ci_ax.plot([r["recognised_at"]], [r["ci"]], marker=_STATUS_MARKERS.get(r["status"], "."), color=colour,
                    linestyle="none", markersize=6)
     ax.set_yticks(list(rows.values()), list(rows))

@@ -688,7 +688,7 @@ class KidneyResection(Scenario):
         gif = pictures.write_gif(self.frames.frames if self.frames is not None else [], out / "endoscope.gif")
         if gif is not None:
             paths.append(str(gif))
-        paths.append(str(pictures.write_png(pictures.outside_view(scene.world), out / "outside.png")))
+        paths.append(str(pictures.write_png(pictures.outside_view(scene.world, scene.abdomen.bodies.get("side_ym")), out / "outside.png")))
         truth = self.procedure.surgeon.glove.truth if self.procedure is not None else []
         paths.append(str(pictures.write_timeline(result, truth, self.semantic.ci_threshold, out / "timeline.png")))
         self.drawing_backend = draw_tree(self.root, out / "tree.png")
