@@ -28,8 +28,8 @@ examples:
   therblig bench kidney-resection --workers 2             (each procedure a Ray task on 2 workers)
   therblig bench kidney-resection --surgeons 6 --seeds 0 --stages 2 --json   (one shortened procedure)
 
-A procedure takes ~140 s simulated and, with the camera rendering, 2-6 min of wall time on a
-shared core.  Progress goes to stderr; --json prints exactly one JSON object on stdout.  With
+A procedure takes ~140 s simulated and about 90 CPU seconds (the camera's rendering most of
+it): 9 min of wall time per worker on a 2-core machine under a load of 20-25.  Progress goes to stderr; --json prints exactly one JSON object on stdout.  With
 --out DIR, procedures.jsonl is rewritten (atomically) each time a procedure ends, one JSON line
 per finished procedure, so a long run interrupted keeps what it measured; at the end result.json
 (the JSON object) and report.txt (the table) are written there too.

@@ -9,7 +9,8 @@ tool are kinematic bodies driven by :class:`scenes.worlds.surgeon.ScriptedSurgeo
 through the wall at their ports (the ports are drawn, not cut: the bodies do not collide).
 
 Simplifications (documented): organs are capsules and spheres, the ports are rings on the wall,
-the hand is a palm, a finger block and a thumb with a marker patch on its back, and a forearm (not the glove's jointed hand model),
+the hand is a palm, a finger block and a thumb with a marker patch on its back, and a forearm (with
+``fingers=False`` the blocks are left out and :mod:`scenes.worlds.glove_hand` draws the glove's jointed fingers),
 and the front side wall is collision-only so that the outside view looks into the cavity.
 """
 
