@@ -281,9 +281,9 @@ SWEEPS: dict[str, ScenarioSweep] = {
         name="kidney-resection", unit=kidney_resection_unit,
         options=(TaskOption("surgeon", _surgeon, 1, "the simulated surgeon (their own gesture library), 1-10000"),
                  TaskOption("stages", _stages, 6, "run only the protocol's first N stages (a shortened procedure)")),
-        timing_keys=frozenset({"wall_time_s", "real_time_factor", "train_s"}),
-        summary_keys=("stages_completed", "bad_results", "corrections", "wrong_actions", "rcm_error_max_mm",
-                      "sim_time_s", "wall_time_s")),
+        timing_keys=frozenset({"wall_time_s", "real_time_factor", "train_s", "cpu_time_s", "real_time_factor_cpu"}),
+        summary_keys=("stages_completed", "bad_results", "records_unanswered", "corrections", "wrong_actions",
+                      "rcm_error_max_mm", "arm_overlap_ticks", "in_view_share", "sim_time_s", "wall_time_s")),
 }
 
 
