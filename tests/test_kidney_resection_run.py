@@ -68,7 +68,8 @@ def test_the_grabbing_gesture_brings_the_forceps_in_and_their_insertion_starts_s
             assert picture.format == "PNG" and min(picture.size) > 100
     # the hand's fingers were posed from the glove samples being played, and the shown views keep the arms apart
     assert result["fingers_from_glove_frames"] > 0 and result["view_clearance_mm"] == {}
-    assert result["records_unanswered"] >= 0 and "arm_overlap_ticks" in result
+    assert result["records_unanswered"] >= 0
+    assert sum(result["arm_overlap_ticks_by_stage"].values()) == result["arm_overlap_ticks"]
     assert json.loads((out / "result.json").read_text())["stage_log"] == result["stage_log"]
     xml = (out / "program.xml").read_text()
     assert 'BTCPP_format="4"' in xml and "Stage2" in xml and "GraspTissue" in xml

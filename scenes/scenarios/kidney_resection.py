@@ -503,6 +503,7 @@ class KidneyResection(Scenario):
         self.keep_frames = bool(keep_frames)   # keep camera frames for the --out GIF
         self.frames = None
         self.drawing_backend: str | None = None  # how tree.png was drawn, once written
+        self.overlap_by_stage: dict[str, int] = {}
         self.procedure = None
         self.root = None
         self.train_s = 0.0
@@ -595,7 +596,11 @@ class KidneyResection(Scenario):
         return scene.start_time + self.max_sim_s
 
     def before_tick(self, scene: SurgicalScene) -> None:
+        before = scene.arm_overlap_ticks
         scene.before_tick()
+        if scene.arm_overlap_ticks > before and self.procedure is not None:  # which stage the arms overlap in
+            stage = str(self.procedure.memory.stage)
+            self.overlap_by_stage[stage] = self.overlap_by_stage.get(stage, 0) + 1
 
     def halt(self, scene: SurgicalScene) -> None:
         if self.root is not None and self.root.status == py_trees.common.Status.RUNNING:
@@ -660,6 +665,7 @@ class KidneyResection(Scenario):
             "in_view_share": round(float(np.mean(self.in_view)), 4) if self.in_view else None,
             "in_view_frames": len(self.in_view),
             "arm_overlap_ticks": tool["arm_overlap_ticks"],
+            "arm_overlap_ticks_by_stage": dict(sorted(self.overlap_by_stage.items())),
             "view_clearance_mm": self.view_clearance_mm,
             "fingers_from_glove_frames": self.postures_shown,
             "emergency_stop_at": score["emergency_stop_at"],
