@@ -103,6 +103,9 @@ def add_arguments(parser) -> None:
                         help="print exactly one JSON object on stdout (progress to stderr)")
     parser.add_argument("--out", default=None, type=writable_out_dir,
                         help="directory for PNG plots and a markdown report (created)")
+    from sweeps import options
+
+    options.add_arguments(parser, unit="surgeon")
 
 
 def _progress(msg: str) -> None:
@@ -236,57 +239,102 @@ def _score_user(events, recording, classes):
 
 
 
-def run(users: int, n_gestures: int, repetitions: int, seed: int, rl: str = DEFAULT_RL):
-    from gestures.glove.simulator import GESTURES, DIFFICULTY, Surgeon, random_session
+def _one_thread() -> None:
+    """A Ray worker's BLAS on one thread (the worker is not pinned: two workers share the cores)."""
+    try:
+        from threadpoolctl import threadpool_limits
+        threadpool_limits(1)
+    except ImportError:  # pragma: no cover
+        pass
+
+
+def surgeon_unit(u: int, n_gestures: int, repetitions: int, seed: int, rl: str = DEFAULT_RL) -> dict:
+    """One unit: surgeon ``u``'s library trained on earlier sessions, then a later session run
+    under each online-update configuration; everything returned is plain data."""
+    from gestures.glove.simulator import DIFFICULTY, Surgeon, random_session
 
     logging.getLogger("hmmlearn").setLevel(logging.ERROR)
-    pin = _one_core()
+    _one_thread()
+    user_seed = seed * 1000 + u
+    surgeon = Surgeon(user_seed, DIFFICULTY)
+    tic = time.perf_counter()
+    library, segmenter = _train_user(surgeon, repetitions, user_seed)
+    train_s = time.perf_counter() - tic
+    info = {"user": u + 1, "train_s": train_s,
+            "features": [library.feature_names_in_[i] for i in library.selected_features_],
+            "n_symbols": int(library.n_symbols_),
+            "removed": {g: len(r["removed"]) for g, r in library.training_report_.items()}}
+    surgeon.new_session()
+    order = random_session(np.random.default_rng(user_seed + 7), n_gestures)
+    recording = surgeon.perform(order, unintended=True)
+    classes = [str(c) for c in library.classes_]
+    configs, latencies, cpu = {}, [], []
+    for name in CONFIGS:
+        events, online, policy = _run_config(name, library, segmenter, recording, user_seed, rl)
+        rows, n_unint, hits, unint_bad = _score_user(events, recording, classes)
+        configs[name] = {"rows": rows, "unintended": [n_unint, hits, unint_bad],
+                         "bad": sum(o.status == "bad" for o in online.log_),
+                         "corrected": sum(o.status == "corrected" for o in online.log_),
+                         "updated": sum(o.status == "updated" for o in online.log_)}
+        if name == "rl":
+            configs[name]["p_history"] = list(policy.history_)
+            configs[name]["greedy"] = policy.greedy_weights()
+        if name == "none":
+            # Recognition time: the library's full recognition of every recorded event.
+            for ev in events:
+                _timed_recognition(library, recording.features[ev.segment.start:ev.segment.end], latencies, cpu)
+    return {"info": info, "configs": configs, "latencies": latencies, "cpu": cpu}
+
+
+def run(users: int, n_gestures: int, repetitions: int, seed: int, rl: str = DEFAULT_RL, execution=None,
+        args=None):
+    """Every surgeon one unit (:func:`surgeon_unit`), here or on Ray; pooled in surgeon order."""
+    from gestures.glove.simulator import GESTURES
+    from sweeps import options
+    from sweeps.executor import Unit, run_units
+
+    on_ray = bool(execution and (execution.get("workers") or execution.get("address")))
+    pin = "unpinned (Ray workers, one BLAS thread each)" if on_ray else _one_core()
     results = {c: {"rows": [], "per_user": [], "p_history": [], "greedy": [],
                    "unintended": [0, 0, 0], "bad": 0, "corrected": 0, "updated": 0}
                for c in CONFIGS}
     latencies, cpu, train_info = [], [], []
-    t0 = time.perf_counter()
-    for u in range(users):
-        user_seed = seed * 1000 + u
-        surgeon = Surgeon(user_seed, DIFFICULTY)
-        tic = time.perf_counter()
-        library, segmenter = _train_user(surgeon, repetitions, user_seed)
-        train_s = time.perf_counter() - tic
-        train_info.append({"user": u + 1, "train_s": train_s,
-                           "features": [library.feature_names_in_[i]
-                                        for i in library.selected_features_],
-                           "n_symbols": int(library.n_symbols_),
-                           "removed": {g: len(r["removed"])
-                                       for g, r in library.training_report_.items()}})
-        surgeon.new_session()
-        order = random_session(np.random.default_rng(user_seed + 7), n_gestures)
-        recording = surgeon.perform(order, unintended=True)
-        classes = [str(c) for c in library.classes_]
-        for name in CONFIGS:
-            events, online, policy = _run_config(name, library, segmenter, recording,
-                                                 user_seed, rl)
-            rows, n_unint, hits, unint_bad = _score_user(events, recording, classes)
-            res = results[name]
-            res["rows"].extend(rows)
-            res["per_user"].append(rows)
-            res["unintended"][0] += n_unint
-            res["unintended"][1] += hits
-            res["unintended"][2] += unint_bad
-            res["bad"] += sum(o.status == "bad" for o in online.log_)
-            res["corrected"] += sum(o.status == "corrected" for o in online.log_)
-            res["updated"] += sum(o.status == "updated" for o in online.log_)
-            if name == "rl":
-                res["p_history"].append(list(policy.history_))
-                res["greedy"].append(policy.greedy_weights())
-            if name == "none":
-                # Recognition time: the library's full recognition of every recorded event.
-                for ev in events:
-                    _timed_recognition(library, recording.features[ev.segment.start:ev.segment.end],
-                                       latencies, cpu)
-        acc = {c: np.mean([r[0] == r[1] for r in results[c]["per_user"][-1]]) for c in CONFIGS}
-        _progress(f"user {u + 1}/{users}: train {train_s:.1f}s, features "
-                  f"{','.join(train_info[-1]['features'])} ({library.n_symbols_} tags); "
+
+    def done(k: int, outcome) -> None:
+        if not outcome.ok:
+            _progress(f"user {k + 1}/{users}: ERROR {outcome.error}")
+            return
+        v = outcome.value
+        acc = {c: np.mean([r[0] == r[1] for r in v["configs"][c]["rows"]]) for c in CONFIGS}
+        _progress(f"user {k + 1}/{users}: train {v['info']['train_s']:.1f}s, features "
+                  f"{','.join(v['info']['features'])} ({v['info']['n_symbols']} tags); "
                   + ", ".join(f"{c} {100 * acc[c]:.1f}%" for c in CONFIGS))
+
+    t0 = time.perf_counter()
+    units = [Unit(u + 1, surgeon_unit, (u, n_gestures, repetitions, seed, rl)) for u in range(users)]
+    listener = options.listener(args, "bench hals", None, done) if args is not None else None
+    outcomes = run_units(units, listener=listener, **(execution or {}))
+    failed = [o for o in outcomes if not o.ok]
+    if failed:
+        from gestures.errors import GestureError
+
+        raise GestureError("bench hals: " + "; ".join(f"surgeon {o.key}: {o.error}" for o in failed))
+    for o in outcomes:
+        v = o.value
+        train_info.append(v["info"])
+        latencies += v["latencies"]
+        cpu += v["cpu"]
+        for name in CONFIGS:
+            got, res = v["configs"][name], results[name]
+            res["rows"].extend(got["rows"])
+            res["per_user"].append(got["rows"])
+            for i in range(3):
+                res["unintended"][i] += got["unintended"][i]
+            for key in ("bad", "corrected", "updated"):
+                res[key] += got[key]
+            if name == "rl":
+                res["p_history"].append(got["p_history"])
+                res["greedy"].append(got["greedy"])
     wall = time.perf_counter() - t0
     summary = _summarise(results, latencies, train_info, GESTURES, wall, pin)
     summary["rl_reading"] = rl
@@ -310,16 +358,50 @@ def _prompted(surgeon, segmenter, repetitions: int, glitches: bool):
     return X, y
 
 
-def run_new_surgeon(users: int, n_gestures: int, train_surgeons: int, pool_repetitions: int, seed: int,
-                    calibration: str = DEFAULT_CALIBRATION):
-    """Accuracy of a library of other surgeons on new ones after 0, 1, 3, 5 calibration repetitions."""
-    from gestures.glove import FEATURE_NAMES, RELEVANCE
+def new_surgeon_unit(library, u: int, n_gestures: int, seed: int, calibration: str = DEFAULT_CALIBRATION) -> dict:
+    """One unit: new surgeon ``u`` calibrates the shared ``library`` with 0, 1, 3, 5 repetitions of
+    each gesture, then works a later session; plain data back."""
     from gestures.glove.simulator import DIFFICULTY, GESTURES, Surgeon, random_session
-    from gestures.hals import EnergySegmenter, GestureLibrary
+    from gestures.hals import EnergySegmenter
     from gestures.hals.calibration import calibrate_library
 
     logging.getLogger("hmmlearn").setLevel(logging.ERROR)
-    pin = _one_core()
+    _one_thread()
+    user_seed = seed * 1000 + NEW_SURGEON_OFFSET + u
+    surgeon = Surgeon(user_seed, DIFFICULTY)
+    segmenter = EnergySegmenter(rate_hz=DIFFICULTY.rate_hz).fit(surgeon.rest_recording(10.0).features)
+    cal_X, cal_y = _prompted(surgeon, segmenter, max(CALIBRATION_STEPS), glitches=False)
+    surgeon.new_session()
+    recording = surgeon.perform(random_session(np.random.default_rng(user_seed + 7), n_gestures),
+                                unintended=True)
+    rows, accuracy, latencies, cpu = {}, {}, [], []
+    for k in CALIBRATION_STEPS:
+        keep = [i for i, g in enumerate(cal_y) if cal_y[:i + 1].count(g) <= k]
+        adapted = calibrate_library(library, [cal_X[i] for i in keep], [cal_y[i] for i in keep],
+                                    schedule=calibration)
+        events, online, _ = _run_config("none", adapted, segmenter, recording, user_seed)
+        urows, *_ = _score_user(events, recording, list(GESTURES))
+        rows[k] = urows
+        accuracy[k] = float(np.mean([r[0] == r[1] for r in urows]))
+        if k == 3:
+            for ev in events:
+                _timed_recognition(adapted, recording.features[ev.segment.start:ev.segment.end], latencies, cpu)
+    return {"rows": rows, "accuracy": accuracy, "latencies": latencies, "cpu": cpu}
+
+
+def run_new_surgeon(users: int, n_gestures: int, train_surgeons: int, pool_repetitions: int, seed: int,
+                    calibration: str = DEFAULT_CALIBRATION, execution=None, args=None):
+    """Accuracy of a library of other surgeons on new ones after 0, 1, 3, 5 calibration repetitions
+    (the shared library trained here; each new surgeon one unit, here or on Ray)."""
+    from sweeps import options
+    from sweeps.executor import Unit, run_units
+    from gestures.glove import FEATURE_NAMES, RELEVANCE
+    from gestures.glove.simulator import DIFFICULTY, GESTURES, Surgeon
+    from gestures.hals import EnergySegmenter, GestureLibrary
+
+    logging.getLogger("hmmlearn").setLevel(logging.ERROR)
+    on_ray = bool(execution and (execution.get("workers") or execution.get("address")))
+    pin = "unpinned (Ray workers, one BLAS thread each)" if on_ray else _one_core()
     t0 = time.perf_counter()
     X, y = [], []
     for k in range(train_surgeons):
@@ -335,28 +417,28 @@ def run_new_surgeon(users: int, n_gestures: int, train_surgeons: int, pool_repet
     per_user = {k: [] for k in CALIBRATION_STEPS}
     rows = {k: [] for k in CALIBRATION_STEPS}
     latencies, cpu = [], []
-    for u in range(users):
-        user_seed = seed * 1000 + NEW_SURGEON_OFFSET + u
-        surgeon = Surgeon(user_seed, DIFFICULTY)
-        segmenter = EnergySegmenter(rate_hz=DIFFICULTY.rate_hz).fit(surgeon.rest_recording(10.0).features)
-        cal_X, cal_y = _prompted(surgeon, segmenter, max(CALIBRATION_STEPS), glitches=False)
-        surgeon.new_session()
-        recording = surgeon.perform(random_session(np.random.default_rng(user_seed + 7), n_gestures),
-                                    unintended=True)
+
+    def done(k: int, outcome) -> None:
+        if outcome.ok:
+            _progress(f"new surgeon {k + 1}/{users}: " + ", ".join(
+                f"{c} reps {100 * outcome.value['accuracy'][c]:.1f}%" for c in CALIBRATION_STEPS))
+        else:
+            _progress(f"new surgeon {k + 1}/{users}: ERROR {outcome.error}")
+
+    units = [Unit(u + 1, new_surgeon_unit, (library, u, n_gestures, seed, calibration)) for u in range(users)]
+    listener = options.listener(args, "bench hals --new-surgeon", None, done) if args is not None else None
+    outcomes = run_units(units, listener=listener, **(execution or {}))
+    failed = [o for o in outcomes if not o.ok]
+    if failed:
+        from gestures.errors import GestureError
+
+        raise GestureError("bench hals --new-surgeon: " + "; ".join(f"surgeon {o.key}: {o.error}" for o in failed))
+    for o in outcomes:
         for k in CALIBRATION_STEPS:
-            keep = [i for i, g in enumerate(cal_y) if cal_y[:i + 1].count(g) <= k]
-            adapted = calibrate_library(library, [cal_X[i] for i in keep], [cal_y[i] for i in keep],
-                                        schedule=calibration)
-            events, online, _ = _run_config("none", adapted, segmenter, recording, user_seed)
-            urows, *_ = _score_user(events, recording, list(GESTURES))
-            rows[k].extend(urows)
-            per_user[k].append(float(np.mean([r[0] == r[1] for r in urows])))
-            if k == 3:
-                for ev in events:
-                    _timed_recognition(adapted, recording.features[ev.segment.start:ev.segment.end],
-                                       latencies, cpu)
-        _progress(f"new surgeon {u + 1}/{users}: " + ", ".join(
-            f"{k} reps {100 * per_user[k][-1]:.1f}%" for k in CALIBRATION_STEPS))
+            rows[k].extend(o.value["rows"][k])
+            per_user[k].append(o.value["accuracy"][k])
+        latencies += o.value["latencies"]
+        cpu += o.value["cpu"]
     labels = list(GESTURES)
     cols = labels + ["missed"]
     confusion = {}
@@ -574,15 +656,22 @@ def main(args) -> int:
             raise GestureError("--out is not available with --new-surgeon (it prints a table or, with --json, JSON)")
         if args.pool_repetitions < 2:
             raise GestureError("--pool-repetitions must be >= 2 (a gesture needs two repetitions to be fitted)")
+        from sweeps import options
+
+        options.check(args)
         s = run_new_surgeon(args.users, args.gestures, args.train_surgeons, args.pool_repetitions, args.seed,
-                            args.calibration)
+                            args.calibration, execution=options.execution(args), args=args)
         if args.json:
             print(to_json({k: v for k, v in s.items() if k not in ("confusion",)} |
                           {"users": args.users, "gestures": args.gestures, "seed": args.seed, "new_surgeon": True}))
         else:
             print(_new_surgeon_table(s, args.users, args.seed))
         return 0
-    s = run(args.users, args.gestures, args.repetitions, args.seed, args.rl)
+    from sweeps import options
+
+    options.check(args)
+    s = run(args.users, args.gestures, args.repetitions, args.seed, args.rl, execution=options.execution(args),
+            args=args)
     if args.out:
         files = _plots(s, args.out)
         report = os.path.join(args.out, "report.md")
