@@ -9,7 +9,14 @@ the test split in the same run:
 * the project's recognisers (names without a prefix, list PROJECT_METHODS): N-D DTW 1-NN
   (full and 10 % band), the left-right discrete HMM on each series as it is, the skeleton
   pipeline's back end (Algorithm 1 to T = 60, 12 K-means symbols, banded HMMs) on the raw
-  channels, and MiniRocket under the project's contract;
+  channels, the glove gesture library of seed 000 (defaults but min_length=2: the series are
+  cut by hand, there is no twitch to gate), the IMU lower layer of seed 001 (K-means symbols
+  and 20-state HMMs, its defaults) on the raw channels, and MiniRocket under the project's
+  contract;
+* where the recordings come from an IMU (BasicMotions: wrist accelerometer then gyroscope at
+  10 Hz, IMU_DATASETS), the whole lower layer of seed 001 on raw samples too
+  (imu_lower_hmm_eq3: the eq. (3) vectors at 10 Hz, cut-off derived from the rate, then the
+  lower HMMs with 1 s windows);
 * aeon's baselines (``aeon_``): 1-NN DTW with a full window and with a 10 % window, and the
   MiniRocket classifier (on JapaneseVowels the baseline series are zero-padded to the longest
   length, as aeon's MiniRocket needs equal lengths).
@@ -64,6 +71,21 @@ def _minirocket():
     return MiniRocketRecogniser()
 
 
+def _glove_library():
+    from gestures.hals import GestureLibrary
+    return GestureLibrary(min_length=2)
+
+
+def _imu_lower_hmm():
+    from gestures.imu.lower_hmm import LowerHMMClassifier
+    return LowerHMMClassifier()
+
+
+def _imu_lower_layer(rate_hz: float):
+    from gestures.imu.isolated import IsolatedImuRecogniser
+    return IsolatedImuRecogniser(rate_hz=rate_hz)
+
+
 # The project's sequence recognisers: name -> factory of a fresh recogniser under the shared
 # contract (fit on a list of (T, D) arrays and labels, predict a list).  One line per entry.
 PROJECT_METHODS: dict[str, Callable] = {
@@ -71,11 +93,17 @@ PROJECT_METHODS: dict[str, Callable] = {
     "nd_dtw_w10": _nd_dtw(0.1),
     "discrete_hmm": _discrete_hmm,
     "skeleton_style_hmm": _skeleton_style_hmm,
+    "glove_library": _glove_library,
+    "imu_lower_hmm": _imu_lower_hmm,
     "minirocket": _minirocket,
-    # To add once the glove library and the IMU lower layer follow the shared contract:
-    # "glove_library": lambda: GestureLibrary(...),
-    # "imu_lower_hmm": lambda: LowerHMMClassifier(...),
 }
+
+# Data sets recorded by an IMU (accelerometer x, y, z then gyroscope x, y, z): name -> rate (Hz)
+IMU_DATASETS = {"BasicMotions": 10.0}
+# Methods that need raw IMU samples: name -> factory of the rate
+IMU_METHODS: dict[str, Callable] = {"imu_lower_hmm_eq3": _imu_lower_layer}
+
+ALL_PROJECT = list(PROJECT_METHODS) + list(IMU_METHODS)
 
 
 def _aeon_knn(window: float):
@@ -102,8 +130,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--datasets", default=",".join(DATASETS),
                         help=f"comma-separated data sets (default all: {','.join(DATASETS)})")
     parser.add_argument("--methods", default=None,
-                        help="comma-separated methods (default all: " + ",".join(list(PROJECT_METHODS) + list(BASELINES))
-                        + ")")
+                        help="comma-separated methods (default all: " + ",".join(ALL_PROJECT + list(BASELINES))
+                        + "; the imu_ ones with eq3 only on IMU recordings)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout (progress on stderr)")
 
 
@@ -159,7 +187,7 @@ def _parse(text: str | None, known, what: str) -> list[str]:
 
 def run(datasets=DATASETS, methods=None, log=lambda m: None) -> dict:
     _aeon()
-    methods = list(PROJECT_METHODS) + list(BASELINES) if methods is None else list(methods)
+    methods = ALL_PROJECT + list(BASELINES) if methods is None else list(methods)
     result = {}
     for name in datasets:
         Xtr, ytr, Xte, yte = load(name)
@@ -168,6 +196,8 @@ def run(datasets=DATASETS, methods=None, log=lambda m: None) -> dict:
         longest = max(len(s) for s in Xtr + Xte)
         equal = len({len(s) for s in Xtr + Xte}) == 1
         for m in methods:
+            if m in IMU_METHODS and name not in IMU_DATASETS:
+                continue   # needs raw IMU samples
             if m in BASELINES:  # compile aeon's numba kernels on a few series first: not timed
                 make, needs_equal = BASELINES[m]
                 pad = None if equal or not needs_equal else longest
@@ -175,8 +205,9 @@ def run(datasets=DATASETS, methods=None, log=lambda m: None) -> dict:
                 make().fit(_to_aeon([Xtr[i] for i in few], pad), np.array([ytr[i] for i in few])).predict(
                     _to_aeon(Xte[:2], pad))
             t0 = time.perf_counter()
-            if m in PROJECT_METHODS:
-                model = PROJECT_METHODS[m]().fit(Xtr, ytr)
+            if m in PROJECT_METHODS or m in IMU_METHODS:
+                make = PROJECT_METHODS.get(m) or (lambda: IMU_METHODS[m](IMU_DATASETS[name]))
+                model = make().fit(Xtr, ytr)
                 fit_s = time.perf_counter() - t0
                 t0 = time.perf_counter()
                 pred = model.predict(Xte)
@@ -212,7 +243,7 @@ def main(args) -> int:
         print(msg, file=sys.stderr, flush=True)
 
     datasets = _parse(args.datasets, DATASETS, "data set")
-    methods = _parse(args.methods, list(PROJECT_METHODS) + list(BASELINES), "method")
+    methods = _parse(args.methods, ALL_PROJECT + list(BASELINES), "method")
     r = run(datasets, methods, log)
     print(to_json(r) if args.json else _table(r))
     return 0

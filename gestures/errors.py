@@ -37,6 +37,12 @@ class TrainingDataError(GestureError):
     """Training data unusable: no sequences, mismatched labels, too few repetitions."""
 
 
+class AlphabetTooLargeError(TrainingDataError):
+    """A discrete recogniser's symbol alphabet (e.g. the glove library's eq. (7) tags, the
+    product of the clusters of every selected feature) would exceed its cap; the message names
+    the size and the parameters that shrink it."""
+
+
 # -- hand images (gestures/hand_images) -----------------------------------------------------
 class ImageFormatError(GestureError):
     """An image has the wrong shape, channel count or dtype."""
@@ -70,7 +76,8 @@ class TimestampError(StreamError):
 
 
 class SampleRateError(StreamError):
-    """The stream runs at a different rate than the recogniser was trained for."""
+    """The stream runs at a different rate than the recogniser was trained for, or a rate or
+    rate-dependent setting cannot work (a rate <= 0, a cut-off at or above Nyquist)."""
 
 
 # -- shared by the recognisers -----------------------------------------------------------

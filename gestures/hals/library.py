@@ -22,7 +22,8 @@ from typing import Hashable
 import numpy as np
 
 from gestures.base import SequenceRecogniser, check_labels
-from gestures.errors import (EmptyLibraryError, FeatureCountError, TrainingDataError,
+from gestures.errors import (AlphabetTooLargeError, EmptyLibraryError, FeatureCountError,
+                             InvalidSampleError, SegmentTooShortError, TrainingDataError,
                              UnknownGestureError)
 from gestures.hals.confidence import confidence_index
 from gestures.hals.discretisation import XMeansDiscretiser
@@ -65,8 +66,19 @@ class GestureLibrary(SequenceRecogniser):
     n_iter, emission_floor : Baum-Welch iterations and the emission floor.
     neighbour_weight : share of each tag's trained emission probability taken from the tags
         one cluster away in one feature (0 disables it), see ``hmm``.
-    min_length : shortest record (samples) that is scored.
+    min_length : shortest record (samples) that is trained on or scored (8: a glove segment
+        shorter than that is a twitch).  Recordings cut by hand can be shorter (JapaneseVowels:
+        7 samples): the error names the value to set; any value >= 1 works.
+    max_tags : cap on the tag alphabet, the product of every selected feature's cluster count
+        (eq. (7)).  With many channels it grows as k_max ** features (12 channels, k_max = 8:
+        68 billion tags) and every HMM holds a row of that width per state, so ``fit`` refuses
+        an alphabet above the cap with an :class:`~gestures.errors.AlphabetTooLargeError` that
+        names the size, before training any HMM.  65 536 (4 clusters in each of 8 features)
+        keeps five-state HMMs at about 2.6 MB each.
     random_state : seed of K-means and hmmlearn.
+
+    Labels may be any hashable values (strings, integers, tuples ...); ``predict`` gives them
+    back as ``fit`` saw them.  One-channel data may be given as 1-D arrays.
     """
 
     def __init__(self, n_states: int = 5, relevance=None, feature_names=None,
@@ -74,7 +86,7 @@ class GestureLibrary(SequenceRecogniser):
                  max_per_gesture: int = 2, k_min: int = 2, k_max: int = 4,
                  hysteresis: float = 0.2, n_iter: int = 25, emission_floor: float = 1e-4,
                  min_length: int = 8, similarity: str = "library",
-                 neighbour_weight: float = 0.2,
+                 neighbour_weight: float = 0.2, max_tags: int = 65536,
                  random_state: int | None = 0):
         self.n_states = n_states
         self.relevance = relevance
@@ -90,6 +102,7 @@ class GestureLibrary(SequenceRecogniser):
         self.min_length = min_length
         self.similarity = similarity
         self.neighbour_weight = neighbour_weight
+        self.max_tags = max_tags
         self.random_state = random_state
 
     # -- training --------------------------------------------------------------------------------
@@ -102,14 +115,23 @@ class GestureLibrary(SequenceRecogniser):
         if not 0.0 <= self.neighbour_weight < 1.0:
             raise TrainingDataError(
                 f"neighbour_weight must lie in [0, 1); got {self.neighbour_weight!r}")
+        min_length = _whole(self.min_length, "min_length", 1)
+        max_tags = _whole(self.max_tags, "max_tags", 2)
+        if isinstance(X, np.ndarray) and X.ndim == 2:
+            raise InvalidSampleError("X must be a list of (T, D) sequences; got one 2-D array")
         if X is None or len(X) == 0:
             raise TrainingDataError("no training sequences given")
-        if len(X) != len(y):
-            raise TrainingDataError(f"{len(X)} sequences but {len(y)} labels")
+        if y is None or len(X) != len(y):
+            raise TrainingDataError(f"{len(X)} sequences but {0 if y is None else len(y)} labels")
         first = as_sequence(X[0], what="training sequence 0")
         n_features = first.shape[1]
-        seqs = [as_sequence(x, n_features, self.min_length, what=f"training sequence {i}")
-                for i, x in enumerate(X)]
+        seqs = [as_sequence(x, n_features, 1, what=f"training sequence {i}") for i, x in enumerate(X)]
+        shortest = min(range(len(seqs)), key=lambda i: len(seqs[i]))
+        if len(seqs[shortest]) < min_length:
+            raise SegmentTooShortError(
+                f"training sequence {shortest} has {len(seqs[shortest])} samples, fewer than "
+                f"min_length={min_length}: set GestureLibrary(min_length={len(seqs[shortest])}) "
+                f"(or lower) to train on sequences this short")
         labels = check_labels(y, len(seqs))
         classes = sorted(set(labels), key=_label_order)
         names = self._names(n_features)
@@ -135,6 +157,7 @@ class GestureLibrary(SequenceRecogniser):
             raise TrainingDataError(
                 "no feature moves more than its relevance threshold in any gesture; "
                 "check the relevance thresholds or the recordings")
+        self._check_alphabet(self.k_min ** len(selected), len(selected), max_tags, "at least")
 
         pooled = np.concatenate([s for g in classes for s in per_class[g]])
         discretisers = [XMeansDiscretiser(self.k_min, self.k_max, self.hysteresis,
@@ -142,6 +165,7 @@ class GestureLibrary(SequenceRecogniser):
                         for x in selected]
         counts = np.array([d.n_clusters_ for d in discretisers])
         n_symbols = tag_alphabet_size(counts)
+        self._check_alphabet(n_symbols, len(selected), max_tags, "")
         models = {}
         for g in classes:
             tags = [self._encode(s, selected, discretisers, counts) for s in per_class[g]]
@@ -168,6 +192,14 @@ class GestureLibrary(SequenceRecogniser):
                 "relevant": [names[i] for i in selections[g].relevant]}
             for g in classes}
         return self
+
+    def _check_alphabet(self, size: int, n_selected: int, max_tags: int, bound: str) -> None:
+        if size > max_tags:
+            raise AlphabetTooLargeError(
+                f"the tag alphabet would hold {bound + ' ' if bound else ''}{size} tags ({n_selected} selected "
+                f"features, k_min={self.k_min}..k_max={self.k_max} clusters each), above max_tags={max_tags}: "
+                f"lower max_per_gesture (now {self.max_per_gesture}) or k_max, or raise max_tags "
+                f"(each gesture's HMM holds {self.n_states} x {size} emission probabilities)")
 
     def _names(self, n_features: int) -> list[str]:
         if self.feature_names is None:
@@ -209,7 +241,7 @@ class GestureLibrary(SequenceRecogniser):
     def encode(self, x) -> np.ndarray:
         """0-based tags (eq. (7) minus one) of one record."""
         self._check_fitted()
-        seq = as_sequence(x, self.n_features_in_, self.min_length, what="record")
+        seq = self._record(x, "record")
         return self._encode(seq, self.selected_features_, self.discretisers_,
                             self.cluster_counts_)
 
@@ -235,10 +267,32 @@ class GestureLibrary(SequenceRecogniser):
 
     def score_samples(self, X) -> np.ndarray:
         """(n_records, n_gestures) log-likelihoods."""
+        checked = self._records(X)
+        return np.array([self._log_likelihoods(self._encode(x, self.selected_features_, self.discretisers_,
+                                                             self.cluster_counts_)) for x in checked])
+
+    def _records(self, X) -> list[np.ndarray]:
+        """The records of ``X`` checked: a non-empty list, each scoreable by this library."""
         self._check_fitted()
-        checked = [as_sequence(x, self.n_features_in_, self.min_length, what=f"record {i}")
-                   for i, x in enumerate(X)]
-        return np.array([self.log_likelihoods(x) for x in checked])
+        if isinstance(X, np.ndarray) and X.ndim == 2:
+            raise InvalidSampleError("X must be a list of (T, D) records; got one 2-D array "
+                                     "(wrap a single record in a list)")
+        try:
+            items = list(X)
+        except TypeError:
+            raise InvalidSampleError("X must be a list of (T, D) records") from None
+        if not items:
+            raise InvalidSampleError("X is empty: give at least one record")
+        return [self._record(x, f"record {i}") for i, x in enumerate(items)]
+
+    def _record(self, x, what: str) -> np.ndarray:
+        seq = as_sequence(x, self.n_features_in_, 1, what=what)
+        if len(seq) < self.min_length:
+            raise SegmentTooShortError(
+                f"{what} has {len(seq)} samples; this library scores records of at least "
+                f"min_length={self.min_length} (fit one with GestureLibrary(min_length={len(seq)}) "
+                f"to score records this short)")
+        return seq
 
     decision_function = score_samples
 
@@ -253,9 +307,9 @@ class GestureLibrary(SequenceRecogniser):
         Dividing by the record length T keeps the scale comparable between records; the values
         rank gestures (ROC curves) but are not calibrated probabilities.
         """
-        self._check_fitted()
-        lengths = np.array([len(x) for x in X], dtype=float)[:, None]
-        z = self.score_samples(X) / lengths
+        checked = self._records(X)
+        lengths = np.array([len(x) for x in checked], dtype=float)[:, None]
+        z = self.score_samples(checked) / lengths
         z = np.exp(z - z.max(axis=1, keepdims=True))
         return z / z.sum(axis=1, keepdims=True)
 
@@ -288,11 +342,21 @@ def _label_order(label):
 
 
 def _class_array(classes: list) -> np.ndarray:
-    arr = np.empty(len(classes), dtype=object) if len({type(c) for c in classes}) > 1 else None
-    if arr is None:
-        return np.array(classes)
+    """The labels as a 1-D array: of their own dtype when they share a scalar type, else of
+    objects (mixed types, tuples), so every label stays one element as given."""
+    if len({type(c) for c in classes}) == 1 and not isinstance(classes[0], (tuple, list)):
+        arr = np.array(classes)
+        if arr.ndim == 1 and arr.dtype != object:
+            return arr
+    arr = np.empty(len(classes), dtype=object)
     arr[:] = classes
     return arr
+
+
+def _whole(value, name: str, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise TrainingDataError(f"{name} must be a whole number >= {low}, got {value!r}")
+    return int(value)
 
 
 def _plain(value):

@@ -48,10 +48,10 @@ LEGACY_VERSION = 1
 
 _PARAMS = ("n_states", "outlier_factor", "similarity_threshold", "max_per_gesture", "k_min",
            "k_max", "hysteresis", "n_iter", "emission_floor", "min_length", "random_state",
-           "similarity", "neighbour_weight")
+           "similarity", "neighbour_weight", "max_tags")
 # Parameters added after legacy version 1 was first written; a file without them gets these
 # values (the behaviour such a file was trained and updated with).
-_PARAM_DEFAULTS = {"similarity": "gesture", "neighbour_weight": 0.0}
+_PARAM_DEFAULTS = {"similarity": "gesture", "neighbour_weight": 0.0, "max_tags": 65536}
 #: a gesture library is kilobytes to a few megabytes
 MAX_BYTES = 256 << 20
 
@@ -144,6 +144,7 @@ def _check_settings(params, seg_params, pol) -> None:
         schema.integer(p["random_state"], "params.random_state", E)
     schema.text(p["similarity"], "params.similarity", E, ("library", "gesture"))
     schema.real(p["neighbour_weight"], "params.neighbour_weight", E, 0.0, 1.0)
+    schema.integer(p["max_tags"], "params.max_tags", E, 2)
     if seg_params is not None:
         schema.mapping(seg_params, "segmenter", E)
         missing = [k for k in _SEG_PARAMS if k not in seg_params]

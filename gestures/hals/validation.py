@@ -9,12 +9,15 @@ from gestures.errors import FeatureCountError, InvalidSampleError, SegmentTooSho
 
 def as_sequence(x, n_features: int | None = None, min_length: int = 1,
                 what: str = "sequence") -> np.ndarray:
-    """``x`` as a float (T, D) array, or a specific :class:`GestureError` saying what is wrong."""
+    """``x`` as a float (T, D) array, or a specific :class:`GestureError` saying what is wrong.
+
+    A 1-D array is one channel (``(T,)`` becomes ``(T, 1)``) wherever one channel is expected
+    or the width is not known yet."""
     try:
         arr = np.asarray(x, dtype=float)
     except (TypeError, ValueError) as exc:
         raise InvalidSampleError(f"{what} is not a numeric array: {exc}") from None
-    if arr.ndim == 1 and n_features == 1:
+    if arr.ndim == 1 and n_features in (None, 1):
         arr = arr[:, None]
     if arr.ndim != 2:
         raise InvalidSampleError(

@@ -3,6 +3,17 @@ fundamental frequency of a gesture (FFT) and the 9-D observation vector of eq. (
 
 Every stage is causal and keeps its own state so that the same arithmetic runs on a whole
 recording (``transform``) and one sample at a time (``step``); the two agree to rounding.
+
+Any sample rate: the seed's constants are in hertz and seconds (5 Hz cut-off, 100 ms mean,
+the 0.3 Hz posture filter) and become samples only here, from the stream's rate.  Where the
+seed's value cannot work at a rate -- a 5 Hz cut-off at or above the Nyquist frequency of a
+10 Hz stream -- the default is derived from the rate (:func:`signal_cutoff`); a value the user
+sets explicitly and that cannot work is refused with a :class:`SampleRateError`.  At the
+project's own 150 Hz every default is the seed's value, so nothing changes there.
+
+Any channel count: :class:`FeatureExtractor` takes ``channels`` raw channels (default 6:
+accelerometer then gyroscope); the deviation vector is that of the first three (the
+accelerometer), or of every channel when there are fewer.
 """
 
 from __future__ import annotations
@@ -10,10 +21,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import butter, sosfilt, sosfilt_zi
 
-from gestures.errors import GestureError
+from gestures.errors import FeatureCountError, GestureError, InvalidSampleError, SampleRateError
 
 __all__ = ["LowPass", "MovingMean", "GravityFrame", "FeatureExtractor", "FRAMES", "fundamental_frequency",
-           "stroke_duration", "align_to_vertical"]
+           "stroke_duration", "align_to_vertical", "signal_cutoff", "check_rate", "window_samples"]
 
 CUTOFF_HZ = 5.0        # seed 001 §2.2.1
 MEAN_WINDOW_S = 0.100  # seed 001 §2.2.1
@@ -21,14 +32,67 @@ FILTER_ORDER = 4
 GRAVITY_CUTOFF_HZ = 0.3  # the slow posture of the forearm, far below the waving (1-3 Hz)
 GRAVITY_ORDER = 2
 FRAMES = ("gravity", "sensor")
+#: a derived cut-off is at most this share of the sampling rate (0.8 x Nyquist): a Butterworth
+#: design there is still well conditioned, and what it passes is what the stream can hold
+MAX_CUTOFF_SHARE = 0.4
+
+
+def check_rate(rate_hz) -> float:
+    """``rate_hz`` as a positive finite float, or a :class:`SampleRateError`."""
+    try:
+        rate = float(rate_hz)
+    except (TypeError, ValueError):
+        raise SampleRateError(f"sample rate must be a number of hertz, got {rate_hz!r}") from None
+    if not np.isfinite(rate) or rate <= 0.0:
+        raise SampleRateError(f"sample rate must be a positive, finite number of hertz, got {rate_hz!r}")
+    return rate
+
+
+def signal_cutoff(rate_hz: float, cutoff_hz: float | None = None) -> float:
+    """The low-pass cut-off for a stream at ``rate_hz``.
+
+    ``None``: the seed's 5 Hz, or 0.4 x the rate (0.8 x Nyquist) where the stream is too slow
+    for 5 Hz (below 12.5 Hz; a 10 Hz stream is filtered at 4 Hz).  An explicit value must lie
+    in (0, Nyquist)."""
+    rate = check_rate(rate_hz)
+    if cutoff_hz is None:
+        return min(CUTOFF_HZ, MAX_CUTOFF_SHARE * rate)
+    return _check_cutoff(rate, cutoff_hz, "cutoff_hz")
+
+
+def _check_cutoff(rate: float, cutoff_hz, what: str) -> float:
+    try:
+        cut = float(cutoff_hz)
+    except (TypeError, ValueError):
+        raise SampleRateError(f"{what} must be a number of hertz, got {cutoff_hz!r}") from None
+    if not (np.isfinite(cut) and 0.0 < cut < rate / 2.0):
+        raise SampleRateError(f"{what} {cutoff_hz} Hz must lie between 0 and the Nyquist frequency "
+                              f"{rate / 2} Hz of a {rate} Hz stream; set a lower {what}")
+    return cut
+
+
+def window_samples(seconds: float, rate_hz: float, minimum: int = 1) -> int:
+    """A duration as a number of samples at ``rate_hz`` (rounded, at least ``minimum``)."""
+    try:
+        s = float(seconds)
+    except (TypeError, ValueError):
+        raise GestureError(f"a window must be a duration in seconds, got {seconds!r}") from None
+    if not np.isfinite(s) or s <= 0.0:
+        raise GestureError(f"a window must last a positive, finite number of seconds, got {seconds!r}")
+    return max(int(minimum), int(round(s * check_rate(rate_hz))))
 
 
 def _check_block(x: np.ndarray, width: int) -> np.ndarray:
-    x = np.asarray(x, dtype=float)
-    if x.ndim != 2 or x.shape[1] != width:
-        raise GestureError(f"expected samples of shape (n, {width}), got {x.shape}")
+    try:
+        x = np.asarray(x, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidSampleError(f"samples are not a real numeric array: {exc}") from None
+    if x.ndim != 2:
+        raise InvalidSampleError(f"expected samples of shape (n, {width}), got {x.shape}")
+    if x.shape[1] != width:
+        raise FeatureCountError(f"expected samples of shape (n, {width}), got {x.shape}")
     if not np.all(np.isfinite(x)):
-        raise GestureError("samples hold NaN or infinite values")
+        raise InvalidSampleError("samples hold NaN or infinite values")
     return x
 
 
@@ -40,8 +104,10 @@ class LowPass:
     """
 
     def __init__(self, rate_hz: float, cutoff_hz: float = CUTOFF_HZ, order: int = FILTER_ORDER, channels: int = 6):
-        if not 0.0 < cutoff_hz < rate_hz / 2.0:
-            raise GestureError(f"cutoff {cutoff_hz} Hz must lie below the Nyquist rate {rate_hz / 2} Hz")
+        rate_hz = check_rate(rate_hz)
+        cutoff_hz = _check_cutoff(rate_hz, cutoff_hz, "cutoff")
+        if int(channels) < 1 or int(order) < 1:
+            raise GestureError(f"a low-pass needs at least one channel and order 1; got {channels}, {order}")
         self.rate_hz = float(rate_hz)
         self.channels = int(channels)
         self.sos = butter(order, cutoff_hz, fs=rate_hz, output="sos")
@@ -155,7 +221,8 @@ class GravityFrame:
     """
 
     def __init__(self, rate_hz: float, cutoff_hz: float = GRAVITY_CUTOFF_HZ):
-        self.lowpass = LowPass(rate_hz, cutoff_hz, GRAVITY_ORDER, channels=3)
+        rate = check_rate(rate_hz)
+        self.lowpass = LowPass(rate, _check_cutoff(rate, cutoff_hz, "gravity_cutoff_hz"), GRAVITY_ORDER, channels=3)
 
     def reset(self) -> None:
         self.lowpass.reset()
@@ -183,38 +250,72 @@ class FeatureExtractor:
     vectors are, and on a strap that sits differently on every wrist the sensor frame mixes
     up-down with front-back (a 35° tilt of the strap plus a careless 40° tilt of a wave makes a
     front-back wave look up-down).  ``frame="sensor"`` is the raw sensor frame.
+
+    Parameters (defaults: the seed's values; at 150 Hz exactly what they always were):
+
+    * ``rate_hz``: the stream's sampling rate;
+    * ``cutoff_hz``: the low-pass cut-off; ``None`` = 5 Hz, or 0.4 x ``rate_hz`` on streams
+      slower than 12.5 Hz (:func:`signal_cutoff`); an explicit value at or above Nyquist is refused;
+    * ``mean_window_s``: the moving mean of the deviation vector (100 ms; at least 2 samples,
+      since the deviation from a one-sample mean is always zero);
+    * ``gravity_cutoff_hz``: the posture filter of the gravity frame (0.3 Hz);
+    * ``channels``: raw channels per sample (6: accelerometer x, y, z then gyroscope x, y, z).
+      Any count works in the sensor frame: ``V`` holds the low-passed channels and the
+      deviation of the first three (of all of them when there are fewer), ``channels +
+      min(channels, 3)`` values.  The gravity frame turns vector triples, so it needs the
+      accelerometer first and a multiple of three channels.
     """
 
-    def __init__(self, rate_hz: float = 150.0, frame: str = "gravity"):
+    def __init__(self, rate_hz: float = 150.0, frame: str = "gravity", cutoff_hz: float | None = None,
+                 mean_window_s: float = MEAN_WINDOW_S, gravity_cutoff_hz: float = GRAVITY_CUTOFF_HZ,
+                 channels: int = 6):
         if frame not in FRAMES:
             raise GestureError(f"feature frame must be one of {FRAMES}, got {frame!r}")
-        self.rate_hz = float(rate_hz)
+        if isinstance(channels, bool) or not isinstance(channels, (int, np.integer)) or channels < 1:
+            raise GestureError(f"channels must be a positive whole number, got {channels!r}")
+        if frame == "gravity" and channels % 3:
+            raise FeatureCountError(
+                f"the gravity frame turns vector triples (accelerometer first); {channels} channels "
+                f"are not a multiple of 3: use frame='sensor'")
+        self.rate_hz = check_rate(rate_hz)
         self.frame = frame
-        self.lowpass = LowPass(rate_hz)
-        self.mean = MovingMean(max(1, int(round(MEAN_WINDOW_S * rate_hz))), channels=3)
-        self.gravity = GravityFrame(rate_hz)
+        self.channels = int(channels)
+        self.cutoff_hz = signal_cutoff(self.rate_hz, cutoff_hz)
+        self.n_deviation = min(3, self.channels)
+        self.n_features = self.channels + self.n_deviation
+        self.lowpass = LowPass(self.rate_hz, self.cutoff_hz, channels=self.channels)
+        self.mean = MovingMean(window_samples(mean_window_s, self.rate_hz, minimum=2), channels=self.n_deviation)
+        self.gravity = GravityFrame(self.rate_hz, gravity_cutoff_hz) if frame == "gravity" else None
 
     def reset(self) -> None:
         self.lowpass.reset()
         self.mean.reset()
-        self.gravity.reset()
+        if self.gravity is not None:
+            self.gravity.reset()
 
     def step(self, sample: np.ndarray) -> np.ndarray:
-        f = self.lowpass.step(sample)
-        dev = f[:3] - self.mean.step(f[:3])
-        if self.frame == "sensor":
+        x = np.asarray(sample, dtype=float).reshape(-1)
+        if x.shape != (self.channels,):
+            raise FeatureCountError(f"a sample has {x.size} channels; the features expect {self.channels}")
+        if not np.all(np.isfinite(x)):
+            raise InvalidSampleError("a sample holds NaN or infinite values")
+        k = self.n_deviation
+        f = self.lowpass.step(x)
+        dev = f[:k] - self.mean.step(f[:k])
+        if self.gravity is None:
             return np.concatenate([f, dev])
         R = self.gravity.rotation(f[:3])
-        return np.concatenate([R @ f[:3], R @ f[3:], R @ dev])
+        return np.concatenate([*(R @ f[i:i + 3] for i in range(0, self.channels, 3)), R @ dev])
 
     def transform(self, samples: np.ndarray) -> np.ndarray:
+        k = self.n_deviation
         f = self.lowpass.transform(samples)
-        dev = f[:, :3] - self.mean.transform(f[:, :3])
-        if self.frame == "sensor":
+        dev = f[:, :k] - self.mean.transform(f[:, :k])
+        if self.gravity is None:
             return np.hstack([f, dev])
         R = self.gravity.rotations(f[:, :3])
         turn = lambda x: np.einsum("nij,nj->ni", R, x)  # noqa: E731
-        return np.hstack([turn(f[:, :3]), turn(f[:, 3:]), turn(dev)])
+        return np.hstack([*(turn(f[:, i:i + 3]) for i in range(0, self.channels, 3)), turn(dev)])
 
 
 def fundamental_frequency(deviation: np.ndarray, rate_hz: float, min_hz: float = 0.3) -> float:
@@ -224,6 +325,7 @@ def fundamental_frequency(deviation: np.ndarray, rate_hz: float, min_hz: float =
     frequency of the strongest spectral peak over the three axes (the dominant axis decides),
     searched above ``min_hz`` so that what is left of the DC part cannot win.
     """
+    rate_hz = check_rate(rate_hz)
     d = np.asarray(deviation, dtype=float)
     if d.ndim != 2 or len(d) < 8:
         raise GestureError(f"need at least 8 deviation vectors of shape (n, 3), got {d.shape}")

@@ -19,7 +19,7 @@ from scipy.signal import lfilter
 
 from gestures.base import Segment
 from gestures.errors import GestureError, NotFittedError
-from gestures.imu.preprocessing import LowPass
+from gestures.imu.preprocessing import LowPass, signal_cutoff
 
 __all__ = ["SpotFeatures", "SpottingNetwork", "GestureSpotter", "GestureSegmenter"]
 
@@ -103,7 +103,7 @@ class SpotFeatures:
         self.rate_hz = float(rate_hz)
         self.raw = _DynamicMagnitude(rate_hz)
         self.smooth = _DynamicMagnitude(rate_hz)
-        self.lowpass = LowPass(rate_hz)
+        self.lowpass = LowPass(rate_hz, signal_cutoff(rate_hz))  # 5 Hz, lower on slow streams
         self.raw_rms = [_RunningRms(max(1, int(round(w * rate_hz)))) for w in RMS_WINDOWS_S]
         self.smooth_rms = [_RunningRms(max(1, int(round(w * rate_hz)))) for w in SMOOTH_RMS_WINDOWS_S]
         self.n_features = 2 * RECENT_LAGS + 2 * len(self.raw_rms) + 2 * len(self.smooth_rms)
