@@ -67,3 +67,21 @@ def test_bad_input_is_refused():
         small_model().lower_.window_log_likelihoods(np.array([0, 20]))
     with pytest.raises(GestureError, match="two gestures"):
         LowerHMMClassifier().fit([np.zeros((10, 9))], [0])
+
+
+def test_default_behaviour_on_the_projects_9d_150hz_vectors_is_pinned():
+    """Predictions and scores of the small model on held-out sessions, recorded before the lower
+    layer took any channel count, rate and label (issue 13): the IMU benchmark's figures stay
+    comparable."""
+    lower = small_model().lower_
+    X = []
+    for s in (session(0, 3), session(1, 3)):
+        V, _ = session_frames(s.samples, 150.0)
+        X += [V[g.start:g.end] for g in s.segments]
+    assert lower.predict(X).tolist() == [0, 0, 2, 0, 2, 1, 2, 3, 2, 1, 2, 1, 2, 0, 3, 2, 0, 2, 0, 4,
+                                         1, 2, 0, 4, 2, 0, 3, 2, 3, 0, 2, 1, 3, 2, 4, 2, 4, 1, 2, 4]
+    np.testing.assert_allclose([lower.segment_log_likelihoods(x).sum() for x in X[:6]],
+                               [-12838.0747, -22264.6854, -14911.5791, -10728.7617, -22988.0917, -16131.8869],
+                               atol=1e-3)
+    np.testing.assert_allclose(V[::500].sum(axis=1)[:6],
+                               [9.522957, 10.428886, 9.658843, 9.830329, 6.90479, 9.727554], atol=1e-5)
