@@ -21,10 +21,12 @@ the test split in the same run:
   MiniRocket classifier (on JapaneseVowels the baseline series are zero-padded to the longest
   length, as aeon's MiniRocket needs equal lengths).
 
-Reported: test accuracy and prediction time per series (ms, wall clock; aeon's numba kernels
-are compiled on a few series before the timed run).
+Reported: test accuracy and prediction time per series, as wall clock (ms/series) and as
+this process's CPU time (cpu ms/series: on a shared, loaded machine the wall clock counts the
+other processes' turns too; aeon's numba kernels are compiled on a few series before the timed
+run).
 With --json: {"datasets": {NAME: {"accuracy": {METHOD: ...}, "ms_per_series": {METHOD: ...},
-"best_project": METHOD, "best_baseline": METHOD}}}.
+"cpu_ms_per_series": {METHOD: ...}, "best_project": METHOD, "best_baseline": METHOD}}}.
 
 Needs the optional extra: pip install therblig[bench].
 
@@ -192,7 +194,7 @@ def run(datasets=DATASETS, methods=None, log=lambda m: None) -> dict:
     for name in datasets:
         Xtr, ytr, Xte, yte = load(name)
         log(f"{name}: {len(Xtr)} train / {len(Xte)} test series, {Xtr[0].shape[1]} channels")
-        acc, ms = {}, {}
+        acc, ms, cpu = {}, {}, {}
         longest = max(len(s) for s in Xtr + Xte)
         equal = len({len(s) for s in Xtr + Xte}) == 1
         for m in methods:
@@ -209,21 +211,23 @@ def run(datasets=DATASETS, methods=None, log=lambda m: None) -> dict:
                 make = PROJECT_METHODS.get(m) or (lambda: IMU_METHODS[m](IMU_DATASETS[name]))
                 model = make().fit(Xtr, ytr)
                 fit_s = time.perf_counter() - t0
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 pred = model.predict(Xte)
             else:
                 make, needs_equal = BASELINES[m]
                 pad = None if equal or not needs_equal else longest
                 model = make().fit(_to_aeon(Xtr, pad), np.array(ytr))
                 fit_s = time.perf_counter() - t0
-                t0 = time.perf_counter()
-                pred = model.predict(_to_aeon(Xte, pad))
+                X_aeon = _to_aeon(Xte, pad)
+                t0, c0 = time.perf_counter(), time.process_time()
+                pred = model.predict(X_aeon)
             ms[m] = 1e3 * (time.perf_counter() - t0) / len(Xte)
+            cpu[m] = 1e3 * (time.process_time() - c0) / len(Xte)
             acc[m] = float(np.mean(np.asarray(pred, dtype=str) == np.asarray(yte)))
-            log(f"  {m}: accuracy {acc[m]:.3f}, {ms[m]:.2f} ms per series (fit {fit_s:.1f} s)")
+            log(f"  {m}: accuracy {acc[m]:.3f}, {ms[m]:.2f} ms per series, {cpu[m]:.2f} ms CPU (fit {fit_s:.1f} s)")
         proj = [m for m in acc if not m.startswith("aeon_")]
         base = [m for m in acc if m.startswith("aeon_")]
-        result[name] = {"accuracy": acc, "ms_per_series": ms,
+        result[name] = {"accuracy": acc, "ms_per_series": ms, "cpu_ms_per_series": cpu,
                         "best_project": max(proj, key=acc.get) if proj else None,
                         "best_baseline": max(base, key=acc.get) if base else None}
     return {"datasets": result}
@@ -232,9 +236,10 @@ def run(datasets=DATASETS, methods=None, log=lambda m: None) -> dict:
 def _table(r: dict) -> str:
     out = []
     for name, d in r["datasets"].items():
-        rows = [[m, f"{d['accuracy'][m]:.3f}", f"{d['ms_per_series'][m]:.2f}"] for m in d["accuracy"]]
+        rows = [[m, f"{d['accuracy'][m]:.3f}", f"{d['ms_per_series'][m]:.2f}", f"{d['cpu_ms_per_series'][m]:.2f}"]
+                for m in d["accuracy"]]
         out += [f"{name}: best project {d['best_project']}, best baseline {d['best_baseline']}",
-                table(rows, ["method", "accuracy", "ms/series"]), ""]
+                table(rows, ["method", "accuracy", "ms/series", "cpu ms/series"]), ""]
     return "\n".join(out).rstrip()
 
 

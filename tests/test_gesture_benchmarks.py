@@ -31,10 +31,11 @@ def test_real_data_json_scores_project_and_aeon_methods_side_by_side(capsys):
                  "--methods", "nd_dtw_w10,aeon_1nn_dtw_w10"]) == 0
     out = json.loads(capsys.readouterr().out)
     d = out["datasets"]["BasicMotions"]
-    assert set(d) == {"accuracy", "ms_per_series", "best_project", "best_baseline"}
+    assert set(d) == {"accuracy", "ms_per_series", "cpu_ms_per_series", "best_project", "best_baseline"}
     assert d["best_project"] == "nd_dtw_w10" and d["best_baseline"] == "aeon_1nn_dtw_w10"
     assert all(0.5 < a <= 1.0 for a in d["accuracy"].values())  # 4 classes: chance is 0.25
     assert all(v > 0 for v in d["ms_per_series"].values())
+    assert set(d["cpu_ms_per_series"]) == set(d["accuracy"]) and all(v >= 0 for v in d["cpu_ms_per_series"].values())
 
 
 def test_minirocket_without_aeon_says_which_extra_to_install(monkeypatch):
