@@ -110,24 +110,8 @@ def _minirocket():
     return MiniRocketRecogniser(n_kernels=840)
 
 
-def _imu_lower():
-    from gestures.imu.lower_hmm import LowerHMMClassifier
-    return LowerHMMClassifier(n_symbols=6, n_states=4, n_iter=5, n_restarts=1, window=20, step=5)
-
-
-def _imu_isolated():
-    from gestures.imu.isolated import IsolatedImuRecogniser
-    from gestures.imu.lower_hmm import LowerHMMClassifier
-    # the waves as a 3-channel sensor-frame stream at 30 Hz (cut-off 5 Hz, 3-sample mean)
-    return IsolatedImuRecogniser(rate_hz=30.0, frame="sensor",
-                                 lower=LowerHMMClassifier(n_symbols=6, n_states=4, n_iter=5, n_restarts=1,
-                                                          window=20, step=5))
-
-
 ENTRIES = [
     ("laban-hmm", _laban, skeleton_data),
-    ("imu-lower-hmm", _imu_lower, wave_data),
-    ("imu-isolated", _imu_isolated, wave_data),
     ("discrete-hmm", _hmm, wave_data),
     ("discrete-hmm-ergodic", _ergodic_hmm, wave_data),
     ("nd-dtw", _dtw, wave_data),

@@ -178,8 +178,40 @@ def _new_recogniser_entries() -> list[Entry]:
             for name, make, make_data in NEW]
 
 
+# -- the IMU lower layer on any vectors, and on raw recordings at any rate (gestures/imu) -----
+def _imu_lower():
+    from gestures.imu.lower_hmm import LowerHMMClassifier
+    return LowerHMMClassifier(n_symbols=6, n_states=4, n_iter=5, n_restarts=1, window=20, step=5)
+
+
+def _imu_isolated():
+    from gestures.imu.isolated import IsolatedImuRecogniser
+    from gestures.imu.lower_hmm import LowerHMMClassifier
+    # the waves as a 3-channel sensor-frame stream at 30 Hz (cut-off 5 Hz, 3-sample mean)
+    return IsolatedImuRecogniser(rate_hz=30.0, frame="sensor",
+                                 lower=LowerHMMClassifier(n_symbols=6, n_states=4, n_iter=5, n_restarts=1,
+                                                          window=20, step=5))
+
+
+def _wave_data():
+    from tests.recogniser_entries import wave_data
+    X, y = wave_data()
+    return X, y, {}, X[::2]
+
+
+def _no_file_yet(*_):
+    # the lower layer is saved inside an ImuRecogniser file (gestures/imu/persistence.py);
+    # alone, and IsolatedImuRecogniser, have no file kind of their own yet
+    pytest.skip("no file format of its own yet")
+
+
+_ANY_LENGTH_ERRORS = {"nan": SEQUENCE_ERRORS["nan"], "channels": SEQUENCE_ERRORS["channels"],
+                      "short": (lambda x: np.asarray(x)[:0], SegmentTooShortError)}
+
 ENTRIES = [
     Entry("glove library", _glove, _glove_data, _glove_save, _glove_load, SEQUENCE_ERRORS),
+    Entry("imu lower hmm", _imu_lower, _wave_data, _no_file_yet, _no_file_yet, _ANY_LENGTH_ERRORS),
+    Entry("imu isolated recordings", _imu_isolated, _wave_data, _no_file_yet, _no_file_yet, _ANY_LENGTH_ERRORS),
     Entry("imu recogniser", _imu, _imu_data, _imu_save, _imu_load, SEQUENCE_ERRORS),
     Entry("hand-image recogniser", _hand, _hand_data, _hand_save, _hand_load,
           {"nan": (_with_nan, InvalidSampleError),
