@@ -253,9 +253,12 @@ class GestureLibrary(SequenceRecogniser):
     def _log_likelihoods(self, symbols: np.ndarray) -> np.ndarray:
         """Every gesture's forward log-likelihood of one record's tags, in one pass."""
         models = [self.models_[g] for g in self.classes_]
-        return forward_log_likelihood(symbols, np.stack([m.startprob for m in models]),
+        # Only the record's own tags' emission columns: a large alphabet (12 channels: 65 536
+        # tags) is then not copied for every record; the values, and so the result, are the same.
+        symbols = np.asarray(symbols, dtype=np.int64).reshape(-1)
+        return forward_log_likelihood(np.arange(len(symbols)), np.stack([m.startprob for m in models]),
                                       np.stack([m.transmat for m in models]),
-                                      np.stack([m.emissionprob for m in models]))
+                                      np.stack([m.emissionprob[:, symbols] for m in models]))
 
     def recognise(self, x) -> Recognition:
         """The winning gesture of one record and its confidence index (eq. (9))."""
