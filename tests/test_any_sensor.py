@@ -190,6 +190,8 @@ def test_lower_hmms_refuse_bad_input_with_their_own_errors_and_change_nothing():
         lower.fit([x[:1] for x in X[:3]], y[:3])               # 3 vectors cannot make 6 symbols
     with pytest.raises(TrainingDataError):
         lower.fit(X, y[:-1])
+    with pytest.raises(InvalidSampleError, match="empty"):
+        lower.fit([], [])
     np.testing.assert_array_equal(lower.predict_proba(X), before)
 
 

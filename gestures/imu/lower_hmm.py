@@ -104,7 +104,9 @@ class LowerHMMClassifier(SequenceRecogniser):
             m = len(y)
         except TypeError:
             raise TrainingDataError("y must be a sequence of labels") from None
-        if n != m or n == 0:
+        if n == 0:
+            raise InvalidSampleError("X is empty: give at least one segment of each gesture")
+        if n != m:
             raise TrainingDataError(f"fit needs as many segments as labels, got {n} and {m}")
         if len(set(_hashable(v) for v in y)) < 2:
             raise TrainingDataError("fit needs segments of at least two gestures")
