@@ -133,7 +133,7 @@ def add_arguments(parser) -> None:
                         help=f"comma-separated data sets (default all: {','.join(DATASETS)})")
     parser.add_argument("--methods", default=None,
                         help="comma-separated methods (default all: " + ",".join(ALL_PROJECT + list(BASELINES))
-                        + "; the imu_ ones with eq3 only on IMU recordings)")
+                        + "; imu_lower_hmm_eq3 needs raw IMU samples and runs on BasicMotions only)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout (progress on stderr)")
 
 
