@@ -41,6 +41,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="population seed (default 0)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout (progress on stderr)")
     parser.add_argument("--out", type=Path, default=None, help="directory for confusion matrices (PNG) and report.md")
+    from sweeps import options
+
+    options.add_arguments(parser, unit="method x held-out user")
 
 
 def _check(users: int, reps: int, seed: int) -> None:
@@ -52,29 +55,65 @@ def _check(users: int, reps: int, seed: int) -> None:
         raise GestureError(f"--seed must be non-negative, got {seed}")
 
 
-def _loso(make, feats, y, subj, users, log, name, reject=False):
-    """Leave-one-user-out: predictions, per-gesture recognition time and rejections."""
-    pred = np.empty(len(y), dtype=object)
-    rejected = np.zeros(len(y), dtype=bool)
-    times = []
-    for u in range(users):
-        tr, te = np.flatnonzero(subj != u), np.flatnonzero(subj == u)
-        m = make().fit([feats[i] for i in tr], y[tr])
-        ts = time.perf_counter()
-        p = m.predict([feats[i] for i in te])
-        times.append((time.perf_counter() - ts) / len(te))
-        pred[te] = list(p)
-        if reject:
-            m.set_params(null_rejection=True, null_label="<null>")
-            rejected[te] = np.asarray(m.predict([feats[i] for i in te]), dtype=object) == "<null>"
-    acc = float(np.mean(pred == y))
-    log(f"{name}: accuracy {acc:.3f} on held-out users")
-    return pred, 1e3 * float(np.mean(times)), (float(np.mean(rejected)) if reject else None)
-
-
-def run(users: int = 8, reps: int = 5, seed: int = 0, log=lambda m: None) -> dict:
+def _make(part: str, name: str):
+    """A fresh recogniser of method ``name`` for ``part`` ("postures" or "gestures")."""
     from gestures.discrete_hmm import DiscreteHMMRecogniser
     from gestures.leap import ANBCRecogniser, KNNPostureRecogniser, NDDTWRecogniser, SVMPostureRecogniser
+
+    if part == "postures":
+        return {"svm": SVMPostureRecogniser, "knn": KNNPostureRecogniser, "anbc": ANBCRecogniser}[name]()
+    return {"nd_dtw": lambda: NDDTWRecogniser(window=0.2),
+            "nd_dtw_grt_templates": lambda: NDDTWRecogniser(window=0.2, templates="medoid"),
+            "discrete_hmm": lambda: DiscreteHMMRecogniser(n_states=8, n_symbols=12, resample_to=None)}[name]()
+
+
+POSTURE_METHODS = {"svm": False, "knn": False, "anbc": True}          # name: has null rejection
+GESTURE_METHODS = {"nd_dtw": True, "nd_dtw_grt_templates": True, "discrete_hmm": False}
+
+
+def fold_unit(part: str, name: str, reject: bool, feats, y, subj, u: int) -> dict:
+    """One unit: method ``name`` trained on every user but ``u`` and tested on ``u``."""
+    tr, te = np.flatnonzero(subj != u), np.flatnonzero(subj == u)
+    m = _make(part, name).fit([feats[i] for i in tr], y[tr])
+    ts = time.perf_counter()
+    p = m.predict([feats[i] for i in te])
+    out = {"test": te.tolist(), "pred": list(p), "s_per_item": (time.perf_counter() - ts) / len(te)}
+    if reject:
+        m.set_params(null_rejection=True, null_label="<null>")
+        out["rejected"] = (np.asarray(m.predict([feats[i] for i in te]), dtype=object) == "<null>").tolist()
+    return out
+
+
+def _loso(part, methods, feats, y, subj, users, log, execution=None, listener=None):
+    """Leave-one-user-out for every method: predictions, per-item recognition time and rejections
+    (each method x held-out user one unit, here or on Ray)."""
+    from sweeps.executor import Unit, run_units
+
+    plan = [(name, u) for name in methods for u in range(users)]
+    outcomes = run_units([Unit((part, name, u), fold_unit, (part, name, methods[name], feats, y, subj, u))
+                          for name, u in plan], listener=listener, **(execution or {}))
+    failed = [o for o in outcomes if not o.ok]
+    if failed:
+        raise GestureError("bench leap: " + "; ".join(f"{o.key}: {o.error}" for o in failed))
+    results = {}
+    for name in methods:
+        pred = np.empty(len(y), dtype=object)
+        rejected = np.zeros(len(y), dtype=bool)
+        times = []
+        for (n, u), o in zip(plan, outcomes):
+            if n != name:
+                continue
+            te = np.asarray(o.value["test"], dtype=int)
+            pred[te] = o.value["pred"]
+            times.append(o.value["s_per_item"])
+            if methods[name]:
+                rejected[te] = o.value["rejected"]
+        log(f"{name}: accuracy {float(np.mean(pred == y)):.3f} on held-out users")
+        results[name] = (pred, 1e3 * float(np.mean(times)), float(np.mean(rejected)) if methods[name] else None)
+    return results
+
+
+def run(users: int = 8, reps: int = 5, seed: int = 0, log=lambda m: None, execution=None, listener=None) -> dict:
     from gestures.leap.features import gesture_features, posture_features
     from gestures.leap.simulator import (DIFFICULTY, GESTURES, POSTURES, ROTATION_GESTURES, simulate_gesture,
                                          simulate_posture)
@@ -90,11 +129,9 @@ def run(users: int = 8, reps: int = 5, seed: int = 0, log=lambda m: None) -> dic
     feat_ms = 1e3 * (time.perf_counter() - t0) / len(recs)
     y = np.array([r.label for r in recs], dtype=object)
     subj = np.array([r.user for r in recs])
-    methods = {"svm": (SVMPostureRecogniser, False), "knn": (KNNPostureRecogniser, False),
-               "anbc": (ANBCRecogniser, True)}
     post = {"labels": list(POSTURES), "accuracy": {}, "ms_per_posture": {}, "rejected": {}, "confusion": {}}
-    for name, (make, reject) in methods.items():
-        pred, ms, rej = _loso(make, feats, y, subj, users, log, name, reject)
+    for name, (pred, ms, rej) in _loso("postures", POSTURE_METHODS, feats, y, subj, users, log,
+                                       execution, listener).items():
         post["accuracy"][name] = float(np.mean(pred == y))
         post["ms_per_posture"][name] = feat_ms + ms
         post["confusion"][name] = confusion(y, pred, POSTURES)
@@ -111,13 +148,10 @@ def run(users: int = 8, reps: int = 5, seed: int = 0, log=lambda m: None) -> dic
     y = np.array([r.label for r in recs], dtype=object)
     subj = np.array([r.user for r in recs])
     rot = np.isin(y, ROTATION_GESTURES)
-    methods = {"nd_dtw": (lambda: NDDTWRecogniser(window=0.2), True),
-               "nd_dtw_grt_templates": (lambda: NDDTWRecogniser(window=0.2, templates="medoid"), True),
-               "discrete_hmm": (lambda: DiscreteHMMRecogniser(n_states=8, n_symbols=12, resample_to=None), False)}
     dyn = {"labels": list(GESTURES), "accuracy": {}, "accuracy_rotation": {}, "accuracy_no_rotation": {},
            "ms_per_gesture": {}, "rejected": {}, "confusion": {}}
-    for name, (make, reject) in methods.items():
-        pred, ms, rej = _loso(make, feats, y, subj, users, log, name, reject)
+    for name, (pred, ms, rej) in _loso("gestures", GESTURE_METHODS, feats, y, subj, users, log,
+                                       execution, listener).items():
         ok = pred == y
         dyn["accuracy"][name] = float(np.mean(ok))
         dyn["accuracy_rotation"][name] = float(np.mean(ok[rot]))
@@ -147,9 +181,13 @@ def main(args) -> int:
     def log(msg: str) -> None:
         print(msg, file=sys.stderr, flush=True)
 
+    from sweeps import options
+
     _check(args.users, args.reps, args.seed)
+    options.check(args)
     wall = time.perf_counter()
-    r = run(args.users, args.reps, args.seed, log)
+    r = run(args.users, args.reps, args.seed, log, execution=options.execution(args),
+            listener=options.listener(args, "bench leap"))
     r["wall_s"] = time.perf_counter() - wall
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)

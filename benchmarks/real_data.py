@@ -135,6 +135,9 @@ def add_arguments(parser) -> None:
                         help="comma-separated methods (default all: " + ",".join(ALL_PROJECT + list(BASELINES))
                         + "; imu_lower_hmm_eq3 needs raw IMU samples and runs on BasicMotions only)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout (progress on stderr)")
+    from sweeps import options
+
+    options.add_arguments(parser, unit="data set x method")
 
 
 def _aeon():
@@ -187,44 +190,63 @@ def _parse(text: str | None, known, what: str) -> list[str]:
     return names
 
 
-def run(datasets=DATASETS, methods=None, log=lambda m: None) -> dict:
+def method_unit(name: str, m: str) -> dict | None:
+    """One unit: method ``m`` trained on data set ``name``'s train split and timed on its test split
+    (``None`` when the method does not apply to the data set)."""
+    if m in IMU_METHODS and name not in IMU_DATASETS:
+        return None   # needs raw IMU samples
+    Xtr, ytr, Xte, yte = load(name)
+    longest = max(len(s) for s in Xtr + Xte)
+    equal = len({len(s) for s in Xtr + Xte}) == 1
+    if m in BASELINES:  # compile aeon's numba kernels on a few series first: not timed
+        make, needs_equal = BASELINES[m]
+        pad = None if equal or not needs_equal else longest
+        few = _few(ytr)
+        make().fit(_to_aeon([Xtr[i] for i in few], pad), np.array([ytr[i] for i in few])).predict(
+            _to_aeon(Xte[:2], pad))
+    t0 = time.perf_counter()
+    if m in PROJECT_METHODS or m in IMU_METHODS:
+        make = PROJECT_METHODS.get(m) or (lambda: IMU_METHODS[m](IMU_DATASETS[name]))
+        model = make().fit(Xtr, ytr)
+        fit_s = time.perf_counter() - t0
+        t0, c0 = time.perf_counter(), time.process_time()
+        pred = model.predict(Xte)
+    else:
+        make, needs_equal = BASELINES[m]
+        pad = None if equal or not needs_equal else longest
+        model = make().fit(_to_aeon(Xtr, pad), np.array(ytr))
+        fit_s = time.perf_counter() - t0
+        X_aeon = _to_aeon(Xte, pad)
+        t0, c0 = time.perf_counter(), time.process_time()
+        pred = model.predict(X_aeon)
+    return {"ms": 1e3 * (time.perf_counter() - t0) / len(Xte),
+            "cpu": 1e3 * (time.process_time() - c0) / len(Xte),
+            "accuracy": float(np.mean(np.asarray(pred, dtype=str) == np.asarray(yte))), "fit_s": fit_s}
+
+
+def run(datasets=DATASETS, methods=None, log=lambda m: None, execution=None, listener=None) -> dict:
+    """Every data set x method one unit (:func:`method_unit`), here or on Ray; reported in order."""
+    from sweeps.executor import Unit, run_units
+
     _aeon()
     methods = ALL_PROJECT + list(BASELINES) if methods is None else list(methods)
+    plan = [(name, m) for name in datasets for m in methods]
+    for name in datasets:
+        Xtr, _, Xte, _ = load(name)
+        log(f"{name}: {len(Xtr)} train / {len(Xte)} test series, {Xtr[0].shape[1]} channels")
+    outcomes = run_units([Unit(key, method_unit, key) for key in plan], listener=listener, **(execution or {}))
+    failed = [o for o in outcomes if not o.ok]
+    if failed:
+        raise GestureError("bench real-data: " + "; ".join(f"{o.key[0]} {o.key[1]}: {o.error}" for o in failed))
     result = {}
     for name in datasets:
-        Xtr, ytr, Xte, yte = load(name)
-        log(f"{name}: {len(Xtr)} train / {len(Xte)} test series, {Xtr[0].shape[1]} channels")
         acc, ms, cpu = {}, {}, {}
-        longest = max(len(s) for s in Xtr + Xte)
-        equal = len({len(s) for s in Xtr + Xte}) == 1
-        for m in methods:
-            if m in IMU_METHODS and name not in IMU_DATASETS:
-                continue   # needs raw IMU samples
-            if m in BASELINES:  # compile aeon's numba kernels on a few series first: not timed
-                make, needs_equal = BASELINES[m]
-                pad = None if equal or not needs_equal else longest
-                few = _few(ytr)
-                make().fit(_to_aeon([Xtr[i] for i in few], pad), np.array([ytr[i] for i in few])).predict(
-                    _to_aeon(Xte[:2], pad))
-            t0 = time.perf_counter()
-            if m in PROJECT_METHODS or m in IMU_METHODS:
-                make = PROJECT_METHODS.get(m) or (lambda: IMU_METHODS[m](IMU_DATASETS[name]))
-                model = make().fit(Xtr, ytr)
-                fit_s = time.perf_counter() - t0
-                t0, c0 = time.perf_counter(), time.process_time()
-                pred = model.predict(Xte)
-            else:
-                make, needs_equal = BASELINES[m]
-                pad = None if equal or not needs_equal else longest
-                model = make().fit(_to_aeon(Xtr, pad), np.array(ytr))
-                fit_s = time.perf_counter() - t0
-                X_aeon = _to_aeon(Xte, pad)
-                t0, c0 = time.perf_counter(), time.process_time()
-                pred = model.predict(X_aeon)
-            ms[m] = 1e3 * (time.perf_counter() - t0) / len(Xte)
-            cpu[m] = 1e3 * (time.process_time() - c0) / len(Xte)
-            acc[m] = float(np.mean(np.asarray(pred, dtype=str) == np.asarray(yte)))
-            log(f"  {m}: accuracy {acc[m]:.3f}, {ms[m]:.2f} ms per series, {cpu[m]:.2f} ms CPU (fit {fit_s:.1f} s)")
+        for (dataset, m), o in zip(plan, outcomes):
+            if dataset != name or o.value is None:
+                continue
+            acc[m], ms[m], cpu[m] = o.value["accuracy"], o.value["ms"], o.value["cpu"]
+            log(f"  {name} {m}: accuracy {acc[m]:.3f}, {ms[m]:.2f} ms per series, {cpu[m]:.2f} ms CPU "
+                f"(fit {o.value['fit_s']:.1f} s)")
         proj = [m for m in acc if not m.startswith("aeon_")]
         base = [m for m in acc if m.startswith("aeon_")]
         result[name] = {"accuracy": acc, "ms_per_series": ms, "cpu_ms_per_series": cpu,
@@ -249,6 +271,9 @@ def main(args) -> int:
 
     datasets = _parse(args.datasets, DATASETS, "data set")
     methods = _parse(args.methods, ALL_PROJECT + list(BASELINES), "method")
-    r = run(datasets, methods, log)
+    from sweeps import options
+
+    options.check(args)
+    r = run(datasets, methods, log, execution=options.execution(args), listener=options.listener(args, "bench real-data"))
     print(to_json(r) if args.json else _table(r))
     return 0
