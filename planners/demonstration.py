@@ -297,16 +297,24 @@ class DemonstrationPlanner:
         return DemonstrationReading(states, cands, situations, therbligs, order, warnings, towers)
 
     def _grasped(self, obs: Observations, runs, i: int, which: list) -> str | None:
-        """The cube that moves with the hand after this grasp, else the one nearest it."""
+        """The cube that moves with the hand after this grasp, else the one nearest it.
+
+        Only a cube the hand was near (or hid) during the grasp can have been grasped: the
+        centre of a cube the carry passes over jumps as the hand and the carried cube hide
+        parts of it, which looks like motion (a stack's lower cube, seen only as slivers
+        beside the cube on it, "moved" 3.6 cm while the hidden grasped cube could not be
+        measured at all).  Without any such cube, every cube is a candidate, as before."""
         a, b = runs[i][1], runs[i][2]
+        votes = [which[t] for t in range(a, b + 1) if which[t] is not None]
         after = runs[i + 1] if i + 1 < len(runs) else None
         if after and after[0] == TL:
             moved = _displacements(obs, after[1], after[2])
+            if votes:
+                moved = {k: d for k, d in moved.items() if k in votes}
             if moved:
                 name, d = max(moved.items(), key=lambda kv: kv[1])
                 if d >= self.rules.move_m:
                     return name
-        votes = [which[t] for t in range(a, b + 1) if which[t] is not None]
         return max(set(votes), key=votes.count) if votes else None
 
     def _target(self, obs: Observations, runs, i: int, held: str, problems: list) -> str | None:

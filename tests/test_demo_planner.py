@@ -229,3 +229,23 @@ def test_where_cubes_rest_is_measured_with_the_hand_away_from_them():
         obs.cube_centre[name][covered] += off_centre(pull)
     reading = DemonstrationPlanner(rules).read(obs)
     assert stack_order_from_therbligs(reading.therbligs) == ["blue", "green"]
+
+
+def test_a_cube_the_carry_passes_over_is_not_taken_for_the_hidden_cube_grasped():
+    # demo cube-stacking seed 13: red, hidden in the hand all through its carry, goes onto
+    # green on blue; blue, seen only as slivers beside green, "moves" 2 cm as the hand and
+    # red cover one sliver after the other.  The grasped cube is the one the hand was near.
+    demo = ToyDemo(toy_cubes())
+    pick_and_place(demo, "green", "blue", start=(100, 190))
+    first = len(demo.rows)
+    pick_and_place(demo, "red", "green", start=(120, 150), hide_during_carry=True)
+    obs = demo.observations()
+    obs.cube_pixels = {k: np.where(np.isnan(c[:, 0]), 0, 400) for k, c in obs.cube_centre.items()}
+    obs.cube_pixels["blue"][first - 10:] = 30            # under green: slivers of its sides
+    carry = [t for t in range(first, len(demo.rows)) if demo.rows[t][0] == "hold"]
+    letting_go = [t for t in range(first, len(demo.rows)) if demo.rows[t][0] == "release"]
+    obs.cube_centre["red"][letting_go] = np.nan                  # still under the opening hand
+    obs.cube_centre["blue"][carry[len(carry) // 2]:letting_go[-1] + 1] += [8.0, 0.0]   # 2 cm: a sliver's jump
+    reading = DemonstrationPlanner().read(obs)
+    assert [str(t) for t in to_program(reading)][4:] == ["TE red", "G red", "TL red->green", "R red on green"]
+    assert stack_order_from_therbligs(reading.therbligs) == ["blue", "green", "red"]
