@@ -30,8 +30,20 @@ What it measures, on rendered data whose difficulty is fixed in scenes/hand/diff
    success when the program's stack is the demonstrated one and the UR3, running the compiled
    program in the cube-stacking world, builds that stack (``--no-robot`` skips the robot).
 
+Diagnostics: per-subject accuracy (with each subject's hand size and skin tone) and the
+CNN's largest confusions are printed beside the per-class table.  ``--seeds A:B`` runs part 2
+alone on every dataset seed A..B-1 and prints one row a seed (CNN, Eigenface, Fourier, the
+folds, the worst subject, the weakest shape, the CNN's time per image, its top confusions);
+``--only demos`` runs part 5 alone with a trained model file (by default the shipped models,
+which are this benchmark's seed-0 demonstration recogniser), reporting every refusal's reason
+and whether a program was wrong (recognised, but not the demonstrated stack).
+
 examples:
   therblig bench hand-images                      (about 15 minutes on this 2-core machine)
+  therblig bench hand-images --seeds 0:5 --workers 2
+      (held-out CNN / Eigenface / Fourier on dataset seeds 0-4, one table; about 6 minutes of CPU a seed)
+  therblig bench hand-images --only demos --demos 40 --seed 7
+      (40 demonstrations of stream 7 end to end with the shipped models; --no-robot judges the programs only)
   therblig bench hand-images --json --out artefacts/hand-images
   therblig bench hand-images --per-class 100 --save-models gestures/hand_images/models/hand_images.npz
       (this is how the shipped models were made; `therblig models rebuild --only hand-images` trains
@@ -86,6 +98,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "each program on the UR3 (default: run it and check the robot's stack)")
     parser.add_argument("--save-models", metavar="FILE", type=nonempty,
                         help="save the skin GMM and CNN trained on all subjects (one model file, .npz)")
+    parser.add_argument("--seeds", metavar="A:B", type=seed_range,
+                        help="held-out shape accuracy (part 2 only) on every dataset seed A, A+1, ..., B-1, "
+                        "one row each in one table (e.g. 0:5); --seed is then ignored")
+    parser.add_argument("--only", choices=("demos",),
+                        help="demos: part 5 alone, --demos demonstrations of --seed's stream recognised by the "
+                        "shipped models (the seed-0 demonstration recogniser, or --models FILE), no training")
+    parser.add_argument("--models", metavar="FILE", type=nonempty,
+                        help="with --only demos: the hand-image model file (default: the shipped models)")
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
     parser.add_argument("--out", metavar="DIR", type=writable_out_dir, help="write report.json, report.md and plots")
     from sweeps import options
@@ -142,6 +162,34 @@ def adapted_skin_scores(gmm, subjects, test_subjects, data, seed) -> dict:
 def per_class(y_true, y_pred) -> list[float]:
     return [float((y_pred[y_true == k] == k).mean()) if (y_true == k).any() else float("nan")
             for k in range(len(HAND_SHAPES))]
+
+
+def seed_range(text: str) -> range:
+    """``A:B`` -> range(A, B): dataset seeds A to B-1 (B exclusive, as Python slices)."""
+    try:
+        a, b = (int(x) for x in str(text).split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: give seeds as A:B, e.g. 0:5 for seeds 0 to 4") from None
+    if a < 0 or b <= a:
+        raise argparse.ArgumentTypeError(f"{text!r}: give seeds as A:B with 0 <= A < B (seeds A to B-1)")
+    return range(a, b)
+
+
+def per_subject(subjects, subj, y_true, y_pred) -> list[dict]:
+    """Each subject's held-out accuracy with what makes the subject: hand size and skin tone."""
+    return [dict(name=s.name, scale=round(s.scale, 3), skin_rgb=[round(c, 3) for c in s.skin_rgb],
+                 accuracy=float((y_pred[subj == i] == y_true[subj == i]).mean()) if (subj == i).any() else float("nan"))
+            for i, s in enumerate(subjects)]
+
+
+def top_confusions(confusion, k: int = 5) -> list[tuple[str, str, int]]:
+    """The ``k`` largest off-diagonal cells (true, predicted, count) of a confusion matrix whose
+    first row and column are "no usable hand"."""
+    labels = ["no hand"] + list(HAND_SHAPES)
+    cm = np.asarray(confusion)
+    cells = [(int(cm[i, j]), labels[i], labels[j]) for i in range(len(cm)) for j in range(len(cm))
+             if i != j and cm[i, j] > 0]
+    return [(t, p, n) for n, t, p in sorted(cells, reverse=True)[:k]]
 
 
 def make_cnn(args, seed: int) -> CNNClassifier:
@@ -220,11 +268,15 @@ def run_demos(recogniser, n: int, seed: int, robot: bool) -> dict:
         if robot and row["success"]:
             row["robot"] = _run_on_robot(program, order, demo_seed)
             row["success"] = bool(row["robot"]["success"])
+        row["outcome"] = ("reproduced" if row["success"] else "refused" if row["recognised_order"] is None
+                          else "wrong program" if row["recognised_order"] != order else "robot failed")
         rows.append(row)
         log(f"demo {k + 1}/{n}: {','.join(order)} -> {row['recognised_order']} "
             f"({'ok' if row['success'] else 'FAILED'}; frame shapes {row['frame_shape_accuracy']:.2f})")
     return dict(rows=rows, success_rate=float(np.mean([r["success"] for r in rows])) if rows else float("nan"),
-                successes=int(sum(r["success"] for r in rows)))
+                successes=int(sum(r["success"] for r in rows)),
+                outcomes={k: sum(r["outcome"] == k for r in rows)
+                          for k in ("reproduced", "refused", "wrong program", "robot failed")})
 
 
 def _run_on_robot(program, order, seed) -> dict:
@@ -240,15 +292,23 @@ def _run_on_robot(program, order, seed) -> dict:
 
 
 def run_fold(f: int, test_subjects, subjects, data, grey, masks, ok, gmm_all, settings, seed: int,
-             verbose: bool = True) -> dict:
-    """Fold ``f`` (a unit): skin scores of its test subjects and the three shape classifiers trained
-    on the other subjects; the first fold also times the classifiers and the front end."""
-    from scenes.hand.training import train_skin_model
-
+             verbose: bool = True, with_skin: bool = True) -> dict:
+    """Fold ``f`` (a unit): skin scores of its test subjects (unless ``with_skin`` is False) and the
+    three shape classifiers trained on the other subjects; the first fold also times the
+    classifiers and the front end."""
     say = log if verbose else (lambda msg: None)
     y, subj = data["label"], data["subject"]
-    tr_sub = [s for i, s in enumerate(subjects) if i not in test_subjects]
     te = np.isin(subj, test_subjects)
+    skin = fold_skin_scores(f, test_subjects, subjects, data, gmm_all, seed, say) if with_skin else None
+    say(f"fold {f + 1}/4: training CNN, Eigenface, Fourier on {int(ok[~te].sum())} crops")
+    return _fold_shapes(f, te, data, grey, masks, ok, gmm_all, settings, seed, say, skin)
+
+
+def fold_skin_scores(f, test_subjects, subjects, data, gmm_all, seed, say) -> dict:
+    from scenes.hand.training import train_skin_model
+
+    tr_sub = [s for i, s in enumerate(subjects) if i not in test_subjects]
+    te = np.isin(data["subject"], test_subjects)
     say(f"fold {f + 1}/4: skin scores (threshold, GMM, GMM without the test users' session, "
         "and that GMM adapted to each test user's own session)")
     gmm_ho = train_skin_model(tr_sub, seed=seed + 10 * f)
@@ -257,7 +317,11 @@ def run_fold(f: int, test_subjects, subjects, data, grey, masks, ok, gmm_all, se
                 gmm_unseen_users=skin_scores(gmm_ho, rgb_te, mask_te, light_te),
                 gmm_unseen_users_adapted=adapted_skin_scores(gmm_ho, subjects, test_subjects, data, seed + 10 * f),
                 threshold=skin_scores(ThresholdSkin(), rgb_te, mask_te, light_te))
-    say(f"fold {f + 1}/4: training CNN, Eigenface, Fourier on {int(ok[~te].sum())} crops")
+    return skin
+
+
+def _fold_shapes(f, te, data, grey, masks, ok, gmm_all, settings, seed, say, skin) -> dict:
+    y = data["label"]
     preds, models = evaluate_split((grey[~te], masks[~te], ok[~te], y[~te]),
                                    (grey[te], masks[te], ok[te], y[te]), settings, seed + f)
     accuracy = {k: float((p == y[te]).mean()) for k, p in preds.items()}
@@ -276,16 +340,17 @@ def run_fold(f: int, test_subjects, subjects, data, grey, masks, ok, gmm_all, se
 
 
 # -- the benchmark ---------------------------------------------------------------------------
-def run(args) -> dict:
+def shape_folds(args, seed: int, with_skin: bool = True) -> dict:
+    """Parts 1-3 on dataset ``seed``: render, the calibrated GMM's crops, the four folds (here or
+    as Ray tasks), every image's held-out prediction by each classifier."""
     from sweeps.executor import Unit, run_units
 
     from scenes.hand.dataset import make_subjects, render_dataset
     from scenes.hand.training import calibrate_images, train_skin_model
 
-    t_start = time.perf_counter()
-    subjects = make_subjects(N_SUBJECTS, seed=args.seed)
-    log(f"rendering {args.per_class} images x 7 shapes x {N_SUBJECTS} subjects")
-    data = render_dataset(subjects, args.per_class, seed=args.seed + 1)
+    subjects = make_subjects(N_SUBJECTS, seed=seed)
+    log(f"seed {seed}: rendering {args.per_class} images x 7 shapes x {N_SUBJECTS} subjects")
+    data = render_dataset(subjects, args.per_class, seed=seed + 1)
     y, subj = data["label"], data["subject"]
 
     # The skin model is the system's calibration (§3.1.2): every user first holds an open hand
@@ -293,7 +358,7 @@ def run(args) -> dict:
     # GMM the recognisers use; the shape images of the held-out subjects are never used for
     # training.  The skin table also shows a GMM that did not see the test users' session.
     log("skin GMM from the 15-cell calibration session of all subjects")
-    gmm_all = train_skin_model(subjects, seed=args.seed + 99)
+    gmm_all = train_skin_model(subjects, seed=seed + 99)
     grey, masks, ok = calibrate_images(gmm_all, data["rgb"])
     folds, skin_rows = [], []
     preds_all = {k: np.full(len(y), -1) for k in ("cnn", "eigenface", "fourier")}
@@ -303,7 +368,7 @@ def run(args) -> dict:
     # one unit per fold (skin scores, then CNN / Eigenface / Fourier trained and scored), here or
     # as Ray tasks; the images are shared by the folds (in Ray's object store once)
     units = [Unit(f, run_fold, (f, test_subjects, subjects, data, grey, masks, ok, gmm_all, settings,
-                                args.seed, not parallel))
+                                seed, not parallel, with_skin))
              for f, test_subjects in enumerate(FOLDS)]
 
     def done(k: int, outcome) -> None:
@@ -325,6 +390,26 @@ def run(args) -> dict:
             preds_all[k][te] = p
         folds.append(fold["accuracy"])
         timing = timing or fold["timing"]
+    from sklearn.metrics import confusion_matrix
+
+    acc = {k: float(np.mean([f[k] for f in folds])) for k in ("cnn", "eigenface", "fourier")}
+    confusion = confusion_matrix(y, preds_all["cnn"], labels=list(range(-1, 7))).tolist()
+    return dict(subjects=subjects, data=data, grey=grey, masks=masks, ok=ok, gmm_all=gmm_all,
+                folds=folds, skin_rows=skin_rows, preds_all=preds_all, timing=timing, accuracy=acc,
+                confusion=confusion,
+                per_subject={k: per_subject(subjects, subj, y, p) for k, p in preds_all.items()},
+                per_class={k: dict(zip(HAND_SHAPES, per_class(y, p))) for k, p in preds_all.items()})
+
+
+def run(args) -> dict:
+    from scenes.hand.dataset import render_dataset
+    from scenes.hand.training import calibrate_images
+
+    t_start = time.perf_counter()
+    part = shape_folds(args, args.seed)
+    subjects, data, grey, masks, ok, gmm_all = (part[k] for k in ("subjects", "data", "grey", "masks", "ok", "gmm_all"))
+    y, subj = data["label"], data["subject"]
+    skin_rows, preds_all, folds, timing = part["skin_rows"], part["preds_all"], part["folds"], part["timing"]
 
     # hand size (Tables 10-11)
     log("hand size: training on the middle sizes, testing on the smallest and largest")
@@ -365,21 +450,19 @@ def run(args) -> dict:
     skin = {m: {light: {k: float(np.mean([r[m][light][k] for r in skin_rows]))
                         for k in ("precision", "recall", "f1", "usable_hand_rate")}
                 for light in ("on", "off")} for m in SKIN_MODELS}
-    acc = {k: float(np.mean([f[k] for f in folds])) for k in ("cnn", "eigenface", "fourier")}
-    from sklearn.metrics import confusion_matrix
-
+    acc = part["accuracy"]
     return dict(
         benchmark="hand-images", seed=args.seed, per_class_images=args.per_class, subjects=N_SUBJECTS,
         subject_sizes=[round(s.scale, 3) for s in subjects], epochs=args.epochs, cnn_members=args.members,
         cnn_accuracy=acc["cnn"], eigenface_accuracy=acc["eigenface"], fourier_accuracy=acc["fourier"],
         fold_accuracy=folds,
-        per_class={k: dict(zip(HAND_SHAPES, per_class(y, p))) for k, p in preds_all.items()},
-        cnn_confusion=confusion_matrix(y, preds_all["cnn"], labels=list(range(-1, 7))).tolist(),
+        per_class=part["per_class"], per_subject=part["per_subject"],
+        cnn_confusion=part["confusion"], cnn_top_confusions=top_confusions(part["confusion"]),
         cnn_ms_per_image=timing["cnn"], eigenface_ms_per_image=timing["eigenface"],
         fourier_ms_per_image=timing["fourier"], front_end_ms_per_image=timing["skin_and_calibration"],
         skin=skin, hand_size=size,
         demo_success_rate=demos["success_rate"], demo_successes=demos["successes"], demos=len(demos["rows"]),
-        demo_robot=bool(args.robot), demo_rows=demos["rows"],
+        demo_outcomes=demos["outcomes"], demo_robot=bool(args.robot), demo_rows=demos["rows"],
         wall_time_s=round(time.perf_counter() - t_start, 1),
     )
 
@@ -407,6 +490,13 @@ def report_table(r: dict) -> str:
     lines.append(f"  {'ms/image':<12} " + "".join(f"{r[k + '_ms_per_image']:11.4f}"
                                                   for k in ("cnn", "eigenface", "fourier")))
     lines.append(f"  (skin + calibration front end: {r['front_end_ms_per_image']:.2f} ms/image)")
+    lines += ["", "held-out accuracy per subject (size, skin RGB)     " + "".join(f"{k:>11}" for k in ("cnn", "eigenface", "fourier"))]
+    for i, row in enumerate(r["per_subject"]["cnn"]):
+        who = f"{row['name']} x{row['scale']:.2f} ({', '.join(f'{c:.2f}' for c in row['skin_rgb'])})"
+        lines.append(f"  {who:<47} " + "".join(f"{r['per_subject'][k][i]['accuracy']:11.3f}"
+                                               for k in ("cnn", "eigenface", "fourier")))
+    lines.append("CNN confusions (true -> predicted: images): " +
+                 ", ".join(f"{t} -> {p}: {n}" for t, p, n in r["cnn_top_confusions"]))
     hs = r["hand_size"]
     lines += ["", "hand size (CNN): trained on sizes %s" % ", ".join(f"{r['subject_sizes'][i]:.2f}" for i in MIDDLE),
               "  untrained sizes:  " + ", ".join(f"{k} {v:.3f}" for k, v in hs["untrained"]["by_subject"].items()),
@@ -419,11 +509,83 @@ def report_table(r: dict) -> str:
               "", f"end to end: {r['demo_successes']}/{r['demos']} demonstrations reproduced"
               + (" by the UR3" if r["demo_robot"] else " in the recognised program")
               + f" (success rate {r['demo_success_rate']:.2f})"]
+    lines += demo_lines(r)
+    lines.append(f"\nwall time {r['wall_time_s']:.0f} s")
+    return "\n".join(lines)
+
+
+def demo_lines(r: dict) -> list[str]:
+    out = ["  " + ", ".join(f"{k} {v}" for k, v in r["demo_outcomes"].items())]
     for row in r["demo_rows"]:
         if not row["success"]:
-            lines.append(f"  failed: {','.join(row['order'])} seed {row['seed']} -> {row['recognised_order']} "
-                         f"{'; '.join(row.get('refused', []))[:200]}")
-    lines.append(f"\nwall time {r['wall_time_s']:.0f} s")
+            out.append(f"  {row['outcome']}: {','.join(row['order'])} seed {row['seed']} -> {row['recognised_order']} "
+                       f"{'; '.join(row.get('refused', []))[:300]}")
+    return out
+
+
+def run_seeds(args) -> dict:
+    """Part 2 (held-out shape accuracy, four folds) on every dataset seed of ``--seeds``."""
+    t_start = time.perf_counter()
+    rows = []
+    for seed in args.seeds:
+        t0, c0 = time.perf_counter(), time.process_time()
+        part = shape_folds(args, seed, with_skin=False)
+        worst = min(part["per_subject"]["cnn"], key=lambda row: row["accuracy"])
+        weakest = min(part["per_class"]["cnn"].items(), key=lambda kv: kv[1])
+        rows.append(dict(seed=seed, cnn=part["accuracy"]["cnn"], eigenface=part["accuracy"]["eigenface"],
+                         fourier=part["accuracy"]["fourier"], folds=[f["cnn"] for f in part["folds"]],
+                         worst_subject=worst, weakest_shape=list(weakest),
+                         per_class=part["per_class"], per_subject=part["per_subject"],
+                         cnn_confusion=part["confusion"], cnn_top_confusions=top_confusions(part["confusion"]),
+                         unusable=int((~part["ok"]).sum()), cnn_ms_per_image=part["timing"]["cnn"],
+                         wall_s=round(time.perf_counter() - t0, 1), cpu_s=round(time.process_time() - c0, 1)))
+        log(f"seed {seed}: CNN {rows[-1]['cnn']:.4f}, Eigenface {rows[-1]['eigenface']:.4f}, "
+            f"Fourier {rows[-1]['fourier']:.4f}")
+    return dict(benchmark="hand-images", part="shapes by dataset seed", seeds=list(args.seeds),
+                per_class_images=args.per_class, epochs=args.epochs, cnn_members=args.members, rows=rows,
+                min_cnn=min(r["cnn"] for r in rows),
+                cnn_above_both_baselines=all(r["cnn"] > max(r["eigenface"], r["fourier"]) for r in rows),
+                wall_time_s=round(time.perf_counter() - t_start, 1))
+
+
+def seeds_table(r: dict) -> str:
+    lines = [f"hand-images: held-out accuracy by dataset seed ({r['per_class_images']} images/class/subject, "
+             f"{r['epochs']} epochs, {r['cnn_members']} CNN, 4-fold CV by subject)", "",
+             "  seed     CNN  Eigenface  Fourier   CNN folds                  worst subject (CNN)        "
+             "weakest shape   ms/image"]
+    for row in r["rows"]:
+        w = row["worst_subject"]
+        lines.append(f"  {row['seed']:>4}  {row['cnn']:.4f}   {row['eigenface']:.4f}   {row['fourier']:.4f}   "
+                     + " ".join(f"{x:.3f}" for x in row["folds"])
+                     + f"   {w['name']} x{w['scale']:.2f} {w['accuracy']:.3f}   "
+                     f"{row['weakest_shape'][0]} {row['weakest_shape'][1]:.3f}   {row['cnn_ms_per_image']:.4f}")
+    for row in r["rows"]:
+        lines.append(f"  seed {row['seed']} CNN confusions: " +
+                     ", ".join(f"{t} -> {p}: {n}" for t, p, n in row["cnn_top_confusions"]))
+    lines.append(f"\nlowest CNN {r['min_cnn']:.4f}; CNN above both baselines on every seed: "
+                 f"{'yes' if r['cnn_above_both_baselines'] else 'no'}; wall time {r['wall_time_s']:.0f} s")
+    return "\n".join(lines)
+
+
+def run_demos_only(args) -> dict:
+    """Part 5 alone with a trained model file (default: the shipped seed-0 recogniser)."""
+    t_start, c_start = time.perf_counter(), time.process_time()
+    recogniser = HandImageRecogniser.load(args.models) if args.models else HandImageRecogniser.load()
+    log(f"{args.demos} random demonstrations of stream {args.seed} end to end" + (" (with the UR3)" if args.robot else ""))
+    demos = run_demos(recogniser, args.demos, args.seed, args.robot)
+    return dict(benchmark="hand-images", part="demonstrations", seed=args.seed, models=args.models or "shipped",
+                demo_success_rate=demos["success_rate"], demo_successes=demos["successes"], demos=len(demos["rows"]),
+                demo_outcomes=demos["outcomes"], demo_robot=bool(args.robot), demo_rows=demos["rows"],
+                demo_seeds=[row["seed"] for row in demos["rows"]],
+                wall_time_s=round(time.perf_counter() - t_start, 1), cpu_time_s=round(time.process_time() - c_start, 1))
+
+
+def demos_table(r: dict) -> str:
+    lines = [f"hand-images: end to end, stream {r['seed']} ({r['models']} models): {r['demo_successes']}/{r['demos']} "
+             "demonstrations reproduced" + (" by the UR3" if r["demo_robot"] else " in the recognised program")
+             + f" (success rate {r['demo_success_rate']:.3f})"]
+    lines += demo_lines(r)
+    lines.append(f"\nwall time {r['wall_time_s']:.0f} s, CPU time {r['cpu_time_s']:.0f} s")
     return "\n".join(lines)
 
 
@@ -474,6 +636,12 @@ def check_arguments(args) -> None:
         raise GestureError(f"--members must be at least 1, got {args.members}")
     if args.demos < 0:
         raise GestureError(f"--demos must be 0 or more, got {args.demos}")
+    if args.seeds is not None and args.only is not None:
+        raise GestureError("--seeds measures the shape folds and --only demos the demonstrations: give one of them")
+    if args.models is not None and args.only != "demos":
+        raise GestureError("--models is for --only demos (the other parts train their own models)")
+    if args.models is not None and not Path(args.models).is_file():
+        raise GestureError(f"--models {args.models}: no such file")
 
 
 def main(args) -> int:
@@ -481,6 +649,16 @@ def main(args) -> int:
 
     check_arguments(args)
     options.check(args)
+    if args.seeds is not None or args.only == "demos":
+        r = run_seeds(args) if args.seeds is not None else run_demos_only(args)
+        if args.out:
+            out = Path(args.out)
+            out.mkdir(parents=True, exist_ok=True)
+            write_json(out / "report.json", r)
+            table = seeds_table(r) if args.seeds is not None else demos_table(r)
+            atomic_write(out / "report.md", "```\n" + table + "\n```\n")
+        print(to_json(r) if args.json else (seeds_table(r) if args.seeds is not None else demos_table(r)))
+        return 0
     r = run(args)
     if args.out:
         write_out(r, Path(args.out))

@@ -13,7 +13,10 @@ from therblig.cli import main as cli
                                            (["--per-class", "2"], "--per-class must be at least 5"),
                                            (["--epochs", "0"], "--epochs must be at least 1"),
                                            (["--members", "0"], "--members must be at least 1"),
-                                           (["--demos", "-1"], "--demos must be 0 or more")])
+                                           (["--demos", "-1"], "--demos must be 0 or more"),
+                                           (["--seeds", "0:5", "--only", "demos"], "give one of them"),
+                                           (["--models", "x.npz"], "--models is for --only demos"),
+                                           (["--only", "demos", "--models", "no/such.npz"], "no such file")])
 def test_unusable_settings_are_refused_in_one_line(args, message, capsys):
     assert cli(["bench", "hand-images", *args]) == 2
     err = capsys.readouterr().err
@@ -33,3 +36,18 @@ def test_numpy_figures_become_plain_numbers():
 
     assert json.loads(to_json({"n": np.int64(3), "x": np.float32(0.5), "a": np.array([1.0, np.nan])})) == \
         {"n": 3, "x": 0.5, "a": [1.0, None]}
+
+
+@pytest.mark.parametrize("text", ["5:2", "3:3", "0-5", "a:b", "-1:2"])
+def test_a_seed_range_that_names_no_seeds_is_refused_in_one_line(text, capsys):
+    assert cli(["bench", "hand-images", f"--seeds={text}"]) == 2
+    err = capsys.readouterr().err
+    assert "--seeds" in err and "A:B" in err and err.count("\n") == 1
+
+
+def test_seed_ranges_read_as_python_slices_and_confusions_rank_the_largest_mistakes():
+    from benchmarks.hand_images import seed_range, top_confusions
+
+    assert list(seed_range("0:5")) == [0, 1, 2, 3, 4]
+    cm = [[0, 2, 0], [1, 50, 7], [0, 3, 40]]            # rows true, columns predicted; index 0: no hand
+    assert top_confusions(cm, k=3) == [("open", "reach", 7), ("reach", "open", 3), ("no hand", "open", 2)]
