@@ -271,8 +271,9 @@ def run_demos(recogniser, n: int, seed: int, robot: bool) -> dict:
         row["outcome"] = ("reproduced" if row["success"] else "refused" if row["recognised_order"] is None
                           else "wrong program" if row["recognised_order"] != order else "robot failed")
         rows.append(row)
-        log(f"demo {k + 1}/{n}: {','.join(order)} -> {row['recognised_order']} "
-            f"({'ok' if row['success'] else 'FAILED'}; frame shapes {row['frame_shape_accuracy']:.2f})")
+        log(f"demo {k + 1}/{n}: {','.join(order)} seed {demo_seed} -> {row['recognised_order']} "
+            f"({'ok' if row['success'] else 'FAILED'}; frame shapes {row['frame_shape_accuracy']:.2f})"
+            + (f"; refused: {row['refused'][0]}" if row.get("refused") else ""))
     return dict(rows=rows, success_rate=float(np.mean([r["success"] for r in rows])) if rows else float("nan"),
                 successes=int(sum(r["success"] for r in rows)),
                 outcomes={k: sum(r["outcome"] == k for r in rows)
