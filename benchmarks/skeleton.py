@@ -43,6 +43,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="population seed (default 0)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout (progress on stderr)")
     parser.add_argument("--out", type=Path, default=None, help="directory for confusion matrices (PNG) and report.md")
+    from sweeps import options
+
+    options.add_arguments(parser, unit="user, fold or held-out user")
 
 
 def _check(users: int, reps: int, seed: int) -> None:
@@ -56,65 +59,112 @@ def _check(users: int, reps: int, seed: int) -> None:
         raise GestureError("5-fold cross-validation needs at least 5 recordings of each command")
 
 
-def run(users: int = 10, reps: int = 10, seed: int = 0, log=lambda m: None) -> dict:
-    from sklearn.model_selection import StratifiedKFold
-
+def features_unit(u: int, reps: int, seed: int) -> dict:
+    """One unit: user ``u``'s recordings of every command, simulated and turned into Laban features."""
     from gestures.skeleton import LabanHMMRecogniser
-    from gestures.skeleton.simulator import COMMANDS, DIFFICULTY, simulate_gesture, simulate_stream
-    from gestures.skeleton.streaming import StillnessSpotter
+    from gestures.skeleton.simulator import COMMANDS, simulate_gesture
 
-    _check(users, reps, seed)
-    t0 = time.perf_counter()
-    recs = [simulate_gesture(c, u, r, seed) for u in range(users) for c in COMMANDS for r in range(reps)]
-    log(f"simulated {len(recs)} recordings in {time.perf_counter() - t0:.1f} s")
+    recs = [simulate_gesture(c, u, r, seed) for c in COMMANDS for r in range(reps)]
     proto = LabanHMMRecogniser()
     t0 = time.perf_counter()
     feats = [proto.features([r.frames])[0] for r in recs]
-    feature_ms = 1e3 * (time.perf_counter() - t0) / len(recs)
-    log(f"Laban features: {feature_ms:.1f} ms per gesture")
-    y = np.array([r.command for r in recs])
-    subj = np.array([r.user for r in recs])
+    return {"feats": feats, "y": [r.command for r in recs], "subj": [r.user for r in recs],
+            "feature_s": time.perf_counter() - t0}
 
-    cv_f = []
-    for rep in range(5):
-        folds = StratifiedKFold(5, shuffle=True, random_state=rep).split(np.zeros(len(y)), y)
-        for k, (tr, te) in enumerate(folds):
-            m = LabanHMMRecogniser().fit_features([feats[i] for i in tr], y[tr])
-            cv_f.append(f_scores(y[te], m.predict_features([feats[i] for i in te]), COMMANDS)["macro"])
-            log(f"5x5 CV replication {rep + 1} fold {k + 1}: F = {cv_f[-1]:.3f}")
+
+def cv_unit(feats, y, tr, te) -> float:
+    """One unit: one fold of the 5 x 5-fold cross-validation, its macro F-score."""
+    from gestures.skeleton import LabanHMMRecogniser
+    from gestures.skeleton.simulator import COMMANDS
+
+    m = LabanHMMRecogniser().fit_features([feats[i] for i in tr], y[tr])
+    return f_scores(y[te], m.predict_features([feats[i] for i in te]), COMMANDS)["macro"]
+
+
+def loso_unit(feats, y, subj, u: int, seed: int) -> dict:
+    """One unit: user ``u`` left out; the held-out recordings, then the same user online."""
+    from gestures.skeleton import LabanHMMRecogniser
+    from gestures.skeleton.simulator import COMMANDS, simulate_stream
+    from gestures.skeleton.streaming import StillnessSpotter
+
+    tr, te = np.flatnonzero(subj != u), np.flatnonzero(subj == u)
+    m = LabanHMMRecogniser().fit_features([feats[i] for i in tr], y[tr])
+    ts = time.perf_counter()
+    pred = m.predict_features([feats[i] for i in te])
+    rec_s = (time.perf_counter() - ts) / len(te)
+    out = {"f": f_scores(y[te], pred, COMMANDS)["macro"], "y_true": list(y[te]), "y_pred": list(pred),
+           "rec_s": rec_s, "correct": 0, "wrong": 0, "missed": 0, "false_alarms": 0, "latency_s": []}
+    # the same user, online: all commands in one stream, in a user-specific order
+    order = list(np.random.default_rng([seed, u, 7]).permutation(COMMANDS))
+    stream = simulate_stream(order, u, 0, seed)
+    spotter = StillnessSpotter(m)
+    events = []
+    for t, f in zip(stream.times, stream.frames):
+        events += spotter.push(t, f)
+    events += spotter.flush()
+    used = set()
+    for cmd, start, end in stream.truth:
+        t_start, t_end = stream.times[start], stream.times[end - 1]
+        hit = [i for i, e in enumerate(events) if i not in used and e.start <= t_end and e.end >= t_start]
+        if not hit:
+            out["missed"] += 1
+            continue
+        used.add(hit[0])
+        e = events[hit[0]]
+        out["correct" if e.label == cmd else "wrong"] += 1
+        out["latency_s"].append(e.latency)
+    out["false_alarms"] = len(events) - len(used)
+    out["events"], out["gestures"] = len(events), len(order)
+    return out
+
+
+def _values(outcomes, what: str) -> list:
+    failed = [o for o in outcomes if not o.ok]
+    if failed:
+        raise GestureError(f"bench skeleton ({what}): " + "; ".join(f"{o.key}: {o.error}" for o in failed))
+    return [o.value for o in outcomes]
+
+
+def run(users: int = 10, reps: int = 10, seed: int = 0, log=lambda m: None, execution=None, listener=None) -> dict:
+    """Features per user, the 25 cross-validation folds and the held-out users: each one unit,
+    here or on Ray (``execution``), gathered in the order of the protocol."""
+    from sklearn.model_selection import StratifiedKFold
+
+    from gestures.skeleton.simulator import COMMANDS, DIFFICULTY
+    from sweeps.executor import Unit, run_units
+
+    _check(users, reps, seed)
+    ex = execution or {}
+    t0 = time.perf_counter()
+    parts = _values(run_units([Unit(("features", u), features_unit, (u, reps, seed)) for u in range(users)],
+                              listener=listener, **ex), "features")
+    feats = [f for p in parts for f in p["feats"]]
+    y = np.array([c for p in parts for c in p["y"]])
+    subj = np.array([s for p in parts for s in p["subj"]])
+    feature_ms = 1e3 * sum(p["feature_s"] for p in parts) / len(feats)
+    log(f"simulated {len(feats)} recordings and their features in {time.perf_counter() - t0:.1f} s")
+    log(f"Laban features: {feature_ms:.1f} ms per gesture")
+
+    folds = [(rep, k, tr, te) for rep in range(5)
+             for k, (tr, te) in enumerate(StratifiedKFold(5, shuffle=True, random_state=rep)
+                                          .split(np.zeros(len(y)), y))]
+    units = [Unit(("cv", rep, k), cv_unit, (feats, y, tr, te)) for rep, k, tr, te in folds]
+    units += [Unit(("loso", u), loso_unit, (feats, y, subj, u, seed)) for u in range(users)]
+    values = _values(run_units(units, listener=listener, **ex), "folds")
+    cv_f = values[:len(folds)]
+    for (rep, k, _, _), f in zip(folds, cv_f):
+        log(f"5x5 CV replication {rep + 1} fold {k + 1}: F = {f:.3f}")
 
     loso_f, y_true, y_pred, rec_s = [], [], [], []
     online = {"correct": 0, "wrong": 0, "missed": 0, "false_alarms": 0, "latency_s": []}
-    for u in range(users):
-        tr, te = np.flatnonzero(subj != u), np.flatnonzero(subj == u)
-        m = LabanHMMRecogniser().fit_features([feats[i] for i in tr], y[tr])
-        ts = time.perf_counter()
-        pred = m.predict_features([feats[i] for i in te])
-        rec_s.append((time.perf_counter() - ts) / len(te))
-        loso_f.append(f_scores(y[te], pred, COMMANDS)["macro"])
-        y_true += list(y[te])
-        y_pred += list(pred)
-        # the same user, online: all commands in one stream, in a user-specific order
-        order = list(np.random.default_rng([seed, u, 7]).permutation(COMMANDS))
-        stream = simulate_stream(order, u, 0, seed)
-        spotter = StillnessSpotter(m)
-        events = []
-        for t, f in zip(stream.times, stream.frames):
-            events += spotter.push(t, f)
-        events += spotter.flush()
-        used = set()
-        for cmd, start, end in stream.truth:
-            t_start, t_end = stream.times[start], stream.times[end - 1]
-            hit = [i for i, e in enumerate(events) if i not in used and e.start <= t_end and e.end >= t_start]
-            if not hit:
-                online["missed"] += 1
-                continue
-            used.add(hit[0])
-            e = events[hit[0]]
-            online["correct" if e.label == cmd else "wrong"] += 1
-            online["latency_s"].append(e.latency)
-        online["false_alarms"] += len(events) - len(used)
-        log(f"leave out user {u}: F = {loso_f[-1]:.3f}; online {len(events)} events for {len(order)} gestures")
+    for u, v in enumerate(values[len(folds):]):
+        loso_f.append(v["f"])
+        y_true += v["y_true"]
+        y_pred += v["y_pred"]
+        rec_s.append(v["rec_s"])
+        for key in ("correct", "wrong", "missed", "false_alarms", "latency_s"):
+            online[key] += v[key]
+        log(f"leave out user {u}: F = {loso_f[-1]:.3f}; online {v['events']} events for {v['gestures']} gestures")
 
     loso = f_scores(y_true, y_pred, COMMANDS)
     lat = online.pop("latency_s")
@@ -156,9 +206,13 @@ def main(args) -> int:
     def log(msg: str) -> None:
         print(msg, file=sys.stderr, flush=True)
 
+    from sweeps import options
+
     _check(args.users, args.reps, args.seed)
+    options.check(args)
     wall = time.perf_counter()
-    r = run(args.users, args.reps, args.seed, log)
+    r = run(args.users, args.reps, args.seed, log, execution=options.execution(args),
+            listener=options.listener(args, "bench skeleton"))
     r["wall_s"] = time.perf_counter() - wall
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
