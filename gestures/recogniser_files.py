@@ -12,6 +12,7 @@ kind                   recognisers                                 module
 ``discrete-hmm``       :class:`~gestures.discrete_hmm.DiscreteHMMRecogniser`  :mod:`gestures.discrete_hmm_files`
 ``laban-hmm``          :class:`~gestures.skeleton.LabanHMMRecogniser`        :mod:`gestures.skeleton.persistence`
 ``minirocket``         :class:`~gestures.modern.MiniRocketRecogniser`        :mod:`gestures.modern.persistence`
+``imu-lower-hmm``      ``LowerHMMClassifier``, ``IsolatedImuRecogniser``    :mod:`gestures.imu.lower_files`
 =====================  ==========================================  ===============================
 
 A loader trusts nothing but the checksums: :class:`FileReader` checks every setting's type and
@@ -45,6 +46,7 @@ KINDS: dict[str, tuple[str, tuple[str, ...]]] = {
     "discrete-hmm": ("gestures.discrete_hmm_files", ("DiscreteHMMRecogniser",)),
     "laban-hmm": ("gestures.skeleton.persistence", ("LabanHMMRecogniser",)),
     "minirocket": ("gestures.modern.persistence", ("MiniRocketRecogniser",)),
+    "imu-lower-hmm": ("gestures.imu.lower_files", ("LowerHMMClassifier", "IsolatedImuRecogniser")),
 }
 
 

@@ -199,10 +199,15 @@ def _wave_data():
     return X, y, {}, X[::2]
 
 
-def _no_file_yet(*_):
-    # the lower layer is saved inside an ImuRecogniser file (gestures/imu/persistence.py);
-    # alone, and IsolatedImuRecogniser, have no file kind of their own yet
-    pytest.skip("no file format of its own yet")
+def _recogniser_save(model, path):
+    # both are kind imu-lower-hmm (gestures/imu/lower_files.py), through the one entry point
+    from gestures.recogniser_files import save_recogniser
+    save_recogniser(model, path)
+
+
+def _recogniser_load(path):
+    from gestures.recogniser_files import load_recogniser
+    return load_recogniser(path)
 
 
 _ANY_LENGTH_ERRORS = {"nan": SEQUENCE_ERRORS["nan"], "channels": SEQUENCE_ERRORS["channels"],
@@ -210,8 +215,8 @@ _ANY_LENGTH_ERRORS = {"nan": SEQUENCE_ERRORS["nan"], "channels": SEQUENCE_ERRORS
 
 ENTRIES = [
     Entry("glove library", _glove, _glove_data, _glove_save, _glove_load, SEQUENCE_ERRORS),
-    Entry("imu lower hmm", _imu_lower, _wave_data, _no_file_yet, _no_file_yet, _ANY_LENGTH_ERRORS),
-    Entry("imu isolated recordings", _imu_isolated, _wave_data, _no_file_yet, _no_file_yet, _ANY_LENGTH_ERRORS),
+    Entry("imu lower hmm", _imu_lower, _wave_data, _recogniser_save, _recogniser_load, _ANY_LENGTH_ERRORS),
+    Entry("imu isolated recordings", _imu_isolated, _wave_data, _recogniser_save, _recogniser_load, _ANY_LENGTH_ERRORS),
     Entry("imu recogniser", _imu, _imu_data, _imu_save, _imu_load, SEQUENCE_ERRORS),
     Entry("hand-image recogniser", _hand, _hand_data, _hand_save, _hand_load,
           {"nan": (_with_nan, InvalidSampleError),
