@@ -26,6 +26,14 @@ def _fitted(name):
     from gestures.skeleton.features import N_FEATURES
 
     X, y = wave_data()
+    if name in ("lower", "isolated"):    # as in the contract suite: 3 channels at 30 Hz
+        from gestures.imu.isolated import IsolatedImuRecogniser
+        from gestures.imu.lower_hmm import LowerHMMClassifier
+
+        lower = LowerHMMClassifier(n_symbols=6, n_states=4, n_iter=5, n_restarts=1, window=20, step=5)
+        if name == "lower":
+            return lower.fit(X, y)
+        return IsolatedImuRecogniser(rate_hz=30.0, frame="sensor", lower=lower).fit(X, y)
     if name == "svm":
         return SVMPostureRecogniser().fit(X, y)
     if name == "nd-dtw":
@@ -181,3 +189,64 @@ def test_a_recogniser_with_no_fixed_seed_saves_and_loads(tmp_path):
     model = DiscreteHMMRecogniser(n_states=3, n_symbols=4, n_iter=2, random_state=None).fit(X, y)
     loaded = load_recogniser(save_recogniser(model, tmp_path / "m.npz"))
     assert loaded.random_state is None and np.array_equal(loaded.predict_proba(X), model.predict_proba(X))
+
+
+# -- the IMU lower layer (kind imu-lower-hmm, gestures/imu/lower_files.py) ------------------------
+def test_lower_hmm_transition_rows_that_are_not_probabilities_are_refused(tmp_path):
+    path = _saved("lower", tmp_path)
+    A = load_model(path, "imu-lower-hmm", (1,)).arrays["transmat"].copy()
+    A[1, 0] *= 0.5
+    _refused(_edited(path, arrays={"transmat": A}), "transmat")
+
+
+def test_lower_hmm_scales_must_be_positive_and_centroids_one_per_symbol(tmp_path):
+    path = _saved("lower", tmp_path)
+    f = load_model(path, "imu-lower-hmm", (1,))
+    scale = f.arrays["scale"].copy()
+    scale[0] = 0.0
+    _refused(_edited(path, arrays={"scale": scale}), "array 'scale' must be > 0")
+    _refused(_edited(path, arrays={"centroids": f.arrays["centroids"][:-1]}),
+             r"'centroids' has shape \(5, 3\), expected \(6, 3\)")
+    _refused(_edited(path, meta={"params": dict(f.meta["params"], n_states=4.0)}),
+             "meta.params.n_states must be a whole number")
+
+
+def test_an_isolated_file_whose_preprocessing_cannot_run_is_refused(tmp_path):
+    path = _saved("isolated", tmp_path)
+    params = load_model(path, "imu-lower-hmm", (1,)).meta["params"]
+    _refused(_edited(path, meta={"params": dict(params, cutoff_hz=15.0)}), "Nyquist")
+    _refused(_edited(path, meta={"params": dict(params, frame="gravity"), "n_channels": 4}), "not a multiple of 3")
+
+
+def test_an_isolated_file_whose_lower_layer_does_not_fit_its_preprocessing_is_refused(tmp_path):
+    path = _saved("isolated", tmp_path)
+    meta = load_model(path, "imu-lower-hmm", (1,)).meta
+    _refused(_edited(path, meta={"lower": dict(meta["lower"], n_channels=9)}),
+             "meta.lower.n_channels is 9, but the preprocessing makes 6-wide vectors")
+    _refused(_edited(path, meta={"params": dict(meta["params"], lower={"n_states": 4})}),
+             "meta.params.lower does not match LowerHMMClassifier's parameters")
+
+
+def test_lower_hmm_labels_come_back_as_given_and_unstorable_ones_are_refused_at_saving(tmp_path):
+    from gestures.imu.lower_hmm import LowerHMMClassifier
+
+    X, y = wave_data()
+    numbers = {"slow": 1, "mid": 2, "fast": 3}
+    model = LowerHMMClassifier(n_symbols=4, n_states=3, n_iter=2, n_restarts=1, window=20, step=5)
+    model.fit(X, [numbers[v] for v in y])
+    loaded = load_recogniser(save_recogniser(model, tmp_path / "numbers.npz"))
+    assert loaded.classes_.tolist() == [1, 2, 3] and {type(p) for p in loaded.predict(X).tolist()} == {int}
+    model.fit(X, [(v,) for v in y])
+    with pytest.raises(RecogniserFileError, match="cannot save label"):
+        save_recogniser(model, tmp_path / "tuples.npz")
+    assert not (tmp_path / "tuples.npz").exists()
+
+
+def test_a_lower_hmm_that_its_loader_would_refuse_is_not_written(tmp_path):
+    from sklearn.base import clone
+
+    model = clone(_fitted("lower")).fit(*wave_data())
+    model.emissionprob_ = model.emissionprob_ * 2.0      # rows that are no longer probabilities
+    with pytest.raises(RecogniserFileError, match="would not load.*emissionprob"):
+        save_recogniser(model, tmp_path / "m.npz")
+    assert not (tmp_path / "m.npz").exists()
