@@ -271,6 +271,16 @@ def _hmm():
     return DiscreteHMMRecogniser(n_states=4, n_symbols=6, n_iter=3, resample_to=20)
 
 
+def _imu_lower():
+    from gestures.imu.lower_hmm import LowerHMMClassifier
+    return LowerHMMClassifier(n_symbols=6, n_states=4, n_iter=3, n_restarts=1, window=20, step=5)
+
+
+def _imu_isolated():
+    from gestures.imu.isolated import IsolatedImuRecogniser
+    return IsolatedImuRecogniser(rate_hz=30.0, frame="sensor", lower=_imu_lower())
+
+
 def _minirocket():
     from gestures.modern import MiniRocketRecogniser
     return MiniRocketRecogniser(n_kernels=84)
@@ -305,7 +315,9 @@ def _recogniser_loaders() -> dict[str, "Loader"]:
              "leap-anbc": ("leap-recogniser", _recogniser_file(_anbc, "anbc")),
              "leap-nd-dtw": ("leap-recogniser", _recogniser_file(_dtw, "nd_dtw")),
              "discrete-hmm": ("discrete-hmm", _recogniser_file(_hmm, "discrete_hmm")),
-             "laban-hmm": ("laban-hmm", _laban)}
+             "laban-hmm": ("laban-hmm", _laban),
+             "imu-lower-hmm": ("imu-lower-hmm", _recogniser_file(_imu_lower, "imu_lower_hmm")),
+             "imu-isolated": ("imu-lower-hmm", _recogniser_file(_imu_isolated, "imu_isolated"))}
     if importlib.util.find_spec("aeon") is not None:
         kinds["minirocket"] = ("minirocket", _recogniser_file(_minirocket, "minirocket"))
     return {name: Loader(name, make, _load_any_recogniser, RecogniserFileError, True, _model_meta(kind),
@@ -360,7 +372,8 @@ def _loader_names() -> tuple[str, ...]:
     import importlib.util
 
     names = ("imu-model", "hand-cnn", "skin-gmm", "glove-library", "demonstration", "run-log", "program", "protocol",
-             "leap-svm", "leap-knn", "leap-anbc", "leap-nd-dtw", "discrete-hmm", "laban-hmm")
+             "leap-svm", "leap-knn", "leap-anbc", "leap-nd-dtw", "discrete-hmm", "laban-hmm",
+             "imu-lower-hmm", "imu-isolated")
     return names + (("minirocket",) if importlib.util.find_spec("aeon") is not None else ())
 
 
