@@ -16,7 +16,8 @@ Without --out the shipped files are replaced (atomically); --out DIR writes them
 holds: its kind and layout version, the recogniser's class, labels and channel count, its
 arrays and whether it is sealed.  The kinds: imu-recogniser, hand-images, hand-cnn, skin-gmm,
 gesture-library, and the sequence recognisers' leap-recogniser (posture SVM, k-NN, ANBC,
-N-D DTW), discrete-hmm, laban-hmm (skeleton commands) and minirocket
+N-D DTW), discrete-hmm, laban-hmm (skeleton commands), minirocket and
+imu-lower-hmm (the IMU lower HMMs alone or on raw recordings at any rate)
 (gestures/recogniser_files.py).
 
 ``convert FILE`` re-saves a model file of a former format (the IMU model .npz of the former format
