@@ -216,6 +216,7 @@ def test_an_isolated_file_whose_preprocessing_cannot_run_is_refused(tmp_path):
     params = load_model(path, "imu-lower-hmm", (1,)).meta["params"]
     _refused(_edited(path, meta={"params": dict(params, cutoff_hz=15.0)}), "Nyquist")
     _refused(_edited(path, meta={"params": dict(params, frame="gravity"), "n_channels": 4}), "not a multiple of 3")
+    _refused(_edited(path, meta={"params": dict(params, mean_window_s=1e5)}), "mean_window_s 100000.0 s is 3000000 samples")
 
 
 def test_an_isolated_file_whose_lower_layer_does_not_fit_its_preprocessing_is_refused(tmp_path):

@@ -74,7 +74,7 @@ def _lower_params(value, field, error):
 
 
 #: IsolatedImuRecogniser's constructor arguments (the cut-off against the rate is checked after)
-ISOLATED_PARAMS = {"rate_hz": real(0.0, 1e9, low_open=True), "frame": choice("gravity", "sensor"),
+ISOLATED_PARAMS = {"rate_hz": real(0.0, 1e6, low_open=True), "frame": choice("gravity", "sensor"),
                    "cutoff_hz": optional(real(0.0, low_open=True)), "mean_window_s": real(0.0, 1e6, low_open=True),
                    "lower": optional(_lower_params)}
 
@@ -156,7 +156,7 @@ def _unpack(r: FileReader):
         model.classes_ = classes
         return model
     from gestures.imu.isolated import IsolatedImuRecogniser
-    from gestures.imu.preprocessing import FeatureExtractor
+    from gestures.imu.preprocessing import FeatureExtractor, window_samples
 
     params = r.params(IsolatedImuRecogniser, ISOLATED_PARAMS)
     try:
@@ -164,6 +164,10 @@ def _unpack(r: FileReader):
                                  channels=D).n_features
     except GestureError as exc:
         r.fail(f"meta.params cannot preprocess {D}-channel recordings: {exc}")
+    mean_samples = window_samples(params["mean_window_s"], params["rate_hz"], minimum=2)
+    if mean_samples > _BIG:   # the moving mean keeps that many samples in memory
+        r.fail(f"meta.params.mean_window_s {params['mean_window_s']} s is {mean_samples} samples at "
+               f"{params['rate_hz']} Hz; at most {_BIG} are kept")
     from gestures.imu.lower_hmm import LowerHMMClassifier
 
     sub = r.section("lower")
