@@ -34,7 +34,7 @@ from skills.motion.joint import plan_joint_motion
 from skills.robot import JointLimits, RGBDImage
 
 __all__ = ["MagnetLimits", "ViewPreset", "CameraRig", "Detection", "detect_marker", "plan_magnet_path",
-           "check_preset", "TARGETS", "FollowSettings", "EndoscopeFollow", "EndoscopeView", "CameraLostError",
+           "check_preset", "TARGETS", "SEARCH_WINDOW", "FollowSettings", "EndoscopeFollow", "EndoscopeView", "CameraLostError",
            "centring_error"]
 
 #: What the follower can be asked to follow.
@@ -129,16 +129,43 @@ MIN_SATURATION = 60
 MIN_PIXELS = 4
 
 
+#: Half size [px] of the window around the last sighting that :func:`detect_marker` searches
+#: first (the target moves at most ~17 px between two frames at 10 Hz: a quick move of the tool
+#: at 10 cm); the whole frame is searched when the window holds no complete blob.
+SEARCH_WINDOW = 24
+
+
 def detect_marker(frame: RGBDImage, rgb, min_pixels: int = MIN_PIXELS,
-                  tolerance: float = CHROMA_TOLERANCE) -> Detection | None:
+                  tolerance: float = CHROMA_TOLERANCE, near=None, window: int = SEARCH_WINDOW) -> Detection | None:
     """The largest blob of the marker colour ``rgb`` (in [0, 1]) in ``frame``, or ``None``.
 
     Chromaticity (r, g, b) / (r + g + b) is compared, so shading changes brightness, not the
-    match; depth is the blob's median depth.
+    match; depth is the blob's median depth.  With ``near`` (the last sighting's ``(u, v)``) the
+    ``2 window + 1`` square around it is searched first; a blob found there counts only if it
+    touches none of the window's edges inside the image (so it is whole), otherwise the whole
+    frame is searched: the answer is the frame's, at a tenth of the pixels.
     """
+    height, width = frame.rgb.shape[:2]
+    if near is not None and math.isfinite(near[0]) and math.isfinite(near[1]):
+        cu, cv = int(round(near[0])), int(round(near[1]))
+        u0, u1 = max(0, cu - window), min(width, cu + window + 1)
+        v0, v1 = max(0, cv - window), min(height, cv + window + 1)
+        if u1 - u0 > 0 and v1 - v0 > 0:
+            found = _largest_blob(frame.rgb[v0:v1, u0:u1], rgb, min_pixels, tolerance)
+            if found is not None:
+                vs, us = found
+                whole = not ((u0 > 0 and us.min() == 0) or (u1 < width and us.max() == u1 - u0 - 1)
+                             or (v0 > 0 and vs.min() == 0) or (v1 < height and vs.max() == v1 - v0 - 1))
+                if whole:
+                    return _detection(frame, vs + v0, us + u0)
+    found = _largest_blob(frame.rgb, rgb, min_pixels, tolerance)
+    return None if found is None else _detection(frame, *found)
+
+
+def _largest_blob(img: np.ndarray, rgb, min_pixels: int, tolerance: float):
+    """Rows and columns of the largest blob of the marker colour in ``img``, or ``None``."""
     from scipy import ndimage
 
-    img = frame.rgb
     # saturation first (integer arithmetic on every pixel), chromaticity only where it passes
     saturated = (img.max(axis=2).astype(np.int16) - img.min(axis=2)) > MIN_SATURATION
     vs, us = np.nonzero(saturated)
@@ -158,9 +185,12 @@ def detect_marker(frame: RGBDImage, rgb, min_pixels: int = MIN_PIXELS,
     best = int(np.argmax(sizes)) + 1
     if sizes[best - 1] < min_pixels:
         return None
-    vs, us = np.nonzero(labels == best)
+    return np.nonzero(labels == best)
+
+
+def _detection(frame: RGBDImage, vs: np.ndarray, us: np.ndarray) -> Detection:
     depth = float(np.median(frame.depth[vs, us]))
-    return Detection(float(us.mean()), float(vs.mean()), depth, int(sizes[best - 1]), float(frame.timestamp))
+    return Detection(float(us.mean()), float(vs.mean()), depth, int(len(vs)), float(frame.timestamp))
 
 
 def centring_error(u: float, v: float, intrinsics) -> float:
@@ -332,7 +362,8 @@ class EndoscopeFollow(_RigSkill):
         if frame is None or frame.timestamp <= self._last_frame_t:
             return SkillResult.running(self._why())
         self._last_frame_t = frame.timestamp
-        det = detect_marker(frame, self.marker_rgb)
+        last = self.detection
+        det = detect_marker(frame, self.marker_rgb, near=None if last is None else (last.u, last.v))
         self.detection = det
         self.detections.append((frame.timestamp, det))
         try:

@@ -11,7 +11,7 @@ import pytest
 from scenes.sim.magnetic_camera import COUPLING, MagneticCamera, attraction, coupling_limits
 from scenes.sim.world import World
 from scenes.worlds.abdomen import MARKER_RGB, WALL_THICKNESS, WALL_Z, build_abdomen
-from skills.endoscope import detect_marker
+from skills.endoscope import SEARCH_WINDOW, detect_marker
 
 
 class MovingMagnet:
@@ -113,6 +113,27 @@ def test_the_detector_finds_the_tool_tip_and_the_glove_where_the_ground_truth_pr
     abdomen.place_surgeon((0.2, 0.15, 0.05), (-0.2, 0.15, 0.05))  # both far outside the view
     frame = cam.render()
     assert detect_marker(frame, MARKER_RGB["tool"]) is None
+
+
+def test_the_window_around_the_last_sighting_gives_the_whole_frames_answer(scene):
+    world, abdomen = scene
+    cam = _camera(world, MovingMagnet(world))
+    world.run_for(0.3)
+    rng = np.random.default_rng(8)
+    for _ in range(3):
+        tool = np.array([rng.uniform(0.0, 0.05), rng.uniform(-0.03, 0.03), rng.uniform(0.05, 0.10)])
+        hand = tool + np.array([-0.075, -0.035, 0.0])
+        abdomen.place_surgeon(hand, tool)
+        frame = cam.render()
+        for target in ("tool", "hand"):
+            whole = detect_marker(frame, MARKER_RGB[target])
+            assert whole is not None
+            # near the last sighting, far from it (nothing in the window), and with the blob cut by
+            # the window's edge: the same detection each time
+            for near in ((whole.u + 9, whole.v - 7), (whole.u + 70, whole.v + 50),
+                         (whole.u + SEARCH_WINDOW + 1, whole.v)):
+                windowed = detect_marker(frame, MARKER_RGB[target], near=near)
+                assert windowed == whole, (target, near)
 
 
 def test_frames_come_at_the_fixed_rate(scene):

@@ -89,3 +89,31 @@ def test_out_of_reach_and_malformed_targets_are_refused():
         kin.inverse(far, max_restarts=1)
     with pytest.raises(ConfigurationError):
         kin.inverse(np.full((4, 4), np.nan))
+
+
+def test_one_newton_step_per_cycle_tracks_a_moving_magnet_as_the_iterated_ik_does():
+    from scenes.sim.magnet_rig import MAGNET_ROTATION, WAM_BASE_POSE
+
+    kin = WamKinematics(WAM_BASE_POSE.matrix())
+
+    def target(x, y):
+        t = np.eye(4)
+        t[:3, :3] = MAGNET_ROTATION
+        t[:3, 3] = (x, y, 0.235)
+        return t
+
+    path = [(0.1 * math.sin(0.7 * k / 120), 0.08 * math.sin(1.1 * k / 120)) for k in range(360)]
+    q_step = q_track = kin.inverse(target(*path[0]), seed=np.array(WAM_HOME)).q
+    stepped, tracked, worst_tcp = [], [], 0.0
+    for x, y in path:  # 3 s at 120 Hz, up to 0.1 m/s
+        q_step = kin.track_step(target(x, y), q_step)
+        q_track = kin.track(target(x, y), q_track).q
+        stepped.append(q_step)
+        tracked.append(q_track)
+        worst_tcp = max(worst_tcp, float(np.linalg.norm(kin.forward(q_step)[:3, 3] - (x, y, 0.235))))
+    assert worst_tcp < 1e-5  # metres: Newton's residual of one step per cycle
+    assert np.max(np.abs(np.array(stepped) - np.array(tracked))) < 1e-4
+    jerk = [np.max(np.abs(np.diff(np.array(s)[10:], 3, axis=0))) * 120 ** 3 for s in (stepped, tracked)]
+    assert jerk[0] == pytest.approx(jerk[1], rel=0.01)
+    far = target(0.2, -0.1)  # a jump: the iterated solver takes over
+    assert np.linalg.norm(kin.forward(kin.track_step(far, q_step))[:3, 3] - far[:3, 3]) < 1e-5

@@ -49,6 +49,10 @@ NULL_SPACE_GAIN = 0.8
 NULL_SPACE_TRACK_GAIN = 0.05
 #: The null-space motion has settled when its step is below this [rad].
 NULL_SPACE_SETTLED = 1e-7
+#: :meth:`WamKinematics.track_step` takes its one Newton step only for errors below these
+#: (a target that moved this little since the last answer) [m, rad]; beyond, :meth:`track`.
+TRACK_STEP_MAX_POSITION_ERROR = 0.005
+TRACK_STEP_MAX_ORIENTATION_ERROR = 0.05
 
 
 def limit_cost(q, lower, upper) -> float:
@@ -206,3 +210,46 @@ class WamKinematics:
         if ep > 1e-5 or er > 1e-4:
             return self.inverse(target, seed=q_previous)
         return IKSolution(q, ep, er, limit_margin(q, self.lower, self.upper), iterations)
+
+    def track_step(self, target, q_previous) -> np.ndarray:
+        """One Newton step from the previous answer: the IK of a control stream whose target
+        moves a little each cycle (the camera arm's, 120 Hz).
+
+        :meth:`track` checks each step with forward kinematics and iterates; here the error is
+        measured only once, at the previous answer, so whatever its step left is simply part of
+        the next cycle's error (Newton's residual, quadratic in the target's motion per cycle:
+        micrometres at the magnet's 0.65 mm per cycle).  One Jacobian and one linear solve per
+        call serve the task step and the null-space drift: with ``A = J Jᵀ`` the projector onto
+        the null direction ``n`` is ``N = I − Jᵀ A⁻¹ J = n nᵀ``, so the drift of :meth:`track`,
+        ``−g (∇H·n) n / (nᵀ W n)``, is ``−g N ∇H / Σ W_i N_ii`` (no SVD).  A target farther than
+        ``TRACK_STEP_MAX_*`` from the previous answer (a jump) goes to :meth:`track`.
+        """
+        target = np.asarray(target, dtype=float)
+        q = np.asarray(q_previous, dtype=float)
+        tcp, jac = self.chain.tcp_and_jacobian(q)
+        e = np.empty(6)
+        e[:3] = target[:3, 3] - tcp[:3, 3]
+        e[3:] = rotation_error(target[:3, :3], tcp[:3, :3])
+        ep, er = math.sqrt(e[0] ** 2 + e[1] ** 2 + e[2] ** 2), math.sqrt(e[3] ** 2 + e[4] ** 2 + e[5] ** 2)
+        if ep > TRACK_STEP_MAX_POSITION_ERROR or er > TRACK_STEP_MAX_ORIENTATION_ERROR:
+            return self.track(target, q).q
+        a = jac @ jac.T
+        a[np.diag_indices(6)] += 1e-12
+        if not self.null_space:
+            return np.clip(q + jac.T @ np.linalg.solve(a, e), self.lower, self.upper)
+        grad = (q - self._mid) / self._span2
+        rhs = np.empty((6, 2 + self.dof))
+        rhs[:, 0], rhs[:, 1], rhs[:, 2:] = e, jac @ grad, jac
+        sol = np.linalg.solve(a, rhs)
+        step = jac.T @ sol[:, 0]
+        n_grad = grad - jac.T @ sol[:, 1]                     # N ∇H
+        n_diag = 1.0 - np.einsum("ij,ij->j", jac, sol[:, 2:])  # N_ii = n_i²
+        trace = float(n_diag.sum())  # 1 while the null space is one-dimensional
+        if trace < 1.5:  # (near a singularity it is not: no drift, as in _null_step)
+            curvature = float(n_diag @ (1.0 / self._span2))
+            along = math.sqrt(max(0.0, float(grad @ n_grad)))  # |∇H · n|
+            scale = NULL_SPACE_GAIN / curvature
+            if along * scale > IK_MAX_STEP:
+                scale = IK_MAX_STEP / along
+            step -= NULL_SPACE_TRACK_GAIN * scale * n_grad
+        return np.clip(q + step, self.lower, self.upper)

@@ -4,7 +4,8 @@ The WAM's base stands beside the abdominal simulator; its magnet's face stays ``
 above the wall, axis down, yaw fixed (so the image's axes stay put in the world).  A magnet path
 from a skill (``(x, y)`` along the wall, jerk-limited) is sampled at every physics step, turned
 into joints by the pure-numpy IK that keeps the WAM away from its joint limits
-(:mod:`scenes.robots.wam_kinematics`), and followed by the arm's position drives through an
+(:mod:`scenes.robots.wam_kinematics`: one Newton step per physics step,
+:meth:`~scenes.robots.wam_kinematics.WamKinematics.track_step`, none while the magnet rests), and followed by the arm's position drives through an
 ordinary :class:`scenes.sim.arm.PyBulletArm` trajectory.  Every commanded sample is kept
 (:attr:`WamMagnetRig.log`) so the scenario can check the jerk at every step.
 """
@@ -14,11 +15,12 @@ from __future__ import annotations
 from typing import Mapping
 
 import numpy as np
+import pybullet as p
 
 from scenes.robots.wam import WAM_HOME, wam_model
 from scenes.robots.wam_kinematics import WamKinematics
 from scenes.sim.arm import PyBulletArm
-from scenes.sim.magnetic_camera import COUPLING, MagneticCamera, MagneticCoupling, coupling_limits
+from scenes.sim.magnetic_camera import COUPLING, MagneticCamera, MagneticCoupling, coupling_limits, pose_matrix
 from scenes.sim.world import World
 from skills.endoscope import MagnetLimits, ViewPreset
 from skills.errors import UnreachableError
@@ -31,6 +33,10 @@ __all__ = ["WamMagnetRig", "WAM_BASE_POSE"]
 WAM_BASE_POSE = Pose(np.array([0.62, 0.0, 0.50]), np.array([0.0, 0.0, 1.0, 0.0]))
 #: The magnet keeps its face-down orientation with this yaw (magnet x along world x).
 MAGNET_ROTATION = np.diag([1.0, -1.0, -1.0])
+#: While the magnet rests, the IK is skipped once the joints move less than this per physics
+#: step [rad] (the null-space drift decays geometrically; stopping it there is a velocity step
+#: of 1.2e-6 rad/s, a jerk of 0.02 rad/s³ at 120 Hz against the WAM's 30).
+RESTING_JOINT_STEP = 1e-8
 
 
 class _Stream:
@@ -77,8 +83,11 @@ class WamMagnetRig:
         start_xy = np.asarray(start_xy, dtype=float)
         q0 = self.kinematics.inverse(self._magnet_matrix(start_xy), seed=np.array(WAM_HOME)).q
         self.arm = PyBulletArm(world, wam_model(), base_pose=WAM_BASE_POSE, initial_positions=q0, seed=seed)
+        self._tcp_link = self.arm.links["tcp"]
         self._q = q0.copy()
         self._q_t = world.time
+        self._q_xy = start_xy.copy()
+        self._joint_step = 0.0
         self._path = None
         self._path_t0 = world.time
         self._hold_xy = start_xy.copy()
@@ -98,7 +107,9 @@ class WamMagnetRig:
 
     def _magnet_face_pose(self) -> np.ndarray:
         """The measured pose of the magnet's face (the WAM's TCP as the physics has it)."""
-        return self.arm.link_pose("tcp").matrix()
+        s = p.getLinkState(self.arm.body, self._tcp_link, computeForwardKinematics=True,
+                           physicsClientId=self.world.client)
+        return pose_matrix(s[4], s[5])
 
     def _commanded_xy(self, t: float):
         if self._path is None:
@@ -110,13 +121,17 @@ class WamMagnetRig:
         if abs(t - self._q_t) < 1e-9:
             return self._q.copy()
         xy, _, _ = self._commanded_xy(t)
-        try:
-            q = self.kinematics.track(self._magnet_matrix(xy), self._q).q
-        except UnreachableError as exc:
-            self._fault = self._fault or str(exc)
-            return self._q.copy()
+        if self._joint_step < RESTING_JOINT_STEP and xy[0] == self._q_xy[0] and xy[1] == self._q_xy[1]:
+            q = self._q.copy()  # the magnet rests and the elbow's drift has died out: nothing to solve
+        else:
+            try:
+                q = self.kinematics.track_step(self._magnet_matrix(xy), self._q)
+            except UnreachableError as exc:
+                self._fault = self._fault or str(exc)
+                return self._q.copy()
         if t > self._q_t:  # the arm asks for now and the next step: keep the latest
-            self._q, self._q_t = q, t
+            self._joint_step = float(np.max(np.abs(q - self._q)))
+            self._q, self._q_t, self._q_xy = q, t, xy
             self.log.append((t, xy, q))
         return q
 

@@ -134,9 +134,20 @@ def coupling_limits(wall_thickness: float, coupling: MagneticCoupling = COUPLING
 _GL_FROM_CV = np.diag([1.0, -1.0, -1.0, 1.0])
 
 
-def _cross(a, b) -> np.ndarray:
-    """``a × b`` of two 3-vectors (np.cross costs ten times more for one pair)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+def _cross(a, b) -> tuple[float, float, float]:
+    """``a × b`` of two 3-vectors in plain floats (np.cross costs ten times more for one pair)."""
+    return a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
+
+
+def pose_matrix(position, quaternion) -> np.ndarray:
+    """4 × 4 pose from PyBullet's position and unit quaternion (x, y, z, w), written out in floats
+    (what :meth:`skills.robot.Pose.matrix` computes, without its checks: at every physics step)."""
+    x, y, z, w = quaternion
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w), position[0]],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w), position[1]],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y), position[2]],
+        [0.0, 0.0, 0.0, 1.0]])
 
 
 class MagneticCamera:
@@ -198,7 +209,7 @@ class MagneticCamera:
     # -- state ---------------------------------------------------------------------------------
     def pose(self) -> np.ndarray:
         pos, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=self.world.client)
-        return Pose(np.array(pos), np.array(orn)).matrix()
+        return pose_matrix(pos, orn)
 
     def _internal_magnet(self, pose: np.ndarray) -> np.ndarray:
         return pose[:3, 3] + pose[:3, 2] * (self.coupling.camera_size[2] / 2 - self.coupling.internal_magnet_depth)
@@ -271,27 +282,38 @@ class MagneticCamera:
 
     # -- physics -------------------------------------------------------------------------------
     def _on_step(self, world: World) -> None:
+        # in plain floats: this runs at every physics step (numpy's per-call overhead on 3-vectors
+        # was most of its cost); the same model as the docstring's
         c = world.client
         k = self.coupling
         magnet = self.magnet_pose()
-        pose = self.pose()
-        inner = self._internal_magnet(pose)
-        r = magnet[:3, 3] - inner
-        d = float(np.linalg.norm(r))
-        force = float(attraction(d, k)) * r / max(d, 1e-6)
+        mxx, myx, mzx = float(magnet[0, 0]), float(magnet[1, 0]), float(magnet[2, 0])  # the magnet's x axis
+        mpx, mpy, mpz = float(magnet[0, 3]), float(magnet[1, 3]), float(magnet[2, 3])
+        pos, (qx, qy, qz, qw) = p.getBasePositionAndOrientation(self.body, physicsClientId=c)
+        up = (2 * (qx * qz + qy * qw), 2 * (qy * qz - qx * qw), 1 - 2 * (qx * qx + qy * qy))   # body z
+        x_axis = (1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy + qz * qw), 2 * (qx * qz - qy * qw))  # body x
+        lift = k.camera_size[2] / 2 - k.internal_magnet_depth
+        inner = (pos[0] + up[0] * lift, pos[1] + up[1] * lift, pos[2] + up[2] * lift)
+        rx, ry, rz = mpx - inner[0], mpy - inner[1], mpz - inner[2]
+        d = math.sqrt(rx * rx + ry * ry + rz * rz)
+        pull = min(k.force_cap, k.force_ref * (k.distance_ref / max(d, 1e-4)) ** 4)
+        unit = 1.0 / max(d, 1e-6)
+        want_up = (rx * unit, ry * unit, rz * unit)
+        fx, fy, fz = pull * want_up[0], pull * want_up[1], pull * want_up[2]
         vel, ang = p.getBaseVelocity(self.body, physicsClientId=c)
-        vel, ang = np.array(vel), np.array(ang)
-        touching = pose[2, 3] > self.wall_z - k.camera_size[2] / 2 - 0.003
-        if touching:  # wet-wall drag on the sliding camera, in the wall's plane
-            force[:2] -= k.wall_drag * vel[:2]
-        p.applyExternalForce(self.body, -1, force.tolist(), inner.tolist(), p.WORLD_FRAME, physicsClientId=c)
+        if pos[2] > self.wall_z - k.camera_size[2] / 2 - 0.003:  # touching: wet-wall drag, in the wall's plane
+            fx -= k.wall_drag * vel[0]
+            fy -= k.wall_drag * vel[1]
+        p.applyExternalForce(self.body, -1, (fx, fy, fz), inner, p.WORLD_FRAME, physicsClientId=c)
         # align the camera's up axis with the direction to the magnet and its x with the magnet's
         # (the torque weakens with the field, as the force does)
-        strength = float(attraction(d, k)) / k.force_ref
-        up, want_up = pose[:3, 2], r / max(d, 1e-6)
-        x_axis, want_x = pose[:3, 0], magnet[:3, 0] - (magnet[:3, 0] @ want_up) * want_up
-        torque = k.align_stiffness * strength * (_cross(up, want_up) + _cross(x_axis, want_x)) - k.align_damping * ang
-        p.applyExternalTorque(self.body, -1, torque.tolist(), p.WORLD_FRAME, physicsClientId=c)
+        strength = pull / k.force_ref
+        along = mxx * want_up[0] + myx * want_up[1] + mzx * want_up[2]
+        want_x = (mxx - along * want_up[0], myx - along * want_up[1], mzx - along * want_up[2])
+        a1, a2 = _cross(up, want_up), _cross(x_axis, want_x)
+        gain = k.align_stiffness * strength
+        torque = tuple(gain * (a1[i] + a2[i]) - k.align_damping * ang[i] for i in range(3))
+        p.applyExternalTorque(self.body, -1, torque, p.WORLD_FRAME, physicsClientId=c)
         if not self.lost and d > k.lost_separation:
             self.lost, self.lost_at = True, world.time
             self.losses += 1

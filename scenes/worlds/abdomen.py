@@ -153,14 +153,6 @@ class AbdomenWorld:
         c = world.client
         sx, sy, sz = CAVITY_SIZE
         t = 0.01  # side walls 1 cm
-        # the floor: a collision box drawn as one quad (the tiny renderer's cost grows with the
-        # screen area of every triangle, and a box has six faces that cover the whole view)
-        floor_col = p.createCollisionShape(p.GEOM_BOX, halfExtents=(sx / 2, sy / 2, 0.005), physicsClientId=c)
-        quad = [[-sx / 2, -sy / 2, 0.005], [sx / 2, -sy / 2, 0.005], [sx / 2, sy / 2, 0.005], [-sx / 2, sy / 2, 0.005]]
-        floor_vis = p.createVisualShape(p.GEOM_MESH, vertices=quad, indices=[0, 1, 2, 0, 2, 3],
-                                        rgbaColor=TISSUE_RGBA, physicsClientId=c)
-        self.bodies["floor"] = p.createMultiBody(0.0, floor_col, floor_vis, basePosition=(0, 0, -0.005),
-                                                 physicsClientId=c)
         self.bodies["wall"] = _box(world, (sx / 2 + t, sy / 2 + t, WALL_THICKNESS / 2),
                                    (0, 0, WALL_Z + WALL_THICKNESS / 2), WALL_RGBA)
         for name, half, centre, visual in (
@@ -169,8 +161,7 @@ class AbdomenWorld:
                 ("side_yp", (sx / 2, t / 2, sz / 2), (0, sy / 2 + t / 2, sz / 2), True),
                 ("side_ym", (sx / 2, t / 2, sz / 2), (0, -sy / 2 - t / 2, sz / 2), False)):
             self.bodies[name] = _box(world, half, centre, WALL_RGBA, visual=visual)
-        for body in (self.bodies["floor"], self.bodies["wall"]):
-            p.changeDynamics(body, -1, lateralFriction=1.0, physicsClientId=c)
+        p.changeDynamics(self.bodies["wall"], -1, lateralFriction=1.0, physicsClientId=c)
         # ports: rings drawn on the wall's outer and inner faces
         for name, (x, y, r) in (("hand_port", HAND_PORT), ("tool_port", TOOL_PORT), ("robot_tool_port", ROBOT_TOOL_PORT)):
             vis = p.createVisualShape(p.GEOM_CYLINDER, radius=r + 0.008, length=WALL_THICKNESS + 0.004,
@@ -188,6 +179,17 @@ class AbdomenWorld:
             vis = p.createVisualShape(p.GEOM_SPHERE, radius=r, rgbaColor=(0.86, 0.62, 0.55, 1.0), physicsClientId=c)
             self.bodies[f"bowel_{i}"] = p.createMultiBody(0.0, -1, vis, basePosition=centre, physicsClientId=c)
         self._build_surgeon()
+        # the floor: a collision box drawn as one quad (the tiny renderer's cost grows with the
+        # screen area of every triangle, and a box has six faces that cover the whole view).  It is
+        # created last, so drawn last: where the organs, the hand or the tool cover it, its pixels
+        # fail the depth test before they are shaded (same picture, 1 ms less a frame)
+        floor_col = p.createCollisionShape(p.GEOM_BOX, halfExtents=(sx / 2, sy / 2, 0.005), physicsClientId=c)
+        quad = [[-sx / 2, -sy / 2, 0.005], [sx / 2, -sy / 2, 0.005], [sx / 2, sy / 2, 0.005], [-sx / 2, sy / 2, 0.005]]
+        floor_vis = p.createVisualShape(p.GEOM_MESH, vertices=quad, indices=[0, 1, 2, 0, 2, 3],
+                                        rgbaColor=TISSUE_RGBA, physicsClientId=c)
+        self.bodies["floor"] = p.createMultiBody(0.0, floor_col, floor_vis, basePosition=(0, 0, -0.005),
+                                                 physicsClientId=c)
+        p.changeDynamics(self.bodies["floor"], -1, lateralFriction=1.0, physicsClientId=c)
 
     # -- the surgeon's hand and tool ---------------------------------------------------------
     def _build_surgeon(self) -> None:
