@@ -78,3 +78,14 @@ def test_an_unreachable_magnet_pose_exits_1_with_its_reason(monkeypatch, capsys)
     monkeypatch.setattr(endoscope_follow, "run", unreachable)
     assert cli(["run", "endoscope-follow"]) == 1
     assert "unreachable magnet pose" in capsys.readouterr().err
+
+
+def test_the_scenario_runs_through_the_runner_and_the_fixed_camera_holds_its_view_to_the_deadline():
+    from scenes.runner import run_scenario
+    from scenes.scenarios.endoscope_follow import EndoscopeFollowScenario
+
+    done = run_scenario(EndoscopeFollowScenario(1, "hand", 2.0, mode="fixed"))
+    r = done.result.summary
+    assert done.episode.timed_out and done.episode.ticks == 60  # 2 s at 30 Hz, then preempted
+    assert r["success"] and r["sim_time_s"] == pytest.approx(2.0) and r["frames"] == 20
+    assert r["camera_moving_share"] == 0.0 and r["joint_jerk_peak_over_limit"] <= 1.0

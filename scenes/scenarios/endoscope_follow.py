@@ -18,21 +18,27 @@ the largest ratio (≤ 1 means within the limits at every step).
 
 Modes: ``follow`` (the skill), and the benchmark's baselines ``fixed`` (the camera stays at the
 start view) and ``no-dead-zone`` (the same follower re-centring at any error).
+
+:class:`EndoscopeFollowScenario` is the scenario for :func:`scenes.runner.run_scenario` (the
+runner owns the tick loop, the recording, the halt and the timing); :func:`run` runs it.
 """
 
 from __future__ import annotations
 
 import math
-import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 import py_trees
 
+from scenes.runner import Episode, Scenario
 from skills.errors import ConfigurationError
 
-__all__ = ["TICK_HZ", "PHYSICS_HZ", "FRAME_HZ", "MODES", "check_request", "run", "RunResult"]
+__all__ = ["TICK_HZ", "PHYSICS_HZ", "FRAME_HZ", "MODES", "check_request", "run", "RunResult",
+           "EndoscopeFollowScenario", "EndoscopeScene"]
 
 #: Behaviour-tree ticks per second of simulation; physics steps per second; camera frames per second.
 TICK_HZ = 30.0
@@ -89,135 +95,165 @@ def _jerk_ratio(times, samples, limit) -> float:
     return float(np.max(np.abs(jerk) / np.asarray(limit)))
 
 
-def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: str = "overview",
-        mode: str = "follow", keep_frames: bool = False, log=None) -> RunResult:
-    """Run the scenario; see the module docstring.  Bad input raises before anything is built.
+@dataclass
+class EndoscopeScene:
+    """What :class:`EndoscopeFollowScenario` builds: the world, the abdomen, the WAM's camera rig,
+    the scripted surgeon and the ground-truth score kept at every rendered frame."""
 
-    With ``log`` (a file path) every tick of the tree is recorded there in the run-log format
-    (docs/run-log.md), timed by the world's simulated clock.
+    world: object
+    abdomen: object
+    rig: object
+    surgeon: object
+    t_offset: float = 0.0
+    score: dict = field(default_factory=lambda: {"in_view": [], "error": [], "moving": [], "wide": [],
+                                                 "occluded": [], "truth": {}})
+    frames: list = field(default_factory=list)  # (rgb, frame time) kept for the GIF
+
+
+class EndoscopeFollowScenario(Scenario[EndoscopeScene, RunResult]):
+    """The scenario (module docstring) for :func:`scenes.runner.run_scenario`: it records, halts and
+    times as every other scenario; its result is a :class:`RunResult`.
+
+    The tree is ticked at :data:`TICK_HZ` until ``duration_s`` of simulation after the camera
+    settled (the deadline: the follower is then preempted and brakes the magnet), or until it
+    fails.  Bad input raises :class:`~skills.errors.ConfigurationError` before anything is built.
     """
-    check_request(seed, target, duration_s, start_view, mode)
-    from behaviours.endoscope import EndoscopeFollowBehaviour, EndoscopeViewBehaviour
-    from planners.draw import ascii_tree
-    from scenes.robots.wam import WAM_MAX_JERK
-    from scenes.sim.magnet_rig import WamMagnetRig
-    from scenes.sim.world import World
-    from scenes.worlds.abdomen import MARKER_RGB, VIEW_PRESETS, WALL_THICKNESS, WALL_Z, build_abdomen
-    from scenes.worlds.surgeon import ScriptedSurgeon
-    from skills.endoscope import FollowSettings, ViewPreset, centring_error
 
-    wall0 = time.perf_counter()
-    presets = {k: ViewPreset(tuple(v["xy"]), float(v["fov_deg"])) for k, v in VIEW_PRESETS.items()}
-    surgeon = ScriptedSurgeon(int(seed), float(duration_s))
-    py_trees.blackboard.Blackboard.clear()
-    world = World(timestep=1.0 / PHYSICS_HZ)
-    result = RunResult(summary={})
-    try:
-        abdomen = build_abdomen(world)
-        start = presets[start_view]
-        rig = WamMagnetRig(world, WALL_Z, WALL_THICKNESS, start.xy, MAGNET_REGION, presets,
-                           fov_deg=start.fov_deg, rate_hz=FRAME_HZ, seed=int(seed))
-        def truth(t: float) -> np.ndarray:
-            return abdomen.target_point(target, surgeon.hand(t), surgeon.tool_tip(t))
-        t_offset = [0.0]
+    tick_period = 1.0 / TICK_HZ
 
-        def move_surgeon(w) -> None:
-            # the hand and the tool collide with nothing: only the camera's picture needs them, so
-            # they are placed just before each frame, at the very time the frame is scored
-            t = w.time - t_offset[0]
-            abdomen.place_surgeon(surgeon.hand(max(t, 0.0)), surgeon.tool_tip(max(t, 0.0)))
+    def __init__(self, seed: int, target: str = "tool", duration_s: float = 30.0, start_view: str = "overview",
+                 mode: str = "follow", keep_frames: bool = False):
+        check_request(seed, target, duration_s, start_view, mode)
+        self.seed, self.target, self.duration_s = int(seed), target, float(duration_s)
+        self.start_view, self.mode, self.keep_frames = start_view, mode, bool(keep_frames)
+        self.root = None
+        self.follow = None
 
-        rig.camera.before_render.append(move_surgeon)
-        abdomen.place_surgeon(surgeon.hand(0.0), surgeon.tool_tip(0.0))
-        world.run_for(0.5)  # the camera settles on the wall under the magnet
+    @contextmanager
+    def build(self) -> Iterator[EndoscopeScene]:
+        from scenes.sim.magnet_rig import WamMagnetRig
+        from scenes.sim.world import World
+        from scenes.worlds.abdomen import VIEW_PRESETS, WALL_THICKNESS, WALL_Z, build_abdomen
+        from scenes.worlds.surgeon import ScriptedSurgeon
+        from skills.endoscope import FollowSettings, ViewPreset, centring_error
 
-        # -- the program
-        dead_zone = 0.0 if mode == "no-dead-zone" else 0.10
-        children = [EndoscopeViewBehaviour(name="ShowStartView")]
-        children[0].setup_ports(port_remappings={"preset": f"/{py_trees.ports.CONST_PREFIX}{start_view}"})
-        if mode != "fixed":
-            follow = EndoscopeFollowBehaviour(name="FollowTarget")
-            follow.setup_ports(port_remappings={
-                "target": f"/{py_trees.ports.CONST_PREFIX}{target}",
-                "dead_zone": f"/{py_trees.ports.CONST_PREFIX}{str(dead_zone).replace('.', py_trees.ports.DOT_REPLACEMENT)}",
+        presets = {k: ViewPreset(tuple(v["xy"]), float(v["fov_deg"])) for k, v in VIEW_PRESETS.items()}
+        surgeon = ScriptedSurgeon(self.seed, self.duration_s)
+        py_trees.blackboard.Blackboard.clear()
+        world = World(timestep=1.0 / PHYSICS_HZ)
+        try:
+            abdomen = build_abdomen(world)
+            start = presets[self.start_view]
+            rig = WamMagnetRig(world, WALL_Z, WALL_THICKNESS, start.xy, MAGNET_REGION, presets,
+                               fov_deg=start.fov_deg, rate_hz=FRAME_HZ, seed=self.seed)
+            scene = EndoscopeScene(world, abdomen, rig, surgeon)
+            target = self.target
+
+            def move_surgeon(w) -> None:
+                # the hand and the tool collide with nothing: only the camera's picture needs them, so
+                # they are placed just before each frame, at the very time the frame is scored
+                t = max(w.time - scene.t_offset, 0.0)
+                abdomen.place_surgeon(surgeon.hand(t), surgeon.tool_tip(t))
+
+            rig.camera.before_render.append(move_surgeon)
+            abdomen.place_surgeon(surgeon.hand(0.0), surgeon.tool_tip(0.0))
+            world.run_for(0.5)  # the camera settles on the wall under the magnet
+
+            # -- scoring at every rendered frame (ground truth, never seen by the follower)
+            score = scene.score
+            last_cam = [rig.camera.pose()[:3, 3].copy()]
+            k_radius = abdomen.target_radius(target)
+            working_fov = FollowSettings().fov_deg
+
+            def on_frame(frame) -> None:
+                if world.time < scene.t_offset:
+                    return
+                t = max(world.time - scene.t_offset, 0.0)  # where move_surgeon put it for this frame
+                gt = abdomen.target_point(target, surgeon.hand(t), surgeon.tool_tip(t))
+                u, v, z = rig.camera.project(gt)
+                k = frame.intrinsics
+                inside = z > 0 and 0 <= u < k.width and 0 <= v < k.height
+                visible = False
+                if inside:
+                    rendered = float(frame.depth[int(v), int(u)])
+                    visible = rendered >= z - k_radius - 0.01
+                score["in_view"].append(bool(visible))
+                score["occluded"].append(bool(inside and not visible))
+                score["error"].append(centring_error(u, v, k) if z > 0 else math.inf)
+                cam = rig.camera.pose()[:3, 3]
+                score["moving"].append(bool(np.linalg.norm(cam - last_cam[0]) > MOVING_THRESHOLD))
+                last_cam[0] = cam.copy()
+                score["truth"][round(frame.timestamp, 6)] = (u, v, visible)
+                score["wide"].append(rig.field_of_view() > working_fov + 1e-6)
+                if self.keep_frames and len(scene.frames) < 1200:
+                    scene.frames.append((frame.rgb, round(frame.timestamp, 6)))
+
+            rig.camera.on_frame.append(on_frame)
+            scene.t_offset = world.time
+            yield scene
+        finally:
+            world.close()
+
+    def bind(self, scene: EndoscopeScene) -> py_trees.trees.BehaviourTree:
+        """``Sequence[EndoscopeView(start view), EndoscopeFollow(target)]``; the fixed camera's
+        baseline holds the start view instead of following."""
+        from behaviours.endoscope import EndoscopeFollowBehaviour, EndoscopeViewBehaviour
+        from scenes.worlds.abdomen import MARKER_RGB
+
+        const = f"/{py_trees.ports.CONST_PREFIX}"
+        dead_zone = 0.0 if self.mode == "no-dead-zone" else 0.10
+        show = EndoscopeViewBehaviour(name="ShowStartView")
+        show.setup_ports(port_remappings={"preset": f"{const}{self.start_view}"})
+        children = [show]
+        if self.mode == "fixed":
+            children.append(py_trees.behaviours.Running(name="HoldStartView"))
+        else:
+            self.follow = EndoscopeFollowBehaviour(name="FollowTarget")
+            self.follow.setup_ports(port_remappings={
+                "target": f"{const}{self.target}",
+                "dead_zone": f"{const}{str(dead_zone).replace('.', py_trees.ports.DOT_REPLACEMENT)}",
                 "detection": "/endoscope/target"})
-            children.append(follow)
-        root = py_trees.composites.Sequence(name="Endoscope", memory=True, children=children)
-        tree = py_trees.trees.BehaviourTree(root)
-        tree.setup(arm=rig, markers=MARKER_RGB)
-        recorder = None
-        if log is not None:
-            from behaviours.bt.clock import CallableClock
-            from behaviours.bt.recorder import RunRecorder
+            children.append(self.follow)
+        self.root = py_trees.composites.Sequence(name="Endoscope", memory=True, children=children)
+        tree = py_trees.trees.BehaviourTree(self.root)
+        tree.setup(arm=scene.rig, markers=MARKER_RGB)
+        return tree
 
-            recorder = RunRecorder(log, clock=CallableClock(lambda: world.time)).attach(tree)
+    def deadline(self, scene: EndoscopeScene) -> float:
+        return scene.t_offset + self.duration_s
 
-        # -- scoring at every rendered frame (ground truth, never seen by the follower)
-        score = {"in_view": [], "error": [], "moving": [], "wide": [], "occluded": [], "truth": {}}
-        last_cam = [rig.camera.pose()[:3, 3].copy()]
-        k_radius = abdomen.target_radius(target)
+    def halt(self, scene: EndoscopeScene) -> None:
+        # preempt whatever still runs: the follower brings the magnet to rest
+        if self.root is not None and self.root.status == py_trees.common.Status.RUNNING:
+            self.root.stop(py_trees.common.Status.INVALID)
 
-        def on_frame(frame) -> None:
-            if world.time < t_offset[0]:
-                return
-            gt = truth(max(world.time - t_offset[0], 0.0))  # where move_surgeon put it for this frame
-            u, v, z = rig.camera.project(gt)
-            k = frame.intrinsics
-            inside = z > 0 and 0 <= u < k.width and 0 <= v < k.height
-            visible = False
-            if inside:
-                rendered = float(frame.depth[int(v), int(u)])
-                visible = rendered >= z - k_radius - 0.01
-            score["in_view"].append(bool(visible))
-            score["occluded"].append(bool(inside and not visible))
-            score["error"].append(centring_error(u, v, k) if z > 0 else math.inf)
-            cam = rig.camera.pose()[:3, 3]
-            score["moving"].append(bool(np.linalg.norm(cam - last_cam[0]) > MOVING_THRESHOLD))
-            last_cam[0] = cam.copy()
-            score["truth"][round(frame.timestamp, 6)] = (u, v, visible)
-            score["wide"].append(rig.field_of_view() > FollowSettings().fov_deg + 1e-6)
-            if keep_frames and len(result.frames) < 1200:
-                result.frames.append((frame.rgb, round(frame.timestamp, 6)))
+    def judge(self, scene: EndoscopeScene, episode: Episode) -> RunResult:
+        from planners.draw import ascii_tree
+        from scenes.robots.wam import WAM_MAX_JERK
 
-        rig.camera.on_frame.append(on_frame)
-        t_offset[0] = world.time
-        steps_per_tick = max(1, int(round(PHYSICS_HZ / TICK_HZ)))
-        end = world.time + float(duration_s)
+        rig, score, root = scene.rig, scene.score, self.root
+        result = RunResult(summary={})
         failure = ""
-        sim0 = time.perf_counter()
-        cpu0 = time.process_time()
-        while world.time < end:
-            tree.tick()
-            if root.status == py_trees.common.Status.FAILURE:
-                leaf = root.tip() or root
-                failure = next((c.feedback_message for c in root.iterate() if c.status == py_trees.common.Status.FAILURE
-                                and c is not root), "") or leaf.feedback_message
-                break
-            world.step(steps_per_tick)
-            if mode == "fixed" and rig.camera.lost:
-                failure = "camera lost"
-                break
-        sim_wall = time.perf_counter() - sim0
-        sim_cpu = time.process_time() - cpu0
+        if episode.status == py_trees.common.Status.FAILURE:
+            leaf = root.tip() or root
+            failure = next((c.feedback_message for c in root.iterate() if c.status == py_trees.common.Status.FAILURE
+                            and c is not root), "") or leaf.feedback_message
         # the follower's detections (made at the tick after each frame), matched to the truth
         detections = {}
-        if mode != "fixed" and follow.skill is not None:
-            detections = {round(t, 6): d for t, d in follow.skill.detections}
+        if self.follow is not None and self.follow.skill is not None:
+            detections = {round(t, 6): d for t, d in self.follow.skill.detections}
         det_error_px = [math.hypot(d.u - score["truth"][t][0], d.v - score["truth"][t][1])
                         for t, d in detections.items() if d is not None and t in score["truth"] and score["truth"][t][2]]
         detected = [detections.get(t) is not None for t in score["truth"]]
-        result.frames = [(rgb, detections.get(t)) for rgb, t in result.frames]
-        root.stop(py_trees.common.Status.INVALID)  # preempt: the follower brakes the magnet
-        if recorder is not None:
-            recorder.close()
-        sim_time = world.time - t_offset[0]
+        result.frames = [(rgb, detections.get(t)) for rgb, t in scene.frames]
+        sim_time = scene.world.time - scene.t_offset
         log_t = np.array([t for t, _, _ in rig.log])
         magnet_ratio = _jerk_ratio(log_t, [xy for _, xy, _ in rig.log], rig.limits().max_jerk)
         joint_ratio = _jerk_ratio(log_t, [q for _, _, q in rig.log], WAM_MAX_JERK)
         errors = np.array(score["error"], dtype=float)
         in_view = np.array(score["in_view"], dtype=bool)
-        if keep_frames:
-            result.outside_rgb = _outside_view(world)
+        if self.keep_frames:
+            result.outside_rgb = _outside_view(scene.world)
         result.tree_text = ascii_tree(root)
         try:
             from planners.xml_io import to_xml
@@ -232,10 +268,10 @@ def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: s
         limits = rig.limits()
         result.summary = {
             "scenario": "endoscope-follow",
-            "seed": int(seed),
-            "target": target,
-            "mode": mode,
-            "start_view": start_view,
+            "seed": self.seed,
+            "target": self.target,
+            "mode": self.mode,
+            "start_view": self.start_view,
             "success": not failure and lost == 0,
             "failure_reason": failure or None,
             "in_view_share": round(float(in_view.mean()), 4) if len(in_view) else 0.0,
@@ -254,15 +290,35 @@ def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: s
             "magnet_speed_limit_m_s": round(limits.max_speed, 4),
             "camera_loss_speed_m_s": round(limits.loss_speed, 4),
             "sim_time_s": round(float(sim_time), 3),
-            "wall_time_s": round(time.perf_counter() - wall0, 3),
-            "real_time_factor": round(float(sim_time) / sim_wall, 2) if sim_wall > 0 else None,
+            "wall_time_s": round(episode.wall_time_s, 3),
+            "real_time_factor": round(float(sim_time) / episode.tick_wall_s, 2) if episode.tick_wall_s > 0 else None,
             # CPU seconds of this process per simulated second: less sensitive than the wall
             # clock to other processes sharing the machine
-            "cpu_s_per_sim_s": round(sim_cpu / float(sim_time), 4) if sim_time > 0 else None,
+            "cpu_s_per_sim_s": round(episode.cpu_time_s / float(sim_time), 4) if sim_time > 0 else None,
             "render_ms_per_frame": round(1000 * rig.camera.render_seconds / max(1, rig.camera.frames_rendered), 1),
         }
-    finally:
-        world.close()
+        return result
+
+    def write_artefacts(self, scene: EndoscopeScene, result: RunResult, out: Path) -> list[str]:
+        return write_outputs(result, out)
+
+
+def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: str = "overview",
+        mode: str = "follow", keep_frames: bool = False, out: str | Path | None = None) -> RunResult:
+    """Run the scenario through :func:`scenes.runner.run_scenario`; see the module docstring.
+
+    With ``out`` (a folder) the run is recorded there (``RUN_LOG``, every tick on the simulated
+    clock, docs/run-log.md) and its artefacts are written (:func:`write_outputs`); their paths
+    are the summary's ``outputs``.  Bad input raises before anything is built.
+    """
+    from scenes.runner import run_scenario
+
+    scenario = EndoscopeFollowScenario(seed, target, duration_s, start_view, mode,
+                                       keep_frames=keep_frames or out is not None)
+    done = run_scenario(scenario, out)
+    result = done.result
+    if out is not None:
+        result.summary["outputs"] = done.artefacts
     return result
 
 

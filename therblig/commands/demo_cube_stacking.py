@@ -41,6 +41,7 @@ import sys
 from common.checks import (check_out_dir, existing_file, nonnegative_int, positive_float,
                            writable_out_dir)
 from common.files import to_json
+from scenes.runner import RUN_LOG
 from scenes.scenarios.cube_stacking import task_text
 from scenes.scenarios.demo_cube_stacking import DEFAULT_ORDER, DEFAULT_SEED, DEFAULT_TIMEOUT, demonstrate
 from skills.errors import ConfigurationError
@@ -48,7 +49,7 @@ from therblig.commands.cube_task import add_task_arguments, task_from_arguments
 
 #: every file --out may receive (a folder in the way of one is refused before anything runs)
 OUT_FILES = ("demonstration.npz", "demonstration.gif", "contact_sheet.png", "program.xml", "tree.png",
-             "final_scene.png", "run-log.jsonl", "result.json")
+             "final_scene.png", RUN_LOG, "result.json")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

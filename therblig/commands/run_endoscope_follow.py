@@ -57,7 +57,8 @@ def add_arguments(parser) -> None:
 
 
 def main(args) -> int:
-    from scenes.scenarios.endoscope_follow import check_request, run, write_outputs
+    from scenes.runner import RUN_LOG
+    from scenes.scenarios.endoscope_follow import check_request, run
 
     # every input is checked before the scene is built
     check_request(args.seed, args.target, args.duration, args.view)
@@ -68,16 +69,14 @@ def main(args) -> int:
     from skills.errors import UnreachableError
 
     try:
-        if args.out is not None:
-            args.out.mkdir(parents=True, exist_ok=True)
-        result = run(args.seed, args.target, args.duration, args.view, keep_frames=args.out is not None,
-                     log=args.out / "run-log.jsonl" if args.out is not None else None)
+        result = run(args.seed, args.target, args.duration, args.view, out=args.out)
     except UnreachableError as exc:  # the start view itself out of the WAM's reach: a robot failure
         print(f"therblig: endoscope-follow failed: unreachable magnet pose: {exc}", file=sys.stderr)
         return 1
     r = result.summary
-    if args.out is not None:
-        r["outputs"] = write_outputs(result, args.out) + [str(args.out / "run-log.jsonl")]
+    if r.get("outputs"):  # the pictures, tree and result first, the run log last
+        r["outputs"] = [p for p in r["outputs"] if Path(p).name != RUN_LOG] + [
+            p for p in r["outputs"] if Path(p).name == RUN_LOG]
     if args.json:
         print(json.dumps(r))
     else:

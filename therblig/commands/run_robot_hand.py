@@ -33,6 +33,7 @@ import argparse
 
 from common.checks import check_out_dir, nonnegative_int, writable_out_dir
 from common.files import to_json
+from scenes.runner import RUN_LOG
 from scenes.scenarios.robot_hand import CONTACT_SHEET, LEAP_USERS, RESULT, check_request, run
 
 
@@ -43,13 +44,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=nonnegative_int, default=0, help="which session of that user (default 0)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.add_argument("--out", type=writable_out_dir, default=None,
-                        help=f"folder for {CONTACT_SHEET}, {RESULT} and run-log.jsonl")
+                        help=f"folder for {CONTACT_SHEET}, {RESULT} and {RUN_LOG}")
 
 
 def main(args: argparse.Namespace) -> int:
     check_request(args.user, args.seed)
     if args.out is not None:
-        check_out_dir(args.out, (CONTACT_SHEET, RESULT, "run-log.jsonl"))
+        check_out_dir(args.out, (CONTACT_SHEET, RESULT, RUN_LOG))
     r = run(args.user, args.seed, args.out)
     if args.json:
         print(to_json(r))
@@ -65,5 +66,5 @@ def main(args: argparse.Namespace) -> int:
         print(("SUCCESS: the hand showed every recognised sign" if r["success"] else f"FAILURE: {r['failure_reason']}"))
         print(f"  {r['sim_time_s']:.1f} s simulated in {r['wall_time_s']:.1f} s wall")
         if args.out is not None:
-            print(f"  wrote {args.out}/{CONTACT_SHEET}, {args.out}/{RESULT}, {args.out}/run-log.jsonl")
+            print(f"  wrote {args.out}/{CONTACT_SHEET}, {args.out}/{RESULT}, {args.out}/{RUN_LOG}")
     return 0 if r["success"] else 1

@@ -32,6 +32,7 @@ import argparse
 
 from common.checks import check_out_dir, nonnegative_float, nonnegative_int, writable_out_dir
 from common.files import to_json
+from scenes.runner import RUN_LOG
 from scenes.scenarios.teleop import DEFAULT_SAFETY_DISTANCE, SKELETON_USERS, run_skeleton
 
 
@@ -46,12 +47,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         f"(default {DEFAULT_SAFETY_DISTANCE:.2f})")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.add_argument("--out", type=writable_out_dir, default=None,
-                        help="folder for run-log.jsonl and result.json")
+                        help=f"folder for {RUN_LOG} and result.json")
 
 
 def main(args: argparse.Namespace) -> int:
     if args.out is not None:
-        check_out_dir(args.out, ("run-log.jsonl", "result.json"))
+        check_out_dir(args.out, (RUN_LOG, "result.json"))
     r = run_skeleton(args.user, args.seed, args.safety_distance, args.out)
     if args.json:
         print(to_json(r))
@@ -72,5 +73,5 @@ def main(args: argparse.Namespace) -> int:
         print(f"  collisions {r['collisions']}; final pose x={fp['x']:.2f} m y={fp['y']:.2f} m yaw={fp['yaw_deg']:.1f} deg")
         print(f"  {r['sim_time_s']:.1f} s simulated in {r['wall_time_s']:.1f} s wall")
         if args.out is not None:
-            print(f"  wrote {args.out}/run-log.jsonl, {args.out}/result.json")
+            print(f"  wrote {args.out}/{RUN_LOG}, {args.out}/result.json")
     return 0 if r["collisions"] == 0 else 1
