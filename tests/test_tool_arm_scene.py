@@ -163,3 +163,20 @@ def test_a_bad_fault_is_refused_with_a_clear_message(kwargs, match):
 
     with pytest.raises(ConfigurationError, match=match):
         ToolFault(**kwargs)
+
+
+def test_while_the_trocar_path_rests_the_ik_is_skipped_and_its_answer_is_the_one_it_would_give():
+    from skills.motion.rcm import tool_pose
+
+    with surgical_scene(camera=False, instrument="forceps", inserted=True) as scene:
+        rig = scene.tool
+        calls = []
+        track = rig._track
+        rig._track = lambda target, q: calls.append(1) or track(target, q)
+        scene.world.step(120)  # one second at the ready pose
+        assert len(calls) < 5  # the first answers settle, then nothing is solved
+        coords = rig.state()[0]
+        q = rig._q.copy()
+        assert np.array_equal(track(tool_pose(rig.trocar, coords), q), q)  # what the IK would answer
+        assert np.asarray(rig.rcm_errors)[-100:].max() <= 0.001  # still measured at every step
+        assert len(rig.rcm_errors) >= 120

@@ -389,8 +389,10 @@ class PyBulletArm:
         self._next_q = q_next
         # position target: where the arm should be now; feed-forward: the secant velocity that
         # lands on the next sample after this step (semi-implicit Euler integrates velocity).
-        q = np.clip(q, self.limits.lower, self.limits.upper)
-        qd_ff = (np.clip(q_next, self.limits.lower, self.limits.upper) - q) / dt
+        # (np.minimum/np.maximum: np.clip's own overhead is several times theirs on 6 joints)
+        lower, upper = self.limits.lower, self.limits.upper
+        q = np.minimum(np.maximum(q, lower), upper)
+        qd_ff = (np.minimum(np.maximum(q_next, lower), upper) - q) / dt
         p.setJointMotorControlArray(self.body, self.joint_indices, p.POSITION_CONTROL,
                                     targetPositions=q.tolist(), targetVelocities=qd_ff.tolist(),
                                     positionGains=self._kp, velocityGains=self._kd, forces=self._forces,

@@ -165,6 +165,10 @@ class UR3ToolRig:
         self.rcm_errors = array("d")
         self.ik_fallbacks = 0
         self._e = np.empty(6)
+        # while the trocar path rests at coordinates whose last answer met the tolerances without a
+        # step, the answer is that one again (_track would return it unchanged): no IK at all
+        self._settled_at: tuple | None = None
+        self._settled = False
         self._target = np.eye(4)
         self._paint(instrument)
         self.arm.execute(_Stream(self))
@@ -196,6 +200,7 @@ class UR3ToolRig:
             e[:3] = p_t - tcp[:3, 3]
             e[3:] = rotation_error(r_t, tcp[:3, :3])
             if e[:3] @ e[:3] < TRACK_POSITION_TOLERANCE ** 2 and e[3:] @ e[3:] < TRACK_ORIENTATION_TOLERANCE ** 2:
+                self._settled = k == 0  # the answer given stands: the same target gives it again
                 return q
             if k > 0:
                 jac = chain.tcp_and_jacobian(q)[1]
@@ -216,8 +221,16 @@ class UR3ToolRig:
         if abs(t - self._q_t) < 1e-9:
             return self._q, self._qd
         coords = self._commanded(t)[0]
+        key = tuple(float(c) for c in coords)
+        if key == self._settled_at:  # the path rests and the last answer met the tolerances there
+            if t > self._q_t:
+                self._qd = np.zeros_like(self._q)
+                self._q_t = t
+            return self._q, self._qd
         try:
+            self._settled = False
             q = self._track(tool_pose(self.trocar, coords, self._target), self._q)
+            self._settled_at = key if self._settled else None
         except UnreachableError as exc:
             self._stop(f"the UR3 cannot hold the instrument at trocar coordinates "
                        f"{np.round(coords, 4).tolist()}: {exc}")
