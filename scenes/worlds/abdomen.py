@@ -131,16 +131,17 @@ def _capsule_between(world: World, a, b, radius, rgba, collide: bool = False) ->
 
 
 def _z_to(direction) -> list[float]:
-    """Quaternion (x, y, z, w) turning +z onto ``direction``."""
-    d = np.asarray(direction, float)
-    d = d / np.linalg.norm(d)
-    axis = np.cross([0.0, 0.0, 1.0], d)
-    s = float(np.linalg.norm(axis))
+    """Quaternion (x, y, z, w) turning +z onto ``direction`` (in plain floats: placed before every frame)."""
+    dx, dy, dz = (float(c) for c in direction)
+    n = math.sqrt(dx * dx + dy * dy + dz * dz)
+    dx, dy, dz = dx / n, dy / n, dz / n
+    ax, ay = -dy, dx  # (0, 0, 1) × d
+    s = math.sqrt(ax * ax + ay * ay)
     if s < 1e-9:
-        return [0.0, 0.0, 0.0, 1.0] if d[2] > 0 else [1.0, 0.0, 0.0, 0.0]
-    angle = math.atan2(s, float(d[2]))
-    axis = axis / s * math.sin(angle / 2)
-    return [float(axis[0]), float(axis[1]), float(axis[2]), math.cos(angle / 2)]
+        return [0.0, 0.0, 0.0, 1.0] if dz > 0 else [1.0, 0.0, 0.0, 0.0]
+    angle = math.atan2(s, dz)
+    k = math.sin(angle / 2) / s
+    return [ax * k, ay * k, 0.0, math.cos(angle / 2)]
 
 
 class AbdomenWorld:
