@@ -50,6 +50,16 @@ def _seeds(text: str) -> list[int]:
     return seeds
 
 
+def _load() -> float | None:
+    """The 1-minute load average (None where the platform has none)."""
+    import os
+
+    try:
+        return round(os.getloadavg()[0], 2)
+    except (AttributeError, OSError):
+        return None
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", default="0,1,2", help="comma-separated surgeon seeds (default 0,1,2)")
     parser.add_argument("--duration", type=positive_float, default=30.0, help="seconds per run (default 30)")
@@ -76,6 +86,9 @@ def _aggregate(runs: list[dict]) -> dict:
         "real_time_factor_median": round(float(np.median(values("real_time_factor"))), 2),
         "render_ms_per_frame": round(float(np.median(values("render_ms_per_frame"))), 1),
         "cpu_s_per_sim_s_median": round(float(np.median(values("cpu_s_per_sim_s"))), 4),
+        # simulated seconds per CPU second of this process: the real-time factor the loop's own
+        # cost allows, whatever else shares the machine
+        "real_time_factor_by_cpu": round(1.0 / float(np.median(values("cpu_s_per_sim_s"))), 2),
         "occluded_share": round(float(np.mean(values("occluded_share"))), 4),
         "failures": [f"seed {r['seed']} {r['target']}: {r['failure_reason']}" for r in runs if not r["success"]],
     }
@@ -98,6 +111,7 @@ def main(args: argparse.Namespace) -> int:
     for seed in seeds:
         check_request(seed, "tool", args.duration, "overview")
     options.check(args)
+    load_start = _load()
     runs: dict[str, list[dict]] = {m: [] for m in MODES}
     plan = [(seed, target, mode) for seed in seeds for target in TARGETS for mode in MODES]
     total = len(plan)
@@ -131,9 +145,11 @@ def main(args: argparse.Namespace) -> int:
         "jerk_within_limits": f["camera_jerk_peak_over_limit"] <= 1.0 + 1e-6,
         "less_motion_than_no_dead_zone": f["camera_moving_share"] < summary["no-dead-zone"]["camera_moving_share"],
         "real_time_factor>=5": f["real_time_factor_median"] >= GOALS["real_time_factor"],
+        "real_time_factor_by_cpu>=5": f["real_time_factor_by_cpu"] >= GOALS["real_time_factor"],
     }
+    load = {"start": load_start, "end": _load()}
     result = {"benchmark": "endoscope", "seeds": seeds, "targets": list(TARGETS), "duration_s": args.duration,
-              "modes": summary, "goals_met": goals,
+              "modes": summary, "goals_met": goals, "load_average": load,
               "runs": {m: runs[m] for m in MODES}}
     if args.json:
         print(to_json(result))
@@ -142,6 +158,7 @@ def main(args: argparse.Namespace) -> int:
             ("centring error median", "centring_error_median"), ("centring error p95", "centring_error_p95"),
             ("camera lost", "camera_lost"), ("peak jerk / limit", "camera_jerk_peak_over_limit"),
             ("camera moving share", "camera_moving_share"), ("real-time factor", "real_time_factor_median"),
+            ("real-time factor by CPU", "real_time_factor_by_cpu"),
             ("render ms / frame", "render_ms_per_frame"), ("cpu s / sim s (median)", "cpu_s_per_sim_s_median"),
             ("occluded share (mean)", "occluded_share"), ("success share", "success_share")]
     print(f"endoscope benchmark: seeds {','.join(map(str, seeds))} x targets tool,hand, {args.duration:g} s each")
@@ -153,6 +170,7 @@ def main(args: argparse.Namespace) -> int:
         print(f"  seed {a['seed']} {a['target']:4s}  " + " | ".join(
             f"{r['in_view_share']} {r['centring_error_median']} {r['camera_moving_share']}" for r in (a, b, c)))
     print("goals: " + ", ".join(f"{g} {'met' if ok else 'NOT met'}" for g, ok in goals.items()))
+    print(f"load average (1 min) at start {load['start']}, at end {load['end']} (wall-clock figures depend on it)")
     for m in MODES:
         for failure in summary[m]["failures"]:
             print(f"  {m}: {failure}")

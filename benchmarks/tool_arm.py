@@ -80,11 +80,15 @@ def main(args: argparse.Namespace) -> int:
 
     if args.seed < 0:
         raise ConfigurationError(f"--seed must be >= 0, got {args.seed}")
+    import os
+
+    load_start = round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else None
     rows = [run_once(args.seed, False)]
     if not args.no_camera:
         rows.append(run_once(args.seed, True))
+    load = {"start": load_start, "end": round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else None}
     if args.json:
-        print(to_json({"benchmark": "tool-arm", "seed": args.seed, "runs": rows}))
+        print(to_json({"benchmark": "tool-arm", "seed": args.seed, "runs": rows, "load_average": load}))
         return 0
     keys = ["success", "stages_completed", "rcm_error_max_mm", "rcm_error_p99_mm", "rcm_samples", "clips", "cuts",
             "unsafe_cuts", "cut_rule_breaches", "unintended_contacts", "arm_overlap_ticks", "ik_fallbacks",
@@ -104,4 +108,5 @@ def main(args: argparse.Namespace) -> int:
           + ", rcm_error_max_mm<=1 " + ("met" if all(r["rcm_error_max_mm"] <= 1 for r in rows) else "NOT met")
           + ", unsafe_cuts==0 " + ("met" if all(r["unsafe_cuts"] == 0 for r in rows) else "NOT met")
           + ", unintended_contacts==0 " + ("met" if all(r["unintended_contacts"] == 0 for r in rows) else "NOT met"))
+    print(f"load average (1 min) at start {load['start']}, at end {load['end']} (wall-clock figures depend on it)")
     return 0 if all(r["success"] for r in rows) else 1
