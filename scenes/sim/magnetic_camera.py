@@ -31,7 +31,7 @@ import pybullet as p
 from scenes.sim.world import World
 from skills.endoscope import MagnetLimits
 from skills.errors import ConfigurationError
-from skills.robot import CameraIntrinsics, Pose, RGBDImage
+from skills.robot import CameraIntrinsics, RGBDImage
 
 __all__ = ["MagneticCoupling", "COUPLING", "attraction", "coupling_limits", "MagneticCamera"]
 
