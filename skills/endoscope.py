@@ -139,26 +139,29 @@ def detect_marker(frame: RGBDImage, rgb, min_pixels: int = MIN_PIXELS,
     from scipy import ndimage
 
     img = frame.rgb
-    # saturation first (integer arithmetic on every pixel), chromaticity only where it passes
-    saturated = (img.max(axis=2).astype(np.int16) - img.min(axis=2)) > MIN_SATURATION
-    vs, us = np.nonzero(saturated)
-    if len(vs) < min_pixels:
-        return None
-    px = img[vs, us].astype(np.float32)
-    chroma = px / (px.sum(axis=1, keepdims=True) + 1e-3)
+    # channel by channel on the whole image (numpy's max over a last axis of length 3 costs
+    # fifteen times more); the chromaticity test |c − c_want| < tol written without division:
+    # |rgb − c_want · S| < tol · S with S = r + g + b
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    spread = np.maximum(np.maximum(r, g), b).astype(np.int16) - np.minimum(np.minimum(r, g), b)
     want = np.asarray(rgb, dtype=np.float32)
     want = want / want.sum()
-    match = np.einsum("ij,ij->i", chroma - want, chroma - want) < tolerance * tolerance
-    if match.sum() < min_pixels:
+    total = r.astype(np.float32) + g + b + np.float32(1e-3)
+    dr, dg, db = r - want[0] * total, g - want[1] * total, b - want[2] * total
+    match = (dr * dr + dg * dg + db * db < (tolerance * tolerance) * (total * total)) & (spread > MIN_SATURATION)
+    vs, us = np.nonzero(match)
+    if len(vs) < min_pixels:
         return None
-    mask = np.zeros(img.shape[:2], dtype=bool)
-    mask[vs[match], us[match]] = True
-    labels, n = ndimage.label(mask)
+    # label only the box around the matching pixels
+    v0, u0 = int(vs.min()), int(us.min())
+    box = match[v0:int(vs.max()) + 1, u0:int(us.max()) + 1]
+    labels, n = ndimage.label(box)
     sizes = np.bincount(labels.ravel())[1:]
     best = int(np.argmax(sizes)) + 1
     if sizes[best - 1] < min_pixels:
         return None
     vs, us = np.nonzero(labels == best)
+    vs, us = vs + v0, us + u0
     depth = float(np.median(frame.depth[vs, us]))
     return Detection(float(us.mean()), float(vs.mean()), depth, int(sizes[best - 1]), float(frame.timestamp))
 

@@ -89,3 +89,31 @@ def test_out_of_reach_and_malformed_targets_are_refused():
         kin.inverse(far, max_restarts=1)
     with pytest.raises(ConfigurationError):
         kin.inverse(np.full((4, 4), np.nan))
+
+
+def test_the_tracking_ik_s_float_kinematics_agree_with_the_dh_chain():
+    # the per-step IK runs on plain floats for speed; it must be the same chain
+    kin = WamKinematics(Pose([0.62, 0.0, 0.5], [0.0, 0.0, 1.0, 0.0]).matrix())
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        q = rng.uniform(kin.lower, kin.upper)
+        tcp, jac = kin.chain.tcp_and_jacobian(q)
+        axes, rot, pos = kin._scalar.frames(q)
+        assert np.allclose(np.array(rot), tcp[:3, :3], atol=1e-12)
+        assert np.allclose(np.array(pos), tcp[:3, 3], atol=1e-12)
+        assert np.allclose(kin._scalar.jacobian(axes, pos), jac, atol=1e-12)
+
+
+def test_tracking_a_moving_magnet_stays_on_its_path_within_the_joint_limits():
+    kin = WamKinematics(Pose([0.62, 0.0, 0.5], [0.0, 0.0, 1.0, 0.0]).matrix())
+    target = np.eye(4)
+    target[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    target[:3, 3] = (0.0, 0.0, 0.232)
+    q = kin.inverse(target, seed=np.array(WAM_HOME)).q
+    worst = 0.0
+    for i in range(240):  # 2 s at 120 Hz along a 5 cm arc
+        target[:3, 3] = (0.05 * math.sin(i / 76.0), 0.03 * (1.0 - math.cos(i / 76.0)), 0.232)
+        q = kin.track(target, q).q
+        worst = max(worst, float(np.linalg.norm(kin.forward(q)[:3, 3] - target[:3, 3])))
+    assert worst < 1e-6
+    assert kin.lower[0] < q[0] < kin.upper[0]

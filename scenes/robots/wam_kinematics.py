@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from scipy.linalg.lapack import dposv as _posv
+
 from scenes.robots.dh import DHChain
 from scenes.robots.kinematics import rotation_error
 from scenes.robots.wam import WAM_HOME, wam_chain
@@ -49,6 +51,83 @@ NULL_SPACE_GAIN = 0.8
 NULL_SPACE_TRACK_GAIN = 0.05
 #: The null-space motion has settled when its step is below this [rad].
 NULL_SPACE_SETTLED = 1e-7
+
+
+class _ScalarChain:
+    """The DH chain's TCP pose and Jacobian in plain Python floats.
+
+    For a 7-joint chain numpy's per-call overhead on 4 × 4 arrays costs more than the
+    arithmetic: the magnet rig solves the IK at every physics step (120 Hz), and this
+    recurrence on the frames' columns (``x' = c x + s y``, ...) is about four times cheaper than
+    :meth:`DHChain.tcp_and_jacobian`, with the same result to rounding.
+    """
+
+    def __init__(self, chain: DHChain):
+        w = np.asarray(chain.world_from_base, dtype=float)
+        self._base = ([float(v) for v in w[:3, 0]], [float(v) for v in w[:3, 1]], [float(v) for v in w[:3, 2]],
+                      [float(v) for v in w[:3, 3]])
+        self._rows = [(float(a), float(d), float(ca), float(sa), float(off)) for a, d, ca, sa, off in
+                      zip(chain._a, chain._d, chain._ca, chain._sa, chain._offset)]
+        f = np.asarray(chain.flange_from_tcp, dtype=float)
+        self._flange_rot = [[float(v) for v in row] for row in f[:3, :3]]
+        self._flange_pos = [float(v) for v in f[:3, 3]]
+
+    def frames(self, q):
+        """Columns (x, y, z, origin) of DH frames 0 … n-1 and the TCP's (rotation rows, position)."""
+        bx, by, bz, bp = self._base
+        x0, x1, x2 = bx
+        y0, y1, y2 = by
+        z0, z1, z2 = bz
+        p0, p1, p2 = bp
+        axes = []
+        cos, sin = math.cos, math.sin
+        for (a, d, ca, sa, off), qi in zip(self._rows, q):
+            axes.append((z0, z1, z2, p0, p1, p2))
+            th = qi + off
+            c, s = cos(th), sin(th)
+            nx0, nx1, nx2 = c * x0 + s * y0, c * x1 + s * y1, c * x2 + s * y2
+            m0, m1, m2 = c * y0 - s * x0, c * y1 - s * x1, c * y2 - s * x2
+            # the origin moves d along the old z and a along the new x
+            p0, p1, p2 = p0 + a * nx0 + d * z0, p1 + a * nx1 + d * z1, p2 + a * nx2 + d * z2
+            ny0, ny1, ny2 = ca * m0 + sa * z0, ca * m1 + sa * z1, ca * m2 + sa * z2
+            z0, z1, z2 = ca * z0 - sa * m0, ca * z1 - sa * m1, ca * z2 - sa * m2
+            x0, x1, x2, y0, y1, y2 = nx0, nx1, nx2, ny0, ny1, ny2
+        (f00, f01, f02), (f10, f11, f12), (f20, f21, f22) = self._flange_rot
+        t0, t1, t2 = self._flange_pos
+        # TCP rotation = R_n @ R_f (columns of R_n: x, y, z), position = p_n + R_n t
+        rot = ((x0 * f00 + y0 * f10 + z0 * f20, x0 * f01 + y0 * f11 + z0 * f21, x0 * f02 + y0 * f12 + z0 * f22),
+               (x1 * f00 + y1 * f10 + z1 * f20, x1 * f01 + y1 * f11 + z1 * f21, x1 * f02 + y1 * f12 + z1 * f22),
+               (x2 * f00 + y2 * f10 + z2 * f20, x2 * f01 + y2 * f11 + z2 * f21, x2 * f02 + y2 * f12 + z2 * f22))
+        pos = (p0 + x0 * t0 + y0 * t1 + z0 * t2, p1 + x1 * t0 + y1 * t1 + z1 * t2, p2 + x2 * t0 + y2 * t1 + z2 * t2)
+        return axes, rot, pos
+
+    @staticmethod
+    def jacobian(axes, pos) -> np.ndarray:
+        """The 6 × n geometric Jacobian (linear rows first) from :meth:`frames`' output."""
+        t0, t1, t2 = pos
+        cols = []
+        for z0, z1, z2, p0, p1, p2 in axes:
+            r0, r1, r2 = t0 - p0, t1 - p1, t2 - p2
+            cols.append((z1 * r2 - z2 * r1, z2 * r0 - z0 * r2, z0 * r1 - z1 * r0, z0, z1, z2))
+        return np.array(cols).T
+
+
+_REGULARISER = 1e-12 * np.eye(6)
+
+
+def _pinv_transpose(jac: np.ndarray) -> np.ndarray:
+    """``(J Jᵀ + ε I)⁻¹ J`` (so ``J⁺ = `` its transpose) by one Cholesky solve (LAPACK ``posv``)."""
+    c, x, info = _posv(jac @ jac.T + _REGULARISER, jac)
+    if info != 0:  # not positive definite: only at an exact singularity; least squares then
+        return np.linalg.lstsq(jac @ jac.T + _REGULARISER, jac, rcond=None)[0]
+    return x
+
+
+def _pose_error(p_t, r_t, rot, pos):
+    """(position error vector, its norm, rotation error vector, its norm) of a TCP against a target."""
+    ep = np.array([p_t[0] - pos[0], p_t[1] - pos[1], p_t[2] - pos[2]])
+    er = rotation_error(r_t, np.array(rot))
+    return ep, math.sqrt(float(ep @ ep)), er, math.sqrt(float(er @ er))
 
 
 def limit_cost(q, lower, upper) -> float:
@@ -95,6 +174,8 @@ class WamKinematics:
         self._span2 = (self.upper - self.lower) ** 2
         self.seed = int(seed)
         self.null_space = bool(null_space)
+        self._scalar = _ScalarChain(self.chain)
+        self._eye = np.eye(self.chain.dof)
 
     @property
     def dof(self) -> int:
@@ -107,28 +188,38 @@ class WamKinematics:
     def flange(self, q) -> np.ndarray:
         return self.chain.flange(q)
 
-    def _null_step(self, q: np.ndarray, jac: np.ndarray) -> np.ndarray:
-        """Newton's step on H along the Jacobian's null direction (the self-motion of the elbow)."""
-        _, sv, vt = np.linalg.svd(jac)
-        if sv[-1] < 1e-6:  # near a singularity the null space is not one-dimensional: skip
+    def _null_step(self, q: np.ndarray, jac: np.ndarray, jac_pinv_t: np.ndarray | None = None) -> np.ndarray:
+        """Newton's step on H along the Jacobian's null direction (the self-motion of the elbow).
+
+        The direction is a column of the null-space projector ``I − J⁺J`` (rank one for a 6 × 7
+        Jacobian of full rank), which costs one linear solve instead of an SVD;
+        ``jac_pinv_t`` is ``(J Jᵀ)⁻¹ J`` when the caller has it already.
+        """
+        if jac_pinv_t is None:
+            jac_pinv_t = _pinv_transpose(jac)
+        projector = self._eye - jac.T @ jac_pinv_t
+        diag = np.diag(projector)
+        if float(diag.sum()) > 1.25:  # near a singularity the null space is not one-dimensional: skip
             return np.zeros(self.dof)
-        n = vt[-1]
+        k = int(np.argmax(diag))
+        n = projector[:, k] / math.sqrt(float(diag[k]))
         grad = (q - self._mid) / self._span2
         curvature = float(n @ (n / self._span2))
         t = -float(grad @ n) / curvature * NULL_SPACE_GAIN
-        return np.clip(t, -IK_MAX_STEP, IK_MAX_STEP) * n
+        return min(IK_MAX_STEP, max(-IK_MAX_STEP, t)) * n
 
     def _iterate(self, start: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, float, float, int]:
         q = np.clip(start, self.lower, self.upper)
         p_t, r_t = target[:3, 3], target[:3, :3]
         ep = er = math.inf
-        n = self.dof
+        fast = self._scalar
         for iteration in range(1, IK_MAX_ITERATIONS + 1):
-            tcp, jac = self.chain.tcp_and_jacobian(q)
-            e = np.concatenate([p_t - tcp[:3, 3], rotation_error(r_t, tcp[:3, :3])])
-            ep, er = float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
+            axes, rot, pos = fast.frames(q)
+            jac = fast.jacobian(axes, pos)
+            ev_p, ep, ev_r, er = _pose_error(p_t, r_t, rot, pos)
+            e = np.concatenate([ev_p, ev_r])
             lam2 = (IK_DAMPING * min(1.0, ep + er)) ** 2 + 1e-12
-            dq = jac.T @ np.linalg.solve(jac @ jac.T + lam2 * np.eye(6), e)
+            dq = jac.T @ np.linalg.solve(jac @ jac.T + lam2 * np.eye(6), e)  # damped: not _pinv_transpose
             null_step = 0.0
             if self.null_space:
                 dn = self._null_step(q, jac)
@@ -141,9 +232,8 @@ class WamKinematics:
             if step > IK_MAX_STEP:
                 dq *= IK_MAX_STEP / step
             q = np.clip(q + dq, self.lower, self.upper)
-        tcp = self.chain.tcp(q)
-        ep = float(np.linalg.norm(p_t - tcp[:3, 3]))
-        er = float(np.linalg.norm(rotation_error(r_t, tcp[:3, :3])))
+        _, rot, pos = fast.frames(q)
+        _, ep, _, er = _pose_error(p_t, r_t, rot, pos)
         return q, ep, er, iteration
 
     def inverse(self, target, seed=None, max_restarts: int = IK_RESTARTS) -> IKSolution:
@@ -181,28 +271,29 @@ class WamKinematics:
         target = np.asarray(target, dtype=float)
         q = np.asarray(q_previous, dtype=float).copy()
         p_t, r_t = target[:3, 3], target[:3, :3]
-        # one Jacobian serves the null-space drift and the first task step (the drift moves q by
-        # far less than the Jacobian changes over); later iterations, rarely needed, make their own
-        tcp, jac = self.chain.tcp_and_jacobian(q)
+        fast = self._scalar
+        axes, rot, pos = fast.frames(q)
+        # one Jacobian serves the null-space drift and the first two task steps (the drift moves q
+        # by far less than the Jacobian changes over); a third iteration, rarely needed, makes its own
+        jac = fast.jacobian(axes, pos)
+        pinv_t = _pinv_transpose(jac)  # J⁺ = its transpose
         # the null-space drift once per call, so that its rate does not depend on how many
         # iterations the task needs (a varying drift would put jerk spikes on the joints)
-        drift = NULL_SPACE_TRACK_GAIN * self._null_step(q, jac) if self.null_space else 0.0
+        drift = NULL_SPACE_TRACK_GAIN * self._null_step(q, jac, pinv_t) if self.null_space else 0.0
         ep = er = math.inf
         for k in range(iterations):
-            e = np.concatenate([p_t - tcp[:3, 3], rotation_error(r_t, tcp[:3, :3])])
-            ep, er = float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
+            ev_p, ep, ev_r, er = _pose_error(p_t, r_t, rot, pos)
             if k > 0 and ep < TRACK_POSITION_TOLERANCE and er < TRACK_ORIENTATION_TOLERANCE:
                 break
-            if k > 0:
-                jac = self.chain.tcp_and_jacobian(q)[1]
+            if k > 1:  # the second step reuses J⁺ (a chord step: J barely changed); a third re-linearises
+                pinv_t = _pinv_transpose(fast.jacobian(axes, pos))
             # minimum-norm step: no motion of its own in the null space
-            step = jac.T @ np.linalg.solve(jac @ jac.T + 1e-12 * np.eye(6), e)
+            step = pinv_t.T @ np.concatenate([ev_p, ev_r])
             q = np.clip(q + step + drift, self.lower, self.upper)
             drift = 0.0
-            tcp = self.chain.tcp(q)  # forward kinematics only, to check the step
+            axes, rot, pos = fast.frames(q)  # forward kinematics, to check the step
         else:
-            ep = float(np.linalg.norm(p_t - tcp[:3, 3]))
-            er = float(np.linalg.norm(rotation_error(r_t, tcp[:3, :3])))
+            _, ep, _, er = _pose_error(p_t, r_t, rot, pos)
         if ep > 1e-5 or er > 1e-4:
             return self.inverse(target, seed=q_previous)
         return IKSolution(q, ep, er, limit_margin(q, self.lower, self.upper), iterations)

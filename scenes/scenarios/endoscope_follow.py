@@ -13,8 +13,11 @@ in front of the lens and the rendered depth there is not nearer than its surface
 The centring error is its distance from the image centre over the half-diagonal.  The camera
 *moves* in a frame when its body travelled more than :data:`MOVING_THRESHOLD` since the last one.
 Jerk: every commanded magnet sample and every commanded WAM joint sample (one per physics step)
-is differentiated three times and compared with the limits; ``camera_jerk_peak_over_limit`` is
-the largest ratio (≤ 1 means within the limits at every step).
+is differentiated three times and compared with the limits — the magnet's jerk vector against
+its Cartesian limit, each joint's against its own limit; ``camera_jerk_peak_over_limit`` is the
+largest ratio (≤ 1 means within the limits at every step).  ``joint_jerk_norm_peak_over_limit``
+also reports the seven joints' jerk vector's magnitude over the per-joint limit (stricter than
+the limits themselves).
 
 Modes: ``follow`` (the skill), and the benchmark's baselines ``fixed`` (the camera stays at the
 start view) and ``no-dead-zone`` (the same follower re-centring at any error).
@@ -79,6 +82,8 @@ class RunResult:
 
 
 def _jerk_ratio(times, samples, limit) -> float:
+    """Peak third difference over its limit: a scalar limit bounds the jerk vector's magnitude
+    (the magnet's Cartesian limit), a vector one each component (joint limits are per joint)."""
     if len(samples) < 5:
         return 0.0
     x = np.asarray(samples, dtype=float)
@@ -95,7 +100,7 @@ def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: s
     check_request(seed, target, duration_s, start_view, mode)
     from behaviours.endoscope import EndoscopeFollowBehaviour, EndoscopeViewBehaviour
     from planners.draw import ascii_tree
-    from scenes.robots.wam import WAM_MAX_JERK
+    from scenes.robots.wam import WAM_MAX_JERK, wam_limits
     from scenes.sim.magnet_rig import WamMagnetRig
     from scenes.sim.world import World
     from scenes.worlds.abdomen import MARKER_RGB, VIEW_PRESETS, WALL_THICKNESS, WALL_Z, build_abdomen
@@ -201,7 +206,9 @@ def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: s
         sim_time = world.time - t_offset[0]
         log_t = np.array([t for t, _, _ in rig.log])
         magnet_ratio = _jerk_ratio(log_t, [xy for _, xy, _ in rig.log], rig.limits().max_jerk)
-        joint_ratio = _jerk_ratio(log_t, [q for _, _, q in rig.log], WAM_MAX_JERK)
+        joints = [q for _, _, q in rig.log]
+        joint_ratio = _jerk_ratio(log_t, joints, wam_limits().max_jerk)  # each joint against its limit
+        joint_norm_ratio = _jerk_ratio(log_t, joints, WAM_MAX_JERK)  # the 7-vector's magnitude (stricter)
         errors = np.array(score["error"], dtype=float)
         in_view = np.array(score["in_view"], dtype=bool)
         if keep_frames:
@@ -233,6 +240,7 @@ def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: s
             "camera_jerk_peak_over_limit": round(max(magnet_ratio, joint_ratio), 4),
             "magnet_jerk_peak_over_limit": round(magnet_ratio, 4),
             "joint_jerk_peak_over_limit": round(joint_ratio, 4),
+            "joint_jerk_norm_peak_over_limit": round(joint_norm_ratio, 4),
             "camera_moving_share": round(float(np.mean(score["moving"])), 4) if score["moving"] else 0.0,
             "occluded_share": round(float(np.mean(score["occluded"])), 4) if score["occluded"] else 0.0,
             "wide_lens_share": round(float(np.mean(score["wide"])), 4) if score["wide"] else 0.0,

@@ -3,7 +3,7 @@
 The WAM's base stands beside the abdominal simulator; its magnet's face stays ``clearance``
 above the wall, axis down, yaw fixed (so the image's axes stay put in the world).  A magnet path
 from a skill (``(x, y)`` along the wall, jerk-limited) is sampled at every physics step, turned
-into joints by the pure-numpy IK that keeps the WAM away from its joint limits
+into joints by the WAM's IK that keeps the WAM away from its joint limits
 (:mod:`scenes.robots.wam_kinematics`), and followed by the arm's position drives through an
 ordinary :class:`scenes.sim.arm.PyBulletArm` trajectory.  Every commanded sample is kept
 (:attr:`WamMagnetRig.log`) so the scenario can check the jerk at every step.
@@ -14,6 +14,7 @@ from __future__ import annotations
 from typing import Mapping
 
 import numpy as np
+import pybullet as p
 
 from scenes.robots.wam import WAM_HOME, wam_model
 from scenes.robots.wam_kinematics import WamKinematics
@@ -29,6 +30,9 @@ __all__ = ["WamMagnetRig", "WAM_BASE_POSE"]
 #: The WAM's DH frame 0 in the abdomen's frame: beyond the +x end of the simulator, shoulder
 #: 50 cm above the cavity floor, facing it (-x); the open -y side stays free for the outside view.
 WAM_BASE_POSE = Pose(np.array([0.62, 0.0, 0.50]), np.array([0.0, 0.0, 1.0, 0.0]))
+#: While the magnet rests, the IK is skipped once its null-space drift moves the joints less than
+#: this per step [rad] (stopping a drift this slow is a jerk of ~2e-4 rad/s³ at 120 Hz).
+SETTLED_JOINT_STEP = 1e-10
 #: The magnet keeps its face-down orientation with this yaw (magnet x along world x).
 MAGNET_ROTATION = np.diag([1.0, -1.0, -1.0])
 
@@ -77,8 +81,11 @@ class WamMagnetRig:
         start_xy = np.asarray(start_xy, dtype=float)
         q0 = self.kinematics.inverse(self._magnet_matrix(start_xy), seed=np.array(WAM_HOME)).q
         self.arm = PyBulletArm(world, wam_model(), base_pose=WAM_BASE_POSE, initial_positions=q0, seed=seed)
+        self._tcp_link = self.arm.links["tcp"]
         self._q = q0.copy()
         self._q_t = world.time
+        self._q_xy = start_xy.copy()
+        self._settled = False
         self._path = None
         self._path_t0 = world.time
         self._hold_xy = start_xy.copy()
@@ -96,8 +103,18 @@ class WamMagnetRig:
         return out
 
     def _magnet_face_pose(self) -> np.ndarray:
-        """The measured pose of the magnet's face (the WAM's TCP as the physics has it)."""
-        return self.arm.link_pose("tcp").matrix()
+        """The measured pose of the magnet's face (the WAM's TCP as the physics has it).
+
+        Read at every physics step by the coupling, so built directly from the link state.
+        """
+        state = p.getLinkState(self.arm.body, self._tcp_link, computeForwardKinematics=True,
+                               physicsClientId=self.world.client)
+        (x, y, z), (qx, qy, qz, qw) = state[4], state[5]
+        return np.array([
+            [1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw), x],
+            [2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw), y],
+            [2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy), z],
+            [0.0, 0.0, 0.0, 1.0]])
 
     def _commanded_xy(self, t: float):
         if self._path is None:
@@ -109,15 +126,20 @@ class WamMagnetRig:
         if abs(t - self._q_t) < 1e-9:
             return self._q.copy()
         xy, _, _ = self._commanded_xy(t)
-        try:
-            q = self.kinematics.track(self._magnet_matrix(xy), self._q).q
-        except UnreachableError as exc:
-            self._fault = self._fault or str(exc)
-            return self._q.copy()
+        if self._settled and xy[0] == self._q_xy[0] and xy[1] == self._q_xy[1]:
+            q = self._q  # the magnet rests and the null-space drift has died out: same joints
+        else:
+            try:
+                q = self.kinematics.track(self._magnet_matrix(xy), self._q).q
+            except UnreachableError as exc:
+                self._fault = self._fault or str(exc)
+                return self._q.copy()
         if t > self._q_t:  # the arm asks for now and the next step: keep the latest
-            self._q, self._q_t = q, t
+            self._settled = bool(xy[0] == self._q_xy[0] and xy[1] == self._q_xy[1]
+                                 and np.max(np.abs(q - self._q)) < SETTLED_JOINT_STEP)
+            self._q, self._q_t, self._q_xy = q, t, xy
             self.log.append((t, xy, q))
-        return q
+        return q.copy()
 
     # -- CameraRig -----------------------------------------------------------------------------
     def time(self) -> float:

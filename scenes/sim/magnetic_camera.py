@@ -93,6 +93,8 @@ COUPLING = MagneticCoupling()
 
 def attraction(distance: np.ndarray | float, coupling: MagneticCoupling = COUPLING):
     """Magnitude [N] of the attraction at ``distance`` [m] (capped inverse fourth power)."""
+    if isinstance(distance, float):  # the physics step's one distance: no array needed
+        return min(coupling.force_cap, coupling.force_ref * (coupling.distance_ref / max(distance, 1e-4)) ** 4)
     d = np.maximum(np.asarray(distance, dtype=float), 1e-4)
     return np.minimum(coupling.force_cap, coupling.force_ref * (coupling.distance_ref / d) ** 4)
 
@@ -134,9 +136,16 @@ def coupling_limits(wall_thickness: float, coupling: MagneticCoupling = COUPLING
 _GL_FROM_CV = np.diag([1.0, -1.0, -1.0, 1.0])
 
 
-def _cross(a, b) -> np.ndarray:
+def _axes(quaternion) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """The x and z axes (rotation columns) of a PyBullet quaternion (x, y, z, w), as floats."""
+    x, y, z, w = quaternion
+    return ((1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + z * w), 2.0 * (x * z - y * w)),
+            (2.0 * (x * z + y * w), 2.0 * (y * z - x * w), 1.0 - 2.0 * (x * x + y * y)))
+
+
+def _cross(a, b) -> tuple[float, float, float]:
     """``a × b`` of two 3-vectors (np.cross costs ten times more for one pair)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
 class MagneticCamera:
@@ -271,27 +280,36 @@ class MagneticCamera:
 
     # -- physics -------------------------------------------------------------------------------
     def _on_step(self, world: World) -> None:
+        # plain floats throughout: this runs at every physics step, and numpy's per-call cost on
+        # 3-vectors is most of what it would cost
         c = world.client
         k = self.coupling
         magnet = self.magnet_pose()
-        pose = self.pose()
-        inner = self._internal_magnet(pose)
-        r = magnet[:3, 3] - inner
-        d = float(np.linalg.norm(r))
-        force = float(attraction(d, k)) * r / max(d, 1e-6)
+        mx, my, mz = float(magnet[0, 3]), float(magnet[1, 3]), float(magnet[2, 3])
+        (px, py, pz), orn = p.getBasePositionAndOrientation(self.body, physicsClientId=c)
+        x_axis, up = _axes(orn)
+        lever = k.camera_size[2] / 2 - k.internal_magnet_depth
+        inner = (px + up[0] * lever, py + up[1] * lever, pz + up[2] * lever)
+        r = (mx - inner[0], my - inner[1], mz - inner[2])
+        d = math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
+        pull = attraction(d, k)
+        inv_d = 1.0 / max(d, 1e-6)
+        want_up = (r[0] * inv_d, r[1] * inv_d, r[2] * inv_d)
+        fx, fy, fz = pull * want_up[0], pull * want_up[1], pull * want_up[2]
         vel, ang = p.getBaseVelocity(self.body, physicsClientId=c)
-        vel, ang = np.array(vel), np.array(ang)
-        touching = pose[2, 3] > self.wall_z - k.camera_size[2] / 2 - 0.003
-        if touching:  # wet-wall drag on the sliding camera, in the wall's plane
-            force[:2] -= k.wall_drag * vel[:2]
-        p.applyExternalForce(self.body, -1, force.tolist(), inner.tolist(), p.WORLD_FRAME, physicsClientId=c)
+        if pz > self.wall_z - k.camera_size[2] / 2 - 0.003:  # touching: wet-wall drag in the wall's plane
+            fx -= k.wall_drag * vel[0]
+            fy -= k.wall_drag * vel[1]
+        p.applyExternalForce(self.body, -1, (fx, fy, fz), inner, p.WORLD_FRAME, physicsClientId=c)
         # align the camera's up axis with the direction to the magnet and its x with the magnet's
         # (the torque weakens with the field, as the force does)
-        strength = float(attraction(d, k)) / k.force_ref
-        up, want_up = pose[:3, 2], r / max(d, 1e-6)
-        x_axis, want_x = pose[:3, 0], magnet[:3, 0] - (magnet[:3, 0] @ want_up) * want_up
-        torque = k.align_stiffness * strength * (_cross(up, want_up) + _cross(x_axis, want_x)) - k.align_damping * ang
-        p.applyExternalTorque(self.body, -1, torque.tolist(), p.WORLD_FRAME, physicsClientId=c)
+        gain = k.align_stiffness * pull / k.force_ref
+        ax, ay, az = float(magnet[0, 0]), float(magnet[1, 0]), float(magnet[2, 0])
+        along = ax * want_up[0] + ay * want_up[1] + az * want_up[2]
+        want_x = (ax - along * want_up[0], ay - along * want_up[1], az - along * want_up[2])
+        t1, t2 = _cross(up, want_up), _cross(x_axis, want_x)
+        torque = tuple(gain * (t1[i] + t2[i]) - k.align_damping * ang[i] for i in range(3))
+        p.applyExternalTorque(self.body, -1, torque, p.WORLD_FRAME, physicsClientId=c)
         if not self.lost and d > k.lost_separation:
             self.lost, self.lost_at = True, world.time
             self.losses += 1

@@ -149,14 +149,6 @@ class AbdomenWorld:
         c = world.client
         sx, sy, sz = CAVITY_SIZE
         t = 0.01  # side walls 1 cm
-        # the floor: a collision box drawn as one quad (the tiny renderer's cost grows with the
-        # screen area of every triangle, and a box has six faces that cover the whole view)
-        floor_col = p.createCollisionShape(p.GEOM_BOX, halfExtents=(sx / 2, sy / 2, 0.005), physicsClientId=c)
-        quad = [[-sx / 2, -sy / 2, 0.005], [sx / 2, -sy / 2, 0.005], [sx / 2, sy / 2, 0.005], [-sx / 2, sy / 2, 0.005]]
-        floor_vis = p.createVisualShape(p.GEOM_MESH, vertices=quad, indices=[0, 1, 2, 0, 2, 3],
-                                        rgbaColor=TISSUE_RGBA, physicsClientId=c)
-        self.bodies["floor"] = p.createMultiBody(0.0, floor_col, floor_vis, basePosition=(0, 0, -0.005),
-                                                 physicsClientId=c)
         self.bodies["wall"] = _box(world, (sx / 2 + t, sy / 2 + t, WALL_THICKNESS / 2),
                                    (0, 0, WALL_Z + WALL_THICKNESS / 2), WALL_RGBA)
         for name, half, centre, visual in (
@@ -165,8 +157,7 @@ class AbdomenWorld:
                 ("side_yp", (sx / 2, t / 2, sz / 2), (0, sy / 2 + t / 2, sz / 2), True),
                 ("side_ym", (sx / 2, t / 2, sz / 2), (0, -sy / 2 - t / 2, sz / 2), False)):
             self.bodies[name] = _box(world, half, centre, WALL_RGBA, visual=visual)
-        for body in (self.bodies["floor"], self.bodies["wall"]):
-            p.changeDynamics(body, -1, lateralFriction=1.0, physicsClientId=c)
+        p.changeDynamics(self.bodies["wall"], -1, lateralFriction=1.0, physicsClientId=c)
         # ports: rings drawn on the wall's outer and inner faces
         for name, (x, y, r) in (("hand_port", HAND_PORT), ("tool_port", TOOL_PORT), ("robot_tool_port", ROBOT_TOOL_PORT)):
             vis = p.createVisualShape(p.GEOM_CYLINDER, radius=r + 0.008, length=WALL_THICKNESS + 0.004,
@@ -184,11 +175,24 @@ class AbdomenWorld:
             vis = p.createVisualShape(p.GEOM_SPHERE, radius=r, rgbaColor=(0.86, 0.62, 0.55, 1.0), physicsClientId=c)
             self.bodies[f"bowel_{i}"] = p.createMultiBody(0.0, -1, vis, basePosition=centre, physicsClientId=c)
         self._build_surgeon()
+        # the floor last: the tiny renderer draws bodies in the order they were made and shades a
+        # pixel only if it passes the depth test, so the floor behind the organs, hand and tool is
+        # never shaded.  A collision box drawn as one quad (the renderer's cost grows with the
+        # screen area of every triangle, and a box has six faces that cover the whole view)
+        floor_col = p.createCollisionShape(p.GEOM_BOX, halfExtents=(sx / 2, sy / 2, 0.005), physicsClientId=c)
+        quad = [[-sx / 2, -sy / 2, 0.005], [sx / 2, -sy / 2, 0.005], [sx / 2, sy / 2, 0.005], [-sx / 2, sy / 2, 0.005]]
+        floor_vis = p.createVisualShape(p.GEOM_MESH, vertices=quad, indices=[0, 1, 2, 0, 2, 3],
+                                        rgbaColor=TISSUE_RGBA, physicsClientId=c)
+        self.bodies["floor"] = p.createMultiBody(0.0, floor_col, floor_vis, basePosition=(0, 0, -0.005),
+                                                 physicsClientId=c)
+        p.changeDynamics(self.bodies["floor"], -1, lateralFriction=1.0, physicsClientId=c)
 
     # -- the surgeon's hand and tool ---------------------------------------------------------
     def _build_surgeon(self) -> None:
         c = self.world.client
-        shaft = p.createVisualShape(p.GEOM_CYLINDER, radius=TOOL_SHAFT_RADIUS, length=TOOL_SHAFT_DRAWN,
+        # a square rod, not a cylinder: the tiny renderer scans the screen box of every triangle, and
+        # a cylinder's many long, thin side triangles made this 5 mm shaft cost as much as the floor
+        shaft = p.createVisualShape(p.GEOM_BOX, halfExtents=(TOOL_SHAFT_RADIUS, TOOL_SHAFT_RADIUS, TOOL_SHAFT_DRAWN / 2),
                                     rgbaColor=SHAFT_RGBA, visualFramePosition=(0, 0, TOOL_SHAFT_DRAWN / 2),
                                     physicsClientId=c)
         self.bodies["tool_shaft"] = p.createMultiBody(0.0, -1, shaft, physicsClientId=c)
