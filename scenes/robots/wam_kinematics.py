@@ -123,11 +123,29 @@ def _pinv_transpose(jac: np.ndarray) -> np.ndarray:
     return x
 
 
-def _pose_error(p_t, r_t, rot, pos):
-    """(position error vector, its norm, rotation error vector, its norm) of a TCP against a target."""
-    ep = np.array([p_t[0] - pos[0], p_t[1] - pos[1], p_t[2] - pos[2]])
-    er = rotation_error(r_t, np.array(rot))
-    return ep, math.sqrt(float(ep @ ep)), er, math.sqrt(float(er @ er))
+def _pose_error(p_t, r_t, rot, pos) -> tuple[list[float], float, float]:
+    """The 6-vector error (position, rotation vector) of a TCP against a target, and its two norms.
+
+    ``p_t``, ``r_t``, ``rot``, ``pos``: target position and rotation rows, TCP rotation rows and
+    position, all as floats.  Within a quarter turn the rotation vector is computed here in
+    floats (``θ / (2 sin θ) · v`` with ``|v| = 2 sin θ``, the same formula); beyond, by
+    :func:`~scenes.robots.kinematics.rotation_error`.
+    """
+    e0, e1, e2 = p_t[0] - pos[0], p_t[1] - pos[1], p_t[2] - pos[2]
+    a, b = r_t, rot  # E = R_t Rᵀ: E_ij = a_i · b_j
+    e_ii = [a[i][0] * b[i][0] + a[i][1] * b[i][1] + a[i][2] * b[i][2] for i in range(3)]
+    def dot(i, j):
+        return a[i][0] * b[j][0] + a[i][1] * b[j][1] + a[i][2] * b[j][2]
+    v0, v1, v2 = dot(2, 1) - dot(1, 2), dot(0, 2) - dot(2, 0), dot(1, 0) - dot(0, 1)
+    trace = e_ii[0] + e_ii[1] + e_ii[2]
+    if trace > 1.0:  # cos θ > 0
+        sv = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+        scale = 0.5 if sv < 1e-12 else math.atan2(sv / 2.0, (trace - 1.0) / 2.0) / sv
+        r0, r1, r2 = scale * v0, scale * v1, scale * v2
+    else:
+        r0, r1, r2 = (float(x) for x in rotation_error(np.array(r_t), np.array(rot)))
+    return ([e0, e1, e2, r0, r1, r2], math.sqrt(e0 * e0 + e1 * e1 + e2 * e2),
+            math.sqrt(r0 * r0 + r1 * r1 + r2 * r2))
 
 
 def limit_cost(q, lower, upper) -> float:
@@ -175,7 +193,8 @@ class WamKinematics:
         self.seed = int(seed)
         self.null_space = bool(null_space)
         self._scalar = _ScalarChain(self.chain)
-        self._eye = np.eye(self.chain.dof)
+        self._tracked: np.ndarray | None = None  # track()'s last answer and its first step's residual
+        self._residual = [0.0] * 6
 
     @property
     def dof(self) -> int:
@@ -197,12 +216,13 @@ class WamKinematics:
         """
         if jac_pinv_t is None:
             jac_pinv_t = _pinv_transpose(jac)
-        projector = self._eye - jac.T @ jac_pinv_t
-        diag = np.diag(projector)
+        diag = 1.0 - np.einsum("ij,ij->j", jac, jac_pinv_t)  # the projector's diagonal
         if float(diag.sum()) > 1.25:  # near a singularity the null space is not one-dimensional: skip
             return np.zeros(self.dof)
         k = int(np.argmax(diag))
-        n = projector[:, k] / math.sqrt(float(diag[k]))
+        n = -(jac.T @ jac_pinv_t[:, k])  # the projector's column k ...
+        n[k] += 1.0
+        n /= math.sqrt(float(diag[k]))  # ... normalised
         grad = (q - self._mid) / self._span2
         curvature = float(n @ (n / self._span2))
         t = -float(grad @ n) / curvature * NULL_SPACE_GAIN
@@ -210,14 +230,14 @@ class WamKinematics:
 
     def _iterate(self, start: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, float, float, int]:
         q = np.clip(start, self.lower, self.upper)
-        p_t, r_t = target[:3, 3], target[:3, :3]
+        p_t, r_t = tuple(map(float, target[:3, 3])), tuple(tuple(map(float, row)) for row in target[:3, :3])
         ep = er = math.inf
         fast = self._scalar
         for iteration in range(1, IK_MAX_ITERATIONS + 1):
             axes, rot, pos = fast.frames(q)
             jac = fast.jacobian(axes, pos)
-            ev_p, ep, ev_r, er = _pose_error(p_t, r_t, rot, pos)
-            e = np.concatenate([ev_p, ev_r])
+            e, ep, er = _pose_error(p_t, r_t, rot, pos)
+            e = np.array(e)
             lam2 = (IK_DAMPING * min(1.0, ep + er)) ** 2 + 1e-12
             dq = jac.T @ np.linalg.solve(jac @ jac.T + lam2 * np.eye(6), e)  # damped: not _pinv_transpose
             null_step = 0.0
@@ -233,7 +253,7 @@ class WamKinematics:
                 dq *= IK_MAX_STEP / step
             q = np.clip(q + dq, self.lower, self.upper)
         _, rot, pos = fast.frames(q)
-        _, ep, _, er = _pose_error(p_t, r_t, rot, pos)
+        _, ep, er = _pose_error(p_t, r_t, rot, pos)
         return q, ep, er, iteration
 
     def inverse(self, target, seed=None, max_restarts: int = IK_RESTARTS) -> IKSolution:
@@ -270,7 +290,7 @@ class WamKinematics:
         """
         target = np.asarray(target, dtype=float)
         q = np.asarray(q_previous, dtype=float).copy()
-        p_t, r_t = target[:3, 3], target[:3, :3]
+        p_t, r_t = tuple(map(float, target[:3, 3])), tuple(tuple(map(float, row)) for row in target[:3, :3])
         fast = self._scalar
         axes, rot, pos = fast.frames(q)
         # one Jacobian serves the null-space drift and the first two task steps (the drift moves q
@@ -280,20 +300,31 @@ class WamKinematics:
         # the null-space drift once per call, so that its rate does not depend on how many
         # iterations the task needs (a varying drift would put jerk spikes on the joints)
         drift = NULL_SPACE_TRACK_GAIN * self._null_step(q, jac, pinv_t) if self.null_space else 0.0
+        # a smoothly moving target leaves nearly the same residual after the first (linear) step
+        # as at the last call: adding that residual to the first step's error usually makes the
+        # first step land within the tolerance (the check below stays the same)
+        continuing = self._tracked is not None and np.array_equal(self._tracked, q_previous)
+        bias = self._residual if continuing else [0.0] * 6
         ep = er = math.inf
         for k in range(iterations):
-            ev_p, ep, ev_r, er = _pose_error(p_t, r_t, rot, pos)
+            e, ep, er = _pose_error(p_t, r_t, rot, pos)
+            if k == 1:
+                self._residual = [b + x for b, x in zip(bias, e)]
             if k > 0 and ep < TRACK_POSITION_TOLERANCE and er < TRACK_ORIENTATION_TOLERANCE:
                 break
             if k > 1:  # the second step reuses J⁺ (a chord step: J barely changed); a third re-linearises
                 pinv_t = _pinv_transpose(fast.jacobian(axes, pos))
+            if k == 0:
+                e = [x + b for x, b in zip(e, bias)]
             # minimum-norm step: no motion of its own in the null space
-            step = pinv_t.T @ np.concatenate([ev_p, ev_r])
+            step = pinv_t.T @ np.array(e)
             q = np.clip(q + step + drift, self.lower, self.upper)
             drift = 0.0
             axes, rot, pos = fast.frames(q)  # forward kinematics, to check the step
         else:
-            _, ep, _, er = _pose_error(p_t, r_t, rot, pos)
+            _, ep, er = _pose_error(p_t, r_t, rot, pos)
         if ep > 1e-5 or er > 1e-4:
+            self._tracked = None
             return self.inverse(target, seed=q_previous)
+        self._tracked = q
         return IKSolution(q, ep, er, limit_margin(q, self.lower, self.upper), iterations)

@@ -31,7 +31,7 @@ import pybullet as p
 from scenes.sim.world import World
 from skills.endoscope import MagnetLimits
 from skills.errors import ConfigurationError
-from skills.robot import CameraIntrinsics, Pose, RGBDImage
+from skills.robot import CameraIntrinsics, RGBDImage
 
 __all__ = ["MagneticCoupling", "COUPLING", "attraction", "coupling_limits", "MagneticCamera"]
 
@@ -206,8 +206,14 @@ class MagneticCamera:
 
     # -- state ---------------------------------------------------------------------------------
     def pose(self) -> np.ndarray:
-        pos, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=self.world.client)
-        return Pose(np.array(pos), np.array(orn)).matrix()
+        """World pose (4 × 4) of the camera body (built from the quaternion directly: it is read
+        several times per control tick)."""
+        (x, y, z), (qx, qy, qz, qw) = p.getBasePositionAndOrientation(self.body, physicsClientId=self.world.client)
+        return np.array([
+            [1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw), x],
+            [2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw), y],
+            [2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy), z],
+            [0.0, 0.0, 0.0, 1.0]])
 
     def _internal_magnet(self, pose: np.ndarray) -> np.ndarray:
         return pose[:3, 3] + pose[:3, 2] * (self.coupling.camera_size[2] / 2 - self.coupling.internal_magnet_depth)
