@@ -11,7 +11,9 @@ For each mode it reports, over all runs: in_view_share (share of frames in which
 target projects inside the image, unoccluded), the centring error's median and 95th percentile
 (over all frames, normalised by the half-diagonal), camera losses, the peak commanded jerk over
 its limit (magnet and WAM joints, every physics step), the share of frames in which the camera
-moves (a calm picture moves little), and the real-time factor with the camera rendering.
+moves (a calm picture moves little), and the real-time factor with the camera rendering: by the
+wall clock (which depends on what else shares the machine; the load average is printed) and by
+this process' CPU time.
 Goals (issue 11): in view >= 0.999, median error <= 0.10, no loss, jerk within limits, less motion
 than no-dead-zone, real-time factor >= 5.
 
@@ -28,6 +30,7 @@ from __future__ import annotations
 from common.checks import positive_float
 
 import argparse
+import os
 import sys
 
 import numpy as np
@@ -38,6 +41,14 @@ from skills.errors import ConfigurationError
 MODES = ("follow", "fixed", "no-dead-zone")
 TARGETS = ("tool", "hand")
 GOALS = {"in_view_share": 0.999, "centring_error_median": 0.10, "real_time_factor": 5.0}
+
+
+def _load() -> float | None:
+    """The machine's 1-minute load average (None where the system does not tell)."""
+    try:
+        return round(os.getloadavg()[0], 2)
+    except (AttributeError, OSError):
+        return None
 
 
 def _seeds(text: str) -> list[int]:
@@ -76,6 +87,9 @@ def _aggregate(runs: list[dict]) -> dict:
         "real_time_factor_median": round(float(np.median(values("real_time_factor"))), 2),
         "render_ms_per_frame": round(float(np.median(values("render_ms_per_frame"))), 1),
         "cpu_s_per_sim_s_median": round(float(np.median(values("cpu_s_per_sim_s"))), 4),
+        # simulated seconds per CPU second of this process: what the wall clock would show on an
+        # idle core (the wall-clock factor above depends on what else the machine runs)
+        "real_time_factor_cpu_median": round(1.0 / float(np.median(values("cpu_s_per_sim_s"))), 2),
         "occluded_share": round(float(np.mean(values("occluded_share"))), 4),
         "failures": [f"seed {r['seed']} {r['target']}: {r['failure_reason']}" for r in runs if not r["success"]],
     }
@@ -99,6 +113,7 @@ def main(args: argparse.Namespace) -> int:
         check_request(seed, "tool", args.duration, "overview")
     options.check(args)
     runs: dict[str, list[dict]] = {m: [] for m in MODES}
+    load_start = _load()
     plan = [(seed, target, mode) for seed in seeds for target in TARGETS for mode in MODES]
     total = len(plan)
     units = [Unit(key, run_summary, (*key, args.duration)) for key in plan]
@@ -123,6 +138,7 @@ def main(args: argparse.Namespace) -> int:
     for (_, _, mode), outcome in zip(plan, outcomes):
         runs[mode].append(outcome.value)
     summary = {m: _aggregate(runs[m]) for m in MODES}
+    load = {"start": load_start, "end": _load()}
     f = summary["follow"]
     goals = {
         "in_view_share>=0.999": f["in_view_share_min"] >= GOALS["in_view_share"],
@@ -133,7 +149,7 @@ def main(args: argparse.Namespace) -> int:
         "real_time_factor>=5": f["real_time_factor_median"] >= GOALS["real_time_factor"],
     }
     result = {"benchmark": "endoscope", "seeds": seeds, "targets": list(TARGETS), "duration_s": args.duration,
-              "modes": summary, "goals_met": goals,
+              "modes": summary, "goals_met": goals, "load_average_1min": load,
               "runs": {m: runs[m] for m in MODES}}
     if args.json:
         print(to_json(result))
@@ -142,9 +158,11 @@ def main(args: argparse.Namespace) -> int:
             ("centring error median", "centring_error_median"), ("centring error p95", "centring_error_p95"),
             ("camera lost", "camera_lost"), ("peak jerk / limit", "camera_jerk_peak_over_limit"),
             ("camera moving share", "camera_moving_share"), ("real-time factor", "real_time_factor_median"),
+            ("real-time factor by CPU", "real_time_factor_cpu_median"),
             ("render ms / frame", "render_ms_per_frame"), ("cpu s / sim s (median)", "cpu_s_per_sim_s_median"),
             ("occluded share (mean)", "occluded_share"), ("success share", "success_share")]
-    print(f"endoscope benchmark: seeds {','.join(map(str, seeds))} x targets tool,hand, {args.duration:g} s each")
+    print(f"endoscope benchmark: seeds {','.join(map(str, seeds))} x targets tool,hand, {args.duration:g} s each; "
+          f"load average (1 min) {load['start']} at the start, {load['end']} at the end")
     print(f"{'metric':26s}" + "".join(f"{m:>16s}" for m in MODES))
     for label, key in rows:
         print(f"{label:26s}" + "".join(f"{summary[m][key]!s:>16s}" for m in MODES))
