@@ -358,7 +358,12 @@ class EndoscopeFollow(_RigSkill):
     def _on_seen(self, det: Detection, frame: RGBDImage, now: float) -> None:
         s = self.settings
         self._missed = 0
-        magnet, _, _ = self.rig.magnet_state()
+        # the offset was seen when the frame was taken: add it to where the magnet was commanded
+        # then (from its commanded state now), not to where it is now — the frame is one or more
+        # ticks old, and a moving magnet has gone on by its speed times that age
+        magnet, v, a = self.rig.magnet_state()
+        age = max(0.0, now - frame.timestamp)
+        magnet = magnet - v * age + 0.5 * a * age * age
         offset = self._offset(det, frame)
         err = centring_error(det.u, det.v, frame.intrinsics)
         if self.mode == "search":
