@@ -249,20 +249,24 @@ class FollowSettings:
 
     dead_zone: start re-centring when the target is farther than this from the centre;
     settle: stop re-centring once it is this close (hysteresis: a calm picture);
-    lead: seconds of the target's estimated image velocity added to the goal (anticipation);
+    lead: seconds of the target's estimated velocity added to the goal (anticipation; 0 by
+    default: on the development seeds 10–13 a lead of 0.25 s or 0.5 s made the median centring
+    error larger and the camera move more — the velocity from 10 Hz frames of a camera that
+    sticks and slips on the wall is too noisy to extrapolate);
     lost_frames: frames without a detection before the lens widens and the search starts;
     search_fov_deg: the widened field of view; search_radius, search_period: the search spiral
     around the last sighting [m, s]; give_up_s: a search this long without a sighting fails;
     fov_deg: the working field of view; zoom_out_error, zoom_in_error: a target this far from the
-    centre (about to leave the picture, e.g. in a quick move the magnet may not match) widens the
-    lens to search_fov_deg until it is back within zoom_in_error (as a camera assistant zooms
+    centre, or heading there by the next frame at its image velocity (about to leave the picture,
+    e.g. in a quick move the magnet may not match), widens the lens to search_fov_deg until it is
+    back within zoom_in_error (as a camera assistant zooms
     out rather than swing the camera); duration_s: follow this long, then SUCCESS (None: until
     preempted).
     """
 
     dead_zone: float = 0.10
     settle: float = 0.03
-    lead: float = 0.25
+    lead: float = 0.0
     lost_frames: int = 2
     search_fov_deg: float = 100.0
     search_radius: float = 0.05
@@ -286,7 +290,7 @@ class EndoscopeFollow(_RigSkill):
 
     Each new frame: detect the target; inside the dead zone nothing moves; outside it the goal
     is the magnet position that would put the target in the centre (its offset back-projected
-    with its depth, plus a short lead) and ruckig re-plans from the current state.  While the
+    with its depth, plus an optional lead) and ruckig re-plans from the current state.  While the
     Hall sensor reads more than the safe separation the magnet waits for the camera.  Without a
     detection for ``lost_frames`` the lens widens and the magnet spirals around the last
     sighting; a sighting narrows the lens again.  RUNNING while following; SUCCESS after
@@ -310,6 +314,7 @@ class EndoscopeFollow(_RigSkill):
         self._search_started: float | None = None
         self._started_at = 0.0
         self._previous: tuple[float, np.ndarray] | None = None
+        self._last_pixel: tuple[float, float, float] | None = None  # last detection (u, v) and lens fx
 
     def start(self) -> None:
         self._started_at = self.rig.time()
@@ -370,7 +375,14 @@ class EndoscopeFollow(_RigSkill):
             self._search_started = None
             self.mode = "centring"
         wide = self.rig.field_of_view() > s.fov_deg + 1e-6
-        if not wide and err > s.zoom_out_error:
+        # where the target will be in the next frame if it keeps its image velocity (same lens):
+        # a quick move can carry it from well inside to out of the picture between two frames
+        ahead = err
+        last = self._last_pixel
+        if last is not None and last[2] == frame.intrinsics.fx:
+            ahead = centring_error(2.0 * det.u - last[0], 2.0 * det.v - last[1], frame.intrinsics)
+        self._last_pixel = (det.u, det.v, frame.intrinsics.fx)
+        if not wide and max(err, ahead) > s.zoom_out_error:
             self.rig.set_field_of_view(s.search_fov_deg)  # about to leave the picture: zoom out
         elif wide and err < s.zoom_in_error:
             self.rig.set_field_of_view(s.fov_deg)  # back near the centre: the working lens
@@ -400,6 +412,7 @@ class EndoscopeFollow(_RigSkill):
         s = self.settings
         self._missed += 1
         self._previous = None
+        self._last_pixel = None
         if self._missed < s.lost_frames:
             return
         if self.mode != "search":
