@@ -197,3 +197,39 @@ def test_endoscope_programs_load_from_behavior_tree_xml(tmp_path):
     assert view.status == Status.SUCCESS
     follow = next(n for n in root.iterate() if isinstance(n, EndoscopeFollowBehaviour))
     assert follow.status == Status.RUNNING
+
+
+class _Glide:
+    """A magnet path at constant velocity (what a fake rig may be following when a frame comes)."""
+
+    duration = 100.0
+
+    def __init__(self, start, velocity):
+        self.start, self.velocity = np.asarray(start, float), np.asarray(velocity, float)
+
+    def at(self, t):
+        return self.start + self.velocity * t, self.velocity.copy(), np.zeros(2)
+
+
+def test_the_offset_is_added_to_where_the_magnet_was_when_the_frame_was_taken():
+    rig = FakeRig(blob=(130.0, 59.0), frame_age=0.1)
+    rig.follow(_Glide((0.0, 0.0), (0.05, 0.0)))
+    rig.advance(1.0)  # the magnet is at x = 0.05 now, at 0.045 when the frame was taken
+    skill = EndoscopeFollow(rig, "tool", MAGENTA)
+    skill.start()
+    skill.step()
+    frame = rig.frame()
+    offset_x = (130.0 - frame.intrinsics.cx) / frame.intrinsics.fx * rig.depth
+    goal = rig.follows[-1].at(rig.follows[-1].duration)[0]
+    assert goal[0] == pytest.approx(0.045 + offset_x, abs=2e-3)  # not 0.05 + offset_x
+
+
+def test_a_target_heading_out_of_the_picture_widens_the_lens_before_it_is_near_the_edge():
+    rig = FakeRig(blob=(100.0, 59.0))
+    skill = EndoscopeFollow(rig, "tool", MAGENTA)
+    skill.start()
+    _tick(skill, rig, 1)
+    assert rig.fov == FollowSettings().fov_deg
+    rig.blob = (138.0, 59.0)  # 0.58 of the half-diagonal out, and moving 38 px a frame
+    _tick(skill, rig, 1)
+    assert rig.fov == FollowSettings().search_fov_deg

@@ -24,7 +24,7 @@ PRESETS = {"hilum": ViewPreset((0.02, 0.03), 60.0), "overview": ViewPreset((0.0,
 class FakeRig:
     """The magnet follows its path exactly; frames show a magenta disc at ``blob`` (pixels) or nothing."""
 
-    def __init__(self, blob=(80.0, 59.0), depth=0.10):
+    def __init__(self, blob=(80.0, 59.0), depth=0.10, frame_age=0.0):
         self.t = 0.0
         self.path = None
         self.t0 = 0.0
@@ -34,6 +34,7 @@ class FakeRig:
         self.fov = 70.0
         self.blob = blob
         self.depth = depth
+        self.frame_age = frame_age  # how old the latest frame is when the skill reads it [s]
         self.follows = []
 
     def advance(self, dt=0.1):
@@ -51,7 +52,7 @@ class FakeRig:
             vv, uu = np.mgrid[0:h, 0:w]
             disc = (uu - self.blob[0]) ** 2 + (vv - self.blob[1]) ** 2 <= 16
             rgb[disc] = (np.array(MAGENTA) * 255).astype(np.uint8)
-        return RGBDImage(rgb, np.full((h, w), self.depth, np.float32), k, np.eye(4), self.t)
+        return RGBDImage(rgb, np.full((h, w), self.depth, np.float32), k, np.eye(4), self.t - self.frame_age)
 
     def limits(self):
         return LIMITS
