@@ -1,6 +1,7 @@
-"""Pure-numpy kinematics of the Barrett WAM: forward kinematics from its DH table and an
-inverse kinematics that spends the seventh joint (the arm's one-dimensional null space) on
-staying away from the joint limits.
+"""Kinematics of the Barrett WAM without the simulator: forward kinematics from its DH table and
+an inverse kinematics that spends the seventh joint (the arm's one-dimensional null space) on
+staying away from the joint limits.  Numpy, and plain floats in the tracking IK
+(:meth:`WamKinematics.track`), which the magnet rig calls at every physics step.
 
 The WAM is redundant for a 6-D pose: every reachable pose has a one-parameter family of
 configurations (the elbow swings about the shoulder-wrist line).  :class:`WamKinematics` solves
