@@ -11,7 +11,9 @@ For each mode it reports, over all runs: in_view_share (share of frames in which
 target projects inside the image, unoccluded), the centring error's median and 95th percentile
 (over all frames, normalised by the half-diagonal), camera losses, the peak commanded jerk over
 its limit (magnet and WAM joints, every physics step), the share of frames in which the camera
-moves (a calm picture moves little), and the real-time factor with the camera rendering.
+moves (a calm picture moves little), and the real-time factor with the camera rendering: by the
+wall clock (which depends on what else shares the machine; the load average is printed) and by
+this process' CPU time.
 Goals (issue 11): in view >= 0.999, median error <= 0.10, no loss, jerk within limits, less motion
 than no-dead-zone, real-time factor >= 5.
 
@@ -28,6 +30,7 @@ from __future__ import annotations
 from common.checks import positive_float
 
 import argparse
+import os
 import sys
 
 import numpy as np
@@ -40,6 +43,14 @@ TARGETS = ("tool", "hand")
 GOALS = {"in_view_share": 0.999, "centring_error_median": 0.10, "real_time_factor": 5.0}
 
 
+def _load() -> float | None:
+    """The machine's 1-minute load average (None where the system does not tell)."""
+    try:
+        return round(os.getloadavg()[0], 2)
+    except (AttributeError, OSError):
+        return None
+
+
 def _seeds(text: str) -> list[int]:
     try:
         seeds = [int(s) for s in text.split(",") if s.strip()]
@@ -48,16 +59,6 @@ def _seeds(text: str) -> list[int]:
     if not seeds or any(s < 0 for s in seeds):
         raise ConfigurationError(f"--seeds must be non-negative integers, got {text!r}")
     return seeds
-
-
-def _load() -> float | None:
-    """The 1-minute load average (None where the platform has none)."""
-    import os
-
-    try:
-        return round(os.getloadavg()[0], 2)
-    except (AttributeError, OSError):
-        return None
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -137,6 +138,7 @@ def main(args: argparse.Namespace) -> int:
     for (_, _, mode), outcome in zip(plan, outcomes):
         runs[mode].append(outcome.value)
     summary = {m: _aggregate(runs[m]) for m in MODES}
+    load = {"start": load_start, "end": _load()}
     f = summary["follow"]
     goals = {
         "in_view_share>=0.999": f["in_view_share_min"] >= GOALS["in_view_share"],
@@ -147,7 +149,6 @@ def main(args: argparse.Namespace) -> int:
         "real_time_factor>=5": f["real_time_factor_median"] >= GOALS["real_time_factor"],
         "real_time_factor_by_cpu>=5": f["real_time_factor_by_cpu"] >= GOALS["real_time_factor"],
     }
-    load = {"start": load_start, "end": _load()}
     result = {"benchmark": "endoscope", "seeds": seeds, "targets": list(TARGETS), "duration_s": args.duration,
               "modes": summary, "goals_met": goals, "load_average": load,
               "runs": {m: runs[m] for m in MODES}}

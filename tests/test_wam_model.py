@@ -117,3 +117,29 @@ def test_one_newton_step_per_cycle_tracks_a_moving_magnet_as_the_iterated_ik_doe
     assert jerk[0] == pytest.approx(jerk[1], rel=0.01)
     far = target(0.2, -0.1)  # a jump: the iterated solver takes over
     assert np.linalg.norm(kin.forward(kin.track_step(far, q_step))[:3, 3] - far[:3, 3]) < 1e-5
+def test_the_tracking_ik_s_float_kinematics_agree_with_the_dh_chain():
+    # the per-step IK runs on plain floats for speed; it must be the same chain
+    kin = WamKinematics(Pose([0.62, 0.0, 0.5], [0.0, 0.0, 1.0, 0.0]).matrix())
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        q = rng.uniform(kin.lower, kin.upper)
+        tcp, jac = kin.chain.tcp_and_jacobian(q)
+        axes, rot, pos = kin._scalar.frames(q)
+        assert np.allclose(np.array(rot), tcp[:3, :3], atol=1e-12)
+        assert np.allclose(np.array(pos), tcp[:3, 3], atol=1e-12)
+        assert np.allclose(kin._scalar.jacobian(axes, pos), jac, atol=1e-12)
+
+
+def test_tracking_a_moving_magnet_stays_on_its_path_within_the_joint_limits():
+    kin = WamKinematics(Pose([0.62, 0.0, 0.5], [0.0, 0.0, 1.0, 0.0]).matrix())
+    target = np.eye(4)
+    target[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    target[:3, 3] = (0.0, 0.0, 0.232)
+    q = kin.inverse(target, seed=np.array(WAM_HOME)).q
+    worst = 0.0
+    for i in range(240):  # 2 s at 120 Hz along a 5 cm arc
+        target[:3, 3] = (0.05 * math.sin(i / 76.0), 0.03 * (1.0 - math.cos(i / 76.0)), 0.232)
+        q = kin.track(target, q).q
+        worst = max(worst, float(np.linalg.norm(kin.forward(q)[:3, 3] - target[:3, 3])))
+    assert worst < 1e-6
+    assert kin.lower[0] < q[0] < kin.upper[0]

@@ -122,7 +122,7 @@ class WamMagnetRig:
             return self._q.copy()
         xy, _, _ = self._commanded_xy(t)
         if self._joint_step < RESTING_JOINT_STEP and xy[0] == self._q_xy[0] and xy[1] == self._q_xy[1]:
-            q = self._q.copy()  # the magnet rests and the elbow's drift has died out: nothing to solve
+            q = self._q  # the magnet rests and the elbow's drift has died out: nothing to solve
         else:
             try:
                 q = self.kinematics.track_step(self._magnet_matrix(xy), self._q)
@@ -133,7 +133,7 @@ class WamMagnetRig:
             self._joint_step = float(np.max(np.abs(q - self._q)))
             self._q, self._q_t, self._q_xy = q, t, xy
             self.log.append((t, xy, q))
-        return q
+        return q.copy()
 
     # -- CameraRig -----------------------------------------------------------------------------
     def time(self) -> float:

@@ -93,6 +93,8 @@ COUPLING = MagneticCoupling()
 
 def attraction(distance: np.ndarray | float, coupling: MagneticCoupling = COUPLING):
     """Magnitude [N] of the attraction at ``distance`` [m] (capped inverse fourth power)."""
+    if isinstance(distance, float):  # the physics step's one distance: no array needed
+        return min(coupling.force_cap, coupling.force_ref * (coupling.distance_ref / max(distance, 1e-4)) ** 4)
     d = np.maximum(np.asarray(distance, dtype=float), 1e-4)
     return np.minimum(coupling.force_cap, coupling.force_ref * (coupling.distance_ref / d) ** 4)
 
@@ -296,7 +298,7 @@ class MagneticCamera:
         inner = (pos[0] + up[0] * lift, pos[1] + up[1] * lift, pos[2] + up[2] * lift)
         rx, ry, rz = mpx - inner[0], mpy - inner[1], mpz - inner[2]
         d = math.sqrt(rx * rx + ry * ry + rz * rz)
-        pull = min(k.force_cap, k.force_ref * (k.distance_ref / max(d, 1e-4)) ** 4)
+        pull = attraction(d, k)
         unit = 1.0 / max(d, 1e-6)
         want_up = (rx * unit, ry * unit, rz * unit)
         fx, fy, fz = pull * want_up[0], pull * want_up[1], pull * want_up[2]

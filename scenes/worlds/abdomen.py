@@ -180,10 +180,10 @@ class AbdomenWorld:
             vis = p.createVisualShape(p.GEOM_SPHERE, radius=r, rgbaColor=(0.86, 0.62, 0.55, 1.0), physicsClientId=c)
             self.bodies[f"bowel_{i}"] = p.createMultiBody(0.0, -1, vis, basePosition=centre, physicsClientId=c)
         self._build_surgeon()
-        # the floor: a collision box drawn as one quad (the tiny renderer's cost grows with the
-        # screen area of every triangle, and a box has six faces that cover the whole view).  It is
-        # created last, so drawn last: where the organs, the hand or the tool cover it, its pixels
-        # fail the depth test before they are shaded (same picture, 1 ms less a frame)
+        # the floor last: the tiny renderer draws bodies in the order they were made and shades a
+        # pixel only if it passes the depth test, so the floor behind the organs, hand and tool is
+        # never shaded.  A collision box drawn as one quad (the renderer's cost grows with the
+        # screen area of every triangle, and a box has six faces that cover the whole view)
         floor_col = p.createCollisionShape(p.GEOM_BOX, halfExtents=(sx / 2, sy / 2, 0.005), physicsClientId=c)
         quad = [[-sx / 2, -sy / 2, 0.005], [sx / 2, -sy / 2, 0.005], [sx / 2, sy / 2, 0.005], [-sx / 2, sy / 2, 0.005]]
         floor_vis = p.createVisualShape(p.GEOM_MESH, vertices=quad, indices=[0, 1, 2, 0, 2, 3],
@@ -195,7 +195,9 @@ class AbdomenWorld:
     # -- the surgeon's hand and tool ---------------------------------------------------------
     def _build_surgeon(self) -> None:
         c = self.world.client
-        shaft = p.createVisualShape(p.GEOM_CYLINDER, radius=TOOL_SHAFT_RADIUS, length=TOOL_SHAFT_DRAWN,
+        # a square rod, not a cylinder: the tiny renderer scans the screen box of every triangle, and
+        # a cylinder's many long, thin side triangles made this 5 mm shaft cost as much as the floor
+        shaft = p.createVisualShape(p.GEOM_BOX, halfExtents=(TOOL_SHAFT_RADIUS, TOOL_SHAFT_RADIUS, TOOL_SHAFT_DRAWN / 2),
                                     rgbaColor=SHAFT_RGBA, visualFramePosition=(0, 0, TOOL_SHAFT_DRAWN / 2),
                                     physicsClientId=c)
         self.bodies["tool_shaft"] = p.createMultiBody(0.0, -1, shaft, physicsClientId=c)
