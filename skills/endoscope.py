@@ -34,7 +34,7 @@ from skills.motion.joint import plan_joint_motion
 from skills.robot import JointLimits, RGBDImage
 
 __all__ = ["MagnetLimits", "ViewPreset", "CameraRig", "Detection", "detect_marker", "plan_magnet_path",
-           "check_preset", "TARGETS", "FollowSettings", "EndoscopeFollow", "EndoscopeView", "CameraLostError",
+           "check_preset", "TARGETS", "SEARCH_WINDOW", "FollowSettings", "EndoscopeFollow", "EndoscopeView", "CameraLostError",
            "centring_error"]
 
 #: What the follower can be asked to follow.
@@ -129,38 +129,71 @@ MIN_SATURATION = 60
 MIN_PIXELS = 4
 
 
+#: Half size [px] of the window around the last sighting that :func:`detect_marker` searches
+#: first (the target moves at most ~17 px between two frames at 10 Hz: a quick move of the tool
+#: at 10 cm); the whole frame is searched when the window holds no complete blob.
+SEARCH_WINDOW = 24
+
+
 def detect_marker(frame: RGBDImage, rgb, min_pixels: int = MIN_PIXELS,
-                  tolerance: float = CHROMA_TOLERANCE) -> Detection | None:
+                  tolerance: float = CHROMA_TOLERANCE, near=None, window: int = SEARCH_WINDOW) -> Detection | None:
     """The largest blob of the marker colour ``rgb`` (in [0, 1]) in ``frame``, or ``None``.
 
     Chromaticity (r, g, b) / (r + g + b) is compared, so shading changes brightness, not the
-    match; depth is the blob's median depth.
+    match; depth is the blob's median depth.  With ``near`` (the last sighting's ``(u, v)``) the
+    ``2 window + 1`` square around it is searched first; a blob found there counts only if it
+    touches none of the window's edges inside the image (so it is whole), otherwise the whole
+    frame is searched: the answer is the frame's, at a tenth of the pixels.
     """
+    height, width = frame.rgb.shape[:2]
+    if near is not None and math.isfinite(near[0]) and math.isfinite(near[1]):
+        cu, cv = int(round(near[0])), int(round(near[1]))
+        u0, u1 = max(0, cu - window), min(width, cu + window + 1)
+        v0, v1 = max(0, cv - window), min(height, cv + window + 1)
+        if u1 - u0 > 0 and v1 - v0 > 0:
+            found = _largest_blob(frame.rgb[v0:v1, u0:u1], rgb, min_pixels, tolerance)
+            if found is not None:
+                vs, us = found
+                whole = not ((u0 > 0 and us.min() == 0) or (u1 < width and us.max() == u1 - u0 - 1)
+                             or (v0 > 0 and vs.min() == 0) or (v1 < height and vs.max() == v1 - v0 - 1))
+                if whole:
+                    return _detection(frame, vs + v0, us + u0)
+    found = _largest_blob(frame.rgb, rgb, min_pixels, tolerance)
+    return None if found is None else _detection(frame, *found)
+
+
+def _largest_blob(img: np.ndarray, rgb, min_pixels: int, tolerance: float):
+    """Rows and columns of the largest blob of the marker colour in ``img``, or ``None``."""
     from scipy import ndimage
 
-    img = frame.rgb
-    # saturation first (integer arithmetic on every pixel), chromaticity only where it passes
-    saturated = (img.max(axis=2).astype(np.int16) - img.min(axis=2)) > MIN_SATURATION
-    vs, us = np.nonzero(saturated)
-    if len(vs) < min_pixels:
-        return None
-    px = img[vs, us].astype(np.float32)
-    chroma = px / (px.sum(axis=1, keepdims=True) + 1e-3)
+    # channel by channel (numpy's max over a last axis of length 3 costs fifteen times more);
+    # the chromaticity test |c − c_want| < tol written without division:
+    # |rgb − c_want · S| < tol · S with S = r + g + b
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    spread = np.maximum(np.maximum(r, g), b).astype(np.int16) - np.minimum(np.minimum(r, g), b)
     want = np.asarray(rgb, dtype=np.float32)
     want = want / want.sum()
-    match = np.einsum("ij,ij->i", chroma - want, chroma - want) < tolerance * tolerance
-    if match.sum() < min_pixels:
+    total = r.astype(np.float32) + g + b + np.float32(1e-3)
+    dr, dg, db = r - want[0] * total, g - want[1] * total, b - want[2] * total
+    match = (dr * dr + dg * dg + db * db < (tolerance * tolerance) * (total * total)) & (spread > MIN_SATURATION)
+    vs, us = np.nonzero(match)
+    if len(vs) < min_pixels:
         return None
-    mask = np.zeros(img.shape[:2], dtype=bool)
-    mask[vs[match], us[match]] = True
-    labels, n = ndimage.label(mask)
+    # label only the box around the matching pixels
+    v0, u0 = int(vs.min()), int(us.min())
+    box = match[v0:int(vs.max()) + 1, u0:int(us.max()) + 1]
+    labels, n = ndimage.label(box)
     sizes = np.bincount(labels.ravel())[1:]
     best = int(np.argmax(sizes)) + 1
     if sizes[best - 1] < min_pixels:
         return None
     vs, us = np.nonzero(labels == best)
+    return vs + v0, us + u0
+
+
+def _detection(frame: RGBDImage, vs: np.ndarray, us: np.ndarray) -> Detection:
     depth = float(np.median(frame.depth[vs, us]))
-    return Detection(float(us.mean()), float(vs.mean()), depth, int(sizes[best - 1]), float(frame.timestamp))
+    return Detection(float(us.mean()), float(vs.mean()), depth, int(len(vs)), float(frame.timestamp))
 
 
 def centring_error(u: float, v: float, intrinsics) -> float:
@@ -246,20 +279,24 @@ class FollowSettings:
 
     dead_zone: start re-centring when the target is farther than this from the centre;
     settle: stop re-centring once it is this close (hysteresis: a calm picture);
-    lead: seconds of the target's estimated image velocity added to the goal (anticipation);
+    lead: seconds of the target's estimated velocity added to the goal (anticipation; 0 by
+    default: on the development seeds 10–13 a lead of 0.25 s or 0.5 s made the median centring
+    error larger and the camera move more — the velocity from 10 Hz frames of a camera that
+    sticks and slips on the wall is too noisy to extrapolate);
     lost_frames: frames without a detection before the lens widens and the search starts;
     search_fov_deg: the widened field of view; search_radius, search_period: the search spiral
     around the last sighting [m, s]; give_up_s: a search this long without a sighting fails;
     fov_deg: the working field of view; zoom_out_error, zoom_in_error: a target this far from the
-    centre (about to leave the picture, e.g. in a quick move the magnet may not match) widens the
-    lens to search_fov_deg until it is back within zoom_in_error (as a camera assistant zooms
+    centre, or heading there by the next frame at its image velocity (about to leave the picture,
+    e.g. in a quick move the magnet may not match), widens the lens to search_fov_deg until it is
+    back within zoom_in_error (as a camera assistant zooms
     out rather than swing the camera); duration_s: follow this long, then SUCCESS (None: until
     preempted).
     """
 
     dead_zone: float = 0.10
     settle: float = 0.03
-    lead: float = 0.25
+    lead: float = 0.0
     lost_frames: int = 2
     search_fov_deg: float = 100.0
     search_radius: float = 0.05
@@ -283,7 +320,7 @@ class EndoscopeFollow(_RigSkill):
 
     Each new frame: detect the target; inside the dead zone nothing moves; outside it the goal
     is the magnet position that would put the target in the centre (its offset back-projected
-    with its depth, plus a short lead) and ruckig re-plans from the current state.  While the
+    with its depth, plus an optional lead) and ruckig re-plans from the current state.  While the
     Hall sensor reads more than the safe separation the magnet waits for the camera.  Without a
     detection for ``lost_frames`` the lens widens and the magnet spirals around the last
     sighting; a sighting narrows the lens again.  RUNNING while following; SUCCESS after
@@ -307,6 +344,7 @@ class EndoscopeFollow(_RigSkill):
         self._search_started: float | None = None
         self._started_at = 0.0
         self._previous: tuple[float, np.ndarray] | None = None
+        self._last_pixel: tuple[float, float, float] | None = None  # last detection (u, v) and lens fx
 
     def start(self) -> None:
         self._started_at = self.rig.time()
@@ -332,7 +370,8 @@ class EndoscopeFollow(_RigSkill):
         if frame is None or frame.timestamp <= self._last_frame_t:
             return SkillResult.running(self._why())
         self._last_frame_t = frame.timestamp
-        det = detect_marker(frame, self.marker_rgb)
+        last = self.detection
+        det = detect_marker(frame, self.marker_rgb, near=None if last is None else (last.u, last.v))
         self.detection = det
         self.detections.append((frame.timestamp, det))
         try:
@@ -355,14 +394,26 @@ class EndoscopeFollow(_RigSkill):
     def _on_seen(self, det: Detection, frame: RGBDImage, now: float) -> None:
         s = self.settings
         self._missed = 0
-        magnet, _, _ = self.rig.magnet_state()
+        # the offset was seen when the frame was taken: add it to where the magnet was commanded
+        # then (from its commanded state now), not to where it is now — the frame is one or more
+        # ticks old, and a moving magnet has gone on by its speed times that age
+        magnet, v, a = self.rig.magnet_state()
+        age = max(0.0, now - frame.timestamp)
+        magnet = magnet - v * age + 0.5 * a * age * age
         offset = self._offset(det, frame)
         err = centring_error(det.u, det.v, frame.intrinsics)
         if self.mode == "search":
             self._search_started = None
             self.mode = "centring"
         wide = self.rig.field_of_view() > s.fov_deg + 1e-6
-        if not wide and err > s.zoom_out_error:
+        # where the target will be in the next frame if it keeps its image velocity (same lens):
+        # a quick move can carry it from well inside to out of the picture between two frames
+        ahead = err
+        last = self._last_pixel
+        if last is not None and last[2] == frame.intrinsics.fx:
+            ahead = centring_error(2.0 * det.u - last[0], 2.0 * det.v - last[1], frame.intrinsics)
+        self._last_pixel = (det.u, det.v, frame.intrinsics.fx)
+        if not wide and max(err, ahead) > s.zoom_out_error:
             self.rig.set_field_of_view(s.search_fov_deg)  # about to leave the picture: zoom out
         elif wide and err < s.zoom_in_error:
             self.rig.set_field_of_view(s.fov_deg)  # back near the centre: the working lens
@@ -392,6 +443,7 @@ class EndoscopeFollow(_RigSkill):
         s = self.settings
         self._missed += 1
         self._previous = None
+        self._last_pixel = None
         if self._missed < s.lost_frames:
             return
         if self.mode != "search":

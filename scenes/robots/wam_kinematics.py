@@ -1,6 +1,8 @@
-"""Pure-numpy kinematics of the Barrett WAM: forward kinematics from its DH table and an
-inverse kinematics that spends the seventh joint (the arm's one-dimensional null space) on
-staying away from the joint limits.
+"""Kinematics of the Barrett WAM without the simulator: forward kinematics from its DH table and
+an inverse kinematics that spends the seventh joint (the arm's one-dimensional null space) on
+staying away from the joint limits.  Numpy, and plain floats in the tracking IK
+(:meth:`WamKinematics.track` and :meth:`WamKinematics.track_step`, which the magnet rig calls
+at every physics step).
 
 The WAM is redundant for a 6-D pose: every reachable pose has a one-parameter family of
 configurations (the elbow swings about the shoulder-wrist line).  :class:`WamKinematics` solves
@@ -20,6 +22,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from scipy.linalg.lapack import dposv as _posv
 
 from scenes.robots.dh import DHChain
 from scenes.robots.kinematics import rotation_error
@@ -49,6 +53,105 @@ NULL_SPACE_GAIN = 0.8
 NULL_SPACE_TRACK_GAIN = 0.05
 #: The null-space motion has settled when its step is below this [rad].
 NULL_SPACE_SETTLED = 1e-7
+#: :meth:`WamKinematics.track_step` takes its one Newton step only for errors below these
+#: (a target that moved this little since the last answer) [m, rad]; beyond, :meth:`track`.
+TRACK_STEP_MAX_POSITION_ERROR = 0.005
+TRACK_STEP_MAX_ORIENTATION_ERROR = 0.05
+
+
+class _ScalarChain:
+    """The DH chain's TCP pose and Jacobian in plain Python floats.
+
+    For a 7-joint chain numpy's per-call overhead on 4 × 4 arrays costs more than the
+    arithmetic: the magnet rig solves the IK at every physics step (120 Hz), and this
+    recurrence on the frames' columns (``x' = c x + s y``, ...) is about four times cheaper than
+    :meth:`DHChain.tcp_and_jacobian`, with the same result to rounding.
+    """
+
+    def __init__(self, chain: DHChain):
+        w = np.asarray(chain.world_from_base, dtype=float)
+        self._base = ([float(v) for v in w[:3, 0]], [float(v) for v in w[:3, 1]], [float(v) for v in w[:3, 2]],
+                      [float(v) for v in w[:3, 3]])
+        self._rows = [(float(a), float(d), float(ca), float(sa), float(off)) for a, d, ca, sa, off in
+                      zip(chain._a, chain._d, chain._ca, chain._sa, chain._offset)]
+        f = np.asarray(chain.flange_from_tcp, dtype=float)
+        self._flange_rot = [[float(v) for v in row] for row in f[:3, :3]]
+        self._flange_pos = [float(v) for v in f[:3, 3]]
+
+    def frames(self, q):
+        """Columns (x, y, z, origin) of DH frames 0 … n-1 and the TCP's (rotation rows, position)."""
+        bx, by, bz, bp = self._base
+        x0, x1, x2 = bx
+        y0, y1, y2 = by
+        z0, z1, z2 = bz
+        p0, p1, p2 = bp
+        axes = []
+        cos, sin = math.cos, math.sin
+        for (a, d, ca, sa, off), qi in zip(self._rows, q):
+            axes.append((z0, z1, z2, p0, p1, p2))
+            th = qi + off
+            c, s = cos(th), sin(th)
+            nx0, nx1, nx2 = c * x0 + s * y0, c * x1 + s * y1, c * x2 + s * y2
+            m0, m1, m2 = c * y0 - s * x0, c * y1 - s * x1, c * y2 - s * x2
+            # the origin moves d along the old z and a along the new x
+            p0, p1, p2 = p0 + a * nx0 + d * z0, p1 + a * nx1 + d * z1, p2 + a * nx2 + d * z2
+            ny0, ny1, ny2 = ca * m0 + sa * z0, ca * m1 + sa * z1, ca * m2 + sa * z2
+            z0, z1, z2 = ca * z0 - sa * m0, ca * z1 - sa * m1, ca * z2 - sa * m2
+            x0, x1, x2, y0, y1, y2 = nx0, nx1, nx2, ny0, ny1, ny2
+        (f00, f01, f02), (f10, f11, f12), (f20, f21, f22) = self._flange_rot
+        t0, t1, t2 = self._flange_pos
+        # TCP rotation = R_n @ R_f (columns of R_n: x, y, z), position = p_n + R_n t
+        rot = ((x0 * f00 + y0 * f10 + z0 * f20, x0 * f01 + y0 * f11 + z0 * f21, x0 * f02 + y0 * f12 + z0 * f22),
+               (x1 * f00 + y1 * f10 + z1 * f20, x1 * f01 + y1 * f11 + z1 * f21, x1 * f02 + y1 * f12 + z1 * f22),
+               (x2 * f00 + y2 * f10 + z2 * f20, x2 * f01 + y2 * f11 + z2 * f21, x2 * f02 + y2 * f12 + z2 * f22))
+        pos = (p0 + x0 * t0 + y0 * t1 + z0 * t2, p1 + x1 * t0 + y1 * t1 + z1 * t2, p2 + x2 * t0 + y2 * t1 + z2 * t2)
+        return axes, rot, pos
+
+    @staticmethod
+    def jacobian(axes, pos) -> np.ndarray:
+        """The 6 × n geometric Jacobian (linear rows first) from :meth:`frames`' output."""
+        t0, t1, t2 = pos
+        cols = []
+        for z0, z1, z2, p0, p1, p2 in axes:
+            r0, r1, r2 = t0 - p0, t1 - p1, t2 - p2
+            cols.append((z1 * r2 - z2 * r1, z2 * r0 - z0 * r2, z0 * r1 - z1 * r0, z0, z1, z2))
+        return np.array(cols).T
+
+
+_REGULARISER = 1e-12 * np.eye(6)
+
+
+def _pinv_transpose(jac: np.ndarray) -> np.ndarray:
+    """``(J Jᵀ + ε I)⁻¹ J`` (so ``J⁺ = `` its transpose) by one Cholesky solve (LAPACK ``posv``)."""
+    c, x, info = _posv(jac @ jac.T + _REGULARISER, jac)
+    if info != 0:  # not positive definite: only at an exact singularity; least squares then
+        return np.linalg.lstsq(jac @ jac.T + _REGULARISER, jac, rcond=None)[0]
+    return x
+
+
+def _pose_error(p_t, r_t, rot, pos) -> tuple[list[float], float, float]:
+    """The 6-vector error (position, rotation vector) of a TCP against a target, and its two norms.
+
+    ``p_t``, ``r_t``, ``rot``, ``pos``: target position and rotation rows, TCP rotation rows and
+    position, all as floats.  Within a quarter turn the rotation vector is computed here in
+    floats (``θ / (2 sin θ) · v`` with ``|v| = 2 sin θ``, the same formula); beyond, by
+    :func:`~scenes.robots.kinematics.rotation_error`.
+    """
+    e0, e1, e2 = p_t[0] - pos[0], p_t[1] - pos[1], p_t[2] - pos[2]
+    a, b = r_t, rot  # E = R_t Rᵀ: E_ij = a_i · b_j
+    e_ii = [a[i][0] * b[i][0] + a[i][1] * b[i][1] + a[i][2] * b[i][2] for i in range(3)]
+    def dot(i, j):
+        return a[i][0] * b[j][0] + a[i][1] * b[j][1] + a[i][2] * b[j][2]
+    v0, v1, v2 = dot(2, 1) - dot(1, 2), dot(0, 2) - dot(2, 0), dot(1, 0) - dot(0, 1)
+    trace = e_ii[0] + e_ii[1] + e_ii[2]
+    if trace > 1.0:  # cos θ > 0
+        sv = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+        scale = 0.5 if sv < 1e-12 else math.atan2(sv / 2.0, (trace - 1.0) / 2.0) / sv
+        r0, r1, r2 = scale * v0, scale * v1, scale * v2
+    else:
+        r0, r1, r2 = (float(x) for x in rotation_error(np.array(r_t), np.array(rot)))
+    return ([e0, e1, e2, r0, r1, r2], math.sqrt(e0 * e0 + e1 * e1 + e2 * e2),
+            math.sqrt(r0 * r0 + r1 * r1 + r2 * r2))
 
 
 def limit_cost(q, lower, upper) -> float:
@@ -95,6 +198,9 @@ class WamKinematics:
         self._span2 = (self.upper - self.lower) ** 2
         self.seed = int(seed)
         self.null_space = bool(null_space)
+        self._scalar = _ScalarChain(self.chain)
+        self._tracked: np.ndarray | None = None  # track()'s last answer and its first step's residual
+        self._residual = [0.0] * 6
 
     @property
     def dof(self) -> int:
@@ -107,28 +213,39 @@ class WamKinematics:
     def flange(self, q) -> np.ndarray:
         return self.chain.flange(q)
 
-    def _null_step(self, q: np.ndarray, jac: np.ndarray) -> np.ndarray:
-        """Newton's step on H along the Jacobian's null direction (the self-motion of the elbow)."""
-        _, sv, vt = np.linalg.svd(jac)
-        if sv[-1] < 1e-6:  # near a singularity the null space is not one-dimensional: skip
+    def _null_step(self, q: np.ndarray, jac: np.ndarray, jac_pinv_t: np.ndarray | None = None) -> np.ndarray:
+        """Newton's step on H along the Jacobian's null direction (the self-motion of the elbow).
+
+        The direction is a column of the null-space projector ``I − J⁺J`` (rank one for a 6 × 7
+        Jacobian of full rank), which costs one linear solve instead of an SVD;
+        ``jac_pinv_t`` is ``(J Jᵀ)⁻¹ J`` when the caller has it already.
+        """
+        if jac_pinv_t is None:
+            jac_pinv_t = _pinv_transpose(jac)
+        diag = 1.0 - np.einsum("ij,ij->j", jac, jac_pinv_t)  # the projector's diagonal
+        if float(diag.sum()) > 1.25:  # near a singularity the null space is not one-dimensional: skip
             return np.zeros(self.dof)
-        n = vt[-1]
+        k = int(np.argmax(diag))
+        n = -(jac.T @ jac_pinv_t[:, k])  # the projector's column k ...
+        n[k] += 1.0
+        n /= math.sqrt(float(diag[k]))  # ... normalised
         grad = (q - self._mid) / self._span2
         curvature = float(n @ (n / self._span2))
         t = -float(grad @ n) / curvature * NULL_SPACE_GAIN
-        return np.clip(t, -IK_MAX_STEP, IK_MAX_STEP) * n
+        return min(IK_MAX_STEP, max(-IK_MAX_STEP, t)) * n
 
     def _iterate(self, start: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, float, float, int]:
         q = np.clip(start, self.lower, self.upper)
-        p_t, r_t = target[:3, 3], target[:3, :3]
+        p_t, r_t = tuple(map(float, target[:3, 3])), tuple(tuple(map(float, row)) for row in target[:3, :3])
         ep = er = math.inf
-        n = self.dof
+        fast = self._scalar
         for iteration in range(1, IK_MAX_ITERATIONS + 1):
-            tcp, jac = self.chain.tcp_and_jacobian(q)
-            e = np.concatenate([p_t - tcp[:3, 3], rotation_error(r_t, tcp[:3, :3])])
-            ep, er = float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
+            axes, rot, pos = fast.frames(q)
+            jac = fast.jacobian(axes, pos)
+            e, ep, er = _pose_error(p_t, r_t, rot, pos)
+            e = np.array(e)
             lam2 = (IK_DAMPING * min(1.0, ep + er)) ** 2 + 1e-12
-            dq = jac.T @ np.linalg.solve(jac @ jac.T + lam2 * np.eye(6), e)
+            dq = jac.T @ np.linalg.solve(jac @ jac.T + lam2 * np.eye(6), e)  # damped: not _pinv_transpose
             null_step = 0.0
             if self.null_space:
                 dn = self._null_step(q, jac)
@@ -141,9 +258,8 @@ class WamKinematics:
             if step > IK_MAX_STEP:
                 dq *= IK_MAX_STEP / step
             q = np.clip(q + dq, self.lower, self.upper)
-        tcp = self.chain.tcp(q)
-        ep = float(np.linalg.norm(p_t - tcp[:3, 3]))
-        er = float(np.linalg.norm(rotation_error(r_t, tcp[:3, :3])))
+        _, rot, pos = fast.frames(q)
+        _, ep, er = _pose_error(p_t, r_t, rot, pos)
         return q, ep, er, iteration
 
     def inverse(self, target, seed=None, max_restarts: int = IK_RESTARTS) -> IKSolution:
@@ -180,29 +296,88 @@ class WamKinematics:
         """
         target = np.asarray(target, dtype=float)
         q = np.asarray(q_previous, dtype=float).copy()
-        p_t, r_t = target[:3, 3], target[:3, :3]
-        # one Jacobian serves the null-space drift and the first task step (the drift moves q by
-        # far less than the Jacobian changes over); later iterations, rarely needed, make their own
-        tcp, jac = self.chain.tcp_and_jacobian(q)
+        p_t, r_t = tuple(map(float, target[:3, 3])), tuple(tuple(map(float, row)) for row in target[:3, :3])
+        fast = self._scalar
+        axes, rot, pos = fast.frames(q)
+        # one Jacobian serves the null-space drift and the first two task steps (the drift moves q
+        # by far less than the Jacobian changes over); a third iteration, rarely needed, makes its own
+        jac = fast.jacobian(axes, pos)
+        pinv_t = _pinv_transpose(jac)  # J⁺ = its transpose
         # the null-space drift once per call, so that its rate does not depend on how many
         # iterations the task needs (a varying drift would put jerk spikes on the joints)
-        drift = NULL_SPACE_TRACK_GAIN * self._null_step(q, jac) if self.null_space else 0.0
+        drift = NULL_SPACE_TRACK_GAIN * self._null_step(q, jac, pinv_t) if self.null_space else 0.0
+        # a smoothly moving target leaves nearly the same residual after the first (linear) step
+        # as at the last call: adding that residual to the first step's error usually makes the
+        # first step land within the tolerance (the check below stays the same)
+        continuing = self._tracked is not None and np.array_equal(self._tracked, q_previous)
+        bias = self._residual if continuing else [0.0] * 6
         ep = er = math.inf
         for k in range(iterations):
-            e = np.concatenate([p_t - tcp[:3, 3], rotation_error(r_t, tcp[:3, :3])])
-            ep, er = float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
+            e, ep, er = _pose_error(p_t, r_t, rot, pos)
+            if k == 1:
+                self._residual = [b + x for b, x in zip(bias, e)]
             if k > 0 and ep < TRACK_POSITION_TOLERANCE and er < TRACK_ORIENTATION_TOLERANCE:
                 break
-            if k > 0:
-                jac = self.chain.tcp_and_jacobian(q)[1]
+            if k > 1:  # the second step reuses J⁺ (a chord step: J barely changed); a third re-linearises
+                pinv_t = _pinv_transpose(fast.jacobian(axes, pos))
+            if k == 0:
+                e = [x + b for x, b in zip(e, bias)]
             # minimum-norm step: no motion of its own in the null space
-            step = jac.T @ np.linalg.solve(jac @ jac.T + 1e-12 * np.eye(6), e)
+            step = pinv_t.T @ np.array(e)
             q = np.clip(q + step + drift, self.lower, self.upper)
             drift = 0.0
-            tcp = self.chain.tcp(q)  # forward kinematics only, to check the step
+            axes, rot, pos = fast.frames(q)  # forward kinematics, to check the step
         else:
-            ep = float(np.linalg.norm(p_t - tcp[:3, 3]))
-            er = float(np.linalg.norm(rotation_error(r_t, tcp[:3, :3])))
+            _, ep, er = _pose_error(p_t, r_t, rot, pos)
         if ep > 1e-5 or er > 1e-4:
+            self._tracked = None
             return self.inverse(target, seed=q_previous)
+        self._tracked = q
         return IKSolution(q, ep, er, limit_margin(q, self.lower, self.upper), iterations)
+
+    def track_step(self, target, q_previous) -> np.ndarray:
+        """One Newton step from the previous answer: the IK of a control stream whose target
+        moves a little each cycle (the camera arm's, 120 Hz).
+
+        :meth:`track` checks each step with forward kinematics and iterates; here the error is
+        measured only once, at the previous answer, so whatever its step left is simply part of
+        the next cycle's error (Newton's residual, quadratic in the target's motion per cycle:
+        micrometres at the magnet's 0.65 mm per cycle).  The kinematics are :meth:`track`'s plain
+        floats, and one Jacobian and one Cholesky solve (LAPACK ``posv``) per call serve the task
+        step and the null-space drift: with ``A = J Jᵀ`` the projector onto the null direction
+        ``n`` is ``N = I − Jᵀ A⁻¹ J = n nᵀ``, so the drift of :meth:`track`,
+        ``−g (∇H·n) n / (nᵀ W n)``, is ``−g N ∇H / Σ W_i N_ii`` (no SVD).  A target farther than
+        ``TRACK_STEP_MAX_*`` from the previous answer (a jump) goes to :meth:`track`.
+        """
+        target = np.asarray(target, dtype=float)
+        q = np.asarray(q_previous, dtype=float)
+        fast = self._scalar
+        axes, rot, pos = fast.frames(q)
+        p_t = (float(target[0, 3]), float(target[1, 3]), float(target[2, 3]))
+        r_t = tuple(tuple(map(float, row)) for row in target[:3, :3])
+        e, ep, er = _pose_error(p_t, r_t, rot, pos)
+        if ep > TRACK_STEP_MAX_POSITION_ERROR or er > TRACK_STEP_MAX_ORIENTATION_ERROR:
+            return self.track(target, q).q
+        jac = fast.jacobian(axes, pos)
+        a = jac @ jac.T
+        a[np.diag_indices(6)] += 1e-12
+        if not self.null_space:
+            return np.clip(q + jac.T @ np.linalg.solve(a, np.array(e)), self.lower, self.upper)
+        grad = (q - self._mid) / self._span2
+        rhs = np.empty((6, 2 + self.dof))
+        rhs[:, 0], rhs[:, 1], rhs[:, 2:] = e, jac @ grad, jac
+        _, sol, info = _posv(a, rhs)
+        if info != 0:  # not positive definite: only at an exact singularity; least squares then
+            sol = np.linalg.lstsq(a, rhs, rcond=None)[0]
+        step = jac.T @ sol[:, 0]
+        n_grad = grad - jac.T @ sol[:, 1]                     # N ∇H
+        n_diag = 1.0 - np.einsum("ij,ij->j", jac, sol[:, 2:])  # N_ii = n_i²
+        trace = float(n_diag.sum())  # 1 while the null space is one-dimensional
+        if trace < 1.5:  # (near a singularity it is not: no drift, as in _null_step)
+            curvature = float(n_diag @ (1.0 / self._span2))
+            along = math.sqrt(max(0.0, float(grad @ n_grad)))  # |∇H · n|
+            scale = NULL_SPACE_GAIN / curvature
+            if along * scale > IK_MAX_STEP:
+                scale = IK_MAX_STEP / along
+            step -= NULL_SPACE_TRACK_GAIN * scale * n_grad
+        return np.clip(q + step, self.lower, self.upper)

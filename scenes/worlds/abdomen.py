@@ -131,16 +131,17 @@ def _capsule_between(world: World, a, b, radius, rgba, collide: bool = False) ->
 
 
 def _z_to(direction) -> list[float]:
-    """Quaternion (x, y, z, w) turning +z onto ``direction``."""
-    d = np.asarray(direction, float)
-    d = d / np.linalg.norm(d)
-    axis = np.cross([0.0, 0.0, 1.0], d)
-    s = float(np.linalg.norm(axis))
+    """Quaternion (x, y, z, w) turning +z onto ``direction`` (in plain floats: placed before every frame)."""
+    dx, dy, dz = (float(c) for c in direction)
+    n = math.sqrt(dx * dx + dy * dy + dz * dz)
+    dx, dy, dz = dx / n, dy / n, dz / n
+    ax, ay = -dy, dx  # (0, 0, 1) × d
+    s = math.sqrt(ax * ax + ay * ay)
     if s < 1e-9:
-        return [0.0, 0.0, 0.0, 1.0] if d[2] > 0 else [1.0, 0.0, 0.0, 0.0]
-    angle = math.atan2(s, float(d[2]))
-    axis = axis / s * math.sin(angle / 2)
-    return [float(axis[0]), float(axis[1]), float(axis[2]), math.cos(angle / 2)]
+        return [0.0, 0.0, 0.0, 1.0] if dz > 0 else [1.0, 0.0, 0.0, 0.0]
+    angle = math.atan2(s, dz)
+    k = math.sin(angle / 2) / s
+    return [ax * k, ay * k, 0.0, math.cos(angle / 2)]
 
 
 class AbdomenWorld:
@@ -153,14 +154,6 @@ class AbdomenWorld:
         c = world.client
         sx, sy, sz = CAVITY_SIZE
         t = 0.01  # side walls 1 cm
-        # the floor: a collision box drawn as one quad (the tiny renderer's cost grows with the
-        # screen area of every triangle, and a box has six faces that cover the whole view)
-        floor_col = p.createCollisionShape(p.GEOM_BOX, halfExtents=(sx / 2, sy / 2, 0.005), physicsClientId=c)
-        quad = [[-sx / 2, -sy / 2, 0.005], [sx / 2, -sy / 2, 0.005], [sx / 2, sy / 2, 0.005], [-sx / 2, sy / 2, 0.005]]
-        floor_vis = p.createVisualShape(p.GEOM_MESH, vertices=quad, indices=[0, 1, 2, 0, 2, 3],
-                                        rgbaColor=TISSUE_RGBA, physicsClientId=c)
-        self.bodies["floor"] = p.createMultiBody(0.0, floor_col, floor_vis, basePosition=(0, 0, -0.005),
-                                                 physicsClientId=c)
         self.bodies["wall"] = _box(world, (sx / 2 + t, sy / 2 + t, WALL_THICKNESS / 2),
                                    (0, 0, WALL_Z + WALL_THICKNESS / 2), WALL_RGBA)
         for name, half, centre, visual in (
@@ -169,8 +162,7 @@ class AbdomenWorld:
                 ("side_yp", (sx / 2, t / 2, sz / 2), (0, sy / 2 + t / 2, sz / 2), True),
                 ("side_ym", (sx / 2, t / 2, sz / 2), (0, -sy / 2 - t / 2, sz / 2), False)):
             self.bodies[name] = _box(world, half, centre, WALL_RGBA, visual=visual)
-        for body in (self.bodies["floor"], self.bodies["wall"]):
-            p.changeDynamics(body, -1, lateralFriction=1.0, physicsClientId=c)
+        p.changeDynamics(self.bodies["wall"], -1, lateralFriction=1.0, physicsClientId=c)
         # ports: rings drawn on the wall's outer and inner faces
         for name, (x, y, r) in (("hand_port", HAND_PORT), ("tool_port", TOOL_PORT), ("robot_tool_port", ROBOT_TOOL_PORT)):
             vis = p.createVisualShape(p.GEOM_CYLINDER, radius=r + 0.008, length=WALL_THICKNESS + 0.004,
@@ -188,11 +180,24 @@ class AbdomenWorld:
             vis = p.createVisualShape(p.GEOM_SPHERE, radius=r, rgbaColor=(0.86, 0.62, 0.55, 1.0), physicsClientId=c)
             self.bodies[f"bowel_{i}"] = p.createMultiBody(0.0, -1, vis, basePosition=centre, physicsClientId=c)
         self._build_surgeon()
+        # the floor last: the tiny renderer draws bodies in the order they were made and shades a
+        # pixel only if it passes the depth test, so the floor behind the organs, hand and tool is
+        # never shaded.  A collision box drawn as one quad (the renderer's cost grows with the
+        # screen area of every triangle, and a box has six faces that cover the whole view)
+        floor_col = p.createCollisionShape(p.GEOM_BOX, halfExtents=(sx / 2, sy / 2, 0.005), physicsClientId=c)
+        quad = [[-sx / 2, -sy / 2, 0.005], [sx / 2, -sy / 2, 0.005], [sx / 2, sy / 2, 0.005], [-sx / 2, sy / 2, 0.005]]
+        floor_vis = p.createVisualShape(p.GEOM_MESH, vertices=quad, indices=[0, 1, 2, 0, 2, 3],
+                                        rgbaColor=TISSUE_RGBA, physicsClientId=c)
+        self.bodies["floor"] = p.createMultiBody(0.0, floor_col, floor_vis, basePosition=(0, 0, -0.005),
+                                                 physicsClientId=c)
+        p.changeDynamics(self.bodies["floor"], -1, lateralFriction=1.0, physicsClientId=c)
 
     # -- the surgeon's hand and tool ---------------------------------------------------------
     def _build_surgeon(self) -> None:
         c = self.world.client
-        shaft = p.createVisualShape(p.GEOM_CYLINDER, radius=TOOL_SHAFT_RADIUS, length=TOOL_SHAFT_DRAWN,
+        # a square rod, not a cylinder: the tiny renderer scans the screen box of every triangle, and
+        # a cylinder's many long, thin side triangles made this 5 mm shaft cost as much as the floor
+        shaft = p.createVisualShape(p.GEOM_BOX, halfExtents=(TOOL_SHAFT_RADIUS, TOOL_SHAFT_RADIUS, TOOL_SHAFT_DRAWN / 2),
                                     rgbaColor=SHAFT_RGBA, visualFramePosition=(0, 0, TOOL_SHAFT_DRAWN / 2),
                                     physicsClientId=c)
         self.bodies["tool_shaft"] = p.createMultiBody(0.0, -1, shaft, physicsClientId=c)
