@@ -15,7 +15,9 @@ take about --unit-seconds here):
 The busy sweep is timed in --rounds rounds; each round runs it in this process, on 1 worker and
 on 2 workers back to back, so that a drift of this shared host's speed (units here vary by
 10-20 % from minute to minute) falls on every configuration of a round alike.  The speed-ups
-are the medians of the rounds' ratios; every round is printed.
+are the medians of the rounds' ratios; every round is printed.  Each round also runs the units on
+2 plain processes (multiprocessing, no Ray): in-process wall / that wall is the machine's own
+ceiling for two processes, which on a VM whose two vCPUs share a physical core is well below 2.
 
 Ray's own start-up is timed apart (once per command, not per unit).  From the empty-unit
 figures the benchmark predicts the efficiency of sweeps of 1 s units on 8, 64 and 512 workers
@@ -35,6 +37,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import multiprocessing
 import os
 import sys
 import time
@@ -121,11 +124,21 @@ def main(args: argparse.Namespace) -> int:
                              "failed_units": sum(not o.ok for o in outcomes),
                              "busy_overhead_ms_per_unit": round(1000 * (workers * wall - unit_time) / len(busy), 2)})
                 _log(f"round {k + 1}/{args.rounds}: {workers} worker(s): {args.units} units in {wall:.2f} s")
-            _log(f"round {k + 1}/{args.rounds}: in process {here['wall_s']:.2f} s")
+            # the machine's own ceiling: the same units on plain processes, no Ray at all
+            with multiprocessing.get_context("spawn").Pool(max(WORKER_COUNTS)) as pool:
+                pool.starmap(probe.noop, [(s,) for s in range(2 * max(WORKER_COUNTS))], chunksize=1)  # started
+                t = time.perf_counter()
+                plain = pool.starmap(probe.work, [u.args for u in busy], chunksize=1)
+                plain_wall = round(time.perf_counter() - t, 3)
+            _log(f"round {k + 1}/{args.rounds}: in process {here['wall_s']:.2f} s, "
+                 f"{max(WORKER_COUNTS)} plain processes {plain_wall:.2f} s")
             one, two = rows[0], rows[-1]
             rounds.append({"round": k + 1, "in_process": here, "runs": rows,
+                           "plain_processes_wall_s": plain_wall,
+                           "plain_identical": plain == reference,
                            "speed_up": round(one["wall_s"] / two["wall_s"], 3),
-                           "speed_up_vs_in_process": round(here["wall_s"] / two["wall_s"], 3)})
+                           "speed_up_vs_in_process": round(here["wall_s"] / two["wall_s"], 3),
+                           "machine_ceiling": round(here["wall_s"] / plain_wall, 3)})
         for workers in WORKER_COUNTS:
             t = time.perf_counter()
             run_units(empty, workers=workers)
@@ -138,10 +151,12 @@ def main(args: argparse.Namespace) -> int:
     load_after = os.getloadavg()
     speed_up = float(np.median([r["speed_up"] for r in rounds]))
     speed_up_here = float(np.median([r["speed_up_vs_in_process"] for r in rounds]))
+    ceiling = float(np.median([r["machine_ceiling"] for r in rounds]))
     latency_s = empties[WORKER_COUNTS[0]]["empty_ms_per_unit"] / 1000.0   # one worker: a unit's round trip
     driver_s = empties[WORKER_COUNTS[-1]]["empty_ms_per_unit"] / 1000.0   # the most workers: the driver's rate
     overhead = empties[WORKER_COUNTS[0]]["empty_ms_per_unit"]
-    identical = all(r["identical_results"] for rnd in rounds for r in rnd["runs"])
+    identical = all(r["identical_results"] for rnd in rounds for r in rnd["runs"]) and all(
+        rnd["plain_identical"] for rnd in rounds)
     result = {
         "benchmark": "scaling",
         "units": args.units, "unit_seconds_target": args.unit_seconds, "iterations_per_unit": iterations,
@@ -155,6 +170,9 @@ def main(args: argparse.Namespace) -> int:
         "speed_up": round(speed_up, 3),
         "efficiency": round(speed_up / WORKER_COUNTS[-1], 3),
         "speed_up_vs_in_process": round(speed_up_here, 3),
+        # in-process wall / wall of the same units on plain processes (multiprocessing, no Ray):
+        # what two processes can gain on this machine at all, whatever runs them
+        "machine_ceiling": round(ceiling, 3),
         "overhead_ms_per_unit": overhead,
         "identical_results": identical,
         "predicted_1s_units": [predict(latency_s, driver_s, 1.0, n) for n in PREDICT_FOR],
@@ -171,17 +189,20 @@ def main(args: argparse.Namespace) -> int:
     print(f"scaling: {args.units} units of ~{args.unit_seconds:g} s ({iterations} iterations), "
           f"{args.empty_units} empty units, {args.rounds} rounds; Ray start-up {startup_s:.1f} s (once per command)")
     print(f"{'round':>6}{'here s':>9}" + "".join(f"{f'{w} worker s':>12}{'units s':>9}" for w in WORKER_COUNTS)
-          + f"{'speed-up':>10}{'vs here':>9}  identical")
+          + f"{'plain s':>9}{'speed-up':>10}{'vs here':>9}{'ceiling':>9}  identical")
     for r in rounds:
         print(f"{r['round']:>6}{r['in_process']['wall_s']:>9.2f}"
               + "".join(f"{x['wall_s']:>12.2f}{x['unit_time_s']:>9.2f}" for x in r["runs"])
-              + f"{r['speed_up']:>10.2f}{r['speed_up_vs_in_process']:>9.2f}  "
+              + f"{r['plain_processes_wall_s']:>9.2f}{r['speed_up']:>10.2f}{r['speed_up_vs_in_process']:>9.2f}"
+              + f"{r['machine_ceiling']:>9.2f}  "
               + ("yes" if all(x["identical_results"] for x in r["runs"]) else "NO"))
     for w in WORKER_COUNTS:
         print(f"empty units, {w} worker(s): {empties[w]['empty_ms_per_unit']:.2f} ms/unit")
     print(f"median over rounds: speed-up with {WORKER_COUNTS[-1]} workers {speed_up:.2f} "
           f"(efficiency {result['efficiency']:.2f}); vs in process {speed_up_here:.2f}; "
           f"overhead per unit {overhead:.2f} ms")
+    print(f"machine ceiling: {max(WORKER_COUNTS)} plain processes (no Ray) run the same units {ceiling:.2f} x "
+          f"faster than one process (median over rounds); Ray reaches {speed_up_here / ceiling:.2f} of it")
     print("predicted for 1 s units: " + ", ".join(
         f"{p['workers']} workers efficiency {p['efficiency']:.3f}{' (driver-bound)' if p['driver_bound'] else ''}"
         for p in result["predicted_1s_units"]))
