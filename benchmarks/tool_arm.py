@@ -25,6 +25,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="the camera rig's seed (default 0)")
     parser.add_argument("--no-camera", action="store_true", help="run only without the WAM's camera")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    from sweeps import options
+
+    options.add_arguments(parser, unit="run (tool arm alone, with the camera)")
 
 
 class _Timed:
@@ -83,9 +86,17 @@ def main(args: argparse.Namespace) -> int:
     import os
 
     load_start = round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else None
-    rows = [run_once(args.seed, False)]
-    if not args.no_camera:
-        rows.append(run_once(args.seed, True))
+    from sweeps import options
+    from sweeps.executor import Unit, run_units
+
+    options.check(args)
+    cameras = [False] if args.no_camera else [False, True]
+    outcomes = run_units([Unit("with camera" if c else "tool arm only", run_once, (args.seed, c)) for c in cameras],
+                         listener=options.listener(args, "bench tool-arm"), **options.execution(args))
+    failed = [o for o in outcomes if not o.ok]
+    if failed:
+        raise ConfigurationError("bench tool-arm: " + "; ".join(f"{o.key}: {o.error}" for o in failed))
+    rows = [o.value for o in outcomes]
     load = {"start": load_start, "end": round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else None}
     if args.json:
         print(to_json({"benchmark": "tool-arm", "seed": args.seed, "runs": rows, "load_average": load}))

@@ -150,7 +150,7 @@ def test_the_scaling_model_is_worker_bound_until_the_driver_saturates():
     assert many["efficiency"] == pytest.approx(500 / 512, abs=1e-4)
 
 
-@pytest.mark.parametrize("bench", ["motion", "kidney-protocol", "hals", "leap", "real-data", "skeleton"])
+@pytest.mark.parametrize("bench", ["motion", "kidney-protocol", "hals", "leap", "real-data", "skeleton", "tool-arm"])
 def test_benchmarks_on_the_layer_say_how_to_get_ray_before_anything_runs(bench, monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "ray", None)
     assert cli(["bench", bench, "--workers", "2"]) == 2
