@@ -291,7 +291,7 @@ def run(users: int, n_gestures: int, repetitions: int, seed: int, rl: str = DEFA
     """Every surgeon one unit (:func:`surgeon_unit`), here or on Ray; pooled in surgeon order."""
     from gestures.glove.simulator import GESTURES
     from sweeps import options
-    from sweeps.executor import Unit, run_units
+    from sweeps.executor import Unit, check_outcomes, run_units
 
     on_ray = bool(execution and (execution.get("workers") or execution.get("address")))
     pin = "unpinned (Ray workers, one BLAS thread each)" if on_ray else _one_core()
@@ -314,11 +314,7 @@ def run(users: int, n_gestures: int, repetitions: int, seed: int, rl: str = DEFA
     units = [Unit(u + 1, surgeon_unit, (u, n_gestures, repetitions, seed, rl)) for u in range(users)]
     listener = options.listener(args, "bench hals", None, done) if args is not None else None
     outcomes = run_units(units, listener=listener, **(execution or {}))
-    failed = [o for o in outcomes if not o.ok]
-    if failed:
-        from gestures.errors import GestureError
-
-        raise GestureError("bench hals: " + "; ".join(f"surgeon {o.key}: {o.error}" for o in failed))
+    check_outcomes(outcomes, "bench hals")
     for o in outcomes:
         v = o.value
         train_info.append(v["info"])
@@ -394,7 +390,7 @@ def run_new_surgeon(users: int, n_gestures: int, train_surgeons: int, pool_repet
     """Accuracy of a library of other surgeons on new ones after 0, 1, 3, 5 calibration repetitions
     (the shared library trained here; each new surgeon one unit, here or on Ray)."""
     from sweeps import options
-    from sweeps.executor import Unit, run_units
+    from sweeps.executor import Unit, check_outcomes, run_units
     from gestures.glove import FEATURE_NAMES, RELEVANCE
     from gestures.glove.simulator import DIFFICULTY, GESTURES, Surgeon
     from gestures.hals import EnergySegmenter, GestureLibrary
@@ -428,11 +424,7 @@ def run_new_surgeon(users: int, n_gestures: int, train_surgeons: int, pool_repet
     units = [Unit(u + 1, new_surgeon_unit, (library, u, n_gestures, seed, calibration)) for u in range(users)]
     listener = options.listener(args, "bench hals --new-surgeon", None, done) if args is not None else None
     outcomes = run_units(units, listener=listener, **(execution or {}))
-    failed = [o for o in outcomes if not o.ok]
-    if failed:
-        from gestures.errors import GestureError
-
-        raise GestureError("bench hals --new-surgeon: " + "; ".join(f"surgeon {o.key}: {o.error}" for o in failed))
+    check_outcomes(outcomes, "bench hals --new-surgeon")
     for o in outcomes:
         for k in CALIBRATION_STEPS:
             rows[k].extend(o.value["rows"][k])

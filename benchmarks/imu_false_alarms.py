@@ -93,17 +93,13 @@ def kind_row(kind: str, minutes: float, seed: int = 0, user: int = 0, model_path
 def run(kinds, minutes: float, seed: int = 0, user: int = 0, model_path=None, log=lambda m: None,
         execution=None, listener=None) -> dict:
     """Every kind of stream a unit, in this process or on Ray (``execution``: ``workers``/``address``)."""
-    from sweeps.executor import Unit, run_units
+    from sweeps.executor import Unit, check_outcomes, run_units
 
     kinds = list(kinds)
     units = [Unit(kind, kind_row, (kind, minutes, seed, user, None if model_path is None else str(model_path)))
              for kind in kinds]
     outcomes = run_units(units, listener=listener, **(execution or {}))
-    failed = [o for o in outcomes if not o.ok]
-    if failed:
-        from gestures.errors import GestureError
-
-        raise GestureError("bench imu-false-alarms: " + "; ".join(f"{o.key}: {o.error}" for o in failed))
+    check_outcomes(outcomes, "bench imu-false-alarms")
     rows = {}
     for kind, o in zip(kinds, outcomes):
         rows[kind] = o.value

@@ -99,7 +99,7 @@ def run(surgeons, seeds, repetitions: int, protocol_name: str = "kidney_resectio
     from planners.protocol_file import load_protocol
     from behaviours.standins import standin_registry
     from sweeps import options
-    from sweeps.executor import Unit, run_units
+    from sweeps.executor import Unit, check_outcomes, run_units
 
     _, protocol = load_protocol(protocol_name, registry=standin_registry())
     seeds = list(seeds)
@@ -120,11 +120,7 @@ def run(surgeons, seeds, repetitions: int, protocol_name: str = "kidney_resectio
     units = [Unit(n, surgeon_runs, (n, seeds, repetitions, protocol_name)) for n in surgeons]
     listener = options.listener(args, "bench kidney-protocol", None, done) if args is not None else None
     outcomes = run_units(units, listener=listener, **(execution or {}))
-    failed = [o for o in outcomes if not o.ok]
-    if failed:
-        from gestures.errors import GestureError
-
-        raise GestureError("bench kidney-protocol: " + "; ".join(f"surgeon {o.key}: {o.error}" for o in failed))
+    check_outcomes(outcomes, "bench kidney-protocol")
     runs = [score for o in outcomes for score in o.value]
     return _summarise(runs, protocol, time.perf_counter() - t0)
 

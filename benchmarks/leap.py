@@ -87,14 +87,12 @@ def fold_unit(part: str, name: str, reject: bool, feats, y, subj, u: int) -> dic
 def _loso(part, methods, feats, y, subj, users, log, execution=None, listener=None):
     """Leave-one-user-out for every method: predictions, per-item recognition time and rejections
     (each method x held-out user one unit, here or on Ray)."""
-    from sweeps.executor import Unit, run_units
+    from sweeps.executor import Unit, check_outcomes, run_units
 
     plan = [(name, u) for name in methods for u in range(users)]
     outcomes = run_units([Unit((part, name, u), fold_unit, (part, name, methods[name], feats, y, subj, u))
                           for name, u in plan], listener=listener, **(execution or {}))
-    failed = [o for o in outcomes if not o.ok]
-    if failed:
-        raise GestureError("bench leap: " + "; ".join(f"{o.key}: {o.error}" for o in failed))
+    check_outcomes(outcomes, "bench leap")
     results = {}
     for name in methods:
         pred = np.empty(len(y), dtype=object)

@@ -226,7 +226,7 @@ def method_unit(name: str, m: str) -> dict | None:
 
 def run(datasets=DATASETS, methods=None, log=lambda m: None, execution=None, listener=None) -> dict:
     """Every data set x method one unit (:func:`method_unit`), here or on Ray; reported in order."""
-    from sweeps.executor import Unit, run_units
+    from sweeps.executor import Unit, check_outcomes, run_units
 
     _aeon()
     methods = ALL_PROJECT + list(BASELINES) if methods is None else list(methods)
@@ -235,9 +235,7 @@ def run(datasets=DATASETS, methods=None, log=lambda m: None, execution=None, lis
         Xtr, _, Xte, _ = load(name)
         log(f"{name}: {len(Xtr)} train / {len(Xte)} test series, {Xtr[0].shape[1]} channels")
     outcomes = run_units([Unit(key, method_unit, key) for key in plan], listener=listener, **(execution or {}))
-    failed = [o for o in outcomes if not o.ok]
-    if failed:
-        raise GestureError("bench real-data: " + "; ".join(f"{o.key[0]} {o.key[1]}: {o.error}" for o in failed))
+    check_outcomes(outcomes, "bench real-data")
     result = {}
     for name in datasets:
         acc, ms, cpu = {}, {}, {}

@@ -119,10 +119,9 @@ def loso_unit(feats, y, subj, u: int, seed: int) -> dict:
 
 
 def _values(outcomes, what: str) -> list:
-    failed = [o for o in outcomes if not o.ok]
-    if failed:
-        raise GestureError(f"bench skeleton ({what}): " + "; ".join(f"{o.key}: {o.error}" for o in failed))
-    return [o.value for o in outcomes]
+    from sweeps.executor import check_outcomes
+
+    return [o.value for o in check_outcomes(outcomes, f"bench skeleton ({what})")]
 
 
 def run(users: int = 10, reps: int = 10, seed: int = 0, log=lambda m: None, execution=None, listener=None) -> dict:

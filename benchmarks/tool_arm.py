@@ -87,15 +87,13 @@ def main(args: argparse.Namespace) -> int:
 
     load_start = round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else None
     from sweeps import options
-    from sweeps.executor import Unit, run_units
+    from sweeps.executor import Unit, check_outcomes, run_units
 
     options.check(args)
     cameras = [False] if args.no_camera else [False, True]
     outcomes = run_units([Unit("with camera" if c else "tool arm only", run_once, (args.seed, c)) for c in cameras],
                          listener=options.listener(args, "bench tool-arm"), **options.execution(args))
-    failed = [o for o in outcomes if not o.ok]
-    if failed:
-        raise ConfigurationError("bench tool-arm: " + "; ".join(f"{o.key}: {o.error}" for o in failed))
+    check_outcomes(outcomes, "bench tool-arm")
     rows = [o.value for o in outcomes]
     load = {"start": load_start, "end": round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else None}
     if args.json:

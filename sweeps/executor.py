@@ -41,6 +41,19 @@ class SweepError(TherbligError):
     """A sweep that cannot run as asked (bad worker count, Ray missing, cluster unreachable)."""
 
 
+class UnitsFailed(SweepError):
+    """Units of a benchmark failed on every attempt, so its figures would be incomplete."""
+
+
+def check_outcomes(outcomes: "list[Outcome]", label: str) -> "list[Outcome]":
+    """``outcomes`` as they are when every unit succeeded; otherwise one :class:`UnitsFailed`
+    naming each failed unit and its reason (for benchmarks whose figures need every unit)."""
+    failed = [o for o in outcomes if not o.ok]
+    if failed:
+        raise UnitsFailed(f"{label}: " + "; ".join(f"{o.key}: {o.error}" for o in failed))
+    return outcomes
+
+
 class RayUnavailable(SweepError):
     """``--workers`` or ``--address`` was given, but Ray is not installed."""
 

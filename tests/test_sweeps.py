@@ -157,3 +157,13 @@ def test_benchmarks_on_the_layer_say_how_to_get_ray_before_anything_runs(bench, 
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "pip install 'therblig[cluster]'" in err[0]
 
+
+
+def test_a_benchmark_needing_every_unit_names_each_failed_one():
+    from sweeps.executor import UnitsFailed, check_outcomes
+
+    outcomes = run_units([Unit(seed, probe.fail_for, (seed, (1, 2))) for seed in range(4)])
+    with pytest.raises(UnitsFailed, match=r"bench toy: 1: .*unit 1 fails on purpose.*; 2: .*unit 2 fails on purpose"):
+        check_outcomes(outcomes, "bench toy")
+    ok = run_units([Unit(0, probe.noop, (0,))])
+    assert check_outcomes(ok, "bench toy") is ok
