@@ -26,10 +26,9 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
-from scipy.spatial.transform import Rotation
 
 from gestures.errors import GestureError
-from gestures.imu.simulator import DIFFICULTY, GRAVITY, make_user
+from gestures.imu.simulator import DIFFICULTY, ideal_readings, make_user
 
 __all__ = ["KINDS", "nongesture_stream"]
 
@@ -106,14 +105,7 @@ def nongesture_stream(kind: str, minutes: float, seed: int = 0, user: int = 0,
     rng = np.random.default_rng([int(seed), 577, KINDS.index(kind) if kind in KINDS else 99])
     pos, rot, noise = _motion(kind, n, rate, rng)
     profile = make_user(user, population_seed, d)
-    dt = 1.0 / rate
-    accel_world = np.gradient(np.gradient(pos, dt, axis=0), dt, axis=0)
-    accel_world[:, 2] += GRAVITY
-    world_from_sensor = Rotation.from_rotvec(rot) * profile.mount
-    accel = world_from_sensor.inv().apply(accel_world)
-    rel = world_from_sensor[:-1].inv() * world_from_sensor[1:]
-    gyro = np.vstack([rel.as_rotvec() / dt, np.zeros((1, 3))])
-    gyro[-1] = gyro[-2]
+    accel, gyro = ideal_readings(pos, rot, profile.mount, rate)
     accel += rng.normal(0.0, d.accel_bias, 3) + rng.normal(0.0, noise * d.accel_noise, (n, 3))
     gyro += rng.normal(0.0, d.gyro_bias, 3) + rng.normal(0.0, noise * d.gyro_noise, (n, 3))
     return np.arange(n) / rate, np.hstack([accel, gyro])

@@ -275,6 +275,21 @@ def _command_sequence(n: int, rng: np.random.Generator, d: Difficulty) -> list[i
     return seq
 
 
+def ideal_readings(pos: np.ndarray, rotvec: np.ndarray, mount: Rotation, rate: float) -> tuple[np.ndarray, np.ndarray]:
+    """Noise-free accelerometer and gyroscope readings, in the sensor's frame, of a wrist moving
+    along ``pos`` (m, world) with orientation ``rotvec`` (world), the sensor mounted by ``mount``."""
+    dt = 1.0 / rate
+    accel_world = np.gradient(np.gradient(pos, dt, axis=0), dt, axis=0)
+    accel_world[:, 2] += GRAVITY
+    world_from_sensor = Rotation.from_rotvec(rotvec) * mount
+    accel = world_from_sensor.inv().apply(accel_world)
+    # Body angular velocity from consecutive orientations: log(R_t^-1 R_{t+1}) / dt.
+    rel = world_from_sensor[:-1].inv() * world_from_sensor[1:]
+    gyro = np.vstack([rel.as_rotvec() / dt, np.zeros((1, 3))])
+    gyro[-1] = gyro[-2]
+    return accel, gyro
+
+
 def simulate_session(
     user: int,
     session: int,
@@ -330,16 +345,7 @@ def simulate_session(
     drift *= d.drift_m / max(1e-12, drift.std())
     pos = pos + drift
 
-    dt = 1.0 / rate
-    accel_world = np.gradient(np.gradient(pos, dt, axis=0), dt, axis=0)
-    accel_world[:, 2] += GRAVITY
-    world_from_sensor = Rotation.from_rotvec(rotvec) * profile.mount
-    accel = world_from_sensor.inv().apply(accel_world)
-    # Body angular velocity from consecutive orientations: log(R_t^-1 R_{t+1}) / dt.
-    rel = world_from_sensor[:-1].inv() * world_from_sensor[1:]
-    gyro = np.vstack([rel.as_rotvec() / dt, np.zeros((1, 3))])
-    gyro[-1] = gyro[-2]
-
+    accel, gyro = ideal_readings(pos, rotvec, profile.mount, rate)
     accel += rng.normal(0.0, d.accel_bias, size=3) + rng.normal(0.0, d.accel_noise, size=(n, 3))
     gyro += rng.normal(0.0, d.gyro_bias, size=3) + rng.normal(0.0, d.gyro_noise, size=(n, 3))
     return ImuSession(
