@@ -18,8 +18,10 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/therblig demo cube-stacking --order red,blue,green --seed 4 --out $(DEMO_OUT)
 
+# The suite on every core (pytest-xdist; worksteal evens out the few long end-to-end tests).
+# One process: $(PY) -m pytest -q -p no:xdist
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n auto --dist worksteal
 
 # hand-images takes about 16 minutes: make bench BENCHMARKS=hand-images
 BENCHMARKS ?= motion stacking hals imu

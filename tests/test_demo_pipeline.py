@@ -1,7 +1,5 @@
 """End to end with the shipped recogniser: rendered demonstration -> therblig program (-> UR3)."""
 
-import json
-
 import numpy as np
 import pytest
 
@@ -45,14 +43,8 @@ def test_frames_hidden_from_the_recogniser_make_the_demonstration_refused(recogn
     assert any("frames" in p for p in err.value.problems)
 
 
-def test_program_command_reads_a_saved_demonstration(tmp_path, demo, capsys):
-    path = tmp_path / "demo.npz"
-    save_demonstration(path, demo)
-    xml = tmp_path / "program.xml"
-    assert cli(["program", "--from-demo", str(path), "--xml", str(xml), "--json"]) == 0
-    out = json.loads(capsys.readouterr().out)
-    assert out["recognised_therbligs"] == [str(t) for t in order_to_therbligs(["red", "blue", "green"])]
-    assert xml.read_text().lstrip().startswith("<")
+# The program command's end-to-end read of a saved demonstration (the JSON and the XML) is
+# tests/test_layering.py's probe: one reading, in a fresh interpreter, pins both.
 
 
 def test_program_command_refuses_a_truncated_file_in_one_line(tmp_path, demo, capsys):

@@ -167,14 +167,22 @@ def test_light_commands_do_not_import_pybullet(argv, expect):
     assert not pybullet and not scenes
 
 
-def test_the_program_command_reads_a_demonstration_without_the_simulator(tmp_path):
+def test_the_program_command_reads_a_saved_demonstration_without_the_simulator(tmp_path):
+    """The one end-to-end run of `therblig program --from-demo` (it costs a demonstration's
+    reading): the program read is the one demonstrated, the XML is written, and neither
+    PyBullet nor the scenes were imported to get there."""
+    import json
+
     from gestures.hand_images.demo_file import save_demonstration
+    from planners.therbligs import order_to_therbligs
     from scenes.hand.demonstrator import render_demonstration
 
-    path = tmp_path / "demo.npz"
+    path, xml = tmp_path / "demo.npz", tmp_path / "program.xml"
     save_demonstration(path, render_demonstration(["red", "blue", "green"], seed=4))
-    out, code, pybullet, scenes = _probe("program", "--from-demo", str(path), "--json")
-    assert code == 0 and '"recognised_therbligs"' in out, out
+    out, code, pybullet, scenes = _probe("program", "--from-demo", str(path), "--xml", str(xml), "--json")
+    assert code == 0, out
+    assert json.loads(out)["recognised_therbligs"] == [str(t) for t in order_to_therbligs(["red", "blue", "green"])]
+    assert xml.read_text().lstrip().startswith("<")
     assert not pybullet and not scenes
 
 
