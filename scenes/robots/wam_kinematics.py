@@ -108,14 +108,19 @@ class _ScalarChain:
         return axes, rot, pos
 
     @staticmethod
-    def jacobian(axes, pos) -> np.ndarray:
-        """The 6 × n geometric Jacobian (linear rows first) from :meth:`frames`' output."""
+    def jacobian_columns(axes, pos) -> list[tuple[float, ...]]:
+        """The geometric Jacobian's columns (6-tuples, linear part first) from :meth:`frames`' output."""
         t0, t1, t2 = pos
         cols = []
         for z0, z1, z2, p0, p1, p2 in axes:
             r0, r1, r2 = t0 - p0, t1 - p1, t2 - p2
             cols.append((z1 * r2 - z2 * r1, z2 * r0 - z0 * r2, z0 * r1 - z1 * r0, z0, z1, z2))
-        return np.array(cols).T
+        return cols
+
+    @classmethod
+    def jacobian(cls, axes, pos) -> np.ndarray:
+        """The 6 × n geometric Jacobian (linear rows first) from :meth:`frames`' output."""
+        return np.array(cls.jacobian_columns(axes, pos)).T
 
 
 _REGULARISER = 1e-12 * np.eye(6)
@@ -199,6 +204,7 @@ class WamKinematics:
         self.seed = int(seed)
         self.null_space = bool(null_space)
         self._scalar = _ScalarChain(self.chain)
+        self._inv_span2 = (1.0 / self._span2).tolist()
         self._tracked: np.ndarray | None = None  # track()'s last answer and its first step's residual
         self._residual = [0.0] * 6
 
@@ -346,38 +352,43 @@ class WamKinematics:
         floats, and one Jacobian and one Cholesky solve (LAPACK ``posv``) per call serve the task
         step and the null-space drift: with ``A = J Jᵀ`` the projector onto the null direction
         ``n`` is ``N = I − Jᵀ A⁻¹ J = n nᵀ``, so the drift of :meth:`track`,
-        ``−g (∇H·n) n / (nᵀ W n)``, is ``−g N ∇H / Σ W_i N_ii`` (no SVD).  A target farther than
-        ``TRACK_STEP_MAX_*`` from the previous answer (a jump) goes to :meth:`track`.
+        ``−g (∇H·n) n / (nᵀ W n)``, is ``−g N ∇H / Σ W_i N_ii`` (no SVD).  The solve's
+        right-hand sides are the error and the Jacobian's columns in one array (``A⁻¹ [e, J]``),
+        and the per-call numpy work is kept to a dozen small operations (their overhead, not the
+        arithmetic, is the cost).  A target farther than ``TRACK_STEP_MAX_*`` from the previous
+        answer (a jump) goes to :meth:`track`.
         """
         target = np.asarray(target, dtype=float)
         q = np.asarray(q_previous, dtype=float)
         fast = self._scalar
         axes, rot, pos = fast.frames(q)
-        p_t = (float(target[0, 3]), float(target[1, 3]), float(target[2, 3]))
-        r_t = tuple(tuple(map(float, row)) for row in target[:3, :3])
-        e, ep, er = _pose_error(p_t, r_t, rot, pos)
+        t = target.tolist()  # one conversion to floats (numpy scalars cost a call each)
+        e, ep, er = _pose_error((t[0][3], t[1][3], t[2][3]), (t[0][:3], t[1][:3], t[2][:3]), rot, pos)
         if ep > TRACK_STEP_MAX_POSITION_ERROR or er > TRACK_STEP_MAX_ORIENTATION_ERROR:
             return self.track(target, q).q
-        jac = fast.jacobian(axes, pos)
+        # one array holds the error and the Jacobian's columns: the right-hand sides of one solve
+        rhs = np.array([e, *fast.jacobian_columns(axes, pos)]).T
+        jac = rhs[:, 1:]
         a = jac @ jac.T
-        a[np.diag_indices(6)] += 1e-12
+        a += _REGULARISER
         if not self.null_space:
             return np.clip(q + jac.T @ np.linalg.solve(a, np.array(e)), self.lower, self.upper)
         grad = (q - self._mid) / self._span2
-        rhs = np.empty((6, 2 + self.dof))
-        rhs[:, 0], rhs[:, 1], rhs[:, 2:] = e, jac @ grad, jac
         _, sol, info = _posv(a, rhs)
         if info != 0:  # not positive definite: only at an exact singularity; least squares then
             sol = np.linalg.lstsq(a, rhs, rcond=None)[0]
-        step = jac.T @ sol[:, 0]
-        n_grad = grad - jac.T @ sol[:, 1]                     # N ∇H
-        n_diag = 1.0 - np.einsum("ij,ij->j", jac, sol[:, 2:])  # N_ii = n_i²
-        trace = float(n_diag.sum())  # 1 while the null space is one-dimensional
+        pinv_t = sol[:, 1:]                                    # A⁻¹ J
+        step = jac.T @ sol[:, 0]                               # J⁺ e
+        n_grad = grad - jac.T @ (pinv_t @ grad)                # N ∇H
+        n_diag = 1.0 - (jac * pinv_t).sum(axis=0)              # N_ii = n_i²
+        # the rest on seven floats
+        nd, g, ng = n_diag.tolist(), grad.tolist(), n_grad.tolist()
+        trace = sum(nd)  # 1 while the null space is one-dimensional
         if trace < 1.5:  # (near a singularity it is not: no drift, as in _null_step)
-            curvature = float(n_diag @ (1.0 / self._span2))
-            along = math.sqrt(max(0.0, float(grad @ n_grad)))  # |∇H · n|
+            curvature = sum(d * w for d, w in zip(nd, self._inv_span2))
+            along = math.sqrt(max(0.0, sum(x * y for x, y in zip(g, ng))))  # |∇H · n|
             scale = NULL_SPACE_GAIN / curvature
             if along * scale > IK_MAX_STEP:
                 scale = IK_MAX_STEP / along
-            step -= NULL_SPACE_TRACK_GAIN * scale * n_grad
-        return np.clip(q + step, self.lower, self.upper)
+            step = step - (NULL_SPACE_TRACK_GAIN * scale) * n_grad
+        return np.minimum(np.maximum(q + step, self.lower), self.upper)

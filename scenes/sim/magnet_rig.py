@@ -50,7 +50,8 @@ class _Stream:
 
     def at(self, t: float):
         q = self.rig._joints_at(self.t0 + t)
-        return q, np.zeros_like(q), np.zeros_like(q)
+        n = len(q)
+        return q, np.zeros(n), np.zeros(n)
 
 
 class WamMagnetRig:
@@ -79,6 +80,9 @@ class WamMagnetRig:
         self._presets = dict(presets)
         self._limits = coupling_limits(wall_thickness, coupling)
         self.magnet_z = wall_z + wall_thickness + coupling.clearance
+        self._magnet_template = np.eye(4)  # the magnet's pose but for its (x, y): face down, fixed yaw
+        self._magnet_template[:3, :3] = MAGNET_ROTATION
+        self._magnet_template[2, 3] = self.magnet_z
         self.kinematics = WamKinematics(WAM_BASE_POSE.matrix(), seed=seed)
         start_xy = np.asarray(start_xy, dtype=float)
         q0 = self.kinematics.inverse(self._magnet_matrix(start_xy), seed=np.array(WAM_HOME)).q
@@ -95,14 +99,13 @@ class WamMagnetRig:
         self._halted = ""
         self.log: list[tuple[float, np.ndarray, np.ndarray]] = []  # (t, magnet xy commanded, q commanded)
         self.camera = MagneticCamera(world, self._magnet_face_pose, start_xy, wall_z, wall_thickness, coupling,
-                                     fov_deg=fov_deg, rate_hz=rate_hz, seed=seed)
+                                     fov_deg=fov_deg, rate_hz=rate_hz, seed=seed, magnet_face=self._magnet_face)
         self.arm.execute(_Stream(self))
 
     # -- poses ---------------------------------------------------------------------------------
     def _magnet_matrix(self, xy) -> np.ndarray:
-        out = np.eye(4)
-        out[:3, :3] = MAGNET_ROTATION
-        out[:3, 3] = (xy[0], xy[1], self.magnet_z)
+        out = self._magnet_template.copy()
+        out[0, 3], out[1, 3] = xy[0], xy[1]
         return out
 
     def _magnet_face_pose(self) -> np.ndarray:
@@ -111,16 +114,29 @@ class WamMagnetRig:
                            physicsClientId=self.world.client)
         return pose_matrix(s[4], s[5])
 
+    def _magnet_face(self):
+        """The magnet's face for the coupling's physics step: position and x axis, as floats."""
+        s = p.getLinkState(self.arm.body, self._tcp_link, computeForwardKinematics=True,
+                           physicsClientId=self.world.client)
+        x, y, z, w = s[5]
+        return s[4], (1 - 2 * (y * y + z * z), 2 * (x * y + z * w), 2 * (x * z - y * w))
+
     def _commanded_xy(self, t: float):
         if self._path is None:
             return self._hold_xy.copy(), np.zeros(2), np.zeros(2)
         p, v, a = self._path.at(t - self._path_t0)
         return np.asarray(p, float), np.asarray(v, float), np.asarray(a, float)
 
+    def _commanded_position(self, t: float) -> np.ndarray:
+        """The commanded magnet (x, y) at ``t`` (what the IK needs at every physics step)."""
+        if self._path is None:
+            return self._hold_xy.copy()
+        return np.asarray(self._path.at(t - self._path_t0)[0], float)
+
     def _joints_at(self, t: float) -> np.ndarray:
         if abs(t - self._q_t) < 1e-9:
             return self._q.copy()
-        xy, _, _ = self._commanded_xy(t)
+        xy = self._commanded_position(t)
         if self._joint_step < RESTING_JOINT_STEP and xy[0] == self._q_xy[0] and xy[1] == self._q_xy[1]:
             q = self._q  # the magnet rests and the elbow's drift has died out: nothing to solve
         else:

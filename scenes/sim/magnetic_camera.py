@@ -162,6 +162,9 @@ class MagneticCamera:
     magnet_pose:
         ``magnet_pose() -> 4 × 4`` world pose of the external magnet's face (its ``z`` axis
         points out of the magnet, towards the wall).
+    magnet_face:
+        Optionally the face's position and ``x`` axis as floats, ``magnet_face() -> ((x, y, z),
+        (ax, ay, az))``: what the physics step (120 Hz) needs, without building a 4 × 4.
     start_xy, wall_z, wall_thickness:
         Where the camera starts on the wall's inner face (``z = wall_z``) and the wall's thickness.
     width, height, fov_deg, rate_hz:
@@ -173,11 +176,13 @@ class MagneticCamera:
     def __init__(self, world: World, magnet_pose, start_xy, wall_z: float, wall_thickness: float,
                  coupling: MagneticCoupling = COUPLING, width: int = 160, height: int = 120,
                  fov_deg: float = 70.0, rate_hz: float = 10.0, fov_range: tuple[float, float] = (40.0, 100.0),
-                 near: float = 0.01, far: float = 0.5, hall_noise: float = 0.0005, seed: int = 0):
+                 near: float = 0.01, far: float = 0.5, hall_noise: float = 0.0005, seed: int = 0,
+                 magnet_face=None):
         if not 0.5 <= rate_hz <= 60.0:
             raise ConfigurationError(f"the camera's frame rate must lie in [0.5, 60] Hz, got {rate_hz}")
         self.world, self.coupling = world, coupling
         self.magnet_pose = magnet_pose
+        self._magnet_face = magnet_face if magnet_face is not None else self._face_from_pose
         self.wall_z, self.wall_thickness = float(wall_z), float(wall_thickness)
         self.width, self.height, self.rate_hz = int(width), int(height), float(rate_hz)
         self.near, self.far = float(near), float(far)
@@ -209,6 +214,11 @@ class MagneticCamera:
         world.add_step_callback(self._on_step)
 
     # -- state ---------------------------------------------------------------------------------
+    def _face_from_pose(self):
+        """The magnet's face as (position, x axis) floats, from ``magnet_pose``'s 4 × 4."""
+        m = self.magnet_pose().tolist()
+        return (m[0][3], m[1][3], m[2][3]), (m[0][0], m[1][0], m[2][0])
+
     def pose(self) -> np.ndarray:
         pos, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=self.world.client)
         return pose_matrix(pos, orn)
@@ -261,8 +271,11 @@ class MagneticCamera:
             self.width, self.height, viewMatrix=view.T.reshape(-1).tolist(), projectionMatrix=proj,
             renderer=p.ER_TINY_RENDERER, shadow=0, flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=self.world.client)
         rgb = np.asarray(rgba, dtype=np.uint8).reshape(self.height, self.width, 4)[:, :, :3].copy()
-        zbuf = np.asarray(zbuf, dtype=np.float64).reshape(self.height, self.width)
-        depth = self.far * self.near / (self.far - (self.far - self.near) * zbuf)
+        # depth = far near / (far - (far - near) z), in place (the same operations, no temporaries)
+        depth = np.array(zbuf, dtype=np.float64).reshape(self.height, self.width)
+        depth *= -(self.far - self.near)
+        depth += self.far
+        np.divide(self.far * self.near, depth, out=depth)
         self.render_seconds += time.perf_counter() - t0
         self.frames_rendered += 1
         return RGBDImage(rgb=rgb, depth=depth.astype(np.float32), intrinsics=self.intrinsics(),
@@ -288,9 +301,7 @@ class MagneticCamera:
         # was most of its cost); the same model as the docstring's
         c = world.client
         k = self.coupling
-        magnet = self.magnet_pose()
-        mxx, myx, mzx = float(magnet[0, 0]), float(magnet[1, 0]), float(magnet[2, 0])  # the magnet's x axis
-        mpx, mpy, mpz = float(magnet[0, 3]), float(magnet[1, 3]), float(magnet[2, 3])
+        (mpx, mpy, mpz), (mxx, myx, mzx) = self._magnet_face()  # the magnet's face: position, x axis
         pos, (qx, qy, qz, qw) = p.getBasePositionAndOrientation(self.body, physicsClientId=c)
         up = (2 * (qx * qz + qy * qw), 2 * (qy * qz - qx * qw), 1 - 2 * (qx * qx + qy * qy))   # body z
         x_axis = (1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy + qz * qw), 2 * (qx * qz - qy * qw))  # body x
@@ -314,7 +325,9 @@ class MagneticCamera:
         want_x = (mxx - along * want_up[0], myx - along * want_up[1], mzx - along * want_up[2])
         a1, a2 = _cross(up, want_up), _cross(x_axis, want_x)
         gain = k.align_stiffness * strength
-        torque = tuple(gain * (a1[i] + a2[i]) - k.align_damping * ang[i] for i in range(3))
+        damping = k.align_damping
+        torque = (gain * (a1[0] + a2[0]) - damping * ang[0], gain * (a1[1] + a2[1]) - damping * ang[1],
+                  gain * (a1[2] + a2[2]) - damping * ang[2])
         p.applyExternalTorque(self.body, -1, torque, p.WORLD_FRAME, physicsClientId=c)
         if not self.lost and d > k.lost_separation:
             self.lost, self.lost_at = True, world.time
