@@ -142,3 +142,21 @@ def test_frames_come_at_the_fixed_rate(scene):
     world.run_for(1.0)
     assert cam.frames_rendered == 10
     assert cam.latest_frame().rgb.shape == (120, 160, 3)
+
+
+def test_the_outside_view_looks_into_the_cavity_past_the_front_wall_and_puts_the_wall_back(scene):
+    import pybullet as p
+
+    from scenes.worlds.abdomen import FRONT_WALL, KIDNEY, outside_view
+
+    world, abdomen = scene
+    wall = abdomen.bodies[FRONT_WALL]
+    before = p.getBasePositionAndOrientation(wall, physicsClientId=world.client)
+    eye, target = (0.0, -0.9, 0.1), KIDNEY["centre"]  # level with the kidney, straight through the front wall
+    seen = outside_view(world, wall, eye, target, fov_deg=20, width=64, height=48)
+    walled = outside_view(world, None, eye, target, fov_deg=20, width=64, height=48)
+    assert p.getBasePositionAndOrientation(wall, physicsClientId=world.client) == before
+    kidney = np.array(KIDNEY["rgba"][:3]) * 255
+    centre = seen[24, 32].astype(float)  # the kidney is what the picture's centre shows
+    assert centre[0] > 1.5 * centre[1] and np.linalg.norm(centre - kidney) < 90
+    assert np.abs(walled[24, 32].astype(float) - centre).max() > 30  # with the wall there it is hidden

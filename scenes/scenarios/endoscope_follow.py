@@ -260,7 +260,7 @@ class EndoscopeFollowScenario(Scenario[EndoscopeScene, RunResult]):
         errors = np.array(score["error"], dtype=float)
         in_view = np.array(score["in_view"], dtype=bool)
         if self.keep_frames:
-            result.outside_rgb = _outside_view(scene.world)
+            result.outside_rgb = _outside_view(scene)
         result.tree_text = ascii_tree(root)
         try:
             from planners.xml_io import to_xml
@@ -330,15 +330,13 @@ def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: s
     return result
 
 
-def _outside_view(world) -> np.ndarray:
-    """A picture of the set-up from outside, through the open front of the simulator."""
-    import pybullet as p
+def _outside_view(scene: EndoscopeScene) -> np.ndarray:
+    """A picture of the set-up from outside, through the open front of the simulator (its front
+    wall moved out of the picture: :func:`scenes.worlds.abdomen.outside_view`)."""
+    from scenes.worlds.abdomen import FRONT_WALL, outside_view
 
-    view = p.computeViewMatrix([-0.25, -0.95, 0.30], [0.05, 0.0, 0.12], [0, 0, 1], physicsClientId=world.client)
-    proj = p.computeProjectionMatrixFOV(45, 4 / 3, 0.05, 5.0, physicsClientId=world.client)
-    _, _, rgba, _, _ = p.getCameraImage(640, 480, view, proj, renderer=p.ER_TINY_RENDERER,
-                                        flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=world.client)
-    return np.asarray(rgba, dtype=np.uint8).reshape(480, 640, 4)[:, :, :3].copy()
+    return outside_view(scene.world, scene.abdomen.bodies.get(FRONT_WALL), eye=(-0.25, -0.95, 0.30),
+                        target=(0.05, 0.0, 0.12), fov_deg=45)
 
 
 def write_outputs(result: RunResult, out: Path) -> list[str]:

@@ -69,26 +69,13 @@ def write_gif(frames: Sequence[tuple[float, int, np.ndarray]], path: Path) -> Pa
 
 def outside_view(world, front_wall: int | None = None, width: int = 640, height: int = 480) -> np.ndarray:
     """The set-up from outside and in front (-y): both arms, the trocar and, inside, the organs, the
-    instrument and the surgeon's hand: RGB (height, width, 3).
+    instrument and the surgeon's hand: RGB (height, width, 3).  The front side wall
+    (``front_wall``, the abdomen's ``side_ym``) is moved out of the picture for the render
+    (:func:`scenes.worlds.abdomen.outside_view`)."""
+    from scenes.worlds.abdomen import outside_view as abdomen_outside_view
 
-    The simulator's front side wall (``front_wall``, the abdomen's ``side_ym``) has no visual shape,
-    but PyBullet's renderer draws a body without one by its collision shape; it is moved out of
-    the picture for the render and put back."""
-    import pybullet as p
-
-    c = world.client
-    saved = p.getBasePositionAndOrientation(front_wall, physicsClientId=c) if front_wall is not None else None
-    try:
-        if saved is not None:
-            p.resetBasePositionAndOrientation(front_wall, [0.0, 0.0, -50.0], saved[1], physicsClientId=c)
-        view = p.computeViewMatrix([-0.10, -1.00, 0.42], [0.05, 0.0, 0.17], [0, 0, 1], physicsClientId=c)
-        proj = p.computeProjectionMatrixFOV(55, width / height, 0.05, 5.0, physicsClientId=c)
-        _, _, rgba, _, _ = p.getCameraImage(width, height, view, proj, renderer=p.ER_TINY_RENDERER,
-                                            flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=c)
-    finally:
-        if saved is not None:
-            p.resetBasePositionAndOrientation(front_wall, saved[0], saved[1], physicsClientId=c)
-    return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
+    return abdomen_outside_view(world, front_wall, eye=(-0.10, -1.00, 0.42), target=(0.05, 0.0, 0.17), fov_deg=55,
+                                width=width, height=height)
 
 
 def write_png(rgb: np.ndarray, path: Path) -> Path:

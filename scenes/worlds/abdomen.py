@@ -26,7 +26,8 @@ import pybullet as p
 from scenes.sim.world import World
 
 __all__ = ["CAVITY_SIZE", "WALL_THICKNESS", "WALL_Z", "HAND_PORT", "TOOL_PORT", "ROBOT_TOOL_PORT", "HILUM",
-           "KIDNEY", "MARKER_RGB", "HAND_PARTS", "BOWEL", "forearm_pose", "Tube", "AbdomenWorld", "build_abdomen", "VIEW_PRESETS"]
+           "KIDNEY", "MARKER_RGB", "HAND_PARTS", "BOWEL", "forearm_pose", "Tube", "AbdomenWorld", "build_abdomen",
+           "VIEW_PRESETS", "FRONT_WALL", "outside_view"]
 
 # --- the simulator (seed 000 §2.5; shared/facts/robots.md) -----------------------------------
 #: Inner cavity (x, y, z) [m]: 47 × 37 × 20 cm.
@@ -243,6 +244,34 @@ class AbdomenWorld:
     def target_radius(target: str) -> float:
         """How far the target's visible surface lies from its ground-truth point [m] (occlusion test)."""
         return TOOL_TIP_RADIUS if target == "tool" else HAND_MARKER_HALF_EXTENTS[2]
+
+
+#: The abdomen's body that is the simulator's front side wall (-y): collision-only, the side an
+#: outside view looks in through.
+FRONT_WALL = "side_ym"
+
+
+def outside_view(world: World, front_wall: int | None, eye, target, fov_deg: float = 45.0,
+                 width: int = 640, height: int = 480) -> np.ndarray:
+    """The set-up seen from outside, from ``eye`` towards ``target`` [m]: RGB (height, width, 3).
+
+    The simulator's front side wall (``front_wall``, the body ``bodies[FRONT_WALL]``) has no
+    visual shape, but PyBullet's renderer draws a body without one by its collision shape, which
+    would hide the cavity behind a grey wall: it is moved out of the picture for the render and put
+    back (nothing steps the physics in between).  ``front_wall=None``: nothing is moved."""
+    c = world.client
+    saved = p.getBasePositionAndOrientation(front_wall, physicsClientId=c) if front_wall is not None else None
+    try:
+        if saved is not None:
+            p.resetBasePositionAndOrientation(front_wall, [0.0, 0.0, -50.0], saved[1], physicsClientId=c)
+        view = p.computeViewMatrix(list(eye), list(target), [0, 0, 1], physicsClientId=c)
+        proj = p.computeProjectionMatrixFOV(fov_deg, width / height, 0.05, 5.0, physicsClientId=c)
+        _, _, rgba, _, _ = p.getCameraImage(width, height, view, proj, renderer=p.ER_TINY_RENDERER,
+                                            flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=c)
+    finally:
+        if saved is not None:
+            p.resetBasePositionAndOrientation(front_wall, saved[0], saved[1], physicsClientId=c)
+    return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
 
 
 def forearm_pose(palm) -> tuple[np.ndarray, list[float]]:
