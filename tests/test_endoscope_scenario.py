@@ -46,6 +46,8 @@ def test_a_short_run_follows_the_tool_and_reports_every_figure(tmp_path, capsys)
     assert result["camera_lost"] == 0 and result["success"] is True
     assert result["camera_jerk_peak_over_limit"] <= 1.0 + 1e-6
     assert result["frames"] == 30 and result["in_view_share"] > 0.9
+    # the follower's detections are scored after the deadline has preempted it
+    assert result["detection_rate"] > 0.9 and result["detector_error_px_median"] < 2.0
     for name in ("endoscope.gif", "outside.png", "tree.txt", "program.xml", "result.json", "run-log.jsonl"):
         assert (out / name).stat().st_size > 0, name
     from behaviours.bt.recorder import read_log

@@ -133,9 +133,11 @@ class EndoscopeFollowScenario(Scenario[EndoscopeScene, RunResult]):
         self.start_view, self.mode, self.keep_frames = start_view, mode, bool(keep_frames)
         self.root = None
         self.follow = None
+        self._skill = None  # the follower's skill, kept past its preemption (terminate lets it go)
 
     @contextmanager
     def build(self) -> Iterator[EndoscopeScene]:
+        import behaviours.endoscope  # noqa: F401  (imported here, not in bind: the episode times the loop)
         from scenes.sim.magnet_rig import WamMagnetRig
         from scenes.sim.world import World
         from scenes.worlds.abdomen import VIEW_PRESETS, WALL_THICKNESS, WALL_Z, build_abdomen
@@ -224,6 +226,12 @@ class EndoscopeFollowScenario(Scenario[EndoscopeScene, RunResult]):
         tree.setup(arm=scene.rig, markers=MARKER_RGB)
         return tree
 
+    def before_tick(self, scene: EndoscopeScene) -> None:
+        # the judge scores the follower's detections after the deadline, when the preempted
+        # behaviour has let its skill go: keep a hold of it
+        if self.follow is not None and self.follow.skill is not None:
+            self._skill = self.follow.skill
+
     def deadline(self, scene: EndoscopeScene) -> float:
         return scene.t_offset + self.duration_s
 
@@ -245,8 +253,8 @@ class EndoscopeFollowScenario(Scenario[EndoscopeScene, RunResult]):
                             and c is not root), "") or leaf.feedback_message
         # the follower's detections (made at the tick after each frame), matched to the truth
         detections = {}
-        if self.follow is not None and self.follow.skill is not None:
-            detections = {round(t, 6): d for t, d in self.follow.skill.detections}
+        if self._skill is not None:
+            detections = {round(t, 6): d for t, d in self._skill.detections}
         det_error_px = [math.hypot(d.u - score["truth"][t][0], d.v - score["truth"][t][1])
                         for t, d in detections.items() if d is not None and t in score["truth"] and score["truth"][t][2]]
         detected = [detections.get(t) is not None for t in score["truth"]]
