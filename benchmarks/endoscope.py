@@ -8,7 +8,10 @@ side in one run, on the same scripted surgeon (fixed difficulty, scenes.worlds.s
   no-dead-zone   the same follower re-centring at any error
 
 For each mode it reports, over all runs: in_view_share (share of frames in which the ground-truth
-target projects inside the image, unoccluded), the centring error's median and 95th percentile
+target projects inside the image, unoccluded), the same share over only the frames in which some
+camera position on the wall could see the target at all (in_view_share_where_visible: the line
+casting of `bench endoscope-occlusion`; the rest of the gap to 1 is the follower's, while
+1 - visible_somewhere_share is the frames the hand hides the tip from everywhere), the centring error's median and 95th percentile
 (over all frames, normalised by the half-diagonal), camera losses, the peak commanded jerk over
 its limit (magnet and WAM joints, every physics step), the share of frames in which the camera
 moves (a calm picture moves little), and the real-time factor with the camera rendering: by the
@@ -79,6 +82,9 @@ def _aggregate(runs: list[dict]) -> dict:
         "success_share": round(float(np.mean([r["success"] for r in runs])), 4),
         "in_view_share": round(float(np.mean(values("in_view_share"))), 4),
         "in_view_share_min": round(float(np.min(values("in_view_share"))), 4),
+        "in_view_share_where_visible": round(float(np.mean(values("in_view_share_where_visible"))), 4),
+        "in_view_share_where_visible_min": round(float(np.min(values("in_view_share_where_visible"))), 4),
+        "visible_somewhere_share": round(float(np.mean(values("visible_somewhere_share"))), 4),
         "centring_error_median": round(float(np.median(values("centring_error_median"))), 4),
         "centring_error_p95": round(float(np.median(values("centring_error_p95"))), 4),
         "camera_lost": int(sum(values("camera_lost"))),
@@ -156,6 +162,9 @@ def main(args: argparse.Namespace) -> int:
         print(to_json(result))
         return 0
     rows = [("in view share (mean)", "in_view_share"), ("in view share (min)", "in_view_share_min"),
+            ("in view where visible (mean)", "in_view_share_where_visible"),
+            ("in view where visible (min)", "in_view_share_where_visible_min"),
+            ("visible somewhere (mean)", "visible_somewhere_share"),
             ("centring error median", "centring_error_median"), ("centring error p95", "centring_error_p95"),
             ("camera lost", "camera_lost"), ("peak jerk / limit", "camera_jerk_peak_over_limit"),
             ("camera moving share", "camera_moving_share"), ("real-time factor", "real_time_factor_median"),
@@ -163,13 +172,15 @@ def main(args: argparse.Namespace) -> int:
             ("render ms / frame", "render_ms_per_frame"), ("cpu s / sim s (median)", "cpu_s_per_sim_s_median"),
             ("occluded share (mean)", "occluded_share"), ("success share", "success_share")]
     print(f"endoscope benchmark: seeds {','.join(map(str, seeds))} x targets tool,hand, {args.duration:g} s each")
-    print(f"{'metric':26s}" + "".join(f"{m:>16s}" for m in MODES))
+    print(f"{'metric':30s}" + "".join(f"{m:>16s}" for m in MODES))
     for label, key in rows:
-        print(f"{label:26s}" + "".join(f"{summary[m][key]!s:>16s}" for m in MODES))
-    print("per run (follow | no-dead-zone | fixed): in view, error median, moving share")
+        print(f"{label:30s}" + "".join(f"{summary[m][key]!s:>16s}" for m in MODES))
+    print("per run (follow | no-dead-zone | fixed): in view, in view where visible, error median, moving share;"
+          " visible somewhere")
     for a, b, c in zip(runs["follow"], runs["no-dead-zone"], runs["fixed"]):
         print(f"  seed {a['seed']} {a['target']:4s}  " + " | ".join(
-            f"{r['in_view_share']} {r['centring_error_median']} {r['camera_moving_share']}" for r in (a, b, c)))
+            f"{r['in_view_share']} {r['in_view_share_where_visible']} {r['centring_error_median']} "
+            f"{r['camera_moving_share']}" for r in (a, b, c)) + f"; {a['visible_somewhere_share']}")
     print("goals: " + ", ".join(f"{g} {'met' if ok else 'NOT met'}" for g, ok in goals.items()))
     print(f"load average (1 min) at start {load['start']}, at end {load['end']} (wall-clock figures depend on it)")
     for m in MODES:

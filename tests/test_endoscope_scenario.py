@@ -41,8 +41,12 @@ def test_a_short_run_follows_the_tool_and_reports_every_figure(tmp_path, capsys)
     result = json.loads(capsys.readouterr().out)
     assert code == 0, result
     for key in ("success", "in_view_share", "centring_error_median", "centring_error_p95", "camera_lost",
-                "camera_jerk_peak_over_limit", "sim_time_s", "wall_time_s", "real_time_factor", "cpu_s_per_sim_s"):
+                "camera_jerk_peak_over_limit", "sim_time_s", "wall_time_s", "real_time_factor", "cpu_s_per_sim_s",
+                "in_view_share_where_visible", "visible_somewhere_share"):
         assert key in result, key
+    # nothing hides the tip from the whole wall in these 3 s: both in-view shares agree
+    assert result["visible_somewhere_share"] == 1.0
+    assert result["in_view_share_where_visible"] == result["in_view_share"]
     assert result["camera_lost"] == 0 and result["success"] is True
     assert result["camera_jerk_peak_over_limit"] <= 1.0 + 1e-6
     assert result["frames"] == 30 and result["in_view_share"] > 0.9

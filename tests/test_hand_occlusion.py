@@ -34,3 +34,30 @@ def test_a_tip_just_under_the_kidneys_surface_is_hidden_only_when_the_organs_cou
         assert with_organs.visible_share(hand_far, tip) == 0.0
     with HandOcclusion(MAGNET_REGION, LENS_Z, grid=(11, 8)) as hand_only:
         assert hand_only.visible_share(hand_far, tip) == 1.0
+
+
+def test_target_visible_means_seen_from_at_least_one_lens_position(occlusion):
+    hidden, beside = ((0.0, 0.0, 0.09), (0.0, 0.0, 0.07)), ((0.06, 0.0, 0.10), (0.0, 0.0, 0.06))
+    assert not occlusion.target_visible(*hidden)
+    assert occlusion.target_visible(*beside)
+
+
+def test_the_hands_marker_is_not_hidden_by_its_own_hand_but_by_the_instrument_held_over_it():
+    from scenes.worlds.abdomen import AbdomenWorld
+
+    palm = (0.05, 0.0, 0.08)
+    marker = AbdomenWorld.target_point("hand", palm, (0.0, 0.0, 0.0))
+    with HandOcclusion(MAGNET_REGION, LENS_Z, grid=(21, 16), target="hand") as sight:
+        far = (-0.12, 0.08, 0.07)
+        assert sight.target_visible(palm, far)
+        alone = sight.visible_share(palm, marker, tool_tip=far)  # only the forearm hides it, from low angles
+        assert 0.7 < alone < 1.0
+        over = (marker[0], marker[1], marker[2] + 0.008)  # the tip just above the marker
+        assert sight.visible_share(palm, marker, tool_tip=over) < alone - 0.3
+
+
+def test_an_unknown_occlusion_target_is_refused():
+    from skills.errors import ConfigurationError
+
+    with pytest.raises(ConfigurationError, match="unknown occlusion target"):
+        HandOcclusion(MAGNET_REGION, LENS_Z, target="scalpel")

@@ -111,7 +111,7 @@ class EndoscopeScene:
     surgeon: object
     t_offset: float = 0.0
     score: dict = field(default_factory=lambda: {"in_view": [], "error": [], "moving": [], "wide": [],
-                                                 "occluded": [], "truth": {}})
+                                                 "occluded": [], "truth": {}, "surgeon_t": []})
     frames: list = field(default_factory=list)  # (rgb, frame time) kept for the GIF
 
 
@@ -185,6 +185,7 @@ class EndoscopeFollowScenario(Scenario[EndoscopeScene, RunResult]):
                     rendered = float(frame.depth[int(v), int(u)])
                     visible = rendered >= z - k_radius - 0.01
                 score["in_view"].append(bool(visible))
+                score["surgeon_t"].append(t)
                 score["occluded"].append(bool(inside and not visible))
                 score["error"].append(centring_error(u, v, k) if z > 0 else math.inf)
                 cam = rig.camera.pose()[:3, 3]
@@ -277,6 +278,10 @@ class EndoscopeFollowScenario(Scenario[EndoscopeScene, RunResult]):
         except Exception as exc:  # the exporter's vocabulary may not know these nodes yet
             result.tree_xml = f"<!-- not exportable: {exc} -->\n"
         finite = errors[np.isfinite(errors)]
+        # the frames in which some camera position on the wall sees the target (after the timed
+        # episode: line casting against the surgeon's hand, forearm and instrument, and the organs)
+        visible_somewhere = _visible_somewhere(self.target, scene.surgeon, score["surgeon_t"])
+        reachable = in_view[visible_somewhere] if len(visible_somewhere) == len(in_view) else in_view[:0]
         lost = int(rig.camera.losses)
         if lost and not failure:
             failure = "camera lost"
@@ -290,6 +295,10 @@ class EndoscopeFollowScenario(Scenario[EndoscopeScene, RunResult]):
             "success": not failure and lost == 0,
             "failure_reason": failure or None,
             "in_view_share": round(float(in_view.mean()), 4) if len(in_view) else 0.0,
+            # in_view_share over the frames in which the target could be seen at all (issue 11's
+            # share counts the frames the hand hides the tip from every camera position too)
+            "in_view_share_where_visible": round(float(reachable.mean()), 4) if len(reachable) else None,
+            "visible_somewhere_share": round(float(np.mean(visible_somewhere)), 4) if len(visible_somewhere) else None,
             "centring_error_median": round(float(np.median(errors)), 4) if len(errors) and np.isfinite(np.median(errors)) else None,
             "centring_error_p95": round(float(np.percentile(finite, 95)), 4) if len(finite) else None,
             "camera_lost": lost,
@@ -336,6 +345,20 @@ def run(seed: int, target: str = "tool", duration_s: float = 30.0, start_view: s
     if out is not None:
         result.summary["outputs"] = done.artefacts
     return result
+
+
+def _visible_somewhere(target: str, surgeon, times) -> np.ndarray:
+    """Per scored frame (the surgeon's clock ``times``): can any lens position over the magnet's
+    region see the target?  :class:`scenes.worlds.occlusion.HandOcclusion`, the line casting of
+    ``bench endoscope-occlusion`` (organs included)."""
+    from scenes.sim.magnetic_camera import COUPLING
+    from scenes.worlds.abdomen import WALL_Z
+    from scenes.worlds.occlusion import HandOcclusion
+
+    if not times:
+        return np.zeros(0, dtype=bool)
+    with HandOcclusion(MAGNET_REGION, WALL_Z - COUPLING.camera_size[2], organs=True, target=target) as sight:
+        return np.array([sight.target_visible(surgeon.hand(t), surgeon.tool_tip(t)) for t in times], dtype=bool)
 
 
 def _outside_view(scene: EndoscopeScene) -> np.ndarray:

@@ -6,6 +6,12 @@ out of view for any follower, however good, so their share bounds the ``in_view_
 can be reached for the tool.  :class:`HandOcclusion` tests the straight lines from the tip to a
 grid of lens positions over the magnet's region against the hand's boxes and the forearm
 (their geometry from :mod:`scenes.worlds.abdomen`), in a physics client of its own.
+
+For the hand's marker as the target (``target="hand"``) the hand's own boxes are left out (the
+marker lies on them) and the instrument's drawn shaft and tip are tested instead, besides the
+forearm.  :meth:`HandOcclusion.target_visible` answers per frame whether *some* lens position
+sees the target: the endoscope-follow scenario's ``in_view_share_where_visible`` counts only
+those frames (``bench endoscope-occlusion`` the others).
 """
 
 from __future__ import annotations
@@ -13,7 +19,11 @@ from __future__ import annotations
 import numpy as np
 import pybullet as p
 
-from scenes.worlds.abdomen import FOREARM_DRAWN, FOREARM_RADIUS, HAND_PARTS, _z_to, forearm_pose
+from skills.errors import ConfigurationError
+
+from scenes.worlds.abdomen import (FOREARM_DRAWN, FOREARM_RADIUS, HAND_PARTS, TOOL_PORT, TOOL_SHAFT_DRAWN,
+                                   TOOL_SHAFT_RADIUS, TOOL_TIP_RADIUS, WALL_THICKNESS, WALL_Z, AbdomenWorld, _z_to,
+                                   forearm_pose)
 
 __all__ = ["HandOcclusion"]
 
@@ -32,17 +42,36 @@ class HandOcclusion:
     organs:
         Also test against the kidney, the hilum's vessels and the bowel loops (a tip that dips
         behind or into tissue is hidden too).
+    target:
+        Whose visibility is tested: ``"tool"`` (the tip; hidden by the hand and the forearm) or
+        ``"hand"`` (the marker on the back of the hand; hidden by the forearm and the
+        instrument's drawn shaft and tip, the hand's own boxes left out).
     """
 
-    def __init__(self, region, lens_z: float, grid: tuple[int, int] = (41, 31), organs: bool = False):
+    def __init__(self, region, lens_z: float, grid: tuple[int, int] = (41, 31), organs: bool = False,
+                 target: str = "tool"):
+        if target not in ("tool", "hand"):
+            raise ConfigurationError(f"unknown occlusion target {target!r}: choose 'tool' or 'hand'")
+        self.target = target
         (xlo, xhi), (ylo, yhi) = region
         gx, gy = np.meshgrid(np.linspace(xlo, xhi, grid[0]), np.linspace(ylo, yhi, grid[1]))
         self.lenses = np.column_stack([gx.ravel(), gy.ravel(), np.full(gx.size, float(lens_z))])
+        self._lens_list = self.lenses.tolist()
         self.client = p.connect(p.DIRECT)
         c = self.client
-        shape = p.createCollisionShapeArray([p.GEOM_BOX] * len(HAND_PARTS), halfExtents=[h for _, h, _ in HAND_PARTS],
-                                            collisionFramePositions=[o for _, _, o in HAND_PARTS], physicsClientId=c)
-        self.hand = p.createMultiBody(0.0, shape, physicsClientId=c)
+        self.hand = self.shaft = self.tip = None
+        if target == "tool":
+            shape = p.createCollisionShapeArray([p.GEOM_BOX] * len(HAND_PARTS),
+                                                halfExtents=[h for _, h, _ in HAND_PARTS],
+                                                collisionFramePositions=[o for _, _, o in HAND_PARTS], physicsClientId=c)
+            self.hand = p.createMultiBody(0.0, shape, physicsClientId=c)
+        else:  # the instrument as the camera sees it (scenes.worlds.abdomen draws this much of it)
+            shaft = p.createCollisionShape(p.GEOM_BOX, halfExtents=(TOOL_SHAFT_RADIUS, TOOL_SHAFT_RADIUS,
+                                                                    TOOL_SHAFT_DRAWN / 2),
+                                           collisionFramePosition=(0, 0, TOOL_SHAFT_DRAWN / 2), physicsClientId=c)
+            self.shaft = p.createMultiBody(0.0, shaft, physicsClientId=c)
+            tip = p.createCollisionShape(p.GEOM_SPHERE, radius=TOOL_TIP_RADIUS, physicsClientId=c)
+            self.tip = p.createMultiBody(0.0, tip, physicsClientId=c)
         arm = p.createCollisionShape(p.GEOM_CYLINDER, radius=FOREARM_RADIUS, height=FOREARM_DRAWN,
                                      collisionFramePosition=(0, 0, FOREARM_DRAWN / 2), physicsClientId=c)
         self.forearm = p.createMultiBody(0.0, arm, physicsClientId=c)
@@ -64,18 +93,48 @@ class HandOcclusion:
 
     def place_hand(self, palm) -> None:
         c = self.client
-        p.resetBasePositionAndOrientation(self.hand, np.asarray(palm, float).tolist(), [0, 0, 0, 1], physicsClientId=c)
+        if self.hand is not None:
+            p.resetBasePositionAndOrientation(self.hand, np.asarray(palm, float).tolist(), [0, 0, 0, 1],
+                                              physicsClientId=c)
         wrist, orientation = forearm_pose(palm)
         p.resetBasePositionAndOrientation(self.forearm, wrist.tolist(), orientation, physicsClientId=c)
 
-    def visible_share(self, palm, point) -> float:
-        """Share of the lens positions from which ``point`` is not hidden by the hand at ``palm``."""
-        self.place_hand(palm)
-        point = np.asarray(point, float).tolist()
+    def place_tool(self, tool_tip) -> None:
+        """The instrument's tip at ``tool_tip``, its shaft towards its trocar (as the abdomen places it)."""
+        if self.shaft is None:
+            return
+        c = self.client
+        tip = np.asarray(tool_tip, float)
+        port = np.array([TOOL_PORT[0], TOOL_PORT[1], WALL_Z + WALL_THICKNESS / 2])
+        p.resetBasePositionAndOrientation(self.shaft, tip.tolist(), _z_to(port - tip), physicsClientId=c)
+        p.resetBasePositionAndOrientation(self.tip, tip.tolist(), [0, 0, 0, 1], physicsClientId=c)
+
+    def _unblocked(self, point, lenses) -> list[bool]:
         # from each lens to the point: a ray that starts inside a shape does not hit it, and the
         # point (not the lens) may lie inside the tissue
-        hits = p.rayTestBatch(self.lenses.tolist(), [point] * len(self.lenses), physicsClientId=self.client)
-        return float(np.mean([h[0] < 0 for h in hits]))
+        hits = p.rayTestBatch(lenses, [point] * len(lenses), physicsClientId=self.client)
+        return [h[0] < 0 for h in hits]
+
+    def visible_share(self, palm, point, tool_tip=None) -> float:
+        """Share of the lens positions from which ``point`` is not hidden by the hand at ``palm``
+        (and, for the hand as the target, by the instrument with its tip at ``tool_tip``)."""
+        self.place_hand(palm)
+        if tool_tip is not None:
+            self.place_tool(tool_tip)
+        return float(np.mean(self._unblocked(np.asarray(point, float).tolist(), self._lens_list)))
+
+    def target_visible(self, palm, tool_tip) -> bool:
+        """Whether at least one lens position sees the target (the tool's tip, or the centre of the
+        hand's marker) with the surgeon's hand at ``palm`` and the tool's tip at ``tool_tip``:
+        ``visible_share(...) > 0``, asked first of the grid position nearest above the target."""
+        self.place_hand(palm)
+        self.place_tool(tool_tip)
+        point = AbdomenWorld.target_point(self.target, palm, tool_tip)
+        nearest = int(np.argmin(np.sum((self.lenses[:, :2] - point[:2]) ** 2, axis=1)))
+        point = point.tolist()
+        if self._unblocked(point, [self._lens_list[nearest]])[0]:
+            return True
+        return any(self._unblocked(point, self._lens_list))
 
     def close(self) -> None:
         if self.client is not None:
