@@ -19,6 +19,7 @@ serve a real arm's driver.
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass
 
 import numpy as np
@@ -143,12 +144,14 @@ def _pose_error(p_t, r_t, rot, pos) -> tuple[list[float], float, float]:
     :func:`~scenes.robots.kinematics.rotation_error`.
     """
     e0, e1, e2 = p_t[0] - pos[0], p_t[1] - pos[1], p_t[2] - pos[2]
-    a, b = r_t, rot  # E = R_t Rᵀ: E_ij = a_i · b_j
-    e_ii = [a[i][0] * b[i][0] + a[i][1] * b[i][1] + a[i][2] * b[i][2] for i in range(3)]
-    def dot(i, j):
-        return a[i][0] * b[j][0] + a[i][1] * b[j][1] + a[i][2] * b[j][2]
-    v0, v1, v2 = dot(2, 1) - dot(1, 2), dot(0, 2) - dot(2, 0), dot(1, 0) - dot(0, 1)
-    trace = e_ii[0] + e_ii[1] + e_ii[2]
+    # E = R_t Rᵀ: E_ij = a_i · b_j (rows a of the target, b of the TCP), written out
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = r_t
+    (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = rot
+    v0 = (a20 * b10 + a21 * b11 + a22 * b12) - (a10 * b20 + a11 * b21 + a12 * b22)
+    v1 = (a00 * b20 + a01 * b21 + a02 * b22) - (a20 * b00 + a21 * b01 + a22 * b02)
+    v2 = (a10 * b00 + a11 * b01 + a12 * b02) - (a00 * b10 + a01 * b11 + a02 * b12)
+    trace = ((a00 * b00 + a01 * b01 + a02 * b02) + (a10 * b10 + a11 * b11 + a12 * b12)
+             + (a20 * b20 + a21 * b21 + a22 * b22))
     if trace > 1.0:  # cos θ > 0
         sv = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
         scale = 0.5 if sv < 1e-12 else math.atan2(sv / 2.0, (trace - 1.0) / 2.0) / sv
@@ -385,8 +388,8 @@ class WamKinematics:
         nd, g, ng = n_diag.tolist(), grad.tolist(), n_grad.tolist()
         trace = sum(nd)  # 1 while the null space is one-dimensional
         if trace < 1.5:  # (near a singularity it is not: no drift, as in _null_step)
-            curvature = sum(d * w for d, w in zip(nd, self._inv_span2))
-            along = math.sqrt(max(0.0, sum(x * y for x, y in zip(g, ng))))  # |∇H · n|
+            curvature = sum(map(operator.mul, nd, self._inv_span2))
+            along = math.sqrt(max(0.0, sum(map(operator.mul, g, ng))))  # |∇H · n|
             scale = NULL_SPACE_GAIN / curvature
             if along * scale > IK_MAX_STEP:
                 scale = IK_MAX_STEP / along
