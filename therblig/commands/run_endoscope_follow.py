@@ -15,7 +15,9 @@ examples:
 
 --json prints one object with success, in_view_share, centring_error_median,
 centring_error_p95, camera_lost, camera_jerk_peak_over_limit, camera_moving_share, sim_time_s,
-wall_time_s, real_time_factor (and more).  --out writes endoscope.gif (the endoscope's view,
+wall_time_s, real_time_factor (and more: in_view_share_where_visible is the in-view share over
+only the frames in which some camera position on the wall could see the target past the
+surgeon's hand, visible_somewhere_share the share of those frames; docs/endoscope.md).  --out writes endoscope.gif (the endoscope's view,
 the detected target ringed), outside.png, tree.txt, program.xml, result.json and run-log.jsonl
 (every tick of the tree, for `therblig replay`).
 
@@ -84,6 +86,9 @@ def main(args) -> int:
               f"in {r['wall_time_s']:.1f} s (real-time factor {r['real_time_factor']})")
         print(f"  in view {100 * r['in_view_share']:.1f} % of {r['frames']} frames; centring error median "
               f"{r['centring_error_median']}, p95 {r['centring_error_p95']}")
+        if r.get("in_view_share_where_visible") is not None:
+            print(f"  in view {100 * r['in_view_share_where_visible']:.1f} % of the frames in which the target could "
+                  f"be seen from the wall ({100 * r['visible_somewhere_share']:.1f} % of them)")
         print(f"  camera moving {100 * r['camera_moving_share']:.1f} % of frames; lost {r['camera_lost']} times; "
               f"peak jerk / limit {r['camera_jerk_peak_over_limit']}")
         print("  SUCCESS" if r["success"] else f"  FAILED: {r['failure_reason']}")
