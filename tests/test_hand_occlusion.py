@@ -61,3 +61,13 @@ def test_an_unknown_occlusion_target_is_refused():
 
     with pytest.raises(ConfigurationError, match="unknown occlusion target"):
         HandOcclusion(MAGNET_REGION, LENS_Z, target="scalpel")
+
+
+def test_the_lens_positions_may_be_moved_between_questions():
+    # bench endoscope-occlusion asks a one-lens grid from straight above each tip
+    with HandOcclusion(MAGNET_REGION, LENS_Z, grid=(1, 1)) as top:
+        palm_beside, tip = (0.06, 0.0, 0.10), (0.0, 0.0, 0.06)
+        top.lenses[:] = (0.0, 0.0, LENS_Z)
+        above = top.visible_share(palm_beside, tip)
+        top.lenses[:] = (0.20, 0.0, LENS_Z)  # now past the hand: the line runs through it
+        assert above == 1.0 and top.visible_share(palm_beside, tip) == 0.0

@@ -56,7 +56,6 @@ class HandOcclusion:
         (xlo, xhi), (ylo, yhi) = region
         gx, gy = np.meshgrid(np.linspace(xlo, xhi, grid[0]), np.linspace(ylo, yhi, grid[1]))
         self.lenses = np.column_stack([gx.ravel(), gy.ravel(), np.full(gx.size, float(lens_z))])
-        self._lens_list = self.lenses.tolist()
         self.client = p.connect(p.DIRECT)
         c = self.client
         self.hand = self.shaft = self.tip = None
@@ -121,7 +120,7 @@ class HandOcclusion:
         self.place_hand(palm)
         if tool_tip is not None:
             self.place_tool(tool_tip)
-        return float(np.mean(self._unblocked(np.asarray(point, float).tolist(), self._lens_list)))
+        return float(np.mean(self._unblocked(np.asarray(point, float).tolist(), self.lenses.tolist())))
 
     def target_visible(self, palm, tool_tip) -> bool:
         """Whether at least one lens position sees the target (the tool's tip, or the centre of the
@@ -132,9 +131,9 @@ class HandOcclusion:
         point = AbdomenWorld.target_point(self.target, palm, tool_tip)
         nearest = int(np.argmin(np.sum((self.lenses[:, :2] - point[:2]) ** 2, axis=1)))
         point = point.tolist()
-        if self._unblocked(point, [self._lens_list[nearest]])[0]:
+        if self._unblocked(point, [self.lenses[nearest].tolist()])[0]:
             return True
-        return any(self._unblocked(point, self._lens_list))
+        return any(self._unblocked(point, self.lenses.tolist()))
 
     def close(self) -> None:
         if self.client is not None:
