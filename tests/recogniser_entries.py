@@ -107,7 +107,7 @@ def _anbc():
 
 def _minirocket():
     from gestures.modern import MiniRocketRecogniser
-    return MiniRocketRecogniser(n_kernels=840)
+    return MiniRocketRecogniser(n_kernels=840, cv=2)   # the default "auto" policy, 2 folds to stay cheap
 
 
 ENTRIES = [

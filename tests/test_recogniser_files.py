@@ -56,7 +56,7 @@ def _saved(name, tmp_path):
 def _edited(path, meta=None, arrays=None, drop=()):
     """The file at ``path`` rewritten, consistent (checksums and seal redone), with edits."""
     kind = model_kind(path)
-    f = load_model(path, kind, (1,))
+    f = load_model(path, kind, (1, 2))
     new_meta = dict(f.meta, **(meta or {}))
     new_arrays = {k: v for k, v in dict(f.arrays, **(arrays or {})).items() if k not in drop}
     out = path.with_name("edited.npz")
@@ -140,7 +140,7 @@ def test_a_missing_array_is_named(tmp_path):
 @needs_aeon
 def test_a_minirocket_channel_index_beyond_the_channels_is_refused_before_the_transform_runs(tmp_path):
     path = _saved("minirocket", tmp_path)
-    idx = load_model(path, "minirocket", (1,)).arrays["channel_indices"].copy()
+    idx = load_model(path, "minirocket", (2,)).arrays["channel_indices"].copy()
     idx[0] = 3
     _refused(_edited(path, arrays={"channel_indices": idx}), "'channel_indices' must be <= 2")
 
@@ -148,7 +148,7 @@ def test_a_minirocket_channel_index_beyond_the_channels_is_refused_before_the_tr
 @needs_aeon
 def test_a_minirocket_dilation_too_wide_for_the_length_is_refused(tmp_path):
     path = _saved("minirocket", tmp_path)
-    d = load_model(path, "minirocket", (1,)).arrays["dilations"].copy()
+    d = load_model(path, "minirocket", (2,)).arrays["dilations"].copy()
     d[-1] = 1000
     _refused(_edited(path, arrays={"dilations": d}), "'dilations' must be <=")
 
@@ -156,7 +156,7 @@ def test_a_minirocket_dilation_too_wide_for_the_length_is_refused(tmp_path):
 @needs_aeon
 def test_a_minirocket_whose_transform_answers_otherwise_is_refused(tmp_path):
     path = _saved("minirocket", tmp_path)
-    biases = load_model(path, "minirocket", (1,)).arrays["biases"]
+    biases = load_model(path, "minirocket", (2,)).arrays["biases"]
     _refused(_edited(path, arrays={"biases": biases + np.float32(5.0)}), "rebuilt MiniRocket transform does not answer")
 
 
@@ -251,3 +251,41 @@ def test_a_lower_hmm_that_its_loader_would_refuse_is_not_written(tmp_path):
     with pytest.raises(RecogniserFileError, match="would not load.*emissionprob"):
         save_recogniser(model, tmp_path / "m.npz")
     assert not (tmp_path / "m.npz").exists()
+
+
+@needs_aeon
+def test_a_minirocket_file_keeps_the_learned_length_policy_and_predicts_as_saved(tmp_path):
+    from gestures.modern import MiniRocketRecogniser
+
+    X, y = wave_data()
+    model = MiniRocketRecogniser(n_kernels=84, length_policy="pad").fit(X, y)
+    save_recogniser(model, tmp_path / "pad.npz")
+    loaded = load_recogniser(tmp_path / "pad.npz")
+    assert loaded.length_policy_ == "pad" and loaded.length_policy == "pad"
+    np.testing.assert_array_equal(loaded.predict_proba(X), model.predict_proba(X))
+
+
+@needs_aeon
+def test_a_minirocket_file_of_layout_1_still_loads_as_a_resampling_recogniser(tmp_path):
+    from gestures.modern import MiniRocketRecogniser
+
+    X, y = wave_data()
+    model = MiniRocketRecogniser(n_kernels=84, length_policy="resample").fit(X, y)
+    save_recogniser(model, tmp_path / "new.npz")
+    f = load_model(tmp_path / "new.npz", "minirocket", (2,))
+    params = {k: v for k, v in f.meta["params"].items() if k not in ("length_policy", "cv")}
+    meta = {k: v for k, v in f.meta.items() if not k.startswith("length_policy")}
+    save_model(tmp_path / "old.npz", ModelFile("minirocket", 1, dict(meta, params=params), f.arrays))
+    old = load_recogniser(tmp_path / "old.npz")
+    assert (old.length_policy, old.length_policy_) == ("resample", "resample")
+    np.testing.assert_array_equal(old.predict(X), model.predict(X))
+
+
+@needs_aeon
+def test_a_minirocket_file_whose_policy_contradicts_its_parameters_is_refused(tmp_path):
+    from gestures.modern import MiniRocketRecogniser
+
+    X, y = wave_data()
+    save_recogniser(MiniRocketRecogniser(n_kernels=84, length_policy="pad").fit(X, y), tmp_path / "pad.npz")
+    _refused(_edited(tmp_path / "pad.npz", meta={"length_policy": "resample"}), "is not the policy the parameters set")
+    _refused(_edited(tmp_path / "pad.npz", meta={"length_policy": "stretch"}), "length_policy")

@@ -1,10 +1,13 @@
 """Model files of :class:`~gestures.modern.MiniRocketRecogniser`: kind ``"minirocket"``.
 
 The one format of :mod:`gestures.persistence` (sealed NPZ, JSON manifest, SHA-256 per array,
-versioned, atomic, never pickled), layout version 1::
+versioned, atomic, never pickled), layout version 2::
 
     meta:   {"class": "MiniRocketRecogniser", "params": constructor arguments,
-             "classes": the labels as given, "n_channels": D, "length": L (the resampling length),
+             "classes": the labels as given, "n_channels": D, "length": L (the common length),
+             "length_policy": "resample" or "pad" (how a sequence is brought to L; the learned
+             ``length_policy_``), "length_policy_scores": {policy: cross-validated accuracy}
+             (``{}`` when the policy was not chosen by cross-validation),
              "n_kernels": aeon's fitted kernel count, "max_dilations_per_kernel": aeon's setting,
              "n_samples_seen": the scaler's, "alpha": the ridge's chosen regularisation,
              "written_with": {"aeon": ..., "scikit-learn": ...}}
@@ -25,6 +28,11 @@ them; loading recomputes them and refuses a file whose rebuilt transform answers
 (an aeon that keeps MiniRocket's state otherwise) -- up to a mean difference of 0.005 per
 feature, because aeon compiles the transform with fast-math, whose sums may round otherwise on
 another processor.  Every refusal is a :class:`MiniRocketModelFileError`.
+
+Layout version 1 (written before the length policy existed) is still read: its parameters lack
+``length_policy`` and ``cv`` and its series were resampled, so it loads as
+``length_policy="resample"`` (``cv`` at its default) with ``length_policy_ = "resample"``, and
+predicts as it did.
 """
 
 from __future__ import annotations
@@ -34,17 +42,20 @@ import os
 import numpy as np
 
 from gestures.persistence import ModelFile, load_model, save_model
-from gestures.recogniser_files import (FileReader, RecogniserFileError, integer, labels_meta, library_versions,
-                                       optional, saved_params)
+from gestures.recogniser_files import (FileReader, RecogniserFileError, choice, integer, labels_meta,
+                                       library_versions, optional, saved_params)
 
 __all__ = ["MiniRocketModelFileError", "KIND", "KIND_VERSION", "save_recogniser", "load_recogniser"]
 
 KIND = "minirocket"
-KIND_VERSION = 1
+KIND_VERSION = 2
+_READS = (1, 2)
 _KERNELS = 84            # MiniRocket's fixed kernels
 _PROBE_TOLERANCE = 0.005
 
-PARAMS = {"n_kernels": integer(84, 10_000_000), "length": optional(integer(9, 10_000_000)), "random_state": optional(integer())}
+PARAMS = {"n_kernels": integer(84, 10_000_000), "length": optional(integer(9, 10_000_000)),
+          "length_policy": choice("auto", "resample", "pad"), "cv": integer(2, 10_000), "random_state": optional(integer())}
+_V1_PARAMS = {"length_policy": "resample", "cv": 5}   # what a layout-1 file's recogniser did
 
 
 class MiniRocketModelFileError(RecogniserFileError):
@@ -73,7 +84,9 @@ def save_recogniser(model, path: str | os.PathLike, probe=None):
                   probe_x=probe_x, probe_features=rocket.transform(probe_x))
     meta = {"class": "MiniRocketRecogniser", "params": saved_params(model, MiniRocketModelFileError, PARAMS),
             "classes": labels_meta(model, MiniRocketModelFileError), "n_channels": int(model.n_channels_),
-            "length": int(model.length_), "n_kernels": int(rocket.n_kernels_),
+            "length": int(model.length_), "length_policy": model.length_policy_,
+            "length_policy_scores": {k: float(v) for k, v in model.length_policy_scores_.items()},
+            "n_kernels": int(rocket.n_kernels_),
             "max_dilations_per_kernel": int(rocket.max_dilations_per_kernel),
             "n_samples_seen": int(scaler.n_samples_seen_), "alpha": float(ridge.alpha_),
             "written_with": library_versions("aeon", "scikit-learn")}
@@ -114,11 +127,23 @@ def load_recogniser(path: str | os.PathLike):
     from sklearn.preprocessing import LabelBinarizer, StandardScaler
 
     from gestures.modern import MiniRocketRecogniser
+    from gestures.modern.minirocket import LENGTH_POLICIES
 
-    f = load_model(path, KIND, (KIND_VERSION,), MiniRocketModelFileError, what="MiniRocket recogniser")
+    f = load_model(path, KIND, _READS, MiniRocketModelFileError, what="MiniRocket recogniser")
     r = FileReader(f, path, MiniRocketModelFileError)
     r.text("class", choices=("MiniRocketRecogniser",))
+    if f.kind_version == 1:
+        saved = r.value("params")
+        if isinstance(saved, dict) and not set(_V1_PARAMS) & set(saved):
+            r.meta = dict(r.meta, params=dict(saved, **_V1_PARAMS), length_policy="resample", length_policy_scores={})
     params = r.params(MiniRocketRecogniser, PARAMS)
+    policy = r.text("length_policy", choices=LENGTH_POLICIES)
+    if params["length_policy"] != "auto" and policy != params["length_policy"]:
+        r.fail(f"meta.length_policy {policy!r} is not the policy the parameters set ({params['length_policy']!r})")
+    scores = r.value("length_policy_scores")
+    if not isinstance(scores, dict) or not set(scores) <= set(LENGTH_POLICIES):
+        r.fail(f"meta.length_policy_scores must map some of {', '.join(LENGTH_POLICIES)} to accuracies")
+    scores = {k: r.real("length_policy_scores", k, low=0.0, high=1.0) for k in scores}
     model = MiniRocketRecogniser(**params)
     classes = r.labels()
     C, D = len(classes), r.integer("n_channels", low=1, high=100_000)
@@ -150,6 +175,7 @@ def load_recogniser(path: str | os.PathLike):
                    f"difference {gap:.3g}; written with {r.meta.get('written_with')!r}, read with "
                    f"{library_versions('aeon', 'scikit-learn')})")
     model.length_, model.rocket_, model.scaler_, model.ridge_ = L, rocket, scaler, ridge
+    model.length_policy_, model.length_policy_scores_ = policy, scores
     model.probe_ = probe_x
     model.classes_, model.n_channels_ = classes, D
     return model
