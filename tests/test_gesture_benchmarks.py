@@ -16,7 +16,9 @@ from tests.recogniser_entries import HAVE_AEON, wave_data
 @pytest.mark.parametrize("argv", [["bench", "skeleton", "--users", "1"], ["bench", "skeleton", "--reps", "1"],
                                   ["bench", "leap", "--reps", "0"], ["bench", "leap", "--seed", "-1"],
                                   ["bench", "real-data", "--datasets", "Nope"],
-                                  ["bench", "real-data", "--methods", "nd_dtw,magic"]])
+                                  ["bench", "real-data", "--methods", "nd_dtw,magic"],
+                                  ["bench", "real-data", "--random-states", "0,x"],
+                                  ["bench", "real-data", "--random-states", "1,1"]])
 def test_bad_benchmark_arguments_are_one_line_and_exit_2(argv, capsys):
     if argv[1] == "real-data" and not HAVE_AEON:
         pytest.skip("aeon is not installed")
