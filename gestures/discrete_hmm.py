@@ -28,6 +28,7 @@ from sklearn.cluster import KMeans
 
 from gestures.base import SequenceRecogniser
 from gestures.errors import TrainingDataError
+from gestures.hmm_forward import forward_log_likelihoods
 
 __all__ = ["DiscreteHMMRecogniser", "resample_sequence", "banded_transitions"]
 
@@ -124,13 +125,12 @@ class DiscreteHMMRecogniser(SequenceRecogniser):
             raise TrainingDataError(f"emission_floor must lie in (0, 1/n_symbols), got {self.emission_floor}")
 
     def _symbols(self, sequences, mean, scale, kmeans) -> list[np.ndarray]:
-        out = []
-        for s in sequences:
-            z = (s - mean) / scale
-            if self.resample_to is not None:
-                z = resample_sequence(z, int(self.resample_to), self.resample_eps)
-            out.append(_nearest(z, kmeans.cluster_centers_))
-        return out
+        zs = [(s - mean) / scale for s in sequences]
+        if self.resample_to is not None:
+            zs = [resample_sequence(z, int(self.resample_to), self.resample_eps) for z in zs]
+        # every frame of every sequence against the codebook at once, then split per sequence
+        symbols = _nearest(np.concatenate(zs), kmeans.cluster_centers_)
+        return np.split(symbols, np.cumsum([len(z) for z in zs])[:-1])
 
     def _fit(self, sequences, y_index) -> None:
         from hmmlearn.hmm import CategoricalHMM
@@ -192,19 +192,14 @@ class DiscreteHMMRecogniser(SequenceRecogniser):
 
     # -- answering --------------------------------------------------------------------------
     def _scores(self, symbols: list[np.ndarray]) -> np.ndarray:
-        """Scaled forward algorithm, all class HMMs at once: ``(n, n_classes)`` log-likelihoods."""
+        """Scaled forward algorithm (:mod:`gestures.hmm_forward`), all class HMMs and all
+        sequences of one length at once: ``(n, n_classes)`` log-likelihoods."""
         out = np.empty((len(symbols), len(self.start_)))
-        for i, o in enumerate(symbols):
-            alpha = self.start_ * self.emit_[:, :, o[0]]
-            c = alpha.sum(axis=1)
-            ll = np.log(c)
-            alpha /= c[:, None]
-            for sym in o[1:]:
-                alpha = np.einsum("ks,kst->kt", alpha, self.trans_) * self.emit_[:, :, sym]
-                c = alpha.sum(axis=1)
-                ll += np.log(np.maximum(c, 1e-300))
-                alpha /= np.maximum(c, 1e-300)[:, None]
-            out[i] = ll
+        lengths = np.array([len(o) for o in symbols])
+        for T in np.unique(lengths):
+            rows = np.flatnonzero(lengths == T)
+            out[rows] = forward_log_likelihoods(np.stack([symbols[i] for i in rows]), self.start_,
+                                                self.trans_, self.emit_)
         return out
 
     def log_likelihoods(self, X) -> np.ndarray:

@@ -5,6 +5,9 @@ layer, the seed-003 banded HMMs, the generic discrete HMM) scores a record with 
 function: ``log P(O | λ_c)`` for every model ``c`` of a set in one pass over the record, so a
 record is read once whatever the number of gestures.  Rabiner's scaling keeps the lattice in
 range; ``tests/test_hmm_forward.py`` checks the result against hmmlearn's public ``score``.
+:func:`forward_log_likelihoods` does the same for many records of one length at once (the
+windows of a segment, a batch of resampled gestures): one array operation per time step for
+the whole batch instead of one per record, which is what makes a short record cheap to score.
 (The online update of the glove library needs the whole lattice and hmmlearn's exact summation
 order: that is :mod:`gestures.hals.forward`.)
 """
@@ -13,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["forward_log_likelihood"]
+__all__ = ["forward_log_likelihood", "forward_log_likelihoods"]
 
 
 RESCALE_EVERY = 8  # steps between rescalings of the lattice
@@ -45,4 +48,44 @@ def forward_log_likelihood(symbols: np.ndarray, startprob: np.ndarray, transmat:
                 log_l += np.log(scale[:, 0])
                 alpha /= scale[:, :, None]
         log_l += np.log(alpha.sum(axis=2)[:, 0])
+    return np.where(np.isnan(log_l), -np.inf, log_l)
+
+
+#: records x time x models x states of one batch step of :func:`forward_log_likelihoods` (memory)
+_BATCH_CELLS = 2_000_000
+
+
+def forward_log_likelihoods(symbols: np.ndarray, startprob: np.ndarray, transmat: np.ndarray,
+                            emission: np.ndarray) -> np.ndarray:
+    """:func:`forward_log_likelihood` of many records of one length at once.
+
+    ``symbols`` (B, T) 0-based, one record per row; the models as there; returns (B, C).  The
+    recursion, the rescaling steps and the sums are those of the single-record function, so
+    each row agrees with it to rounding (``tests/test_hmm_forward.py``)."""
+    o = np.asarray(symbols, dtype=int)
+    if o.ndim != 2:
+        raise ValueError(f"symbols must be a (records, time) array, got shape {o.shape}")
+    B, T = o.shape
+    C, N = startprob.shape
+    if B == 0:
+        return np.zeros((0, C))
+    per_record = max(1, T * C * N)
+    chunk = max(1, _BATCH_CELLS // per_record)
+    if B > chunk:
+        return np.concatenate([forward_log_likelihoods(o[i:i + chunk], startprob, transmat, emission)
+                               for i in range(0, B, chunk)])
+    by_symbol = np.ascontiguousarray(np.moveaxis(emission, 2, 0))                  # (M, C, N)
+    frame = by_symbol[o][:, :, :, None, :]                                          # (B, T, C, 1, N)
+    alpha = (startprob * frame[:, 0, :, 0])[:, :, None, :]                          # (B, C, 1, N)
+    log_l = np.zeros((B, C))
+    matmul = np.matmul
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for t in range(1, T):
+            alpha = matmul(alpha, transmat)
+            alpha *= frame[:, t]
+            if t % RESCALE_EVERY == 0:
+                scale = alpha.sum(axis=3)
+                log_l += np.log(scale[:, :, 0])
+                alpha /= scale[:, :, :, None]
+        log_l += np.log(alpha.sum(axis=3)[:, :, 0])
     return np.where(np.isnan(log_l), -np.inf, log_l)

@@ -78,6 +78,19 @@ def test_banded_left_right_hmms_keep_their_band_through_baum_welch():
     assert m.score(X, y) == 1.0
 
 
+
+def test_discrete_hmm_scores_every_sequence_as_hmmlearn_scores_it_under_each_class():
+    rng = np.random.default_rng(2)
+    X = [np.cumsum(rng.normal(k, 1.0, size=(int(rng.integers(12, 30)), 2)), axis=0) for k in (0, 1) for _ in range(5)]
+    y = ["a"] * 5 + ["b"] * 5
+    for resample_to in (None, 20):   # sequences of several lengths, and all of one
+        m = DiscreteHMMRecogniser(n_states=4, n_symbols=6, n_iter=5, resample_to=resample_to).fit(X, y)
+        ll = m.log_likelihoods(X)
+        symbols = m._symbols(X, m.mean_, m.scale_, m.kmeans_)
+        for row, o in zip(ll, symbols):
+            assert row == pytest.approx([h.score(o[:, None]) for h in m.hmms_], rel=1e-10)
+
+
 class _Echo:
     """A stand-in recogniser that only records what the spotter hands it."""
 
