@@ -75,17 +75,20 @@ def forward_log_likelihoods(symbols: np.ndarray, startprob: np.ndarray, transmat
         return np.concatenate([forward_log_likelihoods(o[i:i + chunk], startprob, transmat, emission)
                                for i in range(0, B, chunk)])
     by_symbol = np.ascontiguousarray(np.moveaxis(emission, 2, 0))                  # (M, C, N)
-    frame = by_symbol[o][:, :, :, None, :]                                          # (B, T, C, 1, N)
-    alpha = (startprob * frame[:, 0, :, 0])[:, :, None, :]                          # (B, C, 1, N)
-    log_l = np.zeros((B, C))
+    # (T, C, B, N): per time step and model one (records x states) matrix, so that each step is
+    # C matrix products (B x N) @ (N x N) rather than B x C tiny ones
+    frame = np.ascontiguousarray(by_symbol[o.T].transpose(0, 2, 1, 3))
+    alpha = startprob[:, None, :] * frame[0]                                        # (C, B, N)
+    log_l = np.zeros((C, B))
     matmul = np.matmul
     with np.errstate(divide="ignore", invalid="ignore"):
         for t in range(1, T):
             alpha = matmul(alpha, transmat)
-            alpha *= frame[:, t]
+            alpha *= frame[t]
             if t % RESCALE_EVERY == 0:
-                scale = alpha.sum(axis=3)
-                log_l += np.log(scale[:, :, 0])
-                alpha /= scale[:, :, :, None]
-        log_l += np.log(alpha.sum(axis=3)[:, :, 0])
+                scale = alpha.sum(axis=2)
+                log_l += np.log(scale)
+                alpha /= scale[:, :, None]
+        log_l += np.log(alpha.sum(axis=2))
+    log_l = log_l.T
     return np.where(np.isnan(log_l), -np.inf, log_l)

@@ -85,3 +85,16 @@ def test_default_behaviour_on_the_projects_9d_150hz_vectors_is_pinned():
                                atol=1e-3)
     np.testing.assert_allclose(V[::500].sum(axis=1)[:6],
                                [9.522957, 10.428886, 9.658843, 9.830329, 6.90479, 9.727554], atol=1e-5)
+
+
+def test_the_windows_of_a_batch_of_segments_score_as_each_window_alone():
+    from gestures.imu.lower_hmm import LowerHMMClassifier, window_bounds
+    from tests.recogniser_entries import wave_data
+
+    X, y = wave_data()   # 3 channels, 28-39 samples: windows of 20 moving 5, and a flush one
+    lower = LowerHMMClassifier(n_symbols=6, n_states=4, n_iter=5, n_restarts=1, window=20, step=5).fit(X, y)
+    for x, batch in zip(X, lower._windows_ll(X)):
+        sym = lower.symbols(x)
+        alone = [lower.window_log_likelihoods(sym[a:b]) for a, b in window_bounds(len(x), 20, 5)]
+        np.testing.assert_allclose(batch, alone, rtol=1e-12)
+    assert list(lower.predict(X)) == [lower.classes_[lower.decide(lower.segment_log_likelihoods(x))[0]] for x in X]

@@ -22,7 +22,7 @@ from sklearn.cluster import KMeans
 from gestures.base import SequenceRecogniser, check_sequence
 from gestures.errors import (FeatureCountError, GestureError, InvalidSampleError, NotFittedError,
                              TrainingDataError, UnknownCommandError)
-from gestures.hmm_forward import forward_log_likelihood  # noqa: F401  (also re-exported)
+from gestures.hmm_forward import forward_log_likelihood, forward_log_likelihoods
 
 __all__ = ["LowerHMMClassifier", "window_bounds", "windows_for_rate", "forward_log_likelihood"]
 
@@ -212,12 +212,31 @@ class LowerHMMClassifier(SequenceRecogniser):
         return winner, votes / votes.sum()
 
     def _window_ll(self, x: np.ndarray) -> np.ndarray:
-        sym = self._symbols(x)
-        return np.array([self.window_log_likelihoods(sym[a:b])
-                         for a, b in window_bounds(len(sym), self.window, self.step)])
+        return self._windows_ll([x])[0]
+
+    def _windows_ll(self, segments: list[np.ndarray]) -> list[np.ndarray]:
+        """(n_windows, C) log-likelihoods of every segment's windows: the symbols of all segments
+        in one call, and every window of one length (of all segments) in one forward pass."""
+        symbols = self._symbols(np.concatenate(segments))
+        windows, owner = [], []
+        start = 0
+        for n, x in enumerate(segments):
+            sym = symbols[start:start + len(x)]
+            start += len(x)
+            for a, b in window_bounds(len(sym), self.window, self.step):
+                windows.append(sym[a:b])
+                owner.append(n)
+        ll = np.empty((len(windows), len(self.startprob_)))
+        lengths = np.array([len(w) for w in windows])
+        for T in np.unique(lengths):
+            rows = np.flatnonzero(lengths == T)
+            ll[rows] = forward_log_likelihoods(np.stack([windows[i] for i in rows]), self.startprob_,
+                                               self.transmat_, self.emissionprob_)
+        owner = np.array(owner)
+        return [ll[owner == n] for n in range(len(segments))]
 
     def _predict_proba(self, X: list[np.ndarray]) -> np.ndarray:
-        return np.array([self.decide(self._window_ll(x))[1] for x in X])
+        return np.array([self.decide(w)[1] for w in self._windows_ll(X)])
 
     def predict_proba(self, X) -> np.ndarray:
         """(n_segments, C) share of windows voting for each gesture."""
@@ -226,7 +245,7 @@ class LowerHMMClassifier(SequenceRecogniser):
     def predict(self, X) -> np.ndarray:
         """The majority decision of each segment (labels as given to ``fit``)."""
         segments = self._checked(X)
-        return self.classes_[[self.decide(self._window_ll(x))[0] for x in segments]]
+        return self.classes_[[self.decide(w)[0] for w in self._windows_ll(segments)]]
 
     def score(self, X, y) -> float:
         """Segment accuracy."""
@@ -248,5 +267,6 @@ def _hashable(label):
 def _nearest(x, mean, scale, centroids) -> np.ndarray:
     """The index of the nearest centroid of every standardised vector."""
     z = (np.atleast_2d(x) - mean) / scale
-    d = ((z[:, None, :] - centroids[None, :, :]) ** 2).sum(axis=2)
-    return np.argmin(d, axis=1)
+    chunk = 20_000   # frames per step: the (frames, centroids, channels) differences stay small
+    return np.concatenate([np.argmin(((z[i:i + chunk, None, :] - centroids[None, :, :]) ** 2).sum(axis=2), axis=1)
+                           for i in range(0, max(len(z), 1), chunk)])
