@@ -76,3 +76,42 @@ def test_nd_dtw_matches_a_warped_repetition_and_rejects_a_stranger():
         slow_up = np.stack([np.linspace(0, 1, 70), np.linspace(0, 1, 70) ** 2], axis=1)  # same path, slower
         assert list(m.predict([slow_up])) == ["up"]
         assert list(m.predict([np.full((40, 2), 5.0)])) == [None]
+
+
+def _plain_nearest(model, X):
+    """The 1-NN answer from every distance: argmin over the per-class nearest distances."""
+    d = model.class_distances(model._checked(X))
+    k = np.argmin(d, axis=1)
+    return model.classes_[k], d[np.arange(len(k)), k]
+
+
+@pytest.mark.parametrize("search", [True, False])
+@pytest.mark.parametrize("window", [None, 0.1, 0.3])
+def test_nd_dtw_predicts_exactly_what_the_full_distance_matrix_gives(window, search, monkeypatch):
+    import gestures.leap.ndtw as ndtw
+
+    monkeypatch.setattr(ndtw, "SEARCH_CELLS", 0 if search else 10 ** 12)   # bounds search, or the matrix
+    rng = np.random.default_rng(3)
+    X = [np.cumsum(rng.normal(0.3 * (i % 3), 1.0, size=(int(rng.integers(20, 45)), 2)), axis=0) for i in range(30)]
+    y = [str(i % 3) for i in range(30)]
+    X += [X[0].copy(), X[1].copy()]   # the same series under another class: a tie the first class wins
+    y += ["2", "0"]
+    m = NDDTWRecogniser(window=window).fit(X, y)
+    queries = [x + rng.normal(0.0, 0.5, x.shape) for x in X[:12]] + X[:3]
+    labels, _ = _plain_nearest(m, queries)
+    assert list(m.predict(queries)) == list(labels)
+    k, d = m._nearest(m._prepare(m._checked(queries)))
+    np.testing.assert_array_equal(d, _plain_nearest(m, queries)[1])
+
+
+def test_nd_dtw_null_rejection_uses_the_exact_nearest_distance_of_the_search(monkeypatch):
+    import gestures.leap.ndtw as ndtw
+
+    monkeypatch.setattr(ndtw, "SEARCH_CELLS", 0)
+    rng = np.random.default_rng(4)
+    X = [np.sin(np.linspace(0, f, 40))[:, None] + rng.normal(0, 0.05, (40, 1)) for f in (3, 3, 3, 6, 6, 6)]
+    m = NDDTWRecogniser(null_rejection=True, null_label="none").fit(X, list("aaabbb"))
+    far = [np.full((40, 1), 5.0)]
+    assert list(m.predict(X[:1] + far)) == ["a", "none"]
+    labels, d = _plain_nearest(m, far)
+    assert d[0] > m.thresholds_[list(m.classes_).index(labels[0])]

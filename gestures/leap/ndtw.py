@@ -15,6 +15,20 @@ the same class, leave one out; ``"medoid"``: the template's distances to its cla
 ``null_rejection`` on, a sequence farther from its nearest template than that class's threshold
 is answered ``null_label``.  ``predict_proba`` follows GRT: ``1 / distance`` to each class's
 nearest template, normalised.
+
+``predict`` finds the nearest template without computing every distance, and answers exactly
+what the full distance matrix would (``tests/test_leap.py`` pins that): the templates are
+visited in increasing order of an exact lower bound of their squared DTW distance (the larger
+of LB_Kim -- the first and the last samples are always paired -- and LB_Keogh over all
+channels: every query sample is paired with some template sample inside the band, so it costs
+at least its squared distance to the band's per-channel envelope; for series of different
+lengths the band is widened by the largest length difference, which keeps the bound exact);
+a template whose bound exceeds the best distance so far cannot be nearer and is skipped, and
+every distance is computed with dtaidistance's early abandoning (``max_dist`` just above the
+best so far: an abandoned template is farther than it).  Templates tied at the best distance
+still go to the first class, as with the full matrix.  For short series (fewer than
+:data:`SEARCH_CELLS` cells per template pair) the bounds cost more than the distances they
+save, and ``predict`` takes the full matrix; both give the same answer.
 """
 
 from __future__ import annotations
@@ -25,6 +39,40 @@ from gestures.base import SequenceRecogniser
 from gestures.errors import TrainingDataError
 
 __all__ = ["NDDTWRecogniser"]
+
+
+_MARGIN = 1e-9   # relative slack of the bounds against rounding: a skip is certain, never close
+#: query samples x band width per template pair from which ``predict`` searches with bounds: below
+#: it one distance costs less than a query's bounds in numpy, and the compiled full matrix is
+#: cheaper (set from timings of short and long series, see docs/recognisers.md)
+SEARCH_CELLS = 3000
+
+
+def _dtw_cc():
+    """dtaidistance's compiled DTW (what ``dtw_ndim.distance_fast`` calls, without its per-call
+    argument handling, which costs more than a short distance)."""
+    from dtaidistance import dtw
+
+    dtw._check_library(raise_exception=True)
+    return dtw.dtw_cc
+
+
+def _envelopes(templates: list[np.ndarray], length: int, reach: int | None) -> tuple[np.ndarray, np.ndarray]:
+    """Per template the lowest and highest value of every channel within ``reach`` samples of each
+    query position ``0 .. length-1`` (``None``: anywhere): ``(n, length, D)`` each.  Positions past
+    a template's end see its last ``reach`` samples (what the band lets them pair with)."""
+    from scipy.ndimage import maximum_filter1d, minimum_filter1d
+
+    lo, hi = [], []
+    for t in templates:
+        if reach is None or reach >= max(len(t), length):
+            lo.append(np.broadcast_to(t.min(axis=0), (length, t.shape[1])))
+            hi.append(np.broadcast_to(t.max(axis=0), (length, t.shape[1])))
+            continue
+        ext = np.vstack([t, np.repeat(t[-1:], max(0, length - len(t)), axis=0)])
+        lo.append(minimum_filter1d(ext, 2 * reach + 1, axis=0, mode="nearest")[:length])
+        hi.append(maximum_filter1d(ext, 2 * reach + 1, axis=0, mode="nearest")[:length])
+    return np.stack(lo), np.stack(hi)
 
 
 def _window(window, a: int, b: int):
@@ -101,13 +149,56 @@ class NDDTWRecogniser(SequenceRecogniser):
         d = self.class_distances(sequences)
         return 1.0 / (d + 1e-9)
 
+    def _nearest(self, queries: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """(class index, distance) of every query's nearest template: the answer of ``argmin``
+        over ``class_distances``, by the search of the module docstring when distances are
+        costly, else from the full distance matrix."""
+        T, labels = self.templates_, self.template_labels_
+        longest = max(len(s) for s in queries + T)
+        window = _window(self.window, longest, longest)
+        lengths = np.array([len(t) for t in T])
+        q_lengths = np.array([len(q) for q in queries])
+        band = lengths.mean() if window is None else min(lengths.mean(), 2 * window - 1)
+        if q_lengths.mean() * band < SEARCH_CELLS:
+            D = self._distances(queries, T)
+            d = np.stack([D[:, labels == k].min(axis=1) for k in range(len(self.thresholds_))], axis=1)
+            k = np.argmin(d, axis=1)
+            return k, d[np.arange(len(k)), k]
+        distance = _dtw_cc().distance_ndim
+        q_len = int(q_lengths.max())
+        # dtaidistance's band: |i - j| < window + |len(q) - len(t)|
+        reach = None if window is None else window - 1 + int(np.abs(lengths[:, None] - q_lengths[None, :]).max())
+        lo, hi = _envelopes(T, q_len, reach)
+        firsts, lasts = np.stack([t[0] for t in T]), np.stack([t[-1] for t in T])
+        single = lengths == 1
+        out_k, out_d = np.empty(len(queries), dtype=int), np.empty(len(queries))
+        for n, q in enumerate(queries):
+            r = len(q)
+            over = np.maximum(q[None] - hi[:, :r], 0.0)
+            under = np.maximum(lo[:, :r] - q[None], 0.0)
+            keogh = (over * over).sum(axis=(1, 2)) + (under * under).sum(axis=(1, 2))
+            kim = ((q[0] - firsts) ** 2).sum(axis=1)
+            if r > 1:
+                kim = kim + np.where(single, 0.0, ((q[-1] - lasts) ** 2).sum(axis=1))
+            bound = np.maximum(keogh, kim)
+            best, best_k = np.inf, -1
+            for j in np.argsort(bound, kind="stable").tolist():
+                if bound[j] > best * best * (1.0 + _MARGIN):
+                    break         # this bound and every later one: farther than the best
+                limit = best * (1.0 + _MARGIN) if best < np.inf and best > 0 else 0.0
+                d = distance(q, T[j], window=window or 0, max_dist=limit)
+                k = int(labels[j])
+                if d < best or (d == best and k < best_k):
+                    best, best_k = d, k
+            out_k[n], out_d[n] = best_k, best
+        return out_k, out_d
+
     def predict(self, X) -> np.ndarray:
         sequences = self._checked(X)
-        d = self.class_distances(sequences)
-        k = np.argmin(d, axis=1)
+        k, d_best = self._nearest(self._prepare(sequences))
         labels = self.classes_[k]
         if not self.null_rejection:
             return labels
         out = labels.astype(object)
-        out[d[np.arange(len(k)), k] > self.thresholds_[k]] = self.null_label
+        out[d_best > self.thresholds_[k]] = self.null_label
         return out
