@@ -45,11 +45,16 @@ class Loader:
 
 
 # -- valid example files --------------------------------------------------------------------
+#: layout versions the harness opens a file of any kind in: it edits what the file holds, at the
+#: layout the file was written in (a kind's loader decides which layouts it reads)
+_LAYOUTS = tuple(range(1, 33))
+
+
 def _model_meta(kind):
     def meta(path):
         from gestures.persistence import load_model
 
-        return load_model(path, kind, (1,)).meta
+        return load_model(path, kind, _LAYOUTS).meta
     return meta
 
 
@@ -57,7 +62,7 @@ def _model_rewrite(kind):
     def rewrite(path, meta, out):
         from gestures.persistence import ModelFile, load_model, save_model
 
-        f = load_model(path, kind, (1,))
+        f = load_model(path, kind, _LAYOUTS)
         return save_model(out, ModelFile(f.kind, f.kind_version, meta, f.arrays, f.weights))
     return rewrite
 
