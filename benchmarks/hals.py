@@ -142,24 +142,6 @@ def _cpu_figures(cpu: list) -> dict:
     return {"cpu_ms_median": float(np.median(cpu) * 1e3), "cpu_ms_p95": float(np.percentile(cpu, 95) * 1e3)}
 
 
-def _train_user(surgeon, repetitions: int, seed: int):
-    from gestures.glove import FEATURE_NAMES, RELEVANCE
-    from gestures.glove.simulator import GESTURES
-    from gestures.hals import EnergySegmenter, GestureLibrary
-
-    segmenter = EnergySegmenter(rate_hz=surgeon.difficulty.rate_hz).fit(
-        surgeon.rest_recording(10.0).features)
-    X, y = [], []
-    for g in GESTURES:
-        rec = surgeon.perform([g] * repetitions, glitches=True)
-        for seg in segmenter.segment(rec.features):
-            X.append(rec.features[seg.start:seg.end])
-            y.append(g)
-    library = GestureLibrary(relevance=RELEVANCE, feature_names=FEATURE_NAMES,
-                             random_state=seed).fit(X, y)
-    return library, segmenter
-
-
 def _truth_of(event, truth):
     """Ground-truth event (label, start, stop) overlapping ``event`` most, or None."""
     best, best_ov = None, 0
@@ -252,13 +234,14 @@ def surgeon_unit(u: int, n_gestures: int, repetitions: int, seed: int, rl: str =
     """One unit: surgeon ``u``'s library trained on earlier sessions, then a later session run
     under each online-update configuration; everything returned is plain data."""
     from gestures.glove.simulator import DIFFICULTY, Surgeon, random_session
+    from gestures.glove.training import train_surgeon_library
 
     logging.getLogger("hmmlearn").setLevel(logging.ERROR)
     _one_thread()
     user_seed = seed * 1000 + u
     surgeon = Surgeon(user_seed, DIFFICULTY)
     tic = time.perf_counter()
-    library, segmenter = _train_user(surgeon, repetitions, user_seed)
+    library, segmenter = train_surgeon_library(surgeon, repetitions, random_state=user_seed)
     train_s = time.perf_counter() - tic
     info = {"user": u + 1, "train_s": train_s,
             "features": [library.feature_names_in_[i] for i in library.selected_features_],
@@ -342,31 +325,19 @@ CALIBRATION_STEPS = (0, 1, 3, 5)
 NEW_SURGEON_OFFSET = 500   # surgeons seed*1000 + 500 + k are tested; training ones are seed*1000 + k
 
 
-def _prompted(surgeon, segmenter, repetitions: int, glitches: bool):
-    """Segmented prompted repetitions of every gesture, in gesture order: (records, labels)."""
-    from gestures.glove.simulator import GESTURES
-    X, y = [], []
-    for g in GESTURES:
-        rec = surgeon.perform([g] * repetitions, glitches=glitches)
-        for seg in segmenter.segment(rec.features):
-            X.append(rec.features[seg.start:seg.end])
-            y.append(g)
-    return X, y
-
-
 def new_surgeon_unit(library, u: int, n_gestures: int, seed: int, calibration: str = DEFAULT_CALIBRATION) -> dict:
     """One unit: new surgeon ``u`` calibrates the shared ``library`` with 0, 1, 3, 5 repetitions of
     each gesture, then works a later session; plain data back."""
     from gestures.glove.simulator import DIFFICULTY, GESTURES, Surgeon, random_session
-    from gestures.hals import EnergySegmenter
+    from gestures.glove.training import prompted_records, rest_segmenter
     from gestures.hals.calibration import calibrate_library
 
     logging.getLogger("hmmlearn").setLevel(logging.ERROR)
     _one_thread()
     user_seed = seed * 1000 + NEW_SURGEON_OFFSET + u
     surgeon = Surgeon(user_seed, DIFFICULTY)
-    segmenter = EnergySegmenter(rate_hz=DIFFICULTY.rate_hz).fit(surgeon.rest_recording(10.0).features)
-    cal_X, cal_y = _prompted(surgeon, segmenter, max(CALIBRATION_STEPS), glitches=False)
+    segmenter = rest_segmenter(surgeon)
+    cal_X, cal_y = prompted_records(surgeon, segmenter, max(CALIBRATION_STEPS), glitches=False)
     surgeon.new_session()
     recording = surgeon.perform(random_session(np.random.default_rng(user_seed + 7), n_gestures),
                                 unintended=True)
@@ -393,7 +364,8 @@ def run_new_surgeon(users: int, n_gestures: int, train_surgeons: int, pool_repet
     from sweeps.executor import Unit, check_outcomes, run_units
     from gestures.glove import FEATURE_NAMES, RELEVANCE
     from gestures.glove.simulator import DIFFICULTY, GESTURES, Surgeon
-    from gestures.hals import EnergySegmenter, GestureLibrary
+    from gestures.glove.training import prompted_records, rest_segmenter
+    from gestures.hals import GestureLibrary
 
     logging.getLogger("hmmlearn").setLevel(logging.ERROR)
     on_ray = bool(execution and (execution.get("workers") or execution.get("address")))
@@ -402,8 +374,7 @@ def run_new_surgeon(users: int, n_gestures: int, train_surgeons: int, pool_repet
     X, y = [], []
     for k in range(train_surgeons):
         surgeon = Surgeon(seed * 1000 + k, DIFFICULTY)
-        segmenter = EnergySegmenter(rate_hz=DIFFICULTY.rate_hz).fit(surgeon.rest_recording(10.0).features)
-        a, b = _prompted(surgeon, segmenter, pool_repetitions, glitches=True)
+        a, b = prompted_records(surgeon, rest_segmenter(surgeon), pool_repetitions, glitches=True)
         X += a
         y += b
     library = GestureLibrary(relevance=RELEVANCE, feature_names=FEATURE_NAMES, random_state=seed).fit(X, y)

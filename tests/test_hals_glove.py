@@ -118,3 +118,15 @@ def test_unintended_movements_and_rest_are_not_gestures():
     # a still hand only shows sensor noise (a few mm, a few degrees)
     sd = rest.features.std(axis=0)
     assert sd[:4].max() < 0.004 and sd[4:].max() < 4 * DEG
+
+
+def test_prompted_records_label_each_segment_with_the_gesture_asked_for():
+    from gestures.glove.training import prompted_records, rest_segmenter
+
+    surgeon = Surgeon(3, DIFFICULTY)
+    X, y = prompted_records(surgeon, rest_segmenter(surgeon, 3.0), 2, glitches=False, gestures=("scissors", "forceps"))
+    assert y == sorted(y, key=("scissors", "forceps").index) and set(y) == {"scissors", "forceps"}
+    assert 3 <= len(X) <= 6 and all(x.shape[1] == N_FEATURES and len(x) > 20 for x in X)
+    twin = Surgeon(3, DIFFICULTY)   # the same surgeon records the same segments: one loop, deterministic
+    X2, y2 = prompted_records(twin, rest_segmenter(twin, 3.0), 2, glitches=False, gestures=("scissors", "forceps"))
+    assert y2 == y and all(np.array_equal(a, b) for a, b in zip(X, X2))
