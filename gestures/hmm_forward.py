@@ -10,13 +10,20 @@ windows of a segment, a batch of resampled gestures): one array operation per ti
 the whole batch instead of one per record, which is what makes a short record cheap to score.
 (The online update of the glove library needs the whole lattice and hmmlearn's exact summation
 order: that is :mod:`gestures.hals.forward`.)
+
+:func:`forward_log_likelihood_pairwise` gives the same log-likelihoods (to rounding) by another
+route for recognisers with few states and a short record to score at once (the glove library:
+5 states, one segment of ~150 samples): the forward sum is ``pi e_0 M_1 ... M_{T-1} 1`` with
+``M_t = U diag(e_t)``, and the matrix product is taken pairwise, ``log2 T`` vectorised steps
+instead of ``T`` Python-level ones.  That does ``N`` times more arithmetic, so it pays only
+while ``N`` is small; the sequential pass stays the one for long streams and many states.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["forward_log_likelihood", "forward_log_likelihoods"]
+__all__ = ["forward_log_likelihood", "forward_log_likelihoods", "forward_log_likelihood_pairwise"]
 
 
 RESCALE_EVERY = 8  # steps between rescalings of the lattice
@@ -91,4 +98,35 @@ def forward_log_likelihoods(symbols: np.ndarray, startprob: np.ndarray, transmat
                 alpha /= scale[:, :, None]
         log_l += np.log(alpha.sum(axis=2))
     log_l = log_l.T
+    return np.where(np.isnan(log_l), -np.inf, log_l)
+
+
+def forward_log_likelihood_pairwise(symbols: np.ndarray, startprob: np.ndarray, transmat: np.ndarray,
+                                    emission: np.ndarray) -> np.ndarray:
+    """:func:`forward_log_likelihood` (same arguments, same result to rounding) by a pairwise
+    product of the per-step matrices ``M_t[c] = U_c diag(e_t[c])`` (see the module).
+
+    Each pair product is rescaled every second level by its largest entry (a product of four
+    rescaled factors cannot underflow: the recognisers floor their emissions); a record
+    impossible under a model scores ``-inf`` for it alone."""
+    o = np.asarray(symbols, dtype=np.intp)
+    e = np.ascontiguousarray(emission[:, :, o].transpose(2, 0, 1))        # (T, C, N)
+    alpha = startprob * e[0]                                             # (C, N)
+    log_l = np.zeros(len(startprob))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if len(o) > 1:
+            m = transmat * e[1:, :, None, :]                                 # (T-1, C, N, N)
+            level = 0
+            while len(m) > 1:
+                if len(m) % 2:
+                    m = np.concatenate([np.matmul(m[0:-1:2], m[1::2]), m[-1:]])
+                else:
+                    m = np.matmul(m[0::2], m[1::2])
+                level += 1
+                if level % 2 == 0 or len(m) == 1:
+                    scale = m.reshape(len(m), m.shape[1], -1).max(axis=2)     # (K, C)
+                    log_l += np.log(scale).sum(axis=0)
+                    m /= scale[:, :, None, None]
+            alpha = np.matmul(alpha[:, None, :], m[0])[:, 0, :]
+        log_l += np.log(alpha.sum(axis=1))
     return np.where(np.isnan(log_l), -np.inf, log_l)

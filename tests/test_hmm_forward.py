@@ -4,7 +4,10 @@ import numpy as np
 import pytest
 from hmmlearn.hmm import CategoricalHMM
 
-from gestures.hmm_forward import forward_log_likelihood
+from gestures.hmm_forward import forward_log_likelihood, forward_log_likelihood_pairwise
+
+BOTH = pytest.mark.parametrize("forward", [forward_log_likelihood, forward_log_likelihood_pairwise],
+                               ids=["sequential", "pairwise"])
 
 
 def _random_hmm(rng, n_states, n_symbols, banded):
@@ -17,23 +20,36 @@ def _random_hmm(rng, n_states, n_symbols, banded):
             emit / emit.sum(axis=1, keepdims=True))
 
 
-@pytest.mark.parametrize("n_states,banded", [(5, True), (5, False), (20, False)])
-def test_every_models_log_likelihood_equals_hmmlearns_score(n_states, banded):
-    rng = np.random.default_rng(n_states + banded)
+@BOTH
+@pytest.mark.parametrize("n_states,banded,length", [(5, True, 150), (5, False, 151), (20, False, 150),
+                                                    (5, True, 1), (5, True, 2), (5, True, 3)])
+def test_every_models_log_likelihood_equals_hmmlearns_score(forward, n_states, banded, length):
+    rng = np.random.default_rng(n_states + banded + length)
     models = [_random_hmm(rng, n_states, 30, banded) for _ in range(3)]
-    symbols = rng.integers(0, 30, size=150)
-    ours = forward_log_likelihood(symbols, *(np.stack(p) for p in zip(*models)))
+    symbols = rng.integers(0, 30, size=length)
+    ours = forward(symbols, *(np.stack(p) for p in zip(*models)))
     for (start, trans, emit), value in zip(models, ours):
         ref = CategoricalHMM(n_components=n_states, n_features=30, implementation="scaling")
         ref.startprob_, ref.transmat_, ref.emissionprob_ = start, trans, emit
         assert value == pytest.approx(ref.score(symbols[:, None]), rel=1e-12)
 
 
-def test_a_record_impossible_under_a_model_scores_minus_infinity_for_it_alone():
+def test_the_pairwise_product_does_not_underflow_on_a_long_record_of_floored_emissions():
+    rng = np.random.default_rng(3)
+    start, trans, emit = _random_hmm(rng, 5, 400, True)
+    emit = np.maximum(emit * 0 + 1e-4, emit)
+    emit /= emit.sum(axis=1, keepdims=True)
+    symbols = rng.integers(0, 400, size=2000)              # log-likelihood ~ -12 000
+    args = (symbols, start[None], trans[None], emit[None])
+    assert forward_log_likelihood_pairwise(*args)[0] == pytest.approx(forward_log_likelihood(*args)[0], rel=1e-12)
+
+
+@BOTH
+def test_a_record_impossible_under_a_model_scores_minus_infinity_for_it_alone(forward):
     start = np.array([[1.0, 0.0], [0.5, 0.5]])
     trans = np.array([[[1.0, 0.0], [0.0, 1.0]], [[0.5, 0.5], [0.5, 0.5]]])
     emit = np.array([[[1.0, 0.0], [0.0, 1.0]], [[0.5, 0.5], [0.5, 0.5]]])
-    ll = forward_log_likelihood(np.array([0, 1, 1]), start, trans, emit)
+    ll = forward(np.array([0, 1, 1]), start, trans, emit)
     assert ll[0] == -np.inf
     assert ll[1] == pytest.approx(3 * np.log(0.5))
 

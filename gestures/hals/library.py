@@ -33,7 +33,7 @@ from gestures.hals.feature_selection import (movement_peaks, select_features,
                                              union_of_selections)
 from gestures.hals.hmm import GestureHMM, train_hmm
 from gestures.hals.validation import as_sequence
-from gestures.hmm_forward import forward_log_likelihood
+from gestures.hmm_forward import forward_log_likelihood_pairwise
 
 
 @dataclass
@@ -255,8 +255,10 @@ class GestureLibrary(SequenceRecogniser):
         models = [self.models_[g] for g in self.classes_]
         # Only the record's own tags' emission columns: a large alphabet (12 channels: 65 536
         # tags) is then not copied for every record; the values, and so the result, are the same.
+        # Five states and one segment: the pairwise product form of the forward pass is the
+        # cheaper one (gestures.hmm_forward; the same log-likelihoods to rounding).
         symbols = np.asarray(symbols, dtype=np.int64).reshape(-1)
-        return forward_log_likelihood(np.arange(len(symbols)), np.stack([m.startprob for m in models]),
+        return forward_log_likelihood_pairwise(np.arange(len(symbols)), np.stack([m.startprob for m in models]),
                                       np.stack([m.transmat for m in models]),
                                       np.stack([m.emissionprob[:, symbols] for m in models]))
 
