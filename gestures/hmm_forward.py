@@ -108,7 +108,8 @@ def forward_log_likelihood_pairwise(symbols: np.ndarray, startprob: np.ndarray, 
 
     Each pair product is rescaled every second level by its largest entry (a product of four
     rescaled factors cannot underflow: the recognisers floor their emissions); a record
-    impossible under a model scores ``-inf`` for it alone."""
+    impossible under a model scores ``-inf`` for it alone.  Each model's result is bit for bit
+    the same whether it is scored alone or with others."""
     o = np.asarray(symbols, dtype=np.intp)
     e = np.ascontiguousarray(emission[:, :, o].transpose(2, 0, 1))        # (T, C, N)
     alpha = startprob * e[0]                                             # (C, N)
@@ -125,7 +126,9 @@ def forward_log_likelihood_pairwise(symbols: np.ndarray, startprob: np.ndarray, 
                 level += 1
                 if level % 2 == 0 or len(m) == 1:
                     scale = m.reshape(len(m), m.shape[1], -1).max(axis=2)     # (K, C)
-                    log_l += np.log(scale).sum(axis=0)
+                    # Summed along contiguous rows, so a model's value does not depend on
+                    # which other models are scored with it (the bits, not only the value).
+                    log_l += np.ascontiguousarray(np.log(scale).T).sum(axis=1)
                     m /= scale[:, :, None, None]
             alpha = np.matmul(alpha[:, None, :], m[0])[:, 0, :]
         log_l += np.log(alpha.sum(axis=1))

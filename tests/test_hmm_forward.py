@@ -76,3 +76,13 @@ def test_a_batch_keeps_minus_infinity_for_the_impossible_record_only():
     ll = forward_log_likelihoods(np.array([[0, 1, 1], [0, 0, 0]]), start, trans, emit)
     assert ll[0, 0] == -np.inf and ll[1, 0] == 0.0
     np.testing.assert_allclose(ll[:, 1], 3 * np.log(0.5))
+
+
+def test_a_models_pairwise_score_is_the_same_bits_alone_or_with_others():
+    rng = np.random.default_rng(11)
+    models = [_random_hmm(rng, 5, 40, True) for _ in range(3)]
+    symbols = rng.integers(0, 40, size=173)
+    together = forward_log_likelihood_pairwise(symbols, *(np.stack(p) for p in zip(*models)))
+    for k, (start, trans, emit) in enumerate(models):
+        alone = forward_log_likelihood_pairwise(symbols, start[None], trans[None], emit[None])
+        assert alone[0] == together[k]

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from hmmlearn.hmm import CategoricalHMM
 
-from gestures.hmm_forward import forward_log_likelihood
+from gestures.hmm_forward import forward_log_likelihood_pairwise
 
 
 @dataclass
@@ -47,9 +47,11 @@ class GestureHMM:
         return len(self.startprob)
 
     def log_likelihood(self, symbols: np.ndarray) -> float:
-        """log P(E | lambda_g) by the scaled forward algorithm (:mod:`gestures.hmm_forward`)."""
+        """log P(E | lambda_g) by the scaled forward algorithm (:mod:`gestures.hmm_forward`), the
+        same function and so the same bits as :meth:`GestureLibrary.log_likelihoods` (the online
+        update's ``gain`` reward subtracts the two)."""
         symbols = np.asarray(symbols, dtype=np.int64).reshape(-1)
-        return float(forward_log_likelihood(symbols, self.startprob[None], self.transmat[None],
+        return float(forward_log_likelihood_pairwise(symbols, self.startprob[None], self.transmat[None],
                                             self.emissionprob[None])[0])
 
     def copy(self) -> "GestureHMM":
