@@ -99,6 +99,10 @@ def add_arguments(parser) -> None:
                              "eq. (10)-(11) record by record with p = 1/(k+1); 'map', all of a gesture's repetitions "
                              "pooled with the library by MAP re-estimation (gestures.hals.calibration). "
                              f"Default {DEFAULT_CALIBRATION}; see docs/hals.md")
+    parser.add_argument("--no-align", dest="align", action="store_false",
+                        help="with --new-surgeon: do not align the new surgeon's hand with the library before "
+                             "calibrating (by default each selected feature's quantisation thresholds move by the "
+                             "offset between the library's and the surgeon's per-gesture medians; see docs/hals.md)")
     parser.add_argument("--json", action="store_true",
                         help="print exactly one JSON object on stdout (progress to stderr)")
     parser.add_argument("--out", default=None, type=writable_out_dir,
@@ -325,7 +329,8 @@ CALIBRATION_STEPS = (0, 1, 3, 5)
 NEW_SURGEON_OFFSET = 500   # surgeons seed*1000 + 500 + k are tested; training ones are seed*1000 + k
 
 
-def new_surgeon_unit(library, u: int, n_gestures: int, seed: int, calibration: str = DEFAULT_CALIBRATION) -> dict:
+def new_surgeon_unit(library, u: int, n_gestures: int, seed: int, calibration: str = DEFAULT_CALIBRATION,
+                     align: bool = True) -> dict:
     """One unit: new surgeon ``u`` calibrates the shared ``library`` with 0, 1, 3, 5 repetitions of
     each gesture, then works a later session; plain data back."""
     from gestures.glove.simulator import DIFFICULTY, GESTURES, Surgeon, random_session
@@ -345,7 +350,7 @@ def new_surgeon_unit(library, u: int, n_gestures: int, seed: int, calibration: s
     for k in CALIBRATION_STEPS:
         keep = [i for i, g in enumerate(cal_y) if cal_y[:i + 1].count(g) <= k]
         adapted = calibrate_library(library, [cal_X[i] for i in keep], [cal_y[i] for i in keep],
-                                    schedule=calibration)
+                                    schedule=calibration, align=align)
         events, online, _ = _run_config("none", adapted, segmenter, recording, user_seed)
         urows, *_ = _score_user(events, recording, list(GESTURES))
         rows[k] = urows
@@ -357,7 +362,7 @@ def new_surgeon_unit(library, u: int, n_gestures: int, seed: int, calibration: s
 
 
 def run_new_surgeon(users: int, n_gestures: int, train_surgeons: int, pool_repetitions: int, seed: int,
-                    calibration: str = DEFAULT_CALIBRATION, execution=None, args=None):
+                    calibration: str = DEFAULT_CALIBRATION, execution=None, args=None, align: bool = True):
     """Accuracy of a library of other surgeons on new ones after 0, 1, 3, 5 calibration repetitions
     (the shared library trained here; each new surgeon one unit, here or on Ray)."""
     from sweeps import options
@@ -392,7 +397,7 @@ def run_new_surgeon(users: int, n_gestures: int, train_surgeons: int, pool_repet
         else:
             _progress(f"new surgeon {k + 1}/{users}: ERROR {outcome.error}")
 
-    units = [Unit(u + 1, new_surgeon_unit, (library, u, n_gestures, seed, calibration)) for u in range(users)]
+    units = [Unit(u + 1, new_surgeon_unit, (library, u, n_gestures, seed, calibration, align)) for u in range(users)]
     listener = options.listener(args, "bench hals --new-surgeon", None, done) if args is not None else None
     outcomes = run_units(units, listener=listener, **(execution or {}))
     check_outcomes(outcomes, "bench hals --new-surgeon")
@@ -418,7 +423,8 @@ def run_new_surgeon(users: int, n_gestures: int, train_surgeons: int, pool_repet
             "latency_ms_median": float(np.median(latencies) * 1e3),
             "latency_ms_p95": float(np.percentile(latencies, 95) * 1e3), "n_latency": len(latencies),
             **_cpu_figures(cpu),
-            "train_s": train_s, "wall_s": time.perf_counter() - t0, "pinning": pin, "calibration": calibration}
+            "train_s": train_s, "wall_s": time.perf_counter() - t0, "pinning": pin, "calibration": calibration,
+            "align": bool(align)}
 
 
 def _new_surgeon_table(s, users, seed) -> str:
@@ -426,7 +432,8 @@ def _new_surgeon_table(s, users, seed) -> str:
              f"x {s['pool_repetitions']} repetitions ({s['train_records']} records; features {','.join(s['features'])}), "
              f"adapted with k prompted repetitions per gesture ({s['calibration']}: "
              + ("eq. (10)-(11), p = 1/(k+1)" if s["calibration"] == "running"
-                else "MAP pooling with the library, 50 samples per state, neighbour-smoothed counts") + ")",
+                else "MAP pooling with the library, 50 samples per state, neighbour-smoothed counts")
+             + ("; hand aligned first: per-feature median offsets" if s["align"] else "; no hand alignment") + ")",
              f"{'surgeon':<10}" + "".join(f"{str(k) + ' reps':>10}" for k in CALIBRATION_STEPS)]
     for u in range(users):
         lines.append(f"{u + 1:<10}" + "".join(f"{100 * s['accuracy_per_surgeon'][str(k)][u]:>9.1f}%"
@@ -623,7 +630,7 @@ def main(args) -> int:
 
         options.check(args)
         s = run_new_surgeon(args.users, args.gestures, args.train_surgeons, args.pool_repetitions, args.seed,
-                            args.calibration, execution=options.execution(args), args=args)
+                            args.calibration, execution=options.execution(args), args=args, align=args.align)
         if args.json:
             print(to_json({k: v for k, v in s.items() if k not in ("confusion",)} |
                           {"users": args.users, "gestures": args.gestures, "seed": args.seed, "new_surgeon": True}))

@@ -7,7 +7,7 @@ import pytest
 
 from gestures.errors import GestureError, InvalidSampleError, UnknownGestureError
 from gestures.hals import GestureLibrary, OnlineRecogniser, SarsaWeight
-from gestures.hals.calibration import calibrate_library, calibration_weight
+from gestures.hals.calibration import aligned_library, calibrate_library, calibration_weight, hand_offsets
 from gestures.hals.confidence import confidence_index
 from tests.hals_synthetic import RELEVANCE, dataset
 
@@ -120,3 +120,45 @@ def test_map_relevance_sets_how_far_the_surgeon_pulls_the_library(trained):
         calibrate_library(trained, X, y, schedule="map", relevance=0.0)
     with pytest.raises(GestureError, match="pools"):
         calibration_weight(1, "map")
+
+
+def _shifted(X, shift=(0.3, -0.25, 0.2)):
+    """The same gestures made by a hand whose every channel sits ``shift`` away (another
+    surgeon's resting posture, a glove calibrated otherwise)."""
+    return [x + np.asarray(shift) for x in X]
+
+
+def test_an_aligned_library_encodes_a_record_as_the_library_encodes_it_moved_by_the_offsets(trained):
+    X, _ = dataset(7, 2)
+    offsets = np.linspace(-0.2, 0.3, len(trained.selected_features_))
+    aligned = aligned_library(trained, offsets)
+    moved = np.zeros(trained.n_features_in_)
+    moved[trained.selected_features_] = offsets
+    for x in X:
+        np.testing.assert_array_equal(aligned.encode(x), trained.encode(x + moved))
+    np.testing.assert_allclose(aligned.feature_medians_[:, trained.selected_features_],
+                               trained.feature_medians_[:, trained.selected_features_] - offsets)
+    assert not np.array_equal(trained.encode(X[0]), trained.encode(X[0] + moved))   # the library is unchanged
+
+
+def test_alignment_finds_the_new_hands_offset_and_recovers_its_gestures(trained):
+    shift = np.array([0.3, -0.25, 0.2])
+    X, y = dataset(3, 2)
+    got = hand_offsets(trained, _shifted(X, shift), y)
+    np.testing.assert_allclose(got, -shift[trained.selected_features_], atol=0.08)
+    test, ty = dataset(4, 4)
+    test = _shifted(test, shift)
+    assert trained.score(test, ty) < 0.7                         # the other hand breaks the library
+    assert aligned_library(trained, got).score(test, ty) == 1.0   # the offsets alone repair it
+    assert calibrate_library(trained, _shifted(X, shift), y).score(test, ty) == 1.0
+
+
+def test_alignment_needs_the_training_medians_and_says_how_to_do_without(trained):
+    X, y = dataset(3, 1)
+    older = copy.deepcopy(trained)
+    older.feature_medians_ = None            # as loaded from a file saved before they existed
+    with pytest.raises(GestureError, match="align=False"):
+        calibrate_library(older, X, y)
+    calibrate_library(older, X, y, align=False)
+    with pytest.raises(GestureError, match="offsets"):
+        aligned_library(trained, [0.1])

@@ -37,6 +37,21 @@ def test_round_trip_gives_identical_recognitions(tmp_path, trained):
     assert np.array_equal(seg.thresholds_, seg2.thresholds_) and seg2.rate_hz == 50
     assert np.array_equal(pol.q_, pol2.q_) and pol2.decisions_ == 12
     assert list(lib2.feature_names_in_) == ["a", "b", "c"]
+    assert np.array_equal(lib.feature_medians_, lib2.feature_medians_)
+
+
+def test_a_file_without_training_medians_loads_and_a_malformed_one_is_refused(tmp_path, trained):
+    lib, seg, pol = trained
+    save_library(tmp_path / "lib.npz", lib, seg, pol)
+    f = load_model(tmp_path / "lib.npz", "gesture-library", (1,))
+    medians = f.arrays.pop("feature_medians")
+    save_model(tmp_path / "older.npz", f)
+    older, _, _ = load_library(tmp_path / "older.npz")
+    assert older.feature_medians_ is None
+    f.arrays["feature_medians"] = medians[:, :2]
+    save_model(tmp_path / "bad.npz", f)
+    with pytest.raises(LibraryFormatError, match="feature medians"):
+        load_library(tmp_path / "bad.npz")
 
 
 def test_integer_labels_come_back_as_integers(tmp_path):

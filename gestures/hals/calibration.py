@@ -30,6 +30,23 @@ gesture (k = 1, 2, ...) is blended with the running-mean weight ``p_k = 1 / (k +
 k records the library's model and each record weigh alike.  ``schedule=p`` (a float) uses one
 weight for every record, like the online update of the session.
 
+Before either schedule, ``align=True`` (the default, issue 18) aligns the new surgeon's hand with
+the library's: every selected feature gets one offset, the mean over the calibrated gestures of
+(the library's median of that feature in gesture g, ``GestureLibrary.feature_medians_``) minus
+(the surgeon's median in their repetitions of g), and the library's quantisation thresholds
+(the discretisers' centres, boundaries and hysteresis bands) move by it, so the surgeon's
+feature values fall into the clusters the library's surgeons' values fell into.  Why: a
+surgeon's resting posture differs from another's by about 6 deg per joint and their bones by up
+to 15 % (``gestures.glove.simulator.DIFFICULTY``), which moves a fingertip distance or angle by
+a cluster or more.  Forceps, which holds most fingers still, then emits tags the library's
+forceps never saw, and grabbing, which sweeps every feature across its whole range, wins
+(forceps read as grabbing was most of the errors).  Re-estimating the HMMs on such tags
+cannot repair it: the surgeon's next day lies a different distance away.  One offset per
+feature is what three repetitions can estimate (a median per gesture, averaged over gestures);
+a scale as well, or an offset from the lower and upper quantiles, was worse on development
+surgeons (docs/hals.md).  Shifting the thresholds, rather than the surgeon's samples, keeps the
+adapted library an ordinary library: it encodes, saves and loads as before.
+
 ``relevance = 50`` and ``smooth=True`` were chosen on development surgeons (seeds 200, 201 of
 ``bench hals --new-surgeon``; docs/hals.md): with fewer samples per state, or without the
 smoothing, one or three repetitions recorded on another day made a surgeon's gestures worse.
@@ -48,8 +65,8 @@ from gestures.hals.hmm import GestureHMM, floor_emissions, neighbour_smoothing
 from gestures.hals.library import GestureLibrary
 from gestures.hals.online_update import updated_model
 
-__all__ = ["calibrate_library", "calibration_weight", "map_calibrated_model", "SCHEDULES",
-           "DEFAULT_RELEVANCE"]
+__all__ = ["calibrate_library", "calibration_weight", "map_calibrated_model", "hand_offsets",
+           "aligned_library", "SCHEDULES", "DEFAULT_RELEVANCE"]
 
 #: the named schedules (a float in (0, 1] is the third kind)
 SCHEDULES = ("running", "map")
@@ -112,12 +129,49 @@ def map_calibrated_model(hmm: GestureHMM, records, relevance: float, emission_fl
     return model
 
 
+def hand_offsets(library: GestureLibrary, records, labels) -> np.ndarray:
+    """Per selected feature (``library.selected_features_`` order), the offset that carries the
+    surgeon's values of ``records`` (checked (T, D) arrays labelled ``labels``) onto the
+    library's: mean over the gestures present of (library median - surgeon median)."""
+    medians = getattr(library, "feature_medians_", None)
+    if medians is None:
+        raise GestureError("this library holds no training medians (saved before they existed), so a new "
+                           "surgeon's hand cannot be aligned with it: refit the library, or calibrate with "
+                           "align=False")
+    cols = np.asarray(library.selected_features_)
+    index = {g: i for i, g in enumerate(library.classes_.tolist())}
+    gaps = []
+    for g in dict.fromkeys(labels):
+        mine = np.concatenate([x for x, lab in zip(records, labels) if lab == g])[:, cols]
+        gaps.append(medians[index[g], cols] - np.median(mine, axis=0))
+    return np.mean(gaps, axis=0)
+
+
+def aligned_library(library: GestureLibrary, offsets) -> GestureLibrary:
+    """A copy of ``library`` whose quantisation thresholds are moved by ``-offsets`` (one per
+    selected feature): it encodes a record ``x`` as ``library`` encodes ``x + offsets``."""
+    offsets = np.asarray(offsets, dtype=float).reshape(-1)
+    cols = np.asarray(library.selected_features_)
+    if offsets.shape != cols.shape or not np.all(np.isfinite(offsets)):
+        raise GestureError(f"need {len(cols)} finite offsets, one per selected feature; got {offsets.shape}")
+    out = copy.deepcopy(library)
+    for disc, b in zip(out.discretisers_, offsets):
+        for name in ("centres_", "boundaries_", "band_low_", "band_high_"):
+            setattr(disc, name, getattr(disc, name) - b)
+    if getattr(out, "feature_medians_", None) is not None:
+        out.feature_medians_ = out.feature_medians_.copy()
+        out.feature_medians_[:, cols] -= offsets
+    return out
+
+
 def calibrate_library(library: GestureLibrary, records, labels, schedule="map",
-                      relevance: float = DEFAULT_RELEVANCE, smooth: bool = True) -> GestureLibrary:
+                      relevance: float = DEFAULT_RELEVANCE, smooth: bool = True,
+                      align: bool = True) -> GestureLibrary:
     """A copy of ``library`` adapted to a surgeon's prompted ``records`` (a list of (T, D)
     arrays) of the gestures ``labels``, in the order they were made; ``library`` is unchanged.
-    Every record is checked before anything is learnt.  ``relevance`` and ``smooth`` apply to
-    ``schedule="map"`` (see the module)."""
+    Every record is checked before anything is learnt.  ``align``: first move the library's
+    quantisation thresholds onto the surgeon's hand (see the module; needs the library's
+    ``feature_medians_``).  ``relevance`` and ``smooth`` apply to ``schedule="map"``."""
     library._check_fitted()
     if schedule == "map":
         if not (np.isfinite(relevance) and relevance > 0):
@@ -132,7 +186,11 @@ def calibrate_library(library: GestureLibrary, records, labels, schedule="map",
         raise UnknownGestureError(f"unknown gesture(s) {unknown}; the library knows "
                                   f"{', '.join(map(str, library.classes_))}")
     encoded = [library.encode(x) for x in records]          # validates every record first
-    out = copy.deepcopy(library)
+    if align and records:
+        out = aligned_library(library, hand_offsets(library, [library._record(x, "record") for x in records], labels))
+        encoded = [out.encode(x) for x in records]
+    else:
+        out = copy.deepcopy(library)
     if schedule == "map":
         for g in dict.fromkeys(labels):
             mine = [sym for sym, lab in zip(encoded, labels) if lab == g]

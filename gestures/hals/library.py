@@ -77,6 +77,10 @@ class GestureLibrary(SequenceRecogniser):
         keeps five-state HMMs at about 2.6 MB each.
     random_state : seed of K-means and hmmlearn.
 
+    Learned, besides the models: ``feature_medians_`` (n_gestures, n_features), the median of
+    every feature over each gesture's kept training records (``classes_`` order), the reference
+    a new surgeon's hand is aligned to by :func:`gestures.hals.calibration.calibrate_library`.
+
     Labels may be any hashable values (strings, integers, tuples ...); ``predict`` gives them
     back as ``fit`` saw them.  One-channel data may be given as 1-D arrays.
     """
@@ -185,6 +189,7 @@ class GestureLibrary(SequenceRecogniser):
         self.cluster_counts_ = counts
         self.n_symbols_ = n_symbols
         self.models_ = models
+        self.feature_medians_ = np.stack([np.median(np.concatenate(per_class[g]), axis=0) for g in classes])
         self.training_report_ = {
             g: {"repetitions": int(len(fits[g].distances)), "kept": int(len(fits[g].kept)),
                 "removed": [int(i) for i in fits[g].removed],

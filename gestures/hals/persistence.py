@@ -11,7 +11,8 @@ Layout version 1 of the kind:
   ``reward``, "ci" or "gain", may be missing from older files, which then load as "ci");
 * arrays: ``relevance``, ``disc<i>_centres`` per discretiser, ``hmm<k>_startprob``,
   ``hmm<k>_transmat``, ``hmm<k>_emissionprob`` per class ``k``, ``segmenter_thresholds``,
-  ``policy_q``.
+  ``policy_q``, ``feature_medians`` ((classes, features); files written before it existed
+  load without it, and calibration then cannot align a new surgeon's hand).
 
 Arrays are stored as they are, so a load gives back bit-identical parameters.  ``load_library``
 refuses anything that is not this format, another version, fails a checksum, is larger than
@@ -89,6 +90,8 @@ def save_library(path, library: GestureLibrary, segmenter: EnergySegmenter | Non
         m = library.models_[c]
         arrays.update({f"hmm{k}_startprob": m.startprob, f"hmm{k}_transmat": m.transmat,
                        f"hmm{k}_emissionprob": m.emissionprob})
+    if getattr(library, "feature_medians_", None) is not None:
+        arrays["feature_medians"] = library.feature_medians_
     if segmenter is not None:
         arrays["segmenter_thresholds"] = segmenter.thresholds_
     if policy is not None:
@@ -200,7 +203,7 @@ def _discretiser(centres, hysteresis: float, ch_score: float) -> XMeansDiscretis
 
 
 def _assemble(params, names, relevance, selected, discs, n_symbols, classes, models, selections,
-              report, expected_features, seg_params, thresholds, pol, q):
+              report, expected_features, seg_params, thresholds, pol, q, medians=None):
     if expected_features is not None and list(expected_features) != names:
         raise FeatureSetMismatchError(
             f"the library was trained on features {names[:4]}... ({len(names)}), not on the "
@@ -240,6 +243,12 @@ def _assemble(params, names, relevance, selected, discs, n_symbols, classes, mod
     lib.cluster_counts_ = counts
     lib.n_symbols_ = int(n_symbols)
     lib.training_report_ = report
+    lib.feature_medians_ = None
+    if medians is not None:
+        medians = schema.finite_array(medians, "feature medians", LibraryFormatError)
+        if medians.shape != (len(classes), n_features):
+            raise LibraryFormatError("feature medians need one row per class and one column per feature")
+        lib.feature_medians_ = medians
     segmenter = None
     if seg_params is not None:
         segmenter = EnergySegmenter(**{k: seg_params[k] for k in _SEG_PARAMS})
@@ -282,7 +291,8 @@ def _from_file(meta: dict, arrays: dict, expected_features):
     return _assemble(meta["params"], [str(n) for n in meta["feature_names"]], arrays["relevance"],
                      meta["selected_features"], discs, meta["n_symbols"], classes, models,
                      meta["selections"], report, expected_features, meta["segmenter"],
-                     arrays.get("segmenter_thresholds"), meta["policy"], arrays.get("policy_q"))
+                     arrays.get("segmenter_thresholds"), meta["policy"], arrays.get("policy_q"),
+                     arrays.get("feature_medians"))
 
 
 # -- the former JSON format (read only) ---------------------------------------------------------
