@@ -78,7 +78,7 @@ class GestureLibrary(SequenceRecogniser):
     random_state : seed of K-means and hmmlearn.
 
     Learned, besides the models: ``feature_medians_`` (n_gestures, n_features), the median of
-    every feature over each gesture's kept training records (``classes_`` order), the reference
+    every feature over each gesture's training records (``classes_`` order), the reference
     a new surgeon's hand is aligned to by :func:`gestures.hals.calibration.calibrate_library`.
 
     Labels may be any hashable values (strings, integers, tuples ...); ``predict`` gives them
@@ -189,7 +189,11 @@ class GestureLibrary(SequenceRecogniser):
         self.cluster_counts_ = counts
         self.n_symbols_ = n_symbols
         self.models_ = models
-        self.feature_medians_ = np.stack([np.median(np.concatenate(per_class[g]), axis=0) for g in classes])
+        # Over every training record, as given: a new surgeon's calibration repetitions are not
+        # filtered either, and the DTW filter thins one kind of a gesture (forceps with one pinch
+        # or two), which moves a median.
+        self.feature_medians_ = np.stack([np.median(np.concatenate([s for s, lab in zip(seqs, labels) if lab == g]),
+                                                    axis=0) for g in classes])
         self.training_report_ = {
             g: {"repetitions": int(len(fits[g].distances)), "kept": int(len(fits[g].kept)),
                 "removed": [int(i) for i in fits[g].removed],
