@@ -146,6 +146,16 @@ def test_hysteresis_holds_the_symbol_inside_the_band():
     assert no_hyst.transform(x).tolist() == [0, 0, 1, 1, 1, 0, 0, 1]
 
 
+def test_each_band_holds_only_its_own_open_interval():
+    spread = np.linspace(-0.01, 0.01, 51)
+    disc = XMeansDiscretiser(k_min=3, k_max=3, hysteresis=0.5).fit(np.r_[spread, 1 + spread, 3 + spread])
+    np.testing.assert_allclose(disc.centres_, [0, 1, 3], atol=1e-12)
+    disc.band_low_, disc.band_high_ = np.array([0.375, 1.5]), np.array([0.625, 2.5])
+    # centres 0, 1, 3: bands (0.375, 0.625) and (1.5, 2.5); their edges are outside them
+    x = [0.375, 0.5, 0.625, 0.5, 1.0, 1.5, 2.4, 2.5, 2.0, 1.4, 0.4, -1.0, 2.6]
+    assert disc.transform(x).tolist() == [0, 0, 1, 1, 1, 1, 1, 2, 2, 1, 1, 0, 2]
+
+
 def test_eq7_tags_by_hand():
     counts = [3, 4, 2]
     # e = 1 + d1 + c1*d2 + c1*c2*d3

@@ -67,7 +67,10 @@ class XMeansDiscretiser:
         """Symbols d_x[k] of a 1-D series, with hysteresis along time."""
         v = np.asarray(values, dtype=float).reshape(-1)
         nearest = np.searchsorted(self.boundaries_, v)
-        in_band = np.any((v[:, None] > self.band_low_) & (v[:, None] < self.band_high_), axis=1)
+        # The bands are disjoint and sorted: the only one that can hold v is the last one whose
+        # lower edge lies below v (one search instead of comparing v with every band).
+        below = np.searchsorted(self.band_low_, v)
+        in_band = (below > 0) & (v < self.band_high_[np.maximum(below - 1, 0)])
         if not in_band.any():
             return nearest
         # Hold the last decisive symbol through a band (the first samples take the nearest).
