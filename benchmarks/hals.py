@@ -31,7 +31,9 @@ then makes 5 prompted calibration repetitions of each gesture, and the library i
 the first 0, 1, 3 and 5 of them
 (gestures.hals.calibration; --calibration map, the default: each gesture's repetitions pooled
 with the library by MAP re-estimation; --calibration running: eq. (10)-(11) record by record
-with running-mean weights p = 1/(k+1)).  Each adapted library
+with running-mean weights p = 1/(k+1)); before either, the surgeon's hand is aligned with the
+library's (per selected feature, the quantisation thresholds move by the offset between the
+library's and the surgeon's per-gesture medians; --no-align skips it).  Each adapted library
 recognises the surgeon's held-out session (another day, 60 gestures, recognition only); the
 segmentation thresholds come from the surgeon's own 10 s rest recording.  Reported: accuracy
 after 0, 1, 3, 5 repetitions, per surgeon and overall, and the recognition time per gesture.
