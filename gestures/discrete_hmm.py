@@ -28,7 +28,7 @@ from sklearn.cluster import KMeans
 
 from gestures.base import SequenceRecogniser
 from gestures.errors import TrainingDataError
-from gestures.hmm_forward import forward_log_likelihoods
+from gestures.hmm_forward import forward_log_likelihoods_any_length
 
 __all__ = ["DiscreteHMMRecogniser", "resample_sequence", "banded_transitions"]
 
@@ -194,13 +194,7 @@ class DiscreteHMMRecogniser(SequenceRecogniser):
     def _scores(self, symbols: list[np.ndarray]) -> np.ndarray:
         """Scaled forward algorithm (:mod:`gestures.hmm_forward`), all class HMMs and all
         sequences of one length at once: ``(n, n_classes)`` log-likelihoods."""
-        out = np.empty((len(symbols), len(self.start_)))
-        lengths = np.array([len(o) for o in symbols])
-        for T in np.unique(lengths):
-            rows = np.flatnonzero(lengths == T)
-            out[rows] = forward_log_likelihoods(np.stack([symbols[i] for i in rows]), self.start_,
-                                                self.trans_, self.emit_)
-        return out
+        return forward_log_likelihoods_any_length(symbols, self.start_, self.trans_, self.emit_)
 
     def log_likelihoods(self, X) -> np.ndarray:
         """``(n, n_classes)`` log-likelihood of each sequence under each class's HMM."""

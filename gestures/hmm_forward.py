@@ -23,7 +23,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["forward_log_likelihood", "forward_log_likelihoods", "forward_log_likelihood_pairwise"]
+__all__ = ["forward_log_likelihood", "forward_log_likelihoods", "forward_log_likelihoods_any_length",
+           "forward_log_likelihood_pairwise"]
 
 
 RESCALE_EVERY = 8  # steps between rescalings of the lattice
@@ -99,6 +100,19 @@ def forward_log_likelihoods(symbols: np.ndarray, startprob: np.ndarray, transmat
         log_l += np.log(alpha.sum(axis=2))
     log_l = log_l.T
     return np.where(np.isnan(log_l), -np.inf, log_l)
+
+
+def forward_log_likelihoods_any_length(sequences, startprob: np.ndarray, transmat: np.ndarray,
+                                       emission: np.ndarray) -> np.ndarray:
+    """:func:`forward_log_likelihoods` of records of any lengths: the records of each length
+    are one batch.  ``sequences`` a list of 1-D symbol arrays; returns (len(sequences), C), in
+    their order."""
+    out = np.empty((len(sequences), len(startprob)))
+    lengths = np.array([len(o) for o in sequences])
+    for T in np.unique(lengths):
+        rows = np.flatnonzero(lengths == T)
+        out[rows] = forward_log_likelihoods(np.stack([sequences[i] for i in rows]), startprob, transmat, emission)
+    return out
 
 
 def forward_log_likelihood_pairwise(symbols: np.ndarray, startprob: np.ndarray, transmat: np.ndarray,

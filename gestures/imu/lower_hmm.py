@@ -22,7 +22,7 @@ from sklearn.cluster import KMeans
 from gestures.base import SequenceRecogniser, check_sequence
 from gestures.errors import (FeatureCountError, GestureError, InvalidSampleError, NotFittedError,
                              TrainingDataError, UnknownCommandError)
-from gestures.hmm_forward import forward_log_likelihood, forward_log_likelihoods
+from gestures.hmm_forward import forward_log_likelihood, forward_log_likelihoods_any_length
 
 __all__ = ["LowerHMMClassifier", "window_bounds", "windows_for_rate", "forward_log_likelihood"]
 
@@ -226,12 +226,7 @@ class LowerHMMClassifier(SequenceRecogniser):
             for a, b in window_bounds(len(sym), self.window, self.step):
                 windows.append(sym[a:b])
                 owner.append(n)
-        ll = np.empty((len(windows), len(self.startprob_)))
-        lengths = np.array([len(w) for w in windows])
-        for T in np.unique(lengths):
-            rows = np.flatnonzero(lengths == T)
-            ll[rows] = forward_log_likelihoods(np.stack([windows[i] for i in rows]), self.startprob_,
-                                               self.transmat_, self.emissionprob_)
+        ll = forward_log_likelihoods_any_length(windows, self.startprob_, self.transmat_, self.emissionprob_)
         owner = np.array(owner)
         return [ll[owner == n] for n in range(len(segments))]
 
