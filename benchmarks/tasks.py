@@ -27,10 +27,13 @@ examples:
   therblig bench tasks --workers 2 --out artefacts/bench      (the same on two Ray workers, with the picture)
   therblig bench tasks --sizes 2,4,6 --shapes one --seeds 1 --json
   therblig bench tasks --demos 0 --layouts 0 --out artefacts/bench   (given tasks only, with the picture)
+  therblig bench tasks --read-only --seeds 20:30                (the demonstrations only read, on development seeds)
 
 Progress goes to stderr; --json prints exactly one JSON object on stdout (``success_rate``,
-``demo_success_rate``, ``generalisation_rate``, ``rows``: one per task size and shape, and
-``runs``).  A run that raises is recorded as that run's failure and the benchmark goes on.
+``demo_success_rate``, ``demo_read_rate`` (the program read is the task demonstrated),
+``wrong_programs`` (read, not refused, and not the task: never wanted), ``generalisation_rate``,
+``rows``: one per task size and shape, and ``runs``).  ``--read-only`` runs no robot: given tasks
+are compiled only and a demonstration is reproduced when it is read as its task.  A run that raises is recorded as that run's failure and the benchmark goes on.
 """
 
 from __future__ import annotations
@@ -114,11 +117,13 @@ def _failed(exc: Exception) -> dict:
             "sim_s_per_cube": None, "wall_s_per_cube": None}
 
 
-def demo_run(towers, seed: int, timeout: float, n: int) -> dict:
+def demo_run(towers, seed: int, timeout: float, n: int, read_only: bool = False) -> dict:
     """Render and read the demonstration of ``towers``; run the program read on the world of ``seed``.
 
     ``program`` (the therbligs read, as text) is kept when the demonstration was read as the task,
-    for the generalisation runs (:func:`layout_unit`).
+    for the generalisation runs (:func:`layout_unit`).  ``read_only``: no robot run; the
+    demonstration counts as reproduced when the towers of the program read are the towers
+    demonstrated (``read_right``, which is also kept when the robot runs).
     """
     from planners.compile import compile as compile_program
     from planners.demonstration import DemonstrationError
@@ -131,7 +136,7 @@ def demo_run(towers, seed: int, timeout: float, n: int) -> dict:
     pads = any(t.place for t in towers)
     demo = render_demonstration(None, seed, colours=colours, moves=[m for t in towers for m in t.moves()], pads=pads)
     out = {"frames": len(demo), "refused": None, "recognised": None, "reproduced": False, "robot": None,
-           "program": None, "layouts": []}
+           "program": None, "layouts": [], "read_right": False}
     try:
         program, _, _ = recognise(demo)
     except DemonstrationError as exc:
@@ -142,6 +147,10 @@ def demo_run(towers, seed: int, timeout: float, n: int) -> dict:
     if read != list(towers):
         return out
     out["program"] = [str(t) for t in program]
+    out["read_right"] = True
+    if read_only:
+        out["reproduced"] = True
+        return out
     root = compile_program(program, known_objects=list(ALL_COLOURS))
     out["robot"] = robot_run(read, root, seed, timeout, n)
     out["reproduced"] = out["robot"]["success"]
@@ -154,22 +163,25 @@ def layout_seeds(seed: int, layouts: int) -> list[int]:
 
 
 # -- the units (one run each, here or on a Ray worker: see sweeps.executor) -------------------
-def given_unit(n: int, shape: str, seed: int, timeout: float) -> dict:
-    """Compile the task of (n, shape, seed) and run it: one given-task run."""
+def given_unit(n: int, shape: str, seed: int, timeout: float, run: bool = True) -> dict:
+    """Compile the task of (n, shape, seed) and run it: one given-task run (``run`` False: compiled
+    only, ``given`` None)."""
     towers = task_for(n, shape, seed)
     root, nodes, seconds = compile_figures(towers)
-    try:
-        given = robot_run(towers, root, seed, timeout, n)
-    except Exception as exc:  # noqa: BLE001 - one broken run must not hide the others' figures
-        given = _failed(exc)
+    given = None
+    if run:
+        try:
+            given = robot_run(towers, root, seed, timeout, n)
+        except Exception as exc:  # noqa: BLE001 - one broken run must not hide the others' figures
+            given = _failed(exc)
     return {"cubes": n, "shape": shape, "seed": seed, "task": " | ".join(str(t) for t in towers),
             "tree_nodes": nodes, "compile_ms": round(seconds * 1e3, 3), "given": given, "demo": None}
 
 
-def demo_unit(n: int, shape: str, seed: int, timeout: float) -> dict:
-    """The demonstration of the task of (n, shape, seed), read and run by the robot."""
+def demo_unit(n: int, shape: str, seed: int, timeout: float, read_only: bool = False) -> dict:
+    """The demonstration of the task of (n, shape, seed), read and run by the robot (or only read)."""
     try:
-        return demo_run(task_for(n, shape, seed), seed, timeout, n)
+        return demo_run(task_for(n, shape, seed), seed, timeout, n, read_only)
     except Exception as exc:  # noqa: BLE001
         return {"frames": 0, "refused": [f"error: {type(exc).__name__}: {exc}"], "recognised": None,
                 "reproduced": False, "robot": None, "program": None, "layouts": []}
@@ -210,21 +222,26 @@ def summarise(runs: list[dict], growth: list[dict]) -> dict:
         mine = [r for r in runs if (r["cubes"], r["shape"]) == key]
         demos = [r["demo"] for r in mine if r.get("demo") is not None]
         layouts = [x["success"] for d in demos for x in d["layouts"]]
+        ran = [r["given"] for r in mine if r.get("given") is not None]
         rows.append({
-            "cubes": key[0], "shape": key[1], "runs": len(mine),
-            "success_rate": _rate(r["given"]["success"] for r in mine),
+            "cubes": key[0], "shape": key[1], "runs": len(ran),
+            "success_rate": _rate(g["success"] for g in ran),
             "tree_nodes": mine[0]["tree_nodes"], "compile_ms": _round(_median(r["compile_ms"] for r in mine), 3),
-            "sim_s_per_cube": _median(r["given"]["sim_s_per_cube"] for r in mine),
-            "wall_s_per_cube": _median(r["given"]["wall_s_per_cube"] for r in mine),
-            "real_time_factor": _median(r["given"]["real_time_factor"] for r in mine),
-            "real_time_factor_cpu": _median(r["given"]["real_time_factor_cpu"] for r in mine),
+            "sim_s_per_cube": _median(g["sim_s_per_cube"] for g in ran),
+            "wall_s_per_cube": _median(g["wall_s_per_cube"] for g in ran),
+            "real_time_factor": _median(g["real_time_factor"] for g in ran),
+            "real_time_factor_cpu": _median(g["real_time_factor_cpu"] for g in ran),
             "demo_runs": len(demos), "demo_success_rate": _rate(d["reproduced"] for d in demos),
+            "demo_read_rate": _rate(d.get("read_right", False) for d in demos),
             "generalisation_runs": len(layouts), "generalisation_rate": _rate(layouts),
         })
     return {
         "benchmark": "tasks",
-        "success_rate": _rate(r["given"]["success"] for r in runs),
+        "success_rate": _rate(r["given"]["success"] for r in runs if r.get("given") is not None),
         "demo_success_rate": _rate(r["demo"]["reproduced"] for r in runs if r.get("demo") is not None),
+        "demo_read_rate": _rate(r["demo"].get("read_right", False) for r in runs if r.get("demo") is not None),
+        "wrong_programs": sum(1 for r in runs if r.get("demo") is not None and r["demo"].get("refused") is None
+                              and r["demo"].get("recognised") is not None and not r["demo"].get("read_right")),
         "generalisation_rate": _rate(x["success"] for r in runs if r.get("demo") for x in r["demo"]["layouts"]),
         "rows": rows,
         "growth": growth,
@@ -252,9 +269,13 @@ def table(summary: dict) -> str:
         f"{g['cubes']} cubes {g['shape']}: {g['tree_nodes']} nodes {g['compile_ms']:.2f} ms" for g in summary["growth"])]
     s = summary
     lines.append(f"success rate {_fmt(s['success_rate'], '.3f', 0)}, demonstrations reproduced "
-                 f"{_fmt(s['demo_success_rate'], '.3f', 0)}, generalisation {_fmt(s['generalisation_rate'], '.3f', 0)}")
+                 f"{_fmt(s['demo_success_rate'], '.3f', 0)}{' (read only: the program read is the task)' if s.get('read_only') else ''}"
+                 f", generalisation {_fmt(s['generalisation_rate'], '.3f', 0)}")
+    if s.get("demo_read_rate") is not None:
+        lines.append(f"demonstrations read as the task {_fmt(s['demo_read_rate'], '.3f', 0)}, "
+                     f"wrong programs {s.get('wrong_programs', 0)}")
     failures = [(r["cubes"], r["shape"], r["seed"], r["given"]["failure_reason"]) for r in s["runs"]
-                if not r["given"]["success"]]
+                if r.get("given") is not None and not r["given"]["success"]]
     for n, shape, seed, why in failures:
         lines.append(f"  given {n} cubes {shape} seed {seed} failed: {why}")
     for r in s["runs"]:
@@ -299,10 +320,17 @@ def picture(summary: dict, path: Path) -> Path:
 
 
 def _int_list(text: str, what: str, lo: int, hi: int) -> list[int]:
+    values = []
     try:
-        values = [int(v) for v in str(text).split(",") if v.strip()]
+        for v in str(text).split(","):
+            if ":" in v:   # A:B, the numbers from A up to B (not included)
+                a, b = v.split(":")
+                values += range(int(a), int(b))
+            elif v.strip():
+                values.append(int(v))
     except ValueError:
-        raise ConfigurationError(f"--{what} wants comma-separated whole numbers, got {text!r}") from None
+        raise ConfigurationError(f"--{what} wants comma-separated whole numbers (or A:B, A up to B), "
+                                 f"got {text!r}") from None
     if not values or any(not lo <= v <= hi for v in values):
         raise ConfigurationError(f"--{what} wants whole numbers from {lo} to {hi}, got {text!r}")
     return values
@@ -312,11 +340,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sizes", default=DEFAULT_SIZES, help=f"numbers of cubes, 2 to 6 (default {DEFAULT_SIZES})")
     parser.add_argument("--shapes", default=",".join(SHAPES),
                         help=f"task shapes, comma separated, of {', '.join(SHAPES)} (default all)")
-    parser.add_argument("--seeds", default=DEFAULT_SEEDS, help=f"task and world seeds (default {DEFAULT_SEEDS})")
+    parser.add_argument("--seeds", default=DEFAULT_SEEDS, help=f"task and world seeds, comma separated or A:B (default {DEFAULT_SEEDS})")
     parser.add_argument("--demos", type=nonnegative_int, default=None, metavar="K",
                         help="demonstrate the task for the first K seeds of each size and shape (default: every seed)")
     parser.add_argument("--layouts", type=nonnegative_int, default=DEFAULT_LAYOUTS,
                         help=f"new layouts each demonstrated program runs on (default {DEFAULT_LAYOUTS})")
+    parser.add_argument("--read-only", action="store_true",
+                        help="no robot runs: given tasks are only compiled, a demonstration counts as reproduced "
+                             "when the towers of the program read are the towers demonstrated (no layouts)")
     parser.add_argument("--timeout", type=positive_float, default=400.0,
                         help="seconds of simulation before a run is abandoned (default 400)")
     parser.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
@@ -340,6 +371,7 @@ def main(args: argparse.Namespace) -> int:
         raise ConfigurationError(f"--shapes wants some of {', '.join(SHAPES)}, got {args.shapes!r}")
     options.check(args)
     demos = len(seeds) if args.demos is None else args.demos
+    read_only = bool(getattr(args, "read_only", False))
     load_before = os.getloadavg()
     growth = []
     for shape in shapes:
@@ -354,9 +386,9 @@ def main(args: argparse.Namespace) -> int:
     # (seed by seed, so that a grid stopped early has covered every size and shape evenly)
     units = []
     for key in sorted(plan, key=lambda k: (seeds.index(k[2]), k[0], shapes.index(k[1]))):
-        units.append(Unit(("given", *key), given_unit, (*key, args.timeout)))
+        units.append(Unit(("given", *key), given_unit, (*key, args.timeout, not read_only)))
         if seeds.index(key[2]) < demos:
-            units.append(Unit(("demo", *key), demo_unit, (*key, args.timeout)))
+            units.append(Unit(("demo", *key), demo_unit, (*key, args.timeout, read_only)))
     partial: list = []
     partial_path = Path(args.out) / "tasks-partial.json" if args.out is not None else None
     total = [len(units)]
@@ -371,7 +403,8 @@ def main(args: argparse.Namespace) -> int:
         if outcome.ok:
             v = outcome.value
             if key[0] == "given":
-                said = "built" if v["given"]["success"] else "FAILED " + v["given"]["failure_reason"]
+                said = ("compiled" if v["given"] is None else
+                        "built" if v["given"]["success"] else "FAILED " + v["given"]["failure_reason"])
             elif key[0] == "demo":
                 said = "reproduced" if v["reproduced"] else f"NOT reproduced (read {v['recognised']}, {v['refused']})"
             else:
@@ -387,7 +420,7 @@ def main(args: argparse.Namespace) -> int:
     given = {o.key[1:]: o for o in outcomes if o.key[0] == "given"}
     demo = {o.key[1:]: o for o in outcomes if o.key[0] == "demo"}
     layouts = [Unit(("layout", *key, seed), layout_unit, (d.value["program"], key[0], seed, args.timeout))
-               for key, d in demo.items() if d.ok and d.value["program"] is not None
+               for key, d in demo.items() if d.ok and d.value["program"] is not None and not read_only
                for seed in layout_seeds(key[2], args.layouts)]
     total[0] = len(layouts)
     done_layouts = run_units(layouts, listener=options.listener(args, "bench tasks (layouts)", started, done),
@@ -407,6 +440,7 @@ def main(args: argparse.Namespace) -> int:
                 for o in done_layouts if o.key[1:4] == key]
         runs.append(run)
     summary = summarise(runs, growth)
+    summary["read_only"] = read_only
     summary["machine"].update(load_average_before=list(load_before), load_average_after=list(os.getloadavg()),
                               workers=getattr(args, "workers", None))
     if args.out is not None:

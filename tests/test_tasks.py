@@ -282,3 +282,43 @@ def test_the_benchmark_runs_one_unit_per_run_and_new_layouts_never_reuse_a_task_
     seeds = [layout_seeds(seed, 10) for seed in (1, 2, 3)]
     assert all(len(set(s)) == 10 for s in seeds)
     assert not set(seeds[0]) & set(seeds[1]) and not {1, 2, 3} & set(sum(seeds, []))
+
+
+def test_a_read_only_benchmark_judges_a_demonstration_by_the_program_read_and_never_runs_the_robot(monkeypatch):
+    import benchmarks.tasks as bench
+    import scenes.hand.demonstrator as demonstrator
+    import scenes.scenarios.demo_cube_stacking as scenario
+    from planners.demonstration import DemonstrationError
+
+    towers = bench.task_for(4, "two", 1)
+    monkeypatch.setattr(demonstrator, "render_demonstration", lambda *a, **k: [None] * 30)
+    monkeypatch.setattr(bench, "robot_run", lambda *a, **k: pytest.fail("the robot ran"))
+    monkeypatch.setattr(scenario, "recognise", lambda demo: (task_to_therbligs(towers), None, None))
+    right = bench.demo_run(towers, 1, 10.0, 4, read_only=True)
+    assert right["reproduced"] and right["read_right"] and right["robot"] is None and right["program"]
+    other = [Tower(tuple(reversed(t.cubes))) for t in towers]
+    monkeypatch.setattr(scenario, "recognise", lambda demo: (task_to_therbligs(other), None, None))
+    wrong = bench.demo_run(towers, 1, 10.0, 4, read_only=True)
+    assert not wrong["reproduced"] and not wrong["read_right"] and wrong["refused"] is None
+
+    def refuse(demo):
+        raise DemonstrationError(["frames 3-9: a grasp, but of no cube seen"])
+
+    monkeypatch.setattr(scenario, "recognise", refuse)
+    refused = bench.demo_run(towers, 1, 10.0, 4, read_only=True)
+    assert refused["refused"] == ["frames 3-9: a grasp, but of no cube seen"] and not refused["reproduced"]
+    compiled = bench.given_unit(4, "two", 1, 10.0, run=False)
+    assert compiled["given"] is None and compiled["tree_nodes"] > 0
+    runs = [dict(compiled, demo=d) for d in (right, wrong, refused)]
+    summary = bench.summarise(runs, [])
+    assert summary["success_rate"] is None and summary["rows"][0]["runs"] == 0
+    assert summary["demo_read_rate"] == pytest.approx(1 / 3) and summary["wrong_programs"] == 1
+    assert "wrong programs 1" in bench.table(summary)
+
+
+def test_benchmark_seeds_may_be_a_range():
+    from benchmarks.tasks import _int_list
+
+    assert _int_list("20:23,30", "seeds", 0, 99) == [20, 21, 22, 30]
+    with pytest.raises(Exception, match="A:B"):
+        _int_list("20:x", "seeds", 0, 99)
