@@ -42,6 +42,7 @@ from .therbligs import (GrammarError, ProgramError, Therblig, TherbligKind, is_p
 TE, G, TL, R = TherbligKind.TE, TherbligKind.G, TherbligKind.TL, TherbligKind.R
 ALLOWED_NEXT = {None: {TE}, TE: {TE, G}, G: {G, TL, R}, TL: {TL, R}, R: {R, TE}}
 PREFERRED_NEXT = {None: TE, TE: G, G: TL, TL: R, R: TE}
+CYCLE = (TE, G, TL, R)
 
 # Table 13 (our reading): candidates by hand shape and the spatial situation.
 #   "moving": a cube moves with the hand; "near": a still cube is near the hand;
@@ -249,10 +250,133 @@ class DemonstrationPlanner:
             states[t] = state
         return states, cands, problems
 
+    def decode(self, obs: Observations, situations: list[str]) -> tuple[list, list, list[str]]:
+        """The therblig of every frame: the path through Fig. 19 that the frames explain best.
+
+        Of all the state sequences Fig. 19 allows (TE, G, TL, R, TE, ... with G -> R allowed,
+        every state lasting at least ``min_run`` determined frames), the one whose states are
+        candidates of the fewest frames' hand shape and situation; among those, the one that
+        moves on as late as the frames allow.  Undetermined frames keep the state of the frame
+        before.  Decoding the whole demonstration at once, not frame by frame, matters when a
+        key shape is misread for longer than ``min_run``: a hold at the image's edge read as
+        release and then reach for 0.3 s switched a frame-by-frame machine on to TE, from which
+        the true release that followed "could not follow" (Fig. 19 never goes back).  A run of
+        ``max_unexplained`` frames or more that the best path leaves unexplained refuses the
+        demonstration, as before.
+        """
+        n = len(obs.shapes)
+        states: list = [None] * n
+        cands: list = [None] * n
+        det = [t for t in range(n) if obs.shapes[t] >= 0]
+        for t in det:
+            cands[t] = SPATIAL_RULES[HAND_SHAPES[obs.shapes[t]]][situations[t]]
+        if not det:
+            return states, cands, []
+        m = max(1, int(self.min_run))
+        phases = len(det) // m + 2            # phase 0: before the first therblig; then TE, G, TL, R, TE, ...
+        kind = [None] + [CYCLE[(p - 1) % 4] for p in range(1, phases)]
+        big = (len(det) + 1) * phases         # one unexplained frame outweighs any lateness
+        inf = np.iinfo(np.int64).max // 4
+        p_index = np.arange(phases)
+        is_g = np.array([k == G for k in kind])
+
+        def frame_cost(c):
+            """(phases, m + 1): the cost of this frame in each phase, d + 1 frames into it; a
+            therblig's first ``min_run`` frames must agree with it (they are what switched to it)."""
+            fit = np.array([(k in c) if k is not None else (TE not in c) for k in kind])
+            cost = np.repeat((np.where(fit, 0, big) + p_index)[:, None], m + 1, axis=1)
+            cost[1:, :m][~fit[1:]] = inf
+            if not fit[0]:
+                cost[0] = inf     # the first frame a reach explains starts the first TE
+            return cost
+
+        # cost[p, d]: best cost with the frame in phase p, d + 1 frames into it (d = m: more than m)
+        cost = np.full((phases, m + 1), inf, np.int64)
+        first = frame_cost(cands[det[0]])
+        cost[0, 0], cost[1, 0] = first[0, 0], first[1, 0]
+        back = []                              # per frame: (phase, d) of the frame before
+        for t in det[1:]:
+            new = np.full((phases, m + 1), inf, np.int64)
+            src = np.zeros((phases, m + 1, 2), np.int64)
+            # stay in the phase
+            for d in range(m + 1):
+                d2 = min(d + 1, m)
+                better = cost[:, d] < new[:, d2]
+                new[better, d2] = cost[better, d]
+                src[better, d2] = np.stack([p_index[better], np.full(better.sum(), d)], axis=1)
+            # move on: from a phase that has lasted m frames (from phase 0 at once); G may skip to R
+            ready_d = np.where(cost[:, m - 1] <= cost[:, m], m - 1, m)
+            ready = np.minimum(cost[:, m - 1], cost[:, m])
+            ready[0] = cost[0].min()
+            ready_d[0] = int(cost[0].argmin())
+            for step, allowed in ((1, np.ones(phases, bool)), (2, is_g)):
+                frm = p_index[:-step][allowed[:-step]]
+                to = frm + step
+                better = ready[frm] < new[to, 0]
+                new[to[better], 0] = ready[frm[better]]
+                src[to[better], 0] = np.stack([frm[better], ready_d[frm[better]]], axis=1)
+            add = frame_cost(cands[t])
+            new = np.where((new < inf) & (add < inf), new + add, inf)
+            cost = new
+            back.append(src)
+        p, d = np.unravel_index(int(np.argmin(cost)), cost.shape)
+        path = [int(p)]
+        for src in reversed(back):
+            p, d = src[p, d]
+            path.append(int(p))
+        path.reverse()
+        for t, p in zip(det, path):
+            states[t] = kind[p]
+        held = None
+        for t in range(n):                     # undetermined frames keep the state before
+            if obs.shapes[t] >= 0:
+                held = states[t]
+            else:
+                states[t] = held
+        problems: list[str] = []
+        bad_start = None
+        for i, t in enumerate(det):
+            state, c = states[t], cands[t]
+            explained = state in c if state is not None else TE not in c
+            if explained:
+                bad_start = None
+                continue
+            bad_start = t if bad_start is None else bad_start
+            if t - bad_start + 1 >= self.max_unexplained and (i + 1 == len(det) or _explained(states, cands,
+                                                                                          det[i + 1])):
+                problems.append(
+                    f"frames {bad_start}-{t} ({obs.timestamps[bad_start]:.2f}-{obs.timestamps[t]:.2f} s): "
+                    f"hand shape {HAND_SHAPES[obs.shapes[t]]!r} with the hand {situations[t]} allows only "
+                    f"{'/'.join(sorted(c))}, which cannot follow {state} (Fig. 19)")
+        return states, cands, problems
+
     # -- the whole reading ----------------------------------------------------------------
     def read(self, obs: Observations) -> DemonstrationReading:
+        """The therbligs of the demonstration, or a :class:`DemonstrationError` saying why not.
+
+        The frames are read by the frame-by-frame machine (:meth:`track`).  Only when it meets a
+        burst of frames that cannot follow its state are they read again by the whole-demonstration
+        decoding (:meth:`decode`); that reading is kept if it passes every check a reading must
+        pass (grammar, cube motion, the towers of the last frames), else the first refusal stands.
+        """
         situations, which = self.rules.situations(obs)
         states, cands, problems = self.track(obs, situations)
+        try:
+            return self._read_states(obs, situations, which, states, cands, problems)
+        except DemonstrationError as first:
+            if not problems:
+                raise
+            states, cands, again = self.decode(obs, situations)
+            if again:
+                raise first from None
+            try:
+                return self._read_states(obs, situations, which, states, cands, [])
+            except DemonstrationError:
+                raise first from None
+
+    def _read_states(self, obs: Observations, situations, which, states, cands, problems) -> DemonstrationReading:
+        """The therbligs of the frames' ``states``, checked (raises with ``problems`` and the checks')."""
+        problems = list(problems)
         warnings: list[str] = []
         runs = _runs(states)
         therbligs: list[Therblig] = []
@@ -455,6 +579,10 @@ class DemonstrationPlanner:
                 groups.append([k])
         groups.sort(key=len, reverse=True)
         return [g for g in groups if len(g) > 1 or self._nearest_pad(obs, final[g[0]])[1] <= self.rules.pad_m]
+
+
+def _explained(states: list, cands: list, t: int) -> bool:
+    return states[t] in cands[t] if states[t] is not None else TE not in cands[t]
 
 
 def _runs(states: list) -> list[tuple]:

@@ -5,7 +5,7 @@ import pytest
 
 from gestures.hand_images.classes import HAND_SHAPES
 from gestures.hand_images.recogniser import Observations
-from planners.demonstration import (SPATIAL_RULES, DemonstrationError, DemonstrationPlanner, SpatialRules,
+from planners.demonstration import (SPATIAL_RULES, DemonstrationError, DemonstrationPlanner, SpatialRules, _runs,
                                     resting_on_limit, to_program)
 from planners.therbligs import Therblig, TherbligKind, stack_order_from_therbligs
 
@@ -249,3 +249,44 @@ def test_a_cube_the_carry_passes_over_is_not_taken_for_the_hidden_cube_grasped()
     reading = DemonstrationPlanner().read(obs)
     assert [str(t) for t in to_program(reading)][4:] == ["TE red", "G red", "TL red->green", "R red on green"]
     assert stack_order_from_therbligs(reading.therbligs) == ["blue", "green", "red"]
+
+
+def _hold_misread_at_the_edge(placed_offset=(0.0, 0.0)):
+    """A carry whose hold, at the image's edge (the pads), is read as release and then reach for
+    a third of a second before the true release: frame by frame, TL -> R -> TE, and the release
+    that follows cannot follow TE (bench tasks, development seed 20, 3 cubes on pads)."""
+    demo = ToyDemo(toy_cubes())
+    c, target = demo.cubes["green"] + [0, HAND_RADIUS], demo.cubes["blue"] + [0, HAND_RADIUS]
+    demo.frames("open", (100, 190), (100, 190), 3)
+    demo.frames("reach", (100, 190), c, 8)
+    demo.frames("pregrasp", c, c, 4)
+    demo.frames("pinch", c, c, 5)
+    demo.frames("hold", c, target, 14, carry="green")
+    demo.frames("release", target, target, 5)      # misread hold
+    demo.frames("reach", target, target, 5)        # misread hold
+    demo.cubes["green"] = demo.cubes["blue"] + placed_offset
+    demo.frames("release", target, target, 14)
+    demo.frames("open", target, target + [0, -40], 6)
+    return demo
+
+
+def test_a_hold_misread_as_release_then_reach_is_read_again_as_a_whole():
+    planner = DemonstrationPlanner()
+    obs = _hold_misread_at_the_edge().observations()
+    _, _, problems = planner.track(obs, planner.rules.situations(obs)[0])
+    assert problems and "cannot follow TE" in problems[0]       # frame by frame: stuck after the misreading
+    reading = planner.read(obs)                                 # the whole demonstration: one pick and place
+    assert [str(t) for t in reading.therbligs] == ["TE green", "G green", "TL green->blue", "R green on blue"]
+    states, _, problems = planner.decode(obs, planner.rules.situations(obs)[0])
+    assert not problems and states.index("R") > states.index("TL")
+    assert [k for k, _, _ in _runs(states)] == ["TE", "G", "TL", "R", "TE"]
+
+
+def test_a_second_reading_that_does_not_add_up_leaves_the_first_refusal():
+    # read as a whole, green is released beside blue, on the desk: no program, the first refusal stands
+    planner = DemonstrationPlanner()
+    obs = _hold_misread_at_the_edge(placed_offset=off_centre(0.052)).observations()
+    with pytest.raises(DemonstrationError, match="released on the desk"):
+        planner._read_states(obs, *planner.rules.situations(obs), *planner.decode(obs, planner.rules.situations(obs)[0]))
+    with pytest.raises(DemonstrationError, match="cannot follow TE"):
+        planner.read(obs)
