@@ -226,7 +226,12 @@ class DemonstrationPlanner:
             c = SPATIAL_RULES[HAND_SHAPES[shape]][situations[t]]
             cands[t] = c
             if state in c:
-                pending, pending_count = None, 0
+                if pending not in c:
+                    # a frame that allows the state and the switch under way (a cube hidden
+                    # in the hand mid-carry: G, TL or R) decides nothing: it neither confirms
+                    # nor cancels the switch (a 12 cm carry showed "moving" only in frames
+                    # 41, 43, 44, with 42 hidden, and G went on to R with no carry)
+                    pending, pending_count = None, 0
                 bad_start = None
             else:
                 options = c & ALLOWED_NEXT[state]

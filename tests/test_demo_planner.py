@@ -290,3 +290,30 @@ def test_a_second_reading_that_does_not_add_up_leaves_the_first_refusal():
         planner._read_states(obs, *planner.rules.situations(obs), *planner.decode(obs, planner.rules.situations(obs)[0]))
     with pytest.raises(DemonstrationError, match="cannot follow TE"):
         planner.read(obs)
+
+
+def test_a_short_carry_whose_cube_hides_in_the_hand_mid_way_is_still_a_carry():
+    # development seed 25, two cubes 12 cm apart: the carry shows "moving" in few frames, one
+    # of them with the cube hidden in the hand (G, TL or R could be); that frame must not undo
+    # the switch to TL, else the grasp is released with no carry ("has not been carried")
+    demo = ToyDemo({"green": (90, 118), "red": (109, 70), "blue": (40, 40)})
+    c, target = demo.cubes["green"] + [0, HAND_RADIUS], demo.cubes["red"] + [0, HAND_RADIUS]
+    demo.frames("open", (100, 190), (100, 190), 3)
+    demo.frames("reach", (100, 190), c, 8)
+    demo.frames("pregrasp", c, c, 4)
+    demo.frames("pinch", c, c, 5)
+    demo.frames("hold", c, c, 6, carry="green")
+    here = c
+    for k, s in enumerate(np.linspace(0, 1, 9)[1:]):
+        step = c + (target - c) * s
+        demo.frames("hold", here, step, 1, carry="green", hide=("green",) if k == 4 else ())
+        here = step
+    demo.frames("hold", target, target, 6, carry="green")
+    demo.cubes["green"] = demo.cubes["red"].copy()
+    demo.frames("release", target, target, 6)
+    demo.frames("open", target, target + [0, -40], 6)
+    obs = demo.observations()
+    planner = DemonstrationPlanner()
+    assert "unknown" in planner.rules.situations(obs)[0][25:40]
+    reading = planner.read(obs)
+    assert [str(t) for t in reading.therbligs] == ["TE green", "G green", "TL green->red", "R green on red"]
