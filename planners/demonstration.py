@@ -383,6 +383,7 @@ class DemonstrationPlanner:
         """The therbligs of the frames' ``states``, checked (raises with ``problems`` and the checks')."""
         problems = list(problems)
         warnings: list[str] = []
+        states = self._carries_between(obs, states)
         runs = _runs(states)
         therbligs: list[Therblig] = []
         held = None
@@ -424,6 +425,32 @@ class DemonstrationPlanner:
         if problems:
             raise DemonstrationError(problems)
         return DemonstrationReading(states, cands, situations, therbligs, order, warnings, towers)
+
+    def _carries_between(self, obs: Observations, states: list) -> list:
+        """A grasp released with no carry between, though the hand went ``displaced_m`` or more
+        from where it grasped: the frames from there on were a carry (TL).
+
+        The carried cube, hidden in the hand but for slivers, may never show "moving" (a
+        5-cube tower, development seed 25: green carried 18 cm showed only a sliver's centre
+        near the hand), and G -> R is allowed (Fig. 19) but builds no program.  The carry read
+        here is checked like any other: the cube must be the one grasped, rest where released
+        and leave the towers the last frames show."""
+        states = list(states)
+        runs = _runs(states)
+        mpp = obs.metres_per_pixel
+        for i, (kind, a, b) in enumerate(runs[:-1]):
+            if kind != G or runs[i + 1][0] != R:
+                continue
+            hand = obs.hand_centre
+            start = next((t for t in range(a, b + 1) if not np.isnan(hand[t]).any()), None)
+            if start is None:
+                continue
+            away = [t for t in range(start, b + 1) if not np.isnan(hand[t]).any()
+                    and np.linalg.norm(hand[t] - hand[start]) * mpp >= self.rules.displaced_m]
+            if away and away[0] - a >= self.min_run:
+                for t in range(away[0], b + 1):
+                    states[t] = TL
+        return states
 
     def _grasped(self, obs: Observations, runs, i: int, which: list) -> str | None:
         """The cube that moves with the hand after this grasp, else the one nearest it.

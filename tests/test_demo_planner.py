@@ -317,3 +317,40 @@ def test_a_short_carry_whose_cube_hides_in_the_hand_mid_way_is_still_a_carry():
     assert "unknown" in planner.rules.situations(obs)[0][25:40]
     reading = planner.read(obs)
     assert [str(t) for t in reading.therbligs] == ["TE green", "G green", "TL green->red", "R green on red"]
+
+
+def test_a_grasp_released_far_from_where_it_was_grasped_was_carried():
+    # development seed 25, five cubes: the carried cube never showed "moving" (here: a carry
+    # too slow for the motion rule), and G went straight to R; the hand went 15 cm holding it
+    demo = ToyDemo(toy_cubes())
+    c, target = demo.cubes["green"] + [0, HAND_RADIUS], demo.cubes["blue"] + [0, HAND_RADIUS]
+    demo.frames("open", (100, 190), (100, 190), 3)
+    demo.frames("reach", (100, 190), c, 8)
+    demo.frames("pregrasp", c, c, 4)
+    demo.frames("pinch", c, c, 5)
+    demo.frames("hold", c, target, 60, carry="green")
+    demo.cubes["green"] = demo.cubes["blue"].copy()
+    demo.frames("release", target, target, 6)
+    demo.frames("open", target, target + [0, -40], 6)
+    obs = demo.observations()
+    planner = DemonstrationPlanner()
+    situations = planner.rules.situations(obs)[0]
+    assert "moving" not in situations
+    states, _, _ = planner.track(obs, situations)
+    assert "TL" not in states                                   # frame by frame: G, then R
+    reading = planner.read(obs)
+    assert [str(t) for t in reading.therbligs] == ["TE green", "G green", "TL green->blue", "R green on blue"]
+
+
+def test_a_grasp_released_where_it_was_grasped_is_no_carry():
+    demo = ToyDemo(toy_cubes())
+    c = demo.cubes["green"] + [0, HAND_RADIUS]
+    demo.frames("open", (100, 190), (100, 190), 3)
+    demo.frames("reach", (100, 190), c, 8)
+    demo.frames("pregrasp", c, c, 4)
+    demo.frames("pinch", c, c, 8)
+    demo.frames("release", c, c, 6)
+    demo.frames("open", c, c + [0, -40], 6)
+    with pytest.raises(DemonstrationError) as err:
+        DemonstrationPlanner().read(demo.observations())
+    assert any("green has not been carried" in p for p in err.value.problems)   # no carry made up
