@@ -57,7 +57,10 @@ KEPT = ("surgeon", "seed", "success", "failure_reason", "stages_completed", "sta
         "records_unanswered", "corrections", "wrong_actions", "records", "records_of_gestures",
         "records_recognised_right", "records_of_unintended", "wrong_gestures_made", "unintended_movements",
         "clips", "clips_fired", "cuts", "unsafe_cuts", "rcm_error_max_mm", "rcm_error_p99_mm",
-        "unintended_contacts", "arm_overlap_ticks", "in_view_share", "in_view_frames", "sim_time_s",
+        "unintended_contacts", "arm_overlap_ticks", "arm_overlap_ticks_by_stage", "arm_overlap_links", "arm_overlap_magnet_box", "in_view_share", "in_view_frames",
+        "visible_somewhere_share", "in_view_share_where_visible", "hidden_everywhere_frames",
+        "target_outside_cavity_frames", "tool_change_frames", "in_view_share_tool_change", "out_of_view_by_stage",
+        "sim_time_s",
         "wall_time_s", "cpu_time_s", "train_s", "real_time_factor", "real_time_factor_cpu",
         "recognition_latency_s", "stage_latency_s", "stage_log")
 
@@ -138,6 +141,7 @@ def aggregate(runs: list[dict]) -> dict:
     done = sum(bool(r["success"]) for r in runs)
     lo, hi = wilson_interval(done, n)
     total = lambda key: int(sum(r[key] or 0 for r in runs))  # noqa: E731
+    total_get = lambda key: int(sum(r.get(key) or 0 for r in runs))  # noqa: E731
     clips = {v: _dist([len(r["clips"].get(v, [])) for r in runs], 2) for v in VESSELS}
     cuts = {v: int(sum(len(r["cuts"].get(v, [])) for r in runs)) for v in VESSELS}
     gesture_records = total("records_of_gestures")
@@ -167,6 +171,20 @@ def aggregate(runs: list[dict]) -> dict:
         "arm_overlap_ticks": total("arm_overlap_ticks"),
         "arm_overlap_ticks_per_procedure": _dist([r["arm_overlap_ticks"] for r in runs], 1),
         "in_view_share": _dist([r["in_view_share"] for r in runs]),
+        # where the in-view share goes (after each timed episode; scenes.scenarios.kidney_resection.attribute_in_view)
+        "visible_somewhere_share": _dist([r.get("visible_somewhere_share") for r in runs
+                                          if r.get("visible_somewhere_share") is not None]),
+        "in_view_share_where_visible": _dist([r.get("in_view_share_where_visible") for r in runs
+                                              if r.get("in_view_share_where_visible") is not None]),
+        "hidden_everywhere_frames": total_get("hidden_everywhere_frames"),
+        "target_outside_cavity_frames": total_get("target_outside_cavity_frames"),
+        "tool_change_frames": total_get("tool_change_frames"),
+        "out_of_view_by_stage": _sum_by_stage([r.get("out_of_view_by_stage") or {} for r in runs]),
+        "arm_overlap_links": {k: v["ticks"] for k, v in _sum_by_stage([{k: {"ticks": v} for k, v in (
+            r.get("arm_overlap_links") or {}).items()} for r in runs]).items()},
+        "arm_overlap_magnet_box": _union_box([r.get("arm_overlap_magnet_box") for r in runs]),
+        "arm_overlap_ticks_by_stage": _sum_by_stage([{k: {"ticks": v} for k, v in
+                                                      (r.get("arm_overlap_ticks_by_stage") or {}).items()} for r in runs]),
         "sim_time_s": _dist([r["sim_time_s"] for r in runs], 2),
         "wall_time_s": _dist([r["wall_time_s"] for r in runs], 2),
         "train_s": _dist([r["train_s"] for r in runs], 2),
@@ -185,6 +203,25 @@ def aggregate(runs: list[dict]) -> dict:
         "failures": [f"surgeon {r['surgeon']} seed {r['seed']}: {r['failure_reason']}" for r in runs
                      if not r["success"]],
     }
+
+
+def _sum_by_stage(tables: list[dict]) -> dict:
+    """Per-stage counts summed over the procedures (stage -> {count name -> total})."""
+    out: dict[str, dict] = {}
+    for table in tables:
+        for stage, row in table.items():
+            into = out.setdefault(str(stage), {})
+            for k, v in row.items():
+                into[k] = into.get(k, 0) + int(v)
+    return dict(sorted(out.items()))
+
+
+def _union_box(boxes) -> list | None:
+    """The smallest [x_min, x_max, y_min, y_max] holding every box given (``None`` ones skipped)."""
+    boxes = [b for b in boxes if b]
+    if not boxes:
+        return None
+    return [min(b[0] for b in boxes), max(b[1] for b in boxes), min(b[2] for b in boxes), max(b[3] for b in boxes)]
 
 
 def goals_met(summary: dict) -> dict:
@@ -273,15 +310,16 @@ def report(result: dict) -> str:
     lines = [f"Kidney resection in the physics: held-out surgeons {','.join(map(str, result['surgeons']))} x seeds "
              f"{','.join(map(str, result['seeds']))} ({s['procedures']} procedures, {result['stages']} stages; "
              f"surgeons {','.join(map(str, result['development_surgeons']))} were used in development)",
-             "surgeon seed  done stages  bad unans corr wrong clips cuts unsafe rcm_max  overlap in_view   sim s  "
-             "wall s   rtf rtf_cpu"]
+             "surgeon seed  done stages  bad unans corr wrong clips cuts unsafe rcm_max  overlap in_view visible "
+             "in_view_vis   sim s  wall s   rtf rtf_cpu"]
     for r in result["runs"]:
         clips = "/".join(str(len(r["clips"].get(v, []))) for v in VESSELS)
         cuts = "/".join(str(len(r["cuts"].get(v, []))) for v in VESSELS)
         lines.append(f"{r['surgeon']:>7} {r['seed']:>4} {'yes' if r['success'] else 'NO':>5} {r['stages_completed']:>6} "
                      f"{r['bad_results']:>4} {r['records_unanswered']:>5} {r['corrections']:>4} {r['wrong_actions']:>5} "
                      f"{clips:>5} {cuts:>4} {r['unsafe_cuts']:>6} {r['rcm_error_max_mm']:>7} "
-                     f"{r['arm_overlap_ticks']:>8} {r['in_view_share']!s:>7} {r['sim_time_s']:>7.1f} "
+                     f"{r['arm_overlap_ticks']:>8} {r['in_view_share']!s:>7} {r.get('visible_somewhere_share')!s:>7} "
+                     f"{r.get('in_view_share_where_visible')!s:>11} {r['sim_time_s']:>7.1f} "
                      f"{r['wall_time_s']:>7.1f} {r['real_time_factor']!s:>5} {r['real_time_factor_cpu']!s:>7}")
     rec = s["recognition"]
     lo, hi = s["completion_wilson95"]
@@ -304,6 +342,19 @@ def report(result: dict) -> str:
         f"{_d(s['arm_overlap_ticks_per_procedure'], 'median', '{:.0f}')}, max "
         f"{_d(s['arm_overlap_ticks_per_procedure'], 'max', '{:.0f}')})",
         f"in-view share mean {_d(s['in_view_share'], 'mean', '{:.4f}')}, min {_d(s['in_view_share'], 'min', '{:.4f}')}",
+        f"target visible from somewhere on the wall mean {_d(s.get('visible_somewhere_share'), 'mean', '{:.4f}')} "
+        f"({s.get('hidden_everywhere_frames', 0)} frames hidden from every lens position, "
+        f"{s.get('target_outside_cavity_frames', 0)} with the target outside the cavity); in-view share where visible "
+        f"mean {_d(s.get('in_view_share_where_visible'), 'mean', '{:.4f}')}, min "
+        f"{_d(s.get('in_view_share_where_visible'), 'min', '{:.4f}')}; frames during the UR3's tool changes "
+        f"{s.get('tool_change_frames', 0)}",
+        "out of view by stage (out/scored, hidden everywhere, during a tool change): " + "; ".join(
+            f"{k} {v['out_of_view']}/{v['frames']}, {v['hidden_everywhere']}, {v['tool_change']}"
+            for k, v in (s.get("out_of_view_by_stage") or {}).items()),
+        "arm overlap ticks by stage: " + ", ".join(
+            f"{k} {v['ticks']}" for k, v in (s.get("arm_overlap_ticks_by_stage") or {}).items())
+        + "; by link pair (UR3/WAM): " + ", ".join(f"{k} {v}" for k, v in (s.get("arm_overlap_links") or {}).items())
+        + f"; magnet while overlapping x/y box {s.get('arm_overlap_magnet_box')}",
         f"records of real gestures recognised right {_d({'a': 100 * rec['accuracy']} if rec['accuracy'] is not None else None, 'a', '{:.2f}')} % "
         f"({rec['records_recognised_right']}/{rec['records_of_gestures']}); stage triggers acted on rightly "
         f"{_d({'a': 100 * rec['stage_triggers_right']} if rec['stage_triggers_right'] is not None else None, 'a', '{:.2f}')} % "

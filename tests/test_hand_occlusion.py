@@ -71,3 +71,33 @@ def test_the_lens_positions_may_be_moved_between_questions():
         above = top.visible_share(palm_beside, tip)
         top.lenses[:] = (0.20, 0.0, LENS_Z)  # now past the hand: the line runs through it
         assert above == 1.0 and top.visible_share(palm_beside, tip) == 0.0
+
+
+def test_the_robots_instrument_hides_a_tip_it_lies_over_only_when_it_is_in_the_cavity():
+    tip, hand_far = (0.0, 0.0, 0.07), (0.15, -0.10, 0.08)
+    above = ((0.0, 0.0), (0.0, 0.0))  # one lens position, straight above the tip
+    with HandOcclusion(above, LENS_Z, grid=(1, 1), robot_instrument=True) as sight:
+        port = (0.0, 0.2, WALL_Z + 0.015)
+        over = (0.0, -0.02, 0.10)  # the robot's tip beside, its shaft across the line of sight
+        assert not sight.target_visible(hand_far, tip, robot_tip=over, robot_port=port)
+        assert sight.target_visible(hand_far, tip, robot_tip=None, robot_port=port)  # out for a tool change
+
+
+def test_where_the_in_view_share_goes_counts_hidden_frames_and_tool_changes_apart():
+    from scenes.scenarios.kidney_resection import attribute_in_view
+
+    port = (0.1, -0.1, WALL_Z + 0.015)
+    hidden = ((0.0, 0.0, 0.09), (0.0, 0.0, 0.07), "tool", "2", False, None)   # the palm just above the tip
+    clear = ((0.15, -0.10, 0.08), (-0.12, 0.08, 0.07), "tool", "2", False, None)
+    changing = ((0.15, -0.10, 0.08), (-0.12, 0.08, 0.07), "tool", "4", True, None)
+    figures = attribute_in_view([hidden, clear, clear, changing], [False, True, False, False], port, wall_z=WALL_Z)
+    assert figures["visible_somewhere_share"] == 0.75 and figures["hidden_everywhere_frames"] == 1
+    assert figures["in_view_share_where_visible"] == round(1 / 3, 4)
+    assert figures["tool_change_frames"] == 1 and figures["in_view_share_tool_change"] == 0.0
+    assert figures["out_of_view_by_stage"] == {
+        "2": {"frames": 3, "out_of_view": 2, "hidden_everywhere": 1, "tool_change": 0},
+        "4": {"frames": 1, "out_of_view": 1, "hidden_everywhere": 0, "tool_change": 1}}
+    from skills.errors import ConfigurationError
+
+    with pytest.raises(ConfigurationError, match="2 frames to attribute but 1"):
+        attribute_in_view([clear, clear], [True], port, wall_z=WALL_Z)

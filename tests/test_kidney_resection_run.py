@@ -70,6 +70,17 @@ def test_the_grabbing_gesture_brings_the_forceps_in_and_their_insertion_starts_s
     assert result["fingers_from_glove_frames"] > 0 and result["view_clearance_mm"] == {}
     assert result["records_unanswered"] >= 0
     assert sum(result["arm_overlap_ticks_by_stage"].values()) == result["arm_overlap_ticks"]
+    assert sum(result["arm_overlap_links"].values()) >= result["arm_overlap_ticks"]
+    # where the in-view share goes: every scored frame is in one stage's row, and the out-of-view
+    # frames split into those hidden from every lens position and those the follower lost
+    rows = result["out_of_view_by_stage"]
+    assert sum(r["frames"] for r in rows.values()) == result["in_view_frames"] > 0
+    out_of_view = sum(r["out_of_view"] for r in rows.values())
+    assert out_of_view == round((1 - result["in_view_share"]) * result["in_view_frames"])
+    assert all(r["hidden_everywhere"] <= r["out_of_view"] for r in rows.values())
+    assert 0.0 <= result["visible_somewhere_share"] <= 1.0 and result["target_outside_cavity_frames"] == 0
+    assert result["in_view_share_where_visible"] >= result["in_view_share"] - 1e-4 or \
+        result["hidden_everywhere_frames"] > 0
     assert json.loads((out / "result.json").read_text())["stage_log"] == result["stage_log"]
     xml = (out / "program.xml").read_text()
     assert 'BTCPP_format="4"' in xml and "Stage2" in xml and "GraspTissue" in xml

@@ -99,6 +99,10 @@ class SurgicalScene:
     surgeon: object | None = None
     #: ticks at which the UR3 and the WAM overlapped (they do not collide in the physics)
     arm_overlap_ticks: int = 0
+    #: per overlapping link pair ("UR3 link/WAM link") the ticks it overlapped in
+    overlap_links: dict = field(default_factory=dict)
+    #: the magnet's positions on the wall while the arms overlapped: [x_min, x_max, y_min, y_max] [m]
+    overlap_magnet_box: list = field(default_factory=lambda: [math.inf, -math.inf, math.inf, -math.inf])
     #: the glove's fingers (:class:`scenes.worlds.glove_hand.GloveHand`) when the scene was built with a hand
     glove_hand: object | None = None
 
@@ -124,8 +128,10 @@ class SurgicalScene:
         if self.camera is not None:
             import pybullet as p
 
-            if p.getClosestPoints(self.tool.arm.body, self.camera.arm.body, 0.0, physicsClientId=self.world.client):
+            found = p.getClosestPoints(self.tool.arm.body, self.camera.arm.body, 0.0, physicsClientId=self.world.client)
+            if found:
                 self.arm_overlap_ticks += 1
+                self._note_overlap(found)
         for fault in self.faults:
             if fault.fired_at is not None:
                 continue
@@ -139,6 +145,21 @@ class SurgicalScene:
             else:
                 self.emergency_stop()
                 fault.outcome = "both arms halted"
+
+    def _note_overlap(self, found) -> None:
+        """Which links overlap (UR3 link / WAM link, ticks) and where the magnet was then (the box
+        of its positions on the wall): where a keep-out region would have to go."""
+        import pybullet as p
+
+        c = self.world.client
+        names = lambda body, link: "base" if link < 0 else \
+            p.getJointInfo(body, link, physicsClientId=c)[12].decode()  # noqa: E731
+        for pair in {(x[3], x[4]) for x in found}:
+            key = f"{names(self.tool.arm.body, pair[0])}/{names(self.camera.arm.body, pair[1])}"
+            self.overlap_links[key] = self.overlap_links.get(key, 0) + 1
+        x, y = (float(v) for v in np.asarray(self.camera.magnet_state()[0], float)[:2])
+        box = self.overlap_magnet_box
+        self.overlap_magnet_box = [min(box[0], x), max(box[1], x), min(box[2], y), max(box[3], y)]
 
     def emergency_stop(self, reason: str = "emergency stop") -> None:
         """Halt both arms at once: the tool brakes in trocar coordinates, the magnet along the wall."""
@@ -169,6 +190,8 @@ class SurgicalScene:
                                   for t, k, n in self.tool.events],
             "tool_fault": self.tool.fault() or None,
             "arm_overlap_ticks": self.arm_overlap_ticks,
+            "arm_overlap_links": dict(sorted(self.overlap_links.items())),
+            "arm_overlap_magnet_box": [round(v, 4) for v in self.overlap_magnet_box] if self.overlap_links else None,
             "faults": [{"effect": x.effect, "fired_at_s": None if x.fired_at is None else round(x.fired_at - self.start_time, 3),
                         "outcome": x.outcome} for x in self.faults],
             "field_log": [(round(t - self.start_time, 3), what) for t, what in f.log],
@@ -551,12 +574,15 @@ class KidneyResection(Scenario):
         from scenes.worlds.abdomen import forearm_pose
 
         world, abdomen, rig, t0 = scene.world, scene.abdomen, scene.camera, scene.start_time
-        hands = ScriptedSurgeon(self.seed, self.max_sim_s + 1.0)
+        hands = self.hands = ScriptedSurgeon(self.seed, self.max_sim_s + 1.0)
         glove, fingers = self.procedure.surgeon.glove, scene.glove_hand
         rest = np.deg2rad(glove.surgeon.rest)  # before the first sample: the surgeon's resting hand
         self.postures_shown = 0
         followers = [n for n in self.root.iterate() if isinstance(n, EndoscopeFollowBehaviour)]
         self.in_view: list[bool] = []
+        #: per scored frame: (procedure time, target, stage, tool change, the UR3's tip or None)
+        self.scored: list[tuple] = []
+        tool = scene.tool
 
         def place(_w=None) -> None:
             t = max(world.time - t0, 0.0)
@@ -582,6 +608,10 @@ class KidneyResection(Scenario):
             visible = z > 0 and 0 <= u < k.width and 0 <= v < k.height and \
                 float(frame.depth[int(v), int(u)]) >= z - abdomen.target_radius(target) - 0.01
             self.in_view.append(bool(visible))
+            # what the attribution after the episode needs (scenes.worlds.occlusion): cheap reads only
+            inside = tool.inside
+            self.scored.append((t, target, str(self.procedure.memory.stage), not inside,
+                                tool.tip_position() if inside else None))
 
         place()
         rig.camera.before_render.append(place)
@@ -631,6 +661,7 @@ class KidneyResection(Scenario):
         if not failure and cuts_needed and not all(scene.field.cuts[v] for v in VESSEL_ORDER):
             failure = "the procedure ended without every vessel cut"
         sim = episode.sim_time_s
+        where = self._where_out_of_view(scene)  # after the timed episode: not in the CPU figure
         return {
             "scenario": "kidney-resection",
             "surgeon": self.surgeon_number,
@@ -664,8 +695,11 @@ class KidneyResection(Scenario):
             "unintended_contacts": tool["unintended_contacts"],
             "in_view_share": round(float(np.mean(self.in_view)), 4) if self.in_view else None,
             "in_view_frames": len(self.in_view),
+            **where,
             "arm_overlap_ticks": tool["arm_overlap_ticks"],
             "arm_overlap_ticks_by_stage": dict(sorted(self.overlap_by_stage.items())),
+            "arm_overlap_links": tool["arm_overlap_links"],
+            "arm_overlap_magnet_box": tool["arm_overlap_magnet_box"],
             "view_clearance_mm": self.view_clearance_mm,
             "fingers_from_glove_frames": self.postures_shown,
             "emergency_stop_at": score["emergency_stop_at"],
@@ -678,6 +712,16 @@ class KidneyResection(Scenario):
             "real_time_factor_cpu": round(sim / episode.cpu_time_s, 2) if episode.cpu_time_s > 0 else None,
             "failure_reason": failure or None,
         }
+
+    def _where_out_of_view(self, scene: SurgicalScene) -> dict:
+        """Where the in-view share goes, frame by scored frame (see :func:`attribute_in_view`)."""
+        from scenes.worlds.abdomen import WALL_Z
+
+        hands = self.hands
+        trocar = tuple(float(c) for c in scene.tool.trocar)
+        frames = [(hands.hand(t), hands.tool_tip(t), target, stage, change, tip)
+                  for t, target, stage, change, tip in self.scored]
+        return attribute_in_view(frames, self.in_view, trocar, wall_z=WALL_Z)
 
     def write_artefacts(self, scene: SurgicalScene, result: dict, out: Path) -> list[str]:
         """result.json, program.xml, endoscope.gif, outside.png, timeline.png and tree.png
@@ -700,3 +744,54 @@ class KidneyResection(Scenario):
         self.drawing_backend = draw_tree(self.root, out / "tree.png")
         paths.append(f"{out / 'tree.png'} ({self.drawing_backend})")
         return paths
+
+
+def attribute_in_view(frames, in_view, robot_port, wall_z: float) -> dict:
+    """Where the in-view share goes: per scored frame ``(palm, surgeon's tool tip, target, stage,
+    tool change, the UR3's tip or None)`` and whether it was in view, can *any* lens position on the
+    wall see the target (:meth:`scenes.worlds.occlusion.HandOcclusion.target_visible`: the surgeon's
+    hand, forearm and instrument, the UR3's instrument and the organs hide it)?
+
+    Returns ``visible_somewhere_share`` (the frames it could be seen in), ``in_view_share_where_visible``
+    (the in-view share over those), ``target_outside_cavity_frames`` (the target above the wall's inner
+    face: no camera inside could show it), ``tool_change_frames`` with their own
+    ``in_view_share_tool_change`` (the UR3's instrument out of the cavity, retracted for an exchange:
+    counted apart) and ``out_of_view_by_stage``: per stage the scored frames, those out of view, and of
+    those the ones hidden from everywhere and the ones during a tool change."""
+    from scenes.scenarios.endoscope_follow import MAGNET_REGION
+    from scenes.sim.magnetic_camera import COUPLING
+    from scenes.worlds.abdomen import AbdomenWorld
+    from scenes.worlds.occlusion import HandOcclusion
+
+    if len(frames) != len(in_view):
+        raise ConfigurationError(f"{len(frames)} frames to attribute but {len(in_view)} in-view answers")
+    visible = np.ones(len(frames), dtype=bool)
+    outside = np.zeros(len(frames), dtype=bool)
+    change = np.array([f[4] for f in frames], dtype=bool)
+    lens_z = wall_z - COUPLING.camera_size[2]
+    for target in sorted({f[2] for f in frames}):
+        with HandOcclusion(MAGNET_REGION, lens_z, organs=True, target=target, robot_instrument=True) as sight:
+            for i, (palm, tip, tgt, _, _, robot_tip) in enumerate(frames):
+                if tgt != target:
+                    continue
+                outside[i] = AbdomenWorld.target_point(tgt, palm, tip)[2] >= wall_z
+                visible[i] = not outside[i] and sight.target_visible(palm, tip, robot_tip, robot_port)
+    seen = np.asarray(in_view, dtype=bool)
+    by_stage: dict[str, dict] = {}
+    for i, f in enumerate(frames):
+        row = by_stage.setdefault(f[3], {"frames": 0, "out_of_view": 0, "hidden_everywhere": 0, "tool_change": 0})
+        row["frames"] += 1
+        if not seen[i]:
+            row["out_of_view"] += 1
+            row["hidden_everywhere"] += int(not visible[i])
+            row["tool_change"] += int(change[i])
+    reachable = seen[visible]
+    return {
+        "visible_somewhere_share": round(float(visible.mean()), 4) if len(visible) else None,
+        "in_view_share_where_visible": round(float(reachable.mean()), 4) if len(reachable) else None,
+        "hidden_everywhere_frames": int((~visible).sum()),
+        "target_outside_cavity_frames": int(outside.sum()),
+        "tool_change_frames": int(change.sum()),
+        "in_view_share_tool_change": round(float(seen[change].mean()), 4) if change.any() else None,
+        "out_of_view_by_stage": dict(sorted(by_stage.items())),
+    }

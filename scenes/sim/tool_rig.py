@@ -327,6 +327,17 @@ class UR3ToolRig:
     def instrument(self) -> str | None:
         return self._instrument
 
+    @property
+    def inside(self) -> bool:
+        """Whether an instrument is in the cavity (False from a retraction to the next insertion:
+        the tool change)."""
+        return self._was_inside
+
+    def tip_position(self) -> tuple[float, float, float]:
+        """The instrument's tip [m], as the physics last placed it."""
+        state = p.getLinkState(self.arm.body, self._tcp_link, physicsClientId=self.world.client)
+        return tuple(float(c) for c in state[4])
+
     def instruments(self) -> Mapping[str, InstrumentSpec]:
         return dict(self._instruments)
 

@@ -27,6 +27,9 @@ from scenes.worlds.abdomen import (FOREARM_DRAWN, FOREARM_RADIUS, HAND_PARTS, TO
 
 __all__ = ["HandOcclusion"]
 
+#: Where a body that is out of the question waits (far below the cavity).
+_AWAY = [0.0, 0.0, -50.0]
+
 
 class HandOcclusion:
     """Line-of-sight tests from a point to the lens positions a camera on the wall can take.
@@ -46,10 +49,15 @@ class HandOcclusion:
         Whose visibility is tested: ``"tool"`` (the tip; hidden by the hand and the forearm) or
         ``"hand"`` (the marker on the back of the hand; hidden by the forearm and the
         instrument's drawn shaft and tip, the hand's own boxes left out).
+    robot_instrument:
+        Also test against a second instrument, the robot's (the UR3's, in the kidney resection):
+        its drawn shaft (:data:`~scenes.worlds.abdomen.TOOL_SHAFT_DRAWN` of the same 5 mm
+        instrument) from its tip towards its trocar, placed per question (``robot_tip``,
+        ``robot_port``; no tip: out of the cavity, nothing hides).
     """
 
     def __init__(self, region, lens_z: float, grid: tuple[int, int] = (41, 31), organs: bool = False,
-                 target: str = "tool"):
+                 target: str = "tool", robot_instrument: bool = False):
         if target not in ("tool", "hand"):
             raise ConfigurationError(f"unknown occlusion target {target!r}: choose 'tool' or 'hand'")
         self.target = target
@@ -74,6 +82,12 @@ class HandOcclusion:
         arm = p.createCollisionShape(p.GEOM_CYLINDER, radius=FOREARM_RADIUS, height=FOREARM_DRAWN,
                                      collisionFramePosition=(0, 0, FOREARM_DRAWN / 2), physicsClientId=c)
         self.forearm = p.createMultiBody(0.0, arm, physicsClientId=c)
+        self.robot_shaft = None
+        if robot_instrument:
+            shaft = p.createCollisionShape(p.GEOM_BOX, halfExtents=(TOOL_SHAFT_RADIUS, TOOL_SHAFT_RADIUS,
+                                                                    TOOL_SHAFT_DRAWN / 2),
+                                           collisionFramePosition=(0, 0, TOOL_SHAFT_DRAWN / 2), physicsClientId=c)
+            self.robot_shaft = p.createMultiBody(0.0, shaft, basePosition=_AWAY, physicsClientId=c)
         if organs:  # the kidney, its hilum and the bowel loops, which a tip may reach behind or into
             from scenes.worlds.abdomen import BOWEL, HILUM, KIDNEY
 
@@ -108,6 +122,19 @@ class HandOcclusion:
         p.resetBasePositionAndOrientation(self.shaft, tip.tolist(), _z_to(port - tip), physicsClientId=c)
         p.resetBasePositionAndOrientation(self.tip, tip.tolist(), [0, 0, 0, 1], physicsClientId=c)
 
+    def place_robot_tool(self, tip, port) -> None:
+        """The robot's instrument with its tip at ``tip``, its shaft towards ``port`` (its trocar);
+        ``tip=None``: out of the cavity (a tool change)."""
+        if self.robot_shaft is None:
+            return
+        c = self.client
+        if tip is None:
+            p.resetBasePositionAndOrientation(self.robot_shaft, _AWAY, [0, 0, 0, 1], physicsClientId=c)
+            return
+        tip = np.asarray(tip, float)
+        p.resetBasePositionAndOrientation(self.robot_shaft, tip.tolist(), _z_to(np.asarray(port, float) - tip),
+                                          physicsClientId=c)
+
     def _unblocked(self, point, lenses) -> list[bool]:
         # from each lens to the point: a ray that starts inside a shape does not hit it, and the
         # point (not the lens) may lie inside the tissue
@@ -122,12 +149,14 @@ class HandOcclusion:
             self.place_tool(tool_tip)
         return float(np.mean(self._unblocked(np.asarray(point, float).tolist(), self.lenses.tolist())))
 
-    def target_visible(self, palm, tool_tip) -> bool:
+    def target_visible(self, palm, tool_tip, robot_tip=None, robot_port=None) -> bool:
         """Whether at least one lens position sees the target (the tool's tip, or the centre of the
-        hand's marker) with the surgeon's hand at ``palm`` and the tool's tip at ``tool_tip``:
+        hand's marker) with the surgeon's hand at ``palm`` and the tool's tip at ``tool_tip`` (and,
+        with ``robot_instrument``, the robot's instrument at ``robot_tip``, towards ``robot_port``):
         ``visible_share(...) > 0``, asked first of the grid position nearest above the target."""
         self.place_hand(palm)
         self.place_tool(tool_tip)
+        self.place_robot_tool(robot_tip, robot_port)
         point = AbdomenWorld.target_point(self.target, palm, tool_tip)
         nearest = int(np.argmin(np.sum((self.lenses[:, :2] - point[:2]) ** 2, axis=1)))
         point = point.tolist()
