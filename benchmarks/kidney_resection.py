@@ -59,6 +59,7 @@ KEPT = ("surgeon", "seed", "success", "failure_reason", "stages_completed", "sta
         "clips", "clips_fired", "cuts", "unsafe_cuts", "rcm_error_max_mm", "rcm_error_p99_mm",
         "unintended_contacts", "arm_overlap_ticks", "arm_overlap_ticks_by_stage", "arm_overlap_links", "arm_overlap_magnet_box", "in_view_share", "in_view_frames",
         "visible_somewhere_share", "in_view_share_where_visible", "hidden_everywhere_frames",
+        "in_view_though_lines_hidden_frames",
         "target_outside_cavity_frames", "tool_change_frames", "in_view_share_tool_change", "out_of_view_by_stage",
         "sim_time_s",
         "wall_time_s", "cpu_time_s", "train_s", "real_time_factor", "real_time_factor_cpu",
@@ -177,6 +178,7 @@ def aggregate(runs: list[dict]) -> dict:
         "in_view_share_where_visible": _dist([r.get("in_view_share_where_visible") for r in runs
                                               if r.get("in_view_share_where_visible") is not None]),
         "hidden_everywhere_frames": total_get("hidden_everywhere_frames"),
+        "in_view_though_lines_hidden_frames": total_get("in_view_though_lines_hidden_frames"),
         "target_outside_cavity_frames": total_get("target_outside_cavity_frames"),
         "tool_change_frames": total_get("tool_change_frames"),
         "out_of_view_by_stage": _sum_by_stage([r.get("out_of_view_by_stage") or {} for r in runs]),
@@ -344,6 +346,7 @@ def report(result: dict) -> str:
         f"in-view share mean {_d(s['in_view_share'], 'mean', '{:.4f}')}, min {_d(s['in_view_share'], 'min', '{:.4f}')}",
         f"target visible from somewhere on the wall mean {_d(s.get('visible_somewhere_share'), 'mean', '{:.4f}')} "
         f"({s.get('hidden_everywhere_frames', 0)} frames hidden from every lens position, "
+        f"{s.get('in_view_though_lines_hidden_frames', 0)} in view though the lines said hidden, "
         f"{s.get('target_outside_cavity_frames', 0)} with the target outside the cavity); in-view share where visible "
         f"mean {_d(s.get('in_view_share_where_visible'), 'mean', '{:.4f}')}, min "
         f"{_d(s.get('in_view_share_where_visible'), 'min', '{:.4f}')}; frames during the UR3's tool changes "

@@ -97,6 +97,9 @@ def test_where_the_in_view_share_goes_counts_hidden_frames_and_tool_changes_apar
     assert figures["out_of_view_by_stage"] == {
         "2": {"frames": 3, "out_of_view": 2, "hidden_everywhere": 1, "tool_change": 0},
         "4": {"frames": 1, "out_of_view": 1, "hidden_everywhere": 0, "tool_change": 1}}
+    # a frame the camera had the target in counts as seen from somewhere, and the disagreement is counted
+    overruled = attribute_in_view([hidden, clear], [True, True], port, wall_z=WALL_Z)
+    assert overruled["visible_somewhere_share"] == 1.0 and overruled["in_view_though_lines_hidden_frames"] == 1
     from skills.errors import ConfigurationError
 
     with pytest.raises(ConfigurationError, match="2 frames to attribute but 1"):

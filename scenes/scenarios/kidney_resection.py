@@ -467,6 +467,9 @@ class KidneyResectionSmoke(Scenario):
 
 
 # -- the whole procedure: the protocol driven by the surgeon's glove ---------------------------------
+#: A target counts as in view when the rendered depth at its pixel is no nearer than its surface
+#: less this [m] (what lies this close in front of it does not hide it).
+IN_VIEW_DEPTH_TOLERANCE = 0.01
 #: Simulated seconds after which a procedure counts as not completed (as ``bench kidney-protocol``).
 PROCEDURE_TIMEOUT_S = 900.0
 #: Training repetitions per gesture of the surgeon's own earlier session (as the paper).
@@ -606,7 +609,7 @@ class KidneyResection(Scenario):
             u, v, z = rig.camera.project(gt)
             k = frame.intrinsics
             visible = z > 0 and 0 <= u < k.width and 0 <= v < k.height and \
-                float(frame.depth[int(v), int(u)]) >= z - abdomen.target_radius(target) - 0.01
+                float(frame.depth[int(v), int(u)]) >= z - abdomen.target_radius(target) - IN_VIEW_DEPTH_TOLERANCE
             self.in_view.append(bool(visible))
             # what the attribution after the episode needs (scenes.worlds.occlusion): cheap reads only
             inside = tool.inside
@@ -769,14 +772,22 @@ def attribute_in_view(frames, in_view, robot_port, wall_z: float) -> dict:
     outside = np.zeros(len(frames), dtype=bool)
     change = np.array([f[4] for f in frames], dtype=bool)
     lens_z = wall_z - COUPLING.camera_size[2]
+    # the scorer's own tolerance: in view when the depth there is no nearer than the target's
+    # surface less 1 cm (KidneyResection's score)
+    tolerance = {t: AbdomenWorld.target_radius(t) + IN_VIEW_DEPTH_TOLERANCE for t in ("tool", "hand")}
     for target in sorted({f[2] for f in frames}):
         with HandOcclusion(MAGNET_REGION, lens_z, organs=True, target=target, robot_instrument=True) as sight:
             for i, (palm, tip, tgt, _, _, robot_tip) in enumerate(frames):
                 if tgt != target:
                     continue
                 outside[i] = AbdomenWorld.target_point(tgt, palm, tip)[2] >= wall_z
-                visible[i] = not outside[i] and sight.target_visible(palm, tip, robot_tip, robot_port)
+                visible[i] = not outside[i] and sight.target_visible(palm, tip, robot_tip, robot_port,
+                                                                     tolerance=tolerance[tgt])
     seen = np.asarray(in_view, dtype=bool)
+    # a frame the camera had the target in was seen from somewhere, whatever the line model says
+    # (it draws the organs as capsules, the instrument by its drawn length): counted, then set
+    overruled = int((seen & ~visible).sum())
+    visible |= seen
     by_stage: dict[str, dict] = {}
     for i, f in enumerate(frames):
         row = by_stage.setdefault(f[3], {"frames": 0, "out_of_view": 0, "hidden_everywhere": 0, "tool_change": 0})
@@ -790,6 +801,7 @@ def attribute_in_view(frames, in_view, robot_port, wall_z: float) -> dict:
         "visible_somewhere_share": round(float(visible.mean()), 4) if len(visible) else None,
         "in_view_share_where_visible": round(float(reachable.mean()), 4) if len(reachable) else None,
         "hidden_everywhere_frames": int((~visible).sum()),
+        "in_view_though_lines_hidden_frames": overruled,
         "target_outside_cavity_frames": int(outside.sum()),
         "tool_change_frames": int(change.sum()),
         "in_view_share_tool_change": round(float(seen[change].mean()), 4) if change.any() else None,

@@ -149,20 +149,33 @@ class HandOcclusion:
             self.place_tool(tool_tip)
         return float(np.mean(self._unblocked(np.asarray(point, float).tolist(), self.lenses.tolist())))
 
-    def target_visible(self, palm, tool_tip, robot_tip=None, robot_port=None) -> bool:
+    def target_visible(self, palm, tool_tip, robot_tip=None, robot_port=None, tolerance: float = 0.0) -> bool:
         """Whether at least one lens position sees the target (the tool's tip, or the centre of the
         hand's marker) with the surgeon's hand at ``palm`` and the tool's tip at ``tool_tip`` (and,
         with ``robot_instrument``, the robot's instrument at ``robot_tip``, towards ``robot_port``):
-        ``visible_share(...) > 0``, asked first of the grid position nearest above the target."""
+        ``visible_share(...) > 0``, asked first of the grid position nearest above the target.
+
+        ``tolerance`` [m]: each line ends this far short of the target, towards its lens (what lies
+        within it of the target does not hide it: an in-view scorer's depth tolerance)."""
         self.place_hand(palm)
         self.place_tool(tool_tip)
         self.place_robot_tool(robot_tip, robot_port)
         point = AbdomenWorld.target_point(self.target, palm, tool_tip)
         nearest = int(np.argmin(np.sum((self.lenses[:, :2] - point[:2]) ** 2, axis=1)))
+        if tolerance > 0.0:
+            towards = self.lenses - point
+            ends = point + tolerance * towards / np.linalg.norm(towards, axis=1, keepdims=True)
+            if self._unblocked_pairs([ends[nearest].tolist()], [self.lenses[nearest].tolist()])[0]:
+                return True
+            return any(self._unblocked_pairs(ends.tolist(), self.lenses.tolist()))
         point = point.tolist()
         if self._unblocked(point, [self.lenses[nearest].tolist()])[0]:
             return True
         return any(self._unblocked(point, self.lenses.tolist()))
+
+    def _unblocked_pairs(self, ends, lenses) -> list[bool]:
+        hits = p.rayTestBatch(lenses, ends, physicsClientId=self.client)
+        return [h[0] < 0 for h in hits]
 
     def close(self) -> None:
         if self.client is not None:
