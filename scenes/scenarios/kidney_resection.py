@@ -26,9 +26,11 @@ cross them; the port of the previous issue, at the simulator's lateral corner, m
 almost along their length).  The UR3 and the surgeon's kinematic forearm may overlap in space
 (neither collides with anything).  The UR3 and the WAM do not collide in the physics either
 (nothing plans the two arms apart yet; a collision would knock the shaft off its trocar): the
-ticks at which they overlap are counted (``arm_overlap_ticks``).  They do overlap while the camera
-shows the hilum: the WAM's wrist comes down to the magnet 7 cm from the trocar, where the UR3's
-last wrist link sits above the instrument's housing, whatever the UR3's base.
+ticks at which they overlap are counted (``arm_overlap_ticks``, by stage and by link pair, with
+the box of the magnet's positions meanwhile).  The view presets keep clear (:func:`check_views_clear`),
+but while ``EndoscopeFollow`` tracks the tool in stages 4 and 5 the WAM's wrist links (4-7) come
+down over the UR3's last wrist link (link_6), which sits on the shaft's line beyond the trocar
+(where the RCM puts it, whatever the UR3's base): docs/protocol.md has the clearance map.
 """
 
 from __future__ import annotations
