@@ -15,8 +15,11 @@ glove simulator's difficulty are fixed; nothing here changes them.
 
 Reported: the completion rate (with its 95 % Wilson interval); summed over the procedures or as
 distributions: stages completed, bad results, unanswered records, corrections, wrong actions, clips
-per vessel, cuts, unsafe cuts, RCM error max and p99, unintended contacts, arm overlap ticks,
-in-view share, sim time, wall time, real-time factor (wall) and real-time factor by CPU; the
+per vessel, cuts, unsafe cuts, RCM error max and p99, unintended contacts, arm overlap ticks
+(by stage and by link pair, with the box of the magnet's positions meanwhile), in-view share and
+where it goes (the share of frames in which the target could be seen from some lens position,
+the in-view share over those, the frames during the UR3's tool changes, out of view by stage:
+computed after each timed procedure), sim time, wall time, real-time factor (wall) and real-time factor by CPU; the
 recognition accuracy (records of real gestures recognised as the gesture made; stage triggers
 acted on rightly) and latency (gesture end -> recognised, and -> stage start); and the goals
 (issue 12): completion >= 0.95, unsafe_cuts 0, wrong_actions 0, rcm_error_max_mm <= 1,
@@ -28,8 +31,8 @@ examples:
   therblig bench kidney-resection --workers 2             (each procedure a Ray task on 2 workers)
   therblig bench kidney-resection --surgeons 6 --seeds 0 --stages 2 --json   (one shortened procedure)
 
-A procedure takes ~140 s simulated and about 90 CPU seconds (the camera's rendering most of
-it): 9 min of wall time per worker on a 2-core machine under a load of 20-25.  Progress goes to stderr; --json prints exactly one JSON object on stdout.  With
+A procedure takes ~140 s simulated and about 45 CPU seconds (surgeon 6 seed 0, 2026-12-15; the
+camera's rendering the largest part), plus training and the in-view attribution afterwards.  Progress goes to stderr; --json prints exactly one JSON object on stdout.  With
 --out DIR, procedures.jsonl is rewritten (atomically) each time a procedure ends, one JSON line
 per finished procedure, so a long run interrupted keeps what it measured; at the end result.json
 (the JSON object) and report.txt (the table) are written there too.

@@ -20,7 +20,11 @@ examples:
 gestures_recognised, bad_results, corrections, wrong_actions, clips (per vessel), cuts,
 unsafe_cuts, rcm_error_max_mm, rcm_error_p99_mm, unintended_contacts, sim_time_s, wall_time_s,
 real_time_factor, failure_reason (and more: in_view_share, arm_overlap_ticks, records_unanswered,
-view_clearance_mm, real_time_factor_cpu, ...).
+view_clearance_mm, real_time_factor_cpu, ...).  Where the in-view share goes, worked out after the
+timed procedure: visible_somewhere_share (frames in which some camera position on the wall could
+see the target past the surgeon's hand, forearm and instrument, the UR3's instrument and the
+organs), in_view_share_where_visible, tool_change_frames (the UR3's instrument out: counted apart)
+and out_of_view_by_stage; where the arms overlap: arm_overlap_ticks_by_stage, arm_overlap_links.
 --out writes run-log.jsonl (every tick, for `therblig replay`), program.xml (the protocol tree,
 BehaviorTree.CPP v4), result.json, endoscope.gif (the camera's view, one frame every 0.5 s,
 played 5x faster), outside.png (the set-up from outside), timeline.png (stages, the gestures
