@@ -57,3 +57,32 @@ def test_the_protocol_views_keep_the_arms_apart_and_a_view_into_the_ur3_is_refus
         after = [p.getJointState(a.body, j, physicsClientId=c)[0] for a in (scene.tool.arm, scene.camera.arm)
                  for j in a.joint_indices]
         assert np.allclose(before, after)                                 # the check moved nothing
+
+
+def test_an_overlap_of_the_arms_is_counted_with_the_links_that_overlap_and_where_the_magnet_was():
+    from scenes.scenarios.kidney_resection import _work_envelope, surgical_scene
+
+    with surgical_scene(0, camera=True, inserted=True) as scene:
+        c, rig = scene.world.client, scene.camera
+        scene.before_tick()
+        assert scene.arm_overlap_ticks == 0 and scene.overlap_links == {}   # at the start the arms are apart
+        # the WAM posed with its magnet over the robot's trocar, where its wrist comes down into the UR3's
+        q = rig.kinematics.inverse(rig._magnet_matrix(np.array([-0.05, -0.10])), seed=rig._q).q
+        for k, j in enumerate(rig.arm.joint_indices):
+            p.resetJointState(rig.arm.body, j, float(q[k]), 0.0, physicsClientId=c)
+        tool = scene.tool
+        for coords in _work_envelope(scene):   # and the UR3 at the first pose of its work where they meet
+            for k, j in enumerate(tool.arm.joint_indices):
+                p.resetJointState(tool.arm.body, j, float(tool._initial_q(np.asarray(coords))[k]), 0.0,
+                                  physicsClientId=c)
+            if p.getClosestPoints(tool.arm.body, rig.arm.body, 0.0, physicsClientId=c):
+                break
+        assert p.getClosestPoints(tool.arm.body, rig.arm.body, 0.0, physicsClientId=c)
+        scene.before_tick()
+        assert scene.arm_overlap_ticks == 1
+        assert scene.overlap_links and all(n == 1 for n in scene.overlap_links.values())
+        assert all(k.count("/") == 1 and k.startswith(("base", "link_")) for k in scene.overlap_links)
+        x0, x1, y0, y1 = scene.overlap_magnet_box
+        assert x0 <= x1 and y0 <= y1
+        report = scene.report()
+        assert report["arm_overlap_links"] == scene.overlap_links and report["arm_overlap_magnet_box"] is not None
