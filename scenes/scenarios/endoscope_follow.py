@@ -169,7 +169,6 @@ class EndoscopeFollowScenario(Scenario[EndoscopeScene, RunResult]):
             # -- scoring at every rendered frame (ground truth, never seen by the follower)
             score = scene.score
             last_cam = [rig.camera.pose()[:3, 3].copy()]
-            k_radius = abdomen.target_radius(target)
             working_fov = FollowSettings().fov_deg
 
             def on_frame(frame) -> None:
@@ -182,8 +181,7 @@ class EndoscopeFollowScenario(Scenario[EndoscopeScene, RunResult]):
                 inside = z > 0 and 0 <= u < k.width and 0 <= v < k.height
                 visible = False
                 if inside:
-                    rendered = float(frame.depth[int(v), int(u)])
-                    visible = rendered >= z - k_radius - 0.01
+                    visible = abdomen.target_seen(target, z, float(frame.depth[int(v), int(u)]))
                 score["in_view"].append(bool(visible))
                 score["surgeon_t"].append(t)
                 score["occluded"].append(bool(inside and not visible))
@@ -281,6 +279,10 @@ class EndoscopeFollowScenario(Scenario[EndoscopeScene, RunResult]):
         # the frames in which some camera position on the wall sees the target (after the timed
         # episode: line casting against the surgeon's hand, forearm and instrument, and the organs)
         visible_somewhere = _visible_somewhere(self.target, scene.surgeon, score["surgeon_t"])
+        if len(visible_somewhere) == len(in_view):
+            # a frame the camera had the target in was seen from somewhere, whatever the lines say
+            # (the line model draws the organs as capsules)
+            visible_somewhere = visible_somewhere | in_view
         reachable = in_view[visible_somewhere] if len(visible_somewhere) == len(in_view) else in_view[:0]
         lost = int(rig.camera.losses)
         if lost and not failure:
@@ -352,13 +354,16 @@ def _visible_somewhere(target: str, surgeon, times) -> np.ndarray:
     region see the target?  :class:`scenes.worlds.occlusion.HandOcclusion`, the line casting of
     ``bench endoscope-occlusion`` (organs included)."""
     from scenes.sim.magnetic_camera import COUPLING
-    from scenes.worlds.abdomen import WALL_Z
+    from scenes.worlds.abdomen import WALL_Z, AbdomenWorld
     from scenes.worlds.occlusion import HandOcclusion
 
     if not times:
         return np.zeros(0, dtype=bool)
+    # each line ends the scorer's depth tolerance short of the target, as the scorer's own test
+    tolerance = AbdomenWorld.line_tolerance(target)
     with HandOcclusion(MAGNET_REGION, WALL_Z - COUPLING.camera_size[2], organs=True, target=target) as sight:
-        return np.array([sight.target_visible(surgeon.hand(t), surgeon.tool_tip(t)) for t in times], dtype=bool)
+        return np.array([sight.target_visible(surgeon.hand(t), surgeon.tool_tip(t), tolerance=tolerance)
+                         for t in times], dtype=bool)
 
 
 def _outside_view(scene: EndoscopeScene) -> np.ndarray:

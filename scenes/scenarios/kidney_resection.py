@@ -469,9 +469,6 @@ class KidneyResectionSmoke(Scenario):
 
 
 # -- the whole procedure: the protocol driven by the surgeon's glove ---------------------------------
-#: A target counts as in view when the rendered depth at its pixel is no nearer than its surface
-#: less this [m] (what lies this close in front of it does not hide it).
-IN_VIEW_DEPTH_TOLERANCE = 0.01
 #: Simulated seconds after which a procedure counts as not completed (as ``bench kidney-protocol``).
 PROCEDURE_TIMEOUT_S = 900.0
 #: Training repetitions per gesture of the surgeon's own earlier session (as the paper).
@@ -611,7 +608,7 @@ class KidneyResection(Scenario):
             u, v, z = rig.camera.project(gt)
             k = frame.intrinsics
             visible = z > 0 and 0 <= u < k.width and 0 <= v < k.height and \
-                float(frame.depth[int(v), int(u)]) >= z - abdomen.target_radius(target) - IN_VIEW_DEPTH_TOLERANCE
+                abdomen.target_seen(target, z, float(frame.depth[int(v), int(u)]))
             self.in_view.append(bool(visible))
             # what the attribution after the episode needs (scenes.worlds.occlusion): cheap reads only
             inside = tool.inside
@@ -776,7 +773,7 @@ def attribute_in_view(frames, in_view, robot_port, wall_z: float) -> dict:
     lens_z = wall_z - COUPLING.camera_size[2]
     # the scorer's own tolerance: in view when the depth there is no nearer than the target's
     # surface less 1 cm (KidneyResection's score)
-    tolerance = {t: AbdomenWorld.target_radius(t) + IN_VIEW_DEPTH_TOLERANCE for t in ("tool", "hand")}
+    tolerance = {t: AbdomenWorld.line_tolerance(t) for t in ("tool", "hand")}
     for target in sorted({f[2] for f in frames}):
         with HandOcclusion(MAGNET_REGION, lens_z, organs=True, target=target, robot_instrument=True) as sight:
             for i, (palm, tip, tgt, _, _, robot_tip) in enumerate(frames):

@@ -245,6 +245,25 @@ class AbdomenWorld:
         """How far the target's visible surface lies from its ground-truth point [m] (occlusion test)."""
         return TOOL_TIP_RADIUS if target == "tool" else HAND_MARKER_HALF_EXTENTS[2]
 
+    @staticmethod
+    def target_seen(target: str, distance: float, rendered_depth: float) -> bool:
+        """The in-view scorers' one depth test: a target ``distance`` [m] in front of the lens is
+        seen when the depth rendered at its pixel is no nearer than its surface less
+        :data:`IN_VIEW_DEPTH_TOLERANCE`."""
+        return rendered_depth >= distance - AbdomenWorld.target_radius(target) - IN_VIEW_DEPTH_TOLERANCE
+
+    @staticmethod
+    def line_tolerance(target: str) -> float:
+        """How far short of the target a line of sight ends [m] so that the occlusion test agrees
+        with :meth:`target_seen` (its surface plus the depth tolerance)."""
+        return AbdomenWorld.target_radius(target) + IN_VIEW_DEPTH_TOLERANCE
+
+
+#: A target counts as in view when the rendered depth at its pixel is no nearer than its surface
+#: less this [m] (what lies this close in front of it does not hide it); both scenarios' scorers
+#: and their occlusion attributions use it.
+IN_VIEW_DEPTH_TOLERANCE = 0.01
+
 
 #: The abdomen's body that is the simulator's front side wall (-y): collision-only, the side an
 #: outside view looks in through.
