@@ -251,16 +251,22 @@ def test_a_cube_the_carry_passes_over_is_not_taken_for_the_hidden_cube_grasped()
     assert stack_order_from_therbligs(reading.therbligs) == ["blue", "green", "red"]
 
 
+def _reach_and_pinch(demo, c, pinch_frames=5):
+    """The teacher's open hand comes in from the teacher's side, reaches the cube at ``c`` and
+    pinches it (the opening of every toy pick below)."""
+    demo.frames("open", (100, 190), (100, 190), 3)
+    demo.frames("reach", (100, 190), c, 8)
+    demo.frames("pregrasp", c, c, 4)
+    demo.frames("pinch", c, c, pinch_frames)
+
+
 def _hold_misread_at_the_edge(placed_offset=(0.0, 0.0)):
     """A carry whose hold, at the image's edge (the pads), is read as release and then reach for
     a third of a second before the true release: frame by frame, TL -> R -> TE, and the release
     that follows cannot follow TE (bench tasks, development seed 20, 3 cubes on pads)."""
     demo = ToyDemo(toy_cubes())
     c, target = demo.cubes["green"] + [0, HAND_RADIUS], demo.cubes["blue"] + [0, HAND_RADIUS]
-    demo.frames("open", (100, 190), (100, 190), 3)
-    demo.frames("reach", (100, 190), c, 8)
-    demo.frames("pregrasp", c, c, 4)
-    demo.frames("pinch", c, c, 5)
+    _reach_and_pinch(demo, c)
     demo.frames("hold", c, target, 14, carry="green")
     demo.frames("release", target, target, 5)      # misread hold
     demo.frames("reach", target, target, 5)        # misread hold
@@ -298,10 +304,7 @@ def test_a_short_carry_whose_cube_hides_in_the_hand_mid_way_is_still_a_carry():
     # the switch to TL, else the grasp is released with no carry ("has not been carried")
     demo = ToyDemo({"green": (90, 118), "red": (109, 70), "blue": (40, 40)})
     c, target = demo.cubes["green"] + [0, HAND_RADIUS], demo.cubes["red"] + [0, HAND_RADIUS]
-    demo.frames("open", (100, 190), (100, 190), 3)
-    demo.frames("reach", (100, 190), c, 8)
-    demo.frames("pregrasp", c, c, 4)
-    demo.frames("pinch", c, c, 5)
+    _reach_and_pinch(demo, c)
     demo.frames("hold", c, c, 6, carry="green")
     here = c
     for k, s in enumerate(np.linspace(0, 1, 9)[1:]):
@@ -324,10 +327,7 @@ def test_a_grasp_released_far_from_where_it_was_grasped_was_carried():
     # too slow for the motion rule), and G went straight to R; the hand went 15 cm holding it
     demo = ToyDemo(toy_cubes())
     c, target = demo.cubes["green"] + [0, HAND_RADIUS], demo.cubes["blue"] + [0, HAND_RADIUS]
-    demo.frames("open", (100, 190), (100, 190), 3)
-    demo.frames("reach", (100, 190), c, 8)
-    demo.frames("pregrasp", c, c, 4)
-    demo.frames("pinch", c, c, 5)
+    _reach_and_pinch(demo, c)
     demo.frames("hold", c, target, 60, carry="green")
     demo.cubes["green"] = demo.cubes["blue"].copy()
     demo.frames("release", target, target, 6)
@@ -345,10 +345,7 @@ def test_a_grasp_released_far_from_where_it_was_grasped_was_carried():
 def test_a_grasp_released_where_it_was_grasped_is_no_carry():
     demo = ToyDemo(toy_cubes())
     c = demo.cubes["green"] + [0, HAND_RADIUS]
-    demo.frames("open", (100, 190), (100, 190), 3)
-    demo.frames("reach", (100, 190), c, 8)
-    demo.frames("pregrasp", c, c, 4)
-    demo.frames("pinch", c, c, 8)
+    _reach_and_pinch(demo, c, pinch_frames=8)
     demo.frames("release", c, c, 6)
     demo.frames("open", c, c + [0, -40], 6)
     with pytest.raises(DemonstrationError) as err:
