@@ -133,16 +133,26 @@ def check_sequence(x, n_channels: int | None = None, min_length: int = 1,
     return np.ascontiguousarray(arr)
 
 
-def check_sequences(X, n_channels: int | None = None, min_length: int = 1) -> list[np.ndarray]:
-    """A non-empty list of sequences, each checked by :func:`check_sequence`, all of one width."""
-    if isinstance(X, np.ndarray) and X.ndim == 2:
-        raise InvalidSampleError("X must be a list of (T, D) sequences (or a 3-D array); got one 2-D array")
+def batch_items(X, noun: str = "sequence", shape: str = "(T, D)", item_ndim: int = 2) -> list:
+    """``X`` as the non-empty list of items a recogniser's batch call takes, each item still to
+    be checked by the caller.  One bare item (an array of ``item_ndim`` dimensions) is refused
+    with how to pass it: the contract's commonest mistake, which ``list()`` would otherwise
+    split into rows.  ``noun``/``shape`` name the items in the messages ("segment", "(n, D)")."""
+    if isinstance(X, np.ndarray) and X.ndim == item_ndim:
+        raise InvalidSampleError(f"X must be a list of {shape} {noun}s (or a {item_ndim + 1}-D array); got one "
+                                 f"{item_ndim}-D array (wrap a single {noun} in a list)")
     try:
         items = list(X)
     except TypeError:
-        raise InvalidSampleError("X must be a list of (T, D) sequences") from None
+        raise InvalidSampleError(f"X must be a list of {shape} {noun}s") from None
     if not items:
-        raise InvalidSampleError("X is empty: give at least one sequence")
+        raise InvalidSampleError(f"X is empty: give at least one {noun}")
+    return items
+
+
+def check_sequences(X, n_channels: int | None = None, min_length: int = 1) -> list[np.ndarray]:
+    """A non-empty list of sequences, each checked by :func:`check_sequence`, all of one width."""
+    items = batch_items(X)
     out = [check_sequence(x, n_channels, min_length, what=f"sequence {i}") for i, x in enumerate(items)]
     widths = {a.shape[1] for a in out}
     if len(widths) > 1:

@@ -214,3 +214,16 @@ def test_isolated_imu_recordings_at_10_hz_are_recognised():
     assert model.score(X[9:], y[9:]) == 1.0
     with pytest.raises(SampleRateError):
         IsolatedImuRecogniser(rate_hz=10.0, cutoff_hz=6.0).fit(X, y)
+
+
+def test_every_batch_call_refuses_a_bare_item_an_empty_list_and_a_non_list_alike():
+    from gestures.base import batch_items
+
+    with pytest.raises(InvalidSampleError, match=r"got one 2-D array \(wrap a single segment in a list\)"):
+        batch_items(np.zeros((5, 3)), "segment", "(n, D)")
+    with pytest.raises(InvalidSampleError, match="give at least one record"):
+        batch_items([], "record")
+    with pytest.raises(InvalidSampleError, match=r"list of \(H, W, 3\) images"):
+        batch_items(7, "image", "(H, W, 3)", item_ndim=3)
+    stacked = np.zeros((2, 5, 3))       # a 3-D array is a batch of two sequences
+    assert [a.shape for a in batch_items(stacked)] == [(5, 3), (5, 3)]

@@ -60,10 +60,9 @@ import numpy as np
 
 from gestures.base import check_labels
 from gestures.errors import GestureError, UnknownGestureError
-from gestures.hals.forward import backward_scaling, forward_scaling, posteriors, xi_sum
 from gestures.hals.hmm import GestureHMM, floor_emissions, neighbour_smoothing
 from gestures.hals.library import GestureLibrary
-from gestures.hals.online_update import updated_model
+from gestures.hals.online_update import expectation, updated_model
 
 __all__ = ["calibrate_library", "calibration_weight", "map_calibrated_model", "hand_offsets",
            "aligned_library", "SCHEDULES", "DEFAULT_RELEVANCE"]
@@ -93,14 +92,7 @@ def calibration_weight(k: int, schedule="running") -> float:
 
 def _counts(hmm: GestureHMM, symbols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Expected (tag counts (S, n_symbols), transition counts (S, S)) of one record under ``hmm``."""
-    symbols = np.asarray(symbols, dtype=np.int64)
-    frameprob = np.ascontiguousarray(hmm.emissionprob[:, symbols].T)
-    _, fwd, scaling = forward_scaling(hmm.startprob, hmm.transmat, frameprob)
-    bwd = backward_scaling(hmm.transmat, frameprob, scaling)
-    gamma = posteriors(fwd, bwd)
-    xi = xi_sum(fwd, hmm.transmat, bwd, frameprob) if len(symbols) > 1 else np.zeros_like(hmm.transmat)
-    tags = np.zeros_like(hmm.emissionprob)
-    np.add.at(tags.T, symbols, gamma)
+    tags, xi = expectation(hmm, symbols)
     xi = xi / max(float(xi.sum()), 1e-300) * max(len(symbols) - 1, 0)   # xi_sum is scaled: back to counts
     return tags, xi
 

@@ -21,7 +21,7 @@ from typing import Hashable
 
 import numpy as np
 
-from gestures.base import SequenceRecogniser, check_labels
+from gestures.base import SequenceRecogniser, batch_items, check_labels
 from gestures.errors import (AlphabetTooLargeError, EmptyLibraryError, FeatureCountError,
                              InvalidSampleError, SegmentTooShortError, TrainingDataError,
                              UnknownGestureError)
@@ -288,16 +288,7 @@ class GestureLibrary(SequenceRecogniser):
     def _records(self, X) -> list[np.ndarray]:
         """The records of ``X`` checked: a non-empty list, each scoreable by this library."""
         self._check_fitted()
-        if isinstance(X, np.ndarray) and X.ndim == 2:
-            raise InvalidSampleError("X must be a list of (T, D) records; got one 2-D array "
-                                     "(wrap a single record in a list)")
-        try:
-            items = list(X)
-        except TypeError:
-            raise InvalidSampleError("X must be a list of (T, D) records") from None
-        if not items:
-            raise InvalidSampleError("X is empty: give at least one record")
-        return [self._record(x, f"record {i}") for i, x in enumerate(items)]
+        return [self._record(x, f"record {i}") for i, x in enumerate(batch_items(X, "record"))]
 
     def _record(self, x, what: str) -> np.ndarray:
         seq = as_sequence(x, self.n_features_in_, 1, what=what)

@@ -20,8 +20,10 @@ from gestures.hals.forward import backward_scaling, forward_scaling, posteriors,
 from gestures.hals.hmm import GestureHMM, floor_emissions
 
 
-def record_matrices(hmm: GestureHMM, symbols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(U_new, V_new) of one record: a single Baum-Welch step from ``hmm``."""
+def expectation(hmm: GestureHMM, symbols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The E-step of one record under ``hmm``: (expected tag counts (S, n_symbols), the scaled
+    transition sums ``xi_sum`` (S, S), zero for a one-tag record).  The online update and the
+    MAP calibration (:mod:`gestures.hals.calibration`) both start from it."""
     symbols = np.asarray(symbols, dtype=np.int64)
     frameprob = np.ascontiguousarray(hmm.emissionprob[:, symbols].T)
     _, fwd, scaling = forward_scaling(hmm.startprob, hmm.transmat, frameprob)
@@ -31,12 +33,18 @@ def record_matrices(hmm: GestureHMM, symbols: np.ndarray) -> tuple[np.ndarray, n
         xi = xi_sum(fwd, hmm.transmat, bwd, frameprob)
     else:
         xi = np.zeros_like(hmm.transmat)
+    counts = np.zeros_like(hmm.emissionprob)
+    np.add.at(counts.T, symbols, gamma)
+    return counts, xi
+
+
+def record_matrices(hmm: GestureHMM, symbols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(U_new, V_new) of one record: a single Baum-Welch step from ``hmm``."""
+    counts, xi = expectation(hmm, symbols)
     u_new = hmm.transmat.copy()
     rows = xi.sum(axis=1)
     seen = rows > 1e-9
     u_new[seen] = xi[seen] / rows[seen, None]
-    counts = np.zeros_like(hmm.emissionprob)
-    np.add.at(counts.T, symbols, gamma)
     occupancy = counts.sum(axis=1)
     v_new = hmm.emissionprob.copy()
     visited = occupancy > 1e-9

@@ -15,7 +15,7 @@ import numpy as np
 from scipy import ndimage
 from sklearn.base import BaseEstimator, ClassifierMixin, clone
 
-from gestures.base import check_labels
+from gestures.base import batch_items, check_labels
 from gestures.errors import (AmbiguousHandError, FeatureCountError, GestureError, HandModelFileError,
                              ImageFormatError, InvalidSampleError, NoHandError, NotFittedError,
                              SegmentTooShortError, TrainingDataError, UnknownGestureError)
@@ -168,16 +168,8 @@ class HandImageRecogniser(ClassifierMixin, BaseEstimator):
         return self.classes_[np.argmax(self.predict_proba(X), axis=1)]
 
     def _check_images(self, X) -> list[np.ndarray]:
-        if isinstance(X, np.ndarray) and X.ndim == 3:
-            raise InvalidSampleError("X must be a list of (H, W, 3) images (or a 4-D array); got one image")
-        try:
-            items = list(X)
-        except TypeError:
-            raise InvalidSampleError("X must be a list of (H, W, 3) images") from None
-        if not items:
-            raise InvalidSampleError("X is empty: give at least one image")
         out = []
-        for i, x in enumerate(items):
+        for i, x in enumerate(batch_items(X, "image", "(H, W, 3)", item_ndim=3)):
             arr = np.asarray(x)
             if arr.ndim != 3:
                 raise InvalidSampleError(f"image {i} must be (H, W, 3); got shape {arr.shape}")

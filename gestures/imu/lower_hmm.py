@@ -19,7 +19,7 @@ import numpy as np
 from hmmlearn.hmm import CategoricalHMM
 from sklearn.cluster import KMeans
 
-from gestures.base import SequenceRecogniser, check_sequence
+from gestures.base import SequenceRecogniser, batch_items, check_sequence
 from gestures.errors import (FeatureCountError, GestureError, InvalidSampleError, NotFittedError,
                              TrainingDataError, UnknownCommandError)
 from gestures.hmm_forward import forward_log_likelihood, forward_log_likelihoods_any_length
@@ -173,15 +173,7 @@ class LowerHMMClassifier(SequenceRecogniser):
 
     def _checked(self, X) -> list[np.ndarray]:
         self._check_fitted()
-        if isinstance(X, np.ndarray) and X.ndim == 2:
-            raise InvalidSampleError("X must be a list of (n, D) segments (or a 3-D array); got one 2-D array")
-        try:
-            items = list(X)
-        except TypeError:
-            raise InvalidSampleError("X must be a list of (n, D) segments") from None
-        if not items:
-            raise InvalidSampleError("X is empty: give at least one segment")
-        return [self._check_segment(x, f"segment {i}") for i, x in enumerate(items)]
+        return [self._check_segment(x, f"segment {i}") for i, x in enumerate(batch_items(X, "segment", "(n, D)"))]
 
     def _symbols(self, x: np.ndarray) -> np.ndarray:
         return _nearest(x, self.mean_, self.scale_, self.centroids_)
