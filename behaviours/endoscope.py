@@ -72,7 +72,9 @@ class EndoscopeFollowBehaviour(_EndoscopeBehaviour):
             raise ConfigurationError(f"{self.name}: no marker colour for {target!r} (set up with markers=...)")
         dead_zone = float(self.read_input("dead_zone"))
         settle = min(FollowSettings().settle, dead_zone)
-        return build(self.arm, target, self.markers[target], FollowSettings(dead_zone=dead_zone, settle=settle))
+        others = [rgb for name, rgb in self.markers.items() if name != target]  # remembered where seen
+        return build(self.arm, target, self.markers[target], FollowSettings(dead_zone=dead_zone, settle=settle),
+                     others=others)
 
     def update(self):
         status = super().update()

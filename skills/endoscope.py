@@ -23,12 +23,14 @@ apart), an unreachable magnet pose, or a target never found.
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 from typing import Mapping, Protocol, runtime_checkable
 
 import numpy as np
 
 from skills.base import Skill, SkillResult
+from skills.look_past import least_bias_scale, look_past, occluded, target_point
 from skills.errors import ConfigurationError, MotionError, PerceptionError, UnreachableError
 from skills.motion.joint import plan_joint_motion
 from skills.robot import JointLimits, RGBDImage
@@ -292,6 +294,20 @@ class FollowSettings:
     back within zoom_in_error (as a camera assistant zooms
     out rather than swing the camera); duration_s: follow this long, then SUCCESS (None: until
     preempted).
+    memory_s: a follower that starts without its target in view searches first where the camera
+    last saw that target's marker (:func:`last_sightings`, also while it followed the other
+    target) if that was at most this long ago [s]; it starts with the lens it finds if that is
+    wider than fov_deg, and widens at once if its first frame does not show the target.
+    look_past: when the target vanishes behind something (the depth at its last pixel nearer than
+    the target by occluder_margin [m]), move the camera along the wall to the nearest position
+    from which the frame's depth shows a clear line to the target (:mod:`skills.look_past`)
+    instead of searching, and keep only as much of that displacement as the frames show is still
+    needed; sight_radius: how far [m] a clear line passes every occluding surface point;
+    max_look_past: how far [m] from the target's vertical the camera may go to look past;
+    look_past_s: looking past that has not found the target after this long [s] gives way to the
+    search (the give-up time counts from the look's start).  Chosen on development surgeons 1 and 2 of
+    ``kidney-resection``, where the surgeon's hand and forearm hid the instrument from a camera
+    straight above it for seconds at a time while other lens positions saw it.
     """
 
     dead_zone: float = 0.10
@@ -306,6 +322,12 @@ class FollowSettings:
     zoom_out_error: float = 0.6
     zoom_in_error: float = 0.2
     duration_s: float | None = None
+    memory_s: float = 30.0
+    look_past: bool = True
+    occluder_margin: float = 0.02
+    sight_radius: float = 0.005
+    max_look_past: float = 0.15
+    look_past_s: float = 2.0
 
     def __post_init__(self) -> None:
         if not (0.0 <= self.settle <= self.dead_zone < 1.0):
@@ -313,6 +335,24 @@ class FollowSettings:
                                      f"dead_zone={self.dead_zone}")
         if self.lost_frames < 1 or not self.give_up_s > 0:
             raise ConfigurationError("lost_frames must be >= 1 and give_up_s > 0")
+        if not (self.occluder_margin > 0 and self.sight_radius >= 0 and self.max_look_past > 0):
+            raise ConfigurationError("occluder_margin and max_look_past must be > 0, sight_radius >= 0")
+
+
+#: What each rig's camera last saw of each marker colour: colour -> (time, wall (x, y)).  The
+#: camera's own memory, kept across the followers a protocol starts one after another (stage 1
+#: follows the hand, stage 2 the tool): without it a follower whose target is out of the picture
+#: when it starts spirals around wherever the camera happens to be.
+_SIGHTINGS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def last_sightings(rig: CameraRig) -> dict:
+    """The sightings of ``rig``'s camera (see :data:`_SIGHTINGS`); an empty dict for a rig that
+    cannot be remembered (not weakly referenceable)."""
+    try:
+        return _SIGHTINGS.setdefault(rig, {})
+    except TypeError:
+        return {}
 
 
 class EndoscopeFollow(_RigSkill):
@@ -330,11 +370,14 @@ class EndoscopeFollow(_RigSkill):
 
     name = "EndoscopeFollow"
 
-    def __init__(self, rig: CameraRig, target: str, marker_rgb, settings: FollowSettings = FollowSettings()):
+    def __init__(self, rig: CameraRig, target: str, marker_rgb, settings: FollowSettings = FollowSettings(),
+                 others=()):
         if target not in TARGETS:
             raise ConfigurationError(f"unknown endoscope target {target!r}: choose one of {', '.join(TARGETS)}")
         super().__init__(rig)
         self.target, self.marker_rgb, self.settings = target, tuple(marker_rgb), settings
+        #: the other markers' colours: where the camera sees them is remembered (:func:`last_sightings`)
+        self.others = tuple(tuple(c) for c in others)
         self.detection: Detection | None = None
         self.detections: list[tuple[float, Detection | None]] = []
         self.mode = "calm"
@@ -345,10 +388,19 @@ class EndoscopeFollow(_RigSkill):
         self._started_at = 0.0
         self._previous: tuple[float, np.ndarray] | None = None
         self._last_pixel: tuple[float, float, float] | None = None  # last detection (u, v) and lens fx
+        # the last detection (u, v, depth, lens fx) and where the magnet was commanded when its frame was taken
+        self._sighting: tuple[float, float, float, float, np.ndarray] | None = None
+        #: where the camera is kept relative to the target [m, wall axes]: nonzero after looking past an occluder
+        self.bias = np.zeros(2)
+        self._looked_in_vain = False
 
     def start(self) -> None:
+        s = self.settings
         self._started_at = self.rig.time()
-        self.rig.set_field_of_view(self.settings.fov_deg)
+        self.rig.set_field_of_view(max(s.fov_deg, self.rig.field_of_view()))  # a wider lens stays until found
+        seen = last_sightings(self.rig).get(self.marker_rgb)
+        if seen is not None and self._started_at - seen[0] <= s.memory_s:
+            self._last_seen_xy = np.asarray(seen[1], float).copy()
 
     # -- the target's world offset from the camera's axis
     def _offset(self, det: Detection, frame: RGBDImage) -> np.ndarray:
@@ -374,9 +426,10 @@ class EndoscopeFollow(_RigSkill):
         det = detect_marker(frame, self.marker_rgb, near=None if last is None else (last.u, last.v))
         self.detection = det
         self.detections.append((frame.timestamp, det))
+        self._remember(frame, det, now)
         try:
             if det is None:
-                self._on_missed(now)
+                self._on_missed(now, frame)
             else:
                 self._on_seen(det, frame, now)
         except UnreachableError as exc:
@@ -389,7 +442,8 @@ class EndoscopeFollow(_RigSkill):
     def _why(self) -> str:
         return {"calm": f"{self.target} in the dead zone", "centring": f"centring the {self.target}",
                 "waiting": "waiting for the camera to catch up with the magnet",
-                "search": f"{self.target} out of view: searching with a wide lens"}[self.mode]
+                "search": f"{self.target} out of view: searching with a wide lens",
+                "look-past": f"{self.target} hidden: moving the camera to look past what hides it"}[self.mode]
 
     def _on_seen(self, det: Detection, frame: RGBDImage, now: float) -> None:
         s = self.settings
@@ -397,14 +451,22 @@ class EndoscopeFollow(_RigSkill):
         # the offset was seen when the frame was taken: add it to where the magnet was commanded
         # then (from its commanded state now), not to where it is now — the frame is one or more
         # ticks old, and a moving magnet has gone on by its speed times that age
-        magnet, v, a = self.rig.magnet_state()
-        age = max(0.0, now - frame.timestamp)
-        magnet = magnet - v * age + 0.5 * a * age * age
+        magnet = self._magnet_when_taken(frame, now)
         offset = self._offset(det, frame)
         err = centring_error(det.u, det.v, frame.intrinsics)
-        if self.mode == "search":
+        self._looked_in_vain = False
+        if self.mode in ("search", "look-past"):
             self._search_started = None
             self.mode = "centring"
+        self._sighting = (det.u, det.v, det.depth, frame.intrinsics.fx, magnet.copy())
+        aim_err = err
+        if self.bias.any():  # displaced to see past an occluder: keep only what is still needed
+            bias_img = np.linalg.solve(self.rig.image_axes(), self.bias)
+            target = target_point(frame, (det.u, det.v), det.depth)
+            self.bias = self.bias * least_bias_scale(frame, target, bias_img, s.occluder_margin, s.sight_radius)
+            # the error from where the displaced camera shows the target, not from the centre
+            shift = frame.intrinsics.fx * np.linalg.solve(self.rig.image_axes(), self.bias) / det.depth
+            aim_err = centring_error(det.u + shift[0], det.v + shift[1], frame.intrinsics)
         wide = self.rig.field_of_view() > s.fov_deg + 1e-6
         # where the target will be in the next frame if it keeps its image velocity (same lens):
         # a quick move can carry it from well inside to out of the picture between two frames
@@ -428,27 +490,96 @@ class EndoscopeFollow(_RigSkill):
             self._halt()
             return
         if self.mode in ("calm", "waiting"):
-            if err <= s.dead_zone:
+            if aim_err <= s.dead_zone:
                 self.mode = "calm"
                 return
             self.mode = "centring"
-        if err <= s.settle:
+        if aim_err <= s.settle:
             self.mode = "calm"
             return
         speed = float(np.linalg.norm(velocity))
         lead = velocity * s.lead if speed < 0.5 else np.zeros(2)
-        self._move_to(here_xy + lead)
+        self._move_to(here_xy + self.bias + lead)
 
-    def _on_missed(self, now: float) -> None:
+    def _remember(self, frame: RGBDImage, det: Detection | None, now: float) -> None:
+        """Note where this frame shows the target and the other markers (on the wall, at the frame's time)."""
+        memory = last_sightings(self.rig)
+        magnet = None
+        for colour, found in [(self.marker_rgb, det)] + [(c, None) for c in self.others]:
+            if colour != self.marker_rgb:
+                found = detect_marker(frame, colour)
+            if found is None:
+                continue
+            if magnet is None:
+                magnet = self._magnet_when_taken(frame, now)
+            memory[colour] = (frame.timestamp, magnet + self._offset(found, frame))
+
+    def _magnet_when_taken(self, frame: RGBDImage, now: float) -> np.ndarray:
+        """Where the magnet was commanded when ``frame`` was taken (from its commanded state now)."""
+        magnet, v, a = self.rig.magnet_state()
+        age = max(0.0, now - frame.timestamp)
+        return magnet - v * age + 0.5 * a * age * age
+
+    def _look_past(self, frame: RGBDImage, now: float) -> bool:
+        """If the target was hidden where it was last seen (not lost off the picture), move the
+        camera past the occluder's nearest edge (:func:`skills.look_past.look_past`); False when
+        there is no such evidence or no such move within ``max_look_past``."""
+        s = self.settings
+        if self._looked_in_vain:
+            return False
+        if self.mode == "look-past" and now - self._search_started > s.look_past_s:
+            self._looked_in_vain = True  # not found that way: search around the last sighting until seen again
+            return False
+        if self.mode == "look-past" and self.moving_to is not None:
+            p, v, _ = self.rig.magnet_state()
+            if np.linalg.norm(p - self.moving_to) > 1e-3 or np.linalg.norm(v) > 1e-4:
+                return True  # still on its way past the occluder: the goal stands
+        u, v, depth, fx, magnet_then = self._sighting
+        k = frame.intrinsics
+        magnet = self._magnet_when_taken(frame, now)
+        # where the target shows now if it stayed put: the lens may have changed, the camera moved
+        moved = k.fx * np.linalg.solve(self.rig.image_axes(), magnet - magnet_then) / depth
+        pixel = (k.cx + (u - k.cx) * k.fx / fx - moved[0], k.cy + (v - k.cy) * k.fx / fx - moved[1])
+        if not occluded(frame, pixel, depth, s.occluder_margin):
+            return False
+        axes = self.rig.image_axes()
+        (xlo, xhi), (ylo, yhi) = self.rig.wall_region()
+
+        def on_the_wall(shifts):
+            xy = magnet[None, :] + shifts @ axes.T
+            return (xy[:, 0] >= xlo) & (xy[:, 0] <= xhi) & (xy[:, 1] >= ylo) & (xy[:, 1] <= yhi)
+
+        shift = look_past(frame, target_point(frame, pixel, depth), s.occluder_margin, s.sight_radius,
+                          s.search_fov_deg, s.max_look_past, allowed=on_the_wall)
+        if shift is None:
+            return False
+        if self.mode != "look-past":
+            if self.mode != "search" or self._search_started is None:
+                self._search_started = now
+            self.mode = "look-past"
+            self.rig.set_field_of_view(s.search_fov_deg)  # the target comes back off-centre
+        if self.rig.separation() > self.rig.limits().safe_separation:
+            self._halt()  # the camera has not caught up: wait for it
+            return True
+        goal = magnet + axes @ shift
+        if self._last_seen_xy is not None:
+            self.bias = goal - self._last_seen_xy
+        self._move_to(goal)
+        return True
+
+    def _on_missed(self, now: float, frame: RGBDImage | None = None) -> None:
         s = self.settings
         self._missed += 1
         self._previous = None
         self._last_pixel = None
-        if self._missed < s.lost_frames:
+        if s.look_past and frame is not None and self._sighting is not None and self._look_past(frame, now):
             return
+        if self._missed < s.lost_frames and self._sighting is not None:
+            return  # a detection may flicker; a target never yet seen is searched for at once
         if self.mode != "search":
+            if self.mode != "look-past" or self._search_started is None:
+                self._search_started = now
             self.mode = "search"
-            self._search_started = now
             self.rig.set_field_of_view(s.search_fov_deg)
             self._halt()
             return

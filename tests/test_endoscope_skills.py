@@ -233,3 +233,37 @@ def test_a_target_heading_out_of_the_picture_widens_the_lens_before_it_is_near_t
     rig.blob = (138.0, 59.0)  # 0.58 of the half-diagonal out, and moving 38 px a frame
     _tick(skill, rig, 1)
     assert rig.fov == FollowSettings().search_fov_deg
+
+
+TEAL = (0.10, 0.75, 0.80)
+
+
+def test_a_follower_starting_without_its_target_searches_first_where_the_camera_last_saw_it():
+    rig = FakeRig(blob=(130.0, 59.0))  # the magenta tool, right of the centre
+    hand = EndoscopeFollow(rig, "hand", TEAL, others=[MAGENTA])  # following the (unseen) hand
+    hand.start()
+    frame = rig.frame()
+    seen_at = (130.0 - frame.intrinsics.cx) / frame.intrinsics.fx * rig.depth  # world x of the tool
+    hand.step()
+    rig.advance(0.1)
+    rig.blob = None  # the tool has left the picture by the time its follower starts
+    tool = EndoscopeFollow(rig, "tool", MAGENTA)
+    tool.start()
+    rig.advance(0.1)
+    tool.step()
+    assert tool.mode == "search" and rig.fov == FollowSettings().search_fov_deg  # at once, not after lost_frames
+    rig.advance(0.1)
+    tool.step()
+    goal = rig.follows[-1].at(rig.follows[-1].duration)[0]
+    assert goal[0] == pytest.approx(seen_at, abs=0.01)  # the spiral is centred where it was seen
+
+
+def test_a_follower_keeps_a_wider_lens_it_starts_with_until_it_has_its_target_near_the_centre():
+    rig = FakeRig(blob=(140.0, 100.0))
+    rig.fov = 95.0  # the overview's lens
+    skill = EndoscopeFollow(rig, "tool", MAGENTA)
+    skill.start()
+    assert rig.fov == 95.0
+    rig.blob = (81.0, 60.0)
+    _tick(skill, rig, 1)
+    assert rig.fov == FollowSettings().fov_deg

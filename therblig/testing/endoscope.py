@@ -3,7 +3,9 @@
 :class:`FakeRig` implements :class:`skills.endoscope.CameraRig`.  Scripted outcomes: the marker
 at a given pixel (``FakeRig(blob=(u, v))``) or not in view (``blob=None``; set ``rig.blob`` at
 any time), a fault (``rig.fault_text = "..."``), a magnet that slips off the wall
-(``rig.sep = LIMITS.lost_separation``).  Time moves by ``rig.advance(dt)``.
+(``rig.sep = LIMITS.lost_separation``), something nearer than the target in front of the picture
+(``rig.occluder = (u0, u1, v0, v1)``, a box of pixels at ``rig.occluder_depth`` drawn over the
+marker).  Time moves by ``rig.advance(dt)``.
 """
 
 from __future__ import annotations
@@ -35,6 +37,8 @@ class FakeRig:
         self.blob = blob
         self.depth = depth
         self.frame_age = frame_age  # how old the latest frame is when the skill reads it [s]
+        self.occluder = None  # (u0, u1, v0, v1) pixels of something nearer, drawn over the marker
+        self.occluder_depth = 0.04
         self.follows = []
 
     def advance(self, dt=0.1):
@@ -52,7 +56,12 @@ class FakeRig:
             vv, uu = np.mgrid[0:h, 0:w]
             disc = (uu - self.blob[0]) ** 2 + (vv - self.blob[1]) ** 2 <= 16
             rgb[disc] = (np.array(MAGENTA) * 255).astype(np.uint8)
-        return RGBDImage(rgb, np.full((h, w), self.depth, np.float32), k, np.eye(4), self.t - self.frame_age)
+        depth = np.full((h, w), self.depth, np.float32)
+        if self.occluder is not None:
+            u0, u1, v0, v1 = self.occluder
+            rgb[v0:v1, u0:u1] = (204, 214, 168)  # the pale glove
+            depth[v0:v1, u0:u1] = self.occluder_depth
+        return RGBDImage(rgb, depth, k, np.eye(4), self.t - self.frame_age)
 
     def limits(self):
         return LIMITS
