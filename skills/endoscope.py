@@ -299,7 +299,8 @@ class FollowSettings:
     target) if that was at most this long ago [s]; it starts with the lens it finds if that is
     wider than fov_deg, and widens at once if its first frame does not show the target.
     look_past: when the target vanishes behind something (the depth at its last pixel nearer than
-    the target by occluder_margin [m]), move the camera along the wall to the nearest position
+    the target's surface by occluder_margin [m]: 1 cm, what the in-view scorers count as hiding
+    it; 2 cm missed the surgeon's forearm 1-2 cm over a raised tip), move the camera along the wall to the nearest position
     from which the frame's depth shows a clear line to the target (:mod:`skills.look_past`)
     instead of searching, and keep only as much of that displacement as the frames show is still
     needed; sight_radius: how far [m] a clear line passes every occluding surface point;
@@ -324,7 +325,7 @@ class FollowSettings:
     duration_s: float | None = None
     memory_s: float = 30.0
     look_past: bool = True
-    occluder_margin: float = 0.02
+    occluder_margin: float = 0.01
     sight_radius: float = 0.005
     max_look_past: float = 0.15
     look_past_s: float = 2.0
