@@ -160,3 +160,9 @@ def test_looking_past_in_vain_gives_way_to_the_search_and_the_give_up_time_still
     assert "look-past" not in modes[modes.index("search"):]  # no looking again before it is seen again
     assert result.status.name == "FAILURE" and result.reason.startswith("target never found")
     assert len(modes) <= 4.0 / 0.1 + 3
+
+
+def test_by_default_anything_a_centimetre_in_front_of_the_target_hides_it_as_the_scorers_count():
+    margin = FollowSettings().occluder_margin
+    assert occluded(_scene(near=0.085), (80, 59), 0.10, margin)  # a forearm 1.5 cm over the tip's surface
+    assert not occluded(_scene(near=0.095), (80, 59), 0.10, margin)  # 5 mm: the scorer still sees the tip
