@@ -72,9 +72,11 @@ class EndoscopeFollowBehaviour(_EndoscopeBehaviour):
             raise ConfigurationError(f"{self.name}: no marker colour for {target!r} (set up with markers=...)")
         dead_zone = float(self.read_input("dead_zone"))
         settle = min(FollowSettings().settle, dead_zone)
+        settings = FollowSettings(dead_zone=dead_zone, settle=settle)
+        if self.skill_factory is not None:  # a fake from a factory keeps the plain signature
+            return build(self.arm, target, self.markers[target], settings)
         others = [rgb for name, rgb in self.markers.items() if name != target]  # remembered where seen
-        return build(self.arm, target, self.markers[target], FollowSettings(dead_zone=dead_zone, settle=settle),
-                     others=others)
+        return build(self.arm, target, self.markers[target], settings, others=others)
 
     def update(self):
         status = super().update()

@@ -267,3 +267,15 @@ def test_a_follower_keeps_a_wider_lens_it_starts_with_until_it_has_its_target_ne
     rig.blob = (81.0, 60.0)
     _tick(skill, rig, 1)
     assert rig.fov == FollowSettings().fov_deg
+
+
+def test_the_follow_behaviour_has_its_skill_note_where_the_other_markers_are_seen():
+    rig = FakeRig(blob=(120.0, 70.0))
+    py_trees.blackboard.Blackboard.clear()
+    node = EndoscopeFollowBehaviour(name="Follow")
+    node.setup_ports(port_remappings={"target": f"/{py_trees.ports.CONST_PREFIX}tool",
+                                      "detection": "/endoscope/target"})
+    tree = py_trees.trees.BehaviourTree(node)
+    tree.setup(arm=rig, markers={"tool": MAGENTA, "hand": TEAL})
+    tree.tick()
+    assert node.skill.others == (TEAL,)
