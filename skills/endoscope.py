@@ -298,17 +298,18 @@ class FollowSettings:
     last saw that target's marker (:func:`last_sightings`, also while it followed the other
     target) if that was at most this long ago [s]; it starts with the lens it finds if that is
     wider than fov_deg, and widens at once if its first frame does not show the target.
-    look_past: when the target vanishes behind something (the depth at its last pixel nearer than
-    the target's surface by occluder_margin [m]: 1 cm, what the in-view scorers count as hiding
-    it; 2 cm missed the surgeon's forearm 1-2 cm over a raised tip), move the camera along the wall to the nearest position
-    from which the frame's depth shows a clear line to the target (:mod:`skills.look_past`)
-    instead of searching, and keep only as much of that displacement as the frames show is still
-    needed; sight_radius: how far [m] a clear line passes every occluding surface point;
-    max_look_past: how far [m] from the target's vertical the camera may go to look past;
-    look_past_s: looking past that has not found the target after this long [s] gives way to the
-    search (the give-up time counts from the look's start).  Chosen on development surgeons 1 and 2 of
-    ``kidney-resection``, where the surgeon's hand and forearm hid the instrument from a camera
-    straight above it for seconds at a time while other lens positions saw it.
+    look_past: when the target vanishes behind something (the depth at its last pixel nearer
+    than the target's surface by occluder_margin [m]: 1 cm, what the in-view scorers count as
+    hiding it; 2 cm missed the surgeon's forearm 1-2 cm over a raised tip), move the camera along
+    the wall to the nearest position from which the frame's depth shows a clear line to the
+    target (:mod:`skills.look_past`) instead of searching, and keep only as much of that
+    displacement as the frames show is still needed; sight_radius: how far [m] a clear line
+    passes every occluding surface point; max_look_past: how far [m] from the target's vertical
+    the camera may go to look past; look_past_s: looking past that has not found the target after
+    this long [s] gives way to the search (the give-up time counts from the look's start).
+    Chosen on development surgeons 1 and 2 of ``kidney-resection``, where the surgeon's hand and
+    forearm hid the instrument from a camera straight above it for seconds at a time while other
+    lens positions saw it.
     """
 
     dead_zone: float = 0.10
@@ -362,7 +363,9 @@ class EndoscopeFollow(_RigSkill):
     Each new frame: detect the target; inside the dead zone nothing moves; outside it the goal
     is the magnet position that would put the target in the centre (its offset back-projected
     with its depth, plus an optional lead) and ruckig re-plans from the current state.  While the
-    Hall sensor reads more than the safe separation the magnet waits for the camera.  Without a
+    Hall sensor reads more than the safe separation the magnet waits for the camera.  A target
+    hidden by something nearer is looked past (:mod:`skills.look_past`; ``FollowSettings.look_past``);
+    where the camera saw each marker is remembered for the next follower (:func:`last_sightings`).  Without a
     detection for ``lost_frames`` the lens widens and the magnet spirals around the last
     sighting; a sighting narrows the lens again.  RUNNING while following; SUCCESS after
     ``duration_s`` if given; FAILURE with the reason when the camera is lost, the magnet cannot
@@ -523,8 +526,9 @@ class EndoscopeFollow(_RigSkill):
 
     def _look_past(self, frame: RGBDImage, now: float) -> bool:
         """If the target was hidden where it was last seen (not lost off the picture), move the
-        camera past the occluder's nearest edge (:func:`skills.look_past.look_past`); False when
-        there is no such evidence or no such move within ``max_look_past``."""
+        camera to the nearest lens position with a clear line to it (:func:`skills.look_past.look_past`);
+        False when there is no such evidence, no such position within ``max_look_past``, or looking
+        has gone on for ``look_past_s`` (counted from the search's start if one came first)."""
         s = self.settings
         if self._looked_in_vain:
             return False
