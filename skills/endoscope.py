@@ -37,7 +37,7 @@ from skills.robot import JointLimits, RGBDImage
 
 __all__ = ["MagnetLimits", "ViewPreset", "CameraRig", "Detection", "detect_marker", "plan_magnet_path",
            "check_preset", "TARGETS", "SEARCH_WINDOW", "FollowSettings", "EndoscopeFollow", "EndoscopeView", "CameraLostError",
-           "centring_error"]
+           "centring_error", "last_sightings"]
 
 #: What the follower can be asked to follow.
 TARGETS = ("tool", "hand")
