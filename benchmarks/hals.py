@@ -105,6 +105,10 @@ def add_arguments(parser) -> None:
                         help="with --new-surgeon: do not align the new surgeon's hand with the library before "
                              "calibrating (by default each selected feature's quantisation thresholds move by the "
                              "offset between the library's and the surgeon's per-gesture medians; see docs/hals.md)")
+    parser.add_argument("--no-follow-rest", dest="follow_rest", action="store_false",
+                        help="with --new-surgeon: recognise the later session with the calibrated library as it is "
+                             "(by default its thresholds follow the day's shift of the hand at rest between gestures, "
+                             "against the calibration day's rest recording; gestures.hals.day_shift, docs/hals.md)")
     parser.add_argument("--json", action="store_true",
                         help="print exactly one JSON object on stdout (progress to stderr)")
     parser.add_argument("--out", default=None, type=writable_out_dir,
@@ -135,10 +139,13 @@ def _one_core() -> str:
     return note
 
 
-def _timed_recognition(library, record, latencies: list, cpu: list) -> None:
+def _timed_recognition(library, record, latencies: list, cpu: list, before=None) -> None:
     """One full recognition of ``record``: its wall time and the CPU time of this thread (the
-    latter stays a valid single-core figure on a machine shared with other jobs)."""
+    latter stays a valid single-core figure on a machine shared with other jobs); ``before``
+    (optional) is timed with it (the day-shift update that precedes a recognition)."""
     tic, cpu_tic = time.perf_counter(), time.thread_time()
+    if before is not None:
+        before()
     library.recognise(record)
     latencies.append(time.perf_counter() - tic)
     cpu.append(time.thread_time() - cpu_tic)
@@ -168,13 +175,13 @@ def _margin_scores(event_ll: dict, classes) -> np.ndarray:
     return out
 
 
-def _run_config(name, library, segmenter, recording, seed, rl: str = DEFAULT_RL):
+def _run_config(name, library, segmenter, recording, seed, rl: str = DEFAULT_RL, follow_rest: bool = False):
     from gestures.hals import FixedWeight, NoUpdate, OnlineRecogniser
     from gestures.hals import StreamingRecogniser
 
     policy = NoUpdate() if name == "none" else FixedWeight(0.5) if name == "fixed" else _rl_policy(rl, seed)
     online = OnlineRecogniser(copy.deepcopy(library), policy)
-    stream = StreamingRecogniser(online, segmenter)
+    stream = StreamingRecogniser(online, segmenter, follow_rest=follow_rest)
     events = []
     for k, frame in enumerate(recording.features):
         for ev in stream.push(k / segmenter.rate_hz, frame):
@@ -332,18 +339,20 @@ NEW_SURGEON_OFFSET = 500   # surgeons seed*1000 + 500 + k are tested; training o
 
 
 def new_surgeon_unit(library, u: int, n_gestures: int, seed: int, calibration: str = DEFAULT_CALIBRATION,
-                     align: bool = True) -> dict:
+                     align: bool = True, follow_rest: bool = True) -> dict:
     """One unit: new surgeon ``u`` calibrates the shared ``library`` with 0, 1, 3, 5 repetitions of
-    each gesture, then works a later session; plain data back."""
+    each gesture, then works a later session (the calibrated libraries following the day's shift
+    from the hand at rest with ``follow_rest``); plain data back."""
     from gestures.glove.simulator import DIFFICULTY, GESTURES, Surgeon, random_session
-    from gestures.glove.training import prompted_records, rest_segmenter
+    from gestures.glove.training import prompted_records, rest_recording_and_segmenter
     from gestures.hals.calibration import calibrate_library
+    from gestures.hals.day_shift import DayShift
 
     logging.getLogger("hmmlearn").setLevel(logging.ERROR)
     _one_thread()
     user_seed = seed * 1000 + NEW_SURGEON_OFFSET + u
     surgeon = Surgeon(user_seed, DIFFICULTY)
-    segmenter = rest_segmenter(surgeon)
+    rest, segmenter = rest_recording_and_segmenter(surgeon)
     cal_X, cal_y = prompted_records(surgeon, segmenter, max(CALIBRATION_STEPS), glitches=False)
     surgeon.new_session()
     recording = surgeon.perform(random_session(np.random.default_rng(user_seed + 7), n_gestures),
@@ -351,20 +360,30 @@ def new_surgeon_unit(library, u: int, n_gestures: int, seed: int, calibration: s
     rows, accuracy, latencies, cpu = {}, {}, [], []
     for k in CALIBRATION_STEPS:
         keep = [i for i, g in enumerate(cal_y) if cal_y[:i + 1].count(g) <= k]
+        # k = 0: the library as trained, nothing of the surgeon's (no rest reference either)
         adapted = calibrate_library(library, [cal_X[i] for i in keep], [cal_y[i] for i in keep],
-                                    schedule=calibration, align=align)
-        events, online, _ = _run_config("none", adapted, segmenter, recording, user_seed)
+                                    schedule=calibration, align=align, rest=rest if follow_rest and k else None)
+        events, online, _ = _run_config("none", adapted, segmenter, recording, user_seed,
+                                        follow_rest=bool(follow_rest and k))
         urows, *_ = _score_user(events, recording, list(GESTURES))
         rows[k] = urows
         accuracy[k] = float(np.mean([r[0] == r[1] for r in urows]))
         if k == 3:
+            timed, update = adapted, None
+            if follow_rest:     # the day-shift update is timed with each recognition, over a full window
+                timed = copy.deepcopy(adapted)
+                shift = DayShift(timed)
+                for frame in recording.features[:shift.window]:
+                    shift.observe(frame)
+                update = shift.update
             for ev in events:
-                _timed_recognition(adapted, recording.features[ev.segment.start:ev.segment.end], latencies, cpu)
+                _timed_recognition(timed, recording.features[ev.segment.start:ev.segment.end], latencies, cpu, update)
     return {"rows": rows, "accuracy": accuracy, "latencies": latencies, "cpu": cpu}
 
 
 def run_new_surgeon(users: int, n_gestures: int, train_surgeons: int, pool_repetitions: int, seed: int,
-                    calibration: str = DEFAULT_CALIBRATION, execution=None, args=None, align: bool = True):
+                    calibration: str = DEFAULT_CALIBRATION, execution=None, args=None, align: bool = True,
+                    follow_rest: bool = True):
     """Accuracy of a library of other surgeons on new ones after 0, 1, 3, 5 calibration repetitions
     (the shared library trained here; each new surgeon one unit, here or on Ray)."""
     from sweeps import options
@@ -399,7 +418,8 @@ def run_new_surgeon(users: int, n_gestures: int, train_surgeons: int, pool_repet
         else:
             _progress(f"new surgeon {k + 1}/{users}: ERROR {outcome.error}")
 
-    units = [Unit(u + 1, new_surgeon_unit, (library, u, n_gestures, seed, calibration, align)) for u in range(users)]
+    units = [Unit(u + 1, new_surgeon_unit, (library, u, n_gestures, seed, calibration, align, follow_rest))
+             for u in range(users)]
     listener = options.listener(args, "bench hals --new-surgeon", None, done) if args is not None else None
     outcomes = run_units(units, listener=listener, **(execution or {}))
     check_outcomes(outcomes, "bench hals --new-surgeon")
@@ -426,7 +446,7 @@ def run_new_surgeon(users: int, n_gestures: int, train_surgeons: int, pool_repet
             "latency_ms_p95": float(np.percentile(latencies, 95) * 1e3), "n_latency": len(latencies),
             **_cpu_figures(cpu),
             "train_s": train_s, "wall_s": time.perf_counter() - t0, "pinning": pin, "calibration": calibration,
-            "align": bool(align)}
+            "align": bool(align), "follow_rest": bool(follow_rest)}
 
 
 def _new_surgeon_table(s, users, seed) -> str:
@@ -435,7 +455,8 @@ def _new_surgeon_table(s, users, seed) -> str:
              f"adapted with k prompted repetitions per gesture ({s['calibration']}: "
              + ("eq. (10)-(11), p = 1/(k+1)" if s["calibration"] == "running"
                 else "MAP pooling with the library, 50 samples per state, neighbour-smoothed counts")
-             + ("; hand aligned first: per-feature median offsets" if s["align"] else "; no hand alignment") + ")",
+             + ("; hand aligned first: per-feature median offsets" if s["align"] else "; no hand alignment")
+             + ("; the day's shift followed from the hand at rest" if s.get("follow_rest") else "") + ")",
              f"{'surgeon':<10}" + "".join(f"{str(k) + ' reps':>10}" for k in CALIBRATION_STEPS)]
     for u in range(users):
         lines.append(f"{u + 1:<10}" + "".join(f"{100 * s['accuracy_per_surgeon'][str(k)][u]:>9.1f}%"
@@ -632,7 +653,8 @@ def main(args) -> int:
 
         options.check(args)
         s = run_new_surgeon(args.users, args.gestures, args.train_surgeons, args.pool_repetitions, args.seed,
-                            args.calibration, execution=options.execution(args), args=args, align=args.align)
+                            args.calibration, execution=options.execution(args), args=args, align=args.align,
+                            follow_rest=args.follow_rest)
         if args.json:
             print(to_json({k: v for k, v in s.items() if k not in ("confusion",)} |
                           {"users": args.users, "gestures": args.gestures, "seed": args.seed, "new_surgeon": True}))

@@ -16,7 +16,7 @@ from __future__ import annotations
 from gestures.glove.features import FEATURE_NAMES, RELEVANCE
 from gestures.glove.simulator import GESTURES, Surgeon
 
-__all__ = ["prompted_records", "rest_segmenter", "train_surgeon_library"]
+__all__ = ["prompted_records", "rest_recording_and_segmenter", "rest_segmenter", "train_surgeon_library"]
 
 #: seconds of still hand recorded to set the segmenter's energy thresholds
 REST_SECONDS = 10.0
@@ -25,9 +25,17 @@ REST_SECONDS = 10.0
 def rest_segmenter(surgeon: Surgeon, seconds: float = REST_SECONDS):
     """An :class:`~gestures.hals.EnergySegmenter` whose thresholds come from a rest recording
     of ``surgeon`` (the recording is made now, so it is part of the surgeon's session)."""
+    return rest_recording_and_segmenter(surgeon, seconds)[1]
+
+
+def rest_recording_and_segmenter(surgeon: Surgeon, seconds: float = REST_SECONDS):
+    """``(rest features (T, D), segmenter)``: the rest recording made now and the segmenter it sets;
+    a new surgeon's calibration also keeps the recording, as that day's rest posture
+    (:mod:`gestures.hals.day_shift`)."""
     from gestures.hals import EnergySegmenter
 
-    return EnergySegmenter(rate_hz=surgeon.difficulty.rate_hz).fit(surgeon.rest_recording(seconds).features)
+    rest = surgeon.rest_recording(seconds).features
+    return rest, EnergySegmenter(rate_hz=surgeon.difficulty.rate_hz).fit(rest)
 
 
 def prompted_records(surgeon: Surgeon, segmenter, repetitions: int, glitches: bool = True,

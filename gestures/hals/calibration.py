@@ -60,6 +60,7 @@ import numpy as np
 
 from gestures.base import check_labels
 from gestures.errors import GestureError, UnknownGestureError
+from gestures.hals.day_shift import rest_posture, shift_thresholds
 from gestures.hals.hmm import GestureHMM, floor_emissions, neighbour_smoothing
 from gestures.hals.library import GestureLibrary
 from gestures.hals.online_update import expectation, updated_model
@@ -142,29 +143,28 @@ def hand_offsets(library: GestureLibrary, records, labels) -> np.ndarray:
 def aligned_library(library: GestureLibrary, offsets) -> GestureLibrary:
     """A copy of ``library`` whose quantisation thresholds are moved by ``-offsets`` (one per
     selected feature): it encodes a record ``x`` as ``library`` encodes ``x + offsets``."""
-    offsets = np.asarray(offsets, dtype=float).reshape(-1)
-    cols = np.asarray(library.selected_features_)
-    if offsets.shape != cols.shape or not np.all(np.isfinite(offsets)):
-        raise GestureError(f"need {len(cols)} finite offsets, one per selected feature; got {offsets.shape}")
     out = copy.deepcopy(library)
-    for disc, b in zip(out.discretisers_, offsets):
-        for name in ("centres_", "boundaries_", "band_low_", "band_high_"):
-            setattr(disc, name, getattr(disc, name) - b)
-    if getattr(out, "feature_medians_", None) is not None:
-        out.feature_medians_ = out.feature_medians_.copy()
-        out.feature_medians_[:, cols] -= offsets
+    shift_thresholds(out, offsets)       # checks the offsets before anything moves
     return out
 
 
 def calibrate_library(library: GestureLibrary, records, labels, schedule="map",
                       relevance: float = DEFAULT_RELEVANCE, smooth: bool = True,
-                      align: bool = True) -> GestureLibrary:
+                      align: bool = True, rest=None) -> GestureLibrary:
     """A copy of ``library`` adapted to a surgeon's prompted ``records`` (a list of (T, D)
     arrays) of the gestures ``labels``, in the order they were made; ``library`` is unchanged.
     Every record is checked before anything is learnt.  ``align``: first move the library's
     quantisation thresholds onto the surgeon's hand (see the module; needs the library's
-    ``feature_medians_``).  ``relevance`` and ``smooth`` apply to ``schedule="map"``."""
+    ``feature_medians_``).  ``relevance`` and ``smooth`` apply to ``schedule="map"``.  ``rest``:
+    the surgeon's recording of the still hand on the calibration day (the one that sets the
+    segmenter's thresholds); its median is kept as ``rest_reference_``, which
+    :class:`gestures.hals.day_shift.DayShift` follows the day's shift from on later days."""
     library._check_fitted()
+    if getattr(library, "day_shift_", None) is not None and np.any(library.day_shift_):
+        # a library that followed a day's shift: calibrate from its thresholds without that day
+        library = copy.deepcopy(library)
+        shift_thresholds(library, -library.day_shift_)
+        library.day_shift_ = np.zeros(len(library.selected_features_))
     if schedule == "map":
         if not (np.isfinite(relevance) and relevance > 0):
             raise GestureError(f"relevance must be > 0 samples per state, got {relevance}")
@@ -178,11 +178,14 @@ def calibrate_library(library: GestureLibrary, records, labels, schedule="map",
         raise UnknownGestureError(f"unknown gesture(s) {unknown}; the library knows "
                                   f"{', '.join(map(str, library.classes_))}")
     encoded = [library.encode(x) for x in records]          # validates every record first
+    reference = None if rest is None else rest_posture(library, rest)
     if align and records:
         out = aligned_library(library, hand_offsets(library, [library._record(x, "record") for x in records], labels))
         encoded = [out.encode(x) for x in records]
     else:
         out = copy.deepcopy(library)
+    if reference is not None:
+        out.rest_reference_, out.day_shift_ = reference, np.zeros(len(out.selected_features_))
     if schedule == "map":
         for g in dict.fromkeys(labels):
             mine = [sym for sym, lab in zip(encoded, labels) if lab == g]

@@ -80,6 +80,10 @@ class GestureLibrary(SequenceRecogniser):
     Learned, besides the models: ``feature_medians_`` (n_gestures, n_features), the median of
     every feature over each gesture's training records (``classes_`` order), the reference
     a new surgeon's hand is aligned to by :func:`gestures.hals.calibration.calibrate_library`.
+    A calibration with the surgeon's rest recording adds ``rest_reference_`` (n_features,), that
+    day's rest posture, and ``day_shift_`` (one per selected feature), the shift of the thresholds
+    that :class:`gestures.hals.day_shift.DayShift` applies to follow a later day's hand; both are
+    ``None`` otherwise.
 
     Labels may be any hashable values (strings, integers, tuples ...); ``predict`` gives them
     back as ``fit`` saw them.  One-channel data may be given as 1-D arrays.
@@ -192,6 +196,8 @@ class GestureLibrary(SequenceRecogniser):
         # Over every training record, as given: a new surgeon's calibration repetitions are not
         # filtered either, and the DTW filter thins one kind of a gesture (forceps with one pinch
         # or two), which moves a median.
+        self.rest_reference_ = None      # set by a calibration with the surgeon's rest recording
+        self.day_shift_ = None           # the day's shift followed (gestures.hals.day_shift)
         self.feature_medians_ = np.stack([np.median(np.concatenate([s for s, lab in zip(seqs, labels) if lab == g]),
                                                     axis=0) for g in classes])
         self.training_report_ = {

@@ -12,7 +12,9 @@ Layout version 1 of the kind:
 * arrays: ``relevance``, ``disc<i>_centres`` per discretiser, ``hmm<k>_startprob``,
   ``hmm<k>_transmat``, ``hmm<k>_emissionprob`` per class ``k``, ``segmenter_thresholds``,
   ``policy_q``, ``feature_medians`` ((classes, features); files written before it existed
-  load without it, and calibration then cannot align a new surgeon's hand).
+  load without it, and calibration then cannot align a new surgeon's hand), ``rest_reference``
+  ((features,)) and ``day_shift`` ((selected features,)), present only in a library calibrated
+  with the surgeon's rest recording (:mod:`gestures.hals.day_shift`).
 
 Arrays are stored as they are, so a load gives back bit-identical parameters.  ``load_library``
 refuses anything that is not this format, another version, fails a checksum, is larger than
@@ -92,6 +94,9 @@ def save_library(path, library: GestureLibrary, segmenter: EnergySegmenter | Non
                        f"hmm{k}_emissionprob": m.emissionprob})
     if getattr(library, "feature_medians_", None) is not None:
         arrays["feature_medians"] = library.feature_medians_
+    if getattr(library, "rest_reference_", None) is not None:
+        arrays["rest_reference"] = library.rest_reference_
+        arrays["day_shift"] = library.day_shift_
     if segmenter is not None:
         arrays["segmenter_thresholds"] = segmenter.thresholds_
     if policy is not None:
@@ -203,7 +208,7 @@ def _discretiser(centres, hysteresis: float, ch_score: float) -> XMeansDiscretis
 
 
 def _assemble(params, names, relevance, selected, discs, n_symbols, classes, models, selections,
-              report, expected_features, seg_params, thresholds, pol, q, medians=None):
+              report, expected_features, seg_params, thresholds, pol, q, medians=None, rest=None, day_shift=None):
     if expected_features is not None and list(expected_features) != names:
         raise FeatureSetMismatchError(
             f"the library was trained on features {names[:4]}... ({len(names)}), not on the "
@@ -249,6 +254,16 @@ def _assemble(params, names, relevance, selected, discs, n_symbols, classes, mod
         if medians.shape != (len(classes), n_features):
             raise LibraryFormatError("feature medians need one row per class and one column per feature")
         lib.feature_medians_ = medians
+    lib.rest_reference_ = lib.day_shift_ = None
+    if (rest is None) != (day_shift is None):
+        raise LibraryFormatError("a rest reference and a day shift are stored together or not at all")
+    if rest is not None:
+        rest = schema.finite_array(rest, "rest reference", LibraryFormatError)
+        day_shift = schema.finite_array(day_shift, "day shift", LibraryFormatError)
+        if rest.shape != (n_features,) or day_shift.shape != (len(selected),):
+            raise LibraryFormatError("the rest reference needs one value per feature, the day shift one per "
+                                     "selected feature")
+        lib.rest_reference_, lib.day_shift_ = rest, day_shift
     segmenter = None
     if seg_params is not None:
         segmenter = EnergySegmenter(**{k: seg_params[k] for k in _SEG_PARAMS})
@@ -292,7 +307,7 @@ def _from_file(meta: dict, arrays: dict, expected_features):
                      meta["selected_features"], discs, meta["n_symbols"], classes, models,
                      meta["selections"], report, expected_features, meta["segmenter"],
                      arrays.get("segmenter_thresholds"), meta["policy"], arrays.get("policy_q"),
-                     arrays.get("feature_medians"))
+                     arrays.get("feature_medians"), arrays.get("rest_reference"), arrays.get("day_shift"))
 
 
 # -- the former JSON format (read only) ---------------------------------------------------------

@@ -118,6 +118,11 @@ class EnergySegmenter:
         self._quiet = 0
         self._cut_at = -1
 
+    @property
+    def in_segment(self) -> bool:
+        """Whether the stream pushed so far ends inside a movement (a segment is open)."""
+        return self._start is not None
+
     def push(self, frame) -> Segment | None:
         """Feed one sample; returns a segment (sample indices of the stream) when one ends."""
         self._check_fitted()

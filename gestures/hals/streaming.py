@@ -11,6 +11,12 @@ log P), ``symbols`` (the record's encoded tags, what the online update of eq. (1
 and ``recognise_s`` (wall time of the recogniser call; with an OnlineRecogniser it
 includes confirming the previous record's update).  A sample that is rejected (NaN, wrong
 size) raises and changes nothing.
+
+``follow_rest=True`` (for a library calibrated with the surgeon's rest recording) keeps the
+library's thresholds on the day's hand: every frame the segmenter sees no movement in is given to
+a :class:`gestures.hals.day_shift.DayShift` (the median of the last ``rest_window`` of them), which
+moves the thresholds before each segment is recognised (included in ``recognise_s``).  The library
+is then changed in place.
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ import numpy as np
 
 from gestures.base import GestureEvent, Segment, StreamingFrontEnd
 from gestures.errors import FeatureSetMismatchError
+from gestures.hals.day_shift import DEFAULT_REST_WINDOW, DayShift
 from gestures.hals.dynamic import OnlineRecogniser
 from gestures.hals.library import GestureLibrary
 from gestures.hals.segmentation import EnergySegmenter
@@ -34,7 +41,7 @@ class StreamingRecogniser(StreamingFrontEnd):
     """Feed ``push(t, sample)``; collect :class:`GestureEvent` lists."""
 
     def __init__(self, recogniser, segmenter: EnergySegmenter, features=None,
-                 valid_gestures=None):
+                 valid_gestures=None, follow_rest: bool = False, rest_window: int = DEFAULT_REST_WINDOW):
         library = recogniser.library if isinstance(recogniser, OnlineRecogniser) else recogniser
         if not isinstance(library, GestureLibrary):
             raise TypeError("recogniser must be a GestureLibrary or an OnlineRecogniser")
@@ -49,6 +56,7 @@ class StreamingRecogniser(StreamingFrontEnd):
         self.segmenter = segmenter
         self.features = features
         self.valid_gestures = valid_gestures
+        self.day_shift = DayShift(library, rest_window) if follow_rest else None
         self._frames = deque(maxlen=segmenter.max_length + segmenter.window + 2)
         self._times = deque(maxlen=self._frames.maxlen)
         self.reset()
@@ -70,6 +78,8 @@ class StreamingRecogniser(StreamingFrontEnd):
         self._frames.append(x)
         self._times.append(t)
         self._k += 1
+        if self.day_shift is not None and segment is None and not self.segmenter.in_segment:
+            self.day_shift.observe(x)
         return [] if segment is None else self._recognise(segment)
 
     def flush(self) -> list[GestureEvent]:
@@ -84,6 +94,8 @@ class StreamingRecogniser(StreamingFrontEnd):
             return []
         record = np.asarray(list(self._frames)[lo - first:hi - first])
         tic = time.perf_counter()
+        if self.day_shift is not None:
+            self.day_shift.update()
         if isinstance(self.recogniser, OnlineRecogniser):
             outcome = self.recogniser.recognise(record, self.valid_gestures)
             rec, status, reason = outcome.recognition, outcome.status, outcome.reason
