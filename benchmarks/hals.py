@@ -139,13 +139,10 @@ def _one_core() -> str:
     return note
 
 
-def _timed_recognition(library, record, latencies: list, cpu: list, before=None) -> None:
+def _timed_recognition(library, record, latencies: list, cpu: list) -> None:
     """One full recognition of ``record``: its wall time and the CPU time of this thread (the
-    latter stays a valid single-core figure on a machine shared with other jobs); ``before``
-    (optional) is timed with it (the day-shift update that precedes a recognition)."""
+    latter stays a valid single-core figure on a machine shared with other jobs)."""
     tic, cpu_tic = time.perf_counter(), time.thread_time()
-    if before is not None:
-        before()
     library.recognise(record)
     latencies.append(time.perf_counter() - tic)
     cpu.append(time.thread_time() - cpu_tic)
@@ -346,7 +343,6 @@ def new_surgeon_unit(library, u: int, n_gestures: int, seed: int, calibration: s
     from gestures.glove.simulator import DIFFICULTY, GESTURES, Surgeon, random_session
     from gestures.glove.training import prompted_records, rest_recording_and_segmenter
     from gestures.hals.calibration import calibrate_library
-    from gestures.hals.day_shift import DayShift
 
     logging.getLogger("hmmlearn").setLevel(logging.ERROR)
     _one_thread()
@@ -368,16 +364,9 @@ def new_surgeon_unit(library, u: int, n_gestures: int, seed: int, calibration: s
         urows, *_ = _score_user(events, recording, list(GESTURES))
         rows[k] = urows
         accuracy[k] = float(np.mean([r[0] == r[1] for r in urows]))
-        if k == 3:
-            timed, update = adapted, None
-            if follow_rest:     # the day-shift update is timed with each recognition, over a full window
-                timed = copy.deepcopy(adapted)
-                shift = DayShift(timed)
-                for frame in recording.features[:shift.window]:
-                    shift.observe(frame)
-                update = shift.update
+        if k == 3:      # the day's shift is updated while the hand rests, not in the recognition
             for ev in events:
-                _timed_recognition(timed, recording.features[ev.segment.start:ev.segment.end], latencies, cpu, update)
+                _timed_recognition(online.library, recording.features[ev.segment.start:ev.segment.end], latencies, cpu)
     return {"rows": rows, "accuracy": accuracy, "latencies": latencies, "cpu": cpu}
 
 

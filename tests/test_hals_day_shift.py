@@ -36,20 +36,20 @@ def test_a_shifted_day_is_encoded_as_the_calibration_day_once_its_rest_is_seen(c
     _, adapted, rest = calibrated
 
     lib = copy.deepcopy(adapted)
-    tracker = DayShift(lib)
+    tracker = DayShift(lib, window=200, update_every=10)
     X, _ = dataset(9, 2)
     before = [adapted.encode(x) for x in X]
     tracker.update()                                     # no rest seen yet: nothing moves
     assert np.all(lib.day_shift_ == 0.0)
-    for frame in rest + DAY_SHIFT:
+    for frame in rest + DAY_SHIFT:                       # updated while the hand rests
         tracker.observe(frame)
-    shift = tracker.update()
+    shift = lib.day_shift_
     np.testing.assert_allclose(shift, -DAY_SHIFT[lib.selected_features_], atol=1e-12)
     for x, tags in zip(X, before):
         np.testing.assert_array_equal(lib.encode(x + DAY_SHIFT), tags)
     for frame in rest:                                   # the hand goes back: the shift follows it
         tracker.observe(frame)
-    assert np.abs(tracker.update()).max() < np.abs(DAY_SHIFT).min()
+    np.testing.assert_allclose(lib.day_shift_, 0.0, atol=1e-12)
 
 
 def test_streaming_follows_the_day_from_the_pauses_between_gestures(calibrated):
@@ -113,3 +113,5 @@ def test_following_the_day_needs_a_calibration_with_a_rest_recording(calibrated)
         DayShift(library)
     with pytest.raises(GestureError, match="rest window"):
         DayShift(adapted, window=MIN_REST_FRAMES - 1)
+    with pytest.raises(GestureError, match="update_every"):
+        DayShift(adapted, update_every=0)

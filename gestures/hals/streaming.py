@@ -15,8 +15,8 @@ size) raises and changes nothing.
 ``follow_rest=True`` (for a library calibrated with the surgeon's rest recording) keeps the
 library's thresholds on the day's hand: every frame the segmenter sees no movement in is given to
 a :class:`gestures.hals.day_shift.DayShift` (the median of the last ``rest_window`` of them), which
-moves the thresholds before each segment is recognised (included in ``recognise_s``).  The library
-is then changed in place.
+moves the thresholds once a second of rest, so that the next segment is recognised on the day's
+hand.  The library is then changed in place.
 """
 
 from __future__ import annotations
@@ -94,8 +94,6 @@ class StreamingRecogniser(StreamingFrontEnd):
             return []
         record = np.asarray(list(self._frames)[lo - first:hi - first])
         tic = time.perf_counter()
-        if self.day_shift is not None:
-            self.day_shift.update()
         if isinstance(self.recogniser, OnlineRecogniser):
             outcome = self.recogniser.recognise(record, self.valid_gestures)
             rec, status, reason = outcome.recognition, outcome.status, outcome.reason
