@@ -32,9 +32,12 @@ the first 0, 1, 3 and 5 of them
 (gestures.hals.calibration; --calibration map, the default: each gesture's repetitions pooled
 with the library by MAP re-estimation; --calibration running: eq. (10)-(11) record by record
 with running-mean weights p = 1/(k+1)); before either, the surgeon's hand is aligned with the
-library's (per selected feature, the quantisation thresholds move by the offset between the
-library's and the surgeon's per-gesture medians; --no-align skips it).  Each adapted library
-recognises the surgeon's held-out session (another day, 60 gestures, recognition only); the
+library's (per selected feature, the quantisation thresholds move by the median over the gestures
+of the gap between the library's and the surgeon's medians; --hand-offsets mean takes their mean,
+stop 11's rule; --no-align skips it).  Each adapted library recognises the surgeon's held-out
+session (another day, 60 gestures, recognition only) and, by default, follows that day's shift
+from the hand at rest between gestures against the calibration day's rest recording
+(gestures.hals.day_shift; --no-follow-rest recognises with the calibrated library as it is); the
 segmentation thresholds come from the surgeon's own 10 s rest recording.  Reported: accuracy
 after 0, 1, 3, 5 repetitions, per surgeon and overall, and the recognition time per gesture.
 
@@ -105,6 +108,9 @@ def add_arguments(parser) -> None:
                         help="with --new-surgeon: do not align the new surgeon's hand with the library before "
                              "calibrating (by default each selected feature's quantisation thresholds move by the "
                              "offset between the library's and the surgeon's per-gesture medians; see docs/hals.md)")
+    parser.add_argument("--hand-offsets", choices=("median", "mean"), default="median",
+                        help="with --new-surgeon: one offset per feature from the gestures' gaps between the "
+                             "library's and the surgeon's medians, their median (default) or their mean (stop 11)")
     parser.add_argument("--no-follow-rest", dest="follow_rest", action="store_false",
                         help="with --new-surgeon: recognise the later session with the calibrated library as it is "
                              "(by default its thresholds follow the day's shift of the hand at rest between gestures, "
@@ -336,7 +342,7 @@ NEW_SURGEON_OFFSET = 500   # surgeons seed*1000 + 500 + k are tested; training o
 
 
 def new_surgeon_unit(library, u: int, n_gestures: int, seed: int, calibration: str = DEFAULT_CALIBRATION,
-                     align: bool = True, follow_rest: bool = True) -> dict:
+                     align: bool = True, follow_rest: bool = True, offsets: str = "median") -> dict:
     """One unit: new surgeon ``u`` calibrates the shared ``library`` with 0, 1, 3, 5 repetitions of
     each gesture, then works a later session (the calibrated libraries following the day's shift
     from the hand at rest with ``follow_rest``); plain data back."""
@@ -358,7 +364,8 @@ def new_surgeon_unit(library, u: int, n_gestures: int, seed: int, calibration: s
         keep = [i for i, g in enumerate(cal_y) if cal_y[:i + 1].count(g) <= k]
         # k = 0: the library as trained, nothing of the surgeon's (no rest reference either)
         adapted = calibrate_library(library, [cal_X[i] for i in keep], [cal_y[i] for i in keep],
-                                    schedule=calibration, align=align, rest=rest if follow_rest and k else None)
+                                    schedule=calibration, align=align, rest=rest if follow_rest and k else None,
+                                    offsets=offsets)
         events, online, _ = _run_config("none", adapted, segmenter, recording, user_seed,
                                         follow_rest=bool(follow_rest and k))
         urows, *_ = _score_user(events, recording, list(GESTURES))
@@ -372,7 +379,7 @@ def new_surgeon_unit(library, u: int, n_gestures: int, seed: int, calibration: s
 
 def run_new_surgeon(users: int, n_gestures: int, train_surgeons: int, pool_repetitions: int, seed: int,
                     calibration: str = DEFAULT_CALIBRATION, execution=None, args=None, align: bool = True,
-                    follow_rest: bool = True):
+                    follow_rest: bool = True, offsets: str = "median"):
     """Accuracy of a library of other surgeons on new ones after 0, 1, 3, 5 calibration repetitions
     (the shared library trained here; each new surgeon one unit, here or on Ray)."""
     from sweeps import options
@@ -407,7 +414,8 @@ def run_new_surgeon(users: int, n_gestures: int, train_surgeons: int, pool_repet
         else:
             _progress(f"new surgeon {k + 1}/{users}: ERROR {outcome.error}")
 
-    units = [Unit(u + 1, new_surgeon_unit, (library, u, n_gestures, seed, calibration, align, follow_rest))
+    units = [Unit(u + 1, new_surgeon_unit, (library, u, n_gestures, seed, calibration, align, follow_rest,
+                                                       offsets))
              for u in range(users)]
     listener = options.listener(args, "bench hals --new-surgeon", None, done) if args is not None else None
     outcomes = run_units(units, listener=listener, **(execution or {}))
@@ -435,7 +443,7 @@ def run_new_surgeon(users: int, n_gestures: int, train_surgeons: int, pool_repet
             "latency_ms_p95": float(np.percentile(latencies, 95) * 1e3), "n_latency": len(latencies),
             **_cpu_figures(cpu),
             "train_s": train_s, "wall_s": time.perf_counter() - t0, "pinning": pin, "calibration": calibration,
-            "align": bool(align), "follow_rest": bool(follow_rest)}
+            "align": bool(align), "follow_rest": bool(follow_rest), "hand_offsets": offsets}
 
 
 def _new_surgeon_table(s, users, seed) -> str:
@@ -444,7 +452,8 @@ def _new_surgeon_table(s, users, seed) -> str:
              f"adapted with k prompted repetitions per gesture ({s['calibration']}: "
              + ("eq. (10)-(11), p = 1/(k+1)" if s["calibration"] == "running"
                 else "MAP pooling with the library, 50 samples per state, neighbour-smoothed counts")
-             + ("; hand aligned first: per-feature median offsets" if s["align"] else "; no hand alignment")
+             + (f"; hand aligned first: per-feature offsets, the {s.get('hand_offsets', 'mean')} of the gestures' "
+                "median gaps" if s["align"] else "; no hand alignment")
              + ("; the day's shift followed from the hand at rest" if s.get("follow_rest") else "") + ")",
              f"{'surgeon':<10}" + "".join(f"{str(k) + ' reps':>10}" for k in CALIBRATION_STEPS)]
     for u in range(users):
@@ -643,7 +652,7 @@ def main(args) -> int:
         options.check(args)
         s = run_new_surgeon(args.users, args.gestures, args.train_surgeons, args.pool_repetitions, args.seed,
                             args.calibration, execution=options.execution(args), args=args, align=args.align,
-                            follow_rest=args.follow_rest)
+                            follow_rest=args.follow_rest, offsets=args.hand_offsets)
         if args.json:
             print(to_json({k: v for k, v in s.items() if k not in ("confusion",)} |
                           {"users": args.users, "gestures": args.gestures, "seed": args.seed, "new_surgeon": True}))

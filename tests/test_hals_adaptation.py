@@ -162,3 +162,16 @@ def test_alignment_needs_the_training_medians_and_says_how_to_do_without(trained
     calibrate_library(older, X, y, align=False)
     with pytest.raises(GestureError, match="offsets"):
         aligned_library(trained, [0.1])
+
+
+def test_one_gesture_made_otherwise_moves_the_median_offset_less_than_the_mean(trained):
+    X, y = dataset(3, 2)
+    odd = np.array([0.6, 0.0, 0.0])          # one gesture's records sit further away (two pinches, not one)
+    moved = [x + odd if g == "wave" else x for x, g in zip(X, y)]
+    plain = {rule: hand_offsets(trained, X, y, rule) for rule in ("median", "mean")}
+    odd_gap = {rule: hand_offsets(trained, moved, y, rule) - plain[rule] for rule in ("median", "mean")}
+    first = list(trained.selected_features_).index(0)
+    assert odd_gap["mean"][first] == pytest.approx(-0.2, abs=0.02)        # a third of the odd gesture
+    assert abs(odd_gap["median"][first]) < abs(odd_gap["mean"][first]) / 2
+    with pytest.raises(GestureError, match="median"):
+        calibrate_library(trained, X, y, offsets="mode")

@@ -65,11 +65,13 @@ from gestures.hals.hmm import GestureHMM, floor_emissions, neighbour_smoothing
 from gestures.hals.library import GestureLibrary
 from gestures.hals.online_update import expectation, updated_model
 
-__all__ = ["calibrate_library", "calibration_weight", "map_calibrated_model", "hand_offsets",
+__all__ = ["calibrate_library", "OFFSET_RULES", "calibration_weight", "map_calibrated_model", "hand_offsets",
            "aligned_library", "SCHEDULES", "DEFAULT_RELEVANCE"]
 
 #: the named schedules (a float in (0, 1] is the third kind)
 SCHEDULES = ("running", "map")
+#: how the per-gesture gaps of :func:`hand_offsets` make one offset per feature
+OFFSET_RULES = ("median", "mean")
 #: MAP relevance: the library's model weighs as much as this many of the surgeon's samples per state
 DEFAULT_RELEVANCE = 50.0
 
@@ -122,10 +124,16 @@ def map_calibrated_model(hmm: GestureHMM, records, relevance: float, emission_fl
     return model
 
 
-def hand_offsets(library: GestureLibrary, records, labels) -> np.ndarray:
+def hand_offsets(library: GestureLibrary, records, labels, rule: str = "median") -> np.ndarray:
     """Per selected feature (``library.selected_features_`` order), the offset that carries the
     surgeon's values of ``records`` (checked (T, D) arrays labelled ``labels``) onto the
-    library's: mean over the gestures present of (library median - surgeon median)."""
+    library's: the median (``rule="median"``) or the mean (``"mean"``, stop 11) over the gestures
+    present of (library median - surgeon median).  Why the median: one gesture's own median can
+    jump with which repetitions made it (forceps with one pinch or two moved a development
+    surgeon's beta3 gap by 0.35 rad between 1 and 3 repetitions); the median of the three
+    gestures' gaps ignores one such gesture, the mean carries a third of it."""
+    if rule not in OFFSET_RULES:
+        raise GestureError(f"the hand offsets are the 'median' or the 'mean' of the gestures' gaps, got {rule!r}")
     medians = getattr(library, "feature_medians_", None)
     if medians is None:
         raise GestureError("this library holds no training medians (saved before they existed), so a new "
@@ -137,7 +145,7 @@ def hand_offsets(library: GestureLibrary, records, labels) -> np.ndarray:
     for g in dict.fromkeys(labels):
         mine = np.concatenate([x for x, lab in zip(records, labels) if lab == g])[:, cols]
         gaps.append(medians[index[g], cols] - np.median(mine, axis=0))
-    return np.mean(gaps, axis=0)
+    return np.median(gaps, axis=0) if rule == "median" else np.mean(gaps, axis=0)
 
 
 def aligned_library(library: GestureLibrary, offsets) -> GestureLibrary:
@@ -150,16 +158,19 @@ def aligned_library(library: GestureLibrary, offsets) -> GestureLibrary:
 
 def calibrate_library(library: GestureLibrary, records, labels, schedule="map",
                       relevance: float = DEFAULT_RELEVANCE, smooth: bool = True,
-                      align: bool = True, rest=None) -> GestureLibrary:
+                      align: bool = True, rest=None, offsets: str = "median") -> GestureLibrary:
     """A copy of ``library`` adapted to a surgeon's prompted ``records`` (a list of (T, D)
     arrays) of the gestures ``labels``, in the order they were made; ``library`` is unchanged.
     Every record is checked before anything is learnt.  ``align``: first move the library's
     quantisation thresholds onto the surgeon's hand (see the module; needs the library's
-    ``feature_medians_``).  ``relevance`` and ``smooth`` apply to ``schedule="map"``.  ``rest``:
+    ``feature_medians_``; ``offsets``, the rule of :func:`hand_offsets`).  ``relevance`` and
+    ``smooth`` apply to ``schedule="map"``.  ``rest``:
     the surgeon's recording of the still hand on the calibration day (the one that sets the
     segmenter's thresholds); its median is kept as ``rest_reference_``, which
     :class:`gestures.hals.day_shift.DayShift` follows the day's shift from on later days."""
     library._check_fitted()
+    if offsets not in OFFSET_RULES:
+        raise GestureError(f"the hand offsets are the 'median' or the 'mean' of the gestures' gaps, got {offsets!r}")
     if getattr(library, "day_shift_", None) is not None and np.any(library.day_shift_):
         # a library that followed a day's shift: calibrate from its thresholds without that day
         library = copy.deepcopy(library)
@@ -180,7 +191,8 @@ def calibrate_library(library: GestureLibrary, records, labels, schedule="map",
     encoded = [library.encode(x) for x in records]          # validates every record first
     reference = None if rest is None else rest_posture(library, rest)
     if align and records:
-        out = aligned_library(library, hand_offsets(library, [library._record(x, "record") for x in records], labels))
+        out = aligned_library(library, hand_offsets(library, [library._record(x, "record") for x in records], labels,
+                                                    offsets))
         encoded = [out.encode(x) for x in records]
     else:
         out = copy.deepcopy(library)
