@@ -654,8 +654,8 @@ def main(args) -> int:
                             args.calibration, execution=options.execution(args), args=args, align=args.align,
                             follow_rest=args.follow_rest, offsets=args.hand_offsets)
         if args.json:
-            print(to_json({k: v for k, v in s.items() if k not in ("confusion",)} |
-                          {"users": args.users, "gestures": args.gestures, "seed": args.seed, "new_surgeon": True}))
+            # the confusions too, so the printed table can be rebuilt from the JSON (_new_surgeon_table)
+            print(to_json(s | {"users": args.users, "gestures": args.gestures, "seed": args.seed, "new_surgeon": True}))
         else:
             print(_new_surgeon_table(s, args.users, args.seed))
         return 0
