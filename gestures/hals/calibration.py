@@ -31,7 +31,8 @@ k records the library's model and each record weigh alike.  ``schedule=p`` (a fl
 weight for every record, like the online update of the session.
 
 Before either schedule, ``align=True`` (the default, issue 18) aligns the new surgeon's hand with
-the library's: every selected feature gets one offset, the mean over the calibrated gestures of
+the library's: every selected feature gets one offset, the median (``offsets="median"``, the
+default since stop 12; ``"mean"`` was stop 11's rule) over the calibrated gestures of
 (the library's median of that feature in gesture g, ``GestureLibrary.feature_medians_``) minus
 (the surgeon's median in their repetitions of g), and the library's quantisation thresholds
 (the discretisers' centres, boundaries and hysteresis bands) move by it, so the surgeon's
@@ -42,10 +43,12 @@ a cluster or more.  Forceps, which holds most fingers still, then emits tags the
 forceps never saw, and grabbing, which sweeps every feature across its whole range, wins
 (forceps read as grabbing was most of the errors).  Re-estimating the HMMs on such tags
 cannot repair it: the surgeon's next day lies a different distance away.  One offset per
-feature is what three repetitions can estimate (a median per gesture, averaged over gestures);
+feature is what three repetitions can estimate (a median per gesture, then the median of those);
 a scale as well, or an offset from the lower and upper quantiles, was worse on development
-surgeons (docs/hals.md).  Shifting the thresholds, rather than the surgeon's samples, keeps the
-adapted library an ordinary library: it encodes, saves and loads as before.
+surgeons (docs/hals.md).  With ``rest`` the calibration also keeps that day's rest posture, which
+:mod:`gestures.hals.day_shift` follows later days' shifts from.  Shifting the thresholds, rather
+than the surgeon's samples, keeps the adapted library an ordinary library: it encodes, saves and
+loads as before.
 
 ``relevance = 50`` and ``smooth=True`` were chosen on development surgeons (seeds 200, 201 of
 ``bench hals --new-surgeon``; docs/hals.md): with fewer samples per state, or without the
