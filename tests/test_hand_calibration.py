@@ -5,7 +5,7 @@ import pytest
 from scipy import ndimage
 
 from gestures.errors import AmbiguousHandError, ImageFormatError, NoHandError
-from gestures.hand_images.calibration import HandCalibrator, centre_and_axis, hand_blob
+from gestures.hand_images.calibration import HandCalibrator, centre_and_axis, cut_edges, hand_blob
 
 
 def hand_like_mask(angle_deg=0.0, n=200, centre=(100, 100)):
@@ -80,3 +80,61 @@ def test_size_normalisation_makes_a_larger_hand_give_the_same_crop():
     diff_fixed = np.abs(fixed.transform(rgb_of(large), large).grey - fixed.transform(rgb_of(small), small).grey).mean()
     diff_scaled = np.abs(scaled.transform(rgb_of(large), large).grey - scaled.transform(rgb_of(small), small).grey).mean()
     assert diff_scaled < 0.4 * diff_fixed
+
+
+# -- a hand cut by the frame (issue 15: the teacher's edge of the view, over the pads) --------
+def _cut_at_the_bottom(mask, rows_kept):
+    """The image a camera sees when the frame ends ``rows_kept`` rows down (the rest is outside)."""
+    return mask[:rows_kept]
+
+
+def test_a_blob_touching_the_frame_names_the_edge_and_its_width_there():
+    whole = hand_like_mask(0)
+    assert cut_edges(whole) == {}
+    cut = _cut_at_the_bottom(whole, 108)              # the palm's lower quarter and the wrist outside
+    assert cut_edges(hand_blob(cut)) == {"bottom": 28}    # the palm's width
+
+
+def test_a_hand_cut_by_the_frame_is_completed_back_towards_the_whole_hands_crop():
+    calib = HandCalibrator(size_normalise=2.05, completed_area=1.0)
+    whole_mask = hand_like_mask(0)
+    whole = calib.transform(rgb_of(whole_mask), whole_mask)
+    cut_mask = _cut_at_the_bottom(whole_mask, 108)
+    cut = calib.transform(rgb_of(cut_mask), cut_mask)
+    completed = calib.transform(rgb_of(cut_mask), cut_mask, full_area_px=whole.area_px)
+    # cut, the crop is centred on the fingers and zoomed in; completed, it is near the whole one
+    error_cut = np.abs(cut.grey - whole.grey).mean()
+    error_completed = np.abs(completed.grey - whole.grey).mean()
+    assert error_completed < 0.5 * error_cut
+    assert completed.area_px == pytest.approx(whole.area_px, rel=0.02)
+    assert completed.centre[1] > cut.centre[1] + 5   # the centre moves out towards the missing wrist
+    assert abs(completed.theta - whole.theta) < np.radians(2)
+
+
+def test_completion_continues_the_cut_row_beyond_every_edge_touched_and_only_then():
+    whole_mask = hand_like_mask(90)                   # fingers pointing left: the wrist leaves at the right
+    cut_mask = whole_mask[:, :108]
+    blob = hand_blob(cut_mask)
+    width = cut_edges(blob)["right"]
+    grey = blob.astype(float) * 0.5
+    big, g, (du, dv) = HandCalibrator.completed(blob, grey, full_area_px=blob.sum() + width * 20)
+    assert (du, dv) == (20, 20)                       # 20 columns beyond the right edge
+    edge_col = du + np.flatnonzero(blob.any(axis=0))[-1]
+    continued = np.repeat(big[:, edge_col:edge_col + 1], 20, axis=1)
+    assert np.array_equal(big[:, edge_col + 1:edge_col + 21], continued)
+    assert np.array_equal(g[:, edge_col + 1:edge_col + 21], np.repeat(g[:, edge_col:edge_col + 1], 20, axis=1))
+    assert big.sum() == blob.sum() + width * 20
+    assert not big[:, edge_col + 21:].any()
+    # a hand inside the frame, or one already as large as the whole hand, is left as it is
+    inside = hand_blob(whole_mask)
+    assert HandCalibrator.completed(inside, inside * 0.5, inside.sum() * 2)[0] is inside
+    assert HandCalibrator.completed(blob, grey, blob.sum())[0] is blob
+
+
+def test_an_image_alone_is_calibrated_as_before_whatever_it_touches():
+    """Training and single-image prediction give no whole-hand area: the crop is unchanged."""
+    calib = HandCalibrator(size_normalise=2.05)
+    cut_mask = _cut_at_the_bottom(hand_like_mask(0), 108)
+    a = calib.transform(rgb_of(cut_mask), cut_mask)
+    b = calib.transform(rgb_of(cut_mask), cut_mask, full_area_px=None)
+    assert np.array_equal(a.grey, b.grey)

@@ -19,7 +19,7 @@ from gestures.base import batch_items, check_labels
 from gestures.errors import (AmbiguousHandError, FeatureCountError, GestureError, HandModelFileError,
                              ImageFormatError, InvalidSampleError, NoHandError, NotFittedError,
                              SegmentTooShortError, TrainingDataError, UnknownGestureError)
-from gestures.hand_images.calibration import CalibratedHand, HandCalibrator
+from gestures.hand_images.calibration import CalibratedHand, HandCalibrator, centre_and_axis, cut_edges
 from gestures.hand_images.classes import HAND_SHAPES, N_CLASSES, UNDETERMINED
 from gestures.hand_images.cnn import CNNClassifier
 from gestures.hand_images.demo_file import Demonstration, SkinSession
@@ -103,7 +103,7 @@ class HandImageRecogniser(ClassifierMixin, BaseEstimator):
                  crop_m: float = DEFAULT_CROP_M, confident: float = 0.9, floor: float = 0.5,
                  max_distance: int = 6, size_normalise: float | None = DEFAULT_SIZE_NORMALISE,
                  teacher_weight: float | None = TEACHER_WEIGHT,
-                 metres_per_pixel: float = DEFAULT_METRES_PER_PIXEL):
+                 metres_per_pixel: float = DEFAULT_METRES_PER_PIXEL, complete_cut_hands: bool = True):
         self.skin = skin
         self.cnn = cnn
         self.crop_m = crop_m
@@ -113,6 +113,7 @@ class HandImageRecogniser(ClassifierMixin, BaseEstimator):
         self.size_normalise = size_normalise
         self.teacher_weight = teacher_weight
         self.metres_per_pixel = metres_per_pixel
+        self.complete_cut_hands = complete_cut_hands
 
     @classmethod
     def from_stages(cls, skin: GMMSkinModel, cnn: CNNClassifier, **settings) -> "HandImageRecogniser":
@@ -229,17 +230,17 @@ class HandImageRecogniser(ClassifierMixin, BaseEstimator):
         cube_c = {k: np.full((n, 2), np.nan) for k in demo.colours}
         gaps = {k: np.full(n, np.nan) for k in demo.colours}
         pixels = {k: np.zeros(n, int) for k in demo.colours}
+        masks, blobs = [], []
         for i, rgb in enumerate(demo.frames):
             mask = skin.predict_mask(rgb)
             sightings = finder.find(rgb, mask)
             try:
                 blob = calib.blob(mask)
-                hand = calib.transform(rgb, mask)
             except GestureError as exc:
                 reasons[i] = str(exc)
                 blob = None
-            else:
-                crops[i], have[i], centre[i] = hand.grey, True, hand.centre
+            masks.append(mask)
+            blobs.append(blob)
             dist = ndimage.distance_transform_edt(~blob) if blob is not None else None
             for name, s in sightings.items():
                 if s is None:
@@ -249,12 +250,32 @@ class HandImageRecogniser(ClassifierMixin, BaseEstimator):
                 if dist is not None:
                     u, v = int(round(s.centre[0])), int(round(s.centre[1]))
                     gaps[name][i] = dist[min(max(v, 0), dist.shape[0] - 1), min(max(u, 0), dist.shape[1] - 1)]
+        whole = self.whole_hand_area(blobs) if self.complete_cut_hands else None
+        for i, (rgb, mask, blob) in enumerate(zip(demo.frames, masks, blobs)):
+            if blob is None:
+                continue
+            try:
+                hand = calib.transform(rgb, mask, full_area_px=whole, blob=blob)
+            except GestureError as exc:
+                reasons[i] = str(exc)
+                continue
+            crops[i], have[i] = hand.grey, True
+            # the hand's place for the spatial rules: its visible part, as the planner measures it
+            centre[i] = centre_and_axis(blob)[:2]
         scores = np.full((n, N_CLASSES), np.nan)
         if have.any():
             scores[have] = self.cnn_.predict_proba(crops[have])
         shapes = resolve_transitive(scores, self.confident, self.floor, self.max_distance)
         pads = {str(k): np.asarray(v, dtype=float).reshape(2) for k, v in (demo.metadata.get("pads") or {}).items()}
         return Observations(demo.timestamps.copy(), shapes, scores, centre, reasons, cube_c, gaps, mpp, pixels, pads)
+
+    @staticmethod
+    def whole_hand_area(blobs) -> float | None:
+        """The area [pixels] of the demonstration's hand seen whole: the median over the frames
+        whose hand blob lies inside the frame (None if there is none).  One teacher's hand keeps
+        its size through a demonstration; its shapes vary the area by about ±16 %."""
+        areas = [int(b.sum()) for b in blobs if b is not None and not cut_edges(b)]
+        return float(np.median(areas)) if areas else None
 
     # -- files (gestures.persistence, kind "hand-images") ----------------------------------
     def save(self, path: str | os.PathLike = MODEL_FILE, note: str = "") -> Path:
