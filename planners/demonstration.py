@@ -144,7 +144,7 @@ class SpatialRules:
             for name in names:
                 c = obs.cube_centre[name][t]
                 if np.isnan(c).any():
-                    if has_hand and not self._under_a_cube(obs, t, name, last[name]):
+                    if has_hand and not self._under_a_cube(obs, t, name, last):
                         hidden = name      # not under another cube: under the hand
                         seen_at = last[name]
                         if hand_moving and seen_at is not None and not np.isnan(seen_at[1]).any() and \
@@ -173,13 +173,32 @@ class SpatialRules:
                 out.append("free"), which.append(None)
         return out, which
 
-    def _under_a_cube(self, obs: Observations, t: int, name: str, last) -> bool:
-        """Is the unseen cube ``name`` covered by another cube seen where it was last seen?"""
-        if last is None:
+    def _under_a_cube(self, obs: Observations, t: int, name: str, last: dict, visited=()) -> bool:
+        """Is the unseen cube ``name`` covered by another cube where it was last seen?
+
+        Covered by a cube seen there now, or by a cube last seen there after it that is itself
+        covered (``last``: every cube's last sighting).  The chain matters for a tall tower: seen
+        from above, each level shifts its cube outwards by perspective, so the top cube of five
+        can lie farther than :attr:`resting_m` from the bottom one while each cube lies within
+        it of the one below (development demonstration 5 cubes one tower, seed 20: green at the
+        bottom was taken for a cube hidden in the hand and "moving" with it while the teacher
+        carried blue to the top).
+        """
+        mine = last.get(name)
+        if mine is None:
             return False
+        visited = (*visited, name)
         for other, c in obs.cube_centre.items():
-            if other != name and not np.isnan(c[t]).any() and \
-                    np.linalg.norm(c[t] - last[2]) * obs.metres_per_pixel <= self.resting_m:
+            if other in visited:
+                continue
+            if not np.isnan(c[t]).any():
+                if np.linalg.norm(c[t] - mine[2]) * obs.metres_per_pixel <= self.resting_m:
+                    return True
+                continue
+            theirs = last.get(other)
+            if theirs is not None and theirs[0] > mine[0] and \
+                    np.linalg.norm(theirs[2] - mine[2]) * obs.metres_per_pixel <= self.resting_m and \
+                    self._under_a_cube(obs, t, other, last, visited):
                 return True
         return False
 

@@ -351,3 +351,52 @@ def test_a_grasp_released_where_it_was_grasped_is_no_carry():
     with pytest.raises(DemonstrationError) as err:
         DemonstrationPlanner().read(demo.observations())
     assert any("green has not been carried" in p for p in err.value.problems)   # no carry made up
+
+
+def _tall_tower(lean_px=15):
+    """Four cubes stacked on green, each seen ``lean_px`` (3.75 cm) farther out than the one below
+    (a tall tower seen from above: perspective), the cubes below hidden once covered."""
+    demo = ToyDemo({"green": (140, 70), "red": (100, 140), "blue": (60, 60), "yellow": (40, 150)})
+    covered = []
+    for cube, onto, start in (("red", "green", (100, 190)), ("blue", "red", (120, 150)), ("yellow", "blue", (90, 160))):
+        c = demo.cubes[cube] + [0, HAND_RADIUS]
+        target = demo.cubes[onto] + [lean_px, 0] + [0, HAND_RADIUS]
+        hide = tuple(covered)
+        demo.frames("open", start, start, 3, hide=hide)
+        demo.frames("reach", start, c, 8, hide=hide)
+        demo.frames("pregrasp", c, c, 4, hide=hide)
+        demo.frames("pinch", c, c, 5, hide=hide)
+        demo.frames("hold", c, target, 14, carry=cube, hide=hide)
+        demo.cubes[cube] = demo.cubes[onto] + [lean_px, 0]
+        covered.append(onto)
+        hide = tuple(covered)
+        demo.frames("release", target, target, 4, hide=hide)
+        demo.frames("open", target, target + [0, -40], 6, hide=hide)
+    return demo
+
+
+def test_a_cube_at_the_bottom_of_a_tall_tower_is_covered_not_carried():
+    """Seen from above, the top of a tall tower lies farther than the resting limit from its
+    bottom cube (development seed 20, five cubes): the bottom cube is still under the cubes
+    placed on it, one within the limit of the next, not hidden in the hand and carried away."""
+    demo = _tall_tower()
+    obs = demo.observations()
+    assert np.linalg.norm(demo.cubes["blue"] - demo.cubes["green"]) * MPP > resting_on_limit(0.05)
+    situations, which = DemonstrationPlanner().rules.situations(obs)
+    third_pick = range(2 * 44, len(situations))     # every frame after blue went on red
+    assert not [t for t in third_pick if which[t] == "green"]
+    reading = DemonstrationPlanner().read(obs)
+    assert stack_order_from_therbligs(reading.therbligs) == ["green", "red", "blue", "yellow"]
+
+
+def test_a_cube_is_under_a_chain_of_cubes_only_if_each_was_last_seen_after_the_one_below():
+    planner = DemonstrationPlanner()
+    obs = _tall_tower().observations()
+    t = 2 * 44 + 10                                  # the third pick: blue is seen at (170, 70)
+    assert obs.cube_centre["blue"][t] == pytest.approx([170.0, 70.0])
+    # green last seen at frame 5, red beside it (3.75 cm) and within the limit of blue seen now
+    placed_after = {"green": (5, None, np.array([140.0, 70.0])), "red": (8, None, np.array([155.0, 70.0]))}
+    assert planner.rules._under_a_cube(obs, t, "green", placed_after)
+    # red last seen before green was: red cannot have been put on it
+    seen_before = {"green": (5, None, np.array([140.0, 70.0])), "red": (2, None, np.array([155.0, 70.0]))}
+    assert not planner.rules._under_a_cube(obs, t, "green", seen_before)
