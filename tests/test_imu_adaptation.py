@@ -30,12 +30,53 @@ def test_calibration_fits_the_lower_hmms_to_the_new_user_and_leaves_the_shared_m
     model = small_model()
     before = model.lower_.emissionprob_.copy()
     cal = _calibration()
-    adaptation = UserAdaptation(model).calibrate(cal.samples, cal.segments)
+    # the emission rule on its own: with the codebook moved too the symbols change, and
+    # likelihoods over two different codebooks are not comparable
+    adaptation = UserAdaptation(model, codebook_relevance=None).calibrate(cal.samples, cal.segments)
     other = simulate_session(NEW_USER, 10001, POPULATION, commands=list(range(5)) * 2)  # unseen gestures
     assert _own_class_log_likelihood(adaptation.model_, other) > _own_class_log_likelihood(model, other)
     np.testing.assert_array_equal(model.lower_.emissionprob_, before)
     np.testing.assert_allclose(adaptation.model_.lower_.emissionprob_.sum(axis=2), 1.0)
     assert adaptation.calibrated_gestures_ == 10
+
+
+def _quantisation_error(model, session):
+    """Mean distance (standardised units) of the session's gesture frames to their nearest centroid."""
+    lower = model.lower_
+    V = FeatureExtractor(model.rate_hz, model.frame).transform(session.samples)
+    frames = np.concatenate([np.arange(g.start, g.end) for g in session.segments])
+    Z = (V[frames] - lower.mean_) / lower.scale_
+    return float(np.mean(np.min(np.linalg.norm(Z[:, None, :] - lower.centroids_[None], axis=2), axis=1)))
+
+
+def test_calibration_moves_the_codebook_to_the_new_users_gestures_and_keeps_it_for_the_others():
+    model = small_model()
+    trained = model.lower_.centroids_.copy()
+    cal = _calibration()
+    adaptation = UserAdaptation(model).calibrate(cal.samples, cal.segments)
+    other = simulate_session(NEW_USER, 10001, POPULATION, commands=list(range(5)) * 2)  # unseen gestures
+    assert _quantisation_error(adaptation.model_, other) < _quantisation_error(model, other)
+    np.testing.assert_array_equal(model.lower_.centroids_, trained)      # the shared model is untouched
+    # a centroid no calibration frame is nearest to keeps its place (symbol k keeps its meaning)
+    V = FeatureExtractor(model.rate_hz, model.frame).transform(cal.samples)
+    frames = np.concatenate([np.arange(g.start, g.end) for g in cal.segments])
+    unused = np.setdiff1d(np.arange(len(trained)), model.lower_.symbols(V[frames]))
+    np.testing.assert_array_equal(adaptation.model_.lower_.centroids_[unused], trained[unused])
+    assert len(unused) < len(trained)
+    # calibrating again starts from the trained codebook, not from the moved one
+    again = adaptation.model_.lower_.centroids_.copy()
+    adaptation.calibrate(cal.samples, cal.segments)
+    np.testing.assert_allclose(adaptation.model_.lower_.centroids_, again)
+
+
+def test_without_codebook_relevance_calibration_adapts_the_emissions_only():
+    model = small_model()
+    cal = _calibration()
+    adaptation = UserAdaptation(model, codebook_relevance=None).calibrate(cal.samples, cal.segments)
+    np.testing.assert_array_equal(adaptation.model_.lower_.centroids_, model.lower_.centroids_)
+    assert not np.array_equal(adaptation.model_.lower_.emissionprob_, model.lower_.emissionprob_)
+    with pytest.raises(GestureError, match="codebook_relevance"):
+        UserAdaptation(model, codebook_relevance=0.0)
 
 
 def test_recognised_transitions_reshape_the_context_and_fade_with_the_forgetting_rate():
@@ -70,6 +111,7 @@ def test_an_adaptive_stream_decides_first_and_learns_afterwards():
 def test_bad_calibration_input_is_refused_and_changes_nothing():
     adaptation = UserAdaptation(small_model())
     before = adaptation.model_.lower_.emissionprob_.copy()
+    codebook = adaptation.model_.lower_.centroids_.copy()
     cal = _calibration(reps=1)
     with pytest.raises(TrainingDataError, match="finite"):
         adaptation.calibrate(cal.samples[:, :3], cal.segments)
@@ -77,6 +119,9 @@ def test_bad_calibration_input_is_refused_and_changes_nothing():
         adaptation.calibrate(cal.samples[:100], cal.segments)
     with pytest.raises(TrainingDataError, match="at least one"):
         adaptation.calibrate(cal.samples, [])
+    with pytest.raises(GestureError, match="iterations"):
+        adaptation.calibrate(cal.samples, cal.segments, iterations=0)
     np.testing.assert_array_equal(adaptation.model_.lower_.emissionprob_, before)
+    np.testing.assert_array_equal(adaptation.model_.lower_.centroids_, codebook)
     with pytest.raises(GestureError, match="forgetting"):
         UserAdaptation(small_model(), forgetting=1.5)

@@ -3,7 +3,8 @@
 A recogniser trained on some people meets a person it has never seen.  Two things can be
 learnt from that person without a full training set:
 
-* **calibration** (optional, before use): a few prompted repetitions of each command.  The lower
+* **calibration** (optional, before use): a few prompted repetitions of each command.  First the
+  K-means codebook is moved to the user (``codebook_relevance``, below); then the lower
   HMMs' emission rows are re-estimated by *maximum a posteriori* adaptation of discrete HMMs
   (Gauvain & Lee 1994): the state posteriors of each calibration gesture under its own
   command's HMM (forward-backward) give expected symbol counts ``E[i, k]``, and
@@ -12,8 +13,23 @@ learnt from that person without a full training set:
 
   with ``r`` (``relevance``, in frames per state) how much the trained model weighs against the
   user's data.  A state the user's gestures hardly visit keeps its trained row; a state they
-  fill is pulled to the user's own symbols.  The K-means codebook, the transitions inside the
-  gesture HMMs, the spotting network and the soft-evidence calibration are kept.
+  fill is pulled to the user's own symbols.
+
+  Why the codebook moves too: emission MAP alone hardly changes anything (stop 12 in
+  docs/imu.md: a mean row change of 0.03-0.05 in L1 on the development populations), because
+  the state posteriors it counts with are computed under the trained model, which assigns each
+  frame to a state that already emits its symbol.  A new user's errors are in the symbols
+  themselves: a forward wave of a user whose strap and wrist differ from the training users'
+  falls into the codebook cells of *stop*, and no re-weighting of emissions separates two
+  gestures that emit the same symbols.  So each centroid ``c_k`` (standardised units) is moved
+  by MAP to the calibration gestures' frames ``z`` nearest to it,
+
+      c'_k = (ρ c_k + Σ z) / (ρ + n_k),
+
+  ``ρ`` (``codebook_relevance``, frames per centroid) playing the role ``r`` plays for the
+  emissions; a centroid the user's gestures never come near stays where it was, so symbol
+  ``k`` keeps its meaning and the trained HMMs stay valid.  The scaler, the transitions inside
+  the gesture HMMs, the spotting network and the soft-evidence calibration are kept.
 
 * **online adaptation** (as the session goes): every command the recogniser emits teaches
   (self-training on the user's *recognised* commands, no ground truth):
@@ -45,12 +61,16 @@ from gestures.imu.preprocessing import FeatureExtractor
 from gestures.imu.recogniser import ImuRecogniser
 from gestures.imu.simulator import command_index
 
-__all__ = ["UserAdaptation", "AdaptiveStreamingRecogniser", "DEFAULT_FORGETTING", "DEFAULT_RELEVANCE"]
+__all__ = ["UserAdaptation", "AdaptiveStreamingRecogniser", "DEFAULT_FORGETTING", "DEFAULT_RELEVANCE",
+           "DEFAULT_CODEBOOK_RELEVANCE"]
 
 #: 1 - λ per recognised command: a user's habits are remembered over about 20 commands.
 DEFAULT_FORGETTING = 0.05
 #: MAP relevance factor of the lower HMMs' emissions, in frames per state.
 DEFAULT_RELEVANCE = 30.0
+#: MAP relevance factor of the K-means centroids, in frames per centroid (calibration moves the
+#: codebook to the user; None keeps the trained codebook, the design before stop 12).
+DEFAULT_CODEBOOK_RELEVANCE = 30.0
 
 
 def _check_unit(value, what: str, closed_low: bool = True) -> float:
@@ -66,13 +86,16 @@ class UserAdaptation:
     ``forgetting`` (1 - λ): how fast the user's own statistics fade, per recognised command;
     ``context_strength`` (κ): the population's transition matrix as pseudo-transitions per row;
     ``relevance`` (r): frames per state the trained emissions weigh in the MAP rule;
+    ``codebook_relevance`` (ρ): frames per centroid the trained codebook weighs when calibration
+    moves it to the user (None: calibration keeps the codebook and adapts the emissions only);
     ``online_lower``: whether confident recognised commands also adapt the lower HMMs;
     ``min_posterior``: the upper-layer posterior a command needs to teach the lower layer.
     """
 
     def __init__(self, model: ImuRecogniser, forgetting: float = DEFAULT_FORGETTING,
                  context_strength: float = 10.0, relevance: float = DEFAULT_RELEVANCE,
-                 online_lower: bool = True, online_context: bool = True, min_posterior: float = 0.9):
+                 online_lower: bool = True, online_context: bool = True, min_posterior: float = 0.9,
+                 codebook_relevance: float | None = DEFAULT_CODEBOOK_RELEVANCE):
         if not isinstance(model, ImuRecogniser):
             raise GestureError(f"need a trained ImuRecogniser, got {type(model).__name__}")
         model._check_streamable()
@@ -84,6 +107,9 @@ class UserAdaptation:
             raise GestureError(f"context_strength must be > 0, got {context_strength}")
         if not (np.isfinite(relevance) and relevance > 0):
             raise GestureError(f"relevance must be > 0, got {relevance}")
+        if codebook_relevance is not None and not (np.isfinite(codebook_relevance) and codebook_relevance > 0):
+            raise GestureError(f"codebook_relevance must be > 0 (or None: keep the codebook), got {codebook_relevance}")
+        self.codebook_relevance = None if codebook_relevance is None else float(codebook_relevance)
         self.context_strength = float(context_strength)
         self.relevance = float(relevance)
         self.online_lower = bool(online_lower)
@@ -92,6 +118,7 @@ class UserAdaptation:
         lower, upper = self.model_.lower_, self.model_.upper_
         self.prior_transitions_ = upper.transmat_.copy()
         self.prior_emissions_ = lower.emissionprob_.copy()
+        self.prior_centroids_ = lower.centroids_.copy()
         self.transition_counts_ = np.zeros_like(upper.transmat_)
         self.emission_counts_ = np.zeros_like(lower.emissionprob_)      # online, decaying
         self.calibration_counts_ = np.zeros_like(lower.emissionprob_)   # calibration, kept
@@ -126,14 +153,32 @@ class UserAdaptation:
             raise GestureError(f"the lower layer has no HMM for command {command}")
         return classes.index(command)
 
+    def _move_codebook(self, V: np.ndarray, frames: np.ndarray) -> None:
+        """One MAP step of the K-means centroids towards the calibration gestures' ``frames``
+        (indices into ``V``), each frame counted for the trained centroid nearest to it."""
+        lower = self.model_.lower_
+        lower.centroids_ = self.prior_centroids_.copy()
+        if self.codebook_relevance is None or len(frames) == 0:
+            return
+        Z = (V[frames] - lower.mean_) / lower.scale_
+        nearest = lower.symbols(V[frames])
+        M = len(self.prior_centroids_)
+        n = np.bincount(nearest, minlength=M).astype(float)
+        total = np.zeros_like(self.prior_centroids_)
+        np.add.at(total, nearest, Z)
+        rho = self.codebook_relevance
+        lower.centroids_ = (rho * self.prior_centroids_ + total) / (rho + n[:, None])
+
     def calibrate(self, samples, segments, iterations: int = 2) -> "UserAdaptation":
-        """Adapt the lower HMMs to prompted calibration gestures.
+        """Adapt the codebook and the lower HMMs to prompted calibration gestures.
 
         ``samples`` is one continuous recording (n, 6) of the new user; ``segments`` the
         prompted gestures in it, each with ``start``, ``end`` (sample indices) and ``command``
         (index or name), e.g. :class:`~gestures.imu.simulator.GestureSegment`.  The features
         are computed over the whole recording (the filters and the gravity estimate settle as
-        in use).  ``iterations`` MAP re-estimations (state posteriors under the adapted model).
+        in use).  The codebook moves first (``codebook_relevance``), from the trained centroids
+        again at every call; then ``iterations`` MAP re-estimations of the emissions (state
+        posteriors under the adapted model), over the symbols of the moved codebook.
         """
         x = np.asarray(samples, dtype=float)
         if x.ndim != 2 or x.shape[1] != 6 or not np.all(np.isfinite(x)):
@@ -150,6 +195,7 @@ class UserAdaptation:
         if int(iterations) < 1:
             raise GestureError(f"iterations must be at least 1, got {iterations}")
         V = FeatureExtractor(self.model_.rate_hz, self.model_.frame).transform(x)
+        self._move_codebook(V, np.concatenate([np.arange(a, b) for a, b, _ in parsed]))
         symbols = self.model_.lower_.symbols(V)
         for _ in range(int(iterations)):
             counts = np.zeros_like(self.calibration_counts_)
@@ -192,7 +238,8 @@ class UserAdaptation:
 
     def info(self) -> dict:
         return {"calibrated_gestures": self.calibrated_gestures_, "observed_commands": self.observed_commands_,
-                "taught_gestures": self.taught_gestures_, "forgetting": self.forgetting}
+                "taught_gestures": self.taught_gestures_, "forgetting": self.forgetting,
+                "codebook_relevance": self.codebook_relevance}
 
 
 def _streaming_base():
