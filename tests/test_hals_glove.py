@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from gestures.errors import FeatureCountError, InvalidSampleError
-from gestures.glove import FEATURE_NAMES, N_FEATURES, HandMorphology, glove_features, joint_frames
+from gestures.glove import FEATURE_NAMES, N_FEATURES, HandMorphology, PostureFrames, glove_features, joint_frames
 from gestures.glove.simulator import DIFFICULTY, GESTURES, Surgeon
 
 DEG = np.pi / 180
@@ -30,6 +30,25 @@ def test_frames_are_rigid_transforms_with_z_along_the_bones():
             step = T[f, j + 1, :3, 3] - T[f, j, :3, 3]
             assert np.linalg.norm(step) == pytest.approx(hand.finger_phalanges[f - 1, j])
             assert np.allclose(step / np.linalg.norm(step), T[f, j + 1, :3, 2])
+
+
+def test_one_posture_at_a_time_gives_the_batch_codes_frames():
+    """The scene's single-posture path (PostureFrames) answers what joint_frames answers on the
+    same angles, for drawn surgeons' hands and postures over the joints' whole range."""
+    rng = np.random.default_rng(7)
+    recording = rng.uniform(-100, 100, size=(40, 5, 4)) * DEG
+    for k in range(3):
+        hand = HandMorphology.scaled(np.random.default_rng(k), 0.15)
+        one_at_a_time = PostureFrames(hand)
+        batch = joint_frames(recording, hand)
+        for t in range(len(recording)):
+            assert np.max(np.abs(one_at_a_time(recording[t]) - batch[t])) < 1e-12
+    frames = PostureFrames()
+    first = frames(rest_angles())
+    first[...] = 0.0  # an answer is the caller's own array: changing it changes no later answer
+    assert np.max(np.abs(frames(rest_angles()) - joint_frames(rest_angles()))) < 1e-12
+    with pytest.raises(ValueError, match="5 x 4"):
+        PostureFrames()(np.zeros((4, 4)))
 
 
 def test_flexion_features_read_back_the_joint_angles():

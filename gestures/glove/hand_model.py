@@ -157,3 +157,60 @@ def joint_frames(angles: np.ndarray, hand: HandMorphology | None = None) -> np.n
         out[..., 0, j, :3, :3] = rot
         out[..., 0, j, :3, 3] = pos
     return out
+
+
+class PostureFrames:
+    """The joint frames of one posture at a time for one hand: what a scene showing the glove's
+    hand needs at every frame (:func:`joint_frames` answers the same, to rounding).
+
+    :func:`joint_frames` is built for a whole recording: its rotations are stacks over the time
+    axis, and on a single posture that machinery (``np.stack`` of stacks, broadcasts, a fresh
+    metacarpal frame per finger per call) cost ~4 ms a posture.  Here what does not depend on the
+    angles — the metacarpals' frames, the knuckles, the thumb's base frame, the bone lengths — is
+    computed once per hand, and a call runs the chain in plain floats: an abduction turns the
+    base frame's x and z columns about its y, each flexion turns the previous frame's y and z
+    columns about its x (the products ``_rot_y`` and ``_flex`` stand for, without their zeros).
+    """
+
+    def __init__(self, hand: HandMorphology | None = None):
+        hand = hand or HandMorphology()
+        self.hand = hand
+        chains = [(_frame(_THUMB_Z, _THUMB_Y), np.asarray(hand.thumb_cmc, float), hand.thumb_bones)]
+        for f in range(4):
+            knuckle = np.asarray(hand.finger_knuckles[f], float)
+            chains.append((_frame(knuckle - hand.finger_bases[f], np.array([0.0, 0.0, -1.0])), knuckle,
+                           hand.finger_phalanges[f]))
+        # per finger: the base frame's columns x, y, z, its origin and the three bone lengths, as floats
+        self._chains = [(tuple(tuple(float(v) for v in r[:, k]) for k in range(3)),
+                         tuple(float(v) for v in origin), tuple(float(v) for v in lengths))
+                        for r, origin, lengths in chains]
+
+    def __call__(self, angles) -> np.ndarray:
+        """Homogeneous transforms T_ij^0 (5, 4, 4, 4) for ``angles`` (5, 4) [rad] (a new array)."""
+        a = np.asarray(angles, dtype=float)
+        if a.shape != (5, 4):
+            raise ValueError(f"one posture has 5 x 4 joint angles, got shape {a.shape}")
+        cos, sin = np.cos(a).tolist(), np.sin(a).tolist()
+        out = []
+        for ((x, y, z), origin, lengths), c, s in zip(self._chains, cos, sin):
+            frames = [_matrix(x, y, z, origin)]
+            # abduction about y (R @ _rot_y): x' = c x - s z, z' = s x + c z
+            ca, sa = c[0], s[0]
+            x, z = ((ca * x[0] - sa * z[0], ca * x[1] - sa * z[1], ca * x[2] - sa * z[2]),
+                    (sa * x[0] + ca * z[0], sa * x[1] + ca * z[1], sa * x[2] + ca * z[2]))
+            pos = origin
+            for k in range(3):
+                # a flexion about x (R @ _flex): y' = c y - s z, z' = s y + c z; the bone runs along z'
+                ck, sk, length = c[k + 1], s[k + 1], lengths[k]
+                y, z = ((ck * y[0] - sk * z[0], ck * y[1] - sk * z[1], ck * y[2] - sk * z[2]),
+                        (sk * y[0] + ck * z[0], sk * y[1] + ck * z[1], sk * y[2] + ck * z[2]))
+                pos = (pos[0] + length * z[0], pos[1] + length * z[1], pos[2] + length * z[2])
+                frames.append(_matrix(x, y, z, pos))
+            out.append(frames)
+        return np.array(out)
+
+
+def _matrix(x, y, z, origin) -> list:
+    """A 4 x 4 homogeneous transform (nested lists) from its rotation's columns and its origin."""
+    return [[x[0], y[0], z[0], origin[0]], [x[1], y[1], z[1], origin[1]], [x[2], y[2], z[2], origin[2]],
+            [0.0, 0.0, 0.0, 1.0]]

@@ -16,10 +16,12 @@ finger blocks out); the hand's position comes from the scripted surgeon, only th
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pybullet as p
 
-from gestures.glove.hand_model import HandMorphology, joint_frames
+from gestures.glove.hand_model import HandMorphology, PostureFrames, joint_frames
 
 __all__ = ["GloveHand", "BONE_HALF_WIDTH", "BONE_HALF_THICKNESS"]
 
@@ -29,22 +31,23 @@ BONE_HALF_THICKNESS = 0.0065
 _GLOVE_RGBA = (0.80, 0.84, 0.66, 1.0)   # the abdomen's glove colour (no marker colour)
 
 
-def _quaternion(rotation: np.ndarray) -> list[float]:
-    """(x, y, z, w) of a 3 x 3 rotation matrix (Shepperd's method)."""
+def _quaternion(rotation) -> list[float]:
+    """(x, y, z, w) of a 3 x 3 rotation matrix (Shepperd's method), given as rows of floats (nested
+    lists: this runs for 15 bones at every camera frame, numpy's per-element indexing cost more)."""
     m = rotation
-    t = m[0, 0] + m[1, 1] + m[2, 2]
+    t = m[0][0] + m[1][1] + m[2][2]
     if t > 0:
-        s = 2.0 * np.sqrt(t + 1.0)
-        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s]
-    else:
-        i = int(np.argmax([m[0, 0], m[1, 1], m[2, 2]]))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * np.sqrt(1.0 + m[i, i] - m[j, j] - m[k, k])
-        q = [0.0, 0.0, 0.0, (m[k, j] - m[j, k]) / s]
-        q[i] = 0.25 * s
-        q[j] = (m[j, i] + m[i, j]) / s
-        q[k] = (m[k, i] + m[i, k]) / s
-    return [float(v) for v in q]
+        s = 2.0 * math.sqrt(t + 1.0)
+        return [(m[2][1] - m[1][2]) / s, (m[0][2] - m[2][0]) / s, (m[1][0] - m[0][1]) / s, 0.25 * s]
+    diagonal = (m[0][0], m[1][1], m[2][2])
+    i = diagonal.index(max(diagonal))
+    j, k = (i + 1) % 3, (i + 2) % 3
+    s = 2.0 * math.sqrt(1.0 + m[i][i] - m[j][j] - m[k][k])
+    q = [0.0, 0.0, 0.0, (m[k][j] - m[j][k]) / s]
+    q[i] = 0.25 * s
+    q[j] = (m[j][i] + m[i][j]) / s
+    q[k] = (m[k][i] + m[i][k]) / s
+    return q
 
 
 class GloveHand:
@@ -69,24 +72,25 @@ class GloveHand:
                 row.append(p.createMultiBody(0.0, -1, vis, physicsClientId=c))
             self.bodies.append(row)
         self.posture: np.ndarray | None = None
+        # one posture per camera frame: the single-posture path (the batch code's answers, ~40x cheaper)
+        self._posture_frames = PostureFrames(hand)
 
     def frames(self, wrist, angles) -> np.ndarray:
         """The joint frames (5, 4, 4, 4) in the world for a wrist position and glove joint angles."""
-        out = joint_frames(np.asarray(angles, float), self.hand).copy()
+        out = self._posture_frames(angles)
         out[..., :3, 3] += np.asarray(wrist, float)
         return out
 
     def place(self, wrist, angles) -> None:
         """Pose every bone for the wrist (glove frame O_0's origin) at ``wrist`` and ``angles`` (5, 4) [rad]."""
         c = self.world.client
-        frames = self.frames(wrist, angles)
+        frames = self.frames(wrist, angles).tolist()
         self.posture = np.asarray(angles, float).copy()
         for f in range(5):
             for k in range(3):
-                start = frames[f, k, :3, 3]
-                rotation = frames[f, k + 1, :3, :3]
-                p.resetBasePositionAndOrientation(self.bodies[f][k], start.tolist(), _quaternion(rotation),
-                                                  physicsClientId=c)
+                start, end = frames[f][k], frames[f][k + 1]   # the bone runs from frame k along frame k+1's z
+                p.resetBasePositionAndOrientation(self.bodies[f][k], [row[3] for row in start[:3]],
+                                                  _quaternion([row[:3] for row in end[:3]]), physicsClientId=c)
 
     def fingertips(self) -> np.ndarray:
         """World positions (5, 3) of the drawn fingertips (the far ends of the distal bones), from the physics."""
