@@ -27,7 +27,7 @@ import numpy as np
 from skills.errors import ConfigurationError
 from common.files import atomic_write
 
-__all__ = ["DHJoint", "DHChain", "dh_transform", "urdf_from_dh", "urdf_file"]
+__all__ = ["DHJoint", "DHChain", "ScalarChain", "dh_transform", "urdf_from_dh", "urdf_file"]
 
 
 @dataclass(frozen=True)
@@ -138,6 +138,71 @@ class DHChain:
         jac[2] = z[:, 0] * r[:, 1] - z[:, 1] * r[:, 0]
         jac[3:] = z.T
         return tcp, jac
+
+
+class ScalarChain:
+    """The DH chain's TCP pose and Jacobian in plain Python floats.
+
+    For a 6- or 7-joint chain numpy's per-call overhead on 4 × 4 arrays costs more than the
+    arithmetic: the magnet rig (the WAM) and the tool rig (the UR3) solve their IK at every
+    physics step (120 Hz), and this recurrence on the frames' columns (``x' = c x + s y``, ...)
+    is about four times cheaper than :meth:`DHChain.tcp_and_jacobian`, with the same result to
+    rounding.
+    """
+
+    def __init__(self, chain: DHChain):
+        w = np.asarray(chain.world_from_base, dtype=float)
+        self._base = ([float(v) for v in w[:3, 0]], [float(v) for v in w[:3, 1]], [float(v) for v in w[:3, 2]],
+                      [float(v) for v in w[:3, 3]])
+        self._rows = [(float(a), float(d), float(ca), float(sa), float(off)) for a, d, ca, sa, off in
+                      zip(chain._a, chain._d, chain._ca, chain._sa, chain._offset)]
+        f = np.asarray(chain.flange_from_tcp, dtype=float)
+        self._flange_rot = [[float(v) for v in row] for row in f[:3, :3]]
+        self._flange_pos = [float(v) for v in f[:3, 3]]
+
+    def frames(self, q):
+        """Columns (x, y, z, origin) of DH frames 0 … n-1 and the TCP's (rotation rows, position)."""
+        bx, by, bz, bp = self._base
+        x0, x1, x2 = bx
+        y0, y1, y2 = by
+        z0, z1, z2 = bz
+        p0, p1, p2 = bp
+        axes = []
+        cos, sin = math.cos, math.sin
+        for (a, d, ca, sa, off), qi in zip(self._rows, q):
+            axes.append((z0, z1, z2, p0, p1, p2))
+            th = qi + off
+            c, s = cos(th), sin(th)
+            nx0, nx1, nx2 = c * x0 + s * y0, c * x1 + s * y1, c * x2 + s * y2
+            m0, m1, m2 = c * y0 - s * x0, c * y1 - s * x1, c * y2 - s * x2
+            # the origin moves d along the old z and a along the new x
+            p0, p1, p2 = p0 + a * nx0 + d * z0, p1 + a * nx1 + d * z1, p2 + a * nx2 + d * z2
+            ny0, ny1, ny2 = ca * m0 + sa * z0, ca * m1 + sa * z1, ca * m2 + sa * z2
+            z0, z1, z2 = ca * z0 - sa * m0, ca * z1 - sa * m1, ca * z2 - sa * m2
+            x0, x1, x2, y0, y1, y2 = nx0, nx1, nx2, ny0, ny1, ny2
+        (f00, f01, f02), (f10, f11, f12), (f20, f21, f22) = self._flange_rot
+        t0, t1, t2 = self._flange_pos
+        # TCP rotation = R_n @ R_f (columns of R_n: x, y, z), position = p_n + R_n t
+        rot = ((x0 * f00 + y0 * f10 + z0 * f20, x0 * f01 + y0 * f11 + z0 * f21, x0 * f02 + y0 * f12 + z0 * f22),
+               (x1 * f00 + y1 * f10 + z1 * f20, x1 * f01 + y1 * f11 + z1 * f21, x1 * f02 + y1 * f12 + z1 * f22),
+               (x2 * f00 + y2 * f10 + z2 * f20, x2 * f01 + y2 * f11 + z2 * f21, x2 * f02 + y2 * f12 + z2 * f22))
+        pos = (p0 + x0 * t0 + y0 * t1 + z0 * t2, p1 + x1 * t0 + y1 * t1 + z1 * t2, p2 + x2 * t0 + y2 * t1 + z2 * t2)
+        return axes, rot, pos
+
+    @staticmethod
+    def jacobian_columns(axes, pos) -> list[tuple[float, ...]]:
+        """The geometric Jacobian's columns (6-tuples, linear part first) from :meth:`frames`' output."""
+        t0, t1, t2 = pos
+        cols = []
+        for z0, z1, z2, p0, p1, p2 in axes:
+            r0, r1, r2 = t0 - p0, t1 - p1, t2 - p2
+            cols.append((z1 * r2 - z2 * r1, z2 * r0 - z0 * r2, z0 * r1 - z1 * r0, z0, z1, z2))
+        return cols
+
+    @classmethod
+    def jacobian(cls, axes, pos) -> np.ndarray:
+        """The 6 × n geometric Jacobian (linear rows first) from :meth:`frames`' output."""
+        return np.array(cls.jacobian_columns(axes, pos)).T
 
 
 # --------------------------------------------------------------------------------------- URDF

@@ -24,7 +24,7 @@ from scenes.robots.dh import DHChain
 from skills.errors import ConfigurationError, UnreachableError
 from skills.robot import JointLimits, Pose
 
-__all__ = ["IKSettings", "InverseKinematics", "BranchTest", "pose_from_matrix", "rotation_error"]
+__all__ = ["IKSettings", "InverseKinematics", "BranchTest", "pose_from_matrix", "pose_error", "rotation_error"]
 
 #: ``branch(q, frames) -> bool`` with ``frames`` the world poses of DH frames ``0 … n``.
 BranchTest = Callable[[np.ndarray, list], bool]
@@ -110,6 +110,33 @@ def rotation_error(r_target: np.ndarray, r: np.ndarray) -> np.ndarray:
             axis = -axis
         return angle * axis / np.linalg.norm(axis)
     return angle / (2.0 * math.sin(angle)) * v
+
+
+def pose_error(p_t, r_t, rot, pos) -> tuple[list[float], float, float]:
+    """The 6-vector error (position, rotation vector) of a TCP against a target, and its two norms.
+
+    ``p_t``, ``r_t``, ``rot``, ``pos``: target position and rotation rows, TCP rotation rows and
+    position, all as floats.  Within a quarter turn the rotation vector is computed here in
+    floats (``θ / (2 sin θ) · v`` with ``|v| = 2 sin θ``, the same formula); beyond, by
+    :func:`rotation_error`.
+    """
+    e0, e1, e2 = p_t[0] - pos[0], p_t[1] - pos[1], p_t[2] - pos[2]
+    # E = R_t Rᵀ: E_ij = a_i · b_j (rows a of the target, b of the TCP), written out
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = r_t
+    (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = rot
+    v0 = (a20 * b10 + a21 * b11 + a22 * b12) - (a10 * b20 + a11 * b21 + a12 * b22)
+    v1 = (a00 * b20 + a01 * b21 + a02 * b22) - (a20 * b00 + a21 * b01 + a22 * b02)
+    v2 = (a10 * b00 + a11 * b01 + a12 * b02) - (a00 * b10 + a01 * b11 + a02 * b12)
+    trace = ((a00 * b00 + a01 * b01 + a02 * b02) + (a10 * b10 + a11 * b11 + a12 * b12)
+             + (a20 * b20 + a21 * b21 + a22 * b22))
+    if trace > 1.0:  # cos θ > 0
+        sv = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+        scale = 0.5 if sv < 1e-12 else math.atan2(sv / 2.0, (trace - 1.0) / 2.0) / sv
+        r0, r1, r2 = scale * v0, scale * v1, scale * v2
+    else:
+        r0, r1, r2 = (float(x) for x in rotation_error(np.array(r_t), np.array(rot)))
+    return ([e0, e1, e2, r0, r1, r2], math.sqrt(e0 * e0 + e1 * e1 + e2 * e2),
+            math.sqrt(r0 * r0 + r1 * r1 + r2 * r2))
 
 
 class InverseKinematics:

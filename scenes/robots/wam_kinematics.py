@@ -26,8 +26,8 @@ import numpy as np
 
 from scipy.linalg.lapack import dposv as _posv
 
-from scenes.robots.dh import DHChain
-from scenes.robots.kinematics import rotation_error
+from scenes.robots.dh import DHChain, ScalarChain
+from scenes.robots.kinematics import pose_error, rotation_error
 from scenes.robots.wam import WAM_HOME, wam_chain
 from skills.errors import ConfigurationError, UnreachableError
 
@@ -60,70 +60,6 @@ TRACK_STEP_MAX_POSITION_ERROR = 0.005
 TRACK_STEP_MAX_ORIENTATION_ERROR = 0.05
 
 
-class _ScalarChain:
-    """The DH chain's TCP pose and Jacobian in plain Python floats.
-
-    For a 7-joint chain numpy's per-call overhead on 4 × 4 arrays costs more than the
-    arithmetic: the magnet rig solves the IK at every physics step (120 Hz), and this
-    recurrence on the frames' columns (``x' = c x + s y``, ...) is about four times cheaper than
-    :meth:`DHChain.tcp_and_jacobian`, with the same result to rounding.
-    """
-
-    def __init__(self, chain: DHChain):
-        w = np.asarray(chain.world_from_base, dtype=float)
-        self._base = ([float(v) for v in w[:3, 0]], [float(v) for v in w[:3, 1]], [float(v) for v in w[:3, 2]],
-                      [float(v) for v in w[:3, 3]])
-        self._rows = [(float(a), float(d), float(ca), float(sa), float(off)) for a, d, ca, sa, off in
-                      zip(chain._a, chain._d, chain._ca, chain._sa, chain._offset)]
-        f = np.asarray(chain.flange_from_tcp, dtype=float)
-        self._flange_rot = [[float(v) for v in row] for row in f[:3, :3]]
-        self._flange_pos = [float(v) for v in f[:3, 3]]
-
-    def frames(self, q):
-        """Columns (x, y, z, origin) of DH frames 0 … n-1 and the TCP's (rotation rows, position)."""
-        bx, by, bz, bp = self._base
-        x0, x1, x2 = bx
-        y0, y1, y2 = by
-        z0, z1, z2 = bz
-        p0, p1, p2 = bp
-        axes = []
-        cos, sin = math.cos, math.sin
-        for (a, d, ca, sa, off), qi in zip(self._rows, q):
-            axes.append((z0, z1, z2, p0, p1, p2))
-            th = qi + off
-            c, s = cos(th), sin(th)
-            nx0, nx1, nx2 = c * x0 + s * y0, c * x1 + s * y1, c * x2 + s * y2
-            m0, m1, m2 = c * y0 - s * x0, c * y1 - s * x1, c * y2 - s * x2
-            # the origin moves d along the old z and a along the new x
-            p0, p1, p2 = p0 + a * nx0 + d * z0, p1 + a * nx1 + d * z1, p2 + a * nx2 + d * z2
-            ny0, ny1, ny2 = ca * m0 + sa * z0, ca * m1 + sa * z1, ca * m2 + sa * z2
-            z0, z1, z2 = ca * z0 - sa * m0, ca * z1 - sa * m1, ca * z2 - sa * m2
-            x0, x1, x2, y0, y1, y2 = nx0, nx1, nx2, ny0, ny1, ny2
-        (f00, f01, f02), (f10, f11, f12), (f20, f21, f22) = self._flange_rot
-        t0, t1, t2 = self._flange_pos
-        # TCP rotation = R_n @ R_f (columns of R_n: x, y, z), position = p_n + R_n t
-        rot = ((x0 * f00 + y0 * f10 + z0 * f20, x0 * f01 + y0 * f11 + z0 * f21, x0 * f02 + y0 * f12 + z0 * f22),
-               (x1 * f00 + y1 * f10 + z1 * f20, x1 * f01 + y1 * f11 + z1 * f21, x1 * f02 + y1 * f12 + z1 * f22),
-               (x2 * f00 + y2 * f10 + z2 * f20, x2 * f01 + y2 * f11 + z2 * f21, x2 * f02 + y2 * f12 + z2 * f22))
-        pos = (p0 + x0 * t0 + y0 * t1 + z0 * t2, p1 + x1 * t0 + y1 * t1 + z1 * t2, p2 + x2 * t0 + y2 * t1 + z2 * t2)
-        return axes, rot, pos
-
-    @staticmethod
-    def jacobian_columns(axes, pos) -> list[tuple[float, ...]]:
-        """The geometric Jacobian's columns (6-tuples, linear part first) from :meth:`frames`' output."""
-        t0, t1, t2 = pos
-        cols = []
-        for z0, z1, z2, p0, p1, p2 in axes:
-            r0, r1, r2 = t0 - p0, t1 - p1, t2 - p2
-            cols.append((z1 * r2 - z2 * r1, z2 * r0 - z0 * r2, z0 * r1 - z1 * r0, z0, z1, z2))
-        return cols
-
-    @classmethod
-    def jacobian(cls, axes, pos) -> np.ndarray:
-        """The 6 × n geometric Jacobian (linear rows first) from :meth:`frames`' output."""
-        return np.array(cls.jacobian_columns(axes, pos)).T
-
-
 _REGULARISER = 1e-12 * np.eye(6)
 
 
@@ -133,33 +69,6 @@ def _pinv_transpose(jac: np.ndarray) -> np.ndarray:
     if info != 0:  # not positive definite: only at an exact singularity; least squares then
         return np.linalg.lstsq(jac @ jac.T + _REGULARISER, jac, rcond=None)[0]
     return x
-
-
-def _pose_error(p_t, r_t, rot, pos) -> tuple[list[float], float, float]:
-    """The 6-vector error (position, rotation vector) of a TCP against a target, and its two norms.
-
-    ``p_t``, ``r_t``, ``rot``, ``pos``: target position and rotation rows, TCP rotation rows and
-    position, all as floats.  Within a quarter turn the rotation vector is computed here in
-    floats (``θ / (2 sin θ) · v`` with ``|v| = 2 sin θ``, the same formula); beyond, by
-    :func:`~scenes.robots.kinematics.rotation_error`.
-    """
-    e0, e1, e2 = p_t[0] - pos[0], p_t[1] - pos[1], p_t[2] - pos[2]
-    # E = R_t Rᵀ: E_ij = a_i · b_j (rows a of the target, b of the TCP), written out
-    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = r_t
-    (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = rot
-    v0 = (a20 * b10 + a21 * b11 + a22 * b12) - (a10 * b20 + a11 * b21 + a12 * b22)
-    v1 = (a00 * b20 + a01 * b21 + a02 * b22) - (a20 * b00 + a21 * b01 + a22 * b02)
-    v2 = (a10 * b00 + a11 * b01 + a12 * b02) - (a00 * b10 + a01 * b11 + a02 * b12)
-    trace = ((a00 * b00 + a01 * b01 + a02 * b02) + (a10 * b10 + a11 * b11 + a12 * b12)
-             + (a20 * b20 + a21 * b21 + a22 * b22))
-    if trace > 1.0:  # cos θ > 0
-        sv = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-        scale = 0.5 if sv < 1e-12 else math.atan2(sv / 2.0, (trace - 1.0) / 2.0) / sv
-        r0, r1, r2 = scale * v0, scale * v1, scale * v2
-    else:
-        r0, r1, r2 = (float(x) for x in rotation_error(np.array(r_t), np.array(rot)))
-    return ([e0, e1, e2, r0, r1, r2], math.sqrt(e0 * e0 + e1 * e1 + e2 * e2),
-            math.sqrt(r0 * r0 + r1 * r1 + r2 * r2))
 
 
 def limit_cost(q, lower, upper) -> float:
@@ -206,7 +115,7 @@ class WamKinematics:
         self._span2 = (self.upper - self.lower) ** 2
         self.seed = int(seed)
         self.null_space = bool(null_space)
-        self._scalar = _ScalarChain(self.chain)
+        self._scalar = ScalarChain(self.chain)
         self._inv_span2 = (1.0 / self._span2).tolist()
         self._tracked: np.ndarray | None = None  # track()'s last answer and its first step's residual
         self._residual = [0.0] * 6
@@ -251,7 +160,7 @@ class WamKinematics:
         for iteration in range(1, IK_MAX_ITERATIONS + 1):
             axes, rot, pos = fast.frames(q)
             jac = fast.jacobian(axes, pos)
-            e, ep, er = _pose_error(p_t, r_t, rot, pos)
+            e, ep, er = pose_error(p_t, r_t, rot, pos)
             e = np.array(e)
             lam2 = (IK_DAMPING * min(1.0, ep + er)) ** 2 + 1e-12
             dq = jac.T @ np.linalg.solve(jac @ jac.T + lam2 * np.eye(6), e)  # damped: not _pinv_transpose
@@ -268,7 +177,7 @@ class WamKinematics:
                 dq *= IK_MAX_STEP / step
             q = np.clip(q + dq, self.lower, self.upper)
         _, rot, pos = fast.frames(q)
-        _, ep, er = _pose_error(p_t, r_t, rot, pos)
+        _, ep, er = pose_error(p_t, r_t, rot, pos)
         return q, ep, er, iteration
 
     def inverse(self, target, seed=None, max_restarts: int = IK_RESTARTS) -> IKSolution:
@@ -322,7 +231,7 @@ class WamKinematics:
         bias = self._residual if continuing else [0.0] * 6
         ep = er = math.inf
         for k in range(iterations):
-            e, ep, er = _pose_error(p_t, r_t, rot, pos)
+            e, ep, er = pose_error(p_t, r_t, rot, pos)
             if k == 1:
                 self._residual = [b + x for b, x in zip(bias, e)]
             if k > 0 and ep < TRACK_POSITION_TOLERANCE and er < TRACK_ORIENTATION_TOLERANCE:
@@ -337,7 +246,7 @@ class WamKinematics:
             drift = 0.0
             axes, rot, pos = fast.frames(q)  # forward kinematics, to check the step
         else:
-            _, ep, er = _pose_error(p_t, r_t, rot, pos)
+            _, ep, er = pose_error(p_t, r_t, rot, pos)
         if ep > 1e-5 or er > 1e-4:
             self._tracked = None
             return self.inverse(target, seed=q_previous)
@@ -366,7 +275,7 @@ class WamKinematics:
         fast = self._scalar
         axes, rot, pos = fast.frames(q)
         t = target.tolist()  # one conversion to floats (numpy scalars cost a call each)
-        e, ep, er = _pose_error((t[0][3], t[1][3], t[2][3]), (t[0][:3], t[1][:3], t[2][:3]), rot, pos)
+        e, ep, er = pose_error((t[0][3], t[1][3], t[2][3]), (t[0][:3], t[1][:3], t[2][:3]), rot, pos)
         if ep > TRACK_STEP_MAX_POSITION_ERROR or er > TRACK_STEP_MAX_ORIENTATION_ERROR:
             return self.track(target, q).q
         # one array holds the error and the Jacobian's columns: the right-hand sides of one solve

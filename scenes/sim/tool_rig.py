@@ -30,7 +30,8 @@ import pybullet as p
 
 from scenes.robots.instruments import (EXCHANGE_TIME, INSTRUMENT_RGBA, INSTRUMENTS, SHAFT_LENGTH,
                                        ur3_instrument_model)
-from scenes.robots.kinematics import InverseKinematics, pose_from_matrix, rotation_error
+from scenes.robots.dh import ScalarChain
+from scenes.robots.kinematics import InverseKinematics, pose_error, pose_from_matrix
 from scenes.sim.arm import PyBulletArm
 from scenes.sim.world import World
 from scenes.worlds.surgical_field import SurgicalField
@@ -164,7 +165,7 @@ class UR3ToolRig:
         #: RCM error [m] at every physics step with the shaft in the trocar.
         self.rcm_errors = array("d")
         self.ik_fallbacks = 0
-        self._e = np.empty(6)
+        self._scalar = ScalarChain(self.kinematics.chain)
         # while the trocar path rests at coordinates whose last answer met the tolerances without a
         # step, the answer is that one again (_track would return it unchanged): no IK at all
         self._settled_at: tuple | None = None
@@ -190,25 +191,25 @@ class UR3ToolRig:
         The target moves by micrometres between steps, so one step from the last answer lands
         within nanometres; that residual is measured at the next step (its first Jacobian serves
         both), so one Jacobian per step suffices.  A large step or a residual above the tolerances
-        is refined with more steps, and the full solver takes over if those fail.
+        is refined with more steps, and the full solver takes over if those fail.  The kinematics
+        are plain floats (:class:`scenes.robots.dh.ScalarChain`, :func:`scenes.robots.kinematics.pose_error`):
+        on six joints numpy's per-call overhead, not the arithmetic, was the cost.
         """
-        chain = self.kinematics.chain
-        p_t, r_t = target[:3, 3], target[:3, :3]
-        e = self._e
-        tcp, jac = chain.tcp_and_jacobian(q)
+        fast = self._scalar
+        t = target.tolist()  # one conversion to floats
+        p_t, r_t = (t[0][3], t[1][3], t[2][3]), (t[0][:3], t[1][:3], t[2][:3])
+        axes, rot, pos = fast.frames(q.tolist())
         for k in range(TRACK_ITERATIONS):
-            e[:3] = p_t - tcp[:3, 3]
-            e[3:] = rotation_error(r_t, tcp[:3, :3])
-            if e[:3] @ e[:3] < TRACK_POSITION_TOLERANCE ** 2 and e[3:] @ e[3:] < TRACK_ORIENTATION_TOLERANCE ** 2:
+            e, ep, er = pose_error(p_t, r_t, rot, pos)
+            if ep < TRACK_POSITION_TOLERANCE and er < TRACK_ORIENTATION_TOLERANCE:
                 self._settled = k == 0  # the answer given stands: the same target gives it again
                 return q
-            if k > 0:
-                jac = chain.tcp_and_jacobian(q)[1]
-            dq = np.linalg.solve(jac, e)  # the UR3 is square: away from singularities J is invertible
+            # the UR3 is square: away from singularities J is invertible
+            dq = np.linalg.solve(fast.jacobian(axes, pos), e)
             q = q + dq
             if k == 0 and float(np.max(np.abs(dq))) < TRACK_SMALL_STEP:
                 return q  # its residual is second order in the step: checked at the next call
-            tcp = chain.tcp(q)
+            axes, rot, pos = fast.frames(q.tolist())
         self.ik_fallbacks += 1
         start = q
         q = self.kinematics.solve(pose_from_matrix(target), q)
