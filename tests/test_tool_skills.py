@@ -14,7 +14,7 @@ from py_trees.common import Status
 from behaviours.laparoscopy import GRASPED_KEY, INSERTED_EVENT_KEY, INSTRUMENT_KEY, TOOL_BEHAVIOURS, clips_key
 from behaviours.registry import REGISTRY
 from scenes.robots.instruments import CLIP_TOLERANCES, INSTRUMENTS
-from scenes.worlds.surgical_field import jaw_capture, segment_distances
+from scenes.worlds.surgical_field import jaw_capture, segment_distance, segment_distances
 from skills.base import SkillStatus
 from skills.errors import ConfigurationError
 from skills.laparoscopy import (Clip, Cut, GraspTissue, InsertInstrument, RetractInstrument, RetractTissue, Structure,
@@ -106,6 +106,21 @@ def test_segment_distances_match_simple_cases():
     d = segment_distances(np.array([0.0, 0, 1]), np.array([0.0, 0, 2]), np.array([[1.0, 0, 0], [-1.0, 0, 5]]),
                           np.array([[1.0, 0, 3], [1.0, 0, 5]]))
     assert d == pytest.approx([1.0, 3.0])
+
+
+def test_the_per_step_distance_in_floats_is_the_vectorised_one():
+    """segment_distance (the tissue judge's per-step test) answers as segment_distances, also for
+    parallel segments, crossing ones and a point-like obstacle."""
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=(200, 3)), rng.normal(size=(200, 3))
+    b[0] = a[0]                                   # a point
+    b[1] = a[1] + np.array([0.0, 0.0, 1.0])       # parallel to the shaft below
+    p0, p1 = np.array([0.1, 0.2, 0.0]), np.array([0.1, 0.2, 2.0])
+    d2 = b - a
+    expected = segment_distances(p0, p1, a, b)
+    got = [segment_distance(tuple(p0), tuple(p1), tuple(a[i]), tuple(d2[i]), float(d2[i] @ d2[i]))
+           for i in range(len(a))]
+    assert np.max(np.abs(np.array(got) - expected)) < 1e-12
 
 
 # -- the skills on a fake arm ------------------------------------------------------------------------------

@@ -33,7 +33,7 @@ import pybullet as p
 from scenes.robots.instruments import CLIP_TOLERANCES, SHAFT_DIAMETER, ClipTolerances
 from skills.laparoscopy import InstrumentSpec, Structure, cut_permitted
 
-__all__ = ["SurgicalField", "ContactEvent", "jaw_capture", "segment_distances"]
+__all__ = ["SurgicalField", "ContactEvent", "jaw_capture", "segment_distance", "segment_distances"]
 
 #: The jaws count as closed (a clip fires, the blades meet, the forceps hold) below this opening.
 FIRE_OPENING = 0.15
@@ -74,6 +74,29 @@ def segment_distances(p0: np.ndarray, p1: np.ndarray, a: np.ndarray, b: np.ndarr
     t = np.clip(t, 0.0, 1.0)
     diff = (p0 + s[:, None] * d1) - (a + t[:, None] * d2)
     return np.sqrt(np.einsum("ij,ij->i", diff, diff))
+
+
+def segment_distance(p0, p1, a, d2, ee: float) -> float:
+    """:func:`segment_distances` for one segment ``a → a + d2`` (``ee = |d2|²``), all in plain floats:
+    the same formulas, for the tissue judge's few fixed capsules at every physics step (numpy's
+    per-call overhead on 3-vectors was most of its cost)."""
+    d1 = (p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2])
+    r = (p0[0] - a[0], p0[1] - a[1], p0[2] - a[2])
+    aa = d1[0] * d1[0] + d1[1] * d1[1] + d1[2] * d1[2]
+    ff = d2[0] * r[0] + d2[1] * r[1] + d2[2] * r[2]
+    cc = r[0] * d1[0] + r[1] * d1[1] + r[2] * d1[2]
+    bb = d2[0] * d1[0] + d2[1] * d1[1] + d2[2] * d1[2]
+    denom = aa * ee - bb * bb
+    s = min(max((bb * ff - cc * ee) / denom, 0.0), 1.0) if denom > 1e-12 else 0.0
+    t = (bb * s + ff) / ee if ee > 1e-12 else 0.0
+    if t < 0.0:
+        s = min(max(-cc / aa, 0.0), 1.0)
+    elif t > 1.0:
+        s = min(max((bb - cc) / aa, 0.0), 1.0)
+    t = min(max(t, 0.0), 1.0)
+    x, y, z = (p0[0] + s * d1[0] - a[0] - t * d2[0], p0[1] + s * d1[1] - a[1] - t * d2[1],
+               p0[2] + s * d1[2] - a[2] - t * d2[2])
+    return math.sqrt(x * x + y * y + z * z)
 
 
 def jaw_capture(rotation: np.ndarray, tip: np.ndarray, spec: InstrumentSpec, tube: Structure, min_alignment: float,
@@ -156,6 +179,10 @@ class SurgicalField:
         self._top = max([float(np.max(self._a[:, 2] + self._r)) if len(names) else -np.inf,
                          float(np.max(self._b[:, 2] + self._r)) if len(names) else -np.inf,
                          float(np.max(self._sc[:, 2] + self._sr)) if len(spheres) else -np.inf, self.floor_z])
+        # the same obstacles as floats, for the per-step contact test (segment_distance)
+        self._capsules = [(n, tuple(self._a[i].tolist()), tuple(self._d2[i].tolist()), float(self._ee[i]),
+                           float(self._r[i])) for i, n in enumerate(names)]
+        self._spheres = [(n, tuple(self._sc[i].tolist()), float(self._sr[i])) for i, n in enumerate(self._sphere_names)]
         self._touching: set[str] = set()
         self.intended: frozenset[str] = frozenset()
         self.contacts: list[ContactEvent] = []
@@ -222,23 +249,28 @@ class SurgicalField:
         self._check_rule(time)
 
     def _contacts(self, time, spec, axis, tip, inside_length) -> None:
-        back = tip - inside_length * axis
+        tx, ty, tz = (float(v) for v in tip)
+        ax, ay, az = (float(v) for v in axis)
+        back = (tx - inside_length * ax, ty - inside_length * ay, tz - inside_length * az)
         radius = SHAFT_DIAMETER / 2
         touching = set()
-        if min(tip[2], back[2]) - radius > self._top:  # above everything: no contact possible
+        if min(tz, back[2]) - radius > self._top:  # above everything: no contact possible
             if self._touching:
                 self._touching = touching
             return
-        if len(self._capsule_names):
-            dist = segment_distances(tip, back, self._a, self._b, self._d2, self._ee) - self._r - radius
-            touching.update(n for n, dd in zip(self._capsule_names, dist) if dd < 0.0)
-        if len(self._sphere_names):
-            d1 = back - tip
-            t = np.clip(((self._sc - tip) @ d1) / float(d1 @ d1), 0.0, 1.0)
-            closest = tip + t[:, None] * d1
-            dist = np.linalg.norm(self._sc - closest, axis=1) - self._sr - radius
-            touching.update(n for n, dd in zip(self._sphere_names, dist) if dd < 0.0)
-        if min(tip[2], back[2]) - radius < self.floor_z:
+        tip_ = (tx, ty, tz)
+        for name, a, d2, ee, r in self._capsules:
+            if segment_distance(tip_, back, a, d2, ee) - r - radius < 0.0:
+                touching.add(name)
+        if self._spheres:
+            d1 = (back[0] - tx, back[1] - ty, back[2] - tz)
+            length2 = d1[0] * d1[0] + d1[1] * d1[1] + d1[2] * d1[2]
+            for name, (cx, cy, cz), r in self._spheres:
+                t = min(max(((cx - tx) * d1[0] + (cy - ty) * d1[1] + (cz - tz) * d1[2]) / length2, 0.0), 1.0)
+                x, y, z = cx - (tx + t * d1[0]), cy - (ty + t * d1[1]), cz - (tz + t * d1[2])
+                if math.sqrt(x * x + y * y + z * z) - r - radius < 0.0:
+                    touching.add(name)
+        if min(tz, back[2]) - radius < self.floor_z:
             touching.add("floor")
         for body in touching - self._touching:
             self.contacts.append(ContactEvent(time, body, body in self.intended, spec.name if spec else None))
