@@ -78,5 +78,52 @@ def test_bad_input_is_refused_and_changes_nothing():
         seg.push(np.zeros(3))
     with pytest.raises(InvalidSampleError):
         seg.push([np.inf, 0.0])
-    assert seg._k == 0 and len(seg._buffer) == 0
+    assert seg._k == 0 and seg._filled == 0
     assert np.array_equal(seg.thresholds_, thresholds)
+
+
+def test_the_streaming_window_is_the_trailing_samples_bit_for_bit():
+    """The ring the streaming push keeps gives, at every sample (before and after it wraps, and
+    after a reset), the very variance a fresh array of the last ``window`` samples gives: a
+    boundary cannot move by a rounding."""
+    from collections import deque
+
+    rng = np.random.default_rng(3)
+    seg = EnergySegmenter(rate_hz=50, window_s=0.2).fit(rng.normal(0, 0.01, size=(200, 4)))
+    x = rng.normal(0, 0.01, size=(260, 4)) + np.array([1.0, -2.0, 5.0, 0.5])
+    x[40:90, 1] += np.sin(np.linspace(0, np.pi, 50)) ** 2
+    for run in range(2):
+        seg.reset()
+        trailing = deque(maxlen=seg.window)
+        for k, frame in enumerate(x[: 60 + 100 * run]):
+            trailing.append(frame)
+            held = seg._window_with(frame)
+            assert held.shape == (len(trailing), 4)
+            assert np.array_equal(held.var(axis=0), np.asarray(trailing).var(axis=0)), k
+
+
+def test_streaming_segments_are_those_of_the_window_built_per_sample():
+    """Pushed sample by sample, the segments equal those of the former push, which built the
+    window afresh from a deque at every sample."""
+    from collections import deque
+
+    class DequeWindow(EnergySegmenter):
+        def reset(self):
+            super().reset()
+            self._rows = deque(maxlen=self.window)
+
+        def push(self, frame):
+            frame = np.asarray(frame, dtype=float)
+            self._rows.append(frame)
+            buf = np.asarray(self._rows)
+            seg = self._step(self._k, len(buf) >= 2 and bool(np.any(buf.var(axis=0) > self.thresholds_)))
+            self._k += 1
+            return seg
+
+    rng = np.random.default_rng(4)
+    rest = rng.normal(0, 0.01, size=(300, 3))
+    x = stream_with_bumps(rng, [(50, 110, 0), (160, 175, 1), (240, 400, 2), (430, 470, 0)])
+    new, old = EnergySegmenter(rate_hz=50, window_s=0.3).fit(rest), DequeWindow(rate_hz=50, window_s=0.3).fit(rest)
+    got = [s for f in x if (s := new.push(f)) is not None]
+    want = [s for f in x if (s := old.push(f)) is not None]
+    assert len(got) >= 3 and got == want

@@ -17,8 +17,6 @@ pause come out as two segments; pass ``window_s=1.0`` for the paper's value.
 
 from __future__ import annotations
 
-from collections import deque
-
 import numpy as np
 
 from gestures.base import Segment
@@ -112,7 +110,14 @@ class EnergySegmenter:
     # -- streaming ---------------------------------------------------------------------------
     def reset(self) -> None:
         """Forget the stream seen so far."""
-        self._buffer = deque(maxlen=self.window)
+        # the trailing window as a ring written twice over (row i and row i + window), so the
+        # window, oldest sample first, is always one contiguous slice: no array is built per
+        # sample (np.asarray of a deque of rows was more than the variance itself), and the
+        # variance is taken over the same rows in the same order as before
+        n = getattr(self, "n_features_in_", None)
+        self._ring = None if n is None else np.empty((2 * self.window, n))
+        self._head = 0      # where the next sample is written
+        self._filled = 0    # samples in the window (up to ``window``)
         self._k = 0
         self._start = None
         self._quiet = 0
@@ -127,12 +132,25 @@ class EnergySegmenter:
         """Feed one sample; returns a segment (sample indices of the stream) when one ends."""
         self._check_fitted()
         frame = as_frame(frame, self.n_features_in_)
-        self._buffer.append(frame)
-        buf = np.asarray(self._buffer)
+        buf = self._window_with(frame)
         is_active = len(buf) >= 2 and bool(np.any(buf.var(axis=0) > self.thresholds_))
         seg = self._step(self._k, is_active)
         self._k += 1
         return seg
+
+    def _window_with(self, frame: np.ndarray) -> np.ndarray:
+        """The trailing window (``window`` rows at most, oldest first) once ``frame`` is in it."""
+        w = self.window
+        if self._ring is None or self._ring.shape[1] != frame.shape[0]:
+            self._ring = np.empty((2 * w, frame.shape[0]))
+        i = self._head
+        self._ring[i] = frame
+        self._ring[i + w] = frame
+        self._head = (i + 1) % w
+        if self._filled < w:
+            self._filled += 1
+            return self._ring[:self._filled]   # not yet wrapped: rows 0 … i
+        return self._ring[self._head:self._head + w]
 
     def flush(self) -> Segment | None:
         """End of stream: close a segment still open."""
