@@ -45,6 +45,13 @@ FINGER_LINKAGE_FORCE = 500.0
 CONTACT_MIN_FORCE = 0.05
 
 
+def _clipped(q, lower: list[float], upper: list[float]) -> list[float]:
+    """``q`` clipped into ``[lower, upper]`` as floats: ``np.minimum(np.maximum(q, lower), upper)``
+    element by element (each keeps ``q``'s value unless a bound is strictly beyond it, as numpy's)."""
+    values = q.tolist() if isinstance(q, np.ndarray) else [float(v) for v in q]
+    return [min(max(v, lo), hi) for v, lo, hi in zip(values, lower, upper)]
+
+
 class JointRecorder:
     """Measured joint positions and velocities at every control step while it is recording.
 
@@ -222,6 +229,7 @@ class PyBulletArm:
         self.tcp_link = self.links["tcp"]
         self.flange_link = self.links["flange"]
         self._forces = list(self.model.max_torque)
+        self._lower, self._upper = self.limits.lower.tolist(), self.limits.upper.tolist()  # for _control
         self._kp = [POSITION_GAIN] * dof
         self._kd = [1.0] * dof
         q0 = self.model.home_q() if initial_positions is None else self._as_q(initial_positions, "initial_positions")
@@ -231,7 +239,7 @@ class PyBulletArm:
             p.resetJointState(self.body, idx, float(value), 0.0, physicsClientId=world.client)
         self._trajectory = None
         self._t_start = 0.0
-        self._next_q: np.ndarray | None = None
+        self._next_q: list[float] | None = None  # the next sample, clipped (floats)
         self._cause = ""
         self._unended = None  # the trajectory whose "end" the observers have not heard yet
         self._observers: list[MotionObserver] = []
@@ -384,16 +392,14 @@ class PyBulletArm:
             self._hold(np.clip(np.asarray(traj.at(duration)[0], dtype=float), self.limits.lower, self.limits.upper))
             self._end(preempted=False)
             return
-        q = self._next_q if self._next_q is not None else np.asarray(traj.at(t)[0], dtype=float)
-        q_next = np.asarray(traj.at(min(t + dt, duration))[0], dtype=float)
+        q = self._next_q if self._next_q is not None else _clipped(traj.at(t)[0], self._lower, self._upper)
+        q_next = _clipped(traj.at(min(t + dt, duration))[0], self._lower, self._upper)
         self._next_q = q_next
         # position target: where the arm should be now; feed-forward: the secant velocity that
         # lands on the next sample after this step (semi-implicit Euler integrates velocity).
-        # (np.minimum/np.maximum: np.clip's own overhead is several times theirs on 6 joints)
-        lower, upper = self.limits.lower, self.limits.upper
-        q = np.minimum(np.maximum(q, lower), upper)
-        qd_ff = (np.minimum(np.maximum(q_next, lower), upper) - q) / dt
+        # In plain floats: this runs for every arm at every physics step, and on 6-7 joints
+        # numpy's per-call overhead was the cost (the same IEEE operations, the same targets).
         p.setJointMotorControlArray(self.body, self.joint_indices, p.POSITION_CONTROL,
-                                    targetPositions=q.tolist(), targetVelocities=qd_ff.tolist(),
+                                    targetPositions=q, targetVelocities=[(b - a) / dt for a, b in zip(q, q_next)],
                                     positionGains=self._kp, velocityGains=self._kd, forces=self._forces,
                                     physicsClientId=world.client)
