@@ -61,7 +61,6 @@ def test_streaming_follows_the_day_from_the_pauses_between_gestures(calibrated):
     stream = np.concatenate([pause()] + [part for x in X for part in (x, pause())]) + DAY_SHIFT
     accuracy = {}
     for follow in (False, True):
-        import copy
         rec = StreamingRecogniser(copy.deepcopy(adapted), seg, follow_rest=follow)
         events = [e for k, f in enumerate(stream) for e in rec.push(k / 50.0, f)] + rec.flush()
         assert len(events) == len(y)
@@ -71,14 +70,20 @@ def test_streaming_follows_the_day_from_the_pauses_between_gestures(calibrated):
     np.testing.assert_allclose(rec.library.day_shift_, -DAY_SHIFT[adapted.selected_features_], atol=0.02)
 
 
-def test_an_adapted_library_saves_and_loads_with_its_rest_posture_and_shift(tmp_path, calibrated):
-    _, adapted, rest = calibrated
-
+def _followed_one_day(adapted, rest):
+    """A copy of the calibrated library that has followed one day's shift of the resting hand."""
     lib = copy.deepcopy(adapted)
     tracker = DayShift(lib)
     for frame in rest + DAY_SHIFT:
         tracker.observe(frame)
     tracker.update()
+    return lib
+
+
+def test_an_adapted_library_saves_and_loads_with_its_rest_posture_and_shift(tmp_path, calibrated):
+    _, adapted, rest = calibrated
+
+    lib = _followed_one_day(adapted, rest)
     save_library(tmp_path / "adapted.npz", lib)
     back, _, _ = load_library(tmp_path / "adapted.npz")
     np.testing.assert_array_equal(back.rest_reference_, lib.rest_reference_)
@@ -95,11 +100,7 @@ def test_an_adapted_library_saves_and_loads_with_its_rest_posture_and_shift(tmp_
 def test_recalibrating_a_library_that_followed_a_day_starts_from_its_own_thresholds(calibrated):
     _, adapted, rest = calibrated
 
-    lib = copy.deepcopy(adapted)
-    tracker = DayShift(lib)
-    for frame in rest + DAY_SHIFT:
-        tracker.observe(frame)
-    tracker.update()
+    lib = _followed_one_day(adapted, rest)
     cal, cal_y = dataset(3, 3)
     again = calibrate_library(lib, cal, cal_y, rest=rest)
     fresh = calibrate_library(adapted, cal, cal_y, rest=rest)
