@@ -108,13 +108,16 @@ def robot_run(towers, root, seed: int, timeout: float, n: int) -> dict:
     return {"success": bool(r.success), "observed": r.observed_order, "failure_reason": r.failure_reason,
             "sim_time_s": r.sim_time_s, "wall_time_s": r.wall_time_s, "real_time_factor": r.real_time_factor,
             "real_time_factor_cpu": round(r.sim_time_s / cpu, 2) if cpu > 0 else None,
-            "sim_s_per_cube": round(r.sim_time_s / moved, 3), "wall_s_per_cube": round(r.wall_time_s / moved, 3)}
+            "sim_s_per_cube": round(r.sim_time_s / moved, 3), "wall_s_per_cube": round(r.wall_time_s / moved, 3),
+            # where every cube came to rest: two runs of one unit (two benchmarks, a worker against
+            # a plain run) are compared by these, not only by success (issue 15, repro)
+            "cube_positions": r.cube_positions}
 
 
 def _failed(exc: Exception) -> dict:
     return {"success": False, "observed": [], "failure_reason": f"error: {type(exc).__name__}: {exc}",
             "sim_time_s": None, "wall_time_s": None, "real_time_factor": None, "real_time_factor_cpu": None,
-            "sim_s_per_cube": None, "wall_s_per_cube": None}
+            "sim_s_per_cube": None, "wall_s_per_cube": None, "cube_positions": None}
 
 
 def demo_run(towers, seed: int, timeout: float, n: int, read_only: bool = False) -> dict:

@@ -322,3 +322,22 @@ def test_benchmark_seeds_may_be_a_range():
     assert _int_list("20:23,30", "seeds", 0, 99) == [20, 21, 22, 30]
     with pytest.raises(Exception, match="A:B"):
         _int_list("20:x", "seeds", 0, 99)
+
+
+def test_a_given_task_run_again_in_the_same_process_after_another_unit_gives_the_same_run():
+    """A bench worker runs unit after unit in one process: a seeded world and a compiled program
+    on PyBullet must give the same run whatever ran before it (no client, blackboard or RNG state
+    carried over).  Only the wall-clock figures may differ."""
+    from benchmarks.tasks import given_unit
+
+    wall = {"wall_time_s", "real_time_factor", "real_time_factor_cpu", "wall_s_per_cube"}
+
+    def run(n, shape):
+        given = given_unit(n, shape, 1, 120.0)["given"]
+        return {k: v for k, v in given.items() if k not in wall}
+
+    first = run(2, "one")
+    other = run(2, "pads")
+    again = run(2, "one")
+    assert first["success"] and first["cube_positions"] and other["cube_positions"]
+    assert again == first
