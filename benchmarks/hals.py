@@ -363,11 +363,11 @@ def new_surgeon_unit(library, u: int, n_gestures: int, seed: int, calibration: s
     for k in CALIBRATION_STEPS:
         keep = [i for i, g in enumerate(cal_y) if cal_y[:i + 1].count(g) <= k]
         # k = 0: the library as trained, nothing of the surgeon's (no rest reference either)
+        follow = bool(follow_rest and k)
         adapted = calibrate_library(library, [cal_X[i] for i in keep], [cal_y[i] for i in keep],
-                                    schedule=calibration, align=align, rest=rest if follow_rest and k else None,
+                                    schedule=calibration, align=align, rest=rest if follow else None,
                                     offsets=offsets)
-        events, online, _ = _run_config("none", adapted, segmenter, recording, user_seed,
-                                        follow_rest=bool(follow_rest and k))
+        events, online, _ = _run_config("none", adapted, segmenter, recording, user_seed, follow_rest=follow)
         urows, *_ = _score_user(events, recording, list(GESTURES))
         rows[k] = urows
         accuracy[k] = float(np.mean([r[0] == r[1] for r in urows]))

@@ -572,12 +572,12 @@ class EndoscopeFollow(_RigSkill):
         self._move_to(goal)
         return True
 
-    def _on_missed(self, now: float, frame: RGBDImage | None = None) -> None:
+    def _on_missed(self, now: float, frame: RGBDImage) -> None:
         s = self.settings
         self._missed += 1
         self._previous = None
         self._last_pixel = None
-        if s.look_past and frame is not None and self._sighting is not None and self._look_past(frame, now):
+        if s.look_past and self._sighting is not None and self._look_past(frame, now):
             return
         if self._missed < s.lost_frames and self._sighting is not None:
             return  # a detection may flicker; a target never yet seen is searched for at once

@@ -18,9 +18,6 @@ class Sweep:
 
     duration = 0.2
 
-    def __init__(self, lower, upper):
-        self.lower, self.upper = lower, upper
-
     def at(self, t):
         q = Q_START + np.array([30.0, 0.3, -0.2, 0.1, 0.4, -40.0]) * t
         return q, np.zeros(6), np.zeros(6)
@@ -52,7 +49,7 @@ def test_drive_targets_are_the_clipped_sample_and_the_secant_velocity(monkeypatc
             return real(body, joints, mode, **kw)
 
         monkeypatch.setattr(arm_module.p, "setJointMotorControlArray", record)
-        traj = Sweep(lower, upper)
+        traj = Sweep()
         arm.execute(traj)
         t0 = world.time
         world.run_for(0.25)

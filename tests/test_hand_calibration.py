@@ -135,6 +135,10 @@ def test_an_image_alone_is_calibrated_as_before_whatever_it_touches():
     """Training and single-image prediction give no whole-hand area: the crop is unchanged."""
     calib = HandCalibrator(size_normalise=2.05)
     cut_mask = _cut_at_the_bottom(hand_like_mask(0), 108)
+    blob = hand_blob(cut_mask)
     a = calib.transform(rgb_of(cut_mask), cut_mask)
-    b = calib.transform(rgb_of(cut_mask), cut_mask, full_area_px=None)
-    assert np.array_equal(a.grey, b.grey)
+    assert a.area_px == blob.sum()                          # the blob as seen, not completed
+    assert np.allclose(a.centre, centre_and_axis(blob)[:2])  # centred on what is in the frame
+    # the same image with its whole-hand area is completed: the crop is another one
+    b = calib.transform(rgb_of(cut_mask), cut_mask, full_area_px=2.0 * blob.sum())
+    assert b.area_px > a.area_px and not np.array_equal(a.grey, b.grey)

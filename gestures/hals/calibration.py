@@ -127,6 +127,11 @@ def map_calibrated_model(hmm: GestureHMM, records, relevance: float, emission_fl
     return model
 
 
+def _check_offset_rule(rule) -> None:
+    if rule not in OFFSET_RULES:
+        raise GestureError(f"the hand offsets are the 'median' or the 'mean' of the gestures' gaps, got {rule!r}")
+
+
 def hand_offsets(library: GestureLibrary, records, labels, rule: str = "median") -> np.ndarray:
     """Per selected feature (``library.selected_features_`` order), the offset that carries the
     surgeon's values of ``records`` (checked (T, D) arrays labelled ``labels``) onto the
@@ -135,8 +140,7 @@ def hand_offsets(library: GestureLibrary, records, labels, rule: str = "median")
     jump with which repetitions made it (forceps with one pinch or two moved a development
     surgeon's beta3 gap by 0.35 rad between 1 and 3 repetitions); the median of the three
     gestures' gaps ignores one such gesture, the mean carries a third of it."""
-    if rule not in OFFSET_RULES:
-        raise GestureError(f"the hand offsets are the 'median' or the 'mean' of the gestures' gaps, got {rule!r}")
+    _check_offset_rule(rule)
     medians = getattr(library, "feature_medians_", None)
     if medians is None:
         raise GestureError("this library holds no training medians (saved before they existed), so a new "
@@ -172,8 +176,7 @@ def calibrate_library(library: GestureLibrary, records, labels, schedule="map",
     segmenter's thresholds); its median is kept as ``rest_reference_``, which
     :class:`gestures.hals.day_shift.DayShift` follows the day's shift from on later days."""
     library._check_fitted()
-    if offsets not in OFFSET_RULES:
-        raise GestureError(f"the hand offsets are the 'median' or the 'mean' of the gestures' gaps, got {offsets!r}")
+    _check_offset_rule(offsets)
     if getattr(library, "day_shift_", None) is not None and np.any(library.day_shift_):
         # a library that followed a day's shift: calibrate from its thresholds without that day
         library = copy.deepcopy(library)

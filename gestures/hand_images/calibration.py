@@ -173,15 +173,14 @@ class HandCalibrator:
             return blob, grey, (0, 0)
         total = float(sum(edges.values()))
         cap = int(np.ceil(np.sqrt(full_area_px)))
-        length = {e: min(cap, int(round(missing / total))) for e in edges}   # rows beyond each edge
-        pad = max(length.values())
+        # rows beyond each edge touched: the missing area over the blob's width on all of them
+        pad = min(cap, int(round(missing / total)))
         big = np.pad(blob, pad)
         g = np.pad(grey, pad)
-        for edge, n in length.items():
-            if n > 0:
-                turns = _TURNS[edge]
-                b2, g2 = _extend_bottom(np.rot90(big, turns), np.rot90(g, turns), pad, n)
-                big, g = np.rot90(b2, -turns), np.rot90(g2, -turns)
+        for edge in edges if pad > 0 else ():
+            turns = _TURNS[edge]
+            b2, g2 = _extend_bottom(np.rot90(big, turns), np.rot90(g, turns), pad, pad)
+            big, g = np.rot90(b2, -turns), np.rot90(g2, -turns)
         return np.ascontiguousarray(big), np.ascontiguousarray(g), (pad, pad)
 
 

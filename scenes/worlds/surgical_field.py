@@ -165,7 +165,6 @@ class SurgicalField:
         self.tol = tolerances
         self.floor_z = float(floor_z)
         names = list(self.structures)
-        self._capsule_names = names
         self._a = np.array([self.structures[n].start for n in names], dtype=float)
         self._b = np.array([self.structures[n].end for n in names], dtype=float)
         self._r = np.array([self.structures[n].radius for n in names], dtype=float)
