@@ -69,30 +69,12 @@ def test_a_model_file_with_a_bad_or_missing_setting_is_refused_by_name(tmp_path)
     for name, change, message in (("weight", dict(teacher_weight=2.0), "teacher_weight"),
                                   ("weight_text", dict(teacher_weight="half"), "teacher_weight"),
                                   ("crop", dict(crop_m="wide"), "wrong type"),
-                                  ("missing", dict(floor=None), "missing entry 'floor'"),
-                                  ("antialias", dict(antialias=-0.5), "antialias must be a number >= 0"),
-                                  ("antialias_text", dict(antialias="soft"), "wrong type")):
+                                  ("missing", dict(floor=None), "missing entry 'floor'")):
         f = load_model(MODEL_FILE, "hand-images", (1,))
         f.meta["settings"] = {k: v for k, v in dict(shipped.meta["settings"], **change).items() if v is not None}
         path = save_model(tmp_path / f"{name}.npz", f)
         with pytest.raises(ModelFileError, match=message):
             HandImageRecogniser.load(path)
-
-
-def test_the_crop_prefilter_is_a_setting_of_the_model_file_and_absent_means_none(tmp_path, recogniser):
-    # the shipped file predates the prefilter: its CNN learnt unfiltered crops and gets them
-    assert "antialias" not in load_model_settings(MODEL_FILE) and recogniser.antialias == 0.0
-    assert recogniser.calibrator(recogniser.metres_per_pixel).antialias == 0.0
-    again = HandImageRecogniser.from_stages(recogniser.skin_, recogniser.cnn_, antialias=0.3)
-    path = again.save(tmp_path / "filtered.npz")
-    loaded = HandImageRecogniser.load(path)
-    assert loaded.antialias == 0.3 and loaded.calibrator(loaded.metres_per_pixel).antialias == 0.3
-
-
-def load_model_settings(path) -> dict:
-    from gestures.persistence import load_model
-
-    return load_model(path, "hand-images", (1,)).meta["settings"]
 
 
 def test_frames_without_a_hand_or_with_two_hands_are_undetermined_with_the_reason(recogniser, demo):

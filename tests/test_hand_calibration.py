@@ -5,7 +5,7 @@ import pytest
 from scipy import ndimage
 
 from gestures.errors import AmbiguousHandError, ImageFormatError, NoHandError
-from gestures.hand_images.calibration import HandCalibrator, centre_and_axis, cut_edges, hand_blob, prefiltered
+from gestures.hand_images.calibration import HandCalibrator, centre_and_axis, cut_edges, hand_blob
 
 
 def hand_like_mask(angle_deg=0.0, n=200, centre=(100, 100)):
@@ -142,38 +142,3 @@ def test_an_image_alone_is_calibrated_as_before_whatever_it_touches():
     # the same image with its whole-hand area is completed: the crop is another one
     b = calib.transform(rgb_of(cut_mask), cut_mask, full_area_px=2.0 * blob.sum())
     assert b.area_px > a.area_px and not np.array_equal(a.grey, b.grey)
-
-
-# -- the prefilter (issue 18): each crop pixel a local mean of the hand, whatever its size ------
-def _noisy_rgb(mask, rng, std=12.0):
-    img = np.full(mask.shape + (3,), 60.0)
-    img[mask] = (220, 170, 140)
-    return np.clip(np.round(img + rng.normal(0.0, std, img.shape)), 0, 255).astype(np.uint8)
-
-
-def _crops(calib, mask, n=8, seed=0):
-    rng = np.random.default_rng(seed)
-    return np.stack([calib.transform(_noisy_rgb(mask, rng), mask).grey for _ in range(n)])
-
-
-def test_the_prefilter_averages_the_sensor_noise_out_of_a_large_hands_crop():
-    small = hand_like_mask(0)
-    large = ndimage.zoom(small.astype(float), 1.6, order=1)[60:260, 60:260] > 0.5   # 1.6 x, same centre
-    plain = HandCalibrator(size_normalise=2.05)
-    filtered = HandCalibrator(size_normalise=2.05, antialias=0.3)
-    noise_plain, noise_filtered = _crops(plain, large).std(axis=0).mean(), _crops(filtered, large).std(axis=0).mean()
-    assert noise_filtered < 0.6 * noise_plain
-    # and the same hand seen small and large gives closer crops
-    gap = lambda c: np.abs(_crops(c, small).mean(0) - _crops(c, large).mean(0)).mean()  # noqa: E731
-    assert gap(filtered) < gap(plain)
-
-
-def test_the_prefilter_is_off_by_default_and_is_a_gaussian_of_the_whole_image():
-    mask = hand_like_mask(0)
-    rgb = _noisy_rgb(mask, np.random.default_rng(1))
-    assert np.array_equal(HandCalibrator(size_normalise=2.05).transform(rgb, mask).grey,
-                          HandCalibrator(size_normalise=2.05, antialias=0.0).transform(rgb, mask).grey)
-    grey = np.where(mask, 0.5, 0.0)
-    sigma = 2.0
-    out = prefiltered(grey, mask, sigma)
-    assert np.allclose(out, ndimage.gaussian_filter(grey, sigma, mode="constant"), atol=1e-6)

@@ -112,10 +112,8 @@ class HandCalibrator:
     """Skin mask + image -> :class:`CalibratedHand` (translation, rotation, 28 x 28 crop)."""
 
     def __init__(self, crop_px: float = 110.0, min_area_px: int = 150, second_blob_ratio: float = 0.35,
-                 size_normalise: float | None = None, completed_area: float = COMPLETED_AREA,
-                 antialias: float = 0.0):
+                 size_normalise: float | None = None, completed_area: float = COMPLETED_AREA):
         self.crop_px = crop_px
-        self.antialias = antialias
         self.completed_area = completed_area
         self.size_normalise = size_normalise
         self.min_area_px = min_area_px
@@ -143,8 +141,6 @@ class HandCalibrator:
         xb, yb, theta = centre_and_axis(blob)
         fine = 2 * CROP_SIZE
         side = self.crop_px if self.size_normalise is None else self.size_normalise * np.sqrt(blob.sum())
-        if self.antialias > 0.0:
-            grey = prefiltered(grey, blob, self.antialias * side / CROP_SIZE)
         # Output pixel (row i, col j) of the neutral pose: "up" (−row) is the hand axis.
         s = (np.arange(fine) - (fine - 1) / 2.0) * (side / fine)
         rows, cols = np.meshgrid(s, s, indexing="ij")
@@ -186,24 +182,6 @@ class HandCalibrator:
             b2, g2 = _extend_bottom(np.rot90(big, turns), np.rot90(g, turns), pad, pad)
             big, g = np.rot90(b2, -turns), np.rot90(g2, -turns)
         return np.ascontiguousarray(big), np.ascontiguousarray(g), (pad, pad)
-
-
-def prefiltered(grey: np.ndarray, blob: np.ndarray, sigma_px: float) -> np.ndarray:
-    """``grey`` smoothed by a Gaussian of ``sigma_px`` image pixels round the blob (the rest is 0).
-
-    The crop samples the hand every ``side / 56`` pixels: a large hand's crop would otherwise
-    pick single noisy pixels out of a wide footprint, a small hand's nearly all of them.  A
-    Gaussian of a fixed fraction of the crop pixel's footprint makes each crop pixel the same
-    local mean whatever the hand's size in the image."""
-    if sigma_px <= 0.0:
-        return grey
-    v, u = np.nonzero(blob)
-    pad = int(np.ceil(4.0 * sigma_px)) + 1
-    r0, r1 = max(v.min() - pad, 0), min(v.max() + pad + 1, grey.shape[0])
-    c0, c1 = max(u.min() - pad, 0), min(u.max() + pad + 1, grey.shape[1])
-    out = np.zeros_like(grey)
-    out[r0:r1, c0:c1] = ndimage.gaussian_filter(grey[r0:r1, c0:c1], sigma_px, mode="constant", cval=0.0)
-    return out
 
 
 _TURNS = {"bottom": 0, "right": 3, "top": 2, "left": 1}   # np.rot90 turns that bring an edge to the bottom

@@ -40,9 +40,6 @@ DEFAULT_CROP_M = 0.30   # side of the calibrated square on the desk, metres (fit
 # With size normalisation, the side is this many times sqrt(hand area): 0.30 m for the
 # nominal hand (whose blob is about 0.146 m on a side, 53 pixels at 2.75 mm a pixel).
 DEFAULT_SIZE_NORMALISE = 2.05
-# Gaussian prefilter of the hand before it is resampled into the crop, in crop pixels (see
-# calibration.prefiltered); a model file without the entry was trained without it (0).
-DEFAULT_ANTIALIAS = 0.0
 # Weight of a teacher's own skin (their 15-cell session) in the adapted skin mixture.
 TEACHER_WEIGHT = 0.5
 
@@ -106,8 +103,7 @@ class HandImageRecogniser(ClassifierMixin, BaseEstimator):
                  crop_m: float = DEFAULT_CROP_M, confident: float = 0.9, floor: float = 0.5,
                  max_distance: int = 6, size_normalise: float | None = DEFAULT_SIZE_NORMALISE,
                  teacher_weight: float | None = TEACHER_WEIGHT,
-                 metres_per_pixel: float = DEFAULT_METRES_PER_PIXEL, complete_cut_hands: bool = True,
-                 antialias: float = DEFAULT_ANTIALIAS):
+                 metres_per_pixel: float = DEFAULT_METRES_PER_PIXEL, complete_cut_hands: bool = True):
         self.skin = skin
         self.cnn = cnn
         self.crop_m = crop_m
@@ -118,7 +114,6 @@ class HandImageRecogniser(ClassifierMixin, BaseEstimator):
         self.teacher_weight = teacher_weight
         self.metres_per_pixel = metres_per_pixel
         self.complete_cut_hands = complete_cut_hands
-        self.antialias = antialias
 
     @classmethod
     def from_stages(cls, skin: GMMSkinModel, cnn: CNNClassifier, **settings) -> "HandImageRecogniser":
@@ -208,8 +203,7 @@ class HandImageRecogniser(ClassifierMixin, BaseEstimator):
 
     # -- the pipeline --------------------------------------------------------------------
     def calibrator(self, metres_per_pixel: float) -> HandCalibrator:
-        return HandCalibrator(crop_px=self.crop_m / metres_per_pixel, size_normalise=self.size_normalise,
-                              antialias=self.antialias)
+        return HandCalibrator(crop_px=self.crop_m / metres_per_pixel, size_normalise=self.size_normalise)
 
     def calibrate(self, rgb: np.ndarray, metres_per_pixel: float) -> CalibratedHand:
         """One frame to its calibrated hand; raises NoHandError / AmbiguousHandError."""
@@ -313,22 +307,18 @@ class HandImageRecogniser(ClassifierMixin, BaseEstimator):
             settings = dict(crop_m=float(spec["crop_m"]), confident=float(spec["confident"]),
                             floor=float(spec["floor"]), max_distance=int(spec["max_distance"]),
                             size_normalise=spec.get("size_normalise"), teacher_weight=teacher_weight,
-                            metres_per_pixel=float(spec.get("metres_per_pixel", DEFAULT_METRES_PER_PIXEL)),
-                            antialias=float(spec.get("antialias", 0.0)))
+                            metres_per_pixel=float(spec.get("metres_per_pixel", DEFAULT_METRES_PER_PIXEL)))
         except KeyError as exc:
             raise HandModelFileError(f"{path}: missing entry {exc}") from None
         except (TypeError, ValueError) as exc:
             raise HandModelFileError(f"{path}: an entry has the wrong type: {exc}") from None
-        if not (np.isfinite(settings["antialias"]) and settings["antialias"] >= 0.0):
-            raise HandModelFileError(f"{path}: antialias must be a number >= 0, got {spec.get('antialias')!r}")
         skin_arrays = {k[len("skin."):]: v for k, v in f.arrays.items() if k.startswith("skin.")}
         skin = GMMSkinModel.from_file(f.meta.get("skin", {}), skin_arrays, path)
         cnn = CNNClassifier.from_file(f.meta.get("cnn", {}), f.weights, path)
         return cls.from_stages(skin, cnn, **settings)
 
 
-_SETTINGS = ("crop_m", "confident", "floor", "max_distance", "size_normalise", "teacher_weight", "metres_per_pixel",
-             "antialias")
+_SETTINGS = ("crop_m", "confident", "floor", "max_distance", "size_normalise", "teacher_weight", "metres_per_pixel")
 
 
 def adapted_to_session(skin: GMMSkinModel, session: SkinSession, weight: float) -> GMMSkinModel:

@@ -14,8 +14,7 @@ import numpy as np
 
 from gestures.errors import GestureError
 from gestures.hand_images.cnn import CNNClassifier
-from gestures.hand_images.recogniser import (DEFAULT_ANTIALIAS, DEFAULT_CROP_M, DEFAULT_SIZE_NORMALISE,
-                                             HandImageRecogniser)
+from gestures.hand_images.recogniser import DEFAULT_CROP_M, DEFAULT_SIZE_NORMALISE, HandImageRecogniser
 from gestures.hand_images.skin import GMMSkinModel, session_samples
 from scenes.hand.dataset import Subject, render_dataset, skin_calibration_images
 from scenes.hand.desk import TopCamera
@@ -34,15 +33,14 @@ def train_skin_model(subjects: list[Subject], seed: int, lights=("on", "off"), s
 
 
 def calibrate_images(skin, rgbs: np.ndarray, crop_m: float = DEFAULT_CROP_M,
-                     metres_per_pixel: float | None = None, size_normalise: float | None = DEFAULT_SIZE_NORMALISE,
-                     antialias: float = DEFAULT_ANTIALIAS):
+                     metres_per_pixel: float | None = None, size_normalise: float | None = DEFAULT_SIZE_NORMALISE):
     """Crops (N, 28, 28), masks (N, 56, 56) and a flag per image (False: no usable hand).
 
     ``size_normalise=None`` crops the paper's fixed square of ``crop_m``."""
     from gestures.hand_images.calibration import HandCalibrator
 
     mpp = metres_per_pixel or TopCamera().metres_per_pixel()
-    calib = HandCalibrator(crop_px=crop_m / mpp, size_normalise=size_normalise, antialias=antialias)
+    calib = HandCalibrator(crop_px=crop_m / mpp, size_normalise=size_normalise)
     n = len(rgbs)
     grey = np.zeros((n, 28, 28), np.float32)
     masks = np.zeros((n, 56, 56), bool)
