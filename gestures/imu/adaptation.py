@@ -52,6 +52,7 @@ overfits, while MAP falls back on the trained rows wherever the user gave little
 from __future__ import annotations
 
 import copy
+from collections import deque
 
 import numpy as np
 from hmmlearn.hmm import CategoricalHMM
@@ -60,6 +61,8 @@ from gestures.errors import GestureError, NotFittedError, TrainingDataError
 from gestures.imu.preprocessing import FeatureExtractor
 from gestures.imu.recogniser import ImuRecogniser
 from gestures.imu.simulator import command_index
+from gestures.imu.spot_adaptation import REST_MARGIN_S, SpotterAdaptation
+from gestures.imu.spotting import SpotFeatures
 
 __all__ = ["UserAdaptation", "AdaptiveStreamingRecogniser", "DEFAULT_FORGETTING", "DEFAULT_RELEVANCE",
            "DEFAULT_CODEBOOK_RELEVANCE"]
@@ -89,13 +92,22 @@ class UserAdaptation:
     ``codebook_relevance`` (ρ): frames per centroid the trained codebook weighs when calibration
     moves it to the user (None: calibration keeps the codebook and adapts the emissions only);
     ``online_lower``: whether confident recognised commands also adapt the lower HMMs;
-    ``min_posterior``: the upper-layer posterior a command needs to teach the lower layer.
+    ``min_posterior``: the upper-layer posterior a command needs to teach the lower layer (and,
+    with ``online_spotting``, the spotter);
+    ``adapt_spotter``: calibration also moves the spotting network's output bias to the user
+    (:mod:`gestures.imu.spot_adaptation`; False: the trained spotter, the design before stop 13);
+    ``online_spotting``: confident recognised commands keep adapting that bias, with the same
+    forgetting rate;
+    ``soft_context``: the transition counts are the filter's expected transitions
+    ``ξ[i, j] = P(previous = i, current = j | evidence)`` rather than one count for the pair of
+    decided commands (a near tie teaches both readings in proportion, not the one that won).
     """
 
     def __init__(self, model: ImuRecogniser, forgetting: float = DEFAULT_FORGETTING,
                  context_strength: float = 10.0, relevance: float = DEFAULT_RELEVANCE,
                  online_lower: bool = True, online_context: bool = True, min_posterior: float = 0.9,
-                 codebook_relevance: float | None = DEFAULT_CODEBOOK_RELEVANCE):
+                 codebook_relevance: float | None = DEFAULT_CODEBOOK_RELEVANCE, adapt_spotter: bool = True,
+                 online_spotting: bool = False, soft_context: bool = False):
         if not isinstance(model, ImuRecogniser):
             raise GestureError(f"need a trained ImuRecogniser, got {type(model).__name__}")
         model._check_streamable()
@@ -114,7 +126,11 @@ class UserAdaptation:
         self.relevance = float(relevance)
         self.online_lower = bool(online_lower)
         self.online_context = bool(online_context)
+        self.adapt_spotter = bool(adapt_spotter)
+        self.online_spotting = bool(online_spotting)
+        self.soft_context = bool(soft_context)
         self.model_ = copy.deepcopy(model)
+        self.spotting_ = SpotterAdaptation(self.model_.spotter_, self.forgetting)
         lower, upper = self.model_.lower_, self.model_.upper_
         self.prior_transitions_ = upper.transmat_.copy()
         self.prior_emissions_ = lower.emissionprob_.copy()
@@ -195,6 +211,11 @@ class UserAdaptation:
         if int(iterations) < 1:
             raise GestureError(f"iterations must be at least 1, got {iterations}")
         V = FeatureExtractor(self.model_.rate_hz, self.model_.frame).transform(x)
+        if self.adapt_spotter:
+            prompted = np.zeros(len(x))
+            for a, b, _ in parsed:
+                prompted[a:b] = 1.0
+            self.spotting_.calibrate(SpotFeatures(self.model_.rate_hz).transform(x), prompted)
         self._move_codebook(V, np.concatenate([np.arange(a, b) for a, b, _ in parsed]))
         symbols = self.model_.lower_.symbols(V)
         for _ in range(int(iterations)):
@@ -207,14 +228,22 @@ class UserAdaptation:
         return self
 
     # -- online ------------------------------------------------------------------------------
-    def observe(self, command: int, posterior=None, symbols=None) -> None:
+    def observe(self, command: int, posterior=None, symbols=None, previous_belief=None,
+                spotting=None) -> None:
         """Learn from one recognised command (its upper-layer ``posterior`` and the segment's
-        lower-layer ``symbols``); call in stream order.  A new session: :meth:`new_session`."""
+        lower-layer ``symbols``); call in stream order.  A new session: :meth:`new_session`.
+
+        ``previous_belief``: the filter's posterior before this command (for ``soft_context``);
+        ``spotting``: (gesture frames, rest frames) of spotting features (for ``online_spotting``).
+        """
         cmd = command_index(command)
         lam = 1.0 - self.forgetting
         if self.online_context and self._last_command is not None:
             self.transition_counts_ *= lam
-            self.transition_counts_[self._last_command, cmd] += 1.0
+            if self.soft_context and previous_belief is not None and posterior is not None:
+                self.transition_counts_ += self._expected_transitions(previous_belief, posterior)
+            else:
+                self.transition_counts_[self._last_command, cmd] += 1.0
             A = self.context_strength * self.prior_transitions_ + self.transition_counts_
             upper = self.model_.upper_
             upper.transmat_ = A / A.sum(axis=1, keepdims=True)
@@ -227,6 +256,18 @@ class UserAdaptation:
             self.emission_counts_[c] += self._expected_counts(c, np.asarray(symbols, dtype=int))
             self._refresh_emissions()
             self.taught_gestures_ += 1
+        if self.online_spotting and confident and spotting is not None:
+            self.spotting_.observe(*spotting)
+
+    def _expected_transitions(self, previous_belief, posterior) -> np.ndarray:
+        """ξ[i, j] ∝ α_prev(i) A[i, j] b_j: the filter's joint posterior of the last two commands,
+        from its belief before the step and after it (the posterior is b ⊙ (α_prev A), normalised)."""
+        A = self.model_.upper_.transmat_
+        a = np.asarray(previous_belief, dtype=float)
+        post = np.asarray(posterior, dtype=float)
+        predicted = a @ A
+        xi = a[:, None] * A * (post / np.maximum(predicted, 1e-300))[None, :]
+        return xi / xi.sum()
 
     def new_session(self) -> None:
         """A new session begins: no transition into its first command (the learnt state stays)."""
@@ -239,7 +280,24 @@ class UserAdaptation:
     def info(self) -> dict:
         return {"calibrated_gestures": self.calibrated_gestures_, "observed_commands": self.observed_commands_,
                 "taught_gestures": self.taught_gestures_, "forgetting": self.forgetting,
-                "codebook_relevance": self.codebook_relevance}
+                "codebook_relevance": self.codebook_relevance, **self.spotting_.info()}
+
+
+#: seconds of spotting features an adaptive stream keeps for online spotting adaptation.
+SPOT_HISTORY_S = 12.0
+
+
+class _RecordingSpotFeatures(SpotFeatures):
+    """Spotting features that also keep their last rows (the frames a command and its rest span)."""
+
+    def __init__(self, rate_hz: float, keep: int):
+        self.history = deque(maxlen=keep)
+        super().__init__(rate_hz)
+
+    def step(self, sample):
+        y = super().step(sample)
+        self.history.append(y)
+        return y
 
 
 def _streaming_base():
@@ -254,16 +312,41 @@ class AdaptiveStreamingRecogniser(_streaming_base()):
     def __init__(self, adaptation: UserAdaptation):
         self.adaptation = adaptation
         super().__init__(adaptation.model_)
+        if adaptation.online_spotting:
+            self.spot = _RecordingSpotFeatures(self.rate_hz, int(round(SPOT_HISTORY_S * self.rate_hz)))
+        self._taught_end: int | None = None   # frame after the last segment taught to the spotter
 
     def reset(self) -> None:
         super().reset()
         if hasattr(self, "adaptation"):
             self.adaptation.new_session()
+        if hasattr(self.spot, "history"):
+            self.spot.history.clear()     # frame indices start again at 0
+        self._taught_end = None
 
     def _decide(self, seg, t, t0):
         symbols = np.array(self._seg_sym[: seg.end - seg.start])
+        belief = None if self.upper is None else self.upper.belief.copy()
         event = super()._decide(seg, t, t0)
+        spotting = self._spotting_frames(seg) if self.adaptation.online_spotting else None
         if event is None:  # rejected by the stream (too few strokes, too long, too unsure): nothing to learn
             return None
-        self.adaptation.observe(event.details["index"], event.details["posterior"], symbols)
+        self.adaptation.observe(event.details["index"], event.details["posterior"], symbols,
+                                previous_belief=belief, spotting=spotting)
         return event
+
+    def _spotting_frames(self, seg):
+        """(gesture, rest) spotting features: the segment's frames, and those of the rest since the
+        previous closed segment, :data:`REST_MARGIN_S` from either end left out."""
+        hist = list(self.spot.history)
+        first = self.frame - len(hist) + 1       # frame index of hist[0]; this frame is hist[-1]
+        margin = int(round(REST_MARGIN_S * self.rate_hz))
+
+        def rows(a, b):
+            a, b = max(a, first), min(b, self.frame + 1)
+            return np.array(hist[a - first:b - first]) if b > a else np.zeros((0, self.spot.n_features))
+
+        rest_from = first if self._taught_end is None else self._taught_end + margin
+        rest = rows(rest_from, seg.start - margin)
+        self._taught_end = seg.end
+        return rows(seg.start, seg.end), rest

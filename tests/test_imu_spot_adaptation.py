@@ -1,0 +1,145 @@
+"""Adapting the gesture spotter's output bias to a new user (gestures/imu/spot_adaptation.py)."""
+
+import copy
+
+import numpy as np
+import pytest
+
+from gestures.errors import GestureError, TrainingDataError
+from gestures.imu.adaptation import UserAdaptation
+from gestures.imu.simulator import simulate_session
+from gestures.imu.spot_adaptation import MIN_BATCH_WEIGHT, SpotterAdaptation
+from gestures.imu.spotting import GestureSpotter
+from tests.imu_helpers import POPULATION, small_model
+
+NEW_USER = 2  # small_model() is trained on users 0 and 1
+
+
+def _frames(rng, n, level):
+    """Toy spotting features: rest around 0, gesture frames around ``level`` (3 features)."""
+    return rng.normal(0.0, 0.5, (n, 3)) + level
+
+
+def _toy_spotter():
+    rng = np.random.default_rng(0)
+    X = np.vstack([_frames(rng, 400, 0.0), _frames(rng, 400, 2.0)])
+    y = np.r_[np.zeros(400), np.ones(400)]
+    return GestureSpotter(n_hidden=4, epochs=200, max_restarts=0).fit(X, y)
+
+
+def _weak_user(rng, level=1.0):
+    """A user whose gestures lie nearer the rest than the trained users' (level 2)."""
+    X = np.vstack([_frames(rng, 300, 0.0), _frames(rng, 300, level)])
+    return X, np.r_[np.zeros(300), np.ones(300)]
+
+
+def test_calibration_on_a_weak_user_lowers_the_threshold_and_finds_more_of_their_gesture_frames():
+    trained = _toy_spotter()
+    spotter = copy.deepcopy(trained)
+    X, y = _weak_user(np.random.default_rng(1))
+    adaptation = SpotterAdaptation(spotter, forgetting=0.05).calibrate(X, y)
+    assert adaptation.offset_ > 0.3
+    assert spotter.b2_ == pytest.approx(trained.b2_ + adaptation.offset_)
+    test, truth = _weak_user(np.random.default_rng(2))
+    gest = truth == 1
+    assert spotter.predict(test)[gest].mean() > trained.predict(test)[gest].mean() + 0.05
+    assert spotter.score(test, truth) > trained.score(test, truth)
+
+
+def test_calibration_on_a_strong_user_raises_the_threshold():
+    spotter = _toy_spotter()
+    X, y = _weak_user(np.random.default_rng(1), level=3.5)
+    rng = np.random.default_rng(3)
+    X[:300] = rng.normal(0.0, 0.5, (300, 3)) + 0.8   # and restless between gestures
+    assert SpotterAdaptation(spotter, forgetting=0.05).calibrate(X, y).offset_ < -0.3
+
+
+def test_the_prior_keeps_the_trained_threshold_when_the_evidence_is_weak():
+    spotter = _toy_spotter()
+    X, y = _weak_user(np.random.default_rng(1))
+    free = SpotterAdaptation(copy.deepcopy(spotter), forgetting=0.05).calibrate(X, y).offset_
+    tight = SpotterAdaptation(copy.deepcopy(spotter), forgetting=0.05, prior_sd=0.01).calibrate(X, y).offset_
+    assert abs(tight) < 0.05 < abs(free)
+
+
+def test_online_batches_fade_with_the_forgetting_rate_and_are_dropped_when_negligible():
+    rng = np.random.default_rng(4)
+    slow = SpotterAdaptation(_toy_spotter(), forgetting=0.05)
+    fast = SpotterAdaptation(_toy_spotter(), forgetting=1.0)
+    weak_g, strong_g = _frames(rng, 100, 1.0), _frames(rng, 100, 3.5)
+    rest = _frames(rng, 100, 0.0)
+    for a in (slow, fast):
+        for _ in range(5):
+            a.observe(weak_g, rest)    # a weak user first ...
+        a.observe(strong_g, rest)      # ... who then waves strongly once
+    # total forgetting: only the last command counts; slow forgetting still remembers the weak ones
+    assert fast.info()["online_batches"] == 1
+    assert slow.info()["online_batches"] == 6
+    assert slow.offset_ > fast.offset_
+    n = int(np.ceil(np.log(MIN_BATCH_WEIGHT) / np.log(0.95))) + 2
+    for _ in range(n):
+        slow.observe(strong_g, rest)
+    assert slow.info()["online_batches"] < n
+
+
+def test_bad_spotter_calibration_is_refused_and_changes_nothing():
+    spotter = _toy_spotter()
+    bias = spotter.b2_
+    adaptation = SpotterAdaptation(spotter, forgetting=0.05)
+    X, y = _weak_user(np.random.default_rng(1))
+    with pytest.raises(TrainingDataError, match="both"):
+        adaptation.calibrate(X, np.ones(len(X)))
+    with pytest.raises(TrainingDataError, match="labels"):
+        adaptation.calibrate(X, y[:-1])
+    assert spotter.b2_ == bias and adaptation.offset_ == 0.0
+    with pytest.raises(GestureError, match="forgetting"):
+        SpotterAdaptation(spotter, forgetting=-0.1)
+    with pytest.raises(GestureError, match="prior_sd"):
+        SpotterAdaptation(spotter, forgetting=0.1, prior_sd=0.0)
+    with pytest.raises(GestureError, match="not fitted"):
+        SpotterAdaptation(GestureSpotter(), forgetting=0.1)
+
+
+def test_user_calibration_adapts_a_private_spotter_and_leaves_the_shared_one_alone():
+    model = small_model()
+    bias = model.spotter_.b2_
+    cal = simulate_session(NEW_USER, 10000, POPULATION, commands=list(range(5)) * 2)
+    adapted = UserAdaptation(model).calibrate(cal.samples, cal.segments)
+    assert adapted.spotting_.offset_ != 0.0
+    assert adapted.model_.spotter_.b2_ == pytest.approx(bias + adapted.spotting_.offset_)
+    assert model.spotter_.b2_ == bias
+    kept = UserAdaptation(model, adapt_spotter=False).calibrate(cal.samples, cal.segments)
+    assert kept.model_.spotter_.b2_ == bias
+
+
+def test_an_online_spotting_stream_teaches_segments_as_gesture_and_the_rest_as_rest():
+    model = small_model()
+    adaptation = UserAdaptation(model, online_spotting=True, min_posterior=0.0)
+    seen = []
+    original = adaptation.spotting_.observe
+
+    def record(gesture, rest):
+        seen.append((len(gesture), len(rest)))
+        original(gesture, rest)
+
+    adaptation.spotting_.observe = record
+    test = simulate_session(NEW_USER, 7, POPULATION)
+    events = adaptation.stream().run(test.timestamps, test.samples)
+    assert len(seen) == len(events) > 0
+    for (n_gesture, n_rest), e in zip(seen, events):
+        assert n_gesture == e.segment.end - e.segment.start      # every frame of the segment
+    assert all(n_rest > 0 for _, n_rest in seen[1:])             # the rests between gestures
+    assert adaptation.spotting_.info()["online_batches"] == len(events)
+
+
+def test_soft_context_counts_the_filters_expected_transitions():
+    adaptation = UserAdaptation(small_model(), online_lower=False, soft_context=True)
+    sure = adaptation._expected_transitions(np.eye(5)[2], np.eye(5)[0])
+    np.testing.assert_allclose(sure, np.outer(np.eye(5)[2], np.eye(5)[0]))  # sure of both: one count
+    tie = adaptation._expected_transitions(np.array([0.5, 0.5, 0, 0, 0]), np.array([0, 0, 0.4, 0.6, 0]))
+    assert tie.sum() == pytest.approx(1.0)
+    np.testing.assert_allclose(tie.sum(axis=0), [0, 0, 0.4, 0.6, 0], atol=1e-12)  # columns: the posterior
+    assert tie[0, 2] > 0 and tie[1, 2] > 0 and tie[0, 3] > 0 and tie[1, 3] > 0
+    adaptation.observe(2)
+    adaptation.observe(0, posterior=np.array([0.7, 0.3, 0, 0, 0]), previous_belief=np.eye(5)[2])
+    np.testing.assert_allclose(adaptation.transition_counts_[2, :2], [0.7, 0.3])
