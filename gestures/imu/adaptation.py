@@ -29,7 +29,10 @@ learnt from that person without a full training set:
   ``ρ`` (``codebook_relevance``, frames per centroid) playing the role ``r`` plays for the
   emissions; a centroid the user's gestures never come near stays where it was, so symbol
   ``k`` keeps its meaning and the trained HMMs stay valid.  The scaler, the transitions inside
-  the gesture HMMs, the spotting network and the soft-evidence calibration are kept.
+  the gesture HMMs, the spotting network's weights and the soft-evidence calibration are kept;
+  only the network's output bias moves (stop 13, :mod:`gestures.imu.spot_adaptation`: a MAP offset
+  fitted to the calibration recording's frames, so a user who waves more weakly than the
+  training users is not missed).
 
 * **online adaptation** (as the session goes): every command the recogniser emits teaches
   (self-training on the user's *recognised* commands, no ground truth):
