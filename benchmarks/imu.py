@@ -30,8 +30,8 @@ With --holdout users the test sessions are also run with the model adapted to ea
 commands, the lower HMMs learn from the user's own recognised commands as the sessions go,
 with forgetting --forgetting per command) and "calibrated" (first --calibration prompted
 repetitions of each command move the K-means codebook to the user, adapt the lower HMMs'
-emissions and the spotting network's output bias (gestures.imu.spot_adaptation: a weak user's
-gestures are no longer missed), then online).  A user's test sessions are
+emissions and the spotting network's output bias (gestures.imu.spot_adaptation: meant for a user
+whose gestures sit just under the trained threshold), then online).  A user's test sessions are
 streamed in order and the adaptation carries over from one to the next; every command is
 decided before it is learnt from.  The calibration recording is a session of its own (session
 index 10000 of the user, commands prompted in turn), never a test session.

@@ -1,12 +1,14 @@
 """Adapting the gesture spotter's output bias to a new user (gestures/imu/spot_adaptation.py)."""
 
 import copy
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from gestures.errors import GestureError, TrainingDataError
 from gestures.imu.adaptation import UserAdaptation
+from gestures.imu.persistence import load_recogniser, save_recogniser
 from gestures.imu.simulator import simulate_session
 from gestures.imu.spot_adaptation import MIN_BATCH_WEIGHT, SpotterAdaptation
 from gestures.imu.spotting import GestureSpotter
@@ -79,7 +81,8 @@ def test_online_batches_fade_with_the_forgetting_rate_and_are_dropped_when_negli
     n = int(np.ceil(np.log(MIN_BATCH_WEIGHT) / np.log(0.95))) + 2
     for _ in range(n):
         slow.observe(strong_g, rest)
-    assert slow.info()["online_batches"] < n
+    # the batches kept are those whose weight 0.95**age is still >= MIN_BATCH_WEIGHT: ages 0..89
+    assert slow.info()["online_batches"] == int(np.floor(np.log(MIN_BATCH_WEIGHT) / np.log(0.95))) + 1 == 90
 
 
 def test_bad_spotter_calibration_is_refused_and_changes_nothing():
@@ -110,6 +113,33 @@ def test_user_calibration_adapts_a_private_spotter_and_leaves_the_shared_one_alo
     assert model.spotter_.b2_ == bias
     kept = UserAdaptation(model, adapt_spotter=False).calibrate(cal.samples, cal.segments)
     assert kept.model_.spotter_.b2_ == bias
+
+
+def test_a_saved_adapted_recogniser_keeps_its_spotter_offset(tmp_path):
+    model = small_model()
+    cal = simulate_session(NEW_USER, 10000, POPULATION, commands=list(range(5)) * 2)
+    adapted = UserAdaptation(model).calibrate(cal.samples, cal.segments)
+    assert abs(adapted.spotting_.offset_) > 1e-3
+    path = save_recogniser(adapted.model_, tmp_path / "user2.npz")
+    loaded = load_recogniser(path)
+    # the file holds the network's float32 bias: the offset survives to float32 precision
+    assert loaded.spotter_.b2_ == pytest.approx(adapted.model_.spotter_.b2_, abs=1e-6)
+    assert loaded.spotter_.b2_ != pytest.approx(model.spotter_.b2_, abs=1e-4)
+
+
+def test_a_calibration_recording_without_rest_is_refused_before_anything_moves():
+    model = small_model()
+    cal = simulate_session(NEW_USER, 10000, POPULATION, commands=list(range(5)))
+    first, last = cal.segments[0].start, cal.segments[-1].end
+    # each prompted gesture runs on to the next one's start, so no rest frame is left
+    ends = [s.start for s in cal.segments[1:]] + [last]
+    cropped = [replace(s, start=s.start - first, end=e - first) for s, e in zip(cal.segments, ends)]
+    adaptation = UserAdaptation(model)
+    codebook = adaptation.model_.lower_.centroids_.copy()
+    with pytest.raises(TrainingDataError, match="no rest between its prompted gestures"):
+        adaptation.calibrate(cal.samples[first:last], cropped)
+    assert adaptation.spotting_.offset_ == 0.0
+    np.testing.assert_array_equal(adaptation.model_.lower_.centroids_, codebook)
 
 
 def test_an_online_spotting_stream_teaches_segments_as_gesture_and_the_rest_as_rest():

@@ -31,8 +31,8 @@ learnt from that person without a full training set:
   ``k`` keeps its meaning and the trained HMMs stay valid.  The scaler, the transitions inside
   the gesture HMMs, the spotting network's weights and the soft-evidence calibration are kept;
   only the network's output bias moves (stop 13, :mod:`gestures.imu.spot_adaptation`: a MAP offset
-  fitted to the calibration recording's frames, so a user who waves more weakly than the
-  training users is not missed).
+  fitted to the calibration recording's frames, meant for a user who waves more weakly than
+  the training users, whose gestures the trained spotter misses).
 
 * **online adaptation** (as the session goes): every command the recogniser emits teaches
   (self-training on the user's *recognised* commands, no ground truth):
@@ -218,6 +218,11 @@ class UserAdaptation:
             prompted = np.zeros(len(x))
             for a, b, _ in parsed:
                 prompted[a:b] = 1.0
+            if prompted.min() == 1.0:
+                raise TrainingDataError(
+                    "the calibration recording has no rest between its prompted gestures, so the spotter "
+                    "cannot be adapted from it: record some rest between them, or use "
+                    "UserAdaptation(adapt_spotter=False)")
             self.spotting_.calibrate(SpotFeatures(self.model_.rate_hz).transform(x), prompted)
         self._move_codebook(V, np.concatenate([np.arange(a, b) for a, b, _ in parsed]))
         symbols = self.model_.lower_.symbols(V)

@@ -10,8 +10,9 @@ says "gesture" when ``logit(output) + δ >= 0``.  The hidden layer, the features
 counters stay as trained.
 
 ``δ`` is maximum a posteriori under a logistic likelihood of labelled frames of this user and
-a Gaussian prior ``δ ~ N(0, prior_sd²)`` (``prior_sd`` in logit units: the trained threshold is
-believed right to about one unit, a factor e in the odds):
+a Gaussian prior ``δ ~ N(0, prior_sd²)`` (``prior_sd`` in logit units; against the thousands of
+frames of a calibration recording the prior barely acts, so ``δ`` is in effect a maximum-likelihood
+fit of the frames):
 
     δ* = argmin  Σ_i w_i [softplus(z_i + δ) - y_i (z_i + δ)] + δ² / (2 prior_sd²)
 
@@ -23,7 +24,7 @@ solved by Newton's method).  The labelled frames come from two places:
 * **online** (as the session goes, no ground truth): the frames of every segment the recogniser
   made a *confident* command of are 1, the frames of the rest before it (less a margin at both
   ends) are 0; every batch's weight is multiplied by ``λ = 1 - forgetting`` at each new
-  command, so the user's recent motion counts most (the same forgetting rate as the rest of
+  confident command, so the user's recent motion counts most (the same forgetting rate as the rest of
   :mod:`gestures.imu.adaptation`).  A batch whose weight falls below
   :data:`MIN_BATCH_WEIGHT` is dropped.
 
@@ -37,6 +38,7 @@ from __future__ import annotations
 from collections import deque
 
 import numpy as np
+import torch
 
 from gestures.errors import GestureError, TrainingDataError
 from gestures.imu.spotting import GestureSpotter, _sigmoid
@@ -129,6 +131,10 @@ class SpotterAdaptation:
                 break
         self.offset_ = float(d)
         self.spotter.b2_ = self.trained_bias_ + self.offset_
+        # the network's own bias too, so that a saved adapted model (its state dict) keeps the
+        # offset; the spotter computes with ``b2_``, which stays the exact float
+        with torch.no_grad():
+            self.spotter.network_.output.bias.fill_(self.spotter.b2_)
 
     def info(self) -> dict:
         return {"spotter_offset": self.offset_, "online_batches": len(self._online),
