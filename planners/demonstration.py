@@ -478,14 +478,22 @@ class DemonstrationPlanner:
         centre of a cube the carry passes over jumps as the hand and the carried cube hide
         parts of it, which looks like motion (a stack's lower cube, seen only as slivers
         beside the cube on it, "moved" 3.6 cm while the hidden grasped cube could not be
-        measured at all).  Without any such cube, every cube is a candidate, as before."""
+        measured at all).  Without any such cube, every cube is a candidate, as before.
+
+        "Near" is every cube a hand pixel touched (within ``near_m``) during the grasp, not only
+        the one the frame's situation names: a large hand's palm and wrist hide a second cube
+        ("unknown", which outranks "near") while its fingers pinch the grasped one, seen beside
+        them (development stream 6 no. 13, hand x1.21: blue, 11 cm behind the pinched green,
+        was named in every grasp frame and green's 27 cm carry was not counted)."""
         a, b = runs[i][1], runs[i][2]
         votes = [which[t] for t in range(a, b + 1) if which[t] is not None]
+        touched = set(votes) | {name for name, gap in obs.cube_gap_px.items()
+                                if (np.asarray(gap[a:b + 1]) * obs.metres_per_pixel <= self.rules.near_m).any()}
         after = runs[i + 1] if i + 1 < len(runs) else None
         if after and after[0] == TL:
             moved = _displacements(obs, after[1], after[2])
-            if votes:
-                moved = {k: d for k, d in moved.items() if k in votes}
+            if touched:
+                moved = {k: d for k, d in moved.items() if k in touched}
             if moved:
                 name, d = max(moved.items(), key=lambda kv: kv[1])
                 if d >= self.rules.move_m:

@@ -400,3 +400,29 @@ def test_a_cube_is_under_a_chain_of_cubes_only_if_each_was_last_seen_after_the_o
     # red last seen before green was: red cannot have been put on it
     seen_before = {"green": (5, None, np.array([140.0, 70.0])), "red": (2, None, np.array([155.0, 70.0]))}
     assert not planner.rules._under_a_cube(obs, t, "green", seen_before)
+
+
+def test_the_cube_pinched_beside_the_hand_is_grasped_not_one_hidden_under_a_large_palm():
+    """Development stream 6 no. 13 (hand x1.21): while the fingers pinch green, seen beside them,
+    the large palm and wrist cover blue, 11 cm behind; a hidden cube outranks a near one in the
+    frame's situation, so every grasp frame named blue.  Green is what the carry moved."""
+    demo = ToyDemo(toy_cubes())
+    green = demo.cubes["green"] + [0, HAND_RADIUS]
+    under_palm = ("red",)
+    demo.frames("open", (100, 190), (100, 190), 3)
+    demo.frames("reach", (100, 190), green, 8)
+    demo.frames("pregrasp", green, green, 4, hide=under_palm)
+    demo.frames("pinch", green, green, 5, hide=under_palm)
+    target = demo.cubes["blue"] + [0, HAND_RADIUS]
+    lifted = green + 0.3 * (target - green)
+    demo.frames("hold", green, lifted, 5, carry="green", hide=under_palm)   # the palm leaves red late
+    demo.frames("hold", lifted, target, 9, carry="green")
+    demo.cubes["green"] = demo.cubes["blue"].copy()
+    demo.frames("release", target, target, 4)
+    demo.frames("open", target, target + [0, -40], 6)
+    obs = demo.observations()
+    _, which = DemonstrationPlanner().rules.situations(obs)
+    grasp_and_lift = [t for t, row in enumerate(demo.rows) if row[0] == "pinch" or (row[0] == "hold" and "red" in row[3])]
+    assert {which[t] for t in grasp_and_lift} == {"red"}          # the situation names the hidden cube
+    reading = DemonstrationPlanner().read(obs)
+    assert [str(t) for t in to_program(reading)] == ["TE green", "G green", "TL green->blue", "R green on blue"]
