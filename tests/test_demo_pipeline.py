@@ -98,3 +98,15 @@ def test_frames_without_a_hand_or_with_two_hands_are_undetermined_with_the_reaso
     assert list(obs.shapes[1:]) == [-1, -1]
     assert "no skin" in obs.no_hand_reason[1] or "not a hand" in obs.no_hand_reason[1]
     assert "two hand-sized skin blobs" in obs.no_hand_reason[2]
+
+
+def test_a_large_hand_whose_palm_hides_a_second_cube_is_read_as_the_cube_it_pinched(recogniser):
+    """Development stream 6 no. 13 (``run_demos(..., seed=6)``; hand x1.21): while the fingers
+    pinch green, the palm and wrist hide blue 11 cm behind them, and every grasp frame's
+    situation names blue.  The reader chose blue among the cubes so named and refused the
+    demonstration ("blue released on the desk"); the grasped cube is the one of the cubes the
+    hand touched that the carry moved."""
+    demo = render_demonstration(["red", "green", "blue"], seed=1045699617)
+    assert demo.metadata["generator"]["subject"]["scale"] > 1.2
+    program, reading, obs = program_from_demonstration(demo, recogniser)
+    assert program == order_to_therbligs(["red", "green", "blue"])
