@@ -20,15 +20,16 @@ from __future__ import annotations
 from typing import Any, Callable
 
 import numpy as np
+import py_trees
 from py_trees.common import Access
 from py_trees.ports import NoDataAvailable, PortInformation
 
 from skills import pick_place as skills
 from skills.base import Skill
-from skills.perception import CubeEstimate
+from skills.perception import CUBE_SIZE, CubeEstimate
 
 from .registry import NodeKind, register
-from .skill_behaviour import SkillBehaviour
+from .skill_behaviour import CUBES_NAMESPACE, SkillBehaviour
 
 __all__ = ["Search", "SearchPrecisely", "TransportEmpty", "Grasp", "TransportLoaded", "Release", "SearchClear",
            "PutDown", "SKILL_BEHAVIOURS"]
@@ -64,27 +65,54 @@ class Search(SkillBehaviour):
 
 
 class SearchPrecisely(SkillBehaviour):
-    """SHP: look at ``colour`` with the wrist camera near ``estimate``; write the refined estimate."""
+    """SHP: look at ``colour`` with the wrist camera near ``estimate``; write the refined estimate.
+
+    ``full_view`` (optional): fail unless that share of the cube's top face shows (see
+    :class:`skills.pick_place.SearchPrecisely`); the compiled trees ask it of a place target.
+    """
 
     skill_type, therblig = skills.SearchPrecisely, "SHP"
-    INPUT_PORTS = {"colour": _COLOUR, "estimate": _estimate("where the cube is believed to be")}
+    INPUT_PORTS = {"colour": _COLOUR, "estimate": _estimate("where the cube is believed to be"),
+                   "full_view": PortInformation(data_type=float, required=False, default_value=0.0,
+                                                description="share of the top face that must show (0: any sighting)")}
     OUTPUT_PORTS = {"refined": _estimate("where the wrist camera sees the cube (written on success)")}
 
     def make_skill(self, build: Callable[..., Skill]) -> Skill:
+        full_view = float(self.read_input("full_view"))
+        if full_view > 0.0 and self.skill_factory is None:  # a factory's stand-in has no pixels to count
+            return build(self.arm, self.read_input("colour"), self.read_input("estimate"), full_view=full_view)
         return build(self.arm, self.read_input("colour"), self.read_input("estimate"))
 
     def on_success(self, value: Any) -> None:
         self._set_output("refined", value)
 
 
+def tallest_top(but: str | None = None) -> float | None:
+    """The highest cube top [m] among the cube estimates on the blackboard (``but`` left out), or None.
+
+    What TE and TL must carry the hand over (:meth:`skills.pick_place.GeneratorSkill.travel`): the
+    estimates are the robot's latest sightings of every cube, a tower's top among them.
+    """
+    storage = py_trees.blackboard.Blackboard.storage
+    tops = [float(v.position[2]) + CUBE_SIZE / 2.0 for k, v in storage.items()
+            if k.startswith(CUBES_NAMESPACE + "/") and isinstance(v, CubeEstimate) and v.colour != but]
+    return max(tops) if tops else None
+
+
 class TransportEmpty(SkillBehaviour):
-    """TE: open the hand and move it to the pre-grasp pose above ``estimate``."""
+    """TE: open the hand and move it to the pre-grasp pose above ``estimate``.
+
+    The hand crosses the table above the tallest cube the blackboard knows (:func:`tallest_top`);
+    a skill factory's stand-in is built as before, without it.
+    """
 
     skill_type, therblig = skills.TransportEmpty, "TE"
     INPUT_PORTS = {"estimate": _estimate("the cube to reach")}
     OUTPUT_PORTS: dict[str, PortInformation] = {}
 
     def make_skill(self, build: Callable[..., Skill]) -> Skill:
+        if self.skill_factory is None:
+            return build(self.arm, self.read_input("estimate"), clear_top=tallest_top())
         return build(self.arm, self.read_input("estimate"))
 
 
@@ -107,7 +135,11 @@ class Grasp(SkillBehaviour):
 
 
 class TransportLoaded(SkillBehaviour):
-    """TL: carry ``colour`` to above ``onto``; a ``dropped`` failure empties the hand (``/held``)."""
+    """TL: carry ``colour`` to above ``onto``; a ``dropped`` failure empties the hand (``/held``).
+
+    The held cube crosses the table above the tallest other cube the blackboard knows
+    (:func:`tallest_top`); a skill factory's stand-in is built as before, without it.
+    """
 
     skill_type, therblig = skills.TransportLoaded, "TL"
     hand_access = Access.WRITE
@@ -115,7 +147,10 @@ class TransportLoaded(SkillBehaviour):
     OUTPUT_PORTS: dict[str, PortInformation] = {}
 
     def make_skill(self, build: Callable[..., Skill]) -> Skill:
-        return build(self.arm, self.read_input("colour"), self.read_input("onto"))
+        colour = self.read_input("colour")
+        if self.skill_factory is None:
+            return build(self.arm, colour, self.read_input("onto"), clear_top=tallest_top(but=colour))
+        return build(self.arm, colour, self.read_input("onto"))
 
     def on_failure(self, reason: str) -> None:
         if reason.startswith("dropped"):

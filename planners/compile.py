@@ -177,6 +177,10 @@ def make_node(tag: str, name: str | None = None, *, children: Sequence[py_trees.
 
 # -- the compiler ----------------------------------------------------------------------------
 _TABLE_SPOT = "table_"  # internal name of the spot where a cube is set down on the table: table_<cube>
+#: Share of a place target's top face the wrist camera must see before x is released on it (SHP's
+#: ``full_view``).  An undisturbed look sees about 1.07 of it (the face and a side face's rim); past a
+#: cube held low or tilted, 0.68-0.79 showed and the estimates were 0.7-1.1 cm off (issue 15).
+TARGET_FULL_VIEW = 0.9
 
 
 def _key(name: str) -> str:
@@ -289,7 +293,10 @@ def _place(n: int, x: str, y: str, level: int, base: str, *, max_grasp_attempts:
         # The last look before R: y must still be where the tower needs it.  If it is not (knocked
         # away while x was carried), x goes back where it was picked ({cubes/x} still says where)
         # rather than onto the displaced y, and the failure sends the tree to repair the tower.
-        shp = make_node("SearchPrecisely", f"SHP {y}", colour=y, estimate=_key(y), refined=_key(y))
+        # y must show its whole top face: past a held cube that hangs low or tilted the near part of
+        # y is hidden and the centre of what shows is off (TARGET_FULL_VIEW); then x goes back too.
+        shp = make_node("SearchPrecisely", f"SHP {y}", colour=y, estimate=_key(y), refined=_key(y),
+                        full_view=str(TARGET_FULL_VIEW))
         if level > 1:
             shp = make_node("Sequence", f"{y} still at level {level - 1}?", children=[
                 shp, make_node("AtLevel", f"{y} at level {level - 1} on {base}?", cube=_key(y), base=_key(base),

@@ -38,6 +38,9 @@ APPROACH_SPEED = 0.15  # m/s, peak TCP speed of the straight-line approach and r
 GRIPPER_TIMEOUT = 2.0  # s the fingers may take to open or close
 HELD_WIDTH_TOLERANCE = 0.012  # m; a held cube keeps the pads about one cube apart
 PARK_TOLERANCE = 1e-3  # rad: an arm this close to its park configuration is already parked
+#: m the fingertips, or the bottom of a held cube (both about half a cube below the TCP), keep above
+#: the tallest cube standing while TE and TL carry the hand across the table (``clear_top``).
+TRAVEL_CLEARANCE = 0.05
 # A cube whose blob has fewer pixels than this share of its top face is too hidden to check: with at
 # least half the face in view, the centre of what shows is within a quarter cube of the true one,
 # well inside the half cube by which a tower check (AtLevel) allows a cube to stand off its base.
@@ -134,6 +137,29 @@ class GeneratorSkill(Skill):
         top = estimate.position + np.array([0.0, 0.0, CUBE_SIZE / 2.0 + height])
         return Pose(top, top_down_orientation(yaw))
 
+    def travel(self, goal: Pose, clear_top: float | None) -> Generator[None, None, Pose]:
+        """Cross the table to ``goal`` above everything standing: the pose the hand arrives at.
+
+        ``clear_top`` is the height [m] of the tallest cube top standing (``None``: nothing to
+        clear).  TE and TL aim at a height over their own target, and a joint motion between two
+        such poses sweeps the hand (and a held cube) through a taller tower on the way: in issue 15
+        that knocked towers down, and a cube knocked to within 0.14 m of the UR3's base could not
+        be reached again.  So the hand first rises straight up until it clears that top by
+        :data:`TRAVEL_CLEARANCE`, and arrives over the target no lower; a lower target is then
+        reached by the straight line of G or R.  Nothing changes when the goal is already higher.
+        """
+        if clear_top is None:
+            yield from self.move_joint(goal)
+            return goal
+        travel_z = float(clear_top) + CUBE_SIZE / 2.0 + TRAVEL_CLEARANCE
+        here = self.arm.forward_kinematics(self.arm.joint_positions())
+        if here.position[2] < travel_z - 1e-3:
+            yield from self.move_line(Pose(np.array([*here.position[:2], travel_z]), here.orientation))
+        if goal.position[2] < travel_z:
+            goal = Pose(np.array([*goal.position[:2], travel_z]), goal.orientation)
+        yield from self.move_joint(goal)
+        return goal
+
 
 class Search(GeneratorSkill):
     """SH: find a cube by colour in the image of the camera above the workspace.
@@ -165,13 +191,22 @@ class Search(GeneratorSkill):
 
 
 class SearchPrecisely(GeneratorSkill):
-    """SHP: look at the cube with the eye-in-hand camera and refine the estimate."""
+    """SHP: look at the cube with the eye-in-hand camera and refine the estimate.
+
+    ``full_view`` (a share of the top face's pixels, 0 = any sighting): the look fails when less of
+    the cube's top face shows.  SHP of a place target looks past the held cube, and a cube held
+    lower or tilted (grasped where it fell) hides the near part of the target's face; the centre
+    of what shows is then off toward the far edge (issue 15: 952 of about 1392 pixels, the
+    estimate 1.1 cm off, the cube released 1.8 cm beside its base), while an undisturbed look
+    sees the whole face (about 1.07 of it, with the rim of a side face).
+    """
 
     name = "SHP"
 
-    def __init__(self, arm: Arm, colour: str, estimate: CubeEstimate, camera: str = "wrist"):
+    def __init__(self, arm: Arm, colour: str, estimate: CubeEstimate, camera: str = "wrist", full_view: float = 0.0):
         super().__init__(arm)
         self.colour, self.estimate, self.camera = colour, estimate, camera
+        self.full_view = float(full_view)
 
     def run(self):
         if self.camera not in self.arm.cameras:
@@ -183,6 +218,12 @@ class SearchPrecisely(GeneratorSkill):
         if shift > 2.0 * CUBE_SIZE:
             return SkillResult.failure(
                 f"wrist camera sees {self.colour} {shift * 100:.1f} cm from the estimate: another cube?")
+        if self.full_view > 0.0:
+            expected = _top_face_pixels(image, refined)
+            if refined.pixels < self.full_view * expected:
+                return SkillResult.failure(
+                    f"{self.colour} partly hidden from the {self.camera} camera ({refined.pixels} of about "
+                    f"{expected:.0f} pixels, {self.full_view:.0%} wanted)")
         return SkillResult.success(refined)
 
 
@@ -191,13 +232,14 @@ class TransportEmpty(GeneratorSkill):
 
     name = "TE"
 
-    def __init__(self, arm: Arm, estimate: CubeEstimate, height: float = APPROACH_HEIGHT):
+    def __init__(self, arm: Arm, estimate: CubeEstimate, height: float = APPROACH_HEIGHT,
+                 clear_top: float | None = None):
         super().__init__(arm)
-        self.estimate, self.height = estimate, height
+        self.estimate, self.height, self.clear_top = estimate, height, clear_top
 
     def run(self):
         self.arm.gripper.open()
-        yield from self.move_joint(self.oriented_above(self.estimate, self.height))
+        yield from self.travel(self.oriented_above(self.estimate, self.height), self.clear_top)
         if not (yield from self.wait_gripper()):
             return SkillResult.failure("gripper did not open")
         return SkillResult.success()
@@ -237,16 +279,28 @@ class TransportLoaded(GeneratorSkill):
 
     name = "TL"
 
-    def __init__(self, arm: Arm, colour: str, onto: CubeEstimate, height: float = APPROACH_HEIGHT):
+    def __init__(self, arm: Arm, colour: str, onto: CubeEstimate, height: float = APPROACH_HEIGHT,
+                 clear_top: float | None = None):
         super().__init__(arm)
-        self.colour, self.onto, self.height = colour, onto, height
+        self.colour, self.onto, self.height, self.clear_top = colour, onto, height, clear_top
 
     def run(self):
         if not self.arm.gripper.finger_contact():
             return SkillResult.failure(f"dropped: {self.colour} is not in the hand")
-        # The held cube's bottom must clear the target's top face by ``height``.
+        # The held cube's bottom must clear the target's top face by ``height`` (and, with
+        # ``clear_top``, every tower on the way: see GeneratorSkill.travel).
+        pose = self.oriented_above(self.onto, self.height + CUBE_SIZE)
+        if self.clear_top is not None:
+            travel_z = float(self.clear_top) + CUBE_SIZE / 2.0 + TRAVEL_CLEARANCE
+            here = self.arm.forward_kinematics(self.arm.joint_positions())
+            if here.position[2] < travel_z - 1e-3:
+                yield from self.move_line(Pose(np.array([*here.position[:2], travel_z]), here.orientation))
+                if not self.arm.gripper.finger_contact():
+                    return SkillResult.failure(f"dropped: {self.colour} fell out of the hand while rising")
+            if pose.position[2] < travel_z:
+                pose = Pose(np.array([*pose.position[:2], travel_z]), pose.orientation)
         q0 = self.arm.joint_positions()
-        goal = self.arm.inverse_kinematics(self.oriented_above(self.onto, self.height + CUBE_SIZE), seed=q0)
+        goal = self.arm.inverse_kinematics(pose, seed=q0)
         self.arm.execute(plan_joint_motion(q0, goal, self.arm.limits))
         while self.arm.is_executing():
             if not self.arm.gripper.finger_contact():

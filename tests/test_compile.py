@@ -132,8 +132,9 @@ def test_the_target_is_looked_at_closely_before_release_unless_told_not_to():
     assert names.index("TL red->blue") < names.index("SHP blue") < names.index("R red on blue")
     root = compile(order_to_therbligs(["blue", "red"]))
     shp = {n.name: n for n in root.iterate()}["SHP blue"]
+    # it must see blue's whole top face: past a held cube hanging low, part of it is hidden (issue 15)
     assert isinstance(shp, SearchPrecisely) and shp.port_spec == {"colour": "blue", "estimate": "{cubes/blue}",
-                                                                  "refined": "{cubes/blue}"}
+                                                                  "refined": "{cubes/blue}", "full_view": "0.9"}
     names = leaves(compile(order_to_therbligs(["blue", "red"]), refine_target=False))
     assert "SHP blue" not in names and "put red back" not in names
 

@@ -150,7 +150,8 @@ def test_a_program_written_by_the_exporter_before_the_registry_still_loads(tmp_p
     path = "tests/data/program_before_registry.xml"
     loaded = load_xml(path)
     # written by the compiler of that time (before subtrees, and before the per-tower height look
-    # of issue 15): it loads as the program it was, with its placements and its checks
+    # of issue 15): it loads as the program it was, with its placements and its checks (its node
+    # model, which lists every registered node's ports, carries SHP's full_view port since)
     assert placements(loaded) == [("red", "blue"), ("green", "red")]
     names = [n.name for n in loaded.iterate()]
     assert "1 red on blue already?" in names and "tower intact?" in names

@@ -47,7 +47,7 @@ def test_nodes_model_declares_our_actions_and_conditions_with_their_ports(progra
     assert set(actions) == {cls.__name__ for cls in SKILL_BEHAVIOURS}
     assert set(conditions) == {"Holding", "On", "AtLevel"}
     shp = actions["SearchPrecisely"]
-    assert {p.get("name") for p in shp.findall("input_port")} == {"colour", "estimate"}
+    assert {p.get("name") for p in shp.findall("input_port")} == {"colour", "estimate", "full_view"}
     assert [p.get("name") for p in shp.findall("output_port")] == ["refined"]
     assert shp.find("input_port[@name='colour']").get("type") == "std::string"
     assert conditions["On"].find("input_port[@name='tolerance']").get("default") == "0.01"

@@ -165,6 +165,7 @@
     <Action ID="SearchPrecisely">
       <input_port name="colour" type="std::string">colour of the cube this therblig acts on</input_port>
       <input_port name="estimate" type="CubeEstimate">where the cube is believed to be</input_port>
+      <input_port name="full_view" type="double" default="0.0">share of the top face that must show (0: any sighting)</input_port>
       <output_port name="refined" type="CubeEstimate">where the wrist camera sees the cube (written on success)</output_port>
     </Action>
     <Action ID="TransportEmpty">
