@@ -84,8 +84,10 @@ Recovery:
 * TL fails with ``dropped``: the carry retry runs again; ``holding x`` now fails, so x is found
   again, picked and carried, at most ``max_replace_attempts`` times.
 * The target is not where the tower needs it when the hand arrives (knocked away: the wrist
-  camera does not see it, or sees it below its level): x is not released onto it but put back
-  on the table where it was picked (``{cubes/x}`` still holds the pick estimate), and the
+  camera does not see it, or sees it below its level), or the wrist camera sees only part of its
+  top face (less than :data:`TARGET_FULL_VIEW`: a cube held low or tilted, picked where it fell,
+  hides the near part, and the centre of what shows is off): x is not released onto it but put
+  back on the table where it was picked (``{cubes/x}`` still holds the pick estimate), and the
   placement fails.
 * A placement fails (any of the above gave up, or after R the wrist camera does not see x on y),
   or the last look finds the top missing: the repair loop starts again from level 1, at most
