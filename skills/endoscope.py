@@ -165,22 +165,48 @@ def detect_marker(frame: RGBDImage, rgb, min_pixels: int = MIN_PIXELS,
 
 
 def _largest_blob(img: np.ndarray, rgb, min_pixels: int, tolerance: float):
-    """Rows and columns of the largest blob of the marker colour in ``img``, or ``None``."""
-    from scipy import ndimage
+    """Rows and columns of the largest blob of the marker colour in ``img``, or ``None``.
 
-    # channel by channel (numpy's max over a last axis of length 3 costs fifteen times more);
-    # the chromaticity test |c − c_want| < tol written without division:
-    # |rgb − c_want · S| < tol · S with S = r + g + b
-    r, g, b = img[..., 0], img[..., 1], img[..., 2]
-    spread = np.maximum(np.maximum(r, g), b).astype(np.int16) - np.minimum(np.minimum(r, g), b)
+    A pixel matches when it is saturated (max − min of its RGB above :data:`MIN_SATURATION`) and
+    its chromaticity is within ``tolerance`` of the marker's.  The saturation test is the cheap
+    one (on ``uint8``) and most of the tissue fails it, so the chromaticity is computed only on
+    the saturated pixels: the same float32 operations on each of them as on the whole image (a
+    test holds it to the former whole-image code), at a fraction of the cost.
+    """
+    height, width = img.shape[:2]
+    # the channels as contiguous planes: numpy's loops on a channel view (a stride of 3 bytes)
+    # are not vectorised and cost several times the copy
+    r, g, b = (plane.ravel() for plane in np.moveaxis(img, -1, 0).copy())
+    # max >= min, so the uint8 difference cannot wrap (the former code took it in int16)
+    saturated = np.flatnonzero(np.maximum(np.maximum(r, g), b) - np.minimum(np.minimum(r, g), b) > MIN_SATURATION)
+    if len(saturated) < min_pixels:  # the matches are among the saturated pixels
+        return None
+    ok = _chromaticity_match(r[saturated], g[saturated], b[saturated], rgb, tolerance)
+    flat = saturated[ok]
+    if len(flat) < min_pixels:
+        return None
+    match = np.zeros(height * width, dtype=bool)
+    match[flat] = True
+    match = match.reshape(height, width)
+    return _largest_component(match, flat // width, flat % width, min_pixels)
+
+
+def _chromaticity_match(r, g, b, rgb, tolerance: float):
+    """Whether each pixel's chromaticity (r, g, b) / (r + g + b) lies within ``tolerance`` of
+    the marker's, written without division: |rgb − c_want · S| < tol · S with S = r + g + b
+    (float32, as the detector always computed it)."""
     want = np.asarray(rgb, dtype=np.float32)
     want = want / want.sum()
     total = r.astype(np.float32) + g + b + np.float32(1e-3)
     dr, dg, db = r - want[0] * total, g - want[1] * total, b - want[2] * total
-    match = (dr * dr + dg * dg + db * db < (tolerance * tolerance) * (total * total)) & (spread > MIN_SATURATION)
-    vs, us = np.nonzero(match)
-    if len(vs) < min_pixels:
-        return None
+    return dr * dr + dg * dg + db * db < (tolerance * tolerance) * (total * total)
+
+
+def _largest_component(match: np.ndarray, vs: np.ndarray, us: np.ndarray, min_pixels: int):
+    """Rows and columns of the largest 4-connected component of ``match`` (whose pixels, in
+    row-major order, are ``vs``, ``us``), or ``None`` if it has fewer than ``min_pixels``."""
+    from scipy import ndimage
+
     # label only the box around the matching pixels
     v0, u0 = int(vs.min()), int(us.min())
     box = match[v0:int(vs.max()) + 1, u0:int(us.max()) + 1]

@@ -160,3 +160,68 @@ def test_the_outside_view_looks_into_the_cavity_past_the_front_wall_and_puts_the
     centre = seen[24, 32].astype(float)  # the kidney is what the picture's centre shows
     assert centre[0] > 1.5 * centre[1] and np.linalg.norm(centre - kidney) < 90
     assert np.abs(walled[24, 32].astype(float) - centre).max() > 30  # with the wall there it is hidden
+
+
+def _former_largest_blob(img, rgb, min_pixels, tolerance):
+    """skills.endoscope._largest_blob before it tested the saturation first (stop 12), verbatim."""
+    from scipy import ndimage
+
+    from skills.endoscope import MIN_SATURATION
+
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    spread = np.maximum(np.maximum(r, g), b).astype(np.int16) - np.minimum(np.minimum(r, g), b)
+    want = np.asarray(rgb, dtype=np.float32)
+    want = want / want.sum()
+    total = r.astype(np.float32) + g + b + np.float32(1e-3)
+    dr, dg, db = r - want[0] * total, g - want[1] * total, b - want[2] * total
+    match = (dr * dr + dg * dg + db * db < (tolerance * tolerance) * (total * total)) & (spread > MIN_SATURATION)
+    vs, us = np.nonzero(match)
+    if len(vs) < min_pixels:
+        return None
+    v0, u0 = int(vs.min()), int(us.min())
+    box = match[v0:int(vs.max()) + 1, u0:int(us.max()) + 1]
+    labels, n = ndimage.label(box)
+    sizes = np.bincount(labels.ravel())[1:]
+    best = int(np.argmax(sizes)) + 1
+    if sizes[best - 1] < min_pixels:
+        return None
+    vs, us = np.nonzero(labels == best)
+    return vs + v0, us + u0
+
+
+def _same_blob(a, b) -> bool:
+    if a is None or b is None:
+        return a is None and b is None
+    return all(np.array_equal(x, y) and x.dtype == y.dtype for x, y in zip(a, b))
+
+
+def test_the_blob_finder_gives_the_former_whole_image_answer_pixel_for_pixel(scene):
+    """The chromaticity is now computed on the saturated pixels only: on rendered frames (both
+    markers, in and out of the view), on windows cut from them (views into the frame, as
+    detect_marker passes them) and on a synthetic image of saturated non-marker colours and
+    equal-sized blobs, it finds the very pixels the former code found, or nothing where it did."""
+    from skills.endoscope import CHROMA_TOLERANCE, MIN_PIXELS, _largest_blob
+
+    world, abdomen = scene
+    cam = _camera(world, MovingMagnet(world))
+    world.run_for(0.3)
+    rng = np.random.default_rng(11)
+    images = []
+    for k in range(6):
+        tool = np.array([rng.uniform(-0.02, 0.06), rng.uniform(-0.04, 0.04), rng.uniform(0.04, 0.11)])
+        hand = tool + np.array([-0.075, -0.035, 0.0]) if k < 5 else (0.2, 0.15, 0.05)
+        abdomen.place_surgeon(hand, tool)
+        frame = cam.render()
+        images += [frame.rgb, frame.rgb[20:69, 40:89], frame.rgb[:30, 130:], frame.rgb[100:, :7]]
+    synthetic = rng.integers(0, 256, size=(120, 160, 3)).astype(np.uint8)  # mostly saturated, few matches
+    for (v, u) in ((10, 10), (10, 40), (60, 100)):  # three 5 x 5 magenta squares: a tie, the first wins
+        synthetic[v:v + 5, u:u + 5] = (230, 20, 200)
+    images.append(synthetic)
+    found = 0
+    for img in images:
+        for rgb in (*MARKER_RGB.values(), (0.9, 0.1, 0.8)):
+            want = _former_largest_blob(img, rgb, MIN_PIXELS, CHROMA_TOLERANCE)
+            got = _largest_blob(img, rgb, MIN_PIXELS, CHROMA_TOLERANCE)
+            assert _same_blob(got, want)
+            found += want is not None
+    assert found >= 12  # the comparison saw blobs, not only empty answers
