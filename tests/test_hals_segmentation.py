@@ -127,3 +127,19 @@ def test_streaming_segments_are_those_of_the_window_built_per_sample():
     got = [s for f in x if (s := new.push(f)) is not None]
     want = [s for f in x if (s := old.push(f)) is not None]
     assert len(got) >= 3 and got == want
+
+
+def test_the_column_variance_is_numpys_bit_for_bit():
+    """The streaming push's variance (the same ufunc calls as ``ndarray.var``, without its
+    checks) equals ``var(axis=0)`` to the last bit: on windows of every size and scale, whole
+    arrays and slices of a ring as the push holds them."""
+    from gestures.hals.segmentation import column_variance
+
+    rng = np.random.default_rng(12)
+    for _ in range(2000):
+        w, n = int(rng.integers(2, 60)), int(rng.integers(1, 30))
+        x = rng.normal(rng.normal(0, 10), 10 ** rng.uniform(-4, 1), size=(w, n))
+        ring = np.vstack([x, x])
+        start = int(rng.integers(0, w))
+        for rows in (x, ring[start:start + w]):
+            assert np.array_equal(column_variance(rows), rows.var(axis=0))

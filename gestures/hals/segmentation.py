@@ -23,7 +23,7 @@ from gestures.base import Segment
 from gestures.errors import EmptyLibraryError, GestureError
 from gestures.hals.validation import as_frame, as_sequence
 
-__all__ = ["EnergySegmenter", "Segment", "window_energy"]
+__all__ = ["EnergySegmenter", "Segment", "window_energy", "column_variance"]
 
 
 def window_energy(x: np.ndarray, window: int) -> np.ndarray:
@@ -36,6 +36,20 @@ def window_energy(x: np.ndarray, window: int) -> np.ndarray:
     n = (idx - lo)[:, None]
     mean = (c1[idx] - c1[lo]) / n
     return np.maximum((c2[idx] - c2[lo]) / n - mean * mean, 0.0)
+
+
+def column_variance(rows: np.ndarray) -> np.ndarray:
+    """``rows.var(axis=0)`` of a float64 array by the very ufunc calls numpy's ``_var`` makes
+    (the sum, divided in place by the count; the deviations squared in place, summed, divided):
+    the same floats, without that function's per-call checks, which cost more than the
+    arithmetic on the streaming push's one window per glove sample."""
+    n = rows.shape[0]
+    mean = np.add.reduce(rows, axis=0, keepdims=True)
+    np.true_divide(mean, n, out=mean)
+    deviation = rows - mean
+    np.multiply(deviation, deviation, out=deviation)
+    variance = np.add.reduce(deviation, axis=0)
+    return np.true_divide(variance, n, out=variance)
 
 
 class EnergySegmenter:
@@ -133,7 +147,7 @@ class EnergySegmenter:
         self._check_fitted()
         frame = as_frame(frame, self.n_features_in_)
         buf = self._window_with(frame)
-        is_active = len(buf) >= 2 and bool(np.any(buf.var(axis=0) > self.thresholds_))
+        is_active = len(buf) >= 2 and bool(np.any(column_variance(buf) > self.thresholds_))
         seg = self._step(self._k, is_active)
         self._k += 1
         return seg
