@@ -180,8 +180,15 @@ class BTControl(BTNode, py_trees.composites.Composite):
             raise NodeConfigurationError(f"{self.tag} {self.name!r} needs {want} children, has {n}")
 
     def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
+        # BTNode.tick's body written out, not delegated to with ``yield from``: every node a
+        # control's branch yields passes through one generator fewer (controls are ticked at
+        # every tree tick, most of the tree's own cost)
         self.check_children()
-        yield from BTNode.tick(self)
+        if self.status != Status.RUNNING:
+            self.initialise()
+        result = yield from self.bt_tick()
+        self._settle(result)
+        yield self
 
 
 class BTDecorator(BTNode, py_trees.decorators.Decorator):
