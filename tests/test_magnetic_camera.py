@@ -225,3 +225,14 @@ def test_the_blob_finder_gives_the_former_whole_image_answer_pixel_for_pixel(sce
             assert _same_blob(got, want)
             found += want is not None
     assert found >= 12  # the comparison saw blobs, not only empty answers
+
+
+def test_the_frames_colour_is_the_render_buffers_rgb_byte_for_byte():
+    """The colour is copied out of the renderer's RGBA buffer channel by channel: the bytes of
+    ``rgba[..., :3]``, alpha dropped, in an (H, W, 3) array of its own."""
+    from scenes.sim.magnetic_camera import _rgb_of
+
+    rgba = np.random.default_rng(13).integers(0, 256, size=(120, 160, 4)).astype(np.uint8)
+    rgb = _rgb_of(rgba)
+    assert rgb.dtype == np.uint8 and rgb.shape == (120, 160, 3) and rgb.flags.c_contiguous
+    assert np.array_equal(rgb, rgba[..., :3]) and not np.shares_memory(rgb, rgba)
