@@ -202,6 +202,11 @@ def _chromaticity_match(r, g, b, rgb, tolerance: float):
     return dr * dr + dg * dg + db * db < (tolerance * tolerance) * (total * total)
 
 
+#: 4-connectivity, scipy.ndimage.label's default structure (``generate_binary_structure(2, 1)``),
+#: made once: label builds it afresh at every call otherwise (~40 % of that call on a marker's box)
+FOUR_CONNECTED = np.array([[False, True, False], [True, True, True], [False, True, False]])
+
+
 def _largest_component(match: np.ndarray, vs: np.ndarray, us: np.ndarray, min_pixels: int):
     """Rows and columns of the largest 4-connected component of ``match`` (whose pixels, in
     row-major order, are ``vs``, ``us``), or ``None`` if it has fewer than ``min_pixels``."""
@@ -210,7 +215,7 @@ def _largest_component(match: np.ndarray, vs: np.ndarray, us: np.ndarray, min_pi
     # label only the box around the matching pixels
     v0, u0 = int(vs.min()), int(us.min())
     box = match[v0:int(vs.max()) + 1, u0:int(us.max()) + 1]
-    labels, n = ndimage.label(box)
+    labels, n = ndimage.label(box, structure=FOUR_CONNECTED)
     sizes = np.bincount(labels.ravel())[1:]
     best = int(np.argmax(sizes)) + 1
     if sizes[best - 1] < min_pixels:

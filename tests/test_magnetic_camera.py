@@ -236,3 +236,12 @@ def test_the_frames_colour_is_the_render_buffers_rgb_byte_for_byte():
     rgb = _rgb_of(rgba)
     assert rgb.dtype == np.uint8 and rgb.shape == (120, 160, 3) and rgb.flags.c_contiguous
     assert np.array_equal(rgb, rgba[..., :3]) and not np.shares_memory(rgb, rgba)
+
+
+def test_the_blob_finder_labels_with_scipys_default_connectivity():
+    from scipy import ndimage
+
+    from skills.endoscope import FOUR_CONNECTED
+
+    assert np.array_equal(FOUR_CONNECTED, ndimage.generate_binary_structure(2, 1))
+    assert FOUR_CONNECTED.dtype == bool
