@@ -180,3 +180,28 @@ def test_while_the_trocar_path_rests_the_ik_is_skipped_and_its_answer_is_the_one
         assert np.array_equal(track(tool_pose(rig.trocar, coords), q), q)  # what the IK would answer
         assert np.asarray(rig.rcm_errors)[-100:].max() <= 0.001  # still measured at every step
         assert len(rig.rcm_errors) >= 120
+
+
+def test_the_ur3_per_step_solve_is_numpys_solve_bit_for_bit():
+    """The Newton step's solve goes to LAPACK's dgesv directly: on the UR3's own Jacobians (as
+    ScalarChain gives them, a transposed array) and on random systems, with right-hand sides of
+    the step's micrometre scale and larger, the very floats np.linalg.solve gives; a singular
+    Jacobian still raises numpy's LinAlgError."""
+    from scenes.robots.dh import ScalarChain
+    from scenes.robots.instruments import ur3_instrument_model
+    from scenes.sim.tool_rig import TOOL_ARM_BASE_POSE, solve_square
+
+    chain = ScalarChain(ur3_instrument_model().chain(TOOL_ARM_BASE_POSE.matrix()))
+    rng = np.random.default_rng(14)
+    for _ in range(3000):
+        axes, _, pos = chain.frames(rng.uniform(-3.0, 3.0, size=6).tolist())
+        jac = chain.jacobian(axes, pos)
+        e = (rng.normal(size=6) * 10 ** rng.uniform(-9, -1)).tolist()
+        assert np.array_equal(solve_square(jac, e), np.linalg.solve(jac, e))
+        a = rng.normal(size=(6, 6))
+        assert np.array_equal(solve_square(a, e), np.linalg.solve(a, e))
+    singular = np.ones((6, 6))
+    with pytest.raises(np.linalg.LinAlgError):
+        np.linalg.solve(singular, [1.0] * 6)
+    with pytest.raises(np.linalg.LinAlgError):
+        solve_square(singular, [1.0] * 6)

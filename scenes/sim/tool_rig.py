@@ -27,6 +27,7 @@ from typing import Iterable, Mapping
 
 import numpy as np
 import pybullet as p
+from scipy.linalg.lapack import dgesv as _gesv
 
 from scenes.robots.instruments import (EXCHANGE_TIME, INSTRUMENT_RGBA, INSTRUMENTS, SHAFT_LENGTH,
                                        ur3_instrument_model)
@@ -41,7 +42,7 @@ from skills.motion.joint import plan_stop
 from skills.motion.rcm import tool_pose, trocar_coordinates
 from skills.robot import JointLimits, Pose
 
-__all__ = ["UR3ToolRig", "TOOL_ARM_BASE_POSE", "TROCAR_LIMITS", "RCM_STOP_ERROR", "trocar_limits"]
+__all__ = ["UR3ToolRig", "TOOL_ARM_BASE_POSE", "TROCAR_LIMITS", "RCM_STOP_ERROR", "trocar_limits", "solve_square"]
 
 #: The UR3's base (DH frame 0) beside the simulator, on the open (-y) side, on a 40 cm stand.
 TOOL_ARM_BASE_POSE = Pose(np.array([0.10, -0.40, 0.40]))
@@ -101,6 +102,18 @@ class _Stream:
     def at(self, t: float):
         q, qd = self.rig._joints_at(self.t0 + t)
         return q, qd, np.zeros_like(q)
+
+
+def solve_square(a, b) -> np.ndarray:
+    """``np.linalg.solve(a, b)`` for the UR3's 6 × 6 Jacobian through LAPACK's ``dgesv`` directly
+    (what numpy calls too, behind a generalised ufunc whose set-up cost ~7 us against ~1.6 us):
+    the same answer, and a singular matrix raises numpy's ``LinAlgError`` as before."""
+    _, _, x, info = _gesv(a, b)
+    if info > 0:
+        raise np.linalg.LinAlgError("Singular matrix")
+    if info < 0:  # an argument LAPACK refused: not a square system with a matching right-hand side
+        raise ValueError(f"dgesv: illegal value in argument {-info}")
+    return x
 
 
 class UR3ToolRig:
@@ -205,7 +218,7 @@ class UR3ToolRig:
                 self._settled = k == 0  # the answer given stands: the same target gives it again
                 return q
             # the UR3 is square: away from singularities J is invertible
-            dq = np.linalg.solve(fast.jacobian(axes, pos), e)
+            dq = solve_square(fast.jacobian(axes, pos), e)
             q = q + dq
             if k == 0 and float(np.max(np.abs(dq))) < TRACK_SMALL_STEP:
                 return q  # its residual is second order in the step: checked at the next call
