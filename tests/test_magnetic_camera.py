@@ -245,3 +245,18 @@ def test_the_blob_finder_labels_with_scipys_default_connectivity():
 
     assert np.array_equal(FOUR_CONNECTED, ndimage.generate_binary_structure(2, 1))
     assert FOUR_CONNECTED.dtype == bool
+
+
+def test_the_separation_in_floats_is_the_former_numpy_figure(scene):
+    """The separation the Hall sensor reads is computed in floats: at every step of a magnet
+    that drags, lifts and loses the camera, it equals the former numpy expression to the bit."""
+    world, _ = scene
+    magnet = MovingMagnet(world, speed=0.05, start=0.2, stop=1.0, lift=0.0)
+    cam = _camera(world, magnet)
+    for k in range(180):
+        if k == 120:
+            magnet.lift = 0.06  # pulled away: the camera falls
+        world.step()
+        former = float(np.linalg.norm(cam.magnet_pose()[:3, 3] - cam._internal_magnet(cam.pose())))
+        assert cam.separation() == former, k
+    assert cam.separation() > COUPLING.lost_separation / 2  # the states compared include a falling camera

@@ -237,8 +237,17 @@ class MagneticCamera:
         return pose[:3, 3] + pose[:3, 2] * (self.coupling.camera_size[2] / 2 - self.coupling.internal_magnet_depth)
 
     def separation(self) -> float:
-        """True distance [m] between the magnet's face and the camera's magnet."""
-        return float(np.linalg.norm(self.magnet_pose()[:3, 3] - self._internal_magnet(self.pose())))
+        """True distance [m] between the magnet's face and the camera's magnet.
+
+        In plain floats (the follower asks at every tick): the same operations as
+        ``norm(magnet_pose()[:3, 3] - _internal_magnet(pose()))``, element by element, the
+        norm's sum of squares in order (a test holds the two together)."""
+        (mx, my, mz), _ = self._magnet_face()
+        pos, (qx, qy, qz, qw) = p.getBasePositionAndOrientation(self.body, physicsClientId=self.world.client)
+        lift = self.coupling.camera_size[2] / 2 - self.coupling.internal_magnet_depth
+        ux, uy, uz = 2 * (qx * qz + qy * qw), 2 * (qy * qz - qx * qw), 1 - 2 * (qx * qx + qy * qy)  # body z
+        dx, dy, dz = mx - (pos[0] + ux * lift), my - (pos[1] + uy * lift), mz - (pos[2] + uz * lift)
+        return math.sqrt(dx * dx + dy * dy + dz * dz)
 
     def hall_separation(self) -> float:
         """The separation as the magnet's Hall sensor reads it (field strength → distance, noisy)."""
