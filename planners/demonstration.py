@@ -27,6 +27,7 @@ the program's.  A wrong program is never returned silently.
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -498,7 +499,9 @@ class DemonstrationPlanner:
                 name, d = max(moved.items(), key=lambda kv: kv[1])
                 if d >= self.rules.move_m:
                     return name
-        return max(set(votes), key=votes.count) if votes else None
+        # the most-named cube; a tie goes to the one named first (a set's order would change
+        # with PYTHONHASHSEED from one process, or Ray worker, to the next)
+        return Counter(votes).most_common(1)[0][0] if votes else None
 
     def _target(self, obs: Observations, runs, i: int, held: str, problems: list) -> str | None:
         """The cube under ``held`` once it is released after run ``i``."""

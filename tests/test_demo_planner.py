@@ -426,3 +426,14 @@ def test_the_cube_pinched_beside_the_hand_is_grasped_not_one_hidden_under_a_larg
     assert {which[t] for t in grasp_and_lift} == {"red"}          # the situation names the hidden cube
     reading = DemonstrationPlanner().read(obs)
     assert [str(t) for t in to_program(reading)] == ["TE green", "G green", "TL green->blue", "R green on blue"]
+
+
+def test_a_tie_between_the_cubes_named_in_a_grasp_goes_to_the_one_named_first():
+    """Not to a set's order, which changes with PYTHONHASHSEED from one process to the next."""
+    from types import SimpleNamespace
+    obs = SimpleNamespace(cube_gap_px={}, metres_per_pixel=0.001)
+    runs = [(TherbligKind.G, 0, 3)]          # a grasp with no carry after it: the names decide
+    planner = DemonstrationPlanner()
+    assert planner._grasped(obs, runs, 0, ["blue", "red", "red", "blue"]) == "blue"
+    assert planner._grasped(obs, runs, 0, ["red", "blue", "blue", "red"]) == "red"
+    assert planner._grasped(obs, runs, 0, [None, "red", "blue", "blue"]) == "blue"
