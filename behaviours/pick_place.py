@@ -17,6 +17,7 @@ shows its data flow::
 
 from __future__ import annotations
 
+import inspect
 from typing import Any, Callable
 
 import numpy as np
@@ -68,7 +69,9 @@ class SearchPrecisely(SkillBehaviour):
     """SHP: look at ``colour`` with the wrist camera near ``estimate``; write the refined estimate.
 
     ``full_view`` (optional): fail unless that share of the cube's top face shows (see
-    :class:`skills.pick_place.SearchPrecisely`); the compiled trees ask it of a place target.
+    :class:`skills.pick_place.SearchPrecisely`); the compiled trees ask it of a place target.  A
+    skill factory's stand-in gets it when its signature takes ``full_view`` (or ``**kwargs``);
+    one with the plain signature is built as before, without it.
     """
 
     skill_type, therblig = skills.SearchPrecisely, "SHP"
@@ -79,12 +82,25 @@ class SearchPrecisely(SkillBehaviour):
 
     def make_skill(self, build: Callable[..., Skill]) -> Skill:
         full_view = float(self.read_input("full_view"))
-        if full_view > 0.0 and self.skill_factory is None:  # a factory's stand-in has no pixels to count
+        if full_view > 0.0 and (self.skill_factory is None or _accepts(build, "full_view")):
             return build(self.arm, self.read_input("colour"), self.read_input("estimate"), full_view=full_view)
         return build(self.arm, self.read_input("colour"), self.read_input("estimate"))
 
     def on_success(self, value: Any) -> None:
         self._set_output("refined", value)
+
+
+def _accepts(build: Callable[..., Skill], keyword: str) -> bool:
+    """Whether ``build`` (a skill factory's callable) takes the keyword argument ``keyword``.
+
+    Factories written before a skill gained a keyword keep working: they are built without it.
+    """
+    try:
+        parameters = inspect.signature(build).parameters.values()
+    except (TypeError, ValueError):  # no signature to read (a builtin): build it the plain way
+        return False
+    return any(p.name == keyword and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
+               or p.kind is p.VAR_KEYWORD for p in parameters)
 
 
 def tallest_top(but: str | None = None) -> float | None:

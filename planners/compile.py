@@ -85,10 +85,10 @@ Recovery:
   again, picked and carried, at most ``max_replace_attempts`` times.
 * The target is not where the tower needs it when the hand arrives (knocked away: the wrist
   camera does not see it, or sees it below its level), or the wrist camera sees only part of its
-  top face (less than :data:`TARGET_FULL_VIEW`: a cube held low or tilted, picked where it fell,
-  hides the near part, and the centre of what shows is off): x is not released onto it but put
-  back on the table where it was picked (``{cubes/x}`` still holds the pick estimate), and the
-  placement fails.
+  top face (less than :data:`skills.pick_place.TARGET_FULL_VIEW`: a cube held low or tilted,
+  picked where it fell, hides the near part, and the centre of what shows is off): x is not
+  released onto it but put back on the table where it was picked (``{cubes/x}`` still holds the
+  pick estimate), and the placement fails.
 * A placement fails (any of the above gave up, or after R the wrist camera does not see x on y),
   or the last look finds the top missing: the repair loop starts again from level 1, at most
   ``max_repairs`` times.
@@ -141,6 +141,7 @@ from behaviours.places import PLACES_NAMESPACE
 from behaviours.registry import REGISTRY
 from behaviours.skill_behaviour import CUBES_NAMESPACE, HELD_KEY
 from skills.base import Skill
+from skills.pick_place import TARGET_FULL_VIEW  # SHP's full_view for a place target, beside the check's
 from skills.workcell import TABLE, is_pad, pad_name, pad_target
 
 from .therbligs import ProgramError, Therblig, TherbligKind, validate
@@ -179,10 +180,6 @@ def make_node(tag: str, name: str | None = None, *, children: Sequence[py_trees.
 
 # -- the compiler ----------------------------------------------------------------------------
 _TABLE_SPOT = "table_"  # internal name of the spot where a cube is set down on the table: table_<cube>
-#: Share of a place target's top face the wrist camera must see before x is released on it (SHP's
-#: ``full_view``).  An undisturbed look sees about 1.07 of it (the face and a side face's rim); past a
-#: cube held low or tilted, 0.68-0.79 showed and the estimates were 0.7-1.1 cm off (issue 15).
-TARGET_FULL_VIEW = 0.9
 
 
 def _key(name: str) -> str:

@@ -20,7 +20,7 @@ Geometry (all heights are of the tool centre point, TCP, midway between the fing
 
 from __future__ import annotations
 
-from typing import Generator
+from typing import Generator, NamedTuple
 
 import numpy as np
 
@@ -45,6 +45,12 @@ TRAVEL_CLEARANCE = 0.05
 # least half the face in view, the centre of what shows is within a quarter cube of the true one,
 # well inside the half cube by which a tower check (AtLevel) allows a cube to stand off its base.
 FULL_VIEW_FRACTION = 0.5
+#: Share of a place target's top face the wrist camera must see before a cube is released on it (the
+#: ``full_view`` the compiled trees give SHP, :mod:`planners.compile`).  An undisturbed look sees about
+#: 1.07 of it (the face and a side face's rim); past a cube held low or tilted, 0.68-0.79 showed and
+#: the estimates were 0.7-1.1 cm off (issue 15).  Stricter than :data:`FULL_VIEW_FRACTION`: a check
+#: only needs the cube's level, a placement needs its centre within a few millimetres.
+TARGET_FULL_VIEW = 0.9
 
 
 def top_down_orientation(yaw: float) -> np.ndarray:
@@ -137,6 +143,26 @@ class GeneratorSkill(Skill):
         top = estimate.position + np.array([0.0, 0.0, CUBE_SIZE / 2.0 + height])
         return Pose(top, top_down_orientation(yaw))
 
+    def rise_over(self, goal: Pose, clear_top: float | None) -> Generator[None, None, tuple[Pose, bool]]:
+        """Rise straight up to the travel height over ``clear_top``: ``goal`` raised to it, and whether it rose.
+
+        ``clear_top`` is the height [m] of the tallest cube top standing (``None``: nothing to
+        clear, nothing moves, ``goal`` as given).  The travel height keeps the fingertips, or a
+        held cube's bottom, :data:`TRAVEL_CLEARANCE` above that top; the hand rises to it first
+        (unless already there) and ``goal`` is lifted to it when lower, so that the joint motion
+        that follows crosses the table above every tower.  TE (:meth:`travel`) and TL share it.
+        """
+        if clear_top is None:
+            return goal, False
+        travel_z = float(clear_top) + CUBE_SIZE / 2.0 + TRAVEL_CLEARANCE
+        here = self.arm.forward_kinematics(self.arm.joint_positions())
+        rose = here.position[2] < travel_z - 1e-3
+        if rose:
+            yield from self.move_line(Pose(np.array([*here.position[:2], travel_z]), here.orientation))
+        if goal.position[2] < travel_z:
+            goal = Pose(np.array([*goal.position[:2], travel_z]), goal.orientation)
+        return goal, rose
+
     def travel(self, goal: Pose, clear_top: float | None) -> Generator[None, None, Pose]:
         """Cross the table to ``goal`` above everything standing: the pose the hand arrives at.
 
@@ -145,18 +171,11 @@ class GeneratorSkill(Skill):
         such poses sweeps the hand (and a held cube) through a taller tower on the way: in issue 15
         that knocked towers down, and a cube knocked to within 0.14 m of the UR3's base could not
         be reached again.  So the hand first rises straight up until it clears that top by
-        :data:`TRAVEL_CLEARANCE`, and arrives over the target no lower; a lower target is then
-        reached by the straight line of G or R.  Nothing changes when the goal is already higher.
+        :data:`TRAVEL_CLEARANCE`, and arrives over the target no lower (:meth:`rise_over`); a lower
+        target is then reached by the straight line of G or R.  Nothing changes when the goal is
+        already higher.
         """
-        if clear_top is None:
-            yield from self.move_joint(goal)
-            return goal
-        travel_z = float(clear_top) + CUBE_SIZE / 2.0 + TRAVEL_CLEARANCE
-        here = self.arm.forward_kinematics(self.arm.joint_positions())
-        if here.position[2] < travel_z - 1e-3:
-            yield from self.move_line(Pose(np.array([*here.position[:2], travel_z]), here.orientation))
-        if goal.position[2] < travel_z:
-            goal = Pose(np.array([*goal.position[:2], travel_z]), goal.orientation)
+        goal, _ = yield from self.rise_over(goal, clear_top)
         yield from self.move_joint(goal)
         return goal
 
@@ -219,11 +238,11 @@ class SearchPrecisely(GeneratorSkill):
             return SkillResult.failure(
                 f"wrist camera sees {self.colour} {shift * 100:.1f} cm from the estimate: another cube?")
         if self.full_view > 0.0:
-            expected = _top_face_pixels(image, refined)
-            if refined.pixels < self.full_view * expected:
+            face = _face_share(image, refined)
+            if face.below(self.full_view):
                 return SkillResult.failure(
-                    f"{self.colour} partly hidden from the {self.camera} camera ({refined.pixels} of about "
-                    f"{expected:.0f} pixels, {self.full_view:.0%} wanted)")
+                    f"{self.colour} partly hidden from the {self.camera} camera ({face.pixels} of about "
+                    f"{face.expected:.0f} pixels, {self.full_view:.0%} wanted)")
         return SkillResult.success(refined)
 
 
@@ -289,16 +308,9 @@ class TransportLoaded(GeneratorSkill):
             return SkillResult.failure(f"dropped: {self.colour} is not in the hand")
         # The held cube's bottom must clear the target's top face by ``height`` (and, with
         # ``clear_top``, every tower on the way: see GeneratorSkill.travel).
-        pose = self.oriented_above(self.onto, self.height + CUBE_SIZE)
-        if self.clear_top is not None:
-            travel_z = float(self.clear_top) + CUBE_SIZE / 2.0 + TRAVEL_CLEARANCE
-            here = self.arm.forward_kinematics(self.arm.joint_positions())
-            if here.position[2] < travel_z - 1e-3:
-                yield from self.move_line(Pose(np.array([*here.position[:2], travel_z]), here.orientation))
-                if not self.arm.gripper.finger_contact():
-                    return SkillResult.failure(f"dropped: {self.colour} fell out of the hand while rising")
-            if pose.position[2] < travel_z:
-                pose = Pose(np.array([*pose.position[:2], travel_z]), pose.orientation)
+        pose, rose = yield from self.rise_over(self.oriented_above(self.onto, self.height + CUBE_SIZE), self.clear_top)
+        if rose and not self.arm.gripper.finger_contact():  # asked only after a rise: a tactile sensor's samples
+            return SkillResult.failure(f"dropped: {self.colour} fell out of the hand while rising")
         q0 = self.arm.joint_positions()
         goal = self.arm.inverse_kinematics(pose, seed=q0)
         self.arm.execute(plan_joint_motion(q0, goal, self.arm.limits))
@@ -342,6 +354,27 @@ def _top_face_pixels(image: RGBDImage, estimate: CubeEstimate) -> float:
     return (CUBE_SIZE * k.fx / z) * (CUBE_SIZE * k.fy / z)
 
 
+class FaceShare(NamedTuple):
+    """How much of a cube's top face a camera sees: its blob's ``pixels`` of an ``expected`` whole face."""
+
+    pixels: int
+    expected: float  # pixels the top face would cover if nothing hid it (inf: the face is behind the camera)
+
+    @property
+    def share(self) -> float:
+        """The seen share of the face (about 1.07 for an undisturbed look: the face and a side's rim)."""
+        return self.pixels / self.expected
+
+    def below(self, fraction: float) -> bool:
+        """Whether less than ``fraction`` of the face shows (``pixels < fraction * expected``)."""
+        return self.pixels < fraction * self.expected
+
+
+def _face_share(image: RGBDImage, estimate: CubeEstimate) -> FaceShare:
+    """How much of the top face of the cube at ``estimate`` shows in ``image`` (SHP's and SearchClear's test)."""
+    return FaceShare(estimate.pixels, _top_face_pixels(image, estimate))
+
+
 class SearchClear(GeneratorSkill):
     """SH for a check: a fresh sighting of the cube, or a failure; never an earlier estimate.
 
@@ -369,10 +402,10 @@ class SearchClear(GeneratorSkill):
             estimate = locate_cube(image, self.colour, source=camera)
         except PerceptionError as exc:
             return None, str(exc)
-        expected = _top_face_pixels(image, estimate)
-        if estimate.pixels < FULL_VIEW_FRACTION * expected:
+        face = _face_share(image, estimate)
+        if face.below(FULL_VIEW_FRACTION):
             return None, (f"{self.colour} cube partly hidden from the {camera} camera "
-                          f"({estimate.pixels} of about {expected:.0f} pixels)")
+                          f"({face.pixels} of about {face.expected:.0f} pixels)")
         return estimate, ""
 
     def run(self):

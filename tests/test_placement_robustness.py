@@ -14,11 +14,13 @@ import py_trees
 import pytest
 
 from behaviours.pick_place import tallest_top
-from planners.compile import forget_world_state
+from planners.compile import compile, forget_world_state, make_node
+from planners.therbligs import order_to_therbligs
 from skills.base import SkillStatus
 from skills.perception import CUBE_SIZE, CubeEstimate, locate_cube
-from skills.pick_place import (APPROACH_HEIGHT, TRAVEL_CLEARANCE, SearchPrecisely, TransportEmpty,
-                               TransportLoaded, _top_face_pixels)
+from skills.pick_place import (APPROACH_HEIGHT, TARGET_FULL_VIEW, TRAVEL_CLEARANCE, Grasp, SearchPrecisely,
+                               TransportEmpty, TransportLoaded, _face_share, _top_face_pixels)
+from therblig.testing import FakeWorld
 from scenes.worlds.cube_stacking import CubeStackingWorld
 
 
@@ -56,8 +58,18 @@ def _run(skill, scene, seconds=20.0, each_step=None):
     raise AssertionError("the skill did not finish")
 
 
+def _tcp(scene):
+    return np.array(scene.arm.forward_kinematics(scene.arm.joint_positions()).position, dtype=float)
+
+
 def _tcp_z(scene):
-    return float(scene.arm.forward_kinematics(scene.arm.joint_positions()).position[2])
+    return float(_tcp(scene)[2])
+
+
+def _rises_before_crossing(path, travel_z):
+    """How far [m] the hand has moved across the table (x, y) when it first reaches ``travel_z``."""
+    risen = next(k for k, p in enumerate(path) if p[2] >= travel_z - 2e-3)
+    return float(np.hypot(*(path[risen][:2] - path[0][:2])))
 
 
 def test_te_crosses_above_a_tower_taller_than_its_target_and_arrives_no_lower():
@@ -66,10 +78,12 @@ def test_te_crosses_above_a_tower_taller_than_its_target_and_arrives_no_lower():
         clear_top = 3 * CUBE_SIZE  # a three-cube tower stands somewhere on the table
         travel_z = clear_top + CUBE_SIZE / 2 + TRAVEL_CLEARANCE
         assert red.position[2] + CUBE_SIZE / 2 + APPROACH_HEIGHT < travel_z  # the plain goal is lower
-        heights = []
+        path = [_tcp(scene)]
         result = _run(TransportEmpty(scene.arm, red, clear_top=clear_top), scene,
-                      each_step=lambda: heights.append(_tcp_z(scene)))
+                      each_step=lambda: path.append(_tcp(scene)))
         assert result.status is SkillStatus.SUCCESS
+        assert _rises_before_crossing(path, travel_z) < 3e-3  # straight up first, then across
+        heights = [p[2] for p in path]
         risen = next(k for k, z in enumerate(heights) if z >= travel_z - 2e-3)
         assert min(heights[risen:]) >= travel_z - 3e-3  # once risen, across at the travel height
         assert _tcp_z(scene) == pytest.approx(travel_z, abs=3e-3)
@@ -145,8 +159,6 @@ def _run_bare(skill):
 
 
 def test_tl_carries_the_held_cube_up_and_across_above_a_taller_tower():
-    from skills.pick_place import Grasp
-
     with CubeStackingWorld(2) as scene:
         red = locate_cube(scene.top_camera.capture(), "red")
         blue = locate_cube(scene.top_camera.capture(), "blue")
@@ -156,12 +168,96 @@ def test_tl_carries_the_held_cube_up_and_across_above_a_taller_tower():
         clear_top = 3 * CUBE_SIZE
         travel_z = clear_top + CUBE_SIZE / 2 + TRAVEL_CLEARANCE
         assert lifted_z < travel_z - 0.01  # G leaves the hand lower than the tower's top needs
-        heights = []
+        path = [_tcp(scene)]
         result = _run(TransportLoaded(scene.arm, "red", blue, clear_top=clear_top), scene,
-                      each_step=lambda: heights.append(_tcp_z(scene)))
+                      each_step=lambda: path.append(_tcp(scene)))
         assert result.status is SkillStatus.SUCCESS and scene.arm.gripper.finger_contact()
+        assert _rises_before_crossing(path, travel_z) < 3e-3  # the held cube goes straight up first
+        heights = [p[2] for p in path]
         risen = next(k for k, z in enumerate(heights) if z >= travel_z - 2e-3)
         assert min(heights[risen:]) >= travel_z - 3e-3  # across at the travel height, never lower
         end = scene.arm.forward_kinematics(scene.arm.joint_positions()).position
         assert end[2] == pytest.approx(travel_z, abs=3e-3)
         assert np.hypot(*(end[:2] - blue.position[:2])) < 3e-3
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_shp_past_the_held_cube_sees_the_whole_target_face_and_its_centre(seed):
+    # The real SHP of a place target: red held over blue at TL's pre-place height, the wrist
+    # camera looking past red at blue.  Undisturbed, the whole face shows (the reviewer measured
+    # 1.057-1.079 of it) and the estimate is within a millimetre; TARGET_FULL_VIEW must pass it.
+    with CubeStackingWorld(seed) as scene:
+        red = locate_cube(scene.top_camera.capture(), "red")
+        blue = locate_cube(scene.top_camera.capture(), "blue")
+        for skill in (TransportEmpty(scene.arm, red), Grasp(scene.arm, red), TransportLoaded(scene.arm, "red", blue)):
+            assert _run(skill, scene).status is SkillStatus.SUCCESS
+        assert scene.arm.gripper.finger_contact()  # red is in the hand, between camera and target
+        seen = _run(SearchPrecisely(scene.arm, "blue", blue, full_view=TARGET_FULL_VIEW), scene)
+        assert seen.status is SkillStatus.SUCCESS, seen.reason
+        face = _face_share(scene.wrist_camera.capture(), seen.value)
+        assert face.pixels == seen.value.pixels and face.share >= TARGET_FULL_VIEW
+        truth = scene.cube_pose("blue").position
+        assert np.hypot(*(seen.value.position[:2] - truth[:2])) < 1e-3
+
+
+class _Stand:
+    """An arm the skills are built with and started on, never run: nothing here moves."""
+
+    def stop(self):
+        pass
+
+
+def _built(node):
+    """The skill ``node`` builds when it starts, bound to no skill factory (the skill classes)."""
+    node.setup(arm=_Stand())
+    node.initialise()
+    assert node.skill is not None, node.feedback_message
+    return node.skill
+
+
+def test_te_and_tl_are_built_to_clear_the_tallest_cube_on_the_blackboard(blackboard):
+    blackboard.set("/cubes/red", _estimate("red", CUBE_SIZE / 2))
+    blackboard.set("/cubes/blue", _estimate("blue", 2.5 * CUBE_SIZE))   # level 2 of a tower
+    blackboard.set("/cubes/green", _estimate("green", 1.5 * CUBE_SIZE))
+    te = _built(make_node("TransportEmpty", "TE red", estimate="{cubes/red}"))
+    assert isinstance(te, TransportEmpty) and te.clear_top == pytest.approx(3 * CUBE_SIZE)
+    tl = _built(make_node("TransportLoaded", "TL blue", colour="blue", onto="{cubes/red}"))
+    assert isinstance(tl, TransportLoaded)
+    assert tl.clear_top == pytest.approx(2 * CUBE_SIZE)  # the held cube's own estimate is left out
+
+
+def test_shp_is_built_with_the_full_view_its_port_asks(blackboard):
+    blackboard.set("/cubes/blue", _estimate("blue", CUBE_SIZE / 2))
+    shp = _built(make_node("SearchPrecisely", "SHP blue", colour="blue", estimate="{cubes/blue}",
+                           refined="{cubes/blue}", full_view=str(TARGET_FULL_VIEW)))
+    assert isinstance(shp, SearchPrecisely) and shp.full_view == TARGET_FULL_VIEW
+    plain = _built(make_node("SearchPrecisely", "SHP blue", colour="blue", estimate="{cubes/blue}",
+                             refined="{cubes/blue}"))
+    assert plain.full_view == 0.0  # any sighting, as a pick's SHP
+
+
+def test_the_compiled_place_targets_shp_asks_for_the_whole_face():
+    root = compile(order_to_therbligs(["blue", "red"]))
+    asked = [float(n.port_spec["full_view"]) for n in root.iterate()
+             if type(n).__name__ == "SearchPrecisely" and "full_view" in n.port_spec]
+    assert asked and set(asked) == {TARGET_FULL_VIEW}
+
+
+def test_a_skill_factory_that_takes_full_view_gets_it_and_one_that_does_not_still_works(blackboard):
+    world = FakeWorld(steps=1)
+    blackboard.set("/cubes/blue", world.estimate("blue", "top"))
+    spec = dict(colour="blue", estimate="{cubes/blue}", refined="{cubes/blue}", full_view=str(TARGET_FULL_VIEW))
+    shp = make_node("SearchPrecisely", "SHP blue", **spec)
+    shp.setup(arm=world.arm, skill_factory=world.factory())  # the kit's fake takes full_view
+    shp.initialise()
+    assert shp.skill.full_view == TARGET_FULL_VIEW
+    built_with = []
+
+    def plain(arm, colour, estimate):  # a factory written before full_view
+        built_with.append((colour, estimate))
+        return world.factory()["SearchPrecisely"](arm, colour, estimate)
+
+    shp = make_node("SearchPrecisely", "SHP blue", **spec)
+    shp.setup(arm=world.arm, skill_factory={**world.factory(), "SearchPrecisely": plain})
+    shp.initialise()
+    assert shp.skill is not None and [c for c, _ in built_with] == ["blue"]

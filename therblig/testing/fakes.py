@@ -315,9 +315,10 @@ class FakeSearch(FakeSkill):
 class FakeSearchPrecisely(FakeSkill):
     skill = "SearchPrecisely"
 
-    def __init__(self, arm, colour, estimate):
+    def __init__(self, arm, colour, estimate, full_view=0.0):
         super().__init__(arm, colour)
         self.given = estimate
+        self.full_view = full_view  # kept for tests to read: the fake camera has no pixels to count
 
     def finish(self):
         if not self.world.seen(self.colour):
