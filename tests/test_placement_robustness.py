@@ -75,9 +75,13 @@ def _rises_before_crossing(path, travel_z):
 def test_te_crosses_above_a_tower_taller_than_its_target_and_arrives_no_lower():
     with CubeStackingWorld(2) as scene:
         red = locate_cube(scene.top_camera.capture(), "red")
+        blue = locate_cube(scene.top_camera.capture(), "blue")
         clear_top = 3 * CUBE_SIZE  # a three-cube tower stands somewhere on the table
         travel_z = clear_top + CUBE_SIZE / 2 + TRAVEL_CLEARANCE
         assert red.position[2] + CUBE_SIZE / 2 + APPROACH_HEIGHT < travel_z  # the plain goal is lower
+        # start low, as after a release: the hand over blue, below the travel height
+        assert _run(TransportEmpty(scene.arm, blue), scene).status is SkillStatus.SUCCESS
+        assert _tcp_z(scene) < travel_z - 0.01
         path = [_tcp(scene)]
         result = _run(TransportEmpty(scene.arm, red, clear_top=clear_top), scene,
                       each_step=lambda: path.append(_tcp(scene)))
