@@ -176,7 +176,9 @@ def _largest_blob(img: np.ndarray, rgb, min_pixels: int, tolerance: float):
     height, width = img.shape[:2]
     # the channels as contiguous planes: numpy's loops on a channel view (a stride of 3 bytes)
     # are not vectorised and cost several times the copy
-    r, g, b = (plane.ravel() for plane in np.moveaxis(img, -1, 0).copy())
+    if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] < 3:
+        raise ValueError(f"the marker detector takes a uint8 (H, W, 3) RGB image, got {img.dtype} {img.shape}")
+    r, g, b = (plane.ravel() for plane in np.moveaxis(img[..., :3], -1, 0).copy())
     # max >= min, so the uint8 difference cannot wrap (the former code took it in int16)
     saturated = np.flatnonzero(np.maximum(np.maximum(r, g), b) - np.minimum(np.minimum(r, g), b) > MIN_SATURATION)
     if len(saturated) < min_pixels:  # the matches are among the saturated pixels
@@ -205,6 +207,7 @@ def _chromaticity_match(r, g, b, rgb, tolerance: float):
 #: 4-connectivity, scipy.ndimage.label's default structure (``generate_binary_structure(2, 1)``),
 #: made once: label builds it afresh at every call otherwise (~40 % of that call on a marker's box)
 FOUR_CONNECTED = np.array([[False, True, False], [True, True, True], [False, True, False]])
+FOUR_CONNECTED.flags.writeable = False
 
 
 def _largest_component(match: np.ndarray, vs: np.ndarray, us: np.ndarray, min_pixels: int):

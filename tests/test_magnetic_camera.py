@@ -215,8 +215,11 @@ def test_the_blob_finder_gives_the_former_whole_image_answer_pixel_for_pixel(sce
         images += [frame.rgb, frame.rgb[20:69, 40:89], frame.rgb[:30, 130:], frame.rgb[100:, :7]]
     synthetic = rng.integers(0, 256, size=(120, 160, 3)).astype(np.uint8)  # mostly saturated, few matches
     for (v, u) in ((10, 10), (10, 40), (60, 100)):  # three 5 x 5 magenta squares: a tie, the first wins
+        synthetic[v - 1:v + 6, u - 1:u + 6] = (128, 128, 128)  # a grey border: no random neighbour joins
         synthetic[v:v + 5, u:u + 5] = (230, 20, 200)
     images.append(synthetic)
+    tie = _largest_blob(synthetic, (0.9, 0.1, 0.8), MIN_PIXELS, CHROMA_TOLERANCE)
+    assert tie is not None and len(tie[0]) == 25 and (int(tie[0].min()), int(tie[1].min())) == (10, 10)
     found = 0
     for img in images:
         for rgb in (*MARKER_RGB.values(), (0.9, 0.1, 0.8)):

@@ -201,7 +201,7 @@ def test_the_ur3_per_step_solve_is_numpys_solve_bit_for_bit():
         a = rng.normal(size=(6, 6))
         assert np.array_equal(solve_square(a, e), np.linalg.solve(a, e))
     singular = np.ones((6, 6))
-    with pytest.raises(np.linalg.LinAlgError):
-        np.linalg.solve(singular, [1.0] * 6)
+    with pytest.raises(ValueError, match="6 x 6"):
+        solve_square(np.eye(5), [1.0] * 5)
     with pytest.raises(np.linalg.LinAlgError):
         solve_square(singular, [1.0] * 6)

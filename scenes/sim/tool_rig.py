@@ -107,12 +107,15 @@ class _Stream:
 def solve_square(a, b) -> np.ndarray:
     """``np.linalg.solve(a, b)`` for the UR3's 6 × 6 Jacobian through LAPACK's ``dgesv`` directly
     (what numpy calls too, behind a generalised ufunc whose set-up cost ~7 us against ~1.6 us):
-    the same answer, and a singular matrix raises numpy's ``LinAlgError`` as before."""
+    the same answer, and a singular matrix raises numpy's ``LinAlgError`` as before.  Bit for bit
+    the same as numpy's only while numpy's and scipy's OpenBLAS builds agree (both 0.3.30 when
+    written; ``tests/test_tool_arm_scene.py`` pins it on the installed pair)."""
+    a = np.asarray(a, dtype=float)
+    if a.shape != (6, 6) or np.shape(b) != (6,):
+        raise ValueError(f"solve_square solves a 6 x 6 system with a 6-vector, got {a.shape} and {np.shape(b)}")
     _, _, x, info = _gesv(a, b)
     if info > 0:
         raise np.linalg.LinAlgError("Singular matrix")
-    if info < 0:  # an argument LAPACK refused: not a square system with a matching right-hand side
-        raise ValueError(f"dgesv: illegal value in argument {-info}")
     return x
 
 
