@@ -130,6 +130,8 @@ class BTNode:
         """Reset the node's own counters when it is halted (BT.CPP's ``halt()`` overrides)."""
 
     def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
+        # BTControl.tick and BTDecorator.tick below repeat this body (written out: one generator
+        # fewer a node per tick, issue 12's cost): keep the three in step
         if self.status != Status.RUNNING:
             self.initialise()
         result = yield from self.bt_tick()
