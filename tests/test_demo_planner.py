@@ -5,8 +5,8 @@ import pytest
 
 from gestures.hand_images.classes import HAND_SHAPES
 from gestures.hand_images.recogniser import Observations
-from planners.demonstration import (SPATIAL_RULES, DemonstrationError, DemonstrationPlanner, SpatialRules, _runs,
-                                    resting_on_limit, to_program)
+from planners.demonstration import (SPATIAL_RULES, DemonstrationError, DemonstrationPlanner, SpatialRules,
+                                    _displacements, _runs, resting_on_limit, to_program)
 from planners.therbligs import Therblig, TherbligKind, stack_order_from_therbligs
 
 MPP = 0.0025     # metres per pixel
@@ -437,3 +437,70 @@ def test_a_tie_between_the_cubes_named_in_a_grasp_goes_to_the_one_named_first():
     assert planner._grasped(obs, runs, 0, ["blue", "red", "red", "blue"]) == "blue"
     assert planner._grasped(obs, runs, 0, ["red", "blue", "blue", "red"]) == "red"
     assert planner._grasped(obs, runs, 0, [None, "red", "blue", "blue"]) == "blue"
+
+
+
+def _neighbour_touched_while_the_carried_cube_hides(slow):
+    """Green is pinched with yellow side by side with it (5 cm, centre to centre): hand pixels come
+    within ``near_m`` of yellow in the grasp, yet no frame names it.  Green, carried to blue, is
+    hidden in the hand for most of the carry and while it is let go; its one sighting in the carry (``TL``) is a sliver
+    behind the fingers whose centre lags 1 cm from where it rested: green under-measured.
+    Yellow, partly hidden by the lifting hand and arm, shows a centre 2-3 cm off in the carry.
+    It never moves: once the hand is away it is seen where it always was.
+
+    Not ``slow``: a 14-frame carry, green hidden from its second frame ("moving" once the hand
+    is 4 cm on), the sliver in TL's second frame; yellow 2 cm off, then under the arm (unseen).
+    ``slow``: a 60-frame carry too slow for "moving", G -> R read as a carry from where the hand
+    is 4 cm from the grasp (:meth:`_carries_between`); green, a lagging sliver for the first 14
+    frames, hidden after; yellow 3 cm off all through the carry."""
+    demo = ToyDemo({"blue": (60, 60), "green": (140, 70), "red": (100, 140), "yellow": (160, 70)})
+    rest = demo.cubes["green"].copy()
+    c, target = rest + [0, HAND_RADIUS], demo.cubes["blue"] + [0, HAND_RADIUS]
+    _reach_and_pinch(demo, c)
+    n = 60 if slow else 14
+    seen = 14 if slow else 1                              # frames green is seen at the carry's start
+    carry = np.arange(len(demo.rows), len(demo.rows) + n)
+    first = c + (target - c) * seen / n
+    demo.frames("hold", c, first, seen, carry="green")
+    demo.frames("hold", first, target, n - seen, carry="green", hide=("green",))
+    demo.cubes["green"] = demo.cubes["blue"].copy()
+    demo.frames("release", target, target, 6, hide=("green",))    # still under the letting-go hand
+    demo.frames("open", target, target + [0, -40], 6)
+    obs = demo.observations()
+    lag = rest + (target - c) / np.linalg.norm(target - c) * 0.01 / MPP    # 1 cm from where it rested
+    if slow:
+        obs.cube_centre["green"][carry[:seen]] = lag
+        obs.cube_centre["yellow"][carry] += [0.03 / MPP, 0.0]
+    else:
+        sliver = carry[6]
+        obs.cube_centre["green"][sliver], obs.cube_gap_px["green"][sliver] = lag, 0.0
+        obs.cube_centre["yellow"][carry[:3]] += [0.02 / MPP, 0.0]
+        obs.cube_centre["yellow"][carry[3:]] = np.nan
+    return demo, obs
+
+
+@pytest.mark.parametrize("slow", [False, True])
+def test_a_touched_neighbour_whose_centre_shifts_is_not_read_as_the_cube_carried(slow):
+    """Never a wrong program: the reading is the demonstrated pick of green onto blue, or a refusal.
+    The case a reviewer feared: yellow, a candidate only because a hand pixel touched it (never
+    named), "moved" in the carry more than green, whose last sighting in it is early and lags.
+    Today both variants are refused: yellow is taken for the grasped cube, then "yellow released
+    on the desk" and "green moved 0.20 m ... but no carry of green was recognised" refuse it."""
+    demo, obs = _neighbour_touched_while_the_carried_cube_hides(slow)
+    planner = DemonstrationPlanner()
+    # the scenario holds: yellow touched in the grasp, never named; in the carry it "moved"
+    # move_m or more, and more than green
+    situations, which = planner.rules.situations(obs)
+    states, _, _ = planner.track(obs, situations)
+    runs = _runs(planner._carries_between(obs, states))
+    (_, a, b), = [run for run, nxt in zip(runs, runs[1:]) if run[0] == "G" and nxt[0] == "TL"]
+    assert "yellow" not in which[a:b + 1]
+    assert (obs.cube_gap_px["yellow"][a:b + 1] * MPP <= planner.rules.near_m).any()
+    carry = next(run for run in runs if run[0] == "TL")
+    moved = _displacements(obs, carry[1], carry[2])
+    assert moved["yellow"] >= planner.rules.move_m and moved["yellow"] > moved["green"]
+    try:
+        reading = planner.read(obs)
+    except DemonstrationError:
+        return                                            # a refusal is acceptable
+    assert [str(t) for t in to_program(reading)] == ["TE green", "G green", "TL green->blue", "R green on blue"]
