@@ -119,7 +119,8 @@ class TransportEmpty(SkillBehaviour):
     """TE: open the hand and move it to the pre-grasp pose above ``estimate``.
 
     The hand crosses the table above the tallest cube the blackboard knows (:func:`tallest_top`);
-    a skill factory's stand-in is built as before, without it.
+    a skill factory's stand-in gets ``clear_top`` when its signature takes it (as SHP's
+    ``full_view``).
     """
 
     skill_type, therblig = skills.TransportEmpty, "TE"
@@ -127,7 +128,7 @@ class TransportEmpty(SkillBehaviour):
     OUTPUT_PORTS: dict[str, PortInformation] = {}
 
     def make_skill(self, build: Callable[..., Skill]) -> Skill:
-        if self.skill_factory is None:
+        if self.skill_factory is None or _accepts(build, "clear_top"):
             return build(self.arm, self.read_input("estimate"), clear_top=tallest_top())
         return build(self.arm, self.read_input("estimate"))
 
@@ -154,7 +155,8 @@ class TransportLoaded(SkillBehaviour):
     """TL: carry ``colour`` to above ``onto``; a ``dropped`` failure empties the hand (``/held``).
 
     The held cube crosses the table above the tallest other cube the blackboard knows
-    (:func:`tallest_top`); a skill factory's stand-in is built as before, without it.
+    (:func:`tallest_top`); a skill factory's stand-in gets ``clear_top`` when its signature
+    takes it (as SHP's ``full_view``).
     """
 
     skill_type, therblig = skills.TransportLoaded, "TL"
@@ -164,7 +166,7 @@ class TransportLoaded(SkillBehaviour):
 
     def make_skill(self, build: Callable[..., Skill]) -> Skill:
         colour = self.read_input("colour")
-        if self.skill_factory is None:
+        if self.skill_factory is None or _accepts(build, "clear_top"):
             return build(self.arm, colour, self.read_input("onto"), clear_top=tallest_top(but=colour))
         return build(self.arm, colour, self.read_input("onto"))
 

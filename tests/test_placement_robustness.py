@@ -265,3 +265,32 @@ def test_a_skill_factory_that_takes_full_view_gets_it_and_one_that_does_not_stil
     shp.setup(arm=world.arm, skill_factory={**world.factory(), "SearchPrecisely": plain})
     shp.initialise()
     assert shp.skill is not None and [c for c, _ in built_with] == ["blue"]
+
+
+def test_a_skill_factory_that_takes_clear_top_gets_it_and_one_that_does_not_still_works(blackboard):
+    world = FakeWorld(steps=1)
+    blackboard.set("/cubes/red", world.estimate("red", "top"))
+    blackboard.set("/cubes/blue", _estimate("blue", 2.5 * CUBE_SIZE))   # level 2 of a tower
+    given = {}
+
+    def te_taking(arm, estimate, clear_top=None):   # a factory written for the new keyword
+        given["TE"] = clear_top
+        return world.factory()["TransportEmpty"](arm, estimate)
+
+    def tl_taking(arm, colour, onto, **kwargs):      # or taking any keyword
+        given["TL"] = kwargs.get("clear_top")
+        return world.factory()["TransportLoaded"](arm, colour, onto)
+
+    factory = {**world.factory(), "TransportEmpty": te_taking, "TransportLoaded": tl_taking}
+    for node in (make_node("TransportEmpty", "TE red", estimate="{cubes/red}"),
+                 make_node("TransportLoaded", "TL red", colour="red", onto="{cubes/blue}")):
+        node.setup(arm=world.arm, skill_factory=factory)
+        node.initialise()
+        assert node.skill is not None, node.feedback_message
+    assert given["TE"] == pytest.approx(3 * CUBE_SIZE)
+    assert given["TL"] == pytest.approx(3 * CUBE_SIZE)   # red, the held cube, is left out
+    # the kit's own fakes take no clear_top: built as before
+    te = make_node("TransportEmpty", "TE red", estimate="{cubes/red}")
+    te.setup(arm=world.arm, skill_factory=world.factory())
+    te.initialise()
+    assert te.skill is not None, te.feedback_message
