@@ -12,7 +12,7 @@ What it measures, on rendered data whose difficulty is fixed in scenes/hand/diff
    (a separate rendering, never the test images): what the demonstrations below do;
 2. hand shapes (Tables 4–9): four-fold cross-validation over 8 simulated subjects (each fold
    holds out 2 whole subjects: sizes and skin tones never seen in training), the CNN of
-   §3.2.1 (``--epochs`` 120, its scores averaged over the crop and two zoomed views of it;
+   §3.2.1 (``--epochs`` 200, its scores averaged over the crop and two zoomed views of it;
    ``--members`` > 1 averages several such CNNs) against Eigenface (9 eigen-images + nearest
    neighbour) and Fourier descriptors;
    per-class accuracy; an image whose hand cannot be segmented counts as an error; the
@@ -86,8 +86,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of subjects, images and demonstrations (default 0)")
     parser.add_argument("--per-class", type=int, default=100,
                         help="images per subject and hand shape (default 100: 600 train / 200 test a class a fold)")
-    parser.add_argument("--epochs", type=int, default=120,
-                        help="CNN training epochs (default 120; chosen on development subjects, see "
+    parser.add_argument("--epochs", type=int, default=200,
+                        help="CNN training epochs (default 200; chosen on development dataset seeds 5 and 7, see "
                         "gestures/hand_images/README.md)")
     parser.add_argument("--members", type=int, default=1,
                         help="CNNs of the §3.2.1 architecture whose O8 scores are averaged (default 1: on "

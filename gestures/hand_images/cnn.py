@@ -71,7 +71,7 @@ class CNNClassifier:
     have left: a size off by the shape's area, a principal axis a few degrees off).
     """
 
-    def __init__(self, epochs: int = 120, batch_size: int = 64, learning_rate: float = 2e-3,
+    def __init__(self, epochs: int = 200, batch_size: int = 64, learning_rate: float = 2e-3,
                  weight_decay: float = 1e-4, augment: bool = True, random_state: int = 0,
                  n_threads: int = 1, n_members: int = 1, rotate_deg: float = 10.0,
                  scale_jitter: float = 0.12, shift_px: float = 2.0, gain_jitter: float = 0.15,

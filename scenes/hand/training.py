@@ -54,7 +54,7 @@ def calibrate_images(skin, rgbs: np.ndarray, crop_m: float = DEFAULT_CROP_M,
     return grey, masks, ok
 
 
-def train_recogniser(subjects: list[Subject], n_per_class: int, seed: int, epochs: int = 120,
+def train_recogniser(subjects: list[Subject], n_per_class: int, seed: int, epochs: int = 200,
                      verbose: bool = False) -> HandImageRecogniser:
     log = (lambda m: print(m, file=sys.stderr, flush=True)) if verbose else (lambda m: None)
     log(f"skin model: sampling 15 cells x {len(subjects)} subjects x 2 lights")
@@ -69,6 +69,8 @@ def train_recogniser(subjects: list[Subject], n_per_class: int, seed: int, epoch
 
 #: The settings the shipped hand-image models were made with (``therblig models rebuild``); the
 #: same as ``therblig bench hand-images --seed 0 --per-class 100 --epochs 120 --members 1``.
+#: (The CNN's default is 200 epochs since stop 14; the shipped models have not been rebuilt with
+#: it: see gestures/hand_images/README.md.)
 SHIPPED = dict(seed=0, per_class=100, epochs=120, members=1)
 N_SUBJECTS = 8
 
