@@ -51,3 +51,18 @@ def test_seed_ranges_read_as_python_slices_and_confusions_rank_the_largest_mista
     assert list(seed_range("0:5")) == [0, 1, 2, 3, 4]
     cm = [[0, 2, 0], [1, 50, 7], [0, 3, 40]]            # rows true, columns predicted; index 0: no hand
     assert top_confusions(cm, k=3) == [("open", "reach", 7), ("reach", "open", 3), ("no hand", "open", 2)]
+
+
+def test_the_benchmark_trains_the_cnn_for_the_epochs_the_cnn_defaults_to():
+    """200 epochs, chosen on development dataset seeds 5 and 7 (gestures/hand_images/README.md):
+    the benchmark's folds and a CNN made without settings train alike."""
+    import argparse
+
+    from benchmarks.hand_images import add_arguments, make_cnn
+    from gestures.hand_images.cnn import CNNClassifier
+
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    args = parser.parse_args([])
+    assert args.epochs == CNNClassifier().epochs == 200
+    assert make_cnn(args, seed=3).epochs == 200
