@@ -173,3 +173,78 @@ def test_soft_context_counts_the_filters_expected_transitions():
     adaptation.observe(2)
     adaptation.observe(0, posterior=np.array([0.7, 0.3, 0, 0, 0]), previous_belief=np.eye(5)[2])
     np.testing.assert_allclose(adaptation.transition_counts_[2, :2], [0.7, 0.3])
+
+
+# -- the online spotting stream's labelled frames (loose ends of stop 13) ---------------------
+
+def _indexed_stream(n_frames):
+    """An online-spotting stream whose kept spotting rows are their own frame index."""
+    stream = UserAdaptation(small_model(), online_spotting=True).stream()
+    stream.spot.history.clear()
+    stream.spot.history.extend(np.full(3, f, dtype=float) for f in range(n_frames))
+    stream.frame = n_frames - 1
+    return stream
+
+
+def test_rest_leaves_out_every_segment_the_spotter_opened_and_the_margin_around_it():
+    from gestures.base import Segment
+    from gestures.imu.spot_adaptation import REST_MARGIN_S
+
+    stream = _indexed_stream(1500)
+    margin = int(round(REST_MARGIN_S * stream.rate_hz))        # 45 frames
+    stream._rest_from = 100                                    # just after a taught segment
+    stream._spans.extend([(300, 400), (700, 760)])             # a rejected segment, a dropped fragment
+    gesture, rest = stream._spotting_frames(Segment(1000, 1300))
+    np.testing.assert_array_equal(gesture[:, 0], np.arange(1000, 1300))
+    expected = [f for f in range(100, 1000 - margin)
+                if not (300 - margin <= f < 400 + margin or 700 - margin <= f < 760 + margin)]
+    np.testing.assert_array_equal(rest[:, 0], expected)        # the rest before them is kept
+    assert stream._rest_from == 1300 + margin
+
+
+def test_a_rejected_segment_teaches_nothing_and_does_not_move_the_rest():
+    stream = UserAdaptation(small_model(), online_spotting=True, min_posterior=0.0).stream()
+    taught = []
+    stream.adaptation.spotting_.observe = lambda gesture, rest: taught.append(len(gesture))
+    stream._rejection = lambda *args: "rejected by the test"
+    test = simulate_session(NEW_USER, 7, POPULATION)
+    assert stream.run(test.timestamps, test.samples) == []
+    assert taught == [] and stream._rest_from is None and len(stream.rejected) > 0
+
+
+def test_no_rest_is_taught_across_a_gap_in_the_stream():
+    from gestures.imu.adaptation import SETTLE_S
+    from gestures.imu.spot_adaptation import REST_MARGIN_S
+
+    stream = UserAdaptation(small_model(), online_spotting=True, min_posterior=0.0).stream()
+    rests = []
+    stream.adaptation.spotting_.observe = lambda gesture, rest: rests.append((stream.frame, len(rest)))
+    test = simulate_session(NEW_USER, 7, POPULATION)
+    g = test.segments[3]
+    lost = np.arange(g.start - 200, g.start - 170)             # 30 samples lost in the rest before gesture 3
+    keep = np.setdiff1d(np.arange(test.segments[4].end + 300), lost)
+    events = stream.run(test.timestamps[keep], test.samples[keep])
+    assert len(stream.gaps) == 1
+    gap_frame = int(np.searchsorted(keep, lost[-1] + 1))       # the first frame after the gap
+    after = [(e, r) for e, (frame, r) in zip(events, rests) if frame > gap_frame]
+    assert after, "a command after the gap"
+    event, n_rest = after[0]
+    settle, margin = int(round(SETTLE_S * stream.rate_hz)), int(round(REST_MARGIN_S * stream.rate_hz))
+    assert n_rest <= max(0, event.segment.start - margin - (gap_frame + settle - 1))
+
+
+def test_the_time_the_adaptation_takes_is_in_the_closing_samples_compute_time():
+    import time as _time
+
+    adaptation = UserAdaptation(small_model())
+    original = adaptation.observe
+
+    def slow_observe(*args, **kwargs):
+        _time.sleep(0.05)
+        original(*args, **kwargs)
+
+    adaptation.observe = slow_observe
+    test = simulate_session(NEW_USER, 7, POPULATION)
+    events = adaptation.stream().run(test.timestamps, test.samples)
+    assert events and all(e.details["compute_s"] >= 0.05 for e in events)
+    assert all(e.latency >= 0.05 for e in events)

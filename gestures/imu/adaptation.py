@@ -55,7 +55,9 @@ overfits, while MAP falls back on the trained rows wherever the user gave little
 from __future__ import annotations
 
 import copy
+import time
 from collections import deque
+from dataclasses import replace
 
 import numpy as np
 from hmmlearn.hmm import CategoricalHMM
@@ -293,6 +295,9 @@ class UserAdaptation:
 
 #: seconds of spotting features an adaptive stream keeps for online spotting adaptation.
 SPOT_HISTORY_S = 12.0
+#: seconds after a stream gap whose frames are not labelled rest (the spotting features' longest
+#: window, 1.6 s, fills again).
+SETTLE_S = 1.6
 
 
 class _RecordingSpotFeatures(SpotFeatures):
@@ -315,14 +320,26 @@ def _streaming_base():
 
 class AdaptiveStreamingRecogniser(_streaming_base()):
     """:class:`~gestures.imu.streaming.StreamingRecogniser` whose every command also feeds
-    :meth:`UserAdaptation.observe`: a command is decided by the model as it was, then taught."""
+    :meth:`UserAdaptation.observe`: a command is decided by the model as it was, then taught.
+
+    The time the adaptation takes is part of the closing sample's compute time (``compute_s``,
+    and so ``latency``): the next sample waits for it on a real-time stream.
+
+    With ``online_spotting`` the spotter learns from labelled frames, so only frames whose label
+    is known are used: a command's segment is gesture; rest is what lies between two taught
+    segments, less :data:`REST_MARGIN_S` next to *any* segment the spotter opened (a fragment
+    it dropped or a segment the stream rejected may be a gesture it half saw: neither label is
+    known there), and never across a gap in the stream (the spotting features start again
+    after one; frames from before it and the first :data:`SETTLE_S` after it are not used).
+    """
 
     def __init__(self, adaptation: UserAdaptation):
         self.adaptation = adaptation
         super().__init__(adaptation.model_)
         if adaptation.online_spotting:
             self.spot = _RecordingSpotFeatures(self.rate_hz, int(round(SPOT_HISTORY_S * self.rate_hz)))
-        self._taught_end: int | None = None   # frame after the last segment taught to the spotter
+        self._rest_from: int | None = None   # first frame the next rest batch may start at
+        self._spans: deque = deque()         # (start, end) frames of every segment the spotter closed
 
     def reset(self) -> None:
         super().reset()
@@ -330,31 +347,58 @@ class AdaptiveStreamingRecogniser(_streaming_base()):
             self.adaptation.new_session()
         if hasattr(self.spot, "history"):
             self.spot.history.clear()     # frame indices start again at 0
-        self._taught_end = None
+        self._rest_from = None
+        self._spans = deque()
+
+    def push(self, t, sample):
+        if not self.adaptation.online_spotting:
+            return super().push(t, sample)
+        was_open, start, gaps = self.segmenter.in_gesture, self.segmenter.start, len(self.gaps)
+        frame = self.frame
+        events = super().push(t, sample)
+        if len(self.gaps) > gaps:
+            # the features restart at this sample: nothing before it is rest of the frames after
+            # it, and an open segment was discarded (half a gesture, not rest)
+            this_frame = self.spot.history[-1]     # computed after the reset: kept
+            self.spot.history.clear()
+            self.spot.history.append(this_frame)
+            self._rest_from = frame + int(round(SETTLE_S * self.rate_hz))
+            self._spans.clear()
+        if was_open and not self.segmenter.in_gesture and start is not None:
+            self._spans.append((start, frame + 1))
+        oldest = frame - len(self.spot.history) + 1
+        while self._spans and self._spans[0][1] < oldest:
+            self._spans.popleft()
+        return events
 
     def _decide(self, seg, t, t0):
         symbols = np.array(self._seg_sym[: seg.end - seg.start])
         belief = None if self.upper is None else self.upper.belief.copy()
         event = super()._decide(seg, t, t0)
-        spotting = self._spotting_frames(seg) if self.adaptation.online_spotting else None
         if event is None:  # rejected by the stream (too few strokes, too long, too unsure): nothing to learn
             return None
+        spotting = self._spotting_frames(seg) if self.adaptation.online_spotting else None
         self.adaptation.observe(event.details["index"], event.details["posterior"], symbols,
                                 previous_belief=belief, spotting=spotting)
-        return event
+        compute_s = time.perf_counter() - t0
+        return replace(event, latency=event.latency - event.details["compute_s"] + compute_s,
+                       details={**event.details, "compute_s": compute_s})
 
     def _spotting_frames(self, seg):
-        """(gesture, rest) spotting features: the segment's frames, and those of the rest since the
-        previous closed segment, :data:`REST_MARGIN_S` from either end left out."""
+        """(gesture, rest) spotting features of a taught segment: its frames, and those of the rest
+        since the previous taught segment (or the stream's start or last gap), less
+        :data:`REST_MARGIN_S` next to every segment the spotter closed."""
         hist = list(self.spot.history)
         first = self.frame - len(hist) + 1       # frame index of hist[0]; this frame is hist[-1]
         margin = int(round(REST_MARGIN_S * self.rate_hz))
 
-        def rows(a, b):
-            a, b = max(a, first), min(b, self.frame + 1)
-            return np.array(hist[a - first:b - first]) if b > a else np.zeros((0, self.spot.n_features))
+        def rows(frames):
+            keep = [f - first for f in frames if first <= f <= self.frame]
+            return np.array([hist[i] for i in keep]) if keep else np.zeros((0, self.spot.n_features))
 
-        rest_from = first if self._taught_end is None else self._taught_end + margin
-        rest = rows(rest_from, seg.start - margin)
-        self._taught_end = seg.end
-        return rows(seg.start, seg.end), rest
+        rest_from = first if self._rest_from is None else max(first, self._rest_from)
+        rest = np.arange(rest_from, seg.start - margin)
+        for a, b in self._spans:
+            rest = rest[(rest < a - margin) | (rest >= b + margin)]
+        self._rest_from = seg.end + margin
+        return rows(range(seg.start, seg.end)), rows(rest)
