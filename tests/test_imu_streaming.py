@@ -1,3 +1,5 @@
+import copy
+
 import numpy as np
 import pytest
 
@@ -227,3 +229,35 @@ def test_rejection_settings_are_checked():
         StreamingRecogniser(_shipped(), min_confidence=1.5)
     with pytest.raises(StreamError, match="max_duration_s must be a finite number"):
         StreamingRecogniser(_shipped(), max_duration_s=float("nan"))
+
+
+def test_a_gesture_cut_into_two_pieces_rejected_alone_is_decided_as_a_whole():
+    """Both pieces are long enough not to be fragments, and each alone holds too few strokes."""
+    model = small_model()
+    s = session(0, 4)
+    g = max(s.segments, key=lambda seg: seg.end - seg.start)
+    mid = (g.start + g.end) // 2
+    assert mid - 10 - g.start >= model.min_length and g.end - (mid + 10) >= model.min_length
+    labels = (s.labels >= 0).astype(int)
+    labels[mid - 10:mid + 10] = 0                 # the network drops out for 20 frames at a reversal
+    pieces_s = [(mid - 10 - g.start) / s.sample_rate_hz, (g.end - mid - 10) / s.sample_rate_hz]
+
+    def stream():
+        out = StreamingRecogniser(model)
+        out.model = copy.copy(model)
+        out.model.spotter_ = _ScriptedSpotter(labels)
+        # a piece of the long gesture has too few strokes; the gesture and the others do not
+        out._too_few_strokes = lambda duration, stroke_s: min(abs(duration - p) for p in pieces_s) < 3 / s.sample_rate_hz
+        return out
+
+    joined = stream()
+    events = joined.run(s.timestamps, s.samples)
+    assert (g.start, g.end) in [(e.segment.start, e.segment.end) for e in events]
+    assert len(joined.rejected) == 1              # the first piece, then continued
+    mine = next(e for e in events if e.segment.start == g.start)
+    assert mine.start == pytest.approx(s.timestamps[g.start]) and mine.latency < 0.2
+
+    apart = stream()
+    apart.model.join_gap = 0                      # pieces are not continued: both rejected, the gesture lost
+    assert not any(e.segment.start <= mid <= e.segment.end for e in apart.run(s.timestamps, s.samples))
+    assert len(apart.rejected) == 2

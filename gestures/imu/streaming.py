@@ -34,6 +34,14 @@ fundamental), lasts at most ``max_duration_s`` (6 s; a command gesture of 2.5-4.
 (or, without the upper layer, a vote share) of at least ``min_confidence`` (0.5).  A rejected
 segment leaves the upper layer's context as it was and is recorded in :attr:`rejected`.  The
 three values were chosen on development streams (other seeds and users than the benchmarks').
+
+A segment rejected for too few strokes is kept as a *piece*: if the next segment opens within
+``join_gap`` frames of its end, the two are one segment, decided (and judged by the same rules)
+as a whole.  The network can drop out for a few frames at a stroke reversal of a new user's
+wave and cut it into two segments that are each long enough not to be fragments (which the
+counters join) but hold one stroke each; each alone is rejected and the gesture was lost (issue
+18, development population 11: four of the five gestures missed after calibration).  Only a
+rejected segment waits, so no command is delayed.
 """
 
 from __future__ import annotations
@@ -70,6 +78,17 @@ class RejectedSegment:
     label: str
     confidence: float
     reason: str
+
+
+@dataclass(frozen=True)
+class _Piece:
+    """A closed segment rejected for too few strokes, kept in case the next segment continues it."""
+
+    start: int
+    end: int
+    start_time: float
+    symbols: list
+    vectors: list
 
 
 @dataclass(frozen=True)
@@ -132,7 +151,8 @@ class StreamingRecogniser(StreamingFrontEnd):
         self.spot = SpotFeatures(self.rate_hz)
         self.segmenter = model.segmenter()
         # frames a segment may reach back to: its start counter, a fragment it continues, the gap
-        self._history = deque(maxlen=model.start_threshold + model.min_length + model.end_threshold + model.join_gap)
+        # (and the gap to a rejected piece before that fragment)
+        self._history = deque(maxlen=model.start_threshold + model.min_length + model.end_threshold + 2 * model.join_gap)
         self.reset()
 
     def reset(self) -> None:
@@ -155,6 +175,8 @@ class StreamingRecogniser(StreamingFrontEnd):
         self._seg_V: list[np.ndarray] | None = None
         self._seg_t0 = 0.0
         self._seg_ll: list[np.ndarray] = []
+        self._piece: _Piece | None = None      # the last segment rejected for too few strokes
+        self._join_start: int | None = None   # the open segment continues a piece from this frame
 
     # -- input checks --------------------------------------------------------------------
     def _check(self, t: float, sample: np.ndarray) -> float | None:
@@ -210,10 +232,22 @@ class StreamingRecogniser(StreamingFrontEnd):
             # the segment began start_threshold frames ago (or where the fragment it continues
             # began): those frames are in the history
             first = self.frame - len(self._history) + 1
-            back = list(self._history)[max(0, self.segmenter.start - first):]
-            self._seg_sym = [h[0] for h in back]
-            self._seg_V = [h[1] for h in back]
-            self._seg_t0 = back[0][2]
+            piece = self._piece
+            self._join_start = None
+            if piece is not None and 0 <= self.segmenter.start - piece.end <= model.join_gap \
+                    and piece.end >= first:
+                # it continues a piece rejected for too few strokes: one gesture the network cut
+                # in two, both pieces long enough not to be fragments; decided as a whole
+                back = list(self._history)[piece.end - first:]
+                self._seg_sym = piece.symbols + [h[0] for h in back]
+                self._seg_V = piece.vectors + [h[1] for h in back]
+                self._seg_t0 = piece.start_time
+                self._join_start = piece.start
+            else:
+                back = list(self._history)[max(0, self.segmenter.start - first):]
+                self._seg_sym = [h[0] for h in back]
+                self._seg_V = [h[1] for h in back]
+                self._seg_t0 = back[0][2]
             self._seg_ll = []
         elif was_open and self._seg_sym is not None:
             self._seg_sym.append(sym)
@@ -224,19 +258,31 @@ class StreamingRecogniser(StreamingFrontEnd):
             while len(self._seg_ll) * st + w <= len(self._seg_sym):
                 a = len(self._seg_ll) * st
                 self._seg_ll.append(model.lower_.window_log_likelihoods(np.array(self._seg_sym[a:a + w])))
+        if closed is not None:
+            self._piece = None    # decided now, alone or with the segment it continued
         if closed is not None and self._seg_sym is not None:
+            if self._join_start is not None:
+                closed = Segment(self._join_start, closed.end, detected=closed.detected)
+                self._join_start = None
             event = self._decide(closed, t, t0)
             if event is not None:
                 events.append(event)
         if not self.segmenter.in_gesture and closed is None and was_open:
             self._seg_sym = None  # a segment shorter than min_length was dropped
+            self._join_start = None
+        if self._piece is not None and self.segmenter.earliest_start is None \
+                and self.frame - self._piece.end > model.join_gap + model.start_threshold:
+            self._piece = None    # no segment (nor a fragment of one) opened near enough to continue it
         self.frame += 1
         return events
 
+    def _too_few_strokes(self, duration: float, stroke_s) -> bool:
+        return bool(stroke_s is not None and np.isfinite(stroke_s) and stroke_s > 0
+                    and duration / stroke_s < self.min_strokes - 1e-9)
+
     def _rejection(self, duration: float, stroke_s, confidence: float) -> str | None:
         """Why a closed segment is not a command, or None."""
-        if stroke_s is not None and np.isfinite(stroke_s) and stroke_s > 0 \
-                and duration / stroke_s < self.min_strokes - 1e-9:
+        if self._too_few_strokes(duration, stroke_s):
             return f"{duration / stroke_s:.1f} strokes, fewer than {self.min_strokes:g}"
         if duration > self.max_duration_s:
             return f"{duration:.1f} s long, longer than {self.max_duration_s:g} s"
@@ -265,6 +311,8 @@ class StreamingRecogniser(StreamingFrontEnd):
         cmd = dec.upper if dec.upper is not None else dec.lower
         confidence = float(dec.posterior[cmd]) if dec.posterior is not None else float(dec.votes[cmd])
         reason = self._rejection(end_time - start_time, dec.stroke_s, confidence)
+        if reason is not None and self._too_few_strokes(end_time - start_time, dec.stroke_s):
+            self._piece = _Piece(seg.start, seg.end, start_time, symbols.tolist(), list(V))
         if reason is not None:
             if belief is not None:
                 self.upper.belief = belief   # a rejected segment is no context for the next one
