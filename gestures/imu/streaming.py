@@ -40,7 +40,8 @@ A segment rejected for too few strokes is kept as a *piece*: if the next segment
 as a whole.  The network can drop out for a few frames at a stroke reversal of a new user's
 wave and cut it into two segments that are each long enough not to be fragments (which the
 counters join) but hold one stroke each; each alone is rejected and the gesture was lost (issue
-18, development population 11: four of the five gestures missed after calibration).  Only a
+18, development population 11's new user 0: two of the four gestures it still missed after
+calibration).  Only a
 rejected segment waits, so no command is delayed.
 """
 
