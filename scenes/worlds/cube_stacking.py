@@ -76,6 +76,16 @@ SNAPSHOT_TARGET = (0.15, 0.0, 0.08)
 SNAPSHOT_SIZE = (480, 360)
 #: Contact solver: more iterations keep the friction grasp from creeping.
 SOLVER_ITERATIONS = 80
+#: A cube at rest goes to sleep (Bullet's deactivation): once it has moved slower than this for
+#: Bullet's 2 s sleep timeout, it and every cube it touches (one island) leave the solver until
+#: something active comes near (an AABB overlap merges the islands and wakes it: the hand, a held
+#: or falling cube).  A standing tower's contacts never converge, so the solver spends its
+#: SOLVER_ITERATIONS on them every step (issue 15: 484 against 117 us a step for six cubes on the
+#: table); asleep, the tower costs nothing.  The figure is Bullet's "motion", the sum of the
+#: squared linear [m/s] and angular [rad/s] velocities: 1e-5 is about 3 mm/s, where a resting
+#: tower's jitter is below 1 mm/s, and a cube that slides, tips or is pushed moves faster.
+#: ``None`` keeps every cube awake (the simulation before issue 15's stop 14).
+CUBE_SLEEP_THRESHOLD: float | None = 1e-5
 
 
 class CubeStackingWorld:
@@ -192,6 +202,9 @@ class CubeStackingWorld:
                                      physicsClientId=client)
             p.changeDynamics(body, -1, lateralFriction=CUBE_FRICTION, spinningFriction=0.001,
                              rollingFriction=0.0, restitution=0.0, frictionAnchor=False, physicsClientId=client)
+            if CUBE_SLEEP_THRESHOLD is not None:
+                p.changeDynamics(body, -1, activationState=p.ACTIVATION_STATE_ENABLE_SLEEPING,
+                                 sleepThreshold=CUBE_SLEEP_THRESHOLD, physicsClientId=client)
             self.cubes[colour] = body
 
     @staticmethod
