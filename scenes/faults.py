@@ -135,8 +135,13 @@ class Effect(ABC):
 
 
 def _colour(scene, colour: str) -> int:
+    """The body of cube ``colour``, every cube woken first: a cube moved or pushed by hand must be
+    awake to move, and the cubes standing on it to fall (:meth:`CubeStackingWorld.wake_cubes`)."""
     if colour not in scene.cubes:
         raise ConfigurationError(f"unknown cube {colour!r}; the cubes are {', '.join(scene.cubes)}")
+    wake = getattr(scene, "wake_cubes", None)
+    if wake is not None:
+        wake()
     return scene.cubes[colour]
 
 
@@ -157,7 +162,20 @@ class KnockCube(Effect):
 
     def apply(self, scene, watch):
         v = [self.speed * math.cos(self.bearing), self.speed * math.sin(self.bearing), 0.0]
-        p.resetBaseVelocity(_colour(scene, self.colour), v, [0.0, 0.0, 0.0], physicsClientId=scene.world.client)
+        body, client = _colour(scene, self.colour), scene.world.client
+        p.resetBaseVelocity(body, v, [0.0, 0.0, 0.0], physicsClientId=client)
+        # A cube that was asleep is woken, but Bullet still counts it asleep through the next step and
+        # clears its velocity there: push it again before the step after, if the push was lost.
+        steps = [0]
+
+        def push_again(world):
+            steps[0] += 1
+            if steps[0] == 2:
+                world.remove_step_callback(push_again)
+                if not any(p.getBaseVelocity(body, physicsClientId=client)[0][:2]):
+                    p.resetBaseVelocity(body, v, [0.0, 0.0, 0.0], physicsClientId=client)
+
+        scene.world.add_step_callback(push_again)
 
 
 @dataclass(frozen=True)

@@ -38,6 +38,29 @@ def test_knock_pushes_a_cube_sideways(scene):
     assert moved[0] > 0.01 and abs(moved[1]) < moved[0]
 
 
+def test_knock_pushes_a_cube_that_has_gone_to_sleep_as_far_as_an_awake_one(scene):
+    # cubes at rest sleep (CUBE_SLEEP_THRESHOLD); Bullet clears a sleeper's velocity on the step
+    # that wakes it, so the knock is given again on the next step if it was lost
+    scene.world.run_for(3.0)  # red has rested longer than the 2 s sleep timeout
+    before = xy(scene, "red")
+    fire(f.KnockCube("red", speed=0.5, bearing=0.0), scene)
+    scene.world.run_for(0.5)
+    moved = xy(scene, "red") - before
+    assert moved[0] > 0.01 and abs(moved[1]) < moved[0]
+
+
+def test_a_cube_moved_from_under_a_sleeping_one_lets_it_fall(scene):
+    # blue put on red by hand, left to sleep; then red is moved away: blue must fall to the table
+    red = scene.cube_pose("red").position
+    p.resetBasePositionAndOrientation(scene.cubes["blue"], [*red[:2], red[2] + scene.cube_size], [0, 0, 0, 1],
+                                      physicsClientId=scene.world.client)
+    scene.world.run_for(3.0)
+    assert scene.cube_pose("blue").position[2] > scene.cube_size
+    fire(f.MoveCube("red", offset=(0.0, 0.12)), scene)
+    scene.world.run_for(1.0)
+    assert scene.cube_pose("blue").position[2] < scene.cube_size  # on the table, not hanging in the air
+
+
 def test_move_puts_a_cube_at_an_offset_and_remove_takes_it_out_of_view(scene):
     before = xy(scene, "green")
     fire(f.MoveCube("green", offset=(0.0, 0.04)), scene)

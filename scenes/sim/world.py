@@ -99,7 +99,7 @@ class World:
     def step(self, n: int = 1) -> None:
         """Advance the physics by ``n`` steps, running the callbacks before each."""
         for _ in range(int(n)):
-            for callback in self._callbacks:
+            for callback in tuple(self._callbacks):  # a callback may remove itself (a one-shot)
                 callback(self)
             p.stepSimulation(physicsClientId=self.client)
             self._steps += 1

@@ -268,6 +268,19 @@ class CubeStackingWorld:
             return max_tower_height(self.arm, self.home_q, spots=[self._cube_at[bottom]])
         return max_tower_height(self.arm, self.home_q, wide=self.wide)
 
+    def wake_cubes(self) -> None:
+        """Wake every cube (see :data:`CUBE_SLEEP_THRESHOLD`).  Call it before moving a cube by hand.
+
+        Bullet wakes a sleeping cube when something active comes near, but not when it is moved by
+        hand (``resetBasePositionAndOrientation``, ``resetBaseVelocity``): a cube pushed that way
+        would keep still, and the cubes standing on one moved away would hang in the air.  Woken
+        cubes go back to sleep once at rest again for Bullet's 2 s timeout.
+        """
+        if CUBE_SLEEP_THRESHOLD is None:
+            return
+        for body in self.cubes.values():
+            p.changeDynamics(body, -1, activationState=p.ACTIVATION_STATE_WAKE_UP, physicsClientId=self.world.client)
+
     # -- ground truth and pictures ----------------------------------------------------------
     def _cube(self, colour: str) -> int:
         try:
