@@ -141,7 +141,7 @@ from behaviours.places import PLACES_NAMESPACE
 from behaviours.registry import REGISTRY
 from behaviours.skill_behaviour import CUBES_NAMESPACE, HELD_KEY
 from skills.base import Skill
-from skills.pick_place import TARGET_FULL_VIEW  # SHP's full_view for a place target, beside the check's
+from skills.pick_place import PICK_FULL_VIEW, TARGET_FULL_VIEW  # SHP's full_view for a pick and for a place target
 from skills.workcell import TABLE, is_pad, pad_name, pad_target
 
 from .therbligs import ProgramError, Therblig, TherbligKind, validate
@@ -227,7 +227,10 @@ def _pick(n: int, x: str, max_grasp_attempts: int, settle_ms: int) -> py_trees.b
     attempt = make_node("Sequence", f"{n} pick {x}", children=[
         make_node("Search", f"SH {x}", colour=x, estimate=_key(x)),
         make_node("TransportEmpty", f"TE {x}", estimate=_key(x)),
-        make_node("SearchPrecisely", f"SHP {x}", colour=x, estimate=_key(x), refined=_key(x)),
+        # x must show at least half its top face: a cube with another standing on it shows none,
+        # and grasping it would pull it from under the other (PICK_FULL_VIEW)
+        make_node("SearchPrecisely", f"SHP {x}", colour=x, estimate=_key(x), refined=_key(x),
+                  full_view=str(PICK_FULL_VIEW)),
         _or_settle(make_node("Grasp", f"G {x}", colour=x, estimate=_key(x)), x, settle_ms),
     ])
     return make_node("RetryUntilSuccessful", f"{n} pick {x} ({max_grasp_attempts} attempts)",

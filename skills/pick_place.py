@@ -51,6 +51,19 @@ FULL_VIEW_FRACTION = 0.5
 #: the estimates were 0.7-1.1 cm off (issue 15).  Stricter than :data:`FULL_VIEW_FRACTION`: a check
 #: only needs the cube's level, a placement needs its centre within a few millimetres.
 TARGET_FULL_VIEW = 0.9
+#: Share of a cube's top face a check's look (:class:`SearchClear`) wants before it trusts the
+#: sighting's centre.  A look with only part of the face in view (at least ``FULL_VIEW_FRACTION``)
+#: still says the cube is there, but its centre is off toward the part that shows: from the retreat
+#: pose over a tower the wrist camera saw half of its top 2.2 cm off, and the tower, intact, was
+#: "repaired" (issue 15, 6 two seed 15).  So a partial sighting sends the search on (the other
+#: camera, then the arm parked out of the top camera's way) and is used only when no look shows
+#: the whole face.
+CHECK_FULL_VIEW = TARGET_FULL_VIEW
+#: Share of its top face a cube to be picked must show to the wrist camera (SHP of a pick, see
+#: :mod:`planners.compile`).  A cube with another standing on it shows none of its top face, only
+#: slivers of its sides; grasping it pulls it from under the other and both fall (issue 15, a repair
+#: of 6 two seed 15).  A free cube, even one lying tilted where it fell, shows most of a face.
+PICK_FULL_VIEW = FULL_VIEW_FRACTION
 
 
 def top_down_orientation(yaw: float) -> np.ndarray:
@@ -381,22 +394,29 @@ class SearchClear(GeneratorSkill):
     It looks first with the fixed camera, then with the wrist camera (which sees the top of a
     tower when the hand stands over it, exactly where it hides the tower from the fixed camera);
     a cube that is not visible, or so little of it that something may hide part of it (fewer
-    pixels than ``FULL_VIEW_FRACTION`` of its top face), does not count.  If neither sees it, the
-    arm moves to ``park`` (a joint configuration clear of the fixed camera's view, e.g. the one it
-    started in) and the fixed camera looks once more.  Unlike :class:`Search` it never falls back
-    on an earlier estimate: a check must not pass on what the robot believed before.
+    pixels than ``FULL_VIEW_FRACTION`` of its top face), does not count.  A sighting of less than
+    ``full_view`` of the face (:data:`CHECK_FULL_VIEW`) counts only when no look shows more: its
+    centre is off toward the part in view, so the search goes on to the next camera and the park
+    look, and falls back on the fullest partial sighting if none of them sees the whole face.  If
+    no camera sees it, or only part of it, the arm moves to ``park`` (a joint configuration clear
+    of the fixed camera's view, e.g. the one it started in) and the fixed camera looks once more.
+    Unlike :class:`Search` it never falls back on an earlier estimate: a check must not pass on
+    what the robot believed before.
     """
 
     name = "SH"
 
     def __init__(self, arm: Arm, colour: str, park: np.ndarray | None = None,
-                 cameras: tuple[str, ...] = ("top", "wrist")):
+                 cameras: tuple[str, ...] = ("top", "wrist"), full_view: float = CHECK_FULL_VIEW):
         super().__init__(arm)
         self.colour, self.cameras = colour, tuple(cameras)
         self.park = None if park is None else np.asarray(park, dtype=float)
+        self.full_view = float(full_view)
         self.parked = False  # whether this search had to move the arm out of the way
+        self._partial: tuple[float, CubeEstimate, str] | None = None  # the fullest partial sighting so far
 
     def _look(self, camera: str) -> tuple[CubeEstimate | None, str]:
+        """A sighting by ``camera`` with the whole face in view, or None and why not (a partial one is kept)."""
         image = self.arm.cameras[camera].capture()
         try:
             estimate = locate_cube(image, self.colour, source=camera)
@@ -406,12 +426,23 @@ class SearchClear(GeneratorSkill):
         if face.below(FULL_VIEW_FRACTION):
             return None, (f"{self.colour} cube partly hidden from the {camera} camera "
                           f"({face.pixels} of about {face.expected:.0f} pixels)")
+        if face.below(self.full_view):
+            said = f"only part of {self.colour} in the {camera} camera's view ({face.pixels} of about {face.expected:.0f} pixels)"
+            if self._partial is None or face.share > self._partial[0]:
+                self._partial = (face.share, estimate, said)
+            return None, said
         return estimate, ""
+
+    def _partial_or(self, failure: str, why: list[str]) -> SkillResult:
+        if self._partial is not None:
+            return SkillResult.success(self._partial[1], reason="; ".join(why) + f"; used the fullest sighting: {self._partial[2]}")
+        return SkillResult.failure(failure)
 
     def run(self):
         missing = [c for c in self.cameras if c not in self.arm.cameras]
         if missing or not self.cameras:
             return SkillResult.failure(f"no camera named {missing[0]!r}" if missing else "no camera to look with")
+        self._partial = None
         why = []
         for camera in self.cameras:
             estimate, reason = self._look(camera)
@@ -421,14 +452,14 @@ class SearchClear(GeneratorSkill):
             why.append(reason)
         q = self.arm.joint_positions()
         if self.park is None or np.max(np.abs(q - self.park)) <= PARK_TOLERANCE:
-            return SkillResult.failure("; ".join(why))
+            return self._partial_or("; ".join(why), why)
         self.parked = True
         self.arm.execute(plan_joint_motion(q, self.park, self.arm.limits))
         yield from self.wait_motion()
         estimate, reason = self._look(self.cameras[0])
         yield
         if estimate is None:
-            return SkillResult.failure(f"{reason} (after moving the arm out of the way)")
+            return self._partial_or(f"{reason} (after moving the arm out of the way)", why + [reason])
         return SkillResult.success(estimate, reason="; ".join(why) + "; looked again with the arm out of the way")
 
 

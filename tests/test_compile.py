@@ -5,6 +5,7 @@ import pytest
 from py_trees.common import Status
 
 from behaviours.pick_place import Grasp, PutDown, Search, SearchClear, SearchPrecisely
+from skills.pick_place import PICK_FULL_VIEW
 from behaviours.control import Fallback, Sequence
 from planners.compile import ForceFailure, RetryUntilSuccessful, bind, compile, make_node, placements
 from planners.draw import ascii_tree, draw_tree
@@ -108,7 +109,8 @@ def test_ports_wire_estimates_through_the_blackboard():
     root = compile(order_to_therbligs(["blue", "red"]))
     by_name = {n.name: n for n in root.iterate()}
     assert by_name["SH red"].port_spec == {"colour": "red", "estimate": "{cubes/red}"}
-    assert by_name["SHP red"].port_spec == {"colour": "red", "estimate": "{cubes/red}", "refined": "{cubes/red}"}
+    assert by_name["SHP red"].port_spec == {"colour": "red", "estimate": "{cubes/red}", "refined": "{cubes/red}",
+                                           "full_view": str(PICK_FULL_VIEW)}  # a pick: half its face must show
     assert by_name["TL red->blue"].port_spec == {"colour": "red", "onto": "{cubes/blue}"}
     assert isinstance(by_name["SH red"], Search) and isinstance(by_name["G red"], Grasp)
 

@@ -1,10 +1,14 @@
-"""Placements that stay right when the bench is disturbed (issue 15, stop 13).
+"""Placements that stay right when the bench is disturbed (issue 15, stops 13 and 14).
 
-Two causes of given-task failures on development seeds, each pinned here:
+Causes of given-task failures on development seeds, each pinned here:
 * TE and TL aimed their joint motion over their own (low) target and swept the hand, or the held
   cube, through a taller tower on the way: they now cross the table above the tallest cube known;
 * SHP of a place target looked past a cube held low or tilted, saw only part of the target and
-  estimated its centre off: it now wants the target's whole top face (``full_view``).
+  estimated its centre off: it now wants the target's whole top face (``full_view``);
+* a check's look (SearchClear) took a sighting with half the face in view, 2.2 cm off, and an
+  intact tower was "repaired": it now looks on (other camera, park) for the whole face;
+* that repair grasped a cube from under another: SHP of a pick now wants half the top face
+  (``PICK_FULL_VIEW``), which a covered cube does not show.
 """
 
 import dataclasses
@@ -18,8 +22,9 @@ from planners.compile import compile, forget_world_state, make_node
 from planners.therbligs import order_to_therbligs
 from skills.base import SkillStatus
 from skills.perception import CUBE_SIZE, CubeEstimate, locate_cube
-from skills.pick_place import (APPROACH_HEIGHT, TARGET_FULL_VIEW, TRAVEL_CLEARANCE, Grasp, SearchPrecisely,
-                               TransportEmpty, TransportLoaded, _face_share, _top_face_pixels)
+from skills.pick_place import (APPROACH_HEIGHT, CHECK_FULL_VIEW, PICK_FULL_VIEW, TARGET_FULL_VIEW, TRAVEL_CLEARANCE,
+                               Grasp, SearchClear, SearchPrecisely, TransportEmpty, TransportLoaded, _face_share,
+                               _top_face_pixels)
 from therblig.testing import FakeWorld
 from scenes.worlds.cube_stacking import CubeStackingWorld
 
@@ -237,14 +242,91 @@ def test_shp_is_built_with_the_full_view_its_port_asks(blackboard):
     assert isinstance(shp, SearchPrecisely) and shp.full_view == TARGET_FULL_VIEW
     plain = _built(make_node("SearchPrecisely", "SHP blue", colour="blue", estimate="{cubes/blue}",
                              refined="{cubes/blue}"))
-    assert plain.full_view == 0.0  # any sighting, as a pick's SHP
+    assert plain.full_view == 0.0  # any sighting, as the check's SHP after R
 
 
-def test_the_compiled_place_targets_shp_asks_for_the_whole_face():
-    root = compile(order_to_therbligs(["blue", "red"]))
-    asked = [float(n.port_spec["full_view"]) for n in root.iterate()
-             if type(n).__name__ == "SearchPrecisely" and "full_view" in n.port_spec]
-    assert asked and set(asked) == {TARGET_FULL_VIEW}
+def test_the_compiled_place_targets_shp_asks_for_the_whole_face_and_a_picks_for_half():
+    root = compile(order_to_therbligs(["blue", "red", "green"]))
+    asked = {n.name: float(n.port_spec.get("full_view", 0.0)) for n in root.iterate()
+             if type(n).__name__ == "SearchPrecisely"}
+    assert asked["SHP blue"] == asked["SHP red"] == TARGET_FULL_VIEW  # the place targets (blue, then red)
+    picks = [n for n in root.iterate() if type(n).__name__ == "SearchPrecisely" and n.name in ("SHP red", "SHP green")
+             and any(a.name.endswith("pick red") or a.name.endswith("pick green") for a in _ancestors(n))]
+    assert len(picks) == 2 and {float(n.port_spec["full_view"]) for n in picks} == {PICK_FULL_VIEW}
+    checks = [n for n in root.iterate() if type(n).__name__ == "SearchPrecisely" and n.name.endswith("(check)")]
+    assert checks and all("full_view" not in n.port_spec for n in checks)  # after R: any sighting
+
+
+def _ancestors(node):
+    while node.parent is not None:
+        node = node.parent
+        yield node
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_shp_of_a_pick_refuses_a_cube_with_another_standing_on_it_and_takes_a_free_one(seed):
+    import pybullet as p
+
+    with CubeStackingWorld(seed) as scene:
+        blue = scene.cube_pose("blue")
+        p.resetBasePositionAndOrientation(scene.cubes["red"], (*blue.position[:2], blue.position[2] + CUBE_SIZE),
+                                          blue.orientation.tolist(), physicsClientId=scene.world.client)
+        scene.world.run_for(0.5)
+        covered = locate_cube(scene.top_camera.capture(), "blue")  # a sliver beside red, seen from above
+        assert _run(TransportEmpty(scene.arm, covered), scene).status is SkillStatus.SUCCESS
+        taken = _run(SearchPrecisely(scene.arm, "blue", covered), scene)
+        assert taken.status is SkillStatus.SUCCESS  # without full_view a sliver of its side is a sighting
+        refused = _run(SearchPrecisely(scene.arm, "blue", covered, full_view=PICK_FULL_VIEW), scene)
+        assert refused.status is SkillStatus.FAILURE and "partly hidden" in refused.reason
+        green = locate_cube(scene.top_camera.capture(), "green")
+        assert _run(TransportEmpty(scene.arm, green), scene).status is SkillStatus.SUCCESS
+        free = _run(SearchPrecisely(scene.arm, "green", green, full_view=PICK_FULL_VIEW), scene)
+        assert free.status is SkillStatus.SUCCESS, free.reason
+
+
+@dataclasses.dataclass
+class _LookingArm:
+    """An arm that only looks: fixed images for its cameras, and it never moves (no park)."""
+
+    cameras: dict
+
+    def joint_positions(self):
+        return np.zeros(6)
+
+
+def _hide_near_part(image, share):
+    """``image`` with the near ``share`` of blue's rows painted grey (as behind the hand)."""
+    rows = np.nonzero(np.any(_blue_mask(image), axis=1))[0]
+    cut = rows.max() - int((rows.max() - rows.min()) * share)
+    hidden = dataclasses.replace(image, rgb=image.rgb.copy())
+    hidden.rgb[cut:, :] = (60, 60, 60)
+    return hidden
+
+
+def test_a_checks_look_with_part_of_the_face_in_view_looks_on_and_takes_the_whole_face():
+    image, _ = _wrist_view_of("blue")
+    whole = locate_cube(image, "blue", source="wrist")
+    partial = _hide_near_part(image, 0.3)
+    face = _face_share(partial, locate_cube(partial, "blue", source="top"))
+    assert not face.below(0.5) and face.below(CHECK_FULL_VIEW)  # counted as seen before stop 14
+    arm = _LookingArm({"top": _Camera(partial), "wrist": _Camera(image)})
+    looked = _run_bare(SearchClear(arm, "blue"))
+    assert looked.status is SkillStatus.SUCCESS and looked.value.source == "wrist"
+    assert np.hypot(*(looked.value.position[:2] - whole.position[:2])) < 1e-3
+    # the same look with half the face enough takes the top camera's partial sighting, its centre off
+    old = _run_bare(SearchClear(arm, "blue", full_view=0.5))
+    assert old.value.source == "top" and np.hypot(*(old.value.position[:2] - whole.position[:2])) > 0.005
+
+
+def test_a_checks_look_that_never_sees_the_whole_face_takes_the_fullest_partial_sighting():
+    image, _ = _wrist_view_of("blue")
+    less, more = _hide_near_part(image, 0.4), _hide_near_part(image, 0.2)
+    arm = _LookingArm({"top": _Camera(less), "wrist": _Camera(more)})
+    looked = _run_bare(SearchClear(arm, "blue"))
+    assert looked.status is SkillStatus.SUCCESS and looked.value.source == "wrist"
+    assert "fullest" in looked.reason
+    hidden = _LookingArm({"top": _Camera(_hide_near_part(image, 0.7)), "wrist": _Camera(_hide_near_part(image, 0.8))})
+    assert _run_bare(SearchClear(hidden, "blue")).status is SkillStatus.FAILURE  # under half: not a sighting
 
 
 def test_a_skill_factory_that_takes_full_view_gets_it_and_one_that_does_not_still_works(blackboard):
