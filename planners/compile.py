@@ -89,6 +89,12 @@ Recovery:
   picked where it fell, hides the near part, and the centre of what shows is off): x is not
   released onto it but put back on the table where it was picked (``{cubes/x}`` still holds the
   pick estimate), and the placement fails.
+* A cube to be picked shows less than half its top face to the wrist camera
+  (:data:`skills.pick_place.PICK_FULL_VIEW`): another cube stands on it, and grasping it would
+  pull it from under that one; the pick fails (and is tried again) rather than grasp it.
+* A check's look (``SearchClear``) trusts a sighting's centre only with the whole top face in
+  view (:data:`skills.pick_place.CHECK_FULL_VIEW`): with part of it, it looks on (the other
+  camera, then the arm parked) and takes the fullest partial sighting only if none sees it all.
 * A placement fails (any of the above gave up, or after R the wrist camera does not see x on y),
   or the last look finds the top missing: the repair loop starts again from level 1, at most
   ``max_repairs`` times.
