@@ -55,8 +55,12 @@ SPATIAL_RULES: dict[str, dict[str, frozenset]] = {
     "pregrasp": dict(moving={TE, G}, near={TE, G}, unknown={TE, G}, free={TE}),
     "pinch":    dict(moving={TL}, near={G}, unknown={G, TL}, free={G, TL}),
     "hold":     dict(moving={TL}, near={G, R}, unknown={G, TL, R}, free={TL}),
-    "release":  dict(moving={TL, R}, near={R}, unknown={R}, free={R, TE}),
+    "release":  dict(moving={TL, R}, near={R, TE}, unknown={R, TE}, free={R, TE}),
 }
+# An opening hand near a cube is R only after a grasp; with the hand empty (TE) it is the claw
+# opening for the next grasp, which the CNN confuses with release (a pregrasp dwell read as
+# release for 0.8 s refused the demonstration: "'release' with the hand near allows only R,
+# which cannot follow TE").  Fig. 19 keeps R after G or TL, as for an open hand.
 SPATIAL_RULES = {k: {s: frozenset(v) for s, v in d.items()} for k, d in SPATIAL_RULES.items()}
 assert set(SPATIAL_RULES) == set(HAND_SHAPES)
 
@@ -492,13 +496,21 @@ class DemonstrationPlanner:
                                 if (np.asarray(gap[a:b + 1]) * obs.metres_per_pixel <= self.rules.near_m).any()}
         after = runs[i + 1] if i + 1 < len(runs) else None
         if after and after[0] == TL:
-            moved = _displacements(obs, after[1], after[2])
-            if touched:
-                moved = {k: d for k, d in moved.items() if k in touched}
-            if moved:
-                name, d = max(moved.items(), key=lambda kv: kv[1])
-                if d >= self.rules.move_m:
-                    return name
+            every = _displacements(obs, after[1], after[2])
+            moved = {k: d for k, d in every.items() if k in touched} if touched else every
+            best = max(moved.items(), key=lambda kv: kv[1]) if moved else (None, 0.0)
+            if best[1] >= self.rules.displaced_m:
+                return best[0]
+            # no touched cube was carried away, only jittered: the grasp was read late (its pinch
+            # misread as a point, G begun by the hold of the lift) and the grasped cube, hidden in
+            # the hand since, was not touched in the frames read as G.  A cube the carry took
+            # ``displaced_m`` or more is the one carried (naming the touched cube, whose centre
+            # the passing hand pulled 2.6 cm, made "red moved but no carry of red was recognised")
+            far = {k: d for k, d in every.items() if d >= self.rules.displaced_m}
+            if far:
+                return max(far.items(), key=lambda kv: kv[1])[0]
+            if best[1] >= self.rules.move_m:
+                return best[0]
         # the most-named cube; a tie goes to the one named first (a set's order would change
         # with PYTHONHASHSEED from one process, or Ray worker, to the next)
         return Counter(votes).most_common(1)[0][0] if votes else None

@@ -262,16 +262,20 @@ def _reach_and_pinch(demo, c, pinch_frames=5):
 
 def _hold_misread_at_the_edge(placed_offset=(0.0, 0.0)):
     """A carry whose hold, at the image's edge (the pads), is read as release and then reach for
-    a third of a second before the true release: frame by frame, TL -> R -> TE, and the release
-    that follows cannot follow TE (bench tasks, development seed 20, 3 cubes on pads)."""
+    two thirds of a second while the hand pauses mid-carry: frame by frame, TL -> R -> TE, and
+    the carry that goes on cannot follow TE (bench tasks, development seed 20, 3 cubes on pads,
+    where the misread frames lay just before the true release; an opening hand near a cube now
+    also allows TE, so the misreading is followed here by more of the carry)."""
     demo = ToyDemo(toy_cubes())
     c, target = demo.cubes["green"] + [0, HAND_RADIUS], demo.cubes["blue"] + [0, HAND_RADIUS]
+    mid = (c + target) / 2
     _reach_and_pinch(demo, c)
-    demo.frames("hold", c, target, 14, carry="green")
-    demo.frames("release", target, target, 5)      # misread hold
-    demo.frames("reach", target, target, 5)        # misread hold
+    demo.frames("hold", c, mid, 8, carry="green")
+    demo.frames("release", mid, mid, 5, carry="green")      # misread hold, the hand paused
+    demo.frames("reach", mid, mid, 5, carry="green")        # misread hold
+    demo.frames("hold", mid, target, 14, carry="green")
     demo.cubes["green"] = demo.cubes["blue"] + placed_offset
-    demo.frames("release", target, target, 14)
+    demo.frames("release", target, target, 5)
     demo.frames("open", target, target + [0, -40], 6)
     return demo
 
@@ -504,3 +508,57 @@ def test_a_touched_neighbour_whose_centre_shifts_is_not_read_as_the_cube_carried
     except DemonstrationError:
         return                                            # a refusal is acceptable
     assert [str(t) for t in to_program(reading)] == ["TE green", "G green", "TL green->blue", "R green on blue"]
+
+
+def test_a_pregrasp_read_as_release_before_the_grasp_is_the_reach_not_a_refusal():
+    # the claw opening for the grasp, read as release for 0.9 s with the hand near the cube and
+    # empty: an opening hand allows TE as well as R (Table 13), so the reach goes on into the grasp
+    # (before: "hand shape 'release' with the hand near allows only R, which cannot follow TE")
+    demo = ToyDemo(toy_cubes())
+    c, target = demo.cubes["green"] + [0, HAND_RADIUS], demo.cubes["blue"] + [0, HAND_RADIUS]
+    demo.frames("open", (100, 190), (100, 190), 3)
+    demo.frames("reach", (100, 190), c, 8)
+    demo.frames("release", c, c, 14)                 # the pregrasp dwell, misread
+    demo.frames("pinch", c, c, 5)
+    demo.frames("hold", c, target, 14, carry="green")
+    demo.cubes["green"] = demo.cubes["blue"].copy()
+    demo.frames("release", target, target, 4)
+    demo.frames("open", target, target + [0, -40], 6)
+    reading = DemonstrationPlanner().read(demo.observations())
+    assert [str(t) for t in to_program(reading)] == ["TE green", "G green", "TL green->blue", "R green on blue"]
+
+
+def test_a_release_read_while_the_hand_is_empty_never_adds_a_pick():
+    # the same opening hand near a cube after a place (the hand empty, TE): no R is read from it,
+    # and a cube that moved while only such frames were seen is still refused
+    demo = ToyDemo(toy_cubes())
+    pick_and_place(demo, "green", "blue", start=(100, 190))
+    c = demo.cubes["red"] + [0, HAND_RADIUS]
+    demo.frames("reach", (100, 150), c, 8)
+    demo.frames("release", c, c, 14)
+    demo.cubes["red"] = demo.cubes["red"] + [0, -30]      # red moved with no grasp or carry seen
+    demo.frames("open", c, c + [0, 40], 6)
+    with pytest.raises(DemonstrationError, match="red moved .* no carry of red"):
+        DemonstrationPlanner().read(demo.observations())
+
+
+def test_a_grasp_read_late_names_the_cube_the_carry_took_not_a_touched_one_that_jittered():
+    # the pinch misread as a point, so G begins with the hold of the lift; red, grasped, is hidden
+    # in the hand from then on and touched in no frame read as G, while blue, hidden under the
+    # wrist (the hidden cube a frame names), reappears with its centre pulled 2.6 cm: the carry
+    # took red 0.2 m.  Before: blue was grasped, and "red moved ... but no carry of red".
+    demo = ToyDemo({"red": (100, 120), "green": (150, 60), "blue": (96, 146)})
+    c, target = demo.cubes["red"] + [0, HAND_RADIUS], demo.cubes["green"] + [0, HAND_RADIUS]
+    demo.frames("open", (100, 190), (100, 190), 3)
+    demo.frames("reach", (100, 190), c, 8)
+    demo.frames("point", c, c, 5)                                    # the pinch, misread
+    lifted = c + 0.3 * (target - c)
+    demo.frames("hold", c, c, 5, hide=("red", "blue"))              # lifting: G from here
+    demo.frames("hold", c, lifted, 6, carry="red", hide=("red", "blue"))
+    demo.cubes["blue"] = demo.cubes["blue"] + [0, 10.4]              # 2.6 cm: its centre pulled
+    demo.frames("hold", lifted, target, 10, carry="red", hide=("red",))
+    demo.cubes["red"] = demo.cubes["green"].copy()
+    demo.frames("release", target, target, 4)
+    demo.frames("open", target, target + [0, -40], 6)
+    reading = DemonstrationPlanner().read(demo.observations())
+    assert [str(t) for t in to_program(reading)] == ["TE red", "G red", "TL red->green", "R red on green"]
