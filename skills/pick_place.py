@@ -206,6 +206,12 @@ class Search(GeneratorSkill):
         super().__init__(arm)
         self.colour, self.prior, self.camera = colour, prior, camera
 
+    def _hidden_by(self) -> str:
+        """The likely cause of a part-hidden face: a pick looks with the hand empty, a place target past the held cube."""
+        if self.arm.gripper.finger_contact():
+            return "the held cube hides part of it, or it is out of view"
+        return "another cube on it, or out of view"
+
     def run(self):
         if self.camera not in self.arm.cameras:
             return SkillResult.failure(f"no camera named {self.camera!r}")
@@ -240,6 +246,12 @@ class SearchPrecisely(GeneratorSkill):
         self.colour, self.estimate, self.camera = colour, estimate, camera
         self.full_view = float(full_view)
 
+    def _hidden_by(self) -> str:
+        """The likely cause of a part-hidden face: a pick looks with the hand empty, a place target past the held cube."""
+        if self.arm.gripper.finger_contact():
+            return "the held cube hides part of it, or it is out of view"
+        return "another cube on it, or out of view"
+
     def run(self):
         if self.camera not in self.arm.cameras:
             return SkillResult.failure(f"no camera named {self.camera!r}")
@@ -254,8 +266,9 @@ class SearchPrecisely(GeneratorSkill):
             face = _face_share(image, refined)
             if face.below(self.full_view):
                 return SkillResult.failure(
-                    f"{self.colour} partly hidden from the {self.camera} camera ({face.pixels} of about "
-                    f"{face.expected:.0f} pixels, {self.full_view:.0%} wanted)")
+                    f"{self.colour} shows only {face.share:.0%} of its top face to the {self.camera} camera "
+                    f"({face.pixels} of about {face.expected:.0f} pixels, {self.full_view:.0%} wanted): "
+                    f"{self._hidden_by()}")
         return SkillResult.success(refined)
 
 
@@ -397,7 +410,8 @@ class SearchClear(GeneratorSkill):
     pixels than ``FULL_VIEW_FRACTION`` of its top face), does not count.  A sighting of less than
     ``full_view`` of the face (:data:`CHECK_FULL_VIEW`) counts only when no look shows more: its
     centre is off toward the part in view, so the search goes on to the next camera and the park
-    look, and falls back on the fullest partial sighting if none of them sees the whole face.  If
+    look, and falls back on the fullest partial sighting if none of them sees the whole face
+    (once the arm has parked, only the park look's own: the move may have knocked the tower).  If
     no camera sees it, or only part of it, the arm moves to ``park`` (a joint configuration clear
     of the fixed camera's view, e.g. the one it started in) and the fixed camera looks once more.
     Unlike :class:`Search` it never falls back on an earlier estimate: a check must not pass on
@@ -456,6 +470,9 @@ class SearchClear(GeneratorSkill):
         self.parked = True
         self.arm.execute(plan_joint_motion(q, self.park, self.arm.limits))
         yield from self.wait_motion()
+        # The park move may itself have knocked the tower (a joint-space move): from here on only
+        # the park look's own sightings count, so a cube it does not see fails the check.
+        self._partial = None
         estimate, reason = self._look(self.cameras[0])
         yield
         if estimate is None:

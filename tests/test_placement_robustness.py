@@ -26,6 +26,7 @@ from skills.pick_place import (APPROACH_HEIGHT, CHECK_FULL_VIEW, PICK_FULL_VIEW,
                                Grasp, SearchClear, SearchPrecisely, TransportEmpty, TransportLoaded, _face_share,
                                _top_face_pixels)
 from therblig.testing import FakeWorld
+from therblig.testing.fakes import fake_limits
 from scenes.worlds.cube_stacking import CubeStackingWorld
 
 
@@ -116,9 +117,18 @@ class _Camera:
         return self.image
 
 
+class _Gripper:
+    def __init__(self, holding):
+        self.holding = holding
+
+    def finger_contact(self):
+        return self.holding
+
+
 @dataclasses.dataclass
 class _Arm:
     cameras: dict
+    gripper: _Gripper = dataclasses.field(default_factory=lambda: _Gripper(True))  # a place target: a cube held
 
 
 def _wrist_view_of(colour):
@@ -145,7 +155,7 @@ def test_shp_of_a_place_target_wants_its_whole_top_face():
     hidden.rgb[cut:, :] = (60, 60, 60)
     arm = _Arm({"wrist": _Camera(hidden)})
     refused = _run_bare(SearchPrecisely(arm, "blue", estimate, full_view=0.9))
-    assert refused.status is SkillStatus.FAILURE and "partly hidden" in refused.reason
+    assert refused.status is SkillStatus.FAILURE and "the held cube hides part of it" in refused.reason
     # without full_view the same look is taken, and its centre is off toward the part in view
     taken = _run_bare(SearchPrecisely(arm, "blue", estimate))
     assert taken.status is SkillStatus.SUCCESS
@@ -277,7 +287,8 @@ def test_shp_of_a_pick_refuses_a_cube_with_another_standing_on_it_and_takes_a_fr
         taken = _run(SearchPrecisely(scene.arm, "blue", covered), scene)
         assert taken.status is SkillStatus.SUCCESS  # without full_view a sliver of its side is a sighting
         refused = _run(SearchPrecisely(scene.arm, "blue", covered, full_view=PICK_FULL_VIEW), scene)
-        assert refused.status is SkillStatus.FAILURE and "partly hidden" in refused.reason
+        assert refused.status is SkillStatus.FAILURE and "another cube on it" in refused.reason
+        assert "shows only" in refused.reason and "of its top face" in refused.reason
         green = locate_cube(scene.top_camera.capture(), "green")
         assert _run(TransportEmpty(scene.arm, green), scene).status is SkillStatus.SUCCESS
         free = _run(SearchPrecisely(scene.arm, "green", green, full_view=PICK_FULL_VIEW), scene)
@@ -327,6 +338,43 @@ def test_a_checks_look_that_never_sees_the_whole_face_takes_the_fullest_partial_
     assert "fullest" in looked.reason
     hidden = _LookingArm({"top": _Camera(_hide_near_part(image, 0.7)), "wrist": _Camera(_hide_near_part(image, 0.8))})
     assert _run_bare(SearchClear(hidden, "blue")).status is SkillStatus.FAILURE  # under half: not a sighting
+
+
+class _ParkingArm(_LookingArm):
+    """A looking arm with a park pose: parking swaps the top camera's image for ``after_park``."""
+
+    def __init__(self, cameras, after_park):
+        super().__init__(cameras)
+        self.after_park, self.q = after_park, np.full(6, 0.3)
+        self.limits = fake_limits()
+
+    def joint_positions(self):
+        return self.q.copy()
+
+    def execute(self, trajectory):
+        self.q = np.zeros(6)
+        self.cameras["top"] = _Camera(self.after_park)
+
+    def is_executing(self):
+        return False
+
+
+def test_once_parked_a_checks_look_counts_only_what_the_park_look_sees():
+    """The park move may knock the tower: a partial sighting from before it must not pass the check."""
+    image, _ = _wrist_view_of("blue")
+    partial = _hide_near_part(image, 0.3)  # between half and CHECK_FULL_VIEW: looks on
+    gone = _hide_near_part(image, 1.0)  # blue nowhere in the park look
+    arm = _ParkingArm({"top": _Camera(partial), "wrist": _Camera(partial)}, after_park=gone)
+    looked = SearchClear(arm, "blue", park=np.zeros(6))
+    result = _run_bare(looked)
+    assert looked.parked and result.status is SkillStatus.FAILURE, result.reason
+    assert "after moving the arm out of the way" in result.reason
+    # a park look with part of the face in view is its own fullest sighting and is taken
+    arm = _ParkingArm({"top": _Camera(partial), "wrist": _Camera(partial)}, after_park=_hide_near_part(image, 0.2))
+    taken = _run_bare(SearchClear(arm, "blue", park=np.zeros(6)))
+    assert taken.status is SkillStatus.SUCCESS and "fullest" in taken.reason
+    seen_after = locate_cube(_hide_near_part(image, 0.2), "blue", source="top")
+    assert np.allclose(taken.value.position, seen_after.position)
 
 
 def test_a_skill_factory_that_takes_full_view_gets_it_and_one_that_does_not_still_works(blackboard):
