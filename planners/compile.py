@@ -91,7 +91,9 @@ Recovery:
   pick estimate), and the placement fails.
 * A cube to be picked shows less than half its top face to the wrist camera
   (:data:`skills.pick_place.PICK_FULL_VIEW`): another cube stands on it, and grasping it would
-  pull it from under that one; the pick fails (and is tried again) rather than grasp it.
+  pull it from under that one; the pick fails rather than grasp it.  Nothing takes the other
+  cube off (there is no clearing step), so its retries fail the same way and the run then fails
+  with that reason ("x shows only N% of its top face ...").
 * A check's look (``SearchClear``) trusts a sighting's centre only with the whole top face in
   view (:data:`skills.pick_place.CHECK_FULL_VIEW`): with part of it, it looks on (the other
   camera, then the arm parked) and takes the fullest partial sighting only if none sees it all.

@@ -11,6 +11,7 @@ import pytest
 
 from benchmarks.faults import classify, is_named, summarise
 from scenes import faults as f
+import scenes.worlds.cube_stacking as cube_stacking
 from scenes.worlds.cube_stacking import CubeStackingWorld
 from skills.errors import ConfigurationError
 from skills.motion.joint import plan_joint_motion
@@ -38,15 +39,36 @@ def test_knock_pushes_a_cube_sideways(scene):
     assert moved[0] > 0.01 and abs(moved[1]) < moved[0]
 
 
-def test_knock_pushes_a_cube_that_has_gone_to_sleep_as_far_as_an_awake_one(scene):
-    # cubes at rest sleep (CUBE_SLEEP_THRESHOLD); Bullet clears a sleeper's velocity on the step
-    # that wakes it, so the knock is given again on the next step if it was lost
-    scene.world.run_for(3.0)  # red has rested longer than the 2 s sleep timeout
+def _asleep(scene, colours, steps=24):
+    """Whether none of ``colours`` moved at all over ``steps`` physics steps (a sleeper is not integrated)."""
+    poses = lambda: [p.getBasePositionAndOrientation(scene.cubes[c], physicsClientId=scene.world.client)
+                     for c in colours]
+    before = poses()
+    scene.world.step(steps)
+    return poses() == before
+
+
+def _knock_after_rest(scene):
+    """How far (x, y) a 0.5 m/s knock moves red that has rested 3 s (past the 2 s sleep timeout)."""
+    scene.world.run_for(3.0)
+    asleep = _asleep(scene, ["red"])
     before = xy(scene, "red")
     fire(f.KnockCube("red", speed=0.5, bearing=0.0), scene)
     scene.world.run_for(0.5)
-    moved = xy(scene, "red") - before
+    return xy(scene, "red") - before, asleep
+
+
+def test_knock_pushes_a_cube_that_has_gone_to_sleep_as_far_as_an_awake_one(scene, monkeypatch):
+    # cubes at rest sleep (CUBE_SLEEP_THRESHOLD); Bullet clears a sleeper's velocity on the step
+    # that wakes it, so the knock is given again on the next step if it was lost
+    moved, asleep = _knock_after_rest(scene)
+    assert asleep  # the knock hits a sleeper
+    monkeypatch.setattr(cube_stacking, "CUBE_SLEEP_THRESHOLD", None)  # the same scene, cubes never sleep
+    with CubeStackingWorld(3) as awake_scene:
+        awake_moved, awake_asleep = _knock_after_rest(awake_scene)
+    assert not awake_asleep
     assert moved[0] > 0.01 and abs(moved[1]) < moved[0]
+    assert np.linalg.norm(moved) == pytest.approx(np.linalg.norm(awake_moved), rel=0.05)
 
 
 def test_a_cube_moved_from_under_a_sleeping_one_lets_it_fall(scene):
@@ -56,6 +78,7 @@ def test_a_cube_moved_from_under_a_sleeping_one_lets_it_fall(scene):
                                       physicsClientId=scene.world.client)
     scene.world.run_for(3.0)
     assert scene.cube_pose("blue").position[2] > scene.cube_size
+    assert _asleep(scene, ["red", "blue"])  # both sleep: moved by hand, red would not wake them
     fire(f.MoveCube("red", offset=(0.0, 0.12)), scene)
     scene.world.run_for(1.0)
     assert scene.cube_pose("blue").position[2] < scene.cube_size  # on the table, not hanging in the air

@@ -1,7 +1,8 @@
 """Cubes at rest sleep and cost the physics nothing; anything that comes near wakes them (issue 15, stop 14).
 
 A standing tower's contacts never converge, so before this every step spent the solver's full
-iterations on them (484 against 117 us a step for six cubes on the table).  The world now lets a
+iterations on them (stop 13: six cubes as one tower 484 us a step, on the table 117; README "Tasks",
+stop 14's table: awake -> asleep 84 -> 35 us on the table, 284 -> 33 us for a tower).  The world now lets a
 cube that has moved slower than ``CUBE_SLEEP_THRESHOLD`` for Bullet's 2 s sleep timeout go to
 sleep (an asleep body is not integrated: its pose stays bit for bit the same from step to step).
 These tests pin both halves: a tower left alone sleeps, and a sleeping tower still answers a push.
@@ -113,3 +114,20 @@ def test_a_cube_held_still_for_longer_than_the_timeout_still_goes_where_the_hand
     assert scene.arm.gripper.finger_contact()
     assert held[2] > 2 * CUBE_SIZE  # carried up over blue, not left on the table
     assert np.hypot(*(held[:2] - hand[:2])) < 0.01
+
+
+@pytest.mark.parametrize("woken", [True, False])
+def test_a_sleeper_moved_with_move_cube_lets_the_cube_on_it_fall_and_one_moved_by_a_bare_reset_does_not(woken):
+    with CubeStackingWorld(3) as scene:
+        _tower(scene, ["red", "blue"])
+        scene.world.run_for(3.0)
+        assert _asleep(scene, ["red", "blue"])
+        away = (AWAY[0], AWAY[1] + 0.12, CUBE_SIZE / 2)
+        if woken:
+            scene.move_cube("red", away)
+        else:  # what move_cube does without waking the cubes first
+            p.resetBasePositionAndOrientation(scene.cubes["red"], away, (0, 0, 0, 1), physicsClientId=scene.world.client)
+        scene.world.run_for(1.0)
+        assert np.allclose(scene.cube_pose("red").position, away, atol=2e-3)
+        fallen = scene.cube_pose("blue").position[2] < CUBE_SIZE
+        assert fallen == woken  # a bare reset leaves blue hanging where red held it up

@@ -80,8 +80,10 @@ SOLVER_ITERATIONS = 80
 #: Bullet's 2 s sleep timeout, it and every cube it touches (one island) leave the solver until
 #: something active comes near (an AABB overlap merges the islands and wakes it: the hand, a held
 #: or falling cube).  A standing tower's contacts never converge, so the solver spends its
-#: SOLVER_ITERATIONS on them every step (issue 15: 484 against 117 us a step for six cubes on the
-#: table); asleep, the tower costs nothing.  The figure is Bullet's "motion", the sum of the
+#: SOLVER_ITERATIONS on them every step (issue 15, stop 13: six cubes standing as one tower 484 us
+#: a step, the same six on the table 117 us); asleep, a resting tower costs about what cubes on the
+#: table do (README "Tasks", stop 14's table: six cubes on the table 84 -> 35 us a step, one tower
+#: 284 -> 33 us, awake -> asleep).  The figure is Bullet's "motion", the sum of the
 #: squared linear [m/s] and angular [rad/s] velocities: 1e-5 is about 3 mm/s, where a resting
 #: tower's jitter is below 1 mm/s, and a cube that slides, tips or is pushed moves faster.
 #: ``None`` keeps every cube awake (the simulation before issue 15's stop 14).
@@ -280,6 +282,21 @@ class CubeStackingWorld:
             return
         for body in self.cubes.values():
             p.changeDynamics(body, -1, activationState=p.ACTIVATION_STATE_WAKE_UP, physicsClientId=self.world.client)
+
+    def move_cube(self, colour: str, position: Sequence[float], orientation: Sequence[float] | None = None) -> None:
+        """Put cube ``colour`` at ``position`` by hand (a test's or a fault's move), at rest, waking every cube first.
+
+        ``orientation`` is an (x, y, z, w) quaternion (None: the cube's own).  Moving a cube with
+        ``resetBasePositionAndOrientation`` alone after it has rested Bullet's 2 s would leave it
+        asleep where it is put, and the cubes that stood on it hanging in the air (:meth:`wake_cubes`).
+        """
+        body = self._cube(colour)
+        if orientation is None:
+            orientation = self.cube_pose(colour).orientation
+        self.wake_cubes()
+        p.resetBasePositionAndOrientation(body, [float(v) for v in position], [float(v) for v in orientation],
+                                          physicsClientId=self.world.client)
+        p.resetBaseVelocity(body, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=self.world.client)
 
     # -- ground truth and pictures ----------------------------------------------------------
     def _cube(self, colour: str) -> int:
