@@ -96,7 +96,8 @@ Recovery:
   with that reason ("x shows only N% of its top face ...").
 * A check's look (``SearchClear``) trusts a sighting's centre only with the whole top face in
   view (:data:`skills.pick_place.CHECK_FULL_VIEW`): with part of it, it looks on (the other
-  camera, then the arm parked) and takes the fullest partial sighting only if none sees it all.
+  camera, then the arm parked) and takes the fullest partial sighting only if none sees it all
+  (after parking, only the park look's: the park move may have knocked the tower).
 * A placement fails (any of the above gave up, or after R the wrist camera does not see x on y),
   or the last look finds the top missing: the repair loop starts again from level 1, at most
   ``max_repairs`` times.
