@@ -29,6 +29,7 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass, field
+from numbers import Real
 
 import numpy as np
 
@@ -109,10 +110,23 @@ class SpatialRules:
     move_m: float = 0.015     # a cube that shifts less than this has settled
     window: int = 3           # frames of slack round a carry when checking for hidden moves
     place_m: float | None = None  # a released cube this close to another rests on it (None: from cube_m)
-    displaced_m: float = 0.04  # a well-seen cube this far from where it was has been moved
+    displaced_m: float = 0.04  # a well-seen cube this far from where it was has been moved (carried)
     cube_m: float = CUBE_SIZE  # edge of the cubes (the cube-stacking world's)
     settle_frames: int = 5    # frames, with the hand away, whose median is where a cube rests
     pad_m: float = 0.035      # a cube released on the desk this close to a pad's centre is on the pad
+
+    def __post_init__(self):
+        # a NaN or negative distance would silently make every comparison false (nothing near,
+        # nothing moved); displaced_m at or below move_m would read a settling cube as carried
+        for name in ("near_m", "move_m", "displaced_m", "cube_m", "pad_m", "place_m"):
+            value = getattr(self, name)
+            if name == "place_m" and value is None:
+                continue
+            if not (isinstance(value, Real) and np.isfinite(value) and value > 0):
+                raise ValueError(f"SpatialRules.{name} must be a finite distance > 0 (metres), not {value!r}")
+        if self.displaced_m <= self.move_m:
+            raise ValueError(f"SpatialRules.displaced_m ({self.displaced_m}) must exceed move_m ({self.move_m}): "
+                             "a cube displaced has moved more than one that settles")
 
     @property
     def resting_m(self) -> float:
@@ -479,17 +493,24 @@ class DemonstrationPlanner:
     def _grasped(self, obs: Observations, runs, i: int, which: list) -> str | None:
         """The cube that moves with the hand after this grasp, else the one nearest it.
 
-        Only a cube the hand was near (or hid) during the grasp can have been grasped: the
-        centre of a cube the carry passes over jumps as the hand and the carried cube hide
-        parts of it, which looks like motion (a stack's lower cube, seen only as slivers
-        beside the cube on it, "moved" 3.6 cm while the hidden grasped cube could not be
-        measured at all).  Without any such cube, every cube is a candidate, as before.
+        A cube the hand was near (or hid) during the grasp is looked for first: the centre of a
+        cube the carry passes over jumps as the hand and the carried cube hide parts of it,
+        which looks like motion (a stack's lower cube, seen only as slivers beside the cube on
+        it, "moved" 3.6 cm while the hidden grasped cube could not be measured at all).  Without
+        any such cube, every cube is a candidate, as before.
 
         "Near" is every cube a hand pixel touched (within ``near_m``) during the grasp, not only
         the one the frame's situation names: a large hand's palm and wrist hide a second cube
         ("unknown", which outranks "near") while its fingers pinch the grasped one, seen beside
         them (development stream 6 no. 13, hand x1.21: blue, 11 cm behind the pinched green,
-        was named in every grasp frame and green's 27 cm carry was not counted)."""
+        was named in every grasp frame and green's 27 cm carry was not counted).
+
+        When no touched cube was carried ``displaced_m`` (the grasp read late, its pinch misread,
+        so the grasped cube was not touched in the frames read as G), the cube the carry took that
+        far is named, but only one the hand came to in the grasp or the carry (:meth:`_by_the_hand`:
+        near it, hiding it, or naming it): a cube seen well away from the hand all through is not
+        the one carried, whatever moved it (a forearm knocking it onto a pad while the pinched cube
+        was carried and put back is refused, not read as a pick of the knocked cube)."""
         a, b = runs[i][1], runs[i][2]
         votes = [which[t] for t in range(a, b + 1) if which[t] is not None]
         touched = set(votes) | {name for name, gap in obs.cube_gap_px.items()
@@ -504,9 +525,11 @@ class DemonstrationPlanner:
             # no touched cube was carried away, only jittered: the grasp was read late (its pinch
             # misread as a point, G begun by the hold of the lift) and the grasped cube, hidden in
             # the hand since, was not touched in the frames read as G.  A cube the carry took
-            # ``displaced_m`` or more is the one carried (naming the touched cube, whose centre
-            # the passing hand pulled 2.6 cm, made "red moved but no carry of red was recognised")
-            far = {k: d for k, d in every.items() if d >= self.rules.displaced_m}
+            # ``displaced_m`` or more, and the hand came to it, is the one carried (naming the
+            # touched cube, whose centre the passing hand pulled 2.6 cm, made "red moved but no
+            # carry of red was recognised")
+            reached = self._by_the_hand(obs, a, after[2], which)
+            far = {k: d for k, d in every.items() if d >= self.rules.displaced_m and k in reached}
             if far:
                 return max(far.items(), key=lambda kv: kv[1])[0]
             if best[1] >= self.rules.move_m:
@@ -514,6 +537,30 @@ class DemonstrationPlanner:
         # the most-named cube; a tie goes to the one named first (a set's order would change
         # with PYTHONHASHSEED from one process, or Ray worker, to the next)
         return Counter(votes).most_common(1)[0][0] if votes else None
+
+    def _by_the_hand(self, obs: Observations, a: int, b: int, which: list) -> set[str]:
+        """The cubes the hand came to in frames ``a``-``b``: a hand pixel within ``near_m`` of it,
+        or unseen while the hand is seen and not under another cube (hidden in or by the hand),
+        or named by a frame's situation (``which``).
+
+        A cube seen, in every one of those frames, farther than ``near_m`` from the hand cannot
+        have been in it."""
+        mpp = obs.metres_per_pixel
+        out = {which[t] for t in range(a, b + 1) if which[t] is not None}
+        last: dict = {}                        # (frame, hand centre then, cube centre) of the last sighting
+        for t in range(b + 1):
+            hand = obs.hand_centre[t]
+            unseen = []
+            for name, c in obs.cube_centre.items():
+                if np.isnan(c[t]).any():
+                    unseen.append(name)
+                    continue
+                last[name] = (t, hand.copy(), c[t].copy())
+                if t >= a and obs.cube_gap_px[name][t] * mpp <= self.rules.near_m:
+                    out.add(name)
+            if t >= a and not np.isnan(hand).any():
+                out |= {name for name in unseen if not self.rules._under_a_cube(obs, t, name, last)}
+        return out
 
     def _target(self, obs: Observations, runs, i: int, held: str, problems: list) -> str | None:
         """The cube under ``held`` once it is released after run ``i``."""

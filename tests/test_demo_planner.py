@@ -512,7 +512,7 @@ def test_a_touched_neighbour_whose_centre_shifts_is_not_read_as_the_cube_carried
 
 def test_a_pregrasp_read_as_release_before_the_grasp_is_the_reach_not_a_refusal():
     # the claw opening for the grasp, read as release for 0.9 s with the hand near the cube and
-    # empty: an opening hand allows TE as well as R (Table 13), so the reach goes on into the grasp
+    # empty: an opening hand allows TE as well as R, so the reach goes on into the grasp
     # (before: "hand shape 'release' with the hand near allows only R, which cannot follow TE")
     demo = ToyDemo(toy_cubes())
     c, target = demo.cubes["green"] + [0, HAND_RADIUS], demo.cubes["blue"] + [0, HAND_RADIUS]
@@ -545,20 +545,84 @@ def test_a_release_read_while_the_hand_is_empty_never_adds_a_pick():
 def test_a_grasp_read_late_names_the_cube_the_carry_took_not_a_touched_one_that_jittered():
     # the pinch misread as a point, so G begins with the hold of the lift; red, grasped, is hidden
     # in the hand from then on and touched in no frame read as G, while blue, hidden under the
-    # wrist (the hidden cube a frame names), reappears with its centre pulled 2.6 cm: the carry
-    # took red 0.2 m.  Before: blue was grasped, and "red moved ... but no carry of red".
+    # wrist (the hidden cube a frame names), reappears in the carry with its centre pulled 2.6 cm:
+    # the carry took red 0.2 m.  Before: blue was grasped, and "red moved ... but no carry of red".
     demo = ToyDemo({"red": (100, 120), "green": (150, 60), "blue": (96, 146)})
     c, target = demo.cubes["red"] + [0, HAND_RADIUS], demo.cubes["green"] + [0, HAND_RADIUS]
     demo.frames("open", (100, 190), (100, 190), 3)
     demo.frames("reach", (100, 190), c, 8)
     demo.frames("point", c, c, 5)                                    # the pinch, misread
-    lifted = c + 0.3 * (target - c)
+    lifted, later = c + 0.3 * (target - c), c + 0.5 * (target - c)
     demo.frames("hold", c, c, 5, hide=("red", "blue"))              # lifting: G from here
     demo.frames("hold", c, lifted, 6, carry="red", hide=("red", "blue"))
+    demo.frames("hold", lifted, later, 4, carry="red", hide=("red", "blue"))
     demo.cubes["blue"] = demo.cubes["blue"] + [0, 10.4]              # 2.6 cm: its centre pulled
-    demo.frames("hold", lifted, target, 10, carry="red", hide=("red",))
+    demo.frames("hold", later, target, 6, carry="red", hide=("red",))
     demo.cubes["red"] = demo.cubes["green"].copy()
     demo.frames("release", target, target, 4)
     demo.frames("open", target, target + [0, -40], 6)
-    reading = DemonstrationPlanner().read(demo.observations())
+    obs = demo.observations()
+    planner = DemonstrationPlanner()
+    # the scenario holds: blue is named in the grasp and, in the carry, moved between move_m
+    # and displaced_m (jittered, not carried away); red was carried
+    situations, which = planner.rules.situations(obs)
+    states, _, _ = planner.track(obs, situations)
+    runs = _runs(planner._carries_between(obs, states))
+    (_, a, b), = [run for run, nxt in zip(runs, runs[1:]) if run[0] == "G" and nxt[0] == "TL"]
+    assert "blue" in which[a:b + 1] and "red" not in which[a:b + 1]
+    carry = next(run for run in runs if run[0] == "TL")
+    moved = _displacements(obs, carry[1], carry[2])
+    assert moved["blue"] == pytest.approx(0.026, abs=0.002)
+    assert planner.rules.move_m < moved["blue"] < planner.rules.displaced_m <= moved["red"]
+    reading = planner.read(obs)
     assert [str(t) for t in to_program(reading)] == ["TE red", "G red", "TL red->green", "R red on green"]
+
+
+def test_a_cube_knocked_away_from_the_hand_is_not_named_for_a_grasp_read_late():
+    # green is pinched, carried hidden 10 cm and put back 2.5 cm from where it was; meanwhile red,
+    # seen in every frame and never within 7.5 cm of the hand in the grasp or the carry, is knocked
+    # 5.5 cm onto pad:A.  No touched cube was carried displaced_m, and red moved that far, but the
+    # hand never came to it: not a pick of red (before: "TE red, G red, TL red->pad:A, R red on
+    # pad:A", a wrong program), a refusal.
+    demo = ToyDemo({"blue": (60, 60), "green": (140, 70), "red": (100, 140)})
+    c = demo.cubes["green"] + [0, HAND_RADIUS]
+    away, back = c + [0, 40], c + [10, 0]
+    demo.frames("open", (100, 190), (100, 190), 3)
+    demo.frames("reach", (100, 190), c, 8)
+    demo.frames("pregrasp", c, c, 4)
+    demo.frames("pinch", c, c, 5)
+    demo.frames("hold", c, away, 8, carry="green", hide=("green",))
+    demo.cubes["red"] = np.array([100.0, 162.0])                    # knocked 5.5 cm onto the pad
+    demo.frames("hold", away, back, 8, carry="green", hide=("green",))
+    demo.frames("release", back, back, 4)
+    demo.frames("open", back, back + [0, -40], 6)
+    obs = demo.observations()
+    obs.pads = {"pad:A": np.array([100.0, 160.0])}
+    planner = DemonstrationPlanner()
+    # the scenario holds: red moved displaced_m or more in the carry, green less, and red is
+    # seen in every frame, never within 7.5 cm of the hand from the grasp to the end of the carry
+    states, _, _ = planner.track(obs, planner.rules.situations(obs)[0])
+    runs = _runs(planner._carries_between(obs, states))
+    grasp = next(run for run in runs if run[0] == "G")
+    carry = next(run for run in runs if run[0] == "TL")
+    moved = _displacements(obs, carry[1], carry[2])
+    assert moved["red"] >= planner.rules.displaced_m > moved["green"]
+    assert not np.isnan(obs.cube_centre["red"]).any()
+    assert (obs.cube_gap_px["red"][grasp[1]:carry[2] + 1] * MPP >= 0.075).all()
+    with pytest.raises(DemonstrationError) as err:
+        planner.read(obs)
+    text = " ".join(err.value.problems)
+    assert "green released on the desk" in text and "no carry of red" in text
+
+
+@pytest.mark.parametrize("bad", [dict(near_m=0.0), dict(move_m=-0.01), dict(displaced_m=float("nan")),
+                                 dict(cube_m=float("inf")), dict(pad_m=0), dict(place_m=-0.02),
+                                 dict(near_m="3 cm"), dict(displaced_m=0.015), dict(move_m=0.05)])
+def test_spatial_rules_refuse_a_distance_that_is_not_finite_and_positive_or_displaced_not_beyond_move(bad):
+    with pytest.raises(ValueError, match=f"SpatialRules.{next(iter(bad))}|displaced_m .* must exceed move_m"):
+        SpatialRules(**bad)
+
+
+def test_spatial_rules_accept_their_defaults_and_place_m_none():
+    rules = SpatialRules(place_m=None, displaced_m=0.05, move_m=0.02)
+    assert rules.resting_m == pytest.approx(resting_on_limit(rules.cube_m))
