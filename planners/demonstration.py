@@ -303,7 +303,10 @@ class DemonstrationPlanner:
         before.  Decoding the whole demonstration at once, not frame by frame, matters when a
         key shape is misread for longer than ``min_run``: a hold at the image's edge read as
         release and then reach for 0.3 s switched a frame-by-frame machine on to TE, from which
-        the true release that followed "could not follow" (Fig. 19 never goes back).  A run of
+        the carry that went on "could not follow" (Fig. 19 never goes back).  (When the
+        misreading comes just before the true release, that release, an opening hand near a
+        cube, now allows TE and is read as the empty hand's TE, with the place read at the
+        misread release; before, it "could not follow" TE either.)  A run of
         ``max_unexplained`` frames or more that the best path leaves unexplained refuses the
         demonstration, as before.
         """

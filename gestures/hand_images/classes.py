@@ -8,7 +8,7 @@ reach       fingers together, slightly flexed: moving to a cube   TE
 pregrasp    claw, fingers spread and curled over a cube           TE, G
 pinch       thumb against index and middle on a cube's sides      G
 hold        all fingers closed round the cube: carrying           TL, G, R
-release     fingers half open, letting the cube go                R
+release     fingers half open, letting the cube go                R, TE (hand empty)
 point       index extended, the rest curled: picking out a cube   TE (search)
 ==========  ====================================================  ==================
 
