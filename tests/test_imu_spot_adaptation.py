@@ -203,13 +203,44 @@ def test_rest_leaves_out_every_segment_the_spotter_opened_and_the_margin_around_
 
 
 def test_a_rejected_segment_teaches_nothing_and_does_not_move_the_rest():
+    from gestures.imu.adaptation import SETTLE_S
+
     stream = UserAdaptation(small_model(), online_spotting=True, min_posterior=0.0).stream()
     taught = []
     stream.adaptation.spotting_.observe = lambda gesture, rest: taught.append(len(gesture))
     stream._rejection = lambda *args: "rejected by the test"
     test = simulate_session(NEW_USER, 7, POPULATION)
     assert stream.run(test.timestamps, test.samples) == []
-    assert taught == [] and stream._rest_from is None and len(stream.rejected) > 0
+    assert taught == [] and len(stream.rejected) > 0
+    assert stream._rest_from == int(round(SETTLE_S * stream.rate_hz))   # where a fresh stream's rest begins
+
+
+def test_the_first_rest_of_a_stream_begins_after_the_features_settle():
+    """At frame 0 the spotting features start from zero state, as after a gap."""
+    from gestures.base import Segment
+    from gestures.imu.adaptation import SETTLE_S
+    from gestures.imu.spot_adaptation import REST_MARGIN_S
+
+    stream = _indexed_stream(1500)
+    settle, margin = int(round(SETTLE_S * stream.rate_hz)), int(round(REST_MARGIN_S * stream.rate_hz))
+    gesture, rest = stream._spotting_frames(Segment(1000, 1300))
+    np.testing.assert_array_equal(gesture[:, 0], np.arange(1000, 1300))   # gesture frames: all of them
+    np.testing.assert_array_equal(rest[:, 0], np.arange(settle, 1000 - margin))
+
+
+def test_after_a_reset_the_first_rest_begins_after_the_features_settle_again():
+    from gestures.base import Segment
+    from gestures.imu.adaptation import SETTLE_S
+    from gestures.imu.spot_adaptation import REST_MARGIN_S
+
+    stream = _indexed_stream(1500)
+    settle, margin = int(round(SETTLE_S * stream.rate_hz)), int(round(REST_MARGIN_S * stream.rate_hz))
+    stream._spotting_frames(Segment(1000, 1300))       # a taught command: the next rest begins after it
+    stream.reset()                                     # a new session: frames count from 0 again
+    stream.spot.history.extend(np.full(3, f, dtype=float) for f in range(1500))
+    stream.frame = 1499
+    _, rest = stream._spotting_frames(Segment(1000, 1300))
+    np.testing.assert_array_equal(rest[:, 0], np.arange(settle, 1000 - margin))
 
 
 def test_no_rest_is_taught_across_a_gap_in_the_stream():

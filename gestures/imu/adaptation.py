@@ -295,8 +295,8 @@ class UserAdaptation:
 
 #: seconds of spotting features an adaptive stream keeps for online spotting adaptation.
 SPOT_HISTORY_S = 12.0
-#: seconds after a stream gap whose frames are not labelled rest (the spotting features' longest
-#: window, 1.6 s, fills again).
+#: seconds after the stream's start, a reset or a gap whose frames are not labelled rest (the
+#: spotting features start from zero state there; their longest window, 1.6 s, fills again).
 SETTLE_S = 1.6
 
 
@@ -330,7 +330,9 @@ class AdaptiveStreamingRecogniser(_streaming_base()):
     segments, less :data:`REST_MARGIN_S` next to *any* segment the spotter opened (a fragment
     it dropped or a segment the stream rejected may be a gesture it half saw: neither label is
     known there), and never across a gap in the stream (the spotting features start again
-    after one; frames from before it and the first :data:`SETTLE_S` after it are not used).
+    after one; frames from before it are not used as rest).  No frame of the first
+    :data:`SETTLE_S` after the stream's start, a :meth:`reset` or a gap is used as *rest* (the
+    features are still filling from zero state); a command's segment is gesture wherever it lies.
     """
 
     def __init__(self, adaptation: UserAdaptation):
@@ -338,8 +340,8 @@ class AdaptiveStreamingRecogniser(_streaming_base()):
         super().__init__(adaptation.model_)
         if adaptation.online_spotting:
             self.spot = _RecordingSpotFeatures(self.rate_hz, int(round(SPOT_HISTORY_S * self.rate_hz)))
-        self._rest_from: int | None = None   # first frame the next rest batch may start at
-        self._spans: deque = deque()         # (start, end) frames of every segment the spotter closed
+        # reset() (run by the base class's __init__) set _rest_from, the first frame the next rest
+        # batch may start at, and _spans, the (start, end) frames of every segment the spotter closed
 
     def reset(self) -> None:
         super().reset()
@@ -347,7 +349,8 @@ class AdaptiveStreamingRecogniser(_streaming_base()):
             self.adaptation.new_session()
         if hasattr(self.spot, "history"):
             self.spot.history.clear()     # frame indices start again at 0
-        self._rest_from = None
+        # the spotting features start from zero state at frame 0, as after a gap: settle first
+        self._rest_from = int(round(SETTLE_S * self.rate_hz))
         self._spans = deque()
 
     def push(self, t, sample):
@@ -386,7 +389,8 @@ class AdaptiveStreamingRecogniser(_streaming_base()):
 
     def _spotting_frames(self, seg):
         """(gesture, rest) spotting features of a taught segment: its frames, and those of the rest
-        since the previous taught segment (or the stream's start or last gap), less
+        since the previous taught segment (or :data:`SETTLE_S` after the stream's start, a reset or
+        the last gap), less
         :data:`REST_MARGIN_S` next to every segment the spotter closed."""
         hist = list(self.spot.history)
         first = self.frame - len(hist) + 1       # frame index of hist[0]; this frame is hist[-1]
@@ -396,7 +400,7 @@ class AdaptiveStreamingRecogniser(_streaming_base()):
             keep = [f - first for f in frames if first <= f <= self.frame]
             return np.array([hist[i] for i in keep]) if keep else np.zeros((0, self.spot.n_features))
 
-        rest_from = first if self._rest_from is None else max(first, self._rest_from)
+        rest_from = max(first, self._rest_from)
         rest = np.arange(rest_from, seg.start - margin)
         for a, b in self._spans:
             rest = rest[(rest < a - margin) | (rest >= b + margin)]
