@@ -64,6 +64,12 @@ def add_arguments(parser) -> None:
     options.add_arguments(parser, unit="kind of stream")
 
 
+def rejected_segments(stream) -> int:
+    """Segments the stream rejected, each motion once: a piece the next segment continued was
+    decided again with it (that decision is an event or a rejection of its own), so it is left out."""
+    return sum(1 for r in stream.rejected if not r.continued)
+
+
 def kind_row(kind: str, minutes: float, seed: int = 0, user: int = 0, model_path=None) -> dict:
     """One unit: ``minutes`` of one kind of non-gesture stream through the streaming recogniser."""
     import torch
@@ -86,7 +92,7 @@ def kind_row(kind: str, minutes: float, seed: int = 0, user: int = 0, model_path
     per_min = len(events) / minutes
     return {"minutes": minutes, "false_commands": len(events), "per_minute": per_min,
             "commands": dict(Counter(e.label for e in events)), "gaps": len(stream.gaps),
-            "rejected_segments": len(stream.rejected),
+            "rejected_segments": rejected_segments(stream),
             "goal_met": per_min <= GOAL_PER_MINUTE, "wall_s": time.perf_counter() - t0}
 
 

@@ -233,6 +233,8 @@ def test_rejection_settings_are_checked():
 
 def test_a_gesture_cut_into_two_pieces_rejected_alone_is_decided_as_a_whole():
     """Both pieces are long enough not to be fragments, and each alone holds too few strokes."""
+    from benchmarks.imu_false_alarms import rejected_segments
+
     model = small_model()
     s = session(0, 4)
     g = max(s.segments, key=lambda seg: seg.end - seg.start)
@@ -254,10 +256,100 @@ def test_a_gesture_cut_into_two_pieces_rejected_alone_is_decided_as_a_whole():
     events = joined.run(s.timestamps, s.samples)
     assert (g.start, g.end) in [(e.segment.start, e.segment.end) for e in events]
     assert len(joined.rejected) == 1              # the first piece, then continued
+    assert joined.rejected[0].continued and rejected_segments(joined) == 0
     mine = next(e for e in events if e.segment.start == g.start)
     assert mine.start == pytest.approx(s.timestamps[g.start]) and mine.latency < 0.2
 
     apart = stream()
     apart.model.join_gap = 0                      # pieces are not continued: both rejected, the gesture lost
     assert not any(e.segment.start <= mid <= e.segment.end for e in apart.run(s.timestamps, s.samples))
-    assert len(apart.rejected) == 2
+    assert len(apart.rejected) == 2 and rejected_segments(apart) == 2
+
+
+# -- the piece join's edge cases ------------------------------------------------------------
+def _on(*runs):
+    """Frame labels from (on, off) run lengths: ``on`` gesture frames, then ``off`` rest frames."""
+    return np.concatenate([np.r_[np.ones(on, int), np.zeros(off, int)] for on, off in runs])
+
+
+def _pattern_stream(labels_from, pattern):
+    """A stream whose network sees only ``pattern`` (labels), put at push index ``labels_from``;
+    a segment shorter than the whole pattern holds too few strokes, and no command is too unsure."""
+    model = small_model()
+    labels = np.zeros(20000, dtype=int)
+    labels[labels_from:labels_from + len(pattern)] = pattern
+    whole = int(np.flatnonzero(pattern).max() + 1)           # the pattern's first to last gesture frame
+    out = StreamingRecogniser(model, min_confidence=0.0)
+    out.model = copy.copy(model)
+    out.model.spotter_ = _ScriptedSpotter(labels)
+    out._too_few_strokes = lambda duration, stroke_s: duration * model.rate_hz < whole - 0.5
+    return out, whole
+
+
+def _spans(events):
+    return [(e.segment.start, e.segment.end) for e in events]
+
+
+@pytest.mark.parametrize("extra, joined", [(0, True), (1, False)])
+def test_a_piece_is_continued_by_a_segment_opening_exactly_join_gap_frames_after_it_and_no_later(extra, joined):
+    from benchmarks.imu_false_alarms import rejected_segments
+
+    s = session(0, 4)
+    join_gap = small_model().join_gap
+    a = s.segments[3].start
+    stream, whole = _pattern_stream(a, _on((150, join_gap + extra), (150, 300)))
+    events = stream.run(s.timestamps, s.samples)
+    if joined:
+        assert _spans(events) == [(a, a + whole)]
+        assert [r.continued for r in stream.rejected] == [True]    # the first piece, decided again
+        assert rejected_segments(stream) == 0
+    else:
+        assert events == [] and [r.continued for r in stream.rejected] == [False, False]
+        assert rejected_segments(stream) == 2
+
+
+@pytest.mark.parametrize("gap", [False, True])
+def test_no_piece_is_continued_across_a_gap_in_the_stream(gap):
+    s = session(0, 4)
+    a = s.segments[3].start
+    keep = np.arange(len(s.samples))
+    if gap:
+        keep = np.delete(keep, np.arange(a + 160, a + 165))   # 5 samples lost between the two pieces
+    stream, whole = _pattern_stream(a, _on((150, 20), (150, 300)))
+    events = stream.run(s.timestamps[keep], s.samples[keep])
+    if gap:
+        assert len(stream.gaps) == 1 and events == []
+        assert [r.continued for r in stream.rejected] == [False, False]
+    else:
+        assert _spans(events) == [(a, a + whole)]
+
+
+@pytest.mark.parametrize("reset", [False, True])
+def test_no_piece_is_continued_across_a_reset(reset):
+    s = session(0, 4)
+    a = s.segments[3].start
+    stream, whole = _pattern_stream(a, _on((150, 20), (150, 300)))
+    cut = a + 160                                             # in the rest between the two pieces
+    events = stream.run(s.timestamps[:cut], s.samples[:cut])
+    assert events == [] and len(stream.rejected) == 1
+    if reset:
+        stream.reset()                                        # a new session: frames count from 0 again
+    events = stream.run(s.timestamps[cut:], s.samples[cut:])
+    if reset:
+        assert events == [] and [r.continued for r in stream.rejected] == [False]   # the second piece, alone
+    else:
+        assert _spans(events) == [(a, a + whole)]
+
+
+def test_a_piece_continued_through_a_fragment_is_decided_with_the_segment_after_it():
+    """Piece, fragment, segment, each gap the longest that joins: the stream must reach back past
+    the fragment and both gaps to the piece's end (what the history's second join_gap is for)."""
+    model = small_model()
+    s = session(0, 4)
+    a = s.segments[3].start
+    g, fragment = model.join_gap, model.min_length - 1
+    stream, whole = _pattern_stream(a, _on((130, g), (fragment, g), (130, 300)))
+    events = stream.run(s.timestamps, s.samples)
+    assert whole == 130 + g + fragment + g + 130
+    assert _spans(events) == [(a, a + whole)]
+    assert [r.continued for r in stream.rejected] == [True]

@@ -42,14 +42,24 @@ wave and cut it into two segments that are each long enough not to be fragments 
 counters join) but hold one stroke each; each alone is rejected and the gesture was lost (issue
 18, development population 11's new user 0: two of the four gestures it still missed after
 calibration).  Only a
-rejected segment waits, so no command is delayed.
+rejected segment waits, so no command is delayed.  The piece's own rejection stays in
+:attr:`rejected`, marked ``continued`` once the piece has been decided again with the next
+segment (that decision, an event or a rejection of its own, supersedes it): count rejections
+with ``not r.continued`` so that one motion is not counted twice.
+
+Known risk of the join: the segment that continues a piece is never decided alone.  A
+one-stroke fidget just before a real command (within ``join_gap`` frames of its start) is
+joined to it, which could push the whole over ``max_duration_s`` or lower its confidence, and
+lose a command that would have stood alone.  A probe on one session (a 130-frame piece put 20
+frames before each of its 20 gestures) changed no label (19/20 right with and without); it is a
+risk, not a measured loss.
 """
 
 from __future__ import annotations
 
 import time
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -72,13 +82,18 @@ RATE_MIN_INTERVALS = 24  # intervals needed before the rate is judged
 
 @dataclass(frozen=True)
 class RejectedSegment:
-    """A closed segment that was not made a command (kept in ``StreamingRecogniser.rejected``)."""
+    """A closed segment that was not made a command (kept in ``StreamingRecogniser.rejected``).
+
+    ``continued``: the segment was a piece (too few strokes) that the next segment continued, so
+    its motion was decided again as part of that one; it is not a rejection of its own.
+    """
 
     start: float
     end: float
     label: str
     confidence: float
     reason: str
+    continued: bool = False
 
 
 @dataclass(frozen=True)
@@ -90,6 +105,7 @@ class _Piece:
     start_time: float
     symbols: list
     vectors: list
+    record: int       # index of its RejectedSegment in ``StreamingRecogniser.rejected``
 
 
 @dataclass(frozen=True)
@@ -177,7 +193,7 @@ class StreamingRecogniser(StreamingFrontEnd):
         self._seg_t0 = 0.0
         self._seg_ll: list[np.ndarray] = []
         self._piece: _Piece | None = None      # the last segment rejected for too few strokes
-        self._join_start: int | None = None   # the open segment continues a piece from this frame
+        self._joined: _Piece | None = None    # the piece the open segment continues
 
     # -- input checks --------------------------------------------------------------------
     def _check(self, t: float, sample: np.ndarray) -> float | None:
@@ -234,7 +250,7 @@ class StreamingRecogniser(StreamingFrontEnd):
             # began): those frames are in the history
             first = self.frame - len(self._history) + 1
             piece = self._piece
-            self._join_start = None
+            self._joined = None
             if piece is not None and 0 <= self.segmenter.start - piece.end <= model.join_gap \
                     and piece.end >= first:
                 # it continues a piece rejected for too few strokes: one gesture the network cut
@@ -243,7 +259,7 @@ class StreamingRecogniser(StreamingFrontEnd):
                 self._seg_sym = piece.symbols + [h[0] for h in back]
                 self._seg_V = piece.vectors + [h[1] for h in back]
                 self._seg_t0 = piece.start_time
-                self._join_start = piece.start
+                self._joined = piece
             else:
                 back = list(self._history)[max(0, self.segmenter.start - first):]
                 self._seg_sym = [h[0] for h in back]
@@ -254,7 +270,10 @@ class StreamingRecogniser(StreamingFrontEnd):
             self._seg_sym.append(sym)
             self._seg_V.append(v)
         if self._seg_sym is not None and self.segmenter.in_gesture:
-            # score every full window (``step`` apart) as soon as its last frame is in
+            # score every full window (``step`` apart) as soon as its last frame is in.  When the
+            # segment continues a piece, the piece's windows are all scored here, in the sample that
+            # opens it: that cost is in no event's compute_s (which is the closing sample's), though
+            # a real-time stream waits for it too
             w, st = model.lower_.window, model.lower_.step
             while len(self._seg_ll) * st + w <= len(self._seg_sym):
                 a = len(self._seg_ll) * st
@@ -262,15 +281,18 @@ class StreamingRecogniser(StreamingFrontEnd):
         if closed is not None:
             self._piece = None    # decided now, alone or with the segment it continued
         if closed is not None and self._seg_sym is not None:
-            if self._join_start is not None:
-                closed = Segment(self._join_start, closed.end, detected=closed.detected)
-                self._join_start = None
+            joined = self._joined
+            if joined is not None:
+                closed = Segment(joined.start, closed.end, detected=closed.detected)
+                self._joined = None
+                # the piece is decided again, within this segment: its rejection is superseded
+                self.rejected[joined.record] = replace(self.rejected[joined.record], continued=True)
             event = self._decide(closed, t, t0)
             if event is not None:
                 events.append(event)
         if not self.segmenter.in_gesture and closed is None and was_open:
             self._seg_sym = None  # a segment shorter than min_length was dropped
-            self._join_start = None
+            self._joined = None   # (the piece waits on: the fragment may become a segment)
         if self._piece is not None and self.segmenter.earliest_start is None \
                 and self.frame - self._piece.end > model.join_gap + model.start_threshold:
             self._piece = None    # no segment (nor a fragment of one) opened near enough to continue it
@@ -313,7 +335,7 @@ class StreamingRecogniser(StreamingFrontEnd):
         confidence = float(dec.posterior[cmd]) if dec.posterior is not None else float(dec.votes[cmd])
         reason = self._rejection(end_time - start_time, dec.stroke_s, confidence)
         if reason is not None and self._too_few_strokes(end_time - start_time, dec.stroke_s):
-            self._piece = _Piece(seg.start, seg.end, start_time, symbols.tolist(), list(V))
+            self._piece = _Piece(seg.start, seg.end, start_time, symbols.tolist(), list(V), len(self.rejected))
         if reason is not None:
             if belief is not None:
                 self.upper.belief = belief   # a rejected segment is no context for the next one
