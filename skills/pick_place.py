@@ -206,12 +206,6 @@ class Search(GeneratorSkill):
         super().__init__(arm)
         self.colour, self.prior, self.camera = colour, prior, camera
 
-    def _hidden_by(self) -> str:
-        """The likely cause of a part-hidden face: a pick looks with the hand empty, a place target past the held cube."""
-        if self.arm.gripper.finger_contact():
-            return "the held cube hides part of it, or it is out of view"
-        return "another cube on it, or out of view"
-
     def run(self):
         if self.camera not in self.arm.cameras:
             return SkillResult.failure(f"no camera named {self.camera!r}")
