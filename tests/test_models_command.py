@@ -34,6 +34,28 @@ def test_a_tiny_hand_image_rebuild_writes_a_loadable_model(tmp_path, capsys):
     assert model.cnn_.epochs == 1 and len(model.classes_) == 7
 
 
+def test_the_shipped_hand_image_models_are_what_the_code_now_trains():
+    """The shipped file was made by ``models rebuild`` with SHIPPED, and SHIPPED trains the CNN
+    with the defaults the benchmark's folds use (a default changed without a rebuild fails here)."""
+    from gestures.hand_images.cnn import CNNClassifier
+    from gestures.hand_images.recogniser import MODEL_FILE
+    from gestures.persistence import model_manifest
+    from scenes.hand.training import SHIPPED
+
+    meta = model_manifest(MODEL_FILE)["meta"]
+    assert meta["note"] == "therblig models rebuild: " + ", ".join(f"{k} {v}" for k, v in SHIPPED.items())
+    defaults = CNNClassifier()
+    assert SHIPPED["epochs"] == defaults.epochs and SHIPPED["members"] == defaults.n_members
+    settings = meta["cnn"]["settings"]
+    for name, value in settings.items():
+        if name == "random_state":
+            assert value == SHIPPED["seed"]
+        elif name == "test_views":
+            assert [tuple(v) for v in value] == list(defaults.test_views)
+        else:
+            assert value == getattr(defaults, name), name
+
+
 def test_convert_re_saves_a_former_glove_library_with_the_same_scores(tmp_path, capsys):
     from gestures.hals import load_library
     from tests.hals_synthetic import dataset

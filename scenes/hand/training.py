@@ -68,14 +68,13 @@ def train_recogniser(subjects: list[Subject], n_per_class: int, seed: int, epoch
 
 
 #: The settings the shipped hand-image models were made with (``therblig models rebuild``); the
-#: same as ``therblig bench hand-images --seed 0 --per-class 100 --epochs 120 --members 1``.
-#: (The CNN's default is 200 epochs since stop 14; the shipped models have not been rebuilt with
-#: it: see gestures/hand_images/README.md.)
-SHIPPED = dict(seed=0, per_class=100, epochs=120, members=1)
+#: same as ``therblig bench hand-images --seed 0 --per-class 100 --epochs 200 --members 1``, the
+#: CNN's own defaults (200 epochs since stop 14; the shipped models were rebuilt with it at stop 15).
+SHIPPED = dict(seed=0, per_class=100, epochs=200, members=1)
 N_SUBJECTS = 8
 
 
-def train_shipped_models(seed: int = 0, per_class: int = 100, epochs: int = 120, members: int = 1,
+def train_shipped_models(seed: int = 0, per_class: int = 100, epochs: int = 200, members: int = 1,
                          verbose: bool = False) -> HandImageRecogniser:
     """The recogniser of the demonstrations, trained as the benchmark trains it on all 8
     subjects: the skin GMM from every subject's 15-cell session (seed + 99), the CNN on the

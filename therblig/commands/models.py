@@ -7,7 +7,7 @@ with, and writes it in the one model-file format of gestures/persistence.py:
   simulated users 0-2 of population 0, sessions 0-4 for training and 5-6 for validation
   (gestures/imu/pretrained.py); one to two minutes;
 * hand-images (gestures/hand_images/models/hand_images.npz): the skin GMM and the CNN of seed 004
-  trained on 8 rendered subjects, 100 images per shape and subject, 120 epochs, one network,
+  trained on 8 rendered subjects, 100 images per shape and subject, 200 epochs, one network,
   seed 0 (scenes/hand/training.py SHIPPED); about 15 minutes on two cores.
 
 Without --out the shipped files are replaced (atomically); --out DIR writes them there instead.
@@ -57,7 +57,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     rebuild.add_argument("--out", metavar="DIR", help="write the files into DIR instead of replacing the shipped ones")
     rebuild.add_argument("--per-class", type=int, default=None,
                          help="hand-images: rendered images per shape and subject (shipped: 100; smaller for a try)")
-    rebuild.add_argument("--epochs", type=int, default=None, help="hand-images: CNN epochs (shipped: 120)")
+    rebuild.add_argument("--epochs", type=int, default=None, help="hand-images: CNN epochs (shipped: 200)")
     rebuild.add_argument("--json", action="store_true", help="print one JSON object")
     convert = sub.add_parser("convert", help="re-save a model file of a former format",
                              description="Re-save a former model file in the current format (same weights).")
