@@ -123,6 +123,31 @@ def _score_session(s, events: list, out: dict) -> list:
     return match
 
 
+def _stream(rec, s) -> tuple[list, np.ndarray]:
+    """Push a session sample by sample (then flush); its events and the wall time of every push
+    (the flush's time last): the per-sample cost, including work a sample does for an earlier one
+    (the adapted stream's adaptation runs at the sample after its event)."""
+    events, times = [], np.empty(len(s.samples) + 1)
+    clock = time.perf_counter
+    for i, (t, x) in enumerate(zip(s.timestamps, s.samples)):
+        t0 = clock()
+        events += rec.push(t, x)
+        times[i] = clock() - t0
+    t0 = clock()
+    events += rec.flush()
+    times[-1] = clock() - t0
+    return events, times
+
+
+def _timing(latencies, computes, sample_s) -> dict:
+    """The time figures of one row (milliseconds)."""
+    ms = lambda v, q: float(np.percentile(v, q) * 1e3) if len(v) else float("nan")
+    return {"latency_ms_median": ms(latencies, 50), "latency_ms_p90": ms(latencies, 90),
+            "compute_ms_median": ms(computes, 50), "compute_ms_p99": ms(computes, 99),
+            "sample_compute_ms_median": ms(sample_s, 50), "sample_compute_ms_p90": ms(sample_s, 90),
+            "sample_compute_ms_p99": ms(sample_s, 99), "sample_compute_ms_max": ms(sample_s, 100)}
+
+
 def run_fold(train_users: list[int], test_users: list[int], tr_idx: list[int], va_idx: list[int],
              te_idx: list[int], seed: int, evidence: str, frame: str, evidence_from: str,
              adapt: bool = False, calibration: int = 3, forgetting: float = 0.05) -> dict:
@@ -149,12 +174,13 @@ def run_fold(train_users: list[int], test_users: list[int], tr_idx: list[int], v
     n_cmd = len(COMMANDS)
     out = {"total": np.zeros(n_cmd), "ok_lower": np.zeros(n_cmd), "ok_upper": np.zeros(n_cmd),
            "latencies": [], "computes": [], "false_alarms": 0, "missed": 0, "spot_right": 0, "spot_total": 0,
-           "stream_s": 0.0, "sessions": [], "train_s": train_s, "samples": sum(len(s.samples) for s in test)}
+           "stream_s": 0.0, "sessions": [], "train_s": train_s, "samples": sum(len(s.samples) for s in test),
+           "sample_s": []}
     for s in test:
         rec = StreamingRecogniser(model)
-        ts = time.perf_counter()
-        events = rec.run(s.timestamps, s.samples)
-        out["stream_s"] += time.perf_counter() - ts
+        events, sample_s = _stream(rec, s)
+        out["stream_s"] += float(sample_s.sum())
+        out["sample_s"].append(sample_s)
         rate = s.sample_rate_hz
         match = _score_session(s, events, out)
         _, Y = session_frames(s.samples, rate)
@@ -185,7 +211,7 @@ def _adapted_counts(model, test: list, seed: int, calibration: int, forgetting: 
 
     n_cmd = len(COMMANDS)
     out = {"total": np.zeros(n_cmd), "ok_lower": np.zeros(n_cmd), "ok_upper": np.zeros(n_cmd),
-           "latencies": [], "computes": [], "false_alarms": 0, "missed": 0}
+           "latencies": [], "computes": [], "false_alarms": 0, "missed": 0, "sample_s": []}
     streams = {}
     for s in test:
         if s.user not in streams:
@@ -196,7 +222,8 @@ def _adapted_counts(model, test: list, seed: int, calibration: int, forgetting: 
             streams[s.user] = ad.stream()
         rec = streams[s.user]
         rec.reset()  # a new session: the filter's belief starts again (learnt adaptation stays)
-        events = rec.run(s.timestamps, s.samples)
+        events, sample_s = _stream(rec, s)
+        out["sample_s"].append(sample_s)
         _score_session(s, events, out)
     return out
 
@@ -287,6 +314,7 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
     lower_acc = ok_lower / np.maximum(total, 1)
     upper_acc = ok_upper / np.maximum(total, 1)
     n_samples = sum(f["samples"] for f in fold_results)
+    plain_sample_s = np.concatenate([x for f in fold_results for x in f["sample_s"]])
     adaptation = {}
     for name in (fold_results[0].get("adaptation") or {}):
         parts = [f["adaptation"][name] for f in fold_results]
@@ -295,13 +323,12 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
         up = sum(p["ok_upper"] for p in parts) / np.maximum(t, 1)
         lat = [x for p in parts for x in p["latencies"]]
         com = [x for p in parts for x in p["computes"]]
+        per_sample = np.concatenate([x for p in parts for x in p["sample_s"]])
         adaptation[name] = {
             "lhmm_accuracy_per_gesture": lo.round(4).tolist(), "mhmm_accuracy_per_gesture": up.round(4).tolist(),
             "lhmm_accuracy": float(lo.mean()), "mhmm_accuracy": float(up.mean()),
             "missed_gestures": sum(p["missed"] for p in parts), "false_alarms": sum(p["false_alarms"] for p in parts),
-            "latency_ms_median": float(np.median(lat) * 1e3) if lat else float("nan"),
-            "compute_ms_median": float(np.median(com) * 1e3) if com else float("nan"),
-            "compute_ms_p99": float(np.percentile(com, 99) * 1e3) if com else float("nan"),
+            **_timing(lat, com, per_sample),
         }
     return {
         "users": users, "sessions": sessions, "seed": seed, "holdout": holdout,
@@ -322,6 +349,7 @@ def run(users: int, sessions: int, seed: int, log=lambda m: None, holdout: str =
         "latency_ms_p90": float(np.percentile(latencies, 90) * 1e3) if latencies else float("nan"),
         "compute_ms_median": float(np.median(computes) * 1e3) if computes else float("nan"),
         "stream_us_per_sample": stream_s / max(1, n_samples) * 1e6,
+        **{k: v for k, v in _timing(latencies, computes, plain_sample_s).items() if k.startswith("sample_")},
         "train_s": train_s,
         "upper_evidence": evidence,
         "feature_frame": frame,
@@ -369,8 +397,14 @@ def _table(r: dict) -> str:
                              + "".join(f"{100 * v:>10.1f}" for v in a[f"{layer}_accuracy_per_gesture"])
                              + f"{100 * a[f'{layer}_accuracy']:>8.1f}{a['missed_gestures']:>8}{a['false_alarms']:>6}")
         for name, a in r["adaptation"].items():
-            lines.append(f"compute at the closing sample, {name}: median {a['compute_ms_median']:.2f} ms, "
+            lines.append(f"{name}: latency median {a['latency_ms_median']:.1f} ms, p90 {a['latency_ms_p90']:.1f} ms; "
+                         f"compute at the closing sample median {a['compute_ms_median']:.2f} ms, "
                          f"p99 {a['compute_ms_p99']:.2f} ms")
+    for name, a in [("plain stream", r)] + list((r.get("adaptation") or {}).items()):
+        if "sample_compute_ms_p90" in a:
+            lines.append(f"per-sample compute, {name}: median {a['sample_compute_ms_median']:.3f} ms, "
+                         f"p90 {a['sample_compute_ms_p90']:.3f} ms, p99 {a['sample_compute_ms_p99']:.2f} ms, "
+                         f"max {a['sample_compute_ms_max']:.1f} ms")
     return "\n".join(lines)
 
 

@@ -125,3 +125,96 @@ def test_bad_calibration_input_is_refused_and_changes_nothing():
     np.testing.assert_array_equal(adaptation.model_.lower_.centroids_, codebook)
     with pytest.raises(GestureError, match="forgetting"):
         UserAdaptation(small_model(), forgetting=1.5)
+
+
+# -- when the adaptation runs: after the event, before the next sample's work (stop 15) -------
+
+def test_the_event_is_handed_out_before_the_adaptation_from_it_runs():
+    adaptation = UserAdaptation(small_model(), min_posterior=0.0)
+    stream = adaptation.stream()
+    test = simulate_session(NEW_USER, 7, POPULATION)
+    learnt_at_event, learnt_next_sample, owed_at_event, n_events = [], [], [], 0
+    waiting = False
+    for t, x in zip(test.timestamps, test.samples):
+        if waiting:    # the sample after an event: the adaptation runs first in it
+            original = stream.features.step
+
+            def step(sample, original=original):
+                learnt_next_sample.append(adaptation.observed_commands_)
+                stream.features.step = original
+                return original(sample)
+
+            stream.features.step = step
+        transitions = adaptation.model_.upper_.transmat_.copy()
+        events = stream.push(t, x)
+        waiting = bool(events)
+        for _ in events:
+            learnt_at_event.append(adaptation.observed_commands_)
+            owed_at_event.append(stream.adaptation_owed)
+            # the event was decided, and handed out, by the model as it was
+            np.testing.assert_array_equal(adaptation.model_.upper_.transmat_, transitions)
+            n_events += 1
+    assert n_events >= 3
+    assert learnt_at_event == list(range(n_events))           # every earlier command, not this one
+    assert owed_at_event == [True] * n_events
+    assert learnt_next_sample[: n_events - 1] == list(range(1, n_events))  # done before that sample's work
+    stream.flush()
+    assert adaptation.observed_commands_ == n_events == stream.adaptations   # each learnt from once
+    assert adaptation.transition_counts_.sum() > 0
+
+
+def test_deferring_the_adaptation_leaves_every_decision_as_it_was():
+    """Against a stream that adapts inside the closing sample (the design before stop 15)."""
+    model = small_model()
+    test = simulate_session(NEW_USER, 7, POPULATION)
+    late = UserAdaptation(model, min_posterior=0.0)
+    deferred = late.stream().run(test.timestamps, test.samples)
+    early = UserAdaptation(model, min_posterior=0.0)
+    stream = early.stream()
+    at_once = []
+    for t, x in zip(test.timestamps, test.samples):
+        at_once += stream.push(t, x)
+        stream.complete_adaptation()     # adapt in the closing sample, as before
+    at_once += stream.flush()
+    assert len(deferred) == len(at_once) > 0
+    for a, b in zip(deferred, at_once):
+        assert (a.label, a.details["lower_command"], a.segment.start, a.segment.end) == \
+               (b.label, b.details["lower_command"], b.segment.start, b.segment.end)
+        np.testing.assert_array_equal(a.details["posterior"], b.details["posterior"])
+    np.testing.assert_array_equal(late.model_.upper_.transmat_, early.model_.upper_.transmat_)
+    np.testing.assert_array_equal(late.model_.lower_.emissionprob_, early.model_.lower_.emissionprob_)
+    assert late.taught_gestures_ == early.taught_gestures_ == len(deferred)
+
+
+def _until_first_event(stream, session):
+    for i, (t, x) in enumerate(zip(session.timestamps, session.samples)):
+        if stream.push(t, x):
+            return i
+    raise AssertionError("no event in the session")
+
+
+def test_a_reset_runs_the_owed_adaptation_once_and_then_starts_a_new_session():
+    adaptation = UserAdaptation(small_model(), min_posterior=0.0)
+    stream = adaptation.stream()
+    _until_first_event(stream, simulate_session(NEW_USER, 7, POPULATION))
+    assert stream.adaptation_owed and adaptation.observed_commands_ == 0
+    stream.reset()
+    assert not stream.adaptation_owed and adaptation.observed_commands_ == 1
+    assert adaptation.taught_gestures_ == 1
+    assert adaptation._last_command is None         # the next session's first command has no predecessor
+    stream.flush()
+    stream.reset()
+    assert adaptation.observed_commands_ == 1 == stream.adaptations   # not twice
+
+
+def test_a_gap_after_an_event_does_not_lose_or_double_its_adaptation():
+    adaptation = UserAdaptation(small_model(), min_posterior=0.0)
+    stream = adaptation.stream()
+    test = simulate_session(NEW_USER, 7, POPULATION)
+    i = _until_first_event(stream, test)
+    stream.push(test.timestamps[i + 40], test.samples[i + 40])    # 39 samples lost
+    assert len(stream.gaps) == 1
+    assert not stream.adaptation_owed and adaptation.observed_commands_ == 1
+    stream.push(test.timestamps[i + 41], test.samples[i + 41])
+    stream.flush()
+    assert adaptation.observed_commands_ == 1 == stream.adaptations

@@ -264,18 +264,30 @@ def test_no_rest_is_taught_across_a_gap_in_the_stream():
     assert n_rest <= max(0, event.segment.start - margin - (gap_frame + settle - 1))
 
 
-def test_the_time_the_adaptation_takes_is_in_the_closing_samples_compute_time():
+def test_the_time_the_adaptation_takes_is_in_the_next_samples_compute_time_not_the_events():
+    """The event is handed out first; the adaptation's cost is not hidden, it moves to the next
+    sample (whose wall time the benchmark reports)."""
     import time as _time
 
     adaptation = UserAdaptation(small_model())
     original = adaptation.observe
 
     def slow_observe(*args, **kwargs):
-        _time.sleep(0.05)
+        _time.sleep(0.2)     # far longer than a closing sample's own work, even on a loaded machine
         original(*args, **kwargs)
 
     adaptation.observe = slow_observe
+    stream = adaptation.stream()
     test = simulate_session(NEW_USER, 7, POPULATION)
-    events = adaptation.stream().run(test.timestamps, test.samples)
-    assert events and all(e.details["compute_s"] >= 0.05 for e in events)
-    assert all(e.latency >= 0.05 for e in events)
+    events, next_sample_s, after_event = [], [], False
+    for t, x in zip(test.timestamps, test.samples):
+        t0 = _time.perf_counter()
+        new = stream.push(t, x)
+        if after_event:
+            next_sample_s.append(_time.perf_counter() - t0)
+        after_event = bool(new)
+        events += new
+    assert events and all(e.details["compute_s"] < 0.2 for e in events)
+    assert all(e.latency < 0.2 + (e.details["detected_time"] - e.end) for e in events)
+    assert len(next_sample_s) == len(events) and all(s >= 0.2 for s in next_sample_s)
+    assert stream.last_adaptation_s >= 0.2

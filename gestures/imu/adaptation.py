@@ -57,7 +57,6 @@ from __future__ import annotations
 import copy
 import time
 from collections import deque
-from dataclasses import replace
 
 import numpy as np
 from hmmlearn.hmm import CategoricalHMM
@@ -322,8 +321,22 @@ class AdaptiveStreamingRecogniser(_streaming_base()):
     """:class:`~gestures.imu.streaming.StreamingRecogniser` whose every command also feeds
     :meth:`UserAdaptation.observe`: a command is decided by the model as it was, then taught.
 
-    The time the adaptation takes is part of the closing sample's compute time (``compute_s``,
-    and so ``latency``): the next sample waits for it on a real-time stream.
+    **When the adaptation runs.**  The command event is handed out first; the adaptation from it
+    (:meth:`UserAdaptation.observe`: the transitions, the lower HMMs' MAP step on the closed
+    segment, the spotter's refit) runs at the start of the *next* :meth:`push`, before anything
+    else in that sample, so before the next sample's symbol, frame label or window scores and
+    before any later decision.  The model every decision sees is therefore exactly the one it
+    saw when the adaptation ran inside the closing sample (the next sample was the first to use
+    the adapted model either way): decisions are unchanged, only where the time is counted
+    moves.  The adaptation's time is in that next sample's wall time (and in the ``compute_s``
+    of an event it closed, though none can: a segment is at least ``min_length`` frames), not
+    in the event's ``compute_s`` and ``latency``; ``last_adaptation_s`` holds the last one's
+    time.  Work still owed when the stream ends or a new session begins is done by
+    :meth:`flush` and :meth:`reset` (and by :meth:`complete_adaptation`, to look at the adapted
+    model between samples); a gap in the stream does not drop it (it runs before the gap is
+    seen).  Each command is learnt from exactly once.  The frames to teach the spotter
+    (``online_spotting``) are chosen when the command is decided (where the next rest begins
+    depends on it); only their rows are gathered later.
 
     With ``online_spotting`` the spotter learns from labelled frames, so only frames whose label
     is known are used: a command's segment is gesture; rest is what lies between two taught
@@ -337,6 +350,9 @@ class AdaptiveStreamingRecogniser(_streaming_base()):
 
     def __init__(self, adaptation: UserAdaptation):
         self.adaptation = adaptation
+        self._owed = None                 # the adaptation from the last event, not yet run
+        self.last_adaptation_s = 0.0      # wall time of the last adaptation run
+        self.adaptations = 0              # adaptations run (one per event)
         super().__init__(adaptation.model_)
         if adaptation.online_spotting:
             self.spot = _RecordingSpotFeatures(self.rate_hz, int(round(SPOT_HISTORY_S * self.rate_hz)))
@@ -344,6 +360,10 @@ class AdaptiveStreamingRecogniser(_streaming_base()):
         # batch may start at, and _spans, the (start, end) frames of every segment the spotter closed
 
     def reset(self) -> None:
+        """A new session: the adaptation owed from the last one's last command runs first
+        (it belongs to that session), then the filter and the stream start again."""
+        if hasattr(self, "adaptation"):
+            self.complete_adaptation()
         super().reset()
         if hasattr(self, "adaptation"):
             self.adaptation.new_session()
@@ -374,30 +394,60 @@ class AdaptiveStreamingRecogniser(_streaming_base()):
             self._spans.popleft()
         return events
 
+    @property
+    def adaptation_owed(self) -> bool:
+        """Whether the last event's adaptation is still to run (until the next sample)."""
+        return self._owed is not None
+
+    def complete_adaptation(self) -> None:
+        """Run the adaptation owed from the last event now (nothing if none is owed)."""
+        owed, self._owed = self._owed, None
+        if owed is None:
+            return
+        t0 = time.perf_counter()
+        command, posterior, symbols, belief, spotting = owed
+        if spotting is not None:
+            spotting = spotting()
+        self.adaptation.observe(command, posterior, symbols, previous_belief=belief, spotting=spotting)
+        self.last_adaptation_s = time.perf_counter() - t0
+        self.adaptations += 1
+
+    def _before_sample(self) -> None:
+        self.complete_adaptation()    # inside this sample's wall time, before its first step
+
+    def flush(self):
+        events = super().flush()
+        self.complete_adaptation()    # the stream ends: the last command is still learnt from
+        return events
+
     def _decide(self, seg, t, t0):
         symbols = np.array(self._seg_sym[: seg.end - seg.start])
         belief = None if self.upper is None else self.upper.belief.copy()
         event = super()._decide(seg, t, t0)
         if event is None:  # rejected by the stream (too few strokes, too long, too unsure): nothing to learn
             return None
-        spotting = self._spotting_frames(seg) if self.adaptation.online_spotting else None
-        self.adaptation.observe(event.details["index"], event.details["posterior"], symbols,
-                                previous_belief=belief, spotting=spotting)
-        compute_s = time.perf_counter() - t0
-        return replace(event, latency=event.latency - event.details["compute_s"] + compute_s,
-                       details={**event.details, "compute_s": compute_s})
+        spotting = self._spotting_selection(seg) if self.adaptation.online_spotting else None
+        # owed to the next sample: the event is handed out with the model it was decided by
+        self._owed = (event.details["index"], event.details["posterior"], symbols, belief, spotting)
+        return event
 
     def _spotting_frames(self, seg):
         """(gesture, rest) spotting features of a taught segment: its frames, and those of the rest
         since the previous taught segment (or :data:`SETTLE_S` after the stream's start, a reset or
         the last gap), less
         :data:`REST_MARGIN_S` next to every segment the spotter closed."""
-        hist = list(self.spot.history)
-        first = self.frame - len(hist) + 1       # frame index of hist[0]; this frame is hist[-1]
+        return self._spotting_selection(seg)()
+
+    def _spotting_selection(self, seg):
+        """Choose the frames of :meth:`_spotting_frames` now (and move where the next rest begins);
+        the returned function gathers their rows (later, with the adaptation)."""
+        hist = list(self.spot.history)           # the rows themselves are not changed later
+        last = self.frame
+        first = last - len(hist) + 1             # frame index of hist[0]; this frame is hist[-1]
         margin = int(round(REST_MARGIN_S * self.rate_hz))
 
         def rows(frames):
-            keep = [f - first for f in frames if first <= f <= self.frame]
+            keep = [f - first for f in frames if first <= f <= last]
             return np.array([hist[i] for i in keep]) if keep else np.zeros((0, self.spot.n_features))
 
         rest_from = max(first, self._rest_from)
@@ -405,4 +455,5 @@ class AdaptiveStreamingRecogniser(_streaming_base()):
         for a, b in self._spans:
             rest = rest[(rest < a - margin) | (rest >= b + margin)]
         self._rest_from = seg.end + margin
-        return rows(range(seg.start, seg.end)), rows(rest)
+        gesture = range(seg.start, seg.end)
+        return lambda: (rows(gesture), rows(rest))

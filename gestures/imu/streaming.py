@@ -227,6 +227,7 @@ class StreamingRecogniser(StreamingFrontEnd):
     def push(self, t: float, sample) -> list[GestureEvent]:
         """Process one sample taken at stream time ``t`` (seconds); returns the new events."""
         t0 = time.perf_counter()
+        self._before_sample()
         sample = _real_sample(sample)
         dt = self._check(_real_time(t), sample)
         events: list[GestureEvent] = []
@@ -298,6 +299,10 @@ class StreamingRecogniser(StreamingFrontEnd):
             self._piece = None    # no segment (nor a fragment of one) opened near enough to continue it
         self.frame += 1
         return events
+
+    def _before_sample(self) -> None:
+        """Work owed from an earlier sample, done first in this one (inside its compute time);
+        the plain stream owes none (see the adaptive stream)."""
 
     def _too_few_strokes(self, duration: float, stroke_s) -> bool:
         return bool(stroke_s is not None and np.isfinite(stroke_s) and stroke_s > 0
