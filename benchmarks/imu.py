@@ -12,7 +12,9 @@ one thread.
 Reported per gesture: accuracy of the lower HMMs alone and of the multilayer model (a gesture
 the spotter missed counts as wrong), and overall: spotting frame accuracy, false alarms
 (spotted segments that match no gesture), and latency = stream time from the true end of a
-gesture to its command event plus the wall time of the sample that produced it (median).
+gesture to its command event plus the wall time of the sample that produced it (median, p90),
+and the wall time of every sample pushed (median, p90, p99, max: the per-sample cost a real-time
+stream pays, which is where the adapted streams' adaptation shows).
 
 Examples:
   therblig bench imu
@@ -33,7 +35,9 @@ repetitions of each command move the K-means codebook to the user, adapt the low
 emissions and the spotting network's output bias (gestures.imu.spot_adaptation: meant for a user
 whose gestures sit just under the trained threshold), then online).  A user's test sessions are
 streamed in order and the adaptation carries over from one to the next; every command is
-decided before it is learnt from.  The calibration recording is a session of its own (session
+decided before it is learnt from, and the adaptation from it runs at the start of the next
+sample (gestures.imu.adaptation.AdaptiveStreamingRecogniser): its time is in that sample's wall
+time, not in the event's latency.  The calibration recording is a session of its own (session
 index 10000 of the user, commands prompted in turn), never a test session.
 """
 
