@@ -218,3 +218,26 @@ def test_a_gap_after_an_event_does_not_lose_or_double_its_adaptation():
     stream.push(test.timestamps[i + 41], test.samples[i + 41])
     stream.flush()
     assert adaptation.observed_commands_ == 1 == stream.adaptations
+
+
+@pytest.mark.parametrize("bad", ["nan", "shape", "time"])
+def test_a_refused_sample_after_an_event_leaves_its_adaptation_owed_and_the_model_unchanged(bad):
+    from gestures.errors import NonFiniteSampleError, StreamError, TimestampError
+    adaptation = UserAdaptation(small_model(), min_posterior=0.0)
+    stream = adaptation.stream()
+    test = simulate_session(NEW_USER, 7, POPULATION)
+    i = _until_first_event(stream, test)
+    emissions = adaptation.model_.lower_.emissionprob_.copy()
+    t, x = test.timestamps[i + 1], test.samples[i + 1]
+    if bad == "nan":
+        sample, when, error = np.full(6, np.nan), t, NonFiniteSampleError
+    elif bad == "shape":
+        sample, when, error = x[:3], t, StreamError
+    else:
+        sample, when, error = x, test.timestamps[i], TimestampError
+    with pytest.raises(error):
+        stream.push(when, sample)
+    assert stream.adaptation_owed and adaptation.observed_commands_ == 0 and stream.adaptations == 0
+    np.testing.assert_array_equal(adaptation.model_.lower_.emissionprob_, emissions)
+    stream.push(t, x)                               # the next good sample runs it, once
+    assert not stream.adaptation_owed and adaptation.observed_commands_ == 1 == stream.adaptations

@@ -323,8 +323,8 @@ class AdaptiveStreamingRecogniser(_streaming_base()):
 
     **When the adaptation runs.**  The command event is handed out first; the adaptation from it
     (:meth:`UserAdaptation.observe`: the transitions, the lower HMMs' MAP step on the closed
-    segment, the spotter's refit) runs at the start of the *next* :meth:`push`, before anything
-    else in that sample, so before the next sample's symbol, frame label or window scores and
+    segment, the spotter's refit) runs at the start of the *next* :meth:`push` that passes the
+    input checks (a refused sample changes nothing), before that sample's first step: before its symbol, frame label or window scores and
     before any later decision.  The model every decision sees is therefore exactly the one it
     saw when the adaptation ran inside the closing sample (the next sample was the first to use
     the adapted model either way): decisions are unchanged, only where the time is counted
@@ -334,7 +334,10 @@ class AdaptiveStreamingRecogniser(_streaming_base()):
     time.  Work still owed when the stream ends or a new session begins is done by
     :meth:`flush` and :meth:`reset` (and by :meth:`complete_adaptation`, to look at the adapted
     model between samples); a gap in the stream does not drop it (it runs before the gap is
-    seen).  Each command is learnt from exactly once.  The frames to teach the spotter
+    seen).  Each command is learnt from exactly once.  The equivalence holds for one stream of a
+    :class:`UserAdaptation` at a time, with nothing else changing it between samples: call
+    :meth:`complete_adaptation` before :meth:`UserAdaptation.calibrate` or before pushing to a
+    second stream of the same adaptation.  The frames to teach the spotter
     (``online_spotting``) are chosen when the command is decided (where the next rest begins
     depends on it); only their rows are gathered later.
 

@@ -227,9 +227,11 @@ class StreamingRecogniser(StreamingFrontEnd):
     def push(self, t: float, sample) -> list[GestureEvent]:
         """Process one sample taken at stream time ``t`` (seconds); returns the new events."""
         t0 = time.perf_counter()
-        self._before_sample()
         sample = _real_sample(sample)
         dt = self._check(_real_time(t), sample)
+        # after the checks (a refused sample changes nothing, so runs no owed work either),
+        # before the sample's first step; t0 above keeps its time in this sample's
+        self._before_sample()
         events: list[GestureEvent] = []
         nominal = 1.0 / self.rate_hz
         if dt is not None:
