@@ -626,3 +626,44 @@ def test_spatial_rules_refuse_a_distance_that_is_not_finite_and_positive_or_disp
 def test_spatial_rules_accept_their_defaults_and_place_m_none():
     rules = SpatialRules(place_m=None, displaced_m=0.05, move_m=0.02)
     assert rules.resting_m == pytest.approx(resting_on_limit(rules.cube_m))
+
+
+def _base_hidden_then_slivers(shift_px=18.0):
+    """Red onto green, blue onto red; green hidden by a large hand from the third frame until red
+    is put on it, then seen only as 20-pixel slivers whose centre perspective pulls ``shift_px``
+    (4.5 cm) out: green's full view (400 pixels) is three of its 51 sightings."""
+    demo = ToyDemo(toy_cubes())
+    pick_and_place(demo, "red", "green", start=(100, 190))
+    placed = len(demo.rows)
+    pick_and_place(demo, "blue", "red", start=(120, 150))
+    obs = demo.observations()
+    obs.cube_pixels = {k: np.where(np.isnan(c[:, 0]), 0, 400) for k, c in obs.cube_centre.items()}
+    pixels, centre = obs.cube_pixels["green"], obs.cube_centre["green"]
+    pixels[3:placed - 4], centre[3:placed - 4] = 0, np.nan
+    pixels[placed - 4:] = 20
+    centre[placed - 4:] = centre[0] + [-shift_px, 0.0]
+    return obs
+
+
+def test_a_cube_seen_whole_only_at_the_start_is_not_well_seen_as_slivers():
+    # the 90th percentile of green's pixel counts is a sliver's; its first sightings are whole
+    obs = _base_hidden_then_slivers()
+    pixels = obs.cube_pixels["green"]
+    assert np.percentile(pixels[pixels > 0], 90) == 20
+    assert not obs.well_seen("green")[pixels == 20].any()
+    assert obs.well_seen("green")[pixels == 400].all()
+    # a cube seen whole most of the time is judged as before
+    assert obs.well_seen("red")[obs.cube_pixels["red"] == 400].all()
+
+
+def test_the_base_of_a_tower_seen_only_as_slivers_is_read_where_it_stood():
+    """Development demonstration 5 cubes one tower, seed 82 (hand x1.25): the bottom cube, covered
+    by the hand at the start and by the tower after, counted its slivers as well seen, and its last
+    "well-seen" centre, 4.3 cm out, was not under its tower ("the last frames show the stack
+    red,yellow,blue,green").  Its whole view is what its first sightings show."""
+    obs = _base_hidden_then_slivers()
+    assert np.linalg.norm(obs.cube_centre["green"][-1] - obs.cube_centre["red"][-1]) * MPP > resting_on_limit(0.05)
+    reading = DemonstrationPlanner().read(obs)
+    assert reading.observed_towers == [["green", "red", "blue"]]
+    assert [str(t) for t in to_program(reading)] == ["TE red", "G red", "TL red->green", "R red on green",
+                                                     "TE blue", "G blue", "TL blue->red", "R blue on red"]

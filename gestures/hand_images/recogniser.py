@@ -59,12 +59,23 @@ class Observations:
     cube_pixels: dict = field(default_factory=dict)   # name -> (N,) pixels of the cube seen (0 unseen)
     pads: dict = field(default_factory=dict)          # marked place ("pad:A") -> (u, v) pixels, from the file
 
-    def well_seen(self, name: str, fraction: float = 0.6) -> np.ndarray:
-        """Frames where most of the cube is visible, so its centre is not pulled by occlusion."""
+    def well_seen(self, name: str, fraction: float = 0.6, first: int = 5) -> np.ndarray:
+        """Frames where most of the cube is visible, so its centre is not pulled by occlusion.
+
+        "Most" is ``fraction`` of the cube's whole view: the larger of the 90th percentile of its
+        pixel counts and the median of its ``first`` sightings (a demonstration starts with every
+        cube free on the desk).  The percentile alone is a sliver for a cube covered for nine
+        tenths of its sightings, the base of a tower started early: development demonstration
+        5 cubes one tower, seed 82 (hand x1.25, which covered the base at the start): purple
+        417 pixels in its first frames, then 15-25-pixel slivers beside the cube on it, which
+        passed as well seen; its last "well-seen" centre, pulled 3 cm out by perspective, put it
+        outside its own tower and the demonstration was refused.
+        """
         n = np.asarray(self.cube_pixels.get(name, np.zeros(len(self.shapes))), dtype=float)
-        if not (n > 0).any():
+        seen = n[n > 0]
+        if not len(seen):
             return np.zeros(len(n), bool)
-        full = np.percentile(n[n > 0], 90)
+        full = max(np.percentile(seen, 90), np.median(seen[:first]))
         return n >= fraction * full
 
     def shape_names(self) -> list[str]:
