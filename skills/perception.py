@@ -89,9 +89,14 @@ def colour_mask(rgb: np.ndarray, colour: str) -> np.ndarray:
     vmin = img.min(axis=2)
     saturation = (vmax - vmin) / np.maximum(vmax, 1e-6)
     if colour in REFERENCE_HUES:
-        off = np.abs((_hue_deg(img) - REFERENCE_HUES[colour] + 180.0) % 360.0 - 180.0)
-        return ((off <= HUE_TOLERANCE_DEG) & (saturation >= MIN_SATURATION) & (vmax >= MIN_VALUE)
-                & (vmax - vmin >= MIN_DOMINANCE))
+        # the hue only where the chroma tests pass (the cubes' faces, a small share of the image):
+        # per pixel the same float32 operations as on the whole image, so the same mask
+        chroma = (saturation >= MIN_SATURATION) & (vmax >= MIN_VALUE) & (vmax - vmin >= MIN_DOMINANCE)
+        rows, cols = np.nonzero(chroma)
+        off = np.abs((_hue_deg(img[rows, cols]) - REFERENCE_HUES[colour] + 180.0) % 360.0 - 180.0)
+        mask = np.zeros_like(chroma)
+        mask[rows, cols] = off <= HUE_TOLERANCE_DEG
+        return mask
     channel = COLOUR_CHANNELS[colour]
     others = np.delete(img, channel, axis=2).max(axis=2)
     return (

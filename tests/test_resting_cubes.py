@@ -38,15 +38,55 @@ def _asleep(scene, colours, steps=24):
 
 
 def test_a_tower_left_alone_goes_to_sleep_after_the_timeout_and_stands_where_it_stood():
+    assert cube_stacking.CUBE_SLEEP_TIMEOUT == 0.5
     with CubeStackingWorld(11, cubes=6) as scene:
         colours = list(scene.cubes)
         _tower(scene, colours)
+        scene.world.run_for(0.25)
+        assert not _asleep(scene, colours)  # still settling, inside the world's 0.5 s timeout
         scene.world.run_for(1.0)
-        assert not _asleep(scene, colours)  # still settling, inside Bullet's 2 s timeout
-        scene.world.run_for(2.5)
-        assert _asleep(scene, colours)
+        assert _asleep(scene, colours)  # long before Bullet's own 2 s
         top = np.array(_poses(scene, colours)[-1][0])
         np.testing.assert_allclose(top, [*AWAY, CUBE_SIZE / 2 + 5 * CUBE_SIZE], atol=1e-3)
+
+
+def test_with_bullets_own_timeout_the_same_tower_is_still_solved_after_one_and_a_quarter_seconds(monkeypatch):
+    # what the world's shorter wait (stop 15) removes: Bullet sleeps a resting cube only after 2 s
+    monkeypatch.setattr(cube_stacking, "CUBE_SLEEP_TIMEOUT", None)
+    with CubeStackingWorld(11, cubes=6) as scene:
+        colours = list(scene.cubes)
+        _tower(scene, colours)
+        scene.world.run_for(1.25)
+        assert not _asleep(scene, colours)
+        scene.world.run_for(2.25)
+        assert _asleep(scene, colours)
+
+
+def test_a_cube_is_put_to_sleep_only_after_resting_the_whole_timeout(monkeypatch):
+    # the timer restarts whenever the cube moves faster than the threshold: a cube pushed along
+    # the table every 0.4 s (less than the 0.5 s timeout) is never put to sleep while it is pushed
+    with CubeStackingWorld(11, cubes=3) as scene:
+        client = scene.world.client
+        body = scene.cubes["green"]
+        scene.move_cube("green", (0.10, -0.25, CUBE_SIZE / 2))
+        slept = []
+        real = p.changeDynamics
+
+        def spy(b, link, **kw):
+            if b == body and kw.get("activationState") == p.ACTIVATION_STATE_SLEEP:
+                slept.append(scene.world.time)
+            return real(b, link, **kw)
+
+        monkeypatch.setattr(cube_stacking.p, "changeDynamics", spy)
+        scene.world.run_for(1.0)  # it settles and is put to sleep
+        assert len(slept) == 1
+        for _ in range(4):
+            p.resetBaseVelocity(body, [0.05, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=client)
+            scene.wake_cubes()
+            scene.world.run_for(0.4)
+        assert len(slept) == 1
+        scene.world.run_for(1.0)
+        assert len(slept) == 2
 
 
 def test_without_sleeping_the_same_tower_never_comes_to_rest_in_the_solver(monkeypatch):

@@ -20,7 +20,7 @@ from typing import Callable
 
 import numpy as np
 
-from scenes.robots.dh import DHChain
+from scenes.robots.dh import DHChain, ScalarChain
 from skills.errors import ConfigurationError, UnreachableError
 from skills.robot import JointLimits, Pose
 
@@ -166,6 +166,7 @@ class InverseKinematics:
         self.settings = settings
         self.branch = branch
         self.name = name
+        self._scalar = ScalarChain(chain)
         shoulder = chain.frames(np.zeros(chain.dof))[1][:3, 3]
         #: DH frame 1 and the length of the stretched arm beyond it (a quick refusal test).
         self.shoulder = shoulder
@@ -183,20 +184,24 @@ class InverseKinematics:
         s = self.settings
         q = start.copy()
         lower, upper = self.limits.lower, self.limits.upper
-        p_t, r_t = target[:3, 3], target[:3, :3]
+        rows = target.tolist()  # the target in floats, once
+        p_t, r_t = (rows[0][3], rows[1][3], rows[2][3]), (rows[0][:3], rows[1][:3], rows[2][:3])
         ep = er = math.inf
         eye6 = np.eye(6)
+        fast = self._scalar
         for iteration in range(s.max_iterations):
-            tcp, jac = self.chain.tcp_and_jacobian(q)
-            e = np.concatenate([p_t - tcp[:3, 3], rotation_error(r_t, tcp[:3, :3])])
-            ep, er = float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
+            # the TCP, its error and the Jacobian in plain floats (ScalarChain, pose_error): on six
+            # joints numpy's per-call overhead, not the arithmetic, was the cost of every iteration
+            axes, rot, pos = fast.frames(q.tolist())
+            e, ep, er = pose_error(p_t, r_t, rot, pos)
             if ep < 0.05 * s.position_tolerance and er < 0.05 * s.orientation_tolerance:
                 break
             if iteration >= s.give_up_after and ep > s.give_up_error:  # stuck far away: restart
                 break
             # damping grows with the error: robust far away, Gauss–Newton-fast close in
             lam2 = s.damping * min(1.0, ep + er) + 1e-9
-            dq = jac.T @ np.linalg.solve(jac @ jac.T + lam2 * eye6, e)
+            jac = fast.jacobian(axes, pos)
+            dq = jac.T @ np.linalg.solve(jac @ jac.T + lam2 * eye6, np.array(e))
             step = float(np.max(np.abs(dq)))
             if step > s.max_step:
                 dq *= s.max_step / step

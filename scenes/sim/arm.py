@@ -18,6 +18,7 @@ import numpy as np
 import pybullet as p
 
 from scenes.robots import DEFAULT_ARM, get_robot
+from scenes.robots.dh import ScalarChain
 from scenes.robots.kinematics import InverseKinematics, pose_from_matrix
 from scenes.robots.model import ArmModel
 from scenes.sim.world import World
@@ -213,6 +214,7 @@ class PyBulletArm:
         base_pose = base_pose if base_pose is not None else Pose(np.zeros(3))
         self.base_pose = base_pose
         self.chain = self.model.chain(base_pose.matrix())
+        self._scalar = ScalarChain(self.chain)
         settings = self.model.ik if seed is None else dataclasses.replace(self.model.ik, seed=int(seed))
         self.ik_branch = ik_branch
         #: The numpy IK solver (the same a real-robot driver would use).
@@ -287,7 +289,9 @@ class PyBulletArm:
 
     # -- kinematics --------------------------------------------------------------------------
     def forward_kinematics(self, q) -> Pose:
-        return pose_from_matrix(self.chain.tcp(self._as_q(q)))
+        # in plain floats (ScalarChain): the planners ask it at every knot of a straight line
+        _, rot, pos = self._scalar.frames(self._as_q(q).tolist())
+        return pose_from_matrix(np.array([[*rot[0], pos[0]], [*rot[1], pos[1]], [*rot[2], pos[2]], [0.0, 0.0, 0.0, 1.0]]))
 
     def link_pose(self, link: str) -> Pose:
         """Pose of a URDF link's frame as PyBullet currently has it (for checks and cameras)."""
@@ -392,8 +396,10 @@ class PyBulletArm:
             self._hold(np.clip(np.asarray(traj.at(duration)[0], dtype=float), self.limits.lower, self.limits.upper))
             self._end(preempted=False)
             return
-        q = self._next_q if self._next_q is not None else _clipped(traj.at(t)[0], self._lower, self._upper)
-        q_next = _clipped(traj.at(min(t + dt, duration))[0], self._lower, self._upper)
+        # a trajectory of skills.motion gives its positions alone (position_at); any other, at()
+        sample = traj.position_at if hasattr(traj, "position_at") else (lambda time: traj.at(time)[0])
+        q = self._next_q if self._next_q is not None else _clipped(sample(t), self._lower, self._upper)
+        q_next = _clipped(sample(min(t + dt, duration)), self._lower, self._upper)
         self._next_q = q_next
         # position target: where the arm should be now; feed-forward: the secant velocity that
         # lands on the next sample after this step (semi-implicit Euler integrates velocity).

@@ -88,6 +88,15 @@ SOLVER_ITERATIONS = 80
 #: tower's jitter is below 1 mm/s, and a cube that slides, tips or is pushed moves faster.
 #: ``None`` keeps every cube awake (the simulation before issue 15's stop 14).
 CUBE_SLEEP_THRESHOLD: float | None = 1e-5
+#: A cube whose motion has stayed below :data:`CUBE_SLEEP_THRESHOLD` for this long [s] is put to
+#: sleep by the world (``ACTIVATION_STATE_SLEEP``) instead of waiting out Bullet's own 2 s timeout,
+#: which PyBullet does not expose.  The rule is Bullet's (same motion measure, same threshold, the
+#: same island logic: a cube touching anything awake, as the arm or a held cube, is still solved
+#: and sleeps only once its island does); only the wait is shorter.  Why: every cube placed
+#: disturbs the tower it lands on, and the whole tower was then solved for 2 s more at full solver
+#: iterations (issue 15, stop 15: on 6 one seed 11 the steps with every cube awake and none held
+#: were 2687 of 12448, 461 us each, 29 % of the run's physics).  ``None`` keeps Bullet's 2 s.
+CUBE_SLEEP_TIMEOUT: float | None = 0.5
 
 
 class CubeStackingWorld:
@@ -208,6 +217,33 @@ class CubeStackingWorld:
                 p.changeDynamics(body, -1, activationState=p.ACTIVATION_STATE_ENABLE_SLEEPING,
                                  sleepThreshold=CUBE_SLEEP_THRESHOLD, physicsClientId=client)
             self.cubes[colour] = body
+        if CUBE_SLEEP_THRESHOLD is not None and CUBE_SLEEP_TIMEOUT is not None:
+            self._resting_s = {body: 0.0 for body in self.cubes.values()}
+            self.world.add_step_callback(self._put_resting_cubes_to_sleep)
+
+    def _put_resting_cubes_to_sleep(self, world: World) -> None:
+        """Before each step: a cube that has moved slower than the threshold for ``CUBE_SLEEP_TIMEOUT`` goes to sleep.
+
+        The state read is the one the last step left (the step callbacks run before each step).  A
+        sleeping cube reads exactly zero velocity and keeps no timer.  Putting a cube to sleep in an
+        island with something awake (the hand, a cube still moving) is what Bullet's own timer
+        does: the cube stays in the solver until its whole island rests, and wakes when its motion
+        rises above the threshold again.
+        """
+        client, dt = world.client, world.timestep
+        threshold, timeout = CUBE_SLEEP_THRESHOLD, CUBE_SLEEP_TIMEOUT
+        resting = self._resting_s
+        for body, rested in resting.items():
+            (vx, vy, vz), (wx, wy, wz) = p.getBaseVelocity(body, physicsClientId=client)
+            motion = vx * vx + vy * vy + vz * vz + wx * wx + wy * wy + wz * wz
+            if motion == 0.0 or motion >= threshold:
+                resting[body] = 0.0
+                continue
+            rested += dt
+            if rested >= timeout:
+                p.changeDynamics(body, -1, activationState=p.ACTIVATION_STATE_SLEEP, physicsClientId=client)
+                rested = 0.0
+            resting[body] = rested
 
     @staticmethod
     def _sample_position(rng: np.random.Generator, taken: list[np.ndarray], wide: bool = False,

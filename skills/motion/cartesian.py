@@ -44,7 +44,11 @@ def quaternion_angle(a: np.ndarray, b: np.ndarray) -> float:
     a = a / np.sqrt(a @ a)
     b = b / np.sqrt(b @ b)
     w = a[3] * b[3] + a[:3] @ b[:3]
-    v = a[3] * b[:3] - b[3] * a[:3] - np.cross(a[:3], b[:3])
+    # a × b written out: np.cross's axis handling cost more than the product (the same operations)
+    ax, ay, az = a[0], a[1], a[2]
+    bx, by, bz = b[0], b[1], b[2]
+    cross = np.array([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx])
+    v = a[3] * b[:3] - b[3] * a[:3] - cross
     return float(2.0 * math.atan2(math.sqrt(v @ v), abs(w)))
 
 

@@ -45,6 +45,10 @@ class Segment:
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover
         raise NotImplementedError
 
+    def position_at(self, t: float) -> list[float]:
+        """The joint positions of :meth:`at` as floats (an arm's controller needs only these, every step)."""
+        return np.asarray(self.at(t)[0], dtype=float).tolist()
+
     def jerk(self, t: float) -> np.ndarray:
         """Jerk by a central difference of acceleration, kept inside this piece."""
         lo, hi = max(0.0, t - _JERK_STEP), min(self.duration, t + _JERK_STEP)
@@ -82,6 +86,9 @@ class RuckigSegment(Segment):
     def at(self, t: float):
         p, v, a = self.trajectory.at_time(min(max(t, 0.0), self.duration))
         return np.array(p), np.array(v), np.array(a)
+
+    def position_at(self, t: float) -> list[float]:
+        return list(self.trajectory.at_time(min(max(t, 0.0), self.duration))[0])
 
     def position_extrema(self) -> list[tuple[float, float]]:
         return [(b.min, b.max) for b in self.trajectory.position_extrema]
@@ -122,6 +129,15 @@ class PathSegment(Segment):
         basis = np.array([[d * d * d, d * d, d, 1.0], [3.0 * d * d, 2.0 * d, 1.0, 0.0], [6.0 * d, 2.0, 0.0, 0.0]])
         q, dq, ddq = basis @ self._coef[i]
         return q, dq * ud, ddq * (ud * ud) + dq * udd
+
+    def position_at(self, t: float) -> list[float]:
+        (u,), _, _ = self.timing.at_time(min(max(t, 0.0), self.duration))
+        i = min(max(bisect.bisect_right(self._knot_list, u) - 1, 0), len(self._coef) - 1)
+        d = u - self._knot_list[i]
+        # two rows, not one: the product's first row is then bit for bit that of at()'s three-row
+        # basis (BLAS takes another kernel for a single row, which rounds differently)
+        basis = np.array([[d * d * d, d * d, d, 1.0], [3.0 * d * d, 2.0 * d, 1.0, 0.0]])
+        return (basis @ self._coef[i])[0].tolist()
 
     def sample_many(self, ts: np.ndarray):
         """Vectorised samples with the exact chain-rule jerk (the profile's jerk is piecewise constant)."""
@@ -194,6 +210,15 @@ class JointTrajectory:
             return self.final_state
         seg, local = self._locate(t)
         return seg.at(local)
+
+    def position_at(self, t: float) -> list[float]:
+        """``at(t)[0]`` as floats, without the velocities and accelerations (the arm's per-step target)."""
+        if t <= 0.0:
+            return np.asarray(self._start[0], dtype=float).tolist()
+        if t >= self.duration:
+            return np.asarray(self._final[0], dtype=float).tolist()
+        seg, local = self._locate(t)
+        return seg.position_at(local)
 
     def jerk_at(self, t: float) -> np.ndarray:
         if t < 0.0 or t > self.duration:
