@@ -77,34 +77,47 @@ REFERENCE_HUES: dict[str, float] = {
     for name, rgb in CUBE_COLOURS.items() if name not in COLOUR_CHANNELS}
 
 
+#: A pixel of a cube's colour has a chroma (max - min channel) of at least ``MIN_DOMINANCE`` (0.25,
+#: 63.75 of 255 levels; the dominance of a primary implies it): pixels below this many levels are
+#: left out before any float test (a margin of four levels for the rounding of the float32 tests).
+_CHROMA_LEVELS = int(MIN_DOMINANCE * 255) - 4
+
+
 def colour_mask(rgb: np.ndarray, colour: str) -> np.ndarray:
-    """Boolean mask of the pixels whose chroma says ``colour``."""
+    """Boolean mask of the pixels whose chroma says ``colour``.
+
+    The float tests run only on the pixels of enough chroma (:data:`_CHROMA_LEVELS`, in the image's
+    own 8-bit levels): the cubes' faces, a small share of a robot camera's image.  Per pixel they are
+    the same float32 operations as on the whole image, so the mask is the same.
+    """
     if colour not in COLOUR_CHANNELS and colour not in REFERENCE_HUES:
         raise PerceptionError(f"unknown colour {colour!r}; known colours: {', '.join(CUBE_COLOURS)}")
     img = np.asarray(rgb)
     if img.ndim != 3 or img.shape[2] < 3:
         raise PerceptionError(f"expected an (H, W, 3) RGB image, got shape {img.shape}")
-    img = img[..., :3].astype(np.float32) / 255.0
-    vmax = img.max(axis=2)
-    vmin = img.min(axis=2)
+    img = img[..., :3]
+    if img.dtype == np.uint8:
+        chroma = img.max(axis=2).astype(np.int16) - img.min(axis=2) >= _CHROMA_LEVELS
+        rows, cols = np.nonzero(chroma)
+        px = img[rows, cols].astype(np.float32) / 255.0
+    else:  # another pixel type: every pixel
+        rows, cols = np.indices(img.shape[:2]).reshape(2, -1)
+        px = img.reshape(-1, 3).astype(np.float32) / 255.0
+    vmax = px.max(axis=-1)
+    vmin = px.min(axis=-1)
     saturation = (vmax - vmin) / np.maximum(vmax, 1e-6)
     if colour in REFERENCE_HUES:
-        # the hue only where the chroma tests pass (the cubes' faces, a small share of the image):
-        # per pixel the same float32 operations as on the whole image, so the same mask
-        chroma = (saturation >= MIN_SATURATION) & (vmax >= MIN_VALUE) & (vmax - vmin >= MIN_DOMINANCE)
-        rows, cols = np.nonzero(chroma)
-        off = np.abs((_hue_deg(img[rows, cols]) - REFERENCE_HUES[colour] + 180.0) % 360.0 - 180.0)
-        mask = np.zeros_like(chroma)
-        mask[rows, cols] = off <= HUE_TOLERANCE_DEG
-        return mask
-    channel = COLOUR_CHANNELS[colour]
-    others = np.delete(img, channel, axis=2).max(axis=2)
-    return (
-        (img[..., channel] >= vmax)
-        & (saturation >= MIN_SATURATION)
-        & (vmax >= MIN_VALUE)
-        & (img[..., channel] - others >= MIN_DOMINANCE)
-    )
+        off = np.abs((_hue_deg(px) - REFERENCE_HUES[colour] + 180.0) % 360.0 - 180.0)
+        keep = ((off <= HUE_TOLERANCE_DEG) & (saturation >= MIN_SATURATION) & (vmax >= MIN_VALUE)
+                & (vmax - vmin >= MIN_DOMINANCE))
+    else:
+        channel = COLOUR_CHANNELS[colour]
+        others = np.delete(px, channel, axis=-1).max(axis=-1)
+        keep = ((px[:, channel] >= vmax) & (saturation >= MIN_SATURATION) & (vmax >= MIN_VALUE)
+                & (px[:, channel] - others >= MIN_DOMINANCE))
+    mask = np.zeros(img.shape[:2], dtype=bool)
+    mask[rows, cols] = keep
+    return mask
 
 
 def _largest_blob(mask: np.ndarray) -> np.ndarray:

@@ -250,11 +250,18 @@ class InverseKinematics:
             raise UnreachableError(
                 f"{self.name} cannot reach position {np.round(pose.position, 3).tolist()} m: it is "
                 f"{distance:.3f} m from the shoulder, beyond the arm's reach of {self.reach:.3f} m")
-        rng = np.random.default_rng(s.seed)
         best: tuple[float, np.ndarray] | None = None
         closest_error = (math.inf, math.inf)
         rejected = 0
-        starts = itertools.chain([seed], (self.random_start(rng) for _ in range(s.restarts)))  # lazy
+
+        def restarts():
+            # the restarts' generator, seeded afresh for every target, is made only when the attempt
+            # from the seed fails (most targets of a straight line): the same draws as before
+            rng = np.random.default_rng(s.seed)
+            for _ in range(s.restarts):
+                yield self.random_start(rng)
+
+        starts = itertools.chain([seed], restarts())  # lazy
         for start in starts:
             q, ep, er = self.solve_from(start, target)
             if ep <= s.position_tolerance and er <= s.orientation_tolerance:

@@ -97,6 +97,10 @@ CUBE_SLEEP_THRESHOLD: float | None = 1e-5
 #: iterations (issue 15, stop 15: on 6 one seed 11 the steps with every cube awake and none held
 #: were 2687 of 12448, 461 us each, 29 % of the run's physics).  ``None`` keeps Bullet's 2 s.
 CUBE_SLEEP_TIMEOUT: float | None = 0.5
+#: How often [physics steps] the world reads the cubes' motion for :data:`CUBE_SLEEP_TIMEOUT`: every
+#: fourth step of 1/240 s, the behaviour trees' 60 Hz tick (reading six cubes every step cost
+#: about 20 us a step, a tenth of what the sleeping saves).
+CUBE_SLEEP_CHECK_STEPS = 4
 
 
 class CubeStackingWorld:
@@ -222,15 +226,18 @@ class CubeStackingWorld:
             self.world.add_step_callback(self._put_resting_cubes_to_sleep)
 
     def _put_resting_cubes_to_sleep(self, world: World) -> None:
-        """Before each step: a cube that has moved slower than the threshold for ``CUBE_SLEEP_TIMEOUT`` goes to sleep.
+        """Every ``CUBE_SLEEP_CHECK_STEPS`` steps: a cube read slower than the threshold for ``CUBE_SLEEP_TIMEOUT`` goes to sleep.
 
-        The state read is the one the last step left (the step callbacks run before each step).  A
+        The state read is the one the last step left (the step callbacks run before each step); a
+        cube read faster at any check starts its wait again.  A
         sleeping cube reads exactly zero velocity and keeps no timer.  Putting a cube to sleep in an
         island with something awake (the hand, a cube still moving) is what Bullet's own timer
         does: the cube stays in the solver until its whole island rests, and wakes when its motion
         rises above the threshold again.
         """
-        client, dt = world.client, world.timestep
+        if world.steps % CUBE_SLEEP_CHECK_STEPS:
+            return
+        client, dt = world.client, world.timestep * CUBE_SLEEP_CHECK_STEPS
         threshold, timeout = CUBE_SLEEP_THRESHOLD, CUBE_SLEEP_TIMEOUT
         resting = self._resting_s
         for body, rested in resting.items():
