@@ -3,9 +3,10 @@
 A standing tower's contacts never converge, so before this every step spent the solver's full
 iterations on them (stop 13: six cubes as one tower 484 us a step, on the table 117; README "Tasks",
 stop 14's table: awake -> asleep 84 -> 35 us on the table, 284 -> 33 us for a tower).  The world now lets a
-cube that has moved slower than ``CUBE_SLEEP_THRESHOLD`` for Bullet's 2 s sleep timeout go to
-sleep (an asleep body is not integrated: its pose stays bit for bit the same from step to step).
-These tests pin both halves: a tower left alone sleeps, and a sleeping tower still answers a push.
+cube that has moved slower than ``CUBE_SLEEP_THRESHOLD`` for ``CUBE_SLEEP_TIMEOUT`` (0.5 s since stop
+15; Bullet's own timeout, 2 s, before) go to sleep (an asleep body is not integrated: its pose stays
+bit for bit the same from step to step).  These tests pin both halves: a tower left alone sleeps,
+and a sleeping tower still answers a push.
 """
 
 import numpy as np

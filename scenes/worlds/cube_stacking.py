@@ -77,7 +77,7 @@ SNAPSHOT_SIZE = (480, 360)
 #: Contact solver: more iterations keep the friction grasp from creeping.
 SOLVER_ITERATIONS = 80
 #: A cube at rest goes to sleep (Bullet's deactivation): once it has moved slower than this for
-#: Bullet's 2 s sleep timeout, it and every cube it touches (one island) leave the solver until
+#: :data:`CUBE_SLEEP_TIMEOUT` (Bullet's own timeout is 2 s), it and every cube it touches (one island) leave the solver until
 #: something active comes near (an AABB overlap merges the islands and wakes it: the hand, a held
 #: or falling cube).  A standing tower's contacts never converge, so the solver spends its
 #: SOLVER_ITERATIONS on them every step (issue 15, stop 13: six cubes standing as one tower 484 us
@@ -94,8 +94,11 @@ CUBE_SLEEP_THRESHOLD: float | None = 1e-5
 #: same island logic: a cube touching anything awake, as the arm or a held cube, is still solved
 #: and sleeps only once its island does); only the wait is shorter.  Why: every cube placed
 #: disturbs the tower it lands on, and the whole tower was then solved for 2 s more at full solver
-#: iterations (issue 15, stop 15: on 6 one seed 11 the steps with every cube awake and none held
-#: were 2687 of 12448, 461 us each, 29 % of the run's physics).  ``None`` keeps Bullet's 2 s.
+#: iterations (issue 15, stop 15: on 6 one seed 11, a development seed, the steps with every cube
+#: awake and none held were 2687 of 12448, 461 us each, 29 % of the run's physics; with 0.5 s, 1427
+#: steps).  0.5 s is a quarter of Bullet's default, not fitted to any run (a six-cube tower set
+#: down at once, the test's, rests after about 0.28 s and sleeps at 0.78 s).  ``None`` keeps
+#: Bullet's 2 s.
 CUBE_SLEEP_TIMEOUT: float | None = 0.5
 #: How often [physics steps] the world reads the cubes' motion for :data:`CUBE_SLEEP_TIMEOUT`: every
 #: fourth step of 1/240 s, the behaviour trees' 60 Hz tick (reading six cubes every step cost
@@ -319,7 +322,7 @@ class CubeStackingWorld:
         Bullet wakes a sleeping cube when something active comes near, but not when it is moved by
         hand (``resetBasePositionAndOrientation``, ``resetBaseVelocity``): a cube pushed that way
         would keep still, and the cubes standing on one moved away would hang in the air.  Woken
-        cubes go back to sleep once at rest again for Bullet's 2 s timeout.
+        cubes go back to sleep once at rest again for :data:`CUBE_SLEEP_TIMEOUT`.
         """
         if CUBE_SLEEP_THRESHOLD is None:
             return
@@ -330,7 +333,7 @@ class CubeStackingWorld:
         """Put cube ``colour`` at ``position`` by hand (a test's or a fault's move), at rest, waking every cube first.
 
         ``orientation`` is an (x, y, z, w) quaternion (None: the cube's own).  Moving a cube with
-        ``resetBasePositionAndOrientation`` alone after it has rested Bullet's 2 s would leave it
+        ``resetBasePositionAndOrientation`` alone after it has rested :data:`CUBE_SLEEP_TIMEOUT` would leave it
         asleep where it is put, and the cubes that stood on it hanging in the air (:meth:`wake_cubes`).
         """
         body = self._cube(colour)
