@@ -45,11 +45,13 @@ def _trajectories(arm):
 
 
 @pytest.mark.parametrize("kind", ["joint", "line", "both"])
-def test_a_trajectorys_positions_alone_are_those_of_at_bit_for_bit(arm, kind):
+def test_a_trajectorys_positions_alone_are_those_of_at(arm, kind):
+    # equal bit for bit with this machine's BLAS; to rounding is what a BLAS may promise elsewhere
     traj = _trajectories(arm)[kind]
     times = np.concatenate([[-1.0, 0.0], np.linspace(0.0, traj.duration, 997), [traj.duration, traj.duration + 1.0]])
     for t in times:
-        assert traj.position_at(float(t)) == np.asarray(traj.at(float(t))[0], dtype=float).tolist()
+        np.testing.assert_allclose(traj.position_at(float(t)), np.asarray(traj.at(float(t))[0], dtype=float),
+                                   rtol=0.0, atol=1e-12)
 
 
 def test_the_arm_drives_a_planned_trajectory_to_the_targets_at_gives(arm, monkeypatch):

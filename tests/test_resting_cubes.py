@@ -148,7 +148,7 @@ def test_a_cube_held_still_for_longer_than_the_timeout_still_goes_where_the_hand
 
     run(TransportEmpty(scene.arm, red))
     run(Grasp(scene.arm, red))
-    scene.world.run_for(3.0)  # the hand holds red still, longer than the 2 s sleep timeout
+    scene.world.run_for(3.0)  # the hand holds red still, longer than the world's 0.5 s sleep timeout (and Bullet's 2 s)
     run(TransportLoaded(scene.arm, "red", blue))
     held = scene.cube_pose("red").position
     hand = scene.arm.forward_kinematics(scene.arm.joint_positions()).position

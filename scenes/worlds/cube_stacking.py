@@ -226,6 +226,8 @@ class CubeStackingWorld:
             self.cubes[colour] = body
         if CUBE_SLEEP_THRESHOLD is not None and CUBE_SLEEP_TIMEOUT is not None:
             self._resting_s = {body: 0.0 for body in self.cubes.values()}
+            # the settings this world was built with (a module value changed later does not reach it)
+            self._sleep_threshold, self._sleep_timeout = float(CUBE_SLEEP_THRESHOLD), float(CUBE_SLEEP_TIMEOUT)
             self.world.add_step_callback(self._put_resting_cubes_to_sleep)
 
     def _put_resting_cubes_to_sleep(self, world: World) -> None:
@@ -241,7 +243,7 @@ class CubeStackingWorld:
         if world.steps % CUBE_SLEEP_CHECK_STEPS:
             return
         client, dt = world.client, world.timestep * CUBE_SLEEP_CHECK_STEPS
-        threshold, timeout = CUBE_SLEEP_THRESHOLD, CUBE_SLEEP_TIMEOUT
+        threshold, timeout = self._sleep_threshold, self._sleep_timeout
         resting = self._resting_s
         for body, rested in resting.items():
             (vx, vy, vz), (wx, wy, wz) = p.getBaseVelocity(body, physicsClientId=client)
