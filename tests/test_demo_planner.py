@@ -667,3 +667,28 @@ def test_the_base_of_a_tower_seen_only_as_slivers_is_read_where_it_stood():
     assert reading.observed_towers == [["green", "red", "blue"]]
     assert [str(t) for t in to_program(reading)] == ["TE red", "G red", "TL red->green", "R red on green",
                                                      "TE blue", "G blue", "TL blue->red", "R blue on red"]
+
+
+def _hidden_pick_with_a_large_start_view(start_px=700.0):
+    """Red onto green, then blue's pick onto red hidden by undetermined frames; every count is 400
+    pixels except blue's first five sightings, ``start_px`` (a wide-angle camera, or a start that
+    is not every cube free on the desk, can show a cube 1.6-1.7 times larger than later)."""
+    demo = ToyDemo(toy_cubes())
+    pick_and_place(demo, "red", "green", start=(100, 190))
+    pick_and_place(demo, "blue", "red", start=(120, 150), undetermined_pick=True)
+    obs = demo.observations()
+    obs.cube_pixels = {k: np.where(np.isnan(c[:, 0]), 0.0, 400.0) for k, c in obs.cube_centre.items()}
+    pixels = obs.cube_pixels["blue"]
+    pixels[np.flatnonzero(pixels > 0)[:5]] = start_px
+    return obs
+
+
+def test_a_large_start_view_does_not_leave_a_cube_never_well_seen():
+    """Reviewer's case: a start view of 1.75 times the later whole view (700 against 400 pixels)
+    made every later frame of blue not well seen, so its hidden move went unchecked and the
+    demonstration was read as "R red on green", towers [[green, red]]: a wrong program.  The first
+    sightings count only when the percentile is a sliver of them; blue's move is refused."""
+    obs = _hidden_pick_with_a_large_start_view()
+    assert obs.well_seen("blue")[obs.cube_pixels["blue"] == 400].all()
+    with pytest.raises(DemonstrationError, match="blue moved .* no carry of blue"):
+        DemonstrationPlanner().read(obs)
