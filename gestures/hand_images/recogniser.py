@@ -60,25 +60,26 @@ class Observations:
     pads: dict = field(default_factory=dict)          # marked place ("pad:A") -> (u, v) pixels, from the file
 
     def well_seen(self, name: str, fraction: float = 0.6, first: int = 5,
-                  sliver: float = 0.25) -> np.ndarray:
+                  sliver: float = 0.3) -> np.ndarray:
         """Frames where most of the cube is visible, so its centre is not pulled by occlusion.
 
         "Most" is ``fraction`` of the cube's whole view: the 90th percentile of its pixel counts,
-        or, when that percentile is a sliver -- below ``sliver`` (0.25) of the median of its
+        or, when that percentile is a sliver -- below ``sliver`` (0.3) of the median of its
         ``first`` sightings -- that median.  The percentile alone is a sliver for a cube covered
         for nine tenths of its sightings, the base of a tower started early: development
         demonstration 5 cubes one tower, seed 82 (hand x1.25, which covered the base at the
-        start): purple 417 pixels in its first frames, then 15-25-pixel slivers (0.04-0.06 of
-        it) beside the cube on it, which passed as well seen; its last "well-seen" centre, pulled
-        3 cm out by perspective, put it outside its own tower and the demonstration was refused.
-        The first sightings may only replace a sliver, never a plausible whole view: perspective
-        alone makes one cube at most about 1.6-1.7 times larger in one view than in another
-        (percentile >= 0.6 of the start), and nothing checks that a demonstration starts with
-        every cube free on the desk (a wide-angle camera, a tower built before the start).  A
-        start view above 1/``fraction`` of the later whole view would otherwise leave no later
-        frame well seen, switching off the checks of hidden moves and of the final towers
-        (a hidden pick was read as a wrong program).  0.25 is four times the slivers' ratio and
-        well below perspective's 0.6; between the two the percentile is kept, as before.
+        start): purple 417 pixels in its first frames, then 15-25-pixel slivers (percentile 0.06
+        of it) beside the cube on it, which passed as well seen; its last "well-seen" centre,
+        pulled 3 cm out by perspective, put it outside its own tower and the demonstration was
+        refused.  The first sightings may only replace a sliver, never a plausible whole view:
+        perspective alone makes one cube at most about 1.6-1.7 times larger in one view than in
+        another (percentile >= 0.6 of the start), and nothing checks that a demonstration starts
+        with every cube free on the desk (a wide-angle camera, a tower built before the start).
+        A start view above 1/``fraction`` of the later whole view would leave no later frame well
+        seen, switching off the checks of hidden moves and of the final towers (a hidden pick was
+        read as a wrong program).  0.3 lies between the covered bases of the cached development
+        and stop 14-15 demonstrations (0.05-0.25, then 0.39-0.41, where either view gives the
+        same reading) and perspective's 0.6, with no cached cube within 0.05 of it.
         """
         n = np.asarray(self.cube_pixels.get(name, np.zeros(len(self.shapes))), dtype=float)
         seen = n[n > 0]
