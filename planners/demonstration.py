@@ -811,8 +811,9 @@ def _layout_problems(therbligs: list[Therblig], observed: list[str],
     if placed != built:
         obj, target = next(p for p, q in zip(placed, built) if p != q)
         return [f"{obj} placed on {target}, but the stack {','.join(stack)} is not built one cube on top of the other"]
-    if observed and stack != observed:
-        return [f"the recognised places build {stack} but the last frames show the stack {observed}"]
+    if stack != observed:
+        return [f"the recognised places build {stack} but the last frames show "
+                + (f"the stack {observed}" if observed else "no tower")]
     return []
 
 

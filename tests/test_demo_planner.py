@@ -692,3 +692,18 @@ def test_a_large_start_view_does_not_leave_a_cube_never_well_seen():
     assert obs.well_seen("blue")[obs.cube_pixels["blue"] == 400].all()
     with pytest.raises(DemonstrationError, match="blue moved .* no carry of blue"):
         DemonstrationPlanner().read(obs)
+
+
+def test_one_stack_whose_last_frames_show_no_tower_is_refused():
+    """Red put on green 3 cm off its centre (within the resting limit, 4.3 cm), then its last
+    sighting 1.75 cm further out (below the 2 cm a hidden move needs): 4.75 cm off green, so the
+    last frames show no tower at all.  A program of one stack was accepted then (only a tower seen
+    was compared), while a stack of three whose top lies off it, or several towers, were refused:
+    a stack the last frames do not show is refused."""
+    demo = pick_and_place(ToyDemo(toy_cubes()), "red", "green", start=(100, 190), placed_offset=(12, 0))
+    demo.frames("open", demo.rows[-1][1], (100, 190), 8).frames("open", (100, 190), (100, 190), 8)
+    obs = demo.observations()
+    obs.cube_centre["red"][-1] += [7.0, 0.0]
+    assert DemonstrationPlanner().observed_towers(obs) == []
+    with pytest.raises(DemonstrationError, match=r"build \['green', 'red'\] but the last frames show no tower"):
+        DemonstrationPlanner().read(obs)
