@@ -462,7 +462,8 @@ class DemonstrationPlanner:
         towers = self.observed_towers(obs)
         order = max(towers, key=len) if towers else []
         if not problems:
-            problems += _layout_problems(therbligs, order, towers)
+            layout = _layout_problems(therbligs, order, towers)
+            problems += [p + _unseen_after_release(obs, therbligs) for p in layout]
         if problems:
             raise DemonstrationError(problems)
         return DemonstrationReading(states, cands, situations, therbligs, order, warnings, towers)
@@ -717,6 +718,28 @@ def _runs(states: list) -> list[tuple]:
         else:
             runs.append((s, t, t))
     return runs
+
+
+def _unseen_after_release(obs, therbligs: list[Therblig]) -> str:
+    """Why the last frames may not show a tower the program builds: a cube released and never
+    seen whole afterwards (a hand or arm over it at the end) has its end place from an earlier
+    frame, so the tower it tops cannot be checked."""
+    last_release = {}
+    for t in therbligs:
+        if t.kind == R and t.obj is not None and t.last_frame is not None:
+            last_release[t.obj] = t
+    unseen = []
+    for name, t in last_release.items():
+        if name not in obs.cube_centre:
+            continue
+        good = _well_seen(obs, name)[t.last_frame + 1:] & ~np.isnan(obs.cube_centre[name][t.last_frame + 1:]).any(axis=1)
+        if not good.any():
+            unseen.append(f"{name} (released at frames {t.first_frame}-{t.last_frame}, "
+                          f"{obs.timestamps[t.first_frame]:.2f}-{obs.timestamps[t.last_frame]:.2f} s)")
+    if not unseen:
+        return ""
+    return ("; not seen whole after its release, so where it rests is not known: " + ", ".join(unseen)
+            + " (demonstrate again with the hand leaving the tower in view at the end)")
 
 
 def _well_seen(obs, name) -> np.ndarray:

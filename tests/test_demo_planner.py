@@ -707,3 +707,17 @@ def test_one_stack_whose_last_frames_show_no_tower_is_refused():
     assert DemonstrationPlanner().observed_towers(obs) == []
     with pytest.raises(DemonstrationError, match=r"build \['green', 'red'\] but the last frames show no tower"):
         DemonstrationPlanner().read(obs)
+
+
+def test_a_tower_whose_top_is_never_seen_whole_after_its_release_is_refused_saying_so():
+    """A reviewer's case: red carried hidden onto green, then only half of it in view (the hand
+    over the tower to the end).  Its end place is then from before the pick, so no tower shows;
+    the refusal says why (red not seen whole after its release, and the frames) instead of
+    claiming there is no tower."""
+    demo = pick_and_place(ToyDemo(toy_cubes()), "red", "green", start=(100, 190), hide_during_carry=True)
+    obs = demo.observations()
+    obs.cube_pixels = {k: np.where(np.isnan(c[:, 0]), 0.0, 400.0) for k, c in obs.cube_centre.items()}
+    obs.cube_pixels["red"][len(obs.shapes) - 10:] = 200.0
+    with pytest.raises(DemonstrationError, match=r"no tower; not seen whole after its release, so where it rests "
+                                                 r"is not known: red \(released at frames \d+-\d+"):
+        DemonstrationPlanner().read(obs)
