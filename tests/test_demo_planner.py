@@ -721,3 +721,18 @@ def test_a_tower_whose_top_is_never_seen_whole_after_its_release_is_refused_sayi
     with pytest.raises(DemonstrationError, match=r"no tower; not seen whole after its release, so where it rests "
                                                  r"is not known: red \(released at frames \d+-\d+"):
         DemonstrationPlanner().read(obs)
+
+
+@pytest.mark.parametrize("later_px, start_counts", [(108.0, True), (132.0, False)])
+def test_the_start_view_counts_only_when_later_views_are_slivers_of_it(later_px, start_counts):
+    # 400 pixels in the first five sightings, then later_px: 0.27 of the start is a sliver (below
+    # 0.3), 0.33 is not, and the percentile of the counts is the whole view as before
+    n = 60
+    counts = np.full(n, later_px)
+    counts[:5] = 400.0
+    obs = Observations(np.arange(n) / 15.0, np.zeros(n, int), np.full((n, len(HAND_SHAPES)), np.nan),
+                       np.full((n, 2), np.nan), [None] * n, {"red": np.zeros((n, 2))}, {"red": np.full(n, 50.0)},
+                       MPP, {"red": counts})
+    later_well_seen = obs.well_seen("red")[5:]
+    assert obs.well_seen("red")[:5].all()
+    assert later_well_seen.all() != start_counts
