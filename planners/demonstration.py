@@ -163,7 +163,7 @@ class SpatialRules:
             for name in names:
                 c = obs.cube_centre[name][t]
                 if np.isnan(c).any():
-                    if has_hand and not self._under_a_cube(obs, t, name, last):
+                    if has_hand and not self.under_a_cube(obs, t, name, last):
                         hidden = name      # not under another cube: under the hand
                         seen_at = last[name]
                         if hand_moving and seen_at is not None and not np.isnan(seen_at[1]).any() and \
@@ -192,7 +192,7 @@ class SpatialRules:
                 out.append("free"), which.append(None)
         return out, which
 
-    def _under_a_cube(self, obs: Observations, t: int, name: str, last: dict, visited=()) -> bool:
+    def under_a_cube(self, obs: Observations, t: int, name: str, last: dict, visited=()) -> bool:
         """Is the unseen cube ``name`` covered by another cube where it was last seen?
 
         Covered by a cube seen there now, or by a cube last seen there after it that is itself
@@ -217,7 +217,7 @@ class SpatialRules:
             theirs = last.get(other)
             if theirs is not None and theirs[0] > mine[0] and \
                     np.linalg.norm(theirs[2] - mine[2]) * obs.metres_per_pixel <= self.resting_m and \
-                    self._under_a_cube(obs, t, other, last, visited):
+                    self.under_a_cube(obs, t, other, last, visited):
                 return True
         return False
 
@@ -563,7 +563,7 @@ class DemonstrationPlanner:
                 if t >= a and obs.cube_gap_px[name][t] * mpp <= self.rules.near_m:
                     out.add(name)
             if t >= a and not np.isnan(hand).any():
-                out |= {name for name in unseen if not self.rules._under_a_cube(obs, t, name, last)}
+                out |= {name for name in unseen if not self.rules.under_a_cube(obs, t, name, last)}
         return out
 
     def _target(self, obs: Observations, runs, i: int, held: str, problems: list) -> str | None:
@@ -732,8 +732,8 @@ def _unseen_after_release(obs, therbligs: list[Therblig]) -> str:
     for name, t in last_release.items():
         if name not in obs.cube_centre:
             continue
-        good = _well_seen(obs, name)[t.last_frame + 1:] & ~np.isnan(obs.cube_centre[name][t.last_frame + 1:]).any(axis=1)
-        if not good.any():
+        after = slice(t.last_frame + 1, None)
+        if not (_well_seen(obs, name)[after] & ~np.isnan(obs.cube_centre[name][after]).any(axis=1)).any():
             unseen.append(f"{name} (released at frames {t.first_frame}-{t.last_frame}, "
                           f"{obs.timestamps[t.first_frame]:.2f}-{obs.timestamps[t.last_frame]:.2f} s)")
     if not unseen:

@@ -134,22 +134,23 @@ class Effect(ABC):
         ...
 
 
-def _colour(scene, colour: str) -> int:
-    """The body of cube ``colour``, every cube woken first: a cube moved or pushed by hand must be
-    awake to move, and the cubes standing on it to fall (:meth:`CubeStackingWorld.wake_cubes`)."""
+def _body(scene, colour: str) -> int:
     if colour not in scene.cubes:
         raise ConfigurationError(f"unknown cube {colour!r}; the cubes are {', '.join(scene.cubes)}")
-    wake = getattr(scene, "wake_cubes", None)
-    if wake is not None:
-        wake()
     return scene.cubes[colour]
 
 
+def _colour(scene, colour: str) -> int:
+    """The body of cube ``colour``, every cube woken first: a cube pushed by hand must be awake to
+    move, and the cubes standing on it to fall (:meth:`CubeStackingWorld.wake_cubes`)."""
+    body = _body(scene, colour)
+    scene.wake_cubes()
+    return body
+
+
 def _place(scene, colour: str, position, orientation=(0.0, 0.0, 0.0, 1.0)) -> None:
-    body = _colour(scene, colour)
-    p.resetBasePositionAndOrientation(body, list(map(float, position)), list(map(float, orientation)),
-                                      physicsClientId=scene.world.client)
-    p.resetBaseVelocity(body, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=scene.world.client)
+    _body(scene, colour)
+    scene.move_cube(colour, position, orientation)   # at rest, every cube woken first
 
 
 @dataclass(frozen=True)

@@ -400,10 +400,10 @@ def test_a_cube_is_under_a_chain_of_cubes_only_if_each_was_last_seen_after_the_o
     assert obs.cube_centre["blue"][t] == pytest.approx([170.0, 70.0])
     # green last seen at frame 5, red beside it (3.75 cm) and within the limit of blue seen now
     placed_after = {"green": (5, None, np.array([140.0, 70.0])), "red": (8, None, np.array([155.0, 70.0]))}
-    assert planner.rules._under_a_cube(obs, t, "green", placed_after)
+    assert planner.rules.under_a_cube(obs, t, "green", placed_after)
     # red last seen before green was: red cannot have been put on it
     seen_before = {"green": (5, None, np.array([140.0, 70.0])), "red": (2, None, np.array([155.0, 70.0]))}
-    assert not planner.rules._under_a_cube(obs, t, "green", seen_before)
+    assert not planner.rules.under_a_cube(obs, t, "green", seen_before)
 
 
 def test_the_cube_pinched_beside_the_hand_is_grasped_not_one_hidden_under_a_large_palm():

@@ -209,6 +209,8 @@ class CubeStackingWorld:
                 chosen, positions = dict(self._cube_at), list(given)
         half_cube = CUBE_SIZE / 2.0
         shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=[half_cube] * 3, physicsClientId=client)
+        # the sleep settings this world is built with (a module value changed later does not reach it)
+        self._sleep_threshold, self._sleep_timeout = CUBE_SLEEP_THRESHOLD, CUBE_SLEEP_TIMEOUT
         for colour, rgb in self.colours.items():
             xy = chosen[colour]
             yaw = 0.0 if colour in self._cube_at else rng.uniform(-math.pi / 4, math.pi / 4)
@@ -220,14 +222,12 @@ class CubeStackingWorld:
                                      physicsClientId=client)
             p.changeDynamics(body, -1, lateralFriction=CUBE_FRICTION, spinningFriction=0.001,
                              rollingFriction=0.0, restitution=0.0, frictionAnchor=False, physicsClientId=client)
-            if CUBE_SLEEP_THRESHOLD is not None:
+            if self._sleep_threshold is not None:
                 p.changeDynamics(body, -1, activationState=p.ACTIVATION_STATE_ENABLE_SLEEPING,
-                                 sleepThreshold=CUBE_SLEEP_THRESHOLD, physicsClientId=client)
+                                 sleepThreshold=self._sleep_threshold, physicsClientId=client)
             self.cubes[colour] = body
-        if CUBE_SLEEP_THRESHOLD is not None and CUBE_SLEEP_TIMEOUT is not None:
+        if self._sleep_threshold is not None and self._sleep_timeout is not None:
             self._resting_s = {body: 0.0 for body in self.cubes.values()}
-            # the settings this world was built with (a module value changed later does not reach it)
-            self._sleep_threshold, self._sleep_timeout = float(CUBE_SLEEP_THRESHOLD), float(CUBE_SLEEP_TIMEOUT)
             self.world.add_step_callback(self._put_resting_cubes_to_sleep)
 
     def _put_resting_cubes_to_sleep(self, world: World) -> None:
@@ -326,7 +326,7 @@ class CubeStackingWorld:
         would keep still, and the cubes standing on one moved away would hang in the air.  Woken
         cubes go back to sleep once at rest again for :data:`CUBE_SLEEP_TIMEOUT`.
         """
-        if CUBE_SLEEP_THRESHOLD is None:
+        if self._sleep_threshold is None:
             return
         for body in self.cubes.values():
             p.changeDynamics(body, -1, activationState=p.ACTIVATION_STATE_WAKE_UP, physicsClientId=self.world.client)
