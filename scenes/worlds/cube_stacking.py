@@ -74,7 +74,15 @@ TOP_CAMERA_FOV_DEG = 50.0
 SNAPSHOT_EYE = (0.95, -0.75, 0.70)
 SNAPSHOT_TARGET = (0.15, 0.0, 0.08)
 SNAPSHOT_SIZE = (480, 360)
-#: Contact solver: more iterations keep the friction grasp from creeping.
+#: Contact solver: more iterations keep the friction grasp from creeping.  Tried for speed at
+#: issue 15's stop 16 and not kept (README "Tasks", stop 16): 40, 50 and 60 iterations each fail
+#: a development run that 80 builds (6 one seed 11: a cube set 1.5 cm off, or lost from view
+#: before its grasp); a 1/120 s step (``World``'s) failed 7 of 7 development runs; PyBullet's
+#: solver residual threshold at 1e-5 (its default 1e-7) keeps a standing tower jittering above
+#: :data:`CUBE_SLEEP_THRESHOLD`, so it never sleeps (``tests/test_resting_cubes.py`` fails); of
+#: the MLCP solvers PGS misses a grasp and Dantzig was not cheaper.  A sleep timeout of 0.25 s and
+#: a contact breaking threshold of 0.01 m built every run tried but gained nothing beyond the
+#: run-to-run spread of the timing.
 SOLVER_ITERATIONS = 80
 #: A cube at rest goes to sleep (Bullet's deactivation): once it has moved slower than this for
 #: :data:`CUBE_SLEEP_TIMEOUT` (Bullet's own timeout is 2 s), it and every cube it touches (one island) leave the solver until
