@@ -77,16 +77,21 @@ REFERENCE_HUES: dict[str, float] = {
     for name, rgb in CUBE_COLOURS.items() if name not in COLOUR_CHANNELS}
 
 
-#: A pixel of a cube's colour has a chroma (max - min channel) of at least ``MIN_DOMINANCE`` (0.25,
-#: 63.75 of 255 levels; the dominance of a primary implies it): pixels below this many levels are
-#: left out before any float test (a margin of four levels for the rounding of the float32 tests).
-_CHROMA_LEVELS = int(MIN_DOMINANCE * 255) - 4
+def _chroma_levels() -> int:
+    """The 8-bit chroma below which a pixel cannot be a cube's colour.
+
+    A pixel of a cube's colour has a chroma (max - min channel) of at least ``MIN_DOMINANCE`` (0.25,
+    63.75 of 255 levels; the dominance of a primary implies it): pixels below this many levels are
+    left out before any float test (a margin of four levels for the rounding of the float32 tests).
+    Read from ``MIN_DOMINANCE`` at each call, so a changed floor changes the prefilter with it.
+    """
+    return int(MIN_DOMINANCE * 255) - 4
 
 
 def colour_mask(rgb: np.ndarray, colour: str) -> np.ndarray:
     """Boolean mask of the pixels whose chroma says ``colour``.
 
-    The float tests run only on the pixels of enough chroma (:data:`_CHROMA_LEVELS`, in the image's
+    The float tests run only on the pixels of enough chroma (:func:`_chroma_levels`, in the image's
     own 8-bit levels): the cubes' faces, a small share of a robot camera's image.  Per pixel they are
     the same float32 operations as on the whole image, so the mask is the same.
     """
@@ -97,7 +102,7 @@ def colour_mask(rgb: np.ndarray, colour: str) -> np.ndarray:
         raise PerceptionError(f"expected an (H, W, 3) RGB image, got shape {img.shape}")
     img = img[..., :3]
     if img.dtype == np.uint8:
-        chroma = img.max(axis=2).astype(np.int16) - img.min(axis=2) >= _CHROMA_LEVELS
+        chroma = img.max(axis=2).astype(np.int16) - img.min(axis=2) >= _chroma_levels()
         rows, cols = np.nonzero(chroma)
         px = img[rows, cols].astype(np.float32) / 255.0
     else:  # another pixel type: every pixel

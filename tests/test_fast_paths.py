@@ -215,3 +215,22 @@ def test_colour_masks_at_the_chroma_edge_are_the_whole_image_ones(colour):
             rgb = np.full((256, 256, 3), third, dtype=np.uint8)
             rgb[..., a], rgb[..., b] = high, low
             assert np.array_equal(colour_mask(rgb, colour), _former_colour_mask(rgb, colour))
+
+
+def test_the_chroma_prefilter_follows_a_lowered_dominance_floor(monkeypatch):
+    # the prefilter's level comes from MIN_DOMINANCE when the mask is made, not when the module
+    # was imported: with a lower floor, pixels of less chroma are cube-coloured, and none is lost
+    import skills.perception as perception
+    monkeypatch.setattr(perception, "MIN_DOMINANCE", 0.1)
+    levels = np.arange(256)
+    high, low = np.meshgrid(levels, levels)
+    rgb = np.full((256, 256, 3), 40, dtype=np.uint8)
+    rgb[..., 0], rgb[..., 1] = high, low
+    img = rgb.astype(np.float32) / 255.0
+    others = img[..., 1:].max(axis=2)
+    want = ((img[..., 0] >= img.max(axis=2))
+            & ((img.max(axis=2) - img.min(axis=2)) / np.maximum(img.max(axis=2), 1e-6) >= MIN_SATURATION)
+            & (img.max(axis=2) >= MIN_VALUE) & (img[..., 0] - others >= 0.1))
+    got = perception.colour_mask(rgb, "red")
+    assert np.array_equal(got, want)
+    assert (got & (img[..., 0] - others < MIN_DOMINANCE)).any()  # kept only under the lower floor
