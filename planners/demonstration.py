@@ -521,7 +521,8 @@ class DemonstrationPlanner:
                                 if (np.asarray(gap[a:b + 1]) * obs.metres_per_pixel <= self.rules.near_m).any()}
         after = runs[i + 1] if i + 1 < len(runs) else None
         if after and after[0] == TL:
-            every = _displacements(obs, after[1], after[2])
+            regrasp = next((runs[k][1] for k in range(i + 2, len(runs)) if runs[k][0] == G), len(obs.shapes))
+            every = _displacements(obs, after[1], after[2], until=regrasp)
             moved = {k: d for k, d in every.items() if k in touched} if touched else every
             best = max(moved.items(), key=lambda kv: kv[1]) if moved else (None, 0.0)
             if best[1] >= self.rules.displaced_m:
@@ -769,12 +770,22 @@ def _last_seen(obs, name, a, b):
     return None
 
 
-def _displacements(obs, a, b) -> dict[str, float]:
+def _displacements(obs, a, b, until: int | None = None) -> dict[str, float]:
     """How far each cube moved from before frame ``a`` to its last sighting in [a, b].
 
     A cube not seen at all in [a, b] (the carried one, hidden in the hand all the way) is measured
     where it is first seen after ``b``: else a cube whose visible part shrinks as it is covered (the
     base of a tower, seen from above beside the cube put on it) would seem the one that moved most.
+
+    With ``until`` (the next grasp's first frame), a cube is also measured where it is first seen
+    whole in (``b``, ``until``), and the farther of the two counts: no cube is carried there, so
+    that is where the carry left it.  The carried cube is hidden in the hand but for slivers, and
+    its last sighting in the carry may be one from its start, pulled only 3.7 cm (development
+    demonstration 5 cubes one tower, seed 26: red carried 14 cm onto the tower, beside it yellow,
+    the tower's top, shifted 3.9 cm by the hand over it, was taken as grasped and the demonstration
+    refused: "yellow has a cube on top of it").  A cube the carry did not move is seen whole where
+    it was, so the farther measure changes nothing for it; a cube covered after the carry (the
+    base the carried one is put on) is never seen whole there and keeps its measure.
     """
     out = {}
     for name in obs.cube_centre:
@@ -782,8 +793,15 @@ def _displacements(obs, a, b) -> dict[str, float]:
         p1 = _last_seen(obs, name, a, b + 1)
         if p1 is None:
             p1 = _first_seen(obs, name, b + 1, len(obs.shapes))
-        if p0 is not None and p1 is not None:
-            out[name] = float(np.linalg.norm(p1 - p0) * obs.metres_per_pixel)
+        if p0 is None or p1 is None:
+            continue
+        moved = float(np.linalg.norm(p1 - p0) * obs.metres_per_pixel)
+        if until is not None:
+            c = obs.cube_centre[name]
+            whole = np.flatnonzero((_well_seen(obs, name) & ~np.isnan(c).any(axis=1))[b + 1:until])
+            if len(whole):
+                moved = max(moved, float(np.linalg.norm(c[b + 1 + whole[0]] - p0) * obs.metres_per_pixel))
+        out[name] = moved
     return out
 
 

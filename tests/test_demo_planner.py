@@ -488,8 +488,8 @@ def test_a_touched_neighbour_whose_centre_shifts_is_not_read_as_the_cube_carried
     """Never a wrong program: the reading is the demonstrated pick of green onto blue, or a refusal.
     The case a reviewer feared: yellow, a candidate only because a hand pixel touched it (never
     named), "moved" in the carry more than green, whose last sighting in it is early and lags.
-    Today both variants are refused: yellow is taken for the grasped cube, then "yellow released
-    on the desk" and "green moved 0.20 m ... but no carry of green was recognised" refuse it."""
+    Until stop 16 both variants were refused (yellow taken for the grasped cube, then "yellow
+    released on the desk"); now both are read (the test below)."""
     demo, obs = _neighbour_touched_while_the_carried_cube_hides(slow)
     planner = DemonstrationPlanner()
     # the scenario holds: yellow touched in the grasp, never named; in the carry it "moved"
@@ -508,6 +508,50 @@ def test_a_touched_neighbour_whose_centre_shifts_is_not_read_as_the_cube_carried
     except DemonstrationError:
         return                                            # a refusal is acceptable
     assert [str(t) for t in to_program(reading)] == ["TE green", "G green", "TL green->blue", "R green on blue"]
+
+
+@pytest.mark.parametrize("slow", [False, True])
+def test_the_cube_carried_is_measured_where_the_carry_left_it_not_by_its_last_sliver(slow):
+    """Development demonstration 5 cubes one tower, seed 26: red, carried 14 cm onto the tower, was
+    seen in the carry only as slivers from its start (3.7 cm), while the tower's top, shifted by the
+    hand over it, "moved" 3.9 cm and was taken as grasped: refused ("yellow has a cube on top of
+    it").  The same here: green lags 1 cm in its last sighting in the carry, yellow (touched, never
+    carried) 2-3 cm.  Where green is first seen whole after the carry, before the next grasp, it
+    is 18-20 cm from where the carry found it; yellow is seen whole where it always was.  Before: refused
+    ("yellow released on the desk"); now the pick of green is read."""
+    demo, obs = _neighbour_touched_while_the_carried_cube_hides(slow)
+    planner = DemonstrationPlanner()
+    states, _, _ = planner.track(obs, planner.rules.situations(obs)[0])
+    runs = _runs(planner._carries_between(obs, states))
+    carry = next(run for run in runs if run[0] == "TL")
+    by_the_carry = _displacements(obs, carry[1], carry[2])
+    left_by_it = _displacements(obs, carry[1], carry[2], until=len(obs.shapes))
+    assert by_the_carry["green"] < planner.rules.move_m < by_the_carry["yellow"]
+    assert left_by_it["green"] > 0.18                      # onto blue, 20 cm from where it rested
+    assert left_by_it["yellow"] == by_the_carry["yellow"] and left_by_it["red"] == by_the_carry["red"]
+    reading = planner.read(obs)
+    assert [str(t) for t in to_program(reading)] == ["TE green", "G green", "TL green->blue", "R green on blue"]
+
+
+def test_where_the_carry_left_a_cube_counts_only_before_the_next_grasp():
+    """A cube first seen whole after a later pick moved it was not moved by this carry: red, seen
+    where it rests through the first carry and then hidden until the second pick has put it on
+    green, is measured for the first carry where it was (``until``: the second grasp's first
+    frame); counted to the end, its place on green would make it the first carry's cube."""
+    demo = ToyDemo(toy_cubes())
+    pick_and_place(demo, "green", "blue", start=(100, 190))
+    second = len(demo.rows)
+    pick_and_place(demo, "red", "green", start=(120, 150))
+    obs = demo.observations()
+    planner = DemonstrationPlanner()
+    states, _, _ = planner.track(obs, planner.rules.situations(obs)[0])
+    runs = _runs(planner._carries_between(obs, states))
+    _, a, b = next(run for run in runs if run[0] == "TL")
+    regrasp = [run for run in runs if run[0] == "G"][1][1]
+    assert b < second < regrasp
+    obs.cube_centre["red"][b + 1:len(obs.shapes) - 6] = np.nan     # hidden until it rests on green
+    assert _displacements(obs, a, b, until=regrasp)["red"] == pytest.approx(0.0)
+    assert _displacements(obs, a, b, until=len(obs.shapes))["red"] > planner.rules.displaced_m
 
 
 def test_a_pregrasp_read_as_release_before_the_grasp_is_the_reach_not_a_refusal():
