@@ -525,6 +525,16 @@ class DemonstrationPlanner:
             every = _displacements(obs, after[1], after[2], until=regrasp)
             moved = {k: d for k, d in every.items() if k in touched} if touched else every
             best = max(moved.items(), key=lambda kv: kv[1]) if moved else (None, 0.0)
+            # a measure that ends on a sliver (the cube not seen whole from the carry's end to the
+            # next grasp) gives way to one between whole views: development 5 cubes one tower, seed
+            # 53 (hand x0.76): purple, the tower's top, covered by the hand and then by red, "moved"
+            # 4.1 cm as slivers, red, carried onto it and seen whole there, 3.7 cm (perspective);
+            # purple was taken as grasped and the demonstration refused
+            if best[0] is not None and not _seen_whole(obs, best[0], after[2] + 1, regrasp):
+                sure = {k: d for k, d in moved.items()
+                        if d >= self.rules.move_m and _seen_whole(obs, k, after[2] + 1, regrasp)}
+                if sure:
+                    return max(sure.items(), key=lambda kv: kv[1])[0]
             if best[1] >= self.rules.displaced_m:
                 return best[0]
             # no touched cube was carried away, only jittered: the grasp was read late (its pinch
@@ -747,6 +757,12 @@ def _well_seen(obs, name) -> np.ndarray:
     if getattr(obs, "cube_pixels", None):
         return obs.well_seen(name)
     return ~np.isnan(obs.cube_centre[name]).any(axis=1)
+
+
+def _seen_whole(obs, name, a, b) -> bool:
+    """Is the cube seen whole (well seen) in some frame of [a, b)?"""
+    c = obs.cube_centre[name]
+    return bool((_well_seen(obs, name)[a:b] & ~np.isnan(c[a:b]).any(axis=1)).any())
 
 
 def _first_seen(obs, name, a, b):

@@ -554,6 +554,54 @@ def test_where_the_carry_left_a_cube_counts_only_before_the_next_grasp():
     assert _displacements(obs, a, b, until=len(obs.shapes))["red"] > planner.rules.displaced_m
 
 
+def _short_carry_beside_a_base_seen_as_slivers():
+    """Green carried 5 cm onto blue, its neighbour (touched by the hand in the grasp), hidden in
+    the hand through the carry and seen whole on blue after it.  Blue, covered by the hand in the
+    carry and by green after, shows only 20-pixel slivers of its 400 from the carry on, their
+    centre pulled 6 cm out: the sliver "moved" more than the cube carried."""
+    demo = ToyDemo({"blue": (60, 60), "green": (80, 60), "red": (100, 140)})
+    pick_and_place(demo, "green", "blue", start=(100, 190), hide_during_carry=True)
+    obs = demo.observations()
+    obs.cube_pixels = {k: np.where(np.isnan(c[:, 0]), 0.0, 400.0) for k, c in obs.cube_centre.items()}
+    carry = np.flatnonzero(np.isnan(obs.cube_centre["green"][:, 0]))
+    covered = np.arange(carry[0], len(obs.shapes))
+    obs.cube_pixels["blue"][covered] = 20.0
+    obs.cube_centre["blue"][covered] += [0.0, -0.06 / MPP]
+    return obs
+
+
+def test_a_sliver_that_moved_more_does_not_outweigh_the_cube_carried_and_seen_whole():
+    """Development demonstration 5 cubes one tower, seed 53 (hand x0.76): purple, the tower's top,
+    "moved" 4.1 cm as slivers under the hand and then under red; red, carried onto it and seen
+    whole there, 3.7 cm.  Purple was taken as grasped, and the layout refused the demonstration.
+    A measure that ends on a sliver gives way to one between whole views.  Before: blue grasped,
+    refused ("blue released on the desk"); now the pick of green onto blue."""
+    obs = _short_carry_beside_a_base_seen_as_slivers()
+    planner = DemonstrationPlanner()
+    states, _, _ = planner.track(obs, planner.rules.situations(obs)[0])
+    runs = _runs(planner._carries_between(obs, states))
+    grasp = next(run for run in runs if run[0] == "G")
+    _, a, b = next(run for run in runs if run[0] == "TL")
+    moved = _displacements(obs, a, b, until=len(obs.shapes))
+    assert moved["blue"] > moved["green"] >= planner.rules.move_m
+    assert (obs.cube_gap_px["blue"][grasp[1]:grasp[2] + 1] * MPP <= planner.rules.near_m).any()
+    reading = planner.read(obs)
+    assert [str(t) for t in to_program(reading)] == ["TE green", "G green", "TL green->blue", "R green on blue"]
+    assert reading.observed_towers == [["blue", "green"]]
+
+
+def test_a_sliver_that_moved_is_still_the_cube_carried_when_no_cube_is_seen_whole_after():
+    # the same, but green is not seen whole after the carry either (half of it under the hand to the
+    # end): no measure between whole views, so the largest counts, as before, and the demonstration
+    # is refused, not read as a pick of green
+    obs = _short_carry_beside_a_base_seen_as_slivers()
+    seen = ~np.isnan(obs.cube_centre["green"][:, 0])
+    after = np.arange(len(obs.shapes)) > np.flatnonzero(~seen)[-1]
+    obs.cube_pixels["green"][after] = 200.0
+    with pytest.raises(DemonstrationError):
+        DemonstrationPlanner().read(obs)
+
+
 def test_a_pregrasp_read_as_release_before_the_grasp_is_the_reach_not_a_refusal():
     # the claw opening for the grasp, read as release for 0.9 s with the hand near the cube and
     # empty: an opening hand allows TE as well as R, so the reach goes on into the grasp
