@@ -48,16 +48,23 @@ CYCLE = (TE, G, TL, R)
 
 # Table 13 (our reading): candidates by hand shape and the spatial situation.
 #   "moving": a cube moves with the hand; "near": a still cube is near the hand;
-#   "unknown": a cube is near but hidden, so whether it moves is not seen; "free": no cube near.
+#   "unknown": a cube is near but hidden, so whether it moves is not seen; "free": no cube near;
+#   "carried": the cube near the hand is still but lies ``displaced_m`` or more from where it last
+#   rested (the hand holds it still over its place, or has just let it go there).
 SPATIAL_RULES: dict[str, dict[str, frozenset]] = {
-    "open":     dict(moving={TE, R}, near={TE, R}, unknown={TE, R}, free={TE}),
-    "reach":    dict(moving={TE}, near={TE}, unknown={TE}, free={TE}),
-    "point":    dict(moving={TE}, near={TE}, unknown={TE}, free={TE}),
-    "pregrasp": dict(moving={TE, G}, near={TE, G}, unknown={TE, G}, free={TE}),
-    "pinch":    dict(moving={TL}, near={G}, unknown={G, TL}, free={G, TL}),
-    "hold":     dict(moving={TL}, near={G, R}, unknown={G, TL, R}, free={TL}),
-    "release":  dict(moving={TL, R}, near={R, TE}, unknown={R, TE}, free={R, TE}),
+    "open":     dict(moving={TE, R}, near={TE, R}, carried={TE, R}, unknown={TE, R}, free={TE}),
+    "reach":    dict(moving={TE}, near={TE}, carried={TE, TL}, unknown={TE}, free={TE}),
+    "point":    dict(moving={TE}, near={TE}, carried={TE}, unknown={TE}, free={TE}),
+    "pregrasp": dict(moving={TE, G}, near={TE, G}, carried={TE, G}, unknown={TE, G}, free={TE}),
+    "pinch":    dict(moving={TL}, near={G}, carried={G}, unknown={G, TL}, free={G, TL}),
+    "hold":     dict(moving={TL}, near={G, R}, carried={G, R}, unknown={G, TL, R}, free={TL}),
+    "release":  dict(moving={TL, R}, near={R, TE}, carried={R, TE}, unknown={R, TE}, free={R, TE}),
 }
+# "carried" is "near" but for a reach, which may also be the carry going on: a hold over a tall
+# tower (the hand high, near the camera) read as reach for 1.5 s while the teacher set red on it
+# (development demonstration 6 cubes one tower, seed 26: "'reach' with the hand near allows only
+# TE, which cannot follow TL").  The empty hand reaching for a cube finds it where it rested, so
+# its reach stays TE; after a release, R -> TE is read as before (Fig. 19 has no R -> TL).
 # An opening hand near a cube is R only after a grasp; with the hand empty (TE) it is the claw
 # opening for the next grasp, which the CNN confuses with release (a pregrasp dwell read as
 # release for 0.8 s refused the demonstration: "'release' with the hand near allows only R,
@@ -187,7 +194,9 @@ class SpatialRules:
             elif hidden is not None:
                 out.append("unknown"), which.append(hidden)
             elif nearest is not None:
-                out.append("near"), which.append(nearest)
+                away = rest[nearest] is not None and np.linalg.norm(
+                    obs.cube_centre[nearest][t] - rest[nearest]) * mpp >= self.displaced_m
+                out.append("carried" if away else "near"), which.append(nearest)
             else:
                 out.append("free"), which.append(None)
         return out, which

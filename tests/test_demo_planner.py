@@ -76,7 +76,7 @@ def toy_cubes():
 
 def test_table_13_covers_every_shape_and_situation():
     for shape, rules in SPATIAL_RULES.items():
-        assert set(rules) == {"moving", "near", "unknown", "free"}, shape
+        assert set(rules) == {"moving", "near", "carried", "unknown", "free"}, shape
         assert all(rules.values()), shape
 
 
@@ -600,6 +600,54 @@ def test_a_sliver_that_moved_is_still_the_cube_carried_when_no_cube_is_seen_whol
     obs.cube_pixels["green"][after] = 200.0
     with pytest.raises(DemonstrationError):
         DemonstrationPlanner().read(obs)
+
+
+def _hold_read_as_reach_over_the_target(misread=16):
+    """Green carried onto blue; over blue the hand holds it still for ``misread`` frames, read as
+    reach (a hold high over a tall tower, near the camera), then lets go.  Blue, under green, is
+    not seen while the hand is over it."""
+    demo = ToyDemo(toy_cubes())
+    c, target = demo.cubes["green"] + [0, HAND_RADIUS], demo.cubes["blue"] + [0, HAND_RADIUS]
+    demo.frames("open", (100, 190), (100, 190), 3)
+    demo.frames("reach", (100, 190), c, 8)
+    demo.frames("pregrasp", c, c, 4)
+    demo.frames("pinch", c, c, 5)
+    demo.frames("hold", c, target, 14, carry="green")
+    demo.frames("reach", target, target, misread, carry="green", hide=("blue",))
+    demo.frames("release", target, target, 4, hide=("blue",))
+    demo.frames("open", target, target + [0, -40], 6)
+    return demo.observations()
+
+
+def test_a_hold_read_as_reach_over_the_place_is_the_carry_going_on():
+    """Development demonstration 6 cubes one tower, seed 26 (hand x1.00): the hold over the
+    five-cube tower read as reach for 1.5 s refused it ("'reach' with the hand near allows only TE,
+    which cannot follow TL").  A reach near a cube that lies ``displaced_m`` from where it rested
+    ("carried") may be the carry going on; the same reach near a cube where it rests stays TE."""
+    obs = _hold_read_as_reach_over_the_target()
+    planner = DemonstrationPlanner()
+    situations, which = planner.rules.situations(obs)
+    hover = [t for t in range(len(situations)) if HAND_SHAPES[obs.shapes[t]] == "reach" and t > 20]
+    still = hover[1:]                                         # the first is still "moving"
+    assert {situations[t] for t in still} == {"carried"} and {which[t] for t in still} == {"green"}
+    assert len(still) > planner.max_unexplained
+    early = [t for t in range(11) if situations[t] != "free"]
+    assert all(situations[t] == "near" for t in early)       # the reach to green, where it rests
+    reading = planner.read(obs)
+    assert [str(t) for t in to_program(reading)] == ["TE green", "G green", "TL green->blue", "R green on blue"]
+
+
+def test_a_reach_near_a_carried_cube_never_turns_a_release_into_a_carry():
+    # after the release (R) the hand reaching on near the cube it just placed is TE (Fig. 19 has no
+    # R -> TL): the pick of red that follows is read, not a carry of green going on
+    demo = ToyDemo(toy_cubes())
+    pick_and_place(demo, "green", "blue", start=(100, 190))
+    placed = demo.cubes["green"] + [0, HAND_RADIUS]
+    demo.frames("reach", placed, placed, 8)
+    pick_and_place(demo, "red", "green", start=placed)
+    reading = DemonstrationPlanner().read(demo.observations())
+    assert [str(t) for t in to_program(reading)] == ["TE green", "G green", "TL green->blue", "R green on blue",
+                                                     "TE red", "G red", "TL red->green", "R red on green"]
 
 
 def test_a_pregrasp_read_as_release_before_the_grasp_is_the_reach_not_a_refusal():
