@@ -472,7 +472,7 @@ class DemonstrationPlanner:
         order = max(towers, key=len) if towers else []
         if not problems:
             layout = _layout_problems(therbligs, order, towers)
-            problems += [p + _unseen_after_release(obs, therbligs) for p in layout]
+            problems += [p + _unseen_after_release(obs, therbligs, self.rules.near_m) for p in layout]
         if problems:
             raise DemonstrationError(problems)
         return DemonstrationReading(states, cands, situations, therbligs, order, warnings, towers)
@@ -535,13 +535,28 @@ class DemonstrationPlanner:
             moved = {k: d for k, d in every.items() if k in touched} if touched else every
             best = max(moved.items(), key=lambda kv: kv[1]) if moved else (None, 0.0)
             # a measure that ends on a sliver (the cube not seen whole from the carry's end to the
-            # next grasp) gives way to one between whole views: development 5 cubes one tower, seed
-            # 53 (hand x0.76): purple, the tower's top, covered by the hand and then by red, "moved"
-            # 4.1 cm as slivers, red, carried onto it and seen whole there, 3.7 cm (perspective);
-            # purple was taken as grasped and the demonstration refused
-            if best[0] is not None and not _seen_whole(obs, best[0], after[2] + 1, regrasp):
-                sure = {k: d for k, d in moved.items()
-                        if d >= self.rules.move_m and _seen_whole(obs, k, after[2] + 1, regrasp)}
+            # next grasp) gives way to one that ends on a whole view: development 5 cubes one tower,
+            # seed 53 (hand x0.76): purple, the tower's top, covered by the hand and then by red,
+            # "moved" 4.1 cm as slivers, red, carried onto it and seen whole there, 3.7 cm; purple
+            # was taken as grasped and the demonstration refused.  It gives way only where a sliver
+            # could explain it and the other cube was put on the sliver's cube: a sliver's visible
+            # part lies inside the cube's image, so its centre is off by less than about an edge
+            # (``cube_m``, the sides in perspective), and the other cube's first whole view after
+            # the carry lies within ``resting_m`` of where the sliver's cube lay before it.  Without
+            # these, a touched neighbour the fingers nudged 1.6 cm was taken for a cube carried
+            # 20 cm onto a tower seen only as slivers after it, and a wrong program was read.  The
+            # other cube's measure may still start on a sliver: red's in seed 53 starts in the
+            # hand (the grasp read late), and its desk views, 380 pixels against 690 on the
+            # tower, are not "well seen", so no whole view before the carry exists
+            if (best[0] is not None and best[1] <= self.rules.cube_m
+                    and not _seen_whole(obs, best[0], after[2] + 1, regrasp)):
+                base = _last_seen(obs, best[0], 0, after[1] + 1)
+                sure = {}
+                for k, d in moved.items():
+                    end = _first_whole(obs, k, after[2] + 1, regrasp)
+                    if d >= self.rules.move_m and end is not None and base is not None and \
+                            np.linalg.norm(end - base) * obs.metres_per_pixel <= self.rules.resting_m:
+                        sure[k] = d
                 if sure:
                     return max(sure.items(), key=lambda kv: kv[1])[0]
             if best[1] >= self.rules.displaced_m:
@@ -740,26 +755,45 @@ def _runs(states: list) -> list[tuple]:
     return runs
 
 
-def _unseen_after_release(obs, therbligs: list[Therblig]) -> str:
+def _unseen_after_release(obs, therbligs: list[Therblig], near_m: float | None = None) -> str:
     """Why the last frames may not show a tower the program builds: a cube released and never
     seen whole afterwards (a hand or arm over it at the end) has its end place from an earlier
-    frame, so the tower it tops cannot be checked."""
-    last_release = {}
+    frame, so the tower it tops cannot be checked.
+
+    With ``near_m``, a cube a grasp touched (a hand pixel within ``near_m``) and never seen whole
+    after that grasp is named too, released or not: the fingers may have moved it while taking
+    another, so where it rests is not known either (a reviewer's counter-example, stop 16)."""
+    last_release, last_touch = {}, {}
     for t in therbligs:
-        if t.kind == R and t.obj is not None and t.last_frame is not None:
-            last_release[t.obj] = t
-    unseen = []
-    for name, t in last_release.items():
-        if name not in obs.cube_centre:
+        if t.first_frame is None or t.last_frame is None:
             continue
+        if t.kind == R and t.obj is not None:
+            last_release[t.obj] = t
+        if t.kind == G and near_m is not None:
+            for name, gap in obs.cube_gap_px.items():
+                if (np.asarray(gap[t.first_frame:t.last_frame + 1]) * obs.metres_per_pixel <= near_m).any():
+                    last_touch[name] = t
+
+    def unseen_after(name, t):
         after = slice(t.last_frame + 1, None)
-        if not (_well_seen(obs, name)[after] & ~np.isnan(obs.cube_centre[name][after]).any(axis=1)).any():
-            unseen.append(f"{name} (released at frames {t.first_frame}-{t.last_frame}, "
-                          f"{obs.timestamps[t.first_frame]:.2f}-{obs.timestamps[t.last_frame]:.2f} s)")
-    if not unseen:
+        return name in obs.cube_centre and not (
+            _well_seen(obs, name)[after] & ~np.isnan(obs.cube_centre[name][after]).any(axis=1)).any()
+
+    unseen = [f"{name} (released at frames {t.first_frame}-{t.last_frame}, "
+              f"{obs.timestamps[t.first_frame]:.2f}-{obs.timestamps[t.last_frame]:.2f} s)"
+              for name, t in last_release.items() if unseen_after(name, t)]
+    touched = [f"{name} (touched by the grasp at frames {t.first_frame}-{t.last_frame}, "
+               f"{obs.timestamps[t.first_frame]:.2f}-{obs.timestamps[t.last_frame]:.2f} s)"
+               for name, t in last_touch.items()
+               if unseen_after(name, t) and not (name in last_release and unseen_after(name, last_release[name]))]
+    if not unseen and not touched:
         return ""
-    return ("; not seen whole after its release, so where it rests is not known: " + ", ".join(unseen)
-            + " (demonstrate again with the hand leaving the tower in view at the end)")
+    out = ""
+    if unseen:
+        out += "; not seen whole after its release, so where it rests is not known: " + ", ".join(unseen)
+    if touched:
+        out += "; not seen whole after a grasp touched it, so where it rests is not known: " + ", ".join(touched)
+    return out + " (demonstrate again with the hand leaving the tower in view at the end)"
 
 
 def _well_seen(obs, name) -> np.ndarray:
@@ -772,6 +806,13 @@ def _seen_whole(obs, name, a, b) -> bool:
     """Is the cube seen whole (well seen) in some frame of [a, b)?"""
     c = obs.cube_centre[name]
     return bool((_well_seen(obs, name)[a:b] & ~np.isnan(c[a:b]).any(axis=1)).any())
+
+
+def _first_whole(obs, name, a, b):
+    """Centre of the cube at its first whole view (well seen) in [a, b), else None."""
+    c = obs.cube_centre[name]
+    whole = np.flatnonzero((_well_seen(obs, name) & ~np.isnan(c).any(axis=1))[a:b])
+    return c[a + whole[0]] if len(whole) else None
 
 
 def _first_seen(obs, name, a, b):

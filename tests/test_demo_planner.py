@@ -6,7 +6,7 @@ import pytest
 from gestures.hand_images.classes import HAND_SHAPES
 from gestures.hand_images.recogniser import Observations
 from planners.demonstration import (SPATIAL_RULES, DemonstrationError, DemonstrationPlanner, SpatialRules,
-                                    _displacements, _runs, resting_on_limit, to_program)
+                                    _displacements, _runs, _seen_whole, resting_on_limit, to_program)
 from planners.therbligs import Therblig, TherbligKind, stack_order_from_therbligs
 
 MPP = 0.0025     # metres per pixel
@@ -489,7 +489,7 @@ def test_a_touched_neighbour_whose_centre_shifts_is_not_read_as_the_cube_carried
     The case a reviewer feared: yellow, a candidate only because a hand pixel touched it (never
     named), "moved" in the carry more than green, whose last sighting in it is early and lags.
     Until stop 16 both variants were refused (yellow taken for the grasped cube, then "yellow
-    released on the desk"); now both are read (the test below)."""
+    released on the desk"); now both are read (why: the test below)."""
     demo, obs = _neighbour_touched_while_the_carried_cube_hides(slow)
     planner = DemonstrationPlanner()
     # the scenario holds: yellow touched in the grasp, never named; in the carry it "moved"
@@ -503,10 +503,7 @@ def test_a_touched_neighbour_whose_centre_shifts_is_not_read_as_the_cube_carried
     carry = next(run for run in runs if run[0] == "TL")
     moved = _displacements(obs, carry[1], carry[2])
     assert moved["yellow"] >= planner.rules.move_m and moved["yellow"] > moved["green"]
-    try:
-        reading = planner.read(obs)
-    except DemonstrationError:
-        return                                            # a refusal is acceptable
+    reading = planner.read(obs)
     assert [str(t) for t in to_program(reading)] == ["TE green", "G green", "TL green->blue", "R green on blue"]
 
 
@@ -556,9 +553,13 @@ def test_where_the_carry_left_a_cube_counts_only_before_the_next_grasp():
 
 def _short_carry_beside_a_base_seen_as_slivers():
     """Green carried 5 cm onto blue, its neighbour (touched by the hand in the grasp), hidden in
-    the hand through the carry and seen whole on blue after it.  Blue, covered by the hand in the
-    carry and by green after, shows only 20-pixel slivers of its 400 from the carry on, their
-    centre pulled 6 cm out: the sliver "moved" more than the cube carried."""
+    the hand through the carry and seen whole on blue after it, 3.7 cm from where it rested (the
+    top of a stack, nearer the camera, is seen shifted).  Blue, covered by the hand in the carry
+    and by green after, shows only 20-pixel slivers of its 400 from the carry on, their centre
+    pulled 4.1 cm out: the sliver "moved" more than the cube carried.  The figures are those of
+    development seed 53 (purple's slivers 4.1 cm, red 3.7 cm): a sliver lies inside its cube's
+    image, so its pull stays under about an edge (``cube_m``); one pulled farther would be a cube
+    that moved, and is not given way to (the nudged neighbour's test below)."""
     demo = ToyDemo({"blue": (60, 60), "green": (80, 60), "red": (100, 140)})
     pick_and_place(demo, "green", "blue", start=(100, 190), hide_during_carry=True)
     obs = demo.observations()
@@ -566,7 +567,8 @@ def _short_carry_beside_a_base_seen_as_slivers():
     carry = np.flatnonzero(np.isnan(obs.cube_centre["green"][:, 0]))
     covered = np.arange(carry[0], len(obs.shapes))
     obs.cube_pixels["blue"][covered] = 20.0
-    obs.cube_centre["blue"][covered] += [0.0, -0.06 / MPP]
+    obs.cube_centre["blue"][covered] += [0.0, -0.041 / MPP]
+    obs.cube_centre["green"][carry[-1] + 1:] += [0.013 / MPP, 0.0]    # perspective on the stack
     return obs
 
 
@@ -598,7 +600,61 @@ def test_a_sliver_that_moved_is_still_the_cube_carried_when_no_cube_is_seen_whol
     seen = ~np.isnan(obs.cube_centre["green"][:, 0])
     after = np.arange(len(obs.shapes)) > np.flatnonzero(~seen)[-1]
     obs.cube_pixels["green"][after] = 200.0
-    with pytest.raises(DemonstrationError):
+    with pytest.raises(DemonstrationError, match="blue released on the desk"):
+        DemonstrationPlanner().read(obs)
+
+
+def _carried_far_then_slivers_beside_a_nudged_neighbour(nudge_m):
+    """Green, 5 cm beside yellow, carried 20 cm onto blue, hidden in the hand; the fingers nudge
+    yellow ``nudge_m`` towards green's empty place as they lift green (a real move, seen whole
+    after); from the carry's end green and blue show only slivers (the hand over them, then red put
+    on green).  The truth: green on blue, red on green."""
+    demo = ToyDemo({"blue": (60, 60), "green": (140, 70), "red": (100, 140), "yellow": (160, 70)})
+    pick_and_place(demo, "green", "blue", start=(100, 190), hide_during_carry=True)
+    first = len(demo.rows)
+    pick_and_place(demo, "red", "green", start=(60, 20))
+    obs = demo.observations()
+    obs.cube_pixels = {k: np.where(np.isnan(c[:, 0]), 0.0, 400.0) for k, c in obs.cube_centre.items()}
+    carry = np.flatnonzero(np.isnan(obs.cube_centre["green"][:first, 0]))
+    obs.cube_centre["yellow"][carry[8]:] += [-nudge_m / MPP, 0.0]        # nudged, stays there
+    for name in ("green", "blue"):
+        obs.cube_pixels[name][carry[-1] + 1:] = 20.0
+    return obs
+
+
+@pytest.mark.parametrize("nudge_m", [0.016, 0.025, 0.035])
+def test_a_nudged_neighbour_never_stands_in_for_a_cube_carried_far_and_seen_only_as_slivers(nudge_m):
+    """A reviewer's counter-example (stop 16): a sliver's measure gave way to any touched cube seen
+    whole that moved ``move_m``, so yellow, nudged 1.6-3.5 cm, was taken for the cube grasped and
+    the program read put yellow on green -- a wrong program, just where the final checks cannot
+    see green.  Green's measure (20 cm) is no sliver's pull (under about ``cube_m``), and yellow
+    does not end on green's place: nothing gives way, and the demonstration is refused because
+    green is not seen after its release."""
+    obs = _carried_far_then_slivers_beside_a_nudged_neighbour(nudge_m)
+    planner = DemonstrationPlanner()
+    states, _, _ = planner.track(obs, planner.rules.situations(obs)[0])
+    runs = _runs(planner._carries_between(obs, states))
+    grasp = next(run for run in runs if run[0] == "G")
+    _, a, b = next(run for run in runs if run[0] == "TL")
+    regrasp = [run for run in runs if run[0] == "G"][1][1]
+    moved = _displacements(obs, a, b, until=regrasp)
+    # the scenario holds: yellow touched in the grasp, seen whole after the carry having moved
+    # move_m or more; green moved farthest, more than a sliver's pull, and is not seen whole after
+    assert (obs.cube_gap_px["yellow"][grasp[1]:grasp[2] + 1] * MPP <= planner.rules.near_m).any()
+    assert moved["yellow"] >= planner.rules.move_m and _seen_whole(obs, "yellow", b + 1, regrasp)
+    assert moved["green"] > planner.rules.cube_m and not _seen_whole(obs, "green", b + 1, regrasp)
+    with pytest.raises(DemonstrationError, match="not seen whole after its release.*green"):
+        planner.read(obs)
+
+
+def test_a_refusal_names_a_touched_cube_never_seen_whole_after_the_grasp():
+    # the same with yellow, too, only slivers from the carry on: it was never released, but the
+    # grasp touched it and where it rests is not known either, so the refusal names it with the frames
+    obs = _carried_far_then_slivers_beside_a_nudged_neighbour(0.016)
+    carry = np.flatnonzero(np.isnan(obs.cube_centre["green"][:, 0]))
+    obs.cube_pixels["yellow"][carry[0]:] = 20.0
+    with pytest.raises(DemonstrationError, match=r"not seen whole after a grasp touched it, so where it rests is "
+                                                 r"not known: yellow \(touched by the grasp at frames \d+-\d+"):
         DemonstrationPlanner().read(obs)
 
 
@@ -638,14 +694,26 @@ def test_a_hold_read_as_reach_over_the_place_is_the_carry_going_on():
 
 
 def test_a_reach_near_a_carried_cube_never_turns_a_release_into_a_carry():
-    # after the release (R) the hand reaching on near the cube it just placed is TE (Fig. 19 has no
-    # R -> TL): the pick of red that follows is read, not a carry of green going on
+    # after the release (R) the hand, not withdrawn, reaching on over the cube it just placed (20 cm
+    # from where it rested: "carried") is TE (Fig. 19 has no R -> TL): the pick of red that follows
+    # is read, not a carry of green going on.  Blue, under green, is hidden from above.
     demo = ToyDemo(toy_cubes())
-    pick_and_place(demo, "green", "blue", start=(100, 190))
-    placed = demo.cubes["green"] + [0, HAND_RADIUS]
-    demo.frames("reach", placed, placed, 8)
-    pick_and_place(demo, "red", "green", start=placed)
-    reading = DemonstrationPlanner().read(demo.observations())
+    c, target = demo.cubes["green"] + [0, HAND_RADIUS], demo.cubes["blue"] + [0, HAND_RADIUS]
+    demo.frames("open", (100, 190), (100, 190), 3)
+    demo.frames("reach", (100, 190), c, 8)
+    demo.frames("pregrasp", c, c, 4)
+    demo.frames("pinch", c, c, 5)
+    demo.frames("hold", c, target, 14, carry="green")
+    demo.cubes["green"] = demo.cubes["blue"].copy()
+    demo.frames("release", target, target, 4)
+    reach = range(len(demo.rows), len(demo.rows) + 8)
+    demo.frames("reach", target, target, len(reach), hide=("blue",))     # straight on, no retreat
+    pick_and_place(demo, "red", "green", start=target)
+    obs = demo.observations()
+    planner = DemonstrationPlanner()
+    situations, which = planner.rules.situations(obs)
+    assert {situations[t] for t in reach} == {"carried"} and {which[t] for t in reach} == {"green"}
+    reading = planner.read(obs)
     assert [str(t) for t in to_program(reading)] == ["TE green", "G green", "TL green->blue", "R green on blue",
                                                      "TE red", "G red", "TL red->green", "R red on green"]
 
