@@ -547,12 +547,20 @@ class DemonstrationPlanner:
             # 20 cm onto a tower seen only as slivers after it, and a wrong program was read.  The
             # other cube's measure may still start on a sliver: red's in seed 53 starts in the
             # hand (the grasp read late), and its desk views, 380 pixels against 690 on the
-            # tower, are not "well seen", so no whole view before the carry exists
+            # tower, are not "well seen", so no whole view before the carry exists.  And only a
+            # cube the hand let go of in the release after the carry can be the one carried: a
+            # neighbour 5 cm from a cube carried a short way onto the cube beside it needs a nudge
+            # of under a centimetre to end within ``resting_m`` of the carried cube's old place
+            # (a second review's counter-example, read as a wrong program without this)
             if (best[0] is not None and best[1] <= self.rules.cube_m
                     and not _seen_whole(obs, best[0], after[2] + 1, regrasp)):
                 base = _last_seen(obs, best[0], 0, after[1] + 1)
+                rel = runs[i + 2] if i + 2 < len(runs) and runs[i + 2][0] == R else None
+                let_go = self._by_the_hand(obs, rel[1], rel[2], which) if rel else set()
                 sure = {}
                 for k, d in moved.items():
+                    if k not in let_go:
+                        continue
                     end = _first_whole(obs, k, after[2] + 1, regrasp)
                     if d >= self.rules.move_m and end is not None and base is not None and \
                             np.linalg.norm(end - base) * obs.metres_per_pixel <= self.rules.resting_m:

@@ -627,9 +627,10 @@ def test_a_nudged_neighbour_never_stands_in_for_a_cube_carried_far_and_seen_only
     """A reviewer's counter-example (stop 16): a sliver's measure gave way to any touched cube seen
     whole that moved ``move_m``, so yellow, nudged 1.6-3.5 cm, was taken for the cube grasped and
     the program read put yellow on green -- a wrong program, just where the final checks cannot
-    see green.  Green's measure (20 cm) is no sliver's pull (under about ``cube_m``), and yellow
-    does not end on green's place: nothing gives way, and the demonstration is refused because
-    green is not seen after its release."""
+    see green.  Green's measure (20 cm) is no sliver's pull (under about ``cube_m``), so nothing
+    gives way, and the demonstration is refused because green is not seen after its release.
+    (Yellow does end within ``resting_m`` of green's old place, 1.5-3.4 cm from it: that bound
+    alone would not refuse this; the next test is the case where only the release's rule does.)"""
     obs = _carried_far_then_slivers_beside_a_nudged_neighbour(nudge_m)
     planner = DemonstrationPlanner()
     states, _, _ = planner.track(obs, planner.rules.situations(obs)[0])
@@ -643,6 +644,47 @@ def test_a_nudged_neighbour_never_stands_in_for_a_cube_carried_far_and_seen_only
     assert (obs.cube_gap_px["yellow"][grasp[1]:grasp[2] + 1] * MPP <= planner.rules.near_m).any()
     assert moved["yellow"] >= planner.rules.move_m and _seen_whole(obs, "yellow", b + 1, regrasp)
     assert moved["green"] > planner.rules.cube_m and not _seen_whole(obs, "green", b + 1, regrasp)
+    with pytest.raises(DemonstrationError, match="not seen whole after its release.*green"):
+        planner.read(obs)
+
+
+def _carried_short_then_slivers_beside_a_nudged_neighbour(nudge_m):
+    """A second reviewer's counter-example (stop 16): green carried only 5 cm, onto blue beside
+    it, hidden in the hand; yellow, green's other neighbour, nudged ``nudge_m`` towards green's
+    empty place in the carry's last frames; from the carry's end green and blue show only slivers,
+    then red is put on green.  The truth: green on blue, red on green."""
+    demo = ToyDemo({"blue": (120, 70), "green": (140, 70), "red": (100, 140), "yellow": (160, 70)})
+    pick_and_place(demo, "green", "blue", start=(100, 190), hide_during_carry=True)
+    first = len(demo.rows)
+    pick_and_place(demo, "red", "green", start=(60, 20))
+    obs = demo.observations()
+    obs.cube_pixels = {k: np.where(np.isnan(c[:, 0]), 0.0, 400.0) for k, c in obs.cube_centre.items()}
+    carry = np.flatnonzero(np.isnan(obs.cube_centre["green"][:first, 0]))
+    obs.cube_centre["yellow"][carry[-2]:] += [-nudge_m / MPP, 0.0]
+    for name in ("green", "blue"):
+        obs.cube_pixels[name][carry[-1] + 1:] = 20.0
+    return obs
+
+
+@pytest.mark.parametrize("nudge_m", [0.016, 0.02, 0.03])
+def test_a_nudged_neighbour_the_hand_never_let_go_of_is_not_the_cube_carried(nudge_m):
+    """Green's short carry is within a sliver's pull and yellow ends on green's old place, so both
+    bounds of the give-way rule hold; but the hand let go of green over blue, never of yellow, and
+    only a cube the release let go of can be the one carried.  Before that rule the program read
+    put yellow on green (a wrong program); now the demonstration is refused."""
+    obs = _carried_short_then_slivers_beside_a_nudged_neighbour(nudge_m)
+    planner = DemonstrationPlanner()
+    states, _, _ = planner.track(obs, planner.rules.situations(obs)[0])
+    runs = _runs(planner._carries_between(obs, states))
+    _, a, b = next(run for run in runs if run[0] == "TL")
+    regrasp = [run for run in runs if run[0] == "G"][1][1]
+    moved = _displacements(obs, a, b, until=regrasp)
+    green_before = obs.cube_centre["green"][0]
+    yellow_end = obs.cube_centre["yellow"][b + 1]
+    # the scenario holds: both bounds of the give-way rule are met by yellow
+    assert moved["green"] <= planner.rules.cube_m and not _seen_whole(obs, "green", b + 1, regrasp)
+    assert moved["yellow"] >= planner.rules.move_m and _seen_whole(obs, "yellow", b + 1, regrasp)
+    assert np.linalg.norm(yellow_end - green_before) * MPP <= planner.rules.resting_m
     with pytest.raises(DemonstrationError, match="not seen whole after its release.*green"):
         planner.read(obs)
 
@@ -696,7 +738,10 @@ def test_a_hold_read_as_reach_over_the_place_is_the_carry_going_on():
 def test_a_reach_near_a_carried_cube_never_turns_a_release_into_a_carry():
     # after the release (R) the hand, not withdrawn, reaching on over the cube it just placed (20 cm
     # from where it rested: "carried") is TE (Fig. 19 has no R -> TL): the pick of red that follows
-    # is read, not a carry of green going on.  Blue, under green, is hidden from above.
+    # is read, not a carry of green going on.  Blue, under green, is hidden from above.  The
+    # grammar alone forbids R -> TL, so the program's check would hold without the "carried"
+    # column; what this pins is that those frames are "carried" (the new column is reached) and
+    # that reading them so leaves the release and the next pick as they were.
     demo = ToyDemo(toy_cubes())
     c, target = demo.cubes["green"] + [0, HAND_RADIUS], demo.cubes["blue"] + [0, HAND_RADIUS]
     demo.frames("open", (100, 190), (100, 190), 3)
