@@ -604,22 +604,27 @@ def test_a_sliver_that_moved_is_still_the_cube_carried_when_no_cube_is_seen_whol
         DemonstrationPlanner().read(obs)
 
 
-def _carried_far_then_slivers_beside_a_nudged_neighbour(nudge_m):
-    """Green, 5 cm beside yellow, carried 20 cm onto blue, hidden in the hand; the fingers nudge
-    yellow ``nudge_m`` towards green's empty place as they lift green (a real move, seen whole
-    after); from the carry's end green and blue show only slivers (the hand over them, then red put
-    on green).  The truth: green on blue, red on green."""
-    demo = ToyDemo({"blue": (60, 60), "green": (140, 70), "red": (100, 140), "yellow": (160, 70)})
+def _carried_then_slivers_beside_a_nudged_neighbour(nudge_m, blue_at, nudge_from):
+    """Green, 5 cm beside yellow, carried onto blue at ``blue_at``, hidden in the hand; the
+    fingers nudge yellow ``nudge_m`` towards green's empty place from carry frame ``nudge_from``
+    on (a real move, seen whole after); from the carry's end green and blue show only slivers
+    (the hand over them, then red put on green).  The truth: green on blue, red on green."""
+    demo = ToyDemo({"blue": blue_at, "green": (140, 70), "red": (100, 140), "yellow": (160, 70)})
     pick_and_place(demo, "green", "blue", start=(100, 190), hide_during_carry=True)
     first = len(demo.rows)
     pick_and_place(demo, "red", "green", start=(60, 20))
     obs = demo.observations()
     obs.cube_pixels = {k: np.where(np.isnan(c[:, 0]), 0.0, 400.0) for k, c in obs.cube_centre.items()}
     carry = np.flatnonzero(np.isnan(obs.cube_centre["green"][:first, 0]))
-    obs.cube_centre["yellow"][carry[8]:] += [-nudge_m / MPP, 0.0]        # nudged, stays there
+    obs.cube_centre["yellow"][carry[nudge_from]:] += [-nudge_m / MPP, 0.0]   # nudged, stays there
     for name in ("green", "blue"):
         obs.cube_pixels[name][carry[-1] + 1:] = 20.0
     return obs
+
+
+def _carried_far_then_slivers_beside_a_nudged_neighbour(nudge_m):
+    """Green carried 20 cm onto blue; yellow nudged as the fingers lift green."""
+    return _carried_then_slivers_beside_a_nudged_neighbour(nudge_m, (60, 60), 8)
 
 
 @pytest.mark.parametrize("nudge_m", [0.016, 0.025, 0.035])
@@ -650,20 +655,8 @@ def test_a_nudged_neighbour_never_stands_in_for_a_cube_carried_far_and_seen_only
 
 def _carried_short_then_slivers_beside_a_nudged_neighbour(nudge_m):
     """A second reviewer's counter-example (stop 16): green carried only 5 cm, onto blue beside
-    it, hidden in the hand; yellow, green's other neighbour, nudged ``nudge_m`` towards green's
-    empty place in the carry's last frames; from the carry's end green and blue show only slivers,
-    then red is put on green.  The truth: green on blue, red on green."""
-    demo = ToyDemo({"blue": (120, 70), "green": (140, 70), "red": (100, 140), "yellow": (160, 70)})
-    pick_and_place(demo, "green", "blue", start=(100, 190), hide_during_carry=True)
-    first = len(demo.rows)
-    pick_and_place(demo, "red", "green", start=(60, 20))
-    obs = demo.observations()
-    obs.cube_pixels = {k: np.where(np.isnan(c[:, 0]), 0.0, 400.0) for k, c in obs.cube_centre.items()}
-    carry = np.flatnonzero(np.isnan(obs.cube_centre["green"][:first, 0]))
-    obs.cube_centre["yellow"][carry[-2]:] += [-nudge_m / MPP, 0.0]
-    for name in ("green", "blue"):
-        obs.cube_pixels[name][carry[-1] + 1:] = 20.0
-    return obs
+    it; yellow, green's other neighbour, nudged in the carry's last frames."""
+    return _carried_then_slivers_beside_a_nudged_neighbour(nudge_m, (120, 70), -2)
 
 
 @pytest.mark.parametrize("nudge_m", [0.016, 0.02, 0.03])
@@ -700,10 +693,9 @@ def test_a_refusal_names_a_touched_cube_never_seen_whole_after_the_grasp():
         DemonstrationPlanner().read(obs)
 
 
-def _hold_read_as_reach_over_the_target(misread=16):
-    """Green carried onto blue; over blue the hand holds it still for ``misread`` frames, read as
-    reach (a hold high over a tall tower, near the camera), then lets go.  Blue, under green, is
-    not seen while the hand is over it."""
+def _green_carried_over_blue():
+    """The toy cubes; the hand reaches for green, grasps it and carries it over blue (not yet let
+    go).  Returns the demonstration and the hand's place over blue."""
     demo = ToyDemo(toy_cubes())
     c, target = demo.cubes["green"] + [0, HAND_RADIUS], demo.cubes["blue"] + [0, HAND_RADIUS]
     demo.frames("open", (100, 190), (100, 190), 3)
@@ -711,6 +703,14 @@ def _hold_read_as_reach_over_the_target(misread=16):
     demo.frames("pregrasp", c, c, 4)
     demo.frames("pinch", c, c, 5)
     demo.frames("hold", c, target, 14, carry="green")
+    return demo, target
+
+
+def _hold_read_as_reach_over_the_target(misread=16):
+    """Green carried onto blue; over blue the hand holds it still for ``misread`` frames, read as
+    reach (a hold high over a tall tower, near the camera), then lets go.  Blue, under green, is
+    not seen while the hand is over it."""
+    demo, target = _green_carried_over_blue()
     demo.frames("reach", target, target, misread, carry="green", hide=("blue",))
     demo.frames("release", target, target, 4, hide=("blue",))
     demo.frames("open", target, target + [0, -40], 6)
@@ -742,13 +742,7 @@ def test_a_reach_near_a_carried_cube_never_turns_a_release_into_a_carry():
     # grammar alone forbids R -> TL, so the program's check would hold without the "carried"
     # column; what this pins is that those frames are "carried" (the new column is reached) and
     # that reading them so leaves the release and the next pick as they were.
-    demo = ToyDemo(toy_cubes())
-    c, target = demo.cubes["green"] + [0, HAND_RADIUS], demo.cubes["blue"] + [0, HAND_RADIUS]
-    demo.frames("open", (100, 190), (100, 190), 3)
-    demo.frames("reach", (100, 190), c, 8)
-    demo.frames("pregrasp", c, c, 4)
-    demo.frames("pinch", c, c, 5)
-    demo.frames("hold", c, target, 14, carry="green")
+    demo, target = _green_carried_over_blue()
     demo.cubes["green"] = demo.cubes["blue"].copy()
     demo.frames("release", target, target, 4)
     reach = range(len(demo.rows), len(demo.rows) + 8)
