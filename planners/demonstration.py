@@ -530,7 +530,7 @@ class DemonstrationPlanner:
                                 if (np.asarray(gap[a:b + 1]) * obs.metres_per_pixel <= self.rules.near_m).any()}
         after = runs[i + 1] if i + 1 < len(runs) else None
         if after and after[0] == TL:
-            regrasp = next((runs[k][1] for k in range(i + 2, len(runs)) if runs[k][0] == G), len(obs.shapes))
+            regrasp = _next_grasp(runs, i + 2, len(obs.shapes))
             every = _displacements(obs, after[1], after[2], until=regrasp)
             moved = {k: d for k, d in every.items() if k in touched} if touched else every
             best = max(moved.items(), key=lambda kv: kv[1]) if moved else (None, 0.0)
@@ -622,7 +622,7 @@ class DemonstrationPlanner:
         # this cube was grasped.  In between, the hand and the carried cube hide parts of
         # them and pull the centres of their visible parts.
         grasped = next((runs[k][1] for k in range(i, -1, -1) if runs[k][0] == G), runs[i][1])
-        regrasp = next((runs[k][1] for k in range(j + 1, len(runs)) if runs[k][0] == G), len(obs.shapes))
+        regrasp = _next_grasp(runs, j + 1, len(obs.shapes))
         # the cube below may itself have been placed by the previous pick: look only after it
         placed = next((runs[k][2] + 1 for k in range(i - 1, -1, -1) if runs[k][0] == R), 0)
         pos = self._resting(obs, held, end, regrasp, first=True)
@@ -669,7 +669,7 @@ class DemonstrationPlanner:
         where it is well seen and no hand pixel is within ``near_m`` of it; None if none."""
         c = obs.cube_centre[name]
         gap = obs.cube_gap_px[name] * obs.metres_per_pixel
-        good = _well_seen(obs, name)[a:b] & ~np.isnan(c[a:b]).any(axis=1) & ~(gap[a:b] <= self.rules.near_m)
+        good = _whole(obs, name)[a:b] & ~(gap[a:b] <= self.rules.near_m)
         frames = np.flatnonzero(good) + a
         if len(frames) == 0:
             return None
@@ -687,8 +687,7 @@ class DemonstrationPlanner:
         for name, c in obs.cube_centre.items():
             windows = carried.get(name, [])
             anchor = None
-            good = _well_seen(obs, name) & ~np.isnan(c).any(axis=1)
-            for t in np.flatnonzero(good):
+            for t in np.flatnonzero(_whole(obs, name)):
                 if any(a - self.rules.window <= t <= b + self.rules.window for a, b in windows):
                     anchor = None
                     continue
@@ -783,9 +782,7 @@ def _unseen_after_release(obs, therbligs: list[Therblig], near_m: float | None =
                     last_touch[name] = t
 
     def unseen_after(name, t):
-        after = slice(t.last_frame + 1, None)
-        return name in obs.cube_centre and not (
-            _well_seen(obs, name)[after] & ~np.isnan(obs.cube_centre[name][after]).any(axis=1)).any()
+        return name in obs.cube_centre and not _seen_whole(obs, name, t.last_frame + 1, len(obs.shapes))
 
     unseen = [f"{name} (released at frames {t.first_frame}-{t.last_frame}, "
               f"{obs.timestamps[t.first_frame]:.2f}-{obs.timestamps[t.last_frame]:.2f} s)"
@@ -810,17 +807,25 @@ def _well_seen(obs, name) -> np.ndarray:
     return ~np.isnan(obs.cube_centre[name]).any(axis=1)
 
 
+def _whole(obs, name) -> np.ndarray:
+    """Frames where the cube is seen whole: seen, and well seen (its centre not pulled by cover)."""
+    return _well_seen(obs, name) & ~np.isnan(obs.cube_centre[name]).any(axis=1)
+
+
 def _seen_whole(obs, name, a, b) -> bool:
-    """Is the cube seen whole (well seen) in some frame of [a, b)?"""
-    c = obs.cube_centre[name]
-    return bool((_well_seen(obs, name)[a:b] & ~np.isnan(c[a:b]).any(axis=1)).any())
+    """Is the cube seen whole in some frame of [a, b)?"""
+    return bool(_whole(obs, name)[a:b].any())
 
 
 def _first_whole(obs, name, a, b):
-    """Centre of the cube at its first whole view (well seen) in [a, b), else None."""
-    c = obs.cube_centre[name]
-    whole = np.flatnonzero((_well_seen(obs, name) & ~np.isnan(c).any(axis=1))[a:b])
-    return c[a + whole[0]] if len(whole) else None
+    """Centre of the cube at its first whole view in [a, b), else None."""
+    whole = np.flatnonzero(_whole(obs, name)[a:b])
+    return obs.cube_centre[name][a + whole[0]] if len(whole) else None
+
+
+def _next_grasp(runs, k: int, n_frames: int) -> int:
+    """First frame of the first grasp (G run) from run ``k`` on; ``n_frames`` if there is none."""
+    return next((runs[j][1] for j in range(k, len(runs)) if runs[j][0] == G), n_frames)
 
 
 def _first_seen(obs, name, a, b):
@@ -871,10 +876,9 @@ def _displacements(obs, a, b, until: int | None = None) -> dict[str, float]:
             continue
         moved = float(np.linalg.norm(p1 - p0) * obs.metres_per_pixel)
         if until is not None:
-            c = obs.cube_centre[name]
-            whole = np.flatnonzero((_well_seen(obs, name) & ~np.isnan(c).any(axis=1))[b + 1:until])
-            if len(whole):
-                moved = max(moved, float(np.linalg.norm(c[b + 1 + whole[0]] - p0) * obs.metres_per_pixel))
+            left = _first_whole(obs, name, b + 1, until)
+            if left is not None:
+                moved = max(moved, float(np.linalg.norm(left - p0) * obs.metres_per_pixel))
         out[name] = moved
     return out
 

@@ -149,7 +149,7 @@ def _colour(scene, colour: str) -> int:
 
 
 def _place(scene, colour: str, position, orientation=(0.0, 0.0, 0.0, 1.0)) -> None:
-    _body(scene, colour)
+    _body(scene, colour)   # a fault's own message for an unknown cube, before anything moves
     scene.move_cube(colour, position, orientation)   # at rest, every cube woken first
 
 

@@ -6,11 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-import scenes.sim.arm as arm_module
-from scenes.sim.arm import PyBulletArm
-from scenes.sim.world import World
-
-Q_START = np.array([-0.97, -1.76, -1.12, 1.31, -1.57, 0.60])
+from tests.arm_helpers import Q_START, arm, record_drive_targets  # noqa: F401  (arm: a fixture)
 
 
 class Sweep:
@@ -35,31 +31,19 @@ def former_targets(traj, times, dt, lower, upper):
     return out
 
 
-def test_drive_targets_are_the_clipped_sample_and_the_secant_velocity(monkeypatch):
-    world = World()
-    try:
-        arm = PyBulletArm(world, initial_positions=Q_START)
-        lower, upper = arm.limits.lower, arm.limits.upper
-        sent = []
-        real = arm_module.p.setJointMotorControlArray
-
-        def record(body, joints, mode, **kw):
-            if body == arm.body:
-                sent.append((world.time, list(kw["targetPositions"]), list(kw["targetVelocities"])))
-            return real(body, joints, mode, **kw)
-
-        monkeypatch.setattr(arm_module.p, "setJointMotorControlArray", record)
-        traj = Sweep()
-        arm.execute(traj)
-        t0 = world.time
-        world.run_for(0.25)
-        moving = [s for s in sent if s[0] - t0 < traj.duration]
-        assert len(moving) >= 40
-        clipped = 0
-        former = former_targets(traj, [now - t0 for now, _, _ in moving], world.timestep, lower, upper)
-        for (now, q, qd), (want_q, want_qd) in zip(moving, former):
-            assert q == want_q and qd == want_qd  # the very floats, not merely close
-            clipped += q[0] == upper[0] or q[-1] == lower[-1]
-        assert clipped > 0  # the sweep did reach the limits
-    finally:
-        world.close()
+def test_drive_targets_are_the_clipped_sample_and_the_secant_velocity(arm, monkeypatch):
+    world = arm.world
+    lower, upper = arm.limits.lower, arm.limits.upper
+    sent = record_drive_targets(monkeypatch, arm)
+    traj = Sweep()
+    arm.execute(traj)
+    t0 = world.time
+    world.run_for(0.25)
+    moving = [s for s in sent if s[0] - t0 < traj.duration]
+    assert len(moving) >= 40
+    clipped = 0
+    former = former_targets(traj, [now - t0 for now, _, _ in moving], world.timestep, lower, upper)
+    for (now, q, qd), (want_q, want_qd) in zip(moving, former):
+        assert q == want_q and qd == want_qd  # the very floats, not merely close
+        clipped += q[0] == upper[0] or q[-1] == lower[-1]
+    assert clipped > 0  # the sweep did reach the limits

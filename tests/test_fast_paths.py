@@ -12,28 +12,16 @@ import math
 import numpy as np
 import pytest
 
-import scenes.sim.arm as arm_module
 from scenes.robots.kinematics import InverseKinematics, pose_from_matrix, rotation_error
-from scenes.sim.arm import PyBulletArm
-from scenes.sim.world import World
 from scenes.worlds.cube_stacking import CubeStackingWorld
 from skills.motion.cartesian import plan_cartesian_line, quaternion_angle
 from skills.motion.joint import plan_joint_motion
 from skills.perception import (COLOUR_CHANNELS, HUE_TOLERANCE_DEG, MIN_DOMINANCE, MIN_SATURATION, MIN_VALUE,
                                REFERENCE_HUES, _hue_deg, colour_mask)
 from skills.robot import Pose
+from tests.arm_helpers import Q_START, arm, record_drive_targets  # noqa: F401  (arm: a fixture)
 
-Q_START = np.array([-0.97, -1.76, -1.12, 1.31, -1.57, 0.60])
 DOWN = np.array([1.0, 0.0, 0.0, 0.0])
-
-
-@pytest.fixture
-def arm():
-    world = World()
-    try:
-        yield PyBulletArm(world, initial_positions=Q_START)
-    finally:
-        world.close()
 
 
 def _trajectories(arm):
@@ -58,15 +46,7 @@ def test_the_arm_drives_a_planned_trajectory_to_the_targets_at_gives(arm, monkey
     # the controller samples position_at; the targets are those of at()[0], clipped, and the secant
     world = arm.world
     traj = _trajectories(arm)["line"]
-    sent = []
-    real = arm_module.p.setJointMotorControlArray
-
-    def record(body, joints, mode, **kw):
-        if body == arm.body:
-            sent.append((world.time, list(kw["targetPositions"]), list(kw["targetVelocities"])))
-        return real(body, joints, mode, **kw)
-
-    monkeypatch.setattr(arm_module.p, "setJointMotorControlArray", record)
+    sent = record_drive_targets(monkeypatch, arm)
     arm.execute(traj)
     t0, dt = world.time, world.timestep
     world.run_for(min(traj.duration, 0.3))

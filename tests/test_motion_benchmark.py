@@ -11,23 +11,12 @@ import pytest
 
 from benchmarks import motion as bench
 from common.files import to_json
-from scenes.sim.arm import PyBulletArm
-from scenes.sim.world import World
 from skills.errors import MotionError
 from skills.motion.cartesian import plan_cartesian_line
 from skills.motion.joint import plan_joint_motion
+from tests.arm_helpers import Q_START, arm  # noqa: F401  (arm: a fixture)
 
-Q_START = np.array([-0.97, -1.76, -1.12, 1.31, -1.57, 0.60])
 Q_GOAL = np.array([-0.20, -1.30, -1.60, 1.00, -1.20, 1.40])
-
-
-@pytest.fixture
-def arm():
-    world = World()
-    try:
-        yield PyBulletArm(world, initial_positions=Q_START)
-    finally:
-        world.close()
 
 
 def run_until_idle(arm, extra_steps: int = 5) -> None:

@@ -74,7 +74,8 @@ SHIPPED = dict(seed=0, per_class=100, epochs=200, members=1)
 N_SUBJECTS = 8
 
 
-def train_shipped_models(seed: int = 0, per_class: int = 100, epochs: int = 200, members: int = 1,
+def train_shipped_models(seed: int = SHIPPED["seed"], per_class: int = SHIPPED["per_class"],
+                         epochs: int = SHIPPED["epochs"], members: int = SHIPPED["members"],
                          verbose: bool = False) -> HandImageRecogniser:
     """The recogniser of the demonstrations, trained as the benchmark trains it on all 8
     subjects: the skin GMM from every subject's 15-cell session (seed + 99), the CNN on the
